@@ -1,0 +1,20 @@
+"""The ``tmpgen`` command line: one click group, one module per subcommand."""
+
+from __future__ import annotations
+
+import click
+
+from .schema import schema
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="tmpgen")
+def cli() -> None:
+    """Task-motion planning in belief space with PDDL+ (sample, build, solve, validate, plot, bench)."""
+
+
+cli.add_command(schema)
+
+
+def main() -> None:
+    cli()

@@ -1,0 +1,156 @@
+"""The roadmap: sampled poses (nodes) joined by collision-free straight edges.
+
+Plain frozen dataclasses, written by ``tmpgen.sampling`` and read by every later stage, with a
+JSON form (``tmpgen sample -o DIR`` writes ``DIR/roadmap.json``).  Nodes are *poses*: each has a
+heading, so an edge i -> j is driven as the paper's odometry control u = (rot1, trans, rot2):
+turn from theta_i to the edge's heading, drive the edge's length, turn to theta_j.  This keeps
+every edge's belief effect independent of the path that led to it.
+
+Node names are PDDL identifiers: ``s`` (start), ``g`` (goal), ``wp1`` ... ``wpN``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from .errors import ScenarioError
+from .names import Name
+
+ROADMAP_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Node:
+    name: Name
+    x: float
+    y: float
+    theta: float
+    sees: tuple[Name, ...] = ()  # landmarks measurable from this pose (range, fov, line of sight)
+
+    @property
+    def xy(self) -> tuple[float, float]:
+        return (self.x, self.y)
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return (self.x, self.y, self.theta)
+
+
+@dataclass(frozen=True)
+class Edge:
+    """A directed straight edge between nodes ``source`` and ``target`` (indices)."""
+
+    source: int
+    target: int
+    length: float
+    heading: float  # atan2 of the segment, radians
+
+
+@dataclass(frozen=True)
+class Roadmap:
+    scenario: Name
+    seed: int
+    nodes: tuple[Node, ...]
+    edges: tuple[Edge, ...]  # directed, both directions of every segment, sorted by (source, target)
+    start: int
+    goal: int
+
+    def __post_init__(self) -> None:
+        n = len(self.nodes)
+        if not (0 <= self.start < n and 0 <= self.goal < n):
+            raise ValueError(f"roadmap start/goal index out of range: {self.start}, {self.goal}")
+        for e in self.edges:
+            if not (0 <= e.source < n and 0 <= e.target < n) or e.source == e.target:
+                raise ValueError(f"roadmap edge {e.source}->{e.target} is invalid")
+
+    @cached_property
+    def index(self) -> dict[str, int]:
+        return {nd.name: i for i, nd in enumerate(self.nodes)}
+
+    @cached_property
+    def out_edges(self) -> tuple[tuple[Edge, ...], ...]:
+        out: list[list[Edge]] = [[] for _ in self.nodes]
+        for e in self.edges:
+            out[e.source].append(e)
+        return tuple(tuple(es) for es in out)
+
+    def edge(self, source: int, target: int) -> Edge:
+        for e in self.out_edges[source]:
+            if e.target == target:
+                return e
+        raise KeyError(f"no roadmap edge {self.nodes[source].name} -> {self.nodes[target].name}")
+
+    # ------------------------------------------------------------------ JSON
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": ROADMAP_FORMAT,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "start": self.nodes[self.start].name,
+            "goal": self.nodes[self.goal].name,
+            "nodes": [
+                {"name": nd.name, "x": _r(nd.x), "y": _r(nd.y), "theta": _r(nd.theta), "sees": list(nd.sees)}
+                for nd in self.nodes
+            ],
+            "edges": [
+                {"from": self.nodes[e.source].name, "to": self.nodes[e.target].name,
+                 "length": _r(e.length), "heading": _r(e.heading)}
+                for e in self.edges
+            ],
+        }
+
+    @classmethod
+    def from_json(cls, data: Any, *, source: str = "roadmap.json") -> "Roadmap":
+        def fail(field: str, msg: str) -> ScenarioError:
+            return ScenarioError(source, field, msg)
+
+        if not isinstance(data, dict) or data.get("format") != ROADMAP_FORMAT:
+            raise fail("format", f"must be {ROADMAP_FORMAT}, got {data.get('format') if isinstance(data, dict) else data!r}")
+        try:
+            nodes = tuple(
+                Node(Name(nd["name"], what=f"nodes[{i}].name"), float(nd["x"]), float(nd["y"]),
+                     float(nd["theta"]), tuple(Name(s, what="sees") for s in nd.get("sees", [])))
+                for i, nd in enumerate(data["nodes"])
+            )
+            index = {nd.name: i for i, nd in enumerate(nodes)}
+            edges = []
+            for i, e in enumerate(data["edges"]):
+                if e["from"] not in index or e["to"] not in index:
+                    raise fail(f"edges[{i}]", f"unknown node in edge {e['from']!r} -> {e['to']!r}")
+                edges.append(Edge(index[e["from"]], index[e["to"]], float(e["length"]), float(e["heading"])))
+            if data["start"] not in index or data["goal"] not in index:
+                raise fail("start", f"unknown start or goal node: {data['start']!r}, {data['goal']!r}")
+            return cls(Name(data["scenario"]), int(data["seed"]), nodes, tuple(edges),
+                       index[data["start"]], index[data["goal"]])
+        except KeyError as exc:
+            raise fail(str(exc.args[0]), "is required") from None
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, ScenarioError):
+                raise
+            raise fail("", str(exc)) from None
+
+    @classmethod
+    def read(cls, path: str | Path) -> "Roadmap":
+        p = Path(path)
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ScenarioError(p.name, "", f"cannot read file: {exc.strerror}") from None
+        except json.JSONDecodeError as exc:
+            raise ScenarioError(p.name, "", f"not valid JSON: {exc}") from None
+        return cls.from_json(data, source=p.name)
+
+
+def _r(v: float) -> float:
+    """Round for JSON so files are stable across platforms (1e-12 m is far below any tolerance)."""
+    return round(float(v), 12)
+
+
+def heading(a: tuple[float, float], b: tuple[float, float]) -> float:
+    return math.atan2(b[1] - a[1], b[0] - a[0])

@@ -1,0 +1,476 @@
+"""Stage 1: scenario files.
+
+A scenario YAML file is read into a tree of frozen dataclasses, validated field by field.  Every
+error is a :class:`~tmpgen.errors.ScenarioError` naming the file, the field path and the value,
+e.g. ``corridor.yaml: sensor.range: must be > 0, got -3``.  The format is documented in
+``docs/scenario.md``; :func:`json_schema` returns the matching JSON Schema for editors.
+
+Units: metres, radians for poses and headings, degrees where the field name says ``_deg``,
+planning time in the paper's time units (the robot covers ``dfactor`` metres per time unit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import NameError_, ScenarioError
+from .names import Name, check_unique
+
+Point = tuple[float, float]
+Pose = tuple[float, float, float]
+
+
+# --------------------------------------------------------------------------- dataclasses
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A polygonal obstacle or wall (metres, counter-clockwise or not)."""
+
+    name: Name
+    polygon: tuple[Point, ...]
+
+
+@dataclass(frozen=True)
+class RosMap:
+    """A ROS map_server occupancy grid (the ``.yaml`` and its image)."""
+
+    yaml_path: Path
+    image_path: Path
+    resolution: float
+    origin: tuple[float, float, float]
+    occupied_thresh: float
+    free_thresh: float
+    negate: bool
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """The known map: an outer boundary with obstacles inside, or a ROS occupancy grid."""
+
+    boundary: tuple[Point, ...] | None
+    obstacles: tuple[Obstacle, ...]
+    ros_map: RosMap | None = None
+
+
+@dataclass(frozen=True)
+class MotionNoise:
+    """Odometry noise in control space, scaled with the step (see ``attachments.models``).
+
+    ``trans``: variance of delta_trans per metre travelled [m^2/m];
+    ``drift``: variance of each rotation per metre travelled [rad^2/m];
+    ``turn``: variance of a rotation per squared radian turned [rad^2/rad^2].
+    """
+
+    trans: float
+    drift: float
+    turn: float
+
+
+@dataclass(frozen=True)
+class Robot:
+    radius: float
+    speed: float  # m/s of the real robot, used to report execution time in seconds
+    noise: MotionNoise
+
+
+@dataclass(frozen=True)
+class Landmark:
+    name: Name
+    x: float
+    y: float
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """Range-bearing sensor: maximum range [m], field of view [deg] and noise std devs."""
+
+    range: float
+    fov_deg: float
+    range_std: float
+    bearing_std_deg: float
+
+    @property
+    def fov(self) -> float:
+        return math.radians(self.fov_deg)
+
+    @property
+    def Q(self) -> np.ndarray:
+        """Measurement noise covariance diag(sigma_r^2, sigma_phi^2)."""
+        return np.diag([self.range_std**2, math.radians(self.bearing_std_deg) ** 2])
+
+
+@dataclass(frozen=True)
+class Belief:
+    mu0: Pose
+    sigma0: tuple[tuple[float, float, float], ...]
+
+    @property
+    def Sigma0(self) -> np.ndarray:
+        return np.array(self.sigma0, dtype=float)
+
+
+@dataclass(frozen=True)
+class Battery:
+    """Battery law d(charge)/dt = -k (c0 - charge); ``battery_down`` once charge < threshold."""
+
+    charge: float
+    k: float
+    c0: float
+    threshold: float
+
+    def charge_after(self, charge: float, dt: float) -> float:
+        """Exact solution of the discharge law after ``dt`` time units."""
+        return self.c0 - (self.c0 - charge) * math.exp(self.k * dt)
+
+    def time_to_threshold(self, charge: float | None = None) -> float:
+        """Time until the charge falls to the threshold, starting at ``charge``."""
+        c = self.charge if charge is None else charge
+        if c <= self.threshold:
+            return 0.0
+        if self.k == 0 or c >= self.c0:
+            return math.inf
+        return math.log((self.c0 - self.threshold) / (self.c0 - c)) / self.k
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """Knobs of the potential-field RRT (see ``tmpgen.sampling``)."""
+
+    step: float = 1.5  # RRT extension step [m]
+    landmark_poses: int = 12  # landmark-seeing poses wanted before the field turns to pushing
+    pull: float = 0.6  # fraction of the way a sample near a landmark is pulled toward it
+    push: float = 0.5  # distance [m] a new node is pushed away once enough poses see landmarks
+    field_radius: float | None = None  # radius of a landmark's potential field (default: sensor range)
+    connect_radius: float = 4.0  # roadmap edges join nodes at most this far apart [m]
+    max_iterations: int = 20000
+    goal_bias: float = 0.05
+
+
+@dataclass(frozen=True)
+class Planning:
+    poses: int = 40
+    delta: float = 1.0
+    dfactor: float = 1.0
+    horizon: float = 20.0
+    eta: float | None = None
+    seed: int = 0
+    sampler: SamplerConfig = field(default_factory=SamplerConfig)
+
+    @property
+    def delta_trans(self) -> float:
+        """Length of one belief step, delta_trans = Delta * dFactor [m]."""
+        return self.delta * self.dfactor
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: Name
+    source: str  # file name used in messages
+    map: MapSpec
+    robot: Robot
+    sensor: Sensor
+    landmarks: tuple[Landmark, ...]
+    belief: Belief
+    goal: Pose
+    battery: Battery | None
+    planning: Planning
+
+    @property
+    def start(self) -> Pose:
+        return self.belief.mu0
+
+    def with_planning(self, **changes: Any) -> "Scenario":
+        """A copy with some planning values overridden (``None`` values are ignored), validated."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if not changes:
+            return self
+        data = {f: getattr(self.planning, f) for f in ("poses", "delta", "dfactor", "horizon", "eta", "seed")}
+        data.update(changes)
+        r = _Reader(self.source)
+        planning = _read_planning(r, {**data, "sampler": None}, self.planning.sampler)
+        return replace(self, planning=planning)
+
+
+# --------------------------------------------------------------------------- reading
+
+
+class _Reader:
+    """Field-path aware accessors that raise ScenarioError with file, path and value."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, path: str, message: str) -> ScenarioError:
+        return ScenarioError(self.source, path, message)
+
+    def mapping(self, value: Any, path: str, *, allowed: set[str] | None = None) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(path, f"must be a mapping, got {value!r}")
+        if allowed is not None:
+            unknown = sorted(set(map(str, value)) - allowed)
+            if unknown:
+                raise self.fail(
+                    f"{path}.{unknown[0]}" if path else unknown[0],
+                    f"unknown field (allowed: {', '.join(sorted(allowed))})",
+                )
+        return value
+
+    def required(self, d: dict, key: str, path: str) -> Any:
+        if key not in d or d[key] is None:
+            raise self.fail(_join(path, key), "is required")
+        return d[key]
+
+    def number(self, value: Any, path: str, *, gt: float | None = None, ge: float | None = None,
+               le: float | None = None, lt: float | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(path, f"must be a number, got {value!r}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise self.fail(path, f"must be finite, got {value!r}")
+        if gt is not None and not v > gt:
+            raise self.fail(path, f"must be > {_fmt(gt)}, got {_fmt(value)}")
+        if ge is not None and not v >= ge:
+            raise self.fail(path, f"must be >= {_fmt(ge)}, got {_fmt(value)}")
+        if lt is not None and not v < lt:
+            raise self.fail(path, f"must be < {_fmt(lt)}, got {_fmt(value)}")
+        if le is not None and not v <= le:
+            raise self.fail(path, f"must be <= {_fmt(le)}, got {_fmt(value)}")
+        return v
+
+    def integer(self, value: Any, path: str, *, ge: int | None = None) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(path, f"must be an integer, got {value!r}")
+        if ge is not None and value < ge:
+            raise self.fail(path, f"must be >= {ge}, got {value}")
+        return value
+
+    def vector(self, value: Any, path: str, n: int) -> tuple[float, ...]:
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            raise self.fail(path, f"must be a list of {n} numbers, got {value!r}")
+        return tuple(self.number(v, f"{path}[{i}]") for i, v in enumerate(value))
+
+    def name(self, value: Any, path: str) -> Name:
+        try:
+            return Name(value, what="name")
+        except NameError_ as exc:
+            raise self.fail(path, str(exc).removeprefix("name: ")) from None
+
+    def points(self, value: Any, path: str, *, min_len: int = 3) -> tuple[Point, ...]:
+        if not isinstance(value, (list, tuple)) or len(value) < min_len:
+            raise self.fail(path, f"must be a list of at least {min_len} [x, y] points, got {value!r}")
+        return tuple(self.vector(p, f"{path}[{i}]", 2) for i, p in enumerate(value))  # type: ignore[misc]
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float) and v.is_integer():
+        return str(int(v))
+    return str(v)
+
+
+def _read_map(r: _Reader, raw: Any, base_dir: Path) -> MapSpec:
+    m = r.mapping(raw, "map", allowed={"boundary", "obstacles", "ros_map"})
+    if "ros_map" in m and m["ros_map"] is not None:
+        if m.get("boundary") is not None or m.get("obstacles"):
+            raise r.fail("map.ros_map", "cannot be combined with map.boundary or map.obstacles")
+        from .geometry import read_ros_map_yaml  # geometry is the map's own module
+
+        return MapSpec(boundary=None, obstacles=(), ros_map=read_ros_map_yaml(r, m["ros_map"], base_dir))
+    boundary = r.points(r.required(m, "boundary", "map"), "map.boundary")
+    obstacles = []
+    raw_obs = m.get("obstacles") or []
+    if not isinstance(raw_obs, list):
+        raise r.fail("map.obstacles", f"must be a list, got {raw_obs!r}")
+    for i, o in enumerate(raw_obs):
+        p = f"map.obstacles[{i}]"
+        o = r.mapping(o, p, allowed={"name", "polygon"})
+        name = r.name(o.get("name", f"obstacle{i}"), f"{p}.name")
+        obstacles.append(Obstacle(name, r.points(r.required(o, "polygon", p), f"{p}.polygon")))
+    try:
+        check_unique([o.name for o in obstacles], what="obstacle names")
+    except NameError_ as exc:
+        raise r.fail("map.obstacles", str(exc)) from None
+    return MapSpec(boundary=boundary, obstacles=tuple(obstacles))
+
+
+def _read_robot(r: _Reader, raw: Any) -> Robot:
+    d = r.mapping(raw, "robot", allowed={"radius", "speed", "noise"})
+    n = r.mapping(r.required(d, "noise", "robot"), "robot.noise", allowed={"trans", "drift", "turn"})
+    noise = MotionNoise(
+        trans=r.number(r.required(n, "trans", "robot.noise"), "robot.noise.trans", ge=0),
+        drift=r.number(r.required(n, "drift", "robot.noise"), "robot.noise.drift", ge=0),
+        turn=r.number(n.get("turn", 0.0), "robot.noise.turn", ge=0),
+    )
+    if noise.trans == 0 and noise.drift == 0:
+        raise r.fail("robot.noise", "trans and drift cannot both be 0 (the belief would never grow)")
+    return Robot(
+        radius=r.number(r.required(d, "radius", "robot"), "robot.radius", gt=0),
+        speed=r.number(d.get("speed", 0.5), "robot.speed", gt=0),
+        noise=noise,
+    )
+
+
+def _read_sensor(r: _Reader, raw: Any) -> Sensor:
+    d = r.mapping(raw, "sensor", allowed={"range", "fov_deg", "range_std", "bearing_std_deg"})
+    return Sensor(
+        range=r.number(r.required(d, "range", "sensor"), "sensor.range", gt=0),
+        fov_deg=r.number(d.get("fov_deg", 360.0), "sensor.fov_deg", gt=0, le=360),
+        range_std=r.number(r.required(d, "range_std", "sensor"), "sensor.range_std", gt=0),
+        bearing_std_deg=r.number(r.required(d, "bearing_std_deg", "sensor"), "sensor.bearing_std_deg", gt=0),
+    )
+
+
+def _read_landmarks(r: _Reader, raw: Any) -> tuple[Landmark, ...]:
+    if not isinstance(raw, list):
+        raise r.fail("landmarks", f"must be a list, got {raw!r}")
+    out = []
+    for i, lm in enumerate(raw):
+        p = f"landmarks[{i}]"
+        lm = r.mapping(lm, p, allowed={"name", "x", "y"})
+        out.append(Landmark(
+            name=r.name(r.required(lm, "name", p), f"{p}.name"),
+            x=r.number(r.required(lm, "x", p), f"{p}.x"),
+            y=r.number(r.required(lm, "y", p), f"{p}.y"),
+        ))
+    try:
+        check_unique([lm.name for lm in out], what="landmark names")
+    except NameError_ as exc:
+        raise r.fail("landmarks", str(exc)) from None
+    return tuple(out)
+
+
+def _read_belief(r: _Reader, raw: Any) -> Belief:
+    d = r.mapping(raw, "belief", allowed={"mu0", "sigma0"})
+    mu0 = r.vector(r.required(d, "mu0", "belief"), "belief.mu0", 3)
+    raw_s = r.required(d, "sigma0", "belief")
+    if not isinstance(raw_s, list) or len(raw_s) != 3:
+        raise r.fail("belief.sigma0", f"must be a 3x3 matrix (list of 3 rows), got {raw_s!r}")
+    rows = tuple(r.vector(row, f"belief.sigma0[{i}]", 3) for i, row in enumerate(raw_s))
+    S = np.array(rows)
+    if not np.allclose(S, S.T, rtol=0, atol=1e-12):
+        raise r.fail("belief.sigma0", f"must be symmetric, got {raw_s!r}")
+    if np.linalg.eigvalsh(S).min() <= 0:
+        raise r.fail("belief.sigma0", f"must be positive definite, got {raw_s!r}")
+    return Belief(mu0=mu0, sigma0=rows)  # type: ignore[arg-type]
+
+
+def _read_battery(r: _Reader, raw: Any) -> Battery | None:
+    if raw is None:
+        return None
+    d = r.mapping(raw, "battery", allowed={"charge", "k", "c0", "threshold"})
+    charge = r.number(r.required(d, "charge", "battery"), "battery.charge", ge=0, le=100)
+    b = Battery(
+        charge=charge,
+        k=r.number(d.get("k", 0.11), "battery.k", ge=0),
+        c0=r.number(d.get("c0", 101.0), "battery.c0", gt=100),
+        threshold=r.number(d.get("threshold", 20.0), "battery.threshold", ge=0, lt=100),
+    )
+    if b.charge <= b.threshold:
+        raise r.fail("battery.charge", f"must be above battery.threshold ({_fmt(b.threshold)}), got {_fmt(charge)}")
+    return b
+
+
+def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:
+    if raw is None:
+        return base
+    keys = {"step", "landmark_poses", "pull", "push", "field_radius", "connect_radius", "max_iterations", "goal_bias"}
+    d = r.mapping(raw, "planning.sampler", allowed=keys)
+    p = "planning.sampler"
+    fr = d.get("field_radius", base.field_radius)
+    return SamplerConfig(
+        step=r.number(d.get("step", base.step), f"{p}.step", gt=0),
+        landmark_poses=r.integer(d.get("landmark_poses", base.landmark_poses), f"{p}.landmark_poses", ge=0),
+        pull=r.number(d.get("pull", base.pull), f"{p}.pull", ge=0, le=1),
+        push=r.number(d.get("push", base.push), f"{p}.push", ge=0),
+        field_radius=None if fr is None else r.number(fr, f"{p}.field_radius", gt=0),
+        connect_radius=r.number(d.get("connect_radius", base.connect_radius), f"{p}.connect_radius", gt=0),
+        max_iterations=r.integer(d.get("max_iterations", base.max_iterations), f"{p}.max_iterations", ge=1),
+        goal_bias=r.number(d.get("goal_bias", base.goal_bias), f"{p}.goal_bias", ge=0, le=1),
+    )
+
+
+def _read_planning(r: _Reader, raw: Any, base_sampler: SamplerConfig | None = None) -> Planning:
+    d = r.mapping(raw if raw is not None else {}, "planning",
+                  allowed={"poses", "delta", "dfactor", "horizon", "eta", "seed", "sampler"})
+    default = Planning()
+    eta = d.get("eta")
+    return Planning(
+        poses=r.integer(d.get("poses", default.poses), "planning.poses", ge=2),
+        delta=r.number(d.get("delta", default.delta), "planning.delta", gt=0),
+        dfactor=r.number(d.get("dfactor", default.dfactor), "planning.dfactor", gt=0),
+        horizon=r.number(d.get("horizon", default.horizon), "planning.horizon", gt=0),
+        eta=None if eta is None else r.number(eta, "planning.eta", gt=0),
+        seed=r.integer(d.get("seed", default.seed), "planning.seed", ge=0),
+        sampler=_read_sampler(r, d.get("sampler"), base_sampler or SamplerConfig()),
+    )
+
+
+_TOP = {"name", "map", "robot", "sensor", "landmarks", "belief", "goal", "battery", "planning"}
+
+
+def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
+    """Validate a parsed YAML document and build the :class:`Scenario`."""
+    r = _Reader(source)
+    d = r.mapping(data, "", allowed=_TOP)
+    scenario = Scenario(
+        name=r.name(r.required(d, "name", ""), "name"),
+        source=source,
+        map=_read_map(r, r.required(d, "map", ""), base_dir or Path.cwd()),
+        robot=_read_robot(r, r.required(d, "robot", "")),
+        sensor=_read_sensor(r, r.required(d, "sensor", "")),
+        landmarks=_read_landmarks(r, r.required(d, "landmarks", "")),
+        belief=_read_belief(r, r.required(d, "belief", "")),
+        goal=r.vector(r.required(d, "goal", ""), "goal", 3),  # type: ignore[arg-type]
+        battery=_read_battery(r, d.get("battery")),
+        planning=_read_planning(r, d.get("planning")),
+    )
+    from .geometry import check_scenario_geometry
+
+    check_scenario_geometry(r, scenario)
+    return scenario
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file.  A bare name (``corridor``) means a bundled one."""
+    p = resolve_scenario_path(path)
+    source = p.name
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(source, "", f"cannot read file: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ScenarioError(source, "", f"not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    return scenario_from_dict(data, source=source, base_dir=p.parent)
+
+
+def bundled_scenarios() -> dict[str, Path]:
+    """The scenarios shipped inside the package, by name."""
+    from importlib.resources import files
+
+    root = files("tmpgen.scenarios")
+    return {Path(str(f)).stem: Path(str(f)) for f in sorted(root.iterdir(), key=lambda f: f.name)
+            if f.name.endswith(".yaml")}
+
+
+def resolve_scenario_path(path: str | Path) -> Path:
+    p = Path(path)
+    if p.exists() or p.suffix:
+        return p
+    bundled = bundled_scenarios()
+    if str(path) in bundled:
+        return bundled[str(path)]
+    return p

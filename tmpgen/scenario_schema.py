@@ -1,0 +1,81 @@
+"""JSON Schema of scenario files (kept beside ``tmpgen.scenario``; see ``docs/scenario.md``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def _num(desc: str, **kw: Any) -> dict[str, Any]:
+    return {"type": "number", "description": desc, **kw}
+
+
+def _vec(n: int, desc: str) -> dict[str, Any]:
+    return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n, "description": desc}
+
+
+_IDENT = {"type": "string", "pattern": "^[A-Za-z][A-Za-z0-9_-]*$"}
+_POINTS = {"type": "array", "items": _vec(2, "[x, y] in metres"), "minItems": 3}
+
+
+def json_schema() -> dict[str, Any]:
+    obj = lambda props, req=(): {  # noqa: E731
+        "type": "object", "properties": props, "required": list(req), "additionalProperties": False}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "tmpgen scenario",
+        **obj({
+            "name": {**_IDENT, "description": "scenario name (a PDDL identifier)"},
+            "map": {"type": "object", "additionalProperties": False, "properties": {
+                "boundary": {**_POINTS, "description": "outer boundary polygon [m]"},
+                "obstacles": {"type": "array", "items": obj({"name": _IDENT, "polygon": _POINTS}, ["polygon"])},
+                "ros_map": {"type": "string", "description": "map_server .yaml, relative to the scenario"},
+            }},
+            "robot": obj({
+                "radius": _num("robot radius [m]", exclusiveMinimum=0),
+                "speed": _num("real robot speed [m/s], reports only", exclusiveMinimum=0),
+                "noise": obj({
+                    "trans": _num("variance of delta_trans per metre [m^2/m]", minimum=0),
+                    "drift": _num("variance of each rotation per metre [rad^2/m]", minimum=0),
+                    "turn": _num("variance of a rotation per rad^2 turned", minimum=0),
+                }, ["trans", "drift"]),
+            }, ["radius", "noise"]),
+            "sensor": obj({
+                "range": _num("maximum range [m]", exclusiveMinimum=0),
+                "fov_deg": _num("field of view [deg]", exclusiveMinimum=0, maximum=360),
+                "range_std": _num("range noise std [m]", exclusiveMinimum=0),
+                "bearing_std_deg": _num("bearing noise std [deg]", exclusiveMinimum=0),
+            }, ["range", "range_std", "bearing_std_deg"]),
+            "landmarks": {"type": "array", "items": obj(
+                {"name": _IDENT, "x": _num("x [m]"), "y": _num("y [m]")}, ["name", "x", "y"])},
+            "belief": obj({
+                "mu0": _vec(3, "initial mean (x, y, theta) [m, m, rad]"),
+                "sigma0": {"type": "array", "items": _vec(3, "row"), "minItems": 3, "maxItems": 3,
+                           "description": "initial covariance, symmetric positive definite"},
+            }, ["mu0", "sigma0"]),
+            "goal": _vec(3, "goal pose (x, y, theta)"),
+            "battery": obj({
+                "charge": _num("initial charge [%]", minimum=0, maximum=100),
+                "k": _num("discharge constant k in d(charge)/dt = -k (c0 - charge)", minimum=0),
+                "c0": _num("c0 in the discharge law", exclusiveMinimum=100),
+                "threshold": _num("battery_down below this charge [%]", minimum=0, exclusiveMaximum=100),
+            }, ["charge"]),
+            "planning": obj({
+                "poses": {"type": "integer", "minimum": 2, "description": "m, sampled poses"},
+                "delta": _num("PDDL+ discretisation Delta", exclusiveMinimum=0),
+                "dfactor": _num("motion discretisation factor dFactor", exclusiveMinimum=0),
+                "horizon": _num("horizon T", exclusiveMinimum=0),
+                "eta": _num("trace bound at the goal", exclusiveMinimum=0),
+                "seed": {"type": "integer", "minimum": 0},
+                "sampler": obj({
+                    "step": _num("RRT step [m]", exclusiveMinimum=0),
+                    "landmark_poses": {"type": "integer", "minimum": 0},
+                    "pull": _num("pull fraction toward a landmark", minimum=0, maximum=1),
+                    "push": _num("push distance [m]", minimum=0),
+                    "field_radius": _num("potential field radius [m]", exclusiveMinimum=0),
+                    "connect_radius": _num("roadmap connection radius [m]", exclusiveMinimum=0),
+                    "max_iterations": {"type": "integer", "minimum": 1},
+                    "goal_bias": _num("probability of sampling the goal", minimum=0, maximum=1),
+                }),
+            }),
+        }, ["name", "map", "robot", "sensor", "landmarks", "belief", "goal"]),
+    }
