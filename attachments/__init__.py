@@ -1,0 +1,85 @@
+"""tmpgen's semantic-attachment library: EKF belief tables for a roadmap (numpy + stdlib only).
+
+Independent of PDDL, of any planner and of tmpgen's scenario types: it takes plain numbers,
+arrays and callables.  ``tmpgen.belief`` adapts a Scenario / Roadmap / WorldMap to it.
+
+Public API
+----------
+models (``tmpgen.attachments.models``)
+    ``MotionNoise(trans_var, drift, turn)``; ``BeliefModel(landmarks, noise, max_range, fov,
+    range_std, bearing_std, line_of_sight=None, sigma_ref=..., trace_range=(lo, hi))`` with
+    ``.Q``; ``motion(x, u)``, ``jacobian_F(x, u)``, ``jacobian_V(x, u)``,
+    ``control_noise(u, noise) -> M``, ``motion_noise(x, u, noise) -> R = V M V^T``,
+    ``measure(x, lm) -> (range, bearing)``, ``jacobian_H(x, lm)``, ``information(x, lms, Q)``.
+ekf (``tmpgen.attachments.ekf``)
+    ``predict(mu, Sigma, u, noise)``, ``update(mu, Sigma, z, lm, Q)`` (Joseph form, wrapped
+    bearing), ``update_all``, ``update_nominal``, ``kalman_cov_update(Sigma, H, Q)``,
+    ``rank1_update(Sigma, ws)``, ``predict_cov(Sigma, F, R)``, ``check_covariance``.
+edges (``tmpgen.attachments.edges``)
+    ``StepBelief`` (index, length, u, pose_before, pose_after, F, R, visible, H, W, w, P, r,
+    trace_coeffs; ``.apply(Sigma)``), ``EdgeBelief`` (start, end, length, heading, delta_trans,
+    dfactor, steps, A, B, C, D, trace_coeffs; ``n_steps``, ``n_observed``, ``nominal_time``,
+    ``blocks``, ``visible``, ``.apply(Sigma)`` via the linear-fractional map,
+    ``.propagate(Sigma)`` step by step, ``.apply_trace(tr)``),
+    ``edge_belief(model, start, end, delta_trans, dfactor=1.0)``, ``EdgeCache(model).get(...)``,
+    ``edge_controls``, ``step_lengths``, ``propagate_path(Sigma0, edges, steps=False)``,
+    ``trace_path(tr0, edges, steps=False)``, ``apply_lft``, ``apply_trace``, ``fit_trace``,
+    ``predict_table``, ``rank1_factors``, ``sym_vec``, ``sym_mat``, ``SYM_INDEX``.
+simulate (``tmpgen.attachments.simulate``)
+    ``simulate(model, controls, mu0, Sigma0, rng, runs=1) -> SimulationResult`` (true_poses,
+    estimates, covariances, n_measurements; ``errors``, ``nees()``), ``path_controls(steps)``.
+sensing (``tmpgen.attachments.sensing``)
+    ``wrap_angle``, ``visible``, ``visible_landmarks``.
+errors
+    ``AttachmentError(ValueError)``.
+
+Conventions: poses (x, y, theta), controls (rot1, trans, rot2), covariance entries in the
+order ``SYM_INDEX`` = (s11, s12, s13, s22, s23, s33).  See ``docs/attachments.md``.
+"""
+
+from __future__ import annotations
+
+from .edges import (
+    SYM_INDEX,
+    EdgeBelief,
+    EdgeCache,
+    StepBelief,
+    apply_lft,
+    apply_trace,
+    edge_belief,
+    edge_controls,
+    fit_trace,
+    predict_table,
+    propagate_path,
+    rank1_factors,
+    step_lengths,
+    sym_mat,
+    sym_vec,
+    trace_path,
+)
+from .ekf import check_covariance, kalman_cov_update, predict, predict_cov, rank1_update, update, update_all, update_nominal
+from .errors import AttachmentError
+from .models import (
+    BeliefModel,
+    MotionNoise,
+    control_noise,
+    information,
+    jacobian_F,
+    jacobian_H,
+    jacobian_V,
+    measure,
+    motion,
+    motion_noise,
+)
+from .sensing import visible, visible_landmarks, wrap_angle
+from .simulate import SimulationResult, path_controls, simulate
+
+__all__ = [
+    "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
+    "SimulationResult", "StepBelief", "apply_lft", "apply_trace", "check_covariance", "control_noise",
+    "edge_belief", "edge_controls", "fit_trace", "information", "jacobian_F", "jacobian_H",
+    "jacobian_V", "kalman_cov_update", "measure", "motion", "motion_noise", "path_controls",
+    "predict", "predict_cov", "predict_table", "propagate_path", "rank1_factors", "rank1_update",
+    "simulate", "step_lengths", "sym_mat", "sym_vec", "trace_path", "update", "update_all",
+    "update_nominal", "visible", "visible_landmarks", "wrap_angle",
+]

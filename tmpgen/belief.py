@@ -1,0 +1,142 @@
+"""Stage 3 adapter: tmpgen's Scenario / Roadmap / WorldMap -> the attachment library.
+
+The library (:mod:`tmpgen.attachments`) takes plain numbers; this module reads them off the
+scenario (noise, sensor, landmarks, initial belief), the map (line of sight) and the roadmap
+(node poses), and returns the library's objects:
+
+* :func:`belief_model` -> :class:`~tmpgen.attachments.models.BeliefModel`;
+* :func:`edge_beliefs` -> ``{(source, target): EdgeBelief}`` for every roadmap edge, keyed by node
+  indices, in sorted key order;
+* :func:`path_belief` -> :class:`PathBelief`, the exact and trace-mode beliefs along a node path.
+
+The trace-mode fit uses the initial covariance's shape as the reference and traces from
+``TRACE_FIT_RANGE[0] * tr(Sigma0)`` to ``TRACE_FIT_RANGE[1] * tr(Sigma0)`` (see
+``docs/attachments.md`` for the choice and the measured error).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .attachments.edges import EdgeBelief, EdgeCache, propagate_path, trace_path
+from .attachments.errors import AttachmentError
+from .attachments.models import BeliefModel, MotionNoise
+from .errors import ScenarioError
+from .geometry import WorldMap
+from .roadmap import Roadmap
+from .scenario import Scenario
+
+#: Trace interval of the trace-mode fit, as multiples of tr(Sigma0).
+TRACE_FIT_RANGE: tuple[float, float] = (0.5, 20.0)
+
+
+def _reference(Sigma0: np.ndarray) -> tuple[tuple[float, float, float], ...]:
+    """Sigma0 made positive definite (a zero or singular Sigma0 gets a small ridge)."""
+    S = 0.5 * (Sigma0 + Sigma0.T)
+    scale = max(float(np.trace(S)), 1e-6)
+    lam = np.linalg.eigvalsh(S)
+    if lam.min() <= 1e-9 * scale:
+        S = S + np.diag([1e-3, 1e-3, 1e-4]) * scale
+    return tuple(tuple(float(v) for v in row) for row in S)  # type: ignore[return-value]
+
+
+def belief_model(scenario: Scenario, world: WorldMap) -> BeliefModel:
+    """The library's model of this scenario, line of sight from ``world``."""
+    n = scenario.robot.noise
+    s = scenario.sensor
+    ref = _reference(scenario.belief.Sigma0)
+    tr = float(np.trace(np.asarray(ref)))
+    try:
+        return BeliefModel(
+            landmarks=tuple((float(lm.x), float(lm.y)) for lm in scenario.landmarks),
+            noise=MotionNoise(trans_var=n.trans, drift=n.drift, turn=n.turn),
+            max_range=float(s.range), fov=float(s.fov), range_std=float(s.range_std),
+            bearing_std=float(np.sqrt(s.Q[1, 1])), line_of_sight=world.line_of_sight,
+            sigma_ref=ref, trace_range=(TRACE_FIT_RANGE[0] * tr, TRACE_FIT_RANGE[1] * tr),
+        )
+    except AttachmentError as exc:
+        raise ScenarioError(scenario.source, "", str(exc)) from None
+
+
+def _delta(scenario: Scenario, delta_trans: float | None) -> float:
+    d = scenario.planning.delta_trans if delta_trans is None else float(delta_trans)
+    if not d > 0:
+        raise ScenarioError(scenario.source, "planning.delta", f"delta_trans must be > 0, got {d}")
+    return d
+
+
+def edge_beliefs(scenario: Scenario, roadmap: Roadmap, world: WorldMap, delta_trans: float | None = None,
+                 *, cache: EdgeCache | None = None) -> dict[tuple[int, int], EdgeBelief]:
+    """Belief tables of every roadmap edge, keyed (source, target) node indices, sorted.
+
+    ``delta_trans`` defaults to the scenario's Delta * dFactor; pass ``cache`` (an
+    :class:`EdgeCache` of :func:`belief_model`) to reuse tables across calls.
+    """
+    d = _delta(scenario, delta_trans)
+    cache = cache if cache is not None else EdgeCache(belief_model(scenario, world))
+    dfactor = scenario.planning.dfactor
+    out: dict[tuple[int, int], EdgeBelief] = {}
+    for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
+        out[(e.source, e.target)] = cache.get(roadmap.nodes[e.source].pose, roadmap.nodes[e.target].pose, d, dfactor)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class PathBelief:
+    """Beliefs along a node path: exact covariances at every node and after every step, the
+    trace-mode approximation at every node (per-edge coefficients) and after every step
+    (per-step coefficients)."""
+
+    nodes: tuple[int, ...]
+    edges: tuple[EdgeBelief, ...]
+    covariances: tuple[np.ndarray, ...]  # at every node of the path
+    step_covariances: tuple[np.ndarray, ...]  # Sigma0, then after every step
+    approx_traces: tuple[float, ...]  # at every node, per-edge (a, b, c)
+    approx_step_traces: tuple[float, ...]  # tr0, then after every step, per-step (a, b, c)
+
+    @property
+    def traces(self) -> tuple[float, ...]:
+        return tuple(float(np.trace(S)) for S in self.covariances)
+
+    @property
+    def goal_trace(self) -> float:
+        return float(np.trace(self.covariances[-1]))
+
+    @property
+    def length(self) -> float:
+        return sum(e.length for e in self.edges)
+
+
+def path_belief(scenario: Scenario, roadmap: Roadmap, world: WorldMap, path: Sequence[int | str],
+                delta_trans: float | None = None, *, Sigma0: np.ndarray | None = None,
+                cache: EdgeCache | None = None) -> PathBelief:
+    """Beliefs along ``path`` (node indices or names) from ``Sigma0`` (default: the scenario's)."""
+    d = _delta(scenario, delta_trans)
+    idx: list[int] = []
+    for p in path:
+        if isinstance(p, str):
+            if p not in roadmap.index:
+                raise ScenarioError(scenario.source, "path", f"unknown roadmap node {p!r}")
+            idx.append(roadmap.index[p])
+        else:
+            idx.append(int(p))
+    if not idx:
+        raise ScenarioError(scenario.source, "path", "must name at least one node, got []")
+    cache = cache if cache is not None else EdgeCache(belief_model(scenario, world))
+    ebs = []
+    for a, b in zip(idx, idx[1:]):
+        try:
+            roadmap.edge(a, b)
+        except (KeyError, IndexError):
+            raise ScenarioError(scenario.source, "path", f"no roadmap edge {a} -> {b}") from None
+        ebs.append(cache.get(roadmap.nodes[a].pose, roadmap.nodes[b].pose, d, scenario.planning.dfactor))
+    S0 = scenario.belief.Sigma0 if Sigma0 is None else np.asarray(Sigma0, dtype=float)
+    tr0 = float(np.trace(S0))
+    return PathBelief(
+        nodes=tuple(idx), edges=tuple(ebs),
+        covariances=tuple(propagate_path(S0, ebs)), step_covariances=tuple(propagate_path(S0, ebs, steps=True)),
+        approx_traces=tuple(trace_path(tr0, ebs)), approx_step_traces=tuple(trace_path(tr0, ebs, steps=True)),
+    )
