@@ -198,11 +198,39 @@ def ros_map_geometry(m: "RosMap") -> tuple[Polygon, Any]:
 # --------------------------------------------------------------------------- scenario checks
 
 
+def check_map_polygons(r: "_Reader", spec: "MapSpec") -> None:
+    """Boundary and obstacles must be valid simple polygons, obstacles inside the boundary."""
+    if spec.ros_map is not None or spec.boundary is None:
+        return
+    outer = _checked_polygon(r, spec.boundary, "map.boundary", "the boundary")
+    for i, o in enumerate(spec.obstacles):
+        path = f"map.obstacles[{i}].polygon"
+        poly = _checked_polygon(r, o.polygon, path, f"obstacle {o.name}")
+        if not outer.covers(poly):
+            where = "outside" if not outer.intersects(poly) else "partly outside"
+            raise r.fail(path, f"obstacle {o.name} is {where} map.boundary, got {_pts(o.polygon)}")
+
+
+def _checked_polygon(r: "_Reader", points: tuple, path: str, what: str) -> Polygon:
+    poly = Polygon(points)
+    if not poly.is_valid:
+        reason = shapely.is_valid_reason(poly)
+        raise r.fail(path, f"{what} is not a valid simple polygon ({reason}), got {_pts(points)}")
+    if poly.area <= 0:
+        raise r.fail(path, f"{what} has zero area, got {_pts(points)}")
+    return poly
+
+
+def _pts(points: tuple) -> str:
+    return "[" + ", ".join(f"[{x:g}, {y:g}]" for x, y in points) + "]"
+
+
 def check_scenario_geometry(r: "_Reader", s: "Scenario") -> None:
     """Start, goal and landmarks must make sense on the map (named errors otherwise)."""
+    check_map_polygons(r, s.map)
     world = build_world(s.map, s.robot.radius)
     if world.free.is_empty or world.free.area <= 0:
-        raise r.fail("map", "has no free space (is the boundary a valid polygon?)")
+        raise r.fail("map", "has no free space (do the obstacles cover the whole boundary?)")
     if world.safe.is_empty:
         raise r.fail("robot.radius", f"the robot does not fit anywhere in the map, got {s.robot.radius}")
     x, y, _ = s.belief.mu0
@@ -213,6 +241,10 @@ def check_scenario_geometry(r: "_Reader", s: "Scenario") -> None:
         raise r.fail("goal", f"goal ({gx}, {gy}) is not collision-free for a robot of radius {s.robot.radius}")
     if math.hypot(gx - x, gy - y) < 1e-9:
         raise r.fail("goal", f"goal ({gx}, {gy}) is the start pose")
+    minx, miny, maxx, maxy = world.bounds
     for i, lm in enumerate(s.landmarks):
         if not world.free.covers(Point(lm.x, lm.y)):
-            raise r.fail(f"landmarks[{i}]", f"landmark {lm.name} at ({lm.x}, {lm.y}) is not in the map's free space")
+            outside = not (minx <= lm.x <= maxx and miny <= lm.y <= maxy) or \
+                world.free.convex_hull.disjoint(Point(lm.x, lm.y))
+            where = "outside the map" if outside else "not in the map's free space (inside an obstacle?)"
+            raise r.fail(f"landmarks[{i}]", f"landmark {lm.name} at ({lm.x:g}, {lm.y:g}) is {where}")

@@ -11,7 +11,9 @@ planning time in the paper's time units (the robot covers ``dfactor`` metres per
 
 from __future__ import annotations
 
+import difflib
 import math
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -144,7 +146,7 @@ class SamplerConfig:
     """Knobs of the potential-field RRT (see ``tmpgen.sampling``)."""
 
     step: float = 1.5  # RRT extension step [m]
-    landmark_poses: int = 12  # landmark-seeing poses wanted before the field turns to pushing
+    landmark_poses: int = 20  # landmark-seeing poses wanted before the field turns to pushing
     pull: float = 0.6  # fraction of the way a sample near a landmark is pulled toward it
     push: float = 0.5  # distance [m] a new node is pushed away once enough poses see landmarks
     field_radius: float | None = None  # radius of a landmark's potential field (default: sensor range)
@@ -202,23 +204,46 @@ class Scenario:
 
 
 class _Reader:
-    """Field-path aware accessors that raise ScenarioError with file, path and value."""
+    """Field-path aware accessors that raise ScenarioError with file, path and value.
 
-    def __init__(self, source: str):
+    ``provenance`` maps field paths (``sensor``, ``sensor.range``, ``landmarks``...) to the file
+    that set them (see ``extends``); an error names the file of the longest matching path, so a
+    bad value inherited from a base scenario is reported against the base file.
+    """
+
+    def __init__(self, source: str, provenance: dict[str, Path] | None = None):
         self.source = source
+        self.provenance = provenance or {}
+
+    def origin(self, path: str) -> Path | None:
+        """The file that set field ``path`` (or the closest enclosing field), if known."""
+        best: str | None = None
+        for key in self.provenance:
+            if path == key or path.startswith((f"{key}.", f"{key}[", f"{key}(")):
+                if best is None or len(key) > len(best):
+                    best = key
+        return None if best is None else self.provenance[best]
 
     def fail(self, path: str, message: str) -> ScenarioError:
-        return ScenarioError(self.source, path, message)
+        origin = self.origin(path) if path else None
+        return ScenarioError(origin.name if origin is not None else self.source, path, message)
 
     def mapping(self, value: Any, path: str, *, allowed: set[str] | None = None) -> dict:
         if not isinstance(value, dict):
+            if not path:
+                raise self.fail(path, f"the top level must be a mapping of fields, got {value!r}")
             raise self.fail(path, f"must be a mapping, got {value!r}")
+        bad_keys = sorted((k for k in value if not isinstance(k, str)), key=repr)
+        if bad_keys:
+            raise self.fail(path, f"field names must be strings, got {bad_keys[0]!r}")
         if allowed is not None:
-            unknown = sorted(set(map(str, value)) - allowed)
+            unknown = sorted(set(value) - allowed)
             if unknown:
+                hint = difflib.get_close_matches(unknown[0], sorted(allowed), n=1)
+                did = f"did you mean {hint[0]!r}? " if hint else ""
                 raise self.fail(
                     f"{path}.{unknown[0]}" if path else unknown[0],
-                    f"unknown field (allowed: {', '.join(sorted(allowed))})",
+                    f"unknown field ({did}allowed: {', '.join(sorted(allowed))})",
                 )
         return value
 
@@ -342,6 +367,10 @@ def _read_landmarks(r: _Reader, raw: Any) -> tuple[Landmark, ...]:
             x=r.number(r.required(lm, "x", p), f"{p}.x"),
             y=r.number(r.required(lm, "y", p), f"{p}.y"),
         ))
+    for i, lm in enumerate(out):
+        if _NODE_NAME.match(lm.name):
+            raise r.fail(f"landmarks[{i}].name",
+                         f"{lm.name!r} is reserved for roadmap poses (s, g, wp1, wp2, ...)")
     try:
         check_unique([lm.name for lm in out], what="landmark names")
     except NameError_ as exc:
@@ -417,15 +446,25 @@ def _read_planning(r: _Reader, raw: Any, base_sampler: SamplerConfig | None = No
 
 _TOP = {"name", "map", "robot", "sensor", "landmarks", "belief", "goal", "battery", "planning"}
 
+#: Node names the sampler gives roadmap poses; a landmark may not use one (they share PDDL objects).
+_NODE_NAME = re.compile(r"^(s|g|wp[0-9]+)$", re.IGNORECASE)
 
-def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
-    """Validate a parsed YAML document and build the :class:`Scenario`."""
-    r = _Reader(source)
+
+def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path | None = None,
+                       provenance: dict[str, Path] | None = None) -> Scenario:
+    """Validate a parsed YAML document and build the :class:`Scenario`.
+
+    ``provenance`` (field path -> file, as built by :func:`load_scenario` for ``extends``) decides
+    which file an error names and which directory a ``map.ros_map`` path is relative to.
+    """
+    r = _Reader(source, provenance)
     d = r.mapping(data, "", allowed=_TOP)
+    map_origin = r.origin("map.ros_map")
+    map_dir = map_origin.parent if map_origin is not None else (base_dir or Path.cwd())
     scenario = Scenario(
         name=r.name(r.required(d, "name", ""), "name"),
         source=source,
-        map=_read_map(r, r.required(d, "map", ""), base_dir or Path.cwd()),
+        map=_read_map(r, r.required(d, "map", ""), map_dir),
         robot=_read_robot(r, r.required(d, "robot", "")),
         sensor=_read_sensor(r, r.required(d, "sensor", "")),
         landmarks=_read_landmarks(r, r.required(d, "landmarks", "")),
@@ -441,20 +480,106 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario YAML file.  A bare name (``corridor``) means a bundled one."""
+    """Read and validate a scenario YAML file.  A bare name (``corridor``) means a bundled one.
+
+    A file may start from another one with ``extends: other.yaml`` (relative to the file): the
+    two documents are deep-merged, mappings key by key, every other value (lists included)
+    replaced by the extending file's.  Chains are allowed, cycles are refused.
+    """
     p = resolve_scenario_path(path)
+    data, provenance = _load_tree(p, ())
+    return scenario_from_dict(data, source=p.name, base_dir=p.parent, provenance=provenance)
+
+
+def _load_tree(p: Path, chain: tuple[Path, ...]) -> tuple[dict, dict[str, Path]]:
+    """The merged document of ``p`` and its ``extends`` ancestors, with each field's file."""
+    data = _read_yaml(p)
+    r = _Reader(p.name)
+    d = r.mapping(data, "")
+    if "extends" not in d:
+        return d, _provenance(d, p, "")
+    parent_name = d["extends"]
+    if not isinstance(parent_name, str) or not parent_name:
+        raise r.fail("extends", f"must be the path of a scenario file, got {parent_name!r}")
+    parent = (p.parent / parent_name).resolve()
+    here = p.resolve()
+    if parent in (*chain, here):
+        cycle = " -> ".join(q.name for q in (*chain, here, parent))
+        raise r.fail("extends", f"cycle of extends: {cycle}")
+    if not parent.is_file():
+        raise r.fail("extends", f"file not found: {parent_name!r}")
+    base, base_prov = _load_tree(parent, (*chain, here))
+    child = {k: v for k, v in d.items() if k != "extends"}
+    return _merge(base, base_prov, child, p, "")
+
+
+def _read_yaml(p: Path) -> Any:
     source = p.name
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ScenarioError(source, "", f"cannot read file: {exc.strerror}") from None
+        raise ScenarioError(source, "", f"cannot read file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(source, "", "is not UTF-8 text") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 -- a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         raise ScenarioError(source, "", f"not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
-    return scenario_from_dict(data, source=source, base_dir=p.parent)
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses duplicate keys (PyYAML silently keeps the last one)."""
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    loader.flatten_mapping(node)
+    out: dict = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in out
+        except TypeError:  # unhashable key: let the field checks report it
+            raise yaml.constructor.ConstructorError(
+                None, None, f"unhashable field name {key!r}", key_node.start_mark) from None
+        if duplicate:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate field {key!r}", key_node.start_mark)
+        out[key] = loader.construct_object(value_node, deep=deep)
+    return out
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _provenance(value: Any, origin: Path, path: str) -> dict[str, Path]:
+    """Every field path of ``value`` (mappings recursively, lists as leaves) -> ``origin``."""
+    out: dict[str, Path] = {}
+    if isinstance(value, dict):
+        for k, v in value.items():
+            sub = _join(path, str(k))
+            out[sub] = origin
+            out.update(_provenance(v, origin, sub))
+    return out
+
+
+def _merge(base: dict, base_prov: dict[str, Path], child: dict, origin: Path,
+           path: str) -> tuple[dict, dict[str, Path]]:
+    """Deep-merge ``child`` over ``base`` (mappings merged, everything else replaced)."""
+    merged = dict(base)
+    prov = dict(base_prov)
+    for k, v in child.items():
+        sub = _join(path, str(k))
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            merged[k], prov = _merge(base[k], prov, v, origin, sub)
+        else:
+            merged[k] = v
+            prov = {q: f for q, f in prov.items()
+                    if not q.startswith((f"{sub}.", f"{sub}[", f"{sub}("))}
+            prov.update(_provenance(v, origin, sub))
+        prov[sub] = origin
+    return merged, prov
 
 
 def bundled_scenarios() -> dict[str, Path]:

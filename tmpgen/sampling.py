@@ -1,0 +1,322 @@
+"""Stage 2: the potential-field RRT roadmap (the paper's Sec. III-A, Fig. 2).
+
+:func:`sample_roadmap` grows a rapidly-exploring random tree of collision-free poses from the
+start s, seeded by ``numpy.random.default_rng(scenario.planning.seed)``:
+
+1. draw a target q: the goal g with probability ``goal_bias`` (until g joined the tree), else a
+   uniform point in the bounding box of the free region that holds s;
+2. extend the nearest tree node n toward q by at most ``step`` metres: ``q_new = n + min(1,
+   step/|q-n|) (q - n)``;
+3. **pull** -- while fewer than ``sampler.landmark_poses`` nodes see a landmark, a new node inside
+   a landmark's potential field (distance <= ``field_radius``, default the sensor range) is moved
+   a fraction ``pull`` of the way toward the nearest such landmark l: ``q_new <- q_new + pull
+   (l - q_new)``;
+4. **push** -- once enough nodes see landmarks, a new node inside a landmark's field is pushed
+   ``push`` metres straight away from l instead, so the rest of the budget explores rather than
+   piling up around landmarks (a moved node is kept only if it and its edge stay collision-free,
+   else the unmoved q_new is used);
+5. keep q_new when ``world.pose_free(q_new)`` and ``world.segment_free(n, q_new)`` (the robot's
+   disc of radius r stays in free space along the whole edge, by construction of
+   ``world.safe``) and it is at least ``0.1 step`` from every other node;
+6. as soon as a node is within ``connect_radius`` of g with a free segment, g joins the tree.
+
+Growth stops at ``planning.poses`` nodes (s and g included).  A node's heading is the heading of
+the tree edge it was grown along (s keeps mu0's theta, g the goal's theta); ``Node.sees`` lists
+the landmarks measurable from its pose (sensor range, field of view, line of sight).  Roadmap
+edges: every pair of nodes at most ``connect_radius`` apart whose segment is collision-free, plus
+the tree edges, in both directions, sorted by (source, target).
+
+Nodes are ordered ``s, g, wp1 .. wpN`` (waypoints in creation order).  Same scenario and seed give
+the same roadmap, bit for bit.  Neighbour queries use a shapely STRtree and edges are checked with
+one vectorised ``shapely.covers`` call, so m = 1000 takes well under a second or two.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from .attachments.sensing import visible_landmarks
+from .errors import SamplingError
+from .geometry import WorldMap, build_world
+from .names import Name
+from .roadmap import Edge, Node, Roadmap
+from .scenario import Scenario
+
+#: New nodes closer than this fraction of ``step`` to an existing node are refused.
+MIN_SEPARATION = 0.1
+
+
+@dataclass(frozen=True)
+class _Tree:
+    """The grown tree: positions, headings, parent indices (-1 for s) in creation order."""
+
+    xy: np.ndarray  # (n, 2)
+    theta: tuple[float, ...]
+    parent: tuple[int, ...]
+    goal: int  # index of g in creation order
+
+
+def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap:
+    """Sample ``scenario.planning.poses`` poses with the potential-field RRT and join them.
+
+    Raises :class:`~tmpgen.errors.SamplingError` when start and goal cannot be connected (different
+    free regions, or the tree did not reach g within the pose budget / ``max_iterations``).
+    """
+    if world is None:
+        world = build_world(scenario.map, scenario.robot.radius)
+    _check_same_region(scenario, world)
+    tree = _grow_tree(scenario, world)
+    order = [0, tree.goal] + [i for i in range(1, len(tree.parent)) if i != tree.goal]
+    rank = {old: new for new, old in enumerate(order)}
+    xy = tree.xy[order]
+    landmarks = [(lm.x, lm.y) for lm in scenario.landmarks]
+    nodes = []
+    for new, old in enumerate(order):
+        name = "s" if new == 0 else "g" if new == 1 else f"wp{new - 1}"
+        pose = (float(xy[new, 0]), float(xy[new, 1]), float(tree.theta[old]))
+        seen = visible_landmarks(pose, landmarks, scenario.sensor.range, scenario.sensor.fov,
+                                 world.line_of_sight)
+        sees = tuple(sorted(scenario.landmarks[i].name for i in seen))
+        nodes.append(Node(Name(name), pose[0], pose[1], pose[2], sees))
+    tree_pairs = {tuple(sorted((rank[i], rank[p]))) for i, p in enumerate(tree.parent) if p >= 0}
+    edges = roadmap_edges(world, xy, scenario.planning.sampler.connect_radius, tree_pairs)
+    _check_connected(len(nodes), edges, scenario)
+    return Roadmap(scenario=scenario.name, seed=scenario.planning.seed, nodes=tuple(nodes),
+                   edges=edges, start=0, goal=1)
+
+
+def roadmap_edges(world: WorldMap, xy: np.ndarray, connect_radius: float,
+                  extra_pairs: set[tuple[int, int]] = frozenset()) -> tuple[Edge, ...]:  # type: ignore[assignment]
+    """Directed edges (both directions, sorted) of all free pairs within ``connect_radius``.
+
+    Candidate pairs come from an STRtree ``dwithin`` query; all their segments are checked against
+    ``world.safe`` in one vectorised ``shapely.covers`` call.  ``extra_pairs`` (i < j, e.g. the
+    tree edges) are always kept -- the caller vouches that they are collision-free.
+    """
+    pts = shapely.points(xy)
+    strtree = shapely.STRtree(pts)
+    a, b = strtree.query(pts, predicate="dwithin", distance=connect_radius)
+    keep = a < b
+    a, b = a[keep], b[keep]
+    if len(a):
+        segs = shapely.linestrings(np.stack([xy[a], xy[b]], axis=1))
+        free = shapely.covers(world.safe, segs)
+        a, b = a[free], b[free]
+    pairs = {(int(i), int(j)) for i, j in zip(a, b)} | set(extra_pairs)
+    edges = []
+    for i, j in pairs:
+        dx, dy = float(xy[j, 0] - xy[i, 0]), float(xy[j, 1] - xy[i, 1])
+        length = math.hypot(dx, dy)
+        edges.append(Edge(i, j, length, math.atan2(dy, dx)))
+        edges.append(Edge(j, i, length, math.atan2(-dy, -dx)))
+    edges.sort(key=lambda e: (e.source, e.target))
+    return tuple(edges)
+
+
+def landmark_share(roadmap: Roadmap) -> float:
+    """Fraction of the roadmap's poses that see at least one landmark."""
+    return sum(1 for nd in roadmap.nodes if nd.sees) / len(roadmap.nodes)
+
+
+# --------------------------------------------------------------------------- internals
+
+
+def _region_of(world: WorldMap, x: float, y: float):
+    """The connected component of ``world.safe`` that covers (x, y), or None."""
+    p = shapely.Point(x, y)
+    for part in shapely.get_parts(world.safe):
+        if part.covers(p):
+            return part
+    return None
+
+
+def _check_same_region(scenario: Scenario, world: WorldMap) -> None:
+    sx, sy, _ = scenario.start
+    gx, gy, _ = scenario.goal
+    start = _region_of(world, sx, sy)
+    if start is None or not start.covers(shapely.Point(gx, gy)):
+        raise SamplingError(
+            f"{scenario.source}: start and goal are not connected: the goal ({gx:g}, {gy:g}) is not "
+            f"in the free region of the start ({sx:g}, {sy:g}) for a robot of radius "
+            f"{scenario.robot.radius:g} m (closed walls or a door narrower than "
+            f"{2 * scenario.robot.radius:g} m?)")
+
+
+def _grow_tree(scenario: Scenario, world: WorldMap) -> _Tree:
+    """The potential-field RRT of the module docstring, with up to ``ATTEMPTS`` restarts.
+
+    Attempt 0 draws from ``default_rng(seed)``; when its tree does not reach g within the pose
+    budget, attempt k draws from ``default_rng([seed, k])`` -- still a pure function of the seed.
+    """
+    cfg = scenario.planning.sampler
+    m = scenario.planning.poses
+    seed = scenario.planning.seed
+    iterations = 0
+    for attempt in range(ATTEMPTS):
+        rng = np.random.default_rng(seed if attempt == 0 else [seed, attempt])
+        growth = _Growth(scenario, world)
+        growth.run(rng, cfg.max_iterations - iterations)
+        iterations += growth.iterations
+        if growth.goal >= 0 and growth.n == m:
+            return growth.tree()
+        if growth.goal >= 0 or iterations >= cfg.max_iterations:
+            break  # out of iterations: more attempts cannot help
+    if growth.goal < 0:
+        raise SamplingError(
+            f"{scenario.source}: start and goal are not connected in the roadmap: the tree from s "
+            f"did not reach g with planning.poses = {m} ({attempt + 1} attempts, {iterations} "
+            "iterations; try more poses, a larger sampler.step or connect_radius, or another seed)")
+    raise SamplingError(
+        f"{scenario.source}: could place only {growth.n} of planning.poses = {m} poses in "
+        f"{cfg.max_iterations} iterations (raise planning.sampler.max_iterations or lower poses)")
+
+
+#: Restarts of the tree growth before giving up on reaching g (see :func:`_grow_tree`).
+ATTEMPTS = 8
+
+
+class _Growth:
+    """One growth of the tree (mutable, local to :func:`_grow_tree`)."""
+
+    def __init__(self, scenario: Scenario, world: WorldMap):
+        self.scenario, self.world = scenario, world
+        self.cfg = cfg = scenario.planning.sampler
+        self.m = scenario.planning.poses
+        sx, sy, sth = scenario.start
+        self.goal_xy = np.array(scenario.goal[:2], dtype=float)
+        self.lms = np.array([(lm.x, lm.y) for lm in scenario.landmarks], dtype=float).reshape(-1, 2)
+        self.landmarks = [tuple(p) for p in self.lms]
+        self.field = cfg.field_radius if cfg.field_radius is not None else scenario.sensor.range
+        self.bounds = _region_of(world, sx, sy).bounds
+        self.min_sep = MIN_SEPARATION * cfg.step
+        self.xy = np.empty((self.m, 2), dtype=float)
+        self.xy[0] = (sx, sy)
+        self.theta = [float(sth)]
+        self.parent = [-1]
+        self.n = 1
+        self.goal = -1
+        self.iterations = 0
+        self.seeing = int(bool(_sees(world, scenario, self.landmarks, (sx, sy, sth))))
+
+    def tree(self) -> _Tree:
+        return _Tree(xy=self.xy.copy(), theta=tuple(self.theta), parent=tuple(self.parent), goal=self.goal)
+
+    def full(self) -> bool:
+        # without g the last slot is kept for it
+        return self.n == self.m or (self.goal < 0 and self.n == self.m - 1)
+
+    def run(self, rng: np.random.Generator, max_iterations: int) -> None:
+        minx, miny, maxx, maxy = self.bounds
+        while self.iterations < max_iterations and not self.full():
+            self.iterations += 1
+            if self.goal < 0 and rng.random() < self.cfg.goal_bias:
+                self.connect_goal()
+                continue
+            q = np.array([rng.uniform(minx, maxx), rng.uniform(miny, maxy)])
+            self.extend(q, self.nearest(q), field_moves=True)
+
+    def nearest(self, q: np.ndarray) -> int:
+        d = self.xy[:self.n] - q
+        return int(np.argmin(np.einsum("ij,ij->i", d, d)))
+
+    def connect_goal(self) -> None:
+        """Goal-biased step, RRT-Connect style: keep extending toward g until blocked or joined."""
+        near = self.nearest(self.goal_xy)
+        while self.goal < 0 and not self.full():
+            new = self.extend(self.goal_xy, near, field_moves=False)
+            if new < 0:
+                return
+            near = new
+
+    def extend(self, q: np.ndarray, near: int, *, field_moves: bool) -> int:
+        """Steps 2-6 of the module docstring; the new node's index, or -1 when refused."""
+        cfg, world, xy = self.cfg, self.world, self.xy
+        dist = math.hypot(*(q - xy[near]))
+        if dist < 1e-12:
+            return -1
+        q_new = xy[near] + (q - xy[near]) * min(1.0, cfg.step / dist)
+        if field_moves and len(self.lms):
+            if self.seeing < cfg.landmark_poses:
+                q_new = _moved(world, self.lms, self.field, xy[near], q_new, pull=cfg.pull)
+            elif cfg.push > 0:
+                q_new = _moved(world, self.lms, self.field * (1.0 - cfg.pull), xy[near], q_new,
+                               push=cfg.push)
+        origin = tuple(xy[near])
+        if not (world.pose_free(*q_new) and world.segment_free(origin, tuple(q_new))):
+            return -1
+        if self.goal < 0 and math.hypot(*(q_new - self.goal_xy)) < self.min_sep:
+            if world.segment_free(origin, tuple(self.goal_xy)):  # reached g itself
+                self.goal = self.add(self.goal_xy, near, float(self.scenario.goal[2]))
+                return self.goal
+            return -1
+        others = xy[:self.n] if self.goal >= 0 else np.vstack([xy[:self.n], self.goal_xy])
+        if np.min(np.hypot(others[:, 0] - q_new[0], others[:, 1] - q_new[1])) < self.min_sep:
+            return -1
+        th = math.atan2(q_new[1] - xy[near, 1], q_new[0] - xy[near, 0])
+        new = self.add(q_new, near, th)
+        self.seeing += int(bool(_sees(world, self.scenario, self.landmarks, (q_new[0], q_new[1], th))))
+        if self.goal < 0 and not self.n == self.m \
+                and math.hypot(*(q_new - self.goal_xy)) <= cfg.connect_radius \
+                and world.segment_free(tuple(q_new), tuple(self.goal_xy)):
+            self.goal = self.add(self.goal_xy, new, float(self.scenario.goal[2]))
+        return new
+
+    def add(self, q: np.ndarray, parent: int, theta: float) -> int:
+        self.xy[self.n] = q
+        self.theta.append(theta)
+        self.parent.append(parent)
+        self.n += 1
+        return self.n - 1
+
+
+def _sees(world: WorldMap, scenario: Scenario, landmarks: list, pose: tuple) -> tuple[int, ...]:
+    return visible_landmarks(pose, landmarks, scenario.sensor.range, scenario.sensor.fov,
+                             world.line_of_sight)
+
+
+def _nearest_landmark(lms: np.ndarray, q: np.ndarray, field: float) -> int:
+    """Index of the nearest landmark whose field (radius ``field``) holds q, or -1."""
+    d = np.hypot(lms[:, 0] - q[0], lms[:, 1] - q[1])
+    k = int(np.argmin(d))
+    return k if d[k] <= field else -1
+
+
+def _moved(world: WorldMap, lms: np.ndarray, field: float, origin: np.ndarray, q_new: np.ndarray,
+           *, pull: float = 0.0, push: float = 0.0) -> np.ndarray:
+    """q_new under the potential field of the nearest landmark l whose field holds it.
+
+    Pull: ``q_new + pull (l - q_new)`` (a fraction of the way to l); push: ``q_new + push (q_new -
+    l) / |q_new - l|`` (``push`` metres away from l).  The moved node is kept only when it and
+    its edge from ``origin`` stay collision-free; otherwise q_new is returned unchanged.
+    """
+    k = _nearest_landmark(lms, q_new, field)
+    if k < 0:
+        return q_new
+    away = q_new - lms[k]
+    norm = math.hypot(*away)
+    if norm < 1e-12:
+        return q_new
+    q = q_new - pull * away + push * away / norm
+    if world.pose_free(*q) and world.segment_free(tuple(origin), tuple(q)):
+        return q
+    return q_new
+
+
+def _check_connected(n: int, edges: tuple[Edge, ...], scenario: Scenario) -> None:
+    adj: list[list[int]] = [[] for _ in range(n)]
+    for e in edges:
+        adj[e.source].append(e.target)
+    seen = {0}
+    todo = deque([0])
+    while todo:
+        for j in adj[todo.popleft()]:
+            if j not in seen:
+                seen.add(j)
+                todo.append(j)
+    if 1 not in seen:
+        raise SamplingError(f"{scenario.source}: start s and goal g are not connected in the roadmap")
