@@ -1,0 +1,45 @@
+"""``tmpgen sample SCENARIO -o DIR``: sample the potential-field RRT roadmap.
+
+Writes ``DIR/roadmap.json`` (the :class:`~tmpgen.roadmap.Roadmap`) and ``DIR/roadmap.png`` (map,
+walls, landmarks with their sensor ranges, nodes and edges) atomically: after an error no file
+is written.  ``SCENARIO`` is a path or the name of a bundled scenario (``corridor``).
+"""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+from .common import tmpgen_errors
+
+
+@click.command()
+@click.argument("scenario")
+@click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
+              help="Directory for roadmap.json and roadmap.png.")
+@click.option("--poses", type=int, default=None, help="Override planning.poses (m, including s and g).")
+@click.option("--seed", type=int, default=None, help="Override planning.seed.")
+@tmpgen_errors
+def sample(scenario: str, output: str, poses: int | None, seed: int | None) -> None:
+    """Sample the roadmap of SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # headless; selected here, never at import time
+
+    from ..fileio import write_outputs
+    from ..geometry import build_world
+    from ..plotting import figure_bytes, roadmap_figure
+    from ..sampling import landmark_share, sample_roadmap
+    from ..scenario import load_scenario
+
+    sc = load_scenario(scenario).with_planning(poses=poses, seed=seed)
+    world = build_world(sc.map, sc.robot.radius)
+    roadmap = sample_roadmap(sc, world)
+    text = json.dumps(roadmap.to_json(), indent=2) + "\n"
+    png = figure_bytes(roadmap_figure(sc, world, roadmap))
+    paths = write_outputs(output, {"roadmap.json": text, "roadmap.png": png})
+    click.echo(f"{sc.name}: {len(roadmap.nodes)} poses ({landmark_share(roadmap):.0%} see a landmark), "
+               f"{len(roadmap.edges) // 2} edges, seed {roadmap.seed}")
+    for p in paths:
+        click.echo(f"wrote {p}")

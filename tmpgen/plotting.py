@@ -1,0 +1,175 @@
+"""Map and roadmap drawings: small ``draw_*(ax, ...)`` functions and an atomic :func:`save_figure`.
+
+Each ``draw_*`` function draws one layer onto a matplotlib ``Axes`` and returns nothing, so later
+stages compose their own figures (plans, belief ellipses) on top of :func:`draw_scenario`.
+Figures are built with :func:`new_figure` -- a bare ``matplotlib.figure.Figure`` with an Agg
+canvas, no pyplot and no global backend state -- so plotting works headless and in threads.
+Colours and z-orders: free space white, walls grey (z 1), roadmap edges light blue (z 2), nodes
+(z 3), landmarks and their sensor-range circles orange (z 4), start/goal (z 5).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import shapely
+import shapely.geometry.polygon
+
+from .fileio import write_outputs
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from .geometry import WorldMap
+    from .roadmap import Roadmap
+    from .scenario import Scenario
+
+WALL_COLOUR = "#7f7f7f"
+EDGE_COLOUR = "#9ecae1"
+NODE_COLOUR = "#3182bd"
+SEEING_COLOUR = "#e6550d"
+LANDMARK_COLOUR = "#fd8d3c"
+
+
+def new_figure(width: float = 8.0, height: float | None = None, *, world: "WorldMap | None" = None,
+               dpi: int = 100) -> tuple["Figure", "Axes"]:
+    """A figure with one equal-aspect axes; ``height`` defaults to the map's aspect ratio."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    if height is None:
+        height = width * 0.6
+        if world is not None:
+            minx, miny, maxx, maxy = world.bounds
+            height = max(2.5, min(2.0 * width, width * (maxy - miny) / max(maxx - minx, 1e-9) + 0.8))
+    fig = Figure(figsize=(width, height), dpi=dpi)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.set_aspect("equal")
+    return fig, ax
+
+
+def draw_walls(ax: "Axes", world: "WorldMap") -> None:
+    """Fill everything outside the free space (obstacles, walls) in grey; outline the free space."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    minx, miny, maxx, maxy = world.bounds
+    ax.add_patch(PathPatch(_polygon_path(MplPath, shapely.box(minx, miny, maxx, maxy).difference(world.free)),
+                           facecolor=WALL_COLOUR, edgecolor="none", zorder=1))
+    for part in shapely.get_parts(world.free):
+        x, y = part.exterior.xy
+        ax.plot(x, y, color="black", linewidth=0.8, zorder=1)
+    pad = 0.02 * max(maxx - minx, maxy - miny)
+    ax.set_xlim(minx - pad, maxx + pad)
+    ax.set_ylim(miny - pad, maxy + pad)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def draw_landmarks(ax: "Axes", scenario: "Scenario", *, ranges: bool = True) -> None:
+    """Landmarks as orange stars with their names and (optionally) the sensor-range circles."""
+    from matplotlib.patches import Circle
+
+    for lm in scenario.landmarks:
+        if ranges:
+            ax.add_patch(Circle((lm.x, lm.y), scenario.sensor.range, facecolor=LANDMARK_COLOUR,
+                                alpha=0.08, edgecolor=LANDMARK_COLOUR, linewidth=0.6, zorder=4))
+        ax.plot([lm.x], [lm.y], marker="*", markersize=11, color=LANDMARK_COLOUR,
+                markeredgecolor="black", markeredgewidth=0.5, zorder=4)
+        ax.annotate(lm.name, (lm.x, lm.y), textcoords="offset points", xytext=(5, 5), fontsize=7, zorder=4)
+
+
+def draw_roadmap(ax: "Axes", roadmap: "Roadmap", *, headings: bool = True) -> None:
+    """Edges (each segment once), nodes (orange when they see a landmark) and their headings."""
+    from matplotlib.collections import LineCollection
+
+    segs = [(roadmap.nodes[e.source].xy, roadmap.nodes[e.target].xy)
+            for e in roadmap.edges if e.source < e.target]
+    if segs:
+        ax.add_collection(LineCollection(segs, colors=EDGE_COLOUR, linewidths=0.6, zorder=2))
+    xs = [nd.x for nd in roadmap.nodes]
+    ys = [nd.y for nd in roadmap.nodes]
+    colours = [SEEING_COLOUR if nd.sees else NODE_COLOUR for nd in roadmap.nodes]
+    ax.scatter(xs, ys, s=12, c=colours, zorder=3)
+    if headings:
+        u = [0.3 * math.cos(nd.theta) for nd in roadmap.nodes]
+        v = [0.3 * math.sin(nd.theta) for nd in roadmap.nodes]
+        ax.quiver(xs, ys, u, v, angles="xy", scale_units="xy", scale=1, width=0.002,
+                  color=colours, zorder=3)
+    if len(roadmap.nodes) <= 80:
+        for i, nd in enumerate(roadmap.nodes):
+            if i in (roadmap.start, roadmap.goal):
+                continue  # draw_start_goal labels them
+            ax.annotate(nd.name, nd.xy, textcoords="offset points", xytext=(3, -8), fontsize=5, zorder=3)
+
+
+def draw_start_goal(ax: "Axes", scenario: "Scenario") -> None:
+    """Start (green circle, mu0) and goal (red square) with heading arrows."""
+    for (x, y, th), marker, colour, label in ((scenario.start, "o", "#31a354", "s"),
+                                              (scenario.goal, "s", "#de2d26", "g")):
+        ax.plot([x], [y], marker=marker, markersize=9, color=colour, markeredgecolor="black", zorder=5)
+        ax.annotate(label, (x, y), textcoords="offset points", xytext=(6, 6), fontsize=9,
+                    fontweight="bold", zorder=5)
+        ax.arrow(x, y, 0.5 * math.cos(th), 0.5 * math.sin(th), width=0.03, color=colour, zorder=5)
+
+
+def draw_scenario(ax: "Axes", scenario: "Scenario", world: "WorldMap", *, ranges: bool = True) -> None:
+    """Walls, landmarks (with sensor ranges), start and goal."""
+    draw_walls(ax, world)
+    draw_landmarks(ax, scenario, ranges=ranges)
+    draw_start_goal(ax, scenario)
+
+
+def roadmap_figure(scenario: "Scenario", world: "WorldMap", roadmap: "Roadmap") -> "Figure":
+    """The ``tmpgen sample`` picture: the scenario with the sampled roadmap on top."""
+    fig, ax = new_figure(world=world)
+    draw_scenario(ax, scenario, world)
+    draw_roadmap(ax, roadmap)
+    seeing = sum(1 for nd in roadmap.nodes if nd.sees)
+    ax.set_title(f"{scenario.name}: {len(roadmap.nodes)} poses ({seeing} see a landmark), "
+                 f"{len(roadmap.edges) // 2} edges, seed {roadmap.seed}", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def figure_bytes(fig: "Figure", fmt: str = "png") -> bytes:
+    """The rendered figure (no timestamps in the metadata, so equal figures give equal bytes)."""
+    buf = io.BytesIO()
+    metadata: dict[str, Any] = {"Software": None} if fmt == "png" else {}
+    if fmt == "pdf":
+        metadata = {"CreationDate": None, "ModDate": None}
+    elif fmt == "svg":
+        metadata = {"Date": None}
+    fig.savefig(buf, format=fmt, metadata=metadata)
+    return buf.getvalue()
+
+
+def save_figure(fig: "Figure", path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` atomically; the format follows the suffix (png, pdf, svg)."""
+    p = Path(path)
+    fmt = p.suffix.lstrip(".").lower() or "png"
+    return write_outputs(p.parent, {p.name: figure_bytes(fig, fmt)})[0]
+
+
+def _polygon_path(MplPath: Any, geom: Any) -> Any:
+    """A matplotlib Path of a (Multi)Polygon, holes included (even-odd fill)."""
+    import numpy as np
+
+    verts: list[Any] = []
+    codes: list[int] = []
+    for poly in shapely.get_parts(geom):
+        if poly.is_empty or poly.geom_type != "Polygon":
+            continue
+        poly = shapely.geometry.polygon.orient(poly, 1.0)  # holes clockwise: nonzero fill leaves them
+        for ring in (poly.exterior, *poly.interiors):
+            xy = np.asarray(ring.coords)
+            verts.extend(xy)
+            codes.extend([MplPath.MOVETO] + [MplPath.LINETO] * (len(xy) - 2) + [MplPath.CLOSEPOLY])
+    if not verts:
+        return MplPath(np.zeros((1, 2)), [MplPath.MOVETO])
+    return MplPath(np.asarray(verts), codes)
