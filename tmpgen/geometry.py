@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
+import shapely.affinity
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, box
 
 if TYPE_CHECKING:  # only for annotations: geometry never imports scenario at run time
@@ -179,19 +180,23 @@ def ros_map_geometry(m: "RosMap") -> tuple[Polygon, Any]:
     h, w = blocked.shape
     res = m.resolution
     ox, oy, _ = m.origin
+    # Rectangles in integer pixel units (x right, y up from the bottom row) so that neighbouring
+    # cells share exact edges and the union has no slivers; scaled to metres at the end.
     rects = []
     for row in range(h):
         cells = blocked[row]
         if not cells.any():
             continue
-        y0 = oy + (h - 1 - row) * res
-        # run-length encode the blocked cells of this row into rectangles
+        y0 = h - 1 - row
         padded = np.concatenate([[False], cells, [False]])
         edges = np.flatnonzero(padded[1:] != padded[:-1])
         for a, b in zip(edges[::2], edges[1::2]):
-            rects.append(box(ox + a * res, y0, ox + b * res, y0 + res))
+            rects.append(box(int(a), y0, int(b), y0 + 1))
     outer = box(ox, oy, ox + w * res, oy + h * res)
-    obstacles = shapely.union_all(rects) if rects else Polygon()
+    if not rects:
+        return outer, Polygon()
+    cells_union = shapely.union_all(rects)
+    obstacles = shapely.affinity.affine_transform(cells_union, [res, 0, 0, res, ox, oy])
     return outer, obstacles
 
 
