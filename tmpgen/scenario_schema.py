@@ -20,10 +20,10 @@ _POINTS = {"type": "array", "items": _vec(2, "[x, y] in metres"), "minItems": 3}
 def json_schema() -> dict[str, Any]:
     obj = lambda props, req=(): {  # noqa: E731
         "type": "object", "properties": props, "required": list(req), "additionalProperties": False}
-    return {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "tmpgen scenario",
-        **obj({
+    required = ["name", "map", "robot", "sensor", "landmarks", "belief", "goal"]
+    body = obj({
+            "extends": {"type": "string", "description": "base scenario file (relative path); this file "
+                        "is deep-merged over it: mappings merged, lists and values replaced"},
             "name": {**_IDENT, "description": "scenario name (a PDDL identifier)"},
             "map": {"type": "object", "additionalProperties": False, "properties": {
                 "boundary": {**_POINTS, "description": "outer boundary polygon [m]"},
@@ -68,14 +68,17 @@ def json_schema() -> dict[str, Any]:
                 "seed": {"type": "integer", "minimum": 0},
                 "sampler": obj({
                     "step": _num("RRT step [m]", exclusiveMinimum=0),
-                    "landmark_poses": {"type": "integer", "minimum": 0},
+                    "landmark_poses": {"type": "integer", "minimum": 0,
+                                   "description": "landmark-seeing poses before pull turns to push"},
                     "pull": _num("pull fraction toward a landmark", minimum=0, maximum=1),
                     "push": _num("push distance [m]", minimum=0),
                     "field_radius": _num("potential field radius [m]", exclusiveMinimum=0),
                     "connect_radius": _num("roadmap connection radius [m]", exclusiveMinimum=0),
-                    "max_iterations": {"type": "integer", "minimum": 1},
+                    "max_iterations": {"type": "integer", "minimum": 1, "description": "RRT iteration cap"},
                     "goal_bias": _num("probability of sampling the goal", minimum=0, maximum=1),
                 }),
             }),
-        }, ["name", "map", "robot", "sensor", "landmarks", "belief", "goal"]),
-    }
+        })
+    # a file that extends another may leave out anything its base defines
+    body["anyOf"] = [{"required": ["extends"]}, {"required": required}]
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "tmpgen scenario", **body}
