@@ -14,17 +14,25 @@ models (``tmpgen.attachments.models``)
 ekf (``tmpgen.attachments.ekf``)
     ``predict(mu, Sigma, u, noise)``, ``update(mu, Sigma, z, lm, Q)`` (Joseph form, wrapped
     bearing), ``update_all``, ``update_nominal``, ``kalman_cov_update(Sigma, H, Q)``,
-    ``rank1_update(Sigma, ws)``, ``predict_cov(Sigma, F, R)``, ``check_covariance``.
+    ``rank1_update(Sigma, ws)``, ``predict_cov(Sigma, F, R)``, ``check_covariance``,
+    ``check_covariances``.
 edges (``tmpgen.attachments.edges``)
     ``StepBelief`` (index, length, u, pose_before, pose_after, F, R, visible, H, W, w, P, r,
     trace_coeffs; ``.apply(Sigma)``), ``EdgeBelief`` (start, end, length, heading, delta_trans,
     dfactor, steps, A, B, C, D, trace_coeffs; ``n_steps``, ``n_observed``, ``nominal_time``,
     ``blocks``, ``visible``, ``.apply(Sigma)`` via the linear-fractional map,
     ``.propagate(Sigma)`` step by step, ``.apply_trace(tr)``),
-    ``edge_belief(model, start, end, delta_trans, dfactor=1.0)``, ``EdgeCache(model).get(...)``,
+    ``edge_belief(model, start, end, delta_trans, dfactor=1.0)``,
+    ``edge_tables(model, [(start, end), ...], delta_trans, dfactor=1.0)`` (vectorised),
+    ``EdgeCache(model)`` with ``.get(start, end, delta_trans, dfactor)`` and ``.get_many(pairs, ...)``,
+    ``refit_traces(edges, priors, scales=DEFAULT_SCALES)`` (trace fit on actual priors),
     ``edge_controls``, ``step_lengths``, ``propagate_path(Sigma0, edges, steps=False)``,
     ``trace_path(tr0, edges, steps=False)``, ``apply_lft``, ``apply_trace``, ``fit_trace``,
     ``predict_table``, ``rank1_factors``, ``sym_vec``, ``sym_mat``, ``SYM_INDEX``.
+priors (``tmpgen.attachments.priors``)
+    ``arrival_priors(tables, start, Sigma0, rng, trees=8, max_per_node=8) -> {node: (Sigma, ...)}``.
+batch (``tmpgen.attachments.batch``)
+    the vectorised array kernels behind ``edge_tables`` (internal, but importable).
 simulate (``tmpgen.attachments.simulate``)
     ``simulate(model, controls, mu0, Sigma0, rng, runs=1) -> SimulationResult`` (true_poses,
     estimates, covariances, n_measurements; ``errors``, ``nees()``), ``path_controls(steps)``.
@@ -40,6 +48,7 @@ order ``SYM_INDEX`` = (s11, s12, s13, s22, s23, s33).  See ``docs/attachments.md
 from __future__ import annotations
 
 from .edges import (
+    DEFAULT_SCALES,
     SYM_INDEX,
     EdgeBelief,
     EdgeCache,
@@ -48,16 +57,18 @@ from .edges import (
     apply_trace,
     edge_belief,
     edge_controls,
+    edge_tables,
     fit_trace,
     predict_table,
     propagate_path,
     rank1_factors,
+    refit_traces,
     step_lengths,
     sym_mat,
     sym_vec,
     trace_path,
 )
-from .ekf import check_covariance, kalman_cov_update, predict, predict_cov, rank1_update, update, update_all, update_nominal
+from .ekf import check_covariance, check_covariances, kalman_cov_update, predict, predict_cov, rank1_update, update, update_all, update_nominal
 from .errors import AttachmentError
 from .models import (
     BeliefModel,
@@ -71,11 +82,12 @@ from .models import (
     motion,
     motion_noise,
 )
+from .priors import arrival_priors
 from .sensing import visible, visible_landmarks, wrap_angle
 from .simulate import SimulationResult, path_controls, simulate
 
 __all__ = [
-    "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
+    "DEFAULT_SCALES", "arrival_priors", "check_covariances", "edge_tables", "refit_traces", "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
     "SimulationResult", "StepBelief", "apply_lft", "apply_trace", "check_covariance", "control_noise",
     "edge_belief", "edge_controls", "fit_trace", "information", "jacobian_F", "jacobian_H",
     "jacobian_V", "kalman_cov_update", "measure", "motion", "motion_noise", "path_controls",

@@ -40,14 +40,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .ekf import check_covariance, predict_cov, rank1_update
+from . import batch
+from .ekf import check_covariance, check_covariances, predict_cov, rank1_update
 from .errors import AttachmentError
-from .models import BeliefModel, jacobian_F, jacobian_H, motion, motion_noise
-from .sensing import visible_landmarks, wrap_angle
+from .models import BeliefModel
+from .sensing import wrap_angle
 
 #: Order of the six independent entries of a symmetric 3x3 matrix in the covariance tables.
 SYM_INDEX: tuple[tuple[int, int], ...] = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
@@ -55,7 +56,8 @@ SYM_INDEX: tuple[tuple[int, int], ...] = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2)
 Pose = tuple[float, float, float]
 TraceCoeffs = tuple[float, float, float]
 
-_N_FIT = 25  # samples of the trace family per fit
+#: Scale factors applied to every prior covariance in :func:`refit_traces`.
+DEFAULT_SCALES: tuple[float, ...] = (0.5, 1.0, 2.0)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -124,17 +126,10 @@ def apply_trace(coeffs: TraceCoeffs, tr: float) -> float:
     return (a * tr + b) / (c * tr + 1.0)
 
 
-def fit_trace(t_in: np.ndarray, t_out: np.ndarray) -> TraceCoeffs:
+def fit_trace(t_in: Sequence[float], t_out: Sequence[float]) -> TraceCoeffs:
     """(a, b, c) minimising sum ((a t + b - c t t' - t') / t')^2 over the samples; c >= 0."""
-    t_in = np.asarray(t_in, dtype=float)
-    t_out = np.asarray(t_out, dtype=float)
-    A = np.column_stack([t_in, np.ones_like(t_in), -t_in * t_out]) / t_out[:, None]
-    sol, *_ = np.linalg.lstsq(A, np.ones_like(t_in), rcond=None)
-    a, b, c = (float(v) for v in sol)
-    if not c >= 0.0 or not all(math.isfinite(v) for v in (a, b, c)):
-        sol, *_ = np.linalg.lstsq(A[:, :2], np.ones_like(t_in), rcond=None)
-        a, b, c = float(sol[0]), float(sol[1]), 0.0
-    return (a, b, c)
+    a, b, c = batch.fit_trace_stack(np.asarray(t_in, dtype=float)[None], np.asarray(t_out, dtype=float)[None])[0]
+    return (float(a), float(b), float(c))
 
 
 # --------------------------------------------------------------------------- dataclasses
@@ -259,83 +254,101 @@ def edge_controls(start: Sequence[float], end: Sequence[float], delta_trans: flo
     return [tuple(u) for u in us]  # type: ignore[misc]
 
 
-def _visible(model: BeliefModel, pose: Pose) -> tuple[int, ...]:
-    return visible_landmarks(pose, model.landmarks, model.max_range, model.fov, model.line_of_sight)
+def _build(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float, dfactor: float,
+           samples: np.ndarray | None = None, mask: np.ndarray | None = None) -> list[EdgeBelief]:
+    st = batch.build_steps(model, starts, ends, delta_trans)
+    E = len(st.n)
+    if samples is None:
+        samples = np.broadcast_to(batch.family(model), (E,) + batch.family(model).shape)
+        mask = np.ones(samples.shape[:2])
+    step_c, edge_c = batch.trace_fits(st, samples, mask)  # type: ignore[arg-type]
+    P, r = batch.predict_tables(st.F, st.R)
+    w, keep = batch.rank1_stack(st.W)
+    Phi = batch.lft_products(st)
+    arrays = [st.u, st.before, st.after, st.F, st.R, st.W, st.H, P, r, w, Phi]
+    for arr in arrays:
+        arr.setflags(write=False)
+    vis_bounds = np.searchsorted(st.vis_step, np.arange(len(st.edge_of) + 1))
+    lms = st.vis_lm.tolist()
+    u_l, b_l, a_l = st.u.tolist(), st.before.tolist(), st.after.tolist()
+    step_cl, edge_cl, keep_l = step_c.tolist(), edge_c.tolist(), keep.tolist()
+    P0 = np.asarray(starts, dtype=float).reshape(-1, 3).tolist()
+    P1 = np.asarray(ends, dtype=float).reshape(-1, 3).tolist()
+    out = []
+    for e in range(E):
+        steps = []
+        for k, s in enumerate(range(int(st.offsets[e]), int(st.offsets[e + 1]))):
+            v0, v1 = int(vis_bounds[s]), int(vis_bounds[s + 1])
+            steps.append(StepBelief(
+                index=k, length=u_l[s][1], u=tuple(u_l[s]), pose_before=tuple(b_l[s]),  # type: ignore[arg-type]
+                pose_after=tuple(a_l[s]), F=st.F[s], R=st.R[s], visible=tuple(lms[v0:v1]),  # type: ignore[arg-type]
+                H=tuple(st.H[v] for v in range(v0, v1)), W=st.W[s],
+                w=tuple(w[s, :, j] for j in range(3) if keep_l[s][j]), P=P[s], r=r[s],
+                trace_coeffs=tuple(step_cl[s]),  # type: ignore[arg-type]
+            ))
+        out.append(EdgeBelief(
+            start=tuple(P0[e]), end=tuple(P1[e]), length=float(st.length[e]),  # type: ignore[arg-type]
+            heading=float(st.heading[e]), delta_trans=float(delta_trans), dfactor=float(dfactor),
+            steps=tuple(steps), A=Phi[e, :3, :3], B=Phi[e, :3, 3:], C=Phi[e, 3:, :3], D=Phi[e, 3:, 3:],
+            trace_coeffs=tuple(edge_cl[e]),  # type: ignore[arg-type]
+        ))
+    return out
 
 
-def _lft_step(Phi: np.ndarray, F: np.ndarray, R: np.ndarray, W: np.ndarray) -> np.ndarray:
-    """[[I,0],[W,I]] [[F, R F^-T],[0, F^-T]] Phi, normalised to a largest entry of 1."""
-    Fit = np.linalg.inv(F).T
-    step = np.zeros((6, 6))
-    step[:3, :3] = F
-    step[:3, 3:] = R @ Fit
-    step[3:, 3:] = Fit
-    step[3:, :3] = W @ F
-    step[3:, 3:] += W @ R @ Fit
-    out = step @ Phi
-    return out / np.abs(out).max()
+def edge_tables(model: BeliefModel, pairs: Sequence[tuple[Sequence[float], Sequence[float]]],
+                delta_trans: float, dfactor: float = 1.0) -> list[EdgeBelief]:
+    """The tables of many edges (start pose, end pose) at once, vectorised; same order as pairs.
 
-
-def _family(model: BeliefModel) -> tuple[np.ndarray, np.ndarray]:
-    """The fitting family: traces s and covariances s * Sigma_ref / tr(Sigma_ref), (K, 3, 3)."""
-    ref = np.asarray(model.sigma_ref, dtype=float)
-    ref = ref / np.trace(ref)
-    lo, hi = model.trace_range
-    s = np.geomspace(lo, hi, _N_FIT)
-    return s, s[:, None, None] * ref[None, :, :]
-
-
-def _batched_step(S: np.ndarray, F: np.ndarray, R: np.ndarray, W: np.ndarray) -> np.ndarray:
-    """((F S F^T + R)^-1 + W)^-1 for a stack S of covariances, as S' (I + W S')^-1."""
-    Sp = F @ S @ F.T + R
-    if not W.any():
-        return Sp
-    out = np.linalg.solve(np.eye(3) + Sp @ W, Sp)  # (I + Sp W)^-1 Sp = (Sp^-1 + W)^-1
-    return 0.5 * (out + np.swapaxes(out, 1, 2))
+    The trace coefficients are fitted on the model's reference family; :func:`refit_traces`
+    refits them on actual priors.
+    """
+    if not (dfactor > 0 and math.isfinite(dfactor)):
+        raise AttachmentError(f"dfactor: must be > 0, got {dfactor!r}")
+    if len(pairs) == 0:
+        return []
+    starts = np.array([p[0] for p in pairs], dtype=float)
+    ends = np.array([p[1] for p in pairs], dtype=float)
+    if starts.shape[1:] != (3,) or ends.shape[1:] != (3,):
+        raise AttachmentError(f"edge_tables: poses must be (x, y, theta), got {pairs[0]!r}")
+    return _build(model, starts, ends, delta_trans, dfactor)
 
 
 def edge_belief(model: BeliefModel, start: Sequence[float], end: Sequence[float], delta_trans: float,
                 dfactor: float = 1.0) -> EdgeBelief:
     """All belief tables of the edge start -> end (poses (x, y, theta)) for step length delta_trans."""
-    if not (dfactor > 0 and math.isfinite(dfactor)):
-        raise AttachmentError(f"dfactor: must be > 0, got {dfactor!r}")
-    p0: Pose = (float(start[0]), float(start[1]), float(start[2]))
-    p1: Pose = (float(end[0]), float(end[1]), float(end[2]))
-    L = math.hypot(p1[0] - p0[0], p1[1] - p0[1])
-    h = math.atan2(p1[1] - p0[1], p1[0] - p0[0]) if L > 0 else p0[2]
-    Qi = np.linalg.inv(model.Q)
-    lms = model.landmarks
-    s_fam, fam = _family(model)
-    t_in = s_fam
-    Phi = np.eye(6)
-    raw = []
-    pose = p0
-    for k, u in enumerate(edge_controls(p0, p1, delta_trans)):
-        F = jacobian_F(pose, u)
-        R = motion_noise(pose, u, model.noise)
-        after = tuple(float(v) for v in motion(pose, u))
-        vis = _visible(model, after)  # type: ignore[arg-type]
-        Hs = tuple(_readonly(jacobian_H(after, lms[i])) for i in vis)
-        W = np.zeros((3, 3))
-        for H in Hs:
-            W += H.T @ Qi @ H
-        W = 0.5 * (W + W.T)
-        Phi = _lft_step(Phi, F, R, W)
-        fam = _batched_step(fam, F, R, W)
-        t_out = np.trace(fam, axis1=1, axis2=2)
-        P, r = predict_table(F, R)
-        raw.append(StepBelief(
-            index=k, length=float(u[1]), u=u, pose_before=pose, pose_after=after,  # type: ignore[arg-type]
-            F=_readonly(F), R=_readonly(R), visible=vis, H=Hs, W=_readonly(W), w=rank1_factors(W),
-            P=_readonly(P), r=_readonly(r), trace_coeffs=fit_trace(t_in, t_out),
-        ))
-        t_in = t_out
-        pose = after  # type: ignore[assignment]
-    return EdgeBelief(
-        start=p0, end=p1, length=L, heading=h, delta_trans=float(delta_trans), dfactor=float(dfactor),
-        steps=tuple(raw), A=_readonly(Phi[:3, :3]), B=_readonly(Phi[:3, 3:]), C=_readonly(Phi[3:, :3]),
-        D=_readonly(Phi[3:, 3:]), trace_coeffs=fit_trace(s_fam, t_in),
+    return edge_tables(model, [(start, end)], delta_trans, dfactor)[0]
+
+
+def refit_traces(edges: Sequence[EdgeBelief], priors: Sequence[Sequence[np.ndarray]],
+                 scales: Sequence[float] = DEFAULT_SCALES) -> list[EdgeBelief]:
+    """Copies of ``edges`` whose trace coefficients are fitted on ``priors[e]`` (the covariances
+    a planner actually brings to edge e's start), each also scaled by every factor in ``scales``.
+
+    Everything but the trace coefficients is unchanged (vectorised over all edges).
+    """
+    if len(edges) != len(priors):
+        raise AttachmentError(f"refit_traces: {len(edges)} edges but {len(priors)} prior lists")
+    if not edges:
+        return []
+    samples, mask = batch.stack_samples(priors, scales)
+    check_covariances(samples.reshape(-1, 3, 3), "prior")
+    steps = [s for eb in edges for s in eb.steps]
+    n = np.array([eb.n_steps for eb in edges])
+    st = batch.StepArrays(
+        length=np.array([eb.length for eb in edges]), heading=np.array([eb.heading for eb in edges]), n=n,
+        offsets=np.concatenate([[0], np.cumsum(n)]), edge_of=np.repeat(np.arange(len(n)), n),
+        u=np.zeros((0, 3)), before=np.zeros((0, 3)), after=np.zeros((0, 3)),
+        F=np.stack([s.F for s in steps]), R=np.stack([s.R for s in steps]), W=np.stack([s.W for s in steps]),
+        vis_step=np.zeros(0, dtype=np.int64), vis_lm=np.zeros(0, dtype=np.int64), H=np.zeros((0, 2, 3)),
     )
+    step_c, edge_c = batch.trace_fits(st, samples, mask)
+    step_cl, edge_cl = step_c.tolist(), edge_c.tolist()
+    out = []
+    for e, eb in enumerate(edges):
+        o = int(st.offsets[e])
+        new_steps = tuple(replace(s, trace_coeffs=tuple(step_cl[o + k])) for k, s in enumerate(eb.steps))
+        out.append(replace(eb, steps=new_steps, trace_coeffs=tuple(edge_cl[e])))
+    return out
 
 
 class EdgeCache:
@@ -351,14 +364,24 @@ class EdgeCache:
     def __len__(self) -> int:
         return len(self._store)
 
+    @staticmethod
+    def _key(start: Sequence[float], end: Sequence[float], delta_trans: float, dfactor: float) -> tuple:
+        return (tuple(float(v) for v in start), tuple(float(v) for v in end), float(delta_trans), float(dfactor))
+
     def get(self, start: Sequence[float], end: Sequence[float], delta_trans: float,
             dfactor: float = 1.0) -> EdgeBelief:
-        key = (tuple(float(v) for v in start), tuple(float(v) for v in end), float(delta_trans), float(dfactor))
-        eb = self._store.get(key)
-        if eb is None:
-            eb = edge_belief(self.model, start, end, delta_trans, dfactor)
-            self._store[key] = eb
-        return eb
+        """The tables of one edge (computed on first use)."""
+        return self.get_many([(start, end)], delta_trans, dfactor)[0]
+
+    def get_many(self, pairs: Sequence[tuple[Sequence[float], Sequence[float]]], delta_trans: float,
+                 dfactor: float = 1.0) -> list[EdgeBelief]:
+        """The tables of many edges, the missing ones computed in one vectorised batch."""
+        keys = [self._key(a, b, delta_trans, dfactor) for a, b in pairs]
+        missing = sorted({k for k in keys if k not in self._store})
+        if missing:
+            built = edge_tables(self.model, [(k[0], k[1]) for k in missing], delta_trans, dfactor)
+            self._store.update(zip(missing, built))
+        return [self._store[k] for k in keys]
 
 
 # --------------------------------------------------------------------------- paths

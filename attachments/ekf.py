@@ -42,6 +42,20 @@ def check_covariance(Sigma: np.ndarray, what: str = "Sigma") -> np.ndarray:
     return S
 
 
+def check_covariances(stack: np.ndarray, what: str = "Sigma") -> np.ndarray:
+    """Vectorised :func:`check_covariance` for an (N, 3, 3) stack."""
+    S = np.asarray(stack, dtype=float)
+    if S.ndim != 3 or S.shape[1:] != (3, 3) or not np.all(np.isfinite(S)):
+        raise AttachmentError(f"{what}: must be a stack of finite 3x3 matrices, got shape {S.shape}")
+    asym = np.abs(S - np.swapaxes(S, 1, 2)).max(axis=(1, 2)) > 1e-9 * np.maximum(np.abs(S).max(axis=(1, 2)), 1e-3)
+    lam = np.linalg.eigvalsh(0.5 * (S + np.swapaxes(S, 1, 2))).min(axis=1) if len(S) else np.zeros(0)
+    bad = asym | (lam < -1e-12 * np.maximum(1.0, np.abs(S).max(axis=(1, 2))))
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise AttachmentError(f"{what}[{i}]: must be symmetric positive semidefinite, got {S[i].tolist()!r}")
+    return S
+
+
 def predict_cov(Sigma: np.ndarray, F: np.ndarray, R: np.ndarray) -> np.ndarray:
     """F Sigma F^T + R, symmetrised."""
     S = F @ Sigma @ F.T + R

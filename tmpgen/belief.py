@@ -21,9 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .attachments.edges import EdgeBelief, EdgeCache, propagate_path, trace_path
+from .attachments.edges import EdgeBelief, EdgeCache, propagate_path, refit_traces, trace_path
 from .attachments.errors import AttachmentError
 from .attachments.models import BeliefModel, MotionNoise
+from .attachments.priors import arrival_priors
 from .errors import ScenarioError
 from .geometry import WorldMap
 from .roadmap import Roadmap
@@ -31,6 +32,9 @@ from .scenario import Scenario
 
 #: Trace interval of the trace-mode fit, as multiples of tr(Sigma0).
 TRACE_FIT_RANGE: tuple[float, float] = (0.5, 20.0)
+
+#: Randomised spanning trees used to collect the typical priors of the trace-mode fit.
+PRIOR_TREES: int = 8
 
 
 def _reference(Sigma0: np.ndarray) -> tuple[tuple[float, float, float], ...]:
@@ -69,18 +73,31 @@ def _delta(scenario: Scenario, delta_trans: float | None) -> float:
 
 
 def edge_beliefs(scenario: Scenario, roadmap: Roadmap, world: WorldMap, delta_trans: float | None = None,
-                 *, cache: EdgeCache | None = None) -> dict[tuple[int, int], EdgeBelief]:
+                 *, cache: EdgeCache | None = None, trace_fit: str = "paths",
+                 trees: int = PRIOR_TREES) -> dict[tuple[int, int], EdgeBelief]:
     """Belief tables of every roadmap edge, keyed (source, target) node indices, sorted.
 
     ``delta_trans`` defaults to the scenario's Delta * dFactor; pass ``cache`` (an
-    :class:`EdgeCache` of :func:`belief_model`) to reuse tables across calls.
+    :class:`EdgeCache` of :func:`belief_model`) to reuse tables across calls.  ``trace_fit``:
+    ``"paths"`` (default) fits the trace-mode coefficients of each edge on the covariances that
+    ``trees`` + 1 spanning trees from the start bring to its source node
+    (:func:`tmpgen.attachments.priors.arrival_priors`, rng seeded with the scenario's
+    planning seed); ``"family"`` keeps the fit on the scaled initial covariance.  Edges whose
+    source the trees do not reach keep the family fit.
     """
+    if trace_fit not in ("paths", "family"):
+        raise ScenarioError(scenario.source, "trace_fit", f"must be 'paths' or 'family', got {trace_fit!r}")
     d = _delta(scenario, delta_trans)
     cache = cache if cache is not None else EdgeCache(belief_model(scenario, world))
     dfactor = scenario.planning.dfactor
-    out: dict[tuple[int, int], EdgeBelief] = {}
-    for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
-        out[(e.source, e.target)] = cache.get(roadmap.nodes[e.source].pose, roadmap.nodes[e.target].pose, d, dfactor)
+    keys = sorted((e.source, e.target) for e in roadmap.edges)
+    tables = cache.get_many([(roadmap.nodes[i].pose, roadmap.nodes[j].pose) for i, j in keys], d, dfactor)
+    out = dict(zip(keys, tables))
+    if trace_fit == "paths" and keys:
+        rng = np.random.default_rng(scenario.planning.seed)
+        priors = arrival_priors(out, roadmap.start, scenario.belief.Sigma0, rng, trees=trees)
+        reached = [k for k in keys if k[0] in priors]
+        out.update(zip(reached, refit_traces([out[k] for k in reached], [priors[k[0]] for k in reached])))
     return out
 
 
@@ -112,8 +129,13 @@ class PathBelief:
 
 def path_belief(scenario: Scenario, roadmap: Roadmap, world: WorldMap, path: Sequence[int | str],
                 delta_trans: float | None = None, *, Sigma0: np.ndarray | None = None,
-                cache: EdgeCache | None = None) -> PathBelief:
-    """Beliefs along ``path`` (node indices or names) from ``Sigma0`` (default: the scenario's)."""
+                cache: EdgeCache | None = None,
+                tables: dict[tuple[int, int], EdgeBelief] | None = None) -> PathBelief:
+    """Beliefs along ``path`` (node indices or names) from ``Sigma0`` (default: the scenario's).
+
+    ``tables`` (from :func:`edge_beliefs`) supplies the edges, so the trace-mode values use the
+    same coefficients the compiler gets; without it the edges come from ``cache`` (family fit).
+    """
     d = _delta(scenario, delta_trans)
     idx: list[int] = []
     for p in path:
@@ -132,7 +154,12 @@ def path_belief(scenario: Scenario, roadmap: Roadmap, world: WorldMap, path: Seq
             roadmap.edge(a, b)
         except (KeyError, IndexError):
             raise ScenarioError(scenario.source, "path", f"no roadmap edge {a} -> {b}") from None
-        ebs.append(cache.get(roadmap.nodes[a].pose, roadmap.nodes[b].pose, d, scenario.planning.dfactor))
+        if tables is not None:
+            if (a, b) not in tables:
+                raise ScenarioError(scenario.source, "path", f"edge {a} -> {b} is not in the given tables")
+            ebs.append(tables[(a, b)])
+        else:
+            ebs.append(cache.get(roadmap.nodes[a].pose, roadmap.nodes[b].pose, d, scenario.planning.dfactor))
     S0 = scenario.belief.Sigma0 if Sigma0 is None else np.asarray(Sigma0, dtype=float)
     tr0 = float(np.trace(S0))
     return PathBelief(
