@@ -78,7 +78,7 @@ def build_world(spec: "MapSpec", robot_radius: float) -> WorldMap:
         obstacles = shapely.union_all([Polygon(o.polygon).buffer(0) for o in spec.obstacles]) \
             if spec.obstacles else Polygon()
     free = outer.difference(obstacles) if not obstacles.is_empty else outer
-    safe = free.buffer(-robot_radius, quad_segs=4)
+    safe = free.buffer(-robot_radius, quad_segs=16)  # arcs within r(1 - cos(pi/32)) ~ 0.5 % of r
     minx, miny, maxx, maxy = outer.bounds
     frame = box(minx - 1, miny - 1, maxx + 1, maxy + 1).difference(outer)
     walls = shapely.union_all([frame, obstacles]) if not obstacles.is_empty else frame
