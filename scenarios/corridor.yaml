@@ -14,14 +14,14 @@ robot:
   radius: 0.2          # turtlebot
   speed: 0.5           # m/s, to report execution time
   noise:
-    trans: 0.004       # variance of delta_trans per metre [m^2/m]
-    drift: 0.0015      # variance of heading per metre [rad^2/m]
+    trans: 0.01        # variance of delta_trans per metre [m^2/m]
+    drift: 0.004       # variance of heading per metre [rad^2/m]
     turn: 0.01         # variance per squared radian turned
 sensor:
   range: 2.5
   fov_deg: 270
-  range_std: 0.05
-  bearing_std_deg: 2.0
+  range_std: 0.1
+  bearing_std_deg: 3.0
 landmarks:
   - {name: lm1, x: 3.0, y: 3.6}
   - {name: lm2, x: 7.0, y: 0.4}
