@@ -1066,10 +1066,15 @@ class _Sim:
         return flow
 
     # -- time --------------------------------------------------------------------------------
-    def advance_to(self, t_end: float) -> None:
-        """Let continuous change run to ``t_end``, firing every event it triggers on the way."""
+    def advance_to(self, t_end: float, stop: tuple | None = None) -> None:
+        """Let continuous change run to ``t_end``, firing every event it triggers on the way.
+
+        With ``stop`` (a condition, the goal), return at the first instant it holds instead.
+        """
         model = self.model
         for _ in range(100000):
+            if stop is not None and _holds(stop, self.state):
+                return
             span = t_end - self.now
             try:
                 flow = self.settle_processes(span)
@@ -1093,6 +1098,8 @@ class _Sim:
             watch_pr = [i for i, p in enumerate(procs) if p.reads & flow.changing]
             conds = [(model.events[i].pre, status[i]) for i in watch_ev]
             conds += [(procs[i].pre, flow.right_status(procs[i].pre, span)) for i in watch_pr]
+            if stop is not None:
+                conds.append((stop, flow.right_status(stop, span)))
             hit = flow.first_change(conds, span)
             if hit is None:
                 self.state = flow.state_at(span)
@@ -1145,14 +1152,18 @@ def _values(ir: tuple, state: dict) -> str:
 
 
 def replay(problem: Any, plan: Plan, *, tolerance: float = 0.001, rk4_step: float | None = None,
-           renames: dict[str, str] | None = None, cascade: str = "val") -> ReplayResult:
+           renames: dict[str, str] | None = None, cascade: str = "val",
+           horizon: float | None = None) -> ReplayResult:
     """Replay ``plan`` on the unified-planning ``problem`` in continuous time.
 
     ``tolerance`` is VAL's ``-t``: the RK4 step for non-polynomial flows defaults to a tenth of
     it (``rk4_step`` overrides).  ``renames`` maps process/event names back to the originals
     (from :func:`load_pddl`).  ``cascade`` is ``"val"`` (VAL's discrete event triggering, the
     reference) or ``"full"`` (every round's changes trigger further events, as ENHSP does); see
-    :meth:`_Sim.cascade`.  A sequential plan (``plan.timed`` false) is applied in order
+    :meth:`_Sim.cascade`.  VAL checks the goal right after the last happening; with ``horizon``
+    the replay instead lets time run on after the last action (processes, events) until the goal
+    first holds, failing if it does not by ``horizon`` -- the reading of a PDDL+ plan whose goal
+    is reached by an event after its last action (ENHSP's ``@PlanEND``).  A sequential plan (``plan.timed`` false) is applied in order
     without time.  Raises :class:`ValidationError` for plans that cannot be replayed at all
     (unknown action, wrong arity, durative action); an *invalid* plan is a result, not an error.
     """
@@ -1183,6 +1194,10 @@ def replay(problem: Any, plan: Plan, *, tolerance: float = 0.001, rk4_step: floa
                 changed |= sim.apply_action(op)
             if plan.timed:
                 sim.cascade(changed)
+        if horizon is not None and plan.timed:
+            if horizon < sim.now:
+                raise ValidationError(f"replay: horizon {horizon} is before the last plan step at {sim.now}")
+            sim.advance_to(float(horizon), stop=model.goal)
         if not _holds(model.goal, sim.state):
             sim.fail("goal", f"goal not satisfied: {_explain(model.goal, sim.state)}")
     except _Stop as stop:
@@ -1208,7 +1223,7 @@ def _plan_value(model: _Model, plan: Plan, sim: _Sim) -> tuple[float | None, str
         return float(len(plan.steps)), "plan-length"
     m = metrics[0]
     if m.is_minimize_makespan():
-        return (plan.steps[-1].time if plan.steps else 0.0), "total-time"
+        return (sim.now if plan.timed else float(len(plan.steps))), "total-time"
     if m.is_minimize_expression_on_plan() or m.is_maximize_expression_on_plan():
         try:
             return float(_ev(model.g.expr(m.expression, {}), sim.state)), "expression"
