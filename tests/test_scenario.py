@@ -133,7 +133,8 @@ def test_with_planning_overrides_and_validates() -> None:
 def test_sensor_and_battery_derived_values() -> None:
     s = load_scenario("corridor_battery")
     assert s.sensor.fov == pytest.approx(math.radians(270))
-    assert s.sensor.Q[1, 1] == pytest.approx(math.radians(2.0) ** 2)
+    assert s.sensor.Q[1, 1] == pytest.approx(math.radians(s.sensor.bearing_std_deg) ** 2)
+    assert s.sensor.Q[0, 0] == pytest.approx(s.sensor.range_std**2)
     b = s.battery
     t = b.time_to_threshold()
     assert b.charge_after(b.charge, t) == pytest.approx(b.threshold)
