@@ -61,7 +61,9 @@ def test_sampling_error_is_a_click_error_without_outputs(tmp_path: Path) -> None
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (["no_such_scenario", "-o", "OUT"], r"no_such_scenario: cannot read file"),
+    (["no_such_scenario", "-o", "OUT"], r"no_such_scenario: no such file and no bundled scenario of that "
+                                       r"name \(bundled: corridor, corridor_battery, "),
+    (["missing.yaml", "-o", "OUT"], r"missing\.yaml: cannot read file: No such file or directory"),
     (["corridor", "-o", "OUT", "--poses", "1"], r"corridor\.yaml: planning\.poses: must be >= 2, got 1"),
     (["corridor", "-o", "OUT", "--seed", "-4"], r"corridor\.yaml: planning\.seed: must be >= 0, got -4"),
     (["corridor", "-o", "OUT", "--poses", "3"], r"corridor\.yaml: start and goal are not connected in the roadmap"),

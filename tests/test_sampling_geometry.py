@@ -123,3 +123,21 @@ def test_world_free_matches_polygons() -> None:
     assert world.pose_free(5.0, 1.5)  # centre of the door
     assert not world.line_of_sight((4.0, 3.0), (6.0, 3.0)) and world.line_of_sight((4.0, 1.5), (6.0, 1.5))
     assert math.isclose(world.clearance(1.0, 2.0), 1.0)
+
+
+def test_no_landmarks_plain_rrt() -> None:
+    from dataclasses import replace
+
+    s = replace(room([]), landmarks=())
+    rm = sample_roadmap(s)
+    assert len(rm.nodes) == 25 and all(nd.sees == () for nd in rm.nodes)
+    assert_collision_free(s, rm)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000))
+def test_any_seed_is_deterministic_and_valid(seed: int) -> None:
+    s = room(wall_with_door(5.0, 0.2, 0.5, 1.5), seed=seed)
+    a, b = sample_roadmap(s), sample_roadmap(s)
+    assert a == b
+    assert_collision_free(s, a)

@@ -170,3 +170,23 @@ def test_docs_mention_every_field() -> None:
     doc = (Path(__file__).resolve().parents[1] / "docs" / "scenario.md").read_text(encoding="utf-8")
     for leaf in sorted({f.rsplit(".", 1)[-1].replace("[]", "") for f in _schema_fields(json_schema())}):
         assert f"`{leaf}`" in doc, leaf
+
+
+def test_extends_keeps_map_paths_relative_to_the_base_file(tmp_path: Path) -> None:
+    base = bundled_scenarios()["ros_warehouse"]
+    child = _write(tmp_path / "child.yaml", f"extends: {base}\nname: child\nplanning: {{poses: 30}}\n")
+    s = load_scenario(child)
+    assert s.map == load_scenario(base).map and s.planning.poses == 30
+
+
+def test_scenario_from_dict_refuses_unresolved_extends() -> None:
+    from tmpgen.scenario import scenario_from_dict
+
+    with pytest.raises(ScenarioError, match=r"^x\.yaml: extends: is resolved by load_scenario"):
+        scenario_from_dict({"extends": "corridor.yaml"}, source="x.yaml")
+
+
+def test_null_in_child_removes_an_optional_value(tmp_path: Path) -> None:
+    base = bundled_scenarios()["corridor_battery"]
+    s = load_scenario(_write(tmp_path / "nobat.yaml", f"extends: {base}\nname: nobat\nbattery: null\n"))
+    assert s.battery is None and s.planning.eta == 0.20

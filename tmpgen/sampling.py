@@ -1,34 +1,44 @@
 """Stage 2: the potential-field RRT roadmap (the paper's Sec. III-A, Fig. 2).
 
 :func:`sample_roadmap` grows a rapidly-exploring random tree of collision-free poses from the
-start s, seeded by ``numpy.random.default_rng(scenario.planning.seed)``:
+start s, seeded by ``numpy.random.default_rng(scenario.planning.seed)``.  Each iteration:
 
-1. draw a target q: the goal g with probability ``goal_bias`` (until g joined the tree), else a
-   uniform point in the bounding box of the free region that holds s;
+1. with probability ``goal_bias`` (until g joined the tree) take an RRT-Connect style goal step:
+   extend from the node nearest to g toward g again and again (steps 2 and 5 only) until blocked,
+   g joined or the budget is used up; otherwise draw a target q uniformly in the bounding box of
+   the free region that holds s;
 2. extend the nearest tree node n toward q by at most ``step`` metres: ``q_new = n + min(1,
    step/|q-n|) (q - n)``;
 3. **pull** -- while fewer than ``sampler.landmark_poses`` nodes see a landmark, a new node inside
    a landmark's potential field (distance <= ``field_radius``, default the sensor range) is moved
    a fraction ``pull`` of the way toward the nearest such landmark l: ``q_new <- q_new + pull
    (l - q_new)``;
-4. **push** -- once enough nodes see landmarks, a new node inside a landmark's field is pushed
-   ``push`` metres straight away from l instead, so the rest of the budget explores rather than
-   piling up around landmarks (a moved node is kept only if it and its edge stay collision-free,
-   else the unmoved q_new is used);
+4. **push** -- once enough nodes see landmarks, a new node *near* a landmark -- within ``(1 -
+   pull) field_radius`` of it, the zone pulled nodes end up in -- is pushed ``push`` metres
+   straight away from l instead, so the rest of the budget explores rather than piling up around
+   landmarks (a moved node is kept only if it and its edge stay collision-free, else the unmoved
+   q_new is used);
 5. keep q_new when ``world.pose_free(q_new)`` and ``world.segment_free(n, q_new)`` (the robot's
    disc of radius r stays in free space along the whole edge, by construction of
-   ``world.safe``) and it is at least ``0.1 step`` from every other node;
+   ``world.safe``) and it is at least ``0.1 step`` from every other node and from g;
 6. as soon as a node is within ``connect_radius`` of g with a free segment, g joins the tree.
 
-Growth stops at ``planning.poses`` nodes (s and g included).  A node's heading is the heading of
-the tree edge it was grown along (s keeps mu0's theta, g the goal's theta); ``Node.sees`` lists
-the landmarks measurable from its pose (sensor range, field of view, line of sight).  Roadmap
-edges: every pair of nodes at most ``connect_radius`` apart whose segment is collision-free, plus
-the tree edges, in both directions, sorted by (source, target).
+Growth stops at ``planning.poses`` nodes (s and g included; without g the last slot is kept for
+it).  If the tree has not reached g when the budget is spent, the growth restarts from s with a
+derived stream ``default_rng([seed, k])``, k = 1 .. ``ATTEMPTS - 1``; ``max_iterations`` caps all
+attempts together.  Before any growth, start and goal must lie in the same connected component of
+``world.safe`` (else the robot cannot pass between them at all: a closed room, a door narrower
+than 2 r).
+
+A node's heading is the heading of the tree edge it was grown along (s keeps mu0's theta, g the
+goal's theta); ``Node.sees`` lists the landmarks measurable from its pose (sensor range, field of
+view, line of sight), sorted by name.  Roadmap edges: every pair of nodes at most
+``connect_radius`` apart whose segment is collision-free, plus the tree edges, in both
+directions, sorted by (source, target).
 
 Nodes are ordered ``s, g, wp1 .. wpN`` (waypoints in creation order).  Same scenario and seed give
-the same roadmap, bit for bit.  Neighbour queries use a shapely STRtree and edges are checked with
-one vectorised ``shapely.covers`` call, so m = 1000 takes well under a second or two.
+the same roadmap, bit for bit.  Neighbour pairs come from a shapely STRtree and all their
+segments are checked in one vectorised ``shapely.covers`` call, so m = 1000 takes about 0.5 s.
 """
 
 from __future__ import annotations

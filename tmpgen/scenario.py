@@ -458,6 +458,8 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
     which file an error names and which directory a ``map.ros_map`` path is relative to.
     """
     r = _Reader(source, provenance)
+    if isinstance(data, dict) and "extends" in data:
+        raise r.fail("extends", "is resolved by load_scenario(path); scenario_from_dict needs the merged document")
     d = r.mapping(data, "", allowed=_TOP)
     map_origin = r.origin("map.ros_map")
     map_dir = map_origin.parent if map_origin is not None else (base_dir or Path.cwd())
@@ -487,6 +489,9 @@ def load_scenario(path: str | Path) -> Scenario:
     replaced by the extending file's.  Chains are allowed, cycles are refused.
     """
     p = resolve_scenario_path(path)
+    if not p.exists() and not p.suffix:
+        names = ", ".join(sorted(bundled_scenarios()))
+        raise ScenarioError(str(path), "", f"no such file and no bundled scenario of that name (bundled: {names})")
     data, provenance = _load_tree(p, ())
     return scenario_from_dict(data, source=p.name, base_dir=p.parent, provenance=provenance)
 
