@@ -159,3 +159,21 @@ def test_roadmap_edges_keeps_extra_pairs() -> None:
     xy = np.array([[1.0, 1.0], [1.5, 1.0], [3.0, 1.0]])
     edges = roadmap_edges(world, xy, 1.0, {(0, 2)})
     assert [(e.source, e.target) for e in edges] == [(0, 1), (0, 2), (1, 0), (2, 0)]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_tight_budget_is_trimmed_to_a_valid_tree(seed: int) -> None:
+    """With m barely above the s -> g path length, g joins late and the tree is trimmed to m."""
+    s = load_scenario("corridor").with_planning(poses=14, seed=seed)
+    rm = sample_roadmap(s)
+    assert len(rm.nodes) == 14
+    for i, nd in enumerate(rm.nodes[2:], start=2):
+        assert any(e.target == i and abs(e.heading - nd.theta) < 1e-9 for e in rm.edges), nd.name
+    assert_reach = {rm.start}
+    frontier = [rm.start]
+    while frontier:
+        for e in rm.out_edges[frontier.pop()]:
+            if e.target not in assert_reach:
+                assert_reach.add(e.target)
+                frontier.append(e.target)
+    assert rm.goal in assert_reach

@@ -110,8 +110,14 @@ def test_narrow_door_just_wider_than_the_robot_is_found(gap: float, seed: int) -
 
 def test_budget_too_small_to_reach_the_goal() -> None:
     s = room([], poses=3)  # s, g and one waypoint cannot bridge 8 m with 1 m steps
-    with pytest.raises(SamplingError, match=r"start and goal are not connected in the roadmap: the tree from s "
-                                            r"did not reach g with planning\.poses = 3"):
+    with pytest.raises(SamplingError, match=r"^hyp\.yaml: start and goal are not connected in the roadmap with "
+                                            r"planning\.poses = 3: the tree path from s to g needed \d+ poses"):
+        sample_roadmap(s)
+
+
+def test_iteration_cap_reached_before_the_goal() -> None:
+    s = room(wall_with_door(5.0, 0.1, 1.5, 0.6), max_iterations=5)
+    with pytest.raises(SamplingError, match=r"the tree from s did not reach g in planning\.sampler\.max_iterations = 5"):
         sample_roadmap(s)
 
 

@@ -4,8 +4,8 @@
 start s, seeded by ``numpy.random.default_rng(scenario.planning.seed)``.  Each iteration:
 
 1. with probability ``goal_bias`` (until g joined the tree) take an RRT-Connect style goal step:
-   extend from the node nearest to g toward g again and again (steps 2 and 5 only) until blocked,
-   g joined or the budget is used up; otherwise draw a target q uniformly in the bounding box of
+   extend from the node nearest to g toward g again and again (steps 2, 5 and 6 only) until
+   blocked or g joined; otherwise draw a target q uniformly in the bounding box of
    the free region that holds s;
 2. extend the nearest tree node n toward q by at most ``step`` metres: ``q_new = n + min(1,
    step/|q-n|) (q - n)``;
@@ -23,10 +23,10 @@ start s, seeded by ``numpy.random.default_rng(scenario.planning.seed)``.  Each i
    ``world.safe``) and it is at least ``0.1 step`` from every other node and from g;
 6. as soon as a node is within ``connect_radius`` of g with a free segment, g joins the tree.
 
-Growth stops at ``planning.poses`` nodes (s and g included; without g the last slot is kept for
-it).  If the tree has not reached g when the budget is spent, the growth restarts from s with a
-derived stream ``default_rng([seed, k])``, k = 1 .. ``ATTEMPTS - 1``; ``max_iterations`` caps all
-attempts together.  Before any growth, start and goal must lie in the same connected component of
+Growth stops once g has joined and the tree has m = ``planning.poses`` nodes (s and g
+included).  If g joins only after the m-th node, the tree is trimmed back to m nodes: the s -> g
+tree path plus the earliest other nodes (see :func:`_grow_tree`); if that path alone is longer
+than m, the growth is repeated with derived seeds.  ``max_iterations`` caps the whole growth.  Before any growth, start and goal must lie in the same connected component of
 ``world.safe`` (else the robot cannot pass between them at all: a closed room, a door narrower
 than 2 r).
 
@@ -158,42 +158,73 @@ def _check_same_region(scenario: Scenario, world: WorldMap) -> None:
 
 
 def _grow_tree(scenario: Scenario, world: WorldMap) -> _Tree:
-    """The potential-field RRT of the module docstring, with up to ``ATTEMPTS`` restarts.
+    """The potential-field RRT of the module docstring, trimmed to exactly ``poses`` nodes.
 
-    Attempt 0 draws from ``default_rng(seed)``; when its tree does not reach g within the pose
-    budget, attempt k draws from ``default_rng([seed, k])`` -- still a pure function of the seed.
+    The tree grows until g has joined it and it has ``m = planning.poses`` nodes.  When g joins
+    only after the m-th node, the tree is trimmed back to m nodes: the s -> g tree path plus the
+    earliest other nodes in creation order.  Every node's parent was created before it, so this
+    set is closed under "parent of" -- it is still a tree, and every heading still belongs to a
+    kept tree edge.  If the path alone has more than m nodes, the growth is repeated with the
+    derived streams ``default_rng([seed, k])``, k = 1 .. ``ATTEMPTS - 1`` (``max_iterations``
+    caps all attempts together) -- still a pure function of the seed.
     """
     cfg = scenario.planning.sampler
     m = scenario.planning.poses
     seed = scenario.planning.seed
-    iterations = 0
+    iterations, needed = 0, []
     for attempt in range(ATTEMPTS):
-        rng = np.random.default_rng(seed if attempt == 0 else [seed, attempt])
-        growth = _Growth(scenario, world)
-        growth.run(rng, cfg.max_iterations - iterations)
+        growth = _Growth(scenario, world, capacity=m + cfg.max_iterations)
+        growth.run(np.random.default_rng(seed if attempt == 0 else [seed, attempt]),
+                   cfg.max_iterations - iterations)
         iterations += growth.iterations
-        if growth.goal >= 0 and growth.n == m:
-            return growth.tree()
-        if growth.goal >= 0 or iterations >= cfg.max_iterations:
-            break  # out of iterations: more attempts cannot help
-    if growth.goal < 0:
-        raise SamplingError(
-            f"{scenario.source}: start and goal are not connected in the roadmap: the tree from s "
-            f"did not reach g with planning.poses = {m} ({attempt + 1} attempts, {iterations} "
-            "iterations; try more poses, a larger sampler.step or connect_radius, or another seed)")
+        if growth.goal < 0:
+            raise SamplingError(
+                f"{scenario.source}: start and goal are not connected in the roadmap: the tree from s "
+                f"did not reach g in planning.sampler.max_iterations = {cfg.max_iterations} iterations "
+                f"({growth.n} nodes; try a larger sampler.step, connect_radius or max_iterations)")
+        tree = growth.tree()
+        path = _tree_path(tree.parent, tree.goal)
+        if len(path) <= m:
+            return _trimmed(tree, path, m)
+        needed.append(len(path))
     raise SamplingError(
-        f"{scenario.source}: could place only {growth.n} of planning.poses = {m} poses in "
-        f"{cfg.max_iterations} iterations (raise planning.sampler.max_iterations or lower poses)")
+        f"{scenario.source}: start and goal are not connected in the roadmap with planning.poses = {m}: "
+        f"the tree path from s to g needed {min(needed)} poses or more in {ATTEMPTS} attempts "
+        "(raise planning.poses or sampler.step)")
 
 
-#: Restarts of the tree growth before giving up on reaching g (see :func:`_grow_tree`).
+#: Growths (seeds ``seed``, ``[seed, 1]``, ...) tried before giving up on a short enough s -> g path.
 ATTEMPTS = 8
+
+
+def _trimmed(tree: _Tree, path: list[int], m: int) -> _Tree:
+    """The s -> g ``path`` plus the earliest other nodes, m in all (a tree: parents come first)."""
+    if len(tree.parent) == m:
+        return tree
+    keep = set(path)
+    for i in range(len(tree.parent)):
+        if len(keep) == m:
+            break
+        keep.add(i)
+    order = sorted(keep)
+    rank = {old: new for new, old in enumerate(order)}
+    return _Tree(xy=tree.xy[order], theta=tuple(tree.theta[i] for i in order),
+                 parent=tuple(-1 if tree.parent[i] < 0 else rank[tree.parent[i]] for i in order),
+                 goal=rank[tree.goal])
+
+
+def _tree_path(parent: tuple[int, ...], node: int) -> list[int]:
+    """Indices from the root to ``node`` following parents."""
+    path = [node]
+    while parent[path[-1]] >= 0:
+        path.append(parent[path[-1]])
+    return path[::-1]
 
 
 class _Growth:
     """One growth of the tree (mutable, local to :func:`_grow_tree`)."""
 
-    def __init__(self, scenario: Scenario, world: WorldMap):
+    def __init__(self, scenario: Scenario, world: WorldMap, capacity: int):
         self.scenario, self.world = scenario, world
         self.cfg = cfg = scenario.planning.sampler
         self.m = scenario.planning.poses
@@ -204,7 +235,7 @@ class _Growth:
         self.field = cfg.field_radius if cfg.field_radius is not None else scenario.sensor.range
         self.bounds = _region_of(world, sx, sy).bounds
         self.min_sep = MIN_SEPARATION * cfg.step
-        self.xy = np.empty((self.m, 2), dtype=float)
+        self.xy = np.empty((capacity, 2), dtype=float)
         self.xy[0] = (sx, sy)
         self.theta = [float(sth)]
         self.parent = [-1]
@@ -214,15 +245,15 @@ class _Growth:
         self.seeing = int(bool(_sees(world, scenario, self.landmarks, (sx, sy, sth))))
 
     def tree(self) -> _Tree:
-        return _Tree(xy=self.xy.copy(), theta=tuple(self.theta), parent=tuple(self.parent), goal=self.goal)
+        return _Tree(xy=self.xy[:self.n].copy(), theta=tuple(self.theta), parent=tuple(self.parent),
+                     goal=self.goal)
 
-    def full(self) -> bool:
-        # without g the last slot is kept for it
-        return self.n == self.m or (self.goal < 0 and self.n == self.m - 1)
+    def done(self) -> bool:
+        return (self.goal >= 0 and self.n >= self.m) or self.n >= len(self.xy)
 
     def run(self, rng: np.random.Generator, max_iterations: int) -> None:
         minx, miny, maxx, maxy = self.bounds
-        while self.iterations < max_iterations and not self.full():
+        while self.iterations < max_iterations and not self.done():
             self.iterations += 1
             if self.goal < 0 and rng.random() < self.cfg.goal_bias:
                 self.connect_goal()
@@ -237,7 +268,7 @@ class _Growth:
     def connect_goal(self) -> None:
         """Goal-biased step, RRT-Connect style: keep extending toward g until blocked or joined."""
         near = self.nearest(self.goal_xy)
-        while self.goal < 0 and not self.full():
+        while self.goal < 0 and not self.done():
             new = self.extend(self.goal_xy, near, field_moves=False)
             if new < 0:
                 return
@@ -270,7 +301,7 @@ class _Growth:
         th = math.atan2(q_new[1] - xy[near, 1], q_new[0] - xy[near, 0])
         new = self.add(q_new, near, th)
         self.seeing += int(bool(_sees(world, self.scenario, self.landmarks, (q_new[0], q_new[1], th))))
-        if self.goal < 0 and not self.n == self.m \
+        if self.goal < 0 and self.n < len(self.xy) \
                 and math.hypot(*(q_new - self.goal_xy)) <= cfg.connect_radius \
                 and world.segment_free(tuple(q_new), tuple(self.goal_xy)):
             self.goal = self.add(self.goal_xy, new, float(self.scenario.goal[2]))
