@@ -10,6 +10,7 @@ so runs are reproducible.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -46,9 +47,28 @@ class SimulationResult:
         return np.einsum("rki,rki->rk", e, np.linalg.solve(self.covariances, e[..., None])[..., 0])
 
 
+def _control_to(mu: np.ndarray, target: Sequence[float]) -> Control:
+    """(rot1, trans, rot2) from pose mu to target: turn toward it, drive, turn to its heading."""
+    dx, dy = target[0] - mu[0], target[1] - mu[1]
+    trans = math.hypot(dx, dy)
+    rot1 = wrap_angle(math.atan2(dy, dx) - mu[2]) if trans > 1e-12 else 0.0
+    return (rot1, trans, wrap_angle(target[2] - mu[2] - rot1))
+
+
 def simulate(model: BeliefModel, controls: Sequence[Sequence[float]], mu0: Sequence[float],
-             Sigma0: np.ndarray, rng: np.random.Generator, runs: int = 1) -> SimulationResult:
-    """``runs`` Monte Carlo runs of the controls from the belief N(mu0, Sigma0)."""
+             Sigma0: np.ndarray, rng: np.random.Generator, runs: int = 1, *,
+             targets: Sequence[Sequence[float]] | None = None) -> SimulationResult:
+    """``runs`` Monte Carlo runs of the controls from the belief N(mu0, Sigma0).
+
+    Open loop by default: every run executes ``controls`` as planned, so the true robot drifts away
+    from the nominal path (heading noise integrates into lateral error).  With ``targets`` (one
+    pose per control, e.g. the steps' ``pose_after``) the runs are closed loop, as a waypoint
+    follower: the control of step k is recomputed from the current estimate to targets[k]
+    (turn toward it, drive the distance, turn to its heading); the true robot then stays near the
+    nominal path, where the planning tables are computed.
+    """
+    if targets is not None and len(targets) != len(controls):
+        raise AttachmentError(f"simulate: {len(targets)} targets for {len(controls)} controls")
     if runs < 1:
         raise AttachmentError(f"simulate: runs must be >= 1, got {runs!r}")
     if not isinstance(rng, np.random.Generator):
@@ -70,6 +90,8 @@ def simulate(model: BeliefModel, controls: Sequence[Sequence[float]], mu0: Seque
         mu, S = m0.copy(), S0.copy()
         true[r, 0], est[r, 0], cov[r, 0] = x, mu, S
         for k, u in enumerate(us):
+            if targets is not None:
+                u = _control_to(mu, targets[k])
             M = control_noise(u, model.noise)
             noisy = np.asarray(u) + rng.standard_normal(3) * np.sqrt(np.diag(M))
             x = motion(x, noisy)
