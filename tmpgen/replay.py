@@ -1156,8 +1156,9 @@ def replay(problem: Any, plan: Plan, *, tolerance: float = 0.001, rk4_step: floa
            horizon: float | None = None) -> ReplayResult:
     """Replay ``plan`` on the unified-planning ``problem`` in continuous time.
 
-    ``tolerance`` is VAL's ``-t``: the RK4 step for non-polynomial flows defaults to a tenth of
-    it (``rk4_step`` overrides).  ``renames`` maps process/event names back to the originals
+    ``tolerance`` is VAL's ``-t``: the RK4 step for non-polynomial flows defaults to it
+    (``rk4_step`` overrides; RK4's local error is O(h^5), 1e-15 s-scale at h = 1e-3 for rates
+    of order 1, and event instants are bisected to 1e-10 s within the step regardless).  ``renames`` maps process/event names back to the originals
     (from :func:`load_pddl`).  ``cascade`` is ``"val"`` (VAL's discrete event triggering, the
     reference) or ``"full"`` (every round's changes trigger further events, as ENHSP does); see
     :meth:`_Sim.cascade`.  VAL checks the goal right after the last happening; with ``horizon``
@@ -1169,7 +1170,7 @@ def replay(problem: Any, plan: Plan, *, tolerance: float = 0.001, rk4_step: floa
     """
     if tolerance <= 0:
         raise ValidationError(f"replay: tolerance must be > 0, got {tolerance}")
-    h = rk4_step if rk4_step is not None else tolerance / 10.0
+    h = rk4_step if rk4_step is not None else tolerance
     if h <= 0:
         raise ValidationError(f"replay: rk4_step must be > 0, got {h}")
     if cascade not in ("val", "full"):
@@ -1222,9 +1223,11 @@ def _plan_value(model: _Model, plan: Plan, sim: _Sim) -> tuple[float | None, str
     if not metrics:
         return float(len(plan.steps)), "plan-length"
     m = metrics[0]
+    if m.is_minimize_sequential_plan_length():
+        return float(len(plan.steps)), "plan-length"
     if m.is_minimize_makespan():
         return (sim.now if plan.timed else float(len(plan.steps))), "total-time"
-    if m.is_minimize_expression_on_plan() or m.is_maximize_expression_on_plan():
+    if m.is_minimize_expression_on_final_state() or m.is_maximize_expression_on_final_state():
         try:
             return float(_ev(model.g.expr(m.expression, {}), sim.state)), "expression"
         except (_Undefined, ValidationError):

@@ -1,0 +1,345 @@
+"""Stage 6: validate a plan of a compiled tmpgen task, in PDDL+ and in the continuous model.
+
+:func:`validate` combines two checks into one :class:`Verdict`:
+
+1. **PDDL replay** (:mod:`tmpgen.replay`): the plan on the compiled unified-planning problem in
+   continuous time, with VAL's semantics.  tmpgen's goal is reached by the ``reached`` event after
+   the last ``goto_waypoint``, so time runs on after the last action until the goal holds (up to
+   the end of the last edge plus one step).
+2. **Continuous model** (the scenario itself, independent of the encoding's ``Delta``):
+
+   * the path: the plan's ``goto_waypoint`` edges, mapped back to roadmap nodes via names.json;
+     it must start at the start, chain, and end at the goal;
+   * the exact EKF along the path at a fine step (``step``, default 0.05 m) from the
+     attachments (:func:`tmpgen.attachments.edges.edge_belief`): trace at the goal against eta;
+     the EKF at the planning step ``Delta * dFactor`` is reported too (it is what the PDDL
+     encodes), and the differences between the PDDL's final trace fluent and both;
+   * the nominal path and the ``k``-sigma position ellipse at every fine step inside the safe
+     space (free space shrunk by the robot radius), with shapely; the ellipse of the 2x2 position
+     block ``P`` is ``{x : (x - mu)^T P^-1 (x - mu) <= k^2}``, semi-axes ``k sqrt(lambda_i)`` along
+     the eigenvectors of ``P``, drawn as a 32-gon (inscribed: the polygon lies inside the true
+     ellipse, the radial error is ``1 - cos(pi / 32)`` = 0.5 %);
+   * the timeline: edge ``i`` starts at its plan time and takes ``length / dFactor`` time units
+     (the scenario's speed); an edge starting before the previous one ends is a flaw;
+   * the battery: ``charge(t) = c0 - (c0 - charge) e^{k t}`` while moving (exact solution of
+     ``d(charge)/dt = -k (c0 - charge)``, :meth:`Battery.charge_after`), constant while waiting;
+     the charge only falls, so its minimum is at the end of an edge and the crossing time of the
+     threshold is :meth:`Battery.time_to_threshold`;
+   * the horizon ``T``: the goal reached (end of the last edge) by ``T``.
+
+``ok`` is true when the PDDL replay is valid and the continuous model has no flaw; ``flawed``
+marks plans that are valid in PDDL but flawed in the continuous model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+
+from .errors import CompileError, ValidationError
+from .plan import Plan
+from .replay import ReplayResult, replay
+
+__all__ = ["Verdict", "validate", "ellipse_polygon", "GOTO"]
+
+#: The plan action that drives an edge (``goto_waypoint ?from ?to``).
+GOTO = "goto_waypoint"
+#: Time tolerance of the timeline checks (VAL's ``-t``).
+TIME_TOL = 1e-3
+_ELLIPSE_VERTICES = 32
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The combined verdict: ``ok``, the reasons against it, and the numbers behind them.
+
+    ``numbers`` keys (absent when not applicable): ``pddl_trace``, ``ekf_trace`` (exact EKF at
+    the planning step), ``fine_trace`` (exact EKF at ``step``), ``eta``, ``pddl_minus_ekf``,
+    ``pddl_minus_fine``, ``path_length``, ``arrival_time``, ``horizon``, ``pddl_end_time``,
+    ``sigma_margin_min`` (smallest ``(clearance - radius) / sqrt(lambda_max)`` along the path, a
+    lower bound of the ``k`` the ellipses tolerate), ``ellipse_violations``, ``poses_checked``,
+    ``battery_min``, ``battery_threshold``, ``battery_pddl``, ``k_sigma``, ``step``.
+    """
+
+    ok: bool
+    pddl_valid: bool
+    flawed: bool
+    reasons: tuple[str, ...]
+    numbers: Mapping[str, float] = field(default_factory=dict)
+    path: tuple[str, ...] = ()
+    replay: ReplayResult | None = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "ok": self.ok,
+            "pddl_valid": self.pddl_valid,
+            "flawed": self.flawed,
+            "reasons": list(self.reasons),
+            "numbers": {k: self.numbers[k] for k in sorted(self.numbers)},
+            "path": list(self.path),
+            "pddl": None if self.replay is None else {
+                "valid": self.replay.valid,
+                "failure": None if self.replay.failure is None else str(self.replay.failure),
+                "value": self.replay.value,
+                "end_time": self.replay.end_time,
+                "events": len(self.replay.events_fired()),
+            },
+        }
+
+    def summary(self) -> str:
+        head = "VALID" if self.ok else ("FLAWED (valid in PDDL, not in the continuous model)" if self.flawed
+                                        else "INVALID")
+        lines = [f"{head}: path {' -> '.join(self.path) if self.path else '(none)'}"]
+        lines += [f"  - {r}" for r in self.reasons]
+        for k in sorted(self.numbers):
+            v = self.numbers[k]
+            lines.append(f"  {k} = {v:.6g}" if isinstance(v, float) else f"  {k} = {v}")
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
+# Geometry
+
+
+def ellipse_polygon(mean: Sequence[float], P: np.ndarray, k: float, vertices: int = _ELLIPSE_VERTICES):
+    """The ``k``-sigma ellipse of the 2x2 covariance ``P`` at ``mean`` as a shapely polygon.
+
+    Vertices ``mean + k (sqrt(l1) cos(a) v1 + sqrt(l2) sin(a) v2)`` for ``a = 2 pi i / vertices``
+    with ``P = l1 v1 v1^T + l2 v2 v2^T`` (a degenerate ``P`` gives a degenerate, empty-area
+    polygon; negative round-off eigenvalues are clipped to 0).
+    """
+    P = np.asarray(P, dtype=float)
+    if P.shape != (2, 2) or not np.all(np.isfinite(P)):
+        raise ValidationError(f"ellipse: covariance must be a finite 2x2 matrix, got {P.tolist()}")
+    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
+    axes = vec * (k * np.sqrt(np.clip(lam, 0.0, None)))
+    a = 2.0 * math.pi * np.arange(vertices) / vertices
+    pts = np.asarray(mean[:2], dtype=float) + np.cos(a)[:, None] * axes[:, 0] + np.sin(a)[:, None] * axes[:, 1]
+    return shapely.Polygon(pts)
+
+
+# --------------------------------------------------------------------------------------------
+# Inputs
+
+
+def _load(compiled_or_dir: Any) -> Any:
+    if isinstance(compiled_or_dir, (str, Path)):
+        from .compiler import Compiled
+
+        d = Path(compiled_or_dir)
+        if not d.is_dir():
+            raise ValidationError(f"{d}: not a build directory")
+        try:
+            return Compiled.from_dir(d)
+        except CompileError as exc:
+            raise ValidationError(f"{d}: cannot rebuild the compiled task: {exc}") from exc
+    for attr in ("problem", "names", "scenario", "roadmap", "options"):
+        if not hasattr(compiled_or_dir, attr):
+            raise ValidationError(f"validate: expected a Compiled or a build directory, got "
+                                  f"{type(compiled_or_dir).__name__} (no .{attr})")
+    return compiled_or_dir
+
+
+def _path(compiled: Any, plan: Plan) -> tuple[list[int], list[str], list[float]]:
+    """Roadmap node indices, names and the start time of every edge of the plan's path."""
+    rm = compiled.roadmap
+    by_lower = {str(nd.name).lower(): i for i, nd in enumerate(rm.nodes)}
+    wp = compiled.names.get("waypoints", {})
+    for name, info in wp.items():
+        by_lower.setdefault(str(name).lower(), int(info["node"]))
+    steps = [s for s in plan.steps if s.action == GOTO]
+    others = sorted({s.action for s in plan.steps if s.action != GOTO})
+    if others:
+        raise ValidationError(f"plan: unknown actions for a tmpgen task: {', '.join(others)}")
+    nodes = [rm.start]
+    times: list[float] = []
+    for s in steps:
+        if len(s.args) != 2:
+            raise ValidationError(f"plan step {s}: {GOTO} takes (from to), got {len(s.args)} arguments")
+        a, b = (by_lower.get(x) for x in s.args)
+        if a is None or b is None:
+            bad = s.args[0] if a is None else s.args[1]
+            raise ValidationError(f"plan step {s}: {bad!r} is not a waypoint of this roadmap")
+        if a != nodes[-1]:
+            raise ValidationError(f"plan step {s}: starts at {s.args[0]!r} but the robot is at "
+                                  f"{rm.nodes[nodes[-1]].name!r}")
+        try:
+            rm.edge(a, b)
+        except (KeyError, IndexError):
+            raise ValidationError(f"plan step {s}: no roadmap edge {s.args[0]} -> {s.args[1]}") from None
+        nodes.append(b)
+        times.append(float(s.time))
+    return nodes, [str(rm.nodes[i].name) for i in nodes], times
+
+
+# --------------------------------------------------------------------------------------------
+# The continuous model
+
+
+def _fine_beliefs(compiled: Any, world: Any, nodes: Sequence[int], step: float):
+    """Poses and exact covariances at the start and after every fine step along the path."""
+    from .attachments.edges import edge_belief
+    from .belief import belief_model
+
+    sc = compiled.scenario
+    model = belief_model(sc, world)
+    rm = compiled.roadmap
+    S = np.asarray(sc.belief.Sigma0, dtype=float)
+    poses = [tuple(rm.nodes[nodes[0]].pose)]
+    covs = [S]
+    for a, b in zip(nodes, nodes[1:]):
+        eb = edge_belief(model, rm.nodes[a].pose, rm.nodes[b].pose, step, sc.planning.dfactor)
+        for st, Sk in zip(eb.steps, eb.propagate(S)):
+            poses.append(tuple(st.pose_after))
+            covs.append(Sk)
+        S = covs[-1]
+    return np.asarray(poses, dtype=float), covs
+
+
+def _geometry(world: Any, poses: np.ndarray, covs: Sequence[np.ndarray], k: float,
+              rm: Any, nodes: Sequence[int]) -> tuple[dict[str, float], list[str]]:
+    reasons: list[str] = []
+    for a, b in zip(nodes, nodes[1:]):
+        if not world.segment_free(rm.nodes[a].xy, rm.nodes[b].xy):
+            reasons.append(f"edge {rm.nodes[a].name} -> {rm.nodes[b].name}: the nominal path leaves the safe space")
+    polys = [ellipse_polygon(p[:2], C[:2, :2], k) for p, C in zip(poses, covs)]
+    inside = shapely.covers(world.safe, np.array(polys, dtype=object))
+    bad = np.flatnonzero(~inside)
+    pts = shapely.points(poses[:, :2])
+    clear = shapely.distance(world.free.boundary, pts) - world.radius
+    lam_max = np.array([max(float(np.linalg.eigvalsh(C[:2, :2])[-1]), 1e-300) for C in covs])
+    margin = clear / np.sqrt(lam_max)
+    if bad.size:
+        i = int(bad[0])
+        reasons.append(
+            f"{k:g}-sigma position ellipse leaves the safe space at {bad.size} of {len(polys)} poses, first at "
+            f"({poses[i, 0]:.3f}, {poses[i, 1]:.3f}) (pose {i}, sqrt(lambda_max) {math.sqrt(lam_max[i]):.4f} m, "
+            f"clearance {clear[i]:.4f} m)")
+    return {"ellipse_violations": float(bad.size), "poses_checked": float(len(polys)),
+            "sigma_margin_min": float(np.min(margin))}, reasons
+
+
+def _timeline(compiled: Any, nodes: Sequence[int], times: Sequence[float], timed: bool) -> tuple[dict, list[str]]:
+    """Edge intervals at the scenario's speed; battery by its exact law; horizon T."""
+    sc = compiled.scenario
+    rm = compiled.roadmap
+    dfactor = float(sc.planning.dfactor)
+    bat = sc.battery
+    reasons: list[str] = []
+    charge = None if bat is None else float(bat.charge)
+    t_end = 0.0
+    crossed: float | None = None
+    for i, (a, b) in enumerate(zip(nodes, nodes[1:])):
+        e = rm.edge(a, b)
+        dur = float(e.length) / dfactor
+        start = float(times[i]) if timed else t_end
+        if start < t_end - TIME_TOL:
+            reasons.append(f"edge {rm.nodes[a].name} -> {rm.nodes[b].name} starts at t={start:.4f}, before the "
+                           f"previous edge ends at t={t_end:.4f} (length / dFactor)")
+        start = max(start, t_end)
+        if bat is not None and charge is not None:
+            if crossed is None and charge >= bat.threshold:
+                ttt = bat.time_to_threshold(charge)
+                if ttt < dur:
+                    crossed = start + ttt
+            charge = bat.charge_after(charge, dur)
+        t_end = start + dur
+    nums: dict[str, float] = {"arrival_time": t_end, "horizon": float(sc.planning.horizon)}
+    if t_end > sc.planning.horizon + TIME_TOL:
+        reasons.append(f"goal reached at t={t_end:.4f}, after the horizon T={sc.planning.horizon:g}")
+    if bat is not None and charge is not None:
+        nums.update(battery_min=charge, battery_threshold=float(bat.threshold))
+        if charge < bat.threshold:
+            when = f" at t={crossed:.4f}" if crossed is not None else ""
+            reasons.append(f"battery falls below its threshold {bat.threshold:g}{when} (charge {charge:.4f} "
+                           "at the goal, exact discharge law)")
+    return nums, reasons
+
+
+def _pddl_trace(compiled: Any, res: ReplayResult) -> float | None:
+    try:
+        if compiled.options.belief == "trace":
+            return float(res.state("tr"))
+        return float(res.state("s11") + res.state("s22") + res.state("s33"))
+    except (KeyError, TypeError):
+        return None
+
+
+# --------------------------------------------------------------------------------------------
+# Entry point
+
+
+def validate(compiled_or_dir: Any, plan: Plan, *, k_sigma: float = 3.0, step: float = 0.05,
+             tolerance: float = 0.001, cascade: str = "val") -> Verdict:
+    """Validate ``plan`` on a compiled task (a ``Compiled`` or its build directory).
+
+    ``k_sigma`` (> 0) sizes the position ellipses, ``step`` (> 0, metres) is the fine EKF step,
+    ``tolerance`` and ``cascade`` go to :func:`tmpgen.replay.replay`.  Raises
+    :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
+    waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
+    """
+    if not (k_sigma > 0 and math.isfinite(k_sigma)):
+        raise ValidationError(f"validate: k_sigma must be > 0, got {k_sigma!r}")
+    if not (step > 0 and math.isfinite(step)):
+        raise ValidationError(f"validate: step must be > 0 m, got {step!r}")
+    compiled = _load(compiled_or_dir)
+    sc = compiled.scenario
+    timed = compiled.options.flavour == "pddl+"
+    if plan.timed != timed:
+        plan = Plan(plan.steps, timed=timed)
+    nodes, names, times = _path(compiled, plan)
+    reasons: list[str] = []
+
+    # 1. the PDDL replay
+    max_edge = max((float(e.length) for e in compiled.roadmap.edges), default=0.0)
+    horizon = None
+    if timed:
+        delta = float(sc.planning.delta)
+        horizon = plan.makespan + (max_edge / float(sc.planning.delta_trans) + 2.0) * delta
+    res = replay(compiled.problem, plan, tolerance=tolerance, horizon=horizon, cascade=cascade)
+    if not res.valid:
+        reasons.append(f"PDDL: {res.failure}")
+    numbers: dict[str, float] = {"k_sigma": float(k_sigma), "step": float(step), "pddl_end_time": res.end_time}
+
+    # 2. the continuous model
+    continuous: list[str] = []
+    if nodes[-1] != compiled.roadmap.goal:
+        continuous.append(f"path ends at {names[-1]!r}, not at the goal "
+                          f"{compiled.roadmap.nodes[compiled.roadmap.goal].name!r}")
+    from .belief import path_belief
+    from .geometry import build_world
+
+    world = build_world(sc.map, sc.robot.radius)
+    coarse = path_belief(sc, compiled.roadmap, world, nodes)
+    poses, covs = _fine_beliefs(compiled, world, nodes, step)
+    ekf_tr, fine_tr = coarse.goal_trace, float(np.trace(covs[-1]))
+    numbers.update(ekf_trace=ekf_tr, fine_trace=fine_tr, path_length=float(coarse.length))
+    pddl_tr = _pddl_trace(compiled, res)
+    if pddl_tr is not None:
+        numbers.update(pddl_trace=pddl_tr, pddl_minus_ekf=pddl_tr - ekf_tr, pddl_minus_fine=pddl_tr - fine_tr)
+    eta = sc.planning.eta
+    if eta is not None:
+        numbers["eta"] = float(eta)
+        if not fine_tr < eta:
+            continuous.append(f"trace at the goal {fine_tr:.6g} >= eta {eta:g} (exact EKF at step {step:g} m; "
+                              f"{ekf_tr:.6g} at the planning step)")
+    geo, geo_reasons = _geometry(world, poses, covs, k_sigma, compiled.roadmap, nodes)
+    numbers.update(geo)
+    continuous += geo_reasons
+    tl, tl_reasons = _timeline(compiled, nodes, times, timed)
+    numbers.update(tl)
+    continuous += tl_reasons
+    if sc.battery is not None:
+        try:
+            numbers["battery_pddl"] = float(res.state("charge"))
+        except KeyError:
+            pass
+    reasons += continuous
+    return Verdict(ok=res.valid and not continuous, pddl_valid=res.valid, flawed=res.valid and bool(continuous),
+                   reasons=tuple(reasons), numbers=numbers, path=tuple(names), replay=res)
