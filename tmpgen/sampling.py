@@ -117,15 +117,19 @@ def roadmap_edges(world: WorldMap, xy: np.ndarray, connect_radius: float,
         segs = shapely.linestrings(np.stack([xy[a], xy[b]], axis=1))
         free = shapely.covers(world.safe, segs)
         a, b = a[free], b[free]
-    pairs = {(int(i), int(j)) for i, j in zip(a, b)} | set(extra_pairs)
-    edges = []
-    for i, j in pairs:
-        dx, dy = float(xy[j, 0] - xy[i, 0]), float(xy[j, 1] - xy[i, 1])
-        length = math.hypot(dx, dy)
-        edges.append(Edge(i, j, length, math.atan2(dy, dx)))
-        edges.append(Edge(j, i, length, math.atan2(-dy, -dx)))
-    edges.sort(key=lambda e: (e.source, e.target))
-    return tuple(edges)
+    if extra_pairs:
+        extra = np.array(sorted(extra_pairs), dtype=np.intp).reshape(-1, 2)
+        both = np.unique(np.concatenate([np.stack([a, b], axis=1), extra]), axis=0)
+        a, b = both[:, 0], both[:, 1]
+    src = np.concatenate([a, b])
+    dst = np.concatenate([b, a])
+    order = np.lexsort((dst, src))
+    src, dst = src[order], dst[order]
+    d = xy[dst] - xy[src]
+    lengths = np.hypot(d[:, 0], d[:, 1])
+    headings = np.arctan2(d[:, 1], d[:, 0])
+    return tuple(Edge(int(i), int(j), float(ln), float(h))
+                 for i, j, ln, h in zip(src.tolist(), dst.tolist(), lengths.tolist(), headings.tolist()))
 
 
 def landmark_share(roadmap: Roadmap) -> float:
