@@ -1,0 +1,98 @@
+"""``tmpgen validate``: replay a plan in PDDL+ (and, for a build directory, in the continuous model).
+
+Exit status: 0 valid, 4 invalid (or flawed in the continuous model), 1 error.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from ..errors import ValidationError
+from ..plan import Plan
+from .common import tmpgen_errors
+
+EXIT_INVALID = 4
+
+
+def _read_plan(path: Path, *, timed: bool) -> Plan:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValidationError(f"{path}: cannot read the plan: {exc.strerror}") from None
+    return Plan.parse(text, source=str(path), timed=timed)
+
+
+def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, tolerance: float,
+               cascade: str, horizon: float | None, sequential: bool) -> bool:
+    from ..replay import load_pddl, replay
+
+    prob, renames = load_pddl(domain, problem)
+    plan = _read_plan(plan_path, timed=not sequential)
+    res = replay(prob, plan, tolerance=tolerance, renames=renames, cascade=cascade, horizon=horizon)
+    if as_json:
+        click.echo(json.dumps({"ok": res.valid, **res.to_dict()}, indent=1, sort_keys=True))
+    else:
+        if res.valid:
+            click.echo(f"VALID: plan value {res.value:g} ({res.metric}), end time {res.end_time:g}")
+        else:
+            click.echo(f"INVALID: {res.failure}")
+        for h in res.trajectory:
+            click.echo(f"  {h}")
+    return res.valid
+
+
+def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma: float, step: float,
+              tolerance: float, cascade: str) -> bool:
+    from ..validate import validate
+
+    plan = _read_plan(plan_path or directory / "plan.pddl", timed=True)
+    verdict = validate(directory, plan, k_sigma=k_sigma, step=step, tolerance=tolerance, cascade=cascade)
+    if as_json:
+        click.echo(json.dumps(verdict.to_dict(), indent=1, sort_keys=True))
+    else:
+        click.echo(verdict.summary())
+    return verdict.ok
+
+
+@click.command()
+@click.argument("paths", nargs=-1, required=True, type=click.Path(exists=True, path_type=Path))
+@click.option("--plan", "plan_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Plan file (default DIR/plan.pddl); build-directory mode only.")
+@click.option("--json", "as_json", is_flag=True, help="Print the verdict as JSON.")
+@click.option("--k-sigma", type=float, default=3.0, show_default=True,
+              help="Size of the position ellipses checked against the walls.")
+@click.option("--step", type=float, default=0.05, show_default=True, help="Fine EKF step [m].")
+@click.option("--tolerance", type=float, default=0.001, show_default=True, help="VAL's -t (RK4 step).")
+@click.option("--cascade", type=click.Choice(["val", "full"]), default="val", show_default=True,
+              help="Event triggering: VAL's rule, or every cascade round (ENHSP).")
+@click.option("--horizon", type=float, default=None,
+              help="PDDL mode: let time run after the last action until the goal holds, up to this time.")
+@click.option("--sequential", is_flag=True, help="PDDL mode: the plan is sequential (numeric, no time).")
+@tmpgen_errors
+def validate(paths: tuple[Path, ...], plan_path: Path | None, as_json: bool, k_sigma: float, step: float,
+             tolerance: float, cascade: str, horizon: float | None, sequential: bool) -> None:
+    """Validate a plan.
+
+    \b
+    tmpgen validate DIR [--plan DIR/plan.pddl]      a tmpgen build: PDDL+ replay + continuous model
+    tmpgen validate DOMAIN PROBLEM PLAN             any PDDL+: the replay only
+
+    Exit status 0 when valid, 4 when invalid (or flawed in the continuous model), 1 on errors.
+    """
+    if len(paths) == 1:
+        if not paths[0].is_dir():
+            raise ValidationError(f"{paths[0]}: expected a build directory (or DOMAIN PROBLEM PLAN)")
+        ok = _dir_mode(paths[0], plan_path, as_json=as_json, k_sigma=k_sigma, step=step, tolerance=tolerance,
+                       cascade=cascade)
+    elif len(paths) == 3:
+        if plan_path is not None:
+            raise ValidationError("--plan is for build directories; give DOMAIN PROBLEM PLAN instead")
+        ok = _pddl_mode(*paths, as_json=as_json, tolerance=tolerance, cascade=cascade, horizon=horizon,
+                        sequential=sequential)
+    else:
+        raise ValidationError(f"expected DIR or DOMAIN PROBLEM PLAN, got {len(paths)} paths")
+    if not ok:
+        click.get_current_context().exit(EXIT_INVALID)
