@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -72,8 +73,6 @@ def test_bad_invocations(tmp_path: Path, args: list[str], message: str) -> None:
     out = tmp_path / "out"
     result = run(*[str(out) if a == "OUT" else a for a in args])
     assert result.exit_code == 1
-    import re
-
     assert re.search(message, result.output), result.output
     assert not out.exists() or not any(out.iterdir())
 

@@ -12,7 +12,6 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from tmpgen.attachments.sensing import visible_landmarks
-from tmpgen.errors import SamplingError
 from tmpgen.geometry import build_world
 from tmpgen.roadmap import Roadmap
 from tmpgen.sampling import landmark_share, roadmap_edges, sample_roadmap

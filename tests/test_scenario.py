@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import pytest
+import shapely
 
 from tmpgen.errors import ScenarioError
 from tmpgen.geometry import build_world
@@ -26,7 +27,7 @@ def test_bundled_scenario_loads(name: str) -> None:
     assert s.source == f"{name}.yaml"
     world = build_world(s.map, s.robot.radius)
     assert world.pose_free(*s.start[:2]) and world.pose_free(*s.goal[:2])
-    assert all(world.free.covers(__import__("shapely").Point(lm.x, lm.y)) for lm in s.landmarks)
+    assert all(world.free.covers(shapely.Point(lm.x, lm.y)) for lm in s.landmarks)
     assert s.planning.poses >= 2 and s.sensor.range > 0
 
 
