@@ -146,20 +146,21 @@ def _load(compiled_or_dir: Any) -> Any:
     return compiled_or_dir
 
 
-def _path(compiled: Any, plan: Plan) -> tuple[list[int], list[str], list[float]]:
-    """Roadmap node indices, names and the start time of every edge of the plan's path."""
+def _path(compiled: Any, plan: Plan) -> tuple[list[int], list[str], list[float], str | None]:
+    """Roadmap node indices, names and start times of the plan's path, and why it breaks (if so).
+
+    The path stops at the first step that does not continue it (wrong start, not a roadmap
+    edge); that step is reported, the PDDL replay reports it too.  Unknown actions, waypoints
+    or arities raise :class:`ValidationError`: such a plan is not a plan of this task.
+    """
     rm = compiled.roadmap
     by_lower = {str(nd.name).lower(): i for i, nd in enumerate(rm.nodes)}
-    wp = compiled.names.get("waypoints", {})
-    for name, info in wp.items():
-        by_lower.setdefault(str(name).lower(), int(info["node"]))
-    steps = [s for s in plan.steps if s.action == GOTO]
     others = sorted({s.action for s in plan.steps if s.action != GOTO})
     if others:
         raise ValidationError(f"plan: unknown actions for a tmpgen task: {', '.join(others)}")
     nodes = [rm.start]
     times: list[float] = []
-    for s in steps:
+    for s in plan.steps:
         if len(s.args) != 2:
             raise ValidationError(f"plan step {s}: {GOTO} takes (from to), got {len(s.args)} arguments")
         a, b = (by_lower.get(x) for x in s.args)
@@ -167,15 +168,19 @@ def _path(compiled: Any, plan: Plan) -> tuple[list[int], list[str], list[float]]
             bad = s.args[0] if a is None else s.args[1]
             raise ValidationError(f"plan step {s}: {bad!r} is not a waypoint of this roadmap")
         if a != nodes[-1]:
-            raise ValidationError(f"plan step {s}: starts at {s.args[0]!r} but the robot is at "
-                                  f"{rm.nodes[nodes[-1]].name!r}")
+            return nodes, _names(rm, nodes), times, (
+                f"plan step {s}: starts at {s.args[0]!r} but the robot is at {rm.nodes[nodes[-1]].name!r}")
         try:
             rm.edge(a, b)
         except (KeyError, IndexError):
-            raise ValidationError(f"plan step {s}: no roadmap edge {s.args[0]} -> {s.args[1]}") from None
+            return nodes, _names(rm, nodes), times, f"plan step {s}: no roadmap edge {s.args[0]} -> {s.args[1]}"
         nodes.append(b)
         times.append(float(s.time))
-    return nodes, [str(rm.nodes[i].name) for i in nodes], times
+    return nodes, _names(rm, nodes), times, None
+
+
+def _names(rm: Any, nodes: Sequence[int]) -> list[str]:
+    return [str(rm.nodes[i].name) for i in nodes]
 
 
 # --------------------------------------------------------------------------------------------
@@ -293,7 +298,7 @@ def validate(compiled_or_dir: Any, plan: Plan, *, k_sigma: float = 3.0, step: fl
     timed = compiled.options.flavour == "pddl+"
     if plan.timed != timed:
         plan = Plan(plan.steps, timed=timed)
-    nodes, names, times = _path(compiled, plan)
+    nodes, names, times, broken = _path(compiled, plan)
     reasons: list[str] = []
 
     # 1. the PDDL replay
@@ -308,7 +313,7 @@ def validate(compiled_or_dir: Any, plan: Plan, *, k_sigma: float = 3.0, step: fl
     numbers: dict[str, float] = {"k_sigma": float(k_sigma), "step": float(step), "pddl_end_time": res.end_time}
 
     # 2. the continuous model
-    continuous: list[str] = []
+    continuous: list[str] = [] if broken is None else [f"path: {broken}"]
     if nodes[-1] != compiled.roadmap.goal:
         continuous.append(f"path ends at {names[-1]!r}, not at the goal "
                           f"{compiled.roadmap.nodes[compiled.roadmap.goal].name!r}")
