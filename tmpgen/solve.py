@@ -259,18 +259,23 @@ def _fraction(text: str) -> Fraction:
         raise ValueError(text) from None
 
 
+def _number(text: str) -> float | int:
+    value = float(text)
+    return int(value) if value.is_integer() and abs(value) < 2**53 else value
+
+
 def _find_stats(stdout: str) -> dict[str, float]:
     stats: dict[str, float] = {}
     for key, rx in _STATS.items():
         found = rx.findall(stdout)
         if found:
-            stats[key] = float(found[-1])
+            stats[key] = _number(found[-1])
     progress = _PROGRESS.findall(stdout)
     if progress:
         secs, expanded, evaluated = progress[-1]
-        stats.setdefault("expanded", float(expanded))
-        stats.setdefault("evaluated", float(evaluated))
-        stats["progress_s"] = float(secs)
+        stats.setdefault("expanded", int(expanded))
+        stats.setdefault("evaluated", int(evaluated))
+        stats["progress_s"] = int(secs)
     return stats
 
 
@@ -400,6 +405,9 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
     if retval == 255 and "Problem parsed" not in stdout:
         return Interpretation(Status.GRAMMAR, f"ENHSP rejected the input (exit code 255): {_tail(both)}", (), stats,
                               timed)
+    if retval == 255 and "Problem parsed" not in stdout:
+        return Interpretation(Status.GRAMMAR, f"ENHSP rejected the input (exit code 255): {_tail(both)}", (), stats,
+                              timed)
     if retval not in (0, None):
         return Interpretation(Status.CRASH, f"ENHSP exited with code {retval}: {_tail(both)}", (), stats, timed)
     if "Problem Solved" in stdout or "Found Plan:" in stdout:
@@ -415,7 +423,7 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
         except ValueError as exc2:
             return Interpretation(Status.BAD_OUTPUT, f"cannot read ENHSP's plan: {exc2}", (), stats, timed)
         n = sum(1 for h in happenings if h.kind == "action")
-        return Interpretation(Status.SOLVED, f"plan found: {n} actions", tuple(happenings), stats, timed)
+        return Interpretation(Status.SOLVED, "plan found", tuple(happenings), stats, timed)
     if "Unsolvable Problem" in stdout or "Problem Detected as Unsolvable" in stdout:
         how = " by AIBR during preprocessing" if "Detected as Unsolvable by AIBR" in stdout else ""
         return Interpretation(Status.UNSOLVABLE, f"ENHSP proved the problem unsolvable{how}", (), stats, timed)
@@ -625,14 +633,18 @@ class SolveResult:
     def exit_code(self) -> int:
         return self.status.exit_code
 
-    def with_validation(self, ok: bool, reasons: Sequence[str], numbers: Mapping[str, Any] | None = None) -> "SolveResult":
-        """A copy with the validator's verdict (INVALID when it failed)."""
+    def with_validation(self, ok: bool, reasons: Sequence[str], *, details: Mapping[str, Any] | None = None,
+                        skipped: bool = False) -> "SolveResult":
+        """A copy with the validator's verdict: INVALID when it failed; ``ok`` None when skipped."""
         from dataclasses import replace
 
-        status = self.status if ok or self.status is not Status.SOLVED else Status.INVALID
-        msg = self.message if ok else f"{self.message}; validation failed: {'; '.join(reasons)}"
-        return replace(self, status=status, message=msg,
-                       validation={"ok": bool(ok), "reasons": list(reasons), "numbers": dict(numbers or {})})
+        failed = not ok and not skipped
+        status = Status.INVALID if failed and self.status is Status.SOLVED else self.status
+        msg = f"{self.message}; validation failed: {'; '.join(reasons)}" if failed else self.message
+        verdict = {"ok": None if skipped else bool(ok), "reasons": list(reasons)}
+        if details is not None:
+            verdict["details"] = dict(details)
+        return replace(self, status=status, message=msg, validation=verdict)
 
     def to_json(self) -> dict[str, Any]:
         plan = self.plan
@@ -673,6 +685,20 @@ class _Inputs:
     directory: Path | None
 
 
+def read_names(directory: str | Path) -> dict[str, Any] | None:
+    """``DIR/names.json`` as a dict, or None when there is none (raw PDDL files)."""
+    path = Path(directory) / "names.json"
+    if not path.is_file():
+        return None
+    try:
+        names = json.loads(_read(path, "names file"))
+    except json.JSONDecodeError as exc:
+        raise PlannerError(f"names file {str(path)!r}: not valid JSON: {exc}") from None
+    if not isinstance(names, dict):
+        raise PlannerError(f"names file {str(path)!r}: must hold a JSON object, got {type(names).__name__}")
+    return names
+
+
 def _inputs(source: Any) -> _Inputs:
     """Accept a Compiled, a build directory, or a (domain path, problem path) pair."""
     if hasattr(source, "domain") and hasattr(source, "problem_text"):
@@ -685,13 +711,7 @@ def _inputs(source: Any) -> _Inputs:
     if not isinstance(source, (tuple, list)) or len(source) != 2:
         raise PlannerError(f"input: expected a Compiled, a build directory or (domain, problem) paths, got {source!r}")
     dom, prob = Path(source[0]), Path(source[1])
-    names = None
-    names_path = prob.parent / "names.json"
-    if names_path.is_file():
-        try:
-            names = json.loads(_read(names_path, "names file"))
-        except json.JSONDecodeError as exc:
-            raise PlannerError(f"names file {str(names_path)!r}: not valid JSON: {exc}") from None
+    names = read_names(prob.parent)
     return _Inputs(_read(dom, "domain file"), _read(prob, "problem file"), names, None, prob.parent)
 
 
@@ -876,3 +896,22 @@ def result_files(result: SolveResult) -> dict[str, str]:
     if result.plan is not None:
         files["plan.pddl"] = result.plan.to_pddl()
     return files
+
+
+def summary(result: SolveResult, output: str | Path | None = None) -> str:
+    """One line for the terminal: status, message, the plan's numbers and where it went."""
+    parts = [f"{result.status.value}: {result.message}"]
+    if result.plan is not None:
+        nums = [f"{len(result.plan.steps)} actions"]
+        if result.plan.timed:
+            nums.append(f"makespan {result.plan.makespan:g}")
+        if result.trace_at_goal is not None:
+            nums.append(f"trace at goal {result.trace_at_goal:.6g}")
+        parts.append("(" + ", ".join(nums) + ")")
+    v = result.validation
+    if v is not None:
+        parts.append("[valid]" if v["ok"] else "[not validated]" if v["ok"] is None else "[INVALID]")
+    parts.append(f"in {result.wall_time:.1f} s")
+    if output is not None:
+        parts.append(f"-> {output}")
+    return " ".join(parts)

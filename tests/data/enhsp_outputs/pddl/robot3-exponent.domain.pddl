@@ -1,0 +1,18 @@
+(define (domain robot3)
+  (:requirements :typing :fluents :time :negative-preconditions)
+  (:types waypoint)
+  (:predicates (at ?w - waypoint) (edge ?from ?to - waypoint))
+  (:functions (dist ?from ?to - waypoint) (remaining) (counter) (tr) (gain ?w - waypoint))
+  (:action goto_waypoint
+    :parameters (?from ?to - waypoint)
+    :precondition (and (at ?from) (edge ?from ?to) (<= (remaining) 0))
+    :effect (and (not (at ?from)) (at ?to) (assign (remaining) (dist ?from ?to))))
+  (:process odometry
+    :parameters ()
+    :precondition (and (> (remaining) 0))
+    :effect (and (decrease (remaining) (* #t 1.0)) (increase (counter) (* #t 1.0))))
+  (:event belief_update
+    :parameters (?w - waypoint)
+    :precondition (and (at ?w) (>= (counter) 0.999))
+    :effect (and (assign (counter) 1e-3) (assign (tr) (+ (* (tr) (gain ?w)) 0.01))))
+)

@@ -1,0 +1,12 @@
+(define (domain robot3n)
+  (:requirements :typing :fluents :negative-preconditions)
+  (:types waypoint)
+  (:constants wp0 wp1 wp2 - waypoint)
+  (:predicates (at ?w - waypoint) (edge ?from ?to - waypoint))
+  (:functions (dist ?from ?to - waypoint) (tr) (total-dist) (ga ?from ?to - waypoint) (gb ?from ?to - waypoint))
+  (:action goto_waypoint
+    :parameters (?from ?to - waypoint)
+    :precondition (and (at ?from) (edge ?from ?to))
+    :effect (and (not (at ?from)) (at ?to) (increase (total-dist) (dist ?from ?to))
+                 (assign (tr) (+ (* (ga ?from ?to) (tr)) (gb ?from ?to)))))
+)
