@@ -29,7 +29,7 @@ import signal
 import subprocess
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal, InvalidOperation
 from enum import Enum
@@ -128,6 +128,7 @@ class Run:
     retval: int | None
     timed_out: bool
     wall_time: float
+    pid: int = 0  #: the planner's pid, which is also its process-group id
 
 
 def _signal_group(pgid: int, sig: int) -> None:
@@ -148,14 +149,15 @@ def _stop(proc: subprocess.Popen, grace: float) -> tuple[bytes, bytes]:
 
 
 def run_planner(cmd: Sequence[str], *, timeout: float | None = None, cwd: str | Path | None = None,
-                grace: float = 2.0) -> Run:
+                grace: float = 2.0, on_start: Callable[[int], None] | None = None) -> Run:
     """Run ``cmd`` in a new session under ``timeout`` seconds (None: no limit).
 
     The child's process-group id is its pid (``start_new_session``), so the group can be signalled
     even after the leader died.  On timeout, or when the caller is interrupted, the group gets
     SIGTERM, then SIGKILL after ``grace`` seconds; the child is always reaped (no zombie, a real
     exit code), and the output read so far is kept.  After a normal exit the group is SIGKILLed
-    too, so nothing the planner forked survives it.
+    too, so nothing the planner forked survives it.  ``on_start(pid)`` is called once the process
+    runs (tests use it to kill or interrupt mid-run).
     """
     if timeout is not None and not timeout > 0:
         raise PlannerError(f"timeout: must be > 0 seconds, got {timeout!r}")
@@ -167,6 +169,8 @@ def run_planner(cmd: Sequence[str], *, timeout: float | None = None, cwd: str | 
         raise PlannerError(f"cannot start the planner {cmd[0]!r}: {exc.strerror or exc}") from None
     timed_out = False
     try:
+        if on_start is not None:
+            on_start(proc.pid)
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         timed_out = True
@@ -177,7 +181,7 @@ def run_planner(cmd: Sequence[str], *, timeout: float | None = None, cwd: str | 
     finally:
         _signal_group(proc.pid, signal.SIGKILL)
     return Run(tuple(cmd), out.decode("utf-8", "replace"), err.decode("utf-8", "replace"), proc.returncode,
-               timed_out, time.monotonic() - start)
+               timed_out, time.monotonic() - start, proc.pid)
 
 
 # --------------------------------------------------------------------------- the output
