@@ -33,7 +33,7 @@ def test_pddl_mode_exit_codes(plan: str, code: int, head: str) -> None:
     res = _run(str(VM / "vendingmachine.pddl"), str(VM / "vendingmachine-problem.pddl"), str(VM / plan))
     assert res.exit_code == code, res.output
     assert res.output.splitlines()[0].startswith(head)
-    assert "event (received)" in res.output
+    assert "process-start (falling)" in res.output
 
 
 @needs_samples
