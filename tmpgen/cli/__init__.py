@@ -17,6 +17,7 @@ cli.add_command(schema)
 from .sample import sample; cli.add_command(sample)  # noqa: E402,E702
 from .validate import validate; cli.add_command(validate)  # noqa: E402,E702
 from .solve import solve; cli.add_command(solve)  # noqa: E402,E702
+from .plot import plot; cli.add_command(plot)  # noqa: E402,E702
 
 
 def main() -> None:

@@ -1,0 +1,27 @@
+"""``tmpgen plot DIR [-o OUT]``: the plan on the map (ellipses) and the trace per belief update."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .common import tmpgen_errors
+
+
+@click.command()
+@click.argument("directory", type=click.Path(path_type=Path))
+@click.option("-o", "--output", "output", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Directory for plan.png/.svg and trace.png/.svg (default: DIR).")
+@click.option("--plan", "plan_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Plan file (default DIR/plan.pddl).")
+@click.option("-k", "--k-sigma", type=click.FloatRange(min=0.0, min_open=True), default=3.0, show_default=True,
+              help="Size of the position ellipses (k-sigma).")
+@tmpgen_errors
+def plot(directory: Path, output: Path | None, plan_path: Path | None, k_sigma: float) -> None:
+    """Plot a solved build DIR: DIR/plan.png, plan.svg (map, roadmap, path, k-sigma ellipses) and
+    DIR/trace.png, trace.svg (trace of the covariance per belief update, exact EKF and trace mode)."""
+    from ..report import write_plots
+
+    for p in write_plots(directory, output, k_sigma=k_sigma, plan_path=plan_path):
+        click.echo(str(p))

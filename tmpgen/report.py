@@ -1,0 +1,416 @@
+"""Plan figures (``tmpgen plot``): the plan on the map with its belief, and the trace per step.
+
+:func:`load_report` reads a build-and-solve directory without recompiling anything:
+
+* ``names.json`` (the compiler's): the scenario file, the planning values it was built with and
+  the compile options (belief mode, flavour);
+* ``roadmap.json`` (else the roadmap inside names.json);
+* ``plan.pddl`` (VAL's format): the ``goto_waypoint ?from ?to`` steps give the node path;
+* ``result.json`` when present (the solver's): the planner's own final trace.
+
+The exact EKF along the path is :func:`tmpgen.belief.path_belief` at the planning step
+``Delta * dFactor``: ``step_covariances[i]`` is the covariance after ``i`` belief updates (the
+paper's ``belief_update`` event, one per step).  Where the plan came from trace mode the
+planner's approximation is recomputed from the same per-step coefficients the compiler encodes
+(``edge_beliefs`` with the arrival-prior fit, ``approx_step_traces``).
+
+Two figures, each written as PNG and SVG (atomically, :func:`tmpgen.fileio.write_outputs`):
+
+* ``plan.png``/``.svg``: walls, roadmap, landmarks (with names and sensor ranges), start and goal,
+  the plan's path and the ``k``-sigma position ellipse at every belief step.  The ellipse of the
+  2x2 position block ``P`` of ``Sigma`` is ``{x : (x - mu)^T P^-1 (x - mu) <= k^2}``: semi-axes
+  ``k sqrt(lambda_i)`` along the eigenvectors of ``P`` (drawn as a matplotlib ``Ellipse`` with
+  width/height ``2 k sqrt(lambda_i)`` and the angle of the major eigenvector);
+* ``trace.png``/``.svg`` (the paper's Fig. 4): ``tr(Sigma)`` against the step index and against
+  the distance driven, exact EKF (filled markers where a landmark was measured), the trace-mode
+  approximation, the planner's final value and ``eta``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .errors import TmpgenError
+from .plan import Plan
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from .belief import PathBelief
+    from .geometry import WorldMap
+    from .roadmap import Roadmap
+    from .scenario import Scenario
+
+__all__ = ["ReportError", "PlanReport", "load_report", "plan_figure", "trace_figure", "plot_files", "write_plots",
+           "path_nodes", "PLOT_FILES"]
+
+#: The files :func:`write_plots` writes.
+PLOT_FILES = ("plan.png", "plan.svg", "trace.png", "trace.svg")
+GOTO = "goto_waypoint"
+PATH_COLOUR = "#08519c"
+ELLIPSE_COLOUR = "#756bb1"
+APPROX_COLOUR = "#e6550d"
+
+
+class ReportError(TmpgenError, ValueError):
+    """A directory cannot be plotted (missing or unreadable file, plan not on the roadmap)."""
+
+
+@dataclass(frozen=True, eq=False)
+class PlanReport:
+    """Everything the figures show, read from one directory (see :func:`load_report`).
+
+    ``poses[i]``, ``covariances[i]``, ``distance[i]``: nominal pose, exact covariance and distance
+    driven after ``i`` belief steps (``i = 0`` is the start); ``observed[i]`` whether step ``i``
+    measured a landmark (``observed[0]`` is False); ``node_steps[j]`` the step index at which the
+    ``j``-th path node is reached; ``approx_traces`` the trace-mode approximation per step (None
+    unless the plan was made in trace mode); ``planner_trace`` the planner's final trace
+    (result.json), ``eta`` the scenario's bound.
+    """
+
+    directory: Path
+    scenario: "Scenario"
+    world: "WorldMap"
+    roadmap: "Roadmap"
+    plan: Plan
+    nodes: tuple[int, ...]
+    belief: "PathBelief"
+    poses: np.ndarray
+    covariances: tuple[np.ndarray, ...]
+    distance: np.ndarray
+    observed: tuple[bool, ...]
+    node_steps: tuple[int, ...]
+    belief_mode: str
+    flavour: str
+    approx_traces: tuple[float, ...] | None
+    planner_trace: float | None
+    eta: float | None
+
+    def __post_init__(self) -> None:
+        n = len(self.covariances)
+        if not (self.poses.shape == (n, 3) and self.distance.shape == (n,) and len(self.observed) == n):
+            raise ReportError(f"{self.directory}: inconsistent belief steps: {self.poses.shape[0]} poses, "
+                              f"{n} covariances, {self.distance.shape[0]} distances, {len(self.observed)} flags")
+        if self.approx_traces is not None and len(self.approx_traces) != n:
+            raise ReportError(f"{self.directory}: {len(self.approx_traces)} approximate traces for {n} steps")
+
+    @property
+    def traces(self) -> np.ndarray:
+        """``tr(Sigma)`` after every belief step (exact EKF)."""
+        return np.array([float(np.trace(S)) for S in self.covariances])
+
+    @property
+    def goal_trace(self) -> float:
+        return float(np.trace(self.covariances[-1]))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(str(self.roadmap.nodes[i].name) for i in self.nodes)
+
+
+# --------------------------------------------------------------------------------------------
+# Reading a directory
+
+
+def _read_json(path: Path, what: str) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ReportError(f"{path}: no {what} (build the directory first: tmpgen solve SCENARIO -o DIR)") from None
+    except OSError as exc:
+        raise ReportError(f"{path}: cannot read the {what}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise ReportError(f"{path}: the {what} is not valid JSON: {exc}") from None
+
+
+def _scenario(names: Mapping[str, Any], where: Path) -> "Scenario":
+    """The scenario the directory was built from, with the planning values it was built with.
+
+    ``scenario.path`` is tried as recorded, then relative to the directory, then as a bundled
+    scenario of the same stem.
+    """
+    from .scenario import bundled_scenarios, load_scenario
+
+    info = names.get("scenario") if isinstance(names, Mapping) else None
+    if not isinstance(info, Mapping) or not info.get("path"):
+        raise ReportError(f"{where}: scenario.path is missing (the directory was not built from a scenario file)")
+    recorded = Path(str(info["path"]))
+    candidates = [recorded, where.parent / recorded]
+    bundled = bundled_scenarios().get(recorded.stem)
+    if bundled is not None:
+        candidates.append(Path(bundled))
+    path = next((p for p in candidates if p.is_file()), None)
+    if path is None:
+        raise ReportError(f"{where}: scenario file {str(recorded)!r} not found (also tried "
+                          f"{', '.join(str(p) for p in candidates[1:])})")
+    scenario = load_scenario(path)
+    pl = names.get("planning")
+    if isinstance(pl, Mapping):
+        keys = ("poses", "delta", "dfactor", "horizon", "eta", "seed")
+        scenario = scenario.with_planning(**{k: pl[k] for k in keys if k in pl})
+        if "eta" in pl and pl["eta"] is None and scenario.planning.eta is not None:
+            raise ReportError(f"{where}: planning.eta is null but the scenario sets {scenario.planning.eta}")
+    return scenario
+
+
+def _roadmap(directory: Path, names: Mapping[str, Any]) -> "Roadmap":
+    from .roadmap import Roadmap
+
+    f = directory / "roadmap.json"
+    if f.is_file():
+        return Roadmap.from_json(_read_json(f, "roadmap"), source=str(f))
+    if isinstance(names.get("roadmap"), Mapping):
+        return Roadmap.from_json(names["roadmap"], source=f"{directory / 'names.json'}: roadmap")
+    raise ReportError(f"{f}: no roadmap (and no roadmap inside names.json)")
+
+
+def path_nodes(plan: Plan, roadmap: "Roadmap", *, source: str = "plan") -> tuple[int, ...]:
+    """Roadmap node indices visited by ``plan``'s ``goto_waypoint ?from ?to`` steps, from the start.
+
+    Raises :class:`ReportError` on another action, an unknown waypoint, a step that does not
+    continue the path or a pair that is not a roadmap edge.
+    """
+    by_lower = {str(nd.name).lower(): i for i, nd in enumerate(roadmap.nodes)}
+    nodes = [roadmap.start]
+    for s in plan.steps:
+        if s.action != GOTO or len(s.args) != 2:
+            raise ReportError(f"{source}: step {s}: expected ({GOTO} from to)")
+        a, b = (by_lower.get(x) for x in s.args)
+        if a is None or b is None:
+            raise ReportError(f"{source}: step {s}: {s.args[0] if a is None else s.args[1]!r} is not a roadmap "
+                              "waypoint")
+        if a != nodes[-1]:
+            raise ReportError(f"{source}: step {s}: starts at {s.args[0]!r}, but the robot is at "
+                              f"{roadmap.nodes[nodes[-1]].name!r}")
+        try:
+            roadmap.edge(a, b)
+        except (KeyError, IndexError):
+            raise ReportError(f"{source}: step {s}: no roadmap edge {s.args[0]} -> {s.args[1]}") from None
+        nodes.append(b)
+    return tuple(nodes)
+
+
+def _planner_trace(directory: Path) -> float | None:
+    f = directory / "result.json"
+    if not f.is_file():
+        return None
+    value = _read_json(f, "solver result").get("trace_at_goal")
+    return None if value is None else float(value)
+
+
+def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -> PlanReport:
+    """Read ``directory`` (names.json, roadmap.json, plan.pddl, result.json) and run the exact EKF.
+
+    ``plan_path`` overrides ``directory/plan.pddl``.  Raises :class:`ReportError` naming the file
+    that is missing or wrong.
+    """
+    from .belief import edge_beliefs, path_belief
+    from .geometry import build_world
+
+    d = Path(directory)
+    if not d.is_dir():
+        raise ReportError(f"{d}: not a directory")
+    pf = Path(plan_path) if plan_path is not None else d / "plan.pddl"
+    try:
+        text = pf.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ReportError(f"{pf}: no plan (solve first: tmpgen solve {d})") from None
+    except OSError as exc:
+        raise ReportError(f"{pf}: cannot read the plan: {exc.strerror}") from None
+    names = _read_json(d / "names.json", "names file")
+    if not isinstance(names, Mapping):
+        raise ReportError(f"{d / 'names.json'}: must hold a JSON object, got {type(names).__name__}")
+    options = names.get("options") if isinstance(names.get("options"), Mapping) else {}
+    flavour = str(options.get("flavour", "pddl+"))
+    mode = str(options.get("belief", "covariance"))
+    try:
+        plan = Plan.parse(text, source=str(pf), timed=flavour == "pddl+")
+    except TmpgenError as exc:
+        raise ReportError(str(exc)) from None
+    if not plan.steps:
+        raise ReportError(f"{pf}: the plan has no steps")
+    scenario = _scenario(names, d / "names.json")
+    roadmap = _roadmap(d, names)
+    nodes = path_nodes(plan, roadmap, source=str(pf))
+    world = build_world(scenario.map, scenario.robot.radius)
+    tables = None
+    if mode == "trace":
+        tables = edge_beliefs(scenario, roadmap, world)  # the compiler's coefficients (arrival-prior fit)
+    pb = path_belief(scenario, roadmap, world, nodes, tables=tables)
+    steps = [st for eb in pb.edges for st in eb.steps]
+    poses = np.array([roadmap.nodes[nodes[0]].pose] + [st.pose_after for st in steps], dtype=float)
+    distance = np.concatenate([[0.0], np.cumsum([float(st.length) for st in steps])])
+    node_steps = tuple(int(v) for v in np.concatenate([[0], np.cumsum([len(eb.steps) for eb in pb.edges])]))
+    return PlanReport(
+        directory=d, scenario=scenario, world=world, roadmap=roadmap, plan=plan, nodes=nodes, belief=pb,
+        poses=poses, covariances=tuple(pb.step_covariances), distance=distance,
+        observed=(False, *(st.observed for st in steps)), node_steps=node_steps, belief_mode=mode,
+        flavour=flavour, approx_traces=tuple(pb.approx_step_traces) if mode == "trace" else None,
+        planner_trace=_planner_trace(d), eta=scenario.planning.eta,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Figures
+
+
+def ellipse_params(P: np.ndarray, k: float) -> tuple[float, float, float]:
+    """``(width, height, angle_deg)`` of the ``k``-sigma ellipse of the 2x2 covariance ``P``.
+
+    ``P = l1 v1 v1^T + l2 v2 v2^T`` with ``l1 >= l2``: width ``2 k sqrt(l1)`` along ``v1``, height
+    ``2 k sqrt(l2)``, angle ``atan2(v1_y, v1_x)`` in degrees (negative round-off clipped to 0).
+    """
+    P = np.asarray(P, dtype=float)
+    if P.shape != (2, 2) or not np.all(np.isfinite(P)):
+        raise ReportError(f"ellipse: covariance must be a finite 2x2 matrix, got {P.tolist()}")
+    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
+    l2, l1 = (max(float(v), 0.0) for v in lam)
+    v1 = vec[:, 1]
+    return 2.0 * k * math.sqrt(l1), 2.0 * k * math.sqrt(l2), math.degrees(math.atan2(v1[1], v1[0]))
+
+
+def draw_path(ax: "Axes", report: PlanReport) -> None:
+    """The plan's path (thick blue) with its waypoints numbered in visiting order."""
+    xy = np.array([report.roadmap.nodes[i].xy for i in report.nodes])
+    ax.plot(xy[:, 0], xy[:, 1], color=PATH_COLOUR, linewidth=2.2, zorder=6, solid_capstyle="round")
+    ax.plot(report.poses[:, 0], report.poses[:, 1], linestyle="none", marker=".", markersize=3,
+            color=PATH_COLOUR, zorder=6)
+    for j, i in enumerate(report.nodes[1:-1], start=1):
+        nd = report.roadmap.nodes[i]
+        ax.annotate(f"{j}:{nd.name}", nd.xy, textcoords="offset points", xytext=(4, 4), fontsize=7,
+                    color=PATH_COLOUR, fontweight="bold", zorder=7)
+
+
+def draw_ellipses(ax: "Axes", report: PlanReport, k: float) -> None:
+    """The ``k``-sigma position ellipse after every belief step (and at the start)."""
+    from matplotlib.patches import Ellipse
+
+    for pose, S, seen in zip(report.poses, report.covariances, report.observed):
+        w, h, ang = ellipse_params(S[:2, :2], k)
+        ax.add_patch(Ellipse((pose[0], pose[1]), w, h, angle=ang, facecolor=ELLIPSE_COLOUR,
+                             alpha=0.18 if seen else 0.10, edgecolor=ELLIPSE_COLOUR, linewidth=0.7, zorder=5))
+
+
+def _legend(ax: "Axes", k: float, *, loc: str = "lower center") -> None:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    from .plotting import EDGE_COLOUR, LANDMARK_COLOUR, NODE_COLOUR, SEEING_COLOUR, WALL_COLOUR
+
+    handles = [
+        Patch(facecolor=WALL_COLOUR, label="walls / obstacles"),
+        Line2D([], [], color=EDGE_COLOUR, label="roadmap edge"),
+        Line2D([], [], linestyle="none", marker="o", markersize=4, color=NODE_COLOUR, label="pose"),
+        Line2D([], [], linestyle="none", marker="o", markersize=4, color=SEEING_COLOUR, label="pose seeing a landmark"),
+        Line2D([], [], linestyle="none", marker="*", markersize=10, color=LANDMARK_COLOUR, markeredgecolor="black",
+               label="landmark (sensor range)"),
+        Line2D([], [], linestyle="none", marker="o", markersize=7, color="#31a354", markeredgecolor="black",
+               label="start s (mu0)"),
+        Line2D([], [], linestyle="none", marker="s", markersize=7, color="#de2d26", markeredgecolor="black",
+               label="goal g"),
+        Line2D([], [], color=PATH_COLOUR, linewidth=2.2, label="plan path"),
+        Patch(facecolor=ELLIPSE_COLOUR, alpha=0.3, edgecolor=ELLIPSE_COLOUR, label=f"{k:g}-sigma position ellipse"),
+    ]
+    ax.figure.legend(handles=handles, loc=loc, ncol=5, fontsize=7, frameon=False)
+
+
+def plan_figure(report: PlanReport, *, k_sigma: float = 3.0) -> "Figure":
+    """The map, the roadmap, the plan's path and the ``k_sigma`` ellipses at every belief step."""
+    from .plotting import draw_roadmap, draw_scenario, new_figure
+
+    if not (k_sigma > 0 and math.isfinite(k_sigma)):
+        raise ReportError(f"k_sigma: must be a finite number > 0, got {k_sigma!r}")
+    minx, miny, maxx, maxy = report.world.bounds
+    height = min(14.0, max(2.5, 10.0 * (maxy - miny) / max(maxx - minx, 1e-9) + 0.8)) + 1.2  # + title, legend
+    fig, ax = new_figure(10.0, height, world=report.world)
+    draw_scenario(ax, report.scenario, report.world)
+    draw_roadmap(ax, report.roadmap, headings=False)
+    draw_ellipses(ax, report, k_sigma)
+    draw_path(ax, report)
+    sc = report.scenario
+    eta = "" if report.eta is None else f", eta {report.eta:g}"
+    ax.set_title(f"{sc.name}: plan of {len(report.plan.steps)} edges, {report.distance[-1]:.2f} m, "
+                 f"{len(report.covariances) - 1} belief steps (Delta {sc.planning.delta:g}, dFactor "
+                 f"{sc.planning.dfactor:g}); tr(Sigma_g) = {report.goal_trace:.4g} (exact EKF){eta}\n"
+                 f"{report.flavour}, belief mode {report.belief_mode}; path {' -> '.join(report.names)}",
+                 fontsize=8)
+    _legend(ax, k_sigma)
+    fig.tight_layout(rect=(0.0, 0.55 / fig.get_figheight(), 1.0, 1.0))
+    return fig
+
+
+def _trace_panel(ax: "Axes", report: PlanReport, x: np.ndarray, xlabel: str, *, labels: bool) -> None:
+    tr = report.traces
+    seen = np.array(report.observed)
+    ax.plot(x, tr, color=PATH_COLOUR, linewidth=1.4, label="exact EKF", zorder=3)
+    ax.plot(x[seen], tr[seen], linestyle="none", marker="o", markersize=4, color=PATH_COLOUR,
+            label="step with a landmark measurement", zorder=4)
+    ax.plot(x[~seen], tr[~seen], linestyle="none", marker="o", markersize=4, markerfacecolor="white",
+            color=PATH_COLOUR, label="step without measurement", zorder=4)
+    if report.approx_traces is not None:
+        ax.plot(x, report.approx_traces, color=APPROX_COLOUR, linestyle="--", marker="x", markersize=4,
+                linewidth=1.1, label="trace mode (planner's approximation)", zorder=3)
+    if report.planner_trace is not None:
+        ax.plot([x[-1]], [report.planner_trace], linestyle="none", marker="D", markersize=7, color=APPROX_COLOUR,
+                markeredgecolor="black", label="planner's final trace (result.json)", zorder=5)
+    if report.eta is not None:
+        ax.axhline(report.eta, color="#de2d26", linestyle=":", linewidth=1.2, label=f"eta = {report.eta:g}")
+    for j, s in enumerate(report.node_steps):
+        ax.axvline(x[s], color="#bdbdbd", linewidth=0.6, zorder=1)
+        if labels:
+            ax.annotate(report.names[j], (x[s], 1.0), xycoords=("data", "axes fraction"), xytext=(2, -10),
+                        textcoords="offset points", fontsize=6, color="#636363", rotation=90, va="top")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("tr(Sigma)  [m^2 + rad^2]")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", linewidth=0.3, alpha=0.6)
+
+
+def trace_figure(report: PlanReport) -> "Figure":
+    """The paper's Fig. 4: the trace after every belief update, against step index and distance."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11.0, 5.0), dpi=100)
+    FigureCanvasAgg(fig)
+    a1, a2 = fig.subplots(1, 2, sharey=True)
+    steps = np.arange(len(report.covariances), dtype=float)
+    _trace_panel(a1, report, steps, "belief update (step index)", labels=True)
+    _trace_panel(a2, report, report.distance, "distance driven [m]", labels=False)
+    a2.set_ylabel("")
+    handles, labels = a1.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(handles), 4), fontsize=7, frameon=False)
+    sc = report.scenario
+    fig.suptitle(f"{sc.name}: trace of the covariance per belief update, Delta*dFactor = "
+                 f"{sc.planning.delta_trans:g} m; tr(Sigma_g) = {report.goal_trace:.4g} (exact EKF)", fontsize=9)
+    fig.tight_layout(rect=(0.0, 0.1, 1.0, 1.0))
+    return fig
+
+
+def plot_files(report: PlanReport, *, k_sigma: float = 3.0) -> dict[str, bytes]:
+    """``{file name: bytes}`` of :data:`PLOT_FILES` (deterministic: no dates, fixed SVG id salt)."""
+    import matplotlib
+
+    from .plotting import figure_bytes
+
+    figs = {"plan": plan_figure(report, k_sigma=k_sigma), "trace": trace_figure(report)}
+    with matplotlib.rc_context({"svg.hashsalt": "tmpgen", "svg.fonttype": "path"}):
+        return {f"{stem}.{fmt}": figure_bytes(fig, fmt) for stem, fig in sorted(figs.items())
+                for fmt in ("png", "svg")}
+
+
+def write_plots(directory: str | Path, out: str | Path | None = None, *, k_sigma: float = 3.0,
+                plan_path: str | Path | None = None) -> list[Path]:
+    """Load ``directory`` and write :data:`PLOT_FILES` into ``out`` (default: ``directory``)."""
+    from .fileio import write_outputs
+
+    report = load_report(directory, plan_path=plan_path)
+    return write_outputs(Path(out) if out is not None else Path(directory), plot_files(report, k_sigma=k_sigma))
