@@ -5,7 +5,9 @@ in :mod:`edges` and :mod:`models`; the formulas here are the same ones, written 
 
 * steps are flattened over edges: edge e owns steps ``offsets[e] : offsets[e + 1]``;
 * the pose before step k of edge e is p_i + k * delta_trans * (cos h, sin h) with heading
-  theta_i for k = 0 and h afterwards (the nominal path), the pose after it is f(pose, u);
+  theta_i for k = 0 and h afterwards (the nominal path), the pose after it is f(pose, u), except
+  that the last step ends exactly on the end pose (f gives it up to rounding, ~1e-15), so what
+  is measured at a node does not depend on the edge that led there;
 * F, V, M, R, H, W, the 6x6 predict tables P, r, the rank-1 factors, the Hamiltonian step
   matrices and their per-edge products, and the trace fits are computed as stacked arrays.
 """
@@ -24,6 +26,20 @@ from .sensing import visible
 
 SYM_I = np.array([0, 0, 0, 1, 1, 2])
 SYM_J = np.array([0, 1, 2, 1, 2, 2])
+
+
+def inv3(M: np.ndarray) -> np.ndarray:
+    """Inverses of a stack of 3x3 matrices by the adjugate (faster than LAPACK for 3x3 stacks)."""
+    a, b, c = M[..., 0, 0], M[..., 0, 1], M[..., 0, 2]
+    d, e, f = M[..., 1, 0], M[..., 1, 1], M[..., 1, 2]
+    g, h, i = M[..., 2, 0], M[..., 2, 1], M[..., 2, 2]
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    out = np.empty_like(M)
+    out[..., 0, 0], out[..., 1, 0], out[..., 2, 0] = A, B, C
+    out[..., 0, 1], out[..., 1, 1], out[..., 2, 1] = c * h - b * i, a * i - c * g, b * g - a * h
+    out[..., 0, 2], out[..., 1, 2], out[..., 2, 2] = b * f - c * e, c * d - a * f, a * e - b * d
+    return out / det[..., None, None]
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
@@ -78,6 +94,7 @@ def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_
     ca, sa = np.cos(a), np.sin(a)
     t = u[:, 1]
     after = np.column_stack([before[:, 0] + t * ca, before[:, 1] + t * sa, wrap(a + u[:, 2])])
+    after[last] = np.column_stack([P1[e[last], 0], P1[e[last], 1], wrap(P1[e[last], 2])])  # exactly the end pose
     F = np.broadcast_to(np.eye(3), (len(e), 3, 3)).copy()
     F[:, 0, 2] = -t * sa
     F[:, 1, 2] = t * ca
@@ -88,7 +105,7 @@ def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_
     at = np.abs(t)
     nz = model.noise
     m = np.column_stack([nz.turn * u[:, 0] ** 2 + nz.drift * at, nz.trans_var * at, nz.turn * u[:, 2] ** 2 + nz.drift * at])
-    R = np.einsum("sij,sj,skj->sik", V, m, V)
+    R = (V * m[:, None, :]) @ np.swapaxes(V, 1, 2)
     R = 0.5 * (R + np.swapaxes(R, 1, 2))
     vis_step, vis_lm = _visibility(model, after)
     H = _jac_H(after[vis_step], model.landmark_array[vis_lm]) if len(vis_step) else np.zeros((0, 2, 3))
@@ -100,20 +117,36 @@ def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_
 
 
 def _visibility(model: BeliefModel, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(step, landmark) pairs measured, via a vectorised range / fov prefilter with a margin and
-    then ``sensing.visible`` (the one definition, with line of sight) on the candidates."""
+    """(step, landmark) pairs measured, sorted: a vectorised range / fov prefilter with a 1e-9
+    margin, then the exact predicate ``sensing.visible`` once per distinct (pose, landmark)
+    candidate, or ``model.line_of_sight_many`` (vectorised) for the line of sight when given."""
     lms = model.landmark_array
+    empty = np.zeros(0, dtype=np.int64)
     if len(lms) == 0 or len(poses) == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return empty, empty
     dx = lms[None, :, 0] - poses[:, None, 0]
     dy = lms[None, :, 1] - poses[:, None, 1]
     cand = np.hypot(dx, dy) <= model.max_range + 1e-9
     if model.fov < 2.0 * math.pi - 1e-12:
         cand &= np.abs(wrap(np.arctan2(dy, dx) - poses[:, None, 2])) <= model.fov / 2.0 + 1e-9
     steps, ids = np.nonzero(cand)  # row-major: sorted by step, then landmark
-    keep = np.array([visible(tuple(poses[s]), model.landmarks[i], model.max_range, model.fov, model.line_of_sight)
-                     for s, i in zip(steps.tolist(), ids.tolist())], dtype=bool)
-    return steps[keep] if len(keep) else steps, ids[keep] if len(keep) else ids
+    if len(steps) == 0:
+        return empty, empty
+    rows = np.column_stack([poses[steps], ids.astype(float)])
+    uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    u_pose, u_id = uniq[:, :3], uniq[:, 3].astype(np.int64)
+    if model.line_of_sight_many is not None:
+        keep = np.array([visible(tuple(p), model.landmarks[i], model.max_range, model.fov, None)
+                         for p, i in zip(u_pose.tolist(), u_id.tolist())], dtype=bool)
+        if np.any(keep):
+            k = np.nonzero(keep)[0]
+            keep[k] = np.asarray(model.line_of_sight_many(u_pose[k, :2], lms[u_id[k]]), dtype=bool)
+    else:
+        keep = np.array([visible(tuple(p), model.landmarks[i], model.max_range, model.fov, model.line_of_sight)
+                         for p, i in zip(u_pose.tolist(), u_id.tolist())], dtype=bool)
+    ok = keep[inverse]
+    return steps[ok], ids[ok]
 
 
 def _jac_H(x: np.ndarray, lm: np.ndarray) -> np.ndarray:
@@ -141,24 +174,34 @@ def predict_tables(F: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 def rank1_stack(W: np.ndarray, rtol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
     """(w, keep): w[s, :, r] the factors of W[s] by descending eigenvalue, keep[s, r] whether the
-    eigenvalue is > rtol * the largest (and > 0); each factor's largest-|.| component positive."""
-    lam, U = np.linalg.eigh(W)
+    eigenvalue is > rtol * the largest (and > 0); each factor's largest-|.| component positive.
+    Only the steps with W != 0 are decomposed."""
+    w = np.zeros((len(W), 3, 3))
+    keep = np.zeros((len(W), 3), dtype=bool)
+    obs = np.nonzero(np.any(W != 0.0, axis=(1, 2)))[0]
+    if len(obs) == 0:
+        return w, keep
+    lam, U = np.linalg.eigh(W[obs])
     lam, U = lam[:, ::-1], U[:, :, ::-1]
     top = lam[:, :1]
-    keep = (lam > rtol * top) & (top > 0)
-    w = U * np.sqrt(np.clip(lam, 0.0, None))[:, None, :]
-    idx = np.argmax(np.abs(w), axis=1)  # (S, 3)
-    sign = np.where(np.take_along_axis(w, idx[:, None, :], axis=1)[:, 0, :] < 0, -1.0, 1.0)
-    return w * sign[:, None, :], keep
+    k = (lam > rtol * top) & (top > 0)
+    wo = U * np.sqrt(np.clip(lam, 0.0, None))[:, None, :]
+    idx = np.argmax(np.abs(wo), axis=1)  # (n, 3)
+    sign = np.where(np.take_along_axis(wo, idx[:, None, :], axis=1)[:, 0, :] < 0, -1.0, 1.0)
+    w[obs] = wo * sign[:, None, :]
+    keep[obs] = k
+    return w, keep
 
 
 def lft_products(st: StepArrays) -> np.ndarray:
     """Per edge the normalised product of the Hamiltonian step matrices, (E, 6, 6).
 
     Step matrix [[I, 0], [W, I]] [[F, R F^-T], [0, F^-T]] = [[F, R F^-T], [W F, (I + W R) F^-T]].
+    F = I + N with N nilpotent (only N[0, 2], N[1, 2] are non-zero, so N^2 = 0), hence
+    F^-1 = I - N = 2 I - F.
     """
     S = len(st.edge_of)
-    Fit = np.swapaxes(np.linalg.inv(st.F), 1, 2)
+    Fit = np.swapaxes(2.0 * np.eye(3) - st.F, 1, 2)
     G = np.zeros((S, 6, 6))
     G[:, :3, :3] = st.F
     G[:, :3, 3:] = st.R @ Fit
@@ -173,29 +216,65 @@ def lft_products(st: StepArrays) -> np.ndarray:
     return Phi
 
 
-def trace_fits(st: StepArrays, samples: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+_CHUNK = 2048  # edges per chunk of the trace-fit propagation (keeps the working set in cache)
+
+
+def trace_fits(st: StepArrays, samples: np.ndarray, mask: np.ndarray, *, shared: bool = False,
+               node_of_edge: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Fitted (a, b, c) per step (S, 3) and per edge (E, 3).
 
-    ``samples`` (E, K, 3, 3): the prior covariances each edge is fitted on (``mask`` (E, K) marks
-    the real ones); every step maps the samples exactly, Sigma -> (I + Sp W)^-1 Sp with
+    ``samples`` (G, K, 3, 3) with ``mask`` (G, K) marking the real ones: the prior covariances an
+    edge is fitted on; edge e uses group 0 when ``shared``, group ``node_of_edge[e]`` when given,
+    else group e.  Every step maps the samples exactly, Sigma -> (I + Sp W)^-1 Sp with
     Sp = F Sigma F^T + R, and its fit relates the traces before and after it.
     """
-    fam = np.array(samples, dtype=float)
-    t0 = np.trace(fam, axis1=2, axis2=3)
-    t_in_all = np.zeros((len(st.edge_of), fam.shape[1]))
+    E = len(st.n)
+    if shared:
+        group = np.zeros(E, dtype=np.int64)
+    elif node_of_edge is not None:
+        group = np.asarray(node_of_edge, dtype=np.int64)
+    else:
+        group = np.arange(E)
+    K = samples.shape[1]
+    t_in_all = np.zeros((len(st.edge_of), K))
     t_out_all = np.zeros_like(t_in_all)
-    t = t0.copy()
-    for k in range(int(st.n.max()) if len(st.n) else 0):
-        sel = np.nonzero(st.n > k)[0]
-        s = st.offsets[sel] + k
-        F, R, W = st.F[s][:, None], st.R[s][:, None], st.W[s][:, None]
-        Sp = F @ fam[sel] @ np.swapaxes(F, 2, 3) + R
-        out = np.linalg.solve(np.eye(3) + Sp @ W, Sp)
-        fam[sel] = 0.5 * (out + np.swapaxes(out, 2, 3))
-        t_in_all[s] = t[sel]
-        t[sel] = np.trace(fam[sel], axis1=2, axis2=3)
-        t_out_all[s] = t[sel]
-    return fit_trace_stack(t_in_all, t_out_all, mask[st.edge_of]), fit_trace_stack(t0, t, mask)
+    t_first = np.zeros((E, K))
+    t_last = np.zeros((E, K))
+    observed = np.any(st.W != 0.0, axis=(1, 2))
+    strace = np.trace(samples, axis1=2, axis2=3)
+    for c0 in range(0, E, _CHUNK):
+        c1 = min(E, c0 + _CHUNK)
+        fam = samples[group[c0:c1]]
+        t = strace[group[c0:c1]].copy()
+        t_first[c0:c1] = t
+        n = st.n[c0:c1]
+        for k in range(int(n.max())):
+            sel = np.nonzero(n > k)[0]
+            s = st.offsets[c0 + sel] + k
+            F, R = st.F[s][:, None], st.R[s][:, None]
+            Sp = F @ fam[sel] @ np.swapaxes(F, 2, 3) + R
+            obs = observed[s]
+            if np.any(obs):
+                Spo = Sp[obs]
+                out = inv3(np.eye(3) + Spo @ st.W[s[obs]][:, None]) @ Spo
+                Sp[obs] = 0.5 * (out + np.swapaxes(out, 2, 3))
+            fam[sel] = Sp
+            t_in_all[s] = t[sel]
+            t[sel] = np.trace(Sp, axis1=2, axis2=3)
+            t_out_all[s] = t[sel]
+        t_last[c0:c1] = t
+    emask = mask[group]
+    return fit_trace_stack(t_in_all, t_out_all, emask[st.edge_of]), fit_trace_stack(t_first, t_last, emask)
+
+
+def _weighted_lstsq(A: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Stacked least squares min |A x - y| via column-scaled normal equations (tiny ridge)."""
+    scale = np.sqrt(np.einsum("nki,nki->ni", A, A))
+    scale = np.where(scale > 0, scale, 1.0)
+    As = A / scale[:, None, :]
+    G = np.einsum("nki,nkj->nij", As, As) + 1e-13 * np.eye(A.shape[2])
+    g = np.einsum("nki,nk->ni", As, y)
+    return np.linalg.solve(G, g[..., None])[..., 0] / scale
 
 
 def fit_trace_stack(t_in: np.ndarray, t_out: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
@@ -208,16 +287,15 @@ def fit_trace_stack(t_in: np.ndarray, t_out: np.ndarray, mask: np.ndarray | None
         raise AttachmentError("fit_trace: traces after the map must be > 0")
     tt = np.where(m > 0, t_out, 1.0)
     A = np.stack([t_in / tt, 1.0 / tt, -t_in], axis=2) * m[..., None]
-    y = m
-    sol = (np.linalg.pinv(A) @ y[..., None])[..., 0]
+    sol = _weighted_lstsq(A, m)
     bad = ~(sol[:, 2] >= 0) | ~np.all(np.isfinite(sol), axis=1)
     if np.any(bad):
-        sol2 = (np.linalg.pinv(A[bad][:, :, :2]) @ y[bad][..., None])[..., 0]
+        sol2 = _weighted_lstsq(A[bad][:, :, :2], m[bad])
         sol[bad] = np.column_stack([sol2, np.zeros(len(sol2))])
     return sol
 
 
-def family(model: BeliefModel, k: int = 25) -> np.ndarray:
+def family(model: BeliefModel, k: int = 12) -> np.ndarray:
     """The reference family s * Sigma_ref / tr(Sigma_ref), s geometric over ``model.trace_range``."""
     ref = np.asarray(model.sigma_ref, dtype=float)
     ref = ref / np.trace(ref)

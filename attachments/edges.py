@@ -40,7 +40,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -174,8 +175,38 @@ class StepBelief:
 
 
 @dataclass(frozen=True, eq=False)
+class StepBatch:
+    """The arrays behind the steps of a batch of edges (shared, read-only); ``step_coeffs``
+    (S, 3) are the per-step trace coefficients.  Internal: edges build their steps from it."""
+
+    arrays: batch.StepArrays
+    P: np.ndarray
+    r: np.ndarray
+    w: np.ndarray
+    keep: np.ndarray
+    step_coeffs: np.ndarray
+    vis_bounds: np.ndarray
+
+    def step(self, s: int, k: int) -> StepBelief:
+        st = self.arrays
+        v0, v1 = int(self.vis_bounds[s]), int(self.vis_bounds[s + 1])
+        u = tuple(st.u[s].tolist())
+        return StepBelief(
+            index=k, length=u[1], u=u, pose_before=tuple(st.before[s].tolist()),  # type: ignore[arg-type]
+            pose_after=tuple(st.after[s].tolist()), F=st.F[s], R=st.R[s],  # type: ignore[arg-type]
+            visible=tuple(st.vis_lm[v0:v1].tolist()), H=tuple(st.H[v] for v in range(v0, v1)), W=st.W[s],
+            w=tuple(self.w[s, :, j] for j in range(3) if self.keep[s, j]), P=self.P[s], r=self.r[s],
+            trace_coeffs=tuple(self.step_coeffs[s].tolist()),  # type: ignore[arg-type]
+        )
+
+
+@dataclass(frozen=True, eq=False)
 class EdgeBelief:
-    """The belief tables of one directed edge (see the module docstring)."""
+    """The belief tables of one directed edge (see the module docstring).
+
+    ``steps`` is built on first access from the shared arrays of the batch the edge was
+    computed in (so computing many edges does not create millions of small objects up front).
+    """
 
     start: Pose
     end: Pose
@@ -183,20 +214,19 @@ class EdgeBelief:
     heading: float
     delta_trans: float
     dfactor: float
-    steps: tuple[StepBelief, ...]
+    n_steps: int
+    n_observed: int
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
     trace_coeffs: TraceCoeffs
+    _batch: StepBatch = field(repr=False)
+    _offset: int = field(repr=False)
 
-    @property
-    def n_steps(self) -> int:
-        return len(self.steps)
-
-    @property
-    def n_observed(self) -> int:
-        return sum(1 for s in self.steps if s.visible)
+    @cached_property
+    def steps(self) -> tuple[StepBelief, ...]:
+        return tuple(self._batch.step(self._offset + k, k) for k in range(self.n_steps))
 
     @property
     def nominal_time(self) -> float:
@@ -254,45 +284,33 @@ def edge_controls(start: Sequence[float], end: Sequence[float], delta_trans: flo
     return [tuple(u) for u in us]  # type: ignore[misc]
 
 
-def _build(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float, dfactor: float,
-           samples: np.ndarray | None = None, mask: np.ndarray | None = None) -> list[EdgeBelief]:
-    st = batch.build_steps(model, starts, ends, delta_trans)
-    E = len(st.n)
-    if samples is None:
-        samples = np.broadcast_to(batch.family(model), (E,) + batch.family(model).shape)
-        mask = np.ones(samples.shape[:2])
-    step_c, edge_c = batch.trace_fits(st, samples, mask)  # type: ignore[arg-type]
+def _objects(st: batch.StepArrays, Phi: np.ndarray, step_c: np.ndarray, edge_c: np.ndarray,
+             starts: np.ndarray, ends: np.ndarray, delta_trans: float, dfactor: float) -> list[EdgeBelief]:
+    """Wrap the arrays of a batch in EdgeBelief objects (steps built lazily)."""
     P, r = batch.predict_tables(st.F, st.R)
     w, keep = batch.rank1_stack(st.W)
-    Phi = batch.lft_products(st)
-    arrays = [st.u, st.before, st.after, st.F, st.R, st.W, st.H, P, r, w, Phi]
-    for arr in arrays:
+    for arr in (st.u, st.before, st.after, st.F, st.R, st.W, st.H, P, r, w, Phi, step_c):
         arr.setflags(write=False)
     vis_bounds = np.searchsorted(st.vis_step, np.arange(len(st.edge_of) + 1))
-    lms = st.vis_lm.tolist()
-    u_l, b_l, a_l = st.u.tolist(), st.before.tolist(), st.after.tolist()
-    step_cl, edge_cl, keep_l = step_c.tolist(), edge_c.tolist(), keep.tolist()
-    P0 = np.asarray(starts, dtype=float).reshape(-1, 3).tolist()
-    P1 = np.asarray(ends, dtype=float).reshape(-1, 3).tolist()
-    out = []
-    for e in range(E):
-        steps = []
-        for k, s in enumerate(range(int(st.offsets[e]), int(st.offsets[e + 1]))):
-            v0, v1 = int(vis_bounds[s]), int(vis_bounds[s + 1])
-            steps.append(StepBelief(
-                index=k, length=u_l[s][1], u=tuple(u_l[s]), pose_before=tuple(b_l[s]),  # type: ignore[arg-type]
-                pose_after=tuple(a_l[s]), F=st.F[s], R=st.R[s], visible=tuple(lms[v0:v1]),  # type: ignore[arg-type]
-                H=tuple(st.H[v] for v in range(v0, v1)), W=st.W[s],
-                w=tuple(w[s, :, j] for j in range(3) if keep_l[s][j]), P=P[s], r=r[s],
-                trace_coeffs=tuple(step_cl[s]),  # type: ignore[arg-type]
-            ))
-        out.append(EdgeBelief(
-            start=tuple(P0[e]), end=tuple(P1[e]), length=float(st.length[e]),  # type: ignore[arg-type]
-            heading=float(st.heading[e]), delta_trans=float(delta_trans), dfactor=float(dfactor),
-            steps=tuple(steps), A=Phi[e, :3, :3], B=Phi[e, :3, 3:], C=Phi[e, 3:, :3], D=Phi[e, 3:, 3:],
-            trace_coeffs=tuple(edge_cl[e]),  # type: ignore[arg-type]
-        ))
-    return out
+    shared = StepBatch(st, P, r, w, keep, step_c, vis_bounds)
+    n_obs = np.add.reduceat(np.any(st.W != 0.0, axis=(1, 2)).astype(np.int64), st.offsets[:-1]) if len(st.n) else []
+    P0, P1 = starts.tolist(), ends.tolist()
+    L, h, n, off, ec = st.length.tolist(), st.heading.tolist(), st.n.tolist(), st.offsets.tolist(), edge_c.tolist()
+    n_obs = list(map(int, n_obs))
+    d, f = float(delta_trans), float(dfactor)
+    return [
+        EdgeBelief(tuple(P0[e]), tuple(P1[e]), L[e], h[e], d, f, n[e], n_obs[e],  # type: ignore[arg-type]
+                   Phi[e, :3, :3], Phi[e, :3, 3:], Phi[e, 3:, :3], Phi[e, 3:, 3:], tuple(ec[e]), shared, off[e])  # type: ignore[arg-type]
+        for e in range(len(n))
+    ]
+
+
+def _build(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float,
+           dfactor: float) -> list[EdgeBelief]:
+    st = batch.build_steps(model, starts, ends, delta_trans)
+    fam = batch.family(model)
+    step_c, edge_c = batch.trace_fits(st, fam[None], np.ones((1, fam.shape[0])), shared=True)
+    return _objects(st, batch.lft_products(st), step_c, edge_c, starts, ends, delta_trans, dfactor)
 
 
 def edge_tables(model: BeliefModel, pairs: Sequence[tuple[Sequence[float], Sequence[float]]],
@@ -330,25 +348,61 @@ def refit_traces(edges: Sequence[EdgeBelief], priors: Sequence[Sequence[np.ndarr
         raise AttachmentError(f"refit_traces: {len(edges)} edges but {len(priors)} prior lists")
     if not edges:
         return []
+    for ps in priors:
+        if len(ps):
+            check_covariances(np.asarray(ps, dtype=float).reshape(-1, 3, 3), "prior")
     samples, mask = batch.stack_samples(priors, scales)
-    check_covariances(samples.reshape(-1, 3, 3), "prior")
-    steps = [s for eb in edges for s in eb.steps]
     n = np.array([eb.n_steps for eb in edges])
+    steps = [(eb._batch.arrays, eb._offset + k) for eb in edges for k in range(eb.n_steps)]
     st = batch.StepArrays(
         length=np.array([eb.length for eb in edges]), heading=np.array([eb.heading for eb in edges]), n=n,
         offsets=np.concatenate([[0], np.cumsum(n)]), edge_of=np.repeat(np.arange(len(n)), n),
         u=np.zeros((0, 3)), before=np.zeros((0, 3)), after=np.zeros((0, 3)),
-        F=np.stack([s.F for s in steps]), R=np.stack([s.R for s in steps]), W=np.stack([s.W for s in steps]),
+        F=np.stack([a.F[s] for a, s in steps]), R=np.stack([a.R[s] for a, s in steps]),
+        W=np.stack([a.W[s] for a, s in steps]),
         vis_step=np.zeros(0, dtype=np.int64), vis_lm=np.zeros(0, dtype=np.int64), H=np.zeros((0, 2, 3)),
     )
     step_c, edge_c = batch.trace_fits(st, samples, mask)
-    step_cl, edge_cl = step_c.tolist(), edge_c.tolist()
     out = []
     for e, eb in enumerate(edges):
         o = int(st.offsets[e])
-        new_steps = tuple(replace(s, trace_coeffs=tuple(step_cl[o + k])) for k, s in enumerate(eb.steps))
-        out.append(replace(eb, steps=new_steps, trace_coeffs=tuple(edge_cl[e])))
+        coeffs = eb._batch.step_coeffs.copy()
+        coeffs[eb._offset: eb._offset + eb.n_steps] = step_c[o: o + eb.n_steps]
+        coeffs.setflags(write=False)
+        out.append(replace(eb, trace_coeffs=tuple(edge_c[e].tolist()), _batch=replace(eb._batch, step_coeffs=coeffs)))
     return out
+
+
+def roadmap_tables(model: BeliefModel, poses: Sequence[Sequence[float]], pairs: Sequence[tuple[int, int]],
+                   delta_trans: float, dfactor: float, *, start: int, Sigma0: np.ndarray,
+                   rng: np.random.Generator, trees: int = 8, max_per_node: int = 4,
+                   scales: Sequence[float] = DEFAULT_SCALES) -> dict[tuple[int, int], EdgeBelief]:
+    """Every edge (i, j) of a roadmap (node ``poses``) in one vectorised pass, with the trace
+    coefficients fitted on arrival priors (:func:`tmpgen.attachments.priors.arrival_priors_arrays`:
+    ``trees`` randomised shortest-path trees plus the minimum-trace tree from ``start``), each
+    prior scaled by ``scales``.  Edges whose source no tree reaches (unreachable from the start)
+    are fitted on Sigma0.  Keys in sorted order."""
+    from .priors import arrival_priors_arrays  # priors builds on this module's tables
+
+    if not (dfactor > 0 and math.isfinite(dfactor)):
+        raise AttachmentError(f"dfactor: must be > 0, got {dfactor!r}")
+    keys = sorted((int(i), int(j)) for i, j in pairs)
+    if not keys:
+        return {}
+    P = np.asarray(poses, dtype=float).reshape(-1, 3)
+    src = np.array([k[0] for k in keys])
+    dst = np.array([k[1] for k in keys])
+    if src.min() < 0 or max(src.max(), dst.max()) >= len(P) or not 0 <= start < len(P):
+        raise AttachmentError(f"roadmap_tables: node index out of range (nodes: {len(P)}, start: {start})")
+    S0 = check_covariance(Sigma0, "Sigma0")
+    st = batch.build_steps(model, P[src], P[dst], delta_trans)
+    Phi = batch.lft_products(st)
+    priors = arrival_priors_arrays(src, dst, st.length, Phi, len(P), start, S0, rng, trees=trees,
+                                   max_per_node=max_per_node)
+    per_node = [p if len(p) else S0[None] for p in priors]  # unreached nodes: Sigma0 (irrelevant)
+    samples, mask = batch.stack_samples(per_node, scales)
+    step_c, edge_c = batch.trace_fits(st, samples, mask, node_of_edge=src)
+    return dict(zip(keys, _objects(st, Phi, step_c, edge_c, P[src], P[dst], delta_trans, dfactor)))
 
 
 class EdgeCache:

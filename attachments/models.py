@@ -57,6 +57,8 @@ from .errors import AttachmentError
 from .sensing import wrap_angle
 
 LineOfSight = Callable[[tuple[float, float], tuple[float, float]], bool]
+#: Vectorised line of sight: (n, 2) robot positions, (n, 2) landmark positions -> (n,) bools.
+LineOfSightMany = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,8 @@ class BeliefModel:
     ``landmarks``: (lx, ly) per landmark, in the order the indices refer to; ``max_range`` [m] and
     ``fov`` [rad] of the sensor; ``range_std`` [m] and ``bearing_std`` [rad] its noise;
     ``line_of_sight(a, b)`` tells whether the segment a-b is unobstructed (``None``: always);
+    ``line_of_sight_many(A, B)`` optionally does the same for (n, 2) arrays at once (it must
+    agree with ``line_of_sight``; the edge tables use it when given);
     ``sigma_ref``: the reference covariance *shape* used to fit the trace-mode coefficients
     (see :mod:`edges`), normally the initial covariance; ``trace_range``: the interval of traces
     the fit is made on, as multiples of tr(sigma_ref).
@@ -93,6 +97,7 @@ class BeliefModel:
     range_std: float
     bearing_std: float
     line_of_sight: LineOfSight | None = None
+    line_of_sight_many: LineOfSightMany | None = None
     sigma_ref: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 0.1))
     trace_range: tuple[float, float] = (0.2, 20.0)
 

@@ -281,7 +281,8 @@ def test_refit_on_priors_fits_those_priors():
     refit = refit_traces(ebs, [[S] for S in nodes[:-1]], scales=(1.0,))
     for eb, new, S in zip(ebs, refit, nodes):
         assert new.apply_trace(np.trace(S)) == pytest.approx(np.trace(eb.apply(S)), rel=1e-6)
-        assert new.A is eb.A and new.steps[0].P is eb.steps[0].P  # only the trace fit changes
+        assert new.A is eb.A and np.shares_memory(new.steps[0].P, eb.steps[0].P)  # only the trace fit changes
+        assert new.steps[0].trace_coeffs != eb.steps[0].trace_coeffs
     approx = trace_path(np.trace(SIGMA0), refit)
     np.testing.assert_allclose(approx, [np.trace(S) for S in nodes], rtol=1e-5)
     per_step = trace_path(np.trace(SIGMA0), refit, steps=True)
@@ -317,3 +318,10 @@ def test_tables_are_deterministic():
         np.testing.assert_array_equal(x.A, y.A)
         assert x.trace_coeffs == y.trace_coeffs
         assert [s.trace_coeffs for s in x.steps] == [s.trace_coeffs for s in y.steps]
+
+
+def test_inv3_matches_numpy():
+    from tmpgen.attachments.batch import inv3
+
+    M = np.random.default_rng(0).normal(size=(50, 3, 3)) + 2 * np.eye(3)
+    np.testing.assert_allclose(inv3(M), np.linalg.inv(M), rtol=1e-10, atol=1e-12)

@@ -176,3 +176,18 @@ def test_trace_mode_error_on_random_paths(corridor, tables):
             errs[name].append(abs(trace_path(tr0, [tab[k] for k in keys])[-1] - exact) / exact)
     assert np.mean(errs["paths"]) < 0.15
     assert np.mean(errs["paths"]) < 0.5 * np.mean(errs["family"])
+
+
+def test_vectorised_line_of_sight_agrees_with_the_map(corridor):
+    from tmpgen.belief import line_of_sight_many
+
+    sc, world, _ = corridor
+    rng = np.random.default_rng(5)
+    a = np.column_stack([rng.uniform(0, 18, 400), rng.uniform(0, 4, 400)])
+    b = np.column_stack([rng.uniform(0, 18, 400), rng.uniform(0, 4, 400)])
+    a[:5] = b[:5]  # zero-length segments
+    a[5], b[5] = (5.0, 1.9), (7.0, 1.9)  # along wall1's surface: touching is allowed
+    got = line_of_sight_many(world)(a, b)
+    expect = [world.line_of_sight(tuple(p), tuple(q)) for p, q in zip(a, b)]
+    assert got.tolist() == expect
+    assert 50 < sum(expect) < 395  # both outcomes occur

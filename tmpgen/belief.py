@@ -16,15 +16,15 @@ The trace-mode fit uses the initial covariance's shape as the reference and trac
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
-from .attachments.edges import EdgeBelief, EdgeCache, propagate_path, refit_traces, trace_path
+from .attachments.edges import EdgeBelief, EdgeCache, propagate_path, roadmap_tables, trace_path
 from .attachments.errors import AttachmentError
 from .attachments.models import BeliefModel, MotionNoise
-from .attachments.priors import arrival_priors
 from .errors import ScenarioError
 from .geometry import WorldMap
 from .roadmap import Roadmap
@@ -47,8 +47,27 @@ def _reference(Sigma0: np.ndarray) -> tuple[tuple[float, float, float], ...]:
     return tuple(tuple(float(v) for v in row) for row in S)  # type: ignore[return-value]
 
 
+def line_of_sight_many(world: WorldMap) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Vectorised ``world.line_of_sight`` for (n, 2) arrays: one prepared shapely ``intersects``
+    over all segments; the few that meet a wall are re-checked with ``world.line_of_sight``
+    (which allows merely touching a wall's surface), so the result is the same predicate."""
+
+    def many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        a = np.asarray(a, dtype=float).reshape(-1, 2)
+        b = np.asarray(b, dtype=float).reshape(-1, 2)
+        out = np.ones(len(a), dtype=bool)
+        seg = np.nonzero(np.any(a != b, axis=1))[0]
+        if len(seg):
+            hit = shapely.intersects(world.walls, shapely.linestrings(np.stack([a[seg], b[seg]], axis=1)))
+            for i in seg[hit].tolist():
+                out[i] = world.line_of_sight((a[i, 0], a[i, 1]), (b[i, 0], b[i, 1]))
+        return out
+
+    return many
+
+
 def belief_model(scenario: Scenario, world: WorldMap) -> BeliefModel:
-    """The library's model of this scenario, line of sight from ``world``."""
+    """The library's model of this scenario, line of sight from ``world`` (scalar and vectorised)."""
     n = scenario.robot.noise
     s = scenario.sensor
     ref = _reference(scenario.belief.Sigma0)
@@ -59,6 +78,7 @@ def belief_model(scenario: Scenario, world: WorldMap) -> BeliefModel:
             noise=MotionNoise(trans_var=n.trans, drift=n.drift, turn=n.turn),
             max_range=float(s.range), fov=float(s.fov), range_std=float(s.range_std),
             bearing_std=float(np.sqrt(s.Q[1, 1])), line_of_sight=world.line_of_sight,
+            line_of_sight_many=line_of_sight_many(world),
             sigma_ref=ref, trace_range=(TRACE_FIT_RANGE[0] * tr, TRACE_FIT_RANGE[1] * tr),
         )
     except AttachmentError as exc:
@@ -77,28 +97,30 @@ def edge_beliefs(scenario: Scenario, roadmap: Roadmap, world: WorldMap, delta_tr
                  trees: int = PRIOR_TREES) -> dict[tuple[int, int], EdgeBelief]:
     """Belief tables of every roadmap edge, keyed (source, target) node indices, sorted.
 
-    ``delta_trans`` defaults to the scenario's Delta * dFactor; pass ``cache`` (an
-    :class:`EdgeCache` of :func:`belief_model`) to reuse tables across calls.  ``trace_fit``:
-    ``"paths"`` (default) fits the trace-mode coefficients of each edge on the covariances that
-    ``trees`` + 1 spanning trees from the start bring to its source node
-    (:func:`tmpgen.attachments.priors.arrival_priors`, rng seeded with the scenario's
-    planning seed); ``"family"`` keeps the fit on the scaled initial covariance.  Edges whose
-    source the trees do not reach keep the family fit.
+    ``delta_trans`` defaults to the scenario's Delta * dFactor.  ``trace_fit``: ``"paths"``
+    (default) fits the trace-mode coefficients of each edge on the covariances that ``trees`` + 1
+    spanning trees from the start bring to its source node (one vectorised pass,
+    :func:`tmpgen.attachments.edges.roadmap_tables`, rng seeded with the scenario's planning
+    seed; the tables depend on the whole roadmap, so they are not cached); ``"family"`` fits on
+    the scaled initial covariance and reuses ``cache`` (an :class:`EdgeCache` of
+    :func:`belief_model`) when given.
     """
     if trace_fit not in ("paths", "family"):
         raise ScenarioError(scenario.source, "trace_fit", f"must be 'paths' or 'family', got {trace_fit!r}")
     d = _delta(scenario, delta_trans)
-    cache = cache if cache is not None else EdgeCache(belief_model(scenario, world))
     dfactor = scenario.planning.dfactor
     keys = sorted((e.source, e.target) for e in roadmap.edges)
+    if trace_fit == "paths":
+        model = cache.model if cache is not None else belief_model(scenario, world)
+        try:
+            return roadmap_tables(model, [nd.pose for nd in roadmap.nodes], keys, d, dfactor, start=roadmap.start,
+                                  Sigma0=scenario.belief.Sigma0, rng=np.random.default_rng(scenario.planning.seed),
+                                  trees=trees)
+        except AttachmentError as exc:
+            raise ScenarioError(scenario.source, "", str(exc)) from None
+    cache = cache if cache is not None else EdgeCache(belief_model(scenario, world))
     tables = cache.get_many([(roadmap.nodes[i].pose, roadmap.nodes[j].pose) for i, j in keys], d, dfactor)
-    out = dict(zip(keys, tables))
-    if trace_fit == "paths" and keys:
-        rng = np.random.default_rng(scenario.planning.seed)
-        priors = arrival_priors(out, roadmap.start, scenario.belief.Sigma0, rng, trees=trees)
-        reached = [k for k in keys if k[0] in priors]
-        out.update(zip(reached, refit_traces([out[k] for k in reached], [priors[k[0]] for k in reached])))
-    return out
+    return dict(zip(keys, tables))
 
 
 @dataclass(frozen=True, eq=False)
