@@ -26,11 +26,16 @@ edges (``tmpgen.attachments.edges``)
     ``edge_tables(model, [(start, end), ...], delta_trans, dfactor=1.0)`` (vectorised),
     ``EdgeCache(model)`` with ``.get(start, end, delta_trans, dfactor)`` and ``.get_many(pairs, ...)``,
     ``refit_traces(edges, priors, scales=DEFAULT_SCALES)`` (trace fit on actual priors),
+    ``roadmap_tables(model, poses, pairs, delta_trans, dfactor, *, start, Sigma0, rng, trees=8,
+    max_per_node=4, scales=DEFAULT_SCALES) -> {(i, j): EdgeBelief}`` (one vectorised pass, trace
+    fit on arrival priors: what ``tmpgen.belief.edge_beliefs`` uses),
     ``edge_controls``, ``step_lengths``, ``propagate_path(Sigma0, edges, steps=False)``,
     ``trace_path(tr0, edges, steps=False)``, ``apply_lft``, ``apply_trace``, ``fit_trace``,
     ``predict_table``, ``rank1_factors``, ``sym_vec``, ``sym_mat``, ``SYM_INDEX``.
 priors (``tmpgen.attachments.priors``)
-    ``arrival_priors(tables, start, Sigma0, rng, trees=8, max_per_node=8) -> {node: (Sigma, ...)}``.
+    ``arrival_priors(tables, start, Sigma0, rng, trees=8, max_per_node=4) -> {node: (Sigma, ...)}``,
+    ``arrival_priors_arrays(src, dst, lengths, Phi, n_nodes, start, Sigma0, rng, ...)``,
+    ``apply_lft_stack(Phi, S)``.
 batch (``tmpgen.attachments.batch``)
     the vectorised array kernels behind ``edge_tables`` (internal, but importable).
 simulate (``tmpgen.attachments.simulate``)
@@ -63,6 +68,7 @@ from .edges import (
     propagate_path,
     rank1_factors,
     refit_traces,
+    roadmap_tables,
     step_lengths,
     sym_mat,
     sym_vec,
@@ -87,7 +93,7 @@ from .sensing import visible, visible_landmarks, wrap_angle
 from .simulate import SimulationResult, path_controls, simulate
 
 __all__ = [
-    "DEFAULT_SCALES", "arrival_priors", "check_covariances", "edge_tables", "refit_traces", "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
+    "DEFAULT_SCALES", "arrival_priors", "roadmap_tables", "check_covariances", "edge_tables", "refit_traces", "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
     "SimulationResult", "StepBelief", "apply_lft", "apply_trace", "check_covariance", "control_noise",
     "edge_belief", "edge_controls", "fit_trace", "information", "jacobian_F", "jacobian_H",
     "jacobian_V", "kalman_cov_update", "measure", "motion", "motion_noise", "path_controls",
