@@ -1,0 +1,517 @@
+"""Stage 4: compile a scenario + roadmap + belief tables into PDDL+ (or numeric PDDL) and a UP problem.
+
+``compile(scenario, roadmap=..., options=CompileOptions())`` returns a :class:`Compiled` with the
+domain and problem texts (rendered from ``templates/*.j2``), ``names`` (every PDDL name mapped back
+to the scenario, plus what is needed to rebuild everything from an output directory) and
+``problem``: a :class:`TmpgenProblem` built directly with unified-planning's API from the same
+schema objects (no PDDLReader).  The encoding is described in ``docs/encoding.md``.
+"""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import unified_planning.model as upm
+import unified_planning.shortcuts as ups
+
+from .encoding import (
+    COV_FLUENTS, LFT_NAMES, TRACE_NAMES, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
+    Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
+    edge_data_from_belief, horizon_steps, lft_effect_exprs, mul, sub, trace_effect_expr, trace_expr,
+)
+from .errors import CompileError
+from .roadmap import Roadmap
+from .scenario import Scenario, load_scenario
+
+NAMES_FORMAT = 1
+WP, STEP = "waypoint", "step"
+FROM_TO = (("?from", WP), ("?to", WP))
+
+__all__ = ["CompileOptions", "Compiled", "TmpgenProblem", "compile", "build_model", "build_up_problem",
+           "domain_schema", "problem_schema", "render", "NAMES_FORMAT"]
+
+
+# --------------------------------------------------------------------------- numbers model
+
+
+def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: CompileOptions) -> Model:
+    """The numbers model from the belief layer's ``{(source, target): EdgeBelief}`` tables."""
+    p = scenario.planning
+    bat = scenario.battery
+    edges = []
+    for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
+        eb = beliefs.get((e.source, e.target))
+        if eb is None:
+            raise CompileError(f"no belief tables for roadmap edge {roadmap.nodes[e.source].name} -> "
+                               f"{roadmap.nodes[e.target].name}")
+        battery = None if bat is None else battery_edge_effect(bat.k, bat.c0, len(eb.steps) * p.delta)
+        edges.append(edge_data_from_belief(roadmap.nodes[e.source].name, roadmap.nodes[e.target].name, eb, battery))
+    if not edges:
+        raise CompileError(f"roadmap of {scenario.name!r} has no edges")
+    return Model(
+        domain_name=str(scenario.name), waypoints=tuple(nd.name for nd in roadmap.nodes),
+        start=roadmap.nodes[roadmap.start].name, goal=roadmap.nodes[roadmap.goal].name,
+        edges=tuple(edges), sigma0=scenario.belief.sigma0, delta=p.delta,
+        horizon_steps=horizon_steps(p.horizon, p.delta), eta=p.eta,
+        battery=None if bat is None else (bat.charge, bat.threshold), options=options,
+    )
+
+
+# --------------------------------------------------------------------------- schema
+
+
+def _edge_fn(name: str) -> Expr:
+    return Ref(name, ("?from", "?to"))
+
+
+def _step_fn(name: str) -> Expr:
+    return Ref(name, ("?from", "?to", "?k"))
+
+
+def _belief_effects(options: CompileOptions, per_step: bool) -> list[Assign]:
+    """Assignments of the belief fluents from per-edge (or per-edge-and-step) static functions."""
+    fn = _step_fn if per_step else _edge_fn
+    prefix = "s" if per_step else ""
+    if options.belief == "trace":
+        return [Assign(Ref("tr"), trace_effect_expr(lambda n: fn(prefix + n)))]
+    exprs = lft_effect_exprs(lambda blk, i, j: fn(f"{prefix}c{blk}{i + 1}{j + 1}"))
+    return [Assign(Ref(name), exprs[name]) for name, _, _ in COV_FLUENTS]
+
+
+def _trace_now(options: CompileOptions) -> Expr:
+    return Ref("tr") if options.belief == "trace" else trace_expr()
+
+
+def _trace_after_edge(options: CompileOptions) -> Expr:
+    if options.belief == "trace":
+        return trace_effect_expr(lambda n: _edge_fn(n))
+    exprs = lft_effect_exprs(lambda blk, i, j: _edge_fn(f"c{blk}{i + 1}{j + 1}"))
+    return add(add(exprs["s11"], exprs["s22"]), exprs["s33"])
+
+
+def _cost_effect(model: Model) -> Assign:
+    """total-cost += length + w (tr_after - tr_before): telescopes to dist + w (tr_goal - tr0).
+
+    Only in trace mode and in the numeric flavour is the trace term included (see
+    docs/encoding.md: in covariance mode the trace after the edge is three more rational
+    expressions per ground action, which doubles grounding time); otherwise the cost is the
+    distance and the trace is bounded by the goal's eta.
+    """
+    o = model.options
+    return Assign(Ref("total-cost"), _edge_fn("len"), "increase")
+
+
+def _goto(model: Model) -> Transition:
+    o = model.options
+    pddl_plus = o.flavour == "pddl+"
+    per_step = o.events == "per-step"
+    conds: list = [Atom("at", ("?from",)), Atom("edge", ("?from", "?to"))]
+    if pddl_plus:
+        conds.append(Not(Atom("moving")))
+    if model.battery is not None:
+        if pddl_plus:
+            conds.append(Not(Atom("battery_down")))
+        else:
+            after = add(mul(_edge_fn("bm"), Ref("charge")), _edge_fn("bq"))
+            conds.append(Cmp(">=", after, Num(model.battery[1])))
+    conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("nsteps")), Num(float(model.horizon_steps))))
+    eff: list = [Del(Atom("at", ("?from",)))]
+    if pddl_plus:
+        eff += [Add(Atom("moving")), Add(Atom("on_edge", ("?from", "?to"))),
+                Assign(Ref("togo", ("?from", "?to")), _edge_fn("nsteps"))]
+        if per_step:
+            eff.append(Assign(Ref("stepno"), Num(0.0)))
+    else:
+        eff.append(Add(Atom("at", ("?to",))))
+    eff += [Assign(Ref("steps_used"), _edge_fn("nsteps"), "increase"),
+            Assign(Ref("total-dist"), _edge_fn("len"), "increase"), _cost_effect(model)]
+    if not per_step:
+        eff += _belief_effects(o, per_step=False)
+    if model.battery is not None:
+        eff.append(Assign(Ref("charge"), add(mul(_edge_fn("bm"), Ref("charge")), _edge_fn("bq"))))
+    return Transition("action", "goto_waypoint", FROM_TO, tuple(conds), tuple(eff))
+
+
+def _timing(model: Model) -> list[Transition]:
+    """odometry, reached (and per-step belief_update), battery_status.
+
+    Progress is per edge: ``goto_waypoint`` sets ``(togo ?from ?to)`` to the edge's step count,
+    ``odometry ?from ?to`` decreases it by 1 per Delta, ``reached ?from ?to`` fires at
+    ``togo <= 0.5`` -- exactly at the n-th tick in ENHSP's discretised time (togo ~ 0 there, ~1 one
+    tick earlier, float32 error ~1e-6) and at (n - 0.5) Delta, strictly before the next decision
+    point n Delta, in continuous time.  A per-edge fluent (not one shared progress fluent) keeps
+    the relaxed heuristics counting every edge's waiting time.
+    """
+    per_step = model.options.events == "per-step"
+    togo = Ref("togo", ("?from", "?to"))
+    out = [Transition("process", "odometry", FROM_TO, (Atom("on_edge", ("?from", "?to")),),
+                      (Rate(togo, Num(1.0 / model.delta), "decrease"),))]
+    conds: list = [Atom("on_edge", ("?from", "?to")), Cmp("<=", togo, Num(0.5))]
+    if per_step:
+        conds.append(Cmp(">=", Ref("stepno"), _edge_fn("nsteps")))
+    out.append(Transition(
+        "event", "reached", FROM_TO, tuple(conds),
+        (Del(Atom("moving")), Del(Atom("on_edge", ("?from", "?to"))), Add(Atom("at", ("?to",))))))
+    if per_step:
+        kidx = Ref("kidx", ("?k",))
+        # step k is due once togo <= n - k + 0.5, i.e. at tick k (continuous: (k - 0.5) Delta)
+        due = add(sub(_edge_fn("nsteps"), kidx), Num(0.5))
+        out.append(Transition(
+            "event", "belief_update", FROM_TO + (("?k", STEP),),
+            (Atom("on_edge", ("?from", "?to")), Atom("step_of", ("?from", "?to", "?k")),
+             Cmp("<", Ref("stepno"), kidx), Cmp("<=", togo, due)),
+            (Assign(Ref("stepno"), kidx), *_belief_effects(model.options, per_step=True))))
+    if model.battery is not None:
+        out.append(Transition(
+            "event", "battery_status", (),
+            (Not(Atom("battery_down")), Cmp("<", Ref("charge"), Num(model.battery[1]))),
+            (Add(Atom("battery_down")),)))
+    return out
+
+
+def domain_schema(model: Model) -> DomainSchema:
+    o = model.options
+    pddl_plus = o.flavour == "pddl+"
+    per_step = o.events == "per-step"
+    preds = [Signature("at", (("?w", WP),)), Signature("edge", FROM_TO)]
+    if pddl_plus:
+        preds += [Signature("moving"), Signature("on_edge", FROM_TO)]
+        if per_step:
+            preds.append(Signature("step_of", FROM_TO + (("?k", STEP),)))
+    if model.battery is not None and pddl_plus:
+        preds.append(Signature("battery_down"))
+    belief = ["tr"] if o.belief == "trace" else [n for n, _, _ in COV_FLUENTS]
+    fns = [Signature(n) for n in belief]
+    fns += [Signature(n) for n in ("steps_used", "total-dist", "total-cost")]
+    if pddl_plus:
+        fns.append(Signature("togo", FROM_TO))
+        if per_step:
+            fns += [Signature("stepno"), Signature("kidx", (("?k", STEP),))]
+    if model.battery is not None:
+        fns.append(Signature("charge"))
+    fns += [Signature(n, FROM_TO) for n in ("len", "nsteps")]
+    coef = TRACE_NAMES if o.belief == "trace" else LFT_NAMES
+    if per_step:
+        fns += [Signature("s" + n, FROM_TO + (("?k", STEP),)) for n in coef]
+    else:
+        fns += [Signature(n, FROM_TO) for n in coef]
+    if model.battery is not None:
+        fns += [Signature(n, FROM_TO) for n in ("bm", "bq")]
+    consts = [(WP, model.waypoints)]
+    if per_step:
+        consts.append((STEP, model.step_objects))
+    trans = [_goto(model)] + (_timing(model) if pddl_plus else [])
+    reqs = (":typing", ":fluents") + ((":time", ":negative-preconditions") if pddl_plus else ())
+    return DomainSchema(model.domain_name, reqs, tuple(c[0] for c in consts), tuple(consts),
+                        tuple(preds), tuple(fns), tuple(trans))
+
+
+def _edge_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
+    o = model.options
+    a = (e.source, e.target)
+    vals = [(Ref("len", a), e.length), (Ref("nsteps", a), float(e.steps))]
+    if o.events == "per-step":
+        for k, st in enumerate(e.step_data, start=1):
+            ak = a + (f"k{k}",)
+            if o.belief == "trace":
+                vals += [(Ref("s" + n, ak), v) for n, v in zip(TRACE_NAMES, st.trace)]
+            else:
+                vals += [(Ref("s" + n, ak), _lft_value(st.lft, n)) for n in LFT_NAMES]
+    elif o.belief == "trace":
+        vals += [(Ref(n, a), v) for n, v in zip(TRACE_NAMES, e.trace)]
+    else:
+        vals += [(Ref(n, a), e.lft_value(n)) for n in LFT_NAMES]
+    if e.battery is not None:
+        vals += [(Ref("bm", a), e.battery[0]), (Ref("bq", a), e.battery[1])]
+    return vals
+
+
+def _lft_value(lft: tuple[float, ...], name: str) -> float:
+    from .encoding import _lft_entry
+
+    return _lft_entry(lft, name)
+
+
+def problem_schema(model: Model) -> ProblemSchema:
+    o = model.options
+    pddl_plus = o.flavour == "pddl+"
+    atoms = [Atom("at", (model.start,))] + [Atom("edge", (e.source, e.target)) for e in model.edges]
+    if o.events == "per-step":
+        atoms += [Atom("step_of", (e.source, e.target, f"k{k}")) for e in model.edges for k in range(1, e.steps + 1)]
+    vals: list[tuple[Ref, float]] = []
+    if o.belief == "trace":
+        vals.append((Ref("tr"), model.trace0))
+    else:
+        vals += [(Ref(n), float(model.sigma0[i][j])) for n, i, j in COV_FLUENTS]
+    vals += [(Ref(n), 0.0) for n in ("steps_used", "total-dist", "total-cost")]
+    if pddl_plus:
+        vals += [(Ref("togo", (e.source, e.target)), 0.0) for e in model.edges]
+        if o.events == "per-step":
+            vals.append((Ref("stepno"), 0.0))
+            vals += [(Ref("kidx", (k,)), float(i)) for i, k in enumerate(model.step_objects, start=1)]
+    if model.battery is not None:
+        vals.append((Ref("charge"), model.battery[0]))
+    for e in model.edges:
+        vals += _edge_values(model, e)
+    goal: list = [Atom("at", (model.goal,))]
+    if model.battery is not None and pddl_plus:
+        goal.append(Not(Atom("battery_down")))
+    if model.eta is not None:
+        goal.append(Cmp("<", _trace_now(o), Num(model.eta)))
+    else:
+        # keeps the belief fluents alive: ENHSP prunes fluents no condition reads, and its AIBR
+        # preprocessing then declares the problem unsolvable (measured, docs/encoding.md)
+        goal.append(Cmp(">", _trace_now(o), Num(0.0)))
+    return ProblemSchema(f"{model.domain_name}-problem", model.domain_name, tuple(atoms), tuple(vals),
+                         tuple(goal), Ref("total-cost"))
+
+
+# --------------------------------------------------------------------------- rendering
+
+
+def _templates() -> jinja2.Environment:
+    loader = jinja2.FunctionLoader(lambda name: files("tmpgen.templates").joinpath(name).read_text(encoding="utf-8"))
+    return jinja2.Environment(loader=loader, undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
+                              trim_blocks=True, lstrip_blocks=True, autoescape=False)
+
+
+def render(domain: DomainSchema, problem: ProblemSchema, model: Model) -> tuple[str, str]:
+    env = _templates()
+    header = {"delta": model.delta, "belief": model.options.belief, "flavour": model.options.flavour,
+              "events": model.options.events, "horizon_steps": model.horizon_steps}
+    d = env.get_template("domain.pddl.j2").render(d=domain, info=header)
+    p = env.get_template("problem.pddl.j2").render(p=problem, info=header)
+    return d, p
+
+
+# --------------------------------------------------------------------------- names.json
+
+
+def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_path: str | None) -> dict[str, Any]:
+    p = scenario.planning
+    return {
+        "format": NAMES_FORMAT,
+        "scenario": {"name": str(scenario.name), "path": scenario_path, "source": scenario.source},
+        "planning": {"poses": p.poses, "delta": p.delta, "dfactor": p.dfactor, "horizon": p.horizon,
+                     "eta": p.eta, "seed": p.seed, "delta_trans": p.delta_trans},
+        "options": model.options.to_json(),
+        "domain": model.domain_name,
+        "problem": f"{model.domain_name}-problem",
+        "horizon_steps": model.horizon_steps,
+        "waypoints": {nd.name: {"node": i, "pose": [nd.x, nd.y, nd.theta], "sees": list(nd.sees),
+                                "role": "start" if i == roadmap.start else "goal" if i == roadmap.goal else "waypoint"}
+                      for i, nd in enumerate(roadmap.nodes)},
+        "steps": {k: i for i, k in enumerate(model.step_objects, start=1)} if model.options.events == "per-step" else {},
+        "landmarks": {str(lm.name): [lm.x, lm.y] for lm in scenario.landmarks},
+        "edges": {f"{e.source} {e.target}": {"length": e.length, "steps": e.steps} for e in model.edges},
+        "roadmap": roadmap.to_json(),
+    }
+
+
+# --------------------------------------------------------------------------- unified-planning
+
+
+class TmpgenProblem(upm.Problem):
+    """A UP problem carrying ``tmpgen_info`` (scenario, roadmap, options, names, model), so tmpgen's
+    exact planner and validator recognise it and read the numbers without re-parsing."""
+
+    def __init__(self, name: str, tmpgen_info: dict[str, Any]):
+        super().__init__(name)
+        self.tmpgen_info = tmpgen_info
+
+    def clone(self) -> "TmpgenProblem":
+        new = super().clone()
+        new.__class__ = TmpgenProblem
+        new.tmpgen_info = self.tmpgen_info
+        return new
+
+
+class _UpBuilder:
+    """Translate the schema objects of :mod:`tmpgen.encoding` into UP objects."""
+
+    def __init__(self, ds: DomainSchema, problem: TmpgenProblem):
+        self.types = {t: ups.UserType(t) for t in ds.types}
+        self.objects = {n: upm.Object(n, self.types[t]) for t, names in ds.constants for n in names}
+        self.fluents: dict[str, upm.Fluent] = {}
+        self.problem = problem
+        problem.add_objects([self.objects[n] for _, names in ds.constants for n in names])
+        for sig in ds.predicates:
+            self._fluent(sig, ups.BoolType(), False)
+        for sig in ds.functions:
+            self._fluent(sig, ups.RealType(), 0)
+
+    def _fluent(self, sig: Signature, typ: Any, default: Any) -> None:
+        f = upm.Fluent(sig.name, typ, **{p[1:]: self.types[t] for p, t in sig.params})
+        self.fluents[sig.name] = f
+        self.problem.add_fluent(f, default_initial_value=default)
+
+    def _arg(self, a: str, params: dict[str, Any]) -> Any:
+        return params[a] if a.startswith("?") else self.objects[a]
+
+    def ref(self, r: Ref, params: dict[str, Any]) -> Any:
+        return self.fluents[r.name](*[self._arg(a, params) for a in r.args])
+
+    def expr(self, e: Expr, params: dict[str, Any]) -> Any:
+        if isinstance(e, Num):
+            return ups.Real(Fraction(e.value))
+        if isinstance(e, Ref):
+            return self.ref(e, params)
+        assert isinstance(e, Op)
+        a, b = self.expr(e.a, params), self.expr(e.b, params)
+        return {"+": ups.Plus, "-": ups.Minus, "*": ups.Times, "/": ups.Div}[e.op](a, b)
+
+    def cond(self, c: Any, params: dict[str, Any]) -> Any:
+        if isinstance(c, Atom):
+            return self.ref(Ref(c.pred, c.args), params)
+        if isinstance(c, Not):
+            return ups.Not(self.cond(c.atom, params))
+        ops = {"<": ups.LT, "<=": ups.LE, ">": ups.GT, ">=": ups.GE, "=": ups.Equals}
+        return ops[c.op](self.expr(c.a, params), self.expr(c.b, params))
+
+    def transition(self, t: Transition) -> Any:
+        kw = {p[1:]: self.types[ty] for p, ty in t.params}
+        cls = {"action": upm.InstantaneousAction, "process": upm.Process, "event": upm.Event}[t.kind]
+        obj = cls(t.name, **kw)
+        params = {p: obj.parameter(p[1:]) for p, _ in t.params}
+        for c in t.conds:
+            obj.add_precondition(self.cond(c, params))
+        for e in t.effects:
+            if isinstance(e, Rate):
+                add_rate = obj.add_increase_continuous_effect if e.kind == "increase" else obj.add_decrease_continuous_effect
+                add_rate(self.ref(e.target, params), self.expr(e.rate, params))
+            elif isinstance(e, (Add, Del)):
+                obj.add_effect(self.ref(Ref(e.atom.pred, e.atom.args), params), isinstance(e, Add))
+            elif e.kind == "increase":
+                obj.add_increase_effect(self.ref(e.target, params), self.expr(e.value, params))
+            elif e.kind == "decrease":
+                obj.add_decrease_effect(self.ref(e.target, params), self.expr(e.value, params))
+            else:
+                obj.add_effect(self.ref(e.target, params), self.expr(e.value, params))
+        return obj
+
+
+def build_up_problem(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any]) -> TmpgenProblem:
+    """The UP problem of the schemas (same fluents, transitions, initial state, goal and metric)."""
+    problem = TmpgenProblem(ps.name, info)
+    b = _UpBuilder(ds, problem)
+    for t in ds.transitions:
+        if t.kind == "action":
+            problem.add_action(b.transition(t))
+        elif t.kind == "process":
+            problem.add_process(b.transition(t))
+        else:
+            problem.add_event(b.transition(t))
+    for a in ps.init_atoms:
+        problem.set_initial_value(b.ref(Ref(a.pred, a.args), {}), True)
+    for r, v in ps.init_values:
+        problem.set_initial_value(b.ref(r, {}), ups.Real(Fraction(v)))
+    for c in ps.goal:
+        problem.add_goal(b.cond(c, {}))
+    if ps.metric is not None:
+        problem.add_quality_metric(upm.metrics.MinimizeExpressionOnFinalState(b.ref(ps.metric, {})))
+    return problem
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True, eq=False)
+class Compiled:
+    """The compiled planning task (texts, names, the UP problem built lazily)."""
+
+    domain: str
+    problem_text: str
+    names: dict
+    roadmap: Roadmap
+    scenario: Scenario
+    options: CompileOptions
+    model: Model = field(repr=False)
+
+    @cached_property
+    def problem(self) -> "TmpgenProblem":
+        """The unified-planning problem, built with UP's API from the same schema (no PDDLReader)."""
+        return build_up_problem(domain_schema(self.model), problem_schema(self.model), self.tmpgen_info)
+
+    @property
+    def tmpgen_info(self) -> dict[str, Any]:
+        return {"scenario": self.scenario, "roadmap": self.roadmap, "options": self.options, "names": self.names,
+                "model": self.model}
+
+    def files(self) -> dict[str, str]:
+        return {
+            "domain.pddl": self.domain,
+            "problem.pddl": self.problem_text,
+            "names.json": json.dumps(self.names, indent=1, sort_keys=True) + "\n",
+            "roadmap.json": json.dumps(self.roadmap.to_json(), indent=1, sort_keys=True) + "\n",
+        }
+
+    def write(self, directory: str | Path) -> list[Path]:
+        """Write domain.pddl, problem.pddl, names.json and roadmap.json atomically."""
+        from .fileio import write_outputs
+
+        return write_outputs(directory, self.files())
+
+    @classmethod
+    def from_dir(cls, directory: str | Path) -> "Compiled":
+        """Reload a build directory from names.json (scenario path, options, roadmap inline) and
+        recompile; refuses a directory whose domain/problem files differ from the recompiled ones."""
+        d = Path(directory)
+        try:
+            names = json.loads((d / "names.json").read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise CompileError(f"{d / 'names.json'}: cannot read: {exc.strerror}") from None
+        except json.JSONDecodeError as exc:
+            raise CompileError(f"{d / 'names.json'}: not valid JSON: {exc}") from None
+        if not isinstance(names, dict) or names.get("format") != NAMES_FORMAT:
+            raise CompileError(f"{d / 'names.json'}: format must be {NAMES_FORMAT}, got "
+                               f"{names.get('format') if isinstance(names, dict) else names!r}")
+        path = names["scenario"].get("path")
+        if not path:
+            raise CompileError(f"{d / 'names.json'}: scenario.path is missing (compiled without a scenario file)")
+        pl = names["planning"]
+        scenario = load_scenario(path).with_planning(poses=pl["poses"], delta=pl["delta"], dfactor=pl["dfactor"],
+                                                     horizon=pl["horizon"], eta=pl["eta"], seed=pl["seed"])
+        roadmap = Roadmap.from_json(names["roadmap"], source="names.json")
+        out = compile(scenario, roadmap=roadmap, options=CompileOptions.from_json(names["options"]),
+                      scenario_path=path)
+        for fname, text in (("domain.pddl", out.domain), ("problem.pddl", out.problem_text)):
+            f = d / fname
+            if f.exists() and f.read_text(encoding="utf-8") != text:
+                raise CompileError(f"{f}: differs from the recompiled {fname} (edited, or built by another "
+                                   "tmpgen version)")
+        return out
+
+
+def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: CompileOptions = CompileOptions(),
+            world: Any = None, scenario_path: str | None = None, beliefs: dict | None = None) -> Compiled:
+    """Compile ``scenario`` (roadmap sampled when not given) with ``options``.
+
+    ``beliefs``: the belief layer's ``{(source, target): EdgeBelief}``; computed with
+    ``tmpgen.belief.edge_beliefs`` when not given.  ``scenario_path`` is recorded in names.json so
+    ``Compiled.from_dir`` can rebuild everything.
+    """
+    if not isinstance(options, CompileOptions):
+        raise CompileError(f"options: must be a CompileOptions, got {type(options).__name__}")
+    if world is None:
+        from .geometry import build_world
+
+        world = build_world(scenario.map, scenario.robot.radius)
+    if roadmap is None:
+        from .sampling import sample_roadmap
+
+        roadmap = sample_roadmap(scenario, world)
+    if beliefs is None:
+        from .belief import edge_beliefs
+
+        beliefs = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
+    model = build_model(scenario, roadmap, beliefs, options)
+    domain, problem = render(domain_schema(model), problem_schema(model), model)
+    names = build_names(scenario, roadmap, model, scenario_path)
+    return Compiled(domain, problem, names, roadmap, scenario, options, model)

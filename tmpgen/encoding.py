@@ -1,0 +1,527 @@
+"""The planner-independent numbers model of the PDDL+ / numeric encodings (see ``docs/encoding.md``).
+
+Everything the templates print and the UP problem contains is computed here, once, as plain
+numbers and small expression trees:
+
+* :class:`Expr` trees (``Num``, ``Ref``, ``Op``) render to PDDL (:func:`to_pddl`), evaluate
+  numerically (:func:`evaluate`) and convert to unified-planning expressions (in
+  ``tmpgen.compiler``), so the files, the UP problem and the tests share one source of truth.
+* Belief maps are *linear-fractional* (Riccati / Hamiltonian form): a 6x6 matrix
+  ``H = [[A, B], [C, D]]`` (3x3 blocks) maps a covariance to ``Sigma' = (A Sigma + B)(C Sigma + D)^-1``.
+  EKF predict ``Sigma' = F Sigma F^T + R`` is ``A = F, B = R F^-T, C = 0, D = F^-T``; the update in
+  information form ``Sigma+ = (Sigma^-1 + W)^-1 = Sigma (W Sigma + I)^-1`` with ``W = H^T Q^-1 H``
+  is ``A = I, B = 0, C = W, D = I``.  Applying ``H1`` then ``H2`` is the matrix product ``H2 @ H1``
+  (write ``Sigma = X Y^-1``, ``[X; Y] -> H [X; Y]``), so a whole edge is one 6x6 matrix, exact up
+  to rounding (measured relative error ~1e-12 on the corridor).
+* Trace mode: ``tr' = (a tr + b) / (c tr + 1)``.
+
+Numbers are printed by :func:`format_number`: plain decimals, shortest repr that round-trips
+(so exact), never an exponent; ENHSP rejects ``1e-05``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Union
+
+import numpy as np
+
+from .errors import CompileError
+
+# --------------------------------------------------------------------------- options
+
+BELIEFS = ("covariance", "trace")
+FLAVOURS = ("pddl+", "numeric")
+EVENTS = ("lifted", "per-step")
+
+#: The six covariance fluents, upper triangle of Sigma, and their (i, j) indices.
+COV_FLUENTS: tuple[tuple[str, int, int], ...] = (
+    ("s11", 0, 0), ("s12", 0, 1), ("s13", 0, 2), ("s22", 1, 1), ("s23", 1, 2), ("s33", 2, 2),
+)
+#: Names of the 36 per-edge static functions of an LFT map: block letter a/b/c/d, row, column.
+LFT_NAMES: tuple[str, ...] = tuple(f"c{blk}{i + 1}{j + 1}" for blk in "abcd" for i in range(3) for j in range(3))
+TRACE_NAMES: tuple[str, ...] = ("ta", "tb", "tc")
+
+
+@dataclass(frozen=True)
+class CompileOptions:
+    """How to encode: belief mode, flavour, belief events, metric weight.
+
+    ``belief``: ``covariance`` (six fluents, exact EKF) or ``trace`` (one fluent, approximate);
+    ``flavour``: ``pddl+`` (time, processes, events) or ``numeric`` (one action per edge, no time);
+    ``events``: ``lifted`` (the edge's whole belief map is applied by ``goto_waypoint``; time is
+    driven by one progress fluent) or ``per-step`` (the paper's ``belief_update`` event at every
+    step, grounded per edge and step; PDDL+ only);
+    ``trace_weight``: weight of the trace in the accumulated cost ``total-cost`` (>= 0).
+    """
+
+    belief: str = "covariance"
+    flavour: str = "pddl+"
+    events: str = "lifted"
+    trace_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.belief not in BELIEFS:
+            raise CompileError(f"belief: must be one of {', '.join(BELIEFS)}, got {self.belief!r}")
+        if self.flavour not in FLAVOURS:
+            raise CompileError(f"flavour: must be one of {', '.join(FLAVOURS)}, got {self.flavour!r}")
+        if self.events not in EVENTS:
+            raise CompileError(f"events: must be one of {', '.join(EVENTS)}, got {self.events!r}")
+        if self.events == "per-step" and self.flavour == "numeric":
+            raise CompileError("events: 'per-step' needs flavour 'pddl+' (the numeric flavour has no time), "
+                               "got flavour 'numeric'")
+        w = self.trace_weight
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
+            raise CompileError(f"trace_weight: must be a finite number >= 0, got {w!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        return {"belief": self.belief, "flavour": self.flavour, "events": self.events,
+                "trace_weight": float(self.trace_weight)}
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> "CompileOptions":
+        return cls(**{k: data[k] for k in ("belief", "flavour", "events", "trace_weight") if k in data})
+
+
+# --------------------------------------------------------------------------- numbers
+
+
+def format_number(x: float) -> str:
+    """A plain decimal that parses back to exactly ``x``: no exponent, no fraction.
+
+    ``repr``-shortest digits (``numpy.format_float_positional(unique=True)``), so the value is
+    exact; integers print without a trailing dot (``3``), negatives with a leading ``-`` (ENHSP and
+    UP accept negative literals; only unary minus on expressions is refused).
+    """
+    v = float(x)
+    if not math.isfinite(v):
+        raise CompileError(f"cannot write a non-finite number into PDDL: {x!r}")
+    if v == 0:
+        return "0"
+    s = np.format_float_positional(v, unique=True, trim="-")
+    return s
+
+
+# --------------------------------------------------------------------------- expressions
+
+
+@dataclass(frozen=True)
+class Num:
+    value: float
+
+
+@dataclass(frozen=True)
+class Ref:
+    """A fluent or static function applied to arguments (``?from``, or constants)."""
+
+    name: str
+    args: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Op:
+    op: str  # + - * /
+    a: "Expr"
+    b: "Expr"
+
+
+Expr = Union[Num, Ref, Op]
+
+
+def add(a: Expr, b: Expr) -> Expr:
+    return Op("+", a, b)
+
+
+def sub(a: Expr, b: Expr) -> Expr:
+    return Op("-", a, b)
+
+
+def mul(a: Expr, b: Expr) -> Expr:
+    return Op("*", a, b)
+
+
+def div(a: Expr, b: Expr) -> Expr:
+    return Op("/", a, b)
+
+
+def total(terms: Sequence[Expr]) -> Expr:
+    """Binary-nested sum (PDDL has no n-ary ``+`` in ENHSP's grammar)."""
+    if not terms:
+        return Num(0.0)
+    out = terms[0]
+    for t in terms[1:]:
+        out = add(out, t)
+    return out
+
+
+def to_pddl(e: Expr) -> str:
+    if isinstance(e, Num):
+        return format_number(e.value)
+    if isinstance(e, Ref):
+        return f"({' '.join((e.name, *e.args))})"
+    return f"({e.op} {to_pddl(e.a)} {to_pddl(e.b)})"
+
+
+def evaluate(e: Expr, env: Callable[[Ref], float]) -> float:
+    """Evaluate ``e`` with ``env`` giving the value of every :class:`Ref`."""
+    if isinstance(e, Num):
+        return e.value
+    if isinstance(e, Ref):
+        return env(e)
+    a, b = evaluate(e.a, env), evaluate(e.b, env)
+    if e.op == "+":
+        return a + b
+    if e.op == "-":
+        return a - b
+    if e.op == "*":
+        return a * b
+    return a / b
+
+
+def size(e: Expr) -> int:
+    """Number of nodes of an expression tree."""
+    return 1 if not isinstance(e, Op) else 1 + size(e.a) + size(e.b)
+
+
+def cov_ref(i: int, j: int) -> Ref:
+    i, j = min(i, j), max(i, j)
+    return Ref(f"s{i + 1}{j + 1}")
+
+
+def lft_effect_exprs(coef: Callable[[str, int, int], Expr]) -> dict[str, Expr]:
+    """Expressions of the six new covariance entries under ``Sigma' = N M^-1``.
+
+    ``N = A Sigma + B`` and ``M = C Sigma + D`` (``coef(block, i, j)`` gives the coefficient
+    expression of block ``a``/``b``/``c``/``d``); ``M^-1 = adj(M) / det(M)`` with the cofactor
+    adjugate, so ``Sigma'_ij = sum_k N_ik adj(M)_kj / det(M)``, ``det M = sum_k M_0k adj(M)_k0``.
+    Every expression reads the pre-state only (PDDL effects are simultaneous).
+    """
+
+    def affine(blk_mul: str, blk_add: str, i: int, k: int) -> Expr:
+        terms: list[Expr] = [mul(coef(blk_mul, i, m), cov_ref(m, k)) for m in range(3)]
+        return add(total(terms), coef(blk_add, i, k))
+
+    N = [[affine("a", "b", i, k) for k in range(3)] for i in range(3)]
+    M = [[affine("c", "d", i, k) for k in range(3)] for i in range(3)]
+
+    def adj(k: int, j: int) -> Expr:
+        # adj(M)_kj = cofactor C_jk = (-1)^(j+k) minor(j, k)
+        rows = [r for r in range(3) if r != j]
+        cols = [c for c in range(3) if c != k]
+        r0, r1 = rows
+        c0, c1 = cols
+        minor = sub(mul(M[r0][c0], M[r1][c1]), mul(M[r0][c1], M[r1][c0]))
+        return minor if (j + k) % 2 == 0 else sub(mul(M[r0][c1], M[r1][c0]), mul(M[r0][c0], M[r1][c1]))
+
+    det = total([mul(M[0][k], adj(k, 0)) for k in range(3)])
+    out = {}
+    for name, i, j in COV_FLUENTS:
+        out[name] = div(total([mul(N[i][k], adj(k, j)) for k in range(3)]), det)
+    return out
+
+
+def trace_effect_expr(coef: Callable[[str], Expr]) -> Expr:
+    """``tr' = (a tr + b) / (c tr + 1)``."""
+    tr = Ref("tr")
+    return div(add(mul(coef("ta"), tr), coef("tb")), add(mul(coef("tc"), tr), Num(1.0)))
+
+
+def trace_expr() -> Expr:
+    return add(add(Ref("s11"), Ref("s22")), Ref("s33"))
+
+
+# --------------------------------------------------------------------------- belief maps
+
+
+def predict_lft(F: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Hamiltonian of ``Sigma' = F Sigma F^T + R``: ``[[F, R F^-T], [0, F^-T]]``."""
+    F = np.asarray(F, dtype=float)
+    FinvT = np.linalg.inv(F).T
+    H = np.zeros((6, 6))
+    H[:3, :3] = F
+    H[:3, 3:] = np.asarray(R, dtype=float) @ FinvT
+    H[3:, 3:] = FinvT
+    return H
+
+
+def update_lft(W: np.ndarray) -> np.ndarray:
+    """Hamiltonian of ``Sigma+ = Sigma (W Sigma + I)^-1`` (information-form EKF update)."""
+    H = np.eye(6)
+    H[3:, :3] = np.asarray(W, dtype=float)
+    return H
+
+
+def normalise_lft(H: np.ndarray) -> np.ndarray:
+    """Scale ``H`` (the map is invariant to scaling) so that ``det(D)`` has modulus 1."""
+    d = abs(np.linalg.det(H[3:, 3:]))
+    if not (d > 0 and math.isfinite(d)):
+        return H
+    return H / d ** (1.0 / 3.0)
+
+
+def apply_lft(H: np.ndarray, S: np.ndarray) -> np.ndarray:
+    X = H[:3, :3] @ S + H[:3, 3:]
+    Y = H[3:, :3] @ S + H[3:, 3:]
+    out = np.linalg.solve(Y.T, X.T).T
+    return 0.5 * (out + out.T)
+
+
+# --------------------------------------------------------------------------- the model
+
+
+@dataclass(frozen=True)
+class StepData:
+    """One belief step of an edge: its LFT (36 numbers, row-major 6x6) and trace coefficients."""
+
+    lft: tuple[float, ...]
+    trace: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class EdgeData:
+    """What one directed roadmap edge contributes to the encoding."""
+
+    source: str
+    target: str
+    length: float
+    steps: int
+    lft: tuple[float, ...]  # 36 numbers, row-major [[A, B], [C, D]]
+    trace: tuple[float, float, float]  # (a, b, c)
+    step_data: tuple[StepData, ...]
+    battery: tuple[float, float] | None  # charge' = m * charge + q over the edge's duration
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.steps != len(self.step_data):
+            raise CompileError(f"edge {self.source}->{self.target}: steps must be >= 1 and match the step "
+                               f"table, got {self.steps} and {len(self.step_data)}")
+        if len(self.lft) != 36:
+            raise CompileError(f"edge {self.source}->{self.target}: LFT needs 36 numbers, got {len(self.lft)}")
+
+    def lft_value(self, name: str) -> float:
+        """Value of static function ``name`` (``ca11`` ... ``cd33``) for this edge."""
+        return _lft_entry(self.lft, name)
+
+
+def _lft_entry(lft: Sequence[float], name: str) -> float:
+    blk = "abcd".index(name[1])
+    i, j = int(name[2]) - 1, int(name[3]) - 1
+    r0, c0 = (0, 0) if blk == 0 else (0, 3) if blk == 1 else (3, 0) if blk == 2 else (3, 3)
+    return float(lft[(r0 + i) * 6 + c0 + j])
+
+
+@dataclass(frozen=True)
+class Model:
+    """The numbers model: waypoints, edges with their belief/battery/time data, initial state."""
+
+    domain_name: str
+    waypoints: tuple[str, ...]  # sorted roadmap order (node index order)
+    start: str
+    goal: str
+    edges: tuple[EdgeData, ...]  # sorted by (source index, target index)
+    sigma0: tuple[tuple[float, float, float], ...]
+    delta: float
+    horizon_steps: int
+    eta: float | None
+    battery: tuple[float, float] | None  # (initial charge, threshold)
+    options: CompileOptions
+    max_steps: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "max_steps", max((e.steps for e in self.edges), default=1))
+
+    @property
+    def step_objects(self) -> tuple[str, ...]:
+        return tuple(f"k{i}" for i in range(1, self.max_steps + 1))
+
+    @property
+    def trace0(self) -> float:
+        return float(sum(self.sigma0[i][i] for i in range(3)))
+
+
+def _as_tuple(a: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.asarray(a, dtype=float).ravel())
+
+
+def step_lft(F: np.ndarray, R: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Hamiltonian of one EKF step: predict with (F, R), then the update with information W."""
+    return normalise_lft(update_lft(W) @ predict_lft(F, R))
+
+
+def edge_data_from_belief(source: str, target: str, eb: Any, battery: tuple[float, float] | None) -> EdgeData:
+    """:class:`EdgeData` of one edge from the belief layer's ``EdgeBelief`` (duck-typed).
+
+    Reads ``length``, ``A, B, C, D`` (the edge map), ``trace_coeffs`` and per step ``F, R, W,
+    trace_coeffs``; the step maps are :func:`step_lft`.
+    """
+    H = np.block([[eb.A, eb.B], [eb.C, eb.D]])
+    steps = tuple(StepData(_as_tuple(step_lft(st.F, st.R, st.W)), tuple(float(v) for v in st.trace_coeffs))
+                  for st in eb.steps)
+    return EdgeData(source, target, float(eb.length), len(steps), _as_tuple(H),
+                    tuple(float(v) for v in eb.trace_coeffs), steps, battery)  # type: ignore[arg-type]
+
+
+def horizon_steps(horizon: float, delta: float) -> int:
+    """Whole belief steps that fit in the horizon: ``floor(T / Delta)`` (1e-9 tolerance)."""
+    return int(math.floor(horizon / delta + 1e-9))
+
+
+def battery_edge_effect(k: float, c0: float, duration: float) -> tuple[float, float]:
+    """Exact per-edge battery map of ``d(charge)/dt = -k (c0 - charge)`` over ``duration``.
+
+    The solution ``charge(t) = c0 - (c0 - charge) e^{k t}`` is linear in the initial charge:
+    ``charge' = m charge + q`` with ``m = e^{k t}``, ``q = c0 (1 - e^{k t})``.
+    """
+    m = math.exp(k * duration)
+    return m, c0 * (1.0 - m)
+
+
+# --------------------------------------------------------------------------- PDDL schema
+# A tiny model of conditions, effects and transitions, shared by the PDDL renderer and the UP builder
+# (tmpgen.compiler), so the files and the UP problem cannot drift apart.
+
+
+@dataclass(frozen=True)
+class Atom:
+    pred: str
+    args: tuple[str, ...] = ()
+
+    def pddl(self) -> str:
+        return f"({' '.join((self.pred, *self.args))})"
+
+
+@dataclass(frozen=True)
+class Not:
+    atom: Atom
+
+    def pddl(self) -> str:
+        return f"(not {self.atom.pddl()})"
+
+
+@dataclass(frozen=True)
+class Cmp:
+    op: str  # < <= > >= =
+    a: Expr
+    b: Expr
+
+    def pddl(self) -> str:
+        return f"({self.op} {to_pddl(self.a)} {to_pddl(self.b)})"
+
+
+Cond = Union[Atom, Not, Cmp]
+
+
+@dataclass(frozen=True)
+class Add:
+    atom: Atom
+
+    def pddl(self) -> str:
+        return self.atom.pddl()
+
+
+@dataclass(frozen=True)
+class Del:
+    atom: Atom
+
+    def pddl(self) -> str:
+        return f"(not {self.atom.pddl()})"
+
+
+@dataclass(frozen=True)
+class Assign:
+    target: Ref
+    value: Expr
+    kind: str = "assign"  # assign | increase | decrease
+
+    def pddl(self) -> str:
+        return f"({self.kind} {to_pddl(self.target)} {to_pddl(self.value)})"
+
+
+@dataclass(frozen=True)
+class Rate:
+    """Continuous effect of a process: d(target)/dt = rate (``(increase target (* #t rate))``)."""
+
+    target: Ref
+    rate: Expr
+    kind: str = "increase"  # or decrease: d(target)/dt = -rate
+
+    def pddl(self) -> str:
+        return f"({self.kind} {to_pddl(self.target)} (* #t {to_pddl(self.rate)}))"
+
+
+Effect = Union[Add, Del, Assign, Rate]
+
+
+@dataclass(frozen=True)
+class Transition:
+    kind: str  # action | process | event
+    name: str
+    params: tuple[tuple[str, str], ...]  # (?name, type)
+    conds: tuple[Cond, ...]
+    effects: tuple[Effect, ...]
+
+    def params_pddl(self) -> str:
+        return " ".join(f"{p} - {t}" for p, t in self.params)
+
+    def precondition_pddl(self) -> str:
+        return _conj([c.pddl() for c in self.conds])
+
+    def effect_lines(self) -> list[str]:
+        return [e.pddl() for e in self.effects]
+
+
+@dataclass(frozen=True)
+class Signature:
+    name: str
+    params: tuple[tuple[str, str], ...] = ()
+
+    def pddl(self) -> str:
+        inner = " ".join((self.name, *(f"{p} - {t}" for p, t in self.params)))
+        return f"({inner})"
+
+
+@dataclass(frozen=True)
+class DomainSchema:
+    name: str
+    requirements: tuple[str, ...]
+    types: tuple[str, ...]
+    constants: tuple[tuple[str, tuple[str, ...]], ...]  # (type, names)
+    predicates: tuple[Signature, ...]
+    functions: tuple[Signature, ...]
+    transitions: tuple[Transition, ...]  # actions, then processes, then events
+
+    def __post_init__(self) -> None:
+        order = {"action": 0, "process": 1, "event": 2}
+        keys = [order[t.kind] for t in self.transitions]
+        if keys != sorted(keys):
+            raise ValueError("transitions must be actions, then processes, then events (UP's reader needs it)")
+
+
+@dataclass(frozen=True)
+class ProblemSchema:
+    name: str
+    domain: str
+    init_atoms: tuple[Atom, ...]
+    init_values: tuple[tuple[Ref, float], ...]
+    goal: tuple[Cond, ...]
+    metric: Ref | None  # minimize this fluent
+
+    def init_lines(self) -> list[str]:
+        lines = [a.pddl() for a in self.init_atoms]
+        lines += [f"(= {to_pddl(r)} {format_number(v)})" for r, v in self.init_values]
+        return lines
+
+    def goal_pddl(self) -> str:
+        return _conj([c.pddl() for c in self.goal])
+
+    def metric_pddl(self) -> str:
+        return "" if self.metric is None else to_pddl(self.metric)
+
+
+def _conj(parts: list[str]) -> str:
+    if not parts:
+        return "(and)"
+    if len(parts) == 1:
+        return parts[0]
+    return "(and " + " ".join(parts) + ")"
