@@ -60,6 +60,9 @@ TraceCoeffs = tuple[float, float, float]
 #: Scale factors applied to every prior covariance in :func:`refit_traces`.
 DEFAULT_SCALES: tuple[float, ...] = (0.5, 1.0, 2.0)
 
+#: Weight of each reference-family sample (priors weigh 1) in :func:`roadmap_tables`' fit.
+FAMILY_WEIGHT: float = 0.1
+
 
 def _readonly(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float)
@@ -376,12 +379,15 @@ def refit_traces(edges: Sequence[EdgeBelief], priors: Sequence[Sequence[np.ndarr
 def roadmap_tables(model: BeliefModel, poses: Sequence[Sequence[float]], pairs: Sequence[tuple[int, int]],
                    delta_trans: float, dfactor: float, *, start: int, Sigma0: np.ndarray,
                    rng: np.random.Generator, trees: int = 8, max_per_node: int = 4,
-                   scales: Sequence[float] = DEFAULT_SCALES) -> dict[tuple[int, int], EdgeBelief]:
+                   scales: Sequence[float] = DEFAULT_SCALES,
+                   family_weight: float = FAMILY_WEIGHT) -> dict[tuple[int, int], EdgeBelief]:
     """Every edge (i, j) of a roadmap (node ``poses``) in one vectorised pass, with the trace
     coefficients fitted on arrival priors (:func:`tmpgen.attachments.priors.arrival_priors_arrays`:
     ``trees`` randomised shortest-path trees plus the minimum-trace tree from ``start``), each
-    prior scaled by ``scales``.  Edges whose source no tree reaches (unreachable from the start)
-    are fitted on Sigma0.  Keys in sorted order."""
+    prior scaled by ``scales``, plus the model's reference family with weight ``family_weight``
+    (so beliefs far outside the priors' range, e.g. on long detours, still get a sane map).
+    Edges whose source no tree reaches (unreachable from the start) are fitted on Sigma0 and the
+    family.  Keys in sorted order."""
     from .priors import arrival_priors_arrays  # priors builds on this module's tables
 
     if not (dfactor > 0 and math.isfinite(dfactor)):
@@ -401,6 +407,10 @@ def roadmap_tables(model: BeliefModel, poses: Sequence[Sequence[float]], pairs: 
                                    max_per_node=max_per_node)
     per_node = [p if len(p) else S0[None] for p in priors]  # unreached nodes: Sigma0 (irrelevant)
     samples, mask = batch.stack_samples(per_node, scales)
+    if family_weight > 0:  # the reference family, lightly weighted, keeps extrapolation sane
+        fam = batch.family(model)
+        samples = np.concatenate([samples, np.broadcast_to(fam, (len(P),) + fam.shape)], axis=1)
+        mask = np.concatenate([mask, np.full((len(P), len(fam)), float(family_weight))], axis=1)
     step_c, edge_c = batch.trace_fits(st, samples, mask, node_of_edge=src)
     return dict(zip(keys, _objects(st, Phi, step_c, edge_c, P[src], P[dst], delta_trans, dfactor)))
 
