@@ -18,6 +18,7 @@ from .sample import sample; cli.add_command(sample)  # noqa: E402,E702
 from .validate import validate; cli.add_command(validate)  # noqa: E402,E702
 from .solve import solve; cli.add_command(solve)  # noqa: E402,E702
 from .plot import plot; cli.add_command(plot)  # noqa: E402,E702
+from .bench import bench; cli.add_command(bench)  # noqa: E402,E702
 
 
 def main() -> None:

@@ -1,0 +1,210 @@
+"""tmpgen bench: the case catalogue, ENHSP's ground sizes, the battery pre-check, the Markdown,
+and the smoke run through the CLI (one cell, ENHSP + the exact planner, small timeout)."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from tmpgen import bench as B
+from tmpgen.cli import cli
+
+DATA = Path(__file__).resolve().parent / "data" / "enhsp_outputs"
+
+
+# ----------------------------------------------------------------------------- cases
+
+
+def test_full_catalogue():
+    todo = B.cases()
+    groups = [c.group for c in todo]
+    assert groups.count("table1") == 8 and groups.count("exact") == 8
+    assert {(c.dfactor, c.delta) for c in todo if c.group == "table1"} == set(B.PAPER_TABLE1)
+    assert groups.count("modes") == 8 * 3  # the three non-default (flavour, belief) pairs per cell
+    assert {(c.flavour, c.belief) for c in todo if c.group == "modes"} | {("pddl+", "covariance")} == set(B.MODES)
+    assert sorted(c.poses for c in todo if c.group == "scaling") == [40, 100, 200, 400]
+    assert [c.scenario for c in todo if c.group == "battery"] == ["corridor_battery", "corridor_battery_low"]
+    assert all(c.planner == "exact" for c in todo if c.group in ("exact", "battery-exact"))
+    assert len({c.label for c in todo}) == len(todo)  # every run is named apart
+
+
+def test_smoke_and_no_exact_catalogues():
+    smoke = B.cases(smoke=True)
+    assert [(c.group, c.delta, c.dfactor, c.planner) for c in smoke] == [
+        ("table1", 1.0, 2.0, "enhsp"), ("exact", 1.0, 2.0, "exact")]
+    assert smoke[0].build_key == smoke[1].build_key  # the exact run reuses ENHSP's build
+    assert not any(c.planner == "exact" for c in B.cases(exact=False))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"planner": "dino"}, r"planner must be 'enhsp' or 'exact', got 'dino'"),
+    ({"delta": 0.0}, r"delta must be > 0, got 0.0"),
+    ({"dfactor": -1.0}, r"dfactor must be > 0, got -1.0"),
+    ({"delta": math.inf}, r"delta must be > 0, got inf"),
+    ({"poses": 1}, r"poses must be >= 2, got 1"),
+])
+def test_bad_cases(kwargs, match):
+    with pytest.raises(B.BenchError, match=match):
+        B.Case("table1", **kwargs)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"repeat": 0}, r"repeat: must be >= 1, got 0"),
+    ({"timeout": 0.0}, r"timeout: must be > 0 s, got 0.0"),
+])
+def test_bad_run_settings(kwargs, match):
+    with pytest.raises(B.BenchError, match=match):
+        B.run_cases([B.Case("table1")], **kwargs)
+
+
+# ----------------------------------------------------------------------------- ENHSP output
+
+
+@pytest.mark.parametrize("name, expected", [
+    ("solved", {"A": 5, "E": 3, "F": 3, "P": 1, "X": 3}),
+    ("grammar-exponent", {}),
+])
+def test_ground_sizes(name, expected):
+    assert B.ground_sizes((DATA / f"{name}.stdout").read_text()) == expected
+
+
+def test_ground_sizes_keeps_the_last_value():
+    assert B.ground_sizes("|A|:10\n|E|:4\n|A|:7\n") == {"A": 7, "E": 4}
+
+
+# ----------------------------------------------------------------------------- battery
+
+
+@pytest.mark.parametrize("name, charge, feasible", [("corridor_battery", 80.0, True),
+                                                    ("corridor_battery_low", 40.0, False)])
+def test_battery_precheck(name, charge, feasible):
+    from tmpgen.scenario import load_scenario
+
+    sc = load_scenario(name)
+    pre = B.battery_precheck(name)
+    bat = sc.battery
+    # time to the threshold in closed form: c0 - (c0 - c) e^{k t} = threshold
+    assert pre.battery_time == pytest.approx(math.log((bat.c0 - bat.threshold) / (bat.c0 - charge)) / bat.k, rel=1e-12)
+    assert bat.charge_after(charge, pre.battery_time) == pytest.approx(bat.threshold, abs=1e-9)
+    # no path is faster than the straight line from start to goal
+    straight = math.dist(sc.start[:2], sc.goal[:2]) / sc.planning.dfactor
+    assert straight <= pre.fastest_time < 2.0 * straight
+    assert pre.feasible is feasible
+    assert ("every path arrives with the battery down" in pre.reason) is (not feasible)
+
+
+def test_battery_precheck_needs_a_battery():
+    with pytest.raises(B.BenchError, match=r"corridor: the scenario has no battery"):
+        B.battery_precheck("corridor")
+
+
+# ----------------------------------------------------------------------------- Markdown
+
+
+def _run(case, **kw):
+    base = dict(status="solved", message="ok", build_s=1.0, solve_s=2.0, validate_s=0.5,
+                stats={"expanded": 12, "evaluated": 30, "grounding_ms": 800, "search_ms": 100},
+                ground={"A": 446, "E": 3, "P": 1}, verdict="VALID", trace=0.1234, length=16.5, cost=16.6234,
+                path=("s", "wp1", "g"))
+    base.update(kw)
+    return B.Run(case, **base)
+
+
+@pytest.fixture()
+def synthetic():
+    t = [B.Case("table1", delta=d, dfactor=f) for f in B.DFACTORS for d in B.DELTAS]
+    runs = [_run(c) for c in t]
+    runs[0] = _run(t[0], status="timeout", message="ENHSP was stopped | by the timeout", verdict="-",
+                   trace=None, cost=None, path=(), solve_s=60.0)
+    runs += [_run(B.Case("exact", delta=c.delta, dfactor=c.dfactor, planner="exact"), cost=16.5, stats={})
+             for c in t]
+    runs += [_run(B.Case("modes", delta=1.0, dfactor=1.0, flavour="numeric", belief="trace"), verdict="FLAWED",
+                  reasons=("trace at the goal 0.3 >= eta 0.2",))]
+    runs += [_run(B.Case("battery", scenario="corridor_battery")),
+             _run(B.Case("battery", scenario="corridor_battery_low"), status="unsolvable", verdict="-", trace=None,
+                  build_s=1.0, solve_s=3.5, validate_s=0.0),
+             _run(B.Case("battery-exact", scenario="corridor_battery_low", planner="exact"), status="unsolvable",
+                  verdict="-", message="no path reaches g with the battery up")]
+    runs += [_run(B.Case("scaling", poses=m), solve_s=70.0 if m == 400 else 2.0) for m in B.POSES]
+    pre = {"corridor_battery_low": B.Precheck(False, 8.26, 2.58, 0.08, "every path arrives with the battery down")}
+    return B.BenchResult(tuple(runs), pre, {"cpu": "Test CPU", "cores": "2", "python": "3.11", "java": "java 17",
+                                            "os": "Linux"}, False, 3, 60.0)
+
+
+def _row(text: str, prefix: str) -> list[str]:
+    line = next(ln for ln in text.splitlines() if ln.startswith(prefix))
+    return [c.strip() for c in line.strip("|").split("|")]
+
+
+def test_render_tables(synthetic):
+    md = B.render(synthetic)
+    assert md == B.render(synthetic) and md.endswith("\n")
+    assert "Machine: Test CPU, 2 cores; Python 3.11; java 17" in md and "`--repeat 3`" in md
+    for title in ("## Table I", "## Optimality gap", "## Belief modes", "## Battery", "## Scaling", "## Floors"):
+        assert title in md
+    cell = _row(md, "| 2 | 1 | 6675 |")  # paper's numbers beside ours
+    assert cell[3:5] == ["144.38", "0.16"] and cell[5] == "solved" and cell[11] == "3.50" and cell[13] == "VALID"
+    assert _row(md, "| 1 | 0.5 | 71751 |")[5] == "**timeout**"
+    gap = _row(md, "| 2 | 3 | 16.623 |")
+    assert gap[2:6] == ["16.623", "16.500", "0.123", "0.7"]
+    assert "ENHSP was stopped / by the timeout" in md  # table pipes escaped in the notes
+    assert "trace at the goal 0.3 >= eta 0.2" in md
+    assert _row(md, "| 400 |")[2:5] == ["446", "1", "3"]
+
+
+def test_render_floors(synthetic):
+    md = B.render(synthetic)
+    assert _row(md, "| Table I dFactor 2 Delta 1:") == ["Table I dFactor 2 Delta 1: solved, valid, end to end", "3",
+                                                         "3.50", "**no**"]
+    assert _row(md, "| Table I dFactor 2 Delta 2:")[-1] == "yes"
+    assert _row(md, "| Table I dFactor 1 Delta 0.5:")[2:] == ["-", "**no**"]
+    assert _row(md, "| m = 400 end to end")[1:] == ["60", "71.50", "**no**"]
+    assert _row(md, "| 40 % battery")[1:] == ["5", "4.50", "yes"]
+    prof = next(ln for ln in md.splitlines() if ln.startswith("- m = 400 end to end"))
+    assert "build 1.00, ground 0.80, search 0.10, other solve (JVM, parse, AIBR) 69.10, validate 0.50" in prof
+    assert "| corridor_battery_low | no plan: out of memory after 140 000 states | pre-check | **infeasible** |" in md
+
+
+def test_median_of_repeats():
+    c = B.Case("table1")
+    runs = [_run(c, solve_s=s, build_s=b) for s, b in ((3.0, 1.0), (1.0, 5.0), (2.0, 2.0))]
+    med = B._median(runs)
+    assert (med.solve_s, med.build_s, med.repeats) == (2.0, 2.0, 3)
+    assert med.stats == runs[0].stats
+
+
+def test_machine_info():
+    import os
+
+    info = B.machine_info()
+    assert sorted(info) == ["cores", "cpu", "java", "os", "python"]
+    assert info["cores"] == str(os.cpu_count())
+    assert re.search(r"\d", info["java"])
+
+
+# ----------------------------------------------------------------------------- the CLI
+
+
+def test_cli_rejects_bad_options(tmp_path):
+    res = CliRunner().invoke(cli, ["bench", "--repeat", "0", "-o", str(tmp_path / "r.md")])
+    assert res.exit_code == 2 and "--repeat" in res.output
+    assert not (tmp_path / "r.md").exists()
+
+
+def test_smoke_run(tmp_path):
+    out = tmp_path / "results.md"
+    res = CliRunner().invoke(cli, ["bench", "--smoke", "--timeout", "20", "--no-progress", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    md = out.read_text()
+    row = _row(md, "| 2 | 1 | 6675 | 144.38 | 0.16 |")
+    status, verdict = row[5].strip("*"), row[13]
+    assert verdict in ("VALID", "FLAWED", "INVALID", "ERROR", "-")
+    assert status in ("solved", "invalid", "timeout", "unsolvable", "memory", "error", "build-error", "crash")
+    if status == "solved":
+        assert verdict != "-" and float(row[12]) > 0  # a plan gets a verdict and an exact-EKF trace
+    assert "## Optimality gap" in md and "## Floors" in md
+    assert f"{out}: 2 runs" in res.output

@@ -1,0 +1,616 @@
+"""The paper's evaluation on the bundled corridor (``tmpgen bench``), written as ``docs/results.md``.
+
+Every run is one end-to-end pipeline in this process, timed stage by stage:
+
+* **build**: ``compile(scenario, options)`` (sampling, EKF tables, templates), the unified-planning
+  problem (``Compiled.problem``) and the files (``Compiled.write`` into a temporary directory);
+* **solve**: :func:`tmpgen.solve.solve` with the defaults of ``tmpgen solve`` (ENHSP, the
+  flavour's default parameters, ``-delta`` = the compile Delta) or the exact planner;
+* **validate**: :func:`tmpgen.validate.validate` (PDDL+ replay + continuous model).
+
+Numbers reported per run: ENHSP's expanded nodes and evaluated states, its own grounding /
+heuristic-setup / search times (the profile of where the time goes), the ground sizes it prints
+(``|A|`` actions, ``|P|`` processes, ``|E|`` events), the exact EKF trace at the goal along the
+plan's path at the planning step (``tmpgen.belief.path_belief``: the paper's ``trace(Sigma_g)``),
+and the plan's cost ``J = path length + w tr(Sigma_g)`` (``w`` = the compile option
+``trace_weight``), the objective the exact planner minimises: the optimality gap of a Table I cell
+is ``J(ENHSP) - J(exact)`` on the same compiled task.
+
+Repeated runs (``repeat``) report the median of every time; counts come from the first run (the
+search is deterministic).  The battery pre-check (:func:`battery_precheck`) is the fastest roadmap
+path (Dijkstra on ``length / dFactor``) against the time the battery takes to fall below its
+threshold (the exact discharge law, :meth:`Battery.time_to_threshold`); the charge only falls while
+moving and is constant while waiting, so no plan exists when the fastest path is too slow.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import os
+import platform
+import re
+import statistics
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from .errors import TmpgenError
+
+__all__ = ["Case", "Run", "Precheck", "BenchResult", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
+           "run_case", "run_cases", "battery_precheck", "machine_info", "render", "run_bench", "ground_sizes"]
+
+#: Paper Table I (Intel i7-6500U, DiNo with external EKF calls): (dFactor, Delta) -> (states, s, trace).
+PAPER_TABLE1: Mapping[tuple[float, float], tuple[int, float, float]] = {
+    (1.0, 0.5): (71751, 3065.00, 0.14), (1.0, 1.0): (19407, 549.96, 0.21),
+    (1.0, 2.0): (2486, 46.48, 0.11), (1.0, 3.0): (218, 3.74, 3.55),
+    (2.0, 0.5): (98659, 4373.26, 0.14), (2.0, 1.0): (6675, 144.38, 0.16),
+    (2.0, 2.0): (546, 10.14, 0.87), (2.0, 3.0): (162, 2.90, 4.02),
+}
+#: Paper battery experiment: scenario -> what the paper reports.
+PAPER_BATTERY: Mapping[str, str] = {
+    "corridor_battery": "plan in about 90 s, 5143 states, trace 0.18",
+    "corridor_battery_low": "no plan: out of memory after 140 000 states",
+}
+#: End-to-end floors [s] for tmpgen solve defaults on 2 cores (see the task's issue text).
+FLOORS: Mapping[str, float] = {"cell": 10.0, "cell_delta1_dfactor2": 3.0, "battery_low": 5.0, "m400": 60.0,
+                               "pddl+_delta_ge1": 10.0, "pddl+_delta05": 60.0}
+DELTAS = (0.5, 1.0, 2.0, 3.0)
+DFACTORS = (1.0, 2.0)
+POSES = (40, 100, 200, 400)
+MODES = (("pddl+", "covariance"), ("pddl+", "trace"), ("numeric", "covariance"), ("numeric", "trace"))
+DEFAULT_FLAVOUR, DEFAULT_BELIEF = "pddl+", "covariance"
+
+
+class BenchError(TmpgenError, ValueError):
+    """Bad benchmark settings."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One pipeline configuration: scenario (bundled name or path), planning overrides, options."""
+
+    group: str
+    scenario: str = "corridor"
+    delta: float | None = None
+    dfactor: float | None = None
+    poses: int | None = None
+    flavour: str = DEFAULT_FLAVOUR
+    belief: str = DEFAULT_BELIEF
+    planner: str = "enhsp"
+
+    def __post_init__(self) -> None:
+        if self.planner not in ("enhsp", "exact"):
+            raise BenchError(f"case {self.group}: planner must be 'enhsp' or 'exact', got {self.planner!r}")
+        for name in ("delta", "dfactor"):
+            v = getattr(self, name)
+            if v is not None and not (v > 0 and math.isfinite(v)):
+                raise BenchError(f"case {self.group}: {name} must be > 0, got {v!r}")
+        if self.poses is not None and self.poses < 2:
+            raise BenchError(f"case {self.group}: poses must be >= 2, got {self.poses!r}")
+
+    @property
+    def label(self) -> str:
+        parts = [self.scenario]
+        parts += [f"{k}={v:g}" for k, v in (("Delta", self.delta), ("dFactor", self.dfactor)) if v is not None]
+        if self.poses is not None:
+            parts.append(f"m={self.poses}")
+        parts += [self.flavour, self.belief, self.planner]
+        return " ".join(parts)
+
+    @property
+    def build_key(self) -> tuple:
+        """Runs with equal keys compile the same task (the exact planner reuses ENHSP's build)."""
+        return (self.scenario, self.delta, self.dfactor, self.poses, self.flavour, self.belief)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One measured run (or the median of repeated runs) of a :class:`Case`."""
+
+    case: Case
+    status: str
+    message: str
+    build_s: float = 0.0
+    solve_s: float = 0.0
+    validate_s: float = 0.0
+    stats: Mapping[str, float] = field(default_factory=dict)
+    ground: Mapping[str, int] = field(default_factory=dict)
+    verdict: str = "-"
+    reasons: tuple[str, ...] = ()
+    trace: float | None = None
+    length: float | None = None
+    cost: float | None = None
+    path: tuple[str, ...] = ()
+    repeats: int = 1
+
+    @property
+    def total_s(self) -> float:
+        return self.build_s + self.solve_s + self.validate_s
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved" or self.status == "invalid"
+
+
+@dataclass(frozen=True)
+class Precheck:
+    """The battery pre-check: is there a roadmap path driven before the battery is down?"""
+
+    feasible: bool
+    fastest_time: float
+    battery_time: float
+    seconds: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class BenchResult:
+    runs: tuple[Run, ...]
+    prechecks: Mapping[str, Precheck]
+    machine: Mapping[str, str]
+    smoke: bool
+    repeat: int
+    timeout: float
+
+
+# --------------------------------------------------------------------------------------------
+# The cases
+
+
+def cases(*, smoke: bool = False, exact: bool = True) -> list[Case]:
+    """The runs of the bench, in order: Table I (+ exact), modes, battery, scaling.
+
+    ``smoke``: the Delta 1, dFactor 2 cell only (with its exact run when ``exact``).
+    """
+    table = [Case("table1", delta=d, dfactor=f) for f in DFACTORS for d in DELTAS]
+    if smoke:
+        table = [Case("table1", delta=1.0, dfactor=2.0)]
+    out = list(table)
+    if exact:
+        out += [replace(c, group="exact", planner="exact") for c in table]
+    if smoke:
+        return out
+    out += [Case("modes", delta=c.delta, dfactor=c.dfactor, flavour=fl, belief=be)
+            for c in table for fl, be in MODES if (fl, be) != (DEFAULT_FLAVOUR, DEFAULT_BELIEF)]
+    out += [Case("battery", scenario="corridor_battery"), Case("battery", scenario="corridor_battery_low")]
+    if exact:
+        out += [Case("battery-exact", scenario=s, planner="exact") for s in ("corridor_battery", "corridor_battery_low")]
+    out += [Case("scaling", poses=m) for m in POSES]
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# One run
+
+_GROUND = re.compile(r"^\|([AEFPX])\|:\s*(\d+)\s*$", re.M)
+_H1 = re.compile(r"^H1 Setup Time \(msec\):\s*(\d+)\s*$", re.M)
+
+
+def ground_sizes(stdout: str) -> dict[str, int]:
+    """ENHSP's printed ground sizes: ``|A|`` actions, ``|P|`` processes, ``|E|`` events, ``|F|``, ``|X|``
+    (the last value printed of each; ENHSP prints them after grounding and its AIBR pruning)."""
+    out: dict[str, int] = {}
+    for key, value in _GROUND.findall(stdout):
+        out[key] = int(value)
+    return {k: out[k] for k in sorted(out)}
+
+
+def _scenario(case: Case) -> Any:
+    from .scenario import load_scenario, resolve_scenario_path
+
+    sc = load_scenario(resolve_scenario_path(case.scenario))
+    return sc.with_planning(delta=case.delta, dfactor=case.dfactor, poses=case.poses)
+
+
+def _build(case: Case, workdir: str) -> Any:
+    from .compiler import CompileOptions, compile
+    from .scenario import resolve_scenario_path
+
+    compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief),
+                       scenario_path=str(resolve_scenario_path(case.scenario)))
+    _ = compiled.problem  # the UP problem is part of the build
+    compiled.write(workdir)
+    return compiled
+
+
+def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | None, float | None, float | None]:
+    """Path names, length, exact EKF trace at the goal (planning step) and J of a plan."""
+    from .belief import path_belief
+    from .geometry import build_world
+    from .report import ReportError, path_nodes
+
+    try:
+        nodes = path_nodes(plan, compiled.roadmap)
+    except ReportError:
+        return (), None, None, None
+    sc = compiled.scenario
+    pb = path_belief(sc, compiled.roadmap, build_world(sc.map, sc.robot.radius), nodes)
+    names = tuple(str(compiled.roadmap.nodes[i].name) for i in nodes)
+    w = float(compiled.options.trace_weight)
+    return names, float(pb.length), pb.goal_trace, float(pb.length) + w * pb.goal_trace
+
+
+def _exc(exc: BaseException) -> str:
+    """A stage's exception as the run's message: tmpgen's own errors by text, others with their type."""
+    return str(exc) if isinstance(exc, TmpgenError) else f"{type(exc).__name__}: {exc}"
+
+
+def _verdict(v: Any) -> str:
+    return "VALID" if v.ok else ("FLAWED" if v.flawed else "INVALID")
+
+
+def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 0.0,
+             do_validate: bool = True) -> tuple[Run, Any, float]:
+    """Run ``case`` end to end; returns the run, the compiled task and its build time (for reuse).
+
+    ``built``/``build_s``: a compiled task of the same :attr:`Case.build_key` to reuse (the build
+    time is then reported as ``build_s``).  Errors of any stage become the run's status.
+    """
+    from .solve import solve
+    from .validate import validate
+
+    compiled = built
+    with tempfile.TemporaryDirectory(prefix="tmpgen-bench-") as work:
+        t0 = time.perf_counter()
+        if compiled is None:
+            try:
+                compiled = _build(case, work)
+            except Exception as exc:  # recorded, not swallowed: the run's status names it
+                return Run(case, "build-error", _exc(exc), build_s=time.perf_counter() - t0), None, 0.0
+            build_s = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        try:
+            res = solve(compiled, planner=case.planner, timeout=timeout)
+        except Exception as exc:  # recorded, not swallowed: the run's status names it
+            return (Run(case, "error", _exc(exc), build_s=build_s, solve_s=time.perf_counter() - t1),
+                    compiled, build_s)
+        solve_s = time.perf_counter() - t1
+    stats = dict(res.stats)
+    m = _H1.findall(res.stdout or "")
+    if m:
+        stats["h1_setup_ms"] = int(m[-1])
+    run = Run(case, res.status.value, res.message, build_s=build_s, solve_s=solve_s, stats=stats,
+              ground=ground_sizes(res.stdout or ""))
+    if res.plan is None:
+        return run, compiled, build_s
+    names, length, trace, cost = _path_numbers(compiled, res.plan)
+    run = replace(run, path=names, length=length, trace=trace, cost=cost)
+    if do_validate:
+        t2 = time.perf_counter()
+        try:
+            v = validate(compiled, res.plan)
+            run = replace(run, verdict=_verdict(v), reasons=tuple(v.reasons))
+        except Exception as exc:  # recorded, not swallowed: the verdict names it
+            run = replace(run, verdict="ERROR", reasons=(_exc(exc),))
+        run = replace(run, validate_s=time.perf_counter() - t2)
+    return run, compiled, build_s
+
+
+def _median(runs: Sequence[Run]) -> Run:
+    first = runs[0]
+    if len(runs) == 1:
+        return first
+    med = {k: statistics.median(getattr(r, k) for r in runs) for k in ("build_s", "solve_s", "validate_s")}
+    return replace(first, repeats=len(runs), **med)
+
+
+def run_cases(todo: Sequence[Case], *, repeat: int = 1, timeout: float = 60.0,
+              progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None) -> list[Run]:
+    """Run every case ``repeat`` times (median times); ``progress`` wraps the iteration (a bar).
+
+    The exact planner reuses the compiled task of the ENHSP run with the same build key (its
+    build time is that run's); every ENHSP run builds afresh so its build time is measured.
+    """
+    if repeat < 1:
+        raise BenchError(f"repeat: must be >= 1, got {repeat}")
+    if not (timeout > 0):
+        raise BenchError(f"timeout: must be > 0 s, got {timeout}")
+    jobs = [(i, r) for i, _ in enumerate(todo) for r in range(repeat)]
+    results: dict[int, list[Run]] = {}
+    builds: dict[tuple, tuple[Any, float]] = {}
+    for i, _r in (progress(jobs) if progress is not None else jobs):
+        case = todo[i]
+        reuse = builds.get(case.build_key) if case.planner == "exact" else None
+        run, compiled, bs = run_case(case, timeout=timeout, built=reuse[0] if reuse else None,
+                                     build_s=reuse[1] if reuse else 0.0)
+        if compiled is not None and reuse is None:
+            builds[case.build_key] = (compiled, bs)
+        results.setdefault(i, []).append(run)
+    return [_median(results[i]) for i in range(len(todo))]
+
+
+# --------------------------------------------------------------------------------------------
+# Battery pre-check
+
+
+def battery_precheck(scenario_name: str) -> Precheck:
+    """Fastest roadmap path against the battery: ``feasible`` False proves that no plan exists.
+
+    Time of an edge = ``length / dFactor`` (the scenario's speed); Dijkstra from the start gives
+    the fastest arrival ``t_g`` at the goal; the battery falls below the threshold after
+    ``t_b = time_to_threshold(charge)`` of driving (it does not discharge while waiting).  Every
+    path's charge at the goal is ``charge_after(charge, its driving time) <= charge_after(charge,
+    t_g)``, so ``t_g > t_b`` means every path arrives with the battery down.
+    """
+    from .geometry import build_world
+    from .sampling import sample_roadmap
+    from .scenario import load_scenario, resolve_scenario_path
+
+    t0 = time.perf_counter()
+    sc = load_scenario(resolve_scenario_path(scenario_name))
+    if sc.battery is None:
+        raise BenchError(f"{scenario_name}: the scenario has no battery")
+    rm = sample_roadmap(sc, build_world(sc.map, sc.robot.radius))
+    speed = float(sc.planning.dfactor)
+    best = {rm.start: 0.0}
+    pq = [(0.0, rm.start)]
+    while pq:
+        d, u = heapq.heappop(pq)
+        if d > best.get(u, math.inf):
+            continue
+        for e in rm.out_edges[u]:
+            nd = d + float(e.length) / speed
+            if nd < best.get(e.target, math.inf):
+                best[e.target] = nd
+                heapq.heappush(pq, (nd, e.target))
+    t_g = best.get(rm.goal, math.inf)
+    t_b = sc.battery.time_to_threshold()
+    feasible = t_g <= t_b
+    left = sc.battery.charge_after(sc.battery.charge, t_g) if math.isfinite(t_g) else -math.inf
+    reason = (f"fastest roadmap path takes {t_g:.3f} time units (length / dFactor {speed:g}); the battery "
+              f"({sc.battery.charge:g} %) falls below {sc.battery.threshold:g} % after {t_b:.3f}: "
+              + ("a path may exist" if feasible else f"every path arrives with the battery down (at most {left:.2f} %)"))
+    return Precheck(feasible, t_g, t_b, time.perf_counter() - t0, reason)
+
+
+# --------------------------------------------------------------------------------------------
+# The machine
+
+
+def _java_version() -> str:
+    from .solve import find_java
+
+    try:
+        java = find_java()
+        out = subprocess.run([java, "-version"], capture_output=True, text=True, timeout=30)
+    except (TmpgenError, OSError, subprocess.TimeoutExpired) as exc:
+        return f"unknown ({exc})"
+    lines = (out.stderr or out.stdout).strip().splitlines()
+    return lines[0] if lines else "unknown"
+
+
+def machine_info() -> dict[str, str]:
+    """CPU model (/proc/cpuinfo), cores, Python, Java, OS: the header of the results."""
+    cpu = "unknown"
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
+            "java": _java_version(), "os": f"{platform.system()} {platform.release()}"}
+
+
+# --------------------------------------------------------------------------------------------
+# The whole bench
+
+
+def run_bench(*, smoke: bool = False, repeat: int = 1, timeout: float = 60.0, exact: bool = True,
+              progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None) -> BenchResult:
+    """Run :func:`cases` and the battery pre-checks; :func:`render` turns the result into Markdown."""
+    runs = run_cases(cases(smoke=smoke, exact=exact), repeat=repeat, timeout=timeout, progress=progress)
+    pre = {} if smoke else {s: battery_precheck(s) for s in ("corridor_battery", "corridor_battery_low")}
+    return BenchResult(tuple(runs), pre, machine_info(), smoke, repeat, timeout)
+
+
+# --------------------------------------------------------------------------------------------
+# Markdown
+
+
+def _f(x: float | None, fmt: str = ".2f") -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+
+
+def _i(stats: Mapping[str, float], key: str) -> str:
+    v = stats.get(key)
+    return "-" if v is None else f"{int(v)}"
+
+
+def _find(runs: Sequence[Run], group: str, **attrs: Any) -> Run | None:
+    for r in runs:
+        if r.case.group == group and all(getattr(r.case, k) == v for k, v in attrs.items()):
+            return r
+    return None
+
+
+def _status(r: Run | None) -> str:
+    if r is None:
+        return "not run"
+    return r.status if r.solved else f"**{r.status}**"
+
+
+def _why(r: Run) -> str:
+    text = "; ".join(r.reasons) if r.reasons else r.message
+    text = text.replace("|", "/").replace("\n", " ")
+    return text if len(text) <= 240 else text[:237] + "..."
+
+
+def _header(res: BenchResult) -> list[str]:
+    m = res.machine
+    what = "smoke run (one cell)" if res.smoke else "full run"
+    return [
+        "# tmpgen results: the paper's evaluation on the bundled corridor",
+        "",
+        f"Generated by `tmpgen bench{' --smoke' if res.smoke else ''}` ({what}; `--repeat {res.repeat}`, "
+        f"median times; planner timeout {res.timeout:g} s; `tmpgen solve` defaults: flavour "
+        f"{DEFAULT_FLAVOUR}, belief {DEFAULT_BELIEF}, ENHSP's default parameters of the flavour).",
+        "",
+        f"Machine: {m.get('cpu')}, {m.get('cores')} cores; Python {m.get('python')}; {m.get('java')}; {m.get('os')}.",
+        "",
+        "Times in seconds: *build* = compile (sampling, EKF tables, PDDL, UP problem, files), *solve* = the "
+        "planner (ENHSP wall time including the JVM), *validate* = PDDL+ replay + continuous model; *total* = "
+        "their sum (end to end).  *trace* = tr(Sigma_g) of the exact EKF along the plan's path at the planning "
+        "step.  *expanded* / *evaluated*: ENHSP's expanded nodes and evaluated states (the paper's 'states').  "
+        "The paper ran DiNo with external EKF calls on an Intel i7-6500U.",
+        "",
+    ]
+
+
+def _table1(res: BenchResult) -> list[str]:
+    out = ["## Table I: dFactor x Delta (m = 40, T = 20)", "",
+           "| dFactor | Delta | paper states | paper time | paper trace | status | expanded | evaluated | build | "
+           "solve | validate | total | trace | verdict |",
+           "| ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    for (f, d), (ps, pt, ptr) in sorted(PAPER_TABLE1.items()):
+        r = _find(res.runs, "table1", delta=d, dfactor=f)
+        if r is None:
+            continue
+        out.append(f"| {f:g} | {d:g} | {ps} | {pt:.2f} | {ptr:.2f} | {_status(r)} | {_i(r.stats, 'expanded')} | "
+                   f"{_i(r.stats, 'evaluated')} | {r.build_s:.2f} | {r.solve_s:.2f} | {r.validate_s:.2f} | "
+                   f"{r.total_s:.2f} | {_f(r.trace, '.4f')} | {r.verdict} |")
+    notes = [f"- dFactor {r.case.dfactor:g}, Delta {r.case.delta:g}: {r.status}: {_why(r)}"
+             for r in res.runs if r.case.group == "table1" and (r.verdict != "VALID")]
+    return out + ([""] + notes if notes else []) + [""]
+
+
+def _gap(res: BenchResult) -> list[str]:
+    out = ["## Optimality gap per Table I cell (ENHSP against the exact planner)", "",
+           "J = path length + w tr(Sigma_g) (w = trace_weight of the compile options, exact EKF at the planning "
+           "step) for both plans on the same compiled task; gap = J(ENHSP) - J(exact) (>= 0 when the exact "
+           "planner is optimal).", "",
+           "| dFactor | Delta | J ENHSP | J exact | gap | gap % | ENHSP solve | exact solve | exact status | "
+           "exact path |",
+           "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
+    for f, d in sorted(PAPER_TABLE1):
+        a, b = _find(res.runs, "table1", delta=d, dfactor=f), _find(res.runs, "exact", delta=d, dfactor=f)
+        if a is None or b is None:
+            continue
+        gap = None if a.cost is None or b.cost is None else a.cost - b.cost
+        pct = None if gap is None or not b.cost else 100.0 * gap / b.cost
+        out.append(f"| {f:g} | {d:g} | {_f(a.cost, '.3f')} | {_f(b.cost, '.3f')} | {_f(gap, '.3f')} | "
+                   f"{_f(pct, '.1f')} | {a.solve_s:.2f} | {b.solve_s:.2f} | {_status(b)} | "
+                   f"{' '.join(b.path) if b.path else _why(b)} |")
+    return out + [""]
+
+
+def _modes(res: BenchResult) -> list[str]:
+    out = ["## Belief modes and flavours side by side (Table I cells)", "",
+           "| dFactor | Delta | flavour | belief | status | expanded | |A| | |P| | |E| | build | solve | "
+           "validate | total | trace | verdict |",
+           "| ---: | ---: | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    rows = [r for r in res.runs if r.case.group in ("table1", "modes")]
+    for r in sorted(rows, key=lambda r: (r.case.dfactor or 0, r.case.delta or 0, r.case.flavour, r.case.belief)):
+        g = r.ground
+        out.append(f"| {r.case.dfactor:g} | {r.case.delta:g} | {r.case.flavour} | {r.case.belief} | {_status(r)} | "
+                   f"{_i(r.stats, 'expanded')} | {g.get('A', '-')} | {g.get('P', '-')} | {g.get('E', '-')} | "
+                   f"{r.build_s:.2f} | {r.solve_s:.2f} | {r.validate_s:.2f} | {r.total_s:.2f} | "
+                   f"{_f(r.trace, '.4f')} | {r.verdict} |")
+    notes = [f"- {r.case.label}: {r.status}: {_why(r)}" for r in rows
+             if r.case.group == "modes" and r.verdict != "VALID"]
+    return out + ([""] + notes if notes else []) + [""]
+
+
+def _battery(res: BenchResult) -> list[str]:
+    out = ["## Battery experiment (corridor, dFactor 2, Delta 1, eta 0.20)", "",
+           "| scenario | paper | planner | status | expanded | time (end to end) | trace | verdict | reason |",
+           "| --- | --- | --- | --- | ---: | ---: | ---: | --- | --- |"]
+    for name in ("corridor_battery", "corridor_battery_low"):
+        pre = res.prechecks.get(name)
+        if pre is not None:
+            out.append(f"| {name} | {PAPER_BATTERY[name]} | pre-check | "
+                       f"{'path may exist' if pre.feasible else '**infeasible**'} | - | {pre.seconds:.2f} | - | - | "
+                       f"{pre.reason} |")
+        for group in ("battery", "battery-exact"):
+            r = _find(res.runs, group, scenario=name)
+            if r is None:
+                continue
+            out.append(f"| {name} | {PAPER_BATTERY[name]} | {r.case.planner} | {_status(r)} | "
+                       f"{_i(r.stats, 'expanded')} | {r.total_s:.2f} | {_f(r.trace, '.4f')} | {r.verdict} | "
+                       f"{'' if r.verdict == 'VALID' else _why(r)} |")
+    return out + [""]
+
+
+def _scaling(res: BenchResult) -> list[str]:
+    out = ["## Scaling: m poses (corridor, Delta 1, dFactor 1)", "",
+           "| m | status | |A| actions | |P| processes | |E| events | expanded | build | solve | validate | total | "
+           "trace | verdict |",
+           "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    for r in sorted((r for r in res.runs if r.case.group == "scaling"), key=lambda r: r.case.poses or 0):
+        g = r.ground
+        out.append(f"| {r.case.poses} | {_status(r)} | {g.get('A', '-')} | {g.get('P', '-')} | {g.get('E', '-')} | "
+                   f"{_i(r.stats, 'expanded')} | {r.build_s:.2f} | {r.solve_s:.2f} | {r.validate_s:.2f} | "
+                   f"{r.total_s:.2f} | {_f(r.trace, '.4f')} | {r.verdict} |")
+    return out + [""]
+
+
+def _floor_checks(res: BenchResult) -> list[tuple[str, Run | None, float, float | None]]:
+    """(what, run, floor, measured seconds or None when not run) for every floor."""
+    checks: list[tuple[str, Run | None, float, float | None]] = []
+    for r in res.runs:
+        c = r.case
+        if c.group == "table1":
+            lim = FLOORS["cell_delta1_dfactor2"] if (c.delta, c.dfactor) == (1.0, 2.0) else FLOORS["cell"]
+            checks.append((f"Table I dFactor {c.dfactor:g} Delta {c.delta:g}: solved, valid, end to end", r, lim,
+                           r.total_s if r.verdict == "VALID" else None))
+        elif c.group == "modes" and c.flavour == "pddl+":
+            lim = FLOORS["pddl+_delta05"] if c.delta == 0.5 else FLOORS["pddl+_delta_ge1"]
+            checks.append((f"PDDL+ {c.belief} dFactor {c.dfactor:g} Delta {c.delta:g}", r, lim,
+                           r.total_s if r.verdict == "VALID" else None))
+        elif c.group == "scaling" and c.poses == 400:
+            checks.append(("m = 400 end to end", r, FLOORS["m400"], r.total_s if r.verdict == "VALID" else None))
+        elif c.group == "battery" and c.scenario == "corridor_battery_low":
+            said = r.status in ("unsolvable",)
+            checks.append(("40 % battery: infeasibility said by ENHSP", r, FLOORS["battery_low"],
+                           r.total_s if said else None))
+    return checks
+
+
+def _profile(r: Run) -> str:
+    st = r.stats
+    parts = [f"build {r.build_s:.2f}"]
+    known = 0.0
+    for key, name in (("grounding_ms", "ground"), ("h1_setup_ms", "heuristic setup"), ("search_ms", "search")):
+        if key in st:
+            parts.append(f"{name} {st[key] / 1000:.2f}")
+            known += st[key] / 1000
+    parts.append(f"other solve (JVM, parse, AIBR) {max(r.solve_s - known, 0.0):.2f}")
+    parts.append(f"validate {r.validate_s:.2f}")
+    return ", ".join(parts)
+
+
+def _floors(res: BenchResult) -> list[str]:
+    out = ["## Floors (tmpgen solve defaults, 2 cores)", "",
+           "| check | floor [s] | measured [s] | met |", "| --- | ---: | ---: | --- |"]
+    misses = []
+    for what, r, lim, secs in _floor_checks(res):
+        met = secs is not None and secs <= lim
+        out.append(f"| {what} | {lim:g} | {_f(secs)} | {'yes' if met else '**no**'} |")
+        if not met and r is not None:
+            misses.append(f"- {what}: {r.status}, verdict {r.verdict}, total {r.total_s:.2f} s; profile: "
+                          f"{_profile(r)}{'' if r.verdict == 'VALID' else '; ' + _why(r)}")
+    if misses:
+        out += ["", "Missed floors, with where the time goes (ENHSP's own grounding / heuristic setup / search "
+                "times; the rest of the solve time is the JVM, parsing and AIBR preprocessing):", ""] + misses
+    return out + [""]
+
+
+def render(res: BenchResult) -> str:
+    """``docs/results.md``: header, Table I, optimality gap, modes, battery, scaling, floors."""
+    lines = _header(res) + _table1(res)
+    if any(r.case.group == "exact" for r in res.runs):
+        lines += _gap(res)
+    if any(r.case.group == "modes" for r in res.runs):
+        lines += _modes(res)
+    if any(r.case.group.startswith("battery") for r in res.runs):
+        lines += _battery(res)
+    if any(r.case.group == "scaling" for r in res.runs):
+        lines += _scaling(res)
+    lines += _floors(res)
+    return "\n".join(lines).rstrip() + "\n"

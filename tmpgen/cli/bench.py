@@ -1,0 +1,51 @@
+"""``tmpgen bench``: the paper's evaluation on the bundled corridor, written as Markdown."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import click
+
+from .common import tmpgen_errors
+
+
+@click.command()
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("docs/results.md"), show_default=True, help="The Markdown results file.")
+@click.option("--smoke", is_flag=True, help="One cell only (Delta 1, dFactor 2) and its exact run: for CI.")
+@click.option("--repeat", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Runs per case; times are the median.")
+@click.option("--timeout", type=click.FloatRange(min=0.0, min_open=True), default=60.0, show_default=True,
+              help="Planner time limit per run [s].")
+@click.option("--exact/--no-exact", "exact", default=True, show_default=True,
+              help="Also run the exact planner (optimality gap, battery proof).")
+@click.option("--progress/--no-progress", "progress", default=True, show_default=True,
+              help="Progress bar on stderr.")
+@tmpgen_errors
+def bench(output: Path, smoke: bool, repeat: int, timeout: float, exact: bool, progress: bool) -> None:
+    """Reproduce the paper's evaluation (Table I, battery, scaling, modes, optimality gap) into OUTPUT."""
+    from unified_planning.environment import get_environment
+
+    from ..bench import render, run_bench
+    from ..fileio import write_outputs
+
+    get_environment().credits_stream = None
+
+    with contextlib.ExitStack() as stack:
+        bar = None
+        if progress:
+            def wrap(jobs: Iterable[Any]) -> Iterator[Any]:
+                items = list(jobs)
+                pb = stack.enter_context(click.progressbar(items, label="tmpgen bench", file=sys.stderr,
+                                                           show_pos=True, show_eta=True))
+                yield from pb
+            bar = wrap
+        result = run_bench(smoke=smoke, repeat=repeat, timeout=timeout, exact=exact, progress=bar)
+    write_outputs(output.parent if str(output.parent) else Path("."), {output.name: render(result)})
+    solved = sum(1 for r in result.runs if r.solved)
+    click.echo(f"{output}: {len(result.runs)} runs, {solved} with a plan, "
+               f"{sum(1 for r in result.runs if r.verdict == 'VALID')} valid")
