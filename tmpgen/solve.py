@@ -429,7 +429,8 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
         n = sum(1 for h in happenings if h.kind == "action")
         return Interpretation(Status.SOLVED, "plan found", tuple(happenings), stats, timed)
     if "Unsolvable Problem" in stdout or "Problem Detected as Unsolvable" in stdout:
-        how = " by AIBR during preprocessing" if "Detected as Unsolvable by AIBR" in stdout else ""
+        how = (" by AIBR during preprocessing (its interval relaxation has no plan; -dap skips it)"
+               if "Detected as Unsolvable by AIBR" in stdout else "")
         return Interpretation(Status.UNSOLVABLE, f"ENHSP proved the problem unsolvable{how}", (), stats, timed)
     return Interpretation(Status.BAD_OUTPUT, f"unrecognised ENHSP output (exit code {retval}): "
                           f"{_tail(both) or 'no output'}", (), stats, timed)
@@ -595,9 +596,9 @@ def register_engines(env: Any = None) -> None:
     if "tmpgen-exact" not in factory.engines and importlib.util.find_spec("tmpgen.exact") is not None:
         from . import exact
 
-        reg = getattr(exact, "register_engine", None) or getattr(exact, "register", None)
+        reg = getattr(exact, "register_engine", None)
         if callable(reg):
-            reg()
+            reg(env)
         elif hasattr(exact, "ExactEngine"):
             factory.add_engine("tmpgen-exact", exact.__name__, "ExactEngine")
 
@@ -799,13 +800,24 @@ def path_of(plan: Plan, names: Mapping[str, Any] | None) -> tuple[dict[str, Any]
     return tuple(out)
 
 
+def _compiled_problem(inputs: _Inputs) -> Any:
+    """The compiled UP problem: the given Compiled's, or rebuilt from a build directory's names.json."""
+    if inputs.up_problem is not None:
+        return inputs.up_problem.problem
+    if inputs.names is None or inputs.directory is None:
+        raise PlannerError("planner 'exact' needs a compiled problem: give a scenario or a build directory "
+                           "with names.json")
+    from .compiler import Compiled
+
+    return Compiled.from_dir(inputs.directory).problem
+
+
 def _exact(inputs: _Inputs, timeout: float | None) -> SolveResult:
+    """Run ``tmpgen-exact`` (another engineer's engine) through UP and read its result."""
     from unified_planning.shortcuts import OneshotPlanner
 
     register_engines()
-    problem = inputs.up_problem.problem if inputs.up_problem is not None else None
-    if problem is None:
-        raise PlannerError("planner 'exact' needs a compiled problem (a scenario or a build directory)")
+    problem = _compiled_problem(inputs)
     start = time.monotonic()
     with OneshotPlanner(name="tmpgen-exact") as planner:
         res = planner.solve(problem, timeout=timeout)
@@ -814,29 +826,32 @@ def _exact(inputs: _Inputs, timeout: float | None) -> SolveResult:
     status = {PGS.SOLVED_OPTIMALLY: Status.SOLVED, PGS.SOLVED_SATISFICING: Status.SOLVED,
               PGS.UNSOLVABLE_PROVEN: Status.UNSOLVABLE, PGS.TIMEOUT: Status.TIMEOUT,
               PGS.MEMOUT: Status.MEMORY}.get(res.status, Status.ERROR)
-    plan = None
-    if res.plan is not None:
-        plan = Plan.parse(_up_plan_text(res.plan), source="tmpgen-exact plan", timed=inputs_timed(inputs))
+    plan = _plan_of_up(res.plan, timed=is_timed(inputs.domain)) if res.plan is not None else None
     if status is Status.SOLVED and plan is None:
         status = Status.BAD_OUTPUT
     msg = "; ".join(m.message for m in res.log_messages or [] if m.message) or f"tmpgen-exact: {res.status.name}"
-    return SolveResult(status, msg, "exact", (), plan, res.plan, dict(), (), (), wall,
-                       path=path_of(plan, inputs.names) if plan else ())
+    stats: dict[str, float] = {}
+    for k, v in sorted((res.metrics or {}).items()):
+        try:
+            stats[k] = _number(v)
+        except ValueError:
+            continue
+    return SolveResult(status, msg, "exact", (), plan, res.plan, stats, (), (), wall,
+                       trace_at_goal=stats.get("trace"), path=path_of(plan, inputs.names) if plan else ())
 
 
-def inputs_timed(inputs: _Inputs) -> bool:
-    return is_timed(inputs.domain)
-
-
-def _up_plan_text(up_plan: Any) -> str:
+def _plan_of_up(up_plan: Any, *, timed: bool) -> Plan:
+    """A UP plan (time-triggered or sequential) as a :class:`tmpgen.plan.Plan`."""
     import unified_planning.plans as upp
 
-    def act(ai: Any) -> str:
-        return " ".join([ai.action.name, *(str(p) for p in ai.actual_parameters)])
+    def words(ai: Any) -> tuple[str, tuple[str, ...]]:
+        return ai.action.name.lower(), tuple(str(p).lower() for p in ai.actual_parameters)
 
     if isinstance(up_plan, upp.TimeTriggeredPlan):
-        return "".join(f"{float(t):.6f}: ({act(ai)})\n" for t, ai, _ in up_plan.timed_actions)
-    return "".join(f"{i}: ({act(ai)})\n" for i, ai in enumerate(up_plan.actions))
+        return Plan(tuple(PlanStep(float(t), *words(ai)) for t, ai, _ in up_plan.timed_actions), timed=True)
+    if isinstance(up_plan, upp.SequentialPlan):
+        return Plan(tuple(PlanStep(float(i), *words(ai)) for i, ai in enumerate(up_plan.actions)), timed=False)
+    raise PlannerError(f"cannot read a {type(up_plan).__name__} as a tmpgen plan")
 
 
 def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | None = 60.0,
