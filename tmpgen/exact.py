@@ -53,6 +53,12 @@ from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import unified_planning.plans as upp
+from unified_planning.engines import Engine, PlanGenerationResult, PlanGenerationResultStatus
+from unified_planning.engines.mixins import OneshotPlannerMixin
+from unified_planning.engines.mixins.oneshot_planner import OptimalityGuarantee
+from unified_planning.engines.results import LogLevel, LogMessage
+from unified_planning.model import ProblemKind
 
 from .errors import PlannerError
 from .plan import Plan, PlanStep
@@ -66,8 +72,18 @@ ACTION = "goto_waypoint"
 
 #: Relative margin taken off the trace lower bound (round-off of the edge maps).
 _LB_MARGIN = 1e-9
+#: Relative tolerance of the horizon test (sums of n * Delta in floating point; far below one step).
+_HORIZON_TOL = 1e-9
 #: Absolute tolerance of the PSD dominance test (eigenvalues of Sigma2 - Sigma1).
 _PSD_TOL = 1e-13
+
+
+class SearchLimit(PlannerError):
+    """The search hit its ``timeout`` (``kind == "time"``) or ``max_labels`` (``"labels"``) guard."""
+
+    def __init__(self, message: str, kind: str):
+        super().__init__(message)
+        self.kind = kind
 
 
 class Status(enum.Enum):
@@ -223,10 +239,14 @@ class _Label:
     time: float
     charge: float
     sigma: np.ndarray
-    diag: np.ndarray
     parent: "_Label | None"
     edge: EdgeTransition | None
     alive: bool = True
+
+
+def _entries(S: np.ndarray) -> np.ndarray:
+    """(s11, s12, s13, s22, s23, s33) of a symmetric 3x3 matrix."""
+    return S[(0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
 
 
 def _dijkstra_to(goal: int, n: int, transitions: Sequence[EdgeTransition],
@@ -250,13 +270,68 @@ def _dijkstra_to(goal: int, n: int, transitions: Sequence[EdgeTransition],
     return dist
 
 
-def _dominates(a: _Label, b: _Label) -> bool:
-    """a dominates b: no worse in distance, time, charge, and Sigma_b - Sigma_a >= 0 (PSD)."""
-    if a.dist > b.dist or a.time > b.time or a.charge < b.charge:
-        return False
-    if np.any(a.diag > b.diag + _PSD_TOL):
-        return False
-    return bool(np.linalg.eigvalsh(b.sigma - a.sigma)[0] >= -_PSD_TOL)
+_SYM = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+_DIAG = (0, 3, 5)
+
+
+def _sym_from6(v: np.ndarray) -> np.ndarray:
+    """(k, 6) upper-triangle rows -> (k, 3, 3) symmetric matrices."""
+    out = np.empty((len(v), 3, 3))
+    for c, (i, j) in enumerate(_SYM):
+        out[:, i, j] = v[:, c]
+        out[:, j, i] = v[:, c]
+    return out
+
+
+class _Bucket:
+    """The Pareto set of labels at one waypoint, as arrays for vectorised dominance tests.
+
+    Row ``r`` holds (dist, time, charge) and the six upper-triangle entries of Sigma.  A label
+    ``a`` dominates ``b`` when ``dist_a <= dist_b``, ``time_a <= time_b``, ``charge_a >= charge_b``
+    and ``Sigma_b - Sigma_a`` is PSD: the scalars and the diagonal (necessary for PSD) filter the
+    rows first, then one batched ``eigvalsh`` of the differences decides (smallest eigenvalue
+    ``>= -_PSD_TOL``).
+    """
+
+    def __init__(self) -> None:
+        self.labels: list[_Label] = []
+        self.scal = np.empty((8, 3))
+        self.cov = np.empty((8, 6))
+        self.alive = np.zeros(8, dtype=bool)
+
+    def _psd(self, D6: np.ndarray) -> np.ndarray:
+        return np.linalg.eigvalsh(_sym_from6(D6))[:, 0] >= -_PSD_TOL
+
+    def dominated(self, lab: _Label, s6: np.ndarray) -> bool:
+        n = len(self.labels)
+        if n == 0:
+            return False
+        sc, cv = self.scal[:n], self.cov[:n]
+        m = (self.alive[:n] & (sc[:, 0] <= lab.dist) & (sc[:, 1] <= lab.time) & (sc[:, 2] >= lab.charge)
+             & (cv[:, 0] <= s6[0] + _PSD_TOL) & (cv[:, 3] <= s6[3] + _PSD_TOL) & (cv[:, 5] <= s6[5] + _PSD_TOL))
+        idx = np.flatnonzero(m)
+        return bool(len(idx)) and bool(self._psd(s6[None, :] - cv[idx]).any())
+
+    def add(self, lab: _Label, s6: np.ndarray) -> None:
+        """Insert ``lab`` (not dominated) and kill the labels it dominates."""
+        n = len(self.labels)
+        if n:
+            sc, cv = self.scal[:n], self.cov[:n]
+            m = (self.alive[:n] & (sc[:, 0] >= lab.dist) & (sc[:, 1] >= lab.time) & (sc[:, 2] <= lab.charge)
+                 & (cv[:, 0] >= s6[0] - _PSD_TOL) & (cv[:, 3] >= s6[3] - _PSD_TOL) & (cv[:, 5] >= s6[5] - _PSD_TOL))
+            idx = np.flatnonzero(m)
+            if len(idx):
+                for r in idx[self._psd(cv[idx] - s6[None, :])].tolist():
+                    self.alive[r] = False
+                    self.labels[r].alive = False
+        if n == len(self.alive):
+            self.scal = np.concatenate([self.scal, np.empty_like(self.scal)])
+            self.cov = np.concatenate([self.cov, np.empty_like(self.cov)])
+            self.alive = np.concatenate([self.alive, np.zeros_like(self.alive)])
+        self.scal[n] = (lab.dist, lab.time, lab.charge)
+        self.cov[n] = s6
+        self.alive[n] = True
+        self.labels.append(lab)
 
 
 def _fmt(x: float) -> str:
@@ -279,7 +354,8 @@ class _Search:
         into_goal = [t for t in p.transitions if t.target == p.goal]
         lb = min((p.trace(t.floor()) for t in into_goal), default=0.0)
         self.trace_lb = max(0.0, lb * (1.0 - _LB_MARGIN) - 1e-15)
-        self.labels: list[list[_Label]] = [[] for _ in range(n)]
+        self.buckets = [_Bucket() for _ in range(n)]
+        self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
         self.charge0 = p.battery.charge if p.battery is not None else math.inf
         self.expanded = 0
         self.generated = 0
@@ -294,25 +370,18 @@ class _Search:
     def _can_finish(self, node: int, t: float, charge: float) -> bool:
         """Can a label at ``node`` still reach the goal within the horizon and the battery?"""
         rest = self.h_time[node]
-        if not math.isfinite(rest) or t + rest > self.p.horizon:
+        if not math.isfinite(rest) or t + rest > self.horizon:
             return False
         b = self.p.battery
         return b is None or self._charge_after(charge, rest) >= b.threshold
 
     def _insert(self, lab: _Label) -> bool:
         """Add ``lab`` to its node's Pareto set unless dominated; kill the labels it dominates."""
-        bucket = self.labels[lab.node]
-        for other in bucket:
-            if _dominates(other, lab):
-                return False
-        keep = []
-        for other in bucket:
-            if _dominates(lab, other):
-                other.alive = False
-            else:
-                keep.append(other)
-        keep.append(lab)
-        self.labels[lab.node] = keep
+        bucket = self.buckets[lab.node]
+        s6 = _entries(lab.sigma)
+        if bucket.dominated(lab, s6):
+            return False
+        bucket.add(lab, s6)
         return True
 
     # .................................................................. main loop
@@ -320,7 +389,7 @@ class _Search:
     def run(self) -> tuple[_Label | None, float | None]:
         p = self.p
         w = p.trace_weight
-        root = _Label(p.start, 0.0, 0.0, self.charge0, p.sigma0, np.diag(p.sigma0).copy(), None, None)
+        root = _Label(p.start, 0.0, 0.0, self.charge0, p.sigma0, None, None)
         heap: list[tuple[float, int, int, _Label]] = []
         seq = 0
         best_terminal = math.inf
@@ -335,7 +404,7 @@ class _Search:
                 continue
             self.expanded += 1
             if self.deadline is not None and self.expanded % 256 == 0 and _time.perf_counter() > self.deadline:
-                raise PlannerError(f"tmpgen-exact: timeout after {self.expanded} labels expanded")
+                raise SearchLimit(f"tmpgen-exact: timeout after {self.expanded} labels expanded", "time")
             if lab.node == p.goal:
                 tr = p.trace(lab.sigma)
                 self.best_goal_trace = min(self.best_goal_trace, tr)
@@ -355,10 +424,10 @@ class _Search:
                 if nf >= best_terminal:
                     continue
                 s = t.apply(lab.sigma)
-                child = _Label(t.target, nd, nt, nc, s, np.diag(s).copy(), lab, t)
+                child = _Label(t.target, nd, nt, nc, s, lab, t)
                 self.generated += 1
                 if self.max_labels is not None and self.generated > self.max_labels:
-                    raise PlannerError(f"tmpgen-exact: more than {self.max_labels} labels generated")
+                    raise SearchLimit(f"tmpgen-exact: more than {self.max_labels} labels generated", "labels")
                 if self._insert(child):
                     seq += 1
                     heapq.heappush(heap, (nf, 1, seq, child))
@@ -427,3 +496,241 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
         Status.SOLVED_OPTIMALLY, plan_of_path(edges, names, timed=timed), cost, problem.trace(lab.sigma),
         lab.dist, lab.time, None if problem.battery is None else lab.charge, path, lab.sigma.copy(),
         run.expanded, run.generated, seconds, None)
+
+
+# --------------------------------------------------------------------------- scenario level
+
+TIMINGS = ("steps", "continuous")
+
+
+def _horizon_steps(horizon: float, delta: float) -> int:
+    """Whole belief steps in the horizon, ``floor(T / Delta)`` with the compiler's 1e-9 tolerance."""
+    return int(math.floor(horizon / delta + 1e-9))
+
+
+def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, *, trace_weight: float,
+                        timing: str = "steps") -> ExactProblem:
+    """The :class:`ExactProblem` of a scenario, its roadmap and per-edge belief tables.
+
+    ``tables`` maps ``(source, target)`` node indices to objects with ``length``, ``n_steps`` and
+    the blocks ``A, B, C, D`` (``tmpgen.belief.edge_beliefs``' ``EdgeBelief``; the compiler's
+    ``EdgeData`` is adapted by :func:`tables_from_model`).  ``timing``:
+
+    * ``"steps"`` (default) -- the compiled PDDL model: an edge of ``n`` belief steps takes
+      ``n * Delta`` time units, the horizon is ``floor(T / Delta)`` steps (``steps_used``) and the
+      battery drains over ``n * Delta`` per edge.  Plans then replay in the compiled problem
+      (the next ``goto_waypoint`` starts once ``reached`` fired);
+    * ``"continuous"`` -- the idealised model: an edge takes ``length / dFactor``, the horizon is
+      ``T``.  It relaxes ``"steps"`` (``n Delta >= length / dFactor``), so its optimum is a lower
+      bound of the compiled model's.
+    """
+    if timing not in TIMINGS:
+        raise PlannerError(f"timing: must be one of {', '.join(TIMINGS)}, got {timing!r}")
+    p = scenario.planning
+    trans = []
+    for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
+        tb = tables.get((e.source, e.target))
+        if tb is None:
+            raise PlannerError(f"no belief tables for roadmap edge {roadmap.nodes[e.source].name} -> "
+                               f"{roadmap.nodes[e.target].name}")
+        length = float(tb.length)
+        dur = tb.n_steps * p.delta if timing == "steps" else length / p.dfactor
+        trans.append(EdgeTransition(e.source, e.target, length, dur, tb.A, tb.B, tb.C, tb.D))
+    horizon = _horizon_steps(p.horizon, p.delta) * p.delta if timing == "steps" else p.horizon
+    if horizon <= 0:
+        raise PlannerError(f"horizon T = {p.horizon} holds no whole step of Delta = {p.delta}")
+    return ExactProblem(
+        node_names=tuple(str(nd.name) for nd in roadmap.nodes), start=roadmap.start, goal=roadmap.goal,
+        sigma0=scenario.belief.Sigma0, transitions=tuple(trans), trace_weight=float(trace_weight),
+        horizon=horizon, battery=scenario.battery, eta=p.eta)
+
+
+@dataclass(frozen=True, eq=False)
+class _Table:
+    length: float
+    n_steps: int
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+def tables_from_model(model: Any, roadmap: "Roadmap") -> dict[tuple[int, int], _Table]:
+    """Per-edge tables from the compiler's numbers model (``Compiled.model``): the very numbers the
+    PDDL files hold (36 LFT entries, length, steps per edge)."""
+    idx = roadmap.index
+    out = {}
+    for e in model.edges:
+        H = np.asarray(e.lft, dtype=float).reshape(6, 6)
+        out[(idx[e.source], idx[e.target])] = _Table(float(e.length), int(e.steps), H[:3, :3], H[:3, 3:],
+                                                     H[3:, :3], H[3:, 3:])
+    return out
+
+
+def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float, world: Any = None,
+               tables: dict | None = None, timing: str = "steps", timed: bool = True,
+               timeout: float | None = None, max_labels: int | None = None) -> ExactResult:
+    """The optimal plan of ``scenario`` on ``roadmap`` for cost ``distance + trace_weight * tr``.
+
+    ``tables``: per-edge belief tables (default: ``tmpgen.belief.edge_beliefs`` at the scenario's
+    ``Delta * dFactor``, the tables the compiler uses); ``timing`` see :func:`problem_from_tables`;
+    ``timed``: a timed (PDDL+) or sequential (numeric) plan.
+    """
+    if tables is None:
+        from .belief import edge_beliefs
+        from .geometry import build_world
+
+        world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
+        tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
+    problem = problem_from_tables(scenario, roadmap, tables, trace_weight=trace_weight, timing=timing)
+    return search(problem, timed=timed, max_labels=max_labels, timeout=timeout)
+
+
+# --------------------------------------------------------------------------- unified-planning engine
+
+
+class NotATmpgenProblem(PlannerError):
+    """The exact planner was given a problem that ``tmpgen.compile`` did not build."""
+
+
+def metric_trace_weight(problem: Any, options: Any) -> float:
+    """The weight of the trace in the compiled problem's metric ``total-cost``.
+
+    The compiler adds ``len`` plus, when it encodes it, ``trace_weight * (tr' - tr)`` per edge
+    (telescoping to ``distance + w (tr_goal - tr0)``, the paper's cost less a constant).  When
+    ``goto_waypoint`` increases ``total-cost`` by ``len`` alone the metric is the distance (weight 0).
+    """
+    w = float(getattr(options, "trace_weight", 0.0))
+    try:
+        action = problem.action(ACTION)
+    except Exception:  # noqa: BLE001 -- UP raises its own error types for a missing action
+        return w
+    for eff in action.effects:
+        if eff.fluent.is_fluent_exp() and eff.fluent.fluent().name == "total-cost":
+            v = eff.value
+            return 0.0 if (v.is_fluent_exp() and v.fluent().name == "len") else w
+    return w
+
+
+def _info(problem: Any) -> dict:
+    info = getattr(problem, "tmpgen_info", None)
+    if not isinstance(info, dict) or "roadmap" not in info or "scenario" not in info:
+        name = getattr(problem, "name", "?")
+        raise NotATmpgenProblem(
+            f"tmpgen-exact solves only problems built by tmpgen.compile (a TmpgenProblem with tmpgen_info); "
+            f"problem {name!r} ({type(problem).__name__}) is not one")
+    return info
+
+
+def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: str = "steps",
+                  timeout: float | None = None, max_labels: int | None = None) -> ExactResult:
+    """Solve a compiled tmpgen UP problem: tables from ``tmpgen_info['model']`` (the compiled
+    numbers) or, without it, recomputed with ``tmpgen.belief.edge_beliefs``."""
+    info = _info(problem)
+    scenario, roadmap, options = info["scenario"], info["roadmap"], info.get("options")
+    w = metric_trace_weight(problem, options) if trace_weight is None else float(trace_weight)
+    model = info.get("model")
+    tables = tables_from_model(model, roadmap) if model is not None else None
+    timed = getattr(options, "flavour", "pddl+") == "pddl+"
+    return exact_plan(scenario, roadmap, trace_weight=w, tables=tables, timing=timing, timed=timed,
+                      timeout=timeout, max_labels=max_labels)
+
+
+def to_up_plan(problem: Any, result: ExactResult) -> Any:
+    """The result's plan as a UP plan of ``problem``: ``TimeTriggeredPlan`` (exact ``Fraction``
+    start times from the decimal plan times) or ``SequentialPlan``."""
+    if result.plan is None:
+        return None
+    action = problem.action(ACTION)
+    instances = [upp.ActionInstance(action, [problem.object(a) for a in s.args]) for s in result.plan.steps]
+    if result.plan.timed:
+        return upp.TimeTriggeredPlan([(Fraction(repr(s.time)), ai, None)
+                                      for s, ai in zip(result.plan.steps, instances)])
+    return upp.SequentialPlan(instances)
+
+
+class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type]
+    """``tmpgen-exact``: the exact belief-space planner on tmpgen's compiled problems.
+
+    Options (``OneshotPlanner(name='tmpgen-exact', params={...})``): ``timing`` (``steps`` or
+    ``continuous``), ``trace_weight`` (default: the problem's metric), ``max_labels``.
+    """
+
+    def __init__(self, timing: str = "steps", trace_weight: float | None = None,
+                 max_labels: int | None = None, **kwargs: Any):
+        Engine.__init__(self)
+        OneshotPlannerMixin.__init__(self)
+        if timing not in TIMINGS:
+            raise PlannerError(f"tmpgen-exact: timing must be one of {', '.join(TIMINGS)}, got {timing!r}")
+        if kwargs:
+            raise PlannerError(f"tmpgen-exact: unknown options {', '.join(sorted(kwargs))}")
+        self.timing = timing
+        self.trace_weight = trace_weight
+        self.max_labels = max_labels
+
+    @property
+    def name(self) -> str:
+        return ENGINE_NAME
+
+    @staticmethod
+    def supported_kind() -> ProblemKind:
+        kind = ProblemKind(version=3)
+        kind.set_problem_class("ACTION_BASED")
+        for t in ("FLAT_TYPING", "HIERARCHICAL_TYPING"):
+            kind.set_typing(t)
+        for f in ("INT_FLUENTS", "REAL_FLUENTS"):
+            kind.set_fluents_type(f)
+        for c in ("NEGATIVE_CONDITIONS", "DISJUNCTIVE_CONDITIONS", "EQUALITIES"):
+            kind.set_conditions_kind(c)
+        for p in ("SIMPLE_NUMERIC_PLANNING", "GENERAL_NUMERIC_PLANNING"):
+            kind.set_problem_type(p)
+        for e in ("INCREASE_EFFECTS", "DECREASE_EFFECTS", "CONDITIONAL_EFFECTS",
+                  "STATIC_FLUENTS_IN_NUMERIC_ASSIGNMENTS", "FLUENTS_IN_NUMERIC_ASSIGNMENTS",
+                  "STATIC_FLUENTS_IN_BOOLEAN_ASSIGNMENTS", "FLUENTS_IN_BOOLEAN_ASSIGNMENTS",
+                  "INCREASE_CONTINUOUS_EFFECTS", "DECREASE_CONTINUOUS_EFFECTS"):
+            kind.set_effects_kind(e)
+        for q in ("FINAL_VALUE", "PLAN_LENGTH", "ACTIONS_COST"):
+            kind.set_quality_metrics(q)
+        for t in ("PROCESSES", "EVENTS"):
+            kind.set_time(t)
+        kind.set_initial_state("UNDEFINED_INITIAL_NUMERIC")
+        return kind
+
+    @staticmethod
+    def supports(problem_kind: ProblemKind) -> bool:
+        return problem_kind <= ExactEngine.supported_kind()
+
+    @staticmethod
+    def satisfies(optimality_guarantee: Any) -> bool:
+        return optimality_guarantee in (OptimalityGuarantee.SATISFICING, OptimalityGuarantee.SOLVED_OPTIMALLY)
+
+    def _solve(self, problem: Any, heuristic: Any = None, timeout: float | None = None,
+               output_stream: Any = None) -> PlanGenerationResult:
+        PGS = PlanGenerationResultStatus
+        try:
+            r = solve_problem(problem, trace_weight=self.trace_weight, timing=self.timing, timeout=timeout,
+                              max_labels=self.max_labels)
+        except SearchLimit as exc:
+            status = PGS.TIMEOUT if exc.kind == "time" else PGS.MEMOUT
+            return PlanGenerationResult(status, None, self.name, log_messages=[LogMessage(LogLevel.ERROR, str(exc))])
+        metrics = {"expanded": str(r.expanded), "generated": str(r.generated), "seconds": f"{r.seconds:.6f}"}
+        if not r.solved:
+            return PlanGenerationResult(PGS.UNSOLVABLE_PROVEN, None, self.name, metrics=metrics,
+                                        log_messages=[LogMessage(LogLevel.INFO, f"tmpgen-exact: {r.reason}")])
+        metrics.update({"cost": repr(r.cost), "trace": repr(r.trace), "distance": repr(r.distance),
+                        "time": repr(r.time)})
+        msg = (f"tmpgen-exact: optimal cost {r.cost:.6g} (distance {r.distance:.6g}, trace {r.trace:.6g}), "
+               f"{r.expanded} labels expanded")
+        return PlanGenerationResult(PGS.SOLVED_OPTIMALLY, to_up_plan(problem, r), self.name, metrics=metrics,
+                                    log_messages=[LogMessage(LogLevel.INFO, msg)])
+
+
+
+def register_engine(env: Any = None) -> None:
+    """Register ``tmpgen-exact`` with unified-planning's factory (idempotent; nothing happens at
+    import time).  Then ``OneshotPlanner(name='tmpgen-exact')`` solves ``tmpgen.compile`` problems."""
+    import unified_planning.environment as upe
+
+    factory = (env or upe.get_environment()).factory
+    if ENGINE_NAME not in factory.engines:
+        factory.add_engine(ENGINE_NAME, __name__, "ExactEngine")
