@@ -208,7 +208,7 @@ def test_report_matches_the_exact_ekf(cov_dir, corridor):
     assert rep.node_steps[0] == 0 and rep.node_steps[-1] == len(rep.covariances) - 1
     for j, s in enumerate(rep.node_steps):  # the nominal pose at each node's step is that node's pose
         assert rep.poses[s] == pytest.approx(np.array(rm.nodes[path[j]].pose), abs=1e-9)
-    assert rep.planner_trace == 0.125 and rep.approx_traces is None
+    assert rep.planner_trace == 0.125 and rep.approx_traces is None and rep.approx_node_traces is None
     assert rep.observed[0] is False and any(rep.observed)
 
 
@@ -219,6 +219,10 @@ def test_trace_mode_approximation_is_close(trace_report):
     assert approx[0] == pytest.approx(exact[0], rel=1e-12)  # both start at tr(Sigma0)
     assert np.max(np.abs(approx - exact) / exact) < 0.3
     assert approx[-1] == pytest.approx(exact[-1], rel=0.1)
+    nodes = np.array(trace_report.approx_node_traces)  # per-edge maps: the lifted encoding's values
+    assert nodes.shape == (len(trace_report.nodes),)
+    assert nodes[0] == pytest.approx(exact[0], rel=1e-12)
+    assert np.max(np.abs(nodes - exact[list(trace_report.node_steps)]) / exact[list(trace_report.node_steps)]) < 0.3
 
 
 @pytest.mark.parametrize("P, k", [

@@ -71,8 +71,10 @@ class PlanReport:
     ``poses[i]``, ``covariances[i]``, ``distance[i]``: nominal pose, exact covariance and distance
     driven after ``i`` belief steps (``i = 0`` is the start); ``observed[i]`` whether step ``i``
     measured a landmark (``observed[0]`` is False); ``node_steps[j]`` the step index at which the
-    ``j``-th path node is reached; ``approx_traces`` the trace-mode approximation per step (None
-    unless the plan was made in trace mode); ``planner_trace`` the planner's final trace
+    ``j``-th path node is reached; ``approx_traces`` the trace-mode approximation per step (the
+    per-step maps ``tr' = (a tr + b) / (c tr + 1)``) and ``approx_node_traces`` at every path node
+    (one per-edge map: what the lifted encoding computes); both None unless the plan was made in
+    trace mode; ``planner_trace`` the planner's final trace
     (result.json), ``eta`` the scenario's bound.
     """
 
@@ -91,6 +93,7 @@ class PlanReport:
     belief_mode: str
     flavour: str
     approx_traces: tuple[float, ...] | None
+    approx_node_traces: tuple[float, ...] | None
     planner_trace: float | None
     eta: float | None
 
@@ -101,6 +104,9 @@ class PlanReport:
                               f"{n} covariances, {self.distance.shape[0]} distances, {len(self.observed)} flags")
         if self.approx_traces is not None and len(self.approx_traces) != n:
             raise ReportError(f"{self.directory}: {len(self.approx_traces)} approximate traces for {n} steps")
+        if self.approx_node_traces is not None and len(self.approx_node_traces) != len(self.node_steps):
+            raise ReportError(f"{self.directory}: {len(self.approx_node_traces)} approximate node traces for "
+                              f"{len(self.node_steps)} path nodes")
 
     @property
     def traces(self) -> np.ndarray:
@@ -254,6 +260,7 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
         poses=poses, covariances=tuple(pb.step_covariances), distance=distance,
         observed=(False, *(st.observed for st in steps)), node_steps=node_steps, belief_mode=mode,
         flavour=flavour, approx_traces=tuple(pb.approx_step_traces) if mode == "trace" else None,
+        approx_node_traces=tuple(pb.approx_traces) if mode == "trace" else None,
         planner_trace=_planner_trace(d), eta=scenario.planning.eta,
     )
 
@@ -357,7 +364,11 @@ def _trace_panel(ax: "Axes", report: PlanReport, x: np.ndarray, xlabel: str, *, 
             color=PATH_COLOUR, label="step without measurement", zorder=4)
     if report.approx_traces is not None:
         ax.plot(x, report.approx_traces, color=APPROX_COLOUR, linestyle="--", marker="x", markersize=4,
-                linewidth=1.1, label="trace mode (planner's approximation)", zorder=3)
+                linewidth=1.1, label="trace mode, per-step maps", zorder=3)
+    if report.approx_node_traces is not None:
+        ax.plot(x[list(report.node_steps)], report.approx_node_traces, linestyle="none", marker="s", markersize=6,
+                markerfacecolor="none", color=APPROX_COLOUR, markeredgewidth=1.3,
+                label="trace mode at waypoints, per-edge maps (planner's value)", zorder=5)
     if report.planner_trace is not None:
         ax.plot([x[-1]], [report.planner_trace], linestyle="none", marker="D", markersize=7, color=APPROX_COLOUR,
                 markeredgecolor="black", label="planner's final trace (result.json)", zorder=5)
