@@ -108,7 +108,7 @@ def test_battery_precheck_needs_a_battery():
 def _run(case, **kw):
     base = dict(status="solved", message="ok", build_s=1.0, solve_s=2.0, validate_s=0.5,
                 stats={"expanded": 12, "evaluated": 30, "grounding_ms": 800, "search_ms": 100},
-                ground={"A": 446, "E": 3, "P": 1}, verdict="VALID", trace=0.1234, length=16.5, cost=16.6234,
+                ground={"A": 446, "E": 3, "P": 1}, verdict="VALID", trace=0.1234, length=16.5, cost=16.6234, weight=1.0,
                 path=("s", "wp1", "g"))
     base.update(kw)
     return B.Run(case, **base)
@@ -149,8 +149,8 @@ def test_render_tables(synthetic):
     cell = _row(md, "| 2 | 1 | 6675 |")  # paper's numbers beside ours
     assert cell[3:5] == ["144.38", "0.16"] and cell[5] == "solved" and cell[11] == "3.50" and cell[13] == "VALID"
     assert _row(md, "| 1 | 0.5 | 71751 |")[5] == "**timeout**"
-    gap = _row(md, "| 2 | 3 | 16.623 |")
-    assert gap[2:6] == ["16.623", "16.500", "0.123", "0.7"]
+    gap = _row(md, "| 2 | 3 | 1 | 16.623 |")
+    assert gap[3:7] == ["16.623", "16.500", "0.123", "0.7"]
     assert "ENHSP was stopped / by the timeout" in md  # table pipes escaped in the notes
     assert "trace at the goal 0.3 >= eta 0.2" in md
     assert _row(md, "| 400 |")[2:5] == ["446", "1", "3"]

@@ -12,8 +12,8 @@ Numbers reported per run: ENHSP's expanded nodes and evaluated states, its own g
 heuristic-setup / search times (the profile of where the time goes), the ground sizes it prints
 (``|A|`` actions, ``|P|`` processes, ``|E|`` events), the exact EKF trace at the goal along the
 plan's path at the planning step (``tmpgen.belief.path_belief``: the paper's ``trace(Sigma_g)``),
-and the plan's cost ``J = path length + w tr(Sigma_g)`` (``w`` = the compile option
-``trace_weight``), the objective the exact planner minimises: the optimality gap of a Table I cell
+and the plan's cost ``J = path length + w tr(Sigma_g)`` (``w`` = the trace weight of the compiled
+metric, :func:`metric_weight`), the objective the exact planner minimises: the optimality gap of a Table I cell
 is ``J(ENHSP) - J(exact)`` on the same compiled task.
 
 Repeated runs (``repeat``) report the median of every time; counts come from the first run (the
@@ -125,6 +125,7 @@ class Run:
     length: float | None = None
     cost: float | None = None
     path: tuple[str, ...] = ()
+    weight: float | None = None
     repeats: int = 1
 
     @property
@@ -230,8 +231,16 @@ def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | No
     sc = compiled.scenario
     pb = path_belief(sc, compiled.roadmap, build_world(sc.map, sc.robot.radius), nodes)
     names = tuple(str(compiled.roadmap.nodes[i].name) for i in nodes)
-    w = float(compiled.options.trace_weight)
+    w = metric_weight(compiled)
     return names, float(pb.length), pb.goal_trace, float(pb.length) + w * pb.goal_trace
+
+
+def metric_weight(compiled: Any) -> float:
+    """The trace weight ``w`` of the compiled metric (0 when it is the distance alone), as the exact
+    planner reads it (:func:`tmpgen.exact.metric_trace_weight`)."""
+    from .exact import metric_trace_weight
+
+    return float(metric_trace_weight(compiled.problem, compiled.options))
 
 
 def _exc(exc: BaseException) -> str:
@@ -278,7 +287,7 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
     if res.plan is None:
         return run, compiled, build_s
     names, length, trace, cost = _path_numbers(compiled, res.plan)
-    run = replace(run, path=names, length=length, trace=trace, cost=cost)
+    run = replace(run, path=names, length=length, trace=trace, cost=cost, weight=metric_weight(compiled))
     if do_validate:
         t2 = time.perf_counter()
         try:
@@ -482,19 +491,21 @@ def _table1(res: BenchResult) -> list[str]:
 
 def _gap(res: BenchResult) -> list[str]:
     out = ["## Optimality gap per Table I cell (ENHSP against the exact planner)", "",
-           "J = path length + w tr(Sigma_g) (w = trace_weight of the compile options, exact EKF at the planning "
-           "step) for both plans on the same compiled task; gap = J(ENHSP) - J(exact) (>= 0 when the exact "
-           "planner is optimal).", "",
-           "| dFactor | Delta | J ENHSP | J exact | gap | gap % | ENHSP solve | exact solve | exact status | "
+           "J = path length + w tr(Sigma_g), the compiled metric the exact planner minimises (w = the trace "
+           "weight in the metric, 0 when the encoding's metric is the distance alone; tr(Sigma_g) by the exact "
+           "EKF at the planning step), for both plans on the same compiled task; gap = J(ENHSP) - J(exact) "
+           "(>= 0: the exact planner is optimal).", "",
+           "| dFactor | Delta | w | J ENHSP | J exact | gap | gap % | ENHSP solve | exact solve | exact status | "
            "exact path |",
-           "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
+           "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
     for f, d in sorted(PAPER_TABLE1):
         a, b = _find(res.runs, "table1", delta=d, dfactor=f), _find(res.runs, "exact", delta=d, dfactor=f)
         if a is None or b is None:
             continue
         gap = None if a.cost is None or b.cost is None else a.cost - b.cost
         pct = None if gap is None or not b.cost else 100.0 * gap / b.cost
-        out.append(f"| {f:g} | {d:g} | {_f(a.cost, '.3f')} | {_f(b.cost, '.3f')} | {_f(gap, '.3f')} | "
+        w = a.weight if a.weight is not None else b.weight
+        out.append(f"| {f:g} | {d:g} | {_f(w, 'g')} | {_f(a.cost, '.3f')} | {_f(b.cost, '.3f')} | {_f(gap, '.3f')} | "
                    f"{_f(pct, '.1f')} | {a.solve_s:.2f} | {b.solve_s:.2f} | {_status(b)} | "
                    f"{' '.join(b.path) if b.path else _why(b)} |")
     return out + [""]
