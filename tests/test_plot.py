@@ -256,3 +256,14 @@ def test_path_nodes_rejects_non_edges(corridor):
     plan = Plan.parse(f"0: (goto_waypoint s {rm.nodes[far].name})\n")
     with pytest.raises(ReportError, match=rf"no roadmap edge s -> {rm.nodes[far].name}"):
         path_nodes(plan, rm)
+
+
+def test_ellipses_inside_the_safe_space(cov_dir):
+    from tmpgen.report import ellipses_inside
+
+    rep = load_report(cov_dir)
+    assert ellipses_inside(rep, 1e-6).all()  # nominal poses are in the safe space
+    assert not ellipses_inside(rep, 100.0).any()  # 100-sigma ellipses cover the corridor
+    k3 = ellipses_inside(rep, 3.0)
+    assert k3.shape == (len(rep.covariances),)
+    assert (ellipses_inside(rep, 2.0) | ~k3).all()  # smaller ellipses are inside wherever larger ones are

@@ -17,7 +17,8 @@ planner's approximation is recomputed from the same per-step coefficients the co
 Two figures, each written as PNG and SVG (atomically, :func:`tmpgen.fileio.write_outputs`):
 
 * ``plan.png``/``.svg``: walls, roadmap, landmarks (with names and sensor ranges), start and goal,
-  the plan's path and the ``k``-sigma position ellipse at every belief step.  The ellipse of the
+  the plan's path and the ``k``-sigma position ellipse at every belief step (outlined red where
+  it leaves the safe space, the validator's test at the planning step).  The ellipse of the
   2x2 position block ``P`` of ``Sigma`` is ``{x : (x - mu)^T P^-1 (x - mu) <= k^2}``: semi-axes
   ``k sqrt(lambda_i)`` along the eigenvectors of ``P`` (drawn as a matplotlib ``Ellipse`` with
   width/height ``2 k sqrt(lambda_i)`` and the angle of the major eigenvector);
@@ -49,7 +50,7 @@ if TYPE_CHECKING:
     from .roadmap import Roadmap
     from .scenario import Scenario
 
-__all__ = ["ReportError", "PlanReport", "load_report", "plan_figure", "trace_figure", "plot_files", "write_plots",
+__all__ = ["ReportError", "PlanReport", "load_report", "plan_figure", "trace_figure", "ellipses_inside", "plot_files", "write_plots",
            "path_nodes", "PLOT_FILES"]
 
 #: The files :func:`write_plots` writes.
@@ -58,6 +59,7 @@ GOTO = "goto_waypoint"
 PATH_COLOUR = "#08519c"
 ELLIPSE_COLOUR = "#756bb1"
 APPROX_COLOUR = "#e6550d"
+UNSAFE_COLOUR = "#cb181d"
 
 
 class ReportError(TmpgenError, ValueError):
@@ -296,14 +298,31 @@ def draw_path(ax: "Axes", report: PlanReport) -> None:
                     color=PATH_COLOUR, fontweight="bold", zorder=7)
 
 
-def draw_ellipses(ax: "Axes", report: PlanReport, k: float) -> None:
-    """The ``k``-sigma position ellipse after every belief step (and at the start)."""
+def ellipses_inside(report: PlanReport, k: float) -> np.ndarray:
+    """Per belief step: is the ``k``-sigma position ellipse inside the safe space (the validator's
+    test, :func:`tmpgen.validate.ellipse_polygon` against ``world.safe``, at the planning step)?"""
+    import shapely
+
+    from .validate import ellipse_polygon
+
+    polys = [ellipse_polygon(p[:2], S[:2, :2], k) for p, S in zip(report.poses, report.covariances)]
+    return np.asarray(shapely.covers(report.world.safe, np.array(polys, dtype=object)), dtype=bool)
+
+
+def draw_ellipses(ax: "Axes", report: PlanReport, k: float) -> int:
+    """The ``k``-sigma position ellipse after every belief step (and at the start); those leaving
+    the safe space are outlined in red.  Returns how many leave it."""
     from matplotlib.patches import Ellipse
 
-    for pose, S, seen in zip(report.poses, report.covariances, report.observed):
+    inside = ellipses_inside(report, k)
+    for pose, S, seen, ok in zip(report.poses, report.covariances, report.observed, inside):
         w, h, ang = ellipse_params(S[:2, :2], k)
         ax.add_patch(Ellipse((pose[0], pose[1]), w, h, angle=ang, facecolor=ELLIPSE_COLOUR,
                              alpha=0.18 if seen else 0.10, edgecolor=ELLIPSE_COLOUR, linewidth=0.7, zorder=5))
+        if not ok:
+            ax.add_patch(Ellipse((pose[0], pose[1]), w, h, angle=ang, facecolor="none", edgecolor=UNSAFE_COLOUR,
+                                 linewidth=0.9, zorder=5))
+    return int(np.count_nonzero(~inside))
 
 
 def _legend(ax: "Axes", k: float, *, loc: str = "lower center") -> None:
@@ -325,6 +344,7 @@ def _legend(ax: "Axes", k: float, *, loc: str = "lower center") -> None:
                label="goal g"),
         Line2D([], [], color=PATH_COLOUR, linewidth=2.2, label="plan path"),
         Patch(facecolor=ELLIPSE_COLOUR, alpha=0.3, edgecolor=ELLIPSE_COLOUR, label=f"{k:g}-sigma position ellipse"),
+        Patch(facecolor="none", edgecolor=UNSAFE_COLOUR, label="ellipse leaving the safe space"),
     ]
     ax.figure.legend(handles=handles, loc=loc, ncol=5, fontsize=7, frameon=False)
 
@@ -340,14 +360,15 @@ def plan_figure(report: PlanReport, *, k_sigma: float = 3.0) -> "Figure":
     fig, ax = new_figure(10.0, height, world=report.world)
     draw_scenario(ax, report.scenario, report.world)
     draw_roadmap(ax, report.roadmap, headings=False)
-    draw_ellipses(ax, report, k_sigma)
+    unsafe = draw_ellipses(ax, report, k_sigma)
     draw_path(ax, report)
     sc = report.scenario
     eta = "" if report.eta is None else f", eta {report.eta:g}"
     ax.set_title(f"{sc.name}: plan of {len(report.plan.steps)} edges, {report.distance[-1]:.2f} m, "
                  f"{len(report.covariances) - 1} belief steps (Delta {sc.planning.delta:g}, dFactor "
                  f"{sc.planning.dfactor:g}); tr(Sigma_g) = {report.goal_trace:.4g} (exact EKF){eta}\n"
-                 f"{report.flavour}, belief mode {report.belief_mode}; path {' -> '.join(report.names)}",
+                 f"{report.flavour}, belief mode {report.belief_mode}; {unsafe} of {len(report.covariances)} "
+                 f"{k_sigma:g}-sigma ellipses leave the safe space; path {' -> '.join(report.names)}",
                  fontsize=8)
     _legend(ax, k_sigma)
     fig.tight_layout(rect=(0.0, 0.55 / fig.get_figheight(), 1.0, 1.0))
