@@ -190,16 +190,23 @@ class StepBatch:
     step_coeffs: np.ndarray
     vis_bounds: np.ndarray
 
+    @cached_property
+    def _lists(self) -> tuple[list, list, list, list, list, list]:
+        """Python lists of the per-step scalars, converted once per batch."""
+        st = self.arrays
+        return (st.u.tolist(), st.before.tolist(), st.after.tolist(), st.vis_lm.tolist(),
+                self.step_coeffs.tolist(), self.keep.tolist())
+
     def step(self, s: int, k: int) -> StepBelief:
         st = self.arrays
+        u_l, b_l, a_l, vis_l, c_l, keep_l = self._lists
         v0, v1 = int(self.vis_bounds[s]), int(self.vis_bounds[s + 1])
-        u = tuple(st.u[s].tolist())
+        u = tuple(u_l[s])
         return StepBelief(
-            index=k, length=u[1], u=u, pose_before=tuple(st.before[s].tolist()),  # type: ignore[arg-type]
-            pose_after=tuple(st.after[s].tolist()), F=st.F[s], R=st.R[s],  # type: ignore[arg-type]
-            visible=tuple(st.vis_lm[v0:v1].tolist()), H=tuple(st.H[v] for v in range(v0, v1)), W=st.W[s],
-            w=tuple(self.w[s, :, j] for j in range(3) if self.keep[s, j]), P=self.P[s], r=self.r[s],
-            trace_coeffs=tuple(self.step_coeffs[s].tolist()),  # type: ignore[arg-type]
+            index=k, length=u[1], u=u, pose_before=tuple(b_l[s]), pose_after=tuple(a_l[s]),  # type: ignore[arg-type]
+            F=st.F[s], R=st.R[s], visible=tuple(vis_l[v0:v1]), H=tuple(st.H[v0:v1]), W=st.W[s],
+            w=tuple(self.w[s, :, j] for j in range(3) if keep_l[s][j]), P=self.P[s], r=self.r[s],
+            trace_coeffs=tuple(c_l[s]),  # type: ignore[arg-type]
         )
 
 
