@@ -174,9 +174,10 @@ def test_unknown_flavour_refused():
 
 
 def test_final_state_reads_the_last_state():
-    npt = "(tr)=0.02 (time)=0 \n(at wp0)=true \n(tr)=0.029999999329447746 (remaining)=1.0 (time)=3 \n(at wp2)=true \n"
+    npt = "(tr)=0.02 (time)=0 \n(at wp0)=true \n(tr)=0.029999999329447746 (remaining)=1.0 (togo a b)=2.0 (time)=3 \n"
     assert final_state(npt) == {"tr": 0.029999999329447746, "remaining": 1.0, "time": 3.0}
     assert final_state("") == {}
+    assert final_state(npt, all_fluents=True)["togo a b"] == 2.0
 
 
 def test_path_via_names():
@@ -229,3 +230,13 @@ def test_up_plans_become_tmpgen_plans():
     assert plan.to_pddl() == "0.000000: (goto_waypoint s g)\n2.500000: (goto_waypoint g s)\n"
     seq = _plan_of_up(upp.SequentialPlan([upp.ActionInstance(go, [s, g])]), timed=False)
     assert not seq.timed and seq.steps[0].args == ("s", "g")
+
+
+def test_validator_failure_is_an_error_not_invalid():
+    _, interp = load("solved")
+    res = SolveResult(Status.SOLVED, interp.message, "enhsp", (), interp.plan())
+    broken = res.with_validation(False, ["cannot rebuild the compiled task"], error=True)
+    assert broken.status is Status.ERROR and broken.exit_code == 1 and broken.plan is not None
+    assert "the validator failed: cannot rebuild" in broken.message
+    skipped = res.with_validation(True, ["not a tmpgen build"], skipped=True)
+    assert skipped.status is Status.SOLVED and skipped.validation["ok"] is None

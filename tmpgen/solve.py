@@ -439,8 +439,9 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
 _NPT_VALUE = re.compile(rf"\(([^()=]+)\)=({_NUM})")
 
 
-def final_state(trajectory: str) -> dict[str, float]:
-    """The numeric fluents of the last state of ENHSP's ``-pt`` trajectory (``.npt``) text.
+def final_state(trajectory: str, *, all_fluents: bool = False) -> dict[str, float]:
+    """The numeric fluents of the last state of ENHSP's ``-pt`` trajectory (``.npt``) text:
+    the fluents without arguments (``tr``, ``s11``, ``time``...), or all with ``all_fluents``.
 
     ENHSP computes in float32 (e.g. 0.03 prints as 0.029999999329447746).
     """
@@ -448,7 +449,7 @@ def final_state(trajectory: str) -> dict[str, float]:
     for line in trajectory.splitlines():
         values = _NPT_VALUE.findall(line)
         if values:
-            state = {k.strip().lower(): float(v) for k, v in values}
+            state = {k.strip().lower(): float(v) for k, v in values if (all_fluents or " " not in k.strip())}
     return state
 
 
@@ -639,13 +640,17 @@ class SolveResult:
         return self.status.exit_code
 
     def with_validation(self, ok: bool, reasons: Sequence[str], *, details: Mapping[str, Any] | None = None,
-                        skipped: bool = False) -> "SolveResult":
-        """A copy with the validator's verdict: INVALID when it failed; ``ok`` None when skipped."""
+                        skipped: bool = False, error: bool = False) -> "SolveResult":
+        """A copy with the validator's verdict: INVALID when it failed, ERROR when the validator
+        itself failed (``error``), unchanged with ``ok`` None when validation was ``skipped``."""
         from dataclasses import replace
 
         failed = not ok and not skipped
-        status = Status.INVALID if failed and self.status is Status.SOLVED else self.status
-        msg = f"{self.message}; validation failed: {'; '.join(reasons)}" if failed else self.message
+        status = self.status
+        if failed and self.status is Status.SOLVED:
+            status = Status.ERROR if error else Status.INVALID
+        what = "the validator failed" if error else "validation failed"
+        msg = f"{self.message}; {what}: {'; '.join(reasons)}" if failed else self.message
         verdict = {"ok": None if skipped else bool(ok), "reasons": list(reasons)}
         if details is not None:
             verdict["details"] = dict(details)

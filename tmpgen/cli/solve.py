@@ -61,7 +61,7 @@ def _validate(result: Any, target: Any) -> Any:
     try:
         verdict = validate(target, result.plan)
     except TmpgenError as exc:
-        return result.with_validation(False, [f"the validator could not read the plan: {exc}"])
+        return result.with_validation(False, [str(exc)], error=True)
     return result.with_validation(bool(verdict.ok), list(verdict.reasons), details=verdict.to_dict())
 
 
