@@ -24,7 +24,8 @@ import unified_planning.shortcuts as ups
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, TRACE_NAMES, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
-    edge_data_from_belief, horizon_steps, lft_effect_exprs, mul, sub, trace_effect_expr, trace_expr,
+    STAGE_FLUENTS, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
+    staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
 from .roadmap import Roadmap
@@ -45,14 +46,17 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
     """The numbers model from the belief layer's ``{(source, target): EdgeBelief}`` tables."""
     p = scenario.planning
     bat = scenario.battery
+    if roadmap.scenario != scenario.name:
+        raise CompileError(f"roadmap: was sampled for scenario {roadmap.scenario!r}, not {scenario.name!r}")
     edges = []
     for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
         eb = beliefs.get((e.source, e.target))
         if eb is None:
             raise CompileError(f"no belief tables for roadmap edge {roadmap.nodes[e.source].name} -> "
                                f"{roadmap.nodes[e.target].name}")
-        battery = None if bat is None else battery_edge_effect(bat.k, bat.c0, len(eb.steps) * p.delta)
-        edges.append(edge_data_from_belief(roadmap.nodes[e.source].name, roadmap.nodes[e.target].name, eb, battery))
+        battery = None if bat is None else battery_edge_effect(bat.k, bat.c0, int(eb.n_steps) * p.delta)
+        edges.append(edge_data_from_belief(roadmap.nodes[e.source].name, roadmap.nodes[e.target].name, eb, battery,
+                                           with_steps=options.events == "per-step"))
     if not edges:
         raise CompileError(f"roadmap of {scenario.name!r} has no edges")
     return Model(
@@ -75,34 +79,53 @@ def _step_fn(name: str) -> Expr:
     return Ref(name, ("?from", "?to", "?k"))
 
 
-def _belief_effects(options: CompileOptions, per_step: bool) -> list[Assign]:
-    """Assignments of the belief fluents from per-edge (or per-edge-and-step) static functions."""
+def _staged(options: CompileOptions) -> bool:
+    """Covariance mode in PDDL+ stages the update: see :func:`_belief_effects`."""
+    return options.belief == "covariance" and options.flavour == "pddl+"
+
+
+def _belief_effects(options: CompileOptions, per_step: bool) -> list:
+    """Belief effects from per-edge (or per-edge-and-step) static functions.
+
+    Trace mode: ``tr' = (a tr + b)/(c tr + 1)``.  Covariance, numeric flavour: the six rational
+    expressions of the edge's LFT (about 2 000 nodes per ground action).  Covariance, PDDL+:
+    two stages -- these effects assign the 18 staging fluents ``N = A Sigma + B``,
+    ``M = C Sigma + D`` (linear, ~230 nodes) and set ``(pending)``; the parameterless event
+    ``belief_apply`` then computes ``Sigma' = N M^-1`` (grounded once), in the same instant.
+    """
     fn = _step_fn if per_step else _edge_fn
     prefix = "s" if per_step else ""
     if options.belief == "trace":
         return [Assign(Ref("tr"), trace_effect_expr(lambda n: fn(prefix + n)))]
-    exprs = lft_effect_exprs(lambda blk, i, j: fn(f"{prefix}c{blk}{i + 1}{j + 1}"))
+    coef = lambda blk, i, j: fn(f"{prefix}c{blk}{i + 1}{j + 1}")  # noqa: E731
+    if _staged(options):
+        N, M = lft_affine_exprs(coef)
+        out: list = [Add(Atom("pending"))]
+        for x, mat in (("n", N), ("m", M)):
+            out += [Assign(Ref(f"{x}{i + 1}{k + 1}"), mat[i][k]) for i in range(3) for k in range(3)]
+        return out
+    exprs = lft_effect_exprs(coef)
     return [Assign(Ref(name), exprs[name]) for name, _, _ in COV_FLUENTS]
+
+
+def _belief_apply() -> Transition:
+    exprs = staged_quotient_exprs()
+    return Transition("event", "belief_apply", (), (Atom("pending"),),
+                      (Del(Atom("pending")), *(Assign(Ref(n), exprs[n]) for n, _, _ in COV_FLUENTS)))
 
 
 def _trace_now(options: CompileOptions) -> Expr:
     return Ref("tr") if options.belief == "trace" else trace_expr()
 
 
-def _trace_after_edge(options: CompileOptions) -> Expr:
-    if options.belief == "trace":
-        return trace_effect_expr(lambda n: _edge_fn(n))
-    exprs = lft_effect_exprs(lambda blk, i, j: _edge_fn(f"c{blk}{i + 1}{j + 1}"))
-    return add(add(exprs["s11"], exprs["s22"]), exprs["s33"])
-
-
 def _cost_effect(model: Model) -> Assign:
-    """total-cost += length + w (tr_after - tr_before): telescopes to dist + w (tr_goal - tr0).
+    """total-cost += length.
 
-    Only in trace mode and in the numeric flavour is the trace term included (see
-    docs/encoding.md: in covariance mode the trace after the edge is three more rational
-    expressions per ground action, which doubles grounding time); otherwise the cost is the
-    distance and the trace is bounded by the goal's eta.
+    ENHSP crashes (NullPointerException "a.n is null") on every metric whose value depends on a
+    belief fluent, also through an accumulated cost fluent increased by a trace-dependent
+    expression (measured, docs/encoding.md), so the metric the files carry is the distance; the
+    trace enters through the goal bound eta, and the paper's cost dist + w tr(Sigma_goal)
+    (``options.trace_weight``) is evaluated by tmpgen's own planner and validator.
     """
     o = model.options
     return Assign(Ref("total-cost"), _edge_fn("len"), "increase")
@@ -151,9 +174,12 @@ def _timing(model: Model) -> list[Transition]:
     """
     per_step = model.options.events == "per-step"
     togo = Ref("togo", ("?from", "?to"))
-    out = [Transition("process", "odometry", FROM_TO, (Atom("on_edge", ("?from", "?to")),),
+    on = (Atom("edge", ("?from", "?to")), Atom("on_edge", ("?from", "?to")))  # static edge: grounds per edge only
+    out = [Transition("process", "odometry", FROM_TO, on,
                       (Rate(togo, Num(1.0 / model.delta), "decrease"),))]
-    conds: list = [Atom("on_edge", ("?from", "?to")), Cmp("<=", togo, Num(0.5))]
+    conds: list = [*on, Cmp("<=", togo, Num(0.5))]
+    if _staged(model.options):
+        conds.append(Not(Atom("pending")))
     if per_step:
         conds.append(Cmp(">=", Ref("stepno"), _edge_fn("nsteps")))
     out.append(Transition(
@@ -165,9 +191,11 @@ def _timing(model: Model) -> list[Transition]:
         due = add(sub(_edge_fn("nsteps"), kidx), Num(0.5))
         out.append(Transition(
             "event", "belief_update", FROM_TO + (("?k", STEP),),
-            (Atom("on_edge", ("?from", "?to")), Atom("step_of", ("?from", "?to", "?k")),
+            (*on, Atom("step_of", ("?from", "?to", "?k")),
              Cmp("<", Ref("stepno"), kidx), Cmp("<=", togo, due)),
             (Assign(Ref("stepno"), kidx), *_belief_effects(model.options, per_step=True))))
+    if _staged(model.options):
+        out.append(_belief_apply())
     if model.battery is not None:
         out.append(Transition(
             "event", "battery_status", (),
@@ -185,10 +213,14 @@ def domain_schema(model: Model) -> DomainSchema:
         preds += [Signature("moving"), Signature("on_edge", FROM_TO)]
         if per_step:
             preds.append(Signature("step_of", FROM_TO + (("?k", STEP),)))
+        if _staged(o):
+            preds.append(Signature("pending"))
     if model.battery is not None and pddl_plus:
         preds.append(Signature("battery_down"))
     belief = ["tr"] if o.belief == "trace" else [n for n, _, _ in COV_FLUENTS]
     fns = [Signature(n) for n in belief]
+    if _staged(o):
+        fns += [Signature(n) for n in STAGE_FLUENTS]
     fns += [Signature(n) for n in ("steps_used", "total-dist", "total-cost")]
     if pddl_plus:
         fns.append(Signature("togo", FROM_TO))
@@ -250,6 +282,8 @@ def problem_schema(model: Model) -> ProblemSchema:
         vals.append((Ref("tr"), model.trace0))
     else:
         vals += [(Ref(n), float(model.sigma0[i][j])) for n, i, j in COV_FLUENTS]
+        if _staged(o):
+            vals += [(Ref(n), 0.0) for n in STAGE_FLUENTS]
     vals += [(Ref(n), 0.0) for n in ("steps_used", "total-dist", "total-cost")]
     if pddl_plus:
         vals += [(Ref("togo", (e.source, e.target)), 0.0) for e in model.edges]
@@ -441,8 +475,10 @@ class Compiled:
 
     @property
     def tmpgen_info(self) -> dict[str, Any]:
+        """What the UP problem carries: scenario, roadmap, options, names, the numbers model and
+        the PDDL texts (``domain_text``, ``problem_text``: tmpgen's solver runs ENHSP on these)."""
         return {"scenario": self.scenario, "roadmap": self.roadmap, "options": self.options, "names": self.names,
-                "model": self.model}
+                "model": self.model, "domain_text": self.domain, "problem_text": self.problem_text}
 
     def files(self) -> dict[str, str]:
         return {

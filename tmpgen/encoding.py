@@ -190,13 +190,10 @@ def cov_ref(i: int, j: int) -> Ref:
     return Ref(f"s{i + 1}{j + 1}")
 
 
-def lft_effect_exprs(coef: Callable[[str, int, int], Expr]) -> dict[str, Expr]:
-    """Expressions of the six new covariance entries under ``Sigma' = N M^-1``.
+def lft_affine_exprs(coef: Callable[[str, int, int], Expr]) -> tuple[list[list[Expr]], list[list[Expr]]]:
+    """``N = A Sigma + B`` and ``M = C Sigma + D`` entry by entry (linear in the six fluents).
 
-    ``N = A Sigma + B`` and ``M = C Sigma + D`` (``coef(block, i, j)`` gives the coefficient
-    expression of block ``a``/``b``/``c``/``d``); ``M^-1 = adj(M) / det(M)`` with the cofactor
-    adjugate, so ``Sigma'_ij = sum_k N_ik adj(M)_kj / det(M)``, ``det M = sum_k M_0k adj(M)_k0``.
-    Every expression reads the pre-state only (PDDL effects are simultaneous).
+    ``coef(block, i, j)`` gives the coefficient expression of block ``a``/``b``/``c``/``d``.
     """
 
     def affine(blk_mul: str, blk_add: str, i: int, k: int) -> Expr:
@@ -205,21 +202,41 @@ def lft_effect_exprs(coef: Callable[[str, int, int], Expr]) -> dict[str, Expr]:
 
     N = [[affine("a", "b", i, k) for k in range(3)] for i in range(3)]
     M = [[affine("c", "d", i, k) for k in range(3)] for i in range(3)]
+    return N, M
+
+
+def lft_quotient_exprs(N: Sequence[Sequence[Expr]], M: Sequence[Sequence[Expr]]) -> dict[str, Expr]:
+    """The six entries of ``Sigma' = N M^-1`` with ``M^-1 = adj(M) / det(M)``.
+
+    Cofactor adjugate: ``adj(M)_kj = (-1)^(j+k) minor_jk(M)``, so
+    ``Sigma'_ij = sum_k N_ik adj(M)_kj / det(M)`` and ``det M = sum_k M_0k adj(M)_k0``.
+    """
 
     def adj(k: int, j: int) -> Expr:
-        # adj(M)_kj = cofactor C_jk = (-1)^(j+k) minor(j, k)
-        rows = [r for r in range(3) if r != j]
-        cols = [c for c in range(3) if c != k]
-        r0, r1 = rows
-        c0, c1 = cols
-        minor = sub(mul(M[r0][c0], M[r1][c1]), mul(M[r0][c1], M[r1][c0]))
-        return minor if (j + k) % 2 == 0 else sub(mul(M[r0][c1], M[r1][c0]), mul(M[r0][c0], M[r1][c1]))
+        r0, r1 = [r for r in range(3) if r != j]
+        c0, c1 = [c for c in range(3) if c != k]
+        pos, neg = mul(M[r0][c0], M[r1][c1]), mul(M[r0][c1], M[r1][c0])
+        return sub(pos, neg) if (j + k) % 2 == 0 else sub(neg, pos)
 
     det = total([mul(M[0][k], adj(k, 0)) for k in range(3)])
-    out = {}
-    for name, i, j in COV_FLUENTS:
-        out[name] = div(total([mul(N[i][k], adj(k, j)) for k in range(3)]), det)
-    return out
+    return {name: div(total([mul(N[i][k], adj(k, j)) for k in range(3)]), det) for name, i, j in COV_FLUENTS}
+
+
+def lft_effect_exprs(coef: Callable[[str, int, int], Expr]) -> dict[str, Expr]:
+    """Expressions of the six new covariance entries under ``Sigma' = (A Sigma + B)(C Sigma + D)^-1``
+    in one go (every expression reads the pre-state only: PDDL effects are simultaneous)."""
+    return lft_quotient_exprs(*lft_affine_exprs(coef))
+
+
+#: Staging fluents of the two-stage covariance update: N = A Sigma + B and M = C Sigma + D.
+STAGE_FLUENTS: tuple[str, ...] = tuple(f"{x}{i + 1}{j + 1}" for x in "nm" for i in range(3) for j in range(3))
+
+
+def staged_quotient_exprs() -> dict[str, Expr]:
+    """``Sigma' = N M^-1`` read from the staging fluents ``n11 .. m33``."""
+    N = [[Ref(f"n{i + 1}{k + 1}") for k in range(3)] for i in range(3)]
+    M = [[Ref(f"m{i + 1}{k + 1}") for k in range(3)] for i in range(3)]
+    return lft_quotient_exprs(N, M)
 
 
 def trace_effect_expr(coef: Callable[[str], Expr]) -> Expr:
@@ -289,11 +306,11 @@ class EdgeData:
     steps: int
     lft: tuple[float, ...]  # 36 numbers, row-major [[A, B], [C, D]]
     trace: tuple[float, float, float]  # (a, b, c)
-    step_data: tuple[StepData, ...]
+    step_data: tuple[StepData, ...]  # empty unless the per-step events need it
     battery: tuple[float, float] | None  # charge' = m * charge + q over the edge's duration
 
     def __post_init__(self) -> None:
-        if self.steps < 1 or self.steps != len(self.step_data):
+        if self.steps < 1 or (self.step_data and self.steps != len(self.step_data)):
             raise CompileError(f"edge {self.source}->{self.target}: steps must be >= 1 and match the step "
                                f"table, got {self.steps} and {len(self.step_data)}")
         if len(self.lft) != 36:
@@ -349,16 +366,19 @@ def step_lft(F: np.ndarray, R: np.ndarray, W: np.ndarray) -> np.ndarray:
     return normalise_lft(update_lft(W) @ predict_lft(F, R))
 
 
-def edge_data_from_belief(source: str, target: str, eb: Any, battery: tuple[float, float] | None) -> EdgeData:
+def edge_data_from_belief(source: str, target: str, eb: Any, battery: tuple[float, float] | None,
+                          with_steps: bool = False) -> EdgeData:
     """:class:`EdgeData` of one edge from the belief layer's ``EdgeBelief`` (duck-typed).
 
-    Reads ``length``, ``A, B, C, D`` (the edge map), ``trace_coeffs`` and per step ``F, R, W,
-    trace_coeffs``; the step maps are :func:`step_lft`.
+    Reads ``length``, ``n_steps``, ``A, B, C, D`` (the edge map), ``trace_coeffs`` and, with
+    ``with_steps``, per step ``F, R, W, trace_coeffs``; the step maps are :func:`step_lft`.
     """
     H = np.block([[eb.A, eb.B], [eb.C, eb.D]])
-    steps = tuple(StepData(_as_tuple(step_lft(st.F, st.R, st.W)), tuple(float(v) for v in st.trace_coeffs))
-                  for st in eb.steps)
-    return EdgeData(source, target, float(eb.length), len(steps), _as_tuple(H),
+    steps: tuple[StepData, ...] = ()
+    if with_steps:
+        steps = tuple(StepData(_as_tuple(step_lft(st.F, st.R, st.W)), tuple(float(v) for v in st.trace_coeffs))
+                      for st in eb.steps)
+    return EdgeData(source, target, float(eb.length), int(eb.n_steps), _as_tuple(H),
                     tuple(float(v) for v in eb.trace_coeffs), steps, battery)  # type: ignore[arg-type]
 
 

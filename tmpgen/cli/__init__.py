@@ -19,6 +19,7 @@ from .validate import validate; cli.add_command(validate)  # noqa: E402,E702
 from .solve import solve; cli.add_command(solve)  # noqa: E402,E702
 from .plot import plot; cli.add_command(plot)  # noqa: E402,E702
 from .bench import bench; cli.add_command(bench)  # noqa: E402,E702
+from .build import build; cli.add_command(build)  # noqa: E402,E702
 
 
 def main() -> None:

@@ -1,0 +1,58 @@
+"""``tmpgen build SCENARIO -o DIR``: compile the planning task to PDDL+ (or numeric PDDL).
+
+Samples the roadmap (or reads ``--roadmap FILE`` written by ``tmpgen sample``), computes the
+belief tables and writes ``DIR/domain.pddl``, ``DIR/problem.pddl``, ``DIR/names.json`` and
+``DIR/roadmap.json`` atomically (nothing is written after an error).  The encoding is described
+in ``docs/encoding.md``.
+"""
+
+from __future__ import annotations
+
+import click
+
+from .common import tmpgen_errors
+
+
+@click.command()
+@click.argument("scenario")
+@click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
+              help="Directory for domain.pddl, problem.pddl, names.json and roadmap.json.")
+@click.option("--roadmap", "roadmap_path", type=click.Path(dir_okay=False), default=None,
+              help="Use this roadmap.json (from 'tmpgen sample') instead of sampling.")
+@click.option("--delta", type=float, default=None, help="Override planning.delta (time per belief step).")
+@click.option("--dfactor", type=float, default=None, help="Override planning.dfactor (metres per time unit).")
+@click.option("--eta", type=float, default=None, help="Override planning.eta (goal bound on trace(Sigma)).")
+@click.option("--horizon", type=float, default=None, help="Override planning.horizon (T).")
+@click.option("--poses", type=int, default=None, help="Override planning.poses (m).")
+@click.option("--seed", type=int, default=None, help="Override planning.seed.")
+@click.option("--belief", type=click.Choice(["covariance", "trace"]), default="covariance", show_default=True,
+              help="covariance: six fluents, exact EKF; trace: one fluent, approximate.")
+@click.option("--flavour", type=click.Choice(["pddl+", "numeric"]), default="pddl+", show_default=True,
+              help="pddl+: time, processes and events; numeric: one action per edge, no time.")
+@click.option("--events", type=click.Choice(["lifted", "per-step"]), default="lifted", show_default=True,
+              help="lifted: the edge's belief map at goto_waypoint; per-step: the paper's belief_update per step.")
+@click.option("--trace-weight", type=float, default=1.0, show_default=True,
+              help="Weight of trace(Sigma_goal) in the paper's cost (recorded in names.json).")
+@tmpgen_errors
+def build(scenario: str, output: str, roadmap_path: str | None, delta: float | None, dfactor: float | None,
+          eta: float | None, horizon: float | None, poses: int | None, seed: int | None, belief: str,
+          flavour: str, events: str, trace_weight: float) -> None:
+    """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
+    from ..compiler import compile
+    from ..encoding import CompileOptions
+    from ..roadmap import Roadmap
+    from ..scenario import load_scenario, resolve_scenario_path
+
+    options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight)
+    path = resolve_scenario_path(scenario)
+    sc = load_scenario(path).with_planning(delta=delta, dfactor=dfactor, eta=eta, horizon=horizon,
+                                           poses=poses, seed=seed)
+    roadmap = Roadmap.read(roadmap_path) if roadmap_path else None
+    compiled = compile(sc, roadmap=roadmap, options=options, scenario_path=str(path.resolve()))
+    paths = compiled.write(output)
+    m = compiled.model
+    click.echo(f"{sc.name}: {len(m.waypoints)} waypoints, {len(m.edges)} directed edges, "
+               f"<= {m.max_steps} steps per edge, horizon {m.horizon_steps} steps; "
+               f"{options.flavour}, {options.belief}, {options.events}")
+    for p in paths:
+        click.echo(f"wrote {p}")
