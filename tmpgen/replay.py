@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 from numpy.polynomial import Polynomial
+from unified_planning.model.operators import OperatorKind
 
 from .errors import ValidationError
 from .plan import Plan, PlanStep
@@ -419,13 +420,28 @@ class _GEffect:
     value: tuple
 
 
-@dataclass(frozen=True)
 class _GOp:
-    name: str  # "(name arg ...)"
-    pre: tuple
-    effects: tuple[_GEffect, ...] = ()
-    rates: tuple[tuple[Key, float, tuple], ...] = ()  # processes: (key, sign, rate expression)
-    reads: frozenset = frozenset()
+    """A ground action, event or process.  An event's effects are grounded when it first fires
+    (a per-step belief event carries six ~1000-node rational expressions, and most never fire)."""
+
+    __slots__ = ("name", "pre", "rates", "reads", "_effects", "_source")
+
+    def __init__(self, name: str, pre: tuple, effects: tuple | None = (), rates: tuple = (),
+                 reads: frozenset = frozenset(), source: tuple | None = None):
+        self.name = name  # "(name arg ...)"
+        self.pre = pre
+        self.rates = rates  # processes: (key, sign, rate expression)
+        self.reads = reads  # fluents the precondition reads
+        self._effects = effects
+        self._source = source  # (grounder, UP effects, binding) while the effects are not grounded
+
+    @property
+    def effects(self) -> tuple[_GEffect, ...]:
+        if self._effects is None:
+            grounder, effects, b = self._source  # type: ignore[misc]
+            plain, _ = grounder.effects(effects, b)
+            self._effects, self._source = tuple(plain), None
+        return self._effects
 
 
 def _fold(op: str, args: list[tuple]) -> tuple:
@@ -447,12 +463,23 @@ def _fold(op: str, args: list[tuple]) -> tuple:
     return (op, *args)
 
 
+_OPS = {
+    OperatorKind.AND: "and", OperatorKind.OR: "or", OperatorKind.NOT: "not", OperatorKind.LE: "le",
+    OperatorKind.LT: "lt", OperatorKind.EQUALS: "eq", OperatorKind.PLUS: "+", OperatorKind.MINUS: "-",
+    OperatorKind.TIMES: "*", OperatorKind.DIV: "/",
+}
+_CONSTANT_KINDS = frozenset((OperatorKind.BOOL_CONSTANT, OperatorKind.INT_CONSTANT, OperatorKind.REAL_CONSTANT))
+_ARG_KINDS = frozenset((OperatorKind.PARAM_EXP, OperatorKind.VARIABLE_EXP, OperatorKind.OBJECT_EXP))
+
+
 class _Grounder:
     """Turns UP FNodes into ground tuples under a parameter binding, folding static fluents."""
 
-    def __init__(self, problem: Any, init: dict, static: frozenset, renames: dict[str, str]):
+    def __init__(self, problem: Any, init: dict, static: frozenset, renames: dict[str, str],
+                 static_defaults: dict | None = None):
         self.problem = problem
         self.init = init
+        self.static_defaults = static_defaults or {}
         self.static = static
         self.renames = renames
         self._objects: dict[str, list[str]] = {}
@@ -464,29 +491,31 @@ class _Grounder:
         return self._objects[key]
 
     def expr(self, node: Any, b: dict[str, str]) -> tuple:
-        if node.is_bool_constant():
-            return ("c", bool(node.constant_value()))
-        if node.is_int_constant() or node.is_real_constant():
-            return ("c", float(node.constant_value()))
-        if node.is_fluent_exp():
+        kind = node.node_type
+        if kind in _CONSTANT_KINDS:
+            v = node.constant_value()
+            return ("c", bool(v)) if kind == OperatorKind.BOOL_CONSTANT else ("c", float(v))
+        if kind == OperatorKind.FLUENT_EXP:
             key = (node.fluent().name.lower(), tuple(self.arg(a, b) for a in node.args))
             if key[0] in self.static:
                 if key in self.init:
                     return ("c", self.init[key])
-                if node.fluent().type.is_bool_type():
-                    return ("c", False)
+                if key[0] in self.static_defaults:
+                    return ("c", self.static_defaults[key[0]])
                 return ("f", key)  # undefined static value: stays a reference (undefined)
             return ("f", key)
-        if node.is_parameter_exp() or node.is_variable_exp() or node.is_object_exp():
+        if kind in _ARG_KINDS:
             return ("o", self.arg(node, b))
-        if node.is_exists() or node.is_forall():
+        if kind in (OperatorKind.EXISTS, OperatorKind.FORALL):
             return self.quantifier(node, b)
-        if node.is_implies():
+        if kind == OperatorKind.IMPLIES:
             return _fold("or", [_fold("not", [self.expr(node.args[0], b)]), self.expr(node.args[1], b)])
-        if node.is_iff():
+        if kind == OperatorKind.IFF:
             x, y = self.expr(node.args[0], b), self.expr(node.args[1], b)
             return _fold("or", [_fold("and", [x, y]), _fold("and", [_fold("not", [x]), _fold("not", [y])])])
-        op = self._op(node)
+        op = _OPS.get(kind)
+        if op is None:
+            raise ValidationError(f"unsupported expression in replay: {node}")
         args = [self.expr(a, b) for a in node.args]
         if op == "eq" and any(a[0] == "o" for a in args):
             return ("c", args[0] == args[1])
@@ -494,23 +523,13 @@ class _Grounder:
             return ("c", not args[0][1])
         return _fold(op, args)
 
-    @staticmethod
-    def _op(node: Any) -> str:
-        for test, op in (
-            (node.is_and, "and"), (node.is_or, "or"), (node.is_not, "not"), (node.is_le, "le"),
-            (node.is_lt, "lt"), (node.is_equals, "eq"), (node.is_plus, "+"), (node.is_minus, "-"),
-            (node.is_times, "*"), (node.is_div, "/"),
-        ):
-            if test():
-                return op
-        raise ValidationError(f"unsupported expression in replay: {node}")
-
     def arg(self, node: Any, b: dict[str, str]) -> str:
-        if node.is_parameter_exp():
+        kind = node.node_type
+        if kind == OperatorKind.PARAM_EXP:
             return b[node.parameter().name]
-        if node.is_variable_exp():
+        if kind == OperatorKind.VARIABLE_EXP:
             return b[node.variable().name]
-        if node.is_object_exp():
+        if kind == OperatorKind.OBJECT_EXP:
             return node.object().name.lower()
         raise ValidationError(f"unsupported fluent argument in replay: {node}")
 
@@ -546,12 +565,13 @@ class _Grounder:
                     plain.append(_GEffect(cond, kind, key, value))
         return plain, rates
 
-    def op(self, name: str, pre: tuple, effects: Iterable[Any], b: dict[str, str]) -> _GOp:
+    def op(self, name: str, pre: tuple, effects: Iterable[Any], b: dict[str, str], *, lazy: bool = False) -> _GOp:
+        reads = frozenset(_reads(pre, set()))
+        effects = list(effects)
+        if lazy and not any(e.is_continuous_increase() or e.is_continuous_decrease() for e in effects):
+            return _GOp(name, pre, None, (), reads, (self, effects, dict(b)))
         plain, rates = self.effects(effects, b)
-        reads = _reads(pre, set())
-        for e in plain:
-            _reads(e.cond, reads)
-        return _GOp(name, pre, tuple(plain), tuple(rates), frozenset(reads))
+        return _GOp(name, pre, tuple(plain), tuple(rates), reads)
 
     def transitions(self, transitions: Iterable[Any]) -> list[_GOp]:
         """Ground events or processes, pruning bindings whose static conjuncts are false."""
@@ -575,7 +595,7 @@ class _Grounder:
             if pre == ("c", False):
                 return
             label = "(" + " ".join([name, *(b[p.name] for p in params)]) + ")"
-            out.append(self.op(label, pre, tr.effects, b))
+            out.append(self.op(label, pre, tr.effects, b, lazy=True))
             return
         p = params[depth]
         for o in self.objects(p.type):
@@ -612,8 +632,8 @@ class _Model:
         self.problem = problem
         self.durative = {a.name.lower() for a in problem.actions if _is_durative(a)}
         self.static = self._static_fluents(problem)
-        self.init = self._initial_state(problem)
-        self.g = _Grounder(problem, self.init, self.static, renames or {})
+        self.init, static_init, static_defaults = self._initial_state(problem)
+        self.g = _Grounder(problem, static_init, self.static, renames or {}, static_defaults)
         self.events = self.g.transitions(problem.events)
         self.processes = self.g.transitions(problem.processes)
         self.goal = _fold("and", [self.g.expr(gl, {}) for gl in problem.goals])
@@ -635,24 +655,35 @@ class _Model:
                 written.update(e.fluent.fluent().name.lower() for e in effs)
         return frozenset(f.name.lower() for f in problem.fluents) - written
 
-    def _initial_state(self, problem: Any) -> dict:
-        """Explicit initial values, fluent defaults, and ``False`` for every other predicate."""
-        state: dict = {}
+    def _initial_state(self, problem: Any) -> tuple[dict, dict, dict]:
+        """``(dynamic, static, static_defaults)`` initial values.
+
+        ``dynamic``: every non-static fluent (explicit value, else its default, else ``False``
+        for predicates; numeric fluents without either stay undefined); ``static``: the explicit
+        values of static fluents, folded into constants by the grounder together with
+        ``static_defaults`` (``False`` for predicates), so they never enter the replayed state.
+        """
+        dynamic: dict = {}
+        static: dict = {}
+        static_defaults: dict = {}
         defaults = problem.fluents_defaults
         for fl in problem.fluents:
-            if fl.name.lower() in self.static and fl.type.is_bool_type():
-                continue  # folded by the grounder with False as default
+            name = fl.name.lower()
             default = defaults.get(fl)
-            if default is None and not fl.type.is_bool_type():
-                continue  # numeric without a value: undefined
-            value = False if default is None else _num(default.constant_value())
+            value = _num(default.constant_value()) if default is not None else (False if fl.type.is_bool_type() else None)
+            if name in self.static:
+                if value is not None:
+                    static_defaults[name] = value
+                continue
+            if value is None:
+                continue  # numeric without a value: undefined until assigned
             domains = [sorted(o.name.lower() for o in problem.objects(p.type)) for p in fl.signature]
             for combo in itertools.product(*domains):
-                state[(fl.name.lower(), tuple(combo))] = value
+                dynamic[(name, tuple(combo))] = value
         for fnode, value in problem.explicit_initial_values.items():
             key = (fnode.fluent().name.lower(), tuple(a.object().name.lower() for a in fnode.args))
-            state[key] = _num(value.constant_value())
-        return state
+            (static if key[0] in self.static else dynamic)[key] = _num(value.constant_value())
+        return dynamic, static, static_defaults
 
     def action(self, step: PlanStep) -> _GOp:
         key = (step.action, step.args)
