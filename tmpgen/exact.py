@@ -72,10 +72,10 @@ ACTION = "goto_waypoint"
 
 #: Relative margin taken off the trace lower bound (round-off of the edge maps).
 _LB_MARGIN = 1e-9
+#: Relative slack of the PSD dominance test (Sigma_b - Sigma_a + slack * tr(Sigma_b) I >= 0).
+_DOMINANCE_SLACK = 1e-12
 #: Relative tolerance of the horizon test (sums of n * Delta in floating point; far below one step).
 _HORIZON_TOL = 1e-9
-#: Absolute tolerance of the PSD dominance test (eigenvalues of Sigma2 - Sigma1).
-_PSD_TOL = 1e-13
 
 
 class SearchLimit(PlannerError):
@@ -270,17 +270,11 @@ def _dijkstra_to(goal: int, n: int, transitions: Sequence[EdgeTransition],
     return dist
 
 
-_SYM = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-_DIAG = (0, 3, 5)
-
-
-def _sym_from6(v: np.ndarray) -> np.ndarray:
-    """(k, 6) upper-triangle rows -> (k, 3, 3) symmetric matrices."""
-    out = np.empty((len(v), 3, 3))
-    for c, (i, j) in enumerate(_SYM):
-        out[:, i, j] = v[:, c]
-        out[:, j, i] = v[:, c]
-    return out
+def _slack(s6: np.ndarray) -> np.ndarray | float:
+    """The dominance test's slack: ``_DOMINANCE_SLACK`` times the trace of the dominated label(s)."""
+    if s6.ndim == 1:
+        return _DOMINANCE_SLACK * float(s6[0] + s6[3] + s6[5])
+    return _DOMINANCE_SLACK * (s6[:, 0] + s6[:, 3] + s6[:, 5])
 
 
 class _Bucket:
@@ -289,8 +283,7 @@ class _Bucket:
     Row ``r`` holds (dist, time, charge) and the six upper-triangle entries of Sigma.  A label
     ``a`` dominates ``b`` when ``dist_a <= dist_b``, ``time_a <= time_b``, ``charge_a >= charge_b``
     and ``Sigma_b - Sigma_a`` is PSD: the scalars and the diagonal (necessary for PSD) filter the
-    rows first, then one batched ``eigvalsh`` of the differences decides (smallest eigenvalue
-    ``>= -_PSD_TOL``).
+    rows first, then the principal minors of the differences decide (:meth:`_psd`, vectorised).
     """
 
     def __init__(self) -> None:
@@ -299,8 +292,22 @@ class _Bucket:
         self.cov = np.empty((8, 6))
         self.alive = np.zeros(8, dtype=bool)
 
-    def _psd(self, D6: np.ndarray) -> np.ndarray:
-        return np.linalg.eigvalsh(_sym_from6(D6))[:, 0] >= -_PSD_TOL
+    @staticmethod
+    def _psd(D6: np.ndarray, slack: np.ndarray | float) -> np.ndarray:
+        """Which rows (upper triangles of symmetric D) have ``D + slack I`` PSD.
+
+        A symmetric matrix is PSD iff every principal minor (not only the leading ones) is >= 0:
+        the three diagonal entries, the three 2x2 minors and the determinant.  ``slack`` (see
+        :func:`_slack`) is a relative 1e-12 of the dominated label's trace, so labels equal up
+        to round-off (the same covariance reached along different orders) prune each other.
+        """
+        D6 = D6.copy()
+        D6[:, [0, 3, 5]] += np.reshape(slack, (-1, 1))
+        d11, d12, d13, d22, d23, d33 = D6.T
+        m23 = d22 * d33 - d23 * d23
+        ok = (d11 >= 0) & (d22 >= 0) & (d33 >= 0) & (d11 * d22 - d12 * d12 >= 0) & (d11 * d33 - d13 * d13 >= 0) & (m23 >= 0)
+        det = d11 * m23 - d12 * (d12 * d33 - d23 * d13) + d13 * (d12 * d23 - d22 * d13)
+        return ok & (det >= 0)
 
     def dominated(self, lab: _Label, s6: np.ndarray) -> bool:
         n = len(self.labels)
@@ -308,9 +315,9 @@ class _Bucket:
             return False
         sc, cv = self.scal[:n], self.cov[:n]
         m = (self.alive[:n] & (sc[:, 0] <= lab.dist) & (sc[:, 1] <= lab.time) & (sc[:, 2] >= lab.charge)
-             & (cv[:, 0] <= s6[0] + _PSD_TOL) & (cv[:, 3] <= s6[3] + _PSD_TOL) & (cv[:, 5] <= s6[5] + _PSD_TOL))
+             & (cv[:, [0, 3, 5]] <= s6[[0, 3, 5]] + _slack(s6)).all(axis=1))
         idx = np.flatnonzero(m)
-        return bool(len(idx)) and bool(self._psd(s6[None, :] - cv[idx]).any())
+        return bool(len(idx)) and bool(self._psd(s6[None, :] - cv[idx], _slack(s6)).any())
 
     def add(self, lab: _Label, s6: np.ndarray) -> None:
         """Insert ``lab`` (not dominated) and kill the labels it dominates."""
@@ -318,10 +325,10 @@ class _Bucket:
         if n:
             sc, cv = self.scal[:n], self.cov[:n]
             m = (self.alive[:n] & (sc[:, 0] >= lab.dist) & (sc[:, 1] >= lab.time) & (sc[:, 2] <= lab.charge)
-                 & (cv[:, 0] >= s6[0] - _PSD_TOL) & (cv[:, 3] >= s6[3] - _PSD_TOL) & (cv[:, 5] >= s6[5] - _PSD_TOL))
+                 & (cv[:, [0, 3, 5]] + _slack(cv)[:, None] >= s6[[0, 3, 5]]).all(axis=1))
             idx = np.flatnonzero(m)
             if len(idx):
-                for r in idx[self._psd(cv[idx] - s6[None, :])].tolist():
+                for r in idx[self._psd(cv[idx] - s6[None, :], _slack(cv[idx]))].tolist():
                     self.alive[r] = False
                     self.labels[r].alive = False
         if n == len(self.alive):
