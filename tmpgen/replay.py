@@ -1206,6 +1206,8 @@ def replay(problem: Any, plan: Plan, *, tolerance: float = 0.001, rk4_step: floa
         raise ValidationError(f"replay: rk4_step must be > 0, got {h}")
     if cascade not in ("val", "full"):
         raise ValidationError(f"replay: cascade must be 'val' or 'full', got {cascade!r}")
+    if getattr(problem, "timed_effects", None):
+        raise ValidationError("replay: timed initial literals are not supported")
     model = _Model(problem, renames)
     ops = [model.action(s) for s in plan.steps]  # raises early on unknown actions
     sim = _Sim(model, h, state=dict(model.init), mode=cascade)
