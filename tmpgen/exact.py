@@ -600,25 +600,6 @@ class NotATmpgenProblem(PlannerError):
     """The exact planner was given a problem that ``tmpgen.compile`` did not build."""
 
 
-def metric_trace_weight(problem: Any, options: Any) -> float:
-    """The weight of the trace in the compiled problem's metric ``total-cost``.
-
-    The compiler adds ``len`` plus, when it encodes it, ``trace_weight * (tr' - tr)`` per edge
-    (telescoping to ``distance + w (tr_goal - tr0)``, the paper's cost less a constant).  When
-    ``goto_waypoint`` increases ``total-cost`` by ``len`` alone the metric is the distance (weight 0).
-    """
-    w = float(getattr(options, "trace_weight", 0.0))
-    try:
-        action = problem.action(ACTION)
-    except Exception:  # noqa: BLE001 -- UP raises its own error types for a missing action
-        return w
-    for eff in action.effects:
-        if eff.fluent.is_fluent_exp() and eff.fluent.fluent().name == "total-cost":
-            v = eff.value
-            return 0.0 if (v.is_fluent_exp() and v.fluent().name == "len") else w
-    return w
-
-
 def _info(problem: Any) -> dict:
     info = getattr(problem, "tmpgen_info", None)
     if not isinstance(info, dict) or "roadmap" not in info or "scenario" not in info:
@@ -632,10 +613,16 @@ def _info(problem: Any) -> dict:
 def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: str = "steps",
                   timeout: float | None = None, max_labels: int | None = None) -> ExactResult:
     """Solve a compiled tmpgen UP problem: tables from ``tmpgen_info['model']`` (the compiled
-    numbers) or, without it, recomputed with ``tmpgen.belief.edge_beliefs``."""
+    numbers) or, without it, recomputed with ``tmpgen.belief.edge_beliefs``.
+
+    The cost is the paper's ``distance + w tr(Sigma_goal)`` with ``w = options.trace_weight``
+    (``CompileOptions.trace_weight``) unless ``trace_weight`` is given.  The files' own metric
+    ``total-cost`` is the distance alone (ENHSP crashes on trace-dependent metrics, see
+    ``tmpgen.compiler._cost_effect``), i.e. ``trace_weight=0``.
+    """
     info = _info(problem)
     scenario, roadmap, options = info["scenario"], info["roadmap"], info.get("options")
-    w = metric_trace_weight(problem, options) if trace_weight is None else float(trace_weight)
+    w = float(getattr(options, "trace_weight", 1.0)) if trace_weight is None else float(trace_weight)
     model = info.get("model")
     tables = tables_from_model(model, roadmap) if model is not None else None
     timed = getattr(options, "flavour", "pddl+") == "pddl+"

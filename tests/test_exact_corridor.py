@@ -1,0 +1,235 @@
+"""The exact planner on the real EKF tables, through the compiler and unified-planning.
+
+* a small hand-made corridor roadmap: the search (linear-fractional edge maps) equals brute force
+  over every path within the horizon with the step-by-step EKF of ``tmpgen.attachments``;
+* battery and eta infeasibility proven on the sampled corridor, with the reasons;
+* ``OneshotPlanner(name='tmpgen-exact')`` on ``tmpgen.compile`` problems (PDDL+ and numeric), the
+  plans pass ``tmpgen.validate``'s PDDL replay and timeline checks; foreign problems are refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import unified_planning.plans as upp
+from unified_planning.engines import PlanGenerationResultStatus as PGS
+from unified_planning.shortcuts import OneshotPlanner, Problem
+
+from tmpgen.belief import edge_beliefs
+from tmpgen.compiler import CompileOptions, TmpgenProblem, compile
+from tmpgen.exact import (
+    ENGINE_NAME, NotATmpgenProblem, Status, exact_plan, register_engine, solve_problem,
+)
+from tmpgen.geometry import build_world
+from tmpgen.roadmap import Edge, Node, Roadmap, heading
+from tmpgen.sampling import sample_roadmap
+from tmpgen.scenario import Battery, load_scenario
+from tmpgen.validate import validate
+
+
+@pytest.fixture(scope="module")
+def corridor():
+    sc = load_scenario("corridor")
+    world = build_world(sc.map, sc.robot.radius)
+    return sc, world, sample_roadmap(sc, world)
+
+
+# --------------------------------------------------------------------------- real EKF vs brute force
+
+_POINTS = {  # a coarse corridor roadmap: both lanes, nodes near the four landmarks
+    "s": (0.8, 2.0), "g": (17.2, 2.0), "wp1": (3.0, 3.0), "wp2": (3.0, 1.0), "wp3": (7.0, 1.0),
+    "wp4": (7.0, 3.0), "wp5": (9.0, 2.0), "wp6": (11.5, 3.0), "wp7": (15.0, 1.0),
+}
+
+
+def _small_roadmap(world) -> Roadmap:
+    names = list(_POINTS)
+    nodes = tuple(Node(n, *_POINTS[n], 0.0) for n in names)
+    edges = []
+    for i, a in enumerate(names):
+        for j, b in enumerate(names):
+            pa, pb = _POINTS[a], _POINTS[b]
+            if i != j and math.dist(pa, pb) <= 6.0 and world.segment_free(pa, pb):
+                edges.append(Edge(i, j, math.dist(pa, pb), heading(pa, pb)))
+    return Roadmap("corridor", 0, nodes, tuple(sorted(edges, key=lambda e: (e.source, e.target))), 0, 1)
+
+
+def _brute_force(sc, rm, tables, trace_weight, horizon, eta):
+    """Every node path from s within ``horizon`` (time = sum of n_steps * Delta), covariance by the
+    attachments' step-by-step EKF (``EdgeBelief.propagate``), not the edge maps."""
+    best = (math.inf, None)
+    min_trace = math.inf
+    stack = [(rm.start, 0.0, 0.0, sc.belief.Sigma0, (rm.start,))]
+    while stack:
+        v, d, t, S, path = stack.pop()
+        if v == rm.goal:
+            tr = float(np.trace(S))
+            min_trace = min(min_trace, tr)
+            if eta is None or tr < eta:
+                best = min(best, (d + trace_weight * tr, path))
+        for e in rm.out_edges[v]:
+            tb = tables[(e.source, e.target)]
+            nt = t + tb.n_steps * sc.planning.delta
+            if nt <= horizon + 1e-9:
+                stack.append((e.target, d + tb.length, nt, tb.propagate(S)[-1], path + (e.target,)))
+    return best, min_trace
+
+
+@pytest.mark.parametrize("delta, dfactor, weight, slack", [
+    (1.0, 1.0, 0.0, 1.3), (1.0, 1.0, 30.0, 1.3), (2.0, 1.0, 100.0, 1.3), (0.5, 2.0, 300.0, 1.5),
+])
+def test_real_ekf_search_equals_brute_force(corridor, delta, dfactor, weight, slack) -> None:
+    sc, world, _ = corridor
+    rm = _small_roadmap(world)
+    s0 = sc.with_planning(delta=delta, dfactor=dfactor)
+    tables = edge_beliefs(s0, rm, world, s0.planning.delta_trans, trace_fit="family")
+    shortest = exact_plan(s0.with_planning(horizon=1000.0), rm, trace_weight=0.0, tables=tables).time
+    s = s0.with_planning(horizon=shortest * slack)
+    horizon = math.floor(s.planning.horizon / delta + 1e-9) * delta
+    (bcost, bpath), _ = _brute_force(s, rm, tables, weight, horizon, None)
+    r = exact_plan(s, rm, trace_weight=weight, tables=tables)
+    assert r.status is Status.SOLVED_OPTIMALLY
+    assert r.cost == pytest.approx(bcost, rel=1e-9)
+    assert r.path == tuple(rm.nodes[i].name for i in bpath)
+
+
+def test_real_ekf_eta_bound_is_the_brute_force_minimum(corridor) -> None:
+    sc, world, _ = corridor
+    rm = _small_roadmap(world)
+    s = sc.with_planning(horizon=22.0)
+    tables = edge_beliefs(s, rm, world, s.planning.delta_trans, trace_fit="family")
+    _, min_trace = _brute_force(s, rm, tables, 1.0, 22.0, None)
+    no = exact_plan(s.with_planning(eta=min_trace * 0.999), rm, trace_weight=1.0, tables=tables)
+    assert no.status is Status.UNSOLVABLE_PROVEN
+    assert no.reason.startswith(f"best reachable goal trace {min_trace:.4g} >= eta")
+    yes = exact_plan(s.with_planning(eta=min_trace * 1.001), rm, trace_weight=1.0, tables=tables)
+    assert yes.solved and yes.trace == pytest.approx(min_trace, rel=1e-9)
+
+
+# --------------------------------------------------------------------------- sampled corridor
+
+
+def test_battery_infeasible_is_proven(corridor) -> None:
+    sc, world, rm = corridor
+    low = dataclasses.replace(sc, battery=Battery(charge=40.0, k=0.11, c0=101.0, threshold=20.0))
+    r = exact_plan(low, rm, trace_weight=1.0, world=world)
+    assert r.status is Status.UNSOLVABLE_PROVEN and r.plan is None
+    assert r.reason.startswith("no roadmap path within the battery's 2.578 time units (charge 40 -> threshold 20)")
+
+
+def test_battery_feasible_at_dfactor_2(corridor) -> None:
+    sc, world, rm = corridor
+    s = dataclasses.replace(sc, battery=Battery(charge=80.0, k=0.11, c0=101.0, threshold=20.0)).with_planning(dfactor=2)
+    r = exact_plan(s, rm, trace_weight=1.0, world=world)
+    assert r.solved
+    assert r.charge == pytest.approx(101.0 - 21.0 * math.exp(0.11 * r.time)) and r.charge >= 20.0
+    assert r.time <= s.battery.time_to_threshold()
+
+
+def test_horizon_infeasible_is_proven(corridor) -> None:
+    sc, world, rm = corridor
+    r = exact_plan(sc.with_planning(delta=2.0), rm, trace_weight=1.0, world=world)  # 11 steps of 2 > T = 20
+    assert r.status is Status.UNSOLVABLE_PROVEN
+    assert r.reason == "no roadmap path within the horizon T = 20: the shortest path s -> g takes 22 time units"
+    cont = exact_plan(sc.with_planning(delta=2.0), rm, trace_weight=1.0, world=world, timing="continuous")
+    assert cont.solved and cont.time <= 20.0  # length / dFactor fits: the continuous model relaxes steps
+
+
+def test_plan_times_are_cumulative_step_durations(corridor) -> None:
+    sc, world, rm = corridor
+    tables = edge_beliefs(sc, rm, world)
+    r = exact_plan(sc, rm, trace_weight=1.0, tables=tables)
+    t = 0.0
+    for step, (a, b) in zip(r.plan.steps, zip(r.path, r.path[1:])):
+        assert step.time == t and step.args == (a, b)
+        t += tables[(rm.index[a], rm.index[b])].n_steps * sc.planning.delta
+    assert r.time == t <= sc.planning.horizon
+    c = exact_plan(sc, rm, trace_weight=1.0, tables=tables, timing="continuous")
+    assert c.plan.steps[-1].time == pytest.approx(sum(rm.edge(rm.index[a], rm.index[b]).length
+                                                      for a, b in zip(c.path[:-2], c.path[1:-1])))
+
+
+# --------------------------------------------------------------------------- unified-planning
+
+
+@pytest.fixture(scope="module")
+def compiled(corridor):
+    sc, world, rm = corridor
+    return compile(sc, roadmap=rm, world=world, options=CompileOptions(trace_weight=1.0))
+
+
+@pytest.fixture(scope="module")
+def compiled_numeric(corridor):
+    sc, world, rm = corridor
+    return compile(sc, roadmap=rm, world=world,
+                   options=CompileOptions(belief="trace", flavour="numeric", trace_weight=5.0))
+
+
+def test_oneshot_planner_solves_compiled_pddl_plus(compiled) -> None:
+    register_engine()
+    register_engine()  # idempotent
+    with OneshotPlanner(name=ENGINE_NAME) as planner:
+        res = planner.solve(compiled.problem)
+    assert res.status is PGS.SOLVED_OPTIMALLY
+    assert isinstance(res.plan, upp.TimeTriggeredPlan)
+    direct = solve_problem(compiled.problem)
+    steps = [(float(t), ai.action.name, tuple(str(p) for p in ai.actual_parameters))
+             for t, ai, _ in res.plan.timed_actions]
+    assert steps == [(s.time, s.action, s.args) for s in direct.plan.steps]
+    # the paper's cost with the compiler's trace_weight; trace_weight=0 is the files' metric (distance)
+    sc, rm = compiled.scenario, compiled.roadmap
+    assert direct.cost == pytest.approx(exact_plan(sc, rm, trace_weight=1.0).cost, rel=1e-12)
+    assert direct.cost == pytest.approx(direct.distance + direct.trace)
+    dist_only = solve_problem(compiled.problem, trace_weight=0.0)
+    assert dist_only.cost == dist_only.distance <= direct.distance
+    assert "optimal cost" in res.log_messages[0].message
+
+
+def test_exact_plans_pass_validation(compiled) -> None:
+    r = solve_problem(compiled.problem)
+    v = validate(compiled, r.plan)
+    assert v.pddl_valid, v.reasons
+    # everything but the 3-sigma ellipse check (geometry, not the planner's model) must hold
+    assert [x for x in v.reasons if "ellipse" not in x] == []
+    assert v.numbers["pddl_trace"] == pytest.approx(r.trace, rel=1e-9)
+    assert v.numbers["arrival_time"] <= compiled.scenario.planning.horizon
+
+
+def test_oneshot_planner_numeric_gives_sequential_plan(compiled_numeric) -> None:
+    register_engine()
+    with OneshotPlanner(name=ENGINE_NAME) as planner:
+        res = planner.solve(compiled_numeric.problem)
+    assert res.status is PGS.SOLVED_OPTIMALLY
+    assert isinstance(res.plan, upp.SequentialPlan)
+    assert all(a.action.name == "goto_waypoint" for a in res.plan.actions)
+    r = solve_problem(compiled_numeric.problem)
+    assert not r.plan.timed and r.cost == pytest.approx(r.distance + 5.0 * r.trace)
+    v = validate(compiled_numeric, r.plan)
+    assert v.pddl_valid, v.reasons
+
+
+def test_unsolvable_through_the_engine(compiled) -> None:
+    info = dict(compiled.tmpgen_info)
+    info["scenario"] = compiled.scenario.with_planning(horizon=12.0)
+    register_engine()
+    with OneshotPlanner(name=ENGINE_NAME) as planner:
+        res = planner.solve(TmpgenProblem("short", info))
+    assert res.status is PGS.UNSOLVABLE_PROVEN and res.plan is None
+    assert res.log_messages[0].message == (
+        "tmpgen-exact: no roadmap path within the horizon T = 12: the shortest path s -> g takes 17 time units")
+
+
+def test_foreign_problems_are_refused() -> None:
+    register_engine()
+    with OneshotPlanner(name=ENGINE_NAME) as planner:
+        with pytest.raises(NotATmpgenProblem, match="only problems built by tmpgen.compile.*'foreign'"):
+            planner.solve(Problem("foreign"))
+
+
+def test_engine_options_are_checked() -> None:
+    register_engine()
+    with pytest.raises(Exception, match="timing must be one of steps, continuous, got 'fast'"):
+        OneshotPlanner(name=ENGINE_NAME, params={"timing": "fast"})
