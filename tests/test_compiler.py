@@ -1,0 +1,467 @@
+"""The compiler: options, numbers, golden files, determinism, atomic writes, exact EKF semantics, CLI.
+
+Golden files (tests/golden/tiny_*.pddl) were checked by hand once; regenerate them after an
+intended encoding change with ``TMPGEN_REGEN_GOLDEN=1 pytest tests/test_compiler.py`` and review
+the diff.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tmpgen.belief import path_belief
+from tmpgen.cli import cli
+from tmpgen.compiler import Compiled, TmpgenProblem, compile, domain_schema, problem_schema
+from tmpgen.encoding import (
+    Add, Assign, Atom, Cmp, CompileOptions, Del, Not, Rate, Ref, Transition, evaluate, format_number,
+)
+from tmpgen.errors import CompileError
+from tmpgen.geometry import build_world
+from tmpgen.roadmap import Roadmap
+from tmpgen.scenario import load_scenario
+
+GOLDEN = Path(__file__).parent / "golden"
+TINY = GOLDEN / "tiny.yaml"
+TINY_BATTERY = GOLDEN / "tiny_battery.yaml"
+PATH = ("s", "wp1", "wp2", "g")
+
+
+def tiny(path: Path = TINY, **planning):
+    return load_scenario(path).with_planning(**planning)
+
+
+def tiny_roadmap() -> Roadmap:
+    return Roadmap.read(GOLDEN / "tiny_roadmap.json")
+
+
+def build(options: CompileOptions = CompileOptions(), path: Path = TINY, **planning) -> Compiled:
+    return compile(tiny(path, **planning), roadmap=tiny_roadmap(), options=options, scenario_path=str(path))
+
+
+# --------------------------------------------------------------------------- options
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"belief": "mean"}, r"belief: must be one of covariance, trace, got 'mean'"),
+    ({"flavour": "strips"}, r"flavour: must be one of pddl\+, numeric, got 'strips'"),
+    ({"events": "eager"}, r"events: must be one of lifted, per-step, got 'eager'"),
+    ({"events": "per-step", "flavour": "numeric"}, r"events: 'per-step' needs flavour 'pddl\+'"),
+    ({"trace_weight": -1.0}, r"trace_weight: must be a finite number >= 0, got -1.0"),
+    ({"trace_weight": float("nan")}, r"trace_weight: .* got nan"),
+    ({"trace_weight": "1"}, r"trace_weight: .* got '1'"),
+    ({"trace_weight": True}, r"trace_weight: .* got True"),
+])
+def test_bad_options_are_rejected(kwargs, match):
+    with pytest.raises(CompileError, match=match):
+        CompileOptions(**kwargs)
+
+
+def test_options_round_trip_through_json():
+    o = CompileOptions(belief="trace", flavour="pddl+", events="per-step", trace_weight=2.5)
+    assert CompileOptions.from_json(o.to_json()) == o
+
+
+def test_compile_refuses_a_roadmap_of_another_scenario():
+    sc = load_scenario("corridor")
+    with pytest.raises(CompileError, match=r"roadmap: was sampled for scenario 'tiny', not 'corridor'"):
+        compile(sc, roadmap=tiny_roadmap())
+
+
+# --------------------------------------------------------------------------- numbers
+
+
+@pytest.mark.parametrize("x, text", [
+    (0.0, "0"), (-0.0, "0"), (3.0, "3"), (-2.5, "-2.5"), (1e-05, "0.00001"), (0.1 + 0.2, "0.30000000000000004"),
+    (1e20, "100000000000000000000"), (6.544395e-05, "0.00006544395"), (-1.25e-7, "-0.000000125"),
+])
+def test_format_number_catalogue(x, text):
+    assert format_number(x) == text
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(allow_nan=False, allow_infinity=False, min_value=-1e12, max_value=1e12))
+def test_format_number_is_exact_and_plain(x):
+    s = format_number(x)
+    assert "e" not in s.lower() and "/" not in s
+    assert float(s) == x
+
+
+@pytest.mark.parametrize("x", [float("nan"), float("inf"), -float("inf")])
+def test_format_number_refuses_non_finite(x):
+    with pytest.raises(CompileError, match="non-finite"):
+        format_number(x)
+
+
+# --------------------------------------------------------------------------- golden files
+
+GOLDEN_CASES = {
+    "pddlplus_cov": CompileOptions(),
+    "numeric_cov": CompileOptions(flavour="numeric"),
+    "pddlplus_trace_perstep": CompileOptions(belief="trace", events="per-step"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(GOLDEN_CASES))
+def test_golden_files(case):
+    c = build(GOLDEN_CASES[case], eta=0.5)
+    for kind, text in (("domain", c.domain), ("problem", c.problem_text)):
+        f = GOLDEN / f"tiny_{case}_{kind}.pddl"
+        if os.environ.get("TMPGEN_REGEN_GOLDEN"):
+            f.write_text(text, encoding="utf-8")
+        assert text == f.read_text(encoding="utf-8"), f"{f.name} changed (TMPGEN_REGEN_GOLDEN=1 to regenerate)"
+
+
+@pytest.mark.parametrize("case", sorted(GOLDEN_CASES))
+def test_files_follow_the_tool_rules(case):
+    c = build(GOLDEN_CASES[case], eta=0.5)
+    import re
+
+    for text in (c.domain, c.problem_text):
+        body = "\n".join(line.split(";", 1)[0] for line in text.splitlines())
+        assert not re.search(r"\d[eE][+-]?\d", body), "exponent number"
+        assert not re.search(r"\(- [^\s()]+\)|\(- \([^()]*\)\)", body), "unary minus"
+        assert not re.search(r"\d/\d", body), "fraction"
+    d = c.domain
+    # actions, then processes, then events (UP's reader needs that order)
+    pos = [d.find(k) for k in ("(:action", "(:process", "(:event")]
+    present = [p for p in pos if p >= 0]
+    assert present == sorted(present)
+    # every object the domain names is a constant
+    for wp in ("s", "wp1", "wp2", "g"):
+        assert f" {wp} " in d.split("(:constants", 1)[1].split(")", 1)[0] + " "
+
+
+def test_no_nary_plus_anywhere():
+    c = build(CompileOptions(), eta=0.5)
+    import re
+
+    for text in (c.domain, c.problem_text):
+        for m in re.finditer(r"\(\+ ", text):
+            depth, args, i = 0, 0, m.end()
+            while True:
+                ch = text[i]
+                if ch == "(":
+                    if depth == 0:
+                        args += 1
+                    depth += 1
+                elif ch == ")":
+                    if depth == 0:
+                        break
+                    depth -= 1
+                elif depth == 0 and not ch.isspace() and (text[i - 1].isspace()):
+                    args += 1
+                i += 1
+            assert args == 2, text[m.start():i + 1]
+
+
+# --------------------------------------------------------------------------- determinism and writing
+
+
+@pytest.mark.parametrize("options", [CompileOptions(), CompileOptions(flavour="numeric", belief="trace")])
+def test_output_is_byte_identical(options, tmp_path):
+    sc = load_scenario("corridor").with_planning(poses=16)
+    a = compile(sc, options=options).files()
+    b = compile(sc, options=options).files()
+    assert a == b
+    assert json.loads(a["names.json"])["roadmap"] == json.loads(a["roadmap.json"])
+
+
+def test_write_and_from_dir(tmp_path):
+    c = build(CompileOptions(belief="trace"), eta=0.4)
+    paths = c.write(tmp_path)
+    assert sorted(p.name for p in paths) == ["domain.pddl", "names.json", "problem.pddl", "roadmap.json"]
+    back = Compiled.from_dir(tmp_path)
+    assert back.domain == c.domain and back.problem_text == c.problem_text and back.options == c.options
+    assert back.scenario.planning.eta == 0.4
+    (tmp_path / "problem.pddl").write_text(c.problem_text.replace("(at s)", "(at g)"), encoding="utf-8")
+    with pytest.raises(CompileError, match="differs from the recompiled problem.pddl"):
+        Compiled.from_dir(tmp_path)
+
+
+def test_from_dir_errors(tmp_path):
+    with pytest.raises(CompileError, match="names.json: cannot read"):
+        Compiled.from_dir(tmp_path)
+    (tmp_path / "names.json").write_text('{"format": 99}', encoding="utf-8")
+    with pytest.raises(CompileError, match="format must be 1, got 99"):
+        Compiled.from_dir(tmp_path)
+
+
+def test_names_map_back_to_the_scenario():
+    c = build(CompileOptions(events="per-step"), eta=0.5)
+    n = c.names
+    assert n["waypoints"]["wp2"] == {"node": 2, "pose": [3.5, 1.5, 0.3], "sees": [], "role": "waypoint"}
+    assert n["waypoints"]["s"]["role"] == "start" and n["waypoints"]["g"]["role"] == "goal"
+    assert n["landmarks"] == {"lm1": [3.0, 2.5]}
+    assert n["options"]["events"] == "per-step" and n["steps"] == {"k1": 1, "k2": 2, "k3": 3, "k4": 4}
+    assert n["edges"]["wp1 wp2"] == {"length": pytest.approx(1.5811388300841898), "steps": 2}
+    assert n["scenario"]["path"] == str(TINY)
+
+
+# --------------------------------------------------------------------------- semantics
+
+
+class Interpreter:
+    """Fluent/predicate state; applies a transition's effects as PDDL does (all read the pre-state)."""
+
+    def __init__(self, ps):
+        self.facts = {(a.pred, a.args) for a in ps.init_atoms}
+        self.values = {(r.name, r.args): v for r, v in ps.init_values}
+
+    def _key(self, name, args, b):
+        return name, tuple(b.get(a, a) for a in args)
+
+    def value(self, e, b):
+        return evaluate(e, lambda r: self.values[self._key(r.name, r.args, b)])
+
+    def holds(self, c, b):
+        if isinstance(c, Atom):
+            return self._key(c.pred, c.args, b) in self.facts
+        if isinstance(c, Not):
+            return not self.holds(c.atom, b)
+        x, y = self.value(c.a, b), self.value(c.b, b)
+        return {"<": x < y, "<=": x <= y, ">": x > y, ">=": x >= y, "=": x == y}[c.op]
+
+    def enabled(self, t: Transition, b) -> bool:
+        return all(self.holds(c, b) for c in t.conds)
+
+    def apply(self, t: Transition, b) -> None:
+        assert self.enabled(t, b), f"{t.name} {b} not applicable"
+        vals, adds, dels = {}, set(), set()
+        for e in t.effects:
+            if isinstance(e, Add):
+                adds.add(self._key(e.atom.pred, e.atom.args, b))
+            elif isinstance(e, Del):
+                dels.add(self._key(e.atom.pred, e.atom.args, b))
+            elif isinstance(e, Assign):
+                k = self._key(e.target.name, e.target.args, b)
+                v = self.value(e.value, b)
+                vals[k] = v if e.kind == "assign" else self.values[k] + v
+            else:
+                assert isinstance(e, Rate)
+        self.facts = (self.facts - dels) | adds
+        self.values.update(vals)
+
+    def flow(self, t: Transition, b, dt: float) -> None:
+        for e in t.effects:
+            k = self._key(e.target.name, e.target.args, b)
+            sign = 1.0 if e.kind == "increase" else -1.0
+            self.values[k] += sign * self.value(e.rate, b) * dt
+
+    def cov(self):
+        v = {n: self.values[(n, ())] for n in ("s11", "s12", "s13", "s22", "s23", "s33")}
+        return np.array([[v["s11"], v["s12"], v["s13"]], [v["s12"], v["s22"], v["s23"]], [v["s13"], v["s23"], v["s33"]]])
+
+
+def run_path(c: Compiled, path=PATH, tick: float | None = None):
+    """Drive ``path`` through the schema: goto, then time in ticks of Delta with event cascades.
+
+    Returns the interpreter and the covariance (or trace) after every edge (and every step)."""
+    ds, ps = domain_schema(c.model), problem_schema(c.model)
+    by = {t.name: t for t in ds.transitions}
+    it = Interpreter(ps)
+    pddl_plus = c.options.flavour == "pddl+"
+    per_step = c.options.events == "per-step"
+    events = [t for t in ds.transitions if t.kind == "event"]
+    edge_names = [(a, b) for a, b in zip(path, path[1:])]
+    after_edges, after_steps = [], []
+
+    def cascade(binding):
+        fired = True
+        while fired:
+            fired = False
+            for ev in events:
+                if ev.name == "belief_update":
+                    bindings = [dict(binding, **{"?k": f"k{k}"}) for k in range(1, c.model.max_steps + 1)]
+                elif ev.params:
+                    bindings = [binding]
+                else:
+                    bindings = [{}]
+                for b in bindings:
+                    if it.enabled(ev, b):
+                        it.apply(ev, b)
+                        fired = True
+                        staged = any(t.name == "belief_apply" for t in events)
+                        if ev.name == ("belief_apply" if staged else "belief_update") and per_step:
+                            after_steps.append(snapshot())
+
+    def snapshot():
+        return float(it.values[("tr", ())]) if c.options.belief == "trace" else it.cov()
+
+    for a, b in edge_names:
+        binding = {"?from": a, "?to": b}
+        it.apply(by["goto_waypoint"], binding)
+        if pddl_plus:
+            cascade(binding)
+            while ("at", (b,)) not in it.facts:
+                it.flow(by["odometry"], binding, c.model.delta if tick is None else tick)
+                cascade(binding)
+        after_edges.append(snapshot())
+    return it, after_edges, after_steps
+
+
+@pytest.mark.parametrize("flavour", ["pddl+", "numeric"])
+def test_covariance_effects_reproduce_the_exact_ekf(flavour):
+    c = build(CompileOptions(flavour=flavour), eta=0.5)
+    it, covs, _ = run_path(c)
+    world = build_world(c.scenario.map, c.scenario.robot.radius)
+    exact = path_belief(c.scenario, c.roadmap, world, PATH)
+    assert len(covs) == len(exact.covariances) - 1
+    for got, want in zip(covs, exact.covariances[1:]):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    assert it.values[("total-dist", ())] == pytest.approx(exact.length, abs=1e-12)
+    assert ("at", ("g",)) in it.facts
+    assert all(it.holds(g, {}) for g in problem_schema(c.model).goal) == (np.trace(covs[-1]) < 0.5)
+
+
+def test_per_step_events_reproduce_the_exact_ekf_step_by_step():
+    c = build(CompileOptions(events="per-step"), eta=0.5)
+    _, covs, steps = run_path(c)
+    world = build_world(c.scenario.map, c.scenario.robot.radius)
+    exact = path_belief(c.scenario, c.roadmap, world, PATH)
+    assert len(steps) == len(exact.step_covariances) - 1 == sum(e.n_steps for e in exact.edges)
+    for got, want in zip(steps, exact.step_covariances[1:]):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(covs[-1], exact.covariances[-1], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("events", ["lifted", "per-step"])
+def test_trace_mode_matches_the_attachments_approximation(events):
+    c = build(CompileOptions(belief="trace", events=events), eta=0.5)
+    _, traces, steps = run_path(c)
+    world = build_world(c.scenario.map, c.scenario.robot.radius)
+    from tmpgen.belief import edge_beliefs
+
+    tables = edge_beliefs(c.scenario, c.roadmap, world)
+    approx = path_belief(c.scenario, c.roadmap, world, PATH, tables=tables)
+    if events == "lifted":
+        np.testing.assert_allclose(traces, approx.approx_traces[1:], rtol=1e-12)
+    else:
+        np.testing.assert_allclose(steps, approx.approx_step_traces[1:], rtol=1e-12)
+
+
+@pytest.mark.parametrize("tick", [1.0, 0.999999, 1.000001, 0.25])
+def test_arrival_fires_at_the_nth_tick_and_before_the_next_decision_point(tick):
+    """With ticks of Delta (+- float32-like error) arrival comes exactly at the edge's n-th tick;
+    with finer ticks (continuous time) at (n - 1/2) Delta, strictly before n Delta."""
+    c = build(CompileOptions(), eta=0.5)
+    ds, ps = domain_schema(c.model), problem_schema(c.model)
+    by = {t.name: t for t in ds.transitions}
+    it = Interpreter(ps)
+    b = {"?from": "wp1", "?to": "g"}  # 3.5 m: 4 steps
+    it.facts = (it.facts - {("at", ("s",))}) | {("at", ("wp1",))}
+    it.apply(by["goto_waypoint"], b)
+    it.apply(by["belief_apply"], {})
+    n = 0
+    while not it.enabled(by["reached"], b):
+        it.flow(by["odometry"], b, tick)
+        n += 1
+    elapsed = n * tick
+    if tick >= 0.99:
+        assert n == 4
+    else:
+        assert elapsed == pytest.approx(3.5) and elapsed < 4.0
+
+
+def test_battery_is_an_exact_per_edge_linear_map():
+    sc = load_scenario(TINY_BATTERY)
+    for flavour in ("pddl+", "numeric"):
+        c = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions(flavour=flavour, belief="trace"))
+        it, _, _ = run_path(c)
+        steps = sum(e.steps for e in c.model.edges if (e.source, e.target) in set(zip(PATH, PATH[1:])))
+        charge = sc.battery.charge_after(sc.battery.charge, steps * sc.planning.delta)
+        assert it.values[("charge", ())] == pytest.approx(charge, rel=1e-12)
+    assert "battery_status" in c.domain or "(>= (+ (* (bm ?from ?to) (charge)) (bq ?from ?to)) 20)" in c.domain
+    pp = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions())
+    assert "(:event battery_status" in pp.domain and "(not (battery_down))" in pp.problem_text
+
+
+def test_horizon_bounds_the_steps():
+    c = build(CompileOptions(flavour="numeric"), horizon=5)
+    ds, ps = domain_schema(c.model), problem_schema(c.model)
+    goto = ds.transitions[0]
+    it = Interpreter(ps)
+    it.apply(goto, {"?from": "s", "?to": "wp1"})  # 2 steps
+    it.apply(goto, {"?from": "wp1", "?to": "wp2"})  # 2 steps
+    assert not it.enabled(goto, {"?from": "wp2", "?to": "g"})  # 3 more steps > 5
+
+
+# --------------------------------------------------------------------------- UP problem
+
+
+@pytest.mark.parametrize("options", [CompileOptions(), CompileOptions(flavour="numeric", belief="trace"),
+                                     CompileOptions(events="per-step")])
+def test_up_problem_is_built_directly(options):
+    c = build(options, path=TINY_BATTERY, eta=0.5)
+    p = c.problem
+    assert isinstance(p, TmpgenProblem) and p.tmpgen_info["options"] == options
+    assert p.tmpgen_info["domain_text"] == c.domain and p.tmpgen_info["names"] is c.names
+    assert [a.name for a in p.actions] == ["goto_waypoint"]
+    ds = domain_schema(c.model)
+    assert sorted(e.name for e in p.events) == sorted(t.name for t in ds.transitions if t.kind == "event")
+    assert sorted(pr.name for pr in p.processes) == sorted(t.name for t in ds.transitions if t.kind == "process")
+    assert len(p.goals) == len(problem_schema(c.model).goal)
+    assert p.clone().tmpgen_info is p.tmpgen_info
+    init = p.initial_values
+    s11 = p.fluent("s11") if options.belief == "covariance" else p.fluent("tr")
+    assert float(init[s11()].constant_value()) == pytest.approx(0.01 if options.belief == "covariance" else 0.022)
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def test_cli_build_writes_the_four_files(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "b"
+    res = runner.invoke(cli, ["build", str(TINY), "-o", str(out), "--roadmap", str(GOLDEN / "tiny_roadmap.json"),
+                              "--eta", "0.5", "--flavour", "numeric", "--belief", "trace"])
+    assert res.exit_code == 0, res.output
+    assert "tiny: 4 waypoints, 8 directed edges" in res.output
+    assert sorted(p.name for p in out.iterdir()) == ["domain.pddl", "names.json", "problem.pddl", "roadmap.json"]
+    names = json.loads((out / "names.json").read_text())
+    assert names["options"]["flavour"] == "numeric" and names["planning"]["eta"] == 0.5
+    assert Compiled.from_dir(out).problem_text == (out / "problem.pddl").read_text()
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--belief", "mean"], "Invalid value for '--belief'"),
+    (["--flavour", "numeric", "--events", "per-step"], "events: 'per-step' needs flavour 'pddl+'"),
+    (["--trace-weight", "-1"], "trace_weight: must be a finite number >= 0, got -1.0"),
+    (["--delta", "-1"], "planning.delta: must be > 0, got -1"),
+    (["--roadmap", "nonexistent.json"], "nonexistent.json: cannot read file"),
+])
+def test_cli_build_errors_write_nothing(tmp_path, args, match):
+    out = tmp_path / "b"
+    res = CliRunner().invoke(cli, ["build", str(TINY), "-o", str(out), *args])
+    assert res.exit_code != 0
+    assert match in res.output
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_cli_build_wrong_roadmap_writes_nothing(tmp_path):
+    out = tmp_path / "b"
+    res = CliRunner().invoke(cli, ["build", "corridor", "-o", str(out), "--roadmap", str(GOLDEN / "tiny_roadmap.json")])
+    assert res.exit_code == 1 and "was sampled for scenario 'tiny', not 'corridor'" in res.output
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_lft_expression_size_is_bounded():
+    """The staged update keeps every ground goto small (the split is what makes PDDL+ fast)."""
+    from tmpgen.encoding import size
+
+    c = build(CompileOptions(), eta=0.5)
+    goto = domain_schema(c.model).transitions[0]
+    assert sum(size(e.value) for e in goto.effects if isinstance(e, Assign)) < 400
+    n = build(CompileOptions(flavour="numeric"), eta=0.5)
+    goto_n = domain_schema(n.model).transitions[0]
+    assert sum(size(e.value) for e in goto_n.effects if isinstance(e, Assign)) > 1000
+    assert math.isfinite(float(c.model.edges[0].lft[0]))
+    assert isinstance(Cmp("<", Ref("x"), Ref("y")).pddl(), str) and Del(Atom("p")).pddl() == "(not (p))"
