@@ -25,12 +25,15 @@ Tables (all computed once per (edge, delta_trans, dfactor), see :class:`EdgeCach
   [X; Y] <- [[I, 0], [W, I]] [X; Y] (then X (Y + W X)^-1 = (Sigma^-1 + W)^-1).  The product of
   the step matrices is [[A, B], [C, D]]; the map is invariant under scaling the product, which is
   normalised to a largest entry of magnitude 1 after every step.  F is invertible (det F = 1).
-* trace mode, per step and per edge: (a, b, c) with tr' ~ (a tr + b) / (c tr + 1), fitted on the
-  family Sigma = s * Sigma_ref / tr(Sigma_ref), s log-spaced over ``model.trace_range`` (the edge
-  fit maps the family through the whole edge; the fit of step k maps the family's images after
-  steps 1..k-1 through step k, i.e. the inputs that step actually sees).  Fit: linear least
-  squares of a t + b - c t t' = t' weighted by 1 / t' (relative error); when it yields c < 0 the
-  fit falls back to c = 0 (no pole for tr > 0).  Without observations the family's trace map is
+* trace mode, per step and per edge: (a, b, c) with tr' ~ (a tr + b) / (c tr + 1), fitted on a
+  set of prior covariances: by :func:`edge_tables` / :class:`EdgeCache` on the family
+  Sigma = s * Sigma_ref / tr(Sigma_ref), s log-spaced over ``model.trace_range``; by
+  :func:`roadmap_tables` (and :func:`refit_traces`) on the covariances that paths from the start
+  bring to the edge's source (:mod:`priors`), which is far more accurate.  The edge fit maps the
+  priors through the whole edge; the fit of step k maps their images after steps 1..k-1 through
+  step k, i.e. the inputs that step actually sees.  Fit: linear least squares of
+  a t + b - c t t' = t' weighted by 1 / t' (relative error); when it yields c < 0 the constrained
+  optimum c = 0 is used (no pole for tr > 0).  Without observations the family's trace map is
   exactly affine; the approximation error is measured in ``docs/attachments.md``.
 * per edge: ``length``, ``n_steps``, ``n_observed`` (steps with at least one landmark) and
   ``nominal_time`` = L / dfactor (the planning time to drive it at dfactor metres per time unit).

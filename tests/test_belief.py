@@ -191,3 +191,14 @@ def test_vectorised_line_of_sight_agrees_with_the_map(corridor):
     expect = [world.line_of_sight(tuple(p), tuple(q)) for p, q in zip(a, b)]
     assert got.tolist() == expect
     assert 50 < sum(expect) < 395  # both outcomes occur
+
+
+def test_zero_initial_covariance_gets_a_positive_definite_reference(corridor):
+    sc, world, rm = corridor
+    zero = replace(sc, belief=replace(sc.belief, sigma0=((0.0, 0.0, 0.0),) * 3))
+    m = belief_model(zero, world)
+    assert np.linalg.eigvalsh(np.asarray(m.sigma_ref)).min() > 0
+    tabs = edge_beliefs(zero, rm, world)
+    path = _random_paths(rm, 1, 3)[0]
+    pb = path_belief(zero, rm, world, path, tables=tabs)
+    assert pb.traces[0] == 0.0 and pb.goal_trace > 0
