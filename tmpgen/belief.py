@@ -119,7 +119,10 @@ def edge_beliefs(scenario: Scenario, roadmap: Roadmap, world: WorldMap, delta_tr
         except AttachmentError as exc:
             raise ScenarioError(scenario.source, "", str(exc)) from None
     cache = cache if cache is not None else EdgeCache(belief_model(scenario, world))
-    tables = cache.get_many([(roadmap.nodes[i].pose, roadmap.nodes[j].pose) for i, j in keys], d, dfactor)
+    try:
+        tables = cache.get_many([(roadmap.nodes[i].pose, roadmap.nodes[j].pose) for i, j in keys], d, dfactor)
+    except AttachmentError as exc:
+        raise ScenarioError(scenario.source, "", str(exc)) from None
     return dict(zip(keys, tables))
 
 
