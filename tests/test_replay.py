@@ -285,3 +285,20 @@ def test_parametrised_events_are_grounded_with_static_pruning() -> None:
     assert not short.valid and short.failure.time == 3.0 and "(at r3)" in short.failure.reason
     early = replay(problem, Plan.parse("0: (go r1 r2)\n2.4: (go r2 r3)\n"))
     assert not early.valid and "(at r2)" in early.failure.reason
+
+
+def test_total_cost_metric_is_the_sum_of_action_costs() -> None:
+    domain = """
+    (define (domain hops)
+     (:types node)
+     (:predicates (at ?n - node) (link ?a ?b - node))
+     (:functions (w ?a ?b - node) (total-cost))
+     (:action hop :parameters (?a ?b - node) :precondition (and (at ?a) (link ?a ?b))
+       :effect (and (not (at ?a)) (at ?b) (increase (total-cost) (w ?a ?b)))))"""
+    problem_text = """
+    (define (problem h) (:domain hops) (:objects n1 n2 n3 - node)
+     (:init (at n1) (link n1 n2) (link n2 n3) (= (w n1 n2) 1.5) (= (w n2 n3) 2.25) (= (total-cost) 0))
+     (:goal (at n3)) (:metric minimize (total-cost)))"""
+    problem, _ = load_pddl_text(domain, problem_text)
+    res = replay(problem, Plan.parse("0: (hop n1 n2)\n1: (hop n2 n3)\n", timed=False))
+    assert res.valid and res.metric == "action-costs" and res.value == pytest.approx(3.75)

@@ -685,6 +685,22 @@ class _Model:
             (static if key[0] in self.static else dynamic)[key] = _num(value.constant_value())
         return dynamic, static, static_defaults
 
+    def action_cost(self, step: PlanStep, state: dict) -> float:
+        """The step's cost under a ``MinimizeActionCosts`` metric (UP's reading of
+        ``total-cost``), evaluated in the state the action is applied in; 0 otherwise."""
+        metrics = list(self.problem.quality_metrics)
+        if not metrics or not metrics[0].is_minimize_action_costs():
+            return 0.0
+        act = self._by_name[step.action]
+        cost = metrics[0].get_action_cost(act)
+        if cost is None:
+            return 0.0
+        b = {p.name: a for p, a in zip(act.parameters, step.args)}
+        try:
+            return float(_ev(self.g.expr(cost, b), state))
+        except _Undefined as exc:
+            raise ValidationError(f"plan step {step}: action cost reads undefined {exc}") from None
+
     def action(self, step: PlanStep) -> _GOp:
         key = (step.action, step.args)
         if key in self._actions:
@@ -1020,6 +1036,7 @@ class _Sim:
     trajectory: list = field(default_factory=list)
     mode: str = "val"
     max_rounds: int = 1000
+    action_cost: float = 0.0
 
     def fail(self, kind: str, reason: str) -> None:
         raise _Stop(Failure(self.now, kind, reason))
@@ -1224,7 +1241,8 @@ def replay(problem: Any, plan: Plan, *, tolerance: float = 0.001, rk4_step: floa
             else:
                 sim.set_time(float(i))
             changed: set = set()
-            for _, op in group:
+            for step, op in group:
+                sim.action_cost += model.action_cost(step, sim.state)
                 changed |= sim.apply_action(op)
             if plan.timed:
                 sim.cascade(changed)
@@ -1265,4 +1283,6 @@ def _plan_value(model: _Model, plan: Plan, sim: _Sim) -> tuple[float | None, str
             return float(_ev(model.g.expr(m.expression, {}), sim.state)), "expression"
         except (_Undefined, ValidationError):
             return None, "expression"
+    if m.is_minimize_action_costs():
+        return sim.action_cost, "action-costs"
     return None, type(m).__name__

@@ -36,7 +36,8 @@ def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, t
         click.echo(json.dumps({"ok": res.valid, **res.to_dict()}, indent=1, sort_keys=True))
     else:
         if res.valid:
-            click.echo(f"VALID: plan value {res.value:g} ({res.metric}), end time {res.end_time:g}")
+            value = "none" if res.value is None else f"{res.value:g}"
+            click.echo(f"VALID: plan value {value} ({res.metric}), end time {res.end_time:g}")
         else:
             click.echo(f"INVALID: {res.failure}")
         for h in res.trajectory:
