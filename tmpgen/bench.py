@@ -445,6 +445,10 @@ def _status(r: Run | None) -> str:
     return r.status if r.solved else f"**{r.status}**"
 
 
+def _v(r: Run) -> str:
+    return "" if r.verdict == "-" else f" ({r.verdict})"
+
+
 def _why(r: Run) -> str:
     text = "; ".join(r.reasons) if r.reasons else r.message
     text = text.replace("|", "/").replace("\n", " ")
@@ -495,7 +499,7 @@ def _gap(res: BenchResult) -> list[str]:
            "weight in the metric, 0 when the encoding's metric is the distance alone; tr(Sigma_g) by the exact "
            "EKF at the planning step), for both plans on the same compiled task; gap = J(ENHSP) - J(exact) "
            "(>= 0: the exact planner is optimal).", "",
-           "| dFactor | Delta | w | J ENHSP | J exact | gap | gap % | ENHSP solve | exact solve | exact status | "
+           "| dFactor | Delta | w | J ENHSP | J exact | gap | gap % | ENHSP solve | exact solve | exact status (verdict) | "
            "exact path |",
            "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
     for f, d in sorted(PAPER_TABLE1):
@@ -506,7 +510,7 @@ def _gap(res: BenchResult) -> list[str]:
         pct = None if gap is None or not b.cost else 100.0 * gap / b.cost
         w = a.weight if a.weight is not None else b.weight
         out.append(f"| {f:g} | {d:g} | {_f(w, 'g')} | {_f(a.cost, '.3f')} | {_f(b.cost, '.3f')} | {_f(gap, '.3f')} | "
-                   f"{_f(pct, '.1f')} | {a.solve_s:.2f} | {b.solve_s:.2f} | {_status(b)} | "
+                   f"{_f(pct, '.1f')} | {a.solve_s:.2f} | {b.solve_s:.2f} | {_status(b)}{_v(b)} | "
                    f"{' '.join(b.path) if b.path else _why(b)} |")
     return out + [""]
 
