@@ -91,6 +91,24 @@ def test_really_unsolvable(tmp_path):
     assert res.status is Status.UNSOLVABLE and res.exit_code == 2 and res.plan is None
 
 
+def test_aibr_claim_is_checked_with_dap(tmp_path):
+    # AIBR's "unsolvable" was wrong on tmpgen's corridor (docs/solve.md): the engine reruns with -dap
+    res = solve(files("robot3", "robot3-undeclared", tmp_path), params="-planner sat-hmrp -delta 1", timeout=60)
+    assert res.status is Status.UNSOLVABLE and res.params[-1] == "-dap"
+    assert "AIBR preprocessing claimed the problem unsolvable; rerun with -dap" in res.message
+    assert "heuristic is infinite" in res.message
+
+
+def test_aibr_retry_can_be_switched_off(tmp_path):
+    d, p = files("robot3", "robot3-undeclared", tmp_path)
+    eng = TmpgenEnhspEngine(params="-planner sat-hmrp -delta 1", aibr_retry=False)
+    eng.use_pddl(d.read_text(), p.read_text())
+    import unified_planning.model as upm
+
+    eng._solve(upm.Problem("x"), timeout=60)
+    assert "-dap" not in eng.last_outcome.params and "by AIBR" in eng.last_outcome.interpretation.message
+
+
 @pytest.mark.parametrize("domain, status", [
     ("robot3-exponent", Status.GRAMMAR),
     ("robot3-bad-predicate", Status.GRAMMAR),

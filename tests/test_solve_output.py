@@ -147,8 +147,8 @@ def test_domain_scan():
 
 
 @pytest.mark.parametrize("params, flavour, delta, expected", [
-    (None, "pddl+", 1.0, ("-planner", "sat-hmrp", "-delta", "1")),
-    (None, "pddl+", 0.5, ("-planner", "sat-hmrp", "-delta", "0.5")),
+    (None, "pddl+", 1.0, ("-planner", "sat-hmrp", "-dap", "-delta", "1")),
+    (None, "pddl+", 0.5, ("-planner", "sat-hmrp", "-dap", "-delta", "0.5")),
     (None, "numeric", 1.0, DEFAULT_PARAMS["numeric"]),
     ("-s gbfs -h hadd -delta 2", "pddl+", 2.0, ("-s", "gbfs", "-h", "hadd", "-delta", "2")),
     (["-planner", "sat-hmrp"], "pddl+", None, ("-planner", "sat-hmrp")),
@@ -240,3 +240,13 @@ def test_validator_failure_is_an_error_not_invalid():
     assert "the validator failed: cannot rebuild" in broken.message
     skipped = res.with_validation(True, ["not a tmpgen build"], skipped=True)
     assert skipped.status is Status.SOLVED and skipped.validation["ok"] is None
+
+
+@pytest.mark.parametrize("name, words", [
+    ("unsolvable-aibr", "by AIBR during preprocessing"),
+    ("unsolvable-search", "the heuristic is infinite in the initial state"),
+    ("unsolvable", "ENHSP proved the problem unsolvable"),
+])
+def test_unsolvable_says_how(name, words):
+    _, interp = load(name)
+    assert interp.status is Status.UNSOLVABLE and words in interp.message

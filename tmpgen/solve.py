@@ -30,7 +30,7 @@ import subprocess
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from decimal import Decimal, InvalidOperation
 from enum import Enum
 from fractions import Fraction
@@ -82,8 +82,8 @@ EXIT_CODES: Mapping[Status, int] = {
 #: Default ENHSP parameters per compile flavour -- the one table (see docs/solve.md for the
 #: measurements behind it).  ``-delta`` is appended from the compile Delta for the timed flavour.
 DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
-    "pddl+": ("-planner", "sat-hmrp"),
-    "numeric": ("-s", "WAStar", "-h", "hadd"),
+    "pddl+": ("-planner", "sat-hmrp", "-dap"),
+    "numeric": ("-s", "WAStar", "-h", "hadd", "-dap"),
 }
 
 #: ENHSP options that set a time step; all of them must equal the compile Delta.
@@ -91,6 +91,10 @@ DELTA_FLAGS = ("-delta", "-d", "--delta", "-dp", "--delta_planning", "-de", "--d
                "-dh", "--delta_heuristic", "-dv", "--delta_validation")
 
 ENGINE_NAME = "tmpgen-enhsp"
+
+#: What ENHSP prints when its AIBR preprocessing (an interval relaxation) finds no plan.  Not a
+#: proof on tmpgen's domains: the engine reruns with ``-dap`` (see docs/solve.md).
+AIBR_CLAIM = "Problem Detected as Unsolvable by AIBR"
 
 # --------------------------------------------------------------------------- java
 
@@ -231,7 +235,7 @@ class Interpretation:
         return Plan(tuple(PlanStep(float(i), h.name, h.args) for i, h in enumerate(self.actions)), timed=False)
 
 
-_NUM = r"[-+]?[0-9]+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?"
+_NUM = r"[-+]?[0-9]+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?"  # ENHSP prints h(I):3.4028235E38
 _WAIT = re.compile(rf"^(?P<t>{_NUM})\s*:\s*-+waiting-+\s*\[(?P<end>{_NUM})\]\s*$")
 _HAPPEN = re.compile(rf"^(?P<t>{_NUM})\s*:\s*\(\s*(?P<body>[^()]*?)\s*\)\s*$")
 _BARE = re.compile(r"^\(\s*(?P<body>[^()]*?)\s*\)\s*$")
@@ -351,13 +355,22 @@ def _plan_file_actions(text: str, kinds: Mapping[str, str]) -> list[tuple[str, t
     return acts
 
 
+#: The ``-pt`` trajectory simulation runs after the search; when the search found no plan it
+#: throws a NullPointerException here ("Plan under Validation/Simulation: null").  Not a crash.
+_PT_FRAME = "validateRefactored"
+
+
 def _exception(stdout: str, stderr: str) -> str | None:
+    """The first Java exception (with its first frame) outside the ``-pt`` simulation, or None."""
+    severe = False
     for text in (stderr, stdout):
-        m = _EXC_LINE.search(text)
-        if m:
+        for m in _EXC_LINE.finditer(text):
             frame = _FRAME.search(text, m.end())
+            if frame is not None and _PT_FRAME in frame.group(1):
+                continue
             return m.group(1).strip() + (f" (at {frame.group(1)})" if frame else "")
-    if "SEVERE:" in stderr or "SEVERE:" in stdout:
+        severe = severe or "SEVERE:" in text
+    if severe and _PT_FRAME not in stderr + stdout:
         return "SEVERE error logged by ENHSP"
     return None
 
@@ -396,11 +409,11 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
         name = signal.Signals(-retval).name if -retval in {s.value for s in signal.Signals} else str(-retval)
         return Interpretation(Status.KILLED, f"ENHSP was killed by {name} (not by tmpgen's timeout)", (), stats, timed)
     exc = _exception(stdout, stderr)
+    frames = [f for f in _FRAME.findall(both) if _PT_FRAME not in f]
     syntax = next((s for s in _SYNTAX if s in both), None)
     if syntax is not None:
         return Interpretation(Status.GRAMMAR, f"ENHSP rejected the PDDL: {_tail(both)}", (), stats, timed)
     if exc is not None:
-        frames = _FRAME.findall(both)
         if any(p in f for f in frames for p in _PARSE_FRAMES) or "FileNotFoundException" in exc:
             return Interpretation(Status.GRAMMAR, f"ENHSP rejected the input: {exc}", (), stats, timed)
         where = "in plan extraction" if any("extractPlan" in f for f in frames) else ""
@@ -428,9 +441,12 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
             return Interpretation(Status.BAD_OUTPUT, f"cannot read ENHSP's plan: {exc2}", (), stats, timed)
         n = sum(1 for h in happenings if h.kind == "action")
         return Interpretation(Status.SOLVED, "plan found", tuple(happenings), stats, timed)
-    if "Unsolvable Problem" in stdout or "Problem Detected as Unsolvable" in stdout:
-        how = (" by AIBR during preprocessing (its interval relaxation has no plan; -dap skips it)"
-               if "Detected as Unsolvable by AIBR" in stdout else "")
+    if any(m in stdout for m in ("Unsolvable Problem", "Problem Detected as Unsolvable", "Problem unsolvable")):
+        how = ""
+        if AIBR_CLAIM in stdout:
+            how = " by AIBR during preprocessing (its interval relaxation has no plan; -dap skips it)"
+        elif "Problem unsolvable" in stdout and stats.get("h_init", 0) > 1e38:
+            how = " (the heuristic is infinite in the initial state)"
         return Interpretation(Status.UNSOLVABLE, f"ENHSP proved the problem unsolvable{how}", (), stats, timed)
     return Interpretation(Status.BAD_OUTPUT, f"unrecognised ENHSP output (exit code {retval}): "
                           f"{_tail(both) or 'no output'}", (), stats, timed)
@@ -481,11 +497,12 @@ class TmpgenEnhspEngine(ENHSPEngine):
     ``tmpgen_info`` (``{'domain_text', 'problem_text'}`` or a ``'pddl'`` pair); without text it
     falls back to UP's own PDDLWriter path.  Extra keyword params: ``java``, ``memory_mb``
     (``-Xmx``), ``grace`` (seconds between SIGTERM and SIGKILL), ``trajectory`` (pass ``-pt`` and
-    read the final state).
+    read the final state), ``aibr_retry`` (rerun with ``-dap`` when AIBR preprocessing claims the
+    problem unsolvable).
     """
 
     def __init__(self, params: str | None = None, java: str | None = None, memory_mb: int | None = None,
-                 grace: float = 2.0, trajectory: bool = True):
+                 grace: float = 2.0, trajectory: bool = True, aibr_retry: bool = True):
         super().__init__(params)
         if memory_mb is not None and (isinstance(memory_mb, bool) or not isinstance(memory_mb, int) or memory_mb < 8):
             raise PlannerError(f"memory_mb: must be an integer >= 8, got {memory_mb!r}")
@@ -493,6 +510,7 @@ class TmpgenEnhspEngine(ENHSPEngine):
         self._memory_mb = memory_mb
         self._grace = grace
         self._trajectory = trajectory
+        self._aibr_retry = aibr_retry
         self._pddl: tuple[str, str] | None = None
         self.last_outcome: EngineOutcome | None = None
 
@@ -511,10 +529,13 @@ class TmpgenEnhspEngine(ENHSPEngine):
         return params
 
     def _get_cmd(self, domain_filename: str, problem_filename: str, plan_filename: str) -> list[str]:
+        return self._cmd(domain_filename, problem_filename, plan_filename, self._param_list())
+
+    def _cmd(self, domain_filename: str, problem_filename: str, plan_filename: str, params: list[str]) -> list[str]:
         java = find_java(self._java)
         mem = [f"-Xmx{self._memory_mb}m"] if self._memory_mb else []
         return [java, *mem, "-jar", ENHSP_JAR, "-o", domain_filename, "-f", problem_filename,
-                "-sp", plan_filename, "-npm", *self._param_list()]
+                "-sp", plan_filename, "-npm", *params]
 
     def _texts(self, problem: Any) -> tuple[str, str] | None:
         if self._pddl is not None:
@@ -527,31 +548,54 @@ class TmpgenEnhspEngine(ENHSPEngine):
                 return tuple(info["pddl"])  # type: ignore[return-value]
         return None
 
-    def _solve(self, problem: Any, heuristic: Any = None, timeout: float | None = None,
-               output_stream: Any = None) -> PlanGenerationResult:
-        texts = self._texts(problem)
-        if texts is None:  # not tmpgen's text: plain up-enhsp behaviour (PDDLWriter), Java fixed
-            return super()._solve(problem, heuristic, timeout, output_stream)
-        domain_text, problem_text = texts
+    def _run_once(self, domain_text: str, problem_text: str, params: list[str],
+                  timeout: float | None) -> tuple[Run, str | None, str | None]:
+        """One ENHSP run in a fresh temporary directory: (run, plan file text, ``-pt`` trajectory)."""
         with tempfile.TemporaryDirectory(prefix="tmpgen-enhsp-") as tmp:
             d, p, pl = (os.path.join(tmp, n) for n in ("domain.pddl", "problem.pddl", "plan.txt"))
             Path(d).write_text(domain_text, encoding="utf-8")
             Path(p).write_text(problem_text, encoding="utf-8")
-            run = run_planner(self._get_cmd(d, p, pl), timeout=timeout, cwd=tmp, grace=self._grace)
+            run = run_planner(self._cmd(d, p, pl, params), timeout=timeout, cwd=tmp, grace=self._grace)
             plan_file = Path(pl).read_text(encoding="utf-8", errors="replace") if os.path.isfile(pl) else None
             npts = sorted(Path(tmp).glob("*.npt"))
             trajectory = npts[0].read_text(encoding="utf-8", errors="replace") if npts else None
-        if output_stream is not None:
-            (output_stream[0] if isinstance(output_stream, tuple) else output_stream).write(run.stdout)
+        return run, plan_file, trajectory
+
+    def _solve(self, problem: Any, heuristic: Any = None, timeout: float | None = None,
+               output_stream: Any = None) -> PlanGenerationResult:
+        """Run ENHSP on the text; when AIBR preprocessing claims the problem unsolvable, rerun with
+        ``-dap`` in the time left (that claim was wrong on tmpgen's corridor, see docs/solve.md)."""
+        texts = self._texts(problem)
+        if texts is None:  # not tmpgen's text: plain up-enhsp behaviour (PDDLWriter), Java fixed
+            return super()._solve(problem, heuristic, timeout, output_stream)
+        domain_text, problem_text = texts
+        params = self._param_list()
+        start = time.monotonic()
+        run, plan_file, trajectory = self._run_once(domain_text, problem_text, params, timeout)
         interp = interpret(run.stdout, run.stderr, run.retval, timed_out=run.timed_out, plan_file=plan_file,
                            domain_text=domain_text, timeout=timeout)
-        self.last_outcome = EngineOutcome(run, interp, trajectory, tuple(self._param_list()))
+        if self._aibr_retry and interp.status is Status.UNSOLVABLE and AIBR_CLAIM in run.stdout \
+                and "-dap" not in params:
+            left = None if timeout is None else timeout - (time.monotonic() - start)
+            claim = "AIBR preprocessing claimed the problem unsolvable"
+            if left is not None and left <= 0.5:
+                interp = Interpretation(Status.TIMEOUT, f"{claim}; no time left to check it with -dap", (),
+                                        interp.stats, interp.timed)
+            else:
+                params = [*params, "-dap"]
+                run, plan_file, trajectory = self._run_once(domain_text, problem_text, params, left)
+                again = interpret(run.stdout, run.stderr, run.retval, timed_out=run.timed_out,
+                                  plan_file=plan_file, domain_text=domain_text, timeout=timeout)
+                interp = replace(again, message=f"{again.message} ({claim}; rerun with -dap)")
+        if output_stream is not None:
+            (output_stream[0] if isinstance(output_stream, tuple) else output_stream).write(run.stdout)
+        self.last_outcome = EngineOutcome(run, interp, trajectory, tuple(params))
         up_plan = to_up_plan(problem, interp) if interp.status is Status.SOLVED else None
         from unified_planning.engines import LogLevel, LogMessage
 
         logs = [LogMessage(LogLevel.INFO, run.stdout), LogMessage(LogLevel.ERROR, run.stderr)]
         metrics = {k: str(v) for k, v in sorted(interp.stats.items())}
-        metrics["engine_internal_time"] = str(run.wall_time)
+        metrics["engine_internal_time"] = str(time.monotonic() - start)
         metrics["tmpgen_status"] = interp.status.value
         metrics["tmpgen_message"] = interp.message
         status = _UP_STATUS.get(interp.status, PlanGenerationResultStatus.INTERNAL_ERROR)

@@ -1,6 +1,6 @@
 """Re-record the ENHSP outputs in this directory (run by hand, not by pytest).
 
-    /work/venv/bin/python tests/data/enhsp_outputs/record.py
+    /work/venv/bin/python tests/data/enhsp_outputs/record.py [CASE ...]
 
 Each case ``NAME`` gives ``NAME.stdout``, ``NAME.stderr``, ``NAME.plan`` (the ``-sp`` file, when
 ENHSP wrote one) and ``NAME.json`` (exit code, timeout flag, the expected tmpgen status, the
@@ -35,6 +35,13 @@ CASES = {
     "grammar-bad-predicate": ("robot3-bad-predicate", "robot3", "-planner sat-hmrp -delta 1", 60, [], "grammar"),
     "timeout": ("robot3", "robot3-endless", "-planner sat-hmrp -delta 1", 12, [], "timeout"),
     "oom": ("robot3", "robot3-endless", "-planner sat-hmrp -delta 1", 60, ["-Xmx24m"], "memory"),
+    # an undeclared object in :init: AIBR "proves" unsolvability, the -dap search finds h(I) infinite
+    "unsolvable-aibr": ("robot3", "robot3-undeclared", "-planner sat-hmrp -delta 1", 60, [], "unsolvable"),
+    "unsolvable-search": ("robot3", "robot3-undeclared", "-planner sat-hmrp -delta 1 -dap", 60, [], "unsolvable"),
+    # the same with -pt: the trajectory simulation throws a NullPointerException after the verdict
+    "unsolvable-search-pt": ("robot3", "robot3-undeclared", "-planner sat-hmrp -delta 1 -dap -pt", 60, [],
+                             "unsolvable"),
+    "solved-pt": ("robot3", "robot3", "-planner sat-hmrp -delta 1 -pe -pt", 60, [], "solved"),
 }
 
 
@@ -58,5 +65,7 @@ def record(name: str) -> None:
 
 
 if __name__ == "__main__":
-    for case in CASES:
+    import sys
+
+    for case in sys.argv[1:] or CASES:
         record(case)
