@@ -302,3 +302,13 @@ def test_total_cost_metric_is_the_sum_of_action_costs() -> None:
     problem, _ = load_pddl_text(domain, problem_text)
     res = replay(problem, Plan.parse("0: (hop n1 n2)\n1: (hop n2 n3)\n", timed=False))
     assert res.valid and res.metric == "action-costs" and res.value == pytest.approx(3.75)
+
+
+def test_result_is_deterministic_and_sorted() -> None:
+    problem, _ = _tank()
+    plan = Plan.parse("0: (open)\n13: (drain)\n")
+    a, b = replay(problem, plan).to_dict(), replay(_tank()[0], plan).to_dict()
+    assert a == b
+    keys = list(a["final_state"])
+    assert keys == sorted(keys) and "(level)" in keys and "(rate)" not in keys  # static fluents are folded
+    assert a["trajectory"][0] == {"time": 0.0, "kind": "action", "name": "(open)"}
