@@ -289,3 +289,27 @@ def test_cli_refuses_overrides_without_names(tmp_path):
 def test_cli_scenario_needs_output(tmp_path):
     r = run_cli("corridor.yaml")
     assert r.exit_code == 1 and "needs -o DIR" in r.output
+
+
+# --------------------------------------------------------------------------- end to end (compiler, validator)
+
+
+@pytest.mark.parametrize("args", [
+    ("--flavour", "numeric", "--belief", "trace"),
+    ("--planner", "exact"),
+])
+def test_cli_scenario_end_to_end(tmp_path, args):
+    out = tmp_path / "run"
+    r = run_cli("corridor", "-o", str(out), "--timeout", "60", *args)
+    data = json.loads((out / "result.json").read_text())
+    # the corridor's shortest plans are PDDL-valid but their 3-sigma ellipses touch the walls: 0 or 4
+    assert r.exit_code in (0, 4) and data["exit_code"] == r.exit_code, r.output
+    assert data["status"] in ("solved", "invalid") and data["plan_length"] >= 2
+    assert (out / "domain.pddl").exists() and (out / "names.json").exists()
+    assert (out / "plan.pddl").read_text().count("goto_waypoint") == data["plan_length"]
+    roles = [p.get("role") for p in data["path"]]
+    assert roles[0] == "start" and roles[-1] == "goal"
+    v = data["validation"]
+    assert v["ok"] is (r.exit_code == 0) and v["details"]["pddl_valid"] is True
+    # the trace at the goal as the PDDL computes it equals the validator's replay of the same plan
+    assert data["trace_at_goal"] == pytest.approx(v["details"]["numbers"]["pddl_trace"], rel=1e-5)
