@@ -4,7 +4,6 @@ Java can be found."""
 
 from __future__ import annotations
 
-import _thread
 import json
 import os
 import shutil
@@ -136,6 +135,16 @@ def test_timeout_kills_the_java_group(tmp_path):
     run = run_planner(endless_cmd(tmp_path), timeout=1.0, grace=1.0, on_start=seen.append)
     assert run.timed_out and run.retval is not None and run.pid == seen[0]
     assert group_gone(run.pid)
+    # and through the UP engine
+    import unified_planning.model as upm
+    from unified_planning.engines import PlanGenerationResultStatus
+
+    d, p = files("robot3", "robot3-endless", tmp_path)
+    eng = TmpgenEnhspEngine(params=PE, grace=1.0)
+    eng.use_pddl(d.read_text(), p.read_text())
+    up_res = eng._solve(upm.Problem("x"), timeout=1.0)
+    assert up_res.status is PlanGenerationResultStatus.TIMEOUT
+    assert eng.last_outcome.run.timed_out and group_gone(eng.last_outcome.run.pid)
 
 
 def test_java_ignoring_sigterm_is_sigkilled(tmp_path):
@@ -162,7 +171,9 @@ def test_interrupt_kills_the_group(tmp_path):
 
     def interrupt_later(pid: int) -> None:
         seen.append(pid)
-        threading.Timer(1.0, _thread.interrupt_main).start()
+        # a real SIGINT (Ctrl-C) to the main thread: it interrupts the blocking wait at once
+        main = threading.main_thread().ident
+        threading.Timer(1.0, signal.pthread_kill, (main, signal.SIGINT)).start()
 
     with pytest.raises(KeyboardInterrupt):
         run_planner(endless_cmd(tmp_path), timeout=60, grace=1.0, on_start=interrupt_later)
@@ -209,6 +220,21 @@ def test_engine_maps_the_plan_onto_a_up_problem(tmp_path):
     assert steps == [(0.0, "goto_waypoint", ["wp0", "wp1"]), (2.0, "goto_waypoint", ["wp1", "wp2"])]
     assert all(a.action is problem.action("goto_waypoint") for _, a, _ in res.plan.timed_actions)
     assert res.metrics["tmpgen_status"] == "solved"
+
+
+@pytest.mark.skipif(shutil.which("java") is None, reason="up-enhsp's own engine needs 'java' on PATH")
+def test_plain_enhsp_engine_still_works(tmp_path):
+    from unified_planning.engines import PlanGenerationResultStatus
+    from unified_planning.io import PDDLReader
+    from unified_planning.shortcuts import OneshotPlanner
+
+    d, p = files("robot3", "robot3", tmp_path)
+    problem = PDDLReader().parse_problem(str(d), str(p))
+    register_engines()
+    with OneshotPlanner(name="enhsp", params={"params": "-planner sat-hmrp -delta 1"}) as planner:
+        res = planner.solve(problem, timeout=60)
+    assert res.status is PlanGenerationResultStatus.SOLVED_SATISFICING
+    assert [a.action.name for _, a, _ in res.plan.timed_actions] == ["goto_waypoint", "goto_waypoint"]
 
 
 def test_engine_reports_grammar_as_internal_error(tmp_path):
