@@ -14,7 +14,7 @@ import pytest
 
 from tmpgen.errors import PlannerError
 from tmpgen.solve import (DEFAULT_PARAMS, EXIT_CODES, Happening, Interpretation, SolveResult, Status, enhsp_params,
-                          final_state, interpret, is_timed, path_of, result_files, transition_names)
+                          final_state, interpret, is_timed, path_of, result_files, summary, transition_names)
 
 DATA = Path(__file__).parent / "data" / "enhsp_outputs"
 CASES = sorted(p.stem for p in DATA.glob("*.json"))
@@ -238,6 +238,7 @@ def test_validator_failure_is_an_error_not_invalid():
     broken = res.with_validation(False, ["cannot rebuild the compiled task"], error=True)
     assert broken.status is Status.ERROR and broken.exit_code == 1 and broken.plan is not None
     assert "the validator failed: cannot rebuild" in broken.message
+    assert broken.validation["error"] is True and "[validator failed]" in summary(broken)
     skipped = res.with_validation(True, ["not a tmpgen build"], skipped=True)
     assert skipped.status is Status.SOLVED and skipped.validation["ok"] is None
 

@@ -695,7 +695,9 @@ class SolveResult:
             status = Status.ERROR if error else Status.INVALID
         what = "the validator failed" if error else "validation failed"
         msg = f"{self.message}; {what}: {'; '.join(reasons)}" if failed else self.message
-        verdict = {"ok": None if skipped else bool(ok), "reasons": list(reasons)}
+        verdict: dict[str, Any] = {"ok": None if skipped else bool(ok), "reasons": list(reasons)}
+        if error:
+            verdict["error"] = True
         if details is not None:
             verdict["details"] = dict(details)
         return replace(self, status=status, message=msg, validation=verdict)
@@ -978,7 +980,8 @@ def summary(result: SolveResult, output: str | Path | None = None) -> str:
         parts.append("(" + ", ".join(nums) + ")")
     v = result.validation
     if v is not None:
-        parts.append("[valid]" if v["ok"] else "[not validated]" if v["ok"] is None else "[INVALID]")
+        parts.append("[valid]" if v["ok"] else "[not validated]" if v["ok"] is None
+                     else "[validator failed]" if v.get("error") else "[INVALID]")
     parts.append(f"in {result.wall_time:.1f} s")
     if output is not None:
         parts.append(f"-> {output}")
