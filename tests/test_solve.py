@@ -339,3 +339,20 @@ def test_cli_scenario_end_to_end(tmp_path, args):
     assert v["ok"] is (r.exit_code == 0) and v["details"]["pddl_valid"] is True
     # the trace at the goal as the PDDL computes it equals the validator's replay of the same plan
     assert data["trace_at_goal"] == pytest.approx(v["details"]["numbers"]["pddl_trace"], rel=1e-5)
+
+
+def test_cli_build_directory(tmp_path):
+    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.scenario import load_scenario, resolve_scenario_path
+
+    path = resolve_scenario_path("corridor")
+    compile(load_scenario(path), options=CompileOptions(flavour="numeric", belief="trace"),
+            scenario_path=str(path)).write(tmp_path)
+    r = run_cli(str(tmp_path), "--no-validate")
+    assert r.exit_code == 0, r.output
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert data["validation"] is None and data["flags"][:4] == ["-s", "WAStar", "-h", "hadd"]
+    assert data["path"][0]["role"] == "start" and data["path"][-1]["role"] == "goal"
+    assert data["makespan"] is None  # numeric: a sequential plan
+    r = run_cli(str(tmp_path / "domain.pddl"), str(tmp_path / "problem.pddl"), "--params", "-s gbfs -delta 2")
+    assert r.exit_code == 1 and "-delta 2 differs from the compile Delta 1" in r.output
