@@ -273,6 +273,7 @@ def test_cli_solved_writes_plan_and_result(tmp_path):
     assert data["status"] == "solved" and data["plan_length"] == 2 and data["makespan"] == 2.0
     assert data["flags"][:4] == ["-planner", "sat-hmrp", "-delta", "1"] and len(data["events"]) == 4
     assert data["validation"]["ok"] is None  # raw files: no names.json, nothing to validate against
+    assert "Problem Solved" in (out / "enhsp.log").read_text()
     assert "solved" in r.output
 
 
@@ -288,6 +289,7 @@ def test_cli_exit_codes(tmp_path, domain, problem, code, status):
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["status"] == status and data["exit_code"] == code
     assert not (tmp_path / "plan.pddl").exists()
+    assert (tmp_path / "enhsp.log").read_text().strip()  # the evidence behind the status
 
 
 def test_cli_timeout_exit_3(tmp_path):

@@ -961,10 +961,13 @@ def _placeholder_problem() -> Any:
 
 
 def result_files(result: SolveResult) -> dict[str, str]:
-    """``{file name: text}`` of a result: ``result.json`` always, ``plan.pddl`` when there is a plan."""
+    """``{file name: text}`` of a result: ``result.json`` always, ``plan.pddl`` when there is a plan,
+    ``enhsp.log`` (ENHSP's stdout, then its stderr) when ENHSP ran."""
     files = {"result.json": json.dumps(result.to_json(), indent=1, sort_keys=True) + "\n"}
     if result.plan is not None:
         files["plan.pddl"] = result.plan.to_pddl()
+    if result.stdout or result.stderr:
+        files["enhsp.log"] = result.stdout + ("\n--- stderr ---\n" + result.stderr if result.stderr else "")
     return files
 
 
