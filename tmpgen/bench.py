@@ -12,8 +12,8 @@ Numbers reported per run: ENHSP's expanded nodes and evaluated states, its own g
 heuristic-setup / search times (the profile of where the time goes), the ground sizes it prints
 (``|A|`` actions, ``|P|`` processes, ``|E|`` events), the exact EKF trace at the goal along the
 plan's path at the planning step (``tmpgen.belief.path_belief``: the paper's ``trace(Sigma_g)``),
-and the plan's cost ``J = path length + w tr(Sigma_g)`` (``w`` = the trace weight of the compiled
-metric, :func:`metric_weight`), the objective the exact planner minimises: the optimality gap of a Table I cell
+and the plan's cost ``J = path length + w tr(Sigma_g)`` (``w`` = ``CompileOptions.trace_weight``,
+:func:`metric_weight`), the paper's cost, which the exact planner minimises: the optimality gap of a Table I cell
 is ``J(ENHSP) - J(exact)`` on the same compiled task.
 
 Repeated runs (``repeat``) report the median of every time; counts come from the first run (the
@@ -236,11 +236,10 @@ def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | No
 
 
 def metric_weight(compiled: Any) -> float:
-    """The trace weight ``w`` of the compiled metric (0 when it is the distance alone), as the exact
-    planner reads it (:func:`tmpgen.exact.metric_trace_weight`)."""
-    from .exact import metric_trace_weight
-
-    return float(metric_trace_weight(compiled.problem, compiled.options))
+    """The trace weight ``w`` of the paper's cost ``distance + w tr(Sigma_g)``: the compile option
+    ``CompileOptions.trace_weight``, which the exact planner minimises with
+    (:func:`tmpgen.exact.solve_problem`; the PDDL metric may hold the distance alone)."""
+    return float(compiled.options.trace_weight)
 
 
 def _exc(exc: BaseException) -> str:
@@ -495,10 +494,10 @@ def _table1(res: BenchResult) -> list[str]:
 
 def _gap(res: BenchResult) -> list[str]:
     out = ["## Optimality gap per Table I cell (ENHSP against the exact planner)", "",
-           "J = path length + w tr(Sigma_g), the compiled metric the exact planner minimises (w = the trace "
-           "weight in the metric, 0 when the encoding's metric is the distance alone; tr(Sigma_g) by the exact "
-           "EKF at the planning step), for both plans on the same compiled task; gap = J(ENHSP) - J(exact) "
-           "(>= 0: the exact planner is optimal).", "",
+           "J = path length + w tr(Sigma_g), the paper's cost, which the exact planner minimises (w = the "
+           "compile option trace_weight; the PDDL metric ENHSP sees may hold the distance alone; tr(Sigma_g) by "
+           "the exact EKF at the planning step), for both plans on the same compiled task; gap = J(ENHSP) - "
+           "J(exact) (>= 0: the exact planner is optimal).", "",
            "| dFactor | Delta | w | J ENHSP | J exact | gap | gap % | ENHSP solve | exact solve | exact status (verdict) | "
            "exact path |",
            "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
