@@ -372,6 +372,8 @@ def test_search_is_deterministic() -> None:
 
 
 def test_runaway_guard_raises_planner_error() -> None:
-    p = random_problem(5, slack=3.0)
+    p = _line_problem(eta=1e-6, horizon=40.0)  # no plan: the search must look at everything
     with pytest.raises(PlannerError, match="more than 3 labels generated"):
         search(p, max_labels=3)
+    with pytest.raises(PlannerError, match="timeout after 0 labels expanded"):
+        search(p, timeout=-1.0)

@@ -393,13 +393,45 @@ class _Search:
 
     # .................................................................. main loop
 
+    def _follow(self, h: list[float], weight: Callable[[EdgeTransition], float]) -> _Label | None:
+        """The label at the goal of a shortest path (by ``weight``, ``h`` its Dijkstra table)."""
+        p = self.p
+        lab = _Label(p.start, 0.0, 0.0, self.charge0, p.sigma0, None, None)
+        if not math.isfinite(h[p.start]):
+            return None
+        while lab.node != p.goal:
+            t = min(self.out[lab.node], key=lambda t: (weight(t) + h[t.target], t.target))
+            lab = _Label(t.target, lab.dist + t.length, lab.time + t.duration,
+                         self._charge_after(lab.charge, t.duration), t.apply(lab.sigma), lab, t)
+        return lab
+
+    def incumbent(self) -> tuple[_Label | None, float]:
+        """A first plan (shortest by distance or by time, if feasible) and its cost: an upper bound
+        that keeps labels with ``f >= cost`` from ever being generated."""
+        p = self.p
+        best: tuple[_Label | None, float] = (None, math.inf)
+        for lab in (self._follow(self.h_dist, lambda t: t.length), self._follow(self.h_time, lambda t: t.duration)):
+            if lab is None or lab.time > self.horizon:
+                continue
+            if p.battery is not None and lab.charge < p.battery.threshold:
+                continue
+            tr = p.trace(lab.sigma)
+            self.best_goal_trace = min(self.best_goal_trace, tr)
+            if p.eta is not None and not tr < p.eta:
+                continue
+            cost = lab.dist + p.trace_weight * tr
+            if cost < best[1]:
+                best = (lab, cost)
+        return best
+
     def run(self) -> tuple[_Label | None, float | None]:
+        """A* over labels; returns the optimal goal label and its cost, or (None, None)."""
         p = self.p
         w = p.trace_weight
         root = _Label(p.start, 0.0, 0.0, self.charge0, p.sigma0, None, None)
         heap: list[tuple[float, int, int, _Label]] = []
         seq = 0
-        best_terminal = math.inf
+        inc, bound = self.incumbent()  # prune f >= bound; the incumbent is optimal if nothing beats it
         if self._can_finish(p.start, 0.0, self.charge0):
             self._insert(root)
             heapq.heappush(heap, (self.h_dist[p.start] + w * self.trace_lb, 1, seq, root))
@@ -409,16 +441,18 @@ class _Search:
                 return lab, f
             if not lab.alive:
                 continue
-            self.expanded += 1
+            if f >= bound:  # every open label is at least as expensive as the incumbent
+                break
             if self.deadline is not None and self.expanded % 256 == 0 and _time.perf_counter() > self.deadline:
                 raise SearchLimit(f"tmpgen-exact: timeout after {self.expanded} labels expanded", "time")
+            self.expanded += 1
             if lab.node == p.goal:
                 tr = p.trace(lab.sigma)
                 self.best_goal_trace = min(self.best_goal_trace, tr)
                 if p.eta is None or tr < p.eta:
                     final = lab.dist + w * tr
-                    if final < best_terminal:
-                        best_terminal = final
+                    if final < bound:
+                        bound, inc = final, None
                         seq += 1
                         heapq.heappush(heap, (final, 0, seq, lab))
             for t in self.out[lab.node]:
@@ -428,7 +462,7 @@ class _Search:
                     continue
                 nd = lab.dist + t.length
                 nf = nd + self.h_dist[t.target] + w * self.trace_lb
-                if nf >= best_terminal:
+                if nf >= bound:
                     continue
                 s = t.apply(lab.sigma)
                 child = _Label(t.target, nd, nt, nc, s, lab, t)
@@ -438,6 +472,8 @@ class _Search:
                 if self._insert(child):
                     seq += 1
                     heapq.heappush(heap, (nf, 1, seq, child))
+        if inc is not None:
+            return inc, bound
         return None, None
 
     # .................................................................. explanations
