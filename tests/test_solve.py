@@ -122,6 +122,16 @@ def test_crash_is_not_unsolvable(tmp_path):
     assert res.status is Status.CRASH and "extractPlan" in res.message
 
 
+@pytest.mark.parametrize("problem, status", [
+    ("robot3-arrived", Status.CRASH),                  # goal set by the arrive event: extractPlan crashes
+    ("robot3-arrived-process-goal", Status.SOLVED),    # goal read from what the process makes true
+])
+def test_goal_through_an_event_crashes_enhsp(tmp_path, problem, status):
+    # ENHSP behaviour the encoding must avoid (docs/solve.md); tmpgen names it, never "unsolvable"
+    res = solve(files("robot3-arrived", problem, tmp_path), params="-planner sat-hmrp -delta 1", timeout=60)
+    assert res.status is status, res.message
+
+
 def test_out_of_memory(tmp_path):
     res = solve(files("robot3", "robot3-endless", tmp_path), params=PE, timeout=60, memory_mb=24)
     assert res.status is Status.MEMORY and res.exit_code == 3
