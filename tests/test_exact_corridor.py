@@ -26,13 +26,30 @@ from tmpgen.exact import (
 from tmpgen.geometry import build_world
 from tmpgen.roadmap import Edge, Node, Roadmap, heading
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import Battery, load_scenario
+from tmpgen.scenario import Battery, scenario_from_dict
 from tmpgen.validate import validate
+
+
+#: The paper's corridor as these tests know it (18 x 4 m, two inner walls, four landmarks), inline so
+#: the tests do not move when the bundled scenario is retuned.
+CORRIDOR = {
+    "name": "corridor",
+    "map": {"boundary": [[0, 0], [18, 0], [18, 4], [0, 4]],
+            "obstacles": [{"name": "wall1", "polygon": [[4, 1.9], [8, 1.9], [8, 2.1], [4, 2.1]]},
+                          {"name": "wall2", "polygon": [[10, 1.9], [14, 1.9], [14, 2.1], [10, 2.1]]}]},
+    "robot": {"radius": 0.2, "speed": 0.5, "noise": {"trans": 0.004, "drift": 0.0015, "turn": 0.01}},
+    "sensor": {"range": 2.5, "fov_deg": 270, "range_std": 0.05, "bearing_std_deg": 2.0},
+    "landmarks": [{"name": "lm1", "x": 3.0, "y": 3.6}, {"name": "lm2", "x": 7.0, "y": 0.4},
+                  {"name": "lm3", "x": 11.0, "y": 3.6}, {"name": "lm4", "x": 15.0, "y": 0.4}],
+    "belief": {"mu0": [0.8, 2.0, 0.0], "sigma0": [[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.002]]},
+    "goal": [17.2, 2.0, 0.0],
+    "planning": {"poses": 40, "delta": 1.0, "dfactor": 1, "horizon": 20, "seed": 1},
+}
 
 
 @pytest.fixture(scope="module")
 def corridor():
-    sc = load_scenario("corridor")
+    sc = scenario_from_dict(CORRIDOR, source="corridor-test.yaml")
     world = build_world(sc.map, sc.robot.radius)
     return sc, world, sample_roadmap(sc, world)
 
@@ -129,13 +146,34 @@ def test_battery_feasible_at_dfactor_2(corridor) -> None:
     assert r.time <= s.battery.time_to_threshold()
 
 
+def _shortest_steps_time(sc, rm, world) -> float:
+    """Dijkstra on n_steps * Delta: the fewest time units any s -> g path needs."""
+    import heapq
+
+    tables = edge_beliefs(sc, rm, world)
+    best, heap = {rm.start: 0.0}, [(0.0, rm.start)]
+    while heap:
+        d, v = heapq.heappop(heap)
+        for e in rm.out_edges[v]:
+            nd = d + tables[(e.source, e.target)].n_steps * sc.planning.delta
+            if nd < best.get(e.target, math.inf):
+                best[e.target] = nd
+                heapq.heappush(heap, (nd, e.target))
+    return best[rm.goal]
+
+
 def test_horizon_infeasible_is_proven(corridor) -> None:
     sc, world, rm = corridor
-    r = exact_plan(sc.with_planning(delta=2.0), rm, trace_weight=1.0, world=world)  # 11 steps of 2 > T = 20
+    s = sc.with_planning(delta=2.0)
+    need = _shortest_steps_time(s, rm, world)
+    short = s.with_planning(horizon=need - 1.0)  # half a step of 2 short
+    r = exact_plan(short, rm, trace_weight=1.0, world=world)
     assert r.status is Status.UNSOLVABLE_PROVEN
-    assert r.reason == "no roadmap path within the horizon T = 20: the shortest path s -> g takes 22 time units"
-    cont = exact_plan(sc.with_planning(delta=2.0), rm, trace_weight=1.0, world=world, timing="continuous")
-    assert cont.solved and cont.time <= 20.0  # length / dFactor fits: the continuous model relaxes steps
+    steps = int(need - 1.0) // 2
+    assert r.reason == (f"no roadmap path within the horizon T = {need - 1.0:.4g} ({steps} steps of Delta = 2): "
+                        f"the shortest path s -> g takes {need:.4g} time units")
+    cont = exact_plan(short, rm, trace_weight=1.0, world=world, timing="continuous")
+    assert cont.solved and cont.time <= need - 1.0  # length / dFactor fits: the continuous model relaxes steps
 
 
 def test_plan_times_are_cumulative_step_durations(corridor) -> None:
@@ -214,12 +252,15 @@ def test_oneshot_planner_numeric_gives_sequential_plan(compiled_numeric) -> None
 def test_unsolvable_through_the_engine(compiled) -> None:
     info = dict(compiled.tmpgen_info)
     info["scenario"] = compiled.scenario.with_planning(horizon=12.0)
+    need = _shortest_steps_time(compiled.scenario, compiled.roadmap, build_world(
+        compiled.scenario.map, compiled.scenario.robot.radius))
     register_engine()
     with OneshotPlanner(name=ENGINE_NAME) as planner:
         res = planner.solve(TmpgenProblem("short", info))
     assert res.status is PGS.UNSOLVABLE_PROVEN and res.plan is None
     assert res.log_messages[0].message == (
-        "tmpgen-exact: no roadmap path within the horizon T = 12: the shortest path s -> g takes 17 time units")
+        f"tmpgen-exact: no roadmap path within the horizon T = 12 (12 steps of Delta = 1): the shortest path s -> g "
+        f"takes {need:.4g} time units")
 
 
 def test_foreign_problems_are_refused() -> None:

@@ -177,6 +177,7 @@ class ExactProblem:
     battery: "Battery | None" = None
     eta: float | None = None
     trace: Callable[[np.ndarray], float] = field(default=lambda s: float(np.trace(s)))
+    horizon_text: str | None = None  # how reasons name the horizon (default "T = <horizon>")
 
     def __post_init__(self) -> None:
         n = len(self.node_names)
@@ -486,7 +487,7 @@ class _Search:
         if not math.isfinite(shortest):
             return f"goal {g} is not reachable from {s} on the roadmap"
         if shortest > p.horizon:
-            return (f"no roadmap path within the horizon T = {_fmt(p.horizon)}: the shortest path "
+            return (f"no roadmap path within the horizon {p.horizon_text or 'T = ' + _fmt(p.horizon)}: the shortest path "
                     f"{s} -> {g} takes {_fmt(shortest)} time units")
         b = p.battery
         if b is not None and b.charge_after(b.charge, shortest) < b.threshold:
@@ -585,7 +586,9 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
     return ExactProblem(
         node_names=tuple(str(nd.name) for nd in roadmap.nodes), start=roadmap.start, goal=roadmap.goal,
         sigma0=scenario.belief.Sigma0, transitions=tuple(trans), trace_weight=float(trace_weight),
-        horizon=horizon, battery=scenario.battery, eta=p.eta)
+        horizon=horizon, battery=scenario.battery, eta=p.eta,
+        horizon_text=(f"T = {_fmt(p.horizon)} ({_horizon_steps(p.horizon, p.delta)} steps of Delta = {_fmt(p.delta)})"
+                      if timing == "steps" else None))
 
 
 @dataclass(frozen=True, eq=False)
