@@ -147,8 +147,8 @@ def test_domain_scan():
 
 
 @pytest.mark.parametrize("params, flavour, delta, expected", [
-    (None, "pddl+", 1.0, ("-planner", "sat-hmrp", "-dap", "-delta", "1")),
-    (None, "pddl+", 0.5, ("-planner", "sat-hmrp", "-dap", "-delta", "0.5")),
+    (None, "pddl+", 1.0, ("-planner", "sat-hmrp", "-dap", "-pe", "-delta", "1")),
+    (None, "pddl+", 0.5, ("-planner", "sat-hmrp", "-dap", "-pe", "-delta", "0.5")),
     (None, "numeric", 1.0, DEFAULT_PARAMS["numeric"]),
     ("-s gbfs -h hadd -delta 2", "pddl+", 2.0, ("-s", "gbfs", "-h", "hadd", "-delta", "2")),
     (["-planner", "sat-hmrp"], "pddl+", None, ("-planner", "sat-hmrp")),

@@ -82,7 +82,7 @@ EXIT_CODES: Mapping[Status, int] = {
 #: Default ENHSP parameters per compile flavour -- the one table (see docs/solve.md for the
 #: measurements behind it).  ``-delta`` is appended from the compile Delta for the timed flavour.
 DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
-    "pddl+": ("-planner", "sat-hmrp", "-dap"),
+    "pddl+": ("-planner", "sat-hmrp", "-dap", "-pe"),
     "numeric": ("-s", "WAStar", "-h", "hadd", "-dap"),
 }
 
