@@ -287,7 +287,8 @@ class _Bucket:
     rows first, then the principal minors of the differences decide (:meth:`_psd`, vectorised).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, use_cov: bool = True) -> None:
+        self.use_cov = use_cov  # False: the covariance is irrelevant (no trace in the cost, no eta)
         self.labels: list[_Label] = []
         self.scal = np.empty((8, 3))
         self.cov = np.empty((8, 6))
@@ -315,8 +316,10 @@ class _Bucket:
         if n == 0:
             return False
         sc, cv = self.scal[:n], self.cov[:n]
-        m = (self.alive[:n] & (sc[:, 0] <= lab.dist) & (sc[:, 1] <= lab.time) & (sc[:, 2] >= lab.charge)
-             & (cv[:, [0, 3, 5]] <= s6[[0, 3, 5]] + _slack(s6)).all(axis=1))
+        m = self.alive[:n] & (sc[:, 0] <= lab.dist) & (sc[:, 1] <= lab.time) & (sc[:, 2] >= lab.charge)
+        if not self.use_cov:
+            return bool(m.any())
+        m &= (cv[:, [0, 3, 5]] <= s6[[0, 3, 5]] + _slack(s6)).all(axis=1)
         idx = np.flatnonzero(m)
         return bool(len(idx)) and bool(self._psd(s6[None, :] - cv[idx], _slack(s6)).any())
 
@@ -325,11 +328,13 @@ class _Bucket:
         n = len(self.labels)
         if n:
             sc, cv = self.scal[:n], self.cov[:n]
-            m = (self.alive[:n] & (sc[:, 0] >= lab.dist) & (sc[:, 1] >= lab.time) & (sc[:, 2] <= lab.charge)
-                 & (cv[:, [0, 3, 5]] + _slack(cv)[:, None] >= s6[[0, 3, 5]]).all(axis=1))
+            m = self.alive[:n] & (sc[:, 0] >= lab.dist) & (sc[:, 1] >= lab.time) & (sc[:, 2] <= lab.charge)
+            if self.use_cov:
+                m &= (cv[:, [0, 3, 5]] + _slack(cv)[:, None] >= s6[[0, 3, 5]]).all(axis=1)
             idx = np.flatnonzero(m)
             if len(idx):
-                for r in idx[self._psd(cv[idx] - s6[None, :], _slack(cv[idx]))].tolist():
+                keep = self._psd(cv[idx] - s6[None, :], _slack(cv[idx])) if self.use_cov else np.ones(len(idx), bool)
+                for r in idx[keep].tolist():
                     self.alive[r] = False
                     self.labels[r].alive = False
         if n == len(self.alive):
@@ -362,7 +367,8 @@ class _Search:
         into_goal = [t for t in p.transitions if t.target == p.goal]
         lb = min((p.trace(t.floor()) for t in into_goal), default=0.0)
         self.trace_lb = max(0.0, lb * (1.0 - _LB_MARGIN) - 1e-15)
-        self.buckets = [_Bucket() for _ in range(n)]
+        use_cov = p.trace_weight > 0 or p.eta is not None
+        self.buckets = [_Bucket(use_cov) for _ in range(n)]
         self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
         self.charge0 = p.battery.charge if p.battery is not None else math.inf
         self.expanded = 0
