@@ -462,14 +462,22 @@ class EdgeCache:
 
 
 def propagate_path(Sigma0: np.ndarray, edges: Sequence[EdgeBelief], *, steps: bool = False) -> list[np.ndarray]:
-    """Exact covariances along a path of edges: [Sigma0, after edge 1, ...] (or after every step)."""
+    """Exact covariances along a path of edges: [Sigma0, after edge 1, ...] (or after every step).
+
+    Always step by step (Joseph-form updates): the composed linear-fractional map of an edge is
+    exact in exact arithmetic but its 6x6 product loses conditioning over many fine steps with
+    strong updates (at 0.05 m steps it can even return an indefinite matrix), so the reference
+    never relies on it.  Planners use the map at their own (coarse) discretisation, where it
+    agrees with this to ~1e-12.
+    """
     S = check_covariance(Sigma0, "Sigma0")
     out = [S]
     for eb in edges:
+        covs = eb.propagate(out[-1])
         if steps:
-            out.extend(eb.propagate(out[-1]))
+            out.extend(covs)
         else:
-            out.append(eb.apply(out[-1]))
+            out.append(covs[-1] if covs else out[-1])
     return out
 
 

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 from tmpgen.cli import cli
 from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import bundled_scenarios
+from tmpgen.scenario import bundled_scenarios, load_scenario
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -27,7 +27,7 @@ def test_bundled_name_writes_json_and_png(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in out.iterdir()) == ["roadmap.json", "roadmap.png"]
     rm = Roadmap.read(out / "roadmap.json")
-    assert rm.scenario == "corridor" and len(rm.nodes) == 40 and rm.seed == 1
+    assert rm.scenario == "corridor" and len(rm.nodes) == 40 and rm.seed == load_scenario("corridor").planning.seed
     assert (out / "roadmap.png").read_bytes().startswith(PNG_MAGIC)
     assert "corridor: 40 poses" in result.output
 
@@ -51,7 +51,7 @@ def test_output_is_byte_identical_for_the_same_seed(tmp_path: Path) -> None:
 def test_sampling_error_is_a_click_error_without_outputs(tmp_path: Path) -> None:
     """A start closed in by walls: the sampler refuses, nothing is written."""
     data = yaml.safe_load(bundled_scenarios()["corridor"].read_text(encoding="utf-8"))
-    data["map"]["obstacles"].append({"name": "cage", "polygon": [[1.5, 0], [1.7, 0], [1.7, 4], [1.5, 4]]})
+    data["map"]["obstacles"].append({"name": "cage", "polygon": [[2.5, 0], [2.7, 0], [2.7, 5], [2.5, 5]]})
     f = tmp_path / "caged.yaml"
     f.write_text(yaml.safe_dump(data), encoding="utf-8")
     out = tmp_path / "out"

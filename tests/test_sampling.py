@@ -12,7 +12,7 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from tmpgen.attachments.sensing import visible_landmarks
-from tmpgen.geometry import build_world
+from tmpgen.geometry import build_world, with_clearance
 from tmpgen.roadmap import Roadmap
 from tmpgen.sampling import landmark_share, roadmap_edges, sample_roadmap
 from tmpgen.scenario import Scenario, load_scenario
@@ -72,7 +72,9 @@ def test_nodes_and_edges_are_collision_free_with_clearance(name: str, poses: int
 @pytest.mark.parametrize(("name", "poses", "seed"), CASES[:3])
 def test_edges_are_all_free_pairs_within_radius(name: str, poses: int, seed: int) -> None:
     s, rm = _sampled(name, poses, seed)
-    world = build_world(s.map, s.robot.radius)
+    # edges keep the sampler's clearance beyond the radius (start and goal only need the radius)
+    world = with_clearance(build_world(s.map, s.robot.radius), s.planning.sampler.clearance,
+                           (s.start[:2], s.goal[:2]))
     radius = s.planning.sampler.connect_radius
     pairs = {(e.source, e.target) for e in rm.edges}
     n = len(rm.nodes)
@@ -135,7 +137,7 @@ def test_landmark_seeing_share_beats_uniform_sampling_on_the_corridor() -> None:
     s = load_scenario("corridor")
     shares = [landmark_share(sample_roadmap(s.with_planning(seed=k))) for k in range(8)]
     uniform = _uniform_share(s)
-    assert 0.3 < uniform < 0.6  # the Monte Carlo itself is sane (4 landmarks, 2.5 m, 270 deg)
+    assert 0.3 < uniform < 0.85  # the Monte Carlo itself is sane (4 landmarks, 4 m, 270 deg)
     assert np.mean(shares) > uniform + 0.04, (shares, uniform)
     assert min(shares) > uniform - 0.05, (shares, uniform)
 
@@ -144,6 +146,8 @@ def test_pull_and_push_change_the_roadmap() -> None:
     from dataclasses import replace
 
     s = load_scenario("corridor")
+    # a shorter sensor range, so that not every pose of the corridor sees a landmark anyway
+    s = replace(s, sensor=replace(s.sensor, range=2.5))
 
     def share(**kw: float) -> float:
         sc = replace(s, planning=replace(s.planning, sampler=replace(s.planning.sampler, **kw)))

@@ -13,7 +13,7 @@ from shapely.geometry import LineString, Polygon
 from tmpgen.errors import SamplingError
 from tmpgen.geometry import build_world
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import Scenario, scenario_from_dict
+from tmpgen.scenario import SamplerConfig, Scenario, scenario_from_dict
 
 RADIUS = 0.2
 SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -100,7 +100,8 @@ def test_start_enclosed_by_walls(half: float, thickness: float) -> None:
 
 
 @SETTINGS
-@given(gap=st.floats(2 * RADIUS + 0.15, 1.2), seed=st.integers(0, 20))
+# the door must pass the robot with the sampler's clearance margin on both sides
+@given(gap=st.floats(2 * (RADIUS + SamplerConfig().clearance) + 0.15, 1.2), seed=st.integers(0, 20))
 def test_narrow_door_just_wider_than_the_robot_is_found(gap: float, seed: int) -> None:
     s = room(wall_with_door(5.0, 0.1, 1.5, gap), seed=seed, poses=60, max_iterations=20000)
     rm = sample_roadmap(s)

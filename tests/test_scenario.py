@@ -95,7 +95,7 @@ def test_extends_chain_and_relative_paths(tmp_path: Path) -> None:
 
 
 def test_error_names_the_file_the_bad_value_came_from(tmp_path: Path) -> None:
-    base = bundled_scenarios()["corridor"].read_text(encoding="utf-8").replace("range: 2.5", "range: -3")
+    base = bundled_scenarios()["corridor"].read_text(encoding="utf-8").replace("range: 3.0", "range: -3")
     _write(tmp_path / "base.yaml", base)
     child = _write(tmp_path / "child.yaml", "extends: base.yaml\nname: child\n")
     with pytest.raises(ScenarioError, match=r"^base\.yaml: sensor\.range: must be > 0, got -3$"):

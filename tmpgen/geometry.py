@@ -14,7 +14,7 @@ Geometry is prepared (``shapely.prepare``) so repeated predicates are fast.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -85,6 +85,22 @@ def build_world(spec: "MapSpec", robot_radius: float) -> WorldMap:
     for g in (free, safe, walls):
         shapely.prepare(g)
     return WorldMap(free=free, safe=safe, walls=walls, radius=robot_radius)
+
+
+def with_clearance(world: WorldMap, margin: float, keep: tuple[tuple[float, float], ...] = ()) -> WorldMap:
+    """``world`` whose ``safe`` space keeps ``margin`` metres more from every wall.
+
+    Near the points in ``keep`` (start and goal, which only need the robot radius) the plain safe
+    space is kept within ``3 margin``, so they stay connected to the shrunk space (the nearest
+    point with the extra margin is at most ``margin * sqrt(2)`` away, even in a corner).
+    """
+    if margin <= 0:
+        return world
+    parts = [world.safe.buffer(-margin, quad_segs=16)]
+    parts += [world.safe.intersection(Point(p).buffer(3.0 * margin, quad_segs=16)) for p in keep]
+    safe = shapely.union_all(parts)
+    shapely.prepare(safe)
+    return replace(world, safe=safe)
 
 
 # --------------------------------------------------------------------------- ROS map_server

@@ -52,7 +52,7 @@ import shapely
 
 from .attachments.sensing import visible_landmarks
 from .errors import SamplingError
-from .geometry import WorldMap, build_world
+from .geometry import WorldMap, build_world, with_clearance
 from .names import Name
 from .roadmap import Edge, Node, Roadmap
 from .scenario import Scenario
@@ -80,6 +80,8 @@ def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap
     if world is None:
         world = build_world(scenario.map, scenario.robot.radius)
     _check_same_region(scenario, world)
+    world = with_clearance(world, scenario.planning.sampler.clearance,
+                           (scenario.start[:2], scenario.goal[:2]))
     tree = _grow_tree(scenario, world)
     order = [0, tree.goal] + [i for i in range(1, len(tree.parent)) if i != tree.goal]
     rank = {old: new for new, old in enumerate(order)}

@@ -153,6 +153,7 @@ class SamplerConfig:
     connect_radius: float = 4.0  # roadmap edges join nodes at most this far apart [m]
     max_iterations: int = 20000
     goal_bias: float = 0.05
+    clearance: float = 0.1  # extra margin [m] beyond the robot radius kept by nodes and edges (not by s, g)
 
 
 @dataclass(frozen=True)
@@ -412,7 +413,7 @@ def _read_battery(r: _Reader, raw: Any) -> Battery | None:
 def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:
     if raw is None:
         return base
-    keys = {"step", "landmark_poses", "pull", "push", "field_radius", "connect_radius", "max_iterations", "goal_bias"}
+    keys = {"step", "landmark_poses", "pull", "push", "field_radius", "connect_radius", "max_iterations", "goal_bias", "clearance"}
     d = r.mapping(raw, "planning.sampler", allowed=keys)
     p = "planning.sampler"
     fr = d.get("field_radius", base.field_radius)
@@ -425,6 +426,7 @@ def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:
         connect_radius=r.number(d.get("connect_radius", base.connect_radius), f"{p}.connect_radius", gt=0),
         max_iterations=r.integer(d.get("max_iterations", base.max_iterations), f"{p}.max_iterations", ge=1),
         goal_bias=r.number(d.get("goal_bias", base.goal_bias), f"{p}.goal_bias", ge=0, le=1),
+        clearance=r.number(d.get("clearance", base.clearance), f"{p}.clearance", ge=0),
     )
 
 

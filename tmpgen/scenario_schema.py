@@ -76,6 +76,7 @@ def json_schema() -> dict[str, Any]:
                     "connect_radius": _num("roadmap connection radius [m]", exclusiveMinimum=0),
                     "max_iterations": {"type": "integer", "minimum": 1, "description": "RRT iteration cap"},
                     "goal_bias": _num("probability of sampling the goal", minimum=0, maximum=1),
+                    "clearance": _num("extra margin beyond the robot radius kept by roadmap nodes and edges [m]", minimum=0),
                 }),
             }),
         })
