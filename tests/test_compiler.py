@@ -53,8 +53,10 @@ def build(options: CompileOptions = CompileOptions(), path: Path = TINY, **plann
 @pytest.mark.parametrize("kwargs, match", [
     ({"belief": "mean"}, r"belief: must be one of covariance, trace, got 'mean'"),
     ({"flavour": "strips"}, r"flavour: must be one of pddl\+, numeric, got 'strips'"),
-    ({"events": "eager"}, r"events: must be one of lifted, per-step, got 'eager'"),
+    ({"events": "eager"}, r"events: must be one of lifted, staged, per-step, got 'eager'"),
     ({"events": "per-step", "flavour": "numeric"}, r"events: 'per-step' needs flavour 'pddl\+'"),
+    ({"events": "staged", "flavour": "numeric"}, r"events: 'staged' needs flavour 'pddl\+'"),
+    ({"events": "staged", "belief": "trace"}, r"events: 'staged' .* needs belief 'covariance', got belief 'trace'"),
     ({"trace_weight": -1.0}, r"trace_weight: must be a finite number >= 0, got -1.0"),
     ({"trace_weight": float("nan")}, r"trace_weight: .* got nan"),
     ({"trace_weight": "1"}, r"trace_weight: .* got '1'"),
@@ -105,6 +107,7 @@ def test_format_number_refuses_non_finite(x):
 
 GOLDEN_CASES = {
     "pddlplus_cov": CompileOptions(),
+    "pddlplus_cov_staged": CompileOptions(events="staged"),
     "numeric_cov": CompileOptions(flavour="numeric"),
     "pddlplus_trace_perstep": CompileOptions(belief="trace", events="per-step"),
 }
@@ -308,9 +311,9 @@ def run_path(c: Compiled, path=PATH, tick: float | None = None):
     return it, after_edges, after_steps
 
 
-@pytest.mark.parametrize("flavour", ["pddl+", "numeric"])
-def test_covariance_effects_reproduce_the_exact_ekf(flavour):
-    c = build(CompileOptions(flavour=flavour), eta=0.5)
+@pytest.mark.parametrize("flavour, events", [("pddl+", "lifted"), ("pddl+", "staged"), ("numeric", "lifted")])
+def test_covariance_effects_reproduce_the_exact_ekf(flavour, events):
+    c = build(CompileOptions(flavour=flavour, events=events), eta=0.5)
     it, covs, _ = run_path(c)
     world = build_world(c.scenario.map, c.scenario.robot.radius)
     exact = path_belief(c.scenario, c.roadmap, world, PATH)
@@ -359,7 +362,6 @@ def test_arrival_fires_at_the_nth_tick_and_before_the_next_decision_point(tick):
     b = {"?from": "wp1", "?to": "g"}  # 3.5 m: 4 steps
     it.facts = (it.facts - {("at", ("s",))}) | {("at", ("wp1",))}
     it.apply(by["goto_waypoint"], b)
-    it.apply(by["belief_apply"], {})
     n = 0
     while not it.enabled(by["reached"], b):
         it.flow(by["odometry"], b, tick)
@@ -398,7 +400,7 @@ def test_horizon_bounds_the_steps():
 
 
 @pytest.mark.parametrize("options", [CompileOptions(), CompileOptions(flavour="numeric", belief="trace"),
-                                     CompileOptions(events="per-step")])
+                                     CompileOptions(events="per-step"), CompileOptions(events="staged")])
 def test_up_problem_is_built_directly(options):
     c = build(options, path=TINY_BATTERY, eta=0.5)
     p = c.problem
@@ -457,7 +459,7 @@ def test_lft_expression_size_is_bounded():
     """The staged update keeps every ground goto small (the split is what makes PDDL+ fast)."""
     from tmpgen.encoding import size
 
-    c = build(CompileOptions(), eta=0.5)
+    c = build(CompileOptions(events="staged"), eta=0.5)
     goto = domain_schema(c.model).transitions[0]
     assert sum(size(e.value) for e in goto.effects if isinstance(e, Assign)) < 400
     n = build(CompileOptions(flavour="numeric"), eta=0.5)

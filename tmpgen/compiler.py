@@ -80,15 +80,15 @@ def _step_fn(name: str) -> Expr:
 
 
 def _staged(options: CompileOptions) -> bool:
-    """Covariance mode in PDDL+ stages the update: see :func:`_belief_effects`."""
-    return options.belief == "covariance" and options.flavour == "pddl+"
+    """``events='staged'`` (PDDL+, covariance) stages the update: see :func:`_belief_effects`."""
+    return options.events == "staged"
 
 
 def _belief_effects(options: CompileOptions, per_step: bool) -> list:
     """Belief effects from per-edge (or per-edge-and-step) static functions.
 
     Trace mode: ``tr' = (a tr + b)/(c tr + 1)``.  Covariance, numeric flavour: the six rational
-    expressions of the edge's LFT (about 2 000 nodes per ground action).  Covariance, PDDL+:
+    expressions of the edge's LFT (about 2 000 nodes per ground action).  ``events='staged'``:
     two stages -- these effects assign the 18 staging fluents ``N = A Sigma + B``,
     ``M = C Sigma + D`` (linear, ~230 nodes) and set ``(pending)``; the parameterless event
     ``belief_apply`` then computes ``Sigma' = N M^-1`` (grounded once), in the same instant.

@@ -34,7 +34,7 @@ from .errors import CompileError
 
 BELIEFS = ("covariance", "trace")
 FLAVOURS = ("pddl+", "numeric")
-EVENTS = ("lifted", "per-step")
+EVENTS = ("lifted", "staged", "per-step")
 
 #: The six covariance fluents, upper triangle of Sigma, and their (i, j) indices.
 COV_FLUENTS: tuple[tuple[str, int, int], ...] = (
@@ -52,8 +52,11 @@ class CompileOptions:
     ``belief``: ``covariance`` (six fluents, exact EKF) or ``trace`` (one fluent, approximate);
     ``flavour``: ``pddl+`` (time, processes, events) or ``numeric`` (one action per edge, no time);
     ``events``: ``lifted`` (the edge's whole belief map is applied by ``goto_waypoint``; time is
-    driven by one progress fluent) or ``per-step`` (the paper's ``belief_update`` event at every
-    step, grounded per edge and step; PDDL+ only);
+    driven by a per-edge progress fluent), ``staged`` (PDDL+ covariance only: ``goto_waypoint``
+    stages N = A Sigma + B, M = C Sigma + D in 18 fluents and the event ``belief_apply`` computes
+    N M^-1; 10x smaller ground size, but ENHSP's hadd/hmrp lose their way on some problems, see
+    docs/encoding.md) or ``per-step`` (the paper's ``belief_update`` event at every step, grounded
+    per edge and step); ``staged`` and ``per-step`` need flavour ``pddl+``;
     ``trace_weight``: weight of the trace in the accumulated cost ``total-cost`` (>= 0).
     """
 
@@ -69,9 +72,12 @@ class CompileOptions:
             raise CompileError(f"flavour: must be one of {', '.join(FLAVOURS)}, got {self.flavour!r}")
         if self.events not in EVENTS:
             raise CompileError(f"events: must be one of {', '.join(EVENTS)}, got {self.events!r}")
-        if self.events == "per-step" and self.flavour == "numeric":
-            raise CompileError("events: 'per-step' needs flavour 'pddl+' (the numeric flavour has no time), "
-                               "got flavour 'numeric'")
+        if self.events != "lifted" and self.flavour == "numeric":
+            raise CompileError(f"events: {self.events!r} needs flavour 'pddl+' (the numeric flavour has no time "
+                               "and no events), got flavour 'numeric'")
+        if self.events == "staged" and self.belief != "covariance":
+            raise CompileError("events: 'staged' stages the covariance update and needs belief 'covariance', "
+                               f"got belief {self.belief!r}")
         w = self.trace_weight
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
             raise CompileError(f"trace_weight: must be a finite number >= 0, got {w!r}")

@@ -29,8 +29,9 @@ from .common import tmpgen_errors
               help="covariance: six fluents, exact EKF; trace: one fluent, approximate.")
 @click.option("--flavour", type=click.Choice(["pddl+", "numeric"]), default="pddl+", show_default=True,
               help="pddl+: time, processes and events; numeric: one action per edge, no time.")
-@click.option("--events", type=click.Choice(["lifted", "per-step"]), default="lifted", show_default=True,
-              help="lifted: the edge's belief map at goto_waypoint; per-step: the paper's belief_update per step.")
+@click.option("--events", type=click.Choice(["lifted", "staged", "per-step"]), default="lifted", show_default=True,
+              help="lifted: the edge's belief map at goto_waypoint; staged: the same split into goto_waypoint + "
+                   "event belief_apply (covariance); per-step: the paper's belief_update per step.")
 @click.option("--trace-weight", type=float, default=1.0, show_default=True,
               help="Weight of trace(Sigma_goal) in the paper's cost (recorded in names.json).")
 @tmpgen_errors
