@@ -379,3 +379,28 @@ def test_cli_build_directory(tmp_path):
     assert data["makespan"] is None  # numeric: a sequential plan
     r = run_cli(str(tmp_path / "domain.pddl"), str(tmp_path / "problem.pddl"), "--params", "-s gbfs -delta 2")
     assert r.exit_code == 1 and "-delta 2 differs from the compile Delta 1" in r.output
+
+
+def test_engine_solves_a_compiled_problem_as_is():
+    """OneshotPlanner(name='tmpgen-enhsp').solve(compiled.problem): the compiler's text and the
+    flavour's defaults come from the problem's tmpgen_info; the plan lands on compiled.problem."""
+    from unified_planning.engines import PlanGenerationResultStatus
+    from unified_planning.plans import TimeTriggeredPlan
+    from unified_planning.shortcuts import OneshotPlanner
+
+    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.scenario import load_scenario, resolve_scenario_path
+
+    path = resolve_scenario_path("corridor")
+    compiled = compile(load_scenario(path), options=CompileOptions(belief="trace"), scenario_path=str(path))
+    problem = compiled.problem
+    register_engines()
+    with OneshotPlanner(name=ENGINE_NAME) as planner:
+        res = planner.solve(problem, timeout=60)
+        outcome = planner.last_outcome
+    assert res.status is PlanGenerationResultStatus.SOLVED_SATISFICING, res.metrics.get("tmpgen_message")
+    assert isinstance(res.plan, TimeTriggeredPlan)
+    goto = problem.action("goto_waypoint")
+    assert res.plan.timed_actions and all(a.action is goto for _, a, _ in res.plan.timed_actions)
+    assert outcome.params[:4] == ("-planner", "sat-hmrp", "-dap", "-pe")
+    assert "-delta" in outcome.params and "-pt" in outcome.params
