@@ -368,7 +368,7 @@ def plan_figure(report: PlanReport, *, k_sigma: float = 3.0) -> "Figure":
                  f"{len(report.covariances) - 1} belief steps (Delta {sc.planning.delta:g}, dFactor "
                  f"{sc.planning.dfactor:g}); tr(Sigma_g) = {report.goal_trace:.4g} (exact EKF){eta}\n"
                  f"{report.flavour}, belief mode {report.belief_mode}; {unsafe} of {len(report.covariances)} "
-                 f"{k_sigma:g}-sigma ellipses leave the safe space; path {' -> '.join(report.names)}",
+                 f"{k_sigma:g}-sigma ellipses (planning-step EKF) leave the safe space; path {' -> '.join(report.names)}",
                  fontsize=8)
     _legend(ax, k_sigma)
     fig.tight_layout(rect=(0.0, 0.55 / fig.get_figheight(), 1.0, 1.0))
