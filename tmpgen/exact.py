@@ -26,8 +26,12 @@ Soundness of the pruning (why the result is optimal):
   pruned (the PSD test -- the smallest eigenvalue of the difference -- runs only once the scalars
   already dominate, after a cheap diagonal pre-check);
 * the A* estimate is admissible: remaining distance (Dijkstra on edge lengths to the goal) plus
-  ``trace_weight * tr_lb`` where ``tr_lb = min over edges e into the goal of tr(map_e(0))`` (by
-  monotonicity ``map_e(Sigma) >= map_e(0) = B_e D_e^-1``), lowered by a relative 1e-9 margin;
+  ``trace_weight`` times a lower bound of the goal trace: by monotonicity ``map_W(Sigma) >=
+  map_W(0)`` for any walk W, so a finish of >= 2 edges ends above ``min over 2-edge walks into g of
+  tr(map(map(0)))`` and a 1-edge finish from Sigma ends at ``tr(map_e(Sigma))`` exactly (see
+  ``_Search._trace_bounds``), lowered by a relative 1e-9 margin;
+* an incumbent (the shortest plan by distance, or by time, when feasible) caps the search: labels
+  with ``f >= its cost`` are never generated, and it is returned when nothing beats it;
 * labels that cannot reach the goal inside the horizon or the battery (remaining *time* by
   Dijkstra on durations) are never generated.
 
@@ -364,9 +368,7 @@ class _Search:
             self.out[t.source].append(t)
         self.h_dist = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.length)
         self.h_time = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.duration)
-        into_goal = [t for t in p.transitions if t.target == p.goal]
-        lb = min((p.trace(t.floor()) for t in into_goal), default=0.0)
-        self.trace_lb = max(0.0, lb * (1.0 - _LB_MARGIN) - 1e-15)
+        self._trace_bounds(n)
         use_cov = p.trace_weight > 0 or p.eta is not None
         self.buckets = [_Bucket(use_cov) for _ in range(n)]
         self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
@@ -374,6 +376,47 @@ class _Search:
         self.expanded = 0
         self.generated = 0
         self.best_goal_trace = math.inf  # smallest trace of a goal label within horizon and battery
+
+    # .................................................................. trace lower bounds
+
+    def _trace_bounds(self, n: int) -> None:
+        """Admissible lower bounds of the goal trace (monotonicity of the edge maps).
+
+        For a walk W into the goal, ``map_W(Sigma) >= map_W(0)``, and a longer walk's image of 0
+        dominates the image of 0 of its last two edges, so every walk of >= 2 edges ends with a
+        trace >= ``lb2 = min over 2-edge walks into g of tr(map_e2(map_e1(0)))``; a 1-edge finish
+        e: v -> g from covariance Sigma ends exactly at ``tr(map_e(Sigma))``.  Per node (without a
+        covariance): ``node_lb[v] = min(lb2, min_e tr(map_e(0)))`` over v's edges into g, ``lb2``
+        for the others (g itself included: leaving and coming back takes >= 2 edges).
+        """
+        p = self.p
+        into: list[list[EdgeTransition]] = [[] for _ in range(n)]
+        for t in sorted(p.transitions, key=lambda t: (t.source, t.target)):
+            into[t.target].append(t)
+        into_goal = into[p.goal]
+        floors = {id(t): t.floor() for t in into_goal}
+        lb2 = math.inf
+        for e2 in into_goal:
+            for e1 in into[e2.source]:
+                lb2 = min(lb2, p.trace(e2.apply(e1.floor())))
+        self.lb2 = self._margin(lb2)
+        self.direct: list[list[EdgeTransition]] = [[] for _ in range(n)]
+        self.node_lb = [self.lb2] * n
+        for t in into_goal:
+            self.direct[t.source].append(t)
+            self.node_lb[t.source] = min(self.node_lb[t.source], self._margin(p.trace(floors[id(t)])))
+        self.node_lb = [0.0 if not math.isfinite(v) else v for v in self.node_lb]
+
+    @staticmethod
+    def _margin(lb: float) -> float:
+        return lb if not math.isfinite(lb) else max(0.0, lb * (1.0 - _LB_MARGIN) - 1e-15)
+
+    def _label_lb(self, node: int, sigma: np.ndarray) -> float:
+        """The goal-trace lower bound of a label (``node_lb`` refined by its direct finishes)."""
+        if not self.direct[node]:
+            return self.node_lb[node]
+        lb = min(self.p.trace(t.apply(sigma)) for t in self.direct[node])
+        return min(self.lb2, self._margin(lb)) if math.isfinite(self.lb2) else self._margin(lb)
 
     # .................................................................. feasibility
 
@@ -441,7 +484,7 @@ class _Search:
         inc, bound = self.incumbent()  # prune f >= bound; the incumbent is optimal if nothing beats it
         if self._can_finish(p.start, 0.0, self.charge0):
             self._insert(root)
-            heapq.heappush(heap, (self.h_dist[p.start] + w * self.trace_lb, 1, seq, root))
+            heapq.heappush(heap, (self.h_dist[p.start] + w * self._label_lb(p.start, p.sigma0), 1, seq, root))
         while heap:
             f, kind, _, lab = heapq.heappop(heap)
             if kind == 0:  # terminal entry: the cheapest complete plan, all open f are >= its cost
@@ -468,10 +511,14 @@ class _Search:
                 if not self._can_finish(t.target, nt, nc):
                     continue
                 nd = lab.dist + t.length
-                nf = nd + self.h_dist[t.target] + w * self.trace_lb
+                nf = nd + self.h_dist[t.target] + w * self.node_lb[t.target]
                 if nf >= bound:
                     continue
                 s = t.apply(lab.sigma)
+                if w > 0 and self.direct[t.target]:
+                    nf = nd + self.h_dist[t.target] + w * self._label_lb(t.target, s)
+                    if nf >= bound:
+                        continue
                 child = _Label(t.target, nd, nt, nc, s, lab, t)
                 self.generated += 1
                 if self.max_labels is not None and self.generated > self.max_labels:
