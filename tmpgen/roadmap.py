@@ -148,8 +148,9 @@ class Roadmap:
 
 
 def _r(v: float) -> float:
-    """Round for JSON so files are stable across platforms (1e-12 m is far below any tolerance)."""
-    return round(float(v), 12)
+    """Numbers go to JSON unrounded: Python's float repr round-trips exactly, so a roadmap read
+    back from JSON recompiles to byte-identical PDDL (``Compiled.from_dir`` relies on it)."""
+    return float(v)
 
 
 def heading(a: tuple[float, float], b: tuple[float, float]) -> float:
