@@ -36,7 +36,7 @@ WP, STEP = "waypoint", "step"
 FROM_TO = (("?from", WP), ("?to", WP))
 
 __all__ = ["CompileOptions", "Compiled", "TmpgenProblem", "compile", "build_model", "build_up_problem",
-           "domain_schema", "problem_schema", "render", "NAMES_FORMAT"]
+           "domain_schema", "problem_schema", "recommended_enhsp_params", "render", "NAMES_FORMAT"]
 
 
 # --------------------------------------------------------------------------- numbers model
@@ -328,6 +328,16 @@ def render(domain: DomainSchema, problem: ProblemSchema, model: Model) -> tuple[
 # --------------------------------------------------------------------------- names.json
 
 
+def recommended_enhsp_params(options: CompileOptions) -> str:
+    """The ENHSP search setting measured best for these options (docs/encoding.md, section 7);
+    ``-delta`` (= the compile Delta) is left to the caller."""
+    if options.flavour == "numeric":
+        return "-s WAStar -h hadd -dap"
+    if options.events == "staged":
+        return "-planner sat-hmrp -dap"
+    return "-planner sat-hmrp -dap" if options.belief == "covariance" else "-planner sat-hmrp"
+
+
 def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_path: str | None) -> dict[str, Any]:
     p = scenario.planning
     return {
@@ -339,6 +349,7 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
         "domain": model.domain_name,
         "problem": f"{model.domain_name}-problem",
         "horizon_steps": model.horizon_steps,
+        "enhsp_params": recommended_enhsp_params(model.options),
         "waypoints": {nd.name: {"node": i, "pose": [nd.x, nd.y, nd.theta], "sees": list(nd.sees),
                                 "role": "start" if i == roadmap.start else "goal" if i == roadmap.goal else "waypoint"}
                       for i, nd in enumerate(roadmap.nodes)},
