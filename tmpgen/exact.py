@@ -133,9 +133,12 @@ class EdgeTransition:
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise PlannerError(f"edge {self.source}->{self.target}: duration must be > 0, got {self.duration}")
         for name in "ABCD":
-            object.__setattr__(self, name, _sym3(getattr(self, name), f"edge {self.source}->{self.target}: {name}"))
-        for name in "ABCD":
-            getattr(self, name).setflags(write=False)
+            a = np.array(getattr(self, name), dtype=float)
+            if a.shape != (3, 3) or not math.isfinite(float(a.sum())):  # a non-finite entry makes the sum so
+                raise PlannerError(f"edge {self.source}->{self.target}: {name}: must be a finite 3x3 matrix, "
+                                   f"got shape {a.shape}")
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
 
     @classmethod
     def from_hamiltonian(cls, source: int, target: int, length: float, duration: float,
@@ -369,6 +372,7 @@ class _Search:
         self.h_dist = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.length)
         self.h_time = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.duration)
         self._trace_bounds(n)
+        self._out_arrays(n)
         use_cov = p.trace_weight > 0 or p.eta is not None
         self.buckets = [_Bucket(use_cov) for _ in range(n)]
         self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
@@ -397,8 +401,13 @@ class _Search:
         floors = {id(t): t.floor() for t in into_goal}
         lb2 = math.inf
         for e2 in into_goal:
-            for e1 in into[e2.source]:
-                lb2 = min(lb2, p.trace(e2.apply(e1.floor())))
+            if not into[e2.source]:
+                continue
+            S = np.stack([e1.floor() for e1 in into[e2.source]])  # (k, 3, 3) images of 0
+            N = e2.A @ S + e2.B
+            M = e2.C @ S + e2.D
+            X = np.linalg.solve(M.transpose(0, 2, 1), N.transpose(0, 2, 1)).transpose(0, 2, 1)
+            lb2 = min(lb2, min(p.trace(0.5 * (x + x.T)) for x in X))
         self.lb2 = self._margin(lb2)
         self.direct: list[list[EdgeTransition]] = [[] for _ in range(n)]
         self.node_lb = [self.lb2] * n
@@ -442,6 +451,37 @@ class _Search:
         return True
 
     # .................................................................. main loop
+
+    def _out_arrays(self, n: int) -> None:
+        """Per node, arrays over its out-edges for the vectorised child filter (:meth:`_children`):
+        durations, lengths, remaining time at the target, ``h_dist + w * node_lb`` at the target
+        and, with a battery, ``e^{k duration}`` and ``e^{k rest}``."""
+        p = self.p
+        k = p.battery.k if p.battery is not None else 0.0
+        self.arrays = []
+        for v in range(n):
+            es = self.out[v]
+            dur = np.array([t.duration for t in es], dtype=float)
+            rest = np.array([self.h_time[t.target] for t in es], dtype=float)
+            hl = np.array([self.h_dist[t.target] + p.trace_weight * self.node_lb[t.target] for t in es], dtype=float)
+            length = np.array([t.length for t in es], dtype=float)
+            finite = np.where(np.isfinite(rest), rest, 0.0)  # unreachable targets fail the horizon test anyway
+            self.arrays.append((dur, length, rest, hl, np.exp(k * dur), np.exp(k * finite)))
+
+    def _children(self, lab: _Label, bound: float) -> list[int]:
+        """Indices of ``lab``'s out-edges whose child can still finish within the horizon and the
+        battery and whose ``f`` (with the node bound) is below ``bound`` -- the scalar tests of
+        :meth:`_can_finish` on all out-edges at once."""
+        dur, length, rest, hl, edur, erest = self.arrays[lab.node]
+        if not len(dur):
+            return []
+        nt = lab.time + dur
+        ok = (nt + rest <= self.horizon) & (lab.dist + length + hl < bound)
+        b = self.p.battery
+        if b is not None:
+            nc = b.c0 - (b.c0 - lab.charge) * edur
+            ok &= b.c0 - (b.c0 - nc) * erest >= b.threshold
+        return np.flatnonzero(ok).tolist()
 
     def _follow(self, h: list[float], weight: Callable[[EdgeTransition], float]) -> _Label | None:
         """The label at the goal of a shortest path (by ``weight``, ``h`` its Dijkstra table)."""
@@ -505,16 +545,13 @@ class _Search:
                         bound, inc = final, None
                         seq += 1
                         heapq.heappush(heap, (final, 0, seq, lab))
-            for t in self.out[lab.node]:
+            for i in self._children(lab, bound):
+                t = self.out[lab.node][i]
                 nt = lab.time + t.duration
                 nc = self._charge_after(lab.charge, t.duration)
-                if not self._can_finish(t.target, nt, nc):
-                    continue
                 nd = lab.dist + t.length
-                nf = nd + self.h_dist[t.target] + w * self.node_lb[t.target]
-                if nf >= bound:
-                    continue
                 s = t.apply(lab.sigma)
+                nf = nd + self.h_dist[t.target] + w * self.node_lb[t.target]
                 if w > 0 and self.direct[t.target]:
                     nf = nd + self.h_dist[t.target] + w * self._label_lb(t.target, s)
                     if nf >= bound:
