@@ -6,7 +6,8 @@ Rows: the corridor (``scenarios/corridor.yaml``, m = 40) at every Table I settin
 2, 3 x dFactor 1, 2), both timings (``steps``: the compiled PDDL model, ``continuous``: edges
 take length / dFactor), then a ``--big-poses`` roadmap of the same corridor.  ``tables`` is the
 time of ``tmpgen.belief.edge_beliefs`` (the EKF tables, shared with the compiler), ``search`` the
-time of the search alone (what the speed floor is about).
+time of the search alone (what the speed floor is about), ``total`` that of ``exact_plan`` given the
+tables (the search plus building the edge transitions).
 """
 
 from __future__ import annotations
@@ -20,19 +21,21 @@ from tmpgen.geometry import build_world
 from tmpgen.sampling import sample_roadmap
 from tmpgen.scenario import load_scenario
 
-HEADER = (f"{'roadmap':>10} {'Delta':>5} {'dF':>3} {'timing':>10} {'edges':>6} {'tables s':>8} {'search s':>8} "
+HEADER = (f"{'roadmap':>10} {'Delta':>5} {'dF':>3} {'timing':>10} {'edges':>6} {'tables s':>8} {'search s':>8} {'total s':>7} "
           f"{'expanded':>8} {'generated':>9} {'status':>10} {'cost':>9} {'dist':>8} {'trace':>8} {'time':>6} {'hops':>4}")
 
 
 def row(name: str, sc, rm, world, timing: str, weight: float, tables: dict, t_tables: float) -> str:
+    t0 = time.perf_counter()
     r = exact_plan(sc, rm, trace_weight=weight, tables=tables, timing=timing)
+    total = time.perf_counter() - t0
     p = sc.planning
     if r.solved:
         tail = f"{'optimal':>10} {r.cost:9.4f} {r.distance:8.3f} {r.trace:8.4f} {r.time:6.2f} {len(r.path) - 1:4d}"
     else:
         tail = f"{'none':>10}  {r.reason}"
     return (f"{name:>10} {p.delta:5.1f} {p.dfactor:3.0f} {timing:>10} {len(rm.edges):6d} {t_tables:8.3f} "
-            f"{r.seconds:8.3f} {r.expanded:8d} {r.generated:9d} {tail}")
+            f"{r.seconds:8.3f} {total:7.3f} {r.expanded:8d} {r.generated:9d} {tail}")
 
 
 def main() -> None:
