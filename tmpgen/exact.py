@@ -3,8 +3,12 @@
 Best-first (A*) search over *labels* ``(waypoint, time, charge, Sigma)`` on the roadmap, with the
 exact EKF covariance of every edge, the compiler's cost and every constraint of the PDDL+ model:
 
-* cost = total distance + ``trace_weight`` * tr(Sigma_goal)   (the compiler's ``:metric``);
-* horizon: the plan's time, sum of the edges' durations ``length / dFactor``, is at most ``T``;
+* cost = total distance + ``trace_weight`` * tr(Sigma_goal), full 3x3 trace (the paper's cost with
+  ``CompileOptions.trace_weight``; the PDDL files' ``total-cost`` is the distance alone, ENHSP
+  cannot take a belief-dependent metric, so the compiler leaves this cost to this planner);
+* horizon: ``timing="steps"`` (default, the compiled model): an edge of n belief steps takes
+  n * Delta, at most floor(T / Delta) steps in all; ``timing="continuous"``: an edge takes
+  ``length / dFactor`` and the plan at most ``T`` (a relaxation of ``steps``);
 * battery: charge(t) = c0 - (c0 - charge0) e^{k t} (``Battery.charge_after``, exact, so composing
   edges is exact too); ``battery_down`` once charge < threshold, and the goal needs
   ``not battery_down``.  The charge only falls, so checking it at the end of every edge is exact;
@@ -23,8 +27,8 @@ Soundness of the pruning (why the result is optimal):
 * hence a label ``L2`` at a waypoint is *dominated* by ``L1`` at the same waypoint when
   ``dist1 <= dist2``, ``time1 <= time2``, ``charge1 >= charge2`` and ``Sigma2 - Sigma1 >= 0``:
   every continuation of ``L2`` is feasible for ``L1`` at no higher cost.  Dominated labels are
-  pruned (the PSD test -- the smallest eigenvalue of the difference -- runs only once the scalars
-  already dominate, after a cheap diagonal pre-check);
+  pruned (the PSD test -- all principal minors of the difference >= 0, vectorised over a
+  waypoint's labels -- runs only on the labels whose scalars and diagonal already dominate);
 * the A* estimate is admissible: remaining distance (Dijkstra on edge lengths to the goal) plus
   ``trace_weight`` times a lower bound of the goal trace: by monotonicity ``map_W(Sigma) >=
   map_W(0)`` for any walk W, so a finish of >= 2 edges ends above ``min over 2-edge walks into g of
@@ -51,7 +55,7 @@ import enum
 import heapq
 import math
 import time as _time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
