@@ -274,3 +274,24 @@ def test_engine_options_are_checked() -> None:
     register_engine()
     with pytest.raises(Exception, match="timing must be one of steps, continuous, got 'fast'"):
         OneshotPlanner(name=ENGINE_NAME, params={"timing": "fast"})
+
+
+def test_engine_timeout_and_label_limit(compiled) -> None:
+    register_engine()
+    with OneshotPlanner(name=ENGINE_NAME) as planner:
+        res = planner.solve(compiled.problem, timeout=1e-9)
+    assert res.status is PGS.TIMEOUT and res.plan is None
+    assert "timeout after 0 labels expanded" in res.log_messages[0].message
+    with OneshotPlanner(name=ENGINE_NAME, params={"max_labels": 0, "trace_weight": 100.0}) as planner:
+        res = planner.solve(compiled.problem)
+    assert res.status is PGS.MEMOUT and "more than 0 labels generated" in res.log_messages[0].message
+
+
+def test_engine_continuous_timing_and_weight_params(compiled) -> None:
+    register_engine()
+    with OneshotPlanner(name=ENGINE_NAME, params={"timing": "continuous", "trace_weight": 0.0}) as planner:
+        res = planner.solve(compiled.problem)
+    assert res.status is PGS.SOLVED_OPTIMALLY
+    direct = solve_problem(compiled.problem, trace_weight=0.0, timing="continuous")
+    assert float(res.metrics["cost"]) == direct.cost == direct.distance
+    assert [float(t) for t, _, _ in res.plan.timed_actions] == [s.time for s in direct.plan.steps]
