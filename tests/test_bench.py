@@ -165,7 +165,7 @@ def test_render_floors(synthetic):
     assert _row(md, "| m = 400 end to end")[1:] == ["60", "71.50", "**no**"]
     assert _row(md, "| 40 % battery")[1:] == ["5", "4.50", "yes"]
     prof = next(ln for ln in md.splitlines() if ln.startswith("- m = 400 end to end"))
-    assert "build 1.00, ground 0.80, search 0.10, other solve (JVM, parse, AIBR) 69.10, validate 0.50" in prof
+    assert "build 1.00, ground 0.80, search 0.10, other solve (JVM, parse, AIBR, tmpgen I/O) 69.10, validate 0.50" in prof
     assert "| corridor_battery_low | no plan: out of memory after 140 000 states | pre-check | **infeasible** |" in md
 
 

@@ -594,7 +594,7 @@ def _profile(r: Run) -> str:
         if key in st:
             parts.append(f"{name} {st[key] / 1000:.2f}")
             known += st[key] / 1000
-    parts.append(f"other solve (JVM, parse, AIBR) {max(r.solve_s - known, 0.0):.2f}")
+    parts.append(f"other solve (JVM, parse, AIBR, tmpgen I/O) {max(r.solve_s - known, 0.0):.2f}")
     parts.append(f"validate {r.validate_s:.2f}")
     return ", ".join(parts)
 
@@ -611,7 +611,7 @@ def _floors(res: BenchResult) -> list[str]:
                           f"{_profile(r)}{'' if r.verdict == 'VALID' else '; ' + _why(r)}")
     if misses:
         out += ["", "Missed floors, with where the time goes (ENHSP's own grounding / heuristic setup / search "
-                "times; the rest of the solve time is the JVM, parsing and AIBR preprocessing):", ""] + misses
+                "times; the rest of the solve time is the JVM, parsing, AIBR preprocessing and tmpgen reading the output):", ""] + misses
     return out + [""]
 
 
