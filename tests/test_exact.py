@@ -377,3 +377,29 @@ def test_runaway_guard_raises_planner_error() -> None:
         search(p, max_labels=3)
     with pytest.raises(PlannerError, match="timeout after 0 labels expanded"):
         search(p, timeout=-1.0)
+
+
+# --------------------------------------------------------------------------- the PSD test
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_principal_minor_test_agrees_with_eigenvalues(seed: int) -> None:
+    from tmpgen.exact import _Bucket
+
+    rng = np.random.default_rng(seed)
+    mats = []
+    for _ in range(400):
+        Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        lam = rng.choice([-1.0, 1.0], size=3, p=[0.3, 0.7]) * 10.0 ** rng.uniform(-8, 0, size=3)
+        if rng.random() < 0.2:
+            lam[rng.integers(3)] = 0.0  # singular PSD differences (equal along one direction)
+        mats.append((Q * lam) @ Q.T)
+    D6 = np.array([[M[0, 0], M[0, 1], M[0, 2], M[1, 1], M[1, 2], M[2, 2]] for M in mats])
+    got = _Bucket._psd(D6, 0.0)
+    for M, ok in zip(mats, got):
+        ev = np.linalg.eigvalsh(M)
+        scale = np.abs(ev).max()
+        if ok:  # never accepts an indefinite difference beyond round-off
+            assert ev[0] >= -1e-12 * scale
+        if ev[0] > 1e-6 * scale:  # accepts every clearly positive definite one
+            assert ok

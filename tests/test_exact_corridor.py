@@ -295,3 +295,23 @@ def test_engine_continuous_timing_and_weight_params(compiled) -> None:
     direct = solve_problem(compiled.problem, trace_weight=0.0, timing="continuous")
     assert float(res.metrics["cost"]) == direct.cost == direct.distance
     assert [float(t) for t, _, _ in res.plan.timed_actions] == [s.time for s in direct.plan.steps]
+
+
+def test_real_edge_maps_are_monotone_in_the_psd_order(corridor) -> None:
+    """The dominance rule's premise, Monte Carlo on the real tables: S1 <= S2 => map(S1) <= map(S2)."""
+    sc, world, _ = corridor
+    rm = _small_roadmap(world)
+    tables = edge_beliefs(sc, rm, world, trace_fit="family")
+    rng = np.random.default_rng(3)
+    checked = 0
+    for key in sorted(tables)[::3]:
+        eb = tables[key]
+        for _ in range(5):
+            G = rng.normal(size=(3, 3)) * 0.1
+            S1 = G @ G.T + 1e-4 * np.eye(3)
+            H = rng.normal(size=(3, 3)) * 0.05
+            S2 = S1 + H @ H.T
+            d = np.linalg.eigvalsh(eb.apply(S2) - eb.apply(S1))
+            assert d[0] >= -1e-10 * max(1.0, abs(d).max()), (key, d)
+            checked += 1
+    assert checked >= 20
