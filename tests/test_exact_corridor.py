@@ -315,3 +315,19 @@ def test_real_edge_maps_are_monotone_in_the_psd_order(corridor) -> None:
             assert d[0] >= -1e-10 * max(1.0, abs(d).max()), (key, d)
             checked += 1
     assert checked >= 20
+
+
+def test_problem_with_only_names_json(compiled, tmp_path) -> None:
+    import json
+
+    import yaml
+
+    (tmp_path / "corridor.yaml").write_text(yaml.safe_dump(CORRIDOR), encoding="utf-8")
+    names = json.loads(json.dumps(compiled.names))
+    names["scenario"]["path"] = str(tmp_path / "corridor.yaml")
+    r = solve_problem(TmpgenProblem("from-names", {"names": names}))
+    direct = solve_problem(compiled.problem)
+    assert r.solved and r.plan == direct.plan and r.cost == pytest.approx(direct.cost, rel=1e-9)
+    names["scenario"]["path"] = None
+    with pytest.raises(NotATmpgenProblem, match="names.json has no scenario.path"):
+        solve_problem(TmpgenProblem("no-path", {"names": names}))

@@ -733,8 +733,30 @@ class NotATmpgenProblem(PlannerError):
     """The exact planner was given a problem that ``tmpgen.compile`` did not build."""
 
 
+def info_from_names(names: dict) -> dict:
+    """``tmpgen_info`` rebuilt from a build directory's ``names.json`` (scenario file, planning
+    overrides, options and the roadmap inline), for problems that carry only the names."""
+    from .compiler import NAMES_FORMAT, CompileOptions
+    from .roadmap import Roadmap
+    from .scenario import load_scenario
+
+    if not isinstance(names, dict) or names.get("format") != NAMES_FORMAT:
+        raise NotATmpgenProblem(f"tmpgen-exact: names.json format must be {NAMES_FORMAT}, got "
+                                f"{names.get('format') if isinstance(names, dict) else names!r}")
+    path = (names.get("scenario") or {}).get("path")
+    if not path:
+        raise NotATmpgenProblem("tmpgen-exact: names.json has no scenario.path (compiled without a scenario file)")
+    pl = names["planning"]
+    scenario = load_scenario(path).with_planning(poses=pl["poses"], delta=pl["delta"], dfactor=pl["dfactor"],
+                                                 horizon=pl["horizon"], eta=pl["eta"], seed=pl["seed"])
+    return {"scenario": scenario, "roadmap": Roadmap.from_json(names["roadmap"], source="names.json"),
+            "options": CompileOptions.from_json(names["options"]), "names": names}
+
+
 def _info(problem: Any) -> dict:
     info = getattr(problem, "tmpgen_info", None)
+    if isinstance(info, dict) and ("roadmap" not in info or "scenario" not in info) and "names" in info:
+        return info_from_names(info["names"])
     if not isinstance(info, dict) or "roadmap" not in info or "scenario" not in info:
         name = getattr(problem, "name", "?")
         raise NotATmpgenProblem(
@@ -746,7 +768,8 @@ def _info(problem: Any) -> dict:
 def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: str = "steps",
                   timeout: float | None = None, max_labels: int | None = None) -> ExactResult:
     """Solve a compiled tmpgen UP problem: tables from ``tmpgen_info['model']`` (the compiled
-    numbers) or, without it, recomputed with ``tmpgen.belief.edge_beliefs``.
+    numbers) or, without it, recomputed with ``tmpgen.belief.edge_beliefs``; a ``tmpgen_info``
+    holding only ``names`` (names.json) is rebuilt with :func:`info_from_names`.
 
     The cost is the paper's ``distance + w tr(Sigma_goal)`` with ``w = options.trace_weight``
     (``CompileOptions.trace_weight``) unless ``trace_weight`` is given.  The files' own metric
