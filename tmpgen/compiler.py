@@ -456,7 +456,8 @@ def build_up_problem(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any]) 
     for a in ps.init_atoms:
         problem.set_initial_value(b.ref(Ref(a.pred, a.args), {}), True)
     for r, v in ps.init_values:
-        problem.set_initial_value(b.ref(r, {}), ups.Real(Fraction(v)))
+        if v != 0.0:  # 0 is every numeric fluent's default_initial_value (saves ~1/3 of the build time)
+            problem.set_initial_value(b.ref(r, {}), ups.Real(Fraction(v)))
     for c in ps.goal:
         problem.add_goal(b.cond(c, {}))
     if ps.metric is not None:
