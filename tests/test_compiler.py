@@ -386,14 +386,23 @@ def test_battery_is_an_exact_per_edge_linear_map():
     assert "(:event battery_status" in pp.domain and "(not (battery_down))" in pp.problem_text
 
 
-def test_horizon_bounds_the_steps():
-    c = build(CompileOptions(flavour="numeric"), horizon=5)
+@pytest.mark.parametrize("flavour", ["numeric", "pddl+"])
+def test_horizon_bounds_the_steps_with_a_sound_look_ahead(flavour):
+    """steps_used + need <= H, need = the edge's steps + fewest steps from its target to the goal."""
+    c = build(CompileOptions(flavour=flavour), horizon=7)
+    assert c.model.to_goal == {"g": 0, "s": 6, "wp1": 4, "wp2": 3}
     ds, ps = domain_schema(c.model), problem_schema(c.model)
     goto = ds.transitions[0]
     it = Interpreter(ps)
-    it.apply(goto, {"?from": "s", "?to": "wp1"})  # 2 steps
-    it.apply(goto, {"?from": "wp1", "?to": "wp2"})  # 2 steps
-    assert not it.enabled(goto, {"?from": "wp2", "?to": "g"})  # 3 more steps > 5
+    it.apply(goto, {"?from": "s", "?to": "wp1"})  # 2 steps, need 6 <= 7
+    it.facts |= {("at", ("wp1",))}
+    it.facts -= {("moving", ())}
+    assert not it.enabled(goto, {"?from": "wp1", "?to": "s"})  # 2 + 2 + 6 > 7: cannot finish in time
+    assert it.enabled(goto, {"?from": "wp1", "?to": "wp2"})  # 2 + 2 + 3 = 7
+    assert it.enabled(goto, {"?from": "wp1", "?to": "g"})  # 2 + 4 = 6
+    tight = build(CompileOptions(flavour=flavour), horizon=5)  # the fewest-steps path needs 6
+    assert not Interpreter(problem_schema(tight.model)).enabled(domain_schema(tight.model).transitions[0],
+                                                                 {"?from": "s", "?to": "wp1"})
 
 
 # --------------------------------------------------------------------------- UP problem

@@ -144,7 +144,10 @@ def _goto(model: Model) -> Transition:
         else:
             after = add(mul(_edge_fn("bm"), Ref("charge")), _edge_fn("bq"))
             conds.append(Cmp(">=", after, Num(model.battery[1])))
-    conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("nsteps")), Num(float(model.horizon_steps))))
+    # horizon, with a sound look-ahead: need = nsteps + fewest steps from ?to to the goal, so a goto
+    # after which the goal cannot be reached in time is never applicable (relaxed heuristics cannot
+    # see an upper bound on the increasing steps_used; without this, tight horizons time out)
+    conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("need")), Num(float(model.horizon_steps))))
     eff: list = [Del(Atom("at", ("?from",)))]
     if pddl_plus:
         eff += [Add(Atom("moving")), Add(Atom("on_edge", ("?from", "?to"))),
@@ -228,7 +231,7 @@ def domain_schema(model: Model) -> DomainSchema:
             fns += [Signature("stepno"), Signature("kidx", (("?k", STEP),))]
     if model.battery is not None:
         fns.append(Signature("charge"))
-    fns += [Signature(n, FROM_TO) for n in ("len", "nsteps")]
+    fns += [Signature(n, FROM_TO) for n in ("len", "nsteps", "need")]
     coef = TRACE_NAMES if o.belief == "trace" else LFT_NAMES
     if per_step:
         fns += [Signature("s" + n, FROM_TO + (("?k", STEP),)) for n in coef]
@@ -248,7 +251,7 @@ def domain_schema(model: Model) -> DomainSchema:
 def _edge_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
     o = model.options
     a = (e.source, e.target)
-    vals = [(Ref("len", a), e.length), (Ref("nsteps", a), float(e.steps))]
+    vals = [(Ref("len", a), e.length), (Ref("nsteps", a), float(e.steps)), (Ref("need", a), float(model.need(e)))]
     if o.events == "per-step":
         for k, st in enumerate(e.step_data, start=1):
             ak = a + (f"k{k}",)

@@ -350,9 +350,17 @@ class Model:
     battery: tuple[float, float] | None  # (initial charge, threshold)
     options: CompileOptions
     max_steps: int = field(init=False)
+    to_goal: dict[str, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "max_steps", max((e.steps for e in self.edges), default=1))
+        object.__setattr__(self, "to_goal", steps_to_goal(self.edges, self.goal, self.horizon_steps + 1))
+
+    def need(self, e: EdgeData) -> int:
+        """Fewest steps a plan needs once it takes edge ``e``: its steps plus the fewest steps from
+        its target to the goal (capped at horizon + 1, so an edge that cannot finish in time is
+        never applicable)."""
+        return min(e.steps + self.to_goal[e.target], self.horizon_steps + 1)
 
     @property
     def step_objects(self) -> tuple[str, ...]:
@@ -386,6 +394,29 @@ def edge_data_from_belief(source: str, target: str, eb: Any, battery: tuple[floa
                       for st in eb.steps)
     return EdgeData(source, target, float(eb.length), int(eb.n_steps), _as_tuple(H),
                     tuple(float(v) for v in eb.trace_coeffs), steps, battery)  # type: ignore[arg-type]
+
+
+def steps_to_goal(edges: Sequence[EdgeData], goal: str, cap: int) -> dict[str, int]:
+    """Fewest belief steps from every waypoint to ``goal`` (Dijkstra on the reversed edges,
+    weights = steps); waypoints that cannot reach it get ``cap``."""
+    import heapq
+
+    into: dict[str, list[tuple[str, int]]] = {}
+    nodes = {goal}
+    for e in edges:
+        into.setdefault(e.target, []).append((e.source, e.steps))
+        nodes.update((e.source, e.target))
+    dist = {goal: 0}
+    heap = [(0, goal)]
+    while heap:
+        d, v = heapq.heappop(heap)
+        if d > dist[v]:
+            continue
+        for u, w in sorted(into.get(v, ())):
+            if d + w < dist.get(u, cap):
+                dist[u] = d + w
+                heapq.heappush(heap, (d + w, u))
+    return {v: min(dist.get(v, cap), cap) for v in sorted(nodes)}
 
 
 def horizon_steps(horizon: float, delta: float) -> int:

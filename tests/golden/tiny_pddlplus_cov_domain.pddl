@@ -26,6 +26,7 @@
     (togo ?from - waypoint ?to - waypoint)
     (len ?from - waypoint ?to - waypoint)
     (nsteps ?from - waypoint ?to - waypoint)
+    (need ?from - waypoint ?to - waypoint)
     (ca11 ?from - waypoint ?to - waypoint)
     (ca12 ?from - waypoint ?to - waypoint)
     (ca13 ?from - waypoint ?to - waypoint)
@@ -66,7 +67,7 @@
 
   (:action goto_waypoint
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (nsteps ?from ?to)) 20))
+    :precondition (and (at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (need ?from ?to)) 20))
     :effect (and
       (not (at ?from))
       (moving)

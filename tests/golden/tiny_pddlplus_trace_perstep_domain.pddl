@@ -25,6 +25,7 @@
     (kidx ?k - step)
     (len ?from - waypoint ?to - waypoint)
     (nsteps ?from - waypoint ?to - waypoint)
+    (need ?from - waypoint ?to - waypoint)
     (sta ?from - waypoint ?to - waypoint ?k - step)
     (stb ?from - waypoint ?to - waypoint ?k - step)
     (stc ?from - waypoint ?to - waypoint ?k - step)
@@ -32,7 +33,7 @@
 
   (:action goto_waypoint
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (nsteps ?from ?to)) 20))
+    :precondition (and (at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (need ?from ?to)) 20))
     :effect (and
       (not (at ?from))
       (moving)
