@@ -24,7 +24,7 @@ import unified_planning.shortcuts as ups
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, TRACE_NAMES, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
-    STAGE_FLUENTS, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
+    STAGE_FLUENTS, _lft_entry, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
@@ -269,8 +269,6 @@ def _edge_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
 
 
 def _lft_value(lft: tuple[float, ...], name: str) -> float:
-    from .encoding import _lft_entry
-
     return _lft_entry(lft, name)
 
 
