@@ -131,8 +131,10 @@ def synthetic():
                   verdict="-", message="no path reaches g with the battery up")]
     runs += [_run(B.Case("scaling", poses=m), solve_s=70.0 if m == 400 else 2.0) for m in B.POSES]
     pre = {"corridor_battery_low": B.Precheck(False, 8.26, 2.58, 0.08, "every path arrives with the battery down")}
+    prof = (B.Profile(B.Case("profile", delta=1.0, dfactor=2.0), 6.4, 6.0, 5.9, 0.1,
+                      {"grounding_ms": 800.0, "h1_setup_ms": 200.0, "search_ms": 500.0}, 953362),)
     return B.BenchResult(tuple(runs), pre, {"cpu": "Test CPU", "cores": "2", "python": "3.11", "java": "java 17",
-                                            "os": "Linux"}, False, 3, 60.0)
+                                            "os": "Linux"}, False, 3, 60.0, prof)
 
 
 def _row(text: str, prefix: str) -> list[str]:
@@ -163,7 +165,12 @@ def test_render_floors(synthetic):
     assert _row(md, "| Table I dFactor 2 Delta 2:")[-1] == "yes"
     assert _row(md, "| Table I dFactor 1 Delta 0.5:")[2:] == ["-", "**no**"]
     assert _row(md, "| m = 400 end to end")[1:] == ["60", "71.50", "**no**"]
-    assert _row(md, "| 40 % battery")[1:] == ["5", "4.50", "yes"]
+    assert _row(md, "| 40 % battery: infeasibility said by ENHSP")[1:] == ["5", "4.50", "yes"]
+    assert _row(md, "| 40 % battery: infeasibility said by the exact planner")[1:] == ["5", "3.50", "yes"]
+    assert _row(md, "| 40 % battery: infeasibility said by the pre-check")[1:] == ["5", "0.08", "yes"]
+    # rest = process - JVM - grounding - heuristic setup - search = 6.0 - 0.1 - 0.8 - 0.2 - 0.5
+    assert _row(md, "| covariance | 953 |") == ["covariance", "953", "6.40", "6.00", "5.90", "0.10", "0.80", "0.20",
+                                                "0.50", "4.40"]
     prof = next(ln for ln in md.splitlines() if ln.startswith("- m = 400 end to end"))
     assert "build 1.00, ground 0.80, search 0.10, other solve (JVM, parse, AIBR, tmpgen I/O) 69.10, validate 0.50" in prof
     assert "| corridor_battery_low | no plan: out of memory after 140 000 states | pre-check | **infeasible** |" in md

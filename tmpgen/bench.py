@@ -40,7 +40,7 @@ from typing import Any
 
 from .errors import TmpgenError
 
-__all__ = ["Case", "Run", "Precheck", "BenchResult", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
+__all__ = ["Case", "Run", "Precheck", "Profile", "BenchResult", "enhsp_profile", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
            "run_case", "run_cases", "battery_precheck", "machine_info", "render", "run_bench", "ground_sizes"]
 
 #: Paper Table I (Intel i7-6500U, DiNo with external EKF calls): (dFactor, Delta) -> (states, s, trace).
@@ -126,6 +126,7 @@ class Run:
     cost: float | None = None
     path: tuple[str, ...] = ()
     weight: float | None = None
+    params: tuple[str, ...] = ()
     repeats: int = 1
 
     @property
@@ -149,6 +150,26 @@ class Precheck:
 
 
 @dataclass(frozen=True)
+class Profile:
+    """Where a solve's time goes outside ENHSP's own counters, for one case.
+
+    ``solve_s``: :func:`tmpgen.solve.solve` (UP engine, files, JVM, ENHSP, reading the output);
+    ``process_s``: the bare ENHSP process on the written files with the same parameters;
+    ``process_no_pt_s``: the same without ``-pt`` (no trajectory printing / plan simulation);
+    ``jvm_s``: ``java -version`` (JVM start); ``enhsp_ms``: ENHSP's grounding, heuristic setup and
+    search counters of the bare run; ``problem_bytes``: size of problem.pddl.
+    """
+
+    case: Case
+    solve_s: float
+    process_s: float
+    process_no_pt_s: float
+    jvm_s: float
+    enhsp_ms: Mapping[str, float]
+    problem_bytes: int
+
+
+@dataclass(frozen=True)
 class BenchResult:
     runs: tuple[Run, ...]
     prechecks: Mapping[str, Precheck]
@@ -156,6 +177,7 @@ class BenchResult:
     smoke: bool
     repeat: int
     timeout: float
+    profiles: tuple[Profile, ...] = ()
 
 
 # --------------------------------------------------------------------------------------------
@@ -282,7 +304,7 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
     if m:
         stats["h1_setup_ms"] = int(m[-1])
     run = Run(case, res.status.value, res.message, build_s=build_s, solve_s=solve_s, stats=stats,
-              ground=ground_sizes(res.stdout or ""))
+              ground=ground_sizes(res.stdout or ""), params=tuple(res.params))
     if res.plan is None:
         return run, compiled, build_s
     names, length, trace, cost = _path_numbers(compiled, res.plan)
@@ -376,6 +398,46 @@ def battery_precheck(scenario_name: str) -> Precheck:
 
 
 # --------------------------------------------------------------------------------------------
+# Profile of a solve outside ENHSP's counters
+
+
+def _timed_process(cmd: Sequence[str], timeout: float) -> tuple[float, Any]:
+    from .solve import run_planner
+
+    t0 = time.perf_counter()
+    run = run_planner(cmd, timeout=timeout)
+    return time.perf_counter() - t0, run
+
+
+def enhsp_profile(case: Case, *, timeout: float) -> Profile:
+    """Solve ``case`` with :func:`tmpgen.solve.solve`, then run the bare ENHSP process on the same
+    files with the same parameters (with and without ``-pt``) and time ``java -version``."""
+    from up_enhsp.enhsp_planner import ENHSP_JAR
+
+    from .solve import find_java, interpret, solve
+
+    with tempfile.TemporaryDirectory(prefix="tmpgen-profile-") as work:
+        compiled = _build(case, work)
+        t0 = time.perf_counter()
+        res = solve(compiled, planner="enhsp", timeout=timeout)
+        solve_s = time.perf_counter() - t0
+        java = find_java()
+        params = list(res.params)
+        base = [java, "-jar", ENHSP_JAR, "-o", f"{work}/domain.pddl", "-f", f"{work}/problem.pddl",
+                "-sp", f"{work}/plan.out", "-npm"]
+        process_s, run = _timed_process(base + params, timeout)
+        no_pt_s, _ = _timed_process(base + [p for p in params if p != "-pt"], timeout)
+        jvm_s, _ = _timed_process([java, "-version"], timeout)
+        size = os.path.getsize(f"{work}/problem.pddl")
+    stats = interpret(run.stdout, run.stderr, run.retval).stats
+    keep = {k: float(stats[k]) for k in ("grounding_ms", "search_ms", "planning_ms") if k in stats}
+    h1 = _H1.findall(run.stdout)
+    if h1:
+        keep["h1_setup_ms"] = float(h1[-1])
+    return Profile(case, solve_s, process_s, no_pt_s, jvm_s, keep, size)
+
+
+# --------------------------------------------------------------------------------------------
 # The machine
 
 
@@ -415,7 +477,9 @@ def run_bench(*, smoke: bool = False, repeat: int = 1, timeout: float = 60.0, ex
     """Run :func:`cases` and the battery pre-checks; :func:`render` turns the result into Markdown."""
     runs = run_cases(cases(smoke=smoke, exact=exact), repeat=repeat, timeout=timeout, progress=progress)
     pre = {} if smoke else {s: battery_precheck(s) for s in ("corridor_battery", "corridor_battery_low")}
-    return BenchResult(tuple(runs), pre, machine_info(), smoke, repeat, timeout)
+    profiles = () if smoke else tuple(enhsp_profile(Case("profile", delta=1.0, dfactor=2.0, belief=b), timeout=timeout)
+                                      for b in ("covariance", "trace"))
+    return BenchResult(tuple(runs), pre, machine_info(), smoke, repeat, timeout, profiles)
 
 
 # --------------------------------------------------------------------------------------------
@@ -561,6 +625,27 @@ def _scaling(res: BenchResult) -> list[str]:
         out.append(f"| {r.case.poses} | {_status(r)} | {g.get('A', '-')} | {g.get('P', '-')} | {g.get('E', '-')} | "
                    f"{_i(r.stats, 'expanded')} | {r.build_s:.2f} | {r.solve_s:.2f} | {r.validate_s:.2f} | "
                    f"{r.total_s:.2f} | {_f(r.trace, '.4f')} | {r.verdict} |")
+    notes = [f"- m = {r.case.poses}: {r.status}, {r.verdict}: {_why(r)}" for r in res.runs
+             if r.case.group == "scaling" and r.verdict != "VALID"]
+    return out + ([""] + notes if notes else []) + [""]
+
+
+def _profiles(res: BenchResult) -> list[str]:
+    out = ["## Where a solve's time goes (corridor, Delta 1, dFactor 2, PDDL+)", "",
+           "*solve*: tmpgen.solve.solve (UP engine, files, JVM, ENHSP, reading the output); *ENHSP process*: the "
+           "bare `java -jar enhsp.jar` on the same files and parameters; *without -pt*: the same without the "
+           "trajectory (plan simulation); ENHSP's own counters of the bare run; *rest* = process - JVM start - "
+           "ENHSP's counters (parsing the PDDL, building the task, printing).", "",
+           "| belief | problem.pddl [kB] | solve | ENHSP process | without -pt | JVM start | grounding | "
+           "heuristic setup | search | rest |",
+           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for p in res.profiles:
+        e = p.enhsp_ms
+        known = sum(e.get(k, 0.0) for k in ("grounding_ms", "h1_setup_ms", "search_ms")) / 1000
+        out.append(f"| {p.case.belief} | {p.problem_bytes / 1000:.0f} | {p.solve_s:.2f} | {p.process_s:.2f} | "
+                   f"{p.process_no_pt_s:.2f} | {p.jvm_s:.2f} | {e.get('grounding_ms', 0) / 1000:.2f} | "
+                   f"{e.get('h1_setup_ms', 0) / 1000:.2f} | {e.get('search_ms', 0) / 1000:.2f} | "
+                   f"{max(p.process_s - p.jvm_s - known, 0.0):.2f} |")
     return out + [""]
 
 
@@ -579,10 +664,15 @@ def _floor_checks(res: BenchResult) -> list[tuple[str, Run | None, float, float 
                            r.total_s if r.verdict == "VALID" else None))
         elif c.group == "scaling" and c.poses == 400:
             checks.append(("m = 400 end to end", r, FLOORS["m400"], r.total_s if r.verdict == "VALID" else None))
-        elif c.group == "battery" and c.scenario == "corridor_battery_low":
-            said = r.status in ("unsolvable",)
-            checks.append(("40 % battery: infeasibility said by ENHSP", r, FLOORS["battery_low"],
+        elif c.group in ("battery", "battery-exact") and c.scenario == "corridor_battery_low":
+            said = r.status == "unsolvable"
+            who = "ENHSP" if c.planner == "enhsp" else "the exact planner"
+            checks.append((f"40 % battery: infeasibility said by {who}, end to end", r, FLOORS["battery_low"],
                            r.total_s if said else None))
+    pre = res.prechecks.get("corridor_battery_low")
+    if pre is not None:
+        checks.append(("40 % battery: infeasibility said by the pre-check", None, FLOORS["battery_low"],
+                       pre.seconds if not pre.feasible else None))
     return checks
 
 
@@ -626,5 +716,7 @@ def render(res: BenchResult) -> str:
         lines += _battery(res)
     if any(r.case.group == "scaling" for r in res.runs):
         lines += _scaling(res)
+    if res.profiles:
+        lines += _profiles(res)
     lines += _floors(res)
     return "\n".join(lines).rstrip() + "\n"
