@@ -381,9 +381,14 @@ def test_battery_is_an_exact_per_edge_linear_map():
         steps = sum(e.steps for e in c.model.edges if (e.source, e.target) in set(zip(PATH, PATH[1:])))
         charge = sc.battery.charge_after(sc.battery.charge, steps * sc.planning.delta)
         assert it.values[("charge", ())] == pytest.approx(charge, rel=1e-12)
-    assert "battery_status" in c.domain or "(>= (+ (* (bm ?from ?to) (charge)) (bq ?from ?to)) 20)" in c.domain
+    # the charge depends on the moving time only: t_thr = ln((c0 - thr) / (c0 - charge0)) / k
+    t_thr = math.log((101 - 20) / (101 - 80)) / 0.11
+    assert c.model.battery_steps == math.floor(t_thr) == 12 and c.model.step_bound == 12
+    assert "(<= (+ (steps_used) (need ?from ?to)) 12)" in c.domain
     pp = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions())
     assert "(:event battery_status" in pp.domain and "(not (battery_down))" in pp.problem_text
+    low = compile(sc.with_planning(horizon=40), roadmap=tiny_roadmap(), options=CompileOptions(flavour="numeric"))
+    assert low.model.step_bound == 12 and low.names["battery_steps"] == 12 and low.names["horizon_steps"] == 40
 
 
 @pytest.mark.parametrize("flavour", ["numeric", "pddl+"])

@@ -24,7 +24,7 @@ import unified_planning.shortcuts as ups
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, TRACE_NAMES, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
-    STAGE_FLUENTS, _lft_entry, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
+    STAGE_FLUENTS, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
@@ -65,6 +65,7 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         edges=tuple(edges), sigma0=scenario.belief.sigma0, delta=p.delta,
         horizon_steps=horizon_steps(p.horizon, p.delta), eta=p.eta,
         battery=None if bat is None else (bat.charge, bat.threshold), options=options,
+        battery_steps=None if bat is None else battery_steps(bat.time_to_threshold(), p.delta),
     )
 
 
@@ -138,16 +139,14 @@ def _goto(model: Model) -> Transition:
     conds: list = [Atom("at", ("?from",)), Atom("edge", ("?from", "?to"))]
     if pddl_plus:
         conds.append(Not(Atom("moving")))
-    if model.battery is not None:
-        if pddl_plus:
-            conds.append(Not(Atom("battery_down")))
-        else:
-            after = add(mul(_edge_fn("bm"), Ref("charge")), _edge_fn("bq"))
-            conds.append(Cmp(">=", after, Num(model.battery[1])))
+    if model.battery is not None and pddl_plus:
+        conds.append(Not(Atom("battery_down")))
     # horizon, with a sound look-ahead: need = nsteps + fewest steps from ?to to the goal, so a goto
     # after which the goal cannot be reached in time is never applicable (relaxed heuristics cannot
     # see an upper bound on the increasing steps_used; without this, tight horizons time out)
-    conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("need")), Num(float(model.horizon_steps))))
+    # the battery is a step bound too (charge depends on the moving time only: Model.battery_steps);
+    # a precondition reading (charge) made ENHSP's grounder run out of heap (docs/encoding.md)
+    conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("need")), Num(float(model.step_bound))))
     eff: list = [Del(Atom("at", ("?from",)))]
     if pddl_plus:
         eff += [Add(Atom("moving")), Add(Atom("on_edge", ("?from", "?to"))),
@@ -350,6 +349,8 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
         "domain": model.domain_name,
         "problem": f"{model.domain_name}-problem",
         "horizon_steps": model.horizon_steps,
+        "battery_steps": model.battery_steps,
+        "step_bound": model.step_bound,
         "enhsp_params": recommended_enhsp_params(model.options),
         "waypoints": {nd.name: {"node": i, "pose": [nd.x, nd.y, nd.theta], "sees": list(nd.sees),
                                 "role": "start" if i == roadmap.start else "goal" if i == roadmap.goal else "waypoint"}

@@ -349,18 +349,24 @@ class Model:
     eta: float | None
     battery: tuple[float, float] | None  # (initial charge, threshold)
     options: CompileOptions
+    battery_steps: int | None = None  # whole steps the battery lasts above its threshold
     max_steps: int = field(init=False)
     to_goal: dict[str, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "max_steps", max((e.steps for e in self.edges), default=1))
-        object.__setattr__(self, "to_goal", steps_to_goal(self.edges, self.goal, self.horizon_steps + 1))
+        object.__setattr__(self, "to_goal", steps_to_goal(self.edges, self.goal, self.step_bound + 1))
+
+    @property
+    def step_bound(self) -> int:
+        """Most steps a plan may take: the horizon, and the battery's steps when there is one."""
+        return self.horizon_steps if self.battery_steps is None else min(self.horizon_steps, self.battery_steps)
 
     def need(self, e: EdgeData) -> int:
         """Fewest steps a plan needs once it takes edge ``e``: its steps plus the fewest steps from
-        its target to the goal (capped at horizon + 1, so an edge that cannot finish in time is
-        never applicable)."""
-        return min(e.steps + self.to_goal[e.target], self.horizon_steps + 1)
+        its target to the goal (capped at the bound + 1, so an edge that cannot finish in time or
+        on the battery is never applicable)."""
+        return min(e.steps + self.to_goal[e.target], self.step_bound + 1)
 
     @property
     def step_objects(self) -> tuple[str, ...]:
@@ -417,6 +423,16 @@ def steps_to_goal(edges: Sequence[EdgeData], goal: str, cap: int) -> dict[str, i
                 dist[u] = d + w
                 heapq.heappush(heap, (d + w, u))
     return {v: min(dist.get(v, cap), cap) for v in sorted(nodes)}
+
+
+def battery_steps(time_to_threshold: float, delta: float) -> int | None:
+    """Whole steps the battery lasts: the charge depends only on the moving time (the solution of
+    ``d(charge)/dt = -k (c0 - charge)``), so it stays >= threshold iff the plan's steps are at
+    most ``floor(t_thr / Delta)`` with ``t_thr = ln((c0 - thr)/(c0 - charge0)) / k``; ``None``
+    when it never drains (``k = 0``)."""
+    if math.isinf(time_to_threshold):
+        return None
+    return int(math.floor(time_to_threshold / delta + 1e-9))
 
 
 def horizon_steps(horizon: float, delta: float) -> int:
