@@ -1,10 +1,20 @@
-"""The ``tmpgen`` command line: one click group, one module per subcommand."""
+"""The ``tmpgen`` command line: one click group, one module per subcommand.
+
+Each subcommand lives in its own module and turns tmpgen's errors into ``click.ClickException``
+at its edge (``tmpgen.cli.common.tmpgen_errors``).
+"""
 
 from __future__ import annotations
 
 import click
 
+from .bench import bench
+from .build import build
+from .plot import plot
+from .sample import sample
 from .schema import schema
+from .solve import solve
+from .validate import validate
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -13,13 +23,8 @@ def cli() -> None:
     """Task-motion planning in belief space with PDDL+ (sample, build, solve, validate, plot, bench)."""
 
 
-cli.add_command(schema)
-from .sample import sample; cli.add_command(sample)  # noqa: E402,E702
-from .validate import validate; cli.add_command(validate)  # noqa: E402,E702
-from .solve import solve; cli.add_command(solve)  # noqa: E402,E702
-from .plot import plot; cli.add_command(plot)  # noqa: E402,E702
-from .bench import bench; cli.add_command(bench)  # noqa: E402,E702
-from .build import build; cli.add_command(build)  # noqa: E402,E702
+for _command in (sample, build, solve, validate, plot, bench, schema):
+    cli.add_command(_command)
 
 
 def main() -> None:
