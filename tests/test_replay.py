@@ -12,7 +12,7 @@ from tmpgen.errors import ValidationError
 from tmpgen.plan import Plan
 from tmpgen.replay import load_pddl, load_pddl_text, replay
 
-SAMPLES = Path("/work/shared/val-samples")
+from shared_data import VAL_SAMPLES as SAMPLES  # tests/ is on sys.path (conftest.py)
 
 
 def _rows() -> list[dict[str, str]]:

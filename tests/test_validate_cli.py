@@ -10,7 +10,9 @@ from click.testing import CliRunner
 
 from tmpgen.cli import cli
 
-VM = Path("/work/shared/val-samples/vending-machine")
+from shared_data import VAL_SAMPLES  # noqa: E402
+
+VM = VAL_SAMPLES / "vending-machine"
 needs_samples = pytest.mark.skipif(not VM.is_dir(), reason="val-samples not available on this machine")
 
 

@@ -1,0 +1,10 @@
+"""Test-suite set-up: make the helpers beside the tests importable (``shared_data``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+_TESTS = str(Path(__file__).resolve().parent)
+if _TESTS not in sys.path:
+    sys.path.insert(0, _TESTS)
