@@ -185,7 +185,7 @@ def test_write_and_from_dir(tmp_path):
     back = Compiled.from_dir(tmp_path)
     assert back.domain == c.domain and back.problem_text == c.problem_text and back.options == c.options
     assert back.scenario.planning.eta == 0.4
-    (tmp_path / "problem.pddl").write_text(c.problem_text.replace("(at s)", "(at g)"), encoding="utf-8")
+    (tmp_path / "problem.pddl").write_text(c.problem_text.replace("(robot_at s)", "(robot_at g)"), encoding="utf-8")
     with pytest.raises(CompileError, match="differs from the recompiled problem.pddl"):
         Compiled.from_dir(tmp_path)
 
@@ -304,7 +304,7 @@ def run_path(c: Compiled, path=PATH, tick: float | None = None):
         it.apply(by["goto_waypoint"], binding)
         if pddl_plus:
             cascade(binding)
-            while ("at", (b,)) not in it.facts:
+            while ("robot_at", (b,)) not in it.facts:
                 it.flow(by["odometry"], binding, c.model.delta if tick is None else tick)
                 cascade(binding)
         after_edges.append(snapshot())
@@ -321,7 +321,7 @@ def test_covariance_effects_reproduce_the_exact_ekf(flavour, events):
     for got, want in zip(covs, exact.covariances[1:]):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
     assert it.values[("total-dist", ())] == pytest.approx(exact.length, abs=1e-12)
-    assert ("at", ("g",)) in it.facts
+    assert ("robot_at", ("g",)) in it.facts
     assert all(it.holds(g, {}) for g in problem_schema(c.model).goal) == (np.trace(covs[-1]) < 0.5)
 
 
@@ -360,7 +360,7 @@ def test_arrival_fires_at_the_nth_tick_and_before_the_next_decision_point(tick):
     by = {t.name: t for t in ds.transitions}
     it = Interpreter(ps)
     b = {"?from": "wp1", "?to": "g"}  # 3.5 m: 4 steps
-    it.facts = (it.facts - {("at", ("s",))}) | {("at", ("wp1",))}
+    it.facts = (it.facts - {("robot_at", ("s",))}) | {("robot_at", ("wp1",))}
     it.apply(by["goto_waypoint"], b)
     n = 0
     while not it.enabled(by["reached"], b):
@@ -400,7 +400,7 @@ def test_horizon_bounds_the_steps_with_a_sound_look_ahead(flavour):
     goto = ds.transitions[0]
     it = Interpreter(ps)
     it.apply(goto, {"?from": "s", "?to": "wp1"})  # 2 steps, need 6 <= 7
-    it.facts |= {("at", ("wp1",))}
+    it.facts |= {("robot_at", ("wp1",))}
     it.facts -= {("moving", ())}
     assert not it.enabled(goto, {"?from": "wp1", "?to": "s"})  # 2 + 2 + 6 > 7: cannot finish in time
     assert it.enabled(goto, {"?from": "wp1", "?to": "wp2"})  # 2 + 2 + 3 = 7

@@ -136,7 +136,7 @@ def _goto(model: Model) -> Transition:
     o = model.options
     pddl_plus = o.flavour == "pddl+"
     per_step = o.events == "per-step"
-    conds: list = [Atom("at", ("?from",)), Atom("edge", ("?from", "?to"))]
+    conds: list = [Atom("robot_at", ("?from",)), Atom("edge", ("?from", "?to"))]
     if pddl_plus:
         conds.append(Not(Atom("moving")))
     if model.battery is not None and pddl_plus:
@@ -147,14 +147,14 @@ def _goto(model: Model) -> Transition:
     # the battery is a step bound too (charge depends on the moving time only: Model.battery_steps);
     # a precondition reading (charge) made ENHSP's grounder run out of heap (docs/encoding.md)
     conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("need")), Num(float(model.step_bound))))
-    eff: list = [Del(Atom("at", ("?from",)))]
+    eff: list = [Del(Atom("robot_at", ("?from",)))]
     if pddl_plus:
         eff += [Add(Atom("moving")), Add(Atom("on_edge", ("?from", "?to"))),
                 Assign(Ref("togo", ("?from", "?to")), _edge_fn("nsteps"))]
         if per_step:
             eff.append(Assign(Ref("stepno"), Num(0.0)))
     else:
-        eff.append(Add(Atom("at", ("?to",))))
+        eff.append(Add(Atom("robot_at", ("?to",))))
     eff += [Assign(Ref("steps_used"), _edge_fn("nsteps"), "increase"),
             Assign(Ref("total-dist"), _edge_fn("len"), "increase"), _cost_effect(model)]
     if not per_step:
@@ -186,7 +186,7 @@ def _timing(model: Model) -> list[Transition]:
         conds.append(Cmp(">=", Ref("stepno"), _edge_fn("nsteps")))
     out.append(Transition(
         "event", "reached", FROM_TO, tuple(conds),
-        (Del(Atom("moving")), Del(Atom("on_edge", ("?from", "?to"))), Add(Atom("at", ("?to",))))))
+        (Del(Atom("moving")), Del(Atom("on_edge", ("?from", "?to"))), Add(Atom("robot_at", ("?to",))))))
     if per_step:
         kidx = Ref("kidx", ("?k",))
         # step k is due once togo <= n - k + 0.5, i.e. at tick k (continuous: (k - 0.5) Delta)
@@ -210,7 +210,7 @@ def domain_schema(model: Model) -> DomainSchema:
     o = model.options
     pddl_plus = o.flavour == "pddl+"
     per_step = o.events == "per-step"
-    preds = [Signature("at", (("?w", WP),)), Signature("edge", FROM_TO)]
+    preds = [Signature("robot_at", (("?w", WP),)), Signature("edge", FROM_TO)]
     if pddl_plus:
         preds += [Signature("moving"), Signature("on_edge", FROM_TO)]
         if per_step:
@@ -274,7 +274,7 @@ def _lft_value(lft: tuple[float, ...], name: str) -> float:
 def problem_schema(model: Model) -> ProblemSchema:
     o = model.options
     pddl_plus = o.flavour == "pddl+"
-    atoms = [Atom("at", (model.start,))] + [Atom("edge", (e.source, e.target)) for e in model.edges]
+    atoms = [Atom("robot_at", (model.start,))] + [Atom("edge", (e.source, e.target)) for e in model.edges]
     if o.events == "per-step":
         atoms += [Atom("step_of", (e.source, e.target, f"k{k}")) for e in model.edges for k in range(1, e.steps + 1)]
     vals: list[tuple[Ref, float]] = []
@@ -294,7 +294,7 @@ def problem_schema(model: Model) -> ProblemSchema:
         vals.append((Ref("charge"), model.battery[0]))
     for e in model.edges:
         vals += _edge_values(model, e)
-    goal: list = [Atom("at", (model.goal,))]
+    goal: list = [Atom("robot_at", (model.goal,))]
     if model.battery is not None and pddl_plus:
         goal.append(Not(Atom("battery_down")))
     if model.eta is not None:

@@ -8,7 +8,7 @@
     s wp1 wp2 g - waypoint
   )
   (:predicates
-    (at ?w - waypoint)
+    (robot_at ?w - waypoint)
     (edge ?from - waypoint ?to - waypoint)
   )
   (:functions
@@ -64,10 +64,10 @@
 
   (:action goto_waypoint
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (at ?from) (edge ?from ?to) (<= (+ (steps_used) (need ?from ?to)) 20))
+    :precondition (and (robot_at ?from) (edge ?from ?to) (<= (+ (steps_used) (need ?from ?to)) 20))
     :effect (and
-      (not (at ?from))
-      (at ?to)
+      (not (robot_at ?from))
+      (robot_at ?to)
       (increase (steps_used) (nsteps ?from ?to))
       (increase (total-dist) (len ?from ?to))
       (increase (total-cost) (len ?from ?to))

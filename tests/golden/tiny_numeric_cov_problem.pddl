@@ -3,7 +3,7 @@
 (define (problem tiny-problem)
   (:domain tiny)
   (:init
-    (at s)
+    (robot_at s)
     (edge s wp1)
     (edge wp1 s)
     (edge wp1 wp2)
@@ -334,6 +334,6 @@
     (= (cd32 g wp2) 0.002728821192815491)
     (= (cd33 g wp2) 0.0873029481223045)
   )
-  (:goal (and (at g) (< (+ (+ (s11) (s22)) (s33)) 0.5)))
+  (:goal (and (robot_at g) (< (+ (+ (s11) (s22)) (s33)) 0.5)))
   (:metric minimize (total-cost))
 )

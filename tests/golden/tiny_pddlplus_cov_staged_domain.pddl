@@ -8,7 +8,7 @@
     s wp1 wp2 g - waypoint
   )
   (:predicates
-    (at ?w - waypoint)
+    (robot_at ?w - waypoint)
     (edge ?from - waypoint ?to - waypoint)
     (moving)
     (on_edge ?from - waypoint ?to - waypoint)
@@ -86,9 +86,9 @@
 
   (:action goto_waypoint
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (need ?from ?to)) 20))
+    :precondition (and (robot_at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (need ?from ?to)) 20))
     :effect (and
-      (not (at ?from))
+      (not (robot_at ?from))
       (moving)
       (on_edge ?from ?to)
       (assign (togo ?from ?to) (nsteps ?from ?to))
@@ -131,7 +131,7 @@
     :effect (and
       (not (moving))
       (not (on_edge ?from ?to))
-      (at ?to)
+      (robot_at ?to)
     )
   )
 

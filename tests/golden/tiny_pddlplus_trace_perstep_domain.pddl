@@ -9,7 +9,7 @@
     k1 k2 k3 k4 - step
   )
   (:predicates
-    (at ?w - waypoint)
+    (robot_at ?w - waypoint)
     (edge ?from - waypoint ?to - waypoint)
     (moving)
     (on_edge ?from - waypoint ?to - waypoint)
@@ -33,9 +33,9 @@
 
   (:action goto_waypoint
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (need ?from ?to)) 20))
+    :precondition (and (robot_at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (need ?from ?to)) 20))
     :effect (and
-      (not (at ?from))
+      (not (robot_at ?from))
       (moving)
       (on_edge ?from ?to)
       (assign (togo ?from ?to) (nsteps ?from ?to))
@@ -60,7 +60,7 @@
     :effect (and
       (not (moving))
       (not (on_edge ?from ?to))
-      (at ?to)
+      (robot_at ?to)
     )
   )
 

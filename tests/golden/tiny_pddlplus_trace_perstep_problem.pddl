@@ -3,7 +3,7 @@
 (define (problem tiny-problem)
   (:domain tiny)
   (:init
-    (at s)
+    (robot_at s)
     (edge s wp1)
     (edge wp1 s)
     (edge wp1 wp2)
@@ -142,6 +142,6 @@
     (= (stb g wp2 k3) 0.0008649357488346796)
     (= (stc g wp2 k3) 0)
   )
-  (:goal (and (at g) (< (tr) 0.5)))
+  (:goal (and (robot_at g) (< (tr) 0.5)))
   (:metric minimize (total-cost))
 )
