@@ -180,6 +180,14 @@ def test_errors_name_the_file(tmp_path, corridor, breaker, match):
     assert not list(d.glob("*.png"))
 
 
+def test_no_plan_says_what_the_solver_said(tmp_path, corridor):
+    d = make_dir(tmp_path / "d", corridor)
+    (d / "plan.pddl").unlink()
+    (d / "result.json").write_text(json.dumps({"status": "unsolvable", "message": "ENHSP proved it"}))
+    with pytest.raises(ReportError, match=r"plan\.pddl: no plan \(.*result\.json says unsolvable: ENHSP proved it\)"):
+        load_report(d)
+
+
 def test_not_a_directory(tmp_path):
     res = CliRunner().invoke(cli, ["plot", str(tmp_path / "missing")])
     assert res.exit_code == 1

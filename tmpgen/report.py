@@ -214,6 +214,16 @@ def _planner_trace(directory: Path) -> float | None:
     return None if value is None else float(value)
 
 
+def _no_plan_reason(d: Path) -> str:
+    """Why there is no plan: the solver's status from result.json, else a hint to solve first."""
+    f = d / "result.json"
+    try:
+        res = json.loads(f.read_text(encoding="utf-8"))
+        return f"{f} says {res['status']}: {res.get('message', '')}".rstrip(": ")
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"solve first: tmpgen solve {d}"
+
+
 def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -> PlanReport:
     """Read ``directory`` (names.json, roadmap.json, plan.pddl, result.json) and run the exact EKF.
 
@@ -230,7 +240,7 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
     try:
         text = pf.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ReportError(f"{pf}: no plan (solve first: tmpgen solve {d})") from None
+        raise ReportError(f"{pf}: no plan ({_no_plan_reason(d)})") from None
     except OSError as exc:
         raise ReportError(f"{pf}: cannot read the plan: {exc.strerror}") from None
     names = _read_json(d / "names.json", "names file")
