@@ -54,7 +54,8 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         if eb is None:
             raise CompileError(f"no belief tables for roadmap edge {roadmap.nodes[e.source].name} -> "
                                f"{roadmap.nodes[e.target].name}")
-        battery = None if bat is None else battery_edge_effect(bat.k, bat.c0, int(eb.n_steps) * p.delta)
+        per_edge = bat is not None and options.battery == "edge"  # process form: no per-edge charge map
+        battery = None if not per_edge else battery_edge_effect(bat.k, bat.c0, int(eb.n_steps) * p.delta)
         edges.append(edge_data_from_belief(roadmap.nodes[e.source].name, roadmap.nodes[e.target].name, eb, battery,
                                            with_steps=options.events == "per-step"))
     if not edges:
@@ -66,6 +67,7 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         horizon_steps=horizon_steps(p.horizon, p.delta), eta=p.eta,
         battery=None if bat is None else (bat.charge, bat.threshold), options=options,
         battery_steps=None if bat is None else battery_steps(bat.time_to_threshold(), p.delta),
+        battery_law=None if bat is None else (bat.k, bat.c0),
     )
 
 
@@ -159,7 +161,7 @@ def _goto(model: Model) -> Transition:
             Assign(Ref("total-dist"), _edge_fn("len"), "increase"), _cost_effect(model)]
     if not per_step:
         eff += _belief_effects(o, per_step=False)
-    if model.battery is not None:
+    if model.battery is not None and not model.battery_process:
         eff.append(Assign(Ref("charge"), add(mul(_edge_fn("bm"), Ref("charge")), _edge_fn("bq"))))
     return Transition("action", "goto_waypoint", FROM_TO, tuple(conds), tuple(eff))
 
@@ -179,6 +181,8 @@ def _timing(model: Model) -> list[Transition]:
     on = (Atom("edge", ("?from", "?to")), Atom("on_edge", ("?from", "?to")))  # static edge: grounds per edge only
     out = [Transition("process", "odometry", FROM_TO, on,
                       (Rate(togo, Num(1.0 / model.delta), "decrease"),))]
+    if model.battery_process:
+        out.append(_discharge(model))
     conds: list = [*on, Cmp("<=", togo, Num(0.5))]
     if _staged(model.options):
         conds.append(Not(Atom("pending")))
@@ -204,6 +208,22 @@ def _timing(model: Model) -> list[Transition]:
             (Not(Atom("battery_down")), Cmp("<", Ref("charge"), Num(model.battery[1]))),
             (Add(Atom("battery_down")),)))
     return out
+
+
+def _discharge(model: Model) -> Transition:
+    """The paper's battery process (``options.battery == 'process'``):
+    ``(:process discharge :precondition (moving)
+    :effect (decrease (charge) (* #t (* k (- c0 (charge))))))``, i.e.
+    ``d(charge)/dt = -k (c0 - charge)``, whose solution ``charge(t) = c0 - (c0 - charge0) e^{k t}``
+    is the edge form's ``bm``/``bq`` map.  Active while the robot drives (the scenario's law
+    discharges while it moves; an always-active process was measured to make sat-hmrp time out,
+    docs/encoding.md).  In continuous time an edge of ``n`` steps is driven for ``(n - 1/2) Delta``
+    (``reached`` fires at ``togo = 1/2``), in ENHSP's discretised time for ``n Delta``.
+    """
+    assert model.battery_law is not None
+    k, c0 = model.battery_law
+    rate = mul(Num(float(k)), sub(Num(float(c0)), Ref("charge")))
+    return Transition("process", "discharge", (), (Atom("moving"),), (Rate(Ref("charge"), rate, "decrease"),))
 
 
 def domain_schema(model: Model) -> DomainSchema:
@@ -236,7 +256,7 @@ def domain_schema(model: Model) -> DomainSchema:
         fns += [Signature("s" + n, FROM_TO + (("?k", STEP),)) for n in coef]
     else:
         fns += [Signature(n, FROM_TO) for n in coef]
-    if model.battery is not None:
+    if model.battery is not None and not model.battery_process:
         fns += [Signature(n, FROM_TO) for n in ("bm", "bq")]
     consts = [(WP, model.waypoints)]
     if per_step:

@@ -35,6 +35,7 @@ from .errors import CompileError
 BELIEFS = ("covariance", "trace")
 FLAVOURS = ("pddl+", "numeric")
 EVENTS = ("lifted", "staged", "per-step")
+BATTERIES = ("edge", "process")
 
 #: The six covariance fluents, upper triangle of Sigma, and their (i, j) indices.
 COV_FLUENTS: tuple[tuple[str, int, int], ...] = (
@@ -57,13 +58,20 @@ class CompileOptions:
     N M^-1; 10x smaller ground size, but ENHSP's hadd/hmrp lose their way on some problems, see
     docs/encoding.md) or ``per-step`` (the paper's ``belief_update`` event at every step, grounded
     per edge and step); ``staged`` and ``per-step`` need flavour ``pddl+``;
-    ``trace_weight``: weight of the trace in the accumulated cost ``total-cost`` (>= 0).
+    ``trace_weight``: weight of the trace in the accumulated cost ``total-cost`` (>= 0);
+    ``battery`` (only with a ``battery:`` section; inert without one): ``edge`` (default: the exact
+    per-edge charge map ``charge' = bm charge + bq`` and the battery's step bound ``B`` folded into
+    the horizon precondition) or ``process`` (the paper's form, PDDL+ only: the non-linear process
+    ``discharge`` with ``d(charge)/dt = -k (c0 - charge)`` while ``(moving)``, the event
+    ``battery_status`` at the threshold, no per-edge charge effect and no battery step bound; see
+    docs/encoding.md "Battery" for which planners handle it).
     """
 
     belief: str = "covariance"
     flavour: str = "pddl+"
     events: str = "lifted"
     trace_weight: float = 1.0
+    battery: str = "edge"
 
     def __post_init__(self) -> None:
         if self.belief not in BELIEFS:
@@ -78,17 +86,23 @@ class CompileOptions:
         if self.events == "staged" and self.belief != "covariance":
             raise CompileError("events: 'staged' stages the covariance update and needs belief 'covariance', "
                                f"got belief {self.belief!r}")
+        if self.battery not in BATTERIES:
+            raise CompileError(f"battery: must be one of {', '.join(BATTERIES)}, got {self.battery!r}")
+        if self.battery == "process" and self.flavour == "numeric":
+            raise CompileError("battery: 'process' is a PDDL+ process and needs flavour 'pddl+' (the numeric "
+                               "flavour has no time), got flavour 'numeric'")
         w = self.trace_weight
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
             raise CompileError(f"trace_weight: must be a finite number >= 0, got {w!r}")
 
     def to_json(self) -> dict[str, Any]:
         return {"belief": self.belief, "flavour": self.flavour, "events": self.events,
-                "trace_weight": float(self.trace_weight)}
+                "trace_weight": float(self.trace_weight), "battery": self.battery}
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> "CompileOptions":
-        return cls(**{k: data[k] for k in ("belief", "flavour", "events", "trace_weight") if k in data})
+        return cls(**{k: data[k] for k in ("belief", "flavour", "events", "trace_weight", "battery")
+                      if k in data})
 
 
 # --------------------------------------------------------------------------- numbers
@@ -350,17 +364,28 @@ class Model:
     battery: tuple[float, float] | None  # (initial charge, threshold)
     options: CompileOptions
     battery_steps: int | None = None  # whole steps the battery lasts above its threshold
+    battery_law: tuple[float, float] | None = None  # (k, c0) of d(charge)/dt = -k (c0 - charge)
     max_steps: int = field(init=False)
     to_goal: dict[str, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        if self.battery_process and self.battery_law is None:
+            raise CompileError("battery: 'process' needs the battery law (k, c0) in the numbers model, got None")
         object.__setattr__(self, "max_steps", max((e.steps for e in self.edges), default=1))
         object.__setattr__(self, "to_goal", steps_to_goal(self.edges, self.goal, self.step_bound + 1))
 
     @property
+    def battery_process(self) -> bool:
+        """The battery is the paper's process + event (``options.battery == 'process'``, with a battery)."""
+        return self.battery is not None and self.options.battery == "process"
+
+    @property
     def step_bound(self) -> int:
-        """Most steps a plan may take: the horizon, and the battery's steps when there is one."""
-        return self.horizon_steps if self.battery_steps is None else min(self.horizon_steps, self.battery_steps)
+        """Most steps a plan may take: the horizon, and the battery's steps when there is one
+        (edge form only: in the process form the process and event carry the battery)."""
+        if self.battery_steps is None or self.battery_process:
+            return self.horizon_steps
+        return min(self.horizon_steps, self.battery_steps)
 
     def need(self, e: EdgeData) -> int:
         """Fewest steps a plan needs once it takes edge ``e``: its steps plus the fewest steps from

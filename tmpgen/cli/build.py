@@ -34,17 +34,21 @@ from .common import tmpgen_errors
                    "event belief_apply (covariance); per-step: the paper's belief_update per step.")
 @click.option("--trace-weight", type=float, default=1.0, show_default=True,
               help="Weight of trace(Sigma_goal) in the paper's cost (recorded in names.json).")
+@click.option("--battery", type=click.Choice(["edge", "process"]), default="edge", show_default=True,
+              help="edge: exact per-edge charge map + battery step bound; process: the paper's non-linear "
+                   "process discharge + event battery_status (pddl+ only; see docs/encoding.md).")
 @tmpgen_errors
 def build(scenario: str, output: str, roadmap_path: str | None, delta: float | None, dfactor: float | None,
           eta: float | None, horizon: float | None, poses: int | None, seed: int | None, belief: str,
-          flavour: str, events: str, trace_weight: float) -> None:
+          flavour: str, events: str, trace_weight: float, battery: str) -> None:
     """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
     from ..compiler import compile
     from ..encoding import CompileOptions
     from ..roadmap import Roadmap
     from ..scenario import load_scenario, resolve_scenario_path
 
-    options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight)
+    options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight,
+                             battery=battery)
     path = resolve_scenario_path(scenario)
     sc = load_scenario(path).with_planning(delta=delta, dfactor=dfactor, eta=eta, horizon=horizon,
                                            poses=poses, seed=seed)
