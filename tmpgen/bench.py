@@ -25,7 +25,6 @@ moving and is constant while waiting, so no plan exists when the fastest path is
 
 from __future__ import annotations
 
-import heapq
 import math
 import os
 import platform
@@ -39,6 +38,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from .errors import TmpgenError
+from .precheck import Precheck
 
 __all__ = ["Case", "Run", "Precheck", "Profile", "BenchResult", "enhsp_profile", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
            "run_case", "run_cases", "battery_precheck", "machine_info", "render", "run_bench", "ground_sizes"]
@@ -136,17 +136,6 @@ class Run:
     @property
     def solved(self) -> bool:
         return self.status == "solved" or self.status == "invalid"
-
-
-@dataclass(frozen=True)
-class Precheck:
-    """The battery pre-check: is there a roadmap path driven before the battery is down?"""
-
-    feasible: bool
-    fastest_time: float
-    battery_time: float
-    seconds: float
-    reason: str
 
 
 @dataclass(frozen=True)
@@ -358,15 +347,9 @@ def run_cases(todo: Sequence[Case], *, repeat: int = 1, timeout: float = 60.0,
 
 
 def battery_precheck(scenario_name: str) -> Precheck:
-    """Fastest roadmap path against the battery: ``feasible`` False proves that no plan exists.
-
-    Time of an edge = ``length / dFactor`` (the scenario's speed); Dijkstra from the start gives
-    the fastest arrival ``t_g`` at the goal; the battery falls below the threshold after
-    ``t_b = time_to_threshold(charge)`` of driving (it does not discharge while waiting).  Every
-    path's charge at the goal is ``charge_after(charge, its driving time) <= charge_after(charge,
-    t_g)``, so ``t_g > t_b`` means every path arrives with the battery down.
-    """
+    """:func:`tmpgen.precheck.battery_precheck` on a scenario (by name or path), timed end to end."""
     from .geometry import build_world
+    from .precheck import battery_precheck as precheck
     from .sampling import sample_roadmap
     from .scenario import load_scenario, resolve_scenario_path
 
@@ -374,27 +357,9 @@ def battery_precheck(scenario_name: str) -> Precheck:
     sc = load_scenario(resolve_scenario_path(scenario_name))
     if sc.battery is None:
         raise BenchError(f"{scenario_name}: the scenario has no battery")
-    rm = sample_roadmap(sc, build_world(sc.map, sc.robot.radius))
-    speed = float(sc.planning.dfactor)
-    best = {rm.start: 0.0}
-    pq = [(0.0, rm.start)]
-    while pq:
-        d, u = heapq.heappop(pq)
-        if d > best.get(u, math.inf):
-            continue
-        for e in rm.out_edges[u]:
-            nd = d + float(e.length) / speed
-            if nd < best.get(e.target, math.inf):
-                best[e.target] = nd
-                heapq.heappush(pq, (nd, e.target))
-    t_g = best.get(rm.goal, math.inf)
-    t_b = sc.battery.time_to_threshold()
-    feasible = t_g <= t_b
-    left = sc.battery.charge_after(sc.battery.charge, t_g) if math.isfinite(t_g) else -math.inf
-    reason = (f"fastest roadmap path takes {t_g:.3f} time units (length / dFactor {speed:g}); the battery "
-              f"({sc.battery.charge:g} %) falls below {sc.battery.threshold:g} % after {t_b:.3f}: "
-              + ("a path may exist" if feasible else f"every path arrives with the battery down (at most {left:.2f} %)"))
-    return Precheck(feasible, t_g, t_b, time.perf_counter() - t0, reason)
+    result = precheck(sc, sample_roadmap(sc, build_world(sc.map, sc.robot.radius)))
+    assert result is not None
+    return replace(result, seconds=time.perf_counter() - t0)
 
 
 # --------------------------------------------------------------------------------------------
