@@ -26,28 +26,12 @@ from tmpgen.attachments.edges import (
 from tmpgen.attachments.ekf import kalman_cov_update, predict_cov
 from tmpgen.attachments.models import jacobian_F, jacobian_H, motion, motion_noise
 from tmpgen.attachments.sensing import visible_landmarks
-
-SIGMA0 = np.diag([0.01, 0.01, 0.002])
-
-
-def wall_los(a, b) -> bool:
-    """Line of sight blocked by the wall y = 2 for 4 <= x <= 8 (the corridor's first inner wall)."""
-    (x0, y0), (x1, y1) = a, b
-    if (y0 - 2.0) * (y1 - 2.0) >= 0:
-        return True
-    x = x0 + (2.0 - y0) * (x1 - x0) / (y1 - y0)
-    return not (4.0 <= x <= 8.0)
-
+from attachment_fixtures import SIGMA0  # tests/ is on sys.path (conftest.py)
+from attachment_fixtures import corridor_model as _corridor_model
 
 def corridor_model(**kw) -> BeliefModel:
-    base = dict(
-        landmarks=((3.0, 3.6), (7.0, 0.4), (11.0, 3.6), (15.0, 0.4)),
-        noise=MotionNoise(trans_var=0.004, drift=0.0015, turn=0.01), max_range=2.5,
-        fov=math.radians(270), range_std=0.05, bearing_std=math.radians(2.0), line_of_sight=wall_los,
-        sigma_ref=tuple(map(tuple, SIGMA0)), trace_range=(0.011, 0.44),
-    )
-    base.update(kw)
-    return BeliefModel(**base)
+    """The shared corridor model with the trace-fit reference of these tests."""
+    return _corridor_model(**{"sigma_ref": tuple(map(tuple, SIGMA0)), "trace_range": (0.011, 0.44), **kw})
 
 
 PATH = [(0.8, 2.0, 0.0), (3.0, 1.0, 0.0), (6.0, 1.0, 0.0), (9.0, 1.0, 0.0), (12.0, 1.0, 0.3),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import replace
 
@@ -13,6 +12,7 @@ from tmpgen.attachments import EdgeCache, propagate_path, trace_path
 from tmpgen.belief import PathBelief, belief_model, edge_beliefs, path_belief
 from tmpgen.errors import ScenarioError
 from tmpgen.geometry import build_world
+from tmpgen.roadmap import detour_paths
 from tmpgen.sampling import sample_roadmap
 from tmpgen.scenario import load_scenario
 
@@ -30,27 +30,7 @@ def tables(corridor):
     return edge_beliefs(sc, rm, world)
 
 
-def _random_paths(rm, k: int, seed: int) -> list[list[int]]:
-    """Shortest paths s -> g under randomly perturbed edge lengths (distinct detours)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(k):
-        w = {(e.source, e.target): e.length * rng.uniform(0.3, 3.0) for e in rm.edges}
-        dist, prev, pq = {rm.start: 0.0}, {}, [(0.0, rm.start)]
-        while pq:
-            d, u = heapq.heappop(pq)
-            if d > dist[u]:
-                continue
-            for e in rm.out_edges[u]:
-                nd = d + w[(u, e.target)]
-                if nd < dist.get(e.target, math.inf):
-                    dist[e.target], prev[e.target] = nd, u
-                    heapq.heappush(pq, (nd, e.target))
-        p = [rm.goal]
-        while p[-1] != rm.start:
-            p.append(prev[p[-1]])
-        out.append(p[::-1])
-    return out
+_random_paths = detour_paths  # shortest paths under randomly scaled edge lengths
 
 
 def test_belief_model_reads_the_scenario(corridor):

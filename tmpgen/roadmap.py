@@ -153,5 +153,36 @@ def _r(v: float) -> float:
     return float(v)
 
 
+def detour_paths(roadmap: Roadmap, k: int, seed: int) -> list[list[int]]:
+    """``k`` start -> goal node paths: shortest paths under edge lengths scaled by U(0.3, 3).
+
+    Random but reproducible detours (``numpy.random.default_rng(seed)``), used to measure the
+    belief approximations along many different paths.  The goal must be reachable.
+    """
+    import heapq
+
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(k):
+        w = {(e.source, e.target): e.length * rng.uniform(0.3, 3.0) for e in roadmap.edges}
+        dist, prev, pq = {roadmap.start: 0.0}, {}, [(0.0, roadmap.start)]
+        while pq:
+            d, u = heapq.heappop(pq)
+            if d > dist[u]:
+                continue
+            for e in roadmap.out_edges[u]:
+                nd = d + w[(u, e.target)]
+                if nd < dist.get(e.target, math.inf):
+                    dist[e.target], prev[e.target] = nd, u
+                    heapq.heappush(pq, (nd, e.target))
+        path = [roadmap.goal]
+        while path[-1] != roadmap.start:
+            path.append(prev[path[-1]])
+        out.append(path[::-1])
+    return out
+
+
 def heading(a: tuple[float, float], b: tuple[float, float]) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
