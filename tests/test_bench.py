@@ -25,7 +25,7 @@ def test_full_catalogue():
     assert groups.count("table1") == 8 and groups.count("exact") == 8
     assert {(c.dfactor, c.delta) for c in todo if c.group == "table1"} == set(B.PAPER_TABLE1)
     assert groups.count("modes") == 8 * 3  # the three non-default (flavour, belief) pairs per cell
-    assert {(c.flavour, c.belief) for c in todo if c.group == "modes"} | {("pddl+", "covariance")} == set(B.MODES)
+    assert {(c.flavour, c.belief) for c in todo if c.group == "modes"} | {(B.DEFAULT_FLAVOUR, B.DEFAULT_BELIEF)} == set(B.MODES)
     assert sorted(c.poses for c in todo if c.group == "scaling") == [40, 100, 200, 400]
     assert [c.scenario for c in todo if c.group == "battery"] == ["corridor_battery", "corridor_battery_low"]
     assert all(c.planner == "exact" for c in todo if c.group in ("exact", "battery-exact"))

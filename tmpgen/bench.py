@@ -39,6 +39,7 @@ from typing import Any
 
 from .errors import TmpgenError
 from .precheck import Precheck
+from .solve import DEFAULT_FLAVOUR
 
 __all__ = ["Case", "Run", "Precheck", "Profile", "BenchResult", "enhsp_profile", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
            "run_case", "run_cases", "battery_precheck", "machine_info", "render", "run_bench", "ground_sizes"]
@@ -62,7 +63,7 @@ DELTAS = (0.5, 1.0, 2.0, 3.0)
 DFACTORS = (1.0, 2.0)
 POSES = (40, 100, 200, 400)
 MODES = (("pddl+", "covariance"), ("pddl+", "trace"), ("numeric", "covariance"), ("numeric", "trace"))
-DEFAULT_FLAVOUR, DEFAULT_BELIEF = "pddl+", "covariance"
+DEFAULT_BELIEF = "covariance"  # with tmpgen.solve.DEFAULT_FLAVOUR: what `tmpgen solve SCENARIO` runs
 
 
 class BenchError(TmpgenError, ValueError):

@@ -83,6 +83,11 @@ EXIT_CODES: Mapping[Status, int] = {
 
 #: Default ENHSP parameters per compile flavour -- the one table (see docs/solve.md for the
 #: measurements behind it).  ``-delta`` is appended from the compile Delta for the timed flavour.
+#: The flavour ``tmpgen solve SCENARIO`` builds when none is given: the numeric one (exact
+#: belief, ENHSP honours its distance metric, the fastest; docs/encoding.md section 7).
+#: ``tmpgen build`` keeps the paper's PDDL+ as its own default.
+DEFAULT_FLAVOUR = "numeric"
+
 DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
     "pddl+": ("-planner", "sat-hmrp", "-dap", "-pe"),
     "numeric": ("-s", "WAStar", "-h", "hadd", "-dap"),

@@ -13,11 +13,8 @@ from typing import Any
 import click
 
 from ..errors import PlannerError, TmpgenError
+from ..solve import DEFAULT_FLAVOUR
 from .common import tmpgen_errors
-
-
-#: The flavour ``tmpgen solve SCENARIO`` builds when ``--flavour`` is not given.
-SOLVE_DEFAULT_FLAVOUR = "numeric"
 
 
 def _precheck(compiled: Any) -> Any:
@@ -46,9 +43,7 @@ def _build(scenario_arg: str, out: Path, *, delta: float | None, dfactor: float 
     changes = {k: v for k, v in (("delta", delta), ("dfactor", dfactor)) if v is not None}
     if changes:
         scenario = scenario.with_planning(**changes)
-    # tmpgen solve's default flavour is the numeric one: exact belief, metric honoured, the fastest
-    # (docs/encoding.md section 7); `tmpgen build` keeps the paper's PDDL+ as its default.
-    opts = {k: v for k, v in (("flavour", flavour or SOLVE_DEFAULT_FLAVOUR), ("belief", belief),
+    opts = {k: v for k, v in (("flavour", flavour or DEFAULT_FLAVOUR), ("belief", belief),
                               ("battery", battery)) if v is not None}
     compiled = compile(scenario, options=CompileOptions(**opts), scenario_path=str(path))
     compiled.write(out)
@@ -97,7 +92,7 @@ def _validate(result: Any, target: Any) -> Any:
 @click.option("--delta", type=float, default=None, help="Override the scenario's Delta (as in build).")
 @click.option("--dfactor", type=float, default=None, help="Override the scenario's dFactor (as in build).")
 @click.option("--flavour", type=click.Choice(["pddl+", "numeric"]), default=None,
-              help=f"Flavour to build a scenario with (default {SOLVE_DEFAULT_FLAVOUR}; build files keep theirs).")
+              help=f"Flavour to build a scenario with (default {DEFAULT_FLAVOUR}; build files keep theirs).")
 @click.option("--belief", type=click.Choice(["covariance", "trace"]), default=None)
 @click.option("--battery", type=click.Choice(["edge", "process"]), default=None,
               help="Battery encoding when building (docs/encoding.md): edge (default) or process.")
