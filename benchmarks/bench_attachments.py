@@ -3,7 +3,7 @@
 Prints a table (scenario, nodes, edges, steps, delta_trans, trace fit, seconds); targets: the
 corridor roadmap (40 poses) < 0.2 s, a 1000-node roadmap < 10 s.  Also prints the trace-mode
 error against the exact EKF along random roadmap paths (the numbers quoted in
-docs/attachments.md).  Run:  /work/venv/bin/python benchmarks/bench_attachments.py [--quick]
+docs/attachments.md).  Run:  python benchmarks/bench_attachments.py [--quick]
 """
 
 from __future__ import annotations

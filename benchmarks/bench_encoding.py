@@ -1,6 +1,6 @@
 """ENHSP on the bundled corridor at every Table I setting, per encoding and search setting.
 
-    /work/venv/bin/python benchmarks/bench_encoding.py [--cases numeric-cov,pddl+-cov ...]
+    python benchmarks/bench_encoding.py [--cases numeric-cov,pddl+-cov ...]
         [--settings 0.5x1,1x1,...] [--timeout 120] [--scenario corridor]
 
 Prints one row per (case, Delta, dFactor): build time (sample + belief tables + compile),

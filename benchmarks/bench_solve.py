@@ -1,6 +1,6 @@
 """Time the ways of running ENHSP on a compiled corridor: tmpgen's direct path vs UP's paths.
 
-    /work/venv/bin/python benchmarks/bench_solve.py [--scenario corridor] [--delta 1] [--timeout 120]
+    python benchmarks/bench_solve.py [--scenario corridor] [--delta 1] [--timeout 120]
 
 Rows (each timed end to end, seconds):
   compile             tmpgen.compile (files in memory)

@@ -1,6 +1,6 @@
 """Re-record the ENHSP outputs in this directory (run by hand, not by pytest).
 
-    /work/venv/bin/python tests/data/enhsp_outputs/record.py [CASE ...]
+    python tests/data/enhsp_outputs/record.py [CASE ...]
 
 Each case ``NAME`` gives ``NAME.stdout``, ``NAME.stderr``, ``NAME.plan`` (the ``-sp`` file, when
 ENHSP wrote one) and ``NAME.json`` (exit code, timeout flag, the expected tmpgen status, the
