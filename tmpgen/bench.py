@@ -39,7 +39,7 @@ from typing import Any
 
 from .errors import TmpgenError
 from .precheck import Precheck
-from .solve import DEFAULT_FLAVOUR
+from .solve import DEFAULT_FLAVOUR, JVM_OPTIONS
 
 __all__ = ["Case", "Run", "Precheck", "Profile", "BenchResult", "enhsp_profile", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
            "run_case", "run_cases", "battery_precheck", "machine_info", "render", "run_bench", "ground_sizes"]
@@ -389,7 +389,7 @@ def enhsp_profile(case: Case, *, timeout: float) -> Profile:
         solve_s = time.perf_counter() - t0
         java = find_java()
         params = list(res.params)
-        base = [java, "-jar", ENHSP_JAR, "-o", f"{work}/domain.pddl", "-f", f"{work}/problem.pddl",
+        base = [java, *JVM_OPTIONS, "-jar", ENHSP_JAR, "-o", f"{work}/domain.pddl", "-f", f"{work}/problem.pddl",
                 "-sp", f"{work}/plan.out", "-npm"]
         process_s, run = _timed_process(base + params, timeout)
         no_pt_s, _ = _timed_process(base + [p for p in params if p != "-pt"], timeout)

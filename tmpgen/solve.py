@@ -83,6 +83,12 @@ EXIT_CODES: Mapping[Status, int] = {
 
 #: Default ENHSP parameters per compile flavour -- the one table (see docs/solve.md for the
 #: measurements behind it).  ``-delta`` is appended from the compile Delta for the timed flavour.
+#: JVM options for ENHSP's short runs: the serial collector and the C1 compiler alone start and
+#: parse much faster on a small machine than HotSpot's defaults (G1, tiered C2).  Measured on the
+#: 2-core machine, bare ``java -jar enhsp.jar`` on the corridor (Delta 1): numeric covariance
+#: 3.1-4.0 s -> 2.2-2.4 s; PDDL+ covariance 6.9 s -> 4.3 s; same plans.
+JVM_OPTIONS: tuple[str, ...] = ("-XX:+UseSerialGC", "-XX:TieredStopAtLevel=1")
+
 #: The flavour ``tmpgen solve SCENARIO`` builds when none is given: the numeric one (exact
 #: belief, ENHSP honours its distance metric, the fastest; docs/encoding.md section 7).
 #: ``tmpgen build`` keeps the paper's PDDL+ as its own default.
@@ -540,7 +546,7 @@ class TmpgenEnhspEngine(ENHSPEngine):
     def _cmd(self, domain_filename: str, problem_filename: str, plan_filename: str, params: list[str]) -> list[str]:
         java = find_java(self._java)
         mem = [f"-Xmx{self._memory_mb}m"] if self._memory_mb else []
-        return [java, *mem, "-jar", ENHSP_JAR, "-o", domain_filename, "-f", problem_filename,
+        return [java, *JVM_OPTIONS, *mem, "-jar", ENHSP_JAR, "-o", domain_filename, "-f", problem_filename,
                 "-sp", plan_filename, "-npm", *params]
 
     def _texts(self, problem: Any) -> tuple[str, str] | None:
