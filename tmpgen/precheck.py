@@ -11,12 +11,11 @@ exists, whatever the planner.  ``feasible`` True proves nothing (a path may exis
 
 from __future__ import annotations
 
-import heapq
 import math
 import time
 from dataclasses import dataclass
 
-from .roadmap import Roadmap
+from .roadmap import Roadmap, shortest_from_start
 from .scenario import Scenario
 
 
@@ -33,18 +32,8 @@ class Precheck:
 
 def fastest_arrival(roadmap: Roadmap, speed: float) -> float:
     """Least driving time from start to goal over the roadmap (``inf`` when unreachable)."""
-    best = {roadmap.start: 0.0}
-    pq = [(0.0, roadmap.start)]
-    while pq:
-        d, u = heapq.heappop(pq)
-        if d > best.get(u, math.inf):
-            continue
-        for e in roadmap.out_edges[u]:
-            nd = d + float(e.length) / speed
-            if nd < best.get(e.target, math.inf):
-                best[e.target] = nd
-                heapq.heappush(pq, (nd, e.target))
-    return best.get(roadmap.goal, math.inf)
+    dist, _ = shortest_from_start(roadmap, lambda e: float(e.length) / speed)
+    return dist.get(roadmap.goal, math.inf)
 
 
 def battery_precheck(scenario: Scenario, roadmap: Roadmap) -> Precheck | None:

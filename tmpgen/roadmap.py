@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -153,30 +154,39 @@ def _r(v: float) -> float:
     return float(v)
 
 
+def shortest_from_start(roadmap: Roadmap, weight: Callable[[Edge], float]) -> tuple[dict[int, float], dict[int, int]]:
+    """Dijkstra from ``roadmap.start`` under a non-negative edge ``weight``.
+
+    Returns (distance of every reached node, predecessor of every reached node but the start).
+    """
+    import heapq
+
+    dist, prev, pq = {roadmap.start: 0.0}, {}, [(0.0, roadmap.start)]
+    while pq:
+        d, u = heapq.heappop(pq)
+        if d > dist[u]:
+            continue
+        for e in roadmap.out_edges[u]:
+            nd = d + weight(e)
+            if nd < dist.get(e.target, math.inf):
+                dist[e.target], prev[e.target] = nd, u
+                heapq.heappush(pq, (nd, e.target))
+    return dist, prev
+
+
 def detour_paths(roadmap: Roadmap, k: int, seed: int) -> list[list[int]]:
     """``k`` start -> goal node paths: shortest paths under edge lengths scaled by U(0.3, 3).
 
     Random but reproducible detours (``numpy.random.default_rng(seed)``), used to measure the
     belief approximations along many different paths.  The goal must be reachable.
     """
-    import heapq
-
     import numpy as np
 
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(k):
         w = {(e.source, e.target): e.length * rng.uniform(0.3, 3.0) for e in roadmap.edges}
-        dist, prev, pq = {roadmap.start: 0.0}, {}, [(0.0, roadmap.start)]
-        while pq:
-            d, u = heapq.heappop(pq)
-            if d > dist[u]:
-                continue
-            for e in roadmap.out_edges[u]:
-                nd = d + w[(u, e.target)]
-                if nd < dist.get(e.target, math.inf):
-                    dist[e.target], prev[e.target] = nd, u
-                    heapq.heappush(pq, (nd, e.target))
+        _, prev = shortest_from_start(roadmap, lambda e: w[(e.source, e.target)])
         path = [roadmap.goal]
         while path[-1] != roadmap.start:
             path.append(prev[path[-1]])
