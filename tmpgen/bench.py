@@ -284,7 +284,8 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
             build_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         try:
-            res = solve(compiled, planner=case.planner, timeout=timeout)
+            # the planners' own answers: the pre-check has a row of its own
+            res = solve(compiled, planner=case.planner, timeout=timeout, precheck=False)
         except Exception as exc:  # recorded, not swallowed: the run's status names it
             return (Run(case, "error", _exc(exc), build_s=build_s, solve_s=time.perf_counter() - t1),
                     compiled, build_s)

@@ -936,7 +936,7 @@ def _plan_of_up(up_plan: Any, *, timed: bool) -> Plan:
 
 def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | None = 60.0,
           params: str | Sequence[str] | None = None, java: str | None = None, memory_mb: int | None = None,
-          grace: float = 2.0, through_up: bool = True) -> SolveResult:
+          grace: float = 2.0, through_up: bool = True, precheck: bool = True) -> SolveResult:
     """Solve a compiled task with ENHSP (or the exact planner) and read the outcome.
 
     ``compiled_or_paths``: a :class:`tmpgen.compiler.Compiled`, a build directory, or a
@@ -944,11 +944,16 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
     the flavour and the waypoints).  ``params``: ENHSP options (default: :data:`DEFAULT_PARAMS` of
     the flavour); ``-delta`` is added from the compile Delta and must equal it.  ``through_up``:
     run through ``OneshotPlanner(name='tmpgen-enhsp')`` (default) or call the engine directly.
+    ``precheck``: for a Compiled task with a battery, the sound battery pre-check
+    (:mod:`tmpgen.precheck`) answers "no plan exists" before any planner runs when it can.
     Planner failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`.
     """
     if planner not in ("enhsp", "exact"):
         raise PlannerError(f"planner: must be 'enhsp' or 'exact', got {planner!r}")
     inputs = _inputs(compiled_or_paths)
+    early = _battery_precheck(inputs.up_problem) if precheck else None
+    if early is not None:
+        return early
     if planner == "exact":
         return _exact(inputs, timeout)
     flavour = _flavour(inputs.names, inputs.domain)
@@ -980,6 +985,19 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
         interp.events, tuple(h for h in interp.happenings if h.kind == "wait"), wall, state,
         _trace(state, inputs.names), path_of(plan, inputs.names) if plan else (), None, java_path,
         outcome.run.stdout if outcome.run else "", outcome.run.stderr if outcome.run else "")
+
+
+def _battery_precheck(compiled: Any) -> SolveResult | None:
+    """UNSOLVABLE with the pre-check's reason when it proves that no plan exists, else None."""
+    if compiled is None or not hasattr(compiled, "scenario") or not hasattr(compiled, "roadmap"):
+        return None
+    from .precheck import battery_precheck
+
+    check = battery_precheck(compiled.scenario, compiled.roadmap)
+    if check is None or check.feasible:
+        return None
+    return SolveResult(Status.UNSOLVABLE, f"no plan exists (battery pre-check): {check.reason}", "pre-check", (),
+                       wall_time=check.seconds)
 
 
 def _placeholder_problem() -> Any:

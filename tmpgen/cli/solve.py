@@ -17,18 +17,6 @@ from ..solve import DEFAULT_FLAVOUR
 from .common import tmpgen_errors
 
 
-def _precheck(compiled: Any) -> Any:
-    """A :class:`tmpgen.solve.SolveResult` saying 'no plan' when the battery pre-check proves it."""
-    from .. import solve as solve_mod
-    from ..precheck import battery_precheck
-
-    check = battery_precheck(compiled.scenario, compiled.roadmap)
-    if check is None or check.feasible:
-        return None
-    return solve_mod.SolveResult(solve_mod.Status.UNSOLVABLE, f"no plan exists (battery pre-check): {check.reason}",
-                                 "pre-check", (), wall_time=check.seconds)
-
-
 def _is_scenario(path: Path) -> bool:
     return path.suffix.lower() in (".yaml", ".yml") or (not path.exists() and not path.suffix)
 
@@ -127,7 +115,6 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
         source: Any = _build(inputs[0], output, delta=delta, dfactor=dfactor, flavour=flavour, belief=belief,
                              battery=battery)
         target: Any = source
-        early = _precheck(source) if do_precheck else None
     else:
         if len(inputs) == 1:
             if not first.is_dir():
@@ -139,9 +126,8 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
         _check_file_overrides(names, delta, dfactor, flavour, belief, battery)
         output = output or pair[1].parent
         source, target = pair, (pair[1].parent if names is not None else None)
-        early = None
-    result = early or solve_mod.solve(source, planner=planner, timeout=timeout, params=params, java=java,
-                                      memory_mb=memory_mb)
+    result = solve_mod.solve(source, planner=planner, timeout=timeout, params=params, java=java,
+                             memory_mb=memory_mb, precheck=do_precheck)
     if result.plan is not None:
         if do_validate and target is not None:
             write_outputs(output, {"plan.pddl": result.plan.to_pddl()})
