@@ -658,23 +658,16 @@ def to_up_plan(problem: Any, interp: Interpretation) -> Any:
 
 
 def register_engines(env: Any = None) -> None:
-    """Register ``tmpgen-enhsp`` (and ``tmpgen-exact`` when :mod:`tmpgen.exact` provides one) with
-    unified-planning's factory; idempotent, no effect at import time."""
+    """Register ``tmpgen-enhsp`` and ``tmpgen-exact`` with unified-planning's factory; idempotent,
+    no effect at import time."""
     import unified_planning.environment as upe
+
+    from .exact import register_engine as register_exact
 
     factory = (env or upe.get_environment()).factory
     if ENGINE_NAME not in factory.engines:
         factory.add_engine(ENGINE_NAME, __name__, "TmpgenEnhspEngine")
-    import importlib.util
-
-    if "tmpgen-exact" not in factory.engines and importlib.util.find_spec("tmpgen.exact") is not None:
-        from . import exact
-
-        reg = getattr(exact, "register_engine", None)
-        if callable(reg):
-            reg(env)
-        elif hasattr(exact, "ExactEngine"):
-            factory.add_engine("tmpgen-exact", exact.__name__, "ExactEngine")
+    register_exact(env)
 
 
 # --------------------------------------------------------------------------- solve()

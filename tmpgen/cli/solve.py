@@ -6,7 +6,6 @@ exists (proven), 3 timeout or resource limit, 4 plan found but validation failed
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 from typing import Any
 
@@ -57,8 +56,6 @@ def _check_file_overrides(names: Any, delta: float | None, dfactor: float | None
 
 
 def _validate(result: Any, target: Any) -> Any:
-    if importlib.util.find_spec("tmpgen.validate") is None:
-        return result.with_validation(True, ["tmpgen.validate is not available: not validated"], skipped=True)
     from ..validate import validate
 
     try:
