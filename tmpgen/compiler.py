@@ -336,10 +336,12 @@ def _templates() -> jinja2.Environment:
                               trim_blocks=True, lstrip_blocks=True, autoescape=False)
 
 
-def render(domain: DomainSchema, problem: ProblemSchema, model: Model) -> tuple[str, str]:
+def render(domain: DomainSchema, problem: ProblemSchema, model: Model, form: str | None = None) -> tuple[str, str]:
+    """The domain and problem texts of the schemas; ``form`` names a derived form in the header
+    (``tmpgen.grounding``'s ground task for ENHSP), None for the lifted files."""
     env = _templates()
     header = {"delta": model.delta, "belief": model.options.belief, "flavour": model.options.flavour,
-              "events": model.options.events, "horizon_steps": model.horizon_steps}
+              "events": model.options.events, "horizon_steps": model.horizon_steps, "form": form}
     d = env.get_template("domain.pddl.j2").render(d=domain, info=header)
     p = env.get_template("problem.pddl.j2").render(p=problem, info=header)
     return d, p

@@ -510,11 +510,12 @@ class TmpgenEnhspEngine(ENHSPEngine):
     falls back to UP's own PDDLWriter path.  Extra keyword params: ``java``, ``memory_mb``
     (``-Xmx``), ``grace`` (seconds between SIGTERM and SIGKILL), ``trajectory`` (pass ``-pt`` and
     read the final state), ``aibr_retry`` (rerun with ``-dap`` when AIBR preprocessing claims the
-    problem unsolvable).
+    problem unsolvable), ``ground`` (default True: a numeric-flavour ``TmpgenProblem`` is solved in
+    its ground, staged form, :func:`tmpgen.grounding.enhsp_task`, and the plan lifted back).
     """
 
     def __init__(self, params: str | None = None, java: str | None = None, memory_mb: int | None = None,
-                 grace: float = 2.0, trajectory: bool = True, aibr_retry: bool = True):
+                 grace: float = 2.0, trajectory: bool = True, aibr_retry: bool = True, ground: bool = True):
         super().__init__(params)
         if memory_mb is not None and (isinstance(memory_mb, bool) or not isinstance(memory_mb, int) or memory_mb < 8):
             raise PlannerError(f"memory_mb: must be an integer >= 8, got {memory_mb!r}")
@@ -523,16 +524,18 @@ class TmpgenEnhspEngine(ENHSPEngine):
         self._grace = grace
         self._trajectory = trajectory
         self._aibr_retry = aibr_retry
-        self._pddl: tuple[str, str] | None = None
+        self._ground = ground
+        self._pddl: tuple[str, str, Any] | None = None
         self.last_outcome: EngineOutcome | None = None
 
     @property
     def name(self) -> str:
         return ENGINE_NAME
 
-    def use_pddl(self, domain_text: str, problem_text: str) -> None:
-        """Run the next solve on this text instead of writing the UP problem with PDDLWriter."""
-        self._pddl = (domain_text, problem_text)
+    def use_pddl(self, domain_text: str, problem_text: str, lift: Any = None) -> None:
+        """Run the next solve on this text instead of writing the UP problem with PDDLWriter;
+        ``lift`` (a :class:`tmpgen.grounding.GroundTask`) maps its printed actions back."""
+        self._pddl = (domain_text, problem_text, lift)
 
     def _param_list(self) -> list[str]:
         params = self.params.split() if self.params is not None else ["-h", "hadd", "-s", "gbfs"]
@@ -549,20 +552,26 @@ class TmpgenEnhspEngine(ENHSPEngine):
         return [java, *JVM_OPTIONS, *mem, "-jar", ENHSP_JAR, "-o", domain_filename, "-f", problem_filename,
                 "-sp", plan_filename, "-npm", *params]
 
-    def _texts(self, problem: Any) -> tuple[str, str] | None:
-        """The PDDL to run: :meth:`use_pddl`'s, else the text of a ``TmpgenProblem`` (rendered by the
-        compiler from ``tmpgen_info['model']``, the same numbers model), else None."""
+    def _texts(self, problem: Any) -> tuple[str, str, Any] | None:
+        """The PDDL to run and the map back of its actions: :meth:`use_pddl`'s, else for a
+        ``TmpgenProblem`` its ground task (numeric flavour, ``ground=True``) or its texts
+        (rendered by the compiler from ``tmpgen_info['model']``, the same numbers model), else None."""
         if self._pddl is not None:
             return self._pddl
         info = getattr(problem, "tmpgen_info", None)
         if isinstance(info, Mapping):
+            model = info.get("model")
+            if self._ground and model is not None and model.options.flavour == "numeric":
+                from .grounding import enhsp_task
+
+                task = enhsp_task(model)
+                return task.domain, task.problem, task
             if "domain_text" in info and "problem_text" in info:
-                return info["domain_text"], info["problem_text"]
-            if "model" in info:
+                return info["domain_text"], info["problem_text"], None
+            if model is not None:
                 from .compiler import domain_schema, problem_schema, render
 
-                model = info["model"]
-                return render(domain_schema(model), problem_schema(model), model)
+                return (*render(domain_schema(model), problem_schema(model), model), None)
         return None
 
     def _params_for(self, problem: Any) -> list[str]:
@@ -597,7 +606,7 @@ class TmpgenEnhspEngine(ENHSPEngine):
         texts = self._texts(problem)
         if texts is None:  # not tmpgen's text: plain up-enhsp behaviour (PDDLWriter), Java fixed
             return super()._solve(problem, heuristic, timeout, output_stream)
-        domain_text, problem_text = texts
+        domain_text, problem_text, lift = texts
         params = self._params_for(problem)
         start = time.monotonic()
         run, plan_file, trajectory = self._run_once(domain_text, problem_text, params, timeout)
@@ -618,6 +627,8 @@ class TmpgenEnhspEngine(ENHSPEngine):
                 interp = replace(again, message=f"{again.message} ({claim}; rerun with -dap)")
         if output_stream is not None:
             (output_stream[0] if isinstance(output_stream, tuple) else output_stream).write(run.stdout)
+        if lift is not None:
+            interp = lifted(interp, lift)
         self.last_outcome = EngineOutcome(run, interp, trajectory, tuple(params))
         up_plan = to_up_plan(problem, interp) if interp.status is Status.SOLVED else None
         from unified_planning.engines import LogLevel, LogMessage
@@ -629,6 +640,20 @@ class TmpgenEnhspEngine(ENHSPEngine):
         metrics["tmpgen_message"] = interp.message
         status = _UP_STATUS.get(interp.status, PlanGenerationResultStatus.INTERNAL_ERROR)
         return PlanGenerationResult(status, up_plan, engine_name=self.name, log_messages=logs, metrics=metrics)
+
+
+def lifted(interp: Interpretation, task: Any) -> Interpretation:
+    """``interp`` with the ground task's actions mapped back to lifted steps
+    (:meth:`tmpgen.grounding.GroundTask.lift`); bookkeeping actions (``belief_apply``) dropped."""
+    out = []
+    for h in interp.happenings:
+        if h.kind == "action":
+            step = task.lift(h.name, h.args)
+            if step is None:
+                continue
+            h = replace(h, name=step[0], args=step[1])
+        out.append(h)
+    return replace(interp, happenings=tuple(out))
 
 
 def to_up_plan(problem: Any, interp: Interpretation) -> Any:
@@ -929,7 +954,7 @@ def _plan_of_up(up_plan: Any, *, timed: bool) -> Plan:
 
 def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | None = 60.0,
           params: str | Sequence[str] | None = None, java: str | None = None, memory_mb: int | None = None,
-          grace: float = 2.0, through_up: bool = True, precheck: bool = True) -> SolveResult:
+          grace: float = 2.0, through_up: bool = True, precheck: bool = True, ground: bool = True) -> SolveResult:
     """Solve a compiled task with ENHSP (or the exact planner) and read the outcome.
 
     ``compiled_or_paths``: a :class:`tmpgen.compiler.Compiled`, a build directory, or a
@@ -939,6 +964,8 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
     run through ``OneshotPlanner(name='tmpgen-enhsp')`` (default) or call the engine directly.
     ``precheck``: for a Compiled task with a battery, the sound battery pre-check
     (:mod:`tmpgen.precheck`) answers "no plan exists" before any planner runs when it can.
+    ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged form
+    (:func:`tmpgen.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as given).
     Planner failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`.
     """
     if planner not in ("enhsp", "exact"):
@@ -953,19 +980,21 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
     plist = enhsp_params(params, flavour=flavour, delta=compile_delta(inputs.names))
     java_path = find_java(java)
     problem = inputs.up_problem.problem if inputs.up_problem is not None else _placeholder_problem()
-    engine_params = {"params": " ".join(plist), "java": java_path, "memory_mb": memory_mb, "grace": grace}
+    engine_params = {"params": " ".join(plist), "java": java_path, "memory_mb": memory_mb, "grace": grace,
+                     "ground": ground}
+    texts = _enhsp_texts(inputs, flavour, ground)
     start = time.monotonic()
     if through_up:
         from unified_planning.shortcuts import OneshotPlanner
 
         register_engines()
         with OneshotPlanner(name=ENGINE_NAME, params=engine_params) as eng:
-            eng.use_pddl(inputs.domain, inputs.problem)
+            eng.use_pddl(*texts)
             res = eng.solve(problem, timeout=timeout)
             outcome = eng.last_outcome
     else:
         eng = TmpgenEnhspEngine(**engine_params)
-        eng.use_pddl(inputs.domain, inputs.problem)
+        eng.use_pddl(*texts)
         res = eng._solve(problem, timeout=timeout)
         outcome = eng.last_outcome
     wall = time.monotonic() - start
@@ -978,6 +1007,17 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
         interp.events, tuple(h for h in interp.happenings if h.kind == "wait"), wall, state,
         _trace(state, inputs.names), path_of(plan, inputs.names) if plan else (), None, java_path,
         outcome.run.stdout if outcome.run else "", outcome.run.stderr if outcome.run else "")
+
+
+def _enhsp_texts(inputs: _Inputs, flavour: str, ground: bool) -> tuple[str, str, Any]:
+    """What ENHSP runs: the ground task of a numeric-flavour Compiled (``ground``), else the texts."""
+    model = getattr(inputs.up_problem, "model", None)
+    if ground and flavour == "numeric" and model is not None:
+        from .grounding import enhsp_task
+
+        task = enhsp_task(model)
+        return task.domain, task.problem, task
+    return inputs.domain, inputs.problem, None
 
 
 def _battery_precheck(compiled: Any) -> SolveResult | None:

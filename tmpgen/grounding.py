@@ -1,0 +1,193 @@
+"""Stage 4b: the ground, staged form of a numeric-flavour task that tmpgen hands to ENHSP.
+
+The files ``tmpgen build`` writes keep the paper's lifted ``goto_waypoint ?from ?to`` with its
+per-edge numbers as static functions: that is the model any planner can read.  ENHSP grounds such
+an action slowly (its grounder substitutes every static function for every parameter combination
+and keeps the copies: on the corridor 0.9 s at 586 edges, 17 s at 3 116, 8 GB of garbage; measured
+in docs/results.md), and with the full covariance map inlined a ground action is ~2 000 expression
+nodes.  So :func:`enhsp_task` compiles the same numbers model into an equivalent task, the way
+unified-planning's grounding compilers do, with a map back:
+
+* one parameterless action per roadmap edge, ``goto__<from>__<to>``, with every static function
+  folded into a number (``(edge a b)`` is dropped: it is true for exactly these actions);
+* covariance mode: the edge's belief map ``Sigma' = (A Sigma + B)(C Sigma + D)^-1`` in two stages.
+  The ground ``goto`` assigns the 18 staging fluents ``N = A Sigma + B``, ``M = C Sigma + D``
+  (linear, numbers inlined) and sets ``(pending)``; the one parameterless action ``belief_apply``
+  computes ``Sigma' = N M^-1`` from them (:func:`tmpgen.encoding.staged_quotient_exprs`) and
+  clears ``(pending)``.  Every ``goto`` and the goal need ``(not (pending))``, so each plan is
+  ``goto, belief_apply, goto, belief_apply, ...`` and the pair has exactly the effect of the lifted
+  ``goto_waypoint`` (tests/test_grounding.py evaluates both on every edge);
+* trace mode: the small trace map stays in the ground ``goto`` (no stage).
+
+:attr:`GroundTask.back` maps every ground action name to the lifted step it stands for
+(``("goto_waypoint", (from, to))``) or to None for ``belief_apply``; :meth:`GroundTask.lift`
+turns ENHSP's printed happenings back into the lifted plan, which the validator replays on the
+lifted UP problem.  Only the numeric flavour is compiled: PDDL+ processes and events stay lifted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from .encoding import (
+    COV_FLUENTS, LFT_NAMES, Add, Assign, Atom, Cmp, Del, DomainSchema, Expr, Model, Not, Num, Op,
+    ProblemSchema, Ref, Signature, Transition, lft_effect_exprs,
+)
+from .errors import CompileError
+
+__all__ = ["GroundTask", "enhsp_task", "ground_transition", "GOTO_PREFIX", "APPLY"]
+
+#: Name of a ground goto: ``goto__<from>__<to>``.
+GOTO_PREFIX = "goto__"
+#: The second stage of the covariance update.
+APPLY = "belief_apply"
+_PENDING = Atom("pending")
+
+
+@dataclass(frozen=True)
+class GroundTask:
+    """ENHSP's ground task: the PDDL texts and the map back to lifted plan steps."""
+
+    domain: str
+    problem: str
+    back: Mapping[str, tuple[str, tuple[str, ...]] | None] = field(repr=False)
+
+    def lift(self, name: str, args: Sequence[str]) -> tuple[str, tuple[str, ...]] | None:
+        """The lifted step of a printed ground action (ENHSP prints lower case), None for
+        ``belief_apply``; a name this task does not have is returned unchanged."""
+        key = name.lower()
+        if key in self.back:
+            return self.back[key]
+        return name, tuple(args)
+
+
+def _static_names(ds: DomainSchema) -> frozenset[str]:
+    """Functions and predicates no transition writes (folded into numbers / dropped)."""
+    written = set()
+    for t in ds.transitions:
+        for e in t.effects:
+            written.add(e.atom.pred if isinstance(e, (Add, Del)) else e.target.name)
+    return frozenset(s.name for s in (*ds.functions, *ds.predicates) if s.name not in written)
+
+
+def _subst_args(args: Iterable[str], binding: Mapping[str, str]) -> tuple[str, ...]:
+    return tuple(binding.get(a, a) for a in args)
+
+
+def _ground_expr(e: Expr, binding: Mapping[str, str], static: frozenset[str],
+                 values: Mapping[tuple[str, tuple[str, ...]], float]) -> Expr:
+    if isinstance(e, Num):
+        return e
+    if isinstance(e, Ref):
+        args = _subst_args(e.args, binding)
+        if e.name in static:
+            return Num(float(values.get((e.name, args), 0.0)))  # 0: every numeric fluent's default
+        return Ref(e.name, args)
+    return Op(e.op, _ground_expr(e.a, binding, static, values), _ground_expr(e.b, binding, static, values))
+
+
+def ground_transition(t: Transition, name: str, binding: Mapping[str, str], static: frozenset[str],
+                      values: Mapping[tuple[str, tuple[str, ...]], float],
+                      atoms: frozenset[tuple[str, tuple[str, ...]]]) -> Transition:
+    """``t`` with its parameters bound, static functions folded into numbers and true static atoms
+    dropped (a false static atom raises: the caller grounds only applicable bindings)."""
+    conds: list = []
+    for c in t.conds:
+        if isinstance(c, Atom):
+            args = _subst_args(c.args, binding)
+            if c.pred in static:
+                if (c.pred, args) not in atoms:
+                    raise CompileError(f"{t.name}: static {c.pred} {' '.join(args)} is false")
+                continue
+            conds.append(Atom(c.pred, args))
+        elif isinstance(c, Not):
+            conds.append(Not(Atom(c.atom.pred, _subst_args(c.atom.args, binding))))
+        else:
+            conds.append(Cmp(c.op, _ground_expr(c.a, binding, static, values),
+                             _ground_expr(c.b, binding, static, values)))
+    effects: list = []
+    for e in t.effects:
+        if isinstance(e, (Add, Del)):
+            effects.append(type(e)(Atom(e.atom.pred, _subst_args(e.atom.args, binding))))
+        else:
+            effects.append(Assign(Ref(e.target.name, _subst_args(e.target.args, binding)),
+                                  _ground_expr(e.value, binding, static, values), e.kind))
+    return Transition(t.kind, name, (), tuple(conds), tuple(effects))
+
+
+def _stage_fluent(name: str) -> str:
+    """The staging fluent of LFT coefficient ``name`` (``ca11`` -> ``xca11``)."""
+    return "x" + name
+
+
+def _staged_belief(e: Any) -> list:
+    """The first stage of an edge's covariance map: ``(pending)`` and its 36 numbers."""
+    return [Add(_PENDING), *(Assign(Ref(_stage_fluent(n)), Num(e.lft_value(n))) for n in LFT_NAMES)]
+
+
+def _apply() -> Transition:
+    exprs = lft_effect_exprs(lambda blk, i, j: Ref(_stage_fluent(f"c{blk}{i + 1}{j + 1}")))
+    return Transition("action", APPLY, (), (_PENDING,),
+                      (Del(_PENDING), *(Assign(Ref(n), exprs[n]) for n, _, _ in COV_FLUENTS)))
+
+
+def _goto_name(source: str, target: str) -> str:
+    return f"{GOTO_PREFIX}{source}__{target}"
+
+
+def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str, Any]]:
+    """The ground (and, in covariance mode, staged) schemas of a numeric-flavour model, and the
+    map back from ground action names (lower case) to lifted steps."""
+    from .compiler import domain_schema, problem_schema
+
+    if model.options.flavour != "numeric":
+        raise CompileError(f"enhsp_task: grounds the numeric flavour only, got flavour {model.options.flavour!r}")
+    ds, ps = domain_schema(model), problem_schema(model)
+    static = _static_names(ds)
+    values = {(r.name, r.args): v for r, v in ps.init_values if r.name in static}
+    atoms = frozenset((a.pred, a.args) for a in ps.init_atoms if a.pred in static)
+    staged = model.options.belief == "covariance"
+    cov = {n for n, _, _ in COV_FLUENTS}
+    (goto,) = [t for t in ds.transitions if t.name == "goto_waypoint"]
+    if staged:  # the belief map moves to the two stages below; do not ground its 2 000 nodes
+        goto = Transition(goto.kind, goto.name, goto.params, goto.conds,
+                          tuple(x for x in goto.effects if not (isinstance(x, Assign) and x.target.name in cov)))
+    params = [p for p, _ in goto.params]
+    back: dict[str, Any] = {}
+    actions = []
+    for e in model.edges:
+        name = _goto_name(e.source, e.target)
+        if name.lower() in back:
+            raise CompileError(f"enhsp_task: ground action name {name!r} is not unique (waypoint names with '__')")
+        back[name.lower()] = ("goto_waypoint", (e.source, e.target))
+        g = ground_transition(goto, name, dict(zip(params, (e.source, e.target))), static, values, atoms)
+        if staged:
+            g = Transition(g.kind, g.name, (), (Not(_PENDING), *g.conds), (*g.effects, *_staged_belief(e)))
+        actions.append(g)
+    preds = [s for s in ds.predicates if s.name not in static]
+    funcs = [s for s in ds.functions if s.name not in static]
+    if staged:
+        actions.append(_apply())
+        back[APPLY] = None
+        preds.append(Signature(_PENDING.pred))
+        funcs += [Signature(_stage_fluent(n)) for n in LFT_NAMES]
+    reqs = tuple(dict.fromkeys((*ds.requirements, ":negative-preconditions"))) if staged else ds.requirements
+    gds = DomainSchema(ds.name, reqs, ds.types, ds.constants, tuple(preds), tuple(funcs), tuple(actions))
+    init_values = [(r, v) for r, v in ps.init_values if r.name not in static]
+    if staged:
+        init_values += [(Ref(_stage_fluent(n)), 0.0) for n in LFT_NAMES]
+    goal = ((Not(_PENDING),) if staged else ()) + ps.goal
+    gps = ProblemSchema(ps.name, ps.domain, tuple(a for a in ps.init_atoms if a.pred not in static),
+                        tuple(init_values), goal, ps.metric)
+    return gds, gps, back
+
+
+def enhsp_task(model: Model) -> GroundTask:
+    """The ground task ENHSP solves for a numeric-flavour model (rendered by the same templates)."""
+    from .compiler import render
+
+    gds, gps, back = ground_schemas(model)
+    domain, problem = render(gds, gps, model, form="ground (ENHSP)")
+    return GroundTask(domain, problem, back)
