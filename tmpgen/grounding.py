@@ -11,12 +11,14 @@ unified-planning's grounding compilers do, with a map back:
 * one parameterless action per roadmap edge, ``goto__<from>__<to>``, with every static function
   folded into a number (``(edge a b)`` is dropped: it is true for exactly these actions);
 * covariance mode: the edge's belief map ``Sigma' = (A Sigma + B)(C Sigma + D)^-1`` in two stages.
-  The ground ``goto`` assigns the 18 staging fluents ``N = A Sigma + B``, ``M = C Sigma + D``
-  (linear, numbers inlined) and sets ``(pending)``; the one parameterless action ``belief_apply``
-  computes ``Sigma' = N M^-1`` from them (:func:`tmpgen.encoding.staged_quotient_exprs`) and
-  clears ``(pending)``.  Every ``goto`` and the goal need ``(not (pending))``, so each plan is
-  ``goto, belief_apply, goto, belief_apply, ...`` and the pair has exactly the effect of the lifted
-  ``goto_waypoint`` (tests/test_grounding.py evaluates both on every edge);
+  The ground ``goto`` copies the edge's 36 numbers ``A .. D`` into staging fluents ``xca11 ..
+  xcd33`` and sets ``(pending)``; the one parameterless action ``belief_apply`` computes the map
+  from them (:func:`tmpgen.encoding.lft_effect_exprs`, ~2 000 nodes, grounded once) and clears
+  ``(pending)``.  (Inlining the numbers into ``N = A Sigma + B``, ``M = C Sigma + D`` in every
+  ``goto`` instead made ENHSP's parse slower: 1.5 MB of domain against 1.1 MB.)  Every ``goto``
+  and the goal need ``(not (pending))``, so each plan is ``goto, belief_apply, goto, ...`` and the
+  pair has exactly the effect of the lifted ``goto_waypoint`` (tests/test_grounding.py evaluates
+  both on every edge);
 * trace mode: the small trace map stays in the ground ``goto`` (no stage).
 
 :attr:`GroundTask.back` maps every ground action name to the lifted step it stands for

@@ -435,9 +435,6 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
     if retval == 255 and "Problem parsed" not in stdout:
         return Interpretation(Status.GRAMMAR, f"ENHSP rejected the input (exit code 255): {_tail(both)}", (), stats,
                               timed)
-    if retval == 255 and "Problem parsed" not in stdout:
-        return Interpretation(Status.GRAMMAR, f"ENHSP rejected the input (exit code 255): {_tail(both)}", (), stats,
-                              timed)
     if retval not in (0, None):
         return Interpretation(Status.CRASH, f"ENHSP exited with code {retval}: {_tail(both)}", (), stats, timed)
     if "Problem Solved" in stdout or "Found Plan:" in stdout:
