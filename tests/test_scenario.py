@@ -162,7 +162,8 @@ def test_schema_documents_every_field_the_loader_reads() -> None:
         "planning.delta", "planning.dfactor", "planning.horizon", "planning.eta", "planning.seed",
         "planning.sampler.step", "planning.sampler.landmark_poses", "planning.sampler.pull",
         "planning.sampler.push", "planning.sampler.field_radius", "planning.sampler.connect_radius",
-        "planning.sampler.max_iterations", "planning.sampler.goal_bias",
+        "planning.sampler.max_iterations", "planning.sampler.goal_bias", "planning.sampler.clearance",
+        "planning.sampler.max_neighbours",
     }
     assert expected <= fields
 
@@ -191,3 +192,26 @@ def test_null_in_child_removes_an_optional_value(tmp_path: Path) -> None:
     base = bundled_scenarios()["corridor_battery"]
     s = load_scenario(_write(tmp_path / "nobat.yaml", f"extends: {base}\nname: nobat\nbattery: null\n"))
     assert s.battery is None and s.planning.eta == 0.20
+
+
+@pytest.mark.parametrize(("sampler", "expected"), [
+    ("{}", 20),  # the default
+    ("{max_neighbours: 5}", 5),
+    ("{max_neighbours: 1}", 1),
+    ("{max_neighbours: null}", None),  # no cap
+])
+def test_max_neighbours_is_read(tmp_path: Path, sampler: str, expected: int | None) -> None:
+    base = bundled_scenarios()["corridor"]
+    child = _write(tmp_path / "child.yaml", f"extends: {base}\nname: child\nplanning: {{sampler: {sampler}}}\n")
+    s = load_scenario(child)
+    assert s.planning.sampler.max_neighbours == expected
+    assert s.planning.sampler.connect_radius == load_scenario(base).planning.sampler.connect_radius
+
+
+def test_bundled_scenarios_use_the_default_cap() -> None:
+    assert {load_scenario(n).planning.sampler.max_neighbours for n in BUNDLED} == {20}
+
+
+def test_max_neighbours_schema_allows_null_and_positive_integers() -> None:
+    spec = json_schema()["properties"]["planning"]["properties"]["sampler"]["properties"]["max_neighbours"]
+    assert spec["type"] == ["integer", "null"] and spec["minimum"] == 1 and spec["description"]

@@ -154,6 +154,7 @@ class SamplerConfig:
     max_iterations: int = 20000
     goal_bias: float = 0.05
     clearance: float = 0.1  # extra margin [m] beyond the robot radius kept by nodes and edges (not by s, g)
+    max_neighbours: int | None = 20  # roadmap: each node keeps its k nearest free neighbours (None: all)
 
 
 @dataclass(frozen=True)
@@ -413,10 +414,12 @@ def _read_battery(r: _Reader, raw: Any) -> Battery | None:
 def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:
     if raw is None:
         return base
-    keys = {"step", "landmark_poses", "pull", "push", "field_radius", "connect_radius", "max_iterations", "goal_bias", "clearance"}
+    keys = {"step", "landmark_poses", "pull", "push", "field_radius", "connect_radius", "max_iterations", "goal_bias",
+            "clearance", "max_neighbours"}
     d = r.mapping(raw, "planning.sampler", allowed=keys)
     p = "planning.sampler"
     fr = d.get("field_radius", base.field_radius)
+    k = d.get("max_neighbours", base.max_neighbours)  # null: no cap
     return SamplerConfig(
         step=r.number(d.get("step", base.step), f"{p}.step", gt=0),
         landmark_poses=r.integer(d.get("landmark_poses", base.landmark_poses), f"{p}.landmark_poses", ge=0),
@@ -427,6 +430,7 @@ def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:
         max_iterations=r.integer(d.get("max_iterations", base.max_iterations), f"{p}.max_iterations", ge=1),
         goal_bias=r.number(d.get("goal_bias", base.goal_bias), f"{p}.goal_bias", ge=0, le=1),
         clearance=r.number(d.get("clearance", base.clearance), f"{p}.clearance", ge=0),
+        max_neighbours=None if k is None else r.integer(k, f"{p}.max_neighbours", ge=1),
     )
 
 

@@ -77,6 +77,10 @@ def json_schema() -> dict[str, Any]:
                     "max_iterations": {"type": "integer", "minimum": 1, "description": "RRT iteration cap"},
                     "goal_bias": _num("probability of sampling the goal", minimum=0, maximum=1),
                     "clearance": _num("extra margin beyond the robot radius kept by roadmap nodes and edges [m]", minimum=0),
+                    "max_neighbours": {"type": ["integer", "null"], "minimum": 1,
+                                       "description": "roadmap: each pose keeps its k nearest free neighbours "
+                                       "within connect_radius (a pair stays if either end keeps it; tree "
+                                       "edges always stay); null: every free pair within the radius"},
                 }),
             }),
         })
