@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -24,10 +25,52 @@ TOL = 1e-3
 CASES = [("corridor", 40, 1), ("corridor", 40, 4), ("office", 120, 2), ("ros_warehouse", 60, 1)]
 
 
+def _capped(s: Scenario, k: int | None) -> Scenario:
+    """``s`` with ``planning.sampler.max_neighbours = k`` (None: no cap)."""
+    return replace(s, planning=replace(s.planning, sampler=replace(s.planning.sampler, max_neighbours=k)))
+
+
 @cache
-def _sampled(name: str, poses: int, seed: int) -> tuple[Scenario, Roadmap]:
+def _sampled(name: str, poses: int, seed: int, k: int | None | str = "default") -> tuple[Scenario, Roadmap]:
     s = load_scenario(name).with_planning(poses=poses, seed=seed)
+    if k != "default":
+        s = _capped(s, k)
     return s, sample_roadmap(s)
+
+
+def _safe_world(s: Scenario):
+    """The world the sampler joins nodes in: the sampler's clearance beyond the radius."""
+    return with_clearance(build_world(s.map, s.robot.radius), s.planning.sampler.clearance,
+                          (s.start[:2], s.goal[:2]))
+
+
+def _pairs(edges) -> set[tuple[int, int]]:
+    return {(e.source, e.target) for e in edges if e.source < e.target}
+
+
+def _reachable(n: int, pairs: set[tuple[int, int]], start: int = 0) -> set[int]:
+    adj: list[list[int]] = [[] for _ in range(n)]
+    for i, j in pairs:
+        adj[i].append(j)
+        adj[j].append(i)
+    seen, todo = {start}, [start]
+    while todo:
+        for j in adj[todo.pop()]:
+            if j not in seen:
+                seen.add(j)
+                todo.append(j)
+    return seen
+
+
+def _symmetric_knn(xy: np.ndarray, candidates: set[tuple[int, int]], k: int) -> set[tuple[int, int]]:
+    """Reference: node i keeps its k nearest candidates by (distance, index); the union of both ends."""
+    nbrs: dict[int, list[tuple[float, int]]] = {i: [] for i in range(len(xy))}
+    for i, j in candidates:
+        d = float(np.hypot(*(xy[j] - xy[i])))
+        nbrs[i].append((d, j))
+        nbrs[j].append((d, i))
+    keeps = {i: {j for _, j in sorted(lst)[:k]} for i, lst in nbrs.items()}
+    return {(i, j) for i, j in candidates if j in keeps[i] or i in keeps[j]}
 
 
 def _free_space(s: Scenario):
@@ -70,11 +113,10 @@ def test_nodes_and_edges_are_collision_free_with_clearance(name: str, poses: int
 
 
 @pytest.mark.parametrize(("name", "poses", "seed"), CASES[:3])
-def test_edges_are_all_free_pairs_within_radius(name: str, poses: int, seed: int) -> None:
-    s, rm = _sampled(name, poses, seed)
+def test_without_cap_edges_are_all_free_pairs_within_radius(name: str, poses: int, seed: int) -> None:
+    s, rm = _sampled(name, poses, seed, None)
     # edges keep the sampler's clearance beyond the radius (start and goal only need the radius)
-    world = with_clearance(build_world(s.map, s.robot.radius), s.planning.sampler.clearance,
-                           (s.start[:2], s.goal[:2]))
+    world = _safe_world(s)
     radius = s.planning.sampler.connect_radius
     pairs = {(e.source, e.target) for e in rm.edges}
     n = len(rm.nodes)
@@ -154,6 +196,137 @@ def test_pull_and_push_change_the_roadmap() -> None:
         return float(np.mean([landmark_share(sample_roadmap(sc.with_planning(seed=k))) for k in range(6)]))
 
     assert share() > share(pull=0.0, push=0.0, landmark_poses=0)
+
+
+# --------------------------------------------------------------------------- max_neighbours
+
+#: (scenario, poses, seed) where the default cap of 20 binds on some nodes (measured).
+DENSE = [("corridor", 40, 5), ("corridor", 120, 0), ("office", 120, 5), ("ros_warehouse", 120, 1)]
+
+
+@pytest.mark.parametrize("k", [1, 3, 20])
+@pytest.mark.parametrize(("name", "poses", "seed"), DENSE)
+def test_cap_keeps_the_symmetric_k_nearest_graph(name: str, poses: int, seed: int, k: int) -> None:
+    s, rm = _sampled(name, poses, seed)
+    world = _safe_world(s)
+    xy = np.array([nd.xy for nd in rm.nodes])
+    radius = s.planning.sampler.connect_radius
+    candidates = _pairs(roadmap_edges(world, xy, radius))  # every free pair within the radius
+    kept = _pairs(roadmap_edges(world, xy, radius, max_neighbours=k))
+    assert kept == _symmetric_knn(xy, candidates, k)
+    assert kept <= candidates
+    for i in range(len(xy)):  # each node keeps (at least) its k nearest candidates
+        mine = sorted((float(np.hypot(*(xy[j] - xy[i]))), j) for a, b in candidates if i in (a, b)
+                      for j in [b if a == i else a])
+        assert all(tuple(sorted((i, j))) in kept for _, j in mine[:k])
+    # a dropped pair is beyond the k nearest of both of its ends
+    rank = {}
+    for i in range(len(xy)):
+        mine = sorted((float(np.hypot(*(xy[j] - xy[i]))), j) for a, b in candidates if i in (a, b)
+                      for j in [b if a == i else a])
+        rank.update({(i, j): r for r, (_, j) in enumerate(mine)})
+    for i, j in candidates - kept:
+        assert rank[i, j] >= k and rank[j, i] >= k
+
+
+@pytest.mark.parametrize(("name", "poses", "seed"), DENSE)
+def test_default_cap_binds_and_keeps_tree_edges_and_connectivity(name: str, poses: int, seed: int) -> None:
+    s, rm = _sampled(name, poses, seed)
+    _, full = _sampled(name, poses, seed, None)
+    assert s.planning.sampler.max_neighbours == 20
+    assert _pairs(rm.edges) < _pairs(full.edges)  # the cap binds here ...
+    assert [nd for nd in rm.nodes] == [nd for nd in full.nodes]  # ... on the roadmap's edges only
+    for i, nd in enumerate(rm.nodes[2:], start=2):  # the tree edge each waypoint grew along stays
+        assert any(e.target == i and abs(e.heading - nd.theta) < 1e-9 for e in rm.edges), nd.name
+    assert _reachable(len(rm.nodes), _pairs(rm.edges)) == set(range(len(rm.nodes)))
+
+
+@pytest.mark.parametrize("seed", [0, 6])
+def test_cap_of_one_still_connects_every_pose(seed: int) -> None:
+    """With k = 1 the spanning RRT tree alone keeps every pose reachable from s."""
+    s, rm = _sampled("corridor", 100, seed, 1)
+    n = len(rm.nodes)
+    assert _reachable(n, _pairs(rm.edges)) == set(range(n))
+    assert len(_pairs(rm.edges)) >= n - 1
+    for i, nd in enumerate(rm.nodes[2:], start=2):
+        assert any(e.target == i and abs(e.heading - nd.theta) < 1e-9 for e in rm.edges), nd.name
+
+
+@pytest.mark.parametrize("k", [1, 4])
+def test_extra_pairs_always_stay_under_the_cap(k: int) -> None:
+    s, rm = _sampled("corridor", 120, 0)
+    world = _safe_world(s)
+    xy = np.array([nd.xy for nd in rm.nodes])
+    radius = s.planning.sampler.connect_radius
+    kept = _pairs(roadmap_edges(world, xy, radius, max_neighbours=k))
+    extra = {(0, 1), (3, 70), (5, 6)}
+    with_extra = roadmap_edges(world, xy, radius, extra, max_neighbours=k)
+    assert _pairs(with_extra) == kept | extra
+    keys = [(e.source, e.target) for e in with_extra]
+    assert keys == sorted(keys) and set(keys) == {(b, a) for a, b in keys}
+
+
+@pytest.mark.parametrize(("xy", "expected"), [
+    # node 0 has two candidates at the same distance (0.5): it keeps the lower index (1); node 2
+    # prefers its own closer neighbour 4, so the pair (0, 2) is beyond k = 1 at both ends
+    ([[2.0, 1.0], [1.5, 1.0], [2.5, 1.0], [1.2, 1.0], [2.8, 1.0]], [(0, 1), (1, 3), (2, 4)]),
+    # the same points with 1 and 2 swapped: now node 0 keeps (0, 1) at x = 2.5
+    ([[2.0, 1.0], [2.5, 1.0], [1.5, 1.0], [1.2, 1.0], [2.8, 1.0]], [(0, 1), (1, 4), (2, 3)]),
+])
+def test_ties_are_broken_by_the_neighbour_index(xy: list[list[float]], expected: list[tuple[int, int]]) -> None:
+    s = load_scenario("corridor")
+    world = build_world(s.map, s.robot.radius)
+    pts = np.array(xy)
+    assert len(_pairs(roadmap_edges(world, pts, 0.6))) == 4  # uncapped: every pair within 0.6 m
+    assert sorted(_pairs(roadmap_edges(world, pts, 0.6, max_neighbours=1))) == expected
+    assert sorted(_pairs(roadmap_edges(world, pts, 0.6, max_neighbours=2))) == \
+        sorted(_pairs(roadmap_edges(world, pts, 0.6)))
+
+
+@pytest.mark.parametrize(("name", "poses", "seed"), [*CASES, ("corridor", 200, 6)])
+def test_null_and_a_cap_that_never_binds_agree(name: str, poses: int, seed: int) -> None:
+    _, full = _sampled(name, poses, seed, None)
+    _, huge = _sampled(name, poses, seed, 10**6)
+    assert json.dumps(huge.to_json()) == json.dumps(full.to_json())
+
+
+@pytest.mark.parametrize("name", ["corridor", "corridor_battery", "corridor_battery_low", "office", "ros_warehouse"])
+def test_default_cap_does_not_change_the_bundled_roadmaps(name: str) -> None:
+    """At the bundled poses and seeds no node has more than 20 free candidates."""
+    s = load_scenario(name)
+    a = json.dumps(sample_roadmap(s).to_json(), indent=2)
+    b = json.dumps(sample_roadmap(_capped(s, None)).to_json(), indent=2)
+    assert a == b
+    if name.startswith("corridor"):
+        assert len(json.loads(a)["edges"]) == 586
+
+
+def test_capped_roadmap_is_deterministic() -> None:
+    s = load_scenario("corridor").with_planning(poses=200)
+    a = json.dumps(sample_roadmap(s).to_json(), indent=2)
+    b = json.dumps(sample_roadmap(load_scenario("corridor").with_planning(poses=200)).to_json(), indent=2)
+    assert a == b
+
+
+def test_cap_shrinks_the_dense_corridor() -> None:
+    """Measured: corridor (seed 6) at m = 400 has 47 142 directed edges uncapped, 9 020 with k = 20."""
+    s, rm = _sampled("corridor", 400, 6)
+    _, full = _sampled("corridor", 400, 6, None)
+    assert len(full.edges) > 40000
+    assert len(rm.edges) < 12000
+    assert len(rm.edges) <= 20 * len(rm.nodes) * 2  # each node adds at most k pairs, both directions
+    assert rm.goal in _reachable(len(rm.nodes), _pairs(rm.edges), rm.start)
+    assert max(sum(1 for _ in rm.out_edges[i]) for i in range(len(rm.nodes))) < \
+        max(sum(1 for _ in full.out_edges[i]) for i in range(len(full.nodes)))
+
+
+@pytest.mark.parametrize("k", [0, -3, 2.5, True, "many"])
+def test_roadmap_edges_refuses_a_bad_cap(k) -> None:
+    s = load_scenario("corridor")
+    world = build_world(s.map, s.robot.radius)
+    xy = np.array([[1.0, 1.0], [1.5, 1.0], [3.0, 1.0]])
+    with pytest.raises(ValueError, match=r"max_neighbours must be an integer >= 1 or None, got "):
+        roadmap_edges(world, xy, 1.0, max_neighbours=k)
 
 
 def test_roadmap_edges_keeps_extra_pairs() -> None:

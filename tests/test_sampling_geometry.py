@@ -148,3 +148,28 @@ def test_any_seed_is_deterministic_and_valid(seed: int) -> None:
     a, b = sample_roadmap(s), sample_roadmap(s)
     assert a == b
     assert_collision_free(s, a)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000), k=st.integers(1, 25))
+def test_capped_roadmap_is_a_connected_subgraph_through_the_door(seed: int, k: int) -> None:
+    """``max_neighbours`` only drops edges: same poses, still collision-free, every pose reachable."""
+    from dataclasses import replace
+
+    full = room(wall_with_door(5.0, 0.1, 1.5, 1.0), seed=seed, poses=80)
+    full = replace(full, planning=replace(full.planning, sampler=replace(full.planning.sampler, max_neighbours=None)))
+    capped = replace(full, planning=replace(full.planning, sampler=replace(full.planning.sampler, max_neighbours=k)))
+    a, b = sample_roadmap(capped), sample_roadmap(full)
+    assert a.nodes == b.nodes
+    pairs = {(e.source, e.target) for e in a.edges}
+    assert pairs <= {(e.source, e.target) for e in b.edges}
+    assert_collision_free(capped, a)
+    seen, todo = {a.start}, [a.start]
+    while todo:
+        for e in a.out_edges[todo.pop()]:
+            if e.target not in seen:
+                seen.add(e.target)
+                todo.append(e.target)
+    assert seen == set(range(len(a.nodes)))
+    # a pose has at most k kept neighbours of its own, plus the pairs its neighbours keep and the tree edges
+    assert len(pairs) <= 2 * (k * len(a.nodes) + len(a.nodes) - 1)

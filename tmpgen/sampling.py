@@ -32,13 +32,15 @@ than 2 r).
 
 A node's heading is the heading of the tree edge it was grown along (s keeps mu0's theta, g the
 goal's theta); ``Node.sees`` lists the landmarks measurable from its pose (sensor range, field of
-view, line of sight), sorted by name.  Roadmap edges: every pair of nodes at most
-``connect_radius`` apart whose segment is collision-free, plus the tree edges, in both
-directions, sorted by (source, target).
+view, line of sight), sorted by name.  Roadmap edges: among the pairs of nodes at most
+``connect_radius`` apart whose segment is collision-free, each node keeps its
+``sampler.max_neighbours`` nearest (ties by the neighbour's index; ``None``: all of them) and a pair
+is an edge when either end keeps the other (the symmetric k-nearest graph); plus the tree edges,
+always; in both directions, sorted by (source, target).
 
 Nodes are ordered ``s, g, wp1 .. wpN`` (waypoints in creation order).  Same scenario and seed give
 the same roadmap, bit for bit.  Neighbour pairs come from a shapely STRtree and all their
-segments are checked in one vectorised ``shapely.covers`` call, so m = 1000 takes about 0.5 s.
+segments are checked in one vectorised ``shapely.covers`` call, so m = 1000 takes about 0.3 s.
 """
 
 from __future__ import annotations
@@ -96,20 +98,29 @@ def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap
         sees = tuple(sorted(scenario.landmarks[i].name for i in seen))
         nodes.append(Node(Name(name), pose[0], pose[1], pose[2], sees))
     tree_pairs = {tuple(sorted((rank[i], rank[p]))) for i, p in enumerate(tree.parent) if p >= 0}
-    edges = roadmap_edges(world, xy, scenario.planning.sampler.connect_radius, tree_pairs)
+    cfg = scenario.planning.sampler
+    edges = roadmap_edges(world, xy, cfg.connect_radius, tree_pairs, max_neighbours=cfg.max_neighbours)
     _check_connected(len(nodes), edges, scenario)
     return Roadmap(scenario=scenario.name, seed=scenario.planning.seed, nodes=tuple(nodes),
                    edges=edges, start=0, goal=1)
 
 
 def roadmap_edges(world: WorldMap, xy: np.ndarray, connect_radius: float,
-                  extra_pairs: set[tuple[int, int]] = frozenset()) -> tuple[Edge, ...]:  # type: ignore[assignment]
-    """Directed edges (both directions, sorted) of all free pairs within ``connect_radius``.
+                  extra_pairs: set[tuple[int, int]] = frozenset(),  # type: ignore[assignment]
+                  *, max_neighbours: int | None = None) -> tuple[Edge, ...]:
+    """Directed edges (both directions, sorted) of the free pairs within ``connect_radius``.
 
     Candidate pairs come from an STRtree ``dwithin`` query; all their segments are checked against
-    ``world.safe`` in one vectorised ``shapely.covers`` call.  ``extra_pairs`` (i < j, e.g. the
-    tree edges) are always kept -- the caller vouches that they are collision-free.
+    ``world.safe`` in one vectorised ``shapely.covers`` call.  With ``max_neighbours = k``, each
+    node ranks its free candidates by (distance, neighbour index) and keeps the first k; a pair
+    stays when either end keeps the other (the symmetric k-nearest graph).  ``None`` keeps every
+    free pair.  ``extra_pairs`` (i < j, e.g. the tree edges) are always kept -- the caller vouches
+    that they are collision-free.
     """
+    if max_neighbours is not None and (isinstance(max_neighbours, bool)
+                                       or not isinstance(max_neighbours, (int, np.integer))
+                                       or max_neighbours < 1):
+        raise ValueError(f"max_neighbours must be an integer >= 1 or None, got {max_neighbours!r}")
     pts = shapely.points(xy)
     strtree = shapely.STRtree(pts)
     a, b = strtree.query(pts, predicate="dwithin", distance=connect_radius)
@@ -119,6 +130,9 @@ def roadmap_edges(world: WorldMap, xy: np.ndarray, connect_radius: float,
         segs = shapely.linestrings(np.stack([xy[a], xy[b]], axis=1))
         free = shapely.covers(world.safe, segs)
         a, b = a[free], b[free]
+    if max_neighbours is not None and len(a):
+        kept = _k_nearest_pairs(xy, a, b, max_neighbours)
+        a, b = a[kept], b[kept]
     if extra_pairs:
         extra = np.array(sorted(extra_pairs), dtype=np.intp).reshape(-1, 2)
         both = np.unique(np.concatenate([np.stack([a, b], axis=1), extra]), axis=0)
@@ -132,6 +146,32 @@ def roadmap_edges(world: WorldMap, xy: np.ndarray, connect_radius: float,
     headings = np.arctan2(d[:, 1], d[:, 0])
     return tuple(Edge(int(i), int(j), float(ln), float(h))
                  for i, j, ln, h in zip(src.tolist(), dst.tolist(), lengths.tolist(), headings.tolist()))
+
+
+def _k_nearest_pairs(xy: np.ndarray, a: np.ndarray, b: np.ndarray, k: int) -> np.ndarray:
+    """Mask of the undirected pairs (a[p], b[p]) that one end ranks among its k nearest.
+
+    Every pair is seen from both ends; the (source, distance, neighbour) lexsort groups each
+    source's candidates, nearest first, ties by neighbour index, and a candidate's rank is its
+    offset from the start of its group.
+    """
+    n_pairs = len(a)
+    degree = np.bincount(np.concatenate([a, b]), minlength=len(xy))
+    if degree.max() <= k:  # the cap does not bind anywhere
+        return np.ones(n_pairs, dtype=bool)
+    d = xy[b] - xy[a]
+    dist = np.hypot(d[:, 0], d[:, 1])
+    src = np.concatenate([a, b])
+    nbr = np.concatenate([b, a])
+    pair = np.concatenate([np.arange(n_pairs), np.arange(n_pairs)])
+    order = np.lexsort((nbr, np.concatenate([dist, dist]), src))
+    src_sorted = src[order]
+    starts = np.flatnonzero(np.r_[True, src_sorted[1:] != src_sorted[:-1]])
+    counts = np.diff(np.r_[starts, len(src_sorted)])
+    rank = np.arange(len(src_sorted)) - np.repeat(starts, counts)
+    kept = np.zeros(n_pairs, dtype=bool)
+    kept[pair[order[rank < k]]] = True
+    return kept
 
 
 def landmark_share(roadmap: Roadmap) -> float:
