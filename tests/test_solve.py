@@ -335,6 +335,12 @@ def test_cli_refuses_overrides_without_names(tmp_path):
     assert r.exit_code == 1 and "no names.json" in r.output
 
 
+def test_cli_refuses_poses_with_built_files(tmp_path):
+    d, p = files("robot3", "robot3", tmp_path)
+    r = run_cli(str(d), str(p), "--poses", "30")
+    assert r.exit_code == 1 and "--poses 30: built files have their roadmap" in r.output
+
+
 def test_cli_scenario_needs_output(tmp_path):
     r = run_cli("corridor.yaml")
     assert r.exit_code == 1 and "needs -o DIR" in r.output
@@ -346,6 +352,7 @@ def test_cli_scenario_needs_output(tmp_path):
 @pytest.mark.parametrize("args", [
     ("--flavour", "numeric", "--belief", "trace"),
     ("--planner", "exact"),
+    ("--lifted", "--poses", "30"),
 ])
 def test_cli_scenario_end_to_end(tmp_path, args):
     out = tmp_path / "run"
