@@ -341,11 +341,20 @@ class EdgeData:
         return _lft_entry(self.lft, name)
 
 
-def _lft_entry(lft: Sequence[float], name: str) -> float:
+def _lft_index(name: str) -> int:
+    """Row-major index in the 6x6 ``[[A, B], [C, D]]`` of coefficient ``name`` (``cb23``: B[1][2])."""
     blk = "abcd".index(name[1])
     i, j = int(name[2]) - 1, int(name[3]) - 1
     r0, c0 = (0, 0) if blk == 0 else (0, 3) if blk == 1 else (3, 0) if blk == 2 else (3, 3)
-    return float(lft[(r0 + i) * 6 + c0 + j])
+    return (r0 + i) * 6 + c0 + j
+
+
+#: ``_lft_index`` of every name in :data:`LFT_NAMES` (the hot path of the compiler and grounding).
+_LFT_INDEX: Mapping[str, int] = {n: _lft_index(n) for n in LFT_NAMES}
+
+
+def _lft_entry(lft: Sequence[float], name: str) -> float:
+    return float(lft[_LFT_INDEX[name]])
 
 
 @dataclass(frozen=True)
