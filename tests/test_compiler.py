@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 import math
 import os
+from dataclasses import replace
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -17,10 +19,14 @@ import pytest
 from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from unified_planning.environment import Environment, get_environment
+from unified_planning.exceptions import UPTypeError
 
 from tmpgen.belief import path_belief
 from tmpgen.cli import cli
-from tmpgen.compiler import Compiled, TmpgenProblem, compile, domain_schema, problem_schema
+from tmpgen.compiler import (
+    Compiled, TmpgenProblem, _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema,
+)
 from tmpgen.encoding import (
     Add, Assign, Atom, Cmp, CompileOptions, Del, Not, Rate, Ref, Transition, evaluate, format_number,
 )
@@ -429,6 +435,68 @@ def test_up_problem_is_built_directly(options):
     init = p.initial_values
     s11 = p.fluent("s11") if options.belief == "covariance" else p.fluent("tr")
     assert float(init[s11()].constant_value()) == pytest.approx(0.01 if options.belief == "covariance" else 0.022)
+
+
+def _fast_and_reference(c: Compiled):
+    """The fast-built UP problem and the reference one (public ``set_initial_value`` per value), in
+    one fresh environment, fast first: so the fast path creates every initial-state node itself,
+    and the reference build, going through UP's public constructors, must find them all."""
+    env = Environment()
+    ds, ps = domain_schema(c.model), problem_schema(c.model)
+    fast = build_up_problem(ds, ps, c.tmpgen_info, env)
+    em = env.expression_manager
+    for fe, ve in fast.explicit_initial_values.items():  # UP's type checker on every new node
+        assert fe.type == fe.fluent().type and fe.type.is_compatible(ve.type)
+    n_nodes = len(em.expressions)
+    ref = _build_up_problem_reference(ds, ps, c.tmpgen_info, env)
+    assert len(em.expressions) == n_nodes  # the public path created no node the fast one had not
+    return fast, ref
+
+
+def _assert_same_up_problem(fast, ref, ps) -> None:
+    assert fast is not ref and fast.environment is ref.environment
+    assert fast.fluents == ref.fluents and fast.fluents_defaults == ref.fluents_defaults
+    assert fast.all_objects == ref.all_objects
+    assert fast.actions == ref.actions and fast.processes == ref.processes and fast.events == ref.events
+    assert fast.goals == ref.goals and fast.quality_metrics == ref.quality_metrics
+    explicit = dict(fast.explicit_initial_values)
+    assert list(explicit.items()) == list(ref.explicit_initial_values.items())  # same nodes, same order
+    assert len(explicit) == len(ps.init_atoms) + sum(v != 0 for _, v in ps.init_values)
+    want = {(r.name, r.args): Fraction(v) for r, v in ps.init_values if v != 0}
+    got = {(fe.fluent().name, tuple(a.object().name for a in fe.args)): ve.constant_value()
+           for fe, ve in explicit.items() if not ve.is_bool_constant()}
+    assert got == want and all(type(x) is Fraction for x in got.values())
+    assert fast == ref  # UP's own equality (every fluent's initial value; fills both value dicts)
+
+
+@pytest.mark.parametrize("options", [CompileOptions(), CompileOptions(flavour="numeric"),
+                                     CompileOptions(events="per-step", belief="trace"), CompileOptions(events="staged")])
+def test_fast_up_problem_equals_the_reference_build_on_tiny(options):
+    c = build(options, path=TINY_BATTERY, eta=0.5)
+    fast, ref = _fast_and_reference(c)
+    _assert_same_up_problem(fast, ref, problem_schema(c.model))
+
+
+def test_fast_up_problem_equals_the_reference_build_on_the_corridor():
+    c = compile(load_scenario("corridor").with_planning(delta=1.0, dfactor=2.0), options=CompileOptions(flavour="numeric"))
+    assert len(c.model.edges) > 500
+    fast, ref = _fast_and_reference(c)
+    _assert_same_up_problem(fast, ref, problem_schema(c.model))
+    # Compiled.problem: the fast build, in UP's global environment
+    p, ref_global = c.problem, _build_up_problem_reference(domain_schema(c.model), problem_schema(c.model), {})
+    assert p.environment is ref_global.environment is get_environment()
+    assert list(p.explicit_initial_values.items()) == list(ref_global.explicit_initial_values.items())
+
+
+@pytest.mark.parametrize("bad", [Ref("len", ("k1", "s")), Ref("kidx", ("s",))])  # k1 is a step, s a waypoint
+def test_fast_up_problem_leaves_ill_typed_values_to_up(bad):
+    """A value the fast path cannot type-check goes UP's public way, which raises as before."""
+    c = build(CompileOptions(events="per-step", belief="trace"), path=TINY)
+    ds, ps = domain_schema(c.model), problem_schema(c.model)
+    bad = replace(ps, init_values=ps.init_values + ((bad, 1.0),))
+    for builder in (build_up_problem, _build_up_problem_reference):
+        with pytest.raises(UPTypeError):
+            builder(ds, bad, c.tmpgen_info, Environment())
 
 
 # --------------------------------------------------------------------------- CLI

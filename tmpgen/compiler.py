@@ -9,6 +9,7 @@ schema objects (no PDDLReader).  The encoding is described in ``docs/encoding.md
 
 from __future__ import annotations
 
+import gc
 import json
 from fractions import Fraction
 from dataclasses import dataclass, field
@@ -19,7 +20,8 @@ from typing import Any
 
 import jinja2
 import unified_planning.model as upm
-import unified_planning.shortcuts as ups
+from unified_planning.model.fnode import FNode, FNodeContent
+from unified_planning.model.operators import OperatorKind
 
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, TRACE_NAMES, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
@@ -391,8 +393,8 @@ class TmpgenProblem(upm.Problem):
     """A UP problem carrying ``tmpgen_info`` (scenario, roadmap, options, names, model), so tmpgen's
     exact planner and validator recognise it and read the numbers without re-parsing."""
 
-    def __init__(self, name: str, tmpgen_info: dict[str, Any]):
-        super().__init__(name)
+    def __init__(self, name: str, tmpgen_info: dict[str, Any], environment: Any = None):
+        super().__init__(name, environment)
         self.tmpgen_info = tmpgen_info
 
     def clone(self) -> "TmpgenProblem":
@@ -403,21 +405,39 @@ class TmpgenProblem(upm.Problem):
 
 
 class _UpBuilder:
-    """Translate the schema objects of :mod:`tmpgen.encoding` into UP objects."""
+    """Translate the schema objects of :mod:`tmpgen.encoding` into UP objects (in ``problem``'s
+    environment).
+
+    The initial state goes through :meth:`set_initial_values`: tens of thousands of ground static
+    values ``(= (ca11 wp3 wp7) 0.123)``, 36 per edge.  UP's public path (``set_initial_value`` on
+    ``fluent(obj, obj)`` and ``Real(Fraction(v))``) spends ~45 us per value on argument promotion
+    and on the eager type check of every new node (a DAG walk per node, a bounded ``RealType`` per
+    constant); the fast path (``fast=True``) creates the same nodes directly and costs ~6 us.  It
+    uses three private parts of unified-planning 1.x -- the node registry protocol of
+    ``ExpressionManager.create_node`` (``expressions`` keyed by ``FNodeContent``, ids from
+    ``_next_free_id``), the ``FNode`` constructor and ``Problem._initial_value`` (the dict behind
+    ``explicit_initial_values``) -- and is checked three ways: it falls back to the public path
+    when those attributes are missing, :meth:`_check_fast` asserts on every build that UP's public
+    constructors return the very nodes it registered and that ``initial_value`` reads them back,
+    and tests/test_compiler.py compares a fast build against :func:`_build_up_problem_reference`
+    (public API only) value for value, with types, in a fresh environment.
+    """
 
     def __init__(self, ds: DomainSchema, problem: TmpgenProblem):
-        self.types = {t: ups.UserType(t) for t in ds.types}
-        self.objects = {n: upm.Object(n, self.types[t]) for t, names in ds.constants for n in names}
+        env = problem.environment
+        self.env, self.em, tm = env, env.expression_manager, env.type_manager
+        self.types = {t: tm.UserType(t) for t in ds.types}
+        self.objects = {n: upm.Object(n, self.types[t], env) for t, names in ds.constants for n in names}
         self.fluents: dict[str, upm.Fluent] = {}
         self.problem = problem
         problem.add_objects([self.objects[n] for _, names in ds.constants for n in names])
         for sig in ds.predicates:
-            self._fluent(sig, ups.BoolType(), False)
+            self._fluent(sig, tm.BoolType(), False)
         for sig in ds.functions:
-            self._fluent(sig, ups.RealType(), 0)
+            self._fluent(sig, tm.RealType(), 0)
 
     def _fluent(self, sig: Signature, typ: Any, default: Any) -> None:
-        f = upm.Fluent(sig.name, typ, **{p[1:]: self.types[t] for p, t in sig.params})
+        f = upm.Fluent(sig.name, typ, environment=self.env, **{p[1:]: self.types[t] for p, t in sig.params})
         self.fluents[sig.name] = f
         self.problem.add_fluent(f, default_initial_value=default)
 
@@ -428,26 +448,28 @@ class _UpBuilder:
         return self.fluents[r.name](*[self._arg(a, params) for a in r.args])
 
     def expr(self, e: Expr, params: dict[str, Any]) -> Any:
+        em = self.em
         if isinstance(e, Num):
-            return ups.Real(Fraction(e.value))
+            return em.Real(Fraction(e.value))
         if isinstance(e, Ref):
             return self.ref(e, params)
         assert isinstance(e, Op)
         a, b = self.expr(e.a, params), self.expr(e.b, params)
-        return {"+": ups.Plus, "-": ups.Minus, "*": ups.Times, "/": ups.Div}[e.op](a, b)
+        return {"+": em.Plus, "-": em.Minus, "*": em.Times, "/": em.Div}[e.op](a, b)
 
     def cond(self, c: Any, params: dict[str, Any]) -> Any:
+        em = self.em
         if isinstance(c, Atom):
             return self.ref(Ref(c.pred, c.args), params)
         if isinstance(c, Not):
-            return ups.Not(self.cond(c.atom, params))
-        ops = {"<": ups.LT, "<=": ups.LE, ">": ups.GT, ">=": ups.GE, "=": ups.Equals}
+            return em.Not(self.cond(c.atom, params))
+        ops = {"<": em.LT, "<=": em.LE, ">": em.GT, ">=": em.GE, "=": em.Equals}
         return ops[c.op](self.expr(c.a, params), self.expr(c.b, params))
 
     def transition(self, t: Transition) -> Any:
         kw = {p[1:]: self.types[ty] for p, ty in t.params}
         cls = {"action": upm.InstantaneousAction, "process": upm.Process, "event": upm.Event}[t.kind]
-        obj = cls(t.name, **kw)
+        obj = cls(t.name, _env=self.env, **kw)
         params = {p: obj.parameter(p[1:]) for p, _ in t.params}
         for c in t.conds:
             obj.add_precondition(self.cond(c, params))
@@ -465,10 +487,98 @@ class _UpBuilder:
                 obj.add_effect(self.ref(e.target, params), self.expr(e.value, params))
         return obj
 
+    # ------------------------------------------------------------------ initial state
 
-def build_up_problem(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any]) -> TmpgenProblem:
-    """The UP problem of the schemas (same fluents, transitions, initial state, goal and metric)."""
-    problem = TmpgenProblem(ps.name, info)
+    def set_initial_values(self, ps: ProblemSchema, *, fast: bool = True) -> None:
+        """``ps``'s atoms (true) and values (``Real(Fraction(v))``; values equal to the fluent's
+        default, 0, are left to the default as always), in schema order (a later value of the
+        same fluent wins)."""
+        values: list[tuple[Ref, Any]] = [(Ref(a.pred, a.args), True) for a in ps.init_atoms]
+        values += [(r, v) for r, v in ps.init_values if v != 0.0]
+        if fast and self._fast_path_available():
+            self._set_fast(values)
+        else:
+            for r, v in values:
+                self._set_public(r, v)
+
+    def _set_public(self, r: Ref, v: Any) -> None:
+        self.problem.set_initial_value(self.ref(r, {}), True if v is True else self.em.Real(Fraction(v)))
+
+    def _fast_path_available(self) -> bool:
+        em, problem = self.em, self.problem
+        return (isinstance(getattr(em, "expressions", None), dict) and isinstance(getattr(em, "_next_free_id", None), int)
+                and isinstance(getattr(problem, "_initial_value", None), dict)
+                and problem.explicit_initial_values is problem._initial_value)
+
+    def _node(self, content: Any) -> Any:
+        """``em.create_node(*content)`` without the eager type check (the node's type is computed
+        and memoised by UP's type checker on first use, as for any node); one hash of
+        ``content`` (``setdefault``), as hashing the fluent payload dominates."""
+        em = self.em
+        new = FNode(content, em._next_free_id, self.env)
+        node = em.expressions.setdefault(content, new)
+        if node is new:
+            em._next_free_id += 1
+        return node
+
+    def _set_fast(self, values: list[tuple[Ref, Any]]) -> None:
+        em, fluent_exp, real_constant = self.em, OperatorKind.FLUENT_EXP, OperatorKind.REAL_CONSTANT
+        true = em.TRUE()
+        objs = {n: em.ObjectExp(o) for n, o in self.objects.items()}.__getitem__
+        # the type checks create_node and set_initial_value would do, once per fluent and argument
+        # position: (fluent, is an atom) -> the object names each position takes; a value the fast
+        # path cannot vouch for goes the public way
+        takes: dict[tuple[str, bool], tuple[frozenset, ...]] = {}
+        for name, f in self.fluents.items():
+            sets = tuple(frozenset(n for n, o in self.objects.items() if p.type.is_compatible(o.type))
+                         for p in f.signature)
+            if f.type.is_bool_type():
+                takes[(name, True)] = sets
+            if f.type.is_real_type() and f.type.lower_bound is None and f.type.upper_bound is None:
+                takes[(name, False)] = sets  # an unbounded real fluent takes every Real constant
+        fluents, node, contains = self.fluents, self._node, frozenset.__contains__
+        reals: dict[float, Any] = {}
+        init = self.problem._initial_value
+        samples: dict[bool, tuple] = {}
+        was_enabled = gc.isenabled()
+        gc.disable()  # ~10^5 new nodes: the cyclic GC's full passes would double the time
+        try:
+            for r, v in values:
+                atom = v is True
+                name, args = r.name, r.args
+                sets = takes.get((name, atom))
+                if sets is None or len(args) != len(sets) or not all(map(contains, sets, args)):
+                    self._set_public(r, v)  # UP's own checks (and error message)
+                    continue
+                fe = node(FNodeContent(fluent_exp, tuple(map(objs, args)), fluents[name]))
+                if atom:
+                    ve = true
+                else:
+                    ve = reals.get(v)
+                    if ve is None:
+                        ve = reals[v] = node(FNodeContent(real_constant, (), Fraction(v)))
+                init[fe] = ve
+                if atom not in samples:
+                    samples[atom] = (r, fe, v, ve)
+        finally:
+            if was_enabled:
+                gc.enable()
+        for sample in samples.values():
+            self._check_fast(*sample)
+
+    def _check_fast(self, r: Ref, fe: Any, v: Any, ve: Any) -> None:
+        """The fast path's nodes are UP's own: the public constructors return them, their types
+        check, and the problem's public accessor reads the value back (raises if UP's internals
+        changed)."""
+        same = self.ref(r, {}) is fe and (v is True or self.em.Real(Fraction(v)) is ve)
+        if not (same and self.problem.initial_value(fe) is ve and fe.type == self.fluents[r.name].type
+                and fe.type.is_compatible(ve.type)):
+            raise AssertionError("tmpgen.compiler: the fast UP initial-state path no longer matches "
+                                 "unified-planning's public API (see _UpBuilder)")
+
+
+def _build(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any], environment: Any, fast: bool) -> TmpgenProblem:
+    problem = TmpgenProblem(ps.name, info, environment)
     b = _UpBuilder(ds, problem)
     for t in ds.transitions:
         if t.kind == "action":
@@ -477,16 +587,28 @@ def build_up_problem(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any]) 
             problem.add_process(b.transition(t))
         else:
             problem.add_event(b.transition(t))
-    for a in ps.init_atoms:
-        problem.set_initial_value(b.ref(Ref(a.pred, a.args), {}), True)
-    for r, v in ps.init_values:
-        if v != 0.0:  # 0 is every numeric fluent's default_initial_value (saves ~1/3 of the build time)
-            problem.set_initial_value(b.ref(r, {}), ups.Real(Fraction(v)))
+    b.set_initial_values(ps, fast=fast)
     for c in ps.goal:
         problem.add_goal(b.cond(c, {}))
     if ps.metric is not None:
-        problem.add_quality_metric(upm.metrics.MinimizeExpressionOnFinalState(b.ref(ps.metric, {})))
+        problem.add_quality_metric(upm.metrics.MinimizeExpressionOnFinalState(b.ref(ps.metric, {}), b.env))
     return problem
+
+
+def build_up_problem(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any],
+                     environment: Any = None) -> TmpgenProblem:
+    """The UP problem of the schemas (same fluents, transitions, initial state, goal and metric),
+    in ``environment`` (default: UP's global one).  The initial state is set by
+    :meth:`_UpBuilder.set_initial_values`' fast path (~8x faster than UP's ``set_initial_value``
+    per value; equal to :func:`_build_up_problem_reference`'s problem, see there)."""
+    return _build(ds, ps, info, environment, fast=True)
+
+
+def _build_up_problem_reference(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any],
+                                environment: Any = None) -> TmpgenProblem:
+    """:func:`build_up_problem` with UP's public ``set_initial_value`` for every initial value
+    (the straightforward, slow path): the reference the fast path is tested against."""
+    return _build(ds, ps, info, environment, fast=False)
 
 
 # --------------------------------------------------------------------------- results
