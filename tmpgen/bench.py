@@ -498,7 +498,9 @@ def _header(res: BenchResult) -> list[str]:
         f"Machine: {m.get('cpu')}, {m.get('cores')} cores; Python {m.get('python')}; {m.get('java')}; {m.get('os')}.",
         "",
         "Times in seconds: *build* = compile (sampling, EKF tables, PDDL, UP problem, files), *solve* = the "
-        "planner (ENHSP wall time including the JVM), *validate* = PDDL+ replay + continuous model; *total* = "
+        "planner (ENHSP wall time including the JVM; for the numeric flavour also tmpgen's ground, staged form "
+        "of the task, which ENHSP solves: docs/encoding.md section 3, so its node counts include one "
+        "`belief_apply` per edge in covariance mode), *validate* = PDDL+ replay + continuous model; *total* = "
         "their sum (end to end).  *trace* = tr(Sigma_g) of the exact EKF along the plan's path at the planning "
         "step.  *expanded* / *evaluated*: ENHSP's expanded nodes and evaluated states (the paper's 'states').  "
         "The paper ran DiNo with external EKF calls on an Intel i7-6500U.",
