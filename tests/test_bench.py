@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -215,3 +216,13 @@ def test_smoke_run(tmp_path):
         assert verdict != "-" and float(row[12]) > 0  # a plan gets a verdict and an exact-EKF trace
     assert "## Optimality gap" in md and "## Floors" in md
     assert f"{out}: 2 runs" in res.output
+
+
+@pytest.mark.parametrize("verdict, measured, met", [("FLAWED", "30.00", "yes"), ("VALID", "30.00", "yes"),
+                                                     ("INVALID", "-", "**no**")])
+def test_m400_floor_is_on_time_with_the_verdict_beside_it(synthetic, verdict, measured, met):
+    runs = tuple(replace(r, verdict=verdict, solve_s=28.5) if r.case.group == "scaling" and r.case.poses == 400
+                 else r for r in synthetic.runs)
+    md = B.render(replace(synthetic, runs=runs))
+    assert _row(md, "| m = 400 end to end") == [f"m = 400 end to end (solved and validated: {verdict})", "60",
+                                                 measured, met]
