@@ -312,3 +312,69 @@ def test_result_is_deterministic_and_sorted() -> None:
     keys = list(a["final_state"])
     assert keys == sorted(keys) and "(level)" in keys and "(rate)" not in keys  # static fluents are folded
     assert a["trajectory"][0] == {"time": 0.0, "kind": "action", "name": "(open)"}
+
+
+GEN_DOMAIN = """
+(define (domain gen)
+ (:types node)
+ (:constants n2 - node)
+ (:predicates (on ?a - node) (link ?a ?b - node) (tag ?a ?b - node))
+ (:functions (x) (w ?a ?b - node))
+ (:process flow :parameters (?a ?b - node) :precondition (and (link ?a ?b) (on ?a))
+   :effect (increase (x) (* #t (w ?a ?b))))
+ (:event hop :parameters (?a ?b ?c - node)
+   :precondition (and (on ?a) (link ?a ?b) (tag ?c ?c) (link ?b n2) (not (link ?b ?a)) (>= (x) (w ?a ?b)))
+   :effect (and (not (on ?a)) (on ?c)))
+ (:event stay :parameters (?a - node) :precondition (and (link ?a ?a) (on ?a) (>= (x) 5)) :effect (not (on ?a)))
+)"""
+GEN_PROBLEM = """
+(define (problem gen1) (:domain gen) (:objects n1 n3 n4 - node)
+ (:init (on n1) (= (x) 0) (link n1 n2) (link n2 n2) (link n3 n2) (link n2 n1) (link n4 n4) (link n4 n2)
+        (tag n3 n3) (tag n4 n1) (tag n1 n1) (= (w n1 n2) 2) (= (w n3 n2) 1) (= (w n4 n2) 3))
+ (:goal (on n3)))"""
+
+
+def _ground(problem):
+    from tmpgen.replay import _Model
+    m = _Model(problem)
+    return [[(o.name, o.pre, o.rates, o.reads, o.effects) for o in group] for group in (m.events, m.processes)]
+
+
+def _gen_problems():
+    from tmpgen.compiler import compile
+    from tmpgen.encoding import CompileOptions
+    from tmpgen.roadmap import Roadmap
+    from tmpgen.scenario import load_scenario
+    golden = Path(__file__).parent / "golden"
+    yield load_pddl_text(GEN_DOMAIN, GEN_PROBLEM)[0]
+    for options in (CompileOptions(), CompileOptions(events="per-step", belief="trace")):
+        sc = load_scenario(golden / "tiny_battery.yaml").with_planning(eta=0.5)
+        yield compile(sc, roadmap=Roadmap.read(golden / "tiny_roadmap.json"), options=options).problem
+
+
+@pytest.mark.parametrize("i", range(3))
+def test_static_generators_ground_what_plain_enumeration_grounds(i, monkeypatch) -> None:
+    """Trying only the objects that make a static atom (``(link ?a ?b)``, ``(step_of ?f ?t ?k)``)
+    true grounds the same events and processes, in the same order, as trying every object."""
+    import tmpgen.replay as R
+    problem = list(_gen_problems())[i]
+    calls: list[int] = []
+    enumerate_ = R._Grounder._enumerate
+
+    def counting(self, *args):
+        calls.append(1)
+        return enumerate_(self, *args)
+
+    monkeypatch.setattr(R._Grounder, "_enumerate", counting)
+    fast = _ground(problem)
+    n_fast = len(calls)
+    monkeypatch.setattr(R._Grounder, "_generators", lambda self, params, conj: {})
+    calls.clear()
+    assert _ground(problem) == fast
+    assert 0 < n_fast < len(calls)
+    if i == 0:
+        # (link n1 n2), (link n2 n1), (link n2 n2), (link n4 n4) fail (not (link ?b ?a)); tag ?c ?c: n1, n3
+        assert [o[0] for o in fast[0]] == ["(hop n3 n2 n1)", "(hop n3 n2 n3)", "(hop n4 n2 n1)", "(hop n4 n2 n3)",
+                                           "(stay n2)", "(stay n4)"]
+        assert [o[0] for o in fast[1]] == ["(flow n1 n2)", "(flow n2 n1)", "(flow n2 n2)", "(flow n3 n2)",
+                                           "(flow n4 n2)", "(flow n4 n4)"]

@@ -34,7 +34,9 @@ replays a plan itself, with the semantics of VAL (``Validate -t 0.001``):
 
 Grounding is lazy: only the action instances the plan names, and the events and processes whose
 static conjuncts (over fluents no effect writes) hold, enumerated parameter by parameter so a
-false static conjunct prunes early.  Static fluents are folded into constants.
+false static conjunct prunes early (and a static atom such as ``(edge ?from ?to)`` proposes only
+the objects that make it true).  Static fluents are folded into constants, each value read from
+the problem's initial state when a grounding first needs it.
 """
 
 from __future__ import annotations
@@ -473,7 +475,9 @@ _ARG_KINDS = frozenset((OperatorKind.PARAM_EXP, OperatorKind.VARIABLE_EXP, Opera
 
 
 class _Grounder:
-    """Turns UP FNodes into ground tuples under a parameter binding, folding static fluents."""
+    """Turns UP FNodes into ground tuples under a parameter binding, folding static fluents
+    (``init``: their explicit initial values, ``{fluent: {args: UP constant}}``, converted when
+    read; ``static_defaults``: their defaults)."""
 
     def __init__(self, problem: Any, init: dict, static: frozenset, renames: dict[str, str],
                  static_defaults: dict | None = None):
@@ -498,8 +502,9 @@ class _Grounder:
         if kind == OperatorKind.FLUENT_EXP:
             key = (node.fluent().name.lower(), tuple(self.arg(a, b) for a in node.args))
             if key[0] in self.static:
-                if key in self.init:
-                    return ("c", self.init[key])
+                value = self.init.get(key[0], {}).get(key[1])
+                if value is not None:
+                    return ("c", _num(value.constant_value()))
                 if key[0] in self.static_defaults:
                     return ("c", self.static_defaults[key[0]])
                 return ("f", key)  # undefined static value: stays a reference (undefined)
@@ -574,21 +579,75 @@ class _Grounder:
         return _GOp(name, pre, tuple(plain), tuple(rates), reads)
 
     def transitions(self, transitions: Iterable[Any]) -> list[_GOp]:
-        """Ground events or processes, pruning bindings whose static conjuncts are false."""
+        """Ground events or processes, pruning bindings whose static conjuncts are false.
+
+        Parameters are bound in order; a conjunct is evaluated as soon as its last parameter is
+        bound (parameter-free ones first), and a false one prunes the binding.  A conjunct that is
+        a static predicate false by default (``(edge ?from ?to)``) also *generates* the objects of
+        its last parameter: only those making it true are tried (the others would be pruned by it
+        right away), so an event over an edge relation of E pairs costs O(E), not O(objects^2)."""
         out: list[_GOp] = []
         for tr in transitions:
             params = list(tr.parameters)
             conj = [c for p in tr.preconditions for c in _node_conjuncts(p)]
             needs = [(c, _node_params(c)) for c in conj]
+            depth_of = {p.name: i + 1 for i, p in enumerate(params)}
+            checks: dict[int, list[Any]] = {}
+            for c, ps in needs:
+                if all(p in depth_of for p in ps):  # a conjunct reading other names is never checked early
+                    checks.setdefault(max((depth_of[p] for p in ps), default=0), []).append(c)
             name = self.renames.get(tr.name.lower(), tr.name.lower())
-            self._enumerate(tr, name, params, needs, 0, {}, out)
+            gens = self._generators(params, conj)
+            self._enumerate(tr, name, params, needs, checks, gens, 0, {}, out)
         return out
 
-    def _enumerate(self, tr: Any, name: str, params: list, needs: list, depth: int, b: dict, out: list) -> None:
-        last = params[depth - 1].name if depth else None
-        for c, ps in needs:
-            ready = (not ps) if depth == 0 else (last in ps and ps <= set(b))
-            if ready and self.expr(c, b) == ("c", False):
+    def _true_tuples(self, name: str) -> list[tuple[str, ...]]:
+        """The argument tuples of the static predicate ``name`` whose initial value is not false."""
+        # exactly the values expr() does not fold to ("c", False)
+        return [args for args, v in self.init.get(name, {}).items() if _num(v.constant_value()) != False]  # noqa: E712
+
+    def _generators(self, params: list, conj: list[Any]) -> dict[int, tuple[dict, tuple[str, ...]]]:
+        """``{depth: (index, key params)}``: at ``depth`` (binding ``params[depth]``) the objects
+        worth trying are ``index[tuple(b[k] for k in key params)]``, from the first conjunct that
+        is a positive atom of a static predicate defaulting to false, over parameters and objects
+        only, whose last parameter is ``params[depth]`` (the conjunct still checks them)."""
+        index_of = {p.name: i for i, p in enumerate(params)}
+        out: dict[int, tuple[dict, tuple[str, ...]]] = {}
+        for c in conj:
+            if c.node_type != OperatorKind.FLUENT_EXP:
+                continue
+            fl = c.fluent()
+            name = fl.name.lower()
+            if name not in self.static or not fl.type.is_bool_type() or self.static_defaults.get(name) is not False:
+                continue
+            spec: list[tuple[str, str]] = []
+            for a in c.args:
+                if a.node_type == OperatorKind.PARAM_EXP and a.parameter().name in index_of:
+                    spec.append(("p", a.parameter().name))
+                elif a.node_type == OperatorKind.OBJECT_EXP:
+                    spec.append(("o", a.object().name.lower()))
+                else:
+                    break
+            else:
+                depths = [index_of[v] for k, v in spec if k == "p"]
+                if not depths or max(depths) in out:
+                    continue
+                last = params[max(depths)].name
+                key_pos = [(i, v) for i, (k, v) in enumerate(spec) if k == "p" and v != last]
+                at = [i for i, kv in enumerate(spec) if kv == ("p", last)]
+                fixed = [(i, v) for i, (k, v) in enumerate(spec) if k == "o"]
+                index: dict[tuple[str, ...], set[str]] = {}
+                for t in self._true_tuples(name):
+                    if len(t) != len(spec) or any(t[i] != v for i, v in fixed) or any(t[i] != t[at[0]] for i in at):
+                        continue
+                    index.setdefault(tuple(t[i] for i, _ in key_pos), set()).add(t[at[0]])
+                out[max(depths)] = (index, tuple(v for _, v in key_pos))
+        return out
+
+    def _enumerate(self, tr: Any, name: str, params: list, needs: list, checks: dict, gens: dict, depth: int,
+                   b: dict, out: list) -> None:
+        for c in checks.get(depth, ()):
+            if self.expr(c, b) == ("c", False):
                 return
         if depth == len(params):
             pre = _fold("and", [self.expr(c, b) for c, _ in needs])
@@ -598,9 +657,17 @@ class _Grounder:
             out.append(self.op(label, pre, tr.effects, b, lazy=True))
             return
         p = params[depth]
-        for o in self.objects(p.type):
+        objects = self.objects(p.type)
+        gen = gens.get(depth)
+        if gen is not None:
+            index, keys = gen
+            worth = index.get(tuple(b[k] for k in keys))
+            if not worth:
+                return
+            objects = [o for o in objects if o in worth]
+        for o in objects:
             b[p.name] = o
-            self._enumerate(tr, name, params, needs, depth + 1, b, out)
+            self._enumerate(tr, name, params, needs, checks, gens, depth + 1, b, out)
         b.pop(p.name, None)
 
 
@@ -660,11 +727,13 @@ class _Model:
 
         ``dynamic``: every non-static fluent (explicit value, else its default, else ``False``
         for predicates; numeric fluents without either stay undefined); ``static``: the explicit
-        values of static fluents, folded into constants by the grounder together with
-        ``static_defaults`` (``False`` for predicates), so they never enter the replayed state.
+        values of static fluents, ``{fluent: {args: UP constant}}``, folded into constants by the
+        grounder (the few it reads: a large roadmap has ~10^5 static values, so they are not
+        converted up front) together with ``static_defaults`` (``False`` for predicates), so they
+        never enter the replayed state.
         """
         dynamic: dict = {}
-        static: dict = {}
+        static: dict[str, dict[tuple[str, ...], Any]] = {}
         static_defaults: dict = {}
         defaults = problem.fluents_defaults
         for fl in problem.fluents:
@@ -680,9 +749,26 @@ class _Model:
             domains = [sorted(o.name.lower() for o in problem.objects(p.type)) for p in fl.signature]
             for combo in itertools.product(*domains):
                 dynamic[(name, tuple(combo))] = value
+        # one pass over the explicit values, names looked up by node identity (the object nodes
+        # stay alive in the expression manager and in ``object_nodes``)
+        em = problem.environment.expression_manager
+        object_nodes = [(em.ObjectExp(o), o.name.lower()) for o in problem.all_objects]
+        objects = {id(n): name for n, name in object_nodes}
+        fluents: dict[int, tuple[str, dict | None]] = {}
         for fnode, value in problem.explicit_initial_values.items():
-            key = (fnode.fluent().name.lower(), tuple(a.object().name.lower() for a in fnode.args))
-            (static if key[0] in self.static else dynamic)[key] = _num(value.constant_value())
+            fl = fnode.fluent()
+            entry = fluents.get(id(fl))
+            if entry is None:
+                name = fl.name.lower()
+                entry = fluents[id(fl)] = (name, static.setdefault(name, {}) if name in self.static else None)
+            try:
+                args = tuple(map(objects.__getitem__, map(id, fnode.args)))
+            except KeyError:
+                args = tuple(a.object().name.lower() for a in fnode.args)
+            if entry[1] is None:
+                dynamic[(entry[0], args)] = _num(value.constant_value())
+            else:
+                entry[1][args] = value
         return dynamic, static, static_defaults
 
     def action_cost(self, step: PlanStep, state: dict) -> float:
