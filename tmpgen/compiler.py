@@ -10,7 +10,9 @@ schema objects (no PDDLReader).  The encoding is described in ``docs/encoding.md
 from __future__ import annotations
 
 import gc
+import itertools
 import json
+from collections.abc import Iterable
 from fractions import Fraction
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -493,13 +495,19 @@ class _UpBuilder:
         """``ps``'s atoms (true) and values (``Real(Fraction(v))``; values equal to the fluent's
         default, 0, are left to the default as always), in schema order (a later value of the
         same fluent wins)."""
-        values: list[tuple[Ref, Any]] = [(Ref(a.pred, a.args), True) for a in ps.init_atoms]
-        values += [(r, v) for r, v in ps.init_values if v != 0.0]
-        if fast and self._fast_path_available():
-            self._set_fast(values)
-        else:
+        values = itertools.chain(((Ref(a.pred, a.args), True) for a in ps.init_atoms),
+                                 ((r, v) for r, v in ps.init_values if v != 0.0))
+        if not (fast and self._fast_path_available()):
             for r, v in values:
                 self._set_public(r, v)
+            return
+        was_enabled = gc.isenabled()
+        gc.disable()  # ~10^5 new nodes: the cyclic GC's full passes would double the time
+        try:
+            self._set_fast(values)
+        finally:
+            if was_enabled:
+                gc.enable()
 
     def _set_public(self, r: Ref, v: Any) -> None:
         self.problem.set_initial_value(self.ref(r, {}), True if v is True else self.em.Real(Fraction(v)))
@@ -510,19 +518,12 @@ class _UpBuilder:
                 and isinstance(getattr(problem, "_initial_value", None), dict)
                 and problem.explicit_initial_values is problem._initial_value)
 
-    def _node(self, content: Any) -> Any:
-        """``em.create_node(*content)`` without the eager type check (the node's type is computed
-        and memoised by UP's type checker on first use, as for any node); one hash of
-        ``content`` (``setdefault``), as hashing the fluent payload dominates."""
-        em = self.em
-        new = FNode(content, em._next_free_id, self.env)
-        node = em.expressions.setdefault(content, new)
-        if node is new:
-            em._next_free_id += 1
-        return node
-
-    def _set_fast(self, values: list[tuple[Ref, Any]]) -> None:
-        em, fluent_exp, real_constant = self.em, OperatorKind.FLUENT_EXP, OperatorKind.REAL_CONSTANT
+    def _set_fast(self, values: Iterable[tuple[Ref, Any]]) -> None:
+        """Each node as ``em.create_node`` makes it -- looked up in the registry by its
+        ``FNodeContent``, else a new ``FNode`` with the next id -- without the eager type check (its
+        type is computed and memoised by UP's type checker on first use, as for any node); one
+        ``setdefault`` per node, as hashing the content (the fluent, the Fraction) dominates."""
+        em, env, fluent_exp, real_constant = self.em, self.env, OperatorKind.FLUENT_EXP, OperatorKind.REAL_CONSTANT
         true = em.TRUE()
         objs = {n: em.ObjectExp(o) for n, o in self.objects.items()}.__getitem__
         # the type checks create_node and set_initial_value would do, once per fluent and argument
@@ -536,33 +537,35 @@ class _UpBuilder:
                 takes[(name, True)] = sets
             if f.type.is_real_type() and f.type.lower_bound is None and f.type.upper_bound is None:
                 takes[(name, False)] = sets  # an unbounded real fluent takes every Real constant
-        fluents, node, contains = self.fluents, self._node, frozenset.__contains__
+        fluents, contains, registered = self.fluents, frozenset.__contains__, em.expressions.setdefault
         reals: dict[float, Any] = {}
         init = self.problem._initial_value
         samples: dict[bool, tuple] = {}
-        was_enabled = gc.isenabled()
-        gc.disable()  # ~10^5 new nodes: the cyclic GC's full passes would double the time
-        try:
-            for r, v in values:
-                atom = v is True
-                name, args = r.name, r.args
-                sets = takes.get((name, atom))
-                if sets is None or len(args) != len(sets) or not all(map(contains, sets, args)):
-                    self._set_public(r, v)  # UP's own checks (and error message)
-                    continue
-                fe = node(FNodeContent(fluent_exp, tuple(map(objs, args)), fluents[name]))
-                if atom:
-                    ve = true
-                else:
-                    ve = reals.get(v)
-                    if ve is None:
-                        ve = reals[v] = node(FNodeContent(real_constant, (), Fraction(v)))
-                init[fe] = ve
-                if atom not in samples:
-                    samples[atom] = (r, fe, v, ve)
-        finally:
-            if was_enabled:
-                gc.enable()
+        for r, v in values:
+            atom = v is True
+            name, args = r.name, r.args
+            sets = takes.get((name, atom))
+            if sets is None or len(args) != len(sets) or not all(map(contains, sets, args)):
+                self._set_public(r, v)  # UP's own checks (and error message)
+                continue
+            content = FNodeContent(fluent_exp, tuple(map(objs, args)), fluents[name])
+            new = FNode(content, em._next_free_id, env)
+            fe = registered(content, new)
+            if fe is new:
+                em._next_free_id += 1
+            if atom:
+                ve = true
+            else:
+                ve = reals.get(v)
+                if ve is None:
+                    content = FNodeContent(real_constant, (), Fraction(v))
+                    new = FNode(content, em._next_free_id, env)
+                    ve = reals[v] = registered(content, new)
+                    if ve is new:
+                        em._next_free_id += 1
+            init[fe] = ve
+            if atom not in samples:
+                samples[atom] = (r, fe, v, ve)
         for sample in samples.values():
             self._check_fast(*sample)
 
