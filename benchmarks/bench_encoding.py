@@ -7,6 +7,14 @@ Prints one row per (case, Delta, dFactor): build time (sample + belief tables + 
 ENHSP wall time, expanded nodes, plan length (actions), distance and the exact goal trace of the
 plan's path (replayed with tmpgen.belief.path_belief).  Wall times depend on the machine's load
 (it is shared): the load average is printed with the table.
+
+    python benchmarks/bench_encoding.py --up-build [--sizes 1x2,p100,p200] [--reference]
+
+instead prints the unified-planning side at growing roadmaps (``DxF``: Delta x dFactor at the
+default poses; ``pN``: N poses): edges, initial values set, the time of ``Compiled.problem``
+(tmpgen.compiler.build_up_problem, in a fresh UP environment so no node is reused), with
+``--reference`` also UP's public ``set_initial_value`` per value (the reference build), and the
+validator's model of the problem (tmpgen.replay._Model) for the numeric and PDDL+ flavours.
 """
 
 from __future__ import annotations
@@ -87,13 +95,74 @@ def run_case(scenario: str, case: str, delta: float, dfactor: float, timeout: fl
     return row
 
 
+def _best(fn, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def up_build_rows(scenario: str, size: str, reference: bool, repeat: int = 3) -> list[dict]:
+    """Per flavour: edges, initial values, UP build time (fast, and reference), replay model time."""
+    from unified_planning.environment import Environment, get_environment
+
+    from tmpgen.compiler import _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema
+    from tmpgen.encoding import CompileOptions
+    from tmpgen.replay import _Model
+    from tmpgen.scenario import load_scenario
+
+    get_environment()  # UP's global environment imports its engines (~0.7 s), once per process: not timed
+    if size.startswith("p"):
+        planning = {"poses": int(size[1:])}
+    else:
+        delta, dfactor = (float(v) for v in size.split("x"))
+        planning = {"delta": delta, "dfactor": dfactor}
+    sc = load_scenario(scenario).with_planning(**planning)
+    rows = []
+    for flavour in ("numeric", "pddl+"):
+        c = compile(sc, options=CompileOptions(flavour=flavour))
+        ds, ps = domain_schema(c.model), problem_schema(c.model)
+        row = {"size": size, "flavour": flavour, "edges": len(c.model.edges),
+               "values": len(ps.init_atoms) + sum(v != 0 for _, v in ps.init_values),
+               "up": _best(lambda: build_up_problem(ds, ps, c.tmpgen_info, Environment()), repeat), "ref": None}
+        if reference:
+            row["ref"] = _best(lambda: _build_up_problem_reference(ds, ps, c.tmpgen_info, Environment()), 1)
+        problem = c.problem
+        row["model"] = _best(lambda: _Model(problem), repeat)
+        rows.append(row)
+    return rows
+
+
+def main_up_build(a: argparse.Namespace) -> int:
+    print(f"# scenario {a.scenario}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; "
+          "best of 3 (reference: 1 run)")
+    head = f"{'size':<8}{'flavour':<9}{'edges':>7}{'init values':>13}{'UP build s':>12}{'reference s':>13}" \
+           f"{'speed-up':>10}{'replay model s':>16}"
+    print(head)
+    print("-" * len(head))
+    for size in a.sizes.split(","):
+        for r in up_build_rows(a.scenario, size, a.reference):
+            ref = f"{r['ref']:>13.3f}{r['ref'] / r['up']:>9.1f}x" if r["ref"] is not None else f"{'-':>13}{'-':>10}"
+            print(f"{r['size']:<8}{r['flavour']:<9}{r['edges']:>7}{r['values']:>13}{r['up']:>12.3f}{ref}"
+                  f"{r['model']:>16.3f}", flush=True)
+    print(f"# load average at the end {os.getloadavg()[0]:.1f}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cases", default="numeric-cov,pddl+-cov")
     ap.add_argument("--settings", default=",".join(f"{d:g}x{f:g}" for d, f in SETTINGS))
     ap.add_argument("--timeout", type=float, default=120.0)
     ap.add_argument("--scenario", default="corridor")
+    ap.add_argument("--up-build", action="store_true", help="time the UP problem build and the replay model instead")
+    ap.add_argument("--sizes", default="1x2,p100,p200", help="with --up-build: DELTAxDFACTOR or pPOSES, comma-separated")
+    ap.add_argument("--reference", action="store_true", help="with --up-build: also time the reference build")
     a = ap.parse_args(argv)
+    if a.up_build:
+        return main_up_build(a)
     settings = [tuple(float(v) for v in s.split("x")) for s in a.settings.split(",")]
     print(f"# scenario {a.scenario}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     head = f"{'case':<22}{'Delta':>6}{'dF':>4}{'build s':>9}{'enhsp s':>9}{'total s':>9}{'result':>12}" \
