@@ -40,9 +40,10 @@ def wall_with_door(x: float, thickness: float, door_y: float, door: float) -> li
     """A vertical wall at x (full height) with a door [door_y, door_y + door]."""
     x0, x1 = x - thickness / 2, x + thickness / 2
     parts = []
-    if door_y > 0:
+    sliver = 1e-6  # a wall piece thinner than this is no wall (the loader refuses zero-area polygons)
+    if door_y > sliver:
         parts.append([[x0, 0], [x1, 0], [x1, door_y], [x0, door_y]])
-    if door_y + door < 4:
+    if door_y + door < 4 - sliver:
         parts.append([[x0, door_y + door], [x1, door_y + door], [x1, 4], [x0, 4]])
     return parts
 
