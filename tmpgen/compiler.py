@@ -631,7 +631,8 @@ class Compiled:
 
     @cached_property
     def problem(self) -> "TmpgenProblem":
-        """The unified-planning problem, built with UP's API from the same schema (no PDDLReader)."""
+        """The unified-planning problem, built from the same schema (no PDDLReader): UP's API, and
+        UP's node registry directly for the initial state (:func:`build_up_problem`)."""
         return build_up_problem(domain_schema(self.model), problem_schema(self.model), self.tmpgen_info)
 
     @property
