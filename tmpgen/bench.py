@@ -596,6 +596,11 @@ def _scaling(res: BenchResult) -> list[str]:
                    f"{r.total_s:.2f} | {_f(r.trace, '.4f')} | {r.verdict} |")
     notes = [f"- m = {r.case.poses}: {r.status}, {r.verdict}: {_why(r)}" for r in res.runs
              if r.case.group == "scaling" and r.verdict != "VALID"]
+    if any(r.verdict == "FLAWED" for r in res.runs if r.case.group == "scaling"):
+        notes.append("- FLAWED = the plan is PDDL-valid (the replay agrees with the planner) but a continuous-model "
+                     "check failed, as listed above: the encoding carries no clearance (chance) "
+                     "constraint, so the distance-shortest path of a dense roadmap runs closer to the walls than "
+                     "its 3-sigma position ellipse.")
     return out + ([""] + notes if notes else []) + [""]
 
 
