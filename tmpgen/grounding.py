@@ -74,6 +74,28 @@ def _static_names(ds: DomainSchema) -> frozenset[str]:
     return frozenset(s.name for s in (*ds.functions, *ds.predicates) if s.name not in written)
 
 
+def _static_refs(t: Transition, static: frozenset[str]) -> frozenset[str]:
+    """The static functions ``t``'s conditions and effects read."""
+    out: set[str] = set()
+
+    def walk(e: Expr) -> None:
+        if isinstance(e, Ref):
+            if e.name in static:
+                out.add(e.name)
+        elif isinstance(e, Op):
+            walk(e.a)
+            walk(e.b)
+
+    for c in t.conds:
+        if isinstance(c, Cmp):
+            walk(c.a)
+            walk(c.b)
+    for x in t.effects:
+        if isinstance(x, Assign):
+            walk(x.value)
+    return frozenset(out)
+
+
 def _subst_args(args: Iterable[str], binding: Mapping[str, str]) -> tuple[str, ...]:
     return tuple(binding.get(a, a) for a in args)
 
@@ -124,9 +146,10 @@ def _stage_fluent(name: str) -> str:
     return "x" + name
 
 
-def _staged_belief(e: Any) -> list:
-    """The first stage of an edge's covariance map: ``(pending)`` and its 36 numbers."""
-    return [Add(_PENDING), *(Assign(Ref(_stage_fluent(n)), Num(e.lft_value(n))) for n in LFT_NAMES)]
+def _staged_belief(e: Any, targets: Sequence[Ref]) -> list:
+    """The first stage of an edge's covariance map: ``(pending)`` and its 36 numbers
+    (``targets``: the staging fluents of :data:`LFT_NAMES`, in that order)."""
+    return [Add(_PENDING), *(Assign(t, Num(e.lft_value(n))) for t, n in zip(targets, LFT_NAMES))]
 
 
 def _apply() -> Transition:
@@ -148,14 +171,16 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
         raise CompileError(f"enhsp_task: grounds the numeric flavour only, got flavour {model.options.flavour!r}")
     ds, ps = domain_schema(model), problem_schema(model)
     static = _static_names(ds)
-    values = {(r.name, r.args): v for r, v in ps.init_values if r.name in static}
-    atoms = frozenset((a.pred, a.args) for a in ps.init_atoms if a.pred in static)
     staged = model.options.belief == "covariance"
     cov = {n for n, _, _ in COV_FLUENTS}
     (goto,) = [t for t in ds.transitions if t.name == "goto_waypoint"]
     if staged:  # the belief map moves to the two stages below; do not ground its 2 000 nodes
         goto = Transition(goto.kind, goto.name, goto.params, goto.conds,
                           tuple(x for x in goto.effects if not (isinstance(x, Assign) and x.target.name in cov)))
+    read = _static_refs(goto, static)  # only what the ground goto reads (not the 36 LFT numbers)
+    values = {(r.name, r.args): v for r, v in ps.init_values if r.name in read}
+    atoms = frozenset((a.pred, a.args) for a in ps.init_atoms if a.pred in static)
+    targets = tuple(Ref(_stage_fluent(n)) for n in LFT_NAMES)
     params = [p for p, _ in goto.params]
     back: dict[str, Any] = {}
     actions = []
@@ -166,7 +191,7 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
         back[name.lower()] = ("goto_waypoint", (e.source, e.target))
         g = ground_transition(goto, name, dict(zip(params, (e.source, e.target))), static, values, atoms)
         if staged:
-            g = Transition(g.kind, g.name, (), (Not(_PENDING), *g.conds), (*g.effects, *_staged_belief(e)))
+            g = Transition(g.kind, g.name, (), (Not(_PENDING), *g.conds), (*g.effects, *_staged_belief(e, targets)))
         actions.append(g)
     preds = [s for s in ds.predicates if s.name not in static]
     funcs = [s for s in ds.functions if s.name not in static]
