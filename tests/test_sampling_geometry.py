@@ -12,6 +12,7 @@ from shapely.geometry import LineString, Polygon
 
 from tmpgen.errors import SamplingError
 from tmpgen.geometry import build_world
+from tmpgen.roadmap import shortest_from_start
 from tmpgen.sampling import sample_roadmap
 from tmpgen.scenario import SamplerConfig, Scenario, scenario_from_dict
 
@@ -165,12 +166,7 @@ def test_capped_roadmap_is_a_connected_subgraph_through_the_door(seed: int, k: i
     pairs = {(e.source, e.target) for e in a.edges}
     assert pairs <= {(e.source, e.target) for e in b.edges}
     assert_collision_free(capped, a)
-    seen, todo = {a.start}, [a.start]
-    while todo:
-        for e in a.out_edges[todo.pop()]:
-            if e.target not in seen:
-                seen.add(e.target)
-                todo.append(e.target)
-    assert seen == set(range(len(a.nodes)))
+    reached, _ = shortest_from_start(a, lambda e: e.length)
+    assert set(reached) == set(range(len(a.nodes)))
     # a pose has at most k kept neighbours of its own, plus the pairs its neighbours keep and the tree edges
     assert len(pairs) <= 2 * (k * len(a.nodes) + len(a.nodes) - 1)
