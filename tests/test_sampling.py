@@ -14,7 +14,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 from tmpgen.attachments.sensing import visible_landmarks
 from tmpgen.geometry import build_world, with_clearance
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap import Roadmap, shortest_from_start
 from tmpgen.sampling import landmark_share, roadmap_edges, sample_roadmap
 from tmpgen.scenario import Scenario, load_scenario
 
@@ -143,13 +143,8 @@ def test_headings_follow_tree_edges_and_sees_is_visibility(name: str, poses: int
 def test_start_and_goal_are_connected() -> None:
     for case in CASES:
         _, rm = _sampled(*case)
-        seen, todo = {rm.start}, [rm.start]
-        while todo:
-            for e in rm.out_edges[todo.pop()]:
-                if e.target not in seen:
-                    seen.add(e.target)
-                    todo.append(e.target)
-        assert rm.goal in seen
+        reached, _ = shortest_from_start(rm, lambda e: e.length)
+        assert rm.goal in reached
 
 
 def test_same_seed_same_bytes_other_seed_other_roadmap() -> None:
@@ -345,11 +340,5 @@ def test_tight_budget_is_trimmed_to_a_valid_tree(seed: int) -> None:
     assert len(rm.nodes) == 14
     for i, nd in enumerate(rm.nodes[2:], start=2):
         assert any(e.target == i and abs(e.heading - nd.theta) < 1e-9 for e in rm.edges), nd.name
-    assert_reach = {rm.start}
-    frontier = [rm.start]
-    while frontier:
-        for e in rm.out_edges[frontier.pop()]:
-            if e.target not in assert_reach:
-                assert_reach.add(e.target)
-                frontier.append(e.target)
-    assert rm.goal in assert_reach
+    reached, _ = shortest_from_start(rm, lambda e: e.length)
+    assert rm.goal in reached
