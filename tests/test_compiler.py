@@ -499,6 +499,24 @@ def test_fast_up_problem_leaves_ill_typed_values_to_up(bad):
             builder(ds, bad, c.tmpgen_info, Environment())
 
 
+def test_fast_up_problem_falls_back_to_the_public_path_when_up_differs(monkeypatch):
+    """Another unified-planning whose nodes the fast path does not reproduce: a warning, and the
+    public path's problem (the same as the reference build)."""
+    import tmpgen.compiler as compiler_mod
+
+    def mismatch(self, *args):
+        raise compiler_mod._FastPathMismatch("tmpgen.compiler: the fast UP initial-state path does not match")
+
+    monkeypatch.setattr(compiler_mod._UpBuilder, "_check_fast", mismatch)
+    c = build(CompileOptions(flavour="numeric"), path=TINY_BATTERY, eta=0.5)
+    ds, ps = domain_schema(c.model), problem_schema(c.model)
+    env = Environment()
+    with pytest.warns(RuntimeWarning, match="does not match"):
+        fast = build_up_problem(ds, ps, c.tmpgen_info, env)
+    ref = _build_up_problem_reference(ds, ps, c.tmpgen_info, env)
+    _assert_same_up_problem(fast, ref, ps)
+
+
 # --------------------------------------------------------------------------- CLI
 
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 import gc
 import itertools
 import json
+import warnings
 from collections.abc import Iterable
-from fractions import Fraction
 from dataclasses import dataclass, field
+from fractions import Fraction
 from functools import cached_property
 from importlib.resources import files
 from pathlib import Path
@@ -406,6 +407,10 @@ class TmpgenProblem(upm.Problem):
         return new
 
 
+class _FastPathMismatch(Exception):
+    """The fast initial-state path's nodes differ from UP's own (another UP version)."""
+
+
 class _UpBuilder:
     """Translate the schema objects of :mod:`tmpgen.encoding` into UP objects (in ``problem``'s
     environment).
@@ -495,19 +500,22 @@ class _UpBuilder:
         """``ps``'s atoms (true) and values (``Real(Fraction(v))``; values equal to the fluent's
         default, 0, are left to the default as always), in schema order (a later value of the
         same fluent wins)."""
-        values = itertools.chain(((Ref(a.pred, a.args), True) for a in ps.init_atoms),
-                                 ((r, v) for r, v in ps.init_values if v != 0.0))
-        if not (fast and self._fast_path_available()):
-            for r, v in values:
-                self._set_public(r, v)
-            return
-        was_enabled = gc.isenabled()
-        gc.disable()  # ~10^5 new nodes: the cyclic GC's full passes would double the time
-        try:
-            self._set_fast(values)
-        finally:
-            if was_enabled:
-                gc.enable()
+        values = [*((Ref(a.pred, a.args), True) for a in ps.init_atoms),
+                  *((r, v) for r, v in ps.init_values if v != 0.0)]
+        if fast and self._fast_path_available():
+            was_enabled = gc.isenabled()
+            gc.disable()  # ~10^5 new nodes: the cyclic GC's full passes would double the time
+            try:
+                self._set_fast(values)
+                return
+            except _FastPathMismatch as exc:  # another unified-planning: its public path, slower but right
+                warnings.warn(str(exc), RuntimeWarning, stacklevel=2)
+                self.problem._initial_value.clear()
+            finally:
+                if was_enabled:
+                    gc.enable()
+        for r, v in values:
+            self._set_public(r, v)
 
     def _set_public(self, r: Ref, v: Any) -> None:
         self.problem.set_initial_value(self.ref(r, {}), True if v is True else self.em.Real(Fraction(v)))
@@ -576,8 +584,8 @@ class _UpBuilder:
         same = self.ref(r, {}) is fe and (v is True or self.em.Real(Fraction(v)) is ve)
         if not (same and self.problem.initial_value(fe) is ve and fe.type == self.fluents[r.name].type
                 and fe.type.is_compatible(ve.type)):
-            raise AssertionError("tmpgen.compiler: the fast UP initial-state path no longer matches "
-                                 "unified-planning's public API (see _UpBuilder)")
+            raise _FastPathMismatch("tmpgen.compiler: the fast UP initial-state path does not match this "
+                                    "unified-planning's public API (see _UpBuilder); using the public path")
 
 
 def _build(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any], environment: Any, fast: bool) -> TmpgenProblem:
