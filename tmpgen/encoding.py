@@ -34,6 +34,10 @@ from .errors import CompileError
 
 BELIEFS = ("covariance", "trace")
 FLAVOURS = ("pddl+", "numeric")
+#: The flavour ``tmpgen solve SCENARIO`` builds when none is given: the numeric one (exact
+#: belief, ENHSP honours its distance metric, the fastest; docs/encoding.md section 7).
+#: ``tmpgen build`` keeps the paper's PDDL+ as its own default (``CompileOptions.flavour``).
+DEFAULT_FLAVOUR = "numeric"
 EVENTS = ("lifted", "staged", "per-step")
 BATTERIES = ("edge", "process")
 

@@ -42,6 +42,7 @@ from typing import Any
 from unified_planning.engines import PlanGenerationResult, PlanGenerationResultStatus
 from up_enhsp.enhsp_planner import ENHSP_JAR, ENHSPEngine
 
+from .encoding import DEFAULT_FLAVOUR  # noqa: F401 - part of this module's API
 from .errors import PlannerError
 from .plan import Plan, PlanStep
 
@@ -89,10 +90,6 @@ EXIT_CODES: Mapping[Status, int] = {
 #: 3.1-4.0 s -> 2.2-2.4 s; PDDL+ covariance 6.9 s -> 4.3 s; same plans.
 JVM_OPTIONS: tuple[str, ...] = ("-XX:+UseSerialGC", "-XX:TieredStopAtLevel=1")
 
-#: The flavour ``tmpgen solve SCENARIO`` builds when none is given: the numeric one (exact
-#: belief, ENHSP honours its distance metric, the fastest; docs/encoding.md section 7).
-#: ``tmpgen build`` keeps the paper's PDDL+ as its own default.
-DEFAULT_FLAVOUR = "numeric"
 
 DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
     "pddl+": ("-planner", "sat-hmrp", "-dap", "-pe"),

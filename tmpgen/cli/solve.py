@@ -12,7 +12,7 @@ from typing import Any
 import click
 
 from ..errors import PlannerError, TmpgenError
-from ..solve import DEFAULT_FLAVOUR
+from ..encoding import DEFAULT_FLAVOUR
 from .common import tmpgen_errors
 
 
