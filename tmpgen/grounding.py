@@ -33,13 +33,14 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from .compiler import domain_schema, problem_schema, render
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, Add, Assign, Atom, Cmp, Del, DomainSchema, Expr, Model, Not, Num, Op,
     ProblemSchema, Ref, Signature, Transition, lft_effect_exprs,
 )
 from .errors import CompileError
 
-__all__ = ["GroundTask", "enhsp_task", "ground_transition", "GOTO_PREFIX", "APPLY"]
+__all__ = ["GroundTask", "enhsp_task", "ground_schemas", "ground_transition", "GOTO_PREFIX", "APPLY"]
 
 #: Name of a ground goto: ``goto__<from>__<to>``.
 GOTO_PREFIX = "goto__"
@@ -165,8 +166,6 @@ def _goto_name(source: str, target: str) -> str:
 def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str, Any]]:
     """The ground (and, in covariance mode, staged) schemas of a numeric-flavour model, and the
     map back from ground action names (lower case) to lifted steps."""
-    from .compiler import domain_schema, problem_schema
-
     if model.options.flavour != "numeric":
         raise CompileError(f"enhsp_task: grounds the numeric flavour only, got flavour {model.options.flavour!r}")
     ds, ps = domain_schema(model), problem_schema(model)
@@ -213,8 +212,6 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
 
 def enhsp_task(model: Model) -> GroundTask:
     """The ground task ENHSP solves for a numeric-flavour model (rendered by the same templates)."""
-    from .compiler import render
-
     gds, gps, back = ground_schemas(model)
     domain, problem = render(gds, gps, model, form="ground (ENHSP)")
     return GroundTask(domain, problem, back)
