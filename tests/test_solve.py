@@ -388,6 +388,28 @@ def test_cli_build_directory(tmp_path):
     assert r.exit_code == 1 and "-delta 2 differs from the compile Delta 1" in r.output
 
 
+@pytest.mark.parametrize("edit, ground", [(False, True), (True, False)])
+def test_cli_build_directory_numeric_runs_the_ground_form_when_it_rebuilds(tmp_path, edit, ground):
+    """A build directory that recompiles to the same files is solved like its scenario (ground form);
+    an edited one runs as written, and the validator says why it cannot rebuild it."""
+    r = CliRunner().invoke(cli, ["build", "corridor", "--flavour", "numeric", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    if edit:
+        prob = tmp_path / "problem.pddl"
+        prob.write_text(prob.read_text().replace("(:init", "(:init\n    ; edited by hand", 1))
+    r = run_cli(str(tmp_path))
+    log = (tmp_path / "enhsp.log").read_text()
+    assert ("(goto__s__" in log) == ground and ("(goto_waypoint s " in log) == (not ground)
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert data["path"][-1]["role"] == "goal"
+    assert (tmp_path / "plan.pddl").read_text().count("(goto_waypoint ") == data["plan_length"]
+    if edit:  # a plan, but the validator cannot rebuild the task: an error (exit 1), as before
+        assert r.exit_code == 1 and data["status"] == "error"
+        assert "differs from the recompiled problem.pddl" in r.output
+    else:
+        assert r.exit_code == 0 and data["status"] == "solved", r.output
+
+
 def test_engine_solves_a_compiled_problem_as_is():
     """OneshotPlanner(name='tmpgen-enhsp').solve(compiled.problem): the compiler's text and the
     flavour's defaults come from the problem's tmpgen_info; the plan lands on compiled.problem."""

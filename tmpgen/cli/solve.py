@@ -37,6 +37,19 @@ def _build(scenario_arg: str, out: Path, *, delta: float | None, dfactor: float 
     return compiled
 
 
+def _rebuilt(directory: Path) -> Any:
+    """The build directory recompiled from names.json (``Compiled.from_dir``: its files verified
+    equal to the recompile), or None when it cannot be: the files then run as given, and the
+    validator reports why it cannot rebuild them."""
+    from ..compiler import Compiled
+    from ..errors import CompileError, ScenarioError
+
+    try:
+        return Compiled.from_dir(directory)
+    except (CompileError, ScenarioError):
+        return None
+
+
 def _check_file_overrides(names: Any, delta: float | None, dfactor: float | None,
                           flavour: str | None, belief: str | None, battery: str | None = None) -> None:
     """With built files the compile settings are fixed: an override must equal them."""
@@ -129,6 +142,10 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
         _check_file_overrides(names, delta, dfactor, flavour, belief, battery)
         output = output or pair[1].parent
         source, target = pair, (pair[1].parent if names is not None else None)
+        if len(inputs) == 1 and names is not None:
+            rebuilt = _rebuilt(first)
+            if rebuilt is not None:  # the same texts, with its model: ground form, pre-check, UP plan
+                source = target = rebuilt
     result = solve_mod.solve(source, planner=planner, timeout=timeout, params=params, java=java,
                              memory_mb=memory_mb, precheck=do_precheck, ground=ground)
     if result.plan is not None:
