@@ -251,3 +251,14 @@ def test_validator_failure_is_an_error_not_invalid():
 def test_unsolvable_says_how(name, words):
     _, interp = load(name)
     assert interp.status is Status.UNSOLVABLE and words in interp.message
+
+
+@pytest.mark.parametrize("flawed, tag", [(True, "[FLAWED]"), (False, "[INVALID]")])
+def test_summary_tells_flawed_from_invalid(flawed, tag):
+    """Both exit 4; FLAWED = valid in PDDL, a continuous-model check failed (the bench's word)."""
+    _, interp = load("solved")
+    res = SolveResult(Status.SOLVED, interp.message, "enhsp", (), interp.plan())
+    bad = res.with_validation(False, ["3-sigma position ellipse leaves the safe space"],
+                              details={"ok": False, "pddl_valid": flawed, "flawed": flawed})
+    assert bad.status is Status.INVALID and bad.exit_code == 4
+    assert tag in summary(bad) and ("[INVALID]" in summary(bad)) == (not flawed)

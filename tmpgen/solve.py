@@ -1057,8 +1057,9 @@ def summary(result: SolveResult, output: str | Path | None = None) -> str:
         parts.append("(" + ", ".join(nums) + ")")
     v = result.validation
     if v is not None:
+        flawed = (v.get("details") or {}).get("flawed")  # valid in PDDL, flawed in the continuous model
         parts.append("[valid]" if v["ok"] else "[not validated]" if v["ok"] is None
-                     else "[validator failed]" if v.get("error") else "[INVALID]")
+                     else "[validator failed]" if v.get("error") else "[FLAWED]" if flawed else "[INVALID]")
     parts.append(f"in {result.wall_time:.1f} s")
     if output is not None:
         parts.append(f"-> {output}")
