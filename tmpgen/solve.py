@@ -976,19 +976,20 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
     problem = inputs.up_problem.problem if inputs.up_problem is not None else _placeholder_problem()
     engine_params = {"params": " ".join(plist), "java": java_path, "memory_mb": memory_mb, "grace": grace,
                      "ground": ground}
-    texts = _enhsp_texts(inputs, flavour, ground)
     start = time.monotonic()
     if through_up:
         from unified_planning.shortcuts import OneshotPlanner
 
         register_engines()
         with OneshotPlanner(name=ENGINE_NAME, params=engine_params) as eng:
-            eng.use_pddl(*texts)
+            if inputs.up_problem is None:  # raw files; a Compiled's TmpgenProblem brings its own (engine._texts)
+                eng.use_pddl(inputs.domain, inputs.problem)
             res = eng.solve(problem, timeout=timeout)
             outcome = eng.last_outcome
     else:
         eng = TmpgenEnhspEngine(**engine_params)
-        eng.use_pddl(*texts)
+        if inputs.up_problem is None:
+            eng.use_pddl(inputs.domain, inputs.problem)
         res = eng._solve(problem, timeout=timeout)
         outcome = eng.last_outcome
     wall = time.monotonic() - start
@@ -1001,17 +1002,6 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
         interp.events, tuple(h for h in interp.happenings if h.kind == "wait"), wall, state,
         _trace(state, inputs.names), path_of(plan, inputs.names) if plan else (), None, java_path,
         outcome.run.stdout if outcome.run else "", outcome.run.stderr if outcome.run else "")
-
-
-def _enhsp_texts(inputs: _Inputs, flavour: str, ground: bool) -> tuple[str, str, Any]:
-    """What ENHSP runs: the ground task of a numeric-flavour Compiled (``ground``), else the texts."""
-    model = getattr(inputs.up_problem, "model", None)
-    if ground and flavour == "numeric" and model is not None:
-        from .grounding import enhsp_task
-
-        task = enhsp_task(model)
-        return task.domain, task.problem, task
-    return inputs.domain, inputs.problem, None
 
 
 def _battery_precheck(compiled: Any) -> SolveResult | None:
