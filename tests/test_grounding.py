@@ -140,3 +140,32 @@ def test_enhsp_on_the_ground_task_returns_the_lifted_plan(options):
 def test_ground_task_type():
     task = enhsp_task(build(CompileOptions(flavour="numeric")).model)
     assert isinstance(task, GroundTask) and "back" not in repr(task)
+
+
+def test_cli_build_ground_writes_the_ground_form_and_its_map(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from tmpgen.cli import cli
+
+    r = CliRunner().invoke(cli, ["build", "corridor", "--flavour", "numeric", "--ground", "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    g = tmp_path / "ground"
+    assert sorted(p.name for p in g.iterdir()) == ["actions.json", "domain.pddl", "problem.pddl"]
+    actions = json.loads((g / "actions.json").read_text())["actions"]
+    assert actions["belief_apply"] is None and actions["goto__s__wp1"] == {"action": "goto_waypoint", "args": ["s", "wp1"]}
+    domain = (g / "domain.pddl").read_text()
+    assert domain.count("(:action goto__") == len(actions) - 1 and "; form: ground (ENHSP)" in domain
+    assert (tmp_path / "domain.pddl").read_text().count("(:action ") == 1  # the lifted files as ever
+
+
+def test_cli_build_ground_refuses_pddl_plus_and_writes_nothing(tmp_path):
+    from click.testing import CliRunner
+
+    from tmpgen.cli import cli
+
+    out = tmp_path / "out"
+    r = CliRunner().invoke(cli, ["build", "corridor", "--ground", "-o", str(out)])
+    assert r.exit_code == 1 and "grounds the numeric flavour only, got flavour 'pddl+'" in r.output
+    assert not out.exists()

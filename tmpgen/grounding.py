@@ -29,6 +29,7 @@ lifted UP problem.  Only the numeric flavour is compiled: PDDL+ processes and ev
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -56,6 +57,13 @@ class GroundTask:
     domain: str
     problem: str
     back: Mapping[str, tuple[str, tuple[str, ...]] | None] = field(repr=False)
+
+    def files(self) -> dict[str, str]:
+        """``domain.pddl``, ``problem.pddl`` and ``actions.json`` (each ground action -> its lifted
+        step, or null for ``belief_apply``), as ``tmpgen build --ground`` writes them."""
+        actions = {k: None if v is None else {"action": v[0], "args": list(v[1])} for k, v in sorted(self.back.items())}
+        return {"domain.pddl": self.domain, "problem.pddl": self.problem,
+                "actions.json": json.dumps({"format": 1, "actions": actions}, indent=1, sort_keys=True) + "\n"}
 
     def lift(self, name: str, args: Sequence[str]) -> tuple[str, tuple[str, ...]] | None:
         """The lifted step of a printed ground action (ENHSP prints lower case), None for

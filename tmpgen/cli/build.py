@@ -2,11 +2,14 @@
 
 Samples the roadmap (or reads ``--roadmap FILE`` written by ``tmpgen sample``), computes the
 belief tables and writes ``DIR/domain.pddl``, ``DIR/problem.pddl``, ``DIR/names.json`` and
-``DIR/roadmap.json`` atomically (nothing is written after an error).  The encoding is described
-in ``docs/encoding.md``.
+``DIR/roadmap.json`` atomically (nothing is written after an error); with ``--ground`` (numeric
+flavour) also ``DIR/ground/``: the ground, staged form tmpgen hands ENHSP and its map back.  The
+encoding is described in ``docs/encoding.md``.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import click
 
@@ -37,10 +40,13 @@ from .common import tmpgen_errors
 @click.option("--battery", type=click.Choice(["edge", "process"]), default="edge", show_default=True,
               help="edge: exact per-edge charge map + battery step bound; process: the paper's non-linear "
                    "process discharge + event battery_status (pddl+ only; see docs/encoding.md).")
+@click.option("--ground", "ground", is_flag=True,
+              help="Also write DIR/ground/{domain,problem}.pddl and actions.json: the ground, staged form "
+                   "tmpgen solve hands ENHSP (numeric flavour; docs/encoding.md section 3).")
 @tmpgen_errors
 def build(scenario: str, output: str, roadmap_path: str | None, delta: float | None, dfactor: float | None,
           eta: float | None, horizon: float | None, poses: int | None, seed: int | None, belief: str,
-          flavour: str, events: str, trace_weight: float, battery: str) -> None:
+          flavour: str, events: str, trace_weight: float, battery: str, ground: bool) -> None:
     """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
     from ..compiler import compile
     from ..encoding import CompileOptions
@@ -54,7 +60,16 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
                                            poses=poses, seed=seed)
     roadmap = Roadmap.read(roadmap_path) if roadmap_path else None
     compiled = compile(sc, roadmap=roadmap, options=options, scenario_path=str(path.resolve()))
+    ground_files = None
+    if ground:
+        from ..grounding import enhsp_task
+
+        ground_files = enhsp_task(compiled.model).files()  # before writing anything: it may refuse
     paths = compiled.write(output)
+    if ground_files is not None:
+        from ..fileio import write_outputs
+
+        paths += write_outputs(Path(output) / "ground", ground_files)
     m = compiled.model
     click.echo(f"{sc.name}: {len(m.waypoints)} waypoints, {len(m.edges)} directed edges, "
                f"<= {m.max_steps} steps per edge, horizon {m.horizon_steps} steps; "
