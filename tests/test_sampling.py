@@ -342,3 +342,17 @@ def test_tight_budget_is_trimmed_to_a_valid_tree(seed: int) -> None:
         assert any(e.target == i and abs(e.heading - nd.theta) < 1e-9 for e in rm.edges), nd.name
     reached, _ = shortest_from_start(rm, lambda e: e.length)
     assert rm.goal in reached
+
+
+def test_shortest_path_names_the_unreachable_goal() -> None:
+    from tmpgen.errors import SamplingError
+    from tmpgen.roadmap import shortest_path
+
+    rm = sample_roadmap(load_scenario("corridor"))
+    path = shortest_path(rm, lambda e: e.length)
+    assert path[0] == rm.start and path[-1] == rm.goal
+    assert all(any(e.target == b for e in rm.out_edges[a]) for a, b in zip(path, path[1:]))
+    cut = Roadmap(scenario=rm.scenario, seed=rm.seed, nodes=rm.nodes,
+                  edges=tuple(e for e in rm.edges if rm.goal not in (e.source, e.target)), start=rm.start, goal=rm.goal)
+    with pytest.raises(SamplingError, match=r"roadmap of 'corridor': the goal g is not reachable from the start"):
+        shortest_path(cut, lambda e: e.length)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import heapq
 import math
 from importlib.resources import files
 
@@ -12,6 +11,7 @@ import pytest
 
 from tmpgen.errors import ValidationError
 from tmpgen.plan import Plan, PlanStep
+from tmpgen.roadmap import shortest_path
 from tmpgen.validate import ellipse_polygon, validate
 
 GAP = 0.01  # idle time between edges in the hand-made plans
@@ -44,22 +44,7 @@ def corridor():
 
 
 def _shortest(rm) -> list[int]:
-    adj: dict[int, list] = {}
-    for e in rm.edges:
-        adj.setdefault(e.source, []).append((e.target, e.length))
-    dist, prev, pq = {rm.start: 0.0}, {}, [(0.0, rm.start)]
-    while pq:
-        d, u = heapq.heappop(pq)
-        if d > dist.get(u, math.inf):
-            continue
-        for v, ln in sorted(adj.get(u, [])):
-            if d + ln < dist.get(v, math.inf):
-                dist[v], prev[v] = d + ln, u
-                heapq.heappush(pq, (d + ln, v))
-    path = [rm.goal]
-    while path[-1] != rm.start:
-        path.append(prev[path[-1]])
-    return path[::-1]
+    return shortest_path(rm, lambda e: e.length)
 
 
 def _plan(c, nodes: list[int], *, physical: bool = True, shift: dict[int, float] | None = None) -> Plan:

@@ -144,20 +144,7 @@ def test_build_directory_mode(tmp_path: Path) -> None:
 
 
 def _shortest(rm) -> list[tuple[int, int]]:
-    import heapq
+    from tmpgen.roadmap import shortest_path
 
-    adj: dict[int, list] = {}
-    for e in rm.edges:
-        adj.setdefault(e.source, []).append((e.target, e.length))
-    dist, prev, pq = {rm.start: 0.0}, {}, [(0.0, rm.start)]
-    while pq:
-        d, u = heapq.heappop(pq)
-        for v, ln in sorted(adj.get(u, [])):
-            if d + ln < dist.get(v, float("inf")):
-                dist[v], prev[v] = d + ln, u
-                heapq.heappush(pq, (d + ln, v))
-    path = [rm.goal]
-    while path[-1] != rm.start:
-        path.append(prev[path[-1]])
-    path.reverse()
+    path = shortest_path(rm, lambda e: e.length)
     return list(zip(path, path[1:]))

@@ -19,7 +19,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from .errors import ScenarioError
+from .errors import SamplingError, ScenarioError
 from .names import Name
 
 ROADMAP_FORMAT = 1
@@ -174,6 +174,19 @@ def shortest_from_start(roadmap: Roadmap, weight: Callable[[Edge], float]) -> tu
     return dist, prev
 
 
+def shortest_path(roadmap: Roadmap, weight: Callable[[Edge], float]) -> list[int]:
+    """The start -> goal node path of :func:`shortest_from_start` under ``weight``; raises
+    :class:`~tmpgen.errors.SamplingError` when the goal is not reachable."""
+    _, prev = shortest_from_start(roadmap, weight)
+    path = [roadmap.goal]
+    while path[-1] != roadmap.start:
+        if path[-1] not in prev:
+            raise SamplingError(f"roadmap of {roadmap.scenario!r}: the goal "
+                                f"{roadmap.nodes[roadmap.goal].name} is not reachable from the start")
+        path.append(prev[path[-1]])
+    return path[::-1]
+
+
 def detour_paths(roadmap: Roadmap, k: int, seed: int) -> list[list[int]]:
     """``k`` start -> goal node paths: shortest paths under edge lengths scaled by U(0.3, 3).
 
@@ -186,11 +199,7 @@ def detour_paths(roadmap: Roadmap, k: int, seed: int) -> list[list[int]]:
     out = []
     for _ in range(k):
         w = {(e.source, e.target): e.length * rng.uniform(0.3, 3.0) for e in roadmap.edges}
-        _, prev = shortest_from_start(roadmap, lambda e: w[(e.source, e.target)])
-        path = [roadmap.goal]
-        while path[-1] != roadmap.start:
-            path.append(prev[path[-1]])
-        out.append(path[::-1])
+        out.append(shortest_path(roadmap, lambda e: w[(e.source, e.target)]))
     return out
 
 
