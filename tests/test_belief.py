@@ -183,3 +183,20 @@ def test_zero_initial_covariance_gets_a_positive_definite_reference(corridor):
     path = _random_paths(rm, 1, 3)[0]
     pb = path_belief(zero, rm, world, path, tables=tabs)
     assert pb.traces[0] == 0.0 and pb.goal_trace > 0
+
+
+def test_tables_in_edge_order_names_a_missing_edge():
+    from tmpgen.belief import tables_in_edge_order
+    from tmpgen.errors import CompileError, PlannerError
+
+    rm = sample_roadmap(load_scenario("corridor"))
+    tables = {(e.source, e.target): i for i, e in enumerate(rm.edges)}
+    pairs = tables_in_edge_order(rm, tables, CompileError)
+    assert [(e.source, e.target) for e, _ in pairs] == sorted(tables)
+    assert all(tables[(e.source, e.target)] == tb for e, tb in pairs)
+    first = min(tables)
+    del tables[first]
+    for err in (CompileError, PlannerError):
+        with pytest.raises(err, match=rf"no belief tables for roadmap edge {rm.nodes[first[0]].name} -> "
+                                      rf"{rm.nodes[first[1]].name}$"):
+            tables_in_edge_order(rm, tables, err)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
@@ -90,6 +91,19 @@ def _delta(scenario: Scenario, delta_trans: float | None) -> float:
     if not d > 0:
         raise ScenarioError(scenario.source, "planning.delta", f"delta_trans must be > 0, got {d}")
     return d
+
+
+def tables_in_edge_order(roadmap: Roadmap, tables: dict, error: type[Exception]) -> list[tuple[Any, Any]]:
+    """``(edge, tables[(source, target)])`` for every roadmap edge sorted by (source, target), the
+    order every downstream stage encodes edges in; a missing table raises ``error`` naming the edge."""
+    out = []
+    for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
+        tb = tables.get((e.source, e.target))
+        if tb is None:
+            raise error(f"no belief tables for roadmap edge {roadmap.nodes[e.source].name} -> "
+                        f"{roadmap.nodes[e.target].name}")
+        out.append((e, tb))
+    return out
 
 
 def edge_beliefs(scenario: Scenario, roadmap: Roadmap, world: WorldMap, delta_trans: float | None = None,

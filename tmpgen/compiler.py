@@ -49,16 +49,14 @@ __all__ = ["CompileOptions", "Compiled", "TmpgenProblem", "compile", "build_mode
 
 def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: CompileOptions) -> Model:
     """The numbers model from the belief layer's ``{(source, target): EdgeBelief}`` tables."""
+    from .belief import tables_in_edge_order
+
     p = scenario.planning
     bat = scenario.battery
     if roadmap.scenario != scenario.name:
         raise CompileError(f"roadmap: was sampled for scenario {roadmap.scenario!r}, not {scenario.name!r}")
     edges = []
-    for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
-        eb = beliefs.get((e.source, e.target))
-        if eb is None:
-            raise CompileError(f"no belief tables for roadmap edge {roadmap.nodes[e.source].name} -> "
-                               f"{roadmap.nodes[e.target].name}")
+    for e, eb in tables_in_edge_order(roadmap, beliefs, CompileError):
         per_edge = bat is not None and options.battery == "edge"  # process form: no per-edge charge map
         battery = None if not per_edge else battery_edge_effect(bat.k, bat.c0, int(eb.n_steps) * p.delta)
         edges.append(edge_data_from_belief(roadmap.nodes[e.source].name, roadmap.nodes[e.target].name, eb, battery,

@@ -664,13 +664,11 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
     """
     if timing not in TIMINGS:
         raise PlannerError(f"timing: must be one of {', '.join(TIMINGS)}, got {timing!r}")
+    from .belief import tables_in_edge_order
+
     p = scenario.planning
     trans = []
-    for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
-        tb = tables.get((e.source, e.target))
-        if tb is None:
-            raise PlannerError(f"no belief tables for roadmap edge {roadmap.nodes[e.source].name} -> "
-                               f"{roadmap.nodes[e.target].name}")
+    for e, tb in tables_in_edge_order(roadmap, tables, PlannerError):
         length = float(tb.length)
         dur = tb.n_steps * p.delta if timing == "steps" else length / p.dfactor
         trans.append(EdgeTransition(e.source, e.target, length, dur, tb.A, tb.B, tb.C, tb.D))
