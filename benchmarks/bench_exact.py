@@ -38,6 +38,17 @@ def row(name: str, sc, rm, world, timing: str, weight: float, tables: dict, t_ta
             f"{r.seconds:8.3f} {total:7.3f} {r.expanded:8d} {r.generated:9d} {tail}")
 
 
+def _rows(base, rm, world, settings, weight: float) -> None:
+    """One row per (Delta, dFactor) in ``settings`` and timing, on roadmap ``rm``: EKF tables timed once per setting."""
+    for delta, dfactor in settings:
+        sc = base.with_planning(delta=delta, dfactor=dfactor)
+        t0 = time.perf_counter()
+        tables = edge_beliefs(sc, rm, world, sc.planning.delta_trans)
+        t_tables = time.perf_counter() - t0
+        for timing in ("steps", "continuous"):
+            print(row(f"m={len(rm.nodes)}", sc, rm, world, timing, weight, tables, t_tables), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--big-poses", type=int, default=400)
@@ -48,24 +59,10 @@ def main() -> None:
     world = build_world(base.map, base.robot.radius)
     rm = sample_roadmap(base, world)
     print(HEADER)
-    for dfactor in (1.0, 2.0):
-        for delta in (0.5, 1.0, 2.0, 3.0):
-            sc = base.with_planning(delta=delta, dfactor=dfactor)
-            t0 = time.perf_counter()
-            tables = edge_beliefs(sc, rm, world, sc.planning.delta_trans)
-            t_tables = time.perf_counter() - t0
-            for timing in ("steps", "continuous"):
-                print(row(f"m={len(rm.nodes)}", sc, rm, world, timing, a.weight, tables, t_tables), flush=True)
+    _rows(base, rm, world, [(d, f) for f in (1.0, 2.0) for d in (0.5, 1.0, 2.0, 3.0)], a.weight)
     if not a.no_big:
         big = base.with_planning(poses=a.big_poses)
-        rm_big = sample_roadmap(big, world)
-        for delta, dfactor in ((1.0, 1.0), (1.0, 2.0)):
-            sc = big.with_planning(delta=delta, dfactor=dfactor)
-            t0 = time.perf_counter()
-            tables = edge_beliefs(sc, rm_big, world, sc.planning.delta_trans)
-            t_tables = time.perf_counter() - t0
-            for timing in ("steps", "continuous"):
-                print(row(f"m={len(rm_big.nodes)}", sc, rm_big, world, timing, a.weight, tables, t_tables), flush=True)
+        _rows(big, sample_roadmap(big, world), world, [(1.0, 1.0), (1.0, 2.0)], a.weight)
 
 
 if __name__ == "__main__":
