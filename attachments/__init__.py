@@ -36,6 +36,13 @@ priors (``tmpgen.attachments.priors``)
     ``arrival_priors(tables, start, Sigma0, rng, trees=8, max_per_node=4) -> {node: (Sigma, ...)}``,
     ``arrival_priors_arrays(src, dst, lengths, Phi, n_nodes, start, Sigma0, rng, ...)``,
     ``apply_lft_stack(Phi, S)``.
+chance (``tmpgen.attachments.chance``)
+    the collision chance constraint: ``chance_tables(tables, refs, segments, *, radius, k_sigma=3,
+    near=2.0, margin=1e-3, bins=8) -> ChanceTables`` (``.edges[(i, j)] -> EdgeChance``,
+    ``.blocked``); ``EdgeChance`` (rows (m, 6) with ``rows @ sym_vec(Sigma) <= 1`` on the entry
+    covariance, trace_bound, blocked, reference, clearance; ``.value``, ``.allows``,
+    ``.allows_many``), ``chance_arrays`` (vectorised core), ``tangent_bound``,
+    ``step_covariances``, ``k_from_probability``, ``probability_from_k``.
 batch (``tmpgen.attachments.batch``)
     the vectorised array kernels behind ``edge_tables`` (internal, but importable).
 simulate (``tmpgen.attachments.simulate``)
@@ -74,6 +81,7 @@ from .edges import (
     sym_vec,
     trace_path,
 )
+from .chance import ChanceTables, EdgeChance, chance_tables, k_from_probability, probability_from_k
 from .ekf import check_covariance, check_covariances, kalman_cov_update, predict, predict_cov, rank1_update, update, update_all, update_nominal
 from .errors import AttachmentError
 from .models import (
@@ -93,6 +101,7 @@ from .sensing import visible, visible_landmarks, wrap_angle
 from .simulate import SimulationResult, path_controls, simulate
 
 __all__ = [
+    "ChanceTables", "EdgeChance", "chance_tables", "k_from_probability", "probability_from_k",
     "DEFAULT_SCALES", "arrival_priors", "roadmap_tables", "check_covariances", "edge_tables", "refit_traces", "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
     "SimulationResult", "StepBelief", "apply_lft", "apply_trace", "check_covariance", "control_noise",
     "edge_belief", "edge_controls", "fit_trace", "information", "jacobian_F", "jacobian_H",

@@ -1,0 +1,377 @@
+"""The collision chance constraint: linear conditions on an edge's entry covariance (numpy only).
+
+The check it must imply (``tmpgen.validate``): at every step pose ``p_j`` of an edge (the pose
+after step ``j``, with the exact covariance ``S_j`` of the same step model), the ``k``-sigma
+ellipse of the position block ``P_j`` (``{x : (x - p_j)' P_j^-1 (x - p_j) <= k^2}``) lies in the
+safe space (free space eroded by the robot radius ``r``).
+
+1. **Walls as half-planes.**  The free space's boundary is a set of segments.  For a segment ``s``
+   let ``q`` be its point nearest to ``p``, ``d_s = |q - p| - r`` and ``n = (q - p) / |q - p|``.
+   The capsule ``C_s = s (+) disc(r)`` (the centre positions that hit ``s``) is convex and its
+   point nearest to ``p`` is ``p + d_s n``, so ``C_s`` lies in the half-plane
+   ``{x : n.(x - p) >= d_s}``.  The ellipse reaches ``max n.(x - p) = k sqrt(n' P n)`` in direction
+   ``n``, hence ``k^2 n' P n < d_s^2`` keeps it off ``C_s``.  If that holds for every segment, the
+   (connected) ellipse, which contains ``p`` in the safe space, meets no capsule: it lies in the
+   safe space.  shapely's eroded polygon (``WorldMap.safe``) replaces the arcs around convex wall
+   corners by inscribed chords, so it contains the true safe space, and the validator's 32-gon is
+   inscribed in the ellipse: the validator's check follows.
+2. **Far walls at once.**  Only segments closer than ``near`` metres to a step pose get their own
+   direction.  Every other segment is at least ``near`` away, so ``k^2 tr(P_j) <= (near - r)^2``
+   (which implies ``k^2 lambda_max(P_j) <= (near - r)^2``) keeps the ellipse off all of them.
+3. **A sound linear bound on the entry covariance.**  Along a fixed nominal path each step is
+   ``Sigma -> U(F Sigma F' + R)`` with the information-form update ``U(X) = (X^-1 + W)^-1``.  The
+   predict is affine and monotone; ``U`` is monotone and matrix-concave (the Riccati map; Sinopoli
+   et al., "Kalman filtering with intermittent observations", IEEE TAC 2004, Lemma 1), and the
+   composition of concave monotone maps with affine monotone maps is concave and monotone.  So
+   for every vector ``v`` the scalar ``phi(Sigma) = v' S_j(Sigma) v`` is concave on the PSD cone,
+   and its tangent at any reference ``Sigma_ref`` is an upper bound:
+
+       v' S_j(Sigma) v <= v' S_j(Sigma_ref) v + v' DS_j[Sigma - Sigma_ref] v     for all Sigma >= 0.
+
+   The derivative is a congruence: ``dU = M dX M'`` with ``M = (I + X W)^-1`` (from
+   ``d(A^-1) = -A^-1 dA A^-1`` with ``A = X^-1 + W``: ``dU = U X^-1 dX X^-1 U`` and
+   ``U X^-1 = (I + X W)^-1``), so ``DS_j[D] = Phi_j D Phi_j'`` with
+   ``Phi_j = M_j F_j ... M_1 F_1`` along the reference trajectory.  With ``g = Phi_j' v``:
+
+       v' S_j(Sigma) v <= c + g' Sigma g,      c = v' S_j(Sigma_ref) v - g' Sigma_ref g.
+
+   For a wall (``v = (n, 0)``) the condition ``k^2 n' P_j n <= d^2`` is therefore implied by
+   ``g' Sigma g <= h`` with ``h = (d / k)^2 - c``; for the far walls (``E = diag(1, 1, 0)``)
+   ``tr(E S_j) <= tr(E S_j(ref)) + <Phi_j' E Phi_j, Sigma - ref>`` gives the same form with a
+   rank-2 matrix.  Each condition is ``<G, Sigma> <= 1`` with ``G = g g' / h`` (PSD); ``h <= 0``
+   means no covariance satisfies it (the step pose is too close to a wall even for an exact
+   belief, or the tangent says so): the edge is *blocked*.
+4. **Few conditions per edge.**  Conditions are grouped by the direction of ``n`` (``bins``
+   sectors of the plane, plus one group for the far walls); a group ``{G_i}`` is replaced by one
+   ``alpha B`` with ``B = sum_i G_i`` (plus a 1e-9 ridge) and ``alpha = max_i lambda_max(B^-1 G_i)``,
+   so ``G_i <= alpha B`` (Loewner) for every member: ``<alpha B, Sigma> <= 1`` implies every
+   member's condition for every PSD ``Sigma`` (sound; exact when the members are parallel).
+5. **Margin.**  Distances are reduced by ``margin`` metres (default 1 mm) before anything else,
+   which absorbs the rounding of the PDDL's covariance arithmetic and of shapely's predicates.
+
+Result per edge: :class:`EdgeChance` -- ``rows`` (m, 6): the condition ``rows @ sym_vec(Sigma) <= 1``
+on the entry covariance (entries ``(s11, s12, s13, s22, s23, s33)``, off-diagonal coefficients
+doubled), i.e. a linear precondition on the six covariance fluents.  The compiler writes these
+rows into ``goto_waypoint``'s precondition and tmpgen's exact planner tests the same rows
+(:meth:`EdgeChance.allows`), so both answer the same task.
+
+Trace mode (one fluent ``tr``): ``<G, Sigma> <= lambda_max(G) tr(Sigma)`` for PSD ``G``, so
+``tr(Sigma) <= trace_bound = 1 / max_c lambda_max(G_c)`` implies the rows -- sound when the trace
+fluent is an upper bound of the true trace.  The trace-mode fit (``edges.fit_trace``) is a least-
+squares fit, not an upper bound; see ``docs/encoding.md`` ("Chance constraint") for what that
+means for trace-mode plans.
+
+Confidence: ``k`` is the validator's ``k_sigma``; a probability ``p`` that the position lies in the
+ellipse (two degrees of freedom: ``P(chi^2_2 <= k^2) = 1 - exp(-k^2 / 2)``) converts by
+:func:`k_from_probability`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .edges import SYM_INDEX, EdgeBelief, sym_vec
+from .errors import AttachmentError
+
+__all__ = ["EdgeChance", "ChanceTables", "chance_tables", "chance_arrays", "k_from_probability",
+           "probability_from_k", "DEFAULT_K", "DEFAULT_NEAR", "DEFAULT_MARGIN", "DEFAULT_BINS",
+           "tangent_bound", "step_covariances"]
+
+#: The validator's default confidence (3-sigma ellipses).
+DEFAULT_K: float = 3.0
+#: Segments closer than this [m] to a step pose get their own direction; the rest one trace bound.
+DEFAULT_NEAR: float = 2.0
+#: Safety margin [m] taken off every wall distance.
+DEFAULT_MARGIN: float = 1e-3
+#: Direction sectors per edge (conditions per edge: at most bins + 1).
+DEFAULT_BINS: int = 8
+
+_RIDGE = 1e-9
+_E = np.diag([1.0, 1.0, 0.0])
+#: Multiplicity of each SYM_INDEX entry in <G, Sigma> = sum_ab G_ab Sigma_ab.
+_MULT = np.array([1.0 if i == j else 2.0 for i, j in SYM_INDEX])
+
+
+def k_from_probability(p: float) -> float:
+    """``k`` whose ellipse holds the position with probability ``p``: ``sqrt(-2 ln(1 - p))``."""
+    if not (isinstance(p, (int, float)) and 0.0 < p < 1.0):
+        raise AttachmentError(f"probability: must be in (0, 1), got {p!r}")
+    return math.sqrt(-2.0 * math.log1p(-float(p)))
+
+
+def probability_from_k(k: float) -> float:
+    """The position mass of the ``k``-sigma ellipse: ``1 - exp(-k^2 / 2)`` (inverse of the above)."""
+    return -math.expm1(-0.5 * float(k) ** 2)
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeChance:
+    """The chance constraint of one edge on its entry covariance (see the module docstring).
+
+    ``rows`` (m, 6), read-only: the edge may be taken from ``Sigma`` iff
+    ``rows @ sym_vec(Sigma) <= 1`` for every row (a linear precondition on s11 .. s33);
+    ``trace_bound``: ``tr(Sigma) <= trace_bound`` implies every row (``inf`` without rows);
+    ``blocked``: no covariance satisfies the constraint (then ``rows`` is empty and
+    ``trace_bound`` is 0); ``reference``: the entry covariance the tangents were taken at;
+    ``clearance``: the smallest wall distance minus radius and margin over the step poses [m]
+    (at most ``near - radius - margin``).
+    """
+
+    rows: np.ndarray
+    trace_bound: float
+    blocked: bool
+    reference: np.ndarray
+    clearance: float
+
+    def value(self, Sigma: np.ndarray) -> float:
+        """``max_c rows_c . sym_vec(Sigma)`` (0 without rows; ``inf`` when blocked)."""
+        if self.blocked:
+            return math.inf
+        if not len(self.rows):
+            return 0.0
+        return float(np.max(self.rows @ sym_vec(Sigma)))
+
+    def allows(self, Sigma: np.ndarray) -> bool:
+        """The constraint holds at entry covariance ``Sigma`` (no tolerance: the margin is inside)."""
+        return self.value(Sigma) <= 1.0
+
+    def allows_many(self, stack: np.ndarray) -> np.ndarray:
+        """:meth:`allows` for an (N, 3, 3) stack."""
+        S = np.asarray(stack, dtype=float).reshape(-1, 3, 3)
+        if self.blocked:
+            return np.zeros(len(S), dtype=bool)
+        if not len(self.rows):
+            return np.ones(len(S), dtype=bool)
+        v = np.stack([S[:, i, j] for i, j in SYM_INDEX], axis=1)
+        return np.all(v @ self.rows.T <= 1.0, axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class ChanceTables:
+    """Per edge key (``(source, target)`` node indices, sorted) its :class:`EdgeChance`, the
+    parameters they were computed with, and the blocked edges (sorted)."""
+
+    edges: Mapping[tuple[int, int], EdgeChance]
+    k_sigma: float
+    near: float
+    margin: float
+    radius: float
+
+    @property
+    def blocked(self) -> tuple[tuple[int, int], ...]:
+        return tuple(k for k in sorted(self.edges) if self.edges[k].blocked)
+
+    def __getitem__(self, key: tuple[int, int]) -> EdgeChance:
+        return self.edges[key]
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+def _inv3(M: np.ndarray) -> np.ndarray:
+    return np.linalg.inv(M)
+
+
+def step_covariances(F: np.ndarray, R: np.ndarray, W: np.ndarray, Sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Covariances after each of the n steps ``(F_j, R_j, W_j)`` from ``Sigma``, and the tangents
+    ``Phi_j`` (module docstring, point 3): ``(S, Phi)``, both (n, 3, 3)."""
+    S = np.asarray(Sigma, dtype=float)
+    Phi = np.eye(3)
+    outS, outP = [], []
+    for Fj, Rj, Wj in zip(F, R, W):
+        X = Fj @ S @ Fj.T + Rj
+        M = _inv3(np.eye(3) + X @ Wj)
+        S = M @ X
+        S = 0.5 * (S + S.T)
+        Phi = M @ Fj @ Phi
+        outS.append(S)
+        outP.append(Phi)
+    return np.asarray(outS).reshape(-1, 3, 3), np.asarray(outP).reshape(-1, 3, 3)
+
+
+def tangent_bound(F: np.ndarray, R: np.ndarray, W: np.ndarray, ref: np.ndarray,
+                  Sigma: np.ndarray) -> np.ndarray:
+    """The tangent upper bound ``S_j(ref) + Phi_j (Sigma - ref) Phi_j'`` of every step covariance
+    (n, 3, 3): ``>= S_j(Sigma)`` in the Loewner order for every PSD ``Sigma`` (tests check it)."""
+    S, Phi = step_covariances(F, R, W, ref)
+    D = np.asarray(Sigma, dtype=float) - np.asarray(ref, dtype=float)
+    return S + Phi @ D @ np.swapaxes(Phi, 1, 2)
+
+
+def _propagate(F: np.ndarray, R: np.ndarray, W: np.ndarray, offsets: np.ndarray, n: np.ndarray,
+               refs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`step_covariances` for all edges at once: (S_total, 3, 3) covariances and tangents."""
+    Sall = np.empty_like(F)
+    Pall = np.empty_like(F)
+    S = np.array(refs, dtype=float)
+    Phi = np.broadcast_to(np.eye(3), S.shape).copy()
+    eye = np.eye(3)
+    for k in range(int(n.max()) if len(n) else 0):
+        sel = np.nonzero(n > k)[0]
+        idx = offsets[sel] + k
+        Fk = F[idx]
+        X = Fk @ S[sel] @ np.swapaxes(Fk, 1, 2) + R[idx]
+        M = np.linalg.inv(eye + X @ W[idx])
+        Sn = M @ X
+        Sn = 0.5 * (Sn + np.swapaxes(Sn, 1, 2))
+        Pn = M @ Fk @ Phi[sel]
+        S[sel], Phi[sel] = Sn, Pn
+        Sall[idx], Pall[idx] = Sn, Pn
+    return Sall, Pall
+
+
+def _nearest(points: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance and unit direction from each point (N, 2) to its paired segment (N, 2, 2)."""
+    a, b = seg[:, 0], seg[:, 1]
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    t = np.where(L2 > 0, np.einsum("ij,ij->i", points - a, ab) / np.where(L2 > 0, L2, 1.0), 0.0)
+    q = a + np.clip(t, 0.0, 1.0)[:, None] * ab
+    v = q - points
+    d = np.hypot(v[:, 0], v[:, 1])
+    u = v / np.where(d > 0, d, 1.0)[:, None]
+    return d, u
+
+
+def _sym_rows(G: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) symmetric -> (N, 6) coefficients on sym_vec (off-diagonals doubled)."""
+    return np.stack([G[:, i, j] for i, j in SYM_INDEX], axis=1) * _MULT
+
+
+def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray, offsets: np.ndarray,
+                  refs: np.ndarray, segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
+                  near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN,
+                  bins: int = DEFAULT_BINS) -> list[tuple[np.ndarray, bool, float]]:
+    """The constraint of E edges from flat step arrays (the vectorised core of :func:`chance_tables`).
+
+    ``F, R, W`` (S, 3, 3) and ``after`` (S, 3) per step, edge ``e`` owning steps
+    ``offsets[e]:offsets[e + 1]``; ``refs`` (E, 3, 3) the reference entry covariances;
+    ``segments`` (M, 2, 2) the free space's boundary segments.  Per edge ``(rows, blocked,
+    clearance)`` (module docstring).
+    """
+    if not (k_sigma > 0 and math.isfinite(k_sigma)):
+        raise AttachmentError(f"k_sigma: must be > 0, got {k_sigma!r}")
+    if not (near > radius + margin and math.isfinite(near)):
+        raise AttachmentError(f"near: must exceed radius + margin ({radius + margin:g} m), got {near!r}")
+    if bins < 1:
+        raise AttachmentError(f"bins: must be >= 1, got {bins!r}")
+    offsets = np.asarray(offsets, dtype=np.int64)
+    n = np.diff(offsets)
+    E = len(n)
+    seg = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
+    Sref, Phi = _propagate(F, R, W, offsets, n, refs)
+    edge_of = np.repeat(np.arange(E), n)
+    pts = np.asarray(after, dtype=float)[:, :2]
+    k2 = float(k_sigma) ** 2
+    # candidate segments per step: bounding boxes within `near` (exact distances below)
+    if len(seg):
+        lo, hi = seg.min(axis=1), seg.max(axis=1)
+        gap = np.maximum(0.0, np.maximum(lo[None] - pts[:, None], pts[:, None] - hi[None]))
+        st_i, sg_i = np.nonzero(np.hypot(gap[..., 0], gap[..., 1]) < near)
+    else:
+        st_i = sg_i = np.zeros(0, dtype=np.int64)
+    d, u = _nearest(pts[st_i], seg[sg_i])
+    keep = d < near
+    st_i, sg_i, d, u = st_i[keep], sg_i[keep], d[keep], u[keep]
+    dd = d - radius - margin
+    clear = np.full(len(pts), near - radius - margin)
+    np.minimum.at(clear, st_i, dd)
+    # wall conditions g' Sigma g <= h, g = Phi' (n, 0)
+    v = np.concatenate([u, np.zeros((len(u), 1))], axis=1)
+    g = np.einsum("sji,sj->si", Phi[st_i], v)
+    c = np.einsum("si,sij,sj->s", v, Sref[st_i], v) - np.einsum("si,sij,sj->s", g, refs[edge_of[st_i]], g)
+    h = np.where(dd > 0, np.maximum(dd, 0.0) ** 2 / k2, -1.0) - c
+    ang = np.arctan2(u[:, 1], u[:, 0])
+    grp = np.minimum((np.mod(ang, 2 * np.pi) / (2 * np.pi) * bins).astype(np.int64), bins - 1)
+    # far walls: tr(E S_j) <= (near - r - margin)^2 / k^2
+    far = (near - radius - margin) ** 2 / k2
+    Gfar = np.swapaxes(Phi, 1, 2) @ _E @ Phi
+    cfar = np.einsum("sii->s", _E @ Sref) - np.einsum("sij,sji->s", Gfar, refs[edge_of])
+    hfar = far - cfar
+    # every condition as (edge, group, G, h)
+    all_e = np.concatenate([edge_of[st_i], edge_of])
+    all_g = np.concatenate([grp, np.full(len(pts), bins)])
+    all_G = np.concatenate([np.einsum("si,sj->sij", g, g), Gfar])
+    all_h = np.concatenate([h, hfar])
+    bad = all_h <= 0
+    blocked = np.zeros(E, dtype=bool)
+    blocked[all_e[bad]] = True
+    ok = ~bad & ~blocked[all_e]
+    all_e, all_g, all_G, all_h = all_e[ok], all_g[ok], all_G[ok] / all_h[ok, None, None], all_h[ok]
+    # merge per (edge, group): alpha B with B = sum G_i + ridge, alpha = max lambda_max(B^-1 G_i)
+    key = all_e * (bins + 1) + all_g
+    ukeys, inv = np.unique(key, return_inverse=True)
+    B = np.zeros((len(ukeys), 3, 3))
+    np.add.at(B, inv, all_G)
+    B += (_RIDGE * np.einsum("kii->k", B) + 1e-300)[:, None, None] * np.eye(3)
+    L = np.linalg.cholesky(B)
+    Li = np.linalg.inv(L)
+    Mi = Li[inv] @ all_G @ np.swapaxes(Li[inv], 1, 2)
+    lam = np.linalg.eigvalsh(0.5 * (Mi + np.swapaxes(Mi, 1, 2)))[:, -1]
+    alpha = np.zeros(len(ukeys))
+    np.maximum.at(alpha, inv, lam)
+    alpha *= 1.0 + 1e-12  # the eigenvalue's rounding, on the safe side
+    Gm = alpha[:, None, None] * B
+    rows = _sym_rows(Gm)
+    owner = ukeys // (bins + 1)
+    start = np.searchsorted(owner, np.arange(E + 1))
+    clear_e = np.full(E, np.inf)
+    if len(pts):
+        np.minimum.at(clear_e, edge_of, clear)
+    out = []
+    for e in range(E):
+        if blocked[e]:
+            out.append((np.zeros((0, 6)), True, float(clear_e[e])))
+        else:
+            out.append((rows[start[e]:start[e + 1]], False, float(clear_e[e])))
+    return out
+
+
+def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[int, np.ndarray],
+                  segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
+                  near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN,
+                  bins: int = DEFAULT_BINS) -> ChanceTables:
+    """The :class:`EdgeChance` of every edge of ``tables`` (``(source, target) -> EdgeBelief``, the
+    step model the validator checks), tangents at ``refs[source]`` (an entry covariance per
+    source node), walls ``segments`` (M, 2, 2), robot ``radius`` [m]."""
+    keys = sorted(tables)
+    if not keys:
+        return ChanceTables({}, float(k_sigma), float(near), float(margin), float(radius))
+    F, R, W, after, n = [], [], [], [], []
+    for kk in keys:
+        eb = tables[kk]
+        st = eb._batch.arrays
+        sl = slice(eb._offset, eb._offset + eb.n_steps)
+        F.append(st.F[sl])
+        R.append(st.R[sl])
+        W.append(st.W[sl])
+        after.append(st.after[sl])
+        n.append(eb.n_steps)
+    offsets = np.concatenate([[0], np.cumsum(n)])
+    try:
+        ref = np.stack([np.asarray(refs[kk[0]], dtype=float) for kk in keys])
+    except KeyError as exc:
+        raise AttachmentError(f"chance_tables: no reference covariance for node {exc.args[0]}") from None
+    res = chance_arrays(np.concatenate(F), np.concatenate(R), np.concatenate(W), np.concatenate(after), offsets,
+                        ref, segments, radius=radius, k_sigma=k_sigma, near=near, margin=margin, bins=bins)
+    edges = {}
+    for kk, r, (rows, blocked, clear) in zip(keys, ref, res):
+        rows = np.array(rows, dtype=float)
+        rows.setflags(write=False)
+        r = np.array(r)
+        r.setflags(write=False)
+        tb = 0.0 if blocked else (math.inf if not len(rows) else 1.0 / _max_eig(rows))
+        edges[kk] = EdgeChance(rows=rows, trace_bound=tb, blocked=blocked, reference=r, clearance=clear)
+    return ChanceTables(edges, float(k_sigma), float(near), float(margin), float(radius))
+
+
+def _max_eig(rows: np.ndarray) -> float:
+    """max over rows of lambda_max of the symmetric matrix the row stands for."""
+    G = np.zeros((len(rows), 3, 3))
+    for c, (i, j) in enumerate(SYM_INDEX):
+        G[:, i, j] = G[:, j, i] = rows[:, c] / _MULT[c]
+    return float(np.linalg.eigvalsh(G)[:, -1].max())

@@ -1,0 +1,172 @@
+"""The collision chance constraint (attachments.chance): tangent bound, oracle, merging, API."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from tmpgen.attachments import AttachmentError
+from tmpgen.attachments.chance import (
+    chance_arrays,
+    chance_tables,
+    k_from_probability,
+    probability_from_k,
+    step_covariances,
+    tangent_bound,
+)
+from tmpgen.attachments.edges import edge_tables, sym_vec
+from attachment_fixtures import SIGMA0, corridor_model
+
+# A corridor 20 x 4 m: outer walls and the inner wall x 4..8 at y 2 (0.2 m thick)
+OUTER = [(0.0, 0.0), (20.0, 0.0), (20.0, 4.0), (0.0, 4.0)]
+INNER = [(4.0, 1.9), (8.0, 1.9), (8.0, 2.1), (4.0, 2.1)]
+RADIUS = 0.2
+
+
+def _segments() -> np.ndarray:
+    rings = [OUTER + OUTER[:1], INNER + INNER[:1]]
+    return np.concatenate([np.stack([np.asarray(r[:-1]), np.asarray(r[1:])], axis=1) for r in rings])
+
+
+def _safe():
+    free = shapely.Polygon(OUTER).difference(shapely.Polygon(INNER))
+    return free.buffer(-RADIUS, quad_segs=16)
+
+
+EDGES = [((0.8, 1.0, 0.0), (3.5, 1.0, 0.0)), ((3.5, 1.0, 0.0), (8.5, 1.0, 0.0)), ((8.5, 1.0, 0.0), (11.0, 3.0, 1.0)),
+         ((11.0, 2.0, 0.0), (15.0, 2.2, 0.0)), ((1.0, 3.0, 0.0), (3.0, 1.0, -1.0)), ((15.0, 1.0, 3.0), (12.0, 1.2, 3.0))]
+
+
+def _random_psd(rng: np.random.Generator) -> np.ndarray:
+    A = rng.normal(size=(3, 3)) * rng.uniform(0.005, 0.5, size=3)
+    return A @ A.T + 1e-8 * np.eye(3)
+
+
+@pytest.fixture(scope="module")
+def tables():
+    ebs = edge_tables(corridor_model(), EDGES, 0.25)
+    return {(i, i + 1): eb for i, eb in enumerate(ebs)}
+
+
+def test_probability_and_k_round_trip():
+    assert k_from_probability(probability_from_k(3.0)) == pytest.approx(3.0, rel=1e-12)
+    assert probability_from_k(3.0) == pytest.approx(1 - math.exp(-4.5))
+    with pytest.raises(AttachmentError, match="probability: must be in"):
+        k_from_probability(1.0)
+
+
+def test_tangent_is_an_upper_bound_and_matches_finite_differences(tables):
+    rng = np.random.default_rng(1)
+    for eb in tables.values():
+        F = np.stack([s.F for s in eb.steps])
+        R = np.stack([s.R for s in eb.steps])
+        W = np.stack([s.W for s in eb.steps])
+        ref = _random_psd(rng)
+        # Loewner upper bound at random covariances (small ones, large ones)
+        for _ in range(20):
+            S = _random_psd(rng) * rng.choice([0.01, 1.0, 30.0])
+            exact = np.stack(eb.propagate(S))
+            bound = tangent_bound(F, R, W, ref, S)
+            lam = np.linalg.eigvalsh(bound - exact)
+            assert lam.min() >= -1e-9 * max(1.0, np.abs(exact).max())
+        # the tangent is the derivative: finite differences
+        D = _random_psd(rng) - _random_psd(rng)
+        h = 1e-6
+        Sp, _ = step_covariances(F, R, W, ref + h * D)
+        Sm, _ = step_covariances(F, R, W, ref - h * D)
+        _, Phi = step_covariances(F, R, W, ref)
+        fd = (Sp - Sm) / (2 * h)
+        np.testing.assert_allclose(Phi @ D @ np.swapaxes(Phi, 1, 2), fd, rtol=1e-5, atol=1e-8)
+
+
+def test_step_covariances_equal_the_ekf(tables):
+    for eb in tables.values():
+        S, _ = step_covariances(np.stack([s.F for s in eb.steps]), np.stack([s.R for s in eb.steps]),
+                                np.stack([s.W for s in eb.steps]), SIGMA0)
+        np.testing.assert_allclose(S, np.stack(eb.propagate(SIGMA0)), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("k_sigma", [1.0, 3.0])
+def test_oracle_constraint_implies_every_ellipse_inside_the_safe_space(tables, k_sigma):
+    """Random entry covariances scaled onto the constraint's boundary (the worst case): the
+    exact EKF's k-sigma ellipse at every step pose lies in the safe space (the validator's test)."""
+    from tmpgen.validate import ellipse_polygon
+
+    rng = np.random.default_rng(7)
+    refs = {i: SIGMA0 * s for i, s in enumerate([1, 3, 0.3, 10, 1, 2])}
+    ch = chance_tables(tables, refs, _segments(), radius=RADIUS, k_sigma=k_sigma)
+    safe = _safe()
+    checked = 0
+    for key, eb in tables.items():
+        c = ch[key]
+        assert not c.blocked
+        assert 1 <= len(c.rows) <= 9
+        for _ in range(40):
+            S = _random_psd(rng)
+            S = S / (c.value(S) * (1 + 1e-12))
+            assert c.allows(S) and c.value(S) == pytest.approx(1.0)
+            covs = eb.propagate(S)
+            polys = [ellipse_polygon(st.pose_after[:2], C[:2, :2], k_sigma) for st, C in zip(eb.steps, covs)]
+            assert shapely.covers(safe, np.array(polys, dtype=object)).all()
+            checked += 1
+            # the trace bound implies the rows
+            t = np.trace(S)
+            assert c.allows(S * min(1.0, c.trace_bound / t))
+    assert checked == 40 * len(tables)
+
+
+def test_the_constraint_is_not_vacuous(tables):
+    """Some entry covariance fails it, and a small one passes it (tangent at a small reference)."""
+    ch = chance_tables(tables, {i: SIGMA0 for i in range(6)}, _segments(), radius=RADIUS)
+    for c in ch.edges.values():
+        assert c.allows(SIGMA0 * 0.1)
+        assert not c.allows(np.eye(3))
+
+
+def test_blocked_edge_near_a_wall():
+    """An edge 0.25 m from a wall with a 0.2 m robot cannot carry a 3-sigma ellipse of any belief
+    after its motion noise: blocked, no rows, trace bound 0; allows nothing."""
+    eb = edge_tables(corridor_model(landmarks=()), [((1.0, 0.45, 0.0), (9.0, 0.45, 0.0))], 0.5)[0]
+    ch = chance_tables({(0, 1): eb}, {0: SIGMA0}, _segments(), radius=RADIUS)
+    c = ch[(0, 1)]
+    assert c.blocked and c.rows.shape == (0, 6) and c.trace_bound == 0.0
+    assert not c.allows(np.zeros((3, 3)))
+    assert ch.blocked == ((0, 1),)
+
+
+def test_rows_are_psd_and_readonly(tables):
+    ch = chance_tables(tables, {i: SIGMA0 for i in range(6)}, _segments(), radius=RADIUS)
+    for c in ch.edges.values():
+        with pytest.raises(ValueError):
+            c.rows[0, 0] = 1.0
+        for r in c.rows:
+            G = np.array([[r[0], r[1] / 2, r[2] / 2], [r[1] / 2, r[3], r[4] / 2], [r[2] / 2, r[4] / 2, r[5]]])
+            assert np.linalg.eigvalsh(G).min() >= -1e-12 * np.abs(G).max()
+        assert c.allows_many(np.stack([SIGMA0 * 0.1, np.eye(3)])).tolist() == [True, False]
+        assert c.value(SIGMA0) == pytest.approx(float(np.max(c.rows @ sym_vec(SIGMA0))))
+
+
+def test_deterministic(tables):
+    a = chance_tables(tables, {i: SIGMA0 for i in range(6)}, _segments(), radius=RADIUS)
+    b = chance_tables(tables, {i: SIGMA0 for i in range(6)}, _segments(), radius=RADIUS)
+    for k in a.edges:
+        assert a[k].rows.tobytes() == b[k].rows.tobytes()
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"k_sigma": 0.0}, "k_sigma: must be > 0"),
+    ({"near": 0.1}, "near: must exceed radius"),
+    ({"bins": 0}, "bins: must be >= 1"),
+])
+def test_bad_parameters(kw, match):
+    z = np.zeros((1, 3, 3))
+    with pytest.raises(AttachmentError, match=match):
+        chance_arrays(z, z, z, np.zeros((1, 3)), np.array([0, 1]), z, _segments(), radius=RADIUS, **kw)
+
+
+def test_missing_reference(tables):
+    with pytest.raises(AttachmentError, match="no reference covariance for node 0"):
+        chance_tables(tables, {}, _segments(), radius=RADIUS)

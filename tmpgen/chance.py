@@ -1,0 +1,59 @@
+"""Stage 3 adapter for the collision chance constraint (:mod:`tmpgen.attachments.chance`).
+
+Reads the confidence ``k`` off the scenario, the walls off the map (the free space's boundary as
+segments), the reference entry covariances off the roadmap (arrival priors of the exact EKF), and
+returns the library's :class:`~tmpgen.attachments.chance.ChanceTables` for the belief tables the
+compiler encodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import shapely
+
+from .attachments.chance import ChanceTables, chance_tables
+from .attachments.edges import EdgeBelief
+from .attachments.errors import AttachmentError
+from .attachments.priors import arrival_priors
+from .errors import ScenarioError
+from .geometry import WorldMap
+from .roadmap import Roadmap
+from .scenario import Scenario
+
+__all__ = ["wall_segments", "reference_covariances", "roadmap_chance"]
+
+
+def wall_segments(world: WorldMap) -> np.ndarray:
+    """The free space's boundary as (M, 2, 2) segments (every ring of every part, in shapely's order)."""
+    parts = shapely.get_parts(shapely.get_rings(shapely.get_parts(world.free)))
+    segs = []
+    for ring in parts:
+        c = np.asarray(ring.coords, dtype=float)[:, :2]
+        if len(c) >= 2:
+            segs.append(np.stack([c[:-1], c[1:]], axis=1))
+    return np.concatenate(segs) if segs else np.zeros((0, 2, 2))
+
+
+def reference_covariances(scenario: Scenario, roadmap: Roadmap,
+                          tables: Mapping[tuple[int, int], EdgeBelief]) -> dict[int, np.ndarray]:
+    """Per node the entry covariance the tangents are taken at: the mean of the node's arrival
+    priors (minimum-trace and randomised shortest-path trees of the exact EKF, seeded with the
+    scenario's planning seed); Sigma0 where no tree arrives."""
+    S0 = np.asarray(scenario.belief.Sigma0, dtype=float)
+    pri = arrival_priors(tables, roadmap.start, S0, np.random.default_rng(scenario.planning.seed))
+    out = {i: S0 for i in range(len(roadmap.nodes))}
+    for i, ps in pri.items():
+        out[i] = np.mean(np.asarray(ps), axis=0)
+    return out
+
+
+def roadmap_chance(scenario: Scenario, roadmap: Roadmap, world: WorldMap,
+                   tables: Mapping[tuple[int, int], EdgeBelief], *, k_sigma: float = 3.0) -> ChanceTables:
+    """The chance constraint of every edge of ``tables`` (the planning step model)."""
+    try:
+        return chance_tables(tables, reference_covariances(scenario, roadmap, tables), wall_segments(world),
+                             radius=float(scenario.robot.radius), k_sigma=k_sigma)
+    except AttachmentError as exc:
+        raise ScenarioError(scenario.source, "", str(exc)) from None
