@@ -16,7 +16,7 @@ import argparse
 import time
 
 from tmpgen.belief import edge_beliefs
-from tmpgen.exact import exact_plan
+from tmpgen.planners.exact_search import exact_plan
 from tmpgen.geometry import build_world
 from tmpgen.sampling import sample_roadmap
 from tmpgen.scenario import load_scenario

@@ -197,7 +197,7 @@ def test_write_and_from_dir(tmp_path):
 
 
 def test_from_dir_errors(tmp_path):
-    with pytest.raises(CompileError, match="names.json: cannot read"):
+    with pytest.raises(CompileError, match="names.json: no names file"):
         Compiled.from_dir(tmp_path)
     (tmp_path / "names.json").write_text('{"format": 99}', encoding="utf-8")
     with pytest.raises(CompileError, match="format must be 1, got 99"):

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from tmpgen.errors import PlannerError
-from tmpgen.exact import EdgeTransition, ExactProblem, Status, plan_of_path, search
+from tmpgen.planners.exact_search import EdgeTransition, ExactProblem, plan_of_path, search
+from tmpgen.planners.status import Status
 from tmpgen.plan import Plan
 from tmpgen.scenario import Battery
 
@@ -237,10 +238,10 @@ def _check_against_brute_force(p: ExactProblem) -> None:
     (bcost, bpath, btrace), min_tr, _ = _brute_force(p)
     r = search(p)
     if bpath is None:
-        assert r.status is Status.UNSOLVABLE_PROVEN, r
+        assert r.status is Status.UNSOLVABLE, r
         assert r.plan is None and r.reason
         return
-    assert r.status is Status.SOLVED_OPTIMALLY, r.reason
+    assert r.status is Status.SOLVED, r.reason
     assert r.cost == pytest.approx(bcost, rel=1e-9, abs=1e-12)
     assert r.trace == pytest.approx(btrace, rel=1e-7, abs=1e-12)
     # the returned plan is itself feasible and costs what it says
@@ -301,14 +302,14 @@ def _line_problem(**kw) -> ExactProblem:
 
 def test_horizon_too_short_is_proven_with_reason() -> None:
     r = search(_line_problem(horizon=4.9))
-    assert r.status is Status.UNSOLVABLE_PROVEN and r.plan is None
+    assert r.status is Status.UNSOLVABLE and r.plan is None
     assert r.reason == "no roadmap path within the horizon T = 4.9: the shortest path s -> g takes 5 time units"
 
 
 def test_battery_too_low_is_proven_with_reason() -> None:
     bat = Battery(charge=40.0, k=0.11, c0=101.0, threshold=20.0)  # 3.1 time units to the threshold
     r = search(_line_problem(battery=bat))
-    assert r.status is Status.UNSOLVABLE_PROVEN
+    assert r.status is Status.UNSOLVABLE
     assert r.reason is not None and r.reason.startswith(
         f"no roadmap path within the battery's {bat.time_to_threshold():.4g} time units")
     ok = search(_line_problem(battery=Battery(charge=80.0, k=0.11, c0=101.0, threshold=20.0)))
@@ -319,7 +320,7 @@ def test_eta_too_small_is_proven_with_best_trace() -> None:
     free = search(_line_problem())
     assert free.solved and free.path == ("s", "wp1", "g")
     r = search(_line_problem(eta=free.trace * 0.99))
-    assert r.status is Status.UNSOLVABLE_PROVEN
+    assert r.status is Status.UNSOLVABLE
     assert r.reason.startswith(f"best reachable goal trace {free.trace:.4g} >= eta")
     ok = search(_line_problem(eta=free.trace * 1.01))
     assert ok.solved and ok.cost == pytest.approx(free.cost)
@@ -384,7 +385,7 @@ def test_runaway_guard_raises_planner_error() -> None:
 
 @pytest.mark.parametrize("seed", range(5))
 def test_principal_minor_test_agrees_with_eigenvalues(seed: int) -> None:
-    from tmpgen.exact import _Bucket
+    from tmpgen.planners.exact_search import _Bucket
 
     rng = np.random.default_rng(seed)
     mats = []

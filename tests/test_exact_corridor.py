@@ -20,9 +20,9 @@ from unified_planning.shortcuts import OneshotPlanner, Problem
 
 from tmpgen.belief import edge_beliefs
 from tmpgen.compiler import CompileOptions, TmpgenProblem, compile
-from tmpgen.exact import (
-    ENGINE_NAME, NotATmpgenProblem, Status, exact_plan, register_engine, solve_problem,
-)
+from tmpgen.planners.exact_engine import ENGINE_NAME, NotATmpgenProblem, register_engine, solve_problem
+from tmpgen.planners.exact_search import exact_plan
+from tmpgen.planners.status import Status
 from tmpgen.geometry import build_world
 from tmpgen.roadmap import Edge, Node, Roadmap, heading
 from tmpgen.sampling import sample_roadmap
@@ -108,7 +108,7 @@ def test_real_ekf_search_equals_brute_force(corridor, delta, dfactor, weight, sl
     horizon = math.floor(s.planning.horizon / delta + 1e-9) * delta
     (bcost, bpath), _ = _brute_force(s, rm, tables, weight, horizon, None)
     r = exact_plan(s, rm, trace_weight=weight, tables=tables)
-    assert r.status is Status.SOLVED_OPTIMALLY
+    assert r.status is Status.SOLVED
     assert r.cost == pytest.approx(bcost, rel=1e-9)
     assert r.path == tuple(rm.nodes[i].name for i in bpath)
 
@@ -120,7 +120,7 @@ def test_real_ekf_eta_bound_is_the_brute_force_minimum(corridor) -> None:
     tables = edge_beliefs(s, rm, world, s.planning.delta_trans, trace_fit="family")
     _, min_trace = _brute_force(s, rm, tables, 1.0, 22.0, None)
     no = exact_plan(s.with_planning(eta=min_trace * 0.999), rm, trace_weight=1.0, tables=tables)
-    assert no.status is Status.UNSOLVABLE_PROVEN
+    assert no.status is Status.UNSOLVABLE
     assert no.reason.startswith(f"best reachable goal trace {min_trace:.4g} >= eta")
     yes = exact_plan(s.with_planning(eta=min_trace * 1.001), rm, trace_weight=1.0, tables=tables)
     assert yes.solved and yes.trace == pytest.approx(min_trace, rel=1e-9)
@@ -133,7 +133,7 @@ def test_battery_infeasible_is_proven(corridor) -> None:
     sc, world, rm = corridor
     low = dataclasses.replace(sc, battery=Battery(charge=40.0, k=0.11, c0=101.0, threshold=20.0))
     r = exact_plan(low, rm, trace_weight=1.0, world=world)
-    assert r.status is Status.UNSOLVABLE_PROVEN and r.plan is None
+    assert r.status is Status.UNSOLVABLE and r.plan is None
     assert r.reason.startswith("no roadmap path within the battery's 2.578 time units (charge 40 -> threshold 20)")
 
 
@@ -168,7 +168,7 @@ def test_horizon_infeasible_is_proven(corridor) -> None:
     need = _shortest_steps_time(s, rm, world)
     short = s.with_planning(horizon=need - 1.0)  # half a step of 2 short
     r = exact_plan(short, rm, trace_weight=1.0, world=world)
-    assert r.status is Status.UNSOLVABLE_PROVEN
+    assert r.status is Status.UNSOLVABLE
     steps = int(need - 1.0) // 2
     assert r.reason == (f"no roadmap path within the horizon T = {need - 1.0:.4g} ({steps} steps of Delta = 2): "
                         f"the shortest path s -> g takes {need:.4g} time units")
@@ -329,5 +329,5 @@ def test_problem_with_only_names_json(compiled, tmp_path) -> None:
     direct = solve_problem(compiled.problem)
     assert r.solved and r.plan == direct.plan and r.cost == pytest.approx(direct.cost, rel=1e-9)
     names["scenario"]["path"] = None
-    with pytest.raises(NotATmpgenProblem, match="names.json has no scenario.path"):
+    with pytest.raises(NotATmpgenProblem, match="scenario.path is missing"):
         solve_problem(TmpgenProblem("no-path", {"names": names}))

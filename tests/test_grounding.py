@@ -11,7 +11,8 @@ from tmpgen.compiler import domain_schema, problem_schema
 from tmpgen.encoding import COV_FLUENTS, CompileOptions
 from tmpgen.errors import CompileError
 from tmpgen.grounding import APPLY, GroundTask, enhsp_task, ground_schemas
-from tmpgen.solve import find_java, solve
+from tmpgen.planners.runner import find_java
+from tmpgen.solve import solve
 
 NUMERIC = [CompileOptions(flavour="numeric"), CompileOptions(flavour="numeric", belief="trace")]
 IDS = ["covariance", "trace"]

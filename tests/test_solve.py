@@ -16,8 +16,11 @@ from click.testing import CliRunner
 
 from tmpgen.cli import cli
 from tmpgen.errors import PlannerError
-from tmpgen.solve import (ENGINE_NAME, Status, TmpgenEnhspEngine, find_java, interpret, register_engines,
-                          run_planner, solve)
+from tmpgen.planners.enhsp import ENGINE_NAME, TmpgenEnhspEngine, register_engines
+from tmpgen.planners.enhsp_output import interpret
+from tmpgen.planners.runner import find_java, run_planner
+from tmpgen.planners.status import Status
+from tmpgen.solve import solve
 
 PDDL = Path(__file__).parent / "data" / "enhsp_outputs" / "pddl"
 PE = "-planner sat-hmrp -delta 1 -pe"

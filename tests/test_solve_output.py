@@ -13,8 +13,10 @@ from pathlib import Path
 import pytest
 
 from tmpgen.errors import PlannerError
-from tmpgen.solve import (DEFAULT_PARAMS, EXIT_CODES, Happening, Interpretation, SolveResult, Status, enhsp_params,
-                          final_state, interpret, is_timed, path_of, result_files, summary, transition_names)
+from tmpgen.planners.enhsp_output import Happening, Interpretation, final_state, interpret, is_timed, transition_names
+from tmpgen.planners.params import DEFAULT_PARAMS, enhsp_params
+from tmpgen.planners.status import EXIT_CODES, Status
+from tmpgen.solve import SolveResult, path_of, result_files, summary
 
 DATA = Path(__file__).parent / "data" / "enhsp_outputs"
 CASES = sorted(p.stem for p in DATA.glob("*.json"))
@@ -191,7 +193,8 @@ def test_path_via_names():
 
 def test_result_json_and_plan_file():
     _, interp = load("solved-pe")
-    res = SolveResult(Status.SOLVED, interp.message, "enhsp", ("-planner", "sat-hmrp"), interp.plan(),
+    res = SolveResult(status=Status.SOLVED, message=interp.message, planner="enhsp", params=("-planner", "sat-hmrp"),
+                      plan=interp.plan(),
                       stats=interp.stats, events=interp.events, final_state={"tr": 0.04}, trace_at_goal=0.04)
     files = result_files(res)
     data = json.loads(files["result.json"])
@@ -200,12 +203,12 @@ def test_result_json_and_plan_file():
     assert files["plan.pddl"] == interp.plan().to_pddl()
     bad = res.with_validation(False, ["trace 0.04 >= eta 0.03"])
     assert bad.status is Status.INVALID and bad.exit_code == 4 and "eta" in bad.message
-    assert "plan.pddl" not in result_files(SolveResult(Status.UNSOLVABLE, "no plan", "enhsp", ()))
+    assert "plan.pddl" not in result_files(SolveResult(status=Status.UNSOLVABLE, message="no plan", planner="enhsp"))
 
 
 def test_result_needs_a_plan_when_solved():
     with pytest.raises(PlannerError, match="status 'solved' needs a plan"):
-        SolveResult(Status.SOLVED, "x", "enhsp", ())
+        SolveResult(status=Status.SOLVED, message="x", planner="enhsp")
 
 
 def test_happening_json():
@@ -234,7 +237,7 @@ def test_up_plans_become_tmpgen_plans():
 
 def test_validator_failure_is_an_error_not_invalid():
     _, interp = load("solved")
-    res = SolveResult(Status.SOLVED, interp.message, "enhsp", (), interp.plan())
+    res = SolveResult(status=Status.SOLVED, message=interp.message, planner="enhsp", plan=interp.plan())
     broken = res.with_validation(False, ["cannot rebuild the compiled task"], error=True)
     assert broken.status is Status.ERROR and broken.exit_code == 1 and broken.plan is not None
     assert "the validator failed: cannot rebuild" in broken.message
@@ -257,7 +260,7 @@ def test_unsolvable_says_how(name, words):
 def test_summary_tells_flawed_from_invalid(flawed, tag):
     """Both exit 4; FLAWED = valid in PDDL, a continuous-model check failed (the bench's word)."""
     _, interp = load("solved")
-    res = SolveResult(Status.SOLVED, interp.message, "enhsp", (), interp.plan())
+    res = SolveResult(status=Status.SOLVED, message=interp.message, planner="enhsp", plan=interp.plan())
     bad = res.with_validation(False, ["3-sigma position ellipse leaves the safe space"],
                               details={"ok": False, "pddl_valid": flawed, "flawed": flawed})
     assert bad.status is Status.INVALID and bad.exit_code == 4

@@ -39,7 +39,8 @@ from typing import Any
 
 from .errors import TmpgenError
 from .precheck import Precheck
-from .solve import DEFAULT_FLAVOUR, JVM_OPTIONS
+from .encoding import DEFAULT_FLAVOUR
+from .planners.runner import JVM_OPTIONS
 
 __all__ = ["Case", "Run", "Precheck", "Profile", "BenchResult", "enhsp_profile", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
            "run_case", "run_cases", "battery_precheck", "machine_info", "render", "run_bench", "ground_sizes"]
@@ -250,7 +251,7 @@ def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | No
 def metric_weight(compiled: Any) -> float:
     """The trace weight ``w`` of the paper's cost ``distance + w tr(Sigma_g)``: the compile option
     ``CompileOptions.trace_weight``, which the exact planner minimises with
-    (:func:`tmpgen.exact.solve_problem`; the PDDL metric may hold the distance alone)."""
+    (:func:`tmpgen.planners.exact_engine.solve_problem`; the PDDL metric may hold the distance alone)."""
     return float(compiled.options.trace_weight)
 
 
@@ -369,7 +370,7 @@ def battery_precheck(scenario_name: str) -> Precheck:
 
 
 def _timed_process(cmd: Sequence[str], timeout: float) -> tuple[float, Any]:
-    from .solve import run_planner
+    from .planners.runner import run_planner
 
     t0 = time.perf_counter()
     run = run_planner(cmd, timeout=timeout)
@@ -381,7 +382,9 @@ def enhsp_profile(case: Case, *, timeout: float) -> Profile:
     files with the same parameters (with and without ``-pt``) and time ``java -version``."""
     from up_enhsp.enhsp_planner import ENHSP_JAR
 
-    from .solve import find_java, interpret, solve
+    from .planners.enhsp_output import interpret
+    from .planners.runner import find_java
+    from .solve import solve
 
     with tempfile.TemporaryDirectory(prefix="tmpgen-profile-") as work:
         compiled = _build(case, work)
@@ -409,7 +412,7 @@ def enhsp_profile(case: Case, *, timeout: float) -> Profile:
 
 
 def _java_version() -> str:
-    from .solve import find_java
+    from .planners.runner import find_java
 
     try:
         java = find_java()

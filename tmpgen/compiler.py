@@ -33,15 +33,16 @@ from .encoding import (
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
+from .manifest import NAMES_FORMAT, Manifest
+from .planners.params import default_params
 from .roadmap import Roadmap
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario
 
-NAMES_FORMAT = 1
 WP, STEP = "waypoint", "step"
 FROM_TO = (("?from", WP), ("?to", WP))
 
 __all__ = ["CompileOptions", "Compiled", "TmpgenProblem", "compile", "build_model", "build_up_problem",
-           "domain_schema", "problem_schema", "recommended_enhsp_params", "render", "NAMES_FORMAT"]
+           "domain_schema", "problem_schema", "render", "NAMES_FORMAT"]
 
 
 # --------------------------------------------------------------------------- numbers model
@@ -353,38 +354,27 @@ def render(domain: DomainSchema, problem: ProblemSchema, model: Model, form: str
 # --------------------------------------------------------------------------- names.json
 
 
-def recommended_enhsp_params(options: CompileOptions) -> str:
-    """The ENHSP search setting measured best for these options (docs/encoding.md, section 7);
-    ``-delta`` (= the compile Delta) is left to the caller."""
-    if options.flavour == "numeric":
-        return "-s WAStar -h hadd -dap"
-    if options.events == "staged":
-        return "-planner sat-hmrp -dap"
-    return "-planner sat-hmrp -dap" if options.belief == "covariance" else "-planner sat-hmrp"
-
-
 def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_path: str | None) -> dict[str, Any]:
+    """names.json: the :class:`~tmpgen.manifest.Manifest` of this build, as JSON.  The scenario
+    path is recorded absolute; ``enhsp_params`` is what ``tmpgen solve`` runs without ``--params``
+    (:func:`tmpgen.planners.params.default_params`)."""
     p = scenario.planning
-    return {
-        "format": NAMES_FORMAT,
-        "scenario": {"name": str(scenario.name), "path": scenario_path, "source": scenario.source},
-        "planning": {"poses": p.poses, "delta": p.delta, "dfactor": p.dfactor, "horizon": p.horizon,
-                     "eta": p.eta, "seed": p.seed, "delta_trans": p.delta_trans},
-        "options": model.options.to_json(),
-        "domain": model.domain_name,
-        "problem": f"{model.domain_name}-problem",
-        "horizon_steps": model.horizon_steps,
-        "battery_steps": model.battery_steps,
-        "step_bound": model.step_bound,
-        "enhsp_params": recommended_enhsp_params(model.options),
-        "waypoints": {nd.name: {"node": i, "pose": [nd.x, nd.y, nd.theta], "sees": list(nd.sees),
-                                "role": "start" if i == roadmap.start else "goal" if i == roadmap.goal else "waypoint"}
-                      for i, nd in enumerate(roadmap.nodes)},
-        "steps": {k: i for i, k in enumerate(model.step_objects, start=1)} if model.options.events == "per-step" else {},
-        "landmarks": {str(lm.name): [lm.x, lm.y] for lm in scenario.landmarks},
-        "edges": {f"{e.source} {e.target}": {"length": e.length, "steps": e.steps} for e in model.edges},
-        "roadmap": roadmap.to_json(),
-    }
+    return Manifest(
+        scenario_name=str(scenario.name), scenario_path=str(Path(scenario_path).resolve()) if scenario_path else None,
+        scenario_source=scenario.source,
+        planning={"poses": p.poses, "delta": p.delta, "dfactor": p.dfactor, "horizon": p.horizon,
+                  "eta": p.eta, "seed": p.seed, "delta_trans": p.delta_trans},
+        options=model.options.to_json(), domain=model.domain_name, problem=f"{model.domain_name}-problem",
+        horizon_steps=model.horizon_steps, battery_steps=model.battery_steps, step_bound=model.step_bound,
+        enhsp_params=" ".join(default_params(model.options.flavour, p.delta)),
+        waypoints={nd.name: {"node": i, "pose": [nd.x, nd.y, nd.theta], "sees": list(nd.sees),
+                             "role": "start" if i == roadmap.start else "goal" if i == roadmap.goal else "waypoint"}
+                   for i, nd in enumerate(roadmap.nodes)},
+        steps={k: i for i, k in enumerate(model.step_objects, start=1)} if model.options.events == "per-step" else {},
+        landmarks={str(lm.name): [lm.x, lm.y] for lm in scenario.landmarks},
+        edges={f"{e.source} {e.target}": {"length": e.length, "steps": e.steps} for e in model.edges},
+        roadmap=roadmap.to_json(),
+    ).to_json()
 
 
 # --------------------------------------------------------------------------- unified-planning
@@ -667,23 +657,11 @@ class Compiled:
         """Reload a build directory from names.json (scenario path, options, roadmap inline) and
         recompile; refuses a directory whose domain/problem files differ from the recompiled ones."""
         d = Path(directory)
-        try:
-            names = json.loads((d / "names.json").read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise CompileError(f"{d / 'names.json'}: cannot read: {exc.strerror}") from None
-        except json.JSONDecodeError as exc:
-            raise CompileError(f"{d / 'names.json'}: not valid JSON: {exc}") from None
-        if not isinstance(names, dict) or names.get("format") != NAMES_FORMAT:
-            raise CompileError(f"{d / 'names.json'}: format must be {NAMES_FORMAT}, got "
-                               f"{names.get('format') if isinstance(names, dict) else names!r}")
-        path = names["scenario"].get("path")
-        if not path:
-            raise CompileError(f"{d / 'names.json'}: scenario.path is missing (compiled without a scenario file)")
-        pl = names["planning"]
-        scenario = load_scenario(path).with_planning(poses=pl["poses"], delta=pl["delta"], dfactor=pl["dfactor"],
-                                                     horizon=pl["horizon"], eta=pl["eta"], seed=pl["seed"])
-        roadmap = Roadmap.from_json(names["roadmap"], source="names.json")
-        out = compile(scenario, roadmap=roadmap, options=CompileOptions.from_json(names["options"]),
+        manifest = Manifest.load(d, error=CompileError)
+        scenario = manifest.scenario(error=CompileError)
+        roadmap = manifest.roadmap_of(error=CompileError)
+        path = str(manifest.scenario_file(error=CompileError))
+        out = compile(scenario, roadmap=roadmap, options=manifest.compile_options(),
                       scenario_path=path)
         for fname, text in (("domain.pddl", out.domain), ("problem.pddl", out.problem_text)):
             f = d / fname

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -39,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import TmpgenError
+from .manifest import Manifest
 from .plan import Plan
 
 if TYPE_CHECKING:
@@ -139,44 +139,14 @@ def _read_json(path: Path, what: str) -> Any:
         raise ReportError(f"{path}: the {what} is not valid JSON: {exc}") from None
 
 
-def _scenario(names: Mapping[str, Any], where: Path) -> "Scenario":
-    """The scenario the directory was built from, with the planning values it was built with.
-
-    ``scenario.path`` is tried as recorded, then relative to the directory, then as a bundled
-    scenario of the same stem.
-    """
-    from .scenario import bundled_scenarios, load_scenario
-
-    info = names.get("scenario") if isinstance(names, Mapping) else None
-    if not isinstance(info, Mapping) or not info.get("path"):
-        raise ReportError(f"{where}: scenario.path is missing (the directory was not built from a scenario file)")
-    recorded = Path(str(info["path"]))
-    candidates = [recorded, where.parent / recorded]
-    bundled = bundled_scenarios().get(recorded.stem)
-    if bundled is not None:
-        candidates.append(Path(bundled))
-    path = next((p for p in candidates if p.is_file()), None)
-    if path is None:
-        raise ReportError(f"{where}: scenario file {str(recorded)!r} not found (also tried "
-                          f"{', '.join(str(p) for p in candidates[1:])})")
-    scenario = load_scenario(path)
-    pl = names.get("planning")
-    if isinstance(pl, Mapping):
-        keys = ("poses", "delta", "dfactor", "horizon", "eta", "seed")
-        scenario = scenario.with_planning(**{k: pl[k] for k in keys if k in pl})
-        if "eta" in pl and pl["eta"] is None and scenario.planning.eta is not None:
-            raise ReportError(f"{where}: planning.eta is null but the scenario sets {scenario.planning.eta}")
-    return scenario
-
-
-def _roadmap(directory: Path, names: Mapping[str, Any]) -> "Roadmap":
+def _roadmap(directory: Path, manifest: Manifest) -> "Roadmap":
     from .roadmap import Roadmap
 
     f = directory / "roadmap.json"
     if f.is_file():
         return Roadmap.from_json(_read_json(f, "roadmap"), source=str(f))
-    if isinstance(names.get("roadmap"), Mapping):
-        return Roadmap.from_json(names["roadmap"], source=f"{directory / 'names.json'}: roadmap")
+    if manifest.roadmap is not None:
+        return manifest.roadmap_of(error=ReportError)
     raise ReportError(f"{f}: no roadmap (and no roadmap inside names.json)")
 
 
@@ -243,20 +213,17 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
         raise ReportError(f"{pf}: no plan ({_no_plan_reason(d)})") from None
     except OSError as exc:
         raise ReportError(f"{pf}: cannot read the plan: {exc.strerror}") from None
-    names = _read_json(d / "names.json", "names file")
-    if not isinstance(names, Mapping):
-        raise ReportError(f"{d / 'names.json'}: must hold a JSON object, got {type(names).__name__}")
-    options = names.get("options") if isinstance(names.get("options"), Mapping) else {}
-    flavour = str(options.get("flavour", "pddl+"))
-    mode = str(options.get("belief", "covariance"))
+    manifest = Manifest.load(d, error=ReportError)
+    flavour = manifest.flavour or "pddl+"
+    mode = manifest.belief or "covariance"
     try:
         plan = Plan.parse(text, source=str(pf), timed=flavour == "pddl+")
     except TmpgenError as exc:
         raise ReportError(str(exc)) from None
     if not plan.steps:
         raise ReportError(f"{pf}: the plan has no steps")
-    scenario = _scenario(names, d / "names.json")
-    roadmap = _roadmap(d, names)
+    scenario = manifest.scenario(error=ReportError)
+    roadmap = _roadmap(d, manifest)
     nodes = path_nodes(plan, roadmap, source=str(pf))
     world = build_world(scenario.map, scenario.robot.radius)
     tables = None

@@ -13,6 +13,7 @@ import click
 
 from ..errors import PlannerError, TmpgenError
 from ..encoding import DEFAULT_FLAVOUR
+from ..manifest import Manifest
 from .common import tmpgen_errors
 
 
@@ -50,14 +51,14 @@ def _rebuilt(directory: Path) -> Any:
         return None
 
 
-def _check_file_overrides(names: Any, delta: float | None, dfactor: float | None,
+def _check_file_overrides(manifest: Manifest | None, delta: float | None, dfactor: float | None,
                           flavour: str | None, belief: str | None, battery: str | None = None) -> None:
     """With built files the compile settings are fixed: an override must equal them."""
-    planning = (names or {}).get("planning") or {}
-    options = (names or {}).get("options") or {}
+    planning = manifest.planning if manifest is not None else {}
     for key, value, have in (("delta", delta, planning.get("delta")), ("dfactor", dfactor, planning.get("dfactor")),
-                             ("flavour", flavour, options.get("flavour")), ("belief", belief, options.get("belief")),
-                             ("battery", battery, options.get("battery", "edge") if names else None)):
+                             ("flavour", flavour, manifest.flavour if manifest else None),
+                             ("belief", belief, manifest.belief if manifest else None),
+                             ("battery", battery, manifest.battery if manifest else None)):
         if value is None:
             continue
         if have is None:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from up_enhsp.enhsp_planner import ENHSP_JAR
 
-from tmpgen.solve import find_java, run_planner
+from tmpgen.planners.runner import find_java, run_planner
 
 HERE = Path(__file__).parent
 PDDL = HERE / "pddl"

@@ -1,0 +1,228 @@
+"""The build manifest: a build directory's ``names.json``, read and written in one place.
+
+``tmpgen build``/``compile`` write it; ``solve``, ``validate``, ``plot``, the exact planner and
+``Compiled.from_dir`` read it, all through :class:`Manifest`:
+
+* :meth:`Manifest.to_json` / :meth:`Manifest.from_json` -- the JSON object, round trip exact
+  (keys this version does not know are kept in ``extra``);
+* :meth:`Manifest.load` -- ``DIR/names.json``, every OS and parse error worded with the file;
+* :meth:`Manifest.scenario` -- the one scenario resolver: the recorded ``scenario.path``
+  (absolute since the compiler records it so), else relative to the build directory, else the
+  bundled scenario of the same stem; the planning values the build used applied on top.
+
+Errors are raised as the caller's exception class (``error=``: ``CompileError`` for the
+compiler, ``ReportError`` for plots...), so each stage keeps its own family and exit code.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .errors import TmpgenError
+
+if TYPE_CHECKING:
+    from .encoding import CompileOptions
+    from .roadmap import Roadmap
+    from .scenario import Scenario
+
+NAMES_FORMAT = 1
+FILE_NAME = "names.json"
+
+#: The planning values the compiler records; the scenario resolver applies the first six.
+PLANNING_KEYS = ("poses", "delta", "dfactor", "horizon", "eta", "seed", "delta_trans")
+_REAPPLIED = PLANNING_KEYS[:6]
+
+_KNOWN = ("format", "scenario", "planning", "options", "domain", "problem", "horizon_steps", "battery_steps",
+          "step_bound", "enhsp_params", "waypoints", "steps", "landmarks", "edges", "roadmap")
+
+
+def _mapping(value: Any) -> dict[str, Any]:
+    return dict(value) if isinstance(value, Mapping) else {}
+
+
+def _opt_float(value: Any) -> float | None:
+    try:
+        return None if value is None or isinstance(value, bool) else float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Manifest:
+    """A build directory's record of what it was compiled from and how (``names.json``).
+
+    ``planning`` holds the values the build used (:data:`PLANNING_KEYS`), ``options`` the
+    ``CompileOptions`` as JSON, ``waypoints`` every PDDL waypoint name with its roadmap node,
+    pose, the landmarks it sees and its role; ``roadmap`` the roadmap inline.  ``source`` is the
+    file it was read from (not part of the JSON).  Every field but ``format`` may be missing in a
+    hand-made file: readers see ``None`` or an empty mapping, never a ``KeyError``.
+    """
+
+    format: int | None = NAMES_FORMAT
+    scenario_name: str | None = None
+    scenario_path: str | None = None
+    scenario_source: str | None = None
+    planning: Mapping[str, Any] = field(default_factory=dict)
+    options: Mapping[str, Any] = field(default_factory=dict)
+    domain: str | None = None
+    problem: str | None = None
+    horizon_steps: int | None = None
+    battery_steps: int | None = None
+    step_bound: int | None = None
+    enhsp_params: str | None = None
+    waypoints: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    steps: Mapping[str, int] = field(default_factory=dict)
+    landmarks: Mapping[str, Any] = field(default_factory=dict)
+    edges: Mapping[str, Any] = field(default_factory=dict)
+    roadmap: Mapping[str, Any] | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+    has_scenario: bool = field(default=True, compare=False)
+    source: Path | None = field(default=None, compare=False)
+
+    # ------------------------------------------------------------------ JSON
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"format": self.format}
+        if self.has_scenario:
+            out["scenario"] = {"name": self.scenario_name, "path": self.scenario_path, "source": self.scenario_source}
+        out["planning"] = dict(self.planning)
+        out["options"] = dict(self.options)
+        for key in ("domain", "problem", "horizon_steps", "battery_steps", "step_bound", "enhsp_params"):
+            out[key] = getattr(self, key)
+        out["waypoints"] = {k: dict(v) for k, v in self.waypoints.items()}
+        out["steps"] = dict(self.steps)
+        out["landmarks"] = dict(self.landmarks)
+        out["edges"] = dict(self.edges)
+        if self.roadmap is not None:
+            out["roadmap"] = dict(self.roadmap)
+        out.update(self.extra)
+        return out
+
+    @classmethod
+    def from_json(cls, data: Any, *, source: Path | None = None,
+                  error: type[TmpgenError] = TmpgenError) -> "Manifest":
+        """The manifest of a JSON object (``error`` when it is not an object)."""
+        where = str(source) if source is not None else FILE_NAME
+        if not isinstance(data, Mapping):
+            raise error(f"{where}: the names file must hold a JSON object, got {type(data).__name__}")
+        sc = data.get("scenario")
+        scm = _mapping(sc)
+        wps = {str(k): _mapping(v) for k, v in _mapping(data.get("waypoints")).items()}
+        return cls(
+            format=data.get("format"), scenario_name=scm.get("name"), scenario_path=scm.get("path"),
+            scenario_source=scm.get("source"), planning=_mapping(data.get("planning")),
+            options=_mapping(data.get("options")), domain=data.get("domain"), problem=data.get("problem"),
+            horizon_steps=data.get("horizon_steps"), battery_steps=data.get("battery_steps"),
+            step_bound=data.get("step_bound"), enhsp_params=data.get("enhsp_params"), waypoints=wps,
+            steps=_mapping(data.get("steps")), landmarks=_mapping(data.get("landmarks")),
+            edges=_mapping(data.get("edges")),
+            roadmap=_mapping(data["roadmap"]) if isinstance(data.get("roadmap"), Mapping) else None,
+            extra={k: v for k, v in data.items() if k not in _KNOWN}, has_scenario="scenario" in data,
+            source=source)
+
+    @classmethod
+    def load(cls, directory: str | Path, *, error: type[TmpgenError] = TmpgenError) -> "Manifest":
+        """``DIR/names.json``; raises ``error`` naming the file when it is missing, unreadable or
+        not a JSON object."""
+        path = Path(directory) / FILE_NAME
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise error(f"{path}: no names file (not a tmpgen build directory; build one with "
+                        "tmpgen build SCENARIO -o DIR)") from None
+        except OSError as exc:
+            raise error(f"{path}: cannot read the names file: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise error(f"{path}: the names file is not UTF-8 text: {exc.reason}") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise error(f"{path}: the names file is not valid JSON: {exc}") from None
+        return cls.from_json(data, source=path, error=error)
+
+    @classmethod
+    def find(cls, directory: str | Path, *, error: type[TmpgenError] = TmpgenError) -> "Manifest | None":
+        """:meth:`load`, or None when the directory has no names.json (raw PDDL files)."""
+        if not (Path(directory) / FILE_NAME).is_file():
+            return None
+        return cls.load(directory, error=error)
+
+    # ------------------------------------------------------------------ typed views
+
+    @property
+    def where(self) -> str:
+        return str(self.source) if self.source is not None else FILE_NAME
+
+    @property
+    def delta(self) -> float | None:
+        """The compile Delta (``planning.delta``), or None."""
+        return _opt_float(self.planning.get("delta"))
+
+    @property
+    def flavour(self) -> str | None:
+        value = self.options.get("flavour")
+        return None if value is None else str(value)
+
+    @property
+    def belief(self) -> str | None:
+        value = self.options.get("belief")
+        return None if value is None else str(value)
+
+    @property
+    def battery(self) -> str:
+        """The battery encoding (``edge`` for files written before the option existed)."""
+        return str(self.options.get("battery", "edge"))
+
+    def compile_options(self) -> "CompileOptions":
+        from .encoding import CompileOptions
+
+        return CompileOptions.from_json(self.options)
+
+    def check_format(self, error: type[TmpgenError] = TmpgenError) -> None:
+        if self.format != NAMES_FORMAT:
+            raise error(f"{self.where}: format must be {NAMES_FORMAT}, got {self.format!r}")
+
+    def scenario_file(self, *, error: type[TmpgenError] = TmpgenError) -> Path:
+        """The scenario file the build came from: ``scenario.path`` as recorded (absolute), else
+        relative to the build directory, else the bundled scenario of the same stem."""
+        from .scenario import bundled_scenarios
+
+        self.check_format(error)
+        if not self.scenario_path:
+            raise error(f"{self.where}: scenario.path is missing (compiled without a scenario file)")
+        recorded = Path(str(self.scenario_path))
+        candidates = [recorded]
+        if self.source is not None and not recorded.is_absolute():
+            candidates.append(self.source.parent / recorded)
+        bundled = bundled_scenarios().get(recorded.stem)
+        if bundled is not None:
+            candidates.append(Path(bundled))
+        path = next((p for p in candidates if p.is_file()), None)
+        if path is None:
+            tried = f" (also tried {', '.join(str(p) for p in candidates[1:])})" if len(candidates) > 1 else ""
+            raise error(f"{self.where}: scenario file {str(recorded)!r} not found{tried}")
+        return path
+
+    def scenario(self, *, error: type[TmpgenError] = TmpgenError) -> "Scenario":
+        """The scenario the build was compiled from, with the planning values it was built with
+        (:meth:`scenario_file`; ``error`` when it cannot be found or disagrees)."""
+        from .scenario import load_scenario
+
+        scenario = load_scenario(self.scenario_file(error=error))
+        pl = self.planning
+        scenario = scenario.with_planning(**{k: pl[k] for k in _REAPPLIED if k in pl})
+        if "eta" in pl and pl["eta"] is None and scenario.planning.eta is not None:
+            raise error(f"{self.where}: planning.eta is null but the scenario sets {scenario.planning.eta}")
+        return scenario
+
+    def roadmap_of(self, *, error: type[TmpgenError] = TmpgenError) -> "Roadmap":
+        """The roadmap recorded inline (``error`` when there is none)."""
+        from .roadmap import Roadmap
+
+        if self.roadmap is None:
+            raise error(f"{self.where}: no roadmap inside the names file")
+        return Roadmap.from_json(self.roadmap, source=f"{self.where}: roadmap")

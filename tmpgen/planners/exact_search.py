@@ -1,0 +1,710 @@
+"""tmpgen's exact belief-space planner: the optimality oracle for every other planner.
+
+Best-first (A*) search over *labels* ``(waypoint, time, charge, Sigma)`` on the roadmap, with the
+exact EKF covariance of every edge, the compiler's cost and every constraint of the PDDL+ model:
+
+* cost = total distance + ``trace_weight`` * tr(Sigma_goal), full 3x3 trace (the paper's cost with
+  ``CompileOptions.trace_weight``; the PDDL files' ``total-cost`` is the distance alone, ENHSP
+  cannot take a belief-dependent metric, so the compiler leaves this cost to this planner);
+* horizon: ``timing="steps"`` (default, the compiled model): an edge of n belief steps takes
+  n * Delta, at most floor(T / Delta) steps in all; ``timing="continuous"``: an edge takes
+  ``length / dFactor`` and the plan at most ``T`` (a relaxation of ``steps``);
+* battery: charge(t) = c0 - (c0 - charge0) e^{k t} (``Battery.charge_after``, exact, so composing
+  edges is exact too); ``battery_down`` once charge < threshold, and the goal needs
+  ``not battery_down``.  The charge only falls, so checking it at the end of every edge is exact;
+* eta: tr(Sigma_goal) < eta when the scenario sets one.
+
+Edges are :class:`EdgeTransition` objects: one linear-fractional covariance map per edge,
+``Sigma' = (A Sigma + B)(C Sigma + D)^-1``, the exact composition of the edge's EKF predict and
+update steps (the Riccati recursion in Hamiltonian form; see ``tmpgen.belief``).  Applying an edge
+is one 3x3 solve.
+
+Soundness of the pruning (why the result is optimal):
+
+* the per-step Riccati maps are monotone in the PSD (Loewner) order:
+  ``F S F^T + R`` is, and the update ``(S^-1 + H^T Q^-1 H)^-1`` is; so every edge map and every
+  composition of them is monotone, and ``trace`` is monotone too;
+* hence a label ``L2`` at a waypoint is *dominated* by ``L1`` at the same waypoint when
+  ``dist1 <= dist2``, ``time1 <= time2``, ``charge1 >= charge2`` and ``Sigma2 - Sigma1 >= 0``:
+  every continuation of ``L2`` is feasible for ``L1`` at no higher cost.  Dominated labels are
+  pruned (the PSD test -- all principal minors of the difference >= 0, vectorised over a
+  waypoint's labels -- runs only on the labels whose scalars and diagonal already dominate);
+* the A* estimate is admissible: remaining distance (Dijkstra on edge lengths to the goal) plus
+  ``trace_weight`` times a lower bound of the goal trace: by monotonicity ``map_W(Sigma) >=
+  map_W(0)`` for any walk W, so a finish of >= 2 edges ends above ``min over 2-edge walks into g of
+  tr(map(map(0)))`` and a 1-edge finish from Sigma ends at ``tr(map_e(Sigma))`` exactly (see
+  ``_Search._trace_bounds``), lowered by a relative 1e-9 margin;
+* an incumbent (the shortest plan by distance, or by time, when feasible) caps the search: labels
+  with ``f >= its cost`` are never generated, and it is returned when nothing beats it;
+* labels that cannot reach the goal inside the horizon or the battery (remaining *time* by
+  Dijkstra on durations) are never generated.
+
+Cycles are allowed (revisiting a landmark can lower the trace); the horizon bounds them, as every
+edge has a positive duration.  A goal label is a candidate plan when it satisfies eta; it is pushed
+as a *terminal* entry with its final cost, and the first terminal entry popped is optimal.  When the
+queue empties the problem is proven unsolvable, with the reason.
+
+The unified-planning engine around this search is :mod:`tmpgen.planners.exact_engine`; this
+module imports nothing from unified-planning.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import PlannerError
+from ..plan import Plan, PlanStep
+from .status import Status
+
+if TYPE_CHECKING:
+    from ..roadmap import Roadmap
+    from ..scenario import Battery, Scenario
+
+ACTION = "goto_waypoint"
+
+#: Relative margin taken off the trace lower bound (round-off of the edge maps).
+_LB_MARGIN = 1e-9
+#: Relative slack of the PSD dominance test (Sigma_b - Sigma_a + slack * tr(Sigma_b) I >= 0).
+_DOMINANCE_SLACK = 1e-12
+#: Relative tolerance of the horizon test (sums of n * Delta in floating point; far below one step).
+_HORIZON_TOL = 1e-9
+
+
+class SearchLimit(PlannerError):
+    """The search hit its ``timeout`` (``kind == "time"``) or ``max_labels`` (``"labels"``) guard."""
+
+    def __init__(self, message: str, kind: str):
+        super().__init__(message)
+        self.kind = kind
+
+
+# --------------------------------------------------------------------------- edge maps
+
+
+def _sym3(M: Any, what: str) -> np.ndarray:
+    a = np.array(M, dtype=float)
+    if a.shape != (3, 3) or not np.all(np.isfinite(a)):
+        raise PlannerError(f"{what}: must be a finite 3x3 matrix, got shape {a.shape}")
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeTransition:
+    """One roadmap edge as the search sees it.
+
+    ``source``/``target`` are node indices, ``length`` [m] is the distance added to the cost and
+    ``duration`` [time units] the time it takes (``length / dFactor``).  The covariance map is
+    linear-fractional: ``Sigma' = (A Sigma + B)(C Sigma + D)^-1`` (the Hamiltonian form of the
+    edge's composed EKF steps); it is applied as ``X = N M^-1`` with ``N = A Sigma + B``,
+    ``M = C Sigma + D``, i.e. ``X^T = solve(M^T, N^T)``, then symmetrised.
+    """
+
+    source: int
+    target: int
+    length: float
+    duration: float
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.source == self.target:
+            raise PlannerError(f"edge {self.source}->{self.target}: a self-loop is not an edge")
+        if not (math.isfinite(self.length) and self.length > 0):
+            raise PlannerError(f"edge {self.source}->{self.target}: length must be > 0, got {self.length}")
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise PlannerError(f"edge {self.source}->{self.target}: duration must be > 0, got {self.duration}")
+        for name in "ABCD":
+            a = np.array(getattr(self, name), dtype=float)
+            if a.shape != (3, 3) or not math.isfinite(float(a.sum())):  # a non-finite entry makes the sum so
+                raise PlannerError(f"edge {self.source}->{self.target}: {name}: must be a finite 3x3 matrix, "
+                                   f"got shape {a.shape}")
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    @classmethod
+    def from_hamiltonian(cls, source: int, target: int, length: float, duration: float,
+                         M: Any) -> "EdgeTransition":
+        """From a 6x6 matrix [[A, B], [C, D]]."""
+        m = np.asarray(M, dtype=float)
+        if m.shape != (6, 6):
+            raise PlannerError(f"edge {source}->{target}: Hamiltonian map must be 6x6, got shape {m.shape}")
+        return cls(source, target, length, duration, m[:3, :3], m[:3, 3:], m[3:, :3], m[3:, 3:])
+
+    def apply(self, sigma: np.ndarray) -> np.ndarray:
+        """The covariance after the edge, starting from ``sigma`` (3x3, PSD)."""
+        N = self.A @ sigma + self.B
+        M = self.C @ sigma + self.D
+        X = np.linalg.solve(M.T, N.T).T
+        return 0.5 * (X + X.T)
+
+    def floor(self) -> np.ndarray:
+        """``map(0) = B D^-1``: by monotonicity no covariance after this edge is smaller."""
+        X = np.linalg.solve(self.D.T, self.B.T).T
+        return 0.5 * (X + X.T)
+
+
+# --------------------------------------------------------------------------- problem and result
+
+
+@dataclass(frozen=True, eq=False)
+class ExactProblem:
+    """Everything the search needs, in node indices (no scenario, no geometry).
+
+    ``trace`` maps a covariance to the scalar that the metric and eta read (by default the full
+    trace; the compiler's definition is passed by :func:`exact_plan`).  It must be monotone in the
+    PSD order (any trace of a principal sub-block is).
+    """
+
+    node_names: tuple[str, ...]
+    start: int
+    goal: int
+    sigma0: np.ndarray
+    transitions: tuple[EdgeTransition, ...]
+    trace_weight: float
+    horizon: float
+    battery: "Battery | None" = None
+    eta: float | None = None
+    trace: Callable[[np.ndarray], float] = field(default=lambda s: float(np.trace(s)))
+    horizon_text: str | None = None  # how reasons name the horizon (default "T = <horizon>")
+
+    def __post_init__(self) -> None:
+        n = len(self.node_names)
+        if n < 2:
+            raise PlannerError(f"the roadmap needs at least 2 nodes, got {n}")
+        if not (0 <= self.start < n and 0 <= self.goal < n) or self.start == self.goal:
+            raise PlannerError(f"start {self.start} and goal {self.goal} must be distinct node indices < {n}")
+        s = _sym3(self.sigma0, "sigma0")
+        if not np.allclose(s, s.T, atol=1e-12) or np.linalg.eigvalsh(s).min() < -1e-12:
+            raise PlannerError(f"sigma0 must be symmetric positive semi-definite, got {s.tolist()}")
+        object.__setattr__(self, "sigma0", s)
+        for t in self.transitions:
+            if not (0 <= t.source < n and 0 <= t.target < n):
+                raise PlannerError(f"edge {t.source}->{t.target}: node index out of range (n = {n})")
+        if not (math.isfinite(self.trace_weight) and self.trace_weight >= 0):
+            raise PlannerError(f"trace_weight must be >= 0, got {self.trace_weight}")
+        if not self.horizon > 0:
+            raise PlannerError(f"horizon must be > 0, got {self.horizon}")
+        if self.eta is not None and not self.eta > 0:
+            raise PlannerError(f"eta must be > 0, got {self.eta}")
+
+
+@dataclass(frozen=True, eq=False)
+class ExactResult:
+    """The optimal plan, or the proof that none exists.
+
+    ``plan`` is a :class:`~tmpgen.plan.Plan` of ``goto_waypoint`` steps (times = cumulative edge
+    durations); ``cost`` = ``distance + trace_weight * trace``; ``time`` the plan's duration and
+    ``charge`` the battery at the goal (``None`` without a battery); ``path`` the waypoint names;
+    ``expanded``/``generated`` count labels; ``seconds`` is the wall time of the search (for
+    reports only).  ``reason`` says why no plan exists (``None`` when solved).
+    """
+
+    status: Status
+    plan: Plan | None
+    cost: float | None
+    trace: float | None
+    distance: float | None
+    time: float | None
+    charge: float | None
+    path: tuple[str, ...]
+    sigma: np.ndarray | None
+    expanded: int
+    generated: int
+    seconds: float
+    reason: str | None = None
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED
+
+
+# --------------------------------------------------------------------------- the search
+
+
+@dataclass(eq=False)
+class _Label:
+    node: int
+    dist: float
+    time: float
+    charge: float
+    sigma: np.ndarray
+    parent: "_Label | None"
+    edge: EdgeTransition | None
+    alive: bool = True
+
+
+def _entries(S: np.ndarray) -> np.ndarray:
+    """(s11, s12, s13, s22, s23, s33) of a symmetric 3x3 matrix."""
+    return S[(0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
+
+
+def _dijkstra_to(goal: int, n: int, transitions: Sequence[EdgeTransition],
+                 weight: Callable[[EdgeTransition], float]) -> list[float]:
+    """Shortest ``weight`` from every node to ``goal`` (Dijkstra on the reversed edges)."""
+    into: list[list[EdgeTransition]] = [[] for _ in range(n)]
+    for t in transitions:
+        into[t.target].append(t)
+    dist = [math.inf] * n
+    dist[goal] = 0.0
+    heap = [(0.0, goal)]
+    while heap:
+        d, v = heapq.heappop(heap)
+        if d > dist[v]:
+            continue
+        for t in into[v]:
+            nd = d + weight(t)
+            if nd < dist[t.source]:
+                dist[t.source] = nd
+                heapq.heappush(heap, (nd, t.source))
+    return dist
+
+
+def _slack(s6: np.ndarray) -> np.ndarray | float:
+    """The dominance test's slack: ``_DOMINANCE_SLACK`` times the trace of the dominated label(s)."""
+    if s6.ndim == 1:
+        return _DOMINANCE_SLACK * float(s6[0] + s6[3] + s6[5])
+    return _DOMINANCE_SLACK * (s6[:, 0] + s6[:, 3] + s6[:, 5])
+
+
+class _Bucket:
+    """The Pareto set of labels at one waypoint, as arrays for vectorised dominance tests.
+
+    Row ``r`` holds (dist, time, charge) and the six upper-triangle entries of Sigma.  A label
+    ``a`` dominates ``b`` when ``dist_a <= dist_b``, ``time_a <= time_b``, ``charge_a >= charge_b``
+    and ``Sigma_b - Sigma_a`` is PSD: the scalars and the diagonal (necessary for PSD) filter the
+    rows first, then the principal minors of the differences decide (:meth:`_psd`, vectorised).
+    """
+
+    def __init__(self, use_cov: bool = True) -> None:
+        self.use_cov = use_cov  # False: the covariance is irrelevant (no trace in the cost, no eta)
+        self.labels: list[_Label] = []
+        self.scal = np.empty((8, 3))
+        self.cov = np.empty((8, 6))
+        self.alive = np.zeros(8, dtype=bool)
+
+    @staticmethod
+    def _psd(D6: np.ndarray, slack: np.ndarray | float) -> np.ndarray:
+        """Which rows (upper triangles of symmetric D) have ``D + slack I`` PSD.
+
+        A symmetric matrix is PSD iff every principal minor (not only the leading ones) is >= 0:
+        the three diagonal entries, the three 2x2 minors and the determinant.  ``slack`` (see
+        :func:`_slack`) is a relative 1e-12 of the dominated label's trace, so labels equal up
+        to round-off (the same covariance reached along different orders) prune each other.
+        """
+        D6 = D6.copy()
+        D6[:, [0, 3, 5]] += np.reshape(slack, (-1, 1))
+        d11, d12, d13, d22, d23, d33 = D6.T
+        m23 = d22 * d33 - d23 * d23
+        ok = (d11 >= 0) & (d22 >= 0) & (d33 >= 0) & (d11 * d22 - d12 * d12 >= 0) & (d11 * d33 - d13 * d13 >= 0) & (m23 >= 0)
+        det = d11 * m23 - d12 * (d12 * d33 - d23 * d13) + d13 * (d12 * d23 - d22 * d13)
+        return ok & (det >= 0)
+
+    def dominated(self, lab: _Label, s6: np.ndarray) -> bool:
+        n = len(self.labels)
+        if n == 0:
+            return False
+        sc, cv = self.scal[:n], self.cov[:n]
+        m = self.alive[:n] & (sc[:, 0] <= lab.dist) & (sc[:, 1] <= lab.time) & (sc[:, 2] >= lab.charge)
+        if not self.use_cov:
+            return bool(m.any())
+        m &= (cv[:, [0, 3, 5]] <= s6[[0, 3, 5]] + _slack(s6)).all(axis=1)
+        idx = np.flatnonzero(m)
+        return bool(len(idx)) and bool(self._psd(s6[None, :] - cv[idx], _slack(s6)).any())
+
+    def add(self, lab: _Label, s6: np.ndarray) -> None:
+        """Insert ``lab`` (not dominated) and kill the labels it dominates."""
+        n = len(self.labels)
+        if n:
+            sc, cv = self.scal[:n], self.cov[:n]
+            m = self.alive[:n] & (sc[:, 0] >= lab.dist) & (sc[:, 1] >= lab.time) & (sc[:, 2] <= lab.charge)
+            if self.use_cov:
+                m &= (cv[:, [0, 3, 5]] + _slack(cv)[:, None] >= s6[[0, 3, 5]]).all(axis=1)
+            idx = np.flatnonzero(m)
+            if len(idx):
+                keep = self._psd(cv[idx] - s6[None, :], _slack(cv[idx])) if self.use_cov else np.ones(len(idx), bool)
+                for r in idx[keep].tolist():
+                    self.alive[r] = False
+                    self.labels[r].alive = False
+        if n == len(self.alive):
+            self.scal = np.concatenate([self.scal, np.empty_like(self.scal)])
+            self.cov = np.concatenate([self.cov, np.empty_like(self.cov)])
+            self.alive = np.concatenate([self.alive, np.zeros_like(self.alive)])
+        self.scal[n] = (lab.dist, lab.time, lab.charge)
+        self.cov[n] = s6
+        self.alive[n] = True
+        self.labels.append(lab)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.4g}"
+
+
+class _Search:
+    """One A* run over labels (state kept here, not in module globals)."""
+
+    def __init__(self, p: ExactProblem, max_labels: int | None, deadline: float | None):
+        self.p = p
+        self.max_labels = max_labels
+        self.deadline = deadline
+        n = len(p.node_names)
+        self.out: list[list[EdgeTransition]] = [[] for _ in range(n)]
+        for t in sorted(p.transitions, key=lambda t: (t.source, t.target)):
+            self.out[t.source].append(t)
+        self.h_dist = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.length)
+        self.h_time = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.duration)
+        self._trace_bounds(n)
+        self._out_arrays(n)
+        use_cov = p.trace_weight > 0 or p.eta is not None
+        self.buckets = [_Bucket(use_cov) for _ in range(n)]
+        self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
+        self.charge0 = p.battery.charge if p.battery is not None else math.inf
+        self.expanded = 0
+        self.generated = 0
+        self.best_goal_trace = math.inf  # smallest trace of a goal label within horizon and battery
+
+    # .................................................................. trace lower bounds
+
+    def _trace_bounds(self, n: int) -> None:
+        """Admissible lower bounds of the goal trace (monotonicity of the edge maps).
+
+        For a walk W into the goal, ``map_W(Sigma) >= map_W(0)``, and a longer walk's image of 0
+        dominates the image of 0 of its last two edges, so every walk of >= 2 edges ends with a
+        trace >= ``lb2 = min over 2-edge walks into g of tr(map_e2(map_e1(0)))``; a 1-edge finish
+        e: v -> g from covariance Sigma ends exactly at ``tr(map_e(Sigma))``.  Per node (without a
+        covariance): ``node_lb[v] = min(lb2, min_e tr(map_e(0)))`` over v's edges into g, ``lb2``
+        for the others (g itself included: leaving and coming back takes >= 2 edges).
+        """
+        p = self.p
+        into: list[list[EdgeTransition]] = [[] for _ in range(n)]
+        for t in sorted(p.transitions, key=lambda t: (t.source, t.target)):
+            into[t.target].append(t)
+        into_goal = into[p.goal]
+        floors = {id(t): t.floor() for t in into_goal}
+        lb2 = math.inf
+        for e2 in into_goal:
+            if not into[e2.source]:
+                continue
+            S = np.stack([e1.floor() for e1 in into[e2.source]])  # (k, 3, 3) images of 0
+            N = e2.A @ S + e2.B
+            M = e2.C @ S + e2.D
+            X = np.linalg.solve(M.transpose(0, 2, 1), N.transpose(0, 2, 1)).transpose(0, 2, 1)
+            lb2 = min(lb2, min(p.trace(0.5 * (x + x.T)) for x in X))
+        self.lb2 = self._margin(lb2)
+        self.direct: list[list[EdgeTransition]] = [[] for _ in range(n)]
+        self.node_lb = [self.lb2] * n
+        for t in into_goal:
+            self.direct[t.source].append(t)
+            self.node_lb[t.source] = min(self.node_lb[t.source], self._margin(p.trace(floors[id(t)])))
+        self.node_lb = [0.0 if not math.isfinite(v) else v for v in self.node_lb]
+
+    @staticmethod
+    def _margin(lb: float) -> float:
+        return lb if not math.isfinite(lb) else max(0.0, lb * (1.0 - _LB_MARGIN) - 1e-15)
+
+    def _label_lb(self, node: int, sigma: np.ndarray) -> float:
+        """The goal-trace lower bound of a label (``node_lb`` refined by its direct finishes)."""
+        if not self.direct[node]:
+            return self.node_lb[node]
+        lb = min(self.p.trace(t.apply(sigma)) for t in self.direct[node])
+        return min(self.lb2, self._margin(lb)) if math.isfinite(self.lb2) else self._margin(lb)
+
+    # .................................................................. feasibility
+
+    def _charge_after(self, charge: float, dt: float) -> float:
+        b = self.p.battery
+        return math.inf if b is None else b.charge_after(charge, dt)
+
+    def _can_finish(self, node: int, t: float, charge: float) -> bool:
+        """Can a label at ``node`` still reach the goal within the horizon and the battery?"""
+        rest = self.h_time[node]
+        if not math.isfinite(rest) or t + rest > self.horizon:
+            return False
+        b = self.p.battery
+        return b is None or self._charge_after(charge, rest) >= b.threshold
+
+    def _insert(self, lab: _Label) -> bool:
+        """Add ``lab`` to its node's Pareto set unless dominated; kill the labels it dominates."""
+        bucket = self.buckets[lab.node]
+        s6 = _entries(lab.sigma)
+        if bucket.dominated(lab, s6):
+            return False
+        bucket.add(lab, s6)
+        return True
+
+    # .................................................................. main loop
+
+    def _out_arrays(self, n: int) -> None:
+        """Per node, arrays over its out-edges for the vectorised child filter (:meth:`_children`):
+        durations, lengths, remaining time at the target, ``h_dist + w * node_lb`` at the target
+        and, with a battery, ``e^{k duration}`` and ``e^{k rest}``."""
+        p = self.p
+        k = p.battery.k if p.battery is not None else 0.0
+        self.arrays = []
+        for v in range(n):
+            es = self.out[v]
+            dur = np.array([t.duration for t in es], dtype=float)
+            rest = np.array([self.h_time[t.target] for t in es], dtype=float)
+            hl = np.array([self.h_dist[t.target] + p.trace_weight * self.node_lb[t.target] for t in es], dtype=float)
+            length = np.array([t.length for t in es], dtype=float)
+            finite = np.where(np.isfinite(rest), rest, 0.0)  # unreachable targets fail the horizon test anyway
+            self.arrays.append((dur, length, rest, hl, np.exp(k * dur), np.exp(k * finite)))
+
+    def _children(self, lab: _Label, bound: float) -> list[int]:
+        """Indices of ``lab``'s out-edges whose child can still finish within the horizon and the
+        battery and whose ``f`` (with the node bound) is below ``bound`` -- the scalar tests of
+        :meth:`_can_finish` on all out-edges at once."""
+        dur, length, rest, hl, edur, erest = self.arrays[lab.node]
+        if not len(dur):
+            return []
+        nt = lab.time + dur
+        ok = (nt + rest <= self.horizon) & (lab.dist + length + hl < bound)
+        b = self.p.battery
+        if b is not None:
+            nc = b.c0 - (b.c0 - lab.charge) * edur
+            ok &= b.c0 - (b.c0 - nc) * erest >= b.threshold
+        return np.flatnonzero(ok).tolist()
+
+    def _follow(self, h: list[float], weight: Callable[[EdgeTransition], float]) -> _Label | None:
+        """The label at the goal of a shortest path (by ``weight``, ``h`` its Dijkstra table)."""
+        p = self.p
+        lab = _Label(p.start, 0.0, 0.0, self.charge0, p.sigma0, None, None)
+        if not math.isfinite(h[p.start]):
+            return None
+        while lab.node != p.goal:
+            t = min(self.out[lab.node], key=lambda t: (weight(t) + h[t.target], t.target))
+            lab = _Label(t.target, lab.dist + t.length, lab.time + t.duration,
+                         self._charge_after(lab.charge, t.duration), t.apply(lab.sigma), lab, t)
+        return lab
+
+    def incumbent(self) -> tuple[_Label | None, float]:
+        """A first plan (shortest by distance or by time, if feasible) and its cost: an upper bound
+        that keeps labels with ``f >= cost`` from ever being generated."""
+        p = self.p
+        best: tuple[_Label | None, float] = (None, math.inf)
+        for lab in (self._follow(self.h_dist, lambda t: t.length), self._follow(self.h_time, lambda t: t.duration)):
+            if lab is None or lab.time > self.horizon:
+                continue
+            if p.battery is not None and lab.charge < p.battery.threshold:
+                continue
+            tr = p.trace(lab.sigma)
+            self.best_goal_trace = min(self.best_goal_trace, tr)
+            if p.eta is not None and not tr < p.eta:
+                continue
+            cost = lab.dist + p.trace_weight * tr
+            if cost < best[1]:
+                best = (lab, cost)
+        return best
+
+    def run(self) -> tuple[_Label | None, float | None]:
+        """A* over labels; returns the optimal goal label and its cost, or (None, None)."""
+        p = self.p
+        w = p.trace_weight
+        root = _Label(p.start, 0.0, 0.0, self.charge0, p.sigma0, None, None)
+        heap: list[tuple[float, int, int, _Label]] = []
+        seq = 0
+        inc, bound = self.incumbent()  # prune f >= bound; the incumbent is optimal if nothing beats it
+        if self._can_finish(p.start, 0.0, self.charge0):
+            self._insert(root)
+            heapq.heappush(heap, (self.h_dist[p.start] + w * self._label_lb(p.start, p.sigma0), 1, seq, root))
+        while heap:
+            f, kind, _, lab = heapq.heappop(heap)
+            if kind == 0:  # terminal entry: the cheapest complete plan, all open f are >= its cost
+                return lab, f
+            if not lab.alive:
+                continue
+            if f >= bound:  # every open label is at least as expensive as the incumbent
+                break
+            if self.deadline is not None and self.expanded % 256 == 0 and _time.perf_counter() > self.deadline:
+                raise SearchLimit(f"tmpgen-exact: timeout after {self.expanded} labels expanded", "time")
+            self.expanded += 1
+            if lab.node == p.goal:
+                tr = p.trace(lab.sigma)
+                self.best_goal_trace = min(self.best_goal_trace, tr)
+                if p.eta is None or tr < p.eta:
+                    final = lab.dist + w * tr
+                    if final < bound:
+                        bound, inc = final, None
+                        seq += 1
+                        heapq.heappush(heap, (final, 0, seq, lab))
+            for i in self._children(lab, bound):
+                t = self.out[lab.node][i]
+                nt = lab.time + t.duration
+                nc = self._charge_after(lab.charge, t.duration)
+                nd = lab.dist + t.length
+                s = t.apply(lab.sigma)
+                nf = nd + self.h_dist[t.target] + w * self.node_lb[t.target]
+                if w > 0 and self.direct[t.target]:
+                    nf = nd + self.h_dist[t.target] + w * self._label_lb(t.target, s)
+                    if nf >= bound:
+                        continue
+                child = _Label(t.target, nd, nt, nc, s, lab, t)
+                self.generated += 1
+                if self.max_labels is not None and self.generated > self.max_labels:
+                    raise SearchLimit(f"tmpgen-exact: more than {self.max_labels} labels generated", "labels")
+                if self._insert(child):
+                    seq += 1
+                    heapq.heappush(heap, (nf, 1, seq, child))
+        if inc is not None:
+            return inc, bound
+        return None, None
+
+    # .................................................................. explanations
+
+    def reason(self) -> str:
+        p = self.p
+        names = p.node_names
+        s, g = names[p.start], names[p.goal]
+        shortest = self.h_time[p.start]
+        if not math.isfinite(shortest):
+            return f"goal {g} is not reachable from {s} on the roadmap"
+        if shortest > p.horizon:
+            return (f"no roadmap path within the horizon {p.horizon_text or 'T = ' + _fmt(p.horizon)}: the shortest path "
+                    f"{s} -> {g} takes {_fmt(shortest)} time units")
+        b = p.battery
+        if b is not None and b.charge_after(b.charge, shortest) < b.threshold:
+            return (f"no roadmap path within the battery's {_fmt(b.time_to_threshold())} time units "
+                    f"(charge {_fmt(b.charge)} -> threshold {_fmt(b.threshold)}); the shortest path "
+                    f"{s} -> {g} takes {_fmt(shortest)}")
+        if p.eta is not None and math.isfinite(self.best_goal_trace):
+            return (f"best reachable goal trace {_fmt(self.best_goal_trace)} >= eta {_fmt(p.eta)} "
+                    f"(every path within the horizon and the battery)")
+        return f"no plan from {s} to {g} within the horizon and the battery"  # pragma: no cover
+
+
+def plan_of_path(edges: Sequence[EdgeTransition], node_names: Sequence[str], *, timed: bool = True) -> Plan:
+    """The plan of an edge sequence: one ``goto_waypoint from to`` per edge.
+
+    Timed plans start each action when the previous edge ends (cumulative durations, summed in
+    order, the same float arithmetic the search used); sequential plans use the step index.
+    """
+    steps = []
+    t = 0.0
+    for i, e in enumerate(edges):
+        steps.append(PlanStep(t if timed else float(i), ACTION, (node_names[e.source], node_names[e.target])))
+        t += e.duration
+    return Plan(tuple(steps), timed=timed)
+
+
+def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None = None,
+           timeout: float | None = None) -> ExactResult:
+    """Run the exact search on an :class:`ExactProblem`.
+
+    ``max_labels``/``timeout`` [s] only guard against runaway searches: exceeding them raises
+    :class:`~tmpgen.errors.PlannerError` (never a wrong 'unsolvable').
+    """
+    t0 = _time.perf_counter()
+    run = _Search(problem, max_labels, None if timeout is None else t0 + timeout)
+    lab, cost = run.run()
+    seconds = _time.perf_counter() - t0
+    if lab is None:
+        return ExactResult(Status.UNSOLVABLE, None, None, None, None, None, None, (), None,
+                           run.expanded, run.generated, seconds, run.reason())
+    edges: list[EdgeTransition] = []
+    node = lab
+    while node.edge is not None:
+        edges.append(node.edge)
+        node = node.parent  # type: ignore[assignment]
+    edges.reverse()
+    names = problem.node_names
+    path = tuple([names[problem.start], *(names[e.target] for e in edges)])
+    return ExactResult(
+        Status.SOLVED, plan_of_path(edges, names, timed=timed), cost, problem.trace(lab.sigma),
+        lab.dist, lab.time, None if problem.battery is None else lab.charge, path, lab.sigma.copy(),
+        run.expanded, run.generated, seconds, None)
+
+
+# --------------------------------------------------------------------------- scenario level
+
+TIMINGS = ("steps", "continuous")
+
+
+def _horizon_steps(horizon: float, delta: float) -> int:
+    """Whole belief steps in the horizon, ``floor(T / Delta)`` with the compiler's 1e-9 tolerance."""
+    return int(math.floor(horizon / delta + 1e-9))
+
+
+def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, *, trace_weight: float,
+                        timing: str = "steps") -> ExactProblem:
+    """The :class:`ExactProblem` of a scenario, its roadmap and per-edge belief tables.
+
+    ``tables`` maps ``(source, target)`` node indices to objects with ``length``, ``n_steps`` and
+    the blocks ``A, B, C, D`` (``tmpgen.belief.edge_beliefs``' ``EdgeBelief``; the compiler's
+    ``EdgeData`` is adapted by :func:`tables_from_model`).  ``timing``:
+
+    * ``"steps"`` (default) -- the compiled PDDL model: an edge of ``n`` belief steps takes
+      ``n * Delta`` time units, the horizon is ``floor(T / Delta)`` steps (``steps_used``) and the
+      battery drains over ``n * Delta`` per edge.  Plans then replay in the compiled problem
+      (the next ``goto_waypoint`` starts once ``reached`` fired);
+    * ``"continuous"`` -- the idealised model: an edge takes ``length / dFactor``, the horizon is
+      ``T``.  It relaxes ``"steps"`` (``n Delta >= length / dFactor``), so its optimum is a lower
+      bound of the compiled model's.
+    """
+    if timing not in TIMINGS:
+        raise PlannerError(f"timing: must be one of {', '.join(TIMINGS)}, got {timing!r}")
+    from ..belief import tables_in_edge_order
+
+    p = scenario.planning
+    trans = []
+    for e, tb in tables_in_edge_order(roadmap, tables, PlannerError):
+        length = float(tb.length)
+        dur = tb.n_steps * p.delta if timing == "steps" else length / p.dfactor
+        trans.append(EdgeTransition(e.source, e.target, length, dur, tb.A, tb.B, tb.C, tb.D))
+    horizon = _horizon_steps(p.horizon, p.delta) * p.delta if timing == "steps" else p.horizon
+    if horizon <= 0:
+        raise PlannerError(f"horizon T = {p.horizon} holds no whole step of Delta = {p.delta}")
+    return ExactProblem(
+        node_names=tuple(str(nd.name) for nd in roadmap.nodes), start=roadmap.start, goal=roadmap.goal,
+        sigma0=scenario.belief.Sigma0, transitions=tuple(trans), trace_weight=float(trace_weight),
+        horizon=horizon, battery=scenario.battery, eta=p.eta,
+        horizon_text=(f"T = {_fmt(p.horizon)} ({_horizon_steps(p.horizon, p.delta)} steps of Delta = {_fmt(p.delta)})"
+                      if timing == "steps" else None))
+
+
+@dataclass(frozen=True, eq=False)
+class _Table:
+    length: float
+    n_steps: int
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+def tables_from_model(model: Any, roadmap: "Roadmap") -> dict[tuple[int, int], _Table]:
+    """Per-edge tables from the compiler's numbers model (``Compiled.model``): the very numbers the
+    PDDL files hold (36 LFT entries, length, steps per edge)."""
+    idx = roadmap.index
+    out = {}
+    for e in model.edges:
+        H = np.asarray(e.lft, dtype=float).reshape(6, 6)
+        out[(idx[e.source], idx[e.target])] = _Table(float(e.length), int(e.steps), H[:3, :3], H[:3, 3:],
+                                                     H[3:, :3], H[3:, 3:])
+    return out
+
+
+def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float, world: Any = None,
+               tables: dict | None = None, timing: str = "steps", timed: bool = True,
+               timeout: float | None = None, max_labels: int | None = None) -> ExactResult:
+    """The optimal plan of ``scenario`` on ``roadmap`` for cost ``distance + trace_weight * tr``.
+
+    ``tables``: per-edge belief tables (default: ``tmpgen.belief.edge_beliefs`` at the scenario's
+    ``Delta * dFactor``, the tables the compiler uses); ``timing`` see :func:`problem_from_tables`;
+    ``timed``: a timed (PDDL+) or sequential (numeric) plan.
+    """
+    if tables is None:
+        from ..belief import edge_beliefs
+        from ..geometry import build_world
+
+        world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
+        tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
+    problem = problem_from_tables(scenario, roadmap, tables, trace_weight=trace_weight, timing=timing)
+    return search(problem, timed=timed, max_labels=max_labels, timeout=timeout)

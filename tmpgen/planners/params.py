@@ -1,0 +1,73 @@
+"""ENHSP's parameters: the one table, and the one function that makes a command line of it.
+
+:data:`DEFAULT_PARAMS` is the search setting per compile flavour (the measurements behind it are
+in docs/solve.md and docs/notes/); ``-delta`` is appended from the compile Delta for the timed
+flavour, and :data:`TRAJECTORY` (``-pt``) is always passed by tmpgen's engine.  The compiler
+records :func:`default_params` in names.json (``enhsp_params``): exactly what ``tmpgen solve``
+runs without ``--params``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from ..errors import PlannerError
+
+DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
+    "pddl+": ("-planner", "sat-hmrp", "-dap", "-pe"),
+    "numeric": ("-s", "WAStar", "-h", "hadd", "-dap"),
+}
+
+#: up-enhsp's own default search, used when neither params nor a flavour are known.
+UP_ENHSP_DEFAULT: tuple[str, ...] = ("-h", "hadd", "-s", "gbfs")
+
+#: ENHSP's option that writes the ``-pt`` trajectory (final state, trace at goal); tmpgen's engine
+#: always adds it.
+TRAJECTORY = "-pt"
+
+#: ENHSP options that set a time step; all of them must equal the compile Delta.
+DELTA_FLAGS = ("-delta", "-d", "--delta", "-dp", "--delta_planning", "-de", "--delta_execution",
+               "-dh", "--delta_heuristic", "-dv", "--delta_validation")
+
+
+def _fmt_num(x: float) -> str:
+    return repr(float(x)).rstrip("0").rstrip(".") if "." in repr(float(x)) else repr(float(x))
+
+
+def enhsp_params(params: str | Sequence[str] | None, *, flavour: str, delta: float | None) -> tuple[str, ...]:
+    """ENHSP's parameters: ``params`` or the flavour's default, with ``-delta`` equal to ``delta``.
+
+    Raises :class:`PlannerError` when a time-step option in ``params`` differs from the compile
+    Delta (ENHSP would then plan on another discretisation than the one the PDDL was built for).
+    """
+    if params is None:
+        if flavour not in DEFAULT_PARAMS:
+            raise PlannerError(f"flavour: no default ENHSP parameters for {flavour!r} "
+                               f"(known: {', '.join(sorted(DEFAULT_PARAMS))})")
+        out = list(DEFAULT_PARAMS[flavour])
+    else:
+        out = params.split() if isinstance(params, str) else [str(p) for p in params]
+    for i, tok in enumerate(out):
+        if tok in DELTA_FLAGS:
+            if i + 1 >= len(out):
+                raise PlannerError(f"params: {tok} needs a value")
+            try:
+                value = float(out[i + 1])
+            except ValueError:
+                raise PlannerError(f"params: {tok} needs a number, got {out[i + 1]!r}") from None
+            if delta is not None and abs(value - delta) > 1e-12 * max(1.0, abs(delta)):
+                raise PlannerError(f"params: {tok} {out[i + 1]} differs from the compile Delta {delta:g} "
+                                   "(ENHSP's time step must equal the Delta the PDDL was built for)")
+    if delta is not None and flavour == "pddl+" and not any(t in DELTA_FLAGS for t in out):
+        out += ["-delta", _fmt_num(delta)]
+    return tuple(out)
+
+
+def with_trajectory(params: Sequence[str]) -> tuple[str, ...]:
+    """``params`` with :data:`TRAJECTORY` appended unless present."""
+    return tuple(params) if TRAJECTORY in params else (*params, TRAJECTORY)
+
+
+def default_params(flavour: str, delta: float | None) -> tuple[str, ...]:
+    """What tmpgen's engine runs without explicit params: the flavour's row, ``-delta``, ``-pt``."""
+    return with_trajectory(enhsp_params(None, flavour=flavour, delta=delta))
