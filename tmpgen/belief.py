@@ -16,6 +16,8 @@ The trace-mode fit uses the initial covariance's shape as the reference and trac
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -93,6 +95,26 @@ def _delta(scenario: Scenario, delta_trans: float | None) -> float:
     return d
 
 
+def _check_steps(scenario: Scenario, roadmap: Roadmap, delta_trans: float) -> None:
+    """Refuse a roadmap whose belief steps, ceil(length / delta_trans) per edge, pass
+    ``limits.STEPS_PER_EDGE`` on one edge or ``limits.TOTAL_STEPS`` in all (before the belief layer
+    allocates ~0.5 kB per step)."""
+    from . import limits
+
+    steps = [max(1.0, math.ceil(e.length / delta_trans - 1e-9)) for e in roadmap.edges]
+    if steps and max(steps) > limits.STEPS_PER_EDGE:
+        e = roadmap.edges[steps.index(max(steps))]
+        raise ScenarioError(scenario.source, "planning.delta",
+                            f"the roadmap edge {roadmap.nodes[e.source].name} -> {roadmap.nodes[e.target].name} "
+                            f"({e.length:g} m) needs {max(steps):.3g} belief steps of {delta_trans:g} m; at most "
+                            f"{limits.STEPS_PER_EDGE} are allowed (raise Delta or dFactor)")
+    if sum(steps) > limits.TOTAL_STEPS:
+        raise ScenarioError(scenario.source, "planning.delta",
+                            f"the roadmap's {len(steps)} edges need {sum(steps):.3g} belief steps of {delta_trans:g} m "
+                            f"in all; at most {limits.TOTAL_STEPS} are allowed (raise Delta or dFactor, or sample "
+                            "fewer poses)")
+
+
 def tables_in_edge_order(roadmap: Roadmap, tables: dict, error: type[Exception]) -> list[tuple[Any, Any]]:
     """``(edge, tables[(source, target)])`` for every roadmap edge sorted by (source, target), the
     order every downstream stage encodes edges in; a missing table raises ``error`` naming the edge."""
@@ -122,6 +144,7 @@ def edge_beliefs(scenario: Scenario, roadmap: Roadmap, world: WorldMap, delta_tr
     if trace_fit not in ("paths", "family"):
         raise ScenarioError(scenario.source, "trace_fit", f"must be 'paths' or 'family', got {trace_fit!r}")
     d = _delta(scenario, delta_trans)
+    _check_steps(scenario, roadmap, d)
     dfactor = scenario.planning.dfactor
     keys = sorted((e.source, e.target) for e in roadmap.edges)
     if trace_fit == "paths":

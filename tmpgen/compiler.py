@@ -689,6 +689,10 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
         from .sampling import sample_roadmap
 
         roadmap = sample_roadmap(scenario, world)
+    elif roadmap.scenario == scenario.name:  # another scenario's roadmap: build_model refuses it
+        from .geometry import check_roadmap
+
+        check_roadmap(world, roadmap, scenario)
     if beliefs is None:
         from .belief import edge_beliefs
 

@@ -47,3 +47,66 @@ class PlannerError(TmpgenError, RuntimeError):
 
 class ValidationError(TmpgenError, ValueError):
     """A plan or a planning problem could not be validated (bad plan file, unknown action...)."""
+
+
+class InputFileError(TmpgenError, ValueError):
+    """An input file was refused before parsing: not a regular file, too large, unreadable.
+
+    ``str(exc)`` is the bare reason (``is a directory, not a file``); the reader that called
+    :func:`tmpgen.fileio.read_input` puts the file and field in front of it.
+    """
+
+
+class _Full(Exception):
+    pass
+
+
+def excerpt(value: object, limit: int | None = None) -> str:
+    """``repr(value)`` cut to about ``limit`` characters (``limits.EXCERPT``), without walking more
+    of ``value`` than the excerpt shows.
+
+    Error messages quote values through this: a YAML alias bomb is a tree of 10^9 nodes that
+    shares its branches (repr would expand all of them), a 50 MB string would give a 50 MB
+    message, a file read as one YAML string (``extends: /etc/passwd``) would be printed whole.
+    """
+    from .limits import EXCERPT
+
+    limit = EXCERPT if limit is None else limit
+    out: list[str] = []
+    room = [limit]
+
+    def emit(text: str) -> None:
+        out.append(text[: room[0]])
+        room[0] -= len(text)
+        if room[0] <= 0:
+            raise _Full
+
+    def walk(v: object) -> None:
+        if isinstance(v, str):
+            emit(repr(v[: limit + 1]) if len(v) > limit else repr(v))
+        elif isinstance(v, dict):
+            emit("{")
+            for i, (k, x) in enumerate(v.items()):
+                emit(", " if i else "")
+                walk(k)
+                emit(": ")
+                walk(x)
+            emit("}")
+        elif isinstance(v, (list, tuple)):
+            emit("[" if isinstance(v, list) else "(")
+            for i, x in enumerate(v):
+                emit(", " if i else "")
+                walk(x)
+            emit("]" if isinstance(v, list) else ")")
+        elif isinstance(v, int) and not isinstance(v, bool) and v.bit_length() > 64:
+            emit(f"<an integer of {v.bit_length()} bits>")
+        else:
+            emit(repr(v))
+
+    try:
+        walk(value)
+    except _Full:
+        return "".join(out) + "..."
+    except RecursionError:  # a self-containing list: nothing more to show
+        return "".join(out) + "..."
+    return "".join(out)

@@ -23,6 +23,8 @@ import shapely
 import shapely.affinity
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, box
 
+from .errors import excerpt
+
 if TYPE_CHECKING:  # only for annotations: geometry never imports scenario at run time
     from .scenario import MapSpec, RosMap, Scenario, _Reader
 
@@ -108,78 +110,154 @@ def with_clearance(world: WorldMap, margin: float, keep: tuple[tuple[float, floa
 
 def read_ros_map_yaml(r: "_Reader", value: Any, base_dir: Path) -> "RosMap":
     """Read a map_server ``.yaml`` (named relative to the scenario file) and check its fields."""
-    import yaml
-
-    from .scenario import RosMap
+    from . import limits
+    from .errors import ScenarioError
+    from .scenario import RosMap, _read_yaml
 
     if not isinstance(value, str):
-        raise r.fail("map.ros_map", f"must be the path of a map_server .yaml file, got {value!r}")
+        raise r.fail("map.ros_map", f"must be the path of a map_server .yaml file, got {excerpt(value)}")
     path = (base_dir / value).resolve()
     try:
-        meta = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise r.fail("map.ros_map", f"cannot read {value!r}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise r.fail("map.ros_map", f"{value!r} is not valid YAML: {exc}") from None
+        meta = _read_yaml(path, limit=limits.MAP_YAML_BYTES, what="map_server .yaml file")
+    except ScenarioError as exc:
+        raise r.fail("map.ros_map", f"cannot read {excerpt(value)}: {exc.detail.removeprefix('cannot read file: ')}") from None
     p = f"map.ros_map({path.name})"
     meta = r.mapping(meta, p)
     image = meta.get("image")
     if not isinstance(image, str):
-        raise r.fail(f"{p}.image", f"must be an image file name, got {image!r}")
+        raise r.fail(f"{p}.image", f"must be an image file name, got {excerpt(image)}")
     image_path = (path.parent / image).resolve()
     if not image_path.exists():
-        raise r.fail(f"{p}.image", f"file not found: {image!r}")
+        raise r.fail(f"{p}.image", f"file not found: {excerpt(image)}")
+    if not image_path.is_file():
+        raise r.fail(f"{p}.image", f"not a regular file: {excerpt(image)}")
     occ = r.number(meta.get("occupied_thresh", 0.65), f"{p}.occupied_thresh", gt=0, lt=1)
     free = r.number(meta.get("free_thresh", 0.196), f"{p}.free_thresh", gt=0, lt=1)
     if free >= occ:
         raise r.fail(f"{p}.free_thresh", f"must be < occupied_thresh ({occ}), got {free}")
-    origin = r.vector(r.required(meta, "origin", p), f"{p}.origin", 3)
+    origin = r.vector(r.required(meta, "origin", p), f"{p}.origin", 3, bound=limits.COORDINATE)
     negate = meta.get("negate", 0)
     if negate not in (0, 1, True, False):
-        raise r.fail(f"{p}.negate", f"must be 0 or 1, got {negate!r}")
+        raise r.fail(f"{p}.negate", f"must be 0 or 1, got {excerpt(negate)}")
     return RosMap(
         yaml_path=path, image_path=image_path,
-        resolution=r.number(r.required(meta, "resolution", p), f"{p}.resolution", gt=0),
+        resolution=r.number(r.required(meta, "resolution", p), f"{p}.resolution", gt=0, le=limits.COORDINATE
+                            / math.sqrt(limits.IMAGE_PIXELS)),
         origin=origin,  # type: ignore[arg-type]
         occupied_thresh=occ, free_thresh=free, negate=bool(negate),
     )
 
 
 def read_image(path: Path) -> np.ndarray:
-    """Grey levels in [0, 255] of a PGM (P2/P5) or PNG image, row 0 at the top."""
-    if path.suffix.lower() == ".pgm":
-        return _read_pgm(path)
-    import matplotlib.image as mpimg
+    """Grey levels in [0, 255] of a PGM (P2/P5) or PNG image, row 0 at the top.
 
-    img = np.asarray(mpimg.imread(str(path)), dtype=float)
+    The file must be a regular file of at most ``limits.IMAGE_BYTES`` and the image at most
+    ``limits.IMAGE_PIXELS``; anything else -- a directory, a device, a truncated or malformed
+    image -- is a :class:`~tmpgen.errors.ScenarioError` naming the image file.
+    """
+    from . import limits
+    from .errors import InputFileError, ScenarioError
+    from .fileio import read_input
+
+    try:
+        data = read_input(path, limits.IMAGE_BYTES, "map image")
+    except InputFileError as exc:
+        raise ScenarioError(path.name, "", str(exc)) from None
+    if path.suffix.lower() == ".pgm" or data[:2] in (b"P2", b"P5"):
+        return _read_pgm(data, path.name)
+    return _read_raster(data, path.name)
+
+
+def _read_raster(data: bytes, source: str) -> np.ndarray:
+    """A PNG (or another format Pillow, matplotlib's image backend, reads): size checked from the
+    header before any pixel is decoded."""
+    import io
+
+    import matplotlib.image as mpimg
+    from PIL import Image
+
+    from . import limits
+    from .errors import ScenarioError
+
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            w, h = im.size
+        if w * h > limits.IMAGE_PIXELS:
+            raise ScenarioError(source, "", f"image of {w} x {h} pixels exceeds the {limits.IMAGE_PIXELS} pixel limit")
+        img = np.asarray(mpimg.imread(io.BytesIO(data)), dtype=float)
+    except ScenarioError:
+        raise
+    except Exception as exc:  # noqa: BLE001 -- any decoder failure of a third-party format reader
+        if type(exc).__name__ == "UnidentifiedImageError":
+            raise ScenarioError(source, "", "not a readable image (neither PGM nor a format Pillow knows)") from None
+        raise ScenarioError(source, "", f"not a readable image ({type(exc).__name__}: {str(exc)[:120]})") from None
     if img.ndim == 3:
         img = img[..., :3].mean(axis=2)
+    if img.ndim != 2 or img.size == 0 or not np.all(np.isfinite(img)):
+        raise ScenarioError(source, "", f"not a usable grey-level image (shape {img.shape})")
     return img * 255.0 if img.max() <= 1.0 else img
 
 
-def _read_pgm(path: Path) -> np.ndarray:
-    data = path.read_bytes()
-    tokens: list[bytes] = []
-    pos = 0
-    while len(tokens) < 4:
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        if data[pos:pos + 1] == b"#":
-            pos = data.index(b"\n", pos) + 1
-            continue
+_PGM_SPACE = b" \t\r\n\v\f"
+
+
+def _read_pgm(data: bytes, source: str) -> np.ndarray:
+    """A binary (P5) or plain (P2) PGM: magic, width, height, maxval (whitespace and ``#``
+    comments between them), then the pixels.  Every malformed, truncated or oversized header or
+    pixel block is refused (a :class:`~tmpgen.errors.ScenarioError`); the parser reads each byte
+    at most once, so it terminates on every input."""
+    from . import limits
+    from .errors import ScenarioError
+
+    def fail(msg: str) -> ScenarioError:
+        return ScenarioError(source, "", msg)
+
+    magic = data[:2]
+    if magic not in (b"P2", b"P5"):
+        raise fail(f"not a PGM image (magic {excerpt(magic)}, expected b'P5' or b'P2')")
+    n, pos, fields = len(data), 2, []
+    for what in ("width", "height", "maxval"):
+        while pos < n and (data[pos] in _PGM_SPACE or data[pos] == 0x23):  # whitespace, '#' comment
+            if data[pos] == 0x23:
+                end = data.find(b"\n", pos)
+                pos = n if end < 0 else end + 1
+            else:
+                pos += 1
         start = pos
-        while not data[pos:pos + 1].isspace():
+        while pos < n and data[pos] not in _PGM_SPACE and data[pos] != 0x23:
             pos += 1
-        tokens.append(data[start:pos])
-    magic, w, h, maxval = tokens[0], int(tokens[1]), int(tokens[2]), int(tokens[3])
+        token = data[start:pos]
+        if not token:
+            raise fail(f"truncated PGM header: no {what}")
+        if not token.isdigit() or len(token) > 9 or int(token) < 1:
+            raise fail(f"PGM {what} must be a positive integer, got {excerpt(token)}")
+        fields.append(int(token))
+    w, h, maxval = fields
+    if maxval > 65535:
+        raise fail(f"PGM maxval must be at most 65535, got {maxval}")
+    if w * h > limits.IMAGE_PIXELS:
+        raise fail(f"image of {w} x {h} pixels exceeds the {limits.IMAGE_PIXELS} pixel limit")
     if magic == b"P5":
-        dtype = np.uint8 if maxval < 256 else np.dtype(">u2")
-        arr = np.frombuffer(data, dtype=dtype, count=w * h, offset=pos + 1).reshape(h, w)
-    elif magic == b"P2":
-        arr = np.array(data[pos:].split()[: w * h], dtype=int).reshape(h, w)
+        if pos >= n or data[pos] not in _PGM_SPACE:
+            raise fail("truncated PGM: no pixel data after the header")
+        pos += 1  # exactly one whitespace byte before the raster
+        dtype = np.dtype(np.uint8) if maxval < 256 else np.dtype(">u2")
+        need = w * h * dtype.itemsize
+        if n - pos < need:
+            raise fail(f"truncated PGM: {n - pos} bytes of pixel data, {need} expected for {w} x {h}")
+        arr = np.frombuffer(data, dtype=dtype, count=w * h, offset=pos).reshape(h, w).astype(float)
     else:
-        raise ValueError(f"{path.name}: not a PGM image (magic {magic!r})")
-    return arr.astype(float) * (255.0 / maxval)
+        words = data[pos:].split()
+        if len(words) < w * h:
+            raise fail(f"truncated PGM: {len(words)} pixel values, {w * h} expected for {w} x {h}")
+        words = words[: w * h]
+        if not all(t.isdigit() and len(t) <= 5 for t in words):
+            bad = next(t for t in words if not (t.isdigit() and len(t) <= 5))
+            raise fail(f"PGM pixel values must be integers, got {excerpt(bad)}")
+        arr = np.array([int(t) for t in words], dtype=float).reshape(h, w)
+    if arr.max() > maxval:
+        raise fail(f"PGM pixel value {arr.max():g} exceeds maxval {maxval}")
+    return arr * (255.0 / maxval)
 
 
 def ros_map_geometry(m: "RosMap") -> tuple[Polygon, Any]:
@@ -269,3 +347,40 @@ def check_scenario_geometry(r: "_Reader", s: "Scenario") -> None:
                 world.free.convex_hull.disjoint(Point(lm.x, lm.y))
             where = "outside the map" if outside else "not in the map's free space (inside an obstacle?)"
             raise r.fail(f"landmarks[{i}]", f"landmark {lm.name} at ({lm.x:g}, {lm.y:g}) is {where}")
+
+
+def check_roadmap(world: WorldMap, roadmap: Any, scenario: "Scenario", source: str = "roadmap") -> None:
+    """A roadmap given from outside (``tmpgen build --roadmap``, a build directory's names.json)
+    must fit the scenario's map as a sampled one does: start and goal at the scenario's start and
+    goal poses, every node collision-free for the robot's radius (not inside a wall), every edge
+    a collision-free segment whose recorded length is the distance of its nodes."""
+    from .errors import ScenarioError
+
+    def fail(field: str, msg: str) -> ScenarioError:
+        return ScenarioError(source, field, msg)
+
+    for which, idx, want in (("start", roadmap.start, scenario.start), ("goal", roadmap.goal, scenario.goal)):
+        nd = roadmap.nodes[idx]
+        if math.hypot(nd.x - want[0], nd.y - want[1]) > 1e-6:
+            raise fail(which, f"node {nd.name} at ({nd.x:g}, {nd.y:g}) is not the scenario's {which} "
+                              f"({want[0]:g}, {want[1]:g})")
+    free = world.points_free(np.array([nd.xy for nd in roadmap.nodes], dtype=float).reshape(-1, 2))
+    for i, ok in enumerate(free):
+        if not ok:
+            nd = roadmap.nodes[i]
+            raise fail(f"nodes[{i}]", f"node {nd.name} at ({nd.x:g}, {nd.y:g}) is not collision-free for a robot "
+                                      f"of radius {world.radius:g} (inside or too close to a wall)")
+    seen: set[tuple[int, int]] = set()
+    for k, e in enumerate(roadmap.edges):
+        a, b = roadmap.nodes[e.source], roadmap.nodes[e.target]
+        dist = math.hypot(b.x - a.x, b.y - a.y)
+        if abs(e.length - dist) > 1e-6 * max(1.0, dist):
+            raise fail(f"edges[{k}].length", f"edge {a.name} -> {b.name} has length {e.length:g}, its nodes are "
+                                             f"{dist:g} apart")
+        pair = (min(e.source, e.target), max(e.source, e.target))
+        if pair in seen:
+            continue
+        seen.add(pair)
+        if not world.segment_free(a.xy, b.xy):
+            raise fail(f"edges[{k}]", f"edge {a.name} -> {b.name} is not collision-free for a robot of radius "
+                                      f"{world.radius:g} (it crosses a wall)")

@@ -10,9 +10,9 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable
 
-from .errors import NameError_
+from .errors import NameError_, excerpt
 
-_IDENT = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
+_IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")  # used with fullmatch: no trailing newline
 
 #: Words that PDDL (up to PDDL+ 2.1 and the ENHSP / VAL grammars) reserves.
 PDDL_KEYWORDS = frozenset(
@@ -32,14 +32,14 @@ class Name(str):
 
     def __new__(cls, value: object, *, what: str = "name") -> "Name":
         if not isinstance(value, str):
-            raise NameError_(f"{what}: must be a string, got {value!r}")
-        if not _IDENT.match(value):
+            raise NameError_(f"{what}: must be a string, got {excerpt(value)}")
+        if not _IDENT.fullmatch(value):
             raise NameError_(
-                f"{what}: {value!r} is not a valid PDDL identifier "
+                f"{what}: {excerpt(value)} is not a valid PDDL identifier "
                 "(letters, digits, '_' and '-', starting with a letter)"
             )
         if value.lower() in PDDL_KEYWORDS:
-            raise NameError_(f"{what}: {value!r} is a PDDL keyword")
+            raise NameError_(f"{what}: {excerpt(value)} is a PDDL keyword")
         return super().__new__(cls, value)
 
 
@@ -49,5 +49,5 @@ def check_unique(names: Iterable[str], *, what: str = "names") -> None:
     for n in names:
         key = n.lower()
         if key in seen:
-            raise NameError_(f"{what}: {n!r} clashes with {seen[key]!r} (PDDL names ignore case)")
+            raise NameError_(f"{what}: {excerpt(n)} clashes with {excerpt(seen[key])} (PDDL names ignore case)")
         seen[key] = n

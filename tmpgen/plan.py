@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from .errors import ValidationError
+from .errors import ValidationError, excerpt
 
 _LINE = re.compile(r"^\s*(?P<time>[0-9]+(?:\.[0-9]*)?)\s*:\s*\(\s*(?P<body>[^()]*?)\s*\)\s*(?:\[[^\]]*\])?\s*$")
 
@@ -47,10 +47,10 @@ class Plan:
                 continue
             m = _LINE.match(line)
             if m is None:
-                raise ValidationError(f"{source}: line {lineno}: not a plan line 'time: (action args)': {raw!r}")
+                raise ValidationError(f"{source}: line {lineno}: not a plan line 'time: (action args)': {excerpt(raw)}")
             words = m.group("body").lower().split()
             if not words:
-                raise ValidationError(f"{source}: line {lineno}: empty action: {raw!r}")
+                raise ValidationError(f"{source}: line {lineno}: empty action: {excerpt(raw)}")
             steps.append(PlanStep(float(m.group("time")), words[0], tuple(words[1:])))
         for a, b in zip(steps, steps[1:]):
             if b.time < a.time:

@@ -11,7 +11,6 @@ Node names are PDDL identifiers: ``s`` (start), ``g`` (goal), ``wp1`` ... ``wpN`
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,7 +18,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from .errors import SamplingError, ScenarioError
+from .errors import SamplingError, ScenarioError, excerpt
 from .names import Name
 
 ROADMAP_FORMAT = 1
@@ -108,43 +107,91 @@ class Roadmap:
 
     @classmethod
     def from_json(cls, data: Any, *, source: str = "roadmap.json") -> "Roadmap":
+        """The roadmap of :meth:`to_json`'s form; every field checked (names are identifiers,
+        node names unique, coordinates finite and within ``limits.COORDINATE``, edges between
+        known nodes), each failure a :class:`~tmpgen.errors.ScenarioError` naming the field."""
+        from .limits import COORDINATE
+        from .names import check_unique
+        from .errors import NameError_
+
         def fail(field: str, msg: str) -> ScenarioError:
             return ScenarioError(source, field, msg)
 
+        def get(d: Any, key: str, path: str) -> Any:
+            if not isinstance(d, dict):
+                raise fail(path, f"must be a mapping, got {excerpt(d)}")
+            if key not in d:
+                raise fail(f"{path}.{key}" if path else key, "is required")
+            return d[key]
+
+        def num(v: Any, path: str, bound: float = COORDINATE) -> float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise fail(path, f"must be a number, got {excerpt(v)}")
+            try:
+                x = float(v)
+            except OverflowError:
+                x = math.inf
+            if not (math.isfinite(x) and abs(x) <= bound):
+                raise fail(path, f"must be a finite number of magnitude at most {bound:g}, got {excerpt(v)}")
+            return x
+
+        def name(v: Any, path: str) -> Name:
+            try:
+                return Name(v, what=path)
+            except NameError_ as exc:
+                raise fail("", str(exc)) from None
+
+        def items(v: Any, path: str) -> list:
+            if not isinstance(v, list):
+                raise fail(path, f"must be a list, got {excerpt(v)}")
+            return v
+
         if not isinstance(data, dict) or data.get("format") != ROADMAP_FORMAT:
-            raise fail("format", f"must be {ROADMAP_FORMAT}, got {data.get('format') if isinstance(data, dict) else data!r}")
+            got = data.get("format") if isinstance(data, dict) else data
+            raise fail("format", f"must be {ROADMAP_FORMAT}, got {excerpt(got)}")
+        nodes = []
+        for i, nd in enumerate(items(get(data, "nodes", ""), "nodes")):
+            p = f"nodes[{i}]"
+            sees = items(nd.get("sees", []) if isinstance(nd, dict) else [], f"{p}.sees")
+            nodes.append(Node(name(get(nd, "name", p), f"{p}.name"), num(get(nd, "x", p), f"{p}.x"),
+                              num(get(nd, "y", p), f"{p}.y"), num(get(nd, "theta", p), f"{p}.theta"),
+                              tuple(name(x, f"{p}.sees[{k}]") for k, x in enumerate(sees))))
         try:
-            nodes = tuple(
-                Node(Name(nd["name"], what=f"nodes[{i}].name"), float(nd["x"]), float(nd["y"]),
-                     float(nd["theta"]), tuple(Name(s, what="sees") for s in nd.get("sees", [])))
-                for i, nd in enumerate(data["nodes"])
-            )
-            index = {nd.name: i for i, nd in enumerate(nodes)}
-            edges = []
-            for i, e in enumerate(data["edges"]):
-                if e["from"] not in index or e["to"] not in index:
-                    raise fail(f"edges[{i}]", f"unknown node in edge {e['from']!r} -> {e['to']!r}")
-                edges.append(Edge(index[e["from"]], index[e["to"]], float(e["length"]), float(e["heading"])))
-            if data["start"] not in index or data["goal"] not in index:
-                raise fail("start", f"unknown start or goal node: {data['start']!r}, {data['goal']!r}")
-            return cls(Name(data["scenario"]), int(data["seed"]), nodes, tuple(edges),
-                       index[data["start"]], index[data["goal"]])
-        except KeyError as exc:
-            raise fail(str(exc.args[0]), "is required") from None
-        except (TypeError, ValueError) as exc:
-            if isinstance(exc, ScenarioError):
-                raise
-            raise fail("", str(exc)) from None
+            check_unique([nd.name for nd in nodes], what="node names")
+        except NameError_ as exc:
+            raise fail("nodes", str(exc)) from None
+        index = {nd.name: i for i, nd in enumerate(nodes)}
+        edges = []
+        for i, e in enumerate(items(get(data, "edges", ""), "edges")):
+            p = f"edges[{i}]"
+            a, b = get(e, "from", p), get(e, "to", p)
+            if not isinstance(a, str) or not isinstance(b, str) or a not in index or b not in index:
+                raise fail(p, f"unknown node in edge {excerpt(a)} -> {excerpt(b)}")
+            if a == b:
+                raise fail(p, f"edge from {excerpt(a)} to itself")
+            edges.append(Edge(index[a], index[b], num(get(e, "length", p), f"{p}.length"),
+                              num(get(e, "heading", p), f"{p}.heading")))
+        start, goal = get(data, "start", ""), get(data, "goal", "")
+        for key, v in (("start", start), ("goal", goal)):
+            if not isinstance(v, str) or v not in index:
+                raise fail(key, f"unknown {key} node {excerpt(v)}")
+        seed = get(data, "seed", "")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise fail("seed", f"must be an integer >= 0, got {excerpt(seed)}")
+        return cls(name(get(data, "scenario", ""), "scenario"), seed, tuple(nodes), tuple(edges),
+                   index[start], index[goal])
 
     @classmethod
     def read(cls, path: str | Path) -> "Roadmap":
+        from .errors import InputFileError
+        from .fileio import read_json
+        from .limits import JSON_BYTES
+
         p = Path(path)
         try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ScenarioError(p.name, "", f"cannot read file: {exc.strerror}") from None
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(p.name, "", f"not valid JSON: {exc}") from None
+            data = read_json(p, JSON_BYTES, "roadmap file")
+        except InputFileError as exc:
+            raise ScenarioError(p.name, "", str(exc)) from None
         return cls.from_json(data, source=p.name)
 
 
@@ -181,7 +228,7 @@ def shortest_path(roadmap: Roadmap, weight: Callable[[Edge], float]) -> list[int
     path = [roadmap.goal]
     while path[-1] != roadmap.start:
         if path[-1] not in prev:
-            raise SamplingError(f"roadmap of {roadmap.scenario!r}: the goal "
+            raise SamplingError(f"roadmap of {excerpt(roadmap.scenario)}: the goal "
                                 f"{roadmap.nodes[roadmap.goal].name} is not reachable from the start")
         path.append(prev[path[-1]])
     return path[::-1]

@@ -21,10 +21,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .errors import NameError_, ScenarioError
+from . import limits
+from .errors import InputFileError, NameError_, ScenarioError, excerpt
 from .names import Name, check_unique
 
 Point = tuple[float, float]
+
+#: Largest magnitude of an initial covariance entry [m^2, rad^2]: beyond it EKF products overflow.
+SIGMA0_MAX = 1e6
 Pose = tuple[float, float, float]
 
 
@@ -233,18 +237,19 @@ class _Reader:
     def mapping(self, value: Any, path: str, *, allowed: set[str] | None = None) -> dict:
         if not isinstance(value, dict):
             if not path:
-                raise self.fail(path, f"the top level must be a mapping of fields, got {value!r}")
-            raise self.fail(path, f"must be a mapping, got {value!r}")
+                raise self.fail(path, f"the top level must be a mapping of fields, got {excerpt(value)}")
+            raise self.fail(path, f"must be a mapping, got {excerpt(value)}")
         bad_keys = sorted((k for k in value if not isinstance(k, str)), key=repr)
         if bad_keys:
-            raise self.fail(path, f"field names must be strings, got {bad_keys[0]!r}")
+            raise self.fail(path, f"field names must be strings, got {excerpt(bad_keys[0])}")
         if allowed is not None:
             unknown = sorted(set(value) - allowed)
             if unknown:
                 hint = difflib.get_close_matches(unknown[0], sorted(allowed), n=1)
-                did = f"did you mean {hint[0]!r}? " if hint else ""
+                did = f"did you mean {excerpt(hint[0])}? " if hint else ""
+                key = _short_key(unknown[0])
                 raise self.fail(
-                    f"{path}.{unknown[0]}" if path else unknown[0],
+                    f"{path}.{key}" if path else key,
                     f"unknown field ({did}allowed: {', '.join(sorted(allowed))})",
                 )
         return value
@@ -257,10 +262,16 @@ class _Reader:
     def number(self, value: Any, path: str, *, gt: float | None = None, ge: float | None = None,
                le: float | None = None, lt: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(path, f"must be a number, got {value!r}")
-        v = float(value)
+            hint = ""
+            if isinstance(value, str) and re.fullmatch(r"[-+]?[0-9]+[eE][-+]?[0-9]+", value.strip()):
+                hint = f" (YAML reads {value.strip()} as text: write {value.strip().replace('e', '.0e').replace('E', '.0E')})"
+            raise self.fail(path, f"must be a number, got {excerpt(value)}{hint}")
+        try:
+            v = float(value)
+        except OverflowError:  # an integer beyond float range (YAML ints are unbounded)
+            raise self.fail(path, f"must be finite, got {excerpt(value)}") from None
         if not math.isfinite(v):
-            raise self.fail(path, f"must be finite, got {value!r}")
+            raise self.fail(path, f"must be finite, got {excerpt(value)}")
         if gt is not None and not v > gt:
             raise self.fail(path, f"must be > {_fmt(gt)}, got {_fmt(value)}")
         if ge is not None and not v >= ge:
@@ -271,17 +282,21 @@ class _Reader:
             raise self.fail(path, f"must be <= {_fmt(le)}, got {_fmt(value)}")
         return v
 
-    def integer(self, value: Any, path: str, *, ge: int | None = None) -> int:
+    def integer(self, value: Any, path: str, *, ge: int | None = None, le: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(path, f"must be an integer, got {value!r}")
+            raise self.fail(path, f"must be an integer, got {excerpt(value)}")
         if ge is not None and value < ge:
-            raise self.fail(path, f"must be >= {ge}, got {value}")
+            raise self.fail(path, f"must be >= {ge}, got {excerpt(value)}")
+        if le is not None and value > le:
+            raise self.fail(path, f"must be <= {le}, got {excerpt(value)}")
         return value
 
-    def vector(self, value: Any, path: str, n: int) -> tuple[float, ...]:
+    def vector(self, value: Any, path: str, n: int, *, bound: float | None = None) -> tuple[float, ...]:
+        """``n`` finite numbers, each at most ``bound`` in magnitude when given."""
         if not isinstance(value, (list, tuple)) or len(value) != n:
-            raise self.fail(path, f"must be a list of {n} numbers, got {value!r}")
-        return tuple(self.number(v, f"{path}[{i}]") for i, v in enumerate(value))
+            raise self.fail(path, f"must be a list of {n} numbers, got {excerpt(value)}")
+        lo = None if bound is None else -bound
+        return tuple(self.number(v, f"{path}[{i}]", ge=lo, le=bound) for i, v in enumerate(value))
 
     def name(self, value: Any, path: str) -> Name:
         try:
@@ -291,18 +306,26 @@ class _Reader:
 
     def points(self, value: Any, path: str, *, min_len: int = 3) -> tuple[Point, ...]:
         if not isinstance(value, (list, tuple)) or len(value) < min_len:
-            raise self.fail(path, f"must be a list of at least {min_len} [x, y] points, got {value!r}")
-        return tuple(self.vector(p, f"{path}[{i}]", 2) for i, p in enumerate(value))  # type: ignore[misc]
+            raise self.fail(path, f"must be a list of at least {min_len} [x, y] points, got {excerpt(value)}")
+        return tuple(self.vector(p, f"{path}[{i}]", 2, bound=limits.COORDINATE)  # type: ignore[misc]
+                     for i, p in enumerate(value))
 
 
 def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
+def _short_key(key: str) -> str:
+    """A field name as it may appear in a field path of a message (cut when absurdly long)."""
+    from .limits import EXCERPT
+
+    return key if len(key) <= EXCERPT else key[:EXCERPT] + "..."
+
+
 def _fmt(v: Any) -> str:
-    if isinstance(v, float) and v.is_integer():
+    if isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
         return str(int(v))
-    return str(v)
+    return excerpt(v) if not isinstance(v, str) else str(v)
 
 
 def _read_map(r: _Reader, raw: Any, base_dir: Path) -> MapSpec:
@@ -317,7 +340,7 @@ def _read_map(r: _Reader, raw: Any, base_dir: Path) -> MapSpec:
     obstacles = []
     raw_obs = m.get("obstacles") or []
     if not isinstance(raw_obs, list):
-        raise r.fail("map.obstacles", f"must be a list, got {raw_obs!r}")
+        raise r.fail("map.obstacles", f"must be a list, got {excerpt(raw_obs)}")
     for i, o in enumerate(raw_obs):
         p = f"map.obstacles[{i}]"
         o = r.mapping(o, p, allowed={"name", "polygon"})
@@ -359,20 +382,20 @@ def _read_sensor(r: _Reader, raw: Any) -> Sensor:
 
 def _read_landmarks(r: _Reader, raw: Any) -> tuple[Landmark, ...]:
     if not isinstance(raw, list):
-        raise r.fail("landmarks", f"must be a list, got {raw!r}")
+        raise r.fail("landmarks", f"must be a list, got {excerpt(raw)}")
     out = []
     for i, lm in enumerate(raw):
         p = f"landmarks[{i}]"
         lm = r.mapping(lm, p, allowed={"name", "x", "y"})
         out.append(Landmark(
             name=r.name(r.required(lm, "name", p), f"{p}.name"),
-            x=r.number(r.required(lm, "x", p), f"{p}.x"),
-            y=r.number(r.required(lm, "y", p), f"{p}.y"),
+            x=r.number(r.required(lm, "x", p), f"{p}.x", ge=-limits.COORDINATE, le=limits.COORDINATE),
+            y=r.number(r.required(lm, "y", p), f"{p}.y", ge=-limits.COORDINATE, le=limits.COORDINATE),
         ))
     for i, lm in enumerate(out):
-        if _NODE_NAME.match(lm.name):
+        if _NODE_NAME.fullmatch(lm.name):
             raise r.fail(f"landmarks[{i}].name",
-                         f"{lm.name!r} is reserved for roadmap poses (s, g, wp1, wp2, ...)")
+                         f"{excerpt(lm.name)} is reserved for roadmap poses (s, g, wp1, wp2, ...)")
     try:
         check_unique([lm.name for lm in out], what="landmark names")
     except NameError_ as exc:
@@ -382,16 +405,23 @@ def _read_landmarks(r: _Reader, raw: Any) -> tuple[Landmark, ...]:
 
 def _read_belief(r: _Reader, raw: Any) -> Belief:
     d = r.mapping(raw, "belief", allowed={"mu0", "sigma0"})
-    mu0 = r.vector(r.required(d, "mu0", "belief"), "belief.mu0", 3)
+    mu0 = r.vector(r.required(d, "mu0", "belief"), "belief.mu0", 3, bound=limits.COORDINATE)
     raw_s = r.required(d, "sigma0", "belief")
     if not isinstance(raw_s, list) or len(raw_s) != 3:
-        raise r.fail("belief.sigma0", f"must be a 3x3 matrix (list of 3 rows), got {raw_s!r}")
+        raise r.fail("belief.sigma0", f"must be a 3x3 matrix (list of 3 rows), got {excerpt(raw_s)}")
     rows = tuple(r.vector(row, f"belief.sigma0[{i}]", 3) for i, row in enumerate(raw_s))
     S = np.array(rows)
+    if np.abs(S).max() > SIGMA0_MAX:
+        raise r.fail("belief.sigma0", f"entries must be at most {SIGMA0_MAX:g} in magnitude (a standard "
+                                      f"deviation of 1 km or 1000 rad), got {excerpt(raw_s)}")
     if not np.allclose(S, S.T, rtol=0, atol=1e-12):
-        raise r.fail("belief.sigma0", f"must be symmetric, got {raw_s!r}")
-    if np.linalg.eigvalsh(S).min() <= 0:
-        raise r.fail("belief.sigma0", f"must be positive definite, got {raw_s!r}")
+        raise r.fail("belief.sigma0", f"must be symmetric, got {excerpt(raw_s)}")
+    try:
+        smallest = float(np.linalg.eigvalsh(S).min())
+    except np.linalg.LinAlgError:
+        smallest = math.nan
+    if not smallest > 0:
+        raise r.fail("belief.sigma0", f"must be positive definite, got {excerpt(raw_s)}")
     return Belief(mu0=mu0, sigma0=rows)  # type: ignore[arg-type]
 
 
@@ -439,8 +469,8 @@ def _read_planning(r: _Reader, raw: Any, base_sampler: SamplerConfig | None = No
                   allowed={"poses", "delta", "dfactor", "horizon", "eta", "seed", "sampler"})
     default = Planning()
     eta = d.get("eta")
-    return Planning(
-        poses=r.integer(d.get("poses", default.poses), "planning.poses", ge=2),
+    planning = Planning(
+        poses=r.integer(d.get("poses", default.poses), "planning.poses", ge=2, le=limits.POSES),
         delta=r.number(d.get("delta", default.delta), "planning.delta", gt=0),
         dfactor=r.number(d.get("dfactor", default.dfactor), "planning.dfactor", gt=0),
         horizon=r.number(d.get("horizon", default.horizon), "planning.horizon", gt=0),
@@ -448,12 +478,33 @@ def _read_planning(r: _Reader, raw: Any, base_sampler: SamplerConfig | None = No
         seed=r.integer(d.get("seed", default.seed), "planning.seed", ge=0),
         sampler=_read_sampler(r, d.get("sampler"), base_sampler or SamplerConfig()),
     )
+    _check_planning_sizes(r, planning)
+    return planning
+
+
+def _check_planning_sizes(r: _Reader, p: Planning) -> None:
+    """Bound the sizes planning values imply before anything is allocated (``tmpgen.limits``):
+    the belief steps of a roadmap edge, ceil(connect_radius / (Delta * dFactor)), and the
+    horizon's steps, floor(T / Delta).  ``planning.delta: 1e-7`` would otherwise ask the belief
+    layer for tens of GiB."""
+    dt = p.delta_trans
+    if not dt > 0:
+        raise r.fail("planning.dfactor", f"Delta * dFactor = {_fmt(p.delta)} * {_fmt(p.dfactor)} underflows to 0")
+    steps = p.sampler.connect_radius / dt
+    if not steps <= limits.STEPS_PER_EDGE:
+        raise r.fail("planning.delta", f"{_fmt(p.delta)} (with dfactor {_fmt(p.dfactor)}) gives {steps:.3g} belief "
+                                       f"steps on an edge of sampler.connect_radius = {_fmt(p.sampler.connect_radius)} "
+                                       f"m; at most {limits.STEPS_PER_EDGE} are allowed (raise Delta or dFactor)")
+    h = p.horizon / p.delta
+    if not h <= limits.HORIZON_STEPS:
+        raise r.fail("planning.horizon", f"{_fmt(p.horizon)} is {h:.3g} steps of Delta = {_fmt(p.delta)}; at most "
+                                         f"{limits.HORIZON_STEPS} are allowed")
 
 
 _TOP = {"name", "map", "robot", "sensor", "landmarks", "belief", "goal", "battery", "planning"}
 
 #: Node names the sampler gives roadmap poses; a landmark may not use one (they share PDDL objects).
-_NODE_NAME = re.compile(r"^(s|g|wp[0-9]+)$", re.IGNORECASE)
+_NODE_NAME = re.compile(r"s|g|wp[0-9]+", re.IGNORECASE)  # with fullmatch
 
 
 def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path | None = None,
@@ -477,7 +528,7 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
         sensor=_read_sensor(r, r.required(d, "sensor", "")),
         landmarks=_read_landmarks(r, r.required(d, "landmarks", "")),
         belief=_read_belief(r, r.required(d, "belief", "")),
-        goal=r.vector(r.required(d, "goal", ""), "goal", 3),  # type: ignore[arg-type]
+        goal=r.vector(r.required(d, "goal", ""), "goal", 3, bound=limits.COORDINATE),  # type: ignore[arg-type]
         battery=_read_battery(r, d.get("battery")),
         planning=_read_planning(r, d.get("planning")),
     )
@@ -511,37 +562,105 @@ def _load_tree(p: Path, chain: tuple[Path, ...]) -> tuple[dict, dict[str, Path]]
         return d, _provenance(d, p, "")
     parent_name = d["extends"]
     if not isinstance(parent_name, str) or not parent_name:
-        raise r.fail("extends", f"must be the path of a scenario file, got {parent_name!r}")
+        raise r.fail("extends", f"must be the path of a scenario file, got {excerpt(parent_name)}")
     parent = (p.parent / parent_name).resolve()
     here = p.resolve()
     if parent in (*chain, here):
         cycle = " -> ".join(q.name for q in (*chain, here, parent))
         raise r.fail("extends", f"cycle of extends: {cycle}")
-    if not parent.is_file():
-        raise r.fail("extends", f"file not found: {parent_name!r}")
+    if not parent.exists():
+        raise r.fail("extends", f"file not found: {excerpt(parent_name)}")
     base, base_prov = _load_tree(parent, (*chain, here))
     child = {k: v for k, v in d.items() if k != "extends"}
     return _merge(base, base_prov, child, p, "")
 
 
-def _read_yaml(p: Path) -> Any:
-    source = p.name
+def _read_yaml(p: Path, *, limit: int = limits.SCENARIO_BYTES, what: str = "scenario file") -> Any:
+    """A YAML file read with :func:`load_yaml` (``limit`` bytes at most, a regular file)."""
+    from .fileio import read_text
+
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(source, "", f"cannot read file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(source, "", "is not UTF-8 text") from None
+        text = read_text(p, limit, what)
+    except InputFileError as exc:
+        raise ScenarioError(p.name, "", str(exc)) from None
+    return load_yaml(text, source=p.name)
+
+
+def load_yaml(text: str, *, source: str) -> Any:
+    """Parse one YAML document with :class:`_StrictLoader`: safe tags only, no duplicate keys, at
+    most ``limits.NESTING`` levels and ``limits.YAML_NODES`` nodes with every alias expanded,
+    no recursive alias.  Every failure is a :class:`ScenarioError` naming ``source``."""
     try:
         return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 -- a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ScenarioError(source, "", f"not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+        problem = str(getattr(exc, "problem", None) or exc)
+        raise ScenarioError(source, "", f"not valid YAML{where}: {problem[:200]}") from None
+    except ValueError as exc:  # Python refuses str -> int beyond 4300 digits
+        if "digits" in str(exc):
+            raise ScenarioError(source, "", "not usable YAML: an integer of more than 4300 digits") from None
+        raise ScenarioError(source, "", f"not usable YAML: {str(exc)[:200]}") from None
 
 
 class _StrictLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses duplicate keys (PyYAML silently keeps the last one)."""
+    """``yaml.SafeLoader`` that refuses duplicate keys (PyYAML silently keeps the last one), deep
+    nesting (its composer recurses once per level) and documents whose aliases expand beyond
+    ``limits.YAML_NODES`` nodes (a kilobyte of nested aliases can stand for 10^9 nodes: PyYAML
+    shares them, but every walk over the data -- the ``extends`` provenance, a message quoting a
+    value -- would expand them)."""
+
+    _depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth += 1
+        try:
+            if self._depth > limits.NESTING:
+                raise yaml.composer.ComposerError(None, None, f"nested deeper than {limits.NESTING} levels",
+                                                  self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def get_single_node(self) -> Any:
+        node = super().get_single_node()
+        if node is not None:
+            _check_expansion(node)
+        return node
+
+
+def _check_expansion(root: yaml.Node) -> None:
+    """Count the nodes of ``root`` with aliases expanded (each shared node counted once per use,
+    memoised: linear in the composed graph), refusing recursive aliases."""
+    size: dict[int, int] = {}
+    active: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+
+    def children(n: yaml.Node) -> list[yaml.Node]:
+        if isinstance(n, yaml.SequenceNode):
+            return list(n.value)
+        if isinstance(n, yaml.MappingNode):
+            return [x for kv in n.value for x in kv]
+        return []
+
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            active.discard(key)
+            size[key] = 1 + sum(size[id(c)] for c in children(node))
+            if size[key] > limits.YAML_NODES:
+                raise yaml.composer.ComposerError(
+                    None, None, f"aliases expand to more than {limits.YAML_NODES} nodes", node.start_mark)
+            continue
+        if key in size:
+            continue
+        if key in active:
+            raise yaml.composer.ComposerError(None, None, "recursive alias (a node containing itself)",
+                                              node.start_mark)
+        active.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in children(node) if id(c) not in size)
 
 
 def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
@@ -553,10 +672,10 @@ def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool
             duplicate = key in out
         except TypeError:  # unhashable key: let the field checks report it
             raise yaml.constructor.ConstructorError(
-                None, None, f"unhashable field name {key!r}", key_node.start_mark) from None
+                None, None, f"unhashable field name {excerpt(key)}", key_node.start_mark) from None
         if duplicate:
             raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate field {key!r}", key_node.start_mark)
+                None, None, f"duplicate field {excerpt(key)}", key_node.start_mark)
         out[key] = loader.construct_object(value_node, deep=deep)
     return out
 
