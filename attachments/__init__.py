@@ -10,12 +10,15 @@ models (``tmpgen.attachments.models``)
     range_std, bearing_std, line_of_sight=None, sigma_ref=..., trace_range=(lo, hi))`` with
     ``.Q``; ``motion(x, u)``, ``jacobian_F(x, u)``, ``jacobian_V(x, u)``,
     ``control_noise(u, noise) -> M``, ``motion_noise(x, u, noise) -> R = V M V^T``,
-    ``measure(x, lm) -> (range, bearing)``, ``jacobian_H(x, lm)``, ``information(x, lms, Q)``.
+    ``measure(x, lm) -> (range, bearing)``, ``jacobian_H(x, lm)``, ``information(x, lms, Q)``;
+    stacked over leading axes: ``motion_many``, ``jacobians_many -> (F, V)``,
+    ``control_noise_many`` (diagonal of M), ``motion_noise_many(V, m)``, ``measure_many``,
+    ``jacobian_H_many``.
 ekf (``tmpgen.attachments.ekf``)
     ``predict(mu, Sigma, u, noise)``, ``update(mu, Sigma, z, lm, Q)`` (Joseph form, wrapped
     bearing), ``update_all``, ``update_nominal``, ``kalman_cov_update(Sigma, H, Q)``,
     ``rank1_update(Sigma, ws)``, ``predict_cov(Sigma, F, R)``, ``check_covariance``,
-    ``check_covariances``.
+    ``check_covariances``; stacked over N filters: ``predict_many``, ``update_many``.
 edges (``tmpgen.attachments.edges``)
     ``StepBelief`` (index, length, u, pose_before, pose_after, F, R, visible, H, W, w, P, r,
     trace_coeffs; ``.apply(Sigma)``), ``EdgeBelief`` (start, end, length, heading, delta_trans,
@@ -46,10 +49,11 @@ chance (``tmpgen.attachments.chance``)
 batch (``tmpgen.attachments.batch``)
     the vectorised array kernels behind ``edge_tables`` (internal, but importable).
 simulate (``tmpgen.attachments.simulate``)
-    ``simulate(model, controls, mu0, Sigma0, rng, runs=1) -> SimulationResult`` (true_poses,
-    estimates, covariances, n_measurements; ``errors``, ``nees()``), ``path_controls(steps)``.
+    ``simulate(model, controls, mu0, Sigma0, rng, runs=1, targets=None) -> SimulationResult``
+    (all runs at once; true_poses, estimates, covariances, n_measurements, controls; ``errors``,
+    ``nees()``), ``control_to_many(mu, target)``, ``path_controls(steps)``.
 sensing (``tmpgen.attachments.sensing``)
-    ``wrap_angle``, ``visible``, ``visible_landmarks``.
+    ``wrap_angle``, ``wrap_many``, ``visible``, ``visible_landmarks``.
 errors
     ``AttachmentError(ValueError)``.
 

@@ -21,8 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import AttachmentError
-from .models import BeliefModel
+from .models import BeliefModel, control_noise_many, jacobian_H_many, jacobians_many, motion_many, motion_noise_many
 from .sensing import visible
+from .sensing import wrap_many as wrap
 
 SYM_I = np.array([0, 0, 0, 1, 1, 2])
 SYM_J = np.array([0, 1, 2, 1, 2, 2])
@@ -40,11 +41,6 @@ def inv3(M: np.ndarray) -> np.ndarray:
     out[..., 0, 1], out[..., 1, 1], out[..., 2, 1] = c * h - b * i, a * i - c * g, b * g - a * h
     out[..., 0, 2], out[..., 1, 2], out[..., 2, 2] = b * f - c * e, c * d - a * f, a * e - b * d
     return out / det[..., None, None]
-
-
-def wrap(a: np.ndarray) -> np.ndarray:
-    """Angles wrapped to (-pi, pi] (the convention of ``sensing.wrap_angle``)."""
-    return np.pi - np.remainder(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,25 +86,12 @@ def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_
     c, s = np.cos(h[e]), np.sin(h[e])
     before = np.column_stack([P0[e, 0] + k * delta_trans * c, P0[e, 1] + k * delta_trans * s,
                               np.where(first, P0[e, 2], h[e])])
-    a = before[:, 2] + u[:, 0]
-    ca, sa = np.cos(a), np.sin(a)
-    t = u[:, 1]
-    after = np.column_stack([before[:, 0] + t * ca, before[:, 1] + t * sa, wrap(a + u[:, 2])])
+    after = motion_many(before, u)
     after[last] = np.column_stack([P1[e[last], 0], P1[e[last], 1], wrap(P1[e[last], 2])])  # exactly the end pose
-    F = np.broadcast_to(np.eye(3), (len(e), 3, 3)).copy()
-    F[:, 0, 2] = -t * sa
-    F[:, 1, 2] = t * ca
-    V = np.zeros((len(e), 3, 3))
-    V[:, 0, 0], V[:, 0, 1] = -t * sa, ca
-    V[:, 1, 0], V[:, 1, 1] = t * ca, sa
-    V[:, 2, 0] = V[:, 2, 2] = 1.0
-    at = np.abs(t)
-    nz = model.noise
-    m = np.column_stack([nz.turn * u[:, 0] ** 2 + nz.drift * at, nz.trans_var * at, nz.turn * u[:, 2] ** 2 + nz.drift * at])
-    R = (V * m[:, None, :]) @ np.swapaxes(V, 1, 2)
-    R = 0.5 * (R + np.swapaxes(R, 1, 2))
+    F, V = jacobians_many(before, u)
+    R = motion_noise_many(V, control_noise_many(u, model.noise))
     vis_step, vis_lm = _visibility(model, after)
-    H = _jac_H(after[vis_step], model.landmark_array[vis_lm]) if len(vis_step) else np.zeros((0, 2, 3))
+    H = jacobian_H_many(after[vis_step], model.landmark_array[vis_lm]) if len(vis_step) else np.zeros((0, 2, 3))
     Qi = np.linalg.inv(model.Q)
     W = np.zeros((len(e), 3, 3))
     np.add.at(W, vis_step, np.einsum("vai,ab,vbj->vij", H, Qi, H))
@@ -147,20 +130,6 @@ def _visibility(model: BeliefModel, poses: np.ndarray) -> tuple[np.ndarray, np.n
                          for p, i in zip(u_pose.tolist(), u_id.tolist())], dtype=bool)
     ok = keep[inverse]
     return steps[ok], ids[ok]
-
-
-def _jac_H(x: np.ndarray, lm: np.ndarray) -> np.ndarray:
-    """Stacked H = dh/dx (see ``models.jacobian_H``)."""
-    dx, dy = lm[:, 0] - x[:, 0], lm[:, 1] - x[:, 1]
-    q = dx * dx + dy * dy
-    if np.any(q <= 1e-18):
-        i = int(np.argmax(q <= 1e-18))
-        raise AttachmentError(f"jacobian_H: pose {tuple(x[i])} is on landmark {tuple(lm[i])} (range 0)")
-    r = np.sqrt(q)
-    H = np.zeros((len(q), 2, 3))
-    H[:, 0, 0], H[:, 0, 1] = -dx / r, -dy / r
-    H[:, 1, 0], H[:, 1, 1], H[:, 1, 2] = dy / q, -dx / q, -1.0
-    return H
 
 
 def predict_tables(F: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -26,8 +26,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from .errors import AttachmentError
-from .models import MotionNoise, jacobian_F, jacobian_H, measure, motion, motion_noise
-from .sensing import wrap_angle
+from .models import (
+    MotionNoise, control_noise_many, jacobian_F, jacobian_H, jacobian_H_many, jacobians_many, measure, measure_many,
+    motion, motion_many, motion_noise, motion_noise_many,
+)
+from .sensing import wrap_angle, wrap_many
 
 
 def check_covariance(Sigma: np.ndarray, what: str = "Sigma") -> np.ndarray:
@@ -126,3 +129,32 @@ def rank1_update(Sigma: np.ndarray, ws: Sequence[np.ndarray]) -> np.ndarray:
         Sw = S @ w
         S = S - np.outer(Sw, Sw) / (1.0 + float(w @ Sw))
     return 0.5 * (S + S.T)
+
+
+# --------------------------------------------------------------------------- stacked (vectorised)
+
+
+def predict_many(mu: np.ndarray, Sigma: np.ndarray, u: np.ndarray,
+                 noise: MotionNoise) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked :func:`predict` for N filters at once: mu (N, 3), Sigma (N, 3, 3), u (N, 3)."""
+    F, V = jacobians_many(mu, u)
+    R = motion_noise_many(V, control_noise_many(u, noise))
+    S = F @ Sigma @ np.swapaxes(F, 1, 2) + R
+    return motion_many(mu, u), 0.5 * (S + np.swapaxes(S, 1, 2))
+
+
+def update_many(mu: np.ndarray, Sigma: np.ndarray, z: np.ndarray, lm: np.ndarray,
+                Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked :func:`update` (Joseph form, wrapped bearing innovation and heading) for N filters:
+    mu (N, 3), Sigma (N, 3, 3), one measurement z (N, 2) of landmark lm (N, 2) or (2,) each."""
+    H = jacobian_H_many(mu, lm)
+    nu = np.asarray(z, dtype=float) - measure_many(mu, lm)
+    nu[:, 1] = wrap_many(nu[:, 1])
+    HS = H @ Sigma
+    S = HS @ np.swapaxes(H, 1, 2) + Q
+    K = np.swapaxes(np.linalg.solve(S, HS), 1, 2)  # Sigma H^T S^-1
+    mu2 = mu + (K @ nu[:, :, None])[:, :, 0]
+    mu2[:, 2] = wrap_many(mu2[:, 2])
+    IKH = np.eye(3) - K @ H
+    S2 = IKH @ Sigma @ np.swapaxes(IKH, 1, 2) + K @ Q @ np.swapaxes(K, 1, 2)
+    return mu2, 0.5 * (S2 + np.swapaxes(S2, 1, 2))

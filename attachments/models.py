@@ -199,3 +199,79 @@ def information(x: Sequence[float], lms: Sequence[Sequence[float]], Q: np.ndarra
         H = jacobian_H(x, lm)
         W += H.T @ Qi @ H
     return 0.5 * (W + W.T)
+
+
+# --------------------------------------------------------------------------- stacked (vectorised)
+#
+# The same formulas for stacks: x, u of shape (..., 3), landmarks (..., 2), broadcast against each
+# other; used where many poses are processed at once (the Monte Carlo of :mod:`simulate`, the
+# edge tables of :mod:`batch`).  Tests check them against the scalar functions above.
+
+
+def motion_many(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Stacked :func:`motion`: f(x, u) for (..., 3) poses and controls (heading wrapped)."""
+    from .sensing import wrap_many
+
+    x = np.asarray(x, dtype=float)
+    u = np.asarray(u, dtype=float)
+    a = x[..., 2] + u[..., 0]
+    return np.stack([x[..., 0] + u[..., 1] * np.cos(a), x[..., 1] + u[..., 1] * np.sin(a),
+                     wrap_many(a + u[..., 2])], axis=-1)
+
+
+def jacobians_many(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked (F, V) = (df/dx, df/du) at (x, u), each (..., 3, 3) (see :func:`jacobian_F`, :func:`jacobian_V`)."""
+    x = np.asarray(x, dtype=float)
+    u = np.asarray(u, dtype=float)
+    a = x[..., 2] + u[..., 0]
+    t = u[..., 1]
+    c, s = np.cos(a), np.sin(a)
+    shape = np.broadcast_shapes(x.shape, u.shape)[:-1]
+    F = np.broadcast_to(np.eye(3), (*shape, 3, 3)).copy()
+    F[..., 0, 2], F[..., 1, 2] = -t * s, t * c
+    V = np.zeros((*shape, 3, 3))
+    V[..., 0, 0], V[..., 0, 1] = -t * s, c
+    V[..., 1, 0], V[..., 1, 1] = t * c, s
+    V[..., 2, 0] = V[..., 2, 2] = 1.0
+    return F, V
+
+
+def control_noise_many(u: np.ndarray, noise: MotionNoise) -> np.ndarray:
+    """Stacked diagonal of :func:`control_noise`, (..., 3): the control-noise variances of u."""
+    u = np.asarray(u, dtype=float)
+    t = np.abs(u[..., 1])
+    return np.stack([noise.turn * u[..., 0] ** 2 + noise.drift * t, noise.trans_var * t,
+                     noise.turn * u[..., 2] ** 2 + noise.drift * t], axis=-1)
+
+
+def motion_noise_many(V: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Stacked :func:`motion_noise`: R = V diag(m) V^T (symmetrised) from V (..., 3, 3) and m (..., 3)."""
+    R = (V * m[..., None, :]) @ np.swapaxes(V, -1, -2)
+    return 0.5 * (R + np.swapaxes(R, -1, -2))
+
+
+def measure_many(x: np.ndarray, lm: np.ndarray) -> np.ndarray:
+    """Stacked :func:`measure`: (range, bearing) (..., 2) of landmarks lm (..., 2) from poses x (..., 3)."""
+    from .sensing import wrap_many
+
+    x = np.asarray(x, dtype=float)
+    lm = np.asarray(lm, dtype=float)
+    dx, dy = lm[..., 0] - x[..., 0], lm[..., 1] - x[..., 1]
+    return np.stack([np.hypot(dx, dy), wrap_many(np.arctan2(dy, dx) - x[..., 2])], axis=-1)
+
+
+def jacobian_H_many(x: np.ndarray, lm: np.ndarray) -> np.ndarray:
+    """Stacked :func:`jacobian_H`, (..., 2, 3); raises AttachmentError for a pose on its landmark."""
+    x = np.asarray(x, dtype=float)
+    lm = np.asarray(lm, dtype=float)
+    dx, dy = lm[..., 0] - x[..., 0], lm[..., 1] - x[..., 1]
+    q = dx * dx + dy * dy
+    if np.any(q <= 1e-18):
+        i = np.unravel_index(int(np.argmax(q <= 1e-18)), q.shape)
+        xb, lb = np.broadcast_to(x, (*q.shape, 3)), np.broadcast_to(lm, (*q.shape, 2))
+        raise AttachmentError(f"jacobian_H: pose {tuple(xb[i].tolist())} is on landmark {tuple(lb[i].tolist())} (range 0)")
+    r = np.sqrt(q)
+    H = np.zeros((*q.shape, 2, 3))
+    H[..., 0, 0], H[..., 0, 1] = -dx / r, -dy / r
+    H[..., 1, 0], H[..., 1, 1], H[..., 1, 2] = dy / q, -dx / q, -1.0
+    return H

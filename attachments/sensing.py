@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
+import numpy as np
+
 LineOfSight = Callable[[tuple[float, float], tuple[float, float]], bool]
 
 
@@ -18,6 +20,11 @@ def wrap_angle(a: float) -> float:
     """Wrap an angle to (-pi, pi]."""
     w = math.remainder(a, 2.0 * math.pi)
     return math.pi if w == -math.pi else w
+
+
+def wrap_many(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped to (-pi, pi], element-wise (the convention of :func:`wrap_angle`)."""
+    return np.pi - np.remainder(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
 
 
 def visible(pose: Sequence[float], landmark: Sequence[float], max_range: float, fov: float,

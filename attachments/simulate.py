@@ -3,9 +3,17 @@
 Per run: the true start is drawn from N(mu0, Sigma0); every planned control u (open loop, as the
 plan commands it) is executed as u + e with e ~ N(0, M(u)); after each step the landmarks visible
 from the *true* pose are measured as z = h(x_true, lm) + v, v ~ N(0, Q); the EKF predicts with the
-nominal u (Jacobians at its estimate) and updates sequentially (Joseph form, wrapped bearing
-innovation) on those measurements.  The random generator is passed in (``numpy.random.Generator``),
-so runs are reproducible.
+nominal u (Jacobians at its estimate) and updates sequentially, in ascending landmark order
+(Joseph form, wrapped bearing innovation) on those measurements.
+
+All runs advance together (numpy stacks over runs: :func:`~tmpgen.attachments.models.motion_many`,
+:func:`~tmpgen.attachments.ekf.predict_many`, :func:`~tmpgen.attachments.ekf.update_many`, the
+vectorised visibility of :mod:`batch`).  The random generator is passed in
+(``numpy.random.Generator``) and consumed in a fixed order -- the R true starts
+(``multivariate_normal(mu0, Sigma0, size=R)``), then per step an (R, 3) standard normal for the
+control noise and an (R, L, 2) one for the measurement noise of every landmark, used or not -- so
+runs are reproducible and a per-run loop on the scalar models given the same draws gives the same
+numbers (a test checks it).
 """
 
 from __future__ import annotations
@@ -16,10 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ekf import check_covariance, predict, update
+from .batch import _visibility
+from .ekf import check_covariance, predict_many, update_many
 from .errors import AttachmentError
-from .models import BeliefModel, control_noise, measure, motion
-from .sensing import visible_landmarks, wrap_angle
+from .models import BeliefModel, control_noise_many, measure_many, motion_many
+from .sensing import wrap_many
 
 Control = tuple[float, float, float]
 
@@ -27,12 +36,14 @@ Control = tuple[float, float, float]
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """Arrays over (run, time): ``true_poses`` and ``estimates`` (R, K+1, 3), ``covariances``
-    (R, K+1, 3, 3) of the EKF, ``n_measurements`` (R, K+1) landmarks measured after each step."""
+    (R, K+1, 3, 3) of the EKF, ``n_measurements`` (R, K+1) landmarks measured after each step,
+    ``controls`` (R, K, 3) the controls commanded (before their noise)."""
 
     true_poses: np.ndarray
     estimates: np.ndarray
     covariances: np.ndarray
     n_measurements: np.ndarray
+    controls: np.ndarray | None = None
 
     @property
     def errors(self) -> np.ndarray:
@@ -47,63 +58,68 @@ class SimulationResult:
         return np.einsum("rki,rki->rk", e, np.linalg.solve(self.covariances, e[..., None])[..., 0])
 
 
-def _control_to(mu: np.ndarray, target: Sequence[float]) -> Control:
-    """(rot1, trans, rot2) from pose mu to target: turn toward it, drive, turn to its heading."""
-    dx, dy = target[0] - mu[0], target[1] - mu[1]
-    trans = math.hypot(dx, dy)
-    rot1 = wrap_angle(math.atan2(dy, dx) - mu[2]) if trans > 1e-12 else 0.0
-    return (rot1, trans, wrap_angle(target[2] - mu[2] - rot1))
+def control_to_many(mu: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(rot1, trans, rot2) from poses mu (N, 3) to target ((N, 3) or (3,)): turn toward it, drive
+    the distance, turn to its heading (a deadbeat go-to-pose law: noise-free, it lands on target)."""
+    d = np.asarray(target, dtype=float)[..., :2] - mu[:, :2]
+    trans = np.hypot(d[:, 0], d[:, 1])
+    rot1 = np.where(trans > 1e-12, wrap_many(np.arctan2(d[:, 1], d[:, 0]) - mu[:, 2]), 0.0)
+    return np.column_stack([rot1, trans, wrap_many(np.asarray(target, dtype=float)[..., 2] - mu[:, 2] - rot1)])
 
 
 def simulate(model: BeliefModel, controls: Sequence[Sequence[float]], mu0: Sequence[float],
              Sigma0: np.ndarray, rng: np.random.Generator, runs: int = 1, *,
              targets: Sequence[Sequence[float]] | None = None) -> SimulationResult:
-    """``runs`` Monte Carlo runs of the controls from the belief N(mu0, Sigma0).
+    """``runs`` Monte Carlo runs of the controls from the belief N(mu0, Sigma0), all at once.
 
     Open loop by default: every run executes ``controls`` as planned, so the true robot drifts away
     from the nominal path (heading noise integrates into lateral error).  With ``targets`` (one
     pose per control, e.g. the steps' ``pose_after``) the runs are closed loop, as a waypoint
     follower: the control of step k is recomputed from the current estimate to targets[k]
-    (turn toward it, drive the distance, turn to its heading); the true robot then stays near the
-    nominal path, where the planning tables are computed.
+    (:func:`control_to_many`); the true robot then stays near the nominal path, where the planning
+    tables are computed.
     """
     if targets is not None and len(targets) != len(controls):
         raise AttachmentError(f"simulate: {len(targets)} targets for {len(controls)} controls")
-    if runs < 1:
+    if not (isinstance(runs, (int, np.integer)) and runs >= 1):
         raise AttachmentError(f"simulate: runs must be >= 1, got {runs!r}")
     if not isinstance(rng, np.random.Generator):
         raise AttachmentError(f"simulate: rng must be a numpy.random.Generator, got {type(rng).__name__}")
     S0 = check_covariance(Sigma0, "Sigma0")
     m0 = np.asarray(mu0, dtype=float)
-    us = [tuple(float(v) for v in u) for u in controls]
+    us = np.asarray(controls, dtype=float).reshape(-1, 3)
+    tg = None if targets is None else np.asarray(targets, dtype=float).reshape(-1, 3)
     K = len(us)
     Q = model.Q
     Lq = np.linalg.cholesky(Q)
-    lms = model.landmarks
+    lms = model.landmark_array
+    L = len(lms)
     true = np.empty((runs, K + 1, 3))
     est = np.empty((runs, K + 1, 3))
     cov = np.empty((runs, K + 1, 3, 3))
+    cmd = np.empty((runs, K, 3))
     nmeas = np.zeros((runs, K + 1), dtype=int)
-    for r in range(runs):
-        x = rng.multivariate_normal(m0, S0)
-        x[2] = wrap_angle(x[2])
-        mu, S = m0.copy(), S0.copy()
-        true[r, 0], est[r, 0], cov[r, 0] = x, mu, S
-        for k, u in enumerate(us):
-            if targets is not None:
-                u = _control_to(mu, targets[k])
-            M = control_noise(u, model.noise)
-            noisy = np.asarray(u) + rng.standard_normal(3) * np.sqrt(np.diag(M))
-            x = motion(x, noisy)
-            mu, S = predict(mu, S, u, model.noise)
-            vis = visible_landmarks(tuple(x), lms, model.max_range, model.fov, model.line_of_sight)
-            for i in vis:
-                z = measure(x, lms[i]) + Lq @ rng.standard_normal(2)
-                z[1] = wrap_angle(z[1])
-                mu, S = update(mu, S, z, lms[i], Q)
-            true[r, k + 1], est[r, k + 1], cov[r, k + 1] = x, mu, S
-            nmeas[r, k + 1] = len(vis)
-    return SimulationResult(true, est, cov, nmeas)
+    x = rng.multivariate_normal(m0, S0, size=runs)
+    x[:, 2] = wrap_many(x[:, 2])
+    mu = np.broadcast_to(m0, (runs, 3)).copy()
+    S = np.broadcast_to(S0, (runs, 3, 3)).copy()
+    true[:, 0], est[:, 0], cov[:, 0] = x, mu, S
+    for k in range(K):
+        u = control_to_many(mu, tg[k]) if tg is not None else np.broadcast_to(us[k], (runs, 3)).copy()
+        e = rng.standard_normal((runs, 3)) * np.sqrt(control_noise_many(u, model.noise))
+        x = motion_many(x, u + e)
+        mu, S = predict_many(mu, S, u, model.noise)
+        v = rng.standard_normal((runs, L, 2)) @ Lq.T
+        run_of, lm_of = _visibility(model, x)
+        for i in range(L):
+            sel = run_of[lm_of == i]
+            if len(sel):
+                z = measure_many(x[sel], lms[i]) + v[sel, i]
+                z[:, 1] = wrap_many(z[:, 1])
+                mu[sel], S[sel] = update_many(mu[sel], S[sel], z, lms[i], Q)
+        true[:, k + 1], est[:, k + 1], cov[:, k + 1], cmd[:, k] = x, mu, S, u
+        nmeas[:, k + 1] = np.bincount(run_of, minlength=runs)
+    return SimulationResult(true, est, cov, nmeas, cmd)
 
 
 def path_controls(steps: Sequence[object]) -> list[Control]:
