@@ -13,6 +13,7 @@ from .build import build
 from .plot import plot
 from .sample import sample
 from .schema import schema
+from .simulate import simulate
 from .solve import solve
 from .validate import validate
 
@@ -20,10 +21,10 @@ from .validate import validate
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="tmpgen")
 def cli() -> None:
-    """Task-motion planning in belief space with PDDL+ (sample, build, solve, validate, plot, bench)."""
+    """Task-motion planning in belief space with PDDL+ (sample, build, solve, validate, plot, simulate, bench)."""
 
 
-for _command in (sample, build, solve, validate, plot, bench, schema):
+for _command in (sample, build, solve, validate, plot, simulate, bench, schema):
     cli.add_command(_command)
 
 

@@ -1,0 +1,73 @@
+"""``tmpgen simulate``: execute a solved plan many times under the scenario's noise (docs/simulate.md).
+
+Writes ``simulate.json`` (the summary) and ``simulate.png`` (sampled true trajectories over the
+map with the planned ellipses) into -o DIR (default: the solved directory).  Exit status 0, 1 on
+errors.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from .common import tmpgen_errors
+
+
+def _progress(label: str, total: int) -> Any:
+    """A click progress bar on stderr over an iterable, when stderr is a terminal and there is more
+    than one item."""
+
+    def wrap(items: Any) -> Any:
+        items = list(items)
+        if total <= 1 or not sys.stderr.isatty():
+            return iter(items)
+
+        def gen() -> Any:
+            with click.progressbar(items, label=label, file=sys.stderr, show_pos=True) as bar:
+                yield from bar
+
+        return gen()
+
+    return wrap
+
+
+@click.command()
+@click.argument("directory", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--runs", type=click.IntRange(min=1), default=1000, show_default=True, help="Monte Carlo runs.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random streams.")
+@click.option("--step", type=float, default=None,
+              help="Execution step [m]: one control and one sensor reading per step (default: the planning "
+                   "step Delta*dFactor, the model the plan was made with).")
+@click.option("--k-sigma", type=float, default=3.0, show_default=True,
+              help="Ellipse size of the chance constraint the collision rate is tested against.")
+@click.option("-o", "--output", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Directory for simulate.json and simulate.png (default: DIRECTORY).")
+@click.option("--plot/--no-plot", default=True, show_default=True, help="Write simulate.png.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@tmpgen_errors
+def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma: float, output: Path | None,
+             plot: bool, as_json: bool) -> None:
+    """Execute the plan of a solved DIRECTORY RUNS times with sampled noise, the EKF in the loop.
+
+    Reports the collision rate of the true robot, arrival within eta, final error, NEES and battery
+    (95 % intervals, Wilson for rates) and tests the collisions against the chance constraint.
+    """
+    from ..fileio import write_outputs
+    from ..simulate import chunk_sizes, load_execution, simulate_plan, simulation_figure
+
+    ex = load_execution(directory, step=step, k_sigma=k_sigma)
+    summary = simulate_plan(ex, runs=runs, seed=seed, progress=_progress("simulating", len(chunk_sizes(runs))))
+    files: dict[str, str | bytes] = {"simulate.json": json.dumps(summary.to_json(), indent=1, sort_keys=True) + "\n"}
+    if plot:
+        from ..plotting import figure_bytes
+
+        files["simulate.png"] = figure_bytes(simulation_figure(ex, summary), "png")
+    out = output or directory
+    write_outputs(out, files)
+    click.echo(json.dumps(summary.to_json(), indent=1, sort_keys=True) if as_json else summary.text())
+    if not as_json:
+        click.echo(f"wrote {', '.join(str(out / f) for f in sorted(files))}")
