@@ -14,6 +14,7 @@ from .plot import plot
 from .sample import sample
 from .schema import schema
 from .simulate import simulate
+from .sweep import sweep
 from .solve import solve
 from .validate import validate
 
@@ -21,10 +22,10 @@ from .validate import validate
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="tmpgen")
 def cli() -> None:
-    """Task-motion planning in belief space with PDDL+ (sample, build, solve, validate, plot, simulate, bench)."""
+    """Task-motion planning in belief space with PDDL+ (sample, build, solve, validate, plot, simulate, sweep, bench)."""
 
 
-for _command in (sample, build, solve, validate, plot, simulate, bench, schema):
+for _command in (sample, build, solve, validate, plot, simulate, sweep, bench, schema):
     cli.add_command(_command)
 
 
