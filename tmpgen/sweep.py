@@ -152,18 +152,15 @@ def parse_sweep(data: Any, *, source: str = "<sweep>") -> SweepSpec:
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and check a sweep file."""
-    import yaml
+    """Read and check a sweep file (the scenario reader's strict YAML: duplicate keys refused)."""
+    from .errors import ScenarioError
+    from .scenario import _read_yaml
 
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SweepError(f"{p}: cannot read the sweep file: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SweepError(f"{p}: not valid YAML: {str(exc).splitlines()[0]}") from None
+        data = _read_yaml(p)
+    except ScenarioError as exc:
+        raise SweepError(str(exc)) from None
     return parse_sweep(data, source=p.name)
 
 
