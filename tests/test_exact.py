@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import random
+import re
 
 import numpy as np
 import pytest
@@ -33,11 +34,13 @@ def _update_h(W: np.ndarray) -> np.ndarray:
     return np.block([[np.eye(3), np.zeros((3, 3))], [W, np.eye(3)]])
 
 
-def _random_steps(rng: random.Random, length: float, sees: bool) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Odometry-like steps (F, R, W) along an edge of ``length``: about 1 m per step."""
+def _random_steps(rng: random.Random, length: float, sees: bool,
+                  heading: float | None = None) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Odometry-like steps (F, R, W) along an edge of ``length``: about 1 m per step, in direction
+    ``heading`` (default: a random one, so the edges' Jacobians belong to no common geometry)."""
     n = max(1, math.ceil(length))
     steps = []
-    th = rng.uniform(-math.pi, math.pi)
+    th = rng.uniform(-math.pi, math.pi) if heading is None else heading
     for _ in range(n):
         d = length / n
         F = np.array([[1, 0, -d * math.sin(th)], [0, 1, d * math.cos(th)], [0, 0, 1.0]])
@@ -282,6 +285,27 @@ def test_search_equals_brute_force_with_eta(seed: int) -> None:
     _check_against_brute_force(q)
 
 
+@pytest.mark.parametrize("eps", [1e-3, 0.05])
+@pytest.mark.parametrize("seed", range(15))
+def test_epsilon_dominance_stays_within_its_bound(seed: int, eps: float) -> None:
+    """J* <= J_eps <= dist* + w (1 + eps)^k tr* (k: edges of the optimum; no eta, so no margin needed)."""
+    p = random_problem(300 + seed, slack=1.3)
+    (bcost, bpath, btrace), _, _ = _brute_force(p)
+    r = search(p, epsilon=eps)
+    assert r.solved and r.epsilon == eps
+    k = len(bpath) - 1
+    upper = bcost + p.trace_weight * ((1.0 + eps) ** k - 1.0) * btrace
+    assert bcost * (1 - 1e-9) <= r.cost <= upper * (1 + 1e-9)
+
+
+def test_epsilon_search_that_finds_nothing_is_repeated_exactly() -> None:
+    p = _line_problem(eta=1e-6)
+    r = search(p, epsilon=0.1)
+    assert r.status is Status.UNSOLVABLE and r.reason.startswith("no route reaches trace < eta")
+    with pytest.raises(PlannerError, match="epsilon must be >= 0"):
+        search(p, epsilon=-1.0)
+
+
 # --------------------------------------------------------------------------- unsolvable, proven
 
 
@@ -321,7 +345,9 @@ def test_eta_too_small_is_proven_with_best_trace() -> None:
     assert free.solved and free.path == ("s", "wp1", "g")
     r = search(_line_problem(eta=free.trace * 0.99))
     assert r.status is Status.UNSOLVABLE
-    assert r.reason.startswith(f"best reachable goal trace {free.trace:.4g} >= eta")
+    assert r.reason.startswith(f"no route reaches trace < eta {free.trace * 0.99:.4g} within the horizon")
+    m = re.search(r"the smallest goal trace any route reaches is at least ([0-9.e-]+)", r.reason)
+    assert m and 0 < float(m.group(1)) <= free.trace  # a sound lower bound of the true minimum
     ok = search(_line_problem(eta=free.trace * 1.01))
     assert ok.solved and ok.cost == pytest.approx(free.cost)
 
@@ -373,11 +399,12 @@ def test_search_is_deterministic() -> None:
 
 
 def test_runaway_guard_raises_planner_error() -> None:
-    p = _line_problem(eta=1e-6, horizon=40.0)  # no plan: the search must look at everything
+    p = _line_problem(eta=1e-6, horizon=40.0)  # no plan: without the finish bounds the search looks at everything
     with pytest.raises(PlannerError, match="more than 3 labels generated"):
-        search(p, max_labels=3)
+        search(p, max_labels=3, guide=False)
     with pytest.raises(PlannerError, match="timeout after 0 labels expanded"):
-        search(p, timeout=-1.0)
+        search(p, timeout=-1.0, guide=False)
+    assert search(p, max_labels=3).status is Status.UNSOLVABLE  # the bounds prove it at the root
 
 
 # --------------------------------------------------------------------------- the PSD test

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -121,7 +122,9 @@ def test_real_ekf_eta_bound_is_the_brute_force_minimum(corridor) -> None:
     _, min_trace = _brute_force(s, rm, tables, 1.0, 22.0, None)
     no = exact_plan(s.with_planning(eta=min_trace * 0.999), rm, trace_weight=1.0, tables=tables)
     assert no.status is Status.UNSOLVABLE
-    assert no.reason.startswith(f"best reachable goal trace {min_trace:.4g} >= eta")
+    assert no.reason.startswith(f"no route reaches trace < eta {min_trace * 0.999:.4g} within the horizon")
+    m = re.search(r"the smallest goal trace any route reaches is at least ([0-9.e-]+)", no.reason)
+    assert m and 0.9 * min_trace <= float(m.group(1)) <= min_trace  # sound, and tight on the real EKF
     yes = exact_plan(s.with_planning(eta=min_trace * 1.001), rm, trace_weight=1.0, tables=tables)
     assert yes.solved and yes.trace == pytest.approx(min_trace, rel=1e-9)
 

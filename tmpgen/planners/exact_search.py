@@ -61,6 +61,7 @@ import numpy as np
 
 from ..errors import PlannerError
 from ..plan import Plan, PlanStep
+from .exact_bounds import FinishBounds
 from .status import Status
 
 if TYPE_CHECKING:
@@ -104,6 +105,12 @@ class EdgeTransition:
     linear-fractional: ``Sigma' = (A Sigma + B)(C Sigma + D)^-1`` (the Hamiltonian form of the
     edge's composed EKF steps); it is applied as ``X = N M^-1`` with ``N = A Sigma + B``,
     ``M = C Sigma + D``, i.e. ``X^T = solve(M^T, N^T)``, then symmetrised.
+
+    ``chance`` (optional, (r, 6)): the collision chance constraint on the *entry* covariance,
+    ``chance @ (s11, s12, s13, s22, s23, s33) <= 1`` row by row (the rows of
+    ``tmpgen.attachments.chance.EdgeChance``, off-diagonal coefficients doubled, so each row is
+    ``<G, Sigma> <= 1`` with ``G`` PSD: monotone, a smaller covariance never violates what a larger
+    one meets, and dominance stays sound).  ``None``: no constraint.
     """
 
     source: int
@@ -114,6 +121,7 @@ class EdgeTransition:
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
+    chance: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.source == self.target:
@@ -129,6 +137,16 @@ class EdgeTransition:
                                    f"got shape {a.shape}")
             a.setflags(write=False)
             object.__setattr__(self, name, a)
+        if self.chance is not None:
+            c = np.array(self.chance, dtype=float).reshape(-1, 6)
+            if not np.all(np.isfinite(c)):
+                raise PlannerError(f"edge {self.source}->{self.target}: chance rows must be finite")
+            c.setflags(write=False)
+            object.__setattr__(self, "chance", c)
+
+    def allows(self, sigma: np.ndarray) -> bool:
+        """Does the chance constraint let the edge be taken from ``sigma``?"""
+        return self.chance is None or bool(np.all(self.chance @ _entries(sigma) <= 1.0))
 
     @classmethod
     def from_hamiltonian(cls, source: int, target: int, length: float, duration: float,
@@ -205,7 +223,8 @@ class ExactResult:
     durations); ``cost`` = ``distance + trace_weight * trace``; ``time`` the plan's duration and
     ``charge`` the battery at the goal (``None`` without a battery); ``path`` the waypoint names;
     ``expanded``/``generated`` count labels; ``seconds`` is the wall time of the search (for
-    reports only).  ``reason`` says why no plan exists (``None`` when solved).
+    reports only).  ``reason`` says why no plan exists (``None`` when solved).  ``epsilon``: the
+    dominance tolerance the plan was found with (0: optimal; see :func:`search` for the bound).
     """
 
     status: Status
@@ -221,6 +240,7 @@ class ExactResult:
     generated: int
     seconds: float
     reason: str | None = None
+    epsilon: float = 0.0
 
     @property
     def solved(self) -> bool:
@@ -282,10 +302,15 @@ class _Bucket:
     ``a`` dominates ``b`` when ``dist_a <= dist_b``, ``time_a <= time_b``, ``charge_a >= charge_b``
     and ``Sigma_b - Sigma_a`` is PSD: the scalars and the diagonal (necessary for PSD) filter the
     rows first, then the principal minors of the differences decide (:meth:`_psd`, vectorised).
+
+    ``eps > 0`` (epsilon-dominance): a new label ``b`` is also refused when an existing ``a`` has
+    ``Sigma_a <= (1 + eps) Sigma_b`` (and the scalars dominate); existing labels are killed only by
+    exact dominance, so every refused label has a kept witness within one factor ``1 + eps``.
     """
 
-    def __init__(self, use_cov: bool = True) -> None:
+    def __init__(self, use_cov: bool = True, eps: float = 0.0) -> None:
         self.use_cov = use_cov  # False: the covariance is irrelevant (no trace in the cost, no eta)
+        self.eps = eps
         self.labels: list[_Label] = []
         self.scal = np.empty((8, 3))
         self.cov = np.empty((8, 6))
@@ -316,6 +341,8 @@ class _Bucket:
         m = self.alive[:n] & (sc[:, 0] <= lab.dist) & (sc[:, 1] <= lab.time) & (sc[:, 2] >= lab.charge)
         if not self.use_cov:
             return bool(m.any())
+        if self.eps:
+            s6 = s6 * (1.0 + self.eps)
         m &= (cv[:, [0, 3, 5]] <= s6[[0, 3, 5]] + _slack(s6)).all(axis=1)
         idx = np.flatnonzero(m)
         return bool(len(idx)) and bool(self._psd(s6[None, :] - cv[idx], _slack(s6)).any())
@@ -351,10 +378,12 @@ def _fmt(x: float) -> str:
 class _Search:
     """One A* run over labels (state kept here, not in module globals)."""
 
-    def __init__(self, p: ExactProblem, max_labels: int | None, deadline: float | None):
+    def __init__(self, p: ExactProblem, max_labels: int | None, deadline: float | None, eps: float = 0.0,
+                 guide: bool = True):
         self.p = p
         self.max_labels = max_labels
         self.deadline = deadline
+        self.eps = eps
         n = len(p.node_names)
         self.out: list[list[EdgeTransition]] = [[] for _ in range(n)]
         for t in sorted(p.transitions, key=lambda t: (t.source, t.target)):
@@ -364,7 +393,11 @@ class _Search:
         self._trace_bounds(n)
         self._out_arrays(n)
         use_cov = p.trace_weight > 0 or p.eta is not None
-        self.buckets = [_Bucket(use_cov) for _ in range(n)]
+        self.buckets = [_Bucket(use_cov, eps) for _ in range(n)]
+        # the finish bounds (tmpgen.planners.exact_bounds): eta-aware remaining distance and time,
+        # and a covariance-dependent goal-trace bound; None when the covariance plays no part
+        self.bounds = (FinishBounds(n, p.start, p.goal, p.sigma0, p.transitions, p.trace, p.eta)
+                       if use_cov and guide else None)
         self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
         self.charge0 = p.battery.charge if p.battery is not None else math.inf
         self.expanded = 0
@@ -457,6 +490,15 @@ class _Search:
             length = np.array([t.length for t in es], dtype=float)
             finite = np.where(np.isfinite(rest), rest, 0.0)  # unreachable targets fail the horizon test anyway
             self.arrays.append((dur, length, rest, hl, np.exp(k * dur), np.exp(k * finite)))
+        # chance rows of every out-edge of a node, stacked, with the out-edge index of each row
+        self.chance = []
+        for v in range(n):
+            rows = [(i, t.chance) for i, t in enumerate(self.out[v]) if t.chance is not None and len(t.chance)]
+            if rows:
+                self.chance.append((np.concatenate([r for _, r in rows]),
+                                    np.concatenate([np.full(len(r), i) for i, r in rows])))
+            else:
+                self.chance.append(None)
 
     def _children(self, lab: _Label, bound: float) -> list[int]:
         """Indices of ``lab``'s out-edges whose child can still finish within the horizon and the
@@ -471,7 +513,34 @@ class _Search:
         if b is not None:
             nc = b.c0 - (b.c0 - lab.charge) * edur
             ok &= b.c0 - (b.c0 - nc) * erest >= b.threshold
+        ch = self.chance[lab.node]
+        if ch is not None:  # the collision chance constraint on the entry covariance
+            rows, which = ch
+            ok[which[rows @ _entries(lab.sigma) > 1.0]] = False
         return np.flatnonzero(ok).tolist()
+
+    def _child_f(self, t: EdgeTransition, nd: float, nt: float, nc: float, s: np.ndarray, bound: float) -> float:
+        """``f`` of a child at ``t.target`` with distance ``nd``, time ``nt``, charge ``nc`` and
+        covariance ``s``; ``inf`` when it cannot finish below ``bound``, within the horizon and the
+        battery, with a goal trace below eta.
+
+        ``f = nd + max(h_dist, need_length) + w * max(lb_old, lb_trace)``: ``need_length`` (the
+        least distance of a finish that can still meet eta) and ``lb_trace`` (the least goal trace
+        of any finish) are the covariance-dependent bounds of :class:`FinishBounds`; ``lb_old`` the
+        1- and 2-edge bounds of :meth:`_trace_bounds`.  Each term bounds its own part of the cost
+        of every feasible finish from below, so the sum is admissible."""
+        p, v, w = self.p, t.target, self.p.trace_weight
+        old = self._label_lb(v, s) if w > 0 and self.direct[v] else self.node_lb[v]
+        fb = self.bounds
+        if fb is None:
+            return nd + self.h_dist[v] + w * old
+        need_t = fb.need(v, s, "duration")
+        if nt + need_t > self.horizon:
+            return math.inf
+        b = p.battery
+        if b is not None and self._charge_after(nc, need_t) < b.threshold:
+            return math.inf
+        return nd + max(self.h_dist[v], fb.need(v, s, "length")) + w * max(old, fb.lb_trace(v, s))
 
     def _follow(self, h: list[float], weight: Callable[[EdgeTransition], float]) -> _Label | None:
         """The label at the goal of a shortest path (by ``weight``, ``h`` its Dijkstra table)."""
@@ -481,6 +550,8 @@ class _Search:
             return None
         while lab.node != p.goal:
             t = min(self.out[lab.node], key=lambda t: (weight(t) + h[t.target], t.target))
+            if not t.allows(lab.sigma):
+                return None  # the shortest path breaks the chance constraint: no incumbent from it
             lab = _Label(t.target, lab.dist + t.length, lab.time + t.duration,
                          self._charge_after(lab.charge, t.duration), t.apply(lab.sigma), lab, t)
         return lab
@@ -541,11 +612,9 @@ class _Search:
                 nc = self._charge_after(lab.charge, t.duration)
                 nd = lab.dist + t.length
                 s = t.apply(lab.sigma)
-                nf = nd + self.h_dist[t.target] + w * self.node_lb[t.target]
-                if w > 0 and self.direct[t.target]:
-                    nf = nd + self.h_dist[t.target] + w * self._label_lb(t.target, s)
-                    if nf >= bound:
-                        continue
+                nf = self._child_f(t, nd, nt, nc, s, bound)
+                if nf >= bound:
+                    continue
                 child = _Label(t.target, nd, nt, nc, s, lab, t)
                 self.generated += 1
                 if self.max_labels is not None and self.generated > self.max_labels:
@@ -574,9 +643,13 @@ class _Search:
             return (f"no roadmap path within the battery's {_fmt(b.time_to_threshold())} time units "
                     f"(charge {_fmt(b.charge)} -> threshold {_fmt(b.threshold)}); the shortest path "
                     f"{s} -> {g} takes {_fmt(shortest)}")
-        if p.eta is not None and math.isfinite(self.best_goal_trace):
-            return (f"best reachable goal trace {_fmt(self.best_goal_trace)} >= eta {_fmt(p.eta)} "
-                    f"(every path within the horizon and the battery)")
+        if p.eta is not None:
+            lb = self.bounds.lb_trace(p.start, p.sigma0) if self.bounds is not None else 0.0
+            chance = " and the collision chance constraint" if any(t.chance is not None for t in p.transitions) else ""
+            return (f"no route reaches trace < eta {_fmt(p.eta)} within the horizon{chance} and the battery"
+                    + (f" (the smallest goal trace any route reaches is at least {_fmt(lb)})" if lb > 0 else ""))
+        if any(t.chance is not None for t in p.transitions):
+            return f"no plan from {s} to {g} within the horizon and the battery meets the collision chance constraint"
         return f"no plan from {s} to {g} within the horizon and the battery"  # pragma: no cover
 
 
@@ -595,15 +668,34 @@ def plan_of_path(edges: Sequence[EdgeTransition], node_names: Sequence[str], *, 
 
 
 def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None = None,
-           timeout: float | None = None) -> ExactResult:
+           timeout: float | None = None, epsilon: float = 0.0, guide: bool = True) -> ExactResult:
     """Run the exact search on an :class:`ExactProblem`.
 
     ``max_labels``/``timeout`` [s] only guard against runaway searches: exceeding them raises
     :class:`~tmpgen.errors.PlannerError` (never a wrong 'unsolvable').
+
+    ``epsilon`` (default 0: optimal) turns on epsilon-dominance (:class:`_Bucket`).  Guarantee:
+    the plan returned is truly feasible (its own covariances meet eta and the chance rows), and
+    its cost ``J`` is at most ``dist(W) + w (1 + epsilon)^k tr_k(W)`` for every plan ``W`` of ``k``
+    edges whose covariances, inflated by ``(1 + epsilon)^i`` after ``i`` edges, still meet every
+    chance row and eta.  Why: the edge maps are monotone and sub-homogeneous (``map(c S) <= c map(S)``
+    for ``c >= 1``: the predict adds ``R <= c R``, the update is ``((cS)^-1 + W)^-1 <=
+    c (S^-1 + W)^-1``), so a witness that is within ``(1 + epsilon)^i`` of ``W``'s label after ``i``
+    edges has a child within ``(1 + epsilon)^i`` after edge ``i + 1``, and a refusal there adds one
+    factor.  In particular, if the optimum ``W*`` meets its constraints with that margin,
+    ``J <= J* + w ((1 + epsilon)^k - 1) tr(W*)``.  A search with ``epsilon > 0`` that finds no plan
+    proves nothing, so it is repeated with ``epsilon = 0``: "unsolvable" is always a proof.
+    ``guide=False`` switches the finish bounds (:mod:`~tmpgen.planners.exact_bounds`) off (for
+    tests and benchmarks; the result is the same, the search slower).
     """
+    if not (math.isfinite(epsilon) and epsilon >= 0):
+        raise PlannerError(f"epsilon must be >= 0, got {epsilon}")
     t0 = _time.perf_counter()
-    run = _Search(problem, max_labels, None if timeout is None else t0 + timeout)
+    run = _Search(problem, max_labels, None if timeout is None else t0 + timeout, epsilon, guide)
     lab, cost = run.run()
+    if lab is None and epsilon > 0:
+        run = _Search(problem, max_labels, None if timeout is None else t0 + timeout, 0.0, guide)
+        lab, cost = run.run()
     seconds = _time.perf_counter() - t0
     if lab is None:
         return ExactResult(Status.UNSOLVABLE, None, None, None, None, None, None, (), None,
@@ -619,7 +711,7 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
     return ExactResult(
         Status.SOLVED, plan_of_path(edges, names, timed=timed), cost, problem.trace(lab.sigma),
         lab.dist, lab.time, None if problem.battery is None else lab.charge, path, lab.sigma.copy(),
-        run.expanded, run.generated, seconds, None)
+        run.expanded, run.generated, seconds, None, run.eps)
 
 
 # --------------------------------------------------------------------------- scenario level
