@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .batch import _visibility
-from .ekf import check_covariance, predict_many, update_many
+from .ekf import check_covariance, check_covariances, predict_many, update_many
 from .errors import AttachmentError
 from .models import BeliefModel, control_noise_many, measure_many, motion_many
 from .sensing import wrap_many
@@ -69,8 +69,12 @@ def control_to_many(mu: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 def simulate(model: BeliefModel, controls: Sequence[Sequence[float]], mu0: Sequence[float],
              Sigma0: np.ndarray, rng: np.random.Generator, runs: int = 1, *,
-             targets: Sequence[Sequence[float]] | None = None) -> SimulationResult:
+             targets: Sequence[Sequence[float]] | None = None,
+             true_start: np.ndarray | None = None) -> SimulationResult:
     """``runs`` Monte Carlo runs of the controls from the belief N(mu0, Sigma0), all at once.
+
+    ``true_start`` (runs, 3) continues runs from known true poses instead of drawing them; mu0
+    and Sigma0 may then be per-run stacks, (runs, 3) and (runs, 3, 3) (a run resumed mid-plan).
 
     Open loop by default: every run executes ``controls`` as planned, so the true robot drifts away
     from the nominal path (heading noise integrates into lateral error).  With ``targets`` (one
@@ -85,8 +89,11 @@ def simulate(model: BeliefModel, controls: Sequence[Sequence[float]], mu0: Seque
         raise AttachmentError(f"simulate: runs must be >= 1, got {runs!r}")
     if not isinstance(rng, np.random.Generator):
         raise AttachmentError(f"simulate: rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    S0 = check_covariance(Sigma0, "Sigma0")
+    S0 = np.asarray(Sigma0, dtype=float)
+    S0 = check_covariances(S0, "Sigma0") if S0.ndim == 3 else check_covariance(S0, "Sigma0")
     m0 = np.asarray(mu0, dtype=float)
+    if true_start is None and (S0.ndim != 2 or m0.shape != (3,)):
+        raise AttachmentError("simulate: per-run mu0/Sigma0 stacks need true_start")
     us = np.asarray(controls, dtype=float).reshape(-1, 3)
     tg = None if targets is None else np.asarray(targets, dtype=float).reshape(-1, 3)
     K = len(us)
@@ -99,8 +106,11 @@ def simulate(model: BeliefModel, controls: Sequence[Sequence[float]], mu0: Seque
     cov = np.empty((runs, K + 1, 3, 3))
     cmd = np.empty((runs, K, 3))
     nmeas = np.zeros((runs, K + 1), dtype=int)
-    x = rng.multivariate_normal(m0, S0, size=runs)
-    x[:, 2] = wrap_many(x[:, 2])
+    if true_start is None:
+        x = rng.multivariate_normal(m0, S0, size=runs)
+        x[:, 2] = wrap_many(x[:, 2])
+    else:
+        x = np.array(true_start, dtype=float).reshape(runs, 3)
     mu = np.broadcast_to(m0, (runs, 3)).copy()
     S = np.broadcast_to(S0, (runs, 3, 3)).copy()
     true[:, 0], est[:, 0], cov[:, 0] = x, mu, S

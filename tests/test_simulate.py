@@ -158,3 +158,42 @@ def test_chance_test_rejects_a_rate_above_the_bound():
     bad = chance_test(np.array([0, 1, 20, 3, 1, 0, 0, 0, 0, 0]), 300, inside, 3.0)
     assert not bad.consistent and bad.p_value < 0.005 and bad.worst_step == 2
     assert chance_bound(2.0) == pytest.approx(math.exp(-2.0))
+
+
+# ---------------------------------------------------------------------------- replanning
+
+
+def test_replan_triggers():
+    from tmpgen.replan import ReplanOptions, _triggers
+
+    P = np.diag([0.01, 0.01, 0.001])
+    opts = ReplanOptions()
+    assert opts.drift_threshold == pytest.approx(-2 * math.log(0.01))
+    assert _triggers(np.zeros(3), P, (0.0, 0.0, 0.0), P, opts) == []
+    assert _triggers(np.array([0.31, 0.0, 0.0]), P, (0.0, 0.0, 0.0), P, opts) == ["drift"]  # d^2 = 9.61 > 9.21
+    assert _triggers(np.array([0.30, 0.0, 0.0]), P, (0.0, 0.0, 0.0), P, opts) == []  # 9.0
+    assert _triggers(np.zeros(3), np.diag([0.01, 0.016, 0.001]), (0, 0, 0), P, opts) == ["covariance"]
+    assert _triggers(np.zeros(3), np.diag([0.01, 0.0149, 0.001]), (0, 0, 0), P, opts) == []
+
+
+def test_replan_runs_and_reports(execution):
+    from tmpgen.replan import ReplanOptions, simulate_replan
+
+    a = simulate_replan(execution, runs=6, seed=3, options=ReplanOptions(planner="exact", cov_tol=0.0))
+    b = simulate_replan(execution, runs=6, seed=3, options=ReplanOptions(planner="exact", cov_tol=0.0))
+    timing = ("plan_time", "plan_time_max")  # wall times
+    assert {k: v for k, v in a.to_json().items() if k not in timing} == {k: v for k, v in b.to_json().items() if k not in timing}
+    assert a.replans > 0 and a.replans_failed <= a.replans  # cov_tol 0: any filter above the plan replans
+    assert a.plan_time.value > 0 and sum(a.triggers.values()) >= a.replans
+    assert 0 <= a.success_with.value <= 1 and a.success_without.value == simulate_plan(execution, runs=6, seed=3).success_rate.value
+    none = simulate_replan(execution, runs=3, seed=3, options=ReplanOptions(max_replans=0))
+    assert none.replans == 0 and math.isnan(none.plan_time.value)
+
+
+def test_cli_replan(solved, tmp_path):
+    res = CliRunner().invoke(cli, ["simulate", str(solved), "--runs", "6", "--replan", "-o", str(tmp_path), "--no-plot"])
+    assert res.exit_code == 0, res.output
+    assert "success with replanning" in res.output and "planning time per replan" in res.output
+    assert json.loads((tmp_path / "simulate.json").read_text())["replan"]["runs"] == 6
+    bad = CliRunner().invoke(cli, ["simulate", str(solved), "--runs", "2", "--replan", "--replan-timeout", "0"])
+    assert bad.exit_code == 1 and "--replan-timeout: must be a number > 0 [s], got 0.0" in bad.output

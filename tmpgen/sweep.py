@@ -181,6 +181,9 @@ def run_cell(cell: Cell, runs: int, timeout: float) -> dict[str, Any]:
     from .solve import result_files, solve
     from .validate import validate
 
+    from unified_planning.environment import get_environment
+
+    get_environment().credits_stream = None  # UP's banner would go to the worker's (or our) stdout
     row: dict[str, Any] = {**asdict(cell), "runs": runs, "timeout": timeout}
     t0 = time.monotonic()
     try:

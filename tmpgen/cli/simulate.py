@@ -48,9 +48,14 @@ def _progress(label: str, total: int) -> Any:
               help="Directory for simulate.json and simulate.png (default: DIRECTORY).")
 @click.option("--plot/--no-plot", default=True, show_default=True, help="Write simulate.png.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@click.option("--replan", is_flag=True, help="Also run the plan with replanning when the belief leaves the plan's "
+              "envelope or a waypoint becomes unsafe (docs/simulate.md); runs are then sequential.")
+@click.option("--planner", type=click.Choice(["exact", "enhsp"]), default="exact", show_default=True,
+              help="--replan: the planner that replans.")
+@click.option("--replan-timeout", type=float, default=30.0, show_default=True, help="--replan: time limit per replan [s].")
 @tmpgen_errors
 def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma: float, output: Path | None,
-             plot: bool, as_json: bool) -> None:
+             plot: bool, as_json: bool, replan: bool, planner: str, replan_timeout: float) -> None:
     """Execute the plan of a solved DIRECTORY RUNS times with sampled noise, the EKF in the loop.
 
     Reports the collision rate of the true robot, arrival within eta, final error, NEES and battery
@@ -61,13 +66,23 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
 
     ex = load_execution(directory, step=step, k_sigma=k_sigma)
     summary = simulate_plan(ex, runs=runs, seed=seed, progress=_progress("simulating", len(chunk_sizes(runs))))
-    files: dict[str, str | bytes] = {"simulate.json": json.dumps(summary.to_json(), indent=1, sort_keys=True) + "\n"}
+    data = summary.to_json()
+    replanned = None
+    if replan:
+        from ..replan import ReplanOptions, simulate_replan
+
+        replanned = simulate_replan(ex, runs=runs, seed=seed, baseline=summary, progress=_progress("replanning", runs),
+                                    options=ReplanOptions(planner=planner, timeout=replan_timeout))
+        data["replan"] = replanned.to_json()
+    files: dict[str, str | bytes] = {"simulate.json": json.dumps(data, indent=1, sort_keys=True) + "\n"}
     if plot:
         from ..plotting import figure_bytes
 
         files["simulate.png"] = figure_bytes(simulation_figure(ex, summary), "png")
     out = output or directory
     write_outputs(out, files)
-    click.echo(json.dumps(summary.to_json(), indent=1, sort_keys=True) if as_json else summary.text())
+    click.echo(json.dumps(data, indent=1, sort_keys=True) if as_json else summary.text())
+    if replanned is not None and not as_json:
+        click.echo(replanned.text())
     if not as_json:
         click.echo(f"wrote {', '.join(str(out / f) for f in sorted(files))}")
