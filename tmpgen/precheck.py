@@ -1,5 +1,13 @@
 """Sound pre-checks that prove a task infeasible before any planner runs.
 
+:func:`eta_precheck`: the goal-trace bounds of :mod:`tmpgen.planners.exact_bounds` from the
+start.  Every edge map is monotone in the entry covariance, so lower bounds propagate: the
+smallest goal trace any route (any walk, cycles included, ignoring horizon and battery) can reach
+is at least ``min_trace``, and every route whose goal trace can still be below eta takes at least
+``need_time`` time units (``n * Delta`` per edge, the compiled model).  ``min_trace >= eta``, or
+``need_time`` beyond the horizon or the battery's time to its threshold, proves that no plan
+exists.  ``feasible`` True proves nothing.
+
 :func:`battery_precheck`: the fastest roadmap path against the battery.  An edge takes
 ``length / dFactor`` time units of driving (the robot covers dFactor metres per time unit);
 Dijkstra from the start gives the fastest arrival ``t_g`` at the goal.  The battery falls below
@@ -14,6 +22,8 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+
+from typing import Any
 
 from .roadmap import Roadmap, shortest_from_start
 from .scenario import Scenario
@@ -51,3 +61,65 @@ def battery_precheck(scenario: Scenario, roadmap: Roadmap) -> Precheck | None:
               f"({bat.charge:g} %) falls below {bat.threshold:g} % after {t_b:.3f}: "
               + ("a path may exist" if feasible else f"every path arrives with the battery down (at most {left:.2f} %)"))
     return Precheck(feasible, t_g, t_b, time.perf_counter() - t0, reason)
+
+
+@dataclass(frozen=True)
+class EtaPrecheck:
+    """The eta pre-check: can any route end with a goal trace below eta in time?
+
+    ``min_trace``: the smallest goal trace any route reaches is at least this; ``need_time``: a
+    route that can end below eta takes at least this long (``inf``: none can); ``time_budget``:
+    the horizon (whole steps) or, with a battery, the time to its threshold if shorter."""
+
+    feasible: bool
+    eta: float
+    min_trace: float
+    need_time: float
+    need_length: float
+    time_budget: float
+    seconds: float
+    reason: str
+
+
+def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = None, *,
+                 world: Any = None) -> EtaPrecheck | None:
+    """The pre-check of the module docstring (``None`` when the scenario has no eta).
+
+    ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or the compiled numbers
+    through ``tmpgen.planners.exact_search.tables_from_model``); computed when not given."""
+    eta = scenario.planning.eta
+    if eta is None:
+        return None
+    from .planners.exact_bounds import FinishBounds
+    from .planners.exact_search import problem_from_tables
+
+    t0 = time.perf_counter()
+    if tables is None:
+        from .belief import edge_beliefs
+        from .geometry import build_world
+
+        world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
+        tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
+    p = problem_from_tables(scenario, roadmap, tables, trace_weight=0.0)
+    fb = FinishBounds(len(p.node_names), p.start, p.goal, p.sigma0, p.transitions, p.trace, eta)
+    lb = fb.start_bound(p.start, p.sigma0)
+    need_t = fb.need(p.start, p.sigma0, "duration")
+    need_l = fb.need(p.start, p.sigma0, "length")
+    bat = scenario.battery
+    t_b = bat.time_to_threshold() if bat is not None else math.inf
+    budget = min(p.horizon, t_b)
+    what = "the battery's" if t_b < p.horizon else "the horizon's"
+    if lb >= eta:
+        feasible = False
+        reason = f"no route reaches trace < eta {eta:g}: the smallest reachable goal trace is at least {lb:.4g}"
+    elif need_t > budget:
+        feasible = False
+        reason = (f"no route within {what} {budget:.4g} time units reaches trace < eta {eta:g}: "
+                  + (f"every route that can takes at least {need_t:.4g}" if math.isfinite(need_t)
+                     else "no route can")
+                  + f" (the smallest reachable goal trace is at least {lb:.4g})")
+    else:
+        feasible = True
+        reason = (f"the smallest reachable goal trace is at least {lb:.4g} (eta {eta:g}); a route below eta takes "
+                  f"at least {need_t:.4g} of {budget:.4g} time units: a plan may exist")
+    return EtaPrecheck(feasible, float(eta), lb, need_t, need_l, budget, time.perf_counter() - t0, reason)

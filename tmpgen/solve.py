@@ -239,16 +239,16 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
     the flavour and the waypoints).  ``params``: ENHSP options (default: the flavour's row of
     :data:`tmpgen.planners.params.DEFAULT_PARAMS`); ``-delta`` is added from the compile Delta and
     must equal it.  ``through_up``: run through ``OneshotPlanner(name='tmpgen-enhsp')`` (default)
-    or call the engine directly.  ``precheck``: for a Compiled task with a battery, the sound
-    battery pre-check (:mod:`tmpgen.precheck`) answers "no plan exists" before any planner runs
-    when it can.  ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged
+    or call the engine directly.  ``precheck``: for a Compiled task, the sound battery and eta
+    pre-checks (:mod:`tmpgen.precheck`) answer "no plan exists" before any planner runs when they
+    can.  ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged
     form (:func:`tmpgen.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
     given).  Planner failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`.
     """
     if planner not in ("enhsp", "exact"):
         raise PlannerError(f"planner: must be 'enhsp' or 'exact', got {planner!r}")
     inputs = _inputs(compiled_or_paths)
-    early = _battery_precheck(inputs.compiled) if precheck else None
+    early = (_battery_precheck(inputs.compiled) or _eta_precheck(inputs.compiled)) if precheck else None
     if early is not None:
         return early
     if planner == "exact":
@@ -296,6 +296,21 @@ def _battery_precheck(compiled: Any) -> SolveResult | None:
     if check is None or check.feasible:
         return None
     return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (battery pre-check): {check.reason}",
+                       planner="pre-check", wall_time=check.seconds)
+
+
+def _eta_precheck(compiled: Any) -> SolveResult | None:
+    """UNSOLVABLE when the eta pre-check (:func:`tmpgen.precheck.eta_precheck`, on the compiled
+    numbers) proves that no route can end below eta in time, else None."""
+    if compiled is None or getattr(compiled, "model", None) is None or not hasattr(compiled, "roadmap"):
+        return None
+    from .planners.exact_search import tables_from_model
+    from .precheck import eta_precheck
+
+    check = eta_precheck(compiled.scenario, compiled.roadmap, tables_from_model(compiled.model, compiled.roadmap))
+    if check is None or check.feasible:
+        return None
+    return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (eta pre-check): {check.reason}",
                        planner="pre-check", wall_time=check.seconds)
 
 
