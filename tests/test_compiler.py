@@ -26,9 +26,11 @@ from tmpgen.belief import path_belief
 from tmpgen.cli import cli
 from tmpgen.compiler import (
     Compiled, TmpgenProblem, _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema,
+    task_goal,
 )
 from tmpgen.encoding import (
-    Add, Assign, Atom, Cmp, CompileOptions, Del, Not, Rate, Ref, Transition, evaluate, format_number,
+    ARRIVAL_SLACK_TIME, FINISH, Add, Assign, Atom, Cmp, CompileOptions, Del, Not, Rate, Ref, Transition,
+    arrival_threshold, evaluate, format_number,
 )
 from tmpgen.errors import CompileError
 from tmpgen.geometry import build_world
@@ -328,7 +330,7 @@ def test_covariance_effects_reproduce_the_exact_ekf(flavour, events):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
     assert it.values[("total-dist", ())] == pytest.approx(exact.length, abs=1e-12)
     assert ("robot_at", ("g",)) in it.facts
-    assert all(it.holds(g, {}) for g in problem_schema(c.model).goal) == (np.trace(covs[-1]) < 0.5)
+    assert all(it.holds(g, {}) for g in task_goal(c.model)) == (np.trace(covs[-1]) < 0.5)
 
 
 def test_per_step_events_reproduce_the_exact_ekf_step_by_step():
@@ -357,10 +359,11 @@ def test_trace_mode_matches_the_attachments_approximation(events):
         np.testing.assert_allclose(steps, approx.approx_step_traces[1:], rtol=1e-12)
 
 
-@pytest.mark.parametrize("tick", [1.0, 0.999999, 1.000001, 0.25])
+@pytest.mark.parametrize("tick", [1.0, 0.999999, 1.000001, 0.25, 0.0625])
 def test_arrival_fires_at_the_nth_tick_and_before_the_next_decision_point(tick):
     """With ticks of Delta (+- float32-like error) arrival comes exactly at the edge's n-th tick;
-    with finer ticks (continuous time) at (n - 1/2) Delta, strictly before n Delta."""
+    in continuous time at n Delta - ARRIVAL_SLACK_TIME, strictly before the next decision point
+    n Delta (finer ticks: at n Delta, the first tick past it)."""
     c = build(CompileOptions(), eta=0.5)
     ds, ps = domain_schema(c.model), problem_schema(c.model)
     by = {t.name: t for t in ds.transitions}
@@ -376,7 +379,9 @@ def test_arrival_fires_at_the_nth_tick_and_before_the_next_decision_point(tick):
     if tick >= 0.99:
         assert n == 4
     else:
-        assert elapsed == pytest.approx(3.5) and elapsed < 4.0
+        assert elapsed == pytest.approx(4.0)
+    assert f"(<= (togo ?from ?to) {arrival_threshold(c.model.delta)})" in c.domain
+    assert 0 < arrival_threshold(c.model.delta) * c.model.delta == ARRIVAL_SLACK_TIME < 0.001
 
 
 def test_battery_is_an_exact_per_edge_linear_map():
@@ -392,7 +397,7 @@ def test_battery_is_an_exact_per_edge_linear_map():
     assert c.model.battery_steps == math.floor(t_thr) == 12 and c.model.step_bound == 12
     assert "(<= (+ (steps_used) (need ?from ?to)) 12)" in c.domain
     pp = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions())
-    assert "(:event battery_status" in pp.domain and "(not (battery_down))" in pp.problem_text
+    assert "(:event battery_status" in pp.domain and "(not (battery_down))" in pp.domain
     low = compile(sc.with_planning(horizon=40), roadmap=tiny_roadmap(), options=CompileOptions(flavour="numeric"))
     assert low.model.step_bound == 12 and low.names["battery_steps"] == 12 and low.names["horizon_steps"] == 40
 
@@ -426,7 +431,7 @@ def test_up_problem_is_built_directly(options):
     p = c.problem
     assert isinstance(p, TmpgenProblem) and p.tmpgen_info["options"] == options
     assert p.tmpgen_info["domain_text"] == c.domain and p.tmpgen_info["names"] is c.names
-    assert [a.name for a in p.actions] == ["goto_waypoint"]
+    assert [a.name for a in p.actions] == (["goto_waypoint"] if options.flavour == "numeric" else ["goto_waypoint", FINISH])
     ds = domain_schema(c.model)
     assert sorted(e.name for e in p.events) == sorted(t.name for t in ds.transitions if t.kind == "event")
     assert sorted(pr.name for pr in p.processes) == sorted(t.name for t in ds.transitions if t.kind == "process")

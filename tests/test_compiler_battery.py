@@ -20,7 +20,7 @@ from unified_planning.io import PDDLReader, PDDLWriter
 
 from tmpgen.cli import cli
 from tmpgen.compiler import Compiled, compile
-from tmpgen.encoding import CompileOptions
+from tmpgen.encoding import ARRIVAL_SLACK_TIME, CompileOptions
 from tmpgen.errors import CompileError, SamplingError
 from tmpgen.plan import Plan, PlanStep
 from tmpgen.replay import replay
@@ -54,15 +54,13 @@ def build(options: CompileOptions, charge: float | None = None, path: Path = TIN
 
 
 def path_plan(c: Compiled, path=PATH) -> tuple[Plan, float, float]:
-    """goto steps along ``path`` at ENHSP's decision times (n Delta per edge); returns the plan,
-    the end of its last edge in ENHSP's time and the continuous-time moving time sum (n - 1/2) Delta."""
+    """The task's plan of ``path`` (``Model.plan``: goto_waypoint as each edge is driven, n Delta per
+    edge, then ``finish``); returns the plan, the arrival n Delta summed, and the continuous-time
+    moving time (``reached`` fires ARRIVAL_SLACK_TIME before n Delta)."""
+    plan = c.model.plan(path)
     steps = {(e.source, e.target): e.steps for e in c.model.edges}
-    t, moving, out = 0.0, 0.0, []
-    for a, b in zip(path, path[1:]):
-        out.append(PlanStep(t, "goto_waypoint", (a, b)))
-        t += steps[(a, b)] * c.model.delta
-        moving += (steps[(a, b)] - 0.5) * c.model.delta
-    return Plan(tuple(out)), t, moving
+    end = sum(steps[(a, b)] for a, b in zip(path, path[1:])) * c.model.delta
+    return plan, end, end - (len(path) - 1) * ARRIVAL_SLACK_TIME
 
 
 # --------------------------------------------------------------------------- options
@@ -104,7 +102,8 @@ def test_process_form_renders_the_papers_discharge_process_and_event():
     assert "(bm " not in c.domain and "(bq " not in c.problem_text and "(assign (charge)" not in c.domain
     assert "(<= (+ (steps_used) (need ?from ?to)) 20)" in c.domain
     assert c.model.step_bound == 20 and c.names["step_bound"] == 20 and c.names["battery_steps"] == 12
-    assert "(= (charge) 80)" in c.problem_text and "(not (battery_down))" in c.problem_text
+    assert "(= (charge) 80)" in c.problem_text and "(:goal (finished))" in c.problem_text
+    assert ":precondition (and (robot_at g) (not (battery_down))" in c.domain
     assert c.names["options"]["battery"] == "process"
     up = c.problem
     assert sorted(p.name for p in up.processes) == ["discharge", "odometry"]
@@ -157,13 +156,13 @@ def test_process_form_round_trips_through_pddlreader():
 @pytest.mark.parametrize("belief", ["trace", "covariance"])
 def test_replay_on_the_process_form_gives_the_exact_ode_charge(belief):
     """RK4 replay of the process vs charge(t) = c0 - (c0 - charge0) e^{k t}, t the moving time:
-    (n - 1/2) Delta per edge in continuous time (reached fires at togo = 1/2)."""
+    n Delta per edge, less ARRIVAL_SLACK_TIME (reached fires then), in continuous time."""
     c = build(CompileOptions(belief=belief, battery="process"))
     plan, end, moving = path_plan(c)
-    res = replay(c.problem, plan, horizon=end + 1.0)
+    res = replay(c.problem, plan)
     bat = c.scenario.battery
     assert res.valid, res.failure
-    assert moving == 5.5 and res.end_time == pytest.approx(end - 0.5, abs=1e-6)
+    assert end == 7.0 and moving == pytest.approx(7.0 - 3 * ARRIVAL_SLACK_TIME) and res.end_time == end
     assert res.state("charge") == pytest.approx(bat.charge_after(bat.charge, moving), abs=1e-3)
     assert not any(h.name == "(battery_status)" for h in res.events_fired())
 
@@ -171,25 +170,25 @@ def test_replay_on_the_process_form_gives_the_exact_ode_charge(belief):
 def test_replay_on_the_process_form_fires_battery_status_at_the_threshold():
     c = build(CompileOptions(belief="trace", battery="process"), charge=30.0)
     plan, end, _ = path_plan(c)
-    res = replay(c.problem, plan, horizon=end + 1.0)
-    t_thr = math.log((101 - 20) / (101 - 30)) / 0.11  # 1.198: during the first edge (driven until 1.5)
+    res = replay(c.problem, plan)
+    t_thr = math.log((101 - 20) / (101 - 30)) / 0.11  # 1.198: during the first edge (driven until 2)
     (fired,) = [h for h in res.events_fired() if h.name == "(battery_status)"]
     assert fired.time == pytest.approx(t_thr, abs=1e-3)
     assert not res.valid and "(not (battery_down))" in res.failure.reason and res.failure.time == 2.0
 
 
-def test_edge_form_charge_counts_n_delta_per_edge_the_process_form_n_minus_half():
+def test_edge_form_and_process_form_discharge_for_n_delta_per_edge():
     """The same plan: the edge form's bm/bq map discharges for n Delta per edge (ENHSP's time),
-    the process for (n - 1/2) Delta (continuous time), so the process form is never stricter."""
+    the process for n Delta less ARRIVAL_SLACK_TIME (continuous time): the same charge to 1e-3."""
     edge, proc = build(CompileOptions(belief="trace")), build(CompileOptions(belief="trace", battery="process"))
     plan, end, moving = path_plan(edge)
     bat = edge.scenario.battery
-    e = replay(edge.problem, plan, horizon=end + 1.0)
-    p = replay(proc.problem, plan, horizon=end + 1.0)
+    e = replay(edge.problem, plan)
+    p = replay(proc.problem, plan)
     assert e.valid and p.valid
     assert e.state("charge") == pytest.approx(bat.charge_after(bat.charge, end), rel=1e-12)
     assert p.state("charge") == pytest.approx(bat.charge_after(bat.charge, moving), abs=1e-3)
-    assert p.state("charge") > e.state("charge")
+    assert p.state("charge") == pytest.approx(e.state("charge"), abs=1e-2)
 
 
 # --------------------------------------------------------------------------- CLI

@@ -52,7 +52,7 @@ def test_bundled_scenario_files_parse_and_round_trip(name):
     c = _small(name)
     p, again = _parse_and_round_trip(c.domain, c.problem_text)
     for q in (p, again):
-        assert [a.name for a in q.actions] == ["goto_waypoint"]
+        assert [a.name for a in q.actions] == ["goto_waypoint", "finish"]
         assert sorted(pr.name for pr in q.processes) == ["odometry"]
         assert {e.name for e in q.events} >= {"reached"}
         assert len(q.goals) >= 1

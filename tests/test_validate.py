@@ -47,20 +47,14 @@ def _shortest(rm) -> list[int]:
     return shortest_path(rm, lambda e: e.length)
 
 
-def _plan(c, nodes: list[int], *, physical: bool = True, shift: dict[int, float] | None = None) -> Plan:
-    """goto_waypoint per edge; each starts after the PDDL arrival ((nsteps - 1/2) Delta) and,
-    with ``physical``, after the edge's length / dFactor too."""
-    rm, sc = c.roadmap, c.scenario
-    steps, t = [], 0.0
-    for i, (a, b) in enumerate(zip(nodes, nodes[1:])):
-        na, nb = str(rm.nodes[a].name), str(rm.nodes[b].name)
-        steps.append(PlanStep(round(t + (shift or {}).get(i, 0.0), 6), "goto_waypoint", (na.lower(), nb.lower())))
-        n = c.names["edges"][f"{na} {nb}"]["steps"]
-        dur = (n - 0.5) * sc.planning.delta
-        if physical:
-            dur = max(dur, rm.edge(a, b).length / sc.planning.dfactor)
-        t += dur + GAP
-    return Plan(tuple(steps))
+def _plan(c, nodes: list[int], *, gap: float = GAP, shift: dict[int, float] | None = None,
+          finish: bool = True) -> Plan:
+    """goto_waypoint per edge, each ``gap`` after the previous edge is driven (n Delta), then the
+    final ``finish`` (``Model.plan`` with waits; ``shift`` moves step ``i``)."""
+    base = c.model.plan([str(c.roadmap.nodes[i].name) for i in nodes])
+    steps = [dataclasses.replace(st, time=round(st.time + i * gap + (shift or {}).get(i, 0.0), 6))
+             for i, st in enumerate(base.steps)]
+    return Plan(tuple(steps if finish else steps[:-1]))
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +72,7 @@ def test_valid_plan_matches_the_exact_ekf(good, corridor) -> None:
     assert v.numbers["pddl_minus_ekf"] == pytest.approx(0.0, abs=1e-9)
     assert v.numbers["path_length"] == pytest.approx(sum(corridor.roadmap.edge(a, b).length
                                                          for a, b in zip(nodes, nodes[1:])))
-    assert v.numbers["arrival_time"] <= v.numbers["horizon"]
+    assert v.numbers["moving_time"] <= v.numbers["horizon"]
     assert v.to_dict()["pddl"]["valid"] is True
 
 
@@ -135,43 +129,52 @@ def test_eta_against_the_fine_trace(good, corridor, factor: float, flagged: bool
 
 def test_horizon_is_checked(good, corridor) -> None:
     _, plan, v = good
-    w = validate(_with_planning(corridor, horizon=v.numbers["arrival_time"] - 1.0), plan, k_sigma=K_SMALL)
-    assert any("after the horizon" in r for r in w.reasons)
+    w = validate(_with_planning(corridor, horizon=v.numbers["moving_time"] - 1.0), plan, k_sigma=K_SMALL)
+    assert w.pddl_valid and w.flawed  # the PDDL was compiled with the longer horizon
+    assert any("more than the horizon's" in r for r in w.reasons)
+
+
+def test_waits_are_legal_and_the_horizon_is_driving_time(corridor) -> None:
+    """VAL's rule 4: waiting between actions is legal; the horizon bounds the driven steps
+    (the PDDL's steps_used), so a plan whose arrival is after T but drives fewer steps is valid."""
+    nodes = _shortest(corridor.roadmap)
+    plan = _plan(corridor, nodes, gap=3.25)
+    v = validate(corridor, plan, k_sigma=K_SMALL)
+    assert v.ok, v.reasons
+    assert v.numbers["arrival_time"] > v.numbers["horizon"] >= v.numbers["moving_time"]
+    assert v.numbers["steps"] <= v.numbers["horizon_steps"]
 
 
 @pytest.mark.parametrize(
     ("mutate", "pddl_kind"),
     [
         ("shift", "precondition"),  # second edge starts while the first is still driven
-        ("drop-last", "goal"),  # a missing action: the goal is never reached
+        ("drop-last", "goal"),  # a missing move: the goal is never reached
+        ("goal-late", "goal"),  # no final action: the goal holds only after the last happening
         ("swap", "precondition"),  # wrong order: the robot is not at the second step's start
-        ("early-physical", None),  # valid in PDDL, but starts edges before they end physically
     ],
 )
-def test_hand_made_invalid_plans(good, corridor, mutate: str, pddl_kind: str | None) -> None:
+def test_hand_made_invalid_plans(good, corridor, mutate: str, pddl_kind: str) -> None:
     nodes, plan, _ = good
     steps = list(plan.steps)
     if mutate == "shift":
         new = _plan(corridor, nodes, shift={1: -1.0})
     elif mutate == "drop-last":
-        new = Plan(tuple(steps[:-1]))
-    elif mutate == "swap":
+        new = Plan(tuple(steps[:-2]))
+    elif mutate == "goal-late":
+        new = _plan(corridor, nodes, finish=False)
+    else:
         steps[0], steps[1] = dataclasses.replace(steps[1], time=steps[0].time), \
             dataclasses.replace(steps[0], time=steps[1].time)
         new = Plan(tuple(steps))
-    else:
-        new = _plan(corridor, nodes, physical=False)
     v = validate(corridor, new, k_sigma=K_SMALL)
     assert not v.ok and v.reasons
-    if pddl_kind is None:
-        assert v.pddl_valid and v.flawed
-        assert any("before the previous edge ends" in r for r in v.reasons) or \
-            any("after the horizon" in r for r in v.reasons)
-    else:
-        assert not v.pddl_valid and v.replay.failure.kind == pddl_kind
-        assert v.reasons[0].startswith("PDDL: ")
+    assert not v.pddl_valid and v.replay.failure.kind == pddl_kind
+    assert v.reasons[0].startswith("PDDL: ")
     if mutate == "drop-last":
         assert any("not at the goal" in r for r in v.reasons)
+    if mutate == "goal-late":
+        assert "(finished)" in v.replay.failure.reason and not any("not at the goal" in r for r in v.reasons)
     if mutate == "swap":
         assert any(r.startswith("path: plan step") for r in v.reasons)
 
@@ -207,8 +210,10 @@ def test_battery_follows_the_exact_law() -> None:
     v = validate(c, plan, k_sigma=K_SMALL)
     bat = c.scenario.battery
     charge = bat.charge
-    for a, b in zip(nodes, nodes[1:]):
-        charge = bat.charge_after(charge, c.roadmap.edge(a, b).length / c.scenario.planning.dfactor)
+    steps = {(e.source, e.target): e.steps for e in c.model.edges}
+    for a, b in zip(nodes, nodes[1:]):  # the moving time: n Delta per edge, as the PDDL counts it
+        n = steps[(str(c.roadmap.nodes[a].name), str(c.roadmap.nodes[b].name))]
+        charge = bat.charge_after(charge, n * c.scenario.planning.delta)
     assert v.numbers["battery_min"] == pytest.approx(charge, rel=1e-12)
     assert v.numbers["battery_threshold"] == bat.threshold
     assert "battery_pddl" in v.numbers

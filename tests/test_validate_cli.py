@@ -127,24 +127,14 @@ def test_build_directory_mode(tmp_path: Path) -> None:
         Compiled.from_dir(tmp_path).problem  # noqa: B018
     except (CompileError, AttributeError) as exc:
         pytest.xfail(f"the compiler cannot reload its own build directory yet: {exc}")
-    rm, pl = c.roadmap, c.scenario.planning
-    lines, t = [], 0.0
-    for a, b in _shortest(rm):
-        na, nb = rm.nodes[a].name, rm.nodes[b].name
-        lines.append(f"{t:.6f}: (goto_waypoint {na} {nb})\n")
-        n = c.names["edges"][f"{na} {nb}"]["steps"]
-        t += max((n - 0.5) * pl.delta, rm.edge(a, b).length / pl.dfactor) + 0.01
-    (tmp_path / "plan.pddl").write_text("".join(lines))
+    rm = c.roadmap
+    from tmpgen.roadmap import shortest_path
+
+    plan = c.model.plan([str(rm.nodes[i].name) for i in shortest_path(rm, lambda e: e.length)])
+    (tmp_path / "plan.pddl").write_text(plan.to_pddl())
     res = _run(str(tmp_path), "--json", "--k-sigma", "0.0001")
     assert res.exit_code == 0, res.output
     data = json.loads(res.output)
     assert data["ok"] and data["pddl"]["valid"] and data["path"][-1] == str(rm.nodes[rm.goal].name)
     big = _run(str(tmp_path), "--k-sigma", "50")
     assert big.exit_code == 4 and big.output.startswith("FLAWED")
-
-
-def _shortest(rm) -> list[tuple[int, int]]:
-    from tmpgen.roadmap import shortest_path
-
-    path = shortest_path(rm, lambda e: e.length)
-    return list(zip(path, path[1:]))

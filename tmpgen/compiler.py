@@ -29,7 +29,7 @@ from unified_planning.model.operators import OperatorKind
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, TRACE_NAMES, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
-    STAGE_FLUENTS, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
+    FINISH, STAGE_FLUENTS, arrival_threshold, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
@@ -144,7 +144,7 @@ def _goto(model: Model) -> Transition:
     per_step = o.events == "per-step"
     conds: list = [Atom("robot_at", ("?from",)), Atom("edge", ("?from", "?to"))]
     if pddl_plus:
-        conds.append(Not(Atom("moving")))
+        conds += [Not(Atom("moving")), Not(Atom("finished"))]
     if model.battery is not None and pddl_plus:
         conds.append(Not(Atom("battery_down")))
     # horizon, with a sound look-ahead: need = nsteps + fewest steps from ?to to the goal, so a goto
@@ -158,7 +158,7 @@ def _goto(model: Model) -> Transition:
         eff += [Add(Atom("moving")), Add(Atom("on_edge", ("?from", "?to"))),
                 Assign(Ref("togo", ("?from", "?to")), _edge_fn("nsteps"))]
         if per_step:
-            eff.append(Assign(Ref("stepno"), Num(0.0)))
+            eff.append(Assign(Ref("stepno", ("?from", "?to")), Num(0.0)))
     else:
         eff.append(Add(Atom("robot_at", ("?to",))))
     eff += [Assign(Ref("steps_used"), _edge_fn("nsteps"), "increase"),
@@ -175,10 +175,19 @@ def _timing(model: Model) -> list[Transition]:
 
     Progress is per edge: ``goto_waypoint`` sets ``(togo ?from ?to)`` to the edge's step count,
     ``odometry ?from ?to`` decreases it by 1 per Delta, ``reached ?from ?to`` fires at
-    ``togo <= 0.5`` -- exactly at the n-th tick in ENHSP's discretised time (togo ~ 0 there, ~1 one
-    tick earlier, float32 error ~1e-6) and at (n - 0.5) Delta, strictly before the next decision
-    point n Delta, in continuous time.  A per-edge fluent (not one shared progress fluent) keeps
-    the relaxed heuristics counting every edge's waiting time.
+    ``togo <= eps`` with ``eps = ARRIVAL_SLACK_TIME / Delta`` (:func:`arrival_threshold`): at the
+    n-th tick in ENHSP's discretised time (togo ~ 0 there up to float32 error ~1e-6 << eps, ~1 one
+    tick earlier) and at ``n Delta - ARRIVAL_SLACK_TIME`` in continuous time (VAL, the replay):
+    an edge of ``n`` belief steps takes ``n Delta`` everywhere (within VAL's tolerance), strictly
+    before the next decision point ``n Delta``.  A per-edge fluent (not one shared progress fluent)
+    keeps the relaxed heuristics counting every edge's waiting time.
+
+    Per-step events count their steps in a per-edge ``(stepno ?from ?to)`` and guard with
+    ``stepno + 1 <= k``: VAL reads a point comparison with an absolute tolerance of 1e-4 in the
+    lenient direction (``a < b`` iff ``a - b < 1e-4``), so the paper-style ``stepno < k`` still
+    holds after ``stepno := k`` and VAL reports the event triggered twice; a 0-ary ``stepno``
+    makes VAL's discrete triggering evaluate ``reached`` for every waypoint pair and read the
+    undefined ``(nsteps a b)`` of non-edges (both measured with VAL, docs/validate.md).
     """
     per_step = model.options.events == "per-step"
     togo = Ref("togo", ("?from", "?to"))
@@ -187,11 +196,12 @@ def _timing(model: Model) -> list[Transition]:
                       (Rate(togo, Num(1.0 / model.delta), "decrease"),))]
     if model.battery_process:
         out.append(_discharge(model))
-    conds: list = [*on, Cmp("<=", togo, Num(0.5))]
+    conds: list = [*on, Cmp("<=", togo, Num(arrival_threshold(model.delta)))]
     if _staged(model.options):
         conds.append(Not(Atom("pending")))
+    stepno = Ref("stepno", ("?from", "?to"))
     if per_step:
-        conds.append(Cmp(">=", Ref("stepno"), _edge_fn("nsteps")))
+        conds.append(Cmp(">=", stepno, _edge_fn("nsteps")))
     out.append(Transition(
         "event", "reached", FROM_TO, tuple(conds),
         (Del(Atom("moving")), Del(Atom("on_edge", ("?from", "?to"))), Add(Atom("robot_at", ("?to",))))))
@@ -202,8 +212,8 @@ def _timing(model: Model) -> list[Transition]:
         out.append(Transition(
             "event", "belief_update", FROM_TO + (("?k", STEP),),
             (*on, Atom("step_of", ("?from", "?to", "?k")),
-             Cmp("<", Ref("stepno"), kidx), Cmp("<=", togo, due)),
-            (Assign(Ref("stepno"), kidx), *_belief_effects(model.options, per_step=True))))
+             Cmp("<=", add(stepno, Num(1.0)), kidx), Cmp("<=", togo, due)),
+            (Assign(stepno, kidx), *_belief_effects(model.options, per_step=True))))
     if _staged(model.options):
         out.append(_belief_apply())
     if model.battery is not None:
@@ -212,6 +222,15 @@ def _timing(model: Model) -> list[Transition]:
             (Not(Atom("battery_down")), Cmp("<", Ref("charge"), Num(model.battery[1]))),
             (Add(Atom("battery_down")),)))
     return out
+
+
+def _finish(model: Model, goal: tuple) -> Transition:
+    """The final action (PDDL+ flavour): its precondition is the task's goal, its effect
+    ``(finished)``, and the problem's goal is ``(finished)``.  VAL checks the goal right after the
+    plan's last happening, and tmpgen's goal is reached by the ``reached`` event after the last
+    ``goto_waypoint``; a final action makes the goal hold at the last happening (the paper's
+    domain ends its plans with an action too).  ``goto_waypoint`` needs ``(not (finished))``."""
+    return Transition("action", FINISH, (), goal, (Add(Atom("finished")),))
 
 
 def _discharge(model: Model) -> Transition:
@@ -236,7 +255,7 @@ def domain_schema(model: Model) -> DomainSchema:
     per_step = o.events == "per-step"
     preds = [Signature("robot_at", (("?w", WP),)), Signature("edge", FROM_TO)]
     if pddl_plus:
-        preds += [Signature("moving"), Signature("on_edge", FROM_TO)]
+        preds += [Signature("moving"), Signature("on_edge", FROM_TO), Signature("finished")]
         if per_step:
             preds.append(Signature("step_of", FROM_TO + (("?k", STEP),)))
         if _staged(o):
@@ -251,7 +270,7 @@ def domain_schema(model: Model) -> DomainSchema:
     if pddl_plus:
         fns.append(Signature("togo", FROM_TO))
         if per_step:
-            fns += [Signature("stepno"), Signature("kidx", (("?k", STEP),))]
+            fns += [Signature("stepno", FROM_TO), Signature("kidx", (("?k", STEP),))]
     if model.battery is not None:
         fns.append(Signature("charge"))
     fns += [Signature(n, FROM_TO) for n in ("len", "nsteps", "need")]
@@ -265,7 +284,7 @@ def domain_schema(model: Model) -> DomainSchema:
     consts = [(WP, model.waypoints)]
     if per_step:
         consts.append((STEP, model.step_objects))
-    trans = [_goto(model)] + (_timing(model) if pddl_plus else [])
+    trans = [_goto(model)] + ([_finish(model, task_goal(model))] + _timing(model) if pddl_plus else [])
     reqs = (":typing", ":fluents") + ((":time", ":negative-preconditions") if pddl_plus else ())
     return DomainSchema(model.domain_name, reqs, tuple(c[0] for c in consts), tuple(consts),
                         tuple(preds), tuple(fns), tuple(trans))
@@ -312,14 +331,24 @@ def problem_schema(model: Model) -> ProblemSchema:
     if pddl_plus:
         vals += [(Ref("togo", (e.source, e.target)), 0.0) for e in model.edges]
         if o.events == "per-step":
-            vals.append((Ref("stepno"), 0.0))
+            vals += [(Ref("stepno", (e.source, e.target)), 0.0) for e in model.edges]
             vals += [(Ref("kidx", (k,)), float(i)) for i, k in enumerate(model.step_objects, start=1)]
     if model.battery is not None:
         vals.append((Ref("charge"), model.battery[0]))
     for e in model.edges:
         vals += _edge_values(model, e)
+    goal = (Atom("finished"),) if pddl_plus else task_goal(model)
+    return ProblemSchema(f"{model.domain_name}-problem", model.domain_name, tuple(atoms), tuple(vals),
+                         goal, Ref("total-cost"))
+
+
+def task_goal(model: Model) -> tuple:
+    """The task's goal conditions: ``(robot_at g)``, ``(not (battery_down))`` (PDDL+ with a battery)
+    and ``trace < eta``.  The numeric flavour's problem goal; in PDDL+ the precondition of the final
+    action :func:`_finish` (whose ``(finished)`` is the problem's goal)."""
+    o = model.options
     goal: list = [Atom("robot_at", (model.goal,))]
-    if model.battery is not None and pddl_plus:
+    if model.battery is not None and o.flavour == "pddl+":
         goal.append(Not(Atom("battery_down")))
     if model.eta is not None:
         goal.append(Cmp("<", _trace_now(o), Num(model.eta)))
@@ -327,8 +356,7 @@ def problem_schema(model: Model) -> ProblemSchema:
         # keeps the belief fluents alive: ENHSP prunes fluents no condition reads, and its AIBR
         # preprocessing then declares the problem unsolvable (measured, docs/encoding.md)
         goal.append(Cmp(">", _trace_now(o), Num(0.0)))
-    return ProblemSchema(f"{model.domain_name}-problem", model.domain_name, tuple(atoms), tuple(vals),
-                         tuple(goal), Ref("total-cost"))
+    return tuple(goal)
 
 
 # --------------------------------------------------------------------------- rendering

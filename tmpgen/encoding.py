@@ -24,11 +24,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Union
+from typing import TYPE_CHECKING, Any, Union
 
 import numpy as np
 
 from .errors import CompileError
+
+if TYPE_CHECKING:
+    from .plan import Plan
 
 # --------------------------------------------------------------------------- options
 
@@ -40,6 +43,15 @@ FLAVOURS = ("pddl+", "numeric")
 DEFAULT_FLAVOUR = "numeric"
 EVENTS = ("lifted", "staged", "per-step")
 BATTERIES = ("edge", "process")
+
+#: The PDDL+ flavour's final action (precondition: the task's goal; effect ``(finished)``, the
+#: problem's goal): VAL checks the goal at the plan's last happening (docs/encoding.md).
+FINISH = "finish"
+#: Time before ``n Delta`` at which an edge of ``n`` steps counts as driven in continuous time
+#: (``reached`` fires at ``togo <= ARRIVAL_SLACK_TIME / Delta``): half of VAL's ``-t 0.001``, so
+#: an edge takes ``n Delta`` to VAL, tmpgen's replay, the exact planner and the validator alike,
+#: and ENHSP's float32 ticks (error ~1e-6 in ``togo``) still see the arrival at tick ``n``.
+ARRIVAL_SLACK_TIME = 0.0005
 
 #: The six covariance fluents, upper triangle of Sigma, and their (i, j) indices.
 COV_FLUENTS: tuple[tuple[str, int, int], ...] = (
@@ -414,6 +426,26 @@ class Model:
     def trace0(self) -> float:
         return float(sum(self.sigma0[i][i] for i in range(3)))
 
+    def plan(self, path: Sequence[str]) -> "Plan":
+        """The plan that drives the waypoint ``path`` (start first) in this encoding: PDDL+, one
+        ``goto_waypoint`` as soon as the previous edge is driven (``n Delta`` per edge of ``n``
+        steps) and the final :data:`FINISH` at the arrival; numeric, one step per edge.  Raises
+        :class:`CompileError` for a pair that is not an edge."""
+        from .plan import Plan, PlanStep
+
+        steps_of = {(e.source, e.target): e.steps for e in self.edges}
+        timed = self.options.flavour == "pddl+"
+        out: list[PlanStep] = []
+        t = 0.0
+        for i, (a, b) in enumerate(zip(path, path[1:])):
+            if (a, b) not in steps_of:
+                raise CompileError(f"path: {a} -> {b} is not an edge of the roadmap")
+            out.append(PlanStep(round(t, 9) if timed else float(i), "goto_waypoint", (a.lower(), b.lower())))
+            t += steps_of[(a, b)] * self.delta
+        if timed:
+            out.append(PlanStep(round(t, 9), FINISH))
+        return Plan(tuple(out), timed=timed)
+
 
 def _as_tuple(a: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in np.asarray(a, dtype=float).ravel())
@@ -471,6 +503,12 @@ def battery_steps(time_to_threshold: float, delta: float) -> int | None:
     if math.isinf(time_to_threshold):
         return None
     return int(math.floor(time_to_threshold / delta + 1e-9))
+
+
+def arrival_threshold(delta: float) -> float:
+    """``reached`` fires at ``togo <= arrival_threshold(Delta)`` (``togo`` counts steps):
+    ``ARRIVAL_SLACK_TIME / Delta``, i.e. ``ARRIVAL_SLACK_TIME`` before ``n Delta`` in continuous time."""
+    return ARRIVAL_SLACK_TIME / float(delta)
 
 
 def horizon_steps(horizon: float, delta: float) -> int:

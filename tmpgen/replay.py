@@ -241,7 +241,9 @@ def load_pddl(domain_path: str | Path, problem_path: str | Path):
 
 Key = tuple[str, tuple[str, ...]]
 _CMP = ("le", "lt", "eq")
-_REL_EPS = 1e-9
+#: VAL's tolerance for a comparison evaluated at a time point (``Comparison::evaluateAtPointError``
+#: in VAL's Proposition.cpp, ``tooSmall``): absolute, and lenient in the direction of the operator.
+VAL_POINT_TOL = 1e-4
 
 
 class _Undefined(Exception):
@@ -267,12 +269,11 @@ def _num(value: Any) -> Any:
     return value
 
 
-def _eps(a: float, b: float) -> float:
-    return _REL_EPS * max(1.0, abs(a), abs(b))
 
 
-def _ev(ir: tuple, state: dict) -> Any:
-    """Evaluate a ground expression in a point state (comparisons with relative tolerance)."""
+def _ev(ir: tuple, state: dict, tol: float = VAL_POINT_TOL) -> Any:
+    """Evaluate a ground expression in a point state; comparisons with VAL's point tolerance
+    ``tol`` (:data:`VAL_POINT_TOL`; 0 for the exact comparisons of a continuous flow)."""
     op = ir[0]
     if op == "c":
         return ir[1]
@@ -282,33 +283,33 @@ def _ev(ir: tuple, state: dict) -> Any:
         except KeyError:
             raise _Undefined(ir[1]) from None
     if op == "and":
-        return all(_ev(a, state) for a in ir[1:])
+        return all(_ev(a, state, tol) for a in ir[1:])
     if op == "or":
-        return any(_ev(a, state) for a in ir[1:])
+        return any(_ev(a, state, tol) for a in ir[1:])
     if op == "not":
-        return not _ev(ir[1], state)
+        return not _ev(ir[1], state, tol)
     if op in _CMP:
-        a, b = _ev(ir[1], state), _ev(ir[2], state)
+        a, b = _ev(ir[1], state, tol), _ev(ir[2], state, tol)
         if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, float) or not isinstance(b, float):
             return a == b
-        e = _eps(a, b)
+        d = a - b  # VAL: (< a b) and (<= a b) iff a - b < / <= 1e-4, (= a b) iff |a - b| < 1e-4
         if op == "le":
-            return a <= b + e
+            return d <= tol
         if op == "lt":
-            return a < b - e
-        return abs(a - b) <= e
+            return d < tol
+        return -VAL_POINT_TOL < d < tol
     if op == "+":
-        return sum(_ev(a, state) for a in ir[1:])
+        return sum(_ev(a, state, tol) for a in ir[1:])
     if op == "-":
-        vals = [_ev(a, state) for a in ir[1:]]
+        vals = [_ev(a, state, tol) for a in ir[1:]]
         return -vals[0] if len(vals) == 1 else vals[0] - sum(vals[1:])
     if op == "*":
         out = 1.0
         for a in ir[1:]:
-            out *= _ev(a, state)
+            out *= _ev(a, state, tol)
         return out
     if op == "/":
-        num, den = _ev(ir[1], state), _ev(ir[2], state)
+        num, den = _ev(ir[1], state, tol), _ev(ir[2], state, tol)
         if den == 0:
             raise ValidationError(f"division by zero in {_ir_str(ir)}")
         return num / den
@@ -403,9 +404,9 @@ def _bev(ir: tuple, state: dict, atom_value: dict) -> bool:
         return False
 
 
-def _holds(ir: tuple, state: dict) -> bool:
+def _holds(ir: tuple, state: dict, tol: float = VAL_POINT_TOL) -> bool:
     try:
-        return bool(_ev(ir, state))
+        return bool(_ev(ir, state, tol))
     except _Undefined:
         return False
 
@@ -1069,23 +1070,23 @@ class _RK4Flow:
         for k in range(n):
             x1 = self._step(x, h)
             s1 = self._state(x1)
-            changed = [i for i, (c, st) in enumerate(conds) if _holds(c, s1) != st]
+            changed = [i for i, (c, st) in enumerate(conds) if _holds(c, s1, 0.0) != st]
             if changed:
                 lo, hi = 0.0, h
                 while hi - lo > 1e-10:
                     mid = (lo + hi) / 2.0
                     sm = self._state(self._step(x, mid))
-                    if any(_holds(conds[i][0], sm) != conds[i][1] for i in changed):
+                    if any(_holds(conds[i][0], sm, 0.0) != conds[i][1] for i in changed):
                         hi = mid
                     else:
                         lo = mid
                 sh = self._state(self._step(x, hi))
-                return k * h + hi, True, [i for i, (c, st) in enumerate(conds) if _holds(c, sh) != st]
+                return k * h + hi, True, [i for i, (c, st) in enumerate(conds) if _holds(c, sh, 0.0) != st]
             x = x1
         return None
 
     def right_status(self, cond: tuple, span: float) -> bool:
-        return _holds(cond, self.state_at(min(span, self.h * 1e-3)))
+        return _holds(cond, self.state_at(min(span, self.h * 1e-3)), 0.0)
 
 
 def _flow(state: dict, active: Sequence[_GOp], h: float):

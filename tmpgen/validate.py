@@ -3,9 +3,8 @@
 :func:`validate` combines two checks into one :class:`Verdict`:
 
 1. **PDDL replay** (:mod:`tmpgen.replay`): the plan on the compiled unified-planning problem in
-   continuous time, with VAL's semantics.  tmpgen's goal is reached by the ``reached`` event after
-   the last ``goto_waypoint``, so time runs on after the last action until the goal holds (up to
-   the end of the last edge plus one step).
+   continuous time, with VAL's semantics (the goal checked at the plan's last happening: a PDDL+
+   plan ends with the final action ``finish``, whose precondition is the task's goal).
 2. **Continuous model** (the scenario itself, independent of the encoding's ``Delta``):
 
    * the path: the plan's ``goto_waypoint`` edges, mapped back to roadmap nodes via names.json;
@@ -19,13 +18,17 @@
      block ``P`` is ``{x : (x - mu)^T P^-1 (x - mu) <= k^2}``, semi-axes ``k sqrt(lambda_i)`` along
      the eigenvectors of ``P``, drawn as a 32-gon (inscribed: the polygon lies inside the true
      ellipse, the radial error is ``1 - cos(pi / 32)`` = 0.5 %);
-   * the timeline: edge ``i`` starts at its plan time and takes ``length / dFactor`` time units
-     (the scenario's speed); an edge starting before the previous one ends is a flaw;
-   * the battery: ``charge(t) = c0 - (c0 - charge) e^{k t}`` while moving (exact solution of
-     ``d(charge)/dt = -k (c0 - charge)``, :meth:`Battery.charge_after`), constant while waiting;
-     the charge only falls, so its minimum is at the end of an edge and the crossing time of the
-     threshold is :meth:`Battery.time_to_threshold`;
-   * the horizon ``T``: the goal reached (end of the last edge) by ``T``.
+   * the timeline: edge ``i`` of ``n_i`` belief steps starts at its plan time and is driven for
+     ``n_i Delta`` (the encoding's time model, which the scenario's speed meets:
+     ``length / dFactor <= n_i Delta``); an edge starting before the previous one ends is a flaw;
+     waiting between edges is allowed (as in VAL);
+   * the battery: ``charge(t) = c0 - (c0 - charge) e^{k t}`` over the moving time (exact solution
+     of ``d(charge)/dt = -k (c0 - charge)``, :meth:`Battery.charge_after`), constant while waiting;
+     the charge only falls, so its minimum is at the goal and the crossing time of the threshold
+     is :meth:`Battery.time_to_threshold`;
+   * the horizon ``T``: a budget of driving time, ``sum n_i Delta <= T``, i.e. at most
+     ``floor(T / Delta)`` belief steps -- exactly the PDDL's ``steps_used`` bound, so VAL, the
+     replay and this check state the same task (waits do not count).
 
 ``ok`` is true when the PDDL replay is valid and the continuous model has no flaw; ``flawed``
 marks plans that are valid in PDDL but flawed in the continuous model.
@@ -42,6 +45,7 @@ from typing import Any
 import numpy as np
 import shapely
 
+from .encoding import FINISH, horizon_steps
 from .errors import CompileError, ValidationError
 from .plan import Plan
 from .replay import ReplayResult, replay
@@ -155,12 +159,14 @@ def _path(compiled: Any, plan: Plan) -> tuple[list[int], list[str], list[float],
     """
     rm = compiled.roadmap
     by_lower = {str(nd.name).lower(): i for i, nd in enumerate(rm.nodes)}
-    others = sorted({s.action for s in plan.steps if s.action != GOTO})
+    others = sorted({s.action for s in plan.steps if s.action not in (GOTO, FINISH)})
     if others:
         raise ValidationError(f"plan: unknown actions for a tmpgen task: {', '.join(others)}")
     nodes = [rm.start]
     times: list[float] = []
     for s in plan.steps:
+        if s.action == FINISH:
+            continue
         if len(s.args) != 2:
             raise ValidationError(f"plan step {s}: {GOTO} takes (from to), got {len(s.args)} arguments")
         a, b = (by_lower.get(x) for x in s.args)
@@ -231,22 +237,26 @@ def _geometry(world: Any, poses: np.ndarray, covs: Sequence[np.ndarray], k: floa
 
 
 def _timeline(compiled: Any, nodes: Sequence[int], times: Sequence[float], timed: bool) -> tuple[dict, list[str]]:
-    """Edge intervals at the scenario's speed; battery by its exact law; horizon T."""
+    """Edge intervals (``n Delta`` per edge of ``n`` steps); battery by its exact law over the
+    moving time; the horizon as a driving-time budget of ``floor(T / Delta)`` steps."""
     sc = compiled.scenario
     rm = compiled.roadmap
-    dfactor = float(sc.planning.dfactor)
+    steps_of = {(e.source, e.target): e.steps for e in compiled.model.edges}
+    names = [str(nd.name) for nd in rm.nodes]
+    delta = float(sc.planning.delta)
     bat = sc.battery
     reasons: list[str] = []
     charge = None if bat is None else float(bat.charge)
-    t_end = 0.0
+    t_end = moving = 0.0
+    steps = 0
     crossed: float | None = None
     for i, (a, b) in enumerate(zip(nodes, nodes[1:])):
-        e = rm.edge(a, b)
-        dur = float(e.length) / dfactor
+        n = steps_of[(names[a], names[b])]
+        dur = n * delta
         start = float(times[i]) if timed else t_end
         if start < t_end - TIME_TOL:
-            reasons.append(f"edge {rm.nodes[a].name} -> {rm.nodes[b].name} starts at t={start:.4f}, before the "
-                           f"previous edge ends at t={t_end:.4f} (length / dFactor)")
+            reasons.append(f"edge {names[a]} -> {names[b]} starts at t={start:.4f}, before the previous edge "
+                           f"ends at t={t_end:.4f} ({steps_of[(names[nodes[i - 1]], names[a])]} steps of Delta)")
         start = max(start, t_end)
         if bat is not None and charge is not None:
             if crossed is None and charge >= bat.threshold:
@@ -255,9 +265,14 @@ def _timeline(compiled: Any, nodes: Sequence[int], times: Sequence[float], timed
                     crossed = start + ttt
             charge = bat.charge_after(charge, dur)
         t_end = start + dur
-    nums: dict[str, float] = {"arrival_time": t_end, "horizon": float(sc.planning.horizon)}
-    if t_end > sc.planning.horizon + TIME_TOL:
-        reasons.append(f"goal reached at t={t_end:.4f}, after the horizon T={sc.planning.horizon:g}")
+        moving += dur
+        steps += n
+    h_steps = horizon_steps(float(sc.planning.horizon), delta)
+    nums: dict[str, float] = {"arrival_time": t_end, "moving_time": moving, "horizon": float(sc.planning.horizon),
+                              "steps": float(steps), "horizon_steps": float(h_steps)}
+    if steps > h_steps:
+        reasons.append(f"the plan drives {steps} belief steps ({moving:g} time units), more than the horizon's "
+                       f"{h_steps} steps (T={sc.planning.horizon:g}, Delta={delta:g})")
     if bat is not None and charge is not None:
         nums.update(battery_min=charge, battery_threshold=float(bat.threshold))
         if charge < bat.threshold:
@@ -301,13 +316,8 @@ def validate(compiled_or_dir: Any, plan: Plan, *, k_sigma: float = 3.0, step: fl
     nodes, names, times, broken = _path(compiled, plan)
     reasons: list[str] = []
 
-    # 1. the PDDL replay
-    max_edge = max((float(e.length) for e in compiled.roadmap.edges), default=0.0)
-    horizon = None
-    if timed:
-        delta = float(sc.planning.delta)
-        horizon = plan.makespan + (max_edge / float(sc.planning.delta_trans) + 2.0) * delta
-    res = replay(compiled.problem, plan, tolerance=tolerance, horizon=horizon, cascade=cascade)
+    # 1. the PDDL replay, with VAL's semantics (goal at the last happening)
+    res = replay(compiled.problem, plan, tolerance=tolerance, cascade=cascade)
     if not res.valid:
         reasons.append(f"PDDL: {res.failure}")
     numbers: dict[str, float] = {"k_sigma": float(k_sigma), "step": float(step), "pddl_end_time": res.end_time}

@@ -342,6 +342,6 @@
     (= (cd32 g wp2) 0.002728821192815491)
     (= (cd33 g wp2) 0.0873029481223045)
   )
-  (:goal (and (robot_at g) (< (+ (+ (s11) (s22)) (s33)) 0.5)))
+  (:goal (finished))
   (:metric minimize (total-cost))
 )

@@ -12,6 +12,7 @@
     (edge ?from - waypoint ?to - waypoint)
     (moving)
     (on_edge ?from - waypoint ?to - waypoint)
+    (finished)
     (pending)
   )
   (:functions
@@ -86,7 +87,7 @@
 
   (:action goto_waypoint
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (robot_at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (need ?from ?to)) 20))
+    :precondition (and (robot_at ?from) (edge ?from ?to) (not (moving)) (not (finished)) (<= (+ (steps_used) (need ?from ?to)) 20))
     :effect (and
       (not (robot_at ?from))
       (moving)
@@ -117,6 +118,14 @@
     )
   )
 
+  (:action finish
+    :parameters ()
+    :precondition (and (robot_at g) (< (+ (+ (s11) (s22)) (s33)) 0.5))
+    :effect (and
+      (finished)
+    )
+  )
+
   (:process odometry
     :parameters (?from - waypoint ?to - waypoint)
     :precondition (and (edge ?from ?to) (on_edge ?from ?to))
@@ -127,7 +136,7 @@
 
   (:event reached
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (edge ?from ?to) (on_edge ?from ?to) (<= (togo ?from ?to) 0.5) (not (pending)))
+    :precondition (and (edge ?from ?to) (on_edge ?from ?to) (<= (togo ?from ?to) 0.0005) (not (pending)))
     :effect (and
       (not (moving))
       (not (on_edge ?from ?to))

@@ -13,6 +13,7 @@
     (edge ?from - waypoint ?to - waypoint)
     (moving)
     (on_edge ?from - waypoint ?to - waypoint)
+    (finished)
     (step_of ?from - waypoint ?to - waypoint ?k - step)
   )
   (:functions
@@ -21,7 +22,7 @@
     (total-dist)
     (total-cost)
     (togo ?from - waypoint ?to - waypoint)
-    (stepno)
+    (stepno ?from - waypoint ?to - waypoint)
     (kidx ?k - step)
     (len ?from - waypoint ?to - waypoint)
     (nsteps ?from - waypoint ?to - waypoint)
@@ -33,16 +34,24 @@
 
   (:action goto_waypoint
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (robot_at ?from) (edge ?from ?to) (not (moving)) (<= (+ (steps_used) (need ?from ?to)) 20))
+    :precondition (and (robot_at ?from) (edge ?from ?to) (not (moving)) (not (finished)) (<= (+ (steps_used) (need ?from ?to)) 20))
     :effect (and
       (not (robot_at ?from))
       (moving)
       (on_edge ?from ?to)
       (assign (togo ?from ?to) (nsteps ?from ?to))
-      (assign (stepno) 0)
+      (assign (stepno ?from ?to) 0)
       (increase (steps_used) (nsteps ?from ?to))
       (increase (total-dist) (len ?from ?to))
       (increase (total-cost) (len ?from ?to))
+    )
+  )
+
+  (:action finish
+    :parameters ()
+    :precondition (and (robot_at g) (< (tr) 0.5))
+    :effect (and
+      (finished)
     )
   )
 
@@ -56,7 +65,7 @@
 
   (:event reached
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (edge ?from ?to) (on_edge ?from ?to) (<= (togo ?from ?to) 0.5) (>= (stepno) (nsteps ?from ?to)))
+    :precondition (and (edge ?from ?to) (on_edge ?from ?to) (<= (togo ?from ?to) 0.0005) (>= (stepno ?from ?to) (nsteps ?from ?to)))
     :effect (and
       (not (moving))
       (not (on_edge ?from ?to))
@@ -66,9 +75,9 @@
 
   (:event belief_update
     :parameters (?from - waypoint ?to - waypoint ?k - step)
-    :precondition (and (edge ?from ?to) (on_edge ?from ?to) (step_of ?from ?to ?k) (< (stepno) (kidx ?k)) (<= (togo ?from ?to) (+ (- (nsteps ?from ?to) (kidx ?k)) 0.5)))
+    :precondition (and (edge ?from ?to) (on_edge ?from ?to) (step_of ?from ?to ?k) (<= (+ (stepno ?from ?to) 1) (kidx ?k)) (<= (togo ?from ?to) (+ (- (nsteps ?from ?to) (kidx ?k)) 0.5)))
     :effect (and
-      (assign (stepno) (kidx ?k))
+      (assign (stepno ?from ?to) (kidx ?k))
       (assign (tr) (/ (+ (* (sta ?from ?to ?k) (tr)) (stb ?from ?to ?k)) (+ (* (stc ?from ?to ?k) (tr)) 1)))
     )
   )
