@@ -188,8 +188,9 @@ def test_plan_times_are_cumulative_step_durations(corridor) -> None:
         assert step.time == t and step.args == (a, b)
         t += tables[(rm.index[a], rm.index[b])].n_steps * sc.planning.delta
     assert r.time == t <= sc.planning.horizon
+    assert r.plan.steps[-1].action == "finish" and r.plan.steps[-1].time == t
     c = exact_plan(sc, rm, trace_weight=1.0, tables=tables, timing="continuous")
-    assert c.plan.steps[-1].time == pytest.approx(sum(rm.edge(rm.index[a], rm.index[b]).length
+    assert c.plan.steps[-2].time == pytest.approx(sum(rm.edge(rm.index[a], rm.index[b]).length
                                                       for a, b in zip(c.path[:-2], c.path[1:-1])))
 
 

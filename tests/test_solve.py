@@ -432,7 +432,8 @@ def test_engine_solves_a_compiled_problem_as_is():
         outcome = planner.last_outcome
     assert res.status is PlanGenerationResultStatus.SOLVED_SATISFICING, res.metrics.get("tmpgen_message")
     assert isinstance(res.plan, TimeTriggeredPlan)
-    goto = problem.action("goto_waypoint")
-    assert res.plan.timed_actions and all(a.action is goto for _, a, _ in res.plan.timed_actions)
+    goto, finish = problem.action("goto_waypoint"), problem.action("finish")
+    actions = [a.action for _, a, _ in res.plan.timed_actions]
+    assert actions[-1] is finish and actions[:-1] and all(a is goto for a in actions[:-1])
     assert outcome.params[:4] == ("-planner", "sat-hmrp", "-dap", "-pe")
     assert "-delta" in outcome.params and "-pt" in outcome.params

@@ -1251,6 +1251,10 @@ class _Sim:
 
     # -- actions -----------------------------------------------------------------------------
     def apply_action(self, op: _GOp) -> set:
+        try:
+            _ev(op.pre, self.state)
+        except _Undefined as exc:  # VAL: "Attempt to access undefined numeric expression!"
+            self.fail("undefined", f"action {op.name}: precondition reads undefined {exc}")
         if not _holds(op.pre, self.state):
             self.fail("precondition", f"action {op.name}: precondition false: {_explain(op.pre, self.state)}")
         try:

@@ -22,7 +22,7 @@ from unified_planning.model import ProblemKind
 from ..errors import PlannerError
 from ..manifest import Manifest
 from .status import Status, to_up_status
-from .exact_search import ACTION, TIMINGS, ExactResult, SearchLimit, exact_plan, tables_from_model
+from .exact_search import TIMINGS, ExactResult, SearchLimit, exact_plan, tables_from_model
 
 ENGINE_NAME = "tmpgen-exact"
 
@@ -78,8 +78,8 @@ def to_up_plan(problem: Any, result: ExactResult) -> Any:
     start times from the decimal plan times) or ``SequentialPlan``."""
     if result.plan is None:
         return None
-    action = problem.action(ACTION)
-    instances = [upp.ActionInstance(action, [problem.object(a) for a in s.args]) for s in result.plan.steps]
+    instances = [upp.ActionInstance(problem.action(s.action), [problem.object(a) for a in s.args])
+                 for s in result.plan.steps]
     if result.plan.timed:
         return upp.TimeTriggeredPlan([(Fraction(repr(s.time)), ai, None)
                                       for s, ai in zip(result.plan.steps, instances)])

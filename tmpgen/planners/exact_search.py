@@ -59,6 +59,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..encoding import FINISH
 from ..errors import PlannerError
 from ..plan import Plan, PlanStep
 from .exact_bounds import FinishBounds
@@ -657,13 +658,17 @@ def plan_of_path(edges: Sequence[EdgeTransition], node_names: Sequence[str], *, 
     """The plan of an edge sequence: one ``goto_waypoint from to`` per edge.
 
     Timed plans start each action when the previous edge ends (cumulative durations, summed in
-    order, the same float arithmetic the search used); sequential plans use the step index.
+    order, the same float arithmetic the search used) and end with the PDDL+ flavour's final
+    action ``finish`` at the arrival (VAL checks the goal at the last happening); sequential plans
+    use the step index.
     """
     steps = []
     t = 0.0
     for i, e in enumerate(edges):
         steps.append(PlanStep(t if timed else float(i), ACTION, (node_names[e.source], node_names[e.target])))
         t += e.duration
+    if timed:
+        steps.append(PlanStep(t, FINISH))
     return Plan(tuple(steps), timed=timed)
 
 
