@@ -192,7 +192,11 @@ def _timing(model: Model) -> list[Transition]:
     per_step = model.options.events == "per-step"
     togo = Ref("togo", ("?from", "?to"))
     on = (Atom("edge", ("?from", "?to")), Atom("on_edge", ("?from", "?to")))  # static edge: grounds per edge only
-    out = [Transition("process", "odometry", FROM_TO, on,
+    # staged: odometry also reads (pending), which belief_apply clears at the goto's instant -- VAL
+    # starts a process only on a change of the *last* happening (here belief_apply's), so without
+    # it VAL never starts odometry on any edge but the first (measured; docs/encoding.md)
+    odo_pre = (*on, Not(Atom("pending"))) if _staged(model.options) else on
+    out = [Transition("process", "odometry", FROM_TO, odo_pre,
                       (Rate(togo, Num(1.0 / model.delta), "decrease"),))]
     if model.battery_process:
         out.append(_discharge(model))

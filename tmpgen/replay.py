@@ -1124,6 +1124,11 @@ class _Sim:
     mode: str = "val"
     max_rounds: int = 1000
     action_cost: float = 0.0
+    #: fluents the last discrete happening changed (an action, or the last round of its event
+    #: cascade); ``None`` before the first one.  VAL starts a process on discrete change only when
+    #: it reads one of them (``Events::triggerDiscreteProcesses``: "only consider the process if
+    #: something has changed"), so an event at an action's instant hides the action's changes.
+    last_changed: set | None = None
 
     def fail(self, kind: str, reason: str) -> None:
         raise _Stop(Failure(self.now, kind, reason))
@@ -1152,6 +1157,8 @@ class _Sim:
         index = self.model.event_index
         forced = sorted(set(first))
         keys = set(changed)
+        if not forced:
+            self.last_changed = set(changed)
         for _ in range(self.max_rounds):
             cand = {j for k in keys for j in index.get(k, ())}
             fire = sorted(set(forced) | {i for i in cand if _holds(events[i].pre, self.state)})
@@ -1165,12 +1172,14 @@ class _Sim:
             except _Undefined as exc:
                 self.fail("undefined", f"event {events[fire[0]].name}: effect reads undefined {exc}")
             self.state = new
+            self.last_changed = set(round_changed)
             for i in fire:
                 self.fired_now.add(i)
                 self.trajectory.append(Happening(self.now, "event", events[i].name))
             still = [events[i].name for i in fire if _holds(events[i].pre, self.state)]
             if still:
-                self.fail("event", f"event {still[0]} does not falsify its precondition (VAL's rule)")
+                self.fail("event", f"event {still[0]} does not falsify its precondition, so it would trigger twice "
+                                   "at this time point (VAL's rule: 'Attempt to trigger event ... twice')")
             if forced or self.mode == "full":
                 keys = (keys | round_changed) if self.mode == "full" else set(round_changed)
             forced = []
@@ -1178,9 +1187,21 @@ class _Sim:
 
     # -- processes ---------------------------------------------------------------------------
     def settle_processes(self, span: float) -> Any:
-        """Active processes for the interval after ``now`` (point truth, then right-limit check)."""
+        """Active processes for the interval after ``now`` (point truth, then right-limit check).
+
+        ``cascade == "val"``: a process that is not running starts on discrete change only if it
+        reads a fluent the last happening changed (:attr:`last_changed`, VAL's rule), or when
+        continuous change makes its precondition true."""
         procs = self.model.processes
-        active = frozenset(i for i, p in enumerate(procs) if _holds(p.pre, self.state))
+        discrete = self.last_changed
+        self.last_changed = set()
+
+        def may_start(i: int, changing: frozenset = frozenset()) -> bool:
+            if self.mode != "val" or discrete is None or i in self.active:
+                return True
+            return bool(procs[i].reads & (discrete | changing))
+
+        active = frozenset(i for i, p in enumerate(procs) if _holds(p.pre, self.state) and may_start(i))
         flow = _flow(self.state, [procs[i] for i in sorted(active)], self.h)
         for _ in range(4):
             if flow is None or span <= 0:
@@ -1188,6 +1209,7 @@ class _Sim:
             right = frozenset(
                 i for i, p in enumerate(procs)
                 if (_holds(p.pre, self.state) if not (p.reads & flow.changing) else flow.right_status(p.pre, span))
+                and may_start(i, flow.changing)
             )
             if right == active:
                 break

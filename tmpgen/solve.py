@@ -182,35 +182,86 @@ def _compiled_problem(inputs: _Inputs) -> Any:
     if inputs.compiled is not None:
         return inputs.compiled.problem
     if inputs.manifest is None or inputs.directory is None:
-        raise PlannerError("planner 'exact' needs a compiled problem: give a scenario or a build directory "
-                           "with names.json")
+        raise PlannerError("planners other than 'enhsp' need a compiled problem: give a scenario or a build "
+                           "directory with names.json")
     from .compiler import Compiled
 
     return Compiled.from_dir(inputs.directory).problem
 
 
-def _exact(inputs: _Inputs, timeout: float | None) -> SolveResult:
-    """Run ``tmpgen-exact`` through UP and read its result."""
+#: ``solve(planner=...)`` names of tmpgen's own engines; any other name is a unified-planning
+#: engine (``OneshotPlanner(name=...)``), e.g. ``lpg`` (up-lpg) or ``tamer`` (up-tamer).
+TMPGEN_PLANNERS = {"enhsp": ENGINE_NAME, "exact": "tmpgen-exact"}
+
+
+def up_engine_problem(name: str, problem: Any) -> tuple[Any, str]:
+    """``problem`` as the unified-planning engine ``name`` can take it, and a note on what changed.
+
+    An engine that supports the problem kind gets it as is; one that supports it only without the
+    quality metric (LPG and TAMER do not take ``FINAL_VALUE``, the files' ``minimize total-cost``)
+    gets a copy without it (note: "metric dropped"); otherwise :class:`PlannerError` naming the
+    kind's features the engine lacks (e.g. the PDDL+ flavour's processes and events)."""
+    from unified_planning.shortcuts import get_environment
+
+    register_engines()
+    factory = get_environment().factory
+    if name not in factory.engines:
+        planners = sorted(n for n in factory.engines if "[" not in n and not n.startswith(("up_", "sequential_"))
+                          and n not in TMPGEN_PLANNERS.values())
+        raise PlannerError(f"planner: unknown engine {name!r}; tmpgen's: {', '.join(TMPGEN_PLANNERS)}; "
+                           f"unified-planning's here: {', '.join(planners)}")
+    engine = factory.engine(name)
+    if not hasattr(engine, "supports") or not hasattr(engine, "supported_kind"):
+        raise PlannerError(f"planner: {name!r} is not a planning engine")
+    kind = problem.kind
+    if engine.supports(kind):
+        return problem, ""
+    bare = problem.clone()
+    bare.clear_quality_metrics()
+    if problem.quality_metrics and engine.supports(bare.kind):
+        return bare, f"metric dropped: {name} does not take {problem.quality_metrics[0]}"
+    missing = sorted(str(f) for f in kind.features if f not in engine.supported_kind().features)
+    raise PlannerError(f"planner {name!r} does not support this problem kind (lacks {', '.join(missing)}); "
+                       "the numeric flavour (--flavour numeric) has no processes or events")
+
+
+def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveResult:
+    """Run a unified-planning engine (``tmpgen-exact``, or any UP engine name) on the compiled
+    problem through ``OneshotPlanner`` and read its result."""
+    import warnings
+
     from unified_planning.shortcuts import OneshotPlanner
 
     register_engines()
-    problem = _compiled_problem(inputs)
+    name = TMPGEN_PLANNERS.get(planner, planner)
+    problem, note = up_engine_problem(name, _compiled_problem(inputs))
     start = time.monotonic()
-    with OneshotPlanner(name="tmpgen-exact") as planner:
-        res = planner.solve(problem, timeout=timeout)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # UP's "cannot establish ...", up-tamer's "does not support timeout"
+        try:
+            with OneshotPlanner(name=name) as engine:
+                res = engine.solve(problem, timeout=timeout)
+        except PlannerError:
+            raise
+        except Exception as exc:  # a third-party engine's own failure: a status, worded, not a traceback
+            return SolveResult(status=Status.CRASH, message=f"{name} failed: {type(exc).__name__}: "
+                               f"{str(exc).splitlines()[0] if str(exc) else ''}", planner=planner,
+                               wall_time=time.monotonic() - start)
     wall = time.monotonic() - start
     status = from_up_status(res.status)
     plan = _plan_of_up(res.plan, timed=is_timed(inputs.domain)) if res.plan is not None else None
     if status is Status.SOLVED and plan is None:
         status = Status.BAD_OUTPUT
-    msg = "; ".join(m.message for m in res.log_messages or [] if m.message) or f"tmpgen-exact: {res.status.name}"
+    msg = "; ".join(m.message for m in res.log_messages or [] if m.message) or f"{name}: {res.status.name}"
+    if note:
+        msg = f"{msg} ({note})"
     stats: dict[str, float] = {}
     for k, v in sorted((res.metrics or {}).items()):
         try:
             stats[k] = number(v)
         except ValueError:
             continue
-    return SolveResult(status=status, message=msg, planner="exact", plan=plan, up_plan=res.plan, stats=stats,
+    return SolveResult(status=status, message=msg, planner=planner, plan=plan, up_plan=res.plan, stats=stats,
                        wall_time=wall, trace_at_goal=stats.get("trace"),
                        path=path_of(plan, inputs.manifest) if plan else ())
 
@@ -232,7 +283,8 @@ def _plan_of_up(up_plan: Any, *, timed: bool) -> Plan:
 def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | None = 60.0,
           params: str | Sequence[str] | None = None, java: str | None = None, memory_mb: int | None = None,
           grace: float = 2.0, through_up: bool = True, precheck: bool = True, ground: bool = True) -> SolveResult:
-    """Solve a compiled task with ENHSP (or the exact planner) and read the outcome.
+    """Solve a compiled task with ENHSP (or the exact planner, or any unified-planning engine) and
+    read the outcome.
 
     ``compiled_or_paths``: a :class:`tmpgen.compiler.Compiled`, a build directory, or a
     ``(domain.pddl, problem.pddl)`` pair (names.json beside the problem gives the compile Delta,
@@ -243,16 +295,19 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
     pre-checks (:mod:`tmpgen.precheck`) answer "no plan exists" before any planner runs when they
     can.  ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged
     form (:func:`tmpgen.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
-    given).  Planner failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`.
+    given).  ``planner``: ``enhsp``, ``exact`` (``tmpgen-exact``) or the name of any installed
+    unified-planning engine that supports the problem kind (:func:`up_engine_problem`: ``lpg``,
+    ``tamer`` take the numeric flavour, without its metric); it needs a compiled task.  Planner
+    failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`.
     """
-    if planner not in ("enhsp", "exact"):
-        raise PlannerError(f"planner: must be 'enhsp' or 'exact', got {planner!r}")
+    if not isinstance(planner, str) or not planner:
+        raise PlannerError(f"planner: must be an engine name, got {planner!r}")
     inputs = _inputs(compiled_or_paths)
     early = (_battery_precheck(inputs.compiled) or _eta_precheck(inputs.compiled)) if precheck else None
     if early is not None:
         return early
-    if planner == "exact":
-        return _exact(inputs, timeout)
+    if planner != "enhsp":
+        return _up_planner(inputs, planner, timeout)
     m = inputs.manifest
     flavour = (m.flavour if m is not None else None) or ("pddl+" if is_timed(inputs.domain) else "numeric")
     plist = enhsp_params(params, flavour=flavour, delta=m.delta if m is not None else None)

@@ -128,7 +128,7 @@
 
   (:process odometry
     :parameters (?from - waypoint ?to - waypoint)
-    :precondition (and (edge ?from ?to) (on_edge ?from ?to))
+    :precondition (and (edge ?from ?to) (on_edge ?from ?to) (not (pending)))
     :effect (and
       (decrease (togo ?from ?to) (* #t 1))
     )

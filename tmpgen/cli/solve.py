@@ -84,7 +84,9 @@ def _validate(result: Any, target: Any) -> Any:
 @click.option("-o", "--output", "output", type=click.Path(file_okay=False, path_type=Path),
               help="Directory for plan.pddl and result.json (and the build, from a scenario). "
                    "Default: the directory of the problem file.")
-@click.option("--planner", type=click.Choice(["enhsp", "exact"]), default="enhsp", show_default=True)
+@click.option("--planner", default="enhsp", show_default=True, metavar="NAME",
+              help="enhsp, exact, or any installed unified-planning engine that supports the problem kind "
+                   "(e.g. lpg, tamer: numeric flavour).")
 @click.option("--timeout", type=float, default=60.0, show_default=True, help="Planner time limit [s].")
 @click.option("--params", default=None, help="ENHSP options (default: the flavour's table in docs/solve.md); "
               "-delta is added from the compile Delta and must equal it.")

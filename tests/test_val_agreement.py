@@ -1,0 +1,206 @@
+"""tmpgen's own files against VAL's rules: a catalogue of plans per flavour, checked by the replay
+always and by VAL (``Validate -t 0.001``, the files exactly as written) when it is on PATH.
+
+VAL's rules (shared/val-samples/VAL-RULES.md, measured): the goal is checked at the plan's last
+happening; an event may not trigger twice at one instant without its condition becoming false in
+between (VAL's point comparisons are lenient by 1e-4, so ``(< 1 1)`` holds); reading an undefined
+value is reported; waiting between actions is legal.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import filecmp
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from tmpgen.compiler import Compiled, compile
+from tmpgen.encoding import FINISH, CompileOptions
+from tmpgen.plan import Plan
+from tmpgen.replay import load_pddl_text, replay
+from tmpgen.roadmap import Roadmap
+from tmpgen.scenario import load_scenario
+
+from shared_data import BUNDLED_VAL_SAMPLES, SHARED
+
+GOLDEN = Path(__file__).parent / "golden"
+TINY, TINY_BATTERY = GOLDEN / "tiny.yaml", GOLDEN / "tiny_battery.yaml"
+PATH = ("s", "wp1", "wp2", "g")
+VALIDATE = shutil.which("Validate")
+needs_val = pytest.mark.skipif(VALIDATE is None, reason="VAL's Validate is not on PATH (build KCL-Planning/VAL "
+                                                        "with cmake and `make Validate`): VAL's verdicts not checked")
+
+OPTIONS = {
+    "cov": (TINY, CompileOptions()),
+    "trace": (TINY, CompileOptions(belief="trace")),
+    "staged": (TINY, CompileOptions(events="staged")),
+    "perstep-trace": (TINY, CompileOptions(events="per-step", belief="trace")),
+    "perstep-cov": (TINY, CompileOptions(events="per-step")),
+    "battery-edge": (TINY_BATTERY, CompileOptions(belief="trace")),
+    "battery-process": (TINY_BATTERY, CompileOptions(belief="trace", battery="process")),
+    "numeric-cov": (TINY, CompileOptions(flavour="numeric")),
+    "numeric-trace": (TINY, CompileOptions(flavour="numeric", belief="trace")),
+}
+_CACHE: dict[str, Compiled] = {}
+
+
+def compiled(key: str) -> Compiled:
+    if key not in _CACHE:
+        path, options = OPTIONS[key]
+        sc = load_scenario(path).with_planning(eta=0.5)
+        _CACHE[key] = compile(sc, roadmap=Roadmap.read(GOLDEN / "tiny_roadmap.json"), options=options,
+                              scenario_path=str(path))
+    return _CACHE[key]
+
+
+def _shifted(plan: Plan, shift: dict[int, float]) -> Plan:
+    return Plan(tuple(dataclasses.replace(s, time=round(s.time + shift.get(i, 0.0), 6))
+                      for i, s in enumerate(plan.steps)), timed=plan.timed)
+
+
+def make_plan(c: Compiled, kind: str) -> Plan:
+    """``valid``: the model's plan of PATH; ``waiting``: 1.25 time units of waiting before every
+    step after the first (VAL's rule 4); ``goal-late``: the PDDL+ plan without its final action
+    (rule 1; numeric: without its last move); ``early``: the second move 0.1 before the first
+    edge is driven."""
+    plan = c.model.plan(PATH)
+    if kind == "valid":
+        return plan
+    if kind == "waiting":
+        return _shifted(plan, {i: 1.25 * i for i in range(len(plan.steps))})
+    if kind == "goal-late":
+        return Plan(plan.steps[:-1], timed=plan.timed)
+    if kind == "early":
+        return _shifted(plan, {1: -0.1})
+    raise AssertionError(kind)
+
+
+#: (options key, plan kind) -> expected (valid, failure kind); the verdicts VAL's rules give.
+PDDLPLUS = [k for k in OPTIONS if not k.startswith("numeric")]
+CATALOGUE = {(k, "valid"): (True, None) for k in OPTIONS}
+CATALOGUE |= {(k, "waiting"): (True, None) for k in PDDLPLUS}
+CATALOGUE |= {(k, "goal-late"): (False, "goal") for k in OPTIONS}
+CATALOGUE |= {(k, "early"): (False, "precondition") for k in PDDLPLUS}
+
+
+def run_val(tmp_path: Path, domain: str, problem: str, plan: Plan) -> tuple[bool, str]:
+    for name, text in (("domain.pddl", domain), ("problem.pddl", problem), ("plan.pddl", plan.to_pddl())):
+        (tmp_path / name).write_text(text, encoding="utf-8")
+    out = subprocess.run([VALIDATE, "-t", "0.001", "-v", "domain.pddl", "problem.pddl", "plan.pddl"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    text = out.stdout + out.stderr
+    return "Plan valid" in text and "Plan invalid" not in text, text
+
+
+@pytest.mark.parametrize("key, kind", sorted(CATALOGUE), ids=[f"{k}-{p}" for k, p in sorted(CATALOGUE)])
+def test_catalogue_replay_follows_vals_rules(key: str, kind: str) -> None:
+    c = compiled(key)
+    valid, failure = CATALOGUE[(key, kind)]
+    res = replay(c.problem, make_plan(c, kind))
+    assert res.valid is valid, res.failure
+    if failure is not None:
+        assert res.failure.kind == failure, res.failure
+    if kind == "goal-late" and c.options.flavour == "pddl+":
+        assert "(finished)" in res.failure.reason
+
+
+@needs_val
+@pytest.mark.parametrize("key, kind", sorted(CATALOGUE), ids=[f"{k}-{p}" for k, p in sorted(CATALOGUE)])
+def test_catalogue_val_agrees(tmp_path: Path, key: str, kind: str) -> None:
+    c = compiled(key)
+    plan = make_plan(c, kind)
+    ok, out = run_val(tmp_path, c.domain, c.problem_text, plan)
+    assert ok is CATALOGUE[(key, kind)][0], out[-2000:]
+    assert ok is replay(c.problem, plan).valid
+    assert "undefined" not in out and "twice" not in out, out[-2000:]
+    if kind == "goal-late":
+        assert "Goal not satisfied" in out
+
+
+# ---------------------------------------------------------------------------------------------
+# The per-step encoding as the paper writes it: VAL's rule 2 and 3 (why tmpgen's differs)
+
+PAPER_GUARD = ("(<= (+ (stepno ?from ?to) 1) (kidx ?k))", "(< (stepno ?from ?to) (kidx ?k))")
+
+
+def _paper_guard() -> tuple[str, str]:
+    c = compiled("perstep-trace")
+    assert PAPER_GUARD[0] in c.domain
+    return c.domain.replace(*PAPER_GUARD), c.problem_text
+
+
+def test_event_twice_with_a_strict_guard() -> None:
+    """``stepno < k`` still holds after ``stepno := k`` under VAL's lenient point comparison:
+    ``belief_update`` triggers twice at its instant (VAL-RULES.md rule 2)."""
+    domain, problem = _paper_guard()
+    prob, renames = load_pddl_text(domain, problem)
+    res = replay(prob, compiled("perstep-trace").model.plan(PATH), renames=renames)
+    assert not res.valid and res.failure.kind == "event"
+    assert "(belief_update s wp1 k1)" in res.failure.reason and "twice" in res.failure.reason
+    assert res.failure.time == pytest.approx(0.5)
+
+
+@needs_val
+def test_event_twice_with_a_strict_guard_val(tmp_path: Path) -> None:
+    domain, problem = _paper_guard()
+    ok, out = run_val(tmp_path, domain, problem, compiled("perstep-trace").model.plan(PATH))
+    assert not ok and "Attempt to trigger event (belief_update s wp1 k1) twice" in out
+
+
+@needs_val
+def test_a_0ary_step_counter_makes_val_read_undefined_values(tmp_path: Path) -> None:
+    """VAL-RULES.md rule 3: with one shared ``(stepno)``, VAL's discrete triggering evaluates
+    ``reached``'s ``(>= (stepno) (nsteps ?from ?to))`` for pairs that are not edges."""
+    c = compiled("perstep-trace")
+    domain = c.domain.replace("(stepno ?from ?to)", "(stepno)").replace(
+        "(stepno ?from - waypoint ?to - waypoint)", "(stepno)")
+    edges = [f"(= (stepno {e.source} {e.target}) 0)" for e in c.model.edges]
+    problem = c.problem_text
+    for line in edges:
+        problem = problem.replace(line, "", 1)
+    problem = problem.replace("(:init", "(:init (= (stepno) 0)", 1)
+    _, out = run_val(tmp_path, domain, problem, c.model.plan(PATH))
+    assert "Attempt to access undefined expression: (nsteps" in out
+    _, ours = run_val(tmp_path, c.domain, c.problem_text, c.model.plan(PATH))
+    assert "undefined" not in ours
+
+
+# ---------------------------------------------------------------------------------------------
+# The bundled subset of VAL's samples
+
+
+def test_bundled_val_samples_are_the_shared_ones() -> None:
+    rows = list(csv.DictReader((BUNDLED_VAL_SAMPLES / "expected.tsv").open(), delimiter="\t"))
+    assert rows and (BUNDLED_VAL_SAMPLES / "LICENSE-VAL").is_file()
+    for r in rows:
+        for f in (r["domain"], r["problem"], r["plan"]):
+            assert (BUNDLED_VAL_SAMPLES / r["dir"] / f).is_file()
+    full = SHARED / "val-samples"
+    if not (full / "expected.tsv").is_file():
+        pytest.skip("shared/val-samples not on this machine: the bundled subset is not compared with it")
+    shared_rows = list(csv.DictReader((full / "expected.tsv").open(), delimiter="\t"))
+    assert all(r in shared_rows for r in rows)
+    assert filecmp.cmp(BUNDLED_VAL_SAMPLES / "LICENSE-VAL", full / "LICENSE-VAL", shallow=False)
+    for r in rows:
+        for f in (r["domain"], r["problem"], r["plan"]):
+            assert filecmp.cmp(BUNDLED_VAL_SAMPLES / r["dir"] / f, full / r["dir"] / f, shallow=False)
+
+
+@needs_val
+@pytest.mark.parametrize("row", list(csv.DictReader((BUNDLED_VAL_SAMPLES / "expected.tsv").open(), delimiter="\t")),
+                         ids=lambda r: f"{r['dir']}-{r['plan']}")
+def test_val_itself_gives_the_recorded_verdicts(row: dict[str, str]) -> None:
+    d = BUNDLED_VAL_SAMPLES / row["dir"]
+    out = subprocess.run([VALIDATE, "-t", "0.001", row["domain"], row["problem"], row["plan"]], cwd=d,
+                         capture_output=True, text=True, timeout=60).stdout
+    assert ("Plan valid" in out) is (row["verdict"] == "valid"), out
+
+
+def test_finish_is_the_last_step_of_every_pddl_plus_plan() -> None:
+    for key in PDDLPLUS:
+        steps = compiled(key).model.plan(PATH).steps
+        assert steps[-1].action == FINISH and all(s.action == "goto_waypoint" for s in steps[:-1])
