@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .encoding import FINISH
 from .errors import TmpgenError
 from .manifest import Manifest
 from .plan import Plan
@@ -153,12 +154,15 @@ def _roadmap(directory: Path, manifest: Manifest) -> "Roadmap":
 def path_nodes(plan: Plan, roadmap: "Roadmap", *, source: str = "plan") -> tuple[int, ...]:
     """Roadmap node indices visited by ``plan``'s ``goto_waypoint ?from ?to`` steps, from the start.
 
-    Raises :class:`ReportError` on another action, an unknown waypoint, a step that does not
-    continue the path or a pair that is not a roadmap edge.
+    The PDDL+ flavour's final ``finish`` step (no motion) is skipped.  Raises :class:`ReportError`
+    on another action, an unknown waypoint, a step that does not continue the path or a pair that
+    is not a roadmap edge.
     """
     by_lower = {str(nd.name).lower(): i for i, nd in enumerate(roadmap.nodes)}
     nodes = [roadmap.start]
     for s in plan.steps:
+        if s.action == FINISH and not s.args:
+            continue
         if s.action != GOTO or len(s.args) != 2:
             raise ReportError(f"{source}: step {s}: expected ({GOTO} from to)")
         a, b = (by_lower.get(x) for x in s.args)
