@@ -178,7 +178,7 @@ def _brute_force(p: ExactProblem, *, horizon_override=None, shortest_only=False,
                     best = (c, path, tr)
         for t in out.get(v, []):
             nt = tm + t.duration
-            if nt > p.horizon:
+            if nt > p.horizon or not t.allows(S):  # the horizon and the chance rows on the entry covariance
                 continue
             nc = p.battery.charge_after(ch, t.duration) if p.battery else math.inf
             if p.battery and nc < p.battery.threshold:
@@ -283,6 +283,41 @@ def test_search_equals_brute_force_with_eta(seed: int) -> None:
     eta = min_tr * random.Random(seed).choice([0.9, 1.0, 1.0001, 1.05, 1.3])
     q = ExactProblem(p.node_names, p.start, p.goal, p.sigma0, p.transitions, p.trace_weight, p.horizon, None, eta)
     _check_against_brute_force(q)
+
+
+def _with_chance(p: ExactProblem, seed: int) -> ExactProblem:
+    """``p`` with random chance rows ``<G, Sigma> <= 1`` (G = g g' / h, PSD) on most edges, tight
+    enough that some entry covariances break them."""
+    rng = np.random.default_rng(seed)
+    trans = []
+    for t in p.transitions:
+        rows = None
+        if rng.random() < 0.7:
+            rows = []
+            for _ in range(rng.integers(1, 3)):
+                g = rng.normal(size=3) * np.array([1.0, 1.0, 0.3])
+                h = float(g @ (p.sigma0 * rng.uniform(1.0, 8.0)) @ g)
+                G = np.outer(g, g) / h
+                rows.append([G[0, 0], 2 * G[0, 1], 2 * G[0, 2], G[1, 1], 2 * G[1, 2], G[2, 2]])
+        trans.append(EdgeTransition(t.source, t.target, t.length, t.duration, t.A, t.B, t.C, t.D, rows))
+    return ExactProblem(p.node_names, p.start, p.goal, p.sigma0, tuple(trans), p.trace_weight, p.horizon,
+                        p.battery, p.eta)
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_search_equals_brute_force_with_chance_rows(seed: int) -> None:
+    p = _with_chance(random_problem(400 + seed, slack=1.4), seed)
+    assert any(t.chance is not None for t in p.transitions)
+    _check_against_brute_force(p)
+    # and the plan meets every row it crosses
+    r = search(p)
+    if r.solved:
+        idx = {nm: i for i, nm in enumerate(p.node_names)}
+        S = p.sigma0
+        for a, b in zip(r.path, r.path[1:]):
+            t = next(t for t in p.transitions if t.source == idx[a] and t.target == idx[b])
+            assert t.allows(S)
+            S = t.apply(S)
 
 
 @pytest.mark.parametrize("eps", [1e-3, 0.05])

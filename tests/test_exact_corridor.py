@@ -335,3 +335,26 @@ def test_problem_with_only_names_json(compiled, tmp_path) -> None:
     names["scenario"]["path"] = None
     with pytest.raises(NotATmpgenProblem, match="scenario.path is missing"):
         solve_problem(TmpgenProblem("no-path", {"names": names}))
+
+
+def test_real_chance_rows_are_honoured_on_the_corridor(corridor) -> None:
+    """The collision chance constraint of ``tmpgen.chance`` (the rows the encodings carry): every
+    edge of the exact plan meets its rows at its entry covariance, blocked edges are no transitions."""
+    from tmpgen.chance import roadmap_chance
+    from tmpgen.planners.exact_search import problem_from_tables
+
+    sc, world, rm = corridor
+    tables = edge_beliefs(sc, rm, world, sc.planning.delta_trans)
+    ct = roadmap_chance(sc, rm, world, tables)
+    p = problem_from_tables(sc, rm, tables, trace_weight=1.0, chance=ct)
+    live = {(t.source, t.target) for t in p.transitions}
+    assert all(k not in live for k in ct.blocked) and len(live) == len(rm.edges) - len(ct.blocked)
+    r = exact_plan(sc, rm, trace_weight=1.0, tables=tables, chance=ct)
+    if r.solved:
+        S = sc.belief.Sigma0
+        for a, b in zip(r.path, r.path[1:]):
+            key = (rm.index[a], rm.index[b])
+            assert ct[key].allows(S)
+            S = tables[key].apply(S)
+    else:
+        assert "chance constraint" in r.reason

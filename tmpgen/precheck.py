@@ -82,11 +82,13 @@ class EtaPrecheck:
 
 
 def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = None, *,
-                 world: Any = None) -> EtaPrecheck | None:
+                 world: Any = None, chance: Any = None, compiled: bool = False) -> EtaPrecheck | None:
     """The pre-check of the module docstring (``None`` when the scenario has no eta).
 
-    ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or the compiled numbers
-    through ``tmpgen.planners.exact_search.tables_from_model``); computed when not given."""
+    ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or a compiled task's
+    numbers through ``tmpgen.planners.exact_search.tables_from_model`` with ``compiled=True``);
+    computed when not given.  ``chance``: see ``problem_from_tables`` (edges the collision chance
+    constraint blocks are no routes)."""
     eta = scenario.planning.eta
     if eta is None:
         return None
@@ -100,7 +102,7 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
 
         world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
         tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
-    p = problem_from_tables(scenario, roadmap, tables, trace_weight=0.0)
+    p = problem_from_tables(scenario, roadmap, tables, trace_weight=0.0, chance=chance, compiled=compiled)
     fb = FinishBounds(len(p.node_names), p.start, p.goal, p.sigma0, p.transitions, p.trace, eta)
     lb = fb.start_bound(p.start, p.sigma0)
     need_t = fb.need(p.start, p.sigma0, "duration")

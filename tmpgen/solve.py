@@ -362,7 +362,8 @@ def _eta_precheck(compiled: Any) -> SolveResult | None:
     from .planners.exact_search import tables_from_model
     from .precheck import eta_precheck
 
-    check = eta_precheck(compiled.scenario, compiled.roadmap, tables_from_model(compiled.model, compiled.roadmap))
+    check = eta_precheck(compiled.scenario, compiled.roadmap, tables_from_model(compiled.model, compiled.roadmap),
+                         compiled=True)
     if check is None or check.feasible:
         return None
     return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (eta pre-check): {check.reason}",

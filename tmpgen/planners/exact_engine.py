@@ -8,6 +8,7 @@ is rebuilt through :class:`tmpgen.manifest.Manifest`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from fractions import Fraction
 from typing import Any
@@ -53,7 +54,7 @@ def _info(problem: Any) -> dict:
 
 
 def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: str = "steps",
-                  timeout: float | None = None, max_labels: int | None = None) -> ExactResult:
+                  timeout: float | None = None, max_labels: int | None = None, epsilon: float = 0.0) -> ExactResult:
     """Solve a compiled tmpgen UP problem: tables from ``tmpgen_info['model']`` (the compiled
     numbers) or, without it, recomputed with ``tmpgen.belief.edge_beliefs``; a ``tmpgen_info``
     holding only ``names`` (names.json) is rebuilt with :func:`info_from_names`.
@@ -61,7 +62,9 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     The cost is the paper's ``distance + w tr(Sigma_goal)`` with ``w = options.trace_weight``
     (``CompileOptions.trace_weight``) unless ``trace_weight`` is given.  The files' own metric
     ``total-cost`` is the distance alone (ENHSP crashes on trace-dependent metrics, see
-    ``tmpgen.compiler._cost_effect``), i.e. ``trace_weight=0``.
+    ``tmpgen.compiler._cost_effect``), i.e. ``trace_weight=0``.  The compiled numbers carry the
+    task's edges and their collision chance rows, so the search answers the compiled task.
+    ``epsilon``: see :func:`~tmpgen.planners.exact_search.search` (0: optimal).
     """
     info = _info(problem)
     scenario, roadmap, options = info["scenario"], info["roadmap"], info.get("options")
@@ -70,7 +73,7 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     tables = tables_from_model(model, roadmap) if model is not None else None
     timed = getattr(options, "flavour", "pddl+") == "pddl+"
     return exact_plan(scenario, roadmap, trace_weight=w, tables=tables, timing=timing, timed=timed,
-                      timeout=timeout, max_labels=max_labels)
+                      timeout=timeout, max_labels=max_labels, compiled=model is not None, epsilon=epsilon)
 
 
 def to_up_plan(problem: Any, result: ExactResult) -> Any:
@@ -90,11 +93,12 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
     """``tmpgen-exact``: the exact belief-space planner on tmpgen's compiled problems.
 
     Options (``OneshotPlanner(name='tmpgen-exact', params={...})``): ``timing`` (``steps`` or
-    ``continuous``), ``trace_weight`` (default: the problem's metric), ``max_labels``.
+    ``continuous``), ``trace_weight`` (default: the problem's metric), ``max_labels``, ``epsilon``
+    (epsilon-dominance, default 0: optimal; its bound in ``exact_search.search``).
     """
 
     def __init__(self, timing: str = "steps", trace_weight: float | None = None,
-                 max_labels: int | None = None, **kwargs: Any):
+                 max_labels: int | None = None, epsilon: float = 0.0, **kwargs: Any):
         Engine.__init__(self)
         OneshotPlannerMixin.__init__(self)
         if timing not in TIMINGS:
@@ -104,6 +108,9 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
         self.timing = timing
         self.trace_weight = trace_weight
         self.max_labels = max_labels
+        if not (isinstance(epsilon, (int, float)) and math.isfinite(epsilon) and epsilon >= 0):
+            raise PlannerError(f"tmpgen-exact: epsilon must be a number >= 0, got {epsilon!r}")
+        self.epsilon = float(epsilon)
 
     @property
     def name(self) -> str:
@@ -145,7 +152,7 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
                output_stream: Any = None) -> PlanGenerationResult:
         try:
             r = solve_problem(problem, trace_weight=self.trace_weight, timing=self.timing, timeout=timeout,
-                              max_labels=self.max_labels)
+                              max_labels=self.max_labels, epsilon=self.epsilon)
         except SearchLimit as exc:
             status = to_up_status(Status.TIMEOUT if exc.kind == "time" else Status.MEMORY)
             return PlanGenerationResult(status, None, self.name, log_messages=[LogMessage(LogLevel.ERROR, str(exc))])

@@ -54,7 +54,7 @@ import heapq
 import math
 import time as _time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -730,7 +730,7 @@ def _horizon_steps(horizon: float, delta: float) -> int:
 
 
 def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, *, trace_weight: float,
-                        timing: str = "steps") -> ExactProblem:
+                        timing: str = "steps", chance: Any = None, compiled: bool = False) -> ExactProblem:
     """The :class:`ExactProblem` of a scenario, its roadmap and per-edge belief tables.
 
     ``tables`` maps ``(source, target)`` node indices to objects with ``length``, ``n_steps`` and
@@ -744,6 +744,13 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
     * ``"continuous"`` -- the idealised model: an edge takes ``length / dFactor``, the horizon is
       ``T``.  It relaxes ``"steps"`` (``n Delta >= length / dFactor``), so its optimum is a lower
       bound of the compiled model's.
+
+    The collision chance constraint, the one the encodings carry: ``chance`` (a
+    ``tmpgen.attachments.chance.ChanceTables`` of the same tables: per edge ``rows`` on the entry
+    covariance, ``blocked`` edges left out, and with ``usable(key)`` the edges no reachable belief
+    can take left out too), or rows already on the tables (``tb.chance``, from
+    :func:`tables_from_model`).  ``compiled``: ``tables`` are a compiled task's (every edge it
+    compiled; a roadmap edge without tables was left out of the task, so it is no transition).
     """
     if timing not in TIMINGS:
         raise PlannerError(f"timing: must be one of {', '.join(TIMINGS)}, got {timing!r}")
@@ -751,10 +758,21 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
 
     p = scenario.planning
     trans = []
-    for e, tb in tables_in_edge_order(roadmap, tables, PlannerError):
+    edges = roadmap.edges
+    if compiled:
+        edges = tuple(e for e in edges if (e.source, e.target) in tables)
+    for e, tb in tables_in_edge_order(replace(roadmap, edges=edges), tables, PlannerError):
+        key = (e.source, e.target)
+        rows = getattr(tb, "chance", None)
+        if chance is not None:
+            ec = chance[key]
+            if ec.blocked or (hasattr(chance, "usable") and not chance.usable(key)):
+                continue
+            rows = ec.rows
         length = float(tb.length)
         dur = tb.n_steps * p.delta if timing == "steps" else length / p.dfactor
-        trans.append(EdgeTransition(e.source, e.target, length, dur, tb.A, tb.B, tb.C, tb.D))
+        trans.append(EdgeTransition(e.source, e.target, length, dur, tb.A, tb.B, tb.C, tb.D,
+                                    None if rows is None else np.asarray(rows, dtype=float).reshape(-1, 6)))
     horizon = _horizon_steps(p.horizon, p.delta) * p.delta if timing == "steps" else p.horizon
     if horizon <= 0:
         raise PlannerError(f"horizon T = {p.horizon} holds no whole step of Delta = {p.delta}")
@@ -774,28 +792,35 @@ class _Table:
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
+    chance: np.ndarray | None = None
 
 
 def tables_from_model(model: Any, roadmap: "Roadmap") -> dict[tuple[int, int], _Table]:
     """Per-edge tables from the compiler's numbers model (``Compiled.model``): the very numbers the
-    PDDL files hold (36 LFT entries, length, steps per edge)."""
+    PDDL files hold (36 LFT entries, length, steps per edge, and the chance rows when the task has
+    the collision chance constraint: ``EdgeData.chance``).  Edges the compiler left out are absent
+    (use ``problem_from_tables(..., compiled=True)``)."""
     idx = roadmap.index
     out = {}
     for e in model.edges:
         H = np.asarray(e.lft, dtype=float).reshape(6, 6)
+        rows = getattr(e, "chance", None)
+        chance = np.asarray(rows, dtype=float).reshape(-1, 6) if rows is not None else None
         out[(idx[e.source], idx[e.target])] = _Table(float(e.length), int(e.steps), H[:3, :3], H[:3, 3:],
-                                                     H[3:, :3], H[3:, 3:])
+                                                     H[3:, :3], H[3:, 3:], chance)
     return out
 
 
 def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float, world: Any = None,
                tables: dict | None = None, timing: str = "steps", timed: bool = True,
-               timeout: float | None = None, max_labels: int | None = None) -> ExactResult:
+               timeout: float | None = None, max_labels: int | None = None, chance: Any = None,
+               compiled: bool = False, epsilon: float = 0.0) -> ExactResult:
     """The optimal plan of ``scenario`` on ``roadmap`` for cost ``distance + trace_weight * tr``.
 
     ``tables``: per-edge belief tables (default: ``tmpgen.belief.edge_beliefs`` at the scenario's
-    ``Delta * dFactor``, the tables the compiler uses); ``timing`` see :func:`problem_from_tables`;
-    ``timed``: a timed (PDDL+) or sequential (numeric) plan.
+    ``Delta * dFactor``, the tables the compiler uses); ``timing``, ``chance`` and ``compiled`` see
+    :func:`problem_from_tables`; ``timed``: a timed (PDDL+) or sequential (numeric) plan;
+    ``epsilon``: see :func:`search` (0: optimal).
     """
     if tables is None:
         from ..belief import edge_beliefs
@@ -803,5 +828,6 @@ def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float,
 
         world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
         tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
-    problem = problem_from_tables(scenario, roadmap, tables, trace_weight=trace_weight, timing=timing)
-    return search(problem, timed=timed, max_labels=max_labels, timeout=timeout)
+    problem = problem_from_tables(scenario, roadmap, tables, trace_weight=trace_weight, timing=timing,
+                                  chance=chance, compiled=compiled)
+    return search(problem, timed=timed, max_labels=max_labels, timeout=timeout, epsilon=epsilon)
