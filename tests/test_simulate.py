@@ -197,3 +197,18 @@ def test_cli_replan(solved, tmp_path):
     assert json.loads((tmp_path / "simulate.json").read_text())["replan"]["runs"] == 6
     bad = CliRunner().invoke(cli, ["simulate", str(solved), "--runs", "2", "--replan", "--replan-timeout", "0"])
     assert bad.exit_code == 1 and "--replan-timeout: must be a number > 0 [s], got 0.0" in bad.output
+
+
+def test_batches_on_a_local_cluster_equal_the_serial_run(execution, solved, tmp_path):
+    """The chunks as Dask tasks on a real LocalCluster (two worker processes): the same summary."""
+    from tmpgen.cluster import dask_client
+
+    serial = simulate_plan(execution, runs=CHUNK + 30, seed=4)
+    with dask_client(workers=2) as client:
+        assert len(client.scheduler_info()["workers"]) == 2
+        dist = simulate_plan(execution, runs=CHUNK + 30, seed=4, client=client)
+    assert dist.to_json() == serial.to_json()
+    res = CliRunner().invoke(cli, ["simulate", str(solved), "--runs", "40", "--workers", "2", "--json", "--no-plot",
+                                   "-o", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output) == simulate_plan(execution, runs=40, seed=0).to_json()

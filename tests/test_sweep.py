@@ -14,6 +14,7 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
+from tmpgen.cluster import ClusterError
 from tmpgen.sweep import GRID_KEYS, Cell, SweepError, load_sweep, parse_sweep, read_cells, run_sweep
 
 SMALL = """\
@@ -141,5 +142,5 @@ def test_bad_scenario_is_a_finished_error_row(tmp_path):
 
 
 def test_bad_scheduler_address(spec, tmp_path):
-    with pytest.raises(SweepError, match=r"--scheduler: must be an address like tcp://HOST:PORT, got 'localhost'"):
+    with pytest.raises(ClusterError, match=r"--scheduler: must be an address like tcp://HOST:PORT, got 'localhost'"):
         run_sweep(spec, tmp_path, scheduler="localhost")

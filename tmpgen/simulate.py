@@ -214,15 +214,23 @@ def chunk_sizes(runs: int) -> list[int]:
 
 
 def simulate_plan(execution: Execution, *, runs: int = 1000, seed: int = 0,
-                  progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None) -> "SimulationSummary":
-    """Run ``runs`` executions (serially, chunk by chunk) and summarise them.
+                  progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
+                  client: Any = None) -> "SimulationSummary":
+    """Run ``runs`` executions chunk by chunk and summarise them.
 
-    ``progress`` wraps the iterable of chunks (e.g. a click progress bar)."""
+    Serially by default; with a ``dask.distributed.Client`` (:func:`tmpgen.cluster.dask_client`)
+    every chunk is a Dask task (the execution scattered once to every worker).  Either way chunk c
+    draws from ``default_rng([seed, c])``, so the summary is the same.  ``progress`` wraps the
+    iterable of chunks (e.g. a click progress bar; serial runs only)."""
     sizes = chunk_sizes(runs)
     todo: Iterable[tuple[int, int]] = list(enumerate(sizes))
-    if progress is not None:
-        todo = progress(todo)
-    chunks = [run_chunk(execution, seed, i, n) for i, n in todo]
+    if client is not None:
+        ex = client.scatter(execution, broadcast=True)
+        chunks = client.gather([client.submit(run_chunk, ex, seed, i, n, pure=False) for i, n in todo])
+    else:
+        if progress is not None:
+            todo = progress(todo)
+        chunks = [run_chunk(execution, seed, i, n) for i, n in todo]
     return summarise(execution, chunks, seed=seed)
 
 

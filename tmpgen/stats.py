@@ -5,7 +5,8 @@
   normal (Wald) interval it stays inside [0, 1] and is not empty at k = 0 (upper bound
   ``z^2 / (n + z^2)``, 0.0038 for n = 1000 at 95 %).
 * :func:`mean_interval` -- the normal-approximation interval of a mean, ``m +- z s / sqrt(n)``
-  (n >= 30 in every use here, where the t and normal quantiles differ by < 4 %).
+  (n >= 30 in the reports' defaults, where the t and normal quantiles differ by < 4 %), clipped to
+  the data's range (a mean cannot leave it, e.g. a count's interval does not go below 0).
 * :func:`binom_sf` -- the exact upper tail P(X >= k) of Binomial(n, p), summed in log space
   (``lgamma``), for the one-sided test of a measured rate against a promised bound.
 * :func:`chi2_quantile` -- the Wilson-Hilferty approximation of a chi-square quantile,
@@ -61,7 +62,7 @@ def mean_interval(x: Sequence[float] | np.ndarray, z: float = Z95) -> Interval:
         return Interval(math.nan, math.nan, math.nan)
     m = float(a.mean())
     half = z * float(a.std(ddof=1)) / math.sqrt(len(a)) if len(a) > 1 else 0.0
-    return Interval(m, m - half, m + half)
+    return Interval(m, max(m - half, float(a.min())), min(m + half, float(a.max())))
 
 
 def binom_sf(k: int, n: int, p: float) -> float:

@@ -26,9 +26,10 @@ order), rewritten after every finished cell, plus ``OUT/sweep.png`` at the end. 
 rerun reads ``OUT/cells/`` and submits only the cells without a file.  Columns ending in ``_s``
 are wall times (they differ from run to run); every other column is a function of the inputs.
 
-Execution: an embedded ``dask.distributed.LocalCluster`` (processes, one thread each, on
-127.0.0.1, no dashboard) with one worker per core by default, ``scheduler="tcp://HOST:PORT"`` for
-an existing cluster, or ``serial=True`` without Dask (the reference run).
+Execution: :func:`tmpgen.cluster.dask_client` -- an embedded ``dask.distributed.LocalCluster``
+(processes, one thread each, on 127.0.0.1, no dashboard) with one worker per core by default,
+``scheduler="tcp://HOST:PORT"`` for an existing cluster -- or ``serial=True`` without Dask (the
+reference run).
 """
 
 from __future__ import annotations
@@ -38,9 +39,7 @@ import hashlib
 import io
 import itertools
 import json
-import logging
 import math
-import os
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -300,14 +299,6 @@ def _record(out: Path, key: str, cell: Cell, row: Mapping[str, Any]) -> None:
                                                            sort_keys=True) + "\n"})
 
 
-def default_workers() -> int:
-    """One worker per core this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not Linux
-        return max(1, os.cpu_count() or 1)
-
-
 def run_sweep(spec: SweepSpec, out: str | Path, *, serial: bool = False, scheduler: str | None = None,
               workers: int | None = None, processes: bool = True,
               on_done: Callable[[int, int], None] | None = None) -> SweepOutcome:
@@ -346,38 +337,16 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, serial: bool = False, schedul
 def _run_dask(todo: Sequence[tuple[str, Cell]], spec: SweepSpec, record: Callable[[str, Cell, Mapping[str, Any]], None],
               *, scheduler: str | None, workers: int | None, processes: bool) -> None:
     """Submit every cell as a Dask task; record each as it completes (any order)."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
-    if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
-        raise SweepError(f"--scheduler: must be an address like tcp://HOST:PORT, got {scheduler!r}")
-    n = default_workers() if workers is None else workers
-    if n < 1:
-        raise SweepError(f"--workers: must be >= 1, got {n}")
-    cluster = None
-    try:
-        if scheduler is None:
-            # processes: TCP on 127.0.0.1, a free port; threads: in-process transport, no socket at all
-            net = {"host": "127.0.0.1", "scheduler_port": 0} if processes else {}
-            try:
-                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None,
-                                       silence_logs=logging.ERROR, **net)
-            except (RuntimeError, OSError) as exc:
-                raise SweepError(f"LocalCluster of {n} workers: failed to start: {exc}") from None
-            client = Client(cluster)
-        else:
-            try:
-                client = Client(scheduler, timeout=10)
-            except (OSError, TimeoutError) as exc:
-                raise SweepError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
-        with client:
-            futures = {client.submit(run_cell, cell, spec.runs, spec.timeout, key=f"tmpgen-cell-{key}", pure=False):
-                       (key, cell) for key, cell in todo}
-            for fut in as_completed(futures):
-                key, cell = futures[fut]
-                record(key, cell, fut.result())
-    finally:
-        if cluster is not None:
-            cluster.close()
+    from .cluster import dask_client
+
+    with dask_client(scheduler, workers, processes=processes) as client:
+        futures = {client.submit(run_cell, cell, spec.runs, spec.timeout, key=f"tmpgen-cell-{key}", pure=False):
+                   (key, cell) for key, cell in todo}
+        for fut in as_completed(futures):
+            key, cell = futures[fut]
+            record(key, cell, fut.result())
 
 
 # --------------------------------------------------------------------------------------------

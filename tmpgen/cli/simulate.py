@@ -53,9 +53,13 @@ def _progress(label: str, total: int) -> Any:
 @click.option("--planner", type=click.Choice(["exact", "enhsp"]), default="exact", show_default=True,
               help="--replan: the planner that replans.")
 @click.option("--replan-timeout", type=float, default=30.0, show_default=True, help="--replan: time limit per replan [s].")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Run the batches of runs as Dask tasks on a LocalCluster of this many workers.")
+@click.option("--scheduler", default=None, help="Run the batches on the Dask scheduler at tcp://HOST:PORT.")
 @tmpgen_errors
 def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma: float, output: Path | None,
-             plot: bool, as_json: bool, replan: bool, planner: str, replan_timeout: float) -> None:
+             plot: bool, as_json: bool, replan: bool, planner: str, replan_timeout: float, workers: int | None,
+             scheduler: str | None) -> None:
     """Execute the plan of a solved DIRECTORY RUNS times with sampled noise, the EKF in the loop.
 
     Reports the collision rate of the true robot, arrival within eta, final error, NEES and battery
@@ -65,7 +69,13 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
     from ..simulate import chunk_sizes, load_execution, simulate_plan, simulation_figure
 
     ex = load_execution(directory, step=step, k_sigma=k_sigma)
-    summary = simulate_plan(ex, runs=runs, seed=seed, progress=_progress("simulating", len(chunk_sizes(runs))))
+    if workers is not None or scheduler is not None:
+        from ..cluster import dask_client
+
+        with dask_client(scheduler, workers) as client:
+            summary = simulate_plan(ex, runs=runs, seed=seed, client=client)
+    else:
+        summary = simulate_plan(ex, runs=runs, seed=seed, progress=_progress("simulating", len(chunk_sizes(runs))))
     data = summary.to_json()
     replanned = None
     if replan:
