@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import random
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -307,6 +308,8 @@ def _with_chance(p: ExactProblem, seed: int) -> ExactProblem:
 @pytest.mark.parametrize("seed", range(25))
 def test_search_equals_brute_force_with_chance_rows(seed: int) -> None:
     p = _with_chance(random_problem(400 + seed, slack=1.4), seed)
+    if seed % 4 == 0:  # no trace in the cost, no eta: the covariance matters through the rows alone
+        p = replace(p, trace_weight=0.0)
     assert any(t.chance is not None for t in p.transitions)
     _check_against_brute_force(p)
     # and the plan meets every row it crosses
@@ -318,6 +321,51 @@ def test_search_equals_brute_force_with_chance_rows(seed: int) -> None:
             t = next(t for t in p.transitions if t.source == idx[a] and t.target == idx[b])
             assert t.allows(S)
             S = t.apply(S)
+
+
+def _brute_front(p: ExactProblem) -> list[tuple[float, float]]:
+    """The non-dominated (distance, goal trace) pairs of every feasible walk (brute force)."""
+    out: dict[int, list[EdgeTransition]] = {}
+    for t in p.transitions:
+        out.setdefault(t.source, []).append(t)
+    pts = []
+    stack = [(p.start, 0.0, 0.0, p.sigma0)]
+    while stack:
+        v, d, tm, S = stack.pop()
+        if v == p.goal and (p.eta is None or p.trace(S) < p.eta):
+            pts.append((d, p.trace(S)))
+        for t in out.get(v, []):
+            if tm + t.duration <= p.horizon and t.allows(S):
+                stack.append((t.target, d + t.length, tm + t.duration, t.apply(S)))
+    pts.sort()
+    front: list[tuple[float, float]] = []
+    for d, tr in pts:
+        if not front or tr < front[-1][1] * (1 - 1e-12):
+            if front and d <= front[-1][0] * (1 + 1e-12):
+                front.pop()
+            front.append((d, tr))
+    return front
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_pareto_front_equals_brute_force(seed: int) -> None:
+    from tmpgen.planners.exact_search import pareto_front
+
+    p = random_problem(500 + seed, slack=1.4)
+    if seed % 3 == 0:
+        p = _with_chance(p, seed)
+    want = _brute_front(p)
+    got = pareto_front(p)
+    assert got.complete and got.searches == len(got.points) + 1
+    assert len(got.points) == len(want)
+    for q, (d, tr) in zip(got.points, want):
+        assert (q.distance, q.trace) == (pytest.approx(d, rel=1e-9), pytest.approx(tr, rel=1e-9))
+    for w in (0.0, 10.0, 300.0):  # the front holds every weight's optimum
+        r = search(replace(p, trace_weight=w))
+        best = got.best(w)
+        assert (r.solved, best is not None) == (bool(want), bool(want))
+        if best is not None:
+            assert best.cost(w) == pytest.approx(r.cost, rel=1e-9)
 
 
 @pytest.mark.parametrize("eps", [1e-3, 0.05])

@@ -393,7 +393,8 @@ class _Search:
         self.h_time = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.duration)
         self._trace_bounds(n)
         self._out_arrays(n)
-        use_cov = p.trace_weight > 0 or p.eta is not None
+        # the covariance matters when the cost, eta or a chance row reads it
+        use_cov = p.trace_weight > 0 or p.eta is not None or any(t.chance is not None for t in p.transitions)
         self.buckets = [_Bucket(use_cov, eps) for _ in range(n)]
         # the finish bounds (tmpgen.planners.exact_bounds): eta-aware remaining distance and time,
         # and a covariance-dependent goal-trace bound; None when the covariance plays no part
@@ -719,6 +720,79 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
         run.expanded, run.generated, seconds, None, run.eps)
 
 
+# --------------------------------------------------------------------------- the distance / trace front
+
+
+@dataclass(frozen=True, eq=False)
+class FrontPoint:
+    """One point of the distance / goal-trace Pareto front: a plan no other plan beats on both."""
+
+    distance: float
+    trace: float
+    time: float
+    path: tuple[str, ...]
+    plan: Plan
+
+    def cost(self, trace_weight: float) -> float:
+        """The paper's cost ``distance + trace_weight * trace`` of this plan."""
+        return self.distance + trace_weight * self.trace
+
+
+@dataclass(frozen=True, eq=False)
+class Front:
+    """The front, by increasing distance (decreasing trace).  ``complete``: every plan is weakly
+    dominated by a point (the last search proved that no plan has a smaller trace); False when
+    ``max_points`` or ``timeout`` cut it short.  ``seconds``: the wall time of all the searches."""
+
+    points: tuple[FrontPoint, ...]
+    complete: bool
+    searches: int
+    seconds: float
+
+    def best(self, trace_weight: float) -> FrontPoint | None:
+        """The point of least ``distance + trace_weight * trace``: the exact optimum of that cost
+        when the front is complete (the optimum of a monotone cost lies on the front)."""
+        return min(self.points, key=lambda q: (q.cost(trace_weight), q.distance), default=None)
+
+
+def pareto_front(problem: ExactProblem, *, timed: bool = True, max_points: int = 64,
+                 timeout: float | None = None, epsilon: float = 0.0) -> Front:
+    """The exact distance / goal-trace Pareto front of ``problem``'s plans (within its horizon,
+    battery, chance rows and, if set, ``tr < eta``), by the epsilon-constraint method.
+
+    Search ``k`` (``trace_weight`` 0) finds the shortest plan with trace below ``eta_k``
+    (``eta_0`` the problem's eta, or none), then ``eta_{k+1}`` = its trace, until no plan is left.
+    Every plan ``(d, t)`` is weakly dominated by a point: take the first ``k`` with ``t_k <= t``;
+    the plan met ``t < t_{k-1}``, so ``d_k <= d``.  Points another point dominates (equal
+    distances) are dropped.  ``epsilon`` as in :func:`search` (each point's distance is then within
+    that bound)."""
+    if max_points < 1:
+        raise PlannerError(f"max_points must be >= 1, got {max_points}")
+    t0 = _time.perf_counter()
+    eta = problem.eta
+    points: list[FrontPoint] = []
+    searches = 0
+    complete = False
+    while len(points) < max_points:
+        left = None if timeout is None else timeout - (_time.perf_counter() - t0)
+        if left is not None and left <= 0:
+            break
+        try:
+            r = search(replace(problem, trace_weight=0.0, eta=eta), timed=timed, timeout=left, epsilon=epsilon)
+        except SearchLimit:
+            break
+        searches += 1
+        if not r.solved:
+            complete = True
+            break
+        assert r.trace is not None and r.distance is not None and r.time is not None and r.plan is not None
+        if points and r.distance <= points[-1].distance:
+            points.pop()  # same distance, smaller trace: the earlier point is dominated
+        points.append(FrontPoint(r.distance, r.trace, r.time, r.path, r.plan))
+        eta = r.trace
+    return Front(tuple(points), complete, searches, _time.perf_counter() - t0)
+
+
 # --------------------------------------------------------------------------- scenario level
 
 TIMINGS = ("steps", "continuous")
@@ -811,6 +885,21 @@ def tables_from_model(model: Any, roadmap: "Roadmap") -> dict[tuple[int, int], _
     return out
 
 
+def scenario_problem(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float, world: Any = None,
+                     tables: dict | None = None, timing: str = "steps", chance: Any = None,
+                     compiled: bool = False) -> ExactProblem:
+    """:func:`problem_from_tables` with the tables computed when not given
+    (``tmpgen.belief.edge_beliefs`` at the scenario's ``Delta * dFactor``, the compiler's)."""
+    if tables is None:
+        from ..belief import edge_beliefs
+        from ..geometry import build_world
+
+        world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
+        tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
+    return problem_from_tables(scenario, roadmap, tables, trace_weight=trace_weight, timing=timing,
+                               chance=chance, compiled=compiled)
+
+
 def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float, world: Any = None,
                tables: dict | None = None, timing: str = "steps", timed: bool = True,
                timeout: float | None = None, max_labels: int | None = None, chance: Any = None,
@@ -822,12 +911,17 @@ def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float,
     :func:`problem_from_tables`; ``timed``: a timed (PDDL+) or sequential (numeric) plan;
     ``epsilon``: see :func:`search` (0: optimal).
     """
-    if tables is None:
-        from ..belief import edge_beliefs
-        from ..geometry import build_world
-
-        world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
-        tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
-    problem = problem_from_tables(scenario, roadmap, tables, trace_weight=trace_weight, timing=timing,
-                                  chance=chance, compiled=compiled)
+    problem = scenario_problem(scenario, roadmap, trace_weight=trace_weight, world=world, tables=tables,
+                               timing=timing, chance=chance, compiled=compiled)
     return search(problem, timed=timed, max_labels=max_labels, timeout=timeout, epsilon=epsilon)
+
+
+def exact_front(scenario: "Scenario", roadmap: "Roadmap", *, world: Any = None, tables: dict | None = None,
+                timing: str = "steps", timed: bool = True, chance: Any = None, compiled: bool = False,
+                max_points: int = 64, timeout: float | None = None, epsilon: float = 0.0) -> Front:
+    """The distance / goal-trace Pareto front of ``scenario`` on ``roadmap`` (:func:`pareto_front`;
+    arguments as in :func:`exact_plan`): ``front.best(w)`` is the exact optimum of
+    ``distance + w * trace`` for every ``w``, the reference for another planner's gap."""
+    problem = scenario_problem(scenario, roadmap, trace_weight=0.0, world=world, tables=tables, timing=timing,
+                               chance=chance, compiled=compiled)
+    return pareto_front(problem, timed=timed, max_points=max_points, timeout=timeout, epsilon=epsilon)
