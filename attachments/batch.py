@@ -6,8 +6,8 @@ in :mod:`edges` and :mod:`models`; the formulas here are the same ones, written 
 * steps are flattened over edges: edge e owns steps ``offsets[e] : offsets[e + 1]``;
 * the pose before step k of edge e is p_i + k * delta_trans * (cos h, sin h) with heading
   theta_i for k = 0 and h afterwards (the nominal path), the pose after it is f(pose, u), except
-  that the last step ends exactly on the end pose (f gives it up to rounding, ~1e-15), so what
-  is measured at a node does not depend on the edge that led there;
+  that the last step ends exactly on the end position (f gives it up to rounding, ~1e-15), facing
+  h, or the end pose's heading where the edge is aligned (``align_end``);
 * F, V, M, R, H, W, the 6x6 predict tables P, r, the rank-1 factors, the Hamiltonian step
   matrices and their per-edge products, and the trace fits are computed as stacked arrays.
 """
@@ -63,8 +63,13 @@ class StepArrays:
     H: np.ndarray  # (V, 2, 3)
 
 
-def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float) -> StepArrays:
-    """Discretise E edges starts[e] -> ends[e] ((E, 3) poses) and compute F, R, H, W per step."""
+def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float,
+                align_end: np.ndarray | None = None) -> StepArrays:
+    """Discretise E edges starts[e] -> ends[e] ((E, 3) poses) and compute F, R, H, W per step.
+
+    The move of an edge (see ``edges``): turn from the start pose's heading to the edge direction
+    h, drive; only where ``align_end[e]`` (default: nowhere) the last step also turns to the end
+    pose's heading, otherwise the edge ends facing h (the end pose's heading is ignored)."""
     if not (delta_trans > 0 and math.isfinite(delta_trans)):
         raise AttachmentError(f"delta_trans: must be > 0, got {delta_trans!r}")
     P0 = np.asarray(starts, dtype=float).reshape(-1, 3)
@@ -75,6 +80,9 @@ def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_
     L = np.hypot(d[:, 0], d[:, 1])
     h = np.where(L > 0, np.arctan2(d[:, 1], d[:, 0]), P0[:, 2])
     n = np.maximum(1, np.ceil(L / delta_trans - 1e-9)).astype(np.int64)
+    align = np.zeros(len(n), dtype=bool) if align_end is None else np.asarray(align_end, dtype=bool).reshape(-1)
+    if align.shape != n.shape:
+        raise AttachmentError(f"align_end: need one flag per edge ({len(n)}), got {align.shape}")
     offsets = np.concatenate([[0], np.cumsum(n)])
     e = np.repeat(np.arange(len(n)), n)
     k = np.arange(offsets[-1]) - offsets[e]
@@ -82,12 +90,13 @@ def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_
     u = np.zeros((len(e), 3))
     u[:, 0] = np.where(first, wrap(h[e] - P0[e, 2]), 0.0)
     u[:, 1] = np.where(last, L[e] - (n[e] - 1) * delta_trans, delta_trans)
-    u[:, 2] = np.where(last, wrap(P1[e, 2] - h[e]), 0.0)
+    u[:, 2] = np.where(last & align[e], wrap(P1[e, 2] - h[e]), 0.0)
     c, s = np.cos(h[e]), np.sin(h[e])
     before = np.column_stack([P0[e, 0] + k * delta_trans * c, P0[e, 1] + k * delta_trans * s,
                               np.where(first, P0[e, 2], h[e])])
     after = motion_many(before, u)
-    after[last] = np.column_stack([P1[e[last], 0], P1[e[last], 1], wrap(P1[e[last], 2])])  # exactly the end pose
+    el = e[last]  # the last step ends exactly on the end position (f gives it up to rounding)
+    after[last] = np.column_stack([P1[el, 0], P1[el, 1], np.where(align[el], wrap(P1[el, 2]), after[last, 2])])
     F, V = jacobians_many(before, u)
     R = motion_noise_many(V, control_noise_many(u, model.noise))
     vis_step, vis_lm = _visibility(model, after)

@@ -2,8 +2,21 @@
 
 An edge from pose (x_i, y_i, theta_i) to pose (x_j, y_j, theta_j), of length L and heading
 h = atan2(y_j - y_i, x_j - x_i), is driven in n = ceil(L / delta_trans - 1e-9) steps (at least
-one) of length delta_trans, the last one shorter when L is not a multiple.  Step 1 carries
-rot1 = wrap(h - theta_i), step n carries rot2 = wrap(theta_j - h), the others no rotation.  The
+one) of length delta_trans, the last one shorter when L is not a multiple.
+
+The move (the heading model): step 1 carries rot1 = wrap(h - theta_i), i.e. the robot turns from
+its heading at the start pose to the edge direction, then drives; the edge ends facing h and
+theta_j is ignored, *unless* the edge is aligned (``align_end``: the caller's choice, tmpgen
+aligns the edges into the goal, whose heading is part of the task), in which case step n also
+carries rot2 = wrap(theta_j - h).  So a path s -> ... -> g turns once per node, by the angle
+between the edge it arrives on and the edge it leaves on, when theta_i is the heading it arrives
+with (the roadmap stores, per node, the arrival heading of its shortest path from the start:
+``tmpgen.sampling``).  The previous model turned to theta_j at the end of every edge and back at
+the start of the next one, injecting turn * (rot2^2 + rot1^2) instead of turn * (rot2 + rot1)^2
+per node: 13x the real turn variance on the corridor's shortest path (22.2 vs 1.7 rad^2, see
+``docs/attachments.md``).  The rotation noise of rot1 is equivalent to adding turn * rot1^2 to
+the heading variance before the step (V's first column equals F's third), so a larger turn only
+adds positive semidefinite noise: the belief is monotone in it.  The
 mean follows the nominal path (maximum-likelihood observations), so every Jacobian is known in
 advance: after the predict of step k the landmarks visible from the pose after the step are
 measured (range, field of view relative to the heading, line of sight), giving
@@ -51,7 +64,7 @@ import numpy as np
 from . import batch
 from .ekf import check_covariance, check_covariances, predict_cov, rank1_update
 from .errors import AttachmentError
-from .models import BeliefModel
+from .models import BeliefModel, MotionNoise
 from .sensing import wrap_angle
 
 #: Order of the six independent entries of a symmetric 3x3 matrix in the covariance tables.
@@ -236,6 +249,7 @@ class EdgeBelief:
     trace_coeffs: TraceCoeffs
     _batch: StepBatch = field(repr=False)
     _offset: int = field(repr=False)
+    aligned: bool = False  # the last step turns to the end pose's heading (``align_end``)
 
     @cached_property
     def steps(self) -> tuple[StepBelief, ...]:
@@ -272,6 +286,51 @@ class EdgeBelief:
         """The trace-mode approximation of the whole edge."""
         return apply_trace(self.trace_coeffs, tr)
 
+    def checkpoints(self, Sigma: np.ndarray, spacing: float, noise: MotionNoise) -> tuple[np.ndarray, np.ndarray]:
+        """Poses (K, 3) and covariances (K, 3, 3) along the edge driven from entry covariance
+        ``Sigma``, at most ``spacing`` metres apart: the belief *between* measurements
+        (``noise``: the model's motion noise, the one the tables were built with).
+
+        The model is the planning model itself (one motion and measurement model, see
+        ``docs/attachments.md``): the robot measures only at the end of each step of length
+        ``delta_trans``.  Inside step k, after driving s of its t metres (0 < s <= t), the belief
+        is the prediction from the step's entry covariance Sigma_{k-1} with the partial control
+        u(s) = (rot1_k, s, 0) (rot2_k at s = t):
+
+            Sigma(s) = F(s) Sigma_{k-1} F(s)^T + V(s) M(u(s)) V(s)^T
+
+        which is exact for this motion model (its noise grows linearly with the distance
+        driven).  Points s = spacing, 2 spacing, ..., t per step; the last one is the step's
+        predicted covariance *before* its update (the update only shrinks it: it is the larger
+        of the two at the same pose).  Every checkpoint covariance is an affine, increasing
+        function of the step's entry covariance, itself an increasing, matrix-concave function of
+        the edge's entry covariance (predicts are affine, updates Riccati maps), so bounds that
+        rely on monotonicity and concavity along an edge hold at every checkpoint too.
+        """
+        from .models import control_noise, jacobian_F, jacobian_V
+
+        if not (spacing > 0 and math.isfinite(spacing)):
+            raise AttachmentError(f"checkpoint spacing: must be > 0 m, got {spacing!r}")
+        S = check_covariance(Sigma)
+        poses: list[np.ndarray] = []
+        covs: list[np.ndarray] = []
+        for st in self.steps:
+            rot1, t, rot2 = st.u
+            n = max(1, math.ceil(t / spacing - 1e-9))
+            for j in range(1, n + 1):
+                sj = t if j == n else j * spacing
+                u = (rot1, sj, rot2 if j == n else 0.0)
+                F = jacobian_F(st.pose_before, u)
+                V = jacobian_V(st.pose_before, u)
+                R = st.R if j == n else V @ control_noise(u, noise) @ V.T
+                C = F @ S @ F.T + R
+                a = st.pose_before[2] + rot1
+                poses.append(np.array(st.pose_after) if j == n else
+                             np.array([st.pose_before[0] + sj * math.cos(a), st.pose_before[1] + sj * math.sin(a), a]))
+                covs.append(0.5 * (C + C.T))
+            S = st.apply(S)
+        return np.asarray(poses, dtype=float).reshape(-1, 3), np.asarray(covs, dtype=float).reshape(-1, 3, 3)
+
 
 # --------------------------------------------------------------------------- construction
 
@@ -286,19 +345,22 @@ def step_lengths(length: float, delta_trans: float) -> list[float]:
     return [delta_trans] * (n - 1) + [length - (n - 1) * delta_trans]
 
 
-def edge_controls(start: Sequence[float], end: Sequence[float], delta_trans: float) -> list[tuple[float, float, float]]:
-    """The controls (rot1, trans, rot2) of the steps of the edge start -> end."""
+def edge_controls(start: Sequence[float], end: Sequence[float], delta_trans: float, *,
+                  align_end: bool = False) -> list[tuple[float, float, float]]:
+    """The controls (rot1, trans, rot2) of the steps of the edge start -> end (the heading model
+    of the module docstring: rot2 = 0 unless ``align_end``)."""
     L = math.hypot(end[0] - start[0], end[1] - start[1])
     h = math.atan2(end[1] - start[1], end[0] - start[0]) if L > 0 else float(start[2])
     lengths = step_lengths(L, delta_trans)
     us = [[0.0, t, 0.0] for t in lengths]
     us[0][0] = wrap_angle(h - start[2])
-    us[-1][2] = wrap_angle(end[2] - h)
+    us[-1][2] = wrap_angle(end[2] - h) if align_end else 0.0
     return [tuple(u) for u in us]  # type: ignore[misc]
 
 
 def _objects(st: batch.StepArrays, Phi: np.ndarray, step_c: np.ndarray, edge_c: np.ndarray,
-             starts: np.ndarray, ends: np.ndarray, delta_trans: float, dfactor: float) -> list[EdgeBelief]:
+             starts: np.ndarray, ends: np.ndarray, delta_trans: float, dfactor: float,
+             align: np.ndarray) -> list[EdgeBelief]:
     """Wrap the arrays of a batch in EdgeBelief objects (steps built lazily)."""
     P, r = batch.predict_tables(st.F, st.R)
     w, keep = batch.rank1_stack(st.W)
@@ -310,28 +372,39 @@ def _objects(st: batch.StepArrays, Phi: np.ndarray, step_c: np.ndarray, edge_c: 
     P0, P1 = starts.tolist(), ends.tolist()
     L, h, n, off, ec = st.length.tolist(), st.heading.tolist(), st.n.tolist(), st.offsets.tolist(), edge_c.tolist()
     n_obs = list(map(int, n_obs))
+    al = np.asarray(align, dtype=bool).tolist()
     d, f = float(delta_trans), float(dfactor)
     return [
         EdgeBelief(tuple(P0[e]), tuple(P1[e]), L[e], h[e], d, f, n[e], n_obs[e],  # type: ignore[arg-type]
-                   Phi[e, :3, :3], Phi[e, :3, 3:], Phi[e, 3:, :3], Phi[e, 3:, 3:], tuple(ec[e]), shared, off[e])  # type: ignore[arg-type]
+                   Phi[e, :3, :3], Phi[e, :3, 3:], Phi[e, 3:, :3], Phi[e, 3:, 3:], tuple(ec[e]), shared, off[e],  # type: ignore[arg-type]
+                   bool(al[e]))
         for e in range(len(n))
     ]
 
 
 def _build(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float,
-           dfactor: float) -> list[EdgeBelief]:
-    st = batch.build_steps(model, starts, ends, delta_trans)
+           dfactor: float, align: np.ndarray) -> list[EdgeBelief]:
+    st = batch.build_steps(model, starts, ends, delta_trans, align)
     fam = batch.family(model)
     step_c, edge_c = batch.trace_fits(st, fam[None], np.ones((1, fam.shape[0])), shared=True)
-    return _objects(st, batch.lft_products(st), step_c, edge_c, starts, ends, delta_trans, dfactor)
+    return _objects(st, batch.lft_products(st), step_c, edge_c, starts, ends, delta_trans, dfactor, align)
+
+
+def _align_flags(align_end: Sequence[bool] | None, n: int) -> np.ndarray:
+    flags = np.zeros(n, dtype=bool) if align_end is None else np.asarray(align_end, dtype=bool).reshape(-1)
+    if flags.shape != (n,):
+        raise AttachmentError(f"align_end: need one flag per edge ({n}), got {len(flags)}")
+    return flags
 
 
 def edge_tables(model: BeliefModel, pairs: Sequence[tuple[Sequence[float], Sequence[float]]],
-                delta_trans: float, dfactor: float = 1.0) -> list[EdgeBelief]:
+                delta_trans: float, dfactor: float = 1.0, *,
+                align_end: Sequence[bool] | None = None) -> list[EdgeBelief]:
     """The tables of many edges (start pose, end pose) at once, vectorised; same order as pairs.
 
-    The trace coefficients are fitted on the model's reference family; :func:`refit_traces`
-    refits them on actual priors.
+    ``align_end[e]``: edge e ends by turning to its end pose's heading (default: no edge does;
+    see the module docstring).  The trace coefficients are fitted on the model's reference
+    family; :func:`refit_traces` refits them on actual priors.
     """
     if not (dfactor > 0 and math.isfinite(dfactor)):
         raise AttachmentError(f"dfactor: must be > 0, got {dfactor!r}")
@@ -341,13 +414,13 @@ def edge_tables(model: BeliefModel, pairs: Sequence[tuple[Sequence[float], Seque
     ends = np.array([p[1] for p in pairs], dtype=float)
     if starts.shape[1:] != (3,) or ends.shape[1:] != (3,):
         raise AttachmentError(f"edge_tables: poses must be (x, y, theta), got {pairs[0]!r}")
-    return _build(model, starts, ends, delta_trans, dfactor)
+    return _build(model, starts, ends, delta_trans, dfactor, _align_flags(align_end, len(pairs)))
 
 
 def edge_belief(model: BeliefModel, start: Sequence[float], end: Sequence[float], delta_trans: float,
-                dfactor: float = 1.0) -> EdgeBelief:
+                dfactor: float = 1.0, *, align_end: bool = False) -> EdgeBelief:
     """All belief tables of the edge start -> end (poses (x, y, theta)) for step length delta_trans."""
-    return edge_tables(model, [(start, end)], delta_trans, dfactor)[0]
+    return edge_tables(model, [(start, end)], delta_trans, dfactor, align_end=[align_end])[0]
 
 
 def refit_traces(edges: Sequence[EdgeBelief], priors: Sequence[Sequence[np.ndarray]],
@@ -390,14 +463,16 @@ def roadmap_tables(model: BeliefModel, poses: Sequence[Sequence[float]], pairs: 
                    delta_trans: float, dfactor: float, *, start: int, Sigma0: np.ndarray,
                    rng: np.random.Generator, trees: int = 8, max_per_node: int = 4,
                    scales: Sequence[float] = DEFAULT_SCALES,
-                   family_weight: float = FAMILY_WEIGHT) -> dict[tuple[int, int], EdgeBelief]:
+                   family_weight: float = FAMILY_WEIGHT,
+                   align_to: Sequence[int] = ()) -> dict[tuple[int, int], EdgeBelief]:
     """Every edge (i, j) of a roadmap (node ``poses``) in one vectorised pass, with the trace
     coefficients fitted on arrival priors (:func:`tmpgen.attachments.priors.arrival_priors_arrays`:
     ``trees`` randomised shortest-path trees plus the minimum-trace tree from ``start``), each
     prior scaled by ``scales``, plus the model's reference family with weight ``family_weight``
     (so beliefs far outside the priors' range, e.g. on long detours, still get a sane map).
     Edges whose source no tree reaches (unreachable from the start) are fitted on Sigma0 and the
-    family.  Keys in sorted order."""
+    family.  Edges into a node of ``align_to`` end by turning to its heading (tmpgen: the goal).
+    Keys in sorted order."""
     from .priors import arrival_priors_arrays  # priors builds on this module's tables
 
     if not (dfactor > 0 and math.isfinite(dfactor)):
@@ -411,7 +486,8 @@ def roadmap_tables(model: BeliefModel, poses: Sequence[Sequence[float]], pairs: 
     if src.min() < 0 or max(src.max(), dst.max()) >= len(P) or not 0 <= start < len(P):
         raise AttachmentError(f"roadmap_tables: node index out of range (nodes: {len(P)}, start: {start})")
     S0 = check_covariance(Sigma0, "Sigma0")
-    st = batch.build_steps(model, P[src], P[dst], delta_trans)
+    align = np.isin(dst, np.asarray(list(align_to), dtype=np.int64))
+    st = batch.build_steps(model, P[src], P[dst], delta_trans, align)
     Phi = batch.lft_products(st)
     priors = arrival_priors_arrays(src, dst, st.length, Phi, len(P), start, S0, rng, trees=trees,
                                    max_per_node=max_per_node)
@@ -422,7 +498,7 @@ def roadmap_tables(model: BeliefModel, poses: Sequence[Sequence[float]], pairs: 
         samples = np.concatenate([samples, np.broadcast_to(fam, (len(P),) + fam.shape)], axis=1)
         mask = np.concatenate([mask, np.full((len(P), len(fam)), float(family_weight))], axis=1)
     step_c, edge_c = batch.trace_fits(st, samples, mask, node_of_edge=src)
-    return dict(zip(keys, _objects(st, Phi, step_c, edge_c, P[src], P[dst], delta_trans, dfactor)))
+    return dict(zip(keys, _objects(st, Phi, step_c, edge_c, P[src], P[dst], delta_trans, dfactor, align)))
 
 
 class EdgeCache:
@@ -439,21 +515,25 @@ class EdgeCache:
         return len(self._store)
 
     @staticmethod
-    def _key(start: Sequence[float], end: Sequence[float], delta_trans: float, dfactor: float) -> tuple:
-        return (tuple(float(v) for v in start), tuple(float(v) for v in end), float(delta_trans), float(dfactor))
+    def _key(start: Sequence[float], end: Sequence[float], delta_trans: float, dfactor: float,
+             align_end: bool) -> tuple:
+        return (tuple(float(v) for v in start), tuple(float(v) for v in end), float(delta_trans), float(dfactor),
+                bool(align_end))
 
     def get(self, start: Sequence[float], end: Sequence[float], delta_trans: float,
-            dfactor: float = 1.0) -> EdgeBelief:
+            dfactor: float = 1.0, *, align_end: bool = False) -> EdgeBelief:
         """The tables of one edge (computed on first use)."""
-        return self.get_many([(start, end)], delta_trans, dfactor)[0]
+        return self.get_many([(start, end)], delta_trans, dfactor, align_end=[align_end])[0]
 
     def get_many(self, pairs: Sequence[tuple[Sequence[float], Sequence[float]]], delta_trans: float,
-                 dfactor: float = 1.0) -> list[EdgeBelief]:
+                 dfactor: float = 1.0, *, align_end: Sequence[bool] | None = None) -> list[EdgeBelief]:
         """The tables of many edges, the missing ones computed in one vectorised batch."""
-        keys = [self._key(a, b, delta_trans, dfactor) for a, b in pairs]
+        flags = _align_flags(align_end, len(pairs)).tolist()
+        keys = [self._key(a, b, delta_trans, dfactor, f) for (a, b), f in zip(pairs, flags)]
         missing = sorted({k for k in keys if k not in self._store})
         if missing:
-            built = edge_tables(self.model, [(k[0], k[1]) for k in missing], delta_trans, dfactor)
+            built = edge_tables(self.model, [(k[0], k[1]) for k in missing], delta_trans, dfactor,
+                                align_end=[k[4] for k in missing])
             self._store.update(zip(missing, built))
         return [self._store[k] for k in keys]
 

@@ -64,11 +64,18 @@ def test_step_lengths(L, delta, expect):
 
 
 def test_rotations_on_first_and_last_step():
+    """Turn to the edge direction on the first step; the end pose's heading only when aligned."""
     us = edge_controls((0.0, 0.0, 0.5), (3.0, 0.0, -0.25), 1.0)
     assert [u[0] for u in us] == pytest.approx([-0.5, 0.0, 0.0])
-    assert [u[2] for u in us] == pytest.approx([0.0, 0.0, -0.25])
-    (one,) = edge_controls((0.0, 0.0, 0.5), (0.5, 0.0, -0.25), 1.0)
+    assert [u[2] for u in us] == pytest.approx([0.0, 0.0, 0.0])
+    aligned = edge_controls((0.0, 0.0, 0.5), (3.0, 0.0, -0.25), 1.0, align_end=True)
+    assert [u[2] for u in aligned] == pytest.approx([0.0, 0.0, -0.25])
+    (one,) = edge_controls((0.0, 0.0, 0.5), (0.5, 0.0, -0.25), 1.0, align_end=True)
     assert one == pytest.approx((-0.5, 0.5, -0.25))
+    eb = edge_belief(corridor_model(), (0.0, 0.0, 0.5), (3.0, 0.0, -0.25), 1.0)
+    assert not eb.aligned and eb.steps[-1].pose_after == pytest.approx((3.0, 0.0, 0.0))
+    eb = edge_belief(corridor_model(), (0.0, 0.0, 0.5), (3.0, 0.0, -0.25), 1.0, align_end=True)
+    assert eb.aligned and eb.steps[-1].pose_after == pytest.approx((3.0, 0.0, -0.25))
     # rotations wrap: from heading 3 to an edge heading of -3 is a turn of 2 pi - 6
     assert edge_controls((0, 0, 3.0), (math.cos(-3.0), math.sin(-3.0), 0.0), 1.0)[0][0] == pytest.approx(2 * math.pi - 6)
 
@@ -89,9 +96,10 @@ def test_vectorised_tables_equal_serial_definition(seed):
     """Every step of edge_tables equals the per-step definition with the scalar model functions."""
     m = corridor_model()
     pairs = _random_edges(20, seed)
-    for (a, b), eb in zip(pairs, edge_tables(m, pairs, 0.7, 2.0)):
+    align = [k % 3 == 0 for k in range(len(pairs))]
+    for (a, b), eb, al in zip(pairs, edge_tables(m, pairs, 0.7, 2.0, align_end=align), align):
         pose = a
-        us = edge_controls(a, b, 0.7)
+        us = edge_controls(a, b, 0.7, align_end=al)
         assert eb.n_steps == len(us)
         for st, u in zip(eb.steps, us):
             np.testing.assert_allclose(st.u, u, atol=1e-12)
@@ -107,7 +115,8 @@ def test_vectorised_tables_equal_serial_definition(seed):
                 np.testing.assert_allclose(H, jacobian_H(after, m.landmarks[i]), atol=1e-9)
             pose = tuple(after)
         np.testing.assert_allclose(eb.steps[-1].pose_after[:2], b[:2], atol=1e-9)
-        assert math.cos(eb.steps[-1].pose_after[2] - b[2]) == pytest.approx(1.0)
+        end_heading = b[2] if al else math.atan2(b[1] - a[1], b[0] - a[0])
+        assert math.cos(eb.steps[-1].pose_after[2] - end_heading) == pytest.approx(1.0)
         assert eb.nominal_time == pytest.approx(eb.length / 2.0)
         assert eb.n_observed == sum(1 for s in eb.steps if s.visible)
 
@@ -309,3 +318,36 @@ def test_inv3_matches_numpy():
 
     M = np.random.default_rng(0).normal(size=(50, 3, 3)) + 2 * np.eye(3)
     np.testing.assert_allclose(inv3(M), np.linalg.inv(M), rtol=1e-10, atol=1e-12)
+
+
+def test_checkpoints_are_the_prediction_between_measurements():
+    """Checkpoint at s metres into a step = the one-step prediction of a drive of s metres with the
+    same turn (an independent edge of length s, no landmark); at the step's end = the step's own
+    predict (before its update); the next step starts from the update."""
+    from dataclasses import replace as dc_replace
+
+    m = corridor_model()
+    blind = dc_replace(m, landmarks=())
+    start, end = (1.0, 1.0, 0.4), (4.2, 2.1, 0.0)
+    eb = edge_belief(m, start, end, 1.0, align_end=True)
+    S0 = np.diag([0.01, 0.02, 0.003])
+    poses, covs = eb.checkpoints(S0, 0.3, m.noise)
+    per_step = [math.ceil(st.length / 0.3 - 1e-9) for st in eb.steps]
+    assert len(poses) == len(covs) == sum(per_step)
+    S, k = S0, 0
+    for st, n in zip(eb.steps, per_step):
+        for j in range(1, n + 1):
+            s = st.length if j == n else 0.3 * j
+            a = st.pose_before[2] + st.u[0]
+            p = (st.pose_before[0] + s * math.cos(a), st.pose_before[1] + s * math.sin(a), a)
+            np.testing.assert_allclose(poses[k][:2], p[:2], atol=1e-9)
+            one = edge_belief(blind, st.pose_before, p, 10.0)  # one step of s metres, same rot1
+            expect = one.steps[0].predict(S)
+            if j == n:  # the step's rot2 only adds heading variance
+                expect = st.predict(S)
+            np.testing.assert_allclose(covs[k][:2, :2], expect[:2, :2], rtol=1e-9, atol=1e-15)
+            np.testing.assert_allclose(covs[k], expect, rtol=1e-9, atol=1e-15)
+            k += 1
+        S = st.apply(S)
+    with pytest.raises(AttachmentError, match=r"checkpoint spacing: must be > 0 m, got 0"):
+        eb.checkpoints(S0, 0, m.noise)

@@ -67,12 +67,23 @@ def test_edge_beliefs_are_deterministic(corridor, tables):
 
 
 def test_node_visibility_matches_the_sampler(corridor, tables):
-    """A step ending on a node measures exactly the landmarks the sampler says the node sees."""
-    _, _, rm = corridor
-    sc = corridor[0]
+    """A step ending on a node measures what the node's position sees facing the way the robot
+    arrives: the sampler's ``sees`` when it arrives with the node's heading (its shortest-path
+    edge, or any edge into the goal, which turns to the goal's heading)."""
+    from tmpgen.attachments.sensing import visible_landmarks
+
+    sc, world, rm = corridor
     names = [lm.name for lm in sc.landmarks]
+    lms = [(lm.x, lm.y) for lm in sc.landmarks]
+    same = 0
     for (i, j), eb in tables.items():
-        assert tuple(sorted(names[v] for v in eb.steps[-1].visible)) == rm.nodes[j].sees
+        end = eb.steps[-1].pose_after
+        seen = tuple(sorted(names[v] for v in eb.steps[-1].visible))
+        assert eb.steps[-1].visible == visible_landmarks(end, lms, sc.sensor.range, sc.sensor.fov, world.line_of_sight)
+        if math.cos(end[2] - rm.nodes[j].theta) > 1 - 1e-12:
+            assert seen == rm.nodes[j].sees
+            same += 1
+    assert same >= len(rm.nodes) - 1  # every node but s is reached along its own heading at least once
 
 
 def test_occlusion_by_the_maps_walls(corridor):
@@ -156,7 +167,9 @@ def test_trace_mode_error_on_random_paths(corridor, tables):
         for name, tab in (("paths", tables), ("family", family)):
             errs[name].append(abs(trace_path(tr0, [tab[k] for k in keys])[-1] - exact) / exact)
     assert np.mean(errs["paths"]) < 0.25  # 0.17 on the bundled corridor (see docs/attachments.md)
-    assert np.mean(errs["paths"]) < 0.5 * np.mean(errs["family"])
+    # measured 0.071 vs 0.098 (with the heading model of docs/attachments.md; 0.5x before it,
+    # when every edge's final turn to the node heading gave the family's shape more heading variance)
+    assert np.mean(errs["paths"]) < 0.85 * np.mean(errs["family"])
 
 
 def test_vectorised_line_of_sight_agrees_with_the_map(corridor):

@@ -186,11 +186,21 @@ def test_pull_and_push_change_the_roadmap() -> None:
     # a shorter sensor range, so that not every pose of the corridor sees a landmark anyway
     s = replace(s, sensor=replace(s.sensor, range=2.5))
 
-    def share(**kw: float) -> float:
-        sc = replace(s, planning=replace(s.planning, sampler=replace(s.planning.sampler, **kw)))
-        return float(np.mean([landmark_share(sample_roadmap(sc.with_planning(seed=k))) for k in range(6)]))
+    lms = np.array([(lm.x, lm.y) for lm in s.landmarks])
 
-    assert share() > share(pull=0.0, push=0.0, landmark_poses=0)
+    def close(**kw: float) -> float:
+        """Share of poses within 1 m of a landmark (where the pull puts them)."""
+        sc = replace(s, planning=replace(s.planning, sampler=replace(s.planning.sampler, **kw)))
+        shares = []
+        for k in range(6):
+            xy = np.array([nd.xy for nd in sample_roadmap(sc.with_planning(seed=k)).nodes])
+            d = np.hypot(xy[:, None, 0] - lms[None, :, 0], xy[:, None, 1] - lms[None, :, 1]).min(axis=1)
+            shares.append(np.mean(d < 1.0))
+        return float(np.mean(shares))
+
+    # measured 0.44 against 0.08 (the share that *sees* a landmark is about the same, 0.46-0.48:
+    # in this corridor most poses are in range anyway)
+    assert close() > close(pull=0.0, push=0.0, landmark_poses=0) + 0.2
 
 
 # --------------------------------------------------------------------------- max_neighbours
@@ -230,7 +240,8 @@ def test_default_cap_binds_and_keeps_tree_edges_and_connectivity(name: str, pose
     _, full = _sampled(name, poses, seed, None)
     assert s.planning.sampler.max_neighbours == 20
     assert _pairs(rm.edges) < _pairs(full.edges)  # the cap binds here ...
-    assert [nd for nd in rm.nodes] == [nd for nd in full.nodes]  # ... on the roadmap's edges only
+    # ... on the roadmap's edges only (headings are arrival headings, so they follow the edges)
+    assert [(nd.name, nd.x, nd.y) for nd in rm.nodes] == [(nd.name, nd.x, nd.y) for nd in full.nodes]
     for i, nd in enumerate(rm.nodes[2:], start=2):  # the tree edge each waypoint grew along stays
         assert any(e.target == i and abs(e.heading - nd.theta) < 1e-9 for e in rm.edges), nd.name
     assert _reachable(len(rm.nodes), _pairs(rm.edges)) == set(range(len(rm.nodes)))

@@ -162,7 +162,7 @@ def test_capped_roadmap_is_a_connected_subgraph_through_the_door(seed: int, k: i
     full = replace(full, planning=replace(full.planning, sampler=replace(full.planning.sampler, max_neighbours=None)))
     capped = replace(full, planning=replace(full.planning, sampler=replace(full.planning.sampler, max_neighbours=k)))
     a, b = sample_roadmap(capped), sample_roadmap(full)
-    assert a.nodes == b.nodes
+    assert [(nd.name, nd.x, nd.y) for nd in a.nodes] == [(nd.name, nd.x, nd.y) for nd in b.nodes]
     pairs = {(e.source, e.target) for e in a.edges}
     assert pairs <= {(e.source, e.target) for e in b.edges}
     assert_collision_free(capped, a)

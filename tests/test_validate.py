@@ -76,7 +76,9 @@ def test_valid_plan_matches_the_exact_ekf(good, corridor) -> None:
     assert v.to_dict()["pddl"]["valid"] is True
 
 
-def test_fine_trace_is_the_attachments_ekf(good, corridor) -> None:
+def test_goal_trace_is_the_planning_models_ekf(good, corridor) -> None:
+    """One model for planner and validator: the validator's goal trace is the EKF with a
+    measurement every Delta * dFactor metres (the planner's), checked every 0.05 m between."""
     from tmpgen.attachments.edges import edge_belief
     from tmpgen.belief import belief_model
     from tmpgen.geometry import build_world
@@ -86,10 +88,12 @@ def test_fine_trace_is_the_attachments_ekf(good, corridor) -> None:
     model = belief_model(sc, build_world(sc.map, sc.robot.radius))
     S = np.asarray(sc.belief.Sigma0, dtype=float)
     for a, b in zip(nodes, nodes[1:]):
-        for st in edge_belief(model, rm.nodes[a].pose, rm.nodes[b].pose, 0.05, sc.planning.dfactor).steps:
+        for st in edge_belief(model, rm.nodes[a].pose, rm.nodes[b].pose, sc.planning.delta_trans,
+                              sc.planning.dfactor, align_end=b == rm.goal).steps:
             # the EKF step in information form, independent of the tables' Sherman-Morrison code
             S = np.linalg.inv(np.linalg.inv(st.F @ S @ st.F.T + st.R) + st.W)
-    assert v.numbers["fine_trace"] == pytest.approx(float(np.trace(S)), rel=1e-9)
+    assert v.numbers["ekf_trace"] == pytest.approx(float(np.trace(S)), rel=1e-9)
+    assert "fine_trace" not in v.numbers
     assert v.numbers["poses_checked"] > v.numbers["path_length"] / 0.05
 
 
@@ -119,9 +123,9 @@ def _with_planning(c, **kw):
 
 
 @pytest.mark.parametrize(("factor", "flagged"), [(1.01, False), (0.99, True)])
-def test_eta_against_the_fine_trace(good, corridor, factor: float, flagged: bool) -> None:
+def test_eta_against_the_planning_models_trace(good, corridor, factor: float, flagged: bool) -> None:
     _, plan, v = good
-    eta = factor * v.numbers["fine_trace"]
+    eta = factor * v.numbers["ekf_trace"]
     w = validate(_with_planning(corridor, eta=eta), plan, k_sigma=K_SMALL)
     assert w.numbers["eta"] == pytest.approx(eta)
     assert any("trace at the goal" in r and ">= eta" in r for r in w.reasons) is flagged

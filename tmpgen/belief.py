@@ -9,6 +9,11 @@ scenario (noise, sensor, landmarks, initial belief), the map (line of sight) and
   indices, in sorted key order;
 * :func:`path_belief` -> :class:`PathBelief`, the exact and trace-mode beliefs along a node path.
 
+The heading model (``tmpgen.attachments.edges``): every edge turns from its source node's heading
+to its direction and drives; only the edges into the goal end by turning to the goal's heading
+(the goal pose is part of the task).  Node headings are the roadmap's (``tmpgen.sampling``: the
+arrival heading of each node's shortest path from the start).
+
 The trace-mode fit uses the initial covariance's shape as the reference and traces from
 ``TRACE_FIT_RANGE[0] * tr(Sigma0)`` to ``TRACE_FIT_RANGE[1] * tr(Sigma0)`` (see
 ``docs/attachments.md`` for the choice and the measured error).
@@ -152,12 +157,13 @@ def edge_beliefs(scenario: Scenario, roadmap: Roadmap, world: WorldMap, delta_tr
         try:
             return roadmap_tables(model, [nd.pose for nd in roadmap.nodes], keys, d, dfactor, start=roadmap.start,
                                   Sigma0=scenario.belief.Sigma0, rng=np.random.default_rng(scenario.planning.seed),
-                                  trees=trees)
+                                  trees=trees, align_to=(roadmap.goal,))
         except AttachmentError as exc:
             raise ScenarioError(scenario.source, "", str(exc)) from None
     cache = cache if cache is not None else EdgeCache(belief_model(scenario, world))
     try:
-        tables = cache.get_many([(roadmap.nodes[i].pose, roadmap.nodes[j].pose) for i, j in keys], d, dfactor)
+        tables = cache.get_many([(roadmap.nodes[i].pose, roadmap.nodes[j].pose) for i, j in keys], d, dfactor,
+                                align_end=[j == roadmap.goal for _, j in keys])
     except AttachmentError as exc:
         raise ScenarioError(scenario.source, "", str(exc)) from None
     return dict(zip(keys, tables))
@@ -221,7 +227,8 @@ def path_belief(scenario: Scenario, roadmap: Roadmap, world: WorldMap, path: Seq
                 raise ScenarioError(scenario.source, "path", f"edge {a} -> {b} is not in the given tables")
             ebs.append(tables[(a, b)])
         else:
-            ebs.append(cache.get(roadmap.nodes[a].pose, roadmap.nodes[b].pose, d, scenario.planning.dfactor))
+            ebs.append(cache.get(roadmap.nodes[a].pose, roadmap.nodes[b].pose, d, scenario.planning.dfactor,
+                                 align_end=b == roadmap.goal))
     S0 = scenario.belief.Sigma0 if Sigma0 is None else np.asarray(Sigma0, dtype=float)
     tr0 = float(np.trace(S0))
     return PathBelief(

@@ -30,8 +30,9 @@ than m, the growth is repeated with derived seeds.  ``max_iterations`` caps the 
 ``world.safe`` (else the robot cannot pass between them at all: a closed room, a door narrower
 than 2 r).
 
-A node's heading is the heading of the tree edge it was grown along (s keeps mu0's theta, g the
-goal's theta); ``Node.sees`` lists the landmarks measurable from its pose (sensor range, field of
+A node's heading is the heading the robot has when it arrives there along its shortest path from
+s (:func:`arrival_headings`; s keeps mu0's theta, g the goal's theta): the heading model of
+:mod:`tmpgen.attachments.edges`; ``Node.sees`` lists the landmarks measurable from its pose (sensor range, field of
 view, line of sight), sorted by name.  Roadmap edges: among the pairs of nodes at most
 ``connect_radius`` apart whose segment is collision-free, each node keeps its
 ``sampler.max_neighbours`` nearest (ties by the neighbour's index; ``None``: all of them) and a pair
@@ -56,7 +57,7 @@ from .attachments.sensing import visible_landmarks
 from .errors import SamplingError
 from .geometry import WorldMap, build_world, with_clearance
 from .names import Name
-from .roadmap import Edge, Node, Roadmap
+from .roadmap import Edge, Node, Roadmap, shortest_from_start
 from .scenario import Scenario
 
 #: New nodes closer than this fraction of ``step`` to an existing node are refused.
@@ -88,21 +89,45 @@ def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap
     order = [0, tree.goal] + [i for i in range(1, len(tree.parent)) if i != tree.goal]
     rank = {old: new for new, old in enumerate(order)}
     xy = tree.xy[order]
+    tree_pairs = {tuple(sorted((rank[i], rank[p]))) for i, p in enumerate(tree.parent) if p >= 0}
+    cfg = scenario.planning.sampler
+    edges = roadmap_edges(world, xy, cfg.connect_radius, tree_pairs, max_neighbours=cfg.max_neighbours)
+    _check_connected(len(xy), edges, scenario)
+    names = [Name("s" if k == 0 else "g" if k == 1 else f"wp{k - 1}") for k in range(len(xy))]
+    provisional = Roadmap(scenario=scenario.name, seed=scenario.planning.seed, edges=edges, start=0, goal=1,
+                          nodes=tuple(Node(names[k], float(x), float(y), 0.0) for k, (x, y) in enumerate(xy.tolist())))
+    theta = arrival_headings(provisional, float(scenario.start[2]), float(scenario.goal[2]))
     landmarks = [(lm.x, lm.y) for lm in scenario.landmarks]
     nodes = []
-    for new, old in enumerate(order):
-        name = "s" if new == 0 else "g" if new == 1 else f"wp{new - 1}"
-        pose = (float(xy[new, 0]), float(xy[new, 1]), float(tree.theta[old]))
+    for new, name in enumerate(names):
+        pose = (float(xy[new, 0]), float(xy[new, 1]), float(theta[new]))
         seen = visible_landmarks(pose, landmarks, scenario.sensor.range, scenario.sensor.fov,
                                  world.line_of_sight)
         sees = tuple(sorted(scenario.landmarks[i].name for i in seen))
         nodes.append(Node(Name(name), pose[0], pose[1], pose[2], sees))
-    tree_pairs = {tuple(sorted((rank[i], rank[p]))) for i, p in enumerate(tree.parent) if p >= 0}
-    cfg = scenario.planning.sampler
-    edges = roadmap_edges(world, xy, cfg.connect_radius, tree_pairs, max_neighbours=cfg.max_neighbours)
-    _check_connected(len(nodes), edges, scenario)
     return Roadmap(scenario=scenario.name, seed=scenario.planning.seed, nodes=tuple(nodes),
                    edges=edges, start=0, goal=1)
+
+
+def arrival_headings(roadmap: Roadmap, start_theta: float, goal_theta: float) -> list[float]:
+    """Per node (in ``roadmap.nodes`` order): the heading the robot has there in the heading model
+    of :mod:`tmpgen.attachments.edges` (an edge turns to its direction, drives, and does not turn
+    again, except into the goal).
+
+    s has mu0's heading and g the goal's (the edges into g end by turning to it); every other
+    node the direction of the last edge of its shortest path (by length) from s
+    (:func:`tmpgen.roadmap.shortest_from_start`).  So the turn variance along any path that is a
+    shortest path to each of its nodes -- the shortest s -> g path in particular -- is exactly the
+    path's own: one turn per node, by the angle between the edge it arrives on and the edge it
+    leaves on.  On other paths a node's turn is measured from this heading instead of the arriving
+    edge's (``docs/attachments.md`` measures the difference).  Unreached nodes keep their heading.
+    """
+    _, prev = shortest_from_start(roadmap, lambda e: e.length)
+    out = [float(roadmap.edge(prev[i], i).heading) if i in prev else float(nd.theta)
+           for i, nd in enumerate(roadmap.nodes)]
+    out[roadmap.start] = float(start_theta)
+    out[roadmap.goal] = float(goal_theta)
+    return out
 
 
 def roadmap_edges(world: WorldMap, xy: np.ndarray, connect_radius: float,

@@ -9,11 +9,14 @@
 
    * the path: the plan's ``goto_waypoint`` edges, mapped back to roadmap nodes via names.json;
      it must start at the start, chain, and end at the goal;
-   * the exact EKF along the path at a fine step (``step``, default 0.05 m) from the
-     attachments (:func:`tmpgen.attachments.edges.edge_belief`): trace at the goal against eta;
-     the EKF at the planning step ``Delta * dFactor`` is reported too (it is what the PDDL
-     encodes), and the differences between the PDDL's final trace fluent and both;
-   * the nominal path and the ``k``-sigma position ellipse at every fine step inside the safe
+   * one motion and measurement model, the planner's: the exact EKF of the attachments with a
+     measurement at the end of every planning step of ``delta_trans = Delta * dFactor`` metres
+     (:func:`tmpgen.belief.path_belief`); its trace at the goal against eta, and the difference
+     between the PDDL's final trace fluent and it (``pddl_minus_ekf``).  Between measurements the
+     belief is the prediction (:meth:`~tmpgen.attachments.edges.EdgeBelief.checkpoints`), so the
+     ellipses are checked every ``step`` metres (default 0.05) on the same model: no check is
+     looser than the planner's own belief;
+   * the nominal path and the ``k``-sigma position ellipse at every checkpoint inside the safe
      space (free space shrunk by the robot radius), with shapely; the ellipse of the 2x2 position
      block ``P`` is ``{x : (x - mu)^T P^-1 (x - mu) <= k^2}``, semi-axes ``k sqrt(lambda_i)`` along
      the eigenvectors of ``P``, drawn as a 32-gon (inscribed: the polygon lies inside the true
@@ -63,12 +66,11 @@ _ELLIPSE_VERTICES = 32
 class Verdict:
     """The combined verdict: ``ok``, the reasons against it, and the numbers behind them.
 
-    ``numbers`` keys (absent when not applicable): ``pddl_trace``, ``ekf_trace`` (exact EKF at
-    the planning step), ``fine_trace`` (exact EKF at ``step``), ``eta``, ``pddl_minus_ekf``,
-    ``pddl_minus_fine``, ``path_length``, ``arrival_time``, ``horizon``, ``pddl_end_time``,
+    ``numbers`` keys (absent when not applicable): ``pddl_trace``, ``ekf_trace`` (exact EKF of
+    the planning model at the goal), ``eta``, ``pddl_minus_ekf``, ``path_length``, ``arrival_time``, ``horizon``, ``pddl_end_time``,
     ``sigma_margin_min`` (smallest ``(clearance - radius) / sqrt(lambda_max)`` along the path, a
     lower bound of the ``k`` the ellipses tolerate), ``ellipse_violations``, ``poses_checked``,
-    ``battery_min``, ``battery_threshold``, ``battery_pddl``, ``k_sigma``, ``step``.
+    ``battery_min``, ``battery_threshold``, ``battery_pddl``, ``k_sigma``, ``step`` (checkpoint spacing).
     """
 
     ok: bool
@@ -193,24 +195,21 @@ def _names(rm: Any, nodes: Sequence[int]) -> list[str]:
 # The continuous model
 
 
-def _fine_beliefs(compiled: Any, world: Any, nodes: Sequence[int], step: float):
-    """Poses and exact covariances at the start and after every fine step along the path."""
-    from .attachments.edges import edge_belief
+def _checkpoints(compiled: Any, world: Any, coarse: Any, step: float) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Poses and covariances at the start and every ``step`` metres along the path, in the
+    planning model (:meth:`tmpgen.attachments.edges.EdgeBelief.checkpoints`: measurements only
+    at the ends of the planning steps, the prediction in between)."""
     from .belief import belief_model
 
-    sc = compiled.scenario
-    model = belief_model(sc, world)
     rm = compiled.roadmap
-    S = np.asarray(sc.belief.Sigma0, dtype=float)
-    poses = [tuple(rm.nodes[nodes[0]].pose)]
-    covs = [S]
-    for a, b in zip(nodes, nodes[1:]):
-        eb = edge_belief(model, rm.nodes[a].pose, rm.nodes[b].pose, step, sc.planning.dfactor)
-        for st, Sk in zip(eb.steps, eb.propagate(S)):
-            poses.append(tuple(st.pose_after))
-            covs.append(Sk)
-        S = covs[-1]
-    return np.asarray(poses, dtype=float), covs
+    noise = belief_model(compiled.scenario, world).noise
+    poses = [np.asarray(rm.nodes[coarse.nodes[0]].pose, dtype=float)[None]]
+    covs = [np.asarray(coarse.covariances[0], dtype=float)[None]]
+    for eb, S in zip(coarse.edges, coarse.covariances):
+        p, c = eb.checkpoints(S, step, noise)
+        poses.append(p)
+        covs.append(c)
+    return np.concatenate(poses), list(np.concatenate(covs))
 
 
 def _geometry(world: Any, poses: np.ndarray, covs: Sequence[np.ndarray], k: float,
@@ -299,7 +298,8 @@ def validate(compiled_or_dir: Any, plan: Plan, *, k_sigma: float = 3.0, step: fl
              tolerance: float = 0.001, cascade: str = "val") -> Verdict:
     """Validate ``plan`` on a compiled task (a ``Compiled`` or its build directory).
 
-    ``k_sigma`` (> 0) sizes the position ellipses, ``step`` (> 0, metres) is the fine EKF step,
+    ``k_sigma`` (> 0) sizes the position ellipses, ``step`` (> 0, metres) is the spacing of the
+    ellipse checks along the path (the belief model is the planner's, whatever ``step``),
     ``tolerance`` and ``cascade`` go to :func:`tmpgen.replay.replay`.  Raises
     :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
     waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
@@ -332,18 +332,18 @@ def validate(compiled_or_dir: Any, plan: Plan, *, k_sigma: float = 3.0, step: fl
 
     world = build_world(sc.map, sc.robot.radius)
     coarse = path_belief(sc, compiled.roadmap, world, nodes)
-    poses, covs = _fine_beliefs(compiled, world, nodes, step)
-    ekf_tr, fine_tr = coarse.goal_trace, float(np.trace(covs[-1]))
-    numbers.update(ekf_trace=ekf_tr, fine_trace=fine_tr, path_length=float(coarse.length))
+    poses, covs = _checkpoints(compiled, world, coarse, step)
+    ekf_tr = coarse.goal_trace
+    numbers.update(ekf_trace=ekf_tr, path_length=float(coarse.length))
     pddl_tr = _pddl_trace(compiled, res)
     if pddl_tr is not None:
-        numbers.update(pddl_trace=pddl_tr, pddl_minus_ekf=pddl_tr - ekf_tr, pddl_minus_fine=pddl_tr - fine_tr)
+        numbers.update(pddl_trace=pddl_tr, pddl_minus_ekf=pddl_tr - ekf_tr)
     eta = sc.planning.eta
     if eta is not None:
         numbers["eta"] = float(eta)
-        if not fine_tr < eta:
-            continuous.append(f"trace at the goal {fine_tr:.6g} >= eta {eta:g} (exact EKF at step {step:g} m; "
-                              f"{ekf_tr:.6g} at the planning step)")
+        if not ekf_tr < eta:
+            continuous.append(f"trace at the goal {ekf_tr:.6g} >= eta {eta:g} (exact EKF of the planning model, "
+                              f"a measurement every {sc.planning.delta_trans:g} m)")
     geo, geo_reasons = _geometry(world, poses, covs, k_sigma, compiled.roadmap, nodes)
     numbers.update(geo)
     continuous += geo_reasons

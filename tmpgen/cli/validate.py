@@ -65,7 +65,7 @@ def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma
 @click.option("--json", "as_json", is_flag=True, help="Print the verdict as JSON.")
 @click.option("--k-sigma", type=float, default=3.0, show_default=True,
               help="Size of the position ellipses checked against the walls.")
-@click.option("--step", type=float, default=0.05, show_default=True, help="Fine EKF step [m].")
+@click.option("--step", type=float, default=0.05, show_default=True, help="Spacing of the ellipse checks along the path [m] (the belief model is the planner's).")
 @click.option("--tolerance", type=float, default=0.001, show_default=True, help="VAL's -t (RK4 step).")
 @click.option("--cascade", type=click.Choice(["val", "full"]), default="val", show_default=True,
               help="Event triggering: VAL's rule, or every cascade round (ENHSP).")
