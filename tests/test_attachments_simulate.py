@@ -21,9 +21,18 @@ def chi2_quantile(k: int, z: float) -> float:
     return k * (1.0 - h + z * math.sqrt(h)) ** 3
 
 
+def _arriving(points):
+    """Poses whose headings are the arrival headings (the heading model: a node's heading is the
+    direction of the edge the robot arrives on, so the tables turn exactly as the path does)."""
+    out = [(points[0][0], points[0][1], 0.0)]
+    for (x0, y0), (x1, y1) in zip(points, points[1:]):
+        out.append((x1, y1, math.atan2(y1 - y0, x1 - x0)))
+    return out
+
+
 #: A corridor path keeping >= 1.2 m from every landmark (at 0.6 m the EKF linearisation breaks down).
-NEES_PATH = [(0.8, 2.0, 0.0), (3.0, 2.0, 0.0), (4.0, 1.6, 0.0), (7.0, 1.6, 0.0), (9.0, 2.0, 0.0),
-             (10.0, 2.4, 0.0), (14.0, 2.4, 0.0), (15.0, 2.0, 0.0), (17.2, 2.0, 0.0)]
+NEES_PATH = _arriving([(0.8, 2.0), (3.0, 2.0), (4.0, 1.6), (7.0, 1.6), (9.0, 2.0), (10.0, 2.4), (14.0, 2.4),
+                       (15.0, 2.0), (17.2, 2.0)])
 
 
 def _corridor_run(scale: float, seed: int = 0, runs: int = RUNS, closed_loop: bool = True, path=NEES_PATH):
@@ -69,7 +78,14 @@ def test_closed_loop_stays_near_the_nominal_path():
 
 
 def test_filter_covariance_tracks_the_planning_tables():
-    """Closed-loop runs that measure what the nominal path measures end near the tables' covariance."""
+    """Closed-loop runs that measure what the nominal path measures end near the tables' covariance:
+    to 0.5 % at variances x 1e-4 (measured 0.12 %: the Jacobians at the estimates are nearly those
+    at the nominal poses, so the model is the tables'), and at x 0.1 as below."""
+    m, steps, res = _corridor_run(1e-4, runs=5)
+    nominal = SIGMA0 * 1e-4
+    for st in steps:
+        nominal = st.apply(nominal)
+    np.testing.assert_allclose(np.trace(res.covariances[:, -1], axis1=1, axis2=2), np.trace(nominal), rtol=5e-3)
     m, steps, res = _corridor_run(0.1, runs=50)
     nominal = SIGMA0 * 0.1
     for st in steps:
