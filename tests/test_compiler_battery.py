@@ -103,7 +103,7 @@ def test_process_form_renders_the_papers_discharge_process_and_event():
     assert "(<= (+ (steps_used) (need ?from ?to)) 20)" in c.domain
     assert c.model.step_bound == 20 and c.names["step_bound"] == 20 and c.names["battery_steps"] == 12
     assert "(= (charge) 80)" in c.problem_text and "(:goal (finished))" in c.problem_text
-    assert ":precondition (and (robot_at g) (not (battery_down))" in c.domain
+    assert ":precondition (and (goal_at ?w) (robot_at ?w) (not (battery_down))" in c.domain
     assert c.names["options"]["battery"] == "process"
     up = c.problem
     assert sorted(p.name for p in up.processes) == ["discharge", "odometry"]

@@ -470,7 +470,7 @@ def test_plan_of_path_times_and_sequential() -> None:
     edges = [p.transitions[0], p.transitions[2]]
     timed = plan_of_path(edges, p.node_names)
     assert timed.to_pddl() == ("0.000000: (goto_waypoint s wp1)\n2.000000: (goto_waypoint wp1 g)\n"
-                               "5.000000: (finish)\n")  # the PDDL+ flavour's final action at the arrival
+                               "5.000000: (finish g)\n")  # the PDDL+ flavour's final action at the arrival
     assert Plan.parse(timed.to_pddl()) == timed
     seq = plan_of_path(edges, p.node_names, timed=False)
     assert [s.time for s in seq.steps] == [0.0, 1.0] and not seq.timed

@@ -228,13 +228,15 @@ def _timing(model: Model) -> list[Transition]:
     return out
 
 
-def _finish(model: Model, goal: tuple) -> Transition:
-    """The final action (PDDL+ flavour): its precondition is the task's goal, its effect
-    ``(finished)``, and the problem's goal is ``(finished)``.  VAL checks the goal right after the
-    plan's last happening, and tmpgen's goal is reached by the ``reached`` event after the last
-    ``goto_waypoint``; a final action makes the goal hold at the last happening (the paper's
-    domain ends its plans with an action too).  ``goto_waypoint`` needs ``(not (finished))``."""
-    return Transition("action", FINISH, (), goal, (Add(Atom("finished")),))
+def _finish(model: Model) -> Transition:
+    """The final action (PDDL+ flavour) ``finish ?w``: its precondition is the task's goal with the
+    goal waypoint as the parameter (``(goal_at ?w)`` static, so the domain names no waypoint), its
+    effect ``(finished)``, and the problem's goal is ``(finished)``.  VAL checks the goal right after
+    the plan's last happening, and tmpgen's goal is reached by the ``reached`` event after the last
+    ``goto_waypoint``; a final action makes the goal hold at the last happening (the paper's domain
+    ends its plans with an action too).  ``goto_waypoint`` needs ``(not (finished))``."""
+    goal = (Atom("goal_at", ("?w",)), Atom("robot_at", ("?w",))) + task_goal(model)[1:]
+    return Transition("action", FINISH, (("?w", WP),), goal, (Add(Atom("finished")),))
 
 
 def _discharge(model: Model) -> Transition:
@@ -259,7 +261,8 @@ def domain_schema(model: Model) -> DomainSchema:
     per_step = o.events == "per-step"
     preds = [Signature("robot_at", (("?w", WP),)), Signature("edge", FROM_TO)]
     if pddl_plus:
-        preds += [Signature("moving"), Signature("on_edge", FROM_TO), Signature("finished")]
+        preds += [Signature("moving"), Signature("on_edge", FROM_TO), Signature("finished"),
+                  Signature("goal_at", (("?w", WP),))]
         if per_step:
             preds.append(Signature("step_of", FROM_TO + (("?k", STEP),)))
         if _staged(o):
@@ -288,7 +291,7 @@ def domain_schema(model: Model) -> DomainSchema:
     consts = [(WP, model.waypoints)]
     if per_step:
         consts.append((STEP, model.step_objects))
-    trans = [_goto(model)] + ([_finish(model, task_goal(model))] + _timing(model) if pddl_plus else [])
+    trans = [_goto(model)] + ([_finish(model)] + _timing(model) if pddl_plus else [])
     reqs = (":typing", ":fluents") + ((":time", ":negative-preconditions") if pddl_plus else ())
     return DomainSchema(model.domain_name, reqs, tuple(c[0] for c in consts), tuple(consts),
                         tuple(preds), tuple(fns), tuple(trans))
@@ -322,6 +325,8 @@ def problem_schema(model: Model) -> ProblemSchema:
     o = model.options
     pddl_plus = o.flavour == "pddl+"
     atoms = [Atom("robot_at", (model.start,))] + [Atom("edge", (e.source, e.target)) for e in model.edges]
+    if pddl_plus:
+        atoms.append(Atom("goal_at", (model.goal,)))
     if o.events == "per-step":
         atoms += [Atom("step_of", (e.source, e.target, f"k{k}")) for e in model.edges for k in range(1, e.steps + 1)]
     vals: list[tuple[Ref, float]] = []

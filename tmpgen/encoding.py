@@ -443,7 +443,7 @@ class Model:
             out.append(PlanStep(round(t, 9) if timed else float(i), "goto_waypoint", (a.lower(), b.lower())))
             t += steps_of[(a, b)] * self.delta
         if timed:
-            out.append(PlanStep(round(t, 9), FINISH))
+            out.append(PlanStep(round(t, 9), FINISH, (path[-1].lower(),)))
         return Plan(tuple(out), timed=timed)
 
 

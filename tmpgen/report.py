@@ -161,7 +161,7 @@ def path_nodes(plan: Plan, roadmap: "Roadmap", *, source: str = "plan") -> tuple
     by_lower = {str(nd.name).lower(): i for i, nd in enumerate(roadmap.nodes)}
     nodes = [roadmap.start]
     for s in plan.steps:
-        if s.action == FINISH and not s.args:
+        if s.action == FINISH:
             continue
         if s.action != GOTO or len(s.args) != 2:
             raise ReportError(f"{source}: step {s}: expected ({GOTO} from to)")

@@ -13,6 +13,7 @@
     (moving)
     (on_edge ?from - waypoint ?to - waypoint)
     (finished)
+    (goal_at ?w - waypoint)
   )
   (:functions
     (s11)
@@ -87,8 +88,8 @@
   )
 
   (:action finish
-    :parameters ()
-    :precondition (and (robot_at g) (< (+ (+ (s11) (s22)) (s33)) 0.5))
+    :parameters (?w - waypoint)
+    :precondition (and (goal_at ?w) (robot_at ?w) (< (+ (+ (s11) (s22)) (s33)) 0.5))
     :effect (and
       (finished)
     )

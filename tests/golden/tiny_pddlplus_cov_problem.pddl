@@ -12,6 +12,7 @@
     (edge wp2 g)
     (edge g wp1)
     (edge g wp2)
+    (goal_at g)
     (= (s11) 0.01)
     (= (s12) 0)
     (= (s13) 0)

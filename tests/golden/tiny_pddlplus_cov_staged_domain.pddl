@@ -13,6 +13,7 @@
     (moving)
     (on_edge ?from - waypoint ?to - waypoint)
     (finished)
+    (goal_at ?w - waypoint)
     (pending)
   )
   (:functions
@@ -119,8 +120,8 @@
   )
 
   (:action finish
-    :parameters ()
-    :precondition (and (robot_at g) (< (+ (+ (s11) (s22)) (s33)) 0.5))
+    :parameters (?w - waypoint)
+    :precondition (and (goal_at ?w) (robot_at ?w) (< (+ (+ (s11) (s22)) (s33)) 0.5))
     :effect (and
       (finished)
     )

@@ -14,6 +14,7 @@
     (moving)
     (on_edge ?from - waypoint ?to - waypoint)
     (finished)
+    (goal_at ?w - waypoint)
     (step_of ?from - waypoint ?to - waypoint ?k - step)
   )
   (:functions
@@ -48,8 +49,8 @@
   )
 
   (:action finish
-    :parameters ()
-    :precondition (and (robot_at g) (< (tr) 0.5))
+    :parameters (?w - waypoint)
+    :precondition (and (goal_at ?w) (robot_at ?w) (< (tr) 0.5))
     :effect (and
       (finished)
     )

@@ -12,6 +12,7 @@
     (edge wp2 g)
     (edge g wp1)
     (edge g wp2)
+    (goal_at g)
     (step_of s wp1 k1)
     (step_of s wp1 k2)
     (step_of wp1 s k1)

@@ -668,8 +668,8 @@ def plan_of_path(edges: Sequence[EdgeTransition], node_names: Sequence[str], *, 
     for i, e in enumerate(edges):
         steps.append(PlanStep(t if timed else float(i), ACTION, (node_names[e.source], node_names[e.target])))
         t += e.duration
-    if timed:
-        steps.append(PlanStep(t, FINISH))
+    if timed and edges:
+        steps.append(PlanStep(t, FINISH, (node_names[edges[-1].target],)))
     return Plan(tuple(steps), timed=timed)
 
 
