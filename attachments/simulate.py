@@ -18,7 +18,6 @@ numbers (a test checks it).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import shapely
 from click.testing import CliRunner
 
 from tmpgen.cli import cli

@@ -156,8 +156,8 @@ class _Planner:
         if left <= 0:
             return None, 0.0
         S = 0.5 * (Sigma + Sigma.T)
-        sc2 = replace(sc, belief=Belief(mu0=tuple(self.roadmap.nodes[node].pose),
-                                        sigma0=tuple(tuple(float(v) for v in row) for row in S)))
+        rows = [(float(r[0]), float(r[1]), float(r[2])) for r in S]
+        sc2 = replace(sc, belief=Belief(mu0=tuple(self.roadmap.nodes[node].pose), sigma0=(rows[0], rows[1], rows[2])))
         if sc.battery is not None and charge is not None:
             sc2 = replace(sc2, battery=replace(sc.battery, charge=float(charge)))
         sc2 = sc2.with_planning(horizon=left)

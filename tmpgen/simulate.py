@@ -366,8 +366,9 @@ class SimulationSummary:
             f"controller: {self.controller}",
             f"  collision rate (true disc vs map) {self.collision_rate}",
             f"  per-pose chance constraint ({c.k_sigma:g}-sigma, promise <= {c.bound:.4g} at {c.steps_tested} steps): "
-            f"worst step {c.worst_step} at {c.worst_rate}; one-sided binomial p = {c.p_value:.3g} "
-            f"(Bonferroni x{c.steps_tested}, alpha {c.alpha:g}): {'consistent' if c.consistent else 'REJECTED'}; "
+            f"worst step {c.worst_step} at {c.worst_rate}; one-sided binomial p = {c.p_value:.3g}, Bonferroni "
+            f"x{c.steps_tested} = {min(1.0, c.p_value * c.steps_tested):.3g} vs alpha {c.alpha:g}: "
+            f"{'consistent' if c.consistent else 'REJECTED'}; "
             f"Boole bound per run {c.run_bound:.3g}",
         ]
         if self.eta is not None and self.eta_rate is not None:

@@ -43,7 +43,7 @@ import math
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -189,8 +189,10 @@ def run_cell(cell: Cell, runs: int, timeout: float) -> dict[str, Any]:
         path = resolve_scenario_path(cell.scenario)
         scenario = load_scenario(path).with_planning(delta=cell.delta, dfactor=cell.dfactor, poses=cell.poses,
                                                      seed=cell.seed)
-        opts = {k: v for k, v in (("flavour", cell.flavour or DEFAULT_FLAVOUR), ("belief", cell.belief)) if v}
-        compiled = compile(scenario, options=CompileOptions(**opts), scenario_path=str(path))
+        opts = CompileOptions(flavour=cell.flavour or DEFAULT_FLAVOUR)
+        if cell.belief is not None:
+            opts = replace(opts, belief=cell.belief)
+        compiled = compile(scenario, options=opts, scenario_path=str(path))
         t1 = time.monotonic()
         result = solve(compiled, planner=cell.planner, timeout=timeout)
         t2 = time.monotonic()
