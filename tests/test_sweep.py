@@ -143,3 +143,20 @@ def test_bad_scenario_is_a_finished_error_row(tmp_path):
 def test_bad_scheduler_address(spec, tmp_path):
     with pytest.raises(ClusterError, match=r"--scheduler: must be an address like tcp://HOST:PORT, got 'localhost'"):
         run_sweep(spec, tmp_path, scheduler="localhost")
+
+
+def test_sweep_on_a_scheduler_address(spec, serial, tmp_path):
+    """--scheduler: the client connects to a running cluster's scheduler (here an in-process one)."""
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        outcome = run_sweep(spec, tmp_path, scheduler=cluster.scheduler_address)
+    assert outcome.ran == 4 and _rows(tmp_path / "sweep.csv") == _rows(serial / "sweep.csv")
+
+
+def test_unreachable_scheduler_is_a_one_line_error():
+    from tmpgen.cluster import dask_client
+
+    with pytest.raises(ClusterError, match=r"--scheduler tcp://127\.0\.0\.1:9: cannot connect"):
+        with dask_client("tcp://127.0.0.1:9", connect_timeout=1.0):
+            pass

@@ -33,8 +33,10 @@ def default_workers() -> int:
 
 
 @contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None, *, processes: bool = True) -> Iterator[Any]:
-    """A Client on ``scheduler`` or on an embedded LocalCluster of ``workers`` (default: one per core)."""
+def dask_client(scheduler: str | None = None, workers: int | None = None, *, processes: bool = True,
+                connect_timeout: float = 10.0) -> Iterator[Any]:
+    """A Client on ``scheduler`` (given up after ``connect_timeout`` seconds) or on an embedded
+    LocalCluster of ``workers`` (default: one per core)."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
@@ -55,7 +57,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, *, pro
             client = Client(cluster)
         else:
             try:
-                client = Client(scheduler, timeout=10)
+                client = Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError) as exc:
                 raise ClusterError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
         with client:
