@@ -1,37 +1,106 @@
-"""Benchmark of the exact planner (``tmpgen.exact``): prints a table, asserts nothing.
+"""Benchmark of the exact planner (``tmpgen.planners.exact_search``): prints tables, asserts nothing.
 
-    python benchmarks/bench_exact.py [--big-poses 400] [--weight 1.0] [--no-big]
+    python benchmarks/bench_exact.py [--big-poses 400] [--weight 1.0] [--no-big] [--no-corridor]
+                                     [--hall-poses 40,60,200,400] [--no-hall] [--scenarios A,B]
 
-Rows: the corridor (``scenarios/corridor.yaml``, m = 40) at every Table I setting (Delta 0.5, 1,
-2, 3 x dFactor 1, 2), both timings (``steps``: the compiled PDDL model, ``continuous``: edges
-take length / dFactor), then a ``--big-poses`` roadmap of the same corridor.  ``tables`` is the
-time of ``tmpgen.belief.edge_beliefs`` (the EKF tables, shared with the compiler), ``search`` the
-time of the search alone (what the speed floor is about), ``total`` that of ``exact_plan`` given the
-tables (the search plus building the edge transitions).
+Tables:
+
+1. the corridor (``scenarios/corridor.yaml``, m = 40) at every Table I setting (Delta 0.5, 1, 2, 3
+   x dFactor 1, 2), both timings (``steps``: the compiled PDDL model, ``continuous``: edges take
+   length / dFactor), then a ``--big-poses`` roadmap of the same corridor;
+2. eta binding: the 16 x 8 m hall (a block splits it in two lanes; the short south lane sees no
+   landmark, the long north lane passes three; eta between the two lanes' goal traces), on a
+   seeded *uniform* roadmap of m poses (every region gets poses, whatever the RRT sampler does),
+   at each ``--hall-poses``; the search with epsilon 0 (optimal) and 1e-3; then the eta pre-check
+   on the infeasible variants (eta below every route; a battery that allows the short lane but
+   not the detour), and the distance / trace front at m = 40;
+3. ``--scenarios``: bundled scenarios by name (e.g. the belief-binding suite), with their own
+   sampler, at each ``--hall-poses``: pre-check and exact search.
+
+``tables`` is the time of ``tmpgen.belief.edge_beliefs`` (the EKF tables, shared with the
+compiler), ``search`` the time of the search alone, including its finish bounds (what the speed
+floors are about), ``total`` that of ``exact_plan`` given the tables (the search plus building the
+edge transitions).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 import time
 
+import numpy as np
+import shapely
+import yaml
+
+from tmpgen.attachments.sensing import visible_landmarks
 from tmpgen.belief import edge_beliefs
-from tmpgen.planners.exact_search import exact_plan
-from tmpgen.geometry import build_world
-from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.geometry import build_world, with_clearance
+from tmpgen.names import Name
+from tmpgen.planners.exact_search import SearchLimit, exact_front, exact_plan
+from tmpgen.precheck import eta_precheck
+from tmpgen.roadmap import Node, Roadmap
+from tmpgen.sampling import roadmap_edges, sample_roadmap
+from tmpgen.scenario import Battery, load_scenario, scenario_from_dict
 
 HEADER = (f"{'roadmap':>10} {'Delta':>5} {'dF':>3} {'timing':>10} {'edges':>6} {'tables s':>8} {'search s':>8} {'total s':>7} "
           f"{'expanded':>8} {'generated':>9} {'status':>10} {'cost':>9} {'dist':>8} {'trace':>8} {'time':>6} {'hops':>4}")
 
+#: The eta-binding hall of issue 15: 16 x 8 m, short lane without landmarks, long lane past three.
+HALL = """
+name: hall
+map:
+  boundary: [[0, 0], [16, 0], [16, 8], [0, 8]]
+  obstacles:
+    - {name: block, polygon: [[3, 2.6], [13, 2.6], [13, 5.2], [3, 5.2]]}
+robot: {radius: 0.2, speed: 0.5, noise: {trans: 0.004, drift: 0.00015, turn: 0.001}}
+sensor: {range: 2.5, fov_deg: 270, range_std: 0.05, bearing_std_deg: 1.5}
+landmarks:
+  - {name: lm1, x: 4.5, y: 7.6}
+  - {name: lm2, x: 8.0, y: 7.6}
+  - {name: lm3, x: 11.5, y: 7.6}
+belief: {mu0: [1.0, 1.3, 0.0], sigma0: [[0.0025, 0, 0], [0, 0.0025, 0], [0, 0, 0.0003]]}
+goal: [15.0, 1.3, 0.0]
+planning: {poses: 40, delta: 1.0, dfactor: 1, horizon: 40, eta: 0.25, seed: 0,
+           sampler: {clearance: 0.3, connect_radius: 4.0}}
+"""
+#: A battery that allows the short lane (about 15 time units) but not the detour (25 or more) at 40 %.
+HALL_BATTERY = Battery(charge=40.0, k=0.0135, c0=101.0, threshold=20.0)
 
-def row(name: str, sc, rm, world, timing: str, weight: float, tables: dict, t_tables: float) -> str:
+
+def uniform_roadmap(sc, world, m: int, seed: int, k: int = 12) -> Roadmap:
+    """m poses (s, g and m - 2 uniform samples of the clearance-shrunk free space, >= 0.3 m apart,
+    heading 0), joined like the sampler joins its poses (``roadmap_edges``, k nearest)."""
+    safe = with_clearance(world, sc.planning.sampler.clearance, (sc.start[:2], sc.goal[:2]))
+    rng = np.random.default_rng(seed)
+    minx, miny, maxx, maxy = safe.safe.bounds
+    pts = [tuple(sc.start[:2]), tuple(sc.goal[:2])]
+    while len(pts) < m:
+        q = (float(rng.uniform(minx, maxx)), float(rng.uniform(miny, maxy)))
+        if shapely.covers(safe.safe, shapely.Point(q)) and min(math.dist(q, p) for p in pts) > 0.3:
+            pts.append(q)
+    lms = [(lm.x, lm.y) for lm in sc.landmarks]
+    nodes = []
+    for i, (x, y) in enumerate(pts):
+        seen = visible_landmarks((x, y, 0.0), lms, sc.sensor.range, sc.sensor.fov, world.line_of_sight)
+        nodes.append(Node(Name("s" if i == 0 else "g" if i == 1 else f"wp{i - 1}"), x, y, 0.0,
+                          tuple(sorted(sc.landmarks[j].name for j in seen))))
+    edges = roadmap_edges(safe, np.array(pts), sc.planning.sampler.connect_radius, max_neighbours=k)
+    return Roadmap(scenario=sc.name, seed=seed, nodes=tuple(nodes), edges=edges, start=0, goal=1)
+
+
+def row(name: str, sc, rm, world, timing: str, weight: float, tables: dict, t_tables: float,
+        epsilon: float = 0.0) -> str:
     t0 = time.perf_counter()
-    r = exact_plan(sc, rm, trace_weight=weight, tables=tables, timing=timing)
+    try:
+        r = exact_plan(sc, rm, trace_weight=weight, tables=tables, timing=timing, epsilon=epsilon, timeout=300.0)
+    except SearchLimit as exc:
+        return f"{name:>10}  {exc}"
     total = time.perf_counter() - t0
     p = sc.planning
     if r.solved:
-        tail = f"{'optimal':>10} {r.cost:9.4f} {r.distance:8.3f} {r.trace:8.4f} {r.time:6.2f} {len(r.path) - 1:4d}"
+        tail = f"{'optimal' if not epsilon else 'eps':>10} {r.cost:9.4f} {r.distance:8.3f} {r.trace:8.4f} {r.time:6.2f} {len(r.path) - 2:4d}"
     else:
         tail = f"{'none':>10}  {r.reason}"
     return (f"{name:>10} {p.delta:5.1f} {p.dfactor:3.0f} {timing:>10} {len(rm.edges):6d} {t_tables:8.3f} "
@@ -49,20 +118,87 @@ def _rows(base, rm, world, settings, weight: float) -> None:
             print(row(f"m={len(rm.nodes)}", sc, rm, world, timing, weight, tables, t_tables), flush=True)
 
 
+def _timed_tables(sc, rm, world) -> tuple[dict, float]:
+    t0 = time.perf_counter()
+    tables = edge_beliefs(sc, rm, world, sc.planning.delta_trans)
+    return tables, time.perf_counter() - t0
+
+
+def _precheck_row(name: str, sc, rm, tables: dict, t_tables: float) -> str:
+    c = eta_precheck(sc, rm, tables)
+    if c is None:
+        return f"{name:>22} m={len(rm.nodes):<4} no eta"
+    verdict = "feasible?" if c.feasible else "PROVED"
+    return (f"{name:>22} m={len(rm.nodes):<4} tables {t_tables:6.2f} s  pre-check {c.seconds:6.2f} s  "
+            f"{verdict:>9}  {c.reason}")
+
+
+def hall(poses: list[int], weight: float) -> None:
+    base = scenario_from_dict(yaml.safe_load(HALL), source="bench-hall.yaml")
+    world = build_world(base.map, base.robot.radius)
+    print(f"\neta-binding hall (eta {base.planning.eta}, weight {weight}, uniform roadmaps, seed 0)")
+    print(HEADER)
+    for m in poses:
+        rm = uniform_roadmap(base, world, m, seed=0)
+        tables, t_tables = _timed_tables(base, rm, world)
+        for eps in (0.0, 1e-3):
+            print(row(f"m={m}", base, rm, world, "steps", weight, tables, t_tables, eps), flush=True)
+    print("\ninfeasible variants: eta pre-check (sound bound), then the exact search's proof")
+    for m in poses:
+        rm = uniform_roadmap(base, world, m, seed=0)
+        for label, sc in (("eta 0.10", base.with_planning(eta=0.10)),
+                          ("battery 40 %, eta 0.25", dataclasses.replace(base, battery=HALL_BATTERY))):
+            tables, t_tables = _timed_tables(sc, rm, world)
+            print(_precheck_row(label, sc, rm, tables, t_tables), flush=True)
+            if m <= 200:
+                print(row(f"m={m}", sc, rm, world, "steps", weight, tables, t_tables), flush=True)
+    rm = uniform_roadmap(base, world, 40, seed=0)
+    free = dataclasses.replace(base, planning=dataclasses.replace(base.planning, eta=None))
+    front = exact_front(free, rm, timeout=120.0)
+    print(f"\ndistance / trace front without eta, m = 40 ({len(front.points)} points, {front.searches} searches, "
+          f"{front.seconds:.2f} s, complete {front.complete}; the last search proves nothing lies below):")
+    for q in front.points:
+        print(f"  distance {q.distance:8.3f}  trace {q.trace:.4f}  hops {len(q.path) - 2}")
+
+
+def scenarios(names: list[str], poses: list[int], weight: float) -> None:
+    for name in names:
+        base = load_scenario(name)
+        world = build_world(base.map, base.robot.radius)
+        print(f"\n{name} (eta {base.planning.eta}, its own sampler)")
+        print(HEADER)
+        for m in poses:
+            sc = base.with_planning(poses=m)
+            rm = sample_roadmap(sc, world)
+            tables, t_tables = _timed_tables(sc, rm, world)
+            print(_precheck_row(name, sc, rm, tables, t_tables), flush=True)
+            print(row(f"m={m}", sc, rm, world, "steps", weight, tables, t_tables), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--big-poses", type=int, default=400)
     ap.add_argument("--weight", type=float, default=1.0, help="trace_weight of the cost (default 1)")
     ap.add_argument("--no-big", action="store_true")
+    ap.add_argument("--no-corridor", action="store_true")
+    ap.add_argument("--no-hall", action="store_true")
+    ap.add_argument("--hall-poses", default="40,60,200,400")
+    ap.add_argument("--scenarios", default="", help="comma-separated bundled scenarios (default none)")
     a = ap.parse_args()
-    base = load_scenario("corridor")
-    world = build_world(base.map, base.robot.radius)
-    rm = sample_roadmap(base, world)
-    print(HEADER)
-    _rows(base, rm, world, [(d, f) for f in (1.0, 2.0) for d in (0.5, 1.0, 2.0, 3.0)], a.weight)
-    if not a.no_big:
-        big = base.with_planning(poses=a.big_poses)
-        _rows(big, sample_roadmap(big, world), world, [(1.0, 1.0), (1.0, 2.0)], a.weight)
+    poses = [int(x) for x in a.hall_poses.split(",") if x]
+    if not a.no_corridor:
+        base = load_scenario("corridor")
+        world = build_world(base.map, base.robot.radius)
+        rm = sample_roadmap(base, world)
+        print(HEADER)
+        _rows(base, rm, world, [(d, f) for f in (1.0, 2.0) for d in (0.5, 1.0, 2.0, 3.0)], a.weight)
+        if not a.no_big:
+            big = base.with_planning(poses=a.big_poses)
+            _rows(big, sample_roadmap(big, world), world, [(1.0, 1.0), (1.0, 2.0)], a.weight)
+    if not a.no_hall:
+        hall(poses, a.weight)
+    if a.scenarios:
+        scenarios([s for s in a.scenarios.split(",") if s], poses, a.weight)
 
 
 if __name__ == "__main__":

@@ -140,47 +140,41 @@ def forward_lower_bounds(n: int, start: int, sigma0: np.ndarray, transitions: Se
                 stack.append(u)
     live = reach[src[order]]
     order, dst_sorted = order[live], dst_sorted[live]
+    # the start's extra candidate Sigma0 goes first in its group (groups sorted by node)
+    grp = np.concatenate([[start], dst_sorted])
+    extra = np.asarray(sigma0, dtype=float)[None]
+    srt = np.argsort(grp, kind="stable")
+    grp = grp[srt]
+    Ao, Bo, Co, Do, so = A[order], B[order], C[order], D[order], src[order]
     prev = None
     for _ in range(rounds):
-        img = _apply(A[order], B[order], C[order], D[order], L[src[order]])
-        new = np.zeros_like(L)
-        # one candidate list per node: its in-images, plus Sigma0 at the start; meet by a tree reduction
-        groups: list[list[np.ndarray]] = [[] for _ in range(n)]
-        for k, v in enumerate(dst_sorted.tolist()):
-            groups[v].append(img[k])
-        groups[start].append(np.asarray(sigma0, dtype=float))
-        new = _meet_groups(groups, n)
+        img = _apply(Ao, Bo, Co, Do, L[so])
+        new = _meet_groups(np.concatenate([extra, img])[srt], grp, n)
         if prev is not None and np.allclose(new, prev, rtol=1e-9, atol=0.0):
-            L = new
-            break
+            return new
         prev = L = new
     return L
 
 
-def _meet_groups(groups: list[list[np.ndarray]], n: int) -> np.ndarray:
-    """Per node the meet of its list (tree reduction, vectorised across nodes); 0 for empty lists."""
-    cur = [list(g) for g in groups]
+def _meet_groups(vals: np.ndarray, grp: np.ndarray, n: int) -> np.ndarray:
+    """Per node the meet of its rows of ``vals`` (``grp`` sorted): pairwise tree reduction, each
+    level one vectorised :func:`meet` over all groups; 0 for nodes without rows."""
     while True:
-        pairs_x, pairs_y, where = [], [], []
-        for v, g in enumerate(cur):
-            for k in range(0, len(g) - 1, 2):
-                pairs_x.append(g[k])
-                pairs_y.append(g[k + 1])
-                where.append((v, k // 2))
-        if not pairs_x:
+        first = np.r_[True, grp[1:] != grp[:-1]]
+        start_idx = np.maximum.accumulate(np.where(first, np.arange(len(grp)), 0))
+        pos = np.arange(len(grp)) - start_idx
+        nxt_same = np.r_[grp[1:] == grp[:-1], False]
+        left = (pos % 2 == 0) & nxt_same  # paired with the next row
+        if not left.any():
             break
-        m = meet(np.stack(pairs_x), np.stack(pairs_y))
-        nxt: list[list[np.ndarray]] = [[] for _ in range(n)]
-        for (v, _), x in zip(where, m):
-            nxt[v].append(x)
-        for v, g in enumerate(cur):
-            if len(g) % 2:
-                nxt[v].append(g[-1])
-        cur = nxt
+        li = np.flatnonzero(left)
+        merged = meet(vals[li], vals[li + 1])
+        keep = ~np.r_[False, left[:-1]]  # drop the right partners
+        vals = vals.copy()
+        vals[li] = merged
+        vals, grp = vals[keep], grp[keep]
     out = np.zeros((n, 3, 3))
-    for v, g in enumerate(cur):
-        if g:
-            out[v] = g[0]
+    out[grp] = vals
     return out
 
 
@@ -313,10 +307,12 @@ class FinishBounds:
                 self.tele[v] = True
         self.tele_edge = [i in F and ok_goal and comp[trans[i].source] == gcomp for i in range(len(trans))]
         self.c = np.zeros(len(trans))
-        for i, t in enumerate(trans):
-            if self.tele_edge[i]:
-                Q = _apply(t.A[None], t.B[None], t.C[None], t.D[None], np.zeros((1, 3, 3)))[0]
-                self.c[i] = max(0.0, float(np.sum(self.M[t.target] * Q)))
+        ti = [i for i, x in enumerate(self.tele_edge) if x]
+        if ti:
+            ts = [trans[i] for i in ti]
+            Q = _apply(np.stack([t.A for t in ts]), np.stack([t.B for t in ts]), np.stack([t.C for t in ts]),
+                       np.stack([t.D for t in ts]), np.zeros((len(ts), 3, 3)))
+            self.c[ti] = np.maximum(np.einsum("kij,kij->k", self.M[[t.target for t in ts]], Q), 0.0)
         return [not x for x in self.tele_edge]
 
     def _qmin(self, trans: list[EdgeTransition]) -> np.ndarray:

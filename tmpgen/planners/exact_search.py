@@ -62,7 +62,7 @@ import numpy as np
 from ..encoding import FINISH
 from ..errors import PlannerError
 from ..plan import Plan, PlanStep
-from .exact_bounds import FinishBounds
+from .exact_bounds import FORWARD_ROUNDS, FinishBounds
 from .status import Status
 
 if TYPE_CHECKING:
@@ -398,7 +398,9 @@ class _Search:
         self.buckets = [_Bucket(use_cov, eps) for _ in range(n)]
         # the finish bounds (tmpgen.planners.exact_bounds): eta-aware remaining distance and time,
         # and a covariance-dependent goal-trace bound; None when the covariance plays no part
-        self.bounds = (FinishBounds(n, p.start, p.goal, p.sigma0, p.transitions, p.trace, p.eta)
+        # without eta the forward lower bounds only sharpen lb_trace a little: not worth their rounds
+        self.bounds = (FinishBounds(n, p.start, p.goal, p.sigma0, p.transitions, p.trace, p.eta,
+                                    rounds=FORWARD_ROUNDS if p.eta is not None else 0)
                        if use_cov and guide else None)
         self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
         self.charge0 = p.battery.charge if p.battery is not None else math.inf
