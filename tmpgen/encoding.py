@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Union
 import numpy as np
 
 from .errors import CompileError
+from .graph import dijkstra
 
 if TYPE_CHECKING:
     from .plan import Plan
@@ -473,25 +474,14 @@ def edge_data_from_belief(source: str, target: str, eb: Any, battery: tuple[floa
 
 
 def steps_to_goal(edges: Sequence[EdgeData], goal: str, cap: int) -> dict[str, int]:
-    """Fewest belief steps from every waypoint to ``goal`` (Dijkstra on the reversed edges,
+    """Fewest belief steps from every waypoint to ``goal`` (:func:`tmpgen.graph.dijkstra` on the reversed edges,
     weights = steps); waypoints that cannot reach it get ``cap``."""
-    import heapq
-
     into: dict[str, list[tuple[str, int]]] = {}
     nodes = {goal}
     for e in edges:
         into.setdefault(e.target, []).append((e.source, e.steps))
         nodes.update((e.source, e.target))
-    dist = {goal: 0}
-    heap = [(0, goal)]
-    while heap:
-        d, v = heapq.heappop(heap)
-        if d > dist[v]:
-            continue
-        for u, w in sorted(into.get(v, ())):
-            if d + w < dist.get(u, cap):
-                dist[u] = d + w
-                heapq.heappush(heap, (d + w, u))
+    dist, _ = dijkstra(goal, lambda v: sorted(into.get(v, ())), zero=0)
     return {v: min(dist.get(v, cap), cap) for v in sorted(nodes)}
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SamplingError, ScenarioError, excerpt
+from .graph import dijkstra
 from .names import Name
 
 ROADMAP_FORMAT = 1
@@ -202,23 +203,11 @@ def _r(v: float) -> float:
 
 
 def shortest_from_start(roadmap: Roadmap, weight: Callable[[Edge], float]) -> tuple[dict[int, float], dict[int, int]]:
-    """Dijkstra from ``roadmap.start`` under a non-negative edge ``weight``.
+    """Dijkstra (:func:`tmpgen.graph.dijkstra`) from ``roadmap.start`` under a non-negative edge ``weight``.
 
     Returns (distance of every reached node, predecessor of every reached node but the start).
     """
-    import heapq
-
-    dist, prev, pq = {roadmap.start: 0.0}, {}, [(0.0, roadmap.start)]
-    while pq:
-        d, u = heapq.heappop(pq)
-        if d > dist[u]:
-            continue
-        for e in roadmap.out_edges[u]:
-            nd = d + weight(e)
-            if nd < dist.get(e.target, math.inf):
-                dist[e.target], prev[e.target] = nd, u
-                heapq.heappush(pq, (nd, e.target))
-    return dist, prev
+    return dijkstra(roadmap.start, lambda u: ((e.target, weight(e)) for e in roadmap.out_edges[u]))
 
 
 def shortest_path(roadmap: Roadmap, weight: Callable[[Edge], float]) -> list[int]:

@@ -61,6 +61,7 @@ import numpy as np
 
 from ..encoding import FINISH
 from ..errors import PlannerError
+from ..graph import dijkstra
 from ..plan import Plan, PlanStep
 from .exact_bounds import FORWARD_ROUNDS, FinishBounds
 from .status import Status
@@ -270,23 +271,13 @@ def _entries(S: np.ndarray) -> np.ndarray:
 
 def _dijkstra_to(goal: int, n: int, transitions: Sequence[EdgeTransition],
                  weight: Callable[[EdgeTransition], float]) -> list[float]:
-    """Shortest ``weight`` from every node to ``goal`` (Dijkstra on the reversed edges)."""
+    """Shortest ``weight`` from every node to ``goal`` (:func:`tmpgen.graph.dijkstra` on the
+    reversed edges; ``inf`` where the goal cannot be reached)."""
     into: list[list[EdgeTransition]] = [[] for _ in range(n)]
     for t in transitions:
         into[t.target].append(t)
-    dist = [math.inf] * n
-    dist[goal] = 0.0
-    heap = [(0.0, goal)]
-    while heap:
-        d, v = heapq.heappop(heap)
-        if d > dist[v]:
-            continue
-        for t in into[v]:
-            nd = d + weight(t)
-            if nd < dist[t.source]:
-                dist[t.source] = nd
-                heapq.heappush(heap, (nd, t.source))
-    return dist
+    dist, _ = dijkstra(goal, lambda v: ((t.source, weight(t)) for t in into[v]))
+    return [dist.get(v, math.inf) for v in range(n)]
 
 
 def _slack(s6: np.ndarray) -> np.ndarray | float:

@@ -1,0 +1,39 @@
+"""The one shortest-path routine (Dijkstra), for every graph tmpgen searches: the roadmap from its
+start (:func:`tmpgen.roadmap.shortest_from_start`), the exact planner's remaining distance and
+time to the goal (:mod:`tmpgen.planners.exact_search`), the compiler's fewest steps to the goal
+(:func:`tmpgen.encoding.steps_to_goal`).  Standard library only.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
+
+N = TypeVar("N", int, str)  # node ids: hashable and ordered (ties pop the smaller node first)
+
+
+def dijkstra(source: N, neighbours: Callable[[N], Iterable[tuple[N, Any]]], *,
+             zero: float = 0.0) -> tuple[dict[N, Any], dict[N, N]]:
+    """Shortest distances from ``source`` under non-negative arc weights.
+
+    ``neighbours(v)`` yields ``(u, w)``: an arc ``v -> u`` of weight ``w >= 0`` (give the reversed
+    arcs for distances *to* a node).  Returns (distance of every reached node, predecessor of
+    every reached node but ``source``).  Deterministic: equal distances pop the smaller node
+    first, and an equal distance found later does not replace a predecessor.  ``zero`` is the
+    source's distance (``0`` for integer weights: the sums stay ``int``).
+    """
+    dist: dict[N, Any] = {source: zero}
+    prev: dict[N, N] = {}
+    heap: list[tuple[Any, N]] = [(zero, source)]
+    while heap:
+        d, v = heapq.heappop(heap)
+        if d > dist[v]:
+            continue
+        for u, w in neighbours(v):
+            nd = d + w
+            if nd < dist.get(u, math.inf):
+                dist[u], prev[u] = nd, v
+                heapq.heappush(heap, (nd, u))
+    return dist, prev
