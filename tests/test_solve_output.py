@@ -222,16 +222,16 @@ def test_up_plans_become_tmpgen_plans():
     import unified_planning.plans as upp
     from unified_planning.shortcuts import UserType
 
-    from tmpgen.solve import _plan_of_up
+    from tmpgen.planners.up_plan import from_up_plan
 
     wp = UserType("waypoint")
     go = upm.InstantaneousAction("goto_waypoint", a=wp, b=wp)
     s, g = upm.Object("S", wp), upm.Object("g", wp)
     timed = upp.TimeTriggeredPlan([(F(0), upp.ActionInstance(go, [s, g]), None),
                                    (F(5, 2), upp.ActionInstance(go, [g, s]), None)])
-    plan = _plan_of_up(timed, timed=True)
+    plan = from_up_plan(timed, timed=True)
     assert plan.to_pddl() == "0.000000: (goto_waypoint s g)\n2.500000: (goto_waypoint g s)\n"
-    seq = _plan_of_up(upp.SequentialPlan([upp.ActionInstance(go, [s, g])]), timed=False)
+    seq = from_up_plan(upp.SequentialPlan([upp.ActionInstance(go, [s, g])]), timed=False)
     assert not seq.timed and seq.steps[0].args == ("s", "g")
 
 

@@ -10,7 +10,6 @@ schema objects (no PDDLReader).  The encoding is described in ``docs/encoding.md
 from __future__ import annotations
 
 import gc
-import itertools
 import json
 import warnings
 from collections.abc import Iterable
@@ -134,7 +133,6 @@ def _cost_effect(model: Model) -> Assign:
     trace enters through the goal bound eta, and the paper's cost dist + w tr(Sigma_goal)
     (``options.trace_weight``) is evaluated by tmpgen's own planner and validator.
     """
-    o = model.options
     return Assign(Ref("total-cost"), _edge_fn("len"), "increase")
 
 

@@ -315,13 +315,6 @@ def normalise_lft(H: np.ndarray) -> np.ndarray:
     return H / d ** (1.0 / 3.0)
 
 
-def apply_lft(H: np.ndarray, S: np.ndarray) -> np.ndarray:
-    X = H[:3, :3] @ S + H[:3, 3:]
-    Y = H[3:, :3] @ S + H[3:, 3:]
-    out = np.linalg.solve(Y.T, X.T).T
-    return 0.5 * (out + out.T)
-
-
 # --------------------------------------------------------------------------- the model
 
 

@@ -3,8 +3,9 @@ no unified-planning) and :mod:`tmpgen.planners.exact_engine` (the ``tmpgen-exact
 New code imports from there; this module only re-exports their names."""
 
 from .planners.exact_engine import (
-    ENGINE_NAME, ExactEngine, NotATmpgenProblem, info_from_names, register_engine, solve_problem, to_up_plan,
+    ENGINE_NAME, ExactEngine, NotATmpgenProblem, info_from_names, register_engine, solve_problem,
 )
+from .planners.up_plan import to_up_plan
 from .planners.exact_search import (
     ACTION, TIMINGS, EdgeTransition, ExactProblem, ExactResult, SearchLimit, exact_plan, plan_of_path,
     problem_from_tables, search, tables_from_model,

@@ -20,11 +20,12 @@ from typing import Any
 
 from .errors import PlannerError
 from .manifest import Manifest
-from .plan import Plan, PlanStep
+from .plan import Plan
 from .planners.enhsp import ENGINE_NAME, PddlText, TmpgenEnhspEngine, register_engines
 from .planners.enhsp_output import Happening, final_state, is_timed, number
 from .planners.params import DEFAULT_PARAMS, enhsp_params
 from .planners.runner import find_java
+from .planners.up_plan import from_up_plan
 from .planners.status import EXIT_CODES, Status, from_up_status
 
 __all__ = ["SolveResult", "Status", "solve", "result_files", "summary", "path_of", "read_names",
@@ -249,7 +250,7 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
                                wall_time=time.monotonic() - start)
     wall = time.monotonic() - start
     status = from_up_status(res.status)
-    plan = _plan_of_up(res.plan, timed=is_timed(inputs.domain)) if res.plan is not None else None
+    plan = from_up_plan(res.plan, timed=is_timed(inputs.domain)) if res.plan is not None else None
     if status is Status.SOLVED and plan is None:
         status = Status.BAD_OUTPUT
     msg = "; ".join(m.message for m in res.log_messages or [] if m.message) or f"{name}: {res.status.name}"
@@ -264,20 +265,6 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
     return SolveResult(status=status, message=msg, planner=planner, plan=plan, up_plan=res.plan, stats=stats,
                        wall_time=wall, trace_at_goal=stats.get("trace"),
                        path=path_of(plan, inputs.manifest) if plan else ())
-
-
-def _plan_of_up(up_plan: Any, *, timed: bool) -> Plan:
-    """A UP plan (time-triggered or sequential) as a :class:`tmpgen.plan.Plan`."""
-    import unified_planning.plans as upp
-
-    def words(ai: Any) -> tuple[str, tuple[str, ...]]:
-        return ai.action.name.lower(), tuple(str(p).lower() for p in ai.actual_parameters)
-
-    if isinstance(up_plan, upp.TimeTriggeredPlan):
-        return Plan(tuple(PlanStep(float(t), *words(ai)) for t, ai, _ in up_plan.timed_actions), timed=True)
-    if isinstance(up_plan, upp.SequentialPlan):
-        return Plan(tuple(PlanStep(float(i), *words(ai)) for i, ai in enumerate(up_plan.actions)), timed=False)
-    raise PlannerError(f"cannot read a {type(up_plan).__name__} as a tmpgen plan")
 
 
 def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | None = 60.0,

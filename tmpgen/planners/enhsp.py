@@ -30,7 +30,6 @@ from pathlib import Path
 from typing import Any
 
 import unified_planning.model as upm
-import unified_planning.plans as upp
 from unified_planning.engines import LogLevel, LogMessage, PlanGenerationResult
 from up_enhsp.enhsp_planner import ENHSP_JAR, ENHSPEngine
 
@@ -40,6 +39,7 @@ from .enhsp_output import AIBR_CLAIM, Interpretation, Lift, interpret, lifted
 from .params import UP_ENHSP_DEFAULT, default_params, with_trajectory
 from .runner import JVM_OPTIONS, Run, find_java, run_planner
 from .status import Status, to_up_status
+from .up_plan import to_up_plan
 
 ENGINE_NAME = "tmpgen-enhsp"
 
@@ -210,7 +210,7 @@ class TmpgenEnhspEngine(ENHSPEngine):
         if lift is not None:
             interp = lifted(interp, lift)
         self.last_outcome = EngineOutcome(run, interp, trajectory, tuple(params))
-        up_plan = to_up_plan(problem, interp) if interp.status is Status.SOLVED else None
+        up_plan = to_up_plan(problem, interp.plan()) if interp.status is Status.SOLVED else None
         logs = [LogMessage(LogLevel.INFO, run.stdout), LogMessage(LogLevel.ERROR, run.stderr)]
         metrics = {k: str(v) for k, v in sorted(interp.stats.items())}
         metrics["engine_internal_time"] = str(time.monotonic() - start)
@@ -218,31 +218,6 @@ class TmpgenEnhspEngine(ENHSPEngine):
         metrics["tmpgen_message"] = interp.message
         return PlanGenerationResult(to_up_status(interp.status), up_plan, engine_name=self.name, log_messages=logs,
                                     metrics=metrics)
-
-
-def to_up_plan(problem: Any, interp: Interpretation) -> Any:
-    """The printed plan's actions as a UP plan of ``problem`` (None when the problem lacks them).
-
-    Names are matched case-insensitively (PDDL ignores case, ENHSP prints lower case); a timed
-    plan becomes a ``TimeTriggeredPlan`` with exact ``Fraction`` start times, a numeric one a
-    ``SequentialPlan``.
-    """
-    try:
-        actions = {a.name.lower(): a for a in problem.actions}
-        objects = {o.name.lower(): o for o in problem.all_objects}
-    except AttributeError:
-        return None
-    instances = []
-    for h in interp.actions:
-        act = actions.get(h.name)
-        objs = [objects.get(a) for a in h.args]
-        if act is None or any(o is None for o in objs) or len(objs) != len(act.parameters):
-            return None
-        instances.append((h.time, upp.ActionInstance(act, objs)))
-    if interp.timed:
-        return upp.TimeTriggeredPlan([(t, ai, None) for t, ai in instances])
-    return upp.SequentialPlan([ai for _, ai in instances])
-
 
 
 def register_engines(env: Any = None) -> None:

@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from fractions import Fraction
 from typing import Any
 
-import unified_planning.plans as upp
 from unified_planning.engines import Engine, PlanGenerationResult
 from unified_planning.engines.mixins import OneshotPlannerMixin
 from unified_planning.engines.mixins.oneshot_planner import OptimalityGuarantee
@@ -23,6 +21,7 @@ from unified_planning.model import ProblemKind
 from ..errors import PlannerError
 from ..manifest import Manifest
 from .status import Status, to_up_status
+from .up_plan import to_up_plan
 from .exact_search import TIMINGS, ExactResult, SearchLimit, exact_plan, tables_from_model
 
 ENGINE_NAME = "tmpgen-exact"
@@ -74,19 +73,6 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     timed = getattr(options, "flavour", "pddl+") == "pddl+"
     return exact_plan(scenario, roadmap, trace_weight=w, tables=tables, timing=timing, timed=timed,
                       timeout=timeout, max_labels=max_labels, compiled=model is not None, epsilon=epsilon)
-
-
-def to_up_plan(problem: Any, result: ExactResult) -> Any:
-    """The result's plan as a UP plan of ``problem``: ``TimeTriggeredPlan`` (exact ``Fraction``
-    start times from the decimal plan times) or ``SequentialPlan``."""
-    if result.plan is None:
-        return None
-    instances = [upp.ActionInstance(problem.action(s.action), [problem.object(a) for a in s.args])
-                 for s in result.plan.steps]
-    if result.plan.timed:
-        return upp.TimeTriggeredPlan([(Fraction(repr(s.time)), ai, None)
-                                      for s, ai in zip(result.plan.steps, instances)])
-    return upp.SequentialPlan(instances)
 
 
 class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type]
@@ -164,7 +150,7 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
                         "time": repr(r.time)})
         msg = (f"tmpgen-exact: optimal cost {r.cost:.6g} (distance {r.distance:.6g}, trace {r.trace:.6g}), "
                f"{r.expanded} labels expanded")
-        return PlanGenerationResult(to_up_status(r.status, optimal=True), to_up_plan(problem, r), self.name, metrics=metrics,
+        return PlanGenerationResult(to_up_status(r.status, optimal=True), to_up_plan(problem, r.plan) if r.plan is not None else None, self.name, metrics=metrics,
                                     log_messages=[LogMessage(LogLevel.INFO, msg)])
 
 

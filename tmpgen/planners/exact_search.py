@@ -59,7 +59,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..encoding import FINISH
+from ..encoding import FINISH, horizon_steps
 from ..errors import PlannerError
 from ..graph import dijkstra
 from ..plan import Plan, PlanStep
@@ -791,11 +791,6 @@ def pareto_front(problem: ExactProblem, *, timed: bool = True, max_points: int =
 TIMINGS = ("steps", "continuous")
 
 
-def _horizon_steps(horizon: float, delta: float) -> int:
-    """Whole belief steps in the horizon, ``floor(T / Delta)`` with the compiler's 1e-9 tolerance."""
-    return int(math.floor(horizon / delta + 1e-9))
-
-
 def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, *, trace_weight: float,
                         timing: str = "steps", chance: Any = None, compiled: bool = False) -> ExactProblem:
     """The :class:`ExactProblem` of a scenario, its roadmap and per-edge belief tables.
@@ -840,14 +835,14 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
         dur = tb.n_steps * p.delta if timing == "steps" else length / p.dfactor
         trans.append(EdgeTransition(e.source, e.target, length, dur, tb.A, tb.B, tb.C, tb.D,
                                     None if rows is None else np.asarray(rows, dtype=float).reshape(-1, 6)))
-    horizon = _horizon_steps(p.horizon, p.delta) * p.delta if timing == "steps" else p.horizon
+    horizon = horizon_steps(p.horizon, p.delta) * p.delta if timing == "steps" else p.horizon
     if horizon <= 0:
         raise PlannerError(f"horizon T = {p.horizon} holds no whole step of Delta = {p.delta}")
     return ExactProblem(
         node_names=tuple(str(nd.name) for nd in roadmap.nodes), start=roadmap.start, goal=roadmap.goal,
         sigma0=scenario.belief.Sigma0, transitions=tuple(trans), trace_weight=float(trace_weight),
         horizon=horizon, battery=scenario.battery, eta=p.eta,
-        horizon_text=(f"T = {_fmt(p.horizon)} ({_horizon_steps(p.horizon, p.delta)} steps of Delta = {_fmt(p.delta)})"
+        horizon_text=(f"T = {_fmt(p.horizon)} ({horizon_steps(p.horizon, p.delta)} steps of Delta = {_fmt(p.delta)})"
                       if timing == "steps" else None))
 
 
