@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from tmpgen.errors import PlannerError
-from tmpgen.planners.enhsp_output import Happening, Interpretation, final_state, interpret, is_timed, transition_names
+from tmpgen.planners.enhsp_output import PrintedHappening, Interpretation, final_state, interpret, is_timed, transition_names
 from tmpgen.planners.params import DEFAULT_PARAMS, enhsp_params
 from tmpgen.planners.status import EXIT_CODES, Status
 from tmpgen.solve import SolveResult, path_of, result_files, summary
@@ -212,7 +212,7 @@ def test_result_needs_a_plan_when_solved():
 
 
 def test_happening_json():
-    assert Happening(Fraction(1, 2), "wait", until=Fraction(1)).to_json() == {"time": 0.5, "kind": "wait", "until": 1.0}
+    assert PrintedHappening(Fraction(1, 2), "wait", until=Fraction(1)).to_json() == {"time": 0.5, "kind": "wait", "until": 1.0}
 
 
 def test_up_plans_become_tmpgen_plans():

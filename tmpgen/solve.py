@@ -22,7 +22,7 @@ from .errors import PlannerError
 from .manifest import Manifest
 from .plan import Plan
 from .planners.enhsp import ENGINE_NAME, PddlText, TmpgenEnhspEngine, register_engines
-from .planners.enhsp_output import Happening, final_state, is_timed, number
+from .planners.enhsp_output import PrintedHappening, final_state, is_timed, number
 from .planners.params import DEFAULT_PARAMS, enhsp_params
 from .planners.runner import find_java
 from .planners.up_plan import from_up_plan
@@ -46,8 +46,8 @@ class SolveResult:
     plan: Plan | None = None
     up_plan: Any = field(default=None, compare=False, repr=False)
     stats: Mapping[str, float] = field(default_factory=dict)
-    events: tuple[Happening, ...] = ()
-    waits: tuple[Happening, ...] = ()
+    events: tuple[PrintedHappening, ...] = ()
+    waits: tuple[PrintedHappening, ...] = ()
     wall_time: float = 0.0
     final_state: Mapping[str, float] = field(default_factory=dict)
     trace_at_goal: float | None = None

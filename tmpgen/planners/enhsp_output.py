@@ -31,7 +31,7 @@ class Lift(Protocol):
 
 
 @dataclass(frozen=True)
-class Happening:
+class PrintedHappening:
     """One line of ENHSP's printed plan: an action, an event (``-pe``) or a waiting interval."""
 
     time: Fraction
@@ -55,16 +55,16 @@ class Interpretation:
 
     status: Status
     message: str
-    happenings: tuple[Happening, ...] = ()
+    happenings: tuple[PrintedHappening, ...] = ()
     stats: Mapping[str, float] = field(default_factory=dict)
     timed: bool = True
 
     @property
-    def actions(self) -> tuple[Happening, ...]:
+    def actions(self) -> tuple[PrintedHappening, ...]:
         return tuple(h for h in self.happenings if h.kind == "action")
 
     @property
-    def events(self) -> tuple[Happening, ...]:
+    def events(self) -> tuple[PrintedHappening, ...]:
         return tuple(h for h in self.happenings if h.kind == "event")
 
     def plan(self) -> Plan:
@@ -155,12 +155,12 @@ def is_timed(domain_text: str) -> bool:
     return any(k in text for k in (":process", ":event", ":durative-action", "#t"))
 
 
-def _happenings(section: list[str], kinds: Mapping[str, str], timed: bool) -> list[Happening]:
-    out: list[Happening] = []
+def _happenings(section: list[str], kinds: Mapping[str, str], timed: bool) -> list[PrintedHappening]:
+    out: list[PrintedHappening] = []
     for raw in section:
         m = _WAIT.match(raw)
         if m:
-            out.append(Happening(_fraction(m["t"]), "wait", until=_fraction(m["end"])))
+            out.append(PrintedHappening(_fraction(m["t"]), "wait", until=_fraction(m["end"])))
             continue
         m = _HAPPEN.match(raw)
         if m is None:
@@ -171,7 +171,7 @@ def _happenings(section: list[str], kinds: Mapping[str, str], timed: bool) -> li
         kind = kinds.get(words[0], "action" if not kinds else "")
         if kind not in ("action", "event"):
             raise ValueError(f"{words[0]!r} is not an action or event of the domain: {raw!r}")
-        out.append(Happening(_fraction(m["t"]), kind, words[0], tuple(words[1:])))
+        out.append(PrintedHappening(_fraction(m["t"]), kind, words[0], tuple(words[1:])))
     if timed:
         for a, b in zip(out, out[1:]):
             if b.time < a.time:
