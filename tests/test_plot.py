@@ -161,7 +161,7 @@ def _missing_scenario(d: Path) -> None:
     (_no_plan, r"plan\.pddl: no plan"),
     (_bad_names, r"names\.json: the names file is not valid JSON"),
     (_no_names, r"names\.json: no names file"),
-    (_unknown_wp, r"plan\.pddl: step .*'nowhere' is not a roadmap waypoint"),
+    (_unknown_wp, r"plan\.pddl: step .*'nowhere' is not a waypoint of the roadmap"),
     (_broken_chain, r"plan\.pddl: step .*starts at .* but the robot is at 's'"),
     (_other_action, r"plan\.pddl: step .*expected \(goto_waypoint from to\)"),
     (_garbage_plan, r"plan\.pddl: line 1: not a plan line"),

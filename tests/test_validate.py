@@ -180,13 +180,13 @@ def test_hand_made_invalid_plans(good, corridor, mutate: str, pddl_kind: str) ->
     if mutate == "goal-late":
         assert "(finished)" in v.replay.failure.reason and not any("not at the goal" in r for r in v.reasons)
     if mutate == "swap":
-        assert any(r.startswith("path: plan step") for r in v.reasons)
+        assert any(r.startswith("path: step") for r in v.reasons)
 
 
 @pytest.mark.parametrize(
     ("steps", "kwargs", "match"),
     [
-        ([PlanStep(0.0, "fly", ("s", "g"))], {}, "unknown actions"),
+        ([PlanStep(0.0, "fly", ("s", "g"))], {}, "unknown action"),
         ([PlanStep(0.0, "goto_waypoint", ("s", "nowhere"))], {}, "'nowhere' is not a waypoint"),
         ([PlanStep(0.0, "goto_waypoint", ("s",))], {}, "takes \\(from to\\)"),
         ([], {"k_sigma": 0.0}, "k_sigma must be > 0"),

@@ -9,8 +9,17 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from .errors import ValidationError, excerpt
+from .encoding import FINISH
+from .errors import TmpgenError, ValidationError, excerpt
+
+if TYPE_CHECKING:
+    from .roadmap import Roadmap
+
+#: The one moving action of a tmpgen plan: ``(goto_waypoint from to)``; the PDDL+ flavour ends with
+#: ``(finish)`` (:data:`tmpgen.encoding.FINISH`).
+GOTO = "goto_waypoint"
 
 _LINE = re.compile(r"^\s*(?P<time>[0-9]+(?:\.[0-9]*)?)\s*:\s*\(\s*(?P<body>[^()]*?)\s*\)\s*(?:\[[^\]]*\])?\s*$")
 
@@ -56,3 +65,66 @@ class Plan:
             if b.time < a.time:
                 raise ValidationError(f"{source}: plan times must not decrease: {a.time} then {b.time}")
         return cls(tuple(steps), timed=timed)
+
+
+def plan_waypoints(plan: Plan) -> tuple[str, ...]:
+    """The waypoint names a plan's ``goto_waypoint ?from ?to`` steps visit, from the first ``from``
+    (no roadmap: continuity is not checked; other actions are skipped)."""
+    seq: list[str] = []
+    for s in plan.steps:
+        if s.action == GOTO and len(s.args) >= 2:
+            if not seq:
+                seq.append(s.args[-2])
+            seq.append(s.args[-1])
+    return tuple(seq)
+
+
+@dataclass(frozen=True)
+class PlanPath:
+    """A plan's path on a roadmap: node indices from the start, their names, each step's start
+    time, and why the path breaks off (``None`` when every step continues it)."""
+
+    nodes: tuple[int, ...]
+    names: tuple[str, ...]
+    times: tuple[float, ...]
+    broken: str | None = None
+
+
+def plan_path(plan: Plan, roadmap: "Roadmap", *, source: str = "plan",
+              error: type[TmpgenError] = ValidationError) -> PlanPath:
+    """The roadmap path of ``plan``'s ``goto_waypoint`` steps (names matched case-insensitively).
+
+    The PDDL+ flavour's final ``finish`` step (no motion) is skipped.  The path stops at the first
+    step that does not continue it (another start than where the
+    robot is, or not a roadmap edge): ``broken`` says why.  A step that is not a
+    ``(goto_waypoint from to)`` of known waypoints raises ``error`` naming ``source``: such a
+    plan is not a plan of this task.
+    """
+    by_lower = {str(nd.name).lower(): i for i, nd in enumerate(roadmap.nodes)}
+    moves = [s for s in plan.steps if s.action != FINISH]  # the PDDL+ final step: no motion
+    for s in moves:
+        if s.action != GOTO:
+            raise error(f"{source}: step {s}: unknown action {s.action!r} for a tmpgen task "
+                        f"(expected ({GOTO} from to))")
+        if len(s.args) != 2:
+            raise error(f"{source}: step {s}: {GOTO} takes (from to), got {len(s.args)} arguments")
+        bad = next((a for a in s.args if a.lower() not in by_lower), None)
+        if bad is not None:
+            raise error(f"{source}: step {s}: {bad!r} is not a waypoint of the roadmap")
+    nodes = [roadmap.start]
+    times: list[float] = []
+    broken = None
+    for s in moves:
+        a, b = by_lower[s.args[0].lower()], by_lower[s.args[1].lower()]
+        if a != nodes[-1]:
+            broken = f"step {s}: starts at {s.args[0]!r}, but the robot is at {roadmap.nodes[nodes[-1]].name!r}"
+            break
+        try:
+            roadmap.edge(a, b)
+        except (KeyError, IndexError):
+            broken = f"step {s}: no roadmap edge {s.args[0]} -> {s.args[1]}"
+            break
+        nodes.append(b)
+        times.append(float(s.time))
+    return PlanPath(tuple(nodes), tuple(str(roadmap.nodes[i].name) for i in nodes), tuple(times), broken)
+

@@ -37,10 +37,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .encoding import FINISH
 from .errors import TmpgenError
 from .manifest import Manifest
-from .plan import Plan
+from .plan import Plan, plan_path
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -56,7 +55,6 @@ __all__ = ["ReportError", "PlanReport", "load_report", "plan_figure", "trace_fig
 
 #: The files :func:`write_plots` writes.
 PLOT_FILES = ("plan.png", "plan.svg", "trace.png", "trace.svg")
-GOTO = "goto_waypoint"
 PATH_COLOUR = "#08519c"
 ELLIPSE_COLOUR = "#756bb1"
 APPROX_COLOUR = "#e6550d"
@@ -152,32 +150,17 @@ def _roadmap(directory: Path, manifest: Manifest) -> "Roadmap":
 
 
 def path_nodes(plan: Plan, roadmap: "Roadmap", *, source: str = "plan") -> tuple[int, ...]:
-    """Roadmap node indices visited by ``plan``'s ``goto_waypoint ?from ?to`` steps, from the start.
+    """Roadmap node indices visited by ``plan``'s ``goto_waypoint ?from ?to`` steps, from the start
+    (:func:`tmpgen.plan.plan_path`).
 
     The PDDL+ flavour's final ``finish`` step (no motion) is skipped.  Raises :class:`ReportError`
     on another action, an unknown waypoint, a step that does not continue the path or a pair that
     is not a roadmap edge.
     """
-    by_lower = {str(nd.name).lower(): i for i, nd in enumerate(roadmap.nodes)}
-    nodes = [roadmap.start]
-    for s in plan.steps:
-        if s.action == FINISH:
-            continue
-        if s.action != GOTO or len(s.args) != 2:
-            raise ReportError(f"{source}: step {s}: expected ({GOTO} from to)")
-        a, b = (by_lower.get(x) for x in s.args)
-        if a is None or b is None:
-            raise ReportError(f"{source}: step {s}: {s.args[0] if a is None else s.args[1]!r} is not a roadmap "
-                              "waypoint")
-        if a != nodes[-1]:
-            raise ReportError(f"{source}: step {s}: starts at {s.args[0]!r}, but the robot is at "
-                              f"{roadmap.nodes[nodes[-1]].name!r}")
-        try:
-            roadmap.edge(a, b)
-        except (KeyError, IndexError):
-            raise ReportError(f"{source}: step {s}: no roadmap edge {s.args[0]} -> {s.args[1]}") from None
-        nodes.append(b)
-    return tuple(nodes)
+    pp = plan_path(plan, roadmap, source=source, error=ReportError)
+    if pp.broken is not None:
+        raise ReportError(f"{source}: {pp.broken}")
+    return pp.nodes
 
 
 def _planner_trace(directory: Path) -> float | None:

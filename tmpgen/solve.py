@@ -20,7 +20,7 @@ from typing import Any
 
 from .errors import PlannerError
 from .manifest import Manifest
-from .plan import Plan
+from .plan import Plan, plan_waypoints
 from .planners.enhsp import ENGINE_NAME, PddlText, TmpgenEnhspEngine, register_engines
 from .planners.enhsp_output import PrintedHappening, final_state, is_timed, number
 from .planners.params import DEFAULT_PARAMS, enhsp_params
@@ -157,16 +157,12 @@ def _trace(state: Mapping[str, float], manifest: Manifest | None) -> float | Non
 
 
 def path_of(plan: Plan, manifest: Manifest | Mapping[str, Any] | None) -> tuple[dict[str, Any], ...]:
-    """The waypoints a plan visits, from its ``goto_waypoint ?from ?to`` steps, via names.json."""
+    """The waypoints a plan visits (:func:`tmpgen.plan.plan_waypoints`), with their node, pose and
+    role from names.json."""
     if manifest is not None and not isinstance(manifest, Manifest):
         manifest = Manifest.from_json(manifest)
     wps = manifest.waypoints if manifest is not None else {}
-    seq: list[str] = []
-    for s in plan.steps:
-        if s.action == "goto_waypoint" and len(s.args) >= 2:
-            if not seq:
-                seq.append(s.args[-2])
-            seq.append(s.args[-1])
+    seq = plan_waypoints(plan)
     lower = {str(k).lower(): (k, v) for k, v in wps.items()}
     out = []
     for w in seq:

@@ -48,15 +48,14 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .encoding import FINISH, horizon_steps
+from .encoding import horizon_steps
 from .errors import CompileError, ValidationError
-from .plan import Plan
+from .plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
 
 __all__ = ["Verdict", "validate", "ellipse_polygon", "GOTO"]
 
 #: The plan action that drives an edge (``goto_waypoint ?from ?to``).
-GOTO = "goto_waypoint"
 #: Time tolerance of the timeline checks (VAL's ``-t``).
 TIME_TOL = 1e-3
 _ELLIPSE_VERTICES = 32
@@ -153,42 +152,11 @@ def _load(compiled_or_dir: Any) -> Any:
 
 
 def _path(compiled: Any, plan: Plan) -> tuple[list[int], list[str], list[float], str | None]:
-    """Roadmap node indices, names and start times of the plan's path, and why it breaks (if so).
-
-    The path stops at the first step that does not continue it (wrong start, not a roadmap
-    edge); that step is reported, the PDDL replay reports it too.  Unknown actions, waypoints
-    or arities raise :class:`ValidationError`: such a plan is not a plan of this task.
-    """
-    rm = compiled.roadmap
-    by_lower = {str(nd.name).lower(): i for i, nd in enumerate(rm.nodes)}
-    others = sorted({s.action for s in plan.steps if s.action not in (GOTO, FINISH)})
-    if others:
-        raise ValidationError(f"plan: unknown actions for a tmpgen task: {', '.join(others)}")
-    nodes = [rm.start]
-    times: list[float] = []
-    for s in plan.steps:
-        if s.action == FINISH:
-            continue
-        if len(s.args) != 2:
-            raise ValidationError(f"plan step {s}: {GOTO} takes (from to), got {len(s.args)} arguments")
-        a, b = (by_lower.get(x) for x in s.args)
-        if a is None or b is None:
-            bad = s.args[0] if a is None else s.args[1]
-            raise ValidationError(f"plan step {s}: {bad!r} is not a waypoint of this roadmap")
-        if a != nodes[-1]:
-            return nodes, _names(rm, nodes), times, (
-                f"plan step {s}: starts at {s.args[0]!r} but the robot is at {rm.nodes[nodes[-1]].name!r}")
-        try:
-            rm.edge(a, b)
-        except (KeyError, IndexError):
-            return nodes, _names(rm, nodes), times, f"plan step {s}: no roadmap edge {s.args[0]} -> {s.args[1]}"
-        nodes.append(b)
-        times.append(float(s.time))
-    return nodes, _names(rm, nodes), times, None
-
-
-def _names(rm: Any, nodes: Sequence[int]) -> list[str]:
-    return [str(rm.nodes[i].name) for i in nodes]
+    """Roadmap node indices, names and start times of the plan's path, and why it breaks (if so):
+    :func:`tmpgen.plan.plan_path` (unknown actions, waypoints or arities raise
+    :class:`ValidationError`: such a plan is not a plan of this task)."""
+    pp = plan_path(plan, compiled.roadmap, source="plan", error=ValidationError)
+    return list(pp.nodes), list(pp.names), list(pp.times), pp.broken
 
 
 # --------------------------------------------------------------------------------------------
