@@ -21,13 +21,30 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Protocol
 
 import numpy as np
 
 from .batch import inv3
-from .edges import EdgeBelief
 from .ekf import check_covariance
 from .errors import AttachmentError
+
+
+class EdgeMap(Protocol):
+    """What :func:`arrival_priors` reads of an edge (an :class:`~tmpgen.attachments.edges.EdgeBelief`
+    has it): the blocks of its linear-fractional covariance map and its length.  A protocol, so
+    this module does not import :mod:`.edges` (which builds on it)."""
+
+    @property
+    def A(self) -> np.ndarray: ...
+    @property
+    def B(self) -> np.ndarray: ...
+    @property
+    def C(self) -> np.ndarray: ...
+    @property
+    def D(self) -> np.ndarray: ...
+    @property
+    def length(self) -> float: ...
 
 
 def apply_lft_stack(Phi: np.ndarray, S: np.ndarray) -> np.ndarray:
@@ -154,9 +171,9 @@ def arrival_priors_arrays(src: np.ndarray, dst: np.ndarray, lengths: np.ndarray,
     return [np.array(f).reshape(-1, 3, 3) for f in found]
 
 
-def arrival_priors(tables: Mapping[tuple[int, int], EdgeBelief], start: int, Sigma0: np.ndarray,
+def arrival_priors(tables: Mapping[tuple[int, int], EdgeMap], start: int, Sigma0: np.ndarray,
                    rng: np.random.Generator, trees: int = 8, max_per_node: int = 4) -> dict[int, tuple[np.ndarray, ...]]:
-    """:func:`arrival_priors_arrays` for a mapping (source, target) -> EdgeBelief; reached nodes
+    """:func:`arrival_priors_arrays` for a mapping (source, target) -> :class:`EdgeMap` (an EdgeBelief); reached nodes
     only, sorted."""
     keys = sorted(tables)
     if not keys:
