@@ -1,20 +1,53 @@
 """tmpgen: task-motion planning in belief space, compiled to PDDL+ (see README.md).
 
-Import-light: the public API is re-exported lazily (``tmpgen.compile`` imports the compiler and
-unified-planning on first use only).
+The public API, one stage per name::
+
+    load_scenario(path)                  -> Scenario      (tmpgen.scenario)
+    compile(scenario, options=...)       -> Compiled      (tmpgen.compiler; CompileOptions)
+    solve(compiled, planner="enhsp")     -> SolveResult   (tmpgen.solve; Status)
+    validate(compiled, plan)             -> Verdict       (tmpgen.validate; Plan)
+    run(scenario, validate=True)         -> RunResult     (tmpgen.pipeline: all of the above)
+
+Import-light: ``import tmpgen`` loads none of the stages (no unified-planning, no matplotlib);
+each name is imported on first use (PEP 562 ``__getattr__``), is listed by ``dir(tmpgen)`` and
+is seen by type checkers and IDEs through the ``TYPE_CHECKING`` imports below (and ``py.typed``).
+Measured (2-core machine under load): ``import tmpgen`` 0.02-0.03 s; importing the stages behind
+it (compiler, solve, validate, pipeline: unified-planning, shapely, jinja2) 1.6-2.2 s.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import sys
+import types
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["compile", "CompileOptions", "Compiled", "load_scenario"]
+if TYPE_CHECKING:
+    from .compiler import Compiled, compile
+    from .encoding import CompileOptions
+    from .pipeline import RunResult, run
+    from .plan import Plan
+    from .planners.status import Status
+    from .scenario import Scenario, load_scenario
+    from .solve import SolveResult, solve
+    from .validate import Verdict, validate
+
+__all__ = ["load_scenario", "Scenario", "compile", "CompileOptions", "Compiled", "solve", "SolveResult", "Status",
+           "validate", "Verdict", "Plan", "run", "RunResult"]
 
 _LAZY = {
-    "compile": ("tmpgen.compiler", "compile"),
-    "CompileOptions": ("tmpgen.encoding", "CompileOptions"),
-    "Compiled": ("tmpgen.compiler", "Compiled"),
-    "load_scenario": ("tmpgen.scenario", "load_scenario"),
+    "load_scenario": "tmpgen.scenario",
+    "Scenario": "tmpgen.scenario",
+    "compile": "tmpgen.compiler",
+    "CompileOptions": "tmpgen.encoding",
+    "Compiled": "tmpgen.compiler",
+    "solve": "tmpgen.solve",
+    "SolveResult": "tmpgen.solve",
+    "Status": "tmpgen.planners.status",
+    "validate": "tmpgen.validate",
+    "Verdict": "tmpgen.validate",
+    "Plan": "tmpgen.plan",
+    "run": "tmpgen.pipeline",
+    "RunResult": "tmpgen.pipeline",
 }
 
 
@@ -22,6 +55,27 @@ def __getattr__(name: str) -> Any:
     if name in _LAZY:
         import importlib
 
-        module, attr = _LAZY[name]
-        return getattr(importlib.import_module(module), attr)
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # once resolved, a plain module attribute
+        return value
     raise AttributeError(f"module 'tmpgen' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The public API (and the module's own dunder attributes)."""
+    return sorted({*__all__, *(k for k in globals() if k.startswith("__"))})
+
+
+class _Package(types.ModuleType):
+    """``tmpgen.solve`` and ``tmpgen.validate`` name both a function of the API and the module
+    that defines it.  Importing a submodule binds it on its package (``tmpgen.solve = <module>``);
+    this keeps the function there instead (the modules stay in ``sys.modules`` and ``from
+    tmpgen.solve import SolveResult`` works as always)."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in ("solve", "validate") and isinstance(value, types.ModuleType):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -271,8 +271,7 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
     ``built``/``build_s``: a compiled task of the same :attr:`Case.build_key` to reuse (the build
     time is then reported as ``build_s``).  Errors of any stage become the run's status.
     """
-    from .solve import solve
-    from .validate import validate
+    from .pipeline import run
 
     compiled = built
     with tempfile.TemporaryDirectory(prefix="tmpgen-bench-") as work:
@@ -286,30 +285,29 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
         t1 = time.perf_counter()
         try:
             # the planners' own answers: the pre-check has a row of its own
-            res = solve(compiled, planner=case.planner, timeout=timeout, precheck=False)
+            done = run(compiled, planner=case.planner, timeout=timeout, precheck=False, validate=do_validate)
         except Exception as exc:  # recorded, not swallowed: the run's status names it
             return (Run(case, "error", _exc(exc), build_s=build_s, solve_s=time.perf_counter() - t1),
                     compiled, build_s)
-        solve_s = time.perf_counter() - t1
+    res = done.planned
     stats = dict(res.stats)
     m = _H1.findall(res.stdout or "")
     if m:
         stats["h1_setup_ms"] = int(m[-1])
-    run = Run(case, res.status.value, res.message, build_s=build_s, solve_s=solve_s, stats=stats,
-              ground=ground_sizes(res.stdout or ""), params=tuple(res.params))
+    run_ = Run(case, res.status.value, res.message, build_s=build_s, solve_s=done.solve_s, stats=stats,
+               ground=ground_sizes(res.stdout or ""), params=tuple(res.params))
     if res.plan is None:
-        return run, compiled, build_s
+        return run_, compiled, build_s
     names, length, trace, cost = _path_numbers(compiled, res.plan)
-    run = replace(run, path=names, length=length, trace=trace, cost=cost, weight=metric_weight(compiled))
+    run_ = replace(run_, path=names, length=length, trace=trace, cost=cost, weight=metric_weight(compiled))
     if do_validate:
-        t2 = time.perf_counter()
-        try:
-            v = validate(compiled, res.plan)
-            run = replace(run, verdict=_verdict(v), reasons=tuple(v.reasons))
-        except Exception as exc:  # recorded, not swallowed: the verdict names it
-            run = replace(run, verdict="ERROR", reasons=(_exc(exc),))
-        run = replace(run, validate_s=time.perf_counter() - t2)
-    return run, compiled, build_s
+        v = done.verdict
+        if v is not None:
+            run_ = replace(run_, verdict=_verdict(v), reasons=tuple(v.reasons))
+        else:  # the validator failed: its error is the verdict's reason
+            run_ = replace(run_, verdict="ERROR", reasons=tuple((done.result.validation or {}).get("reasons", ())))
+        run_ = replace(run_, validate_s=done.validate_s)
+    return run_, compiled, build_s
 
 
 def _median(runs: Sequence[Run]) -> Run:

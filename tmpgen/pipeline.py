@@ -1,0 +1,210 @@
+""":func:`run`: build (or take a build), solve, validate -- the pipeline ``tmpgen solve`` and
+``tmpgen bench`` both call.
+
+``source`` is a scenario (a ``.yaml`` path, a bundled name such as ``"corridor"``, or a
+:class:`~tmpgen.scenario.Scenario`), a :class:`~tmpgen.compiler.Compiled`, a build directory, or a
+``(domain.pddl, problem.pddl)`` pair.  A scenario is compiled (with the ``delta``/``dfactor``/
+``poses`` overrides and the ``flavour``/``belief``/``battery`` options); built files keep their
+settings, and an override that differs from them is refused.  A build directory with names.json
+is recompiled (:meth:`Compiled.from_dir`, its files verified equal), so the ground form, the
+pre-check and the UP plan work as from a scenario; files that cannot be rebuilt run as given.
+The plan is validated (:func:`tmpgen.validate.validate`) when ``validate`` and there is a task to
+validate against; the verdict is folded into the result (INVALID, or ERROR when the validator
+itself failed).  With ``output`` the build (from a scenario), ``plan.pddl``, ``result.json`` and
+``enhsp.log`` are written there atomically.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Union
+
+from .encoding import DEFAULT_FLAVOUR
+from .errors import CompileError, PlannerError, ScenarioError, TmpgenError
+from .manifest import Manifest
+from .solve import SolveResult, read_names, result_files, solve
+
+if TYPE_CHECKING:
+    from .compiler import Compiled
+    from .planners.status import Status
+    from .scenario import Scenario
+    from .validate import Verdict
+
+#: What :func:`run` accepts.
+Source = Union[str, Path, "Scenario", "Compiled", tuple[Union[str, Path], Union[str, Path]]]
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunResult:
+    """What :func:`run` did: ``planned`` is the planner's own result, ``result`` the same with the
+    validator's verdict folded in (what ``result.json`` holds), ``verdict`` the validator's
+    :class:`~tmpgen.validate.Verdict` (None when not validated), ``compiled`` the task (None for
+    raw files), ``output`` where the files went, and the seconds each stage took."""
+
+    planned: SolveResult
+    result: SolveResult
+    verdict: "Verdict | None" = None
+    compiled: "Compiled | None" = None
+    output: Path | None = None
+    build_s: float = 0.0
+    solve_s: float = 0.0
+    validate_s: float = 0.0
+
+    @property
+    def status(self) -> "Status":
+        return self.result.status
+
+    @property
+    def exit_code(self) -> int:
+        return self.result.exit_code
+
+
+def is_scenario_path(path: str | Path) -> bool:
+    """A ``.yaml``/``.yml`` file, or a bare name without a suffix that is not a path (a bundled scenario)."""
+    p = Path(path)
+    return p.suffix.lower() in (".yaml", ".yml") or (not p.exists() and not p.suffix)
+
+
+def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None, dfactor: float | None,
+                      poses: int | None, flavour: str | None, belief: str | None,
+                      battery: str | None) -> "Compiled":
+    from .compiler import CompileOptions, compile
+    from .scenario import Scenario, load_scenario, resolve_scenario_path
+
+    path = None
+    if not isinstance(scenario, Scenario):
+        path = resolve_scenario_path(scenario)
+        scenario = load_scenario(path)
+    changes = {k: v for k, v in (("delta", delta), ("dfactor", dfactor), ("poses", poses)) if v is not None}
+    if changes:
+        scenario = scenario.with_planning(**changes)
+    opts = {k: v for k, v in (("flavour", flavour or DEFAULT_FLAVOUR), ("belief", belief),
+                              ("battery", battery)) if v is not None}
+    return compile(scenario, options=CompileOptions(**opts),  # type: ignore[arg-type]
+                   scenario_path=str(path) if path is not None else None)
+
+
+def check_file_overrides(manifest: Manifest | None, *, delta: float | None = None, dfactor: float | None = None,
+                         flavour: str | None = None, belief: str | None = None, battery: str | None = None) -> None:
+    """With built files the compile settings are fixed: an override must equal them."""
+    planning = manifest.planning if manifest is not None else {}
+    for key, value, have in (("delta", delta, planning.get("delta")), ("dfactor", dfactor, planning.get("dfactor")),
+                             ("flavour", flavour, manifest.flavour if manifest else None),
+                             ("belief", belief, manifest.belief if manifest else None),
+                             ("battery", battery, manifest.battery if manifest else None)):
+        if value is None:
+            continue
+        if have is None:
+            raise PlannerError(f"--{key} {value}: the files have no names.json to check it against "
+                               "(give a scenario to build with it)")
+        if (float(value) != float(have)) if key in ("delta", "dfactor") else (value != have):
+            raise PlannerError(f"--{key} {value} differs from the compiled {key} {have} "
+                               "(rebuild from the scenario to change it)")
+
+
+def _rebuilt(directory: Path) -> "Compiled | None":
+    """The build directory recompiled from names.json, or None when it cannot be: the files then
+    run as given, and the validator reports why it cannot rebuild them."""
+    from .compiler import Compiled
+
+    try:
+        return Compiled.from_dir(directory)
+    except (CompileError, ScenarioError):
+        return None
+
+
+def _validated(result: SolveResult, target: "Compiled | Path") -> tuple[SolveResult, "Verdict | None"]:
+    from .validate import validate
+
+    assert result.plan is not None
+    try:
+        verdict = validate(target, result.plan)
+    except TmpgenError as exc:
+        return result.with_validation(False, [str(exc)], error=True), None
+    return result.with_validation(bool(verdict.ok), list(verdict.reasons), details=verdict.to_dict()), verdict
+
+
+def run(source: Source, *, output: str | Path | None = None, planner: str = "enhsp",
+        timeout: float | None = 60.0, params: str | None = None, java: str | None = None,
+        memory_mb: int | None = None, precheck: bool = True, ground: bool = True, validate: bool = True,
+        delta: float | None = None, dfactor: float | None = None, poses: int | None = None,
+        flavour: str | None = None, belief: str | None = None, battery: str | None = None) -> RunResult:
+    """Build (from a scenario), solve and validate ``source``; see the module docstring.
+
+    Planner failures are statuses (``result.status``, ``exit_code``); bad inputs raise
+    :class:`~tmpgen.errors.TmpgenError` subclasses naming the file and the field.
+    """
+    from .compiler import Compiled
+    from .scenario import Scenario
+
+    out = Path(output) if output is not None else None
+    compiled: Compiled | None = None
+    target: Compiled | Path | None = None
+    solve_source: object
+    build_s = 0.0
+    if isinstance(source, Compiled):
+        if poses is not None:
+            raise PlannerError(f"--poses {poses}: a compiled task has its roadmap; give the scenario to resample")
+        check_file_overrides(Manifest.from_json(source.names), delta=delta, dfactor=dfactor, flavour=flavour,
+                             belief=belief, battery=battery)
+        compiled = target = source
+        solve_source = source
+    elif isinstance(source, Scenario) or (isinstance(source, (str, Path)) and is_scenario_path(source)):
+        t0 = time.perf_counter()
+        compiled = _compile_scenario(source, delta=delta, dfactor=dfactor, poses=poses, flavour=flavour,
+                                     belief=belief, battery=battery)
+        build_s = time.perf_counter() - t0
+        if out is not None:
+            compiled.write(out)
+        target = solve_source = compiled
+    else:
+        if isinstance(source, (str, Path)):
+            d = Path(source)
+            if not d.is_dir():
+                raise PlannerError(f"{source}: not a scenario (.yaml) nor a build directory")
+            pair = (d / "domain.pddl", d / "problem.pddl")
+            directory: Path | None = d
+        elif isinstance(source, tuple) and len(source) == 2:
+            pair = (Path(source[0]), Path(source[1]))
+            directory = None
+        else:
+            raise PlannerError(f"input: expected a scenario, a Compiled, a build directory or (domain, problem) "
+                               f"paths, got {source!r}")
+        manifest = read_names(pair[1].parent)
+        if poses is not None:
+            raise PlannerError(f"--poses {poses}: built files have their roadmap; give the scenario to resample")
+        check_file_overrides(manifest, delta=delta, dfactor=dfactor, flavour=flavour, belief=belief, battery=battery)
+        out = out or pair[1].parent
+        solve_source = pair
+        target = pair[1].parent if manifest is not None else None
+        if directory is not None and manifest is not None:
+            rebuilt = _rebuilt(directory)
+            if rebuilt is not None:  # the same texts, with its model: ground form, pre-check, UP plan
+                compiled = target = solve_source = rebuilt
+    t1 = time.perf_counter()
+    planned = solve(solve_source, planner=planner, timeout=timeout, params=params, java=java, memory_mb=memory_mb,
+                    precheck=precheck, ground=ground)
+    solve_s = time.perf_counter() - t1
+    result, verdict, validate_s = planned, None, 0.0
+    if planned.plan is not None and validate:
+        if target is not None:
+            if out is not None:  # the plan is on disk before the validator runs
+                _write(out, {"plan.pddl": planned.plan.to_pddl()})
+            t2 = time.perf_counter()
+            result, verdict = _validated(planned, target)
+            validate_s = time.perf_counter() - t2
+        else:
+            result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "
+                                                    "not validated"], skipped=True)
+    if out is not None:
+        _write(out, result_files(result))
+    return RunResult(planned=planned, result=result, verdict=verdict, compiled=compiled, output=out,
+                     build_s=build_s, solve_s=solve_s, validate_s=validate_s)
+
+
+def _write(directory: Path, files: dict[str, str]) -> None:
+    from .fileio import write_outputs
+
+    write_outputs(directory, files)
