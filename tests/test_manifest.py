@@ -97,3 +97,9 @@ def test_only_the_manifest_reads_names_json():
             if re.search(r"""/\s*["']names\.json["']|source=["']names\.json""", line.split("#", 1)[0]):
                 readers.append(f"{f.relative_to(ROOT)}:{n}: {line.strip()}")
     assert readers == []
+
+
+def test_compiled_names_and_aliases(built):
+    c, _ = built
+    assert c.domain is c.domain_text and c.problem is c.up_problem
+    assert c.files()["domain.pddl"] == c.domain_text and c.manifest == Manifest.from_json(c.names)

@@ -650,32 +650,51 @@ def _build_up_problem_reference(ds: DomainSchema, ps: ProblemSchema, info: dict[
 
 @dataclass(frozen=True, eq=False)
 class Compiled:
-    """The compiled planning task (texts, names, the UP problem built lazily)."""
+    """The compiled planning task: ``domain_text`` and ``problem_text`` (the PDDL files), ``names``
+    (names.json, :class:`tmpgen.manifest.Manifest` as JSON), the roadmap, scenario, options and
+    numbers model it came from, and ``up_problem`` (the unified-planning problem, built lazily).
+    ``domain`` and ``problem`` are the old names of ``domain_text`` and ``up_problem``, kept as
+    aliases for one release."""
 
-    domain: str
+    domain_text: str
     problem_text: str
-    names: dict
+    names: dict[str, Any]
     roadmap: Roadmap
     scenario: Scenario
     options: CompileOptions
     model: Model = field(repr=False)
 
     @cached_property
-    def problem(self) -> "TmpgenProblem":
+    def up_problem(self) -> "TmpgenProblem":
         """The unified-planning problem, built from the same schema (no PDDLReader): UP's API, and
         UP's node registry directly for the initial state (:func:`build_up_problem`)."""
         return build_up_problem(domain_schema(self.model), problem_schema(self.model), self.tmpgen_info)
+
+    @property
+    def domain(self) -> str:
+        """Alias of :attr:`domain_text` (the old name)."""
+        return self.domain_text
+
+    @property
+    def problem(self) -> "TmpgenProblem":
+        """Alias of :attr:`up_problem` (the old name)."""
+        return self.up_problem
+
+    @property
+    def manifest(self) -> Manifest:
+        """``names`` as a :class:`tmpgen.manifest.Manifest`."""
+        return Manifest.from_json(self.names)
 
     @property
     def tmpgen_info(self) -> dict[str, Any]:
         """What the UP problem carries: scenario, roadmap, options, names, the numbers model and
         the PDDL texts (``domain_text``, ``problem_text``: tmpgen's solver runs ENHSP on these)."""
         return {"scenario": self.scenario, "roadmap": self.roadmap, "options": self.options, "names": self.names,
-                "model": self.model, "domain_text": self.domain, "problem_text": self.problem_text}
+                "model": self.model, "domain_text": self.domain_text, "problem_text": self.problem_text}
 
     def files(self) -> dict[str, str]:
         return {
-            "domain.pddl": self.domain,
+            "domain.pddl": self.domain_text,
             "problem.pddl": self.problem_text,
             "names.json": json.dumps(self.names, indent=1, sort_keys=True) + "\n",
             "roadmap.json": json.dumps(self.roadmap.to_json(), indent=1, sort_keys=True) + "\n",
@@ -698,7 +717,7 @@ class Compiled:
         path = str(manifest.scenario_file(error=CompileError))
         out = compile(scenario, roadmap=roadmap, options=manifest.compile_options(),
                       scenario_path=path)
-        for fname, text in (("domain.pddl", out.domain), ("problem.pddl", out.problem_text)):
+        for fname, text in (("domain.pddl", out.domain_text), ("problem.pddl", out.problem_text)):
             f = d / fname
             if f.exists() and f.read_text(encoding="utf-8") != text:
                 raise CompileError(f"{f}: differs from the recompiled {fname} (edited, or built by another "

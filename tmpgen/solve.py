@@ -130,9 +130,9 @@ def read_names(directory: str | Path) -> Manifest | None:
 
 def _inputs(source: Any) -> _Inputs:
     """Accept a Compiled, a build directory, or a (domain path, problem path) pair."""
-    if hasattr(source, "domain") and hasattr(source, "problem_text"):
+    if hasattr(source, "domain_text") and hasattr(source, "problem_text"):
         names = getattr(source, "names", None)
-        return _Inputs(source.domain, source.problem_text, Manifest.from_json(names) if names is not None else None,
+        return _Inputs(source.domain_text, source.problem_text, Manifest.from_json(names) if names is not None else None,
                        source, None)
     if isinstance(source, (str, Path)):
         d = Path(source)
@@ -177,13 +177,13 @@ def path_of(plan: Plan, manifest: Manifest | Mapping[str, Any] | None) -> tuple[
 def _compiled_problem(inputs: _Inputs) -> Any:
     """The compiled UP problem: the given Compiled's, or rebuilt from a build directory's names.json."""
     if inputs.compiled is not None:
-        return inputs.compiled.problem
+        return inputs.compiled.up_problem
     if inputs.manifest is None or inputs.directory is None:
         raise PlannerError("planners other than 'enhsp' need a compiled problem: give a scenario or a build "
                            "directory with names.json")
     from .compiler import Compiled
 
-    return Compiled.from_dir(inputs.directory).problem
+    return Compiled.from_dir(inputs.directory).up_problem
 
 
 #: ``solve(planner=...)`` names of tmpgen's own engines; any other name is a unified-planning
@@ -296,7 +296,7 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
     plist = enhsp_params(params, flavour=flavour, delta=m.delta if m is not None else None)
     java_path = find_java(java)
     # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
-    problem = inputs.compiled.problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
+    problem = inputs.compiled.up_problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
     engine_params = {"params": " ".join(plist), "java": java_path, "memory_mb": memory_mb, "grace": grace,
                      "ground": ground}
     start = time.monotonic()
