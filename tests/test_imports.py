@@ -13,8 +13,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _modules_after(stmt: str) -> list[str]:
+    """The modules loaded by ``stmt`` in a fresh interpreter (``-P``: the installed tmpgen, not the
+    checkout folder, which lacks tmpgen.attachments without an install)."""
     code = f"import sys, json; {stmt}; print(json.dumps(sorted(sys.modules)))"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    out = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True, check=True)
     return json.loads(out.stdout)
 
 
@@ -76,5 +78,5 @@ def test_api_names_are_the_functions_even_after_their_modules_load():
             "import inspect; assert inspect.isfunction(tmpgen.solve) and inspect.isfunction(tmpgen.validate); "
             "from tmpgen import solve, run, Status; assert solve.__module__ == 'tmpgen.solve'; "
             "assert Status.SOLVED.exit_code == 0; print('ok')")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    out = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True)
     assert out.stdout.strip() == "ok", out.stderr

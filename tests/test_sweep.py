@@ -81,7 +81,8 @@ def test_interrupted_sweep_resumes_without_redoing_cells(spec, serial, tmp_path)
     f = tmp_path / "small.yaml"
     f.write_text(SMALL)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-c", "from tmpgen.cli import main; main()", "sweep", str(f), "-o", str(out), "--serial"]
+    # -P: the installed tmpgen, not the checkout folder (which lacks tmpgen.scenarios without an install)
+    cmd = [sys.executable, "-P", "-c", "from tmpgen.cli import main; main()", "sweep", str(f), "-o", str(out), "--serial"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 300
