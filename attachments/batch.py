@@ -281,7 +281,7 @@ def family(model: BeliefModel, k: int = 12) -> np.ndarray:
     return np.geomspace(lo, hi, k)[:, None, None] * ref[None, :, :]
 
 
-def stack_samples(priors: Sequence[Sequence[np.ndarray]], scales: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+def stack_samples(priors: Sequence[Sequence[np.ndarray] | np.ndarray], scales: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     """Pad per-edge prior lists (each scaled by every ``scales``) to (E, K, 3, 3) plus a mask."""
     K = max(len(p) for p in priors) * len(scales)
     out = np.broadcast_to(np.eye(3), (len(priors), K, 3, 3)).copy()

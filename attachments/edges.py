@@ -368,10 +368,10 @@ def _objects(st: batch.StepArrays, Phi: np.ndarray, step_c: np.ndarray, edge_c: 
         arr.setflags(write=False)
     vis_bounds = np.searchsorted(st.vis_step, np.arange(len(st.edge_of) + 1))
     shared = StepBatch(st, P, r, w, keep, step_c, vis_bounds)
-    n_obs = np.add.reduceat(np.any(st.W != 0.0, axis=(1, 2)).astype(np.int64), st.offsets[:-1]) if len(st.n) else []
+    observed = np.any(st.W != 0.0, axis=(1, 2)).astype(np.int64)
+    n_obs = [int(v) for v in np.add.reduceat(observed, st.offsets[:-1])] if len(st.n) else []
     P0, P1 = starts.tolist(), ends.tolist()
     L, h, n, off, ec = st.length.tolist(), st.heading.tolist(), st.n.tolist(), st.offsets.tolist(), edge_c.tolist()
-    n_obs = list(map(int, n_obs))
     al = np.asarray(align, dtype=bool).tolist()
     d, f = float(delta_trans), float(dfactor)
     return [

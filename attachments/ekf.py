@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import AttachmentError
 from .models import (
-    MotionNoise, control_noise_many, jacobian_F, jacobian_H, jacobian_H_many, jacobians_many, measure, measure_many,
+    MotionNoise, Vec, control_noise_many, jacobian_F, jacobian_H, jacobian_H_many, jacobians_many, measure, measure_many,
     motion, motion_many, motion_noise, motion_noise_many,
 )
 from .sensing import wrap_angle, wrap_many
@@ -73,7 +73,7 @@ def predict(mu: Sequence[float], Sigma: np.ndarray, u: Sequence[float],
     return motion(mu, u), predict_cov(np.asarray(Sigma, dtype=float), F, R)
 
 
-def update(mu: Sequence[float], Sigma: np.ndarray, z: Sequence[float], lm: Sequence[float],
+def update(mu: Vec, Sigma: np.ndarray, z: Vec, lm: Sequence[float],
            Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """EKF update with one range-bearing measurement z of landmark lm (Joseph form)."""
     mu = np.asarray(mu, dtype=float)
@@ -90,7 +90,7 @@ def update(mu: Sequence[float], Sigma: np.ndarray, z: Sequence[float], lm: Seque
     return mu2, 0.5 * (S2 + S2.T)
 
 
-def update_all(mu: Sequence[float], Sigma: np.ndarray, zs: Sequence[Sequence[float]],
+def update_all(mu: Vec, Sigma: np.ndarray, zs: Sequence[Vec],
                lms: Sequence[Sequence[float]], Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sequential updates with measurement zs[i] of landmark lms[i], in the given order."""
     if len(zs) != len(lms):

@@ -50,11 +50,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Union
 
 import numpy as np
 
 from .errors import AttachmentError
 from .sensing import wrap_angle
+
+#: A pose or measurement vector: a sequence of floats or a 1-d numpy array.
+Vec = Union[Sequence[float], np.ndarray]
 
 LineOfSight = Callable[[tuple[float, float], tuple[float, float]], bool]
 #: Vectorised line of sight: (n, 2) robot positions, (n, 2) landmark positions -> (n,) bools.
@@ -175,13 +179,13 @@ def motion_noise(x: Sequence[float], u: Sequence[float], noise: MotionNoise) -> 
 # --------------------------------------------------------------------------- measurement
 
 
-def measure(x: Sequence[float], lm: Sequence[float]) -> np.ndarray:
+def measure(x: Vec, lm: Sequence[float]) -> np.ndarray:
     """h(x, lm) = (range, bearing) of landmark lm from pose x (bearing wrapped)."""
     dx, dy = lm[0] - x[0], lm[1] - x[1]
     return np.array([math.hypot(dx, dy), wrap_angle(math.atan2(dy, dx) - x[2])])
 
 
-def jacobian_H(x: Sequence[float], lm: Sequence[float]) -> np.ndarray:
+def jacobian_H(x: Vec, lm: Sequence[float]) -> np.ndarray:
     """H = dh/dx at x for landmark lm (derivation in the module docstring)."""
     dx, dy = lm[0] - x[0], lm[1] - x[1]
     q = dx * dx + dy * dy

@@ -42,7 +42,7 @@ class SimulationResult:
     estimates: np.ndarray
     covariances: np.ndarray
     n_measurements: np.ndarray
-    controls: np.ndarray | None = None
+    controls: np.ndarray
 
     @property
     def errors(self) -> np.ndarray:
@@ -66,9 +66,9 @@ def control_to_many(mu: np.ndarray, target: np.ndarray) -> np.ndarray:
     return np.column_stack([rot1, trans, wrap_many(np.asarray(target, dtype=float)[..., 2] - mu[:, 2] - rot1)])
 
 
-def simulate(model: BeliefModel, controls: Sequence[Sequence[float]], mu0: Sequence[float],
+def simulate(model: BeliefModel, controls: Sequence[Sequence[float]] | np.ndarray, mu0: Sequence[float] | np.ndarray,
              Sigma0: np.ndarray, rng: np.random.Generator, runs: int = 1, *,
-             targets: Sequence[Sequence[float]] | None = None,
+             targets: Sequence[Sequence[float]] | np.ndarray | None = None,
              true_start: np.ndarray | None = None) -> SimulationResult:
     """``runs`` Monte Carlo runs of the controls from the belief N(mu0, Sigma0), all at once.
 

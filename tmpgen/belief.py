@@ -52,7 +52,7 @@ def _reference(Sigma0: np.ndarray) -> tuple[tuple[float, float, float], ...]:
     lam = np.linalg.eigvalsh(S)
     if lam.min() <= 1e-9 * scale:
         S = S + np.diag([1e-3, 1e-3, 1e-4]) * scale
-    return tuple(tuple(float(v) for v in row) for row in S)  # type: ignore[return-value]
+    return tuple((float(r[0]), float(r[1]), float(r[2])) for r in S)
 
 
 def line_of_sight_many(world: WorldMap) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:

@@ -57,8 +57,9 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         raise CompileError(f"roadmap: was sampled for scenario {roadmap.scenario!r}, not {scenario.name!r}")
     edges = []
     for e, eb in tables_in_edge_order(roadmap, beliefs, CompileError):
-        per_edge = bat is not None and options.battery == "edge"  # process form: no per-edge charge map
-        battery = None if not per_edge else battery_edge_effect(bat.k, bat.c0, int(eb.n_steps) * p.delta)
+        # process form: no per-edge charge map
+        battery = (battery_edge_effect(bat.k, bat.c0, int(eb.n_steps) * p.delta)
+                   if bat is not None and options.battery == "edge" else None)
         edges.append(edge_data_from_belief(roadmap.nodes[e.source].name, roadmap.nodes[e.target].name, eb, battery,
                                            with_steps=options.events == "per-step"))
     if not edges:
@@ -560,7 +561,7 @@ class _UpBuilder:
         # the type checks create_node and set_initial_value would do, once per fluent and argument
         # position: (fluent, is an atom) -> the object names each position takes; a value the fast
         # path cannot vouch for goes the public way
-        takes: dict[tuple[str, bool], tuple[frozenset, ...]] = {}
+        takes: dict[tuple[str, bool], tuple[frozenset[str], ...]] = {}
         for name, f in self.fluents.items():
             sets = tuple(frozenset(n for n, o in self.objects.items() if p.type.is_compatible(o.type))
                          for p in f.signature)
@@ -575,8 +576,8 @@ class _UpBuilder:
         for r, v in values:
             atom = v is True
             name, args = r.name, r.args
-            sets = takes.get((name, atom))
-            if sets is None or len(args) != len(sets) or not all(map(contains, sets, args)):
+            allowed = takes.get((name, atom))
+            if allowed is None or len(args) != len(allowed) or not all(map(contains, allowed, args)):
                 self._set_public(r, v)  # UP's own checks (and error message)
                 continue
             content = FNodeContent(fluent_exp, tuple(map(objs, args)), fluents[name])

@@ -460,10 +460,15 @@ def edge_data_from_belief(source: str, target: str, eb: Any, battery: tuple[floa
     H = np.block([[eb.A, eb.B], [eb.C, eb.D]])
     steps: tuple[StepData, ...] = ()
     if with_steps:
-        steps = tuple(StepData(_as_tuple(step_lft(st.F, st.R, st.W)), tuple(float(v) for v in st.trace_coeffs))
+        steps = tuple(StepData(_as_tuple(step_lft(st.F, st.R, st.W)), _triple(st.trace_coeffs))
                       for st in eb.steps)
     return EdgeData(source, target, float(eb.length), int(eb.n_steps), _as_tuple(H),
                     tuple(float(v) for v in eb.trace_coeffs), steps, battery)  # type: ignore[arg-type]
+
+
+def _triple(values: Sequence[float]) -> tuple[float, float, float]:
+    a, b, c = (float(v) for v in values)
+    return a, b, c
 
 
 def steps_to_goal(edges: Sequence[EdgeData], goal: str, cap: int) -> dict[str, int]:

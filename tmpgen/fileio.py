@@ -122,9 +122,9 @@ def write_outputs(directory: str | Path, files: Mapping[str, str | bytes]) -> li
                 fh.write(content.encode("utf-8") if isinstance(content, str) else content)
             temps.append((Path(tmp), d / name))
     except BaseException:
-        for tmp, _ in temps:
-            tmp.unlink(missing_ok=True)
+        for written, _ in temps:
+            written.unlink(missing_ok=True)
         raise
-    for tmp, final in temps:
-        os.replace(tmp, final)
+    for written, final in temps:
+        os.replace(written, final)
     return [final for _, final in temps]

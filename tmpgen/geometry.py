@@ -16,12 +16,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import shapely
 import shapely.affinity
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, box
+from shapely.geometry.base import BaseGeometry
 
 from .errors import excerpt
 
@@ -45,7 +46,7 @@ class WorldMap:
 
     def points_free(self, xy: np.ndarray) -> np.ndarray:
         """Vectorised :meth:`pose_free` for an (N, 2) array."""
-        return shapely.covers(self.safe, shapely.points(np.asarray(xy, dtype=float)))
+        return np.asarray(shapely.covers(self.safe, shapely.points(np.asarray(xy, dtype=float))), dtype=bool)
 
     def segment_free(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         if a[0] == b[0] and a[1] == b[1]:
@@ -98,9 +99,9 @@ def with_clearance(world: WorldMap, margin: float, keep: tuple[tuple[float, floa
     """
     if margin <= 0:
         return world
-    parts = [world.safe.buffer(-margin, quad_segs=16)]
+    parts: list[BaseGeometry] = [world.safe.buffer(-margin, quad_segs=16)]
     parts += [world.safe.intersection(Point(p).buffer(3.0 * margin, quad_segs=16)) for p in keep]
-    safe = shapely.union_all(parts)
+    safe = cast("Polygon | MultiPolygon", shapely.union_all(parts))  # the union of polygons' parts
     shapely.prepare(safe)
     return replace(world, safe=safe)
 

@@ -144,9 +144,11 @@ def ground_transition(t: Transition, name: str, binding: Mapping[str, str], stat
     for e in t.effects:
         if isinstance(e, (Add, Del)):
             effects.append(type(e)(Atom(e.atom.pred, _subst_args(e.atom.args, binding))))
-        else:
+        elif isinstance(e, Assign):
             effects.append(Assign(Ref(e.target.name, _subst_args(e.target.args, binding)),
                                   _ground_expr(e.value, binding, static, values), e.kind))
+        else:  # a Rate: the numeric flavour, the only one grounded, has no processes
+            raise CompileError(f"enhsp_task: {t.kind} {t.name}: a continuous effect cannot be grounded")
     return Transition(t.kind, name, (), tuple(conds), tuple(effects))
 
 

@@ -909,7 +909,7 @@ class _PolyFlow:
         while pending:
             progress = False
             for key, terms in sorted(pending.items()):
-                deps = set()
+                deps: set[Key] = set()
                 for _, ir in terms:
                     _reads(ir, deps)
                 if deps & (changing - set(polys)):

@@ -310,7 +310,7 @@ def _legend(ax: "Axes", k: float, *, loc: str = "lower center") -> None:
         Patch(facecolor=ELLIPSE_COLOUR, alpha=0.3, edgecolor=ELLIPSE_COLOUR, label=f"{k:g}-sigma position ellipse"),
         Patch(facecolor="none", edgecolor=UNSAFE_COLOUR, label="ellipse leaving the safe space"),
     ]
-    ax.figure.legend(handles=handles, loc=loc, ncol=5, fontsize=7, frameon=False)
+    ax.figure.legend(handles=handles, loc=loc, ncol=5, fontsize=7, frameon=False)  # type: ignore[call-overload]  # loc: a str
 
 
 def plan_figure(report: PlanReport, *, k_sigma: float = 3.0) -> "Figure":

@@ -161,7 +161,7 @@ class Roadmap:
             check_unique([nd.name for nd in nodes], what="node names")
         except NameError_ as exc:
             raise fail("nodes", str(exc)) from None
-        index = {nd.name: i for i, nd in enumerate(nodes)}
+        index: dict[str, int] = {nd.name: i for i, nd in enumerate(nodes)}
         edges = []
         for i, e in enumerate(items(get(data, "edges", ""), "edges")):
             p = f"edges[{i}]"

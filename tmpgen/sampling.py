@@ -89,7 +89,7 @@ def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap
     order = [0, tree.goal] + [i for i in range(1, len(tree.parent)) if i != tree.goal]
     rank = {old: new for new, old in enumerate(order)}
     xy = tree.xy[order]
-    tree_pairs = {tuple(sorted((rank[i], rank[p]))) for i, p in enumerate(tree.parent) if p >= 0}
+    tree_pairs = {(min(rank[i], rank[p]), max(rank[i], rank[p])) for i, p in enumerate(tree.parent) if p >= 0}
     cfg = scenario.planning.sampler
     edges = roadmap_edges(world, xy, cfg.connect_radius, tree_pairs, max_neighbours=cfg.max_neighbours)
     _check_connected(len(xy), edges, scenario)
@@ -146,7 +146,7 @@ def roadmap_edges(world: WorldMap, xy: np.ndarray, connect_radius: float,
                                        or not isinstance(max_neighbours, (int, np.integer))
                                        or max_neighbours < 1):
         raise ValueError(f"max_neighbours must be an integer >= 1 or None, got {max_neighbours!r}")
-    pts = shapely.points(xy)
+    pts = np.asarray(shapely.points(xy))
     strtree = shapely.STRtree(pts)
     a, b = strtree.query(pts, predicate="dwithin", distance=connect_radius)
     keep = a < b

@@ -297,7 +297,7 @@ def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | No
     java_path = find_java(java)
     # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
     problem = inputs.compiled.up_problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
-    engine_params = {"params": " ".join(plist), "java": java_path, "memory_mb": memory_mb, "grace": grace,
+    engine_params: dict[str, Any] = {"params": " ".join(plist), "java": java_path, "memory_mb": memory_mb, "grace": grace,
                      "ground": ground}
     start = time.monotonic()
     if through_up:

@@ -133,7 +133,7 @@ def _plan_section(stdout: str) -> list[str] | None:
         start = next(i for i, ln in enumerate(lines) if ln.strip() == "Found Plan:")
     except StopIteration:
         return None
-    body = []
+    body: list[str] = []
     for ln in lines[start + 1:]:
         if ln.startswith("Plan-Length:"):
             return body

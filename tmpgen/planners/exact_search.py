@@ -346,7 +346,7 @@ class _Bucket:
             sc, cv = self.scal[:n], self.cov[:n]
             m = self.alive[:n] & (sc[:, 0] >= lab.dist) & (sc[:, 1] >= lab.time) & (sc[:, 2] <= lab.charge)
             if self.use_cov:
-                m &= (cv[:, [0, 3, 5]] + _slack(cv)[:, None] >= s6[[0, 3, 5]]).all(axis=1)
+                m &= (cv[:, [0, 3, 5]] + np.asarray(_slack(cv))[:, None] >= s6[[0, 3, 5]]).all(axis=1)
             idx = np.flatnonzero(m)
             if len(idx):
                 keep = self._psd(cv[idx] - s6[None, :], _slack(cv[idx])) if self.use_cov else np.ones(len(idx), bool)
@@ -486,7 +486,7 @@ class _Search:
             finite = np.where(np.isfinite(rest), rest, 0.0)  # unreachable targets fail the horizon test anyway
             self.arrays.append((dur, length, rest, hl, np.exp(k * dur), np.exp(k * finite)))
         # chance rows of every out-edge of a node, stacked, with the out-edge index of each row
-        self.chance = []
+        self.chance: list[tuple[np.ndarray, np.ndarray] | None] = []
         for v in range(n):
             rows = [(i, t.chance) for i, t in enumerate(self.out[v]) if t.chance is not None and len(t.chance)]
             if rows:
