@@ -89,6 +89,7 @@ def test_step_covariances_equal_the_ekf(tables):
         np.testing.assert_allclose(S, np.stack(eb.propagate(SIGMA0)), rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k_sigma", [1.0, 3.0])
 def test_oracle_constraint_implies_every_ellipse_inside_the_safe_space(tables, k_sigma):
     """Random entry covariances scaled onto the constraint's boundary (the worst case): the

@@ -153,6 +153,7 @@ def test_bad_trace_fit_option(corridor):
         edge_beliefs(sc, rm, world, trace_fit="magic")
 
 
+@pytest.mark.slow
 def test_trace_mode_error_on_random_paths(corridor, tables):
     """The trace-mode goal trace against the exact EKF along 150 random roadmap paths: the fit on
     arrival priors is much better than the fit on the scaled initial covariance."""

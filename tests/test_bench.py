@@ -14,6 +14,8 @@ from click.testing import CliRunner
 from tmpgen import bench as B
 from tmpgen.cli import cli
 
+pytestmark = [pytest.mark.java, pytest.mark.slow]
+
 DATA = Path(__file__).resolve().parent / "data" / "enhsp_outputs"
 
 

@@ -21,6 +21,7 @@ def run(*args: str):
     return CliRunner().invoke(cli, ["sample", *args])
 
 
+@pytest.mark.slow
 def test_bundled_name_writes_json_and_png(tmp_path: Path) -> None:
     out = tmp_path / "out"
     result = run("corridor", "-o", str(out))
@@ -32,6 +33,7 @@ def test_bundled_name_writes_json_and_png(tmp_path: Path) -> None:
     assert "corridor: 40 poses" in result.output
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("poses", "seed"), [(12, 3), (25, 0)])
 def test_poses_and_seed_override(tmp_path: Path, poses: int, seed: int) -> None:
     result = run(str(bundled_scenarios()["corridor"]), "-o", str(tmp_path), "--poses", str(poses), "--seed", str(seed))
@@ -40,6 +42,7 @@ def test_poses_and_seed_override(tmp_path: Path, poses: int, seed: int) -> None:
     assert len(data["nodes"]) == poses and data["seed"] == seed
 
 
+@pytest.mark.slow
 def test_output_is_byte_identical_for_the_same_seed(tmp_path: Path) -> None:
     a, b = tmp_path / "a", tmp_path / "b"
     assert run("office", "-o", str(a)).exit_code == 0

@@ -482,6 +482,7 @@ def test_fast_up_problem_equals_the_reference_build_on_tiny(options):
     _assert_same_up_problem(fast, ref, problem_schema(c.model))
 
 
+@pytest.mark.slow
 def test_fast_up_problem_equals_the_reference_build_on_the_corridor():
     c = compile(load_scenario("corridor").with_planning(delta=1.0, dfactor=2.0), options=CompileOptions(flavour="numeric"))
     assert len(c.model.edges) > 500

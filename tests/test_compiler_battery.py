@@ -124,6 +124,7 @@ def test_process_option_is_inert_without_a_battery():
     assert a.domain == b.domain and a.problem_text == b.problem_text
 
 
+@pytest.mark.slow
 def test_process_form_round_trips_through_pddlreader():
     sc = load_scenario("corridor_battery")
     for poses in (12, 16, 24):

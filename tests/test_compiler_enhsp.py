@@ -19,6 +19,8 @@ from tmpgen.encoding import CompileOptions
 from tmpgen.roadmap import Roadmap
 from tmpgen.scenario import load_scenario
 
+pytestmark = [pytest.mark.java, pytest.mark.slow]
+
 GOLDEN = Path(__file__).parent / "golden"
 LINE = re.compile(r"^\s*(\d+(?:\.\d+)?):\s*\(([^()]*)\)\s*$")
 

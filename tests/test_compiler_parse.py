@@ -47,6 +47,7 @@ def _parse_and_round_trip(domain: str, problem: str, round_trip: bool = True):
     return p, again
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(bundled_scenarios()))
 def test_bundled_scenario_files_parse_and_round_trip(name):
     c = _small(name)
@@ -60,6 +61,7 @@ def test_bundled_scenario_files_parse_and_round_trip(name):
     assert ("battery_status" in {e.name for e in p.events}) == (c.scenario.battery is not None)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("options, round_trip", [(CompileOptions(), True), (CompileOptions(flavour="numeric"), False)])
 def test_tiny_covariance_files_parse_and_match_the_direct_up_problem(options, round_trip):
     """(UP's reader turns the ``total-cost`` fluent into an action-costs metric, so it is not a fluent

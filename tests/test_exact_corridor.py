@@ -99,6 +99,7 @@ def _brute_force(sc, rm, tables, trace_weight, horizon, eta):
 @pytest.mark.parametrize("delta, dfactor, weight, slack", [
     (1.0, 1.0, 0.0, 1.3), (1.0, 1.0, 30.0, 1.3), (2.0, 1.0, 100.0, 1.3), (0.5, 2.0, 300.0, 1.5),
 ])
+@pytest.mark.slow
 def test_real_ekf_search_equals_brute_force(corridor, delta, dfactor, weight, slack) -> None:
     sc, world, _ = corridor
     rm = _small_roadmap(world)
@@ -210,6 +211,7 @@ def compiled_numeric(corridor):
                    options=CompileOptions(belief="trace", flavour="numeric", trace_weight=5.0))
 
 
+@pytest.mark.slow
 def test_oneshot_planner_solves_compiled_pddl_plus(compiled) -> None:
     register_engine()
     register_engine()  # idempotent
@@ -230,6 +232,7 @@ def test_oneshot_planner_solves_compiled_pddl_plus(compiled) -> None:
     assert "optimal cost" in res.log_messages[0].message
 
 
+@pytest.mark.slow
 def test_exact_plans_pass_validation(compiled) -> None:
     r = solve_problem(compiled.problem)
     v = validate(compiled, r.plan)
@@ -240,6 +243,7 @@ def test_exact_plans_pass_validation(compiled) -> None:
     assert v.numbers["arrival_time"] <= compiled.scenario.planning.horizon
 
 
+@pytest.mark.slow
 def test_oneshot_planner_numeric_gives_sequential_plan(compiled_numeric) -> None:
     register_engine()
     with OneshotPlanner(name=ENGINE_NAME) as planner:

@@ -98,6 +98,7 @@ def test_ground_texts_are_deterministic_and_fold_every_static_function():
     assert "; form:" not in c.domain and "; form:" not in c.problem_text
 
 
+@pytest.mark.slow
 def test_ground_texts_round_trip_through_up_pddl_reader(tmp_path):
     from unified_planning.io import PDDLReader
 
@@ -125,6 +126,8 @@ def test_a_name_clash_is_refused():
         enhsp_task(clash)
 
 
+@pytest.mark.java
+@pytest.mark.slow
 @pytest.mark.parametrize("options", NUMERIC, ids=IDS)
 def test_enhsp_on_the_ground_task_returns_the_lifted_plan(options):
     _java_or_skip()
@@ -143,6 +146,7 @@ def test_ground_task_type():
     assert isinstance(task, GroundTask) and "back" not in repr(task)
 
 
+@pytest.mark.slow
 def test_cli_build_ground_writes_the_ground_form_and_its_map(tmp_path):
     import json
 

@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -72,6 +74,7 @@ def test_dir_lists_the_api():
     assert sorted(tmpgen.__all__) == API
 
 
+@pytest.mark.slow
 def test_api_names_are_the_functions_even_after_their_modules_load():
     """tmpgen.solve / tmpgen.validate stay the functions when tmpgen/solve.py, tmpgen/validate.py load."""
     code = ("import tmpgen.solve, tmpgen.validate, tmpgen; from tmpgen.solve import SolveResult; "

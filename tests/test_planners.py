@@ -136,6 +136,8 @@ def _text(domain: str, problem: str) -> PddlText:
                     (DATA / "pddl" / f"{problem}.problem.pddl").read_text())
 
 
+@pytest.mark.java
+@pytest.mark.slow
 @needs_java
 def test_text_is_per_call(tmp_path):
     """Two problems on one engine: each call runs its own text (none is kept from the last)."""
@@ -150,6 +152,8 @@ def test_text_is_per_call(tmp_path):
     assert eng._solve(_text("robot3", "robot3"), timeout=60).status is PGS.SOLVED_SATISFICING
 
 
+@pytest.mark.java
+@pytest.mark.slow
 @needs_java
 def test_pddlwriter_fallback_runs_with_our_java(tmp_path):
     from unified_planning.io import PDDLReader

@@ -84,6 +84,7 @@ def trace_report(tmp_path_factory, corridor):
 # ----------------------------------------------------------------------------- the CLI
 
 
+@pytest.mark.slow
 def test_cli_writes_png_and_svg(cov_dir, tmp_path):
     res = CliRunner().invoke(cli, ["plot", str(cov_dir), "-o", str(tmp_path / "out")])
     assert res.exit_code == 0, res.output
@@ -98,6 +99,7 @@ def test_cli_writes_png_and_svg(cov_dir, tmp_path):
     assert not list((tmp_path / "out").glob(".*.tmp"))  # atomic: no temporaries left
 
 
+@pytest.mark.slow
 def test_cli_default_output_is_the_directory(tmp_path, corridor):
     d = make_dir(tmp_path / "b", corridor)
     res = CliRunner().invoke(cli, ["plot", str(d), "-k", "2"])
@@ -105,6 +107,7 @@ def test_cli_default_output_is_the_directory(tmp_path, corridor):
     assert sorted(p.name for p in d.glob("*.png")) == ["plan.png", "trace.png"]
 
 
+@pytest.mark.slow
 def test_same_input_same_bytes(cov_dir):
     rep = load_report(cov_dir)
     a, b = plot_files(rep), plot_files(rep)

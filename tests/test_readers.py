@@ -279,6 +279,7 @@ def test_excerpt_is_bounded_and_lazy() -> None:
     assert excerpt({"a": 1}) == "{'a': 1}"
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=200),
                     lambda kids: st.lists(kids, max_size=5) | st.dictionaries(st.text(max_size=5), kids, max_size=5),
@@ -303,6 +304,7 @@ def test_extends_passwd_quotes_an_excerpt_only(tmp_path: Path) -> None:
     assert len(str(info.value)) < 200 and str(info.value).endswith("...")
 
 
+@pytest.mark.slow
 def test_huge_name_gives_a_short_message(tmp_path: Path) -> None:
     p = _tiny_with(tmp_path, "name: tiny", "name: " + "n" * 900_000 + "!")
     with pytest.raises(ScenarioError, match=r"bad\.yaml: name: 'nnnn.*\.\.\. is not a valid PDDL identifier") as info:

@@ -166,6 +166,7 @@ LOOP = """
 """
 
 
+@pytest.mark.slow
 def test_event_that_keeps_its_precondition_true_is_an_error() -> None:
     problem, _ = load_pddl_text(LOOP, "(define (problem l) (:domain loop) (:init (= (x) 0)) (:goal (p)))")
     res = replay(problem, Plan.parse("0: (go)\n5: (go)\n"))
@@ -352,6 +353,7 @@ def _gen_problems():
         yield compile(sc, roadmap=Roadmap.read(golden / "tiny_roadmap.json"), options=options).problem
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i", range(3))
 def test_static_generators_ground_what_plain_enumeration_grounds(i, monkeypatch) -> None:
     """Trying only the objects that make a static atom (``(link ?a ?b)``, ``(step_of ?f ?t ?k)``)

@@ -289,6 +289,7 @@ def test_ties_are_broken_by_the_neighbour_index(xy: list[list[float]], expected:
         sorted(_pairs(roadmap_edges(world, pts, 0.6)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "poses", "seed"), [*CASES, ("corridor", 200, 6)])
 def test_null_and_a_cap_that_never_binds_agree(name: str, poses: int, seed: int) -> None:
     _, full = _sampled(name, poses, seed, None)
@@ -314,6 +315,7 @@ def test_capped_roadmap_is_deterministic() -> None:
     assert a == b
 
 
+@pytest.mark.slow
 def test_cap_shrinks_the_dense_corridor() -> None:
     """Measured: corridor (seed 6) at m = 400 has 47 142 directed edges uncapped, 9 020 with k = 20."""
     s, rm = _sampled("corridor", 400, 6)

@@ -58,6 +58,7 @@ def assert_collision_free(s: Scenario, rm) -> None:
             assert free.covers(seg.buffer(r)), (rm.nodes[e.source].name, rm.nodes[e.target].name)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(thickness=st.floats(0.005, 0.3), x=st.floats(3.0, 7.0), door_y=st.floats(0.0, 3.0),
        seed=st.integers(0, 50))
@@ -103,6 +104,7 @@ def test_start_enclosed_by_walls(half: float, thickness: float) -> None:
 
 @SETTINGS
 # the door must pass the robot with the sampler's clearance margin on both sides
+@pytest.mark.slow
 @given(gap=st.floats(2 * (RADIUS + SamplerConfig().clearance) + 0.15, 1.2), seed=st.integers(0, 20))
 def test_narrow_door_just_wider_than_the_robot_is_found(gap: float, seed: int) -> None:
     s = room(wall_with_door(5.0, 0.1, 1.5, gap), seed=seed, poses=60, max_iterations=20000)
@@ -143,6 +145,7 @@ def test_no_landmarks_plain_rrt() -> None:
     assert_collision_free(s, rm)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(seed=st.integers(0, 10_000))
 def test_any_seed_is_deterministic_and_valid(seed: int) -> None:
@@ -152,6 +155,7 @@ def test_any_seed_is_deterministic_and_valid(seed: int) -> None:
     assert_collision_free(s, a)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(seed=st.integers(0, 10_000), k=st.integers(1, 25))
 def test_capped_roadmap_is_a_connected_subgraph_through_the_door(seed: int, k: int) -> None:

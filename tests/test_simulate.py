@@ -17,6 +17,8 @@ from tmpgen.simulate import (
 )
 from tmpgen.stats import binom_sf, chi2_quantile, mean_interval, normal_quantile, wilson
 
+pytestmark = [pytest.mark.slow]
+
 
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory) -> Path:

@@ -16,6 +16,8 @@ from tmpgen.cli import cli
 from tmpgen.cluster import ClusterError
 from tmpgen.sweep import GRID_KEYS, Cell, SweepError, load_sweep, parse_sweep, read_cells, run_sweep
 
+pytestmark = [pytest.mark.java, pytest.mark.slow]
+
 SMALL = """\
 runs: 30
 grid:

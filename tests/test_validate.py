@@ -122,6 +122,7 @@ def _with_planning(c, **kw):
     return dataclasses.replace(c, scenario=c.scenario.with_planning(**kw))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("factor", "flagged"), [(1.01, False), (0.99, True)])
 def test_eta_against_the_planning_models_trace(good, corridor, factor: float, flagged: bool) -> None:
     _, plan, v = good
@@ -158,6 +159,7 @@ def test_waits_are_legal_and_the_horizon_is_driving_time(corridor) -> None:
         ("swap", "precondition"),  # wrong order: the robot is not at the second step's start
     ],
 )
+@pytest.mark.slow
 def test_hand_made_invalid_plans(good, corridor, mutate: str, pddl_kind: str) -> None:
     nodes, plan, _ = good
     steps = list(plan.steps)
@@ -207,6 +209,7 @@ def test_not_a_build_directory(tmp_path) -> None:
         validate(object(), Plan(()))
 
 
+@pytest.mark.slow
 def test_battery_follows_the_exact_law() -> None:
     c = _compiled("corridor_battery.yaml")
     nodes = _shortest(c.roadmap)

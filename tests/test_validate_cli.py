@@ -113,6 +113,7 @@ def test_sequential_flag(tmp_path: Path) -> None:
     assert res.exit_code == 0 and "plan value 3 (plan-length)" in res.output
 
 
+@pytest.mark.slow
 def test_build_directory_mode(tmp_path: Path) -> None:
     from importlib.resources import files
 
