@@ -22,7 +22,7 @@ from tmpgen.cli import cli
 from tmpgen.compiler import Compiled, compile
 from tmpgen.encoding import ARRIVAL_SLACK_TIME, CompileOptions
 from tmpgen.errors import CompileError, SamplingError
-from tmpgen.plan import Plan, PlanStep
+from tmpgen.plan import Plan
 from tmpgen.replay import replay
 from tmpgen.roadmap import Roadmap
 from tmpgen.scenario import load_scenario
