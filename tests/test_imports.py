@@ -29,30 +29,55 @@ def test_attachments_import_nothing_else_of_tmpgen_nor_unified_planning():
     assert [m for m in mods if m.split(".")[0] in ("unified_planning", "up_enhsp", "jinja2", "shapely")] == []
 
 
-def test_attachments_have_no_import_cycle():
-    """The module graph of attachments/ (top-level and function-level imports alike) is acyclic."""
-    graph: dict[str, set[str]] = {}
+def _runtime_imports() -> dict[str, set[str]]:
+    """tmpgen's module graph: every import that runs (top-level and inside functions alike; not
+    those under ``if TYPE_CHECKING``), attachments/ as tmpgen.attachments."""
+    files = {}
+    for f in sorted((ROOT / "tmpgen").rglob("*.py")):
+        parts = ("tmpgen", *f.relative_to(ROOT / "tmpgen").with_suffix("").parts)
+        files[".".join(parts).removesuffix(".__init__")] = f
     for f in sorted((ROOT / "attachments").glob("*.py")):
-        deps = set()
-        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                if node.module:
-                    deps.add(node.module.split(".")[0])
-                else:
-                    deps.update(a.name for a in node.names)
-        graph[f.stem] = deps - {f.stem}
-    graph.pop("__init__")
-    for deps in graph.values():
-        deps.discard("__init__")
-    seen: dict[str, int] = {}
+        files["tmpgen.attachments" + ("" if f.stem == "__init__" else f".{f.stem}")] = f
+    graph: dict[str, set[str]] = {}
+    for name, f in files.items():
+        package = name if f.name == "__init__.py" else name.rsplit(".", 1)[0]
+        deps: set[str] = set()
+
+        class Visitor(ast.NodeVisitor):
+            def visit_If(self, node: ast.If) -> None:
+                if isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+                    for n in node.orelse:
+                        self.visit(n)
+                    return
+                self.generic_visit(node)
+
+            def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
+                if not node.level:
+                    return
+                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+                if node.module and module in files:
+                    deps.add(module)
+                deps.update(f"{module}.{a.name}" for a in node.names if f"{module}.{a.name}" in files)
+
+        Visitor().visit(ast.parse(f.read_text(encoding="utf-8")))
+        graph[name] = deps - {name}
+    return graph
+
+
+def test_no_import_cycle_in_tmpgen():
+    """No cycle among tmpgen's modules (geometry <-> scenario and attachments.edges <-> .priors were
+    hidden by function-level imports; broken by moving code)."""
+    graph = _runtime_imports()
+    done: set[str] = set()
 
     def visit(v: str, stack: tuple[str, ...]) -> None:
-        assert v not in stack, f"import cycle: {' -> '.join((*stack, v))}"
-        if seen.get(v):
+        assert v not in stack, f"import cycle: {' -> '.join((*stack[stack.index(v):], v))}"
+        if v in done:
             return
         for u in sorted(graph.get(v, ())):
             visit(u, (*stack, v))
-        seen[v] = 1
+        done.add(v)
 
     for v in sorted(graph):
         visit(v, ())

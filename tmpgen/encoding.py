@@ -24,15 +24,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Union
+from typing import Any, Union
 
 import numpy as np
 
 from .errors import CompileError
 from .graph import dijkstra
-
-if TYPE_CHECKING:
-    from .plan import Plan
+from .plan import FINISH, Plan, PlanStep
 
 # --------------------------------------------------------------------------- options
 
@@ -45,9 +43,9 @@ DEFAULT_FLAVOUR = "numeric"
 EVENTS = ("lifted", "staged", "per-step")
 BATTERIES = ("edge", "process")
 
-#: The PDDL+ flavour's final action (precondition: the task's goal; effect ``(finished)``, the
-#: problem's goal): VAL checks the goal at the plan's last happening (docs/encoding.md).
-FINISH = "finish"
+#: :data:`FINISH` (defined with the plan's other action names in :mod:`tmpgen.plan`): the PDDL+
+#: flavour's final action (precondition: the task's goal; effect ``(finished)``, the problem's
+#: goal): VAL checks the goal at the plan's last happening (docs/encoding.md).
 #: Time before ``n Delta`` at which an edge of ``n`` steps counts as driven in continuous time
 #: (``reached`` fires at ``togo <= ARRIVAL_SLACK_TIME / Delta``): half of VAL's ``-t 0.001``, so
 #: an edge takes ``n Delta`` to VAL, tmpgen's replay, the exact planner and the validator alike,
@@ -425,8 +423,6 @@ class Model:
         ``goto_waypoint`` as soon as the previous edge is driven (``n Delta`` per edge of ``n``
         steps) and the final :data:`FINISH` at the arrival; numeric, one step per edge.  Raises
         :class:`CompileError` for a pair that is not an edge."""
-        from .plan import Plan, PlanStep
-
         steps_of = {(e.source, e.target): e.steps for e in self.edges}
         timed = self.options.flavour == "pddl+"
         out: list[PlanStep] = []

@@ -11,15 +11,15 @@ import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from .encoding import FINISH
 from .errors import TmpgenError, ValidationError, excerpt
 
 if TYPE_CHECKING:
     from .roadmap import Roadmap
 
-#: The one moving action of a tmpgen plan: ``(goto_waypoint from to)``; the PDDL+ flavour ends with
-#: ``(finish)`` (:data:`tmpgen.encoding.FINISH`).
+#: The one moving action of a tmpgen plan: ``(goto_waypoint from to)``.
 GOTO = "goto_waypoint"
+#: The PDDL+ flavour's final action ``(finish)``: no motion, the goal checked at the last happening.
+FINISH = "finish"
 
 _LINE = re.compile(r"^\s*(?P<time>[0-9]+(?:\.[0-9]*)?)\s*:\s*\(\s*(?P<body>[^()]*?)\s*\)\s*(?:\[[^\]]*\])?\s*$")
 
