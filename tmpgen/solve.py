@@ -16,7 +16,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Union
 
 from .errors import PlannerError
 from .manifest import Manifest
@@ -27,6 +27,12 @@ from .planners.params import DEFAULT_PARAMS, enhsp_params
 from .planners.runner import find_java
 from .planners.up_plan import from_up_plan
 from .planners.status import EXIT_CODES, Status, from_up_status
+
+if TYPE_CHECKING:
+    from .compiler import Compiled
+
+#: What :func:`solve` accepts: a compiled task, a build directory, or (domain.pddl, problem.pddl).
+SolveInput = Union["Compiled", str, Path, tuple[Union[str, Path], Union[str, Path]]]
 
 __all__ = ["SolveResult", "Status", "solve", "result_files", "summary", "path_of", "read_names",
            "DEFAULT_PARAMS", "EXIT_CODES", "ENGINE_NAME", "register_engines"]
@@ -128,7 +134,7 @@ def read_names(directory: str | Path) -> Manifest | None:
     return Manifest.find(directory, error=PlannerError)
 
 
-def _inputs(source: Any) -> _Inputs:
+def _inputs(source: Any) -> _Inputs:  # duck-typed: a Compiled has domain_text and problem_text
     """Accept a Compiled, a build directory, or a (domain path, problem path) pair."""
     if hasattr(source, "domain_text") and hasattr(source, "problem_text"):
         names = getattr(source, "names", None)
@@ -263,7 +269,7 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
                        path=path_of(plan, inputs.manifest) if plan else ())
 
 
-def solve(compiled_or_paths: Any, *, planner: str = "enhsp", timeout: float | None = 60.0,
+def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: float | None = 60.0,
           params: str | Sequence[str] | None = None, java: str | None = None, memory_mb: int | None = None,
           grace: float = 2.0, through_up: bool = True, precheck: bool = True, ground: bool = True) -> SolveResult:
     """Solve a compiled task with ENHSP (or the exact planner, or any unified-planning engine) and

@@ -43,7 +43,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -52,6 +52,9 @@ from .encoding import horizon_steps
 from .errors import CompileError, ValidationError
 from .plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
+
+if TYPE_CHECKING:
+    from .compiler import Compiled
 
 __all__ = ["Verdict", "validate", "ellipse_polygon", "GOTO"]
 
@@ -133,7 +136,7 @@ def ellipse_polygon(mean: Sequence[float], P: np.ndarray, k: float, vertices: in
 # Inputs
 
 
-def _load(compiled_or_dir: Any) -> Any:
+def _load(compiled_or_dir: "Compiled | str | Path") -> "Compiled":
     if isinstance(compiled_or_dir, (str, Path)):
         from .compiler import Compiled
 
@@ -262,7 +265,7 @@ def _pddl_trace(compiled: Any, res: ReplayResult) -> float | None:
 # Entry point
 
 
-def validate(compiled_or_dir: Any, plan: Plan, *, k_sigma: float = 3.0, step: float = 0.05,
+def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: float = 3.0, step: float = 0.05,
              tolerance: float = 0.001, cascade: str = "val") -> Verdict:
     """Validate ``plan`` on a compiled task (a ``Compiled`` or its build directory).
 
