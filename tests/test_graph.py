@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tmpgen.graph import dijkstra
+from tmpgen.graph import dijkstra, dijkstra_from
 
 
 def bellman_ford(n: int, arcs: list[tuple[int, int, float]], source: int) -> list[float]:
@@ -37,3 +37,18 @@ def test_distances_and_predecessors(seed, integer):
         assert any(a == p and b == v and dist[p] + w == pytest.approx(dist[v]) for a, b, w in arcs)
     if integer:
         assert all(isinstance(d, int) for d in dist.values())
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_several_sources_are_the_least_of_single_sources(seed):
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(2, 10))
+    arcs = [(int(u), int(v), float(rng.uniform(0, 3))) for u, v in rng.integers(0, n, size=(25, 2)) if u != v]
+    out: dict[int, list[tuple[int, float]]] = {}
+    for u, v, w in arcs:
+        out.setdefault(u, []).append((v, w))
+    seeds = [(int(v), float(rng.uniform(0, 2))) for v in rng.integers(0, n, size=3)]
+    dist, _ = dijkstra_from(seeds, lambda v: out.get(v, ()))
+    for v in range(n):
+        each = [d0 + bellman_ford(n, arcs, s)[v] for s, d0 in seeds]
+        assert dist.get(v, math.inf) == pytest.approx(min(each))

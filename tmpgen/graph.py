@@ -24,9 +24,21 @@ def dijkstra(source: N, neighbours: Callable[[N], Iterable[tuple[N, Any]]], *,
     first, and an equal distance found later does not replace a predecessor.  ``zero`` is the
     source's distance (``0`` for integer weights: the sums stay ``int``).
     """
-    dist: dict[N, Any] = {source: zero}
+    return dijkstra_from([(source, zero)], neighbours)
+
+
+def dijkstra_from(seeds: Iterable[tuple[N, Any]], neighbours: Callable[[N], Iterable[tuple[N, Any]]]
+                  ) -> tuple[dict[N, Any], dict[N, N]]:
+    """:func:`dijkstra` from several sources, each with its own starting value: the least
+    ``value + path weight`` over every seed ``(node, value)``; seeds have no predecessor."""
+    dist: dict[N, Any] = {}
+    heap: list[tuple[Any, N]] = []
+    for v, d in seeds:
+        if d < dist.get(v, math.inf):
+            dist[v] = d
+            heap.append((d, v))
+    heapq.heapify(heap)
     prev: dict[N, N] = {}
-    heap: list[tuple[Any, N]] = [(zero, source)]
     while heap:
         d, v = heapq.heappop(heap)
         if d > dist[v]:

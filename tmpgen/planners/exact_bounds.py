@@ -61,6 +61,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..graph import dijkstra_from
+
 if TYPE_CHECKING:
     from .exact_search import EdgeTransition
 
@@ -435,21 +437,14 @@ def _first_below(ws: np.ndarray, qs: np.ndarray, thr: float) -> float:
 def _dijkstra_back(n: int, goal: int | None, edges: list[tuple[int, int, float]],
                    seeds: list[tuple[float, int]] | None = None) -> np.ndarray:
     """Least ``seed + sum of weights`` from every node along ``edges`` (source, target, weight) to
-    ``goal`` (value 0) or to the seeds ``(value, node)``."""
+    ``goal`` (value 0) or to the seeds ``(value, node)`` (:func:`tmpgen.graph.dijkstra_from` on the
+    reversed edges)."""
     into: list[list[tuple[int, float]]] = [[] for _ in range(n)]
     for a, b, w in edges:
         into[b].append((a, w))
+    seeds = [*(seeds or []), *(((0.0, goal),) if goal is not None else ())]
+    found, _ = dijkstra_from([(v, d) for d, v in seeds], into.__getitem__)
     dist = np.full(n, math.inf)
-    heap: list[tuple[float, int]] = list(seeds or [])
-    if goal is not None:
-        heap.append((0.0, goal))
-    heapq.heapify(heap)
-    while heap:
-        d, v = heapq.heappop(heap)
-        if d >= dist[v]:
-            continue
+    for v, d in found.items():
         dist[v] = d
-        for u, w in into[v]:
-            if d + w < dist[u]:
-                heapq.heappush(heap, (d + w, u))
     return dist
