@@ -144,3 +144,16 @@ def test_search_with_and_without_the_guide_agree(seed: int) -> None:
     assert a.status is b.status
     if a.solved:
         assert a.cost == pytest.approx(b.cost, rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_batched_bounds_equal_the_scalar_ones(seed: int) -> None:
+    p = _consistent_problem(seed)
+    fb = FinishBounds(len(p.node_names), p.start, p.goal, p.sigma0, p.transitions, p.trace, 0.1)
+    walks = list(_walks(p, p.start, p.sigma0, p.horizon))[:200]
+    vs = np.array([u for u, _, _, _ in walks])
+    S = np.stack([X for _, _, _, X in walks])
+    nl, nt, lb = fb.many(vs, S)
+    for k, (u, _, _, X) in enumerate(walks):
+        assert nl[k] == fb.need(u, X, "length") and nt[k] == fb.need(u, X, "duration")
+        assert lb[k] == pytest.approx(fb.lb_trace(u, X), rel=1e-12, abs=1e-15)

@@ -421,6 +421,31 @@ class FinishBounds:
             best = min(best, _first_below(f.w[v], f.q[v], thr))
         return best
 
+    def many(self, vs: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``need`` by length, ``need`` by duration and ``lb_trace`` for labels at nodes ``vs``
+        (k,) with covariances ``S`` (k, 3, 3), the same numbers as the scalar methods."""
+        k = len(vs)
+        if not self.enabled:
+            z = np.zeros(k)
+            return z, z, z
+        tau = np.einsum("kij,kij->k", self.M[vs], S)
+        tele = self.tele[vs]
+        lin = np.where(tele, tau + self.qmin[vs], math.inf)
+        lbt = np.maximum(0.0, np.minimum(lin, self.zmin[vs]) * (1.0 - MARGIN))
+        if self.eta is None:
+            z = np.zeros(k)
+            return z, z, lbt
+        out = []
+        thr = self.eta * (1.0 + MARGIN) - tau * (1.0 - MARGIN)
+        for which in ("length", "duration"):
+            f = self._fronts[which]
+            need = f.obs[vs].copy()
+            for j in np.flatnonzero(tele).tolist():
+                v = int(vs[j])
+                need[j] = min(need[j], _first_below(f.w[v], f.q[v], float(thr[j])))
+            out.append(need)
+        return out[0], out[1], lbt
+
     def start_bound(self, start: int, sigma0: np.ndarray) -> float:
         """The smallest goal trace any walk from the start can reach is at least this."""
         return self.lb_trace(start, sigma0)

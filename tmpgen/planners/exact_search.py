@@ -485,6 +485,13 @@ class _Search:
             length = np.array([t.length for t in es], dtype=float)
             finite = np.where(np.isfinite(rest), rest, 0.0)  # unreachable targets fail the horizon test anyway
             self.arrays.append((dur, length, rest, hl, np.exp(k * dur), np.exp(k * finite)))
+        # the out-edges' maps and targets, stacked per node (all children of a label in one solve)
+        self.maps = []
+        for v in range(n):
+            es = self.out[v]
+            self.maps.append(None if not es else (np.stack([t.A for t in es]), np.stack([t.B for t in es]),
+                                                  np.stack([t.C for t in es]), np.stack([t.D for t in es]),
+                                                  np.array([t.target for t in es], dtype=np.intp)))
         # chance rows of every out-edge of a node, stacked, with the out-edge index of each row
         self.chance: list[tuple[np.ndarray, np.ndarray] | None] = []
         for v in range(n):
@@ -514,28 +521,41 @@ class _Search:
             ok[which[rows @ _entries(lab.sigma) > 1.0]] = False
         return np.flatnonzero(ok).tolist()
 
-    def _child_f(self, t: EdgeTransition, nd: float, nt: float, nc: float, s: np.ndarray, bound: float) -> float:
-        """``f`` of a child at ``t.target`` with distance ``nd``, time ``nt``, charge ``nc`` and
-        covariance ``s``; ``inf`` when it cannot finish below ``bound``, within the horizon and the
-        battery, with a goal trace below eta.
+    def _child_fs(self, lab: _Label, idx: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Covariances (k, 3, 3) and ``f`` (k,) of ``lab``'s children along out-edges ``idx`` (all
+        in one batched solve); ``f = inf`` when a child cannot finish within the horizon and the
+        battery with a goal trace below eta.
 
-        ``f = nd + max(h_dist, need_length) + w * max(lb_old, lb_trace)``: ``need_length`` (the
+        ``f = dist + max(h_dist, need_length) + w * max(lb_old, lb_trace)``: ``need_length`` (the
         least distance of a finish that can still meet eta) and ``lb_trace`` (the least goal trace
         of any finish) are the covariance-dependent bounds of :class:`FinishBounds`; ``lb_old`` the
         1- and 2-edge bounds of :meth:`_trace_bounds`.  Each term bounds its own part of the cost
         of every feasible finish from below, so the sum is admissible."""
-        p, v, w = self.p, t.target, self.p.trace_weight
-        old = self._label_lb(v, s) if w > 0 and self.direct[v] else self.node_lb[v]
+        p, w = self.p, self.p.trace_weight
+        A, B, C, D, tg = self.maps[lab.node]
+        ii = np.asarray(idx, dtype=np.intp)
+        N = A[ii] @ lab.sigma + B[ii]
+        M = C[ii] @ lab.sigma + D[ii]
+        X = np.swapaxes(np.linalg.solve(np.swapaxes(M, 1, 2), np.swapaxes(N, 1, 2)), 1, 2)
+        S = 0.5 * (X + np.swapaxes(X, 1, 2))
+        vs = tg[ii]
+        dur, length = self.arrays[lab.node][0][ii], self.arrays[lab.node][1][ii]
+        old = np.array([self._label_lb(int(v), S[k]) if w > 0 and self.direct[v] else self.node_lb[v]
+                        for k, v in enumerate(vs.tolist())])
+        hd = np.asarray(self.h_dist)[vs]
         fb = self.bounds
         if fb is None:
-            return nd + self.h_dist[v] + w * old
-        need_t = fb.need(v, s, "duration")
-        if nt + need_t > self.horizon:
-            return math.inf
+            return S, lab.dist + length + hd + w * old
+        need_l, need_t, lbt = fb.many(vs, S)
+        f = lab.dist + length + np.maximum(hd, need_l) + w * np.maximum(old, lbt)
+        dead = lab.time + dur + need_t > self.horizon
         b = p.battery
-        if b is not None and self._charge_after(nc, need_t) < b.threshold:
-            return math.inf
-        return nd + max(self.h_dist[v], fb.need(v, s, "length")) + w * max(old, fb.lb_trace(v, s))
+        if b is not None:
+            nc = b.c0 - (b.c0 - lab.charge) * np.exp(b.k * dur)
+            with np.errstate(over="ignore", invalid="ignore"):
+                dead |= ~(b.c0 - (b.c0 - nc) * np.exp(b.k * np.where(np.isfinite(need_t), need_t, 0.0)) >= b.threshold)
+            dead |= ~np.isfinite(need_t)
+        return S, np.where(dead, math.inf, f)
 
     def _follow(self, h: list[float], weight: Callable[[EdgeTransition], float]) -> _Label | None:
         """The label at the goal of a shortest path (by ``weight``, ``h`` its Dijkstra table)."""
@@ -601,16 +621,17 @@ class _Search:
                         bound, inc = final, None
                         seq += 1
                         heapq.heappush(heap, (final, 0, seq, lab))
-            for i in self._children(lab, bound):
-                t = self.out[lab.node][i]
-                nt = lab.time + t.duration
-                nc = self._charge_after(lab.charge, t.duration)
-                nd = lab.dist + t.length
-                s = t.apply(lab.sigma)
-                nf = self._child_f(t, nd, nt, nc, s, bound)
+            idx = self._children(lab, bound)
+            if not idx:
+                continue
+            covs, fs = self._child_fs(lab, idx)
+            for k, i in enumerate(idx):
+                nf = float(fs[k])
                 if nf >= bound:
                     continue
-                child = _Label(t.target, nd, nt, nc, s, lab, t)
+                t = self.out[lab.node][i]
+                child = _Label(t.target, lab.dist + t.length, lab.time + t.duration,
+                               self._charge_after(lab.charge, t.duration), covs[k], lab, t)
                 self.generated += 1
                 if self.max_labels is not None and self.generated > self.max_labels:
                     raise SearchLimit(f"tmpgen-exact: more than {self.max_labels} labels generated", "labels")
