@@ -486,7 +486,7 @@ class _Search:
             finite = np.where(np.isfinite(rest), rest, 0.0)  # unreachable targets fail the horizon test anyway
             self.arrays.append((dur, length, rest, hl, np.exp(k * dur), np.exp(k * finite)))
         # the out-edges' maps and targets, stacked per node (all children of a label in one solve)
-        self.maps = []
+        self.maps: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = []
         for v in range(n):
             es = self.out[v]
             self.maps.append(None if not es else (np.stack([t.A for t in es]), np.stack([t.B for t in es]),
@@ -532,7 +532,9 @@ class _Search:
         1- and 2-edge bounds of :meth:`_trace_bounds`.  Each term bounds its own part of the cost
         of every feasible finish from below, so the sum is admissible."""
         p, w = self.p, self.p.trace_weight
-        A, B, C, D, tg = self.maps[lab.node]
+        maps = self.maps[lab.node]
+        assert maps is not None  # idx is not empty: the node has out-edges
+        A, B, C, D, tg = maps
         ii = np.asarray(idx, dtype=np.intp)
         N = A[ii] @ lab.sigma + B[ii]
         M = C[ii] @ lab.sigma + D[ii]
