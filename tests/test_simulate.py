@@ -125,8 +125,10 @@ def test_unsolved_directory_is_a_one_line_error(tmp_path):
 
 
 def test_runs_must_be_positive(execution):
-    with pytest.raises(SimulationError, match=r"runs must be an integer >= 1, got 0"):
+    with pytest.raises(SimulationError, match=r"runs must be an integer in \[1, 1000000\], got 0"):
         simulate_plan(execution, runs=0)
+    with pytest.raises(SimulationError, match=r"got 1000001"):
+        simulate_plan(execution, runs=1_000_001)
 
 
 # ---------------------------------------------------------------------------- statistics

@@ -58,6 +58,8 @@ __all__ = ["SimulationError", "Execution", "ChunkResult", "ChanceTest", "Simulat
 
 #: Runs per chunk (the unit of the random streams, of the progress bar and of Dask tasks).
 CHUNK = 250
+#: The largest batch one summary holds.
+MAX_RUNS = 1_000_000
 #: Sampled true trajectories kept for the figure.
 KEEP_TRAJECTORIES = 60
 
@@ -207,9 +209,10 @@ def run_chunk(execution: Execution, seed: int, index: int, runs: int, *, Sigma0:
 
 
 def chunk_sizes(runs: int) -> list[int]:
-    """Runs per chunk: :data:`CHUNK` each, the last one the rest."""
-    if not (isinstance(runs, (int, np.integer)) and runs >= 1):
-        raise SimulationError(f"simulate: runs must be an integer >= 1, got {runs!r}")
+    """Runs per chunk: :data:`CHUNK` each, the last one the rest (at most :data:`MAX_RUNS` runs:
+    the summary keeps ~100 bytes per run)."""
+    if not (isinstance(runs, (int, np.integer)) and 1 <= runs <= MAX_RUNS):
+        raise SimulationError(f"simulate: runs must be an integer in [1, {MAX_RUNS}], got {runs!r}")
     return [min(CHUNK, runs - c) for c in range(0, runs, CHUNK)]
 
 

@@ -37,7 +37,7 @@ def _progress(label: str, total: int) -> Any:
 
 @click.command()
 @click.argument("directory", type=click.Path(file_okay=False, path_type=Path))
-@click.option("--runs", type=click.IntRange(min=1), default=1000, show_default=True, help="Monte Carlo runs.")
+@click.option("--runs", type=int, default=1000, show_default=True, help="Monte Carlo runs (1 to 1 000 000).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random streams.")
 @click.option("--step", type=float, default=None,
               help="Execution step [m]: one control and one sensor reading per step (default: the planning "
