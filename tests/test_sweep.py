@@ -152,7 +152,7 @@ def test_sweep_on_a_scheduler_address(spec, serial, tmp_path):
     """--scheduler: the client connects to a running cluster's scheduler (here an in-process one)."""
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0") as cluster:
         outcome = run_sweep(spec, tmp_path, scheduler=cluster.scheduler_address)
     assert outcome.ran == 4 and _rows(tmp_path / "sweep.csv") == _rows(serial / "sweep.csv")
 

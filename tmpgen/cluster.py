@@ -3,7 +3,8 @@
 :func:`dask_client` yields a ``dask.distributed.Client``: on an existing scheduler
 (``tcp://HOST:PORT``), or on an embedded ``LocalCluster`` of single-threaded workers -- processes
 talking TCP on 127.0.0.1 on a free port, or threads of this process on the in-process transport
-(no socket) -- with no dashboard and Dask's logs below ERROR silenced.  The cluster is closed on
+(no socket) -- with the scheduler's HTTP server on 127.0.0.1 on a free port and Dask's logs below
+ERROR silenced.  The cluster is closed on
 the way out, also on KeyboardInterrupt, so no worker outlives the command.
 """
 
@@ -50,8 +51,10 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, *, pro
             # processes: TCP on 127.0.0.1, a free port; threads: in-process transport, no socket at all
             net = {"host": "127.0.0.1", "scheduler_port": 0} if processes else {}
             try:
-                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None,
-                                       silence_logs=logging.ERROR, **net)
+                # the scheduler's HTTP server (health, metrics; the dashboard when bokeh is installed)
+                # always starts: keep it on loopback too, on a free port (None would mean :8787, all interfaces)
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
+                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, **net)
             except (RuntimeError, OSError) as exc:
                 raise ClusterError(f"LocalCluster of {n} workers: failed to start: {exc}") from None
             client = Client(cluster)

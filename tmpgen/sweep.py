@@ -27,7 +27,7 @@ rerun reads ``OUT/cells/`` and submits only the cells without a file.  Columns e
 are wall times (they differ from run to run); every other column is a function of the inputs.
 
 Execution: :func:`tmpgen.cluster.dask_client` -- an embedded ``dask.distributed.LocalCluster``
-(processes, one thread each, on 127.0.0.1, no dashboard) with one worker per core by default,
+(processes, one thread each, on 127.0.0.1) with one worker per core by default,
 ``scheduler="tcp://HOST:PORT"`` for an existing cluster -- or ``serial=True`` without Dask (the
 reference run).
 """
