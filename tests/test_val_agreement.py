@@ -204,3 +204,39 @@ def test_finish_is_the_last_step_of_every_pddl_plus_plan() -> None:
     for key in PDDLPLUS:
         steps = compiled(key).model.plan(PATH).steps
         assert steps[-1].action == FINISH and all(s.action == "goto_waypoint" for s in steps[:-1])
+
+
+# ---------------------------------------------------------------------------------------------
+# The plans tmpgen returns: the exact planner in every flavour, ENHSP where it solves
+
+ENHSP_SOLVES = ["cov", "trace", "battery-edge", "numeric-cov", "numeric-trace"]  # docs/encoding.md section 9
+
+
+def _returned_plan_checks(tmp_path: Path, c: Compiled, plan: Plan) -> None:
+    res = replay(c.problem, plan)
+    assert res.valid, res.failure
+    if c.options.flavour == "pddl+":
+        assert plan.steps[-1].action == FINISH
+    if VALIDATE is not None:
+        ok, out = run_val(tmp_path, c.domain, c.problem_text, plan)
+        assert ok, out[-2000:]
+
+
+@pytest.mark.parametrize("key", sorted(OPTIONS))
+def test_exact_planner_plans_are_val_valid(tmp_path: Path, key: str) -> None:
+    from tmpgen.solve import solve
+
+    c = compiled(key)
+    res = solve(c, planner="exact", timeout=60)
+    assert res.status.value == "solved", res.message
+    _returned_plan_checks(tmp_path, c, Plan(res.plan.steps, timed=c.options.flavour == "pddl+"))
+
+
+@pytest.mark.parametrize("key", ENHSP_SOLVES)
+def test_enhsp_plans_are_val_valid(tmp_path: Path, key: str) -> None:
+    from tmpgen.solve import solve
+
+    c = compiled(key)
+    res = solve(c, timeout=120)
+    assert res.status.value == "solved", res.message
+    _returned_plan_checks(tmp_path, c, Plan(res.plan.steps, timed=c.options.flavour == "pddl+"))

@@ -9,6 +9,7 @@ schema objects (no PDDLReader).  The encoding is described in ``docs/encoding.md
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import json
 import warnings
@@ -28,7 +29,7 @@ from unified_planning.model.operators import OperatorKind
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, TRACE_NAMES, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
-    FINISH, STAGE_FLUENTS, arrival_threshold, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
+    FINISH, STAGE_FLUENTS, arrival_threshold, significant, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
@@ -73,6 +74,54 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         battery_steps=None if bat is None else battery_steps(bat.time_to_threshold(), p.delta),
         battery_law=None if bat is None else (bat.k, bat.c0),
     )
+
+
+def portable_model(model: Model) -> Model:
+    """The numbers model with every belief, length and battery number rounded to
+    :data:`PORTABLE_DIGITS` significant digits (the portable profile): the files and the UP problem
+    carry the same rounded numbers; :func:`portable_belief_error` measures what it costs."""
+    def r(v: Any) -> Any:
+        return tuple(significant(x) for x in v) if isinstance(v, tuple) else significant(v)
+
+    edges = tuple(dataclasses.replace(
+        e, length=r(e.length), lft=r(e.lft), trace=r(e.trace),
+        battery=None if e.battery is None else r(e.battery),
+        step_data=tuple(dataclasses.replace(st, lft=r(st.lft), trace=r(st.trace)) for st in e.step_data))
+        for e in model.edges)
+    sigma0 = tuple(tuple(significant(x) for x in row) for row in model.sigma0)
+    return dataclasses.replace(model, edges=edges, sigma0=sigma0)
+
+
+def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, float]:
+    """Goal-trace error of the compiled (rounded) numbers along the shortest roadmap path, against the
+    exact EKF at the planning step: ``{"trace_exact", "trace_files", "abs_error", "rel_error"}``."""
+    import numpy as np
+
+    from .belief import path_belief
+    from .encoding import apply_lft
+    from .roadmap import shortest_path
+
+    if world is None:
+        from .geometry import build_world
+
+        world = build_world(compiled.scenario.map, compiled.scenario.robot.radius)
+    rm, m = compiled.roadmap, compiled.model
+    nodes = shortest_path(rm, lambda e: e.length)
+    names = [str(rm.nodes[i].name) for i in nodes]
+    by = {(e.source, e.target): e for e in m.edges}
+    S = np.asarray(m.sigma0, dtype=float)
+    for a, b in zip(names, names[1:]):
+        S = apply_lft(np.asarray(by[(a, b)].lft, dtype=float).reshape(6, 6), S)
+    exact = float(np.trace(path_belief(compiled.scenario, rm, world, nodes).covariances[-1]))
+    files = float(np.trace(S)) if m.options.belief == "covariance" else float("nan")
+    if m.options.belief == "trace":  # the trace mode's own map (approximate by design)
+        tr = m.trace0
+        for a, b in zip(names, names[1:]):
+            ta, tb, tc = by[(a, b)].trace
+            tr = (ta * tr + tb) / (tc * tr + 1.0)
+        files = tr
+    return {"trace_exact": exact, "trace_files": files, "abs_error": abs(files - exact),
+            "rel_error": abs(files - exact) / exact if exact else float("nan")}
 
 
 # --------------------------------------------------------------------------- schema
@@ -196,10 +245,10 @@ def _timing(model: Model) -> list[Transition]:
     # it VAL never starts odometry on any edge but the first (measured; docs/encoding.md)
     odo_pre = (*on, Not(Atom("pending"))) if _staged(model.options) else on
     out = [Transition("process", "odometry", FROM_TO, odo_pre,
-                      (Rate(togo, Num(1.0 / model.delta), "decrease"),))]
+                      (Rate(togo, Num(_number(model, 1.0 / model.delta)), "decrease"),))]
     if model.battery_process:
         out.append(_discharge(model))
-    conds: list = [*on, Cmp("<=", togo, Num(arrival_threshold(model.delta)))]
+    conds: list = [*on, Cmp("<=", togo, Num(_number(model, arrival_threshold(model.delta))))]
     if _staged(model.options):
         conds.append(Not(Atom("pending")))
     stepno = Ref("stepno", ("?from", "?to"))
@@ -287,13 +336,27 @@ def domain_schema(model: Model) -> DomainSchema:
         fns += [Signature(n, FROM_TO) for n in coef]
     if model.battery is not None and not model.battery_process:
         fns += [Signature(n, FROM_TO) for n in ("bm", "bq")]
-    consts = [(WP, model.waypoints)]
-    if per_step:
-        consts.append((STEP, model.step_objects))
+    consts = _objects(model)
     trans = [_goto(model)] + ([_finish(model)] + _timing(model) if pddl_plus else [])
-    reqs = (":typing", ":fluents") + ((":time", ":negative-preconditions") if pddl_plus else ())
-    return DomainSchema(model.domain_name, reqs, tuple(c[0] for c in consts), tuple(consts),
-                        tuple(preds), tuple(fns), tuple(trans))
+    # :action-costs: the metric's total-cost (VAL warns "Undeclared requirement :action-costs" otherwise)
+    reqs = (":typing", ":fluents") + ((":time", ":negative-preconditions") if pddl_plus else ()) + (":action-costs",)
+    return DomainSchema(model.domain_name, reqs, tuple(c[0] for c in consts),
+                        () if o.portable else tuple(consts), tuple(preds), tuple(fns), tuple(trans))
+
+
+def _objects(model: Model) -> list[tuple[str, tuple[str, ...]]]:
+    """Every object: the waypoints (and the step objects ``k1..`` in per-step mode).  Domain
+    ``:constants`` by default (UP's reader and ENHSP take them), problem ``:objects`` in the
+    portable profile (DiNo never declares the type of domain constants; the domain names none)."""
+    out = [(WP, model.waypoints)]
+    if model.options.events == "per-step":
+        out.append((STEP, model.step_objects))
+    return out
+
+
+def _number(model: Model, x: float) -> float:
+    """A number the compiler writes itself (rates, thresholds): rounded in the portable profile."""
+    return significant(x) if model.options.portable else float(x)
 
 
 def _edge_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
@@ -346,8 +409,11 @@ def problem_schema(model: Model) -> ProblemSchema:
     for e in model.edges:
         vals += _edge_values(model, e)
     goal = (Atom("finished"),) if pddl_plus else task_goal(model)
+    metric: Ref | None = Ref("total-cost")
+    if o.portable:  # DiNo takes minimize total-time only; the numeric flavour has no time: no metric
+        metric = Ref("total-time") if pddl_plus else None
     return ProblemSchema(f"{model.domain_name}-problem", model.domain_name, tuple(atoms), tuple(vals),
-                         goal, Ref("total-cost"))
+                         goal, metric, tuple(_objects(model)) if o.portable else ())
 
 
 def task_goal(model: Model) -> tuple:
@@ -360,7 +426,7 @@ def task_goal(model: Model) -> tuple:
         goal.append(Not(Atom("battery_down")))
     if model.eta is not None:
         goal.append(Cmp("<", _trace_now(o), Num(model.eta)))
-    else:
+    elif not o.portable:  # the portable profile has no always-true goal (DiNo: goals on fluents only)
         # keeps the belief fluents alive: ENHSP prunes fluents no condition reads, and its AIBR
         # preprocessing then declares the problem unsolvable (measured, docs/encoding.md)
         goal.append(Cmp(">", _trace_now(o), Num(0.0)))
@@ -454,14 +520,18 @@ class _UpBuilder:
     (public API only) value for value, with types, in a fresh environment.
     """
 
-    def __init__(self, ds: DomainSchema, problem: TmpgenProblem):
+    def __init__(self, ds: DomainSchema, problem: TmpgenProblem, objects: tuple = (), decimal: bool = False):
+        # decimal (portable): each number is the rational of the decimal the files print (small
+        # numerator and denominator, for rational-number planners), not of the binary float
+        self.rational = (lambda v: Fraction(repr(float(v)))) if decimal else Fraction
         env = problem.environment
         self.env, self.em, tm = env, env.expression_manager, env.type_manager
         self.types = {t: tm.UserType(t) for t in ds.types}
-        self.objects = {n: upm.Object(n, self.types[t], env) for t, names in ds.constants for n in names}
+        every = [*ds.constants, *objects]  # domain constants, or (portable) problem objects
+        self.objects = {n: upm.Object(n, self.types[t], env) for t, names in every for n in names}
         self.fluents: dict[str, upm.Fluent] = {}
         self.problem = problem
-        problem.add_objects([self.objects[n] for _, names in ds.constants for n in names])
+        problem.add_objects([self.objects[n] for _, names in every for n in names])
         for sig in ds.predicates:
             self._fluent(sig, tm.BoolType(), False)
         for sig in ds.functions:
@@ -481,7 +551,7 @@ class _UpBuilder:
     def expr(self, e: Expr, params: dict[str, Any]) -> Any:
         em = self.em
         if isinstance(e, Num):
-            return em.Real(Fraction(e.value))
+            return em.Real(self.rational(e.value))
         if isinstance(e, Ref):
             return self.ref(e, params)
         assert isinstance(e, Op)
@@ -542,7 +612,7 @@ class _UpBuilder:
             self._set_public(r, v)
 
     def _set_public(self, r: Ref, v: Any) -> None:
-        self.problem.set_initial_value(self.ref(r, {}), True if v is True else self.em.Real(Fraction(v)))
+        self.problem.set_initial_value(self.ref(r, {}), True if v is True else self.em.Real(self.rational(v)))
 
     def _fast_path_available(self) -> bool:
         em, problem = self.em, self.problem
@@ -590,7 +660,7 @@ class _UpBuilder:
             else:
                 ve = reals.get(v)
                 if ve is None:
-                    content = FNodeContent(real_constant, (), Fraction(v))
+                    content = FNodeContent(real_constant, (), self.rational(v))
                     new = FNode(content, em._next_free_id, env)
                     ve = reals[v] = registered(content, new)
                     if ve is new:
@@ -605,7 +675,7 @@ class _UpBuilder:
         """The fast path's nodes are UP's own: the public constructors return them, their types
         check, and the problem's public accessor reads the value back (raises if UP's internals
         changed)."""
-        same = self.ref(r, {}) is fe and (v is True or self.em.Real(Fraction(v)) is ve)
+        same = self.ref(r, {}) is fe and (v is True or self.em.Real(self.rational(v)) is ve)
         if not (same and self.problem.initial_value(fe) is ve and fe.type == self.fluents[r.name].type
                 and fe.type.is_compatible(ve.type)):
             raise _FastPathMismatch("tmpgen.compiler: the fast UP initial-state path does not match this "
@@ -614,7 +684,7 @@ class _UpBuilder:
 
 def _build(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any], environment: Any, fast: bool) -> TmpgenProblem:
     problem = TmpgenProblem(ps.name, info, environment)
-    b = _UpBuilder(ds, problem)
+    b = _UpBuilder(ds, problem, ps.objects, decimal=bool(getattr(info.get("options"), "portable", False)))
     for t in ds.transitions:
         if t.kind == "action":
             problem.add_action(b.transition(t))
@@ -625,7 +695,9 @@ def _build(ds: DomainSchema, ps: ProblemSchema, info: dict[str, Any], environmen
     b.set_initial_values(ps, fast=fast)
     for c in ps.goal:
         problem.add_goal(b.cond(c, {}))
-    if ps.metric is not None:
+    if ps.metric == Ref("total-time"):
+        problem.add_quality_metric(upm.metrics.MinimizeMakespan(b.env))
+    elif ps.metric is not None:
         problem.add_quality_metric(upm.metrics.MinimizeExpressionOnFinalState(b.ref(ps.metric, {}), b.env))
     return problem
 
@@ -753,6 +825,8 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
 
         beliefs = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
     model = build_model(scenario, roadmap, beliefs, options)
+    if options.portable:
+        model = portable_model(model)
     domain, problem = render(domain_schema(model), problem_schema(model), model)
     names = build_names(scenario, roadmap, model, scenario_path)
     return Compiled(domain, problem, names, roadmap, scenario, options, model)

@@ -87,6 +87,7 @@ class CompileOptions:
     events: str = "lifted"
     trace_weight: float = 1.0
     battery: str = "edge"
+    portable: bool = False
 
     def __post_init__(self) -> None:
         if self.belief not in BELIEFS:
@@ -106,21 +107,38 @@ class CompileOptions:
         if self.battery == "process" and self.flavour == "numeric":
             raise CompileError("battery: 'process' is a PDDL+ process and needs flavour 'pddl+' (the numeric "
                                "flavour has no time), got flavour 'numeric'")
+        if not isinstance(self.portable, bool):
+            raise CompileError(f"portable: must be true or false, got {self.portable!r}")
         w = self.trace_weight
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
             raise CompileError(f"trace_weight: must be a finite number >= 0, got {w!r}")
 
     def to_json(self) -> dict[str, Any]:
-        return {"belief": self.belief, "flavour": self.flavour, "events": self.events,
-                "trace_weight": float(self.trace_weight), "battery": self.battery}
+        out: dict[str, Any] = {"belief": self.belief, "flavour": self.flavour, "events": self.events,
+                               "trace_weight": float(self.trace_weight), "battery": self.battery}
+        if self.portable:
+            out["portable"] = True
+        return out
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> "CompileOptions":
-        return cls(**{k: data[k] for k in ("belief", "flavour", "events", "trace_weight", "battery")
+        return cls(**{k: data[k] for k in ("belief", "flavour", "events", "trace_weight", "battery", "portable")
                       if k in data})
 
 
 # --------------------------------------------------------------------------- numbers
+
+#: Significant digits of every number in the portable profile (``CompileOptions(portable=True)``,
+#: ``tmpgen build --portable``): rational-number planners overflow on 16-17 digits (TAMER:
+#: ``OverflowError in tamer_expr_make_rational_constant``), 6 made them work (issue 12).
+PORTABLE_DIGITS = 6
+
+
+def significant(x: float, digits: int = PORTABLE_DIGITS) -> float:
+    """``x`` rounded to ``digits`` significant decimal digits (the value the portable files print)."""
+    v = float(x)
+    return v if v == 0 or not math.isfinite(v) else float(f"{v:.{digits}g}")
+
 
 
 def format_number(x: float) -> str:
@@ -638,7 +656,8 @@ class ProblemSchema:
     init_atoms: tuple[Atom, ...]
     init_values: tuple[tuple[Ref, float], ...]
     goal: tuple[Cond, ...]
-    metric: Ref | None  # minimize this fluent
+    metric: Ref | None  # minimize this fluent (``Ref("total-time")``: the makespan)
+    objects: tuple[tuple[str, tuple[str, ...]], ...] = ()  # (type, names): problem objects (portable)
 
     def init_lines(self) -> list[str]:
         lines = [a.pddl() for a in self.init_atoms]

@@ -210,7 +210,8 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
         preds.append(Signature(_PENDING.pred))
         funcs += [Signature(_stage_fluent(n)) for n in LFT_NAMES]
     reqs = tuple(dict.fromkeys((*ds.requirements, ":negative-preconditions"))) if staged else ds.requirements
-    gds = DomainSchema(ds.name, reqs, ds.types, ds.constants, tuple(preds), tuple(funcs), tuple(actions))
+    # the ground actions name waypoints: they are domain constants here (also in the portable profile)
+    gds = DomainSchema(ds.name, reqs, ds.types, ds.constants or ps.objects, tuple(preds), tuple(funcs), tuple(actions))
     init_values = [(r, v) for r, v in ps.init_values if r.name not in static]
     if staged:
         init_values += [(Ref(_stage_fluent(n)), 0.0) for n in LFT_NAMES]

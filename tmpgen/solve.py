@@ -237,7 +237,10 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
 
     register_engines()
     name = TMPGEN_PLANNERS.get(planner, planner)
-    problem, note = up_engine_problem(name, _compiled_problem(inputs))
+    if planner in TMPGEN_PLANNERS:  # tmpgen's own engine knows every compiled problem (the battery process too)
+        problem, note = _compiled_problem(inputs), ""
+    else:
+        problem, note = up_engine_problem(name, _compiled_problem(inputs))
     start = time.monotonic()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # UP's "cannot establish ...", up-tamer's "does not support timeout"

@@ -80,6 +80,9 @@ class Verdict:
     flawed: bool
     reasons: tuple[str, ...]
     numbers: Mapping[str, float] = field(default_factory=dict)
+    #: the reasons (a subset of ``reasons``) from checks beyond what the PDDL states: the k-sigma
+    #: position ellipses inside the safe space and the nominal path's clearance (docs/validate.md)
+    beyond_pddl: tuple[str, ...] = ()
     path: tuple[str, ...] = ()
     replay: ReplayResult | None = field(default=None, repr=False, compare=False)
 
@@ -89,6 +92,7 @@ class Verdict:
             "pddl_valid": self.pddl_valid,
             "flawed": self.flawed,
             "reasons": list(self.reasons),
+            "beyond_pddl": list(self.beyond_pddl),
             "numbers": {k: self.numbers[k] for k in sorted(self.numbers)},
             "path": list(self.path),
             "pddl": None if self.replay is None else {
@@ -328,4 +332,5 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
             pass
     reasons += continuous
     return Verdict(ok=res.valid and not continuous, pddl_valid=res.valid, flawed=res.valid and bool(continuous),
-                   reasons=tuple(reasons), numbers=numbers, path=tuple(names), replay=res)
+                   reasons=tuple(reasons), numbers=numbers, path=tuple(names), replay=res,
+                   beyond_pddl=tuple(geo_reasons))

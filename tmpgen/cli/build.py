@@ -43,10 +43,14 @@ from .common import tmpgen_errors
 @click.option("--ground", "ground", is_flag=True,
               help="Also write DIR/ground/{domain,problem}.pddl and actions.json: the ground, staged form "
                    "tmpgen solve hands ENHSP (numeric flavour; docs/encoding.md section 3).")
+@click.option("--portable", is_flag=True,
+              help="Portable output profile (docs/encoding.md): problem :objects, numbers to 6 significant "
+                   "digits (the belief error is printed), no always-true goal, metric total-time (PDDL+) "
+                   "or none (numeric).")
 @tmpgen_errors
 def build(scenario: str, output: str, roadmap_path: str | None, delta: float | None, dfactor: float | None,
           eta: float | None, horizon: float | None, poses: int | None, seed: int | None, belief: str,
-          flavour: str, events: str, trace_weight: float, battery: str, ground: bool) -> None:
+          flavour: str, events: str, trace_weight: float, battery: str, ground: bool, portable: bool) -> None:
     """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
     from ..compiler import compile
     from ..encoding import CompileOptions
@@ -54,7 +58,7 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
     from ..scenario import load_scenario, resolve_scenario_path
 
     options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight,
-                             battery=battery)
+                             battery=battery, portable=portable)
     path = resolve_scenario_path(scenario)
     sc = load_scenario(path).with_planning(delta=delta, dfactor=dfactor, eta=eta, horizon=horizon,
                                            poses=poses, seed=seed)
@@ -74,5 +78,13 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
     click.echo(f"{sc.name}: {len(m.waypoints)} waypoints, {len(m.edges)} directed edges, "
                f"<= {m.max_steps} steps per edge, horizon {m.horizon_steps} steps; "
                f"{options.flavour}, {options.belief}, {options.events}")
+    if portable:
+        from ..compiler import portable_belief_error
+        from ..encoding import PORTABLE_DIGITS
+
+        err = portable_belief_error(compiled)
+        click.echo(f"portable: numbers to {PORTABLE_DIGITS} significant digits; goal trace along the shortest "
+                   f"path {err['trace_files']:.9g} vs the exact EKF {err['trace_exact']:.9g} (error "
+                   f"{err['abs_error']:.2e}, relative {err['rel_error']:.2e})")
     for p in paths:
         click.echo(f"wrote {p}")
