@@ -151,18 +151,34 @@ def test_event_twice_with_a_strict_guard_val(tmp_path: Path) -> None:
     assert not ok and "Attempt to trigger event (belief_update s wp1 k1) twice" in out
 
 
+def _0ary_step_counter() -> tuple[str, str]:
+    c = compiled("perstep-trace")
+    domain = c.domain.replace("(stepno ?from ?to)", "(stepno)").replace(
+        "(stepno ?from - waypoint ?to - waypoint)", "(stepno)")
+    problem = c.problem_text
+    for e in c.model.edges:
+        problem = problem.replace(f"(= (stepno {e.source} {e.target}) 0)", "", 1)
+    return domain, problem.replace("(:init", "(:init (= (stepno) 0)", 1)
+
+
+def test_undefined_reads_of_vals_discrete_triggering() -> None:
+    """VAL-RULES.md rule 3 in the replay: the reads VAL's event triggering makes are reported as
+    warnings (VAL does not fail the plan for them; tmpgen's validator does), on the files as read."""
+    domain, problem = _0ary_step_counter()
+    prob, renames = load_pddl_text(domain, problem)
+    res = replay(prob, compiled("perstep-trace").model.plan(PATH), renames=renames)
+    assert any("VAL reads undefined (nsteps g g) in event reached" in w for w in res.warnings), res.warnings
+    c = compiled("perstep-trace")
+    ours, renames = load_pddl_text(c.domain, c.problem_text)
+    assert replay(ours, c.model.plan(PATH), renames=renames).warnings == ()
+
+
 @needs_val
 def test_a_0ary_step_counter_makes_val_read_undefined_values(tmp_path: Path) -> None:
     """VAL-RULES.md rule 3: with one shared ``(stepno)``, VAL's discrete triggering evaluates
     ``reached``'s ``(>= (stepno) (nsteps ?from ?to))`` for pairs that are not edges."""
     c = compiled("perstep-trace")
-    domain = c.domain.replace("(stepno ?from ?to)", "(stepno)").replace(
-        "(stepno ?from - waypoint ?to - waypoint)", "(stepno)")
-    edges = [f"(= (stepno {e.source} {e.target}) 0)" for e in c.model.edges]
-    problem = c.problem_text
-    for line in edges:
-        problem = problem.replace(line, "", 1)
-    problem = problem.replace("(:init", "(:init (= (stepno) 0)", 1)
+    domain, problem = _0ary_step_counter()
     _, out = run_val(tmp_path, domain, problem, c.model.plan(PATH))
     assert "Attempt to access undefined expression: (nsteps" in out
     _, ours = run_val(tmp_path, c.domain, c.problem_text, c.model.plan(PATH))

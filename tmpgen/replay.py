@@ -110,6 +110,9 @@ class ReplayResult:
     value: float | None
     metric: str
     end_time: float
+    #: VAL's non-fatal reports: undefined values its discrete event triggering reads (see
+    #: :func:`undefined_reads`); tmpgen's validator counts them as errors
+    warnings: tuple[str, ...] = ()
 
     @property
     def failure(self) -> Failure | None:
@@ -133,6 +136,7 @@ class ReplayResult:
             "value": self.value,
             "metric": self.metric,
             "end_time": self.end_time,
+            "warnings": list(self.warnings),
             "final_state": {k: v for k, v in self.final_state},
             "trajectory": [{"time": h.time, "kind": h.kind, "name": h.name} for h in self.trajectory],
         }
@@ -1379,7 +1383,57 @@ def replay(problem: Any, plan: Plan, *, tolerance: float = 0.001, rk4_step: floa
         value=value if not failures else None,
         metric=metric,
         end_time=sim.now,
+        warnings=undefined_reads(model) if cascade == "val" else (),
     )
+
+
+def undefined_reads(model: _Model, limit: int = 200_000) -> tuple[str, ...]:
+    """The undefined values VAL's discrete event triggering reads ("Attempt to access undefined
+    expression: (nsteps g g)"): when a fluent an event's comparison reads changes, VAL evaluates
+    that comparison for every binding of the event parameters that fluent does not fix (it does not
+    prune by the event's static atoms first).  So, per event and comparison reading a changing
+    fluent with parameters left free: every binding of the free parameters over their objects
+    (bound ones over the changing fluent's defined arguments), and every static value it reads that
+    the problem leaves undefined.  Sorted, one line per undefined value (up to ``limit`` bindings
+    per comparison)."""
+    g, out = model.g, set()
+    for ev in model.problem.events:
+        params = list(ev.parameters)
+        for c in (c for pre in ev.preconditions for c in _node_conjuncts(pre)):
+            if not (c.is_le() or c.is_lt() or c.is_equals()):
+                continue
+            fl = [n for n in _fluent_nodes(c)]
+            dynamic = [n for n in fl if n.fluent().name.lower() not in model.static]
+            static = [n for n in fl if n.fluent().name.lower() in model.static]
+            if not dynamic or not static:
+                continue
+            fixed = {a.parameter().name for n in dynamic for a in n.args if a.is_parameter_exp()}
+            free = [q for q in params if q.name not in fixed and q.name in _node_params(c)]
+            if not free:
+                continue
+            domains = [g.objects(q.type) for q in free]
+            if math.prod(len(d) for d in domains) > limit:
+                continue
+            for combo in itertools.product(*domains):
+                b = {q.name: o for q, o in zip(free, combo)}
+                for n in static:
+                    if any(a.is_parameter_exp() and a.parameter().name not in b for a in n.args):
+                        continue
+                    ir = g.expr(n, b)
+                    if ir[0] == "f":
+                        out.add(f"VAL reads undefined {_key_str(ir[1])} in event {ev.name} (its discrete triggering "
+                                f"tries every binding of {', '.join('?' + q.name for q in free)})")
+    return tuple(sorted(out))
+
+
+def _fluent_nodes(node: Any) -> list[Any]:
+    out, stack = [], [node]
+    while stack:
+        n = stack.pop()
+        if n.is_fluent_exp():
+            out.append(n)
+        stack.extend(n.args)
+    return out
 
 
 def _plan_value(model: _Model, plan: Plan, sim: _Sim) -> tuple[float | None, str]:

@@ -295,6 +295,7 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     res = replay(compiled.problem, plan, tolerance=tolerance, cascade=cascade)
     if not res.valid:
         reasons.append(f"PDDL: {res.failure}")
+    reasons += [f"PDDL: {w}" for w in res.warnings[:5]]  # an undefined read is an error in tmpgen's own files
     numbers: dict[str, float] = {"k_sigma": float(k_sigma), "step": float(step), "pddl_end_time": res.end_time}
 
     # 2. the continuous model
@@ -331,6 +332,6 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
         except KeyError:
             pass
     reasons += continuous
-    return Verdict(ok=res.valid and not continuous, pddl_valid=res.valid, flawed=res.valid and bool(continuous),
+    return Verdict(ok=res.valid and not res.warnings and not continuous, pddl_valid=res.valid, flawed=res.valid and bool(continuous),
                    reasons=tuple(reasons), numbers=numbers, path=tuple(names), replay=res,
                    beyond_pddl=tuple(geo_reasons))
