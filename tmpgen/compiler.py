@@ -88,7 +88,7 @@ def portable_model(model: Model) -> Model:
         battery=None if e.battery is None else r(e.battery),
         step_data=tuple(dataclasses.replace(st, lft=r(st.lft), trace=r(st.trace)) for st in e.step_data))
         for e in model.edges)
-    sigma0 = tuple(tuple(significant(x) for x in row) for row in model.sigma0)
+    sigma0 = tuple((significant(a), significant(b), significant(c)) for a, b, c in model.sigma0)
     return dataclasses.replace(model, edges=edges, sigma0=sigma0)
 
 
@@ -97,8 +97,8 @@ def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, 
     exact EKF at the planning step: ``{"trace_exact", "trace_files", "abs_error", "rel_error"}``."""
     import numpy as np
 
+    from .attachments.edges import apply_lft, apply_trace
     from .belief import path_belief
-    from .encoding import apply_lft
     from .roadmap import shortest_path
 
     if world is None:
@@ -111,14 +111,14 @@ def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, 
     by = {(e.source, e.target): e for e in m.edges}
     S = np.asarray(m.sigma0, dtype=float)
     for a, b in zip(names, names[1:]):
-        S = apply_lft(np.asarray(by[(a, b)].lft, dtype=float).reshape(6, 6), S)
+        H = np.asarray(by[(a, b)].lft, dtype=float).reshape(6, 6)
+        S = apply_lft((H[:3, :3], H[:3, 3:], H[3:, :3], H[3:, 3:]), S)
     exact = float(np.trace(path_belief(compiled.scenario, rm, world, nodes).covariances[-1]))
     files = float(np.trace(S)) if m.options.belief == "covariance" else float("nan")
     if m.options.belief == "trace":  # the trace mode's own map (approximate by design)
         tr = m.trace0
         for a, b in zip(names, names[1:]):
-            ta, tb, tc = by[(a, b)].trace
-            tr = (ta * tr + tb) / (tc * tr + 1.0)
+            tr = apply_trace(by[(a, b)].trace, tr)
         files = tr
     return {"trace_exact": exact, "trace_files": files, "abs_error": abs(files - exact),
             "rel_error": abs(files - exact) / exact if exact else float("nan")}
