@@ -168,19 +168,19 @@ def load_sweep(path: str | Path) -> SweepSpec:
 
 
 def run_cell(cell: Cell, runs: int, timeout: float) -> dict[str, Any]:
-    """Build, solve, validate and simulate one cell; the table row (inputs first).
+    """Build, solve, validate (:func:`tmpgen.pipeline.run`) and simulate one cell; the table row
+    (inputs first).
 
-    Runs in a Dask worker (or in-process).  A tmpgen error (bad scenario, planner failure) is a
-    row with ``status`` ``error`` and its message, not an exception: the cell is finished.
+    Runs in a Dask worker (or in-process), in a temporary build directory.  A tmpgen error (bad
+    scenario, planner failure) is a row with ``status`` ``error`` and its message, not an
+    exception: the cell is finished.
     """
+    from unified_planning.environment import get_environment
+
     from .compiler import CompileOptions, compile
     from .encoding import DEFAULT_FLAVOUR
-    from .fileio import write_outputs
+    from .pipeline import run
     from .scenario import load_scenario, resolve_scenario_path
-    from .solve import result_files, solve
-    from .validate import validate
-
-    from unified_planning.environment import get_environment
 
     get_environment().credits_stream = None  # UP's banner would go to the worker's (or our) stdout
     row: dict[str, Any] = {**asdict(cell), "runs": runs, "timeout": timeout}
@@ -193,27 +193,24 @@ def run_cell(cell: Cell, runs: int, timeout: float) -> dict[str, Any]:
         if cell.belief is not None:
             opts = replace(opts, belief=cell.belief)
         compiled = compile(scenario, options=opts, scenario_path=str(path))
-        t1 = time.monotonic()
-        result = solve(compiled, planner=cell.planner, timeout=timeout)
-        t2 = time.monotonic()
-        row.update(status=result.status.value, message=result.message.splitlines()[0][:200] if result.message else "",
-                   edges=len(compiled.roadmap.edges), compile_s=t1 - t0, solve_s=t2 - t1)
-        if result.plan is None:
-            return {**row, "cell_s": time.monotonic() - t0}
-        verdict = validate(compiled, result.plan)
-        nums = verdict.numbers
-        row.update(plan_actions=len(result.plan.steps), path_length=nums.get("path_length"),
-                   goal_trace=nums.get("ekf_trace"), fine_trace=nums.get("fine_trace"), valid=verdict.ok,
-                   flawed=verdict.flawed, ellipse_violations=nums.get("ellipse_violations"))
-        if not verdict.ok:
-            row["status"] = "invalid"
-        if runs > 0:
-            from .simulate import load_execution, simulate_plan
+        row["compile_s"] = time.monotonic() - t0
+        with tempfile.TemporaryDirectory(prefix="tmpgen-sweep-") as tmp:
+            compiled.write(tmp)
+            done = run(compiled, output=tmp, planner=cell.planner, timeout=timeout)
+            planned, result, verdict = done.planned, done.result, done.verdict
+            row.update(status=result.status.value,
+                       message=planned.message.splitlines()[0][:200] if planned.message else "",
+                       edges=len(compiled.roadmap.edges), solve_s=done.solve_s, validate_s=done.validate_s)
+            if result.plan is not None and verdict is not None:
+                nums = verdict.numbers
+                row.update(plan_actions=len(result.plan.steps), path_length=nums.get("path_length"),
+                           goal_trace=nums.get("ekf_trace"), fine_trace=nums.get("fine_trace"), valid=verdict.ok,
+                           flawed=verdict.flawed, ellipse_violations=nums.get("ellipse_violations"))
+            if result.plan is not None and runs > 0:
+                from .simulate import load_execution, simulate_plan
 
-            with tempfile.TemporaryDirectory(prefix="tmpgen-sweep-") as tmp:
-                write_outputs(tmp, {**compiled.files(), **result_files(result)})
                 summary = simulate_plan(load_execution(tmp), runs=runs, seed=int(scenario.planning.seed))
-            row.update({f"sim_{k}": v for k, v in summary.row().items() if k != "runs"})
+                row.update({f"sim_{k}": v for k, v in summary.row().items() if k != "runs"})
     except TmpgenError as exc:
         row.update(status="error", message=str(exc).splitlines()[0][:200])
     row["cell_s"] = time.monotonic() - t0
