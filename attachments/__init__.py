@@ -24,7 +24,9 @@ edges (``tmpgen.attachments.edges``)
     trace_coeffs; ``.apply(Sigma)``), ``EdgeBelief`` (start, end, length, heading, delta_trans,
     dfactor, steps, A, B, C, D, trace_coeffs; ``n_steps``, ``n_observed``, ``nominal_time``,
     ``blocks``, ``visible``, ``.apply(Sigma)`` via the linear-fractional map,
-    ``.propagate(Sigma)`` step by step, ``.apply_trace(tr)``),
+    ``.propagate(Sigma)`` step by step, ``.apply_trace(tr)``, ``.checkpoints(Sigma, spacing, noise)``
+    and ``.checkpoint_maps(spacing, noise) -> [Checkpoint]``: the belief between measurements,
+    what the validator checks), ``align_end`` (turn to the end pose's heading: the goal),
     ``edge_belief(model, start, end, delta_trans, dfactor=1.0)``,
     ``edge_tables(model, [(start, end), ...], delta_trans, dfactor=1.0)`` (vectorised),
     ``EdgeCache(model)`` with ``.get(start, end, delta_trans, dfactor)`` and ``.get_many(pairs, ...)``,
@@ -65,6 +67,7 @@ from __future__ import annotations
 
 from .edges import (
     DEFAULT_SCALES,
+    Checkpoint,
     SYM_INDEX,
     EdgeBelief,
     EdgeCache,
@@ -106,7 +109,7 @@ from .simulate import SimulationResult, path_controls, simulate
 
 __all__ = [
     "ChanceTables", "EdgeChance", "chance_tables", "k_from_probability", "probability_from_k",
-    "DEFAULT_SCALES", "arrival_priors", "roadmap_tables", "check_covariances", "edge_tables", "refit_traces", "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
+    "DEFAULT_SCALES", "Checkpoint", "arrival_priors", "roadmap_tables", "check_covariances", "edge_tables", "refit_traces", "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
     "SimulationResult", "StepBelief", "apply_lft", "apply_trace", "check_covariance", "control_noise",
     "edge_belief", "edge_controls", "fit_trace", "information", "jacobian_F", "jacobian_H",
     "jacobian_V", "kalman_cov_update", "measure", "motion", "motion_noise", "path_controls",

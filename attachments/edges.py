@@ -286,6 +286,31 @@ class EdgeBelief:
         """The trace-mode approximation of the whole edge."""
         return apply_trace(self.trace_coeffs, tr)
 
+    def checkpoint_maps(self, spacing: float, noise: MotionNoise) -> list[Checkpoint]:
+        """The checkpoints of the edge (see :meth:`checkpoints`) as affine maps of the covariance
+        *before* their step: checkpoint c's covariance is ``c.F S_{c.step} c.F^T + c.R`` with
+        ``S_k`` the covariance before step k (``S_0`` the edge's entry covariance).  What a
+        collision chance constraint must bound to imply the validator's ellipse check: with
+        ``S_k``'s tangent ``Phi_k`` (``DS_k[D] = Phi_k D Phi_k^T``) the checkpoint's is
+        ``c.F Phi_k``."""
+        from .models import control_noise, jacobian_F, jacobian_V
+
+        if not (spacing > 0 and math.isfinite(spacing)):
+            raise AttachmentError(f"checkpoint spacing: must be > 0 m, got {spacing!r}")
+        out = []
+        for k, st in enumerate(self.steps):
+            rot1, t, rot2 = st.u
+            n = max(1, math.ceil(t / spacing - 1e-9))
+            a = st.pose_before[2] + rot1
+            for j in range(1, n):
+                u = (rot1, j * spacing, 0.0)
+                V = jacobian_V(st.pose_before, u)
+                R = V @ control_noise(u, noise) @ V.T
+                pose = (st.pose_before[0] + u[1] * math.cos(a), st.pose_before[1] + u[1] * math.sin(a), a)
+                out.append(Checkpoint(k, pose, _readonly(jacobian_F(st.pose_before, u)), _readonly(0.5 * (R + R.T))))
+            out.append(Checkpoint(k, st.pose_after, st.F, st.R))  # the step's predict, before its update
+        return out
+
     def checkpoints(self, Sigma: np.ndarray, spacing: float, noise: MotionNoise) -> tuple[np.ndarray, np.ndarray]:
         """Poses (K, 3) and covariances (K, 3, 3) along the edge driven from entry covariance
         ``Sigma``, at most ``spacing`` metres apart: the belief *between* measurements
@@ -305,31 +330,27 @@ class EdgeBelief:
         of the two at the same pose).  Every checkpoint covariance is an affine, increasing
         function of the step's entry covariance, itself an increasing, matrix-concave function of
         the edge's entry covariance (predicts are affine, updates Riccati maps), so bounds that
-        rely on monotonicity and concavity along an edge hold at every checkpoint too.
+        rely on monotonicity and concavity along an edge hold at every checkpoint too
+        (:meth:`checkpoint_maps` gives the affine maps).
         """
-        from .models import control_noise, jacobian_F, jacobian_V
-
-        if not (spacing > 0 and math.isfinite(spacing)):
-            raise AttachmentError(f"checkpoint spacing: must be > 0 m, got {spacing!r}")
-        S = check_covariance(Sigma)
-        poses: list[np.ndarray] = []
-        covs: list[np.ndarray] = []
+        maps = self.checkpoint_maps(spacing, noise)
+        befores = [check_covariance(Sigma)]
         for st in self.steps:
-            rot1, t, rot2 = st.u
-            n = max(1, math.ceil(t / spacing - 1e-9))
-            for j in range(1, n + 1):
-                sj = t if j == n else j * spacing
-                u = (rot1, sj, rot2 if j == n else 0.0)
-                F = jacobian_F(st.pose_before, u)
-                V = jacobian_V(st.pose_before, u)
-                R = st.R if j == n else V @ control_noise(u, noise) @ V.T
-                C = F @ S @ F.T + R
-                a = st.pose_before[2] + rot1
-                poses.append(np.array(st.pose_after) if j == n else
-                             np.array([st.pose_before[0] + sj * math.cos(a), st.pose_before[1] + sj * math.sin(a), a]))
-                covs.append(0.5 * (C + C.T))
-            S = st.apply(S)
-        return np.asarray(poses, dtype=float).reshape(-1, 3), np.asarray(covs, dtype=float).reshape(-1, 3, 3)
+            befores.append(st.apply(befores[-1]))
+        poses = np.array([c.pose for c in maps], dtype=float).reshape(-1, 3)
+        covs = np.array([predict_cov(befores[c.step], c.F, c.R) for c in maps], dtype=float).reshape(-1, 3, 3)
+        return poses, covs
+
+
+@dataclass(frozen=True, eq=False)
+class Checkpoint:
+    """A point of an edge where the belief is checked: its pose and the affine map
+    ``Sigma -> F Sigma F^T + R`` from the covariance before step ``step`` (0-based) to its own."""
+
+    step: int
+    pose: Pose
+    F: np.ndarray
+    R: np.ndarray
 
 
 # --------------------------------------------------------------------------- construction

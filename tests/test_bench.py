@@ -228,3 +228,57 @@ def test_m400_floor_is_on_time_with_the_verdict_beside_it(synthetic, verdict, me
     md = B.render(replace(synthetic, runs=runs))
     assert _row(md, "| m = 400 end to end") == [f"m = 400 end to end (solved and validated: {verdict})", "60",
                                                  measured, met]
+
+
+# ----------------------------------------------------------------------------- the belief-binding suite
+
+
+def test_belief_suite_catalogue():
+    todo = B.cases(suite="belief")
+    assert {c.group for c in todo} == {"belief", "belief-exact"}
+    for name, m in B.BELIEF_SUITE:  # both flavours and the exact planner on every task
+        mine = [c for c in todo if (c.scenario, c.poses) == (name, m)]
+        assert sorted((c.planner, c.flavour) for c in mine) == [("enhsp", "numeric"), ("enhsp", "pddl+"),
+                                                               ("exact", "numeric")]
+        exact = next(c for c in mine if c.planner == "exact")
+        assert exact.build_key == next(c for c in mine if c.flavour == "numeric" and c.planner == "enhsp").build_key
+    assert [c for c in B.cases() if c.group.startswith("belief")] == todo  # part of the full run
+    assert not any(c.group.startswith("belief") for c in B.cases(suite="paper"))
+    assert not any(c.group.startswith("belief") for c in B.cases(smoke=True))  # --smoke stays one cell
+    assert not any(c.planner == "exact" for c in B.cases(suite="belief", exact=False))
+    with pytest.raises(B.BenchError, match=r"suite: must be 'all', 'paper' or 'belief', got 'x'"):
+        B.cases(suite="x")
+
+
+def test_belief_suite_scenarios_load():
+    from tmpgen.scenario import load_scenario
+
+    for name, _ in B.BELIEF_SUITE:
+        load_scenario(name)
+
+
+def test_render_belief_suite(synthetic):
+    runs = [_run(B.Case("belief", scenario="detour_hall", flavour="numeric"), cost=21.0, length=20.8, trace=0.2),
+            _run(B.Case("belief", scenario="detour_hall", flavour="pddl+"), status="timeout", verdict="-",
+                 cost=None, trace=None, message="ENHSP was stopped by the timeout"),
+            _run(B.Case("belief-exact", scenario="detour_hall", flavour="numeric", planner="exact"), cost=20.7,
+                 build_s=0.2, solve_s=0.3, validate_s=0.2, stats={"expanded": 321}),
+            _run(B.Case("belief", scenario="two_rooms", flavour="numeric"), status="unsolvable", verdict="-",
+                 cost=None, trace=None, build_s=1.0, solve_s=2.0, validate_s=0.0)]
+    md = B.render(replace(synthetic, runs=synthetic.runs + tuple(runs)))
+    assert "## The belief-binding suite" in md
+    row = _row(md, "| detour_hall | 40 | ENHSP numeric |")
+    assert row[3:] == ["solved", "3.50", "12", "20.80", "0.2000", "0.4", "21.000", "1.4", "VALID"]
+    assert _row(md, "| detour_hall | 40 | exact |")[3:6] == ["solved", "0.70", "321"]
+    assert _row(md, "| detour_hall | 40 | ENHSP pddl+ |")[3] == "**timeout**"
+    assert "- detour_hall (m = 40), ENHSP pddl+: timeout: ENHSP was stopped by the timeout" in md
+    assert _row(md, "| belief suite detour_hall, ENHSP numeric:")[1:] == ["10", "3.50", "yes"]
+    assert _row(md, "| belief suite detour_hall, exact:")[1:] == ["1", "0.70", "yes"]
+    assert _row(md, "| belief suite two_rooms, ENHSP numeric: no plan, proved")[1:] == ["10", "3.00", "yes"]
+    # --suite belief keeps the paper's tables of the last full run
+    paper = B.render(synthetic)
+    merged = B.splice_belief(paper, md)
+    assert merged.count(B.BELIEF_TITLE) == 1 and merged.index(B.BELIEF_TITLE) < merged.index("## Floors")
+    assert "## Table I" in merged and _row(merged, "| detour_hall | 40 | exact |")[3] == "solved"
+    assert B.splice_belief(merged, md) == merged  # replaced, not appended again
+    assert B.splice_belief(paper, paper) == paper

@@ -15,7 +15,7 @@ from shapely.geometry import LineString, Point, Polygon
 from tmpgen.attachments.sensing import visible_landmarks
 from tmpgen.geometry import build_world, with_clearance
 from tmpgen.roadmap import Roadmap, shortest_from_start
-from tmpgen.sampling import landmark_share, roadmap_edges, sample_roadmap
+from tmpgen.sampling import densify, landmark_share, roadmap_edges, sample_roadmap
 from tmpgen.scenario import Scenario, load_scenario
 
 #: Tolerance of the collision checks below: ``world.safe`` approximates the eroded free space with
@@ -206,7 +206,7 @@ def test_pull_and_push_change_the_roadmap() -> None:
 # --------------------------------------------------------------------------- max_neighbours
 
 #: (scenario, poses, seed) where the default cap of 20 binds on some nodes (measured).
-DENSE = [("corridor", 40, 5), ("corridor", 120, 0), ("office", 120, 5), ("ros_warehouse", 120, 1)]
+DENSE = [("corridor", 80, 0), ("corridor", 120, 0), ("office", 120, 2), ("ros_warehouse", 120, 1)]
 
 
 @pytest.mark.parametrize("k", [1, 3, 20])
@@ -305,7 +305,7 @@ def test_default_cap_does_not_change_the_bundled_roadmaps(name: str) -> None:
     b = json.dumps(sample_roadmap(_capped(s, None)).to_json(), indent=2)
     assert a == b
     if name.startswith("corridor"):
-        assert len(json.loads(a)["edges"]) == 586
+        assert len(json.loads(a)["edges"]) == 424
 
 
 def test_capped_roadmap_is_deterministic() -> None:
@@ -369,3 +369,55 @@ def test_shortest_path_names_the_unreachable_goal() -> None:
                   edges=tuple(e for e in rm.edges if rm.goal not in (e.source, e.target)), start=rm.start, goal=rm.goal)
     with pytest.raises(SamplingError, match=r"roadmap of 'corridor': the goal g is not reachable from the start"):
         shortest_path(cut, lambda e: e.length)
+
+
+# --------------------------------------------------------------------------- coverage, densify
+
+
+@pytest.mark.parametrize("name", ["corridor", "office", "ros_warehouse"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_every_landmark_region_gets_poses(name: str, seed: int) -> None:
+    """Phase 2: at least REGION_POSES poses within sensor range and line of sight of every
+    landmark (the office's poster in room E and lamp in room D had none at several seeds)."""
+    from tmpgen.sampling import REGION_POSES
+
+    s = load_scenario(name).with_planning(seed=seed)
+    world = _safe_world(s)
+    rm = sample_roadmap(s)
+    assert len(rm.nodes) == s.planning.poses
+    for lm in s.landmarks:
+        inside = [nd for nd in rm.nodes if math.hypot(nd.x - lm.x, nd.y - lm.y) <= s.sensor.range
+                  and world.line_of_sight(nd.xy, (lm.x, lm.y))]
+        assert len(inside) >= REGION_POSES, lm.name
+
+
+def test_densify_adds_poses_in_regions_and_near_failing_edges() -> None:
+    s = load_scenario("office")
+    rm = sample_roadmap(s)
+    region = shapely.Point(8.5, 13.5).buffer(2.0)  # around the lamp, room D
+    e = rm.edges[5]
+    more = densify(s, rm, regions=[region], edges=[(e.source, e.target)], budget=6)
+    assert len(more.nodes) == len(rm.nodes) + 6
+    assert [(nd.name, nd.x, nd.y) for nd in more.nodes[:len(rm.nodes)]] == [(nd.name, nd.x, nd.y) for nd in rm.nodes]
+    assert _pairs(rm.edges) <= _pairs(more.edges)  # every edge kept
+    new = more.nodes[len(rm.nodes):]
+    assert [nd.name for nd in new] == [f"wp{k}" for k in range(len(rm.nodes) - 1, len(rm.nodes) + 5)]
+    assert sum(1 for nd in new if region.covers(shapely.Point(nd.xy))) == 3  # round robin: region, edge, ...
+    seg = shapely.LineString([rm.nodes[e.source].xy, rm.nodes[e.target].xy])
+    assert sum(1 for nd in new if seg.distance(shapely.Point(nd.xy)) <= 0.5 * s.planning.sampler.connect_radius) >= 3
+    world = _safe_world(s)
+    for ed in more.edges:
+        assert world.segment_free(more.nodes[ed.source].xy, more.nodes[ed.target].xy)
+    assert _reachable(len(more.nodes), _pairs(more.edges)) == set(range(len(more.nodes)))
+    assert densify(s, rm, regions=[region], edges=[(e.source, e.target)], budget=6) == more  # deterministic
+    assert densify(s, rm, budget=0) == rm
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    (dict(budget=-1), r"densify: budget must be an integer >= 0, got -1"),
+    (dict(edges=[(0, 999)]), r"densify: edge \(0, 999\) names no roadmap node \(nodes: 40\)"),
+])
+def test_densify_errors(kw, match) -> None:
+    s = load_scenario("corridor")
+    with pytest.raises(ValueError, match=match):
+        densify(s, sample_roadmap(s), **kw)

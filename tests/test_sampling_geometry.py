@@ -21,7 +21,7 @@ SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[Healt
 
 
 def room(obstacles: list[list[list[float]]], *, start=(1.0, 2.0), goal=(9.0, 2.0), poses: int = 25,
-         seed: int = 0, max_iterations: int = 4000) -> Scenario:
+         seed: int = 0, max_iterations: int = 4000, landmark=(2.0, 3.8)) -> Scenario:
     """A 10 m x 4 m room with the given obstacle polygons and one landmark."""
     return scenario_from_dict({
         "name": "hyp",
@@ -29,7 +29,7 @@ def room(obstacles: list[list[list[float]]], *, start=(1.0, 2.0), goal=(9.0, 2.0
                 "obstacles": [{"name": f"o{i}", "polygon": p} for i, p in enumerate(obstacles)]},
         "robot": {"radius": RADIUS, "noise": {"trans": 0.004, "drift": 0.0015}},
         "sensor": {"range": 2.5, "range_std": 0.05, "bearing_std_deg": 2.0},
-        "landmarks": [{"name": "lm1", "x": 2.0, "y": 3.8}],
+        "landmarks": [{"name": "lm1", "x": landmark[0], "y": landmark[1]}],
         "belief": {"mu0": [start[0], start[1], 0.0], "sigma0": [[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.002]]},
         "goal": [goal[0], goal[1], 0.0],
         "planning": {"poses": poses, "seed": seed,
@@ -174,3 +174,22 @@ def test_capped_roadmap_is_a_connected_subgraph_through_the_door(seed: int, k: i
     assert set(reached) == set(range(len(a.nodes)))
     # a pose has at most k kept neighbours of its own, plus the pairs its neighbours keep and the tree edges
     assert len(pairs) <= 2 * (k * len(a.nodes) + len(a.nodes) - 1)
+
+
+def _crossings(rm, x: float) -> int:
+    return sum(1 for e in rm.edges if (rm.nodes[e.source].x - x) * (rm.nodes[e.target].x - x) < 0)
+
+
+@SETTINGS
+@given(door=st.floats(0.7, 1.2), door_y=st.floats(0.3, 2.5), seed=st.integers(0, 10_000))
+def test_a_narrow_door_to_a_landmark_room_gets_edges_through_it(door: float, door_y: float, seed: int) -> None:
+    """Start and goal in the left room, the only landmark behind a narrow door (down to 0.1 m of
+    play for the robot and the sampler's clearance): the landmark region gets poses, so the door
+    gets edges through it, whatever the seed (phase 2 walks the free grid through the door)."""
+    s = room(wall_with_door(5.0, 0.1, door_y, door), start=(1.0, 1.0), goal=(3.5, 3.0), seed=seed, poses=30,
+             landmark=(8.5, 2.0))
+    rm = sample_roadmap(s)
+    assert_collision_free(s, rm)
+    assert _crossings(rm, 5.0) > 0
+    assert sum(1 for nd in rm.nodes if nd.x > 5.0 and math.hypot(nd.x - 8.5, nd.y - 2.0) <= 2.5) >= 2
+

@@ -65,6 +65,14 @@ DFACTORS = (1.0, 2.0)
 POSES = (40, 100, 200, 400)
 MODES = (("pddl+", "covariance"), ("pddl+", "trace"), ("numeric", "covariance"), ("numeric", "trace"))
 DEFAULT_BELIEF = "covariance"  # with tmpgen.solve.DEFAULT_FLAVOUR: what `tmpgen solve SCENARIO` runs
+#: The belief-binding suite (docs/scenario.md, "Belief-binding scenarios"): (scenario, poses or
+#: None for the scenario's own m), each solved by ENHSP in both flavours and by the exact planner.
+BELIEF_SUITE: tuple[tuple[str, int | None], ...] = (
+    ("corridor_paper", None), ("detour_hall", None), ("detour_hall", 200), ("detour_hall_battery", None),
+    ("detour_hall_battery_low", None), ("two_rooms", None), ("two_rooms", 200), ("office", None),
+    ("ros_warehouse", None),
+)
+BELIEF_FLAVOURS = ("numeric", "pddl+")
 
 
 class BenchError(TmpgenError, ValueError):
@@ -175,11 +183,29 @@ class BenchResult:
 # The cases
 
 
-def cases(*, smoke: bool = False, exact: bool = True) -> list[Case]:
-    """The runs of the bench, in order: Table I (+ exact), modes, battery, scaling.
+def belief_cases(*, exact: bool = True) -> list[Case]:
+    """The belief-binding suite: every :data:`BELIEF_SUITE` task with ENHSP in both flavours
+    (``tmpgen solve`` defaults otherwise) and, when ``exact``, the exact planner (on the numeric
+    build, its reference optimum for the gap)."""
+    out = []
+    for name, m in BELIEF_SUITE:
+        out += [Case("belief", scenario=name, poses=m, flavour=fl) for fl in BELIEF_FLAVOURS]
+        if exact:
+            out.append(Case("belief-exact", scenario=name, poses=m, flavour="numeric", planner="exact"))
+    return out
 
-    ``smoke``: the Delta 1, dFactor 2 cell only (with its exact run when ``exact``).
+
+def cases(*, smoke: bool = False, exact: bool = True, suite: str = "all") -> list[Case]:
+    """The runs of the bench, in order: Table I (+ exact), modes, battery, scaling, then the
+    belief-binding suite (:func:`belief_cases`).
+
+    ``smoke``: the Delta 1, dFactor 2 cell only (with its exact run when ``exact``).  ``suite``:
+    ``"all"``, ``"paper"`` (no belief-binding suite) or ``"belief"`` (only it).
     """
+    if suite not in ("all", "paper", "belief"):
+        raise BenchError(f"suite: must be 'all', 'paper' or 'belief', got {suite!r}")
+    if suite == "belief":
+        return belief_cases(exact=exact)
     table = [Case("table1", delta=d, dfactor=f) for f in DFACTORS for d in DELTAS]
     if smoke:
         table = [Case("table1", delta=1.0, dfactor=2.0)]
@@ -194,6 +220,8 @@ def cases(*, smoke: bool = False, exact: bool = True) -> list[Case]:
     if exact:
         out += [Case("battery-exact", scenario=s, planner="exact") for s in ("corridor_battery", "corridor_battery_low")]
     out += [Case("scaling", poses=m) for m in POSES]
+    if suite == "all":
+        out += belief_cases(exact=exact)
     return out
 
 
@@ -441,12 +469,13 @@ def machine_info() -> dict[str, str]:
 
 
 def run_bench(*, smoke: bool = False, repeat: int = 1, timeout: float = 60.0, exact: bool = True,
-              progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None) -> BenchResult:
+              progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None, suite: str = "all") -> BenchResult:
     """Run :func:`cases` and the battery pre-checks; :func:`render` turns the result into Markdown."""
-    runs = run_cases(cases(smoke=smoke, exact=exact), repeat=repeat, timeout=timeout, progress=progress)
-    pre = {} if smoke else {s: battery_precheck(s) for s in ("corridor_battery", "corridor_battery_low")}
-    profiles = () if smoke else tuple(enhsp_profile(Case("profile", delta=1.0, dfactor=2.0, belief=b), timeout=timeout)
-                                      for b in ("covariance", "trace"))
+    runs = run_cases(cases(smoke=smoke, exact=exact, suite=suite), repeat=repeat, timeout=timeout, progress=progress)
+    paper = not smoke and suite != "belief"
+    pre = {s: battery_precheck(s) for s in ("corridor_battery", "corridor_battery_low")} if paper else {}
+    profiles = tuple(enhsp_profile(Case("profile", delta=1.0, dfactor=2.0, belief=b), timeout=timeout)
+                     for b in ("covariance", "trace")) if paper else ()
     return BenchResult(tuple(runs), pre, machine_info(), smoke, repeat, timeout, profiles)
 
 
@@ -654,6 +683,31 @@ def _floor_checks(res: BenchResult) -> list[tuple[str, Run | None, float, float 
     return checks
 
 
+#: Tasks of the belief-binding suite with no plan (the floors ask for a proof, not a plan).
+BELIEF_INFEASIBLE = ("detour_hall_battery_low", "two_rooms")
+
+
+def _belief_floor(res: BenchResult, r: Run) -> list[tuple[str, Run | None, float, float | None]]:
+    """The issue's floors on one belief-suite run: a feasible task solved and VALID in 10 s by
+    ENHSP's default flavour (60 s at m = 200) with J within 2 % of the exact optimum, in 1 s by the
+    exact planner (10 s at m = 200); an infeasible one proved so in 5 s (battery) or 10 s (60 s)."""
+    c = r.case
+    big = c.poses is not None and c.poses > 100
+    who = "exact" if c.planner == "exact" else f"ENHSP {c.flavour}"
+    what = f"belief suite {c.scenario}{f' m = {c.poses}' if c.poses else ''}, {who}"
+    if c.scenario in BELIEF_INFEASIBLE:
+        lim = 5.0 if "battery" in c.scenario else (60.0 if big else 10.0)
+        return [(f"{what}: no plan, proved", r, lim, r.total_s if r.status == "unsolvable" else None)]
+    if c.planner == "exact":
+        return [(f"{what}: solved, valid", r, 10.0 if big else 1.0, r.total_s if r.verdict == "VALID" else None)]
+    if c.flavour != DEFAULT_FLAVOUR:
+        return []
+    ref = _find(res.runs, "belief-exact", scenario=c.scenario, poses=c.poses)
+    close = ref is not None and ref.cost and r.cost is not None and r.cost <= 1.02 * ref.cost
+    return [(f"{what}: solved, valid, J within 2 % of exact", r, 60.0 if big else 10.0,
+             r.total_s if r.verdict == "VALID" and close else None)]
+
+
 def _profile(r: Run) -> str:
     st = r.stats
     parts = [f"build {r.build_s:.2f}"]
@@ -683,9 +737,78 @@ def _floors(res: BenchResult) -> list[str]:
     return out + [""]
 
 
+def _belief_suite(res: BenchResult) -> list[str]:
+    out = [BELIEF_TITLE, "",
+           "Bundled tasks where the belief binds (docs/scenario.md, \"Belief-binding scenarios\"): eta between "
+           "the goal traces of the routes, a battery that allows the detour at 80 % and not at 40 %, a task "
+           "no route solves within eta, and the office and the ROS warehouse.  Each task is solved by ENHSP "
+           "(`tmpgen solve` defaults, numeric and pddl+ flavours) and by the exact planner on the same roadmap.  "
+           "*total* = build + solve + validate [s]; *nodes / labels* = ENHSP's expanded nodes or the exact "
+           "planner's expanded labels; J = path length + w tr(Sigma_g) (tr by the exact EKF of the planning "
+           "model); gap = J - J(exact) in % of J(exact).", "",
+           "| scenario | m | planner | status | total | nodes / labels | length | trace | eta | J | gap % | verdict |",
+           "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    notes = []
+    for name, m in BELIEF_SUITE:
+        ref = _find(res.runs, "belief-exact", scenario=name, poses=m)
+        rows = [_find(res.runs, "belief", scenario=name, poses=m, flavour=fl) for fl in BELIEF_FLAVOURS] + [ref]
+        for r in rows:
+            if r is None:
+                continue
+            try:
+                sc = _scenario(r.case)
+                eta, poses = sc.planning.eta, sc.planning.poses
+            except Exception:  # the row's status already says why (build-error)
+                eta, poses = None, m
+            who = "exact" if r.case.planner == "exact" else f"ENHSP {r.case.flavour}"
+            gap = None
+            if ref is not None and ref.cost and r.cost is not None and r is not ref:
+                gap = 100.0 * (r.cost - ref.cost) / ref.cost
+            out.append(f"| {name} | {poses} | {who} | {_status(r)} | {r.total_s:.2f} | {_i(r.stats, 'expanded')} | "
+                       f"{_f(r.length)} | {_f(r.trace, '.4f')} | {_f(eta, 'g')} | {_f(r.cost, '.3f')} | "
+                       f"{_f(gap, '.1f')} | {r.verdict} |")
+            if r.verdict not in ("VALID", "-") or not r.solved:
+                notes.append(f"- {name} (m = {poses}), {who}: {r.status}: {_why(r)}")
+    out += [""] + notes if notes else []
+    out += ["", "### Floors of the suite (issue 15)", "", "| check | floor [s] | measured [s] | met |",
+            "| --- | ---: | ---: | --- |"]
+    for r in res.runs:
+        if r.case.group.startswith("belief"):
+            for what, _, lim, secs in _belief_floor(res, r):
+                met = secs is not None and secs <= lim
+                out.append(f"| {what} | {lim:g} | {_f(secs)} | {'yes' if met else '**no**'} |")
+    return out + [""]
+
+
+BELIEF_TITLE = "## The belief-binding suite"
+
+
+def splice_belief(old: str, new: str) -> str:
+    """``old`` (a results file) with its belief-binding section replaced by the one in ``new``
+    (``tmpgen bench --suite belief`` keeps the paper's tables of the last full run); appended
+    before the floors when ``old`` has none."""
+    def section(text: str) -> tuple[int, int] | None:
+        i = text.find(BELIEF_TITLE)
+        if i < 0:
+            return None
+        j = text.find("\n## ", i + len(BELIEF_TITLE))
+        return i, len(text) if j < 0 else j + 1
+
+    got = section(new)
+    if got is None:
+        return old
+    part = new[got[0]:got[1]].rstrip("\n") + "\n\n"
+    where = section(old)
+    if where is None:
+        k = old.find("## Floors")
+        where = (k, k) if k >= 0 else (len(old), len(old))
+    return (old[:where[0]] + part + old[where[1]:]).rstrip("\n") + "\n"
+
+
 def render(res: BenchResult) -> str:
-    """``docs/results.md``: header, Table I, optimality gap, modes, battery, scaling, floors."""
-    lines = _header(res) + _table1(res)
+    """``docs/results.md``: header, Table I, optimality gap, modes, battery, scaling, the
+    belief-binding suite, floors."""
+    lines = _header(res) + (_table1(res) if any(r.case.group == "table1" for r in res.runs) else [])
     if any(r.case.group == "exact" for r in res.runs):
         lines += _gap(res)
     if any(r.case.group == "modes" for r in res.runs):
@@ -696,5 +819,7 @@ def render(res: BenchResult) -> str:
         lines += _scaling(res)
     if res.profiles:
         lines += _profiles(res)
+    if any(r.case.group.startswith("belief") for r in res.runs):
+        lines += _belief_suite(res)
     lines += _floors(res)
     return "\n".join(lines).rstrip() + "\n"

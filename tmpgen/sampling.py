@@ -23,10 +23,28 @@ start s, seeded by ``numpy.random.default_rng(scenario.planning.seed)``.  Each i
    ``world.safe``) and it is at least ``0.1 step`` from every other node and from g;
 6. as soon as a node is within ``connect_radius`` of g with a free segment, g joins the tree.
 
-Growth stops once g has joined and the tree has m = ``planning.poses`` nodes (s and g
-included).  If g joins only after the m-th node, the tree is trimmed back to m nodes: the s -> g
-tree path plus the earliest other nodes (see :func:`_grow_tree`); if that path alone is longer
-than m, the growth is repeated with derived seeds.  ``max_iterations`` caps the whole growth.  Before any growth, start and goal must lie in the same connected component of
+That is **phase 1**; it stops as soon as g has joined.  Its tree is trimmed, when larger, to
+``(1 - RESERVE) m`` nodes (m = ``planning.poses``, s and g included; never below the s -> g tree
+path): the path plus the earliest other nodes (:func:`_grow_tree`); if the path alone is longer
+than m, the growth is repeated with derived seeds.  The rest of the budget goes to:
+
+* **phase 2, landmark regions** -- every landmark's visible region (within sensor range, in line
+  of sight) gets ``REGION_POSES`` poses when it has none: targets drawn in the sensor disc around
+  the landmark, joined to the nearest node within ``connect_radius`` with a free segment to them,
+  or, when none is that close (a room behind a door), reached by walking the free grid (cells of
+  ``GRID_CELL`` m, breadth-first distances) from the node nearest along it, a node every ``step``
+  metres (at most ``REGION_SPEND`` new nodes per landmark).  Before, a region off the first
+  route often got none (the office's ``poster`` in room E);
+* **phase 3, exploration** -- until m nodes: of ``EXPLORE_CANDIDATES`` candidates (uniform in
+  the bounding box of the start's free region, or bridge-test points: the free midpoint of two
+  nearby points in collision, found in doors and narrow passages) the one farthest from every
+  node that a node within ``connect_radius`` sees joins (a dispersion sampler).  Before, the RRT
+  kept growing from the first route it found, and a second, informative route often never
+  existed (the detour hall's landmark lane).
+
+:func:`densify` is the adaptive hook a solver calls when no safe plan exists: it adds poses in
+given regions and around given failing edges, within a budget, with the same joins.
+``max_iterations`` caps the whole growth.  Before any growth, start and goal must lie in the same connected component of
 ``world.safe`` (else the robot cannot pass between them at all: a closed room, a door narrower
 than 2 r).
 
@@ -48,7 +66,9 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
@@ -62,6 +82,16 @@ from .scenario import Scenario
 
 #: New nodes closer than this fraction of ``step`` to an existing node are refused.
 MIN_SEPARATION = 0.1
+#: Phase 2: poses wanted in every landmark's visible region, and target draws per landmark.
+REGION_POSES = 2
+REGION_TRIES = 400
+REGION_SPEND = 8
+#: Phase 3: candidates drawn per exploration node (uniform or bridge-test points).
+EXPLORE_CANDIDATES = 12
+#: Share of the pose budget phase 1's tree leaves to phases 2 and 3 when it is larger.
+RESERVE = 0.3
+#: Largest cell side [m] of the grid phase 2 walks along (a quarter of ``step`` when smaller).
+GRID_CELL = 0.2
 
 
 @dataclass(frozen=True)
@@ -90,8 +120,14 @@ def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap
     rank = {old: new for new, old in enumerate(order)}
     xy = tree.xy[order]
     tree_pairs = {(min(rank[i], rank[p]), max(rank[i], rank[p])) for i, p in enumerate(tree.parent) if p >= 0}
+    return _roadmap(scenario, world, xy, tree_pairs)
+
+
+def _roadmap(scenario: Scenario, world: WorldMap, xy: np.ndarray, pairs: set[tuple[int, int]]) -> Roadmap:
+    """The roadmap of node positions ``xy`` (s, g, wp1, ...): edges by :func:`roadmap_edges` plus
+    ``pairs`` (always kept), arrival headings, what every node sees."""
     cfg = scenario.planning.sampler
-    edges = roadmap_edges(world, xy, cfg.connect_radius, tree_pairs, max_neighbours=cfg.max_neighbours)
+    edges = roadmap_edges(world, xy, cfg.connect_radius, pairs, max_neighbours=cfg.max_neighbours)
     _check_connected(len(xy), edges, scenario)
     names = [Name("s" if k == 0 else "g" if k == 1 else f"wp{k - 1}") for k in range(len(xy))]
     provisional = Roadmap(scenario=scenario.name, seed=scenario.planning.seed, edges=edges, start=0, goal=1,
@@ -107,6 +143,72 @@ def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap
         nodes.append(Node(Name(name), pose[0], pose[1], pose[2], sees))
     return Roadmap(scenario=scenario.name, seed=scenario.planning.seed, nodes=tuple(nodes),
                    edges=edges, start=0, goal=1)
+
+
+def densify(scenario: Scenario, roadmap: Roadmap, world: WorldMap | None = None, *,
+            regions: Sequence[Any] = (), edges: Sequence[tuple[int, int]] = (), budget: int = 10,
+            seed: int | None = None) -> Roadmap:
+    """The adaptive densify hook: ``roadmap`` with up to ``budget`` more poses where a belief-safe
+    search failed, for a solver to call before it gives up ("no safe plan on this roadmap").
+
+    ``regions``: shapely geometries (e.g. buffers around the poses where a chance constraint
+    blocks, or a landmark's visible region): poses drawn uniformly in each region's collision-free
+    part, joined to a node within ``connect_radius`` that sees them, or reached by walking the
+    free grid from the nearest node (phase 2's :meth:`_Growth.walk_to`); ``edges``: node index
+    pairs (failing edges): per edge, of ``EXPLORE_CANDIDATES`` points near it (uniform along the
+    segment, offset across it by up to ``connect_radius / 2``) the one with the largest clearance
+    from the walls is added, i.e. an alternative pose away from the wall the edge grazes.  The
+    budget is shared round robin: each round adds one pose per region, then one per edge, in the
+    given order, until the budget is spent or a round adds nothing.
+
+    Existing nodes keep their index, name and position (new ones are ``wp<next>``, appended) and
+    every existing edge is kept; edges to the new poses follow :func:`roadmap_edges`; headings are
+    recomputed (:func:`arrival_headings`: a new, shorter route changes them).  Deterministic for
+    a given ``seed`` (default: the scenario's planning seed).  ``budget = 0`` returns an equal
+    roadmap.
+    """
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:
+        raise ValueError(f"densify: budget must be an integer >= 0, got {budget!r}")
+    if world is None:
+        world = build_world(scenario.map, scenario.robot.radius)
+    world = with_clearance(world, scenario.planning.sampler.clearance, (scenario.start[:2], scenario.goal[:2]))
+    n0 = len(roadmap.nodes)
+    for i, j in edges:
+        if not (0 <= i < n0 and 0 <= j < n0):
+            raise ValueError(f"densify: edge ({i}, {j}) names no roadmap node (nodes: {n0})")
+    growth = _Growth(scenario, world, capacity=n0 + budget)
+    growth.m = n0 + budget
+    growth.load(_Tree(xy=np.array([nd.xy for nd in roadmap.nodes], dtype=float),
+                      theta=tuple(float(nd.theta) for nd in roadmap.nodes), parent=(-1,) * n0, goal=roadmap.goal))
+    rng = np.random.default_rng([scenario.planning.seed if seed is None else seed, 7])
+    parts = [shapely.intersection(region, world.safe) for region in regions]
+    half = 0.5 * scenario.planning.sampler.connect_radius
+    progress = True
+    while progress and growth.n < growth.m:  # round robin: one pose per region and edge per round
+        progress = False
+        for part in parts:
+            if part.is_empty or growth.n >= growth.m:
+                continue
+            minx, miny, maxx, maxy = part.bounds
+            for _ in range(REGION_TRIES):
+                q = np.array([rng.uniform(minx, maxx), rng.uniform(miny, maxy)])
+                if part.covers(shapely.Point(q)) and (growth.join(q) >= 0 or growth.walk_to(q, growth.m - growth.n) >= 0):
+                    progress = True
+                    break
+        for i, j in edges:
+            if growth.n >= growth.m:
+                break
+            a, b = growth.xy[i], growth.xy[j]
+            d = b - a
+            normal = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-12)
+            cands = [a + rng.random() * d + rng.uniform(-half, half) * normal for _ in range(EXPLORE_CANDIDATES)]
+            for q in sorted((q for q in cands if world.pose_free(*q)), key=lambda q: -world.clearance(*q)):
+                if growth.join(q) >= 0:
+                    progress = True
+                    break
+    pairs = {(min(e.source, e.target), max(e.source, e.target)) for e in roadmap.edges}
+    pairs |= {(min(k, p), max(k, p)) for k, p in enumerate(growth.parent) if p >= 0}
+    return _roadmap(scenario, world, growth.xy[:growth.n].copy(), pairs)
 
 
 def arrival_headings(roadmap: Roadmap, start_theta: float, goal_theta: float) -> list[float]:
@@ -256,7 +358,14 @@ def _grow_tree(scenario: Scenario, world: WorldMap) -> _Tree:
         tree = growth.tree()
         path = _tree_path(tree.parent, tree.goal)
         if len(path) <= m:
-            return _trimmed(tree, path, m)
+            keep = max(len(path), min(tree_len := len(tree.parent), m - int(RESERVE * m)))
+            growth.load(_trimmed(tree, path, min(keep, tree_len)))
+            rng = np.random.default_rng([seed, attempt, 1])
+            growth.cover_landmarks(rng, cfg.max_iterations - iterations)
+            growth.explore(rng, cfg.max_iterations - iterations)
+            iterations += growth.iterations
+            tree = growth.tree()
+            return _trimmed(tree, _tree_path(tree.parent, tree.goal), min(m, len(tree.parent)))
         needed.append(len(path))
     raise SamplingError(
         f"{scenario.source}: start and goal are not connected in the roadmap with planning.poses = {m}: "
@@ -304,6 +413,8 @@ class _Growth:
         self.lms = np.array([(lm.x, lm.y) for lm in scenario.landmarks], dtype=float).reshape(-1, 2)
         self.landmarks = [tuple(p) for p in self.lms]
         self.field = cfg.field_radius if cfg.field_radius is not None else scenario.sensor.range
+        self.rng_range = float(scenario.sensor.range)
+        self._grid: _Grid | None = None
         self.bounds = _region_of(world, sx, sy).bounds
         self.min_sep = MIN_SEPARATION * cfg.step
         self.xy = np.empty((capacity, 2), dtype=float)
@@ -320,9 +431,10 @@ class _Growth:
                      goal=self.goal)
 
     def done(self) -> bool:
-        return (self.goal >= 0 and self.n >= self.m) or self.n >= len(self.xy)
+        return self.goal >= 0 or self.n >= len(self.xy)
 
     def run(self, rng: np.random.Generator, max_iterations: int) -> None:
+        """Phase 1: the potential-field RRT until g joins (see the module docstring)."""
         minx, miny, maxx, maxy = self.bounds
         while self.iterations < max_iterations and not self.done():
             self.iterations += 1
@@ -331,6 +443,136 @@ class _Growth:
                 continue
             q = np.array([rng.uniform(minx, maxx), rng.uniform(miny, maxy)])
             self.extend(q, self.nearest(q), field_moves=True)
+
+    def load(self, tree: _Tree) -> None:
+        """Restart phases 2 and 3 from ``tree`` (phase 1's tree, trimmed); iterations restart at 0."""
+        self.n = len(tree.parent)
+        self.xy[:self.n] = tree.xy
+        self.theta, self.parent, self.goal = list(tree.theta), list(tree.parent), tree.goal
+        self.iterations = 0
+
+    # ------------------------------------------------------------------ phases 2 and 3
+
+    def in_region(self, k: int) -> int:
+        """Nodes in landmark k's visible region (within sensor range, in line of sight)."""
+        lm = self.landmarks[k]
+        d = np.hypot(self.xy[:self.n, 0] - lm[0], self.xy[:self.n, 1] - lm[1])
+        return sum(1 for i in np.flatnonzero(d <= self.rng_range).tolist()
+                   if self.world.line_of_sight(tuple(self.xy[i]), lm))
+
+    def cover_landmarks(self, rng: np.random.Generator, max_iterations: int) -> None:
+        """Phase 2: every landmark's visible region gets ``REGION_POSES`` poses (if it has free,
+        reachable points, within ``REGION_SPEND`` new nodes per landmark): targets drawn uniformly
+        in the sensor disc around the landmark, kept when collision-free and in line of sight,
+        joined to the nearest node within ``connect_radius`` that sees them; when none does, the
+        tree is extended one ``step`` toward the target instead (an RRT biased to the region)."""
+        for k, lm in enumerate(self.landmarks):
+            have, tries, start_n = self.in_region(k), 0, self.n
+            while have < REGION_POSES and self.n < self.m and self.n - start_n < REGION_SPEND \
+                    and tries < REGION_TRIES and self.iterations < max_iterations:
+                tries += 1
+                self.iterations += 1
+                r = self.rng_range * math.sqrt(rng.random())
+                a = rng.uniform(-math.pi, math.pi)
+                q = np.array([lm[0] + r * math.cos(a), lm[1] + r * math.sin(a)])
+                if not (self.world.pose_free(*q) and self.world.line_of_sight(tuple(q), lm)):
+                    continue
+                if self.join(q) >= 0:
+                    have = self.in_region(k)
+                elif self.walk_to(q, REGION_SPEND - (self.n - start_n)) >= 0:
+                    have = self.in_region(k)
+
+    def explore(self, rng: np.random.Generator, max_iterations: int) -> None:
+        """Phase 3: until the budget is spent, of ``EXPLORE_CANDIDATES`` collision-free candidates
+        (uniform in the start's region, plus bridge-test points: the free midpoint of two nearby
+        points in collision, which lands in doors and narrow passages) join the one farthest from
+        every node that some node within ``connect_radius`` sees; a dispersion sampler, so the
+        budget spreads over every route instead of densifying the first one."""
+        minx, miny, maxx, maxy = self.bounds
+        sigma = 0.5 * self.cfg.step
+        while self.n < self.m and self.iterations < max_iterations:
+            self.iterations += 1
+            cands = []
+            for _ in range(EXPLORE_CANDIDATES):
+                q = np.array([rng.uniform(minx, maxx), rng.uniform(miny, maxy)])
+                if self.world.pose_free(*q):
+                    cands.append(q)
+                else:  # bridge test
+                    q2 = q + rng.normal(0.0, sigma, 2)
+                    mid = 0.5 * (q + q2)
+                    if not self.world.pose_free(*q2) and self.world.pose_free(*mid):
+                        cands.append(mid)
+            if not cands:
+                continue
+            C = np.array(cands)
+            d = np.hypot(C[:, None, 0] - self.xy[None, :self.n, 0], C[:, None, 1] - self.xy[None, :self.n, 1]).min(axis=1)
+            for i in np.argsort(-d, kind="stable").tolist():
+                if self.join(C[i]) >= 0:
+                    break
+
+    def walk_to(self, q: np.ndarray, spend: int) -> int:
+        """Grow the tree along a free path to q: the grid path (:class:`_Grid`, geodesic distance
+        to q's cell) from the node nearest to q along it, one node every ``step`` metres at most
+        (the farthest path cell the last node sees), until q joins or ``spend`` nodes are used.
+        Reaches rooms behind doors that straight extensions toward q keep hitting the walls of.
+        Returns q's index, or -1."""
+        grid = self.grid()
+        dist = grid.distances_to(q)
+        node_cells = grid.cell_of(self.xy[:self.n])
+        d_nodes = dist[node_cells]
+        if not np.isfinite(d_nodes).any():
+            return -1
+        cur = int(np.argmin(d_nodes))
+        path = grid.descend(int(node_cells[cur]), dist)
+        used = 0
+        while used < spend and self.n < self.m:
+            here = tuple(self.xy[cur])
+            if math.hypot(q[0] - here[0], q[1] - here[1]) <= self.cfg.step and self.world.segment_free(here, tuple(q)):
+                d = np.hypot(self.xy[:self.n, 0] - q[0], self.xy[:self.n, 1] - q[1])
+                if d.min() < self.min_sep:
+                    return -1
+                return self.add(q, cur, math.atan2(q[1] - here[1], q[0] - here[0]))
+            best = None
+            for c in path:
+                p = grid.centre(c)
+                if math.hypot(p[0] - here[0], p[1] - here[1]) > self.cfg.step:
+                    break
+                if self.world.segment_free(here, tuple(p)):
+                    best = p
+            if best is None:
+                return -1
+            d = np.hypot(self.xy[:self.n, 0] - best[0], self.xy[:self.n, 1] - best[1])
+            if d.min() < self.min_sep:  # an existing node is there already: continue from it
+                nxt = int(np.argmin(d))
+                if nxt == cur:
+                    return -1
+                cur = nxt
+            else:
+                cur = self.add(best, cur, math.atan2(best[1] - here[1], best[0] - here[0]))
+                used += 1
+            path = grid.descend(int(grid.cell_of(self.xy[cur][None])[0]), dist)
+        return -1
+
+    def grid(self) -> "_Grid":
+        if self._grid is None:
+            self._grid = _Grid(self.world, self.bounds, min(GRID_CELL, 0.25 * self.cfg.step))
+        return self._grid
+
+    def join(self, q: np.ndarray) -> int:
+        """Add q as a node whose parent is the nearest node within ``connect_radius`` with a free
+        segment to it; -1 when q is too close to a node (``MIN_SEPARATION``) or none sees it."""
+        d = np.hypot(self.xy[:self.n, 0] - q[0], self.xy[:self.n, 1] - q[1])
+        if d.min() < self.min_sep:
+            return -1
+        for i in np.argsort(d, kind="stable").tolist():
+            if d[i] > self.cfg.connect_radius:
+                return -1
+            if self.world.segment_free(tuple(self.xy[i]), tuple(q)):
+                th = math.atan2(q[1] - self.xy[i, 1], q[0] - self.xy[i, 0])
+                new = self.add(q, i, th)
+                self.seeing += int(bool(_sees(self.world, self.scenario, self.landmarks, (q[0], q[1], th))))
+                return new
+        return -1
 
     def nearest(self, q: np.ndarray) -> int:
         d = self.xy[:self.n] - q
@@ -384,6 +626,63 @@ class _Growth:
         self.parent.append(parent)
         self.n += 1
         return self.n - 1
+
+
+class _Grid:
+    """Cells of side ``h`` over ``bounds`` whose centres are collision-free (``world.safe``);
+    4-neighbour breadth-first distances on them (a geodesic distance in cells)."""
+
+    def __init__(self, world: WorldMap, bounds: tuple[float, float, float, float], h: float):
+        minx, miny, maxx, maxy = bounds
+        self.x0, self.y0, self.h = minx, miny, h
+        self.nx = max(1, int(math.ceil((maxx - minx) / h)))
+        self.ny = max(1, int(math.ceil((maxy - miny) / h)))
+        ix, iy = np.meshgrid(np.arange(self.nx), np.arange(self.ny), indexing="xy")
+        centres = np.column_stack([minx + (ix.ravel() + 0.5) * h, miny + (iy.ravel() + 0.5) * h])
+        self.free = np.asarray(world.points_free(centres), dtype=bool)
+
+    def centre(self, c: int) -> np.ndarray:
+        return np.array([self.x0 + (c % self.nx + 0.5) * self.h, self.y0 + (c // self.nx + 0.5) * self.h])
+
+    def cell_of(self, xy: np.ndarray) -> np.ndarray:
+        ix = np.clip(((xy[:, 0] - self.x0) / self.h).astype(int), 0, self.nx - 1)
+        iy = np.clip(((xy[:, 1] - self.y0) / self.h).astype(int), 0, self.ny - 1)
+        return iy * self.nx + ix
+
+    def _neighbours(self, c: int) -> list[int]:
+        x, y = c % self.nx, c // self.nx
+        out = []
+        if x > 0:
+            out.append(c - 1)
+        if x < self.nx - 1:
+            out.append(c + 1)
+        if y > 0:
+            out.append(c - self.nx)
+        if y < self.ny - 1:
+            out.append(c + self.nx)
+        return out
+
+    def distances_to(self, q: np.ndarray) -> np.ndarray:
+        """Cell distance of every cell to q's cell (inf: blocked or another component)."""
+        dist = np.full(self.nx * self.ny, np.inf)
+        c0 = int(self.cell_of(np.asarray(q, dtype=float)[None])[0])
+        dist[c0] = 0.0
+        todo = deque([c0])
+        while todo:
+            c = todo.popleft()
+            for n in self._neighbours(c):
+                if self.free[n] and dist[n] == np.inf:
+                    dist[n] = dist[c] + 1.0
+                    todo.append(n)
+        return dist
+
+    def descend(self, c: int, dist: np.ndarray) -> list[int]:
+        """Cells from c down the distances to 0 (steepest descent, ties by cell index)."""
+        path = []
+        while np.isfinite(dist[c]) and dist[c] > 0:
+            c = min((n for n in self._neighbours(c) if dist[n] < dist[c]), key=lambda n: (dist[n], n))
+            path.append(c)
+        return path
 
 
 def _sees(world: WorldMap, scenario: Scenario, landmarks: list, pose: tuple) -> tuple[int, ...]:

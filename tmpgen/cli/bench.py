@@ -25,8 +25,10 @@ from .common import tmpgen_errors
               help="Also run the exact planner (optimality gap, battery proof).")
 @click.option("--progress/--no-progress", "progress", default=True, show_default=True,
               help="Progress bar on stderr.")
+@click.option("--suite", type=click.Choice(["all", "paper", "belief"]), default="all", show_default=True,
+              help="paper: Table I, modes, battery, scaling; belief: the belief-binding suite only; all: both.")
 @tmpgen_errors
-def bench(output: Path, smoke: bool, repeat: int, timeout: float, exact: bool, progress: bool) -> None:
+def bench(output: Path, smoke: bool, repeat: int, timeout: float, exact: bool, progress: bool, suite: str) -> None:
     """Reproduce the paper's evaluation (Table I, battery, scaling, modes, optimality gap) into OUTPUT."""
     from unified_planning.environment import get_environment
 
@@ -44,8 +46,16 @@ def bench(output: Path, smoke: bool, repeat: int, timeout: float, exact: bool, p
                                                            show_pos=True, show_eta=True))
                 yield from pb
             bar = wrap
-        result = run_bench(smoke=smoke, repeat=repeat, timeout=timeout, exact=exact, progress=bar)
-    write_outputs(output.parent if str(output.parent) else Path("."), {output.name: render(result)})
+        result = run_bench(smoke=smoke, repeat=repeat, timeout=timeout, exact=exact, progress=bar, suite=suite)
+    text = render(result)
+    if suite == "belief" and output.is_file():  # keep the paper's tables of the last full run
+        from ..bench import splice_belief
+
+        try:
+            text = splice_belief(output.read_text(encoding="utf-8"), text)
+        except (OSError, UnicodeDecodeError) as exc:
+            raise click.ClickException(f"{output}: cannot read the results to update: {exc}") from None
+    write_outputs(output.parent if str(output.parent) else Path("."), {output.name: text})
     solved = sum(1 for r in result.runs if r.solved)
     click.echo(f"{output}: {len(result.runs)} runs, {solved} with a plan, "
                f"{sum(1 for r in result.runs if r.verdict == 'VALID')} valid")
