@@ -36,7 +36,7 @@ planning:
   delta: 1.0
   dfactor: 1
   horizon: 20
-  seed: 6
+  seed: 0
   sampler:
     clearance: 0.4     # roadmap keeps 0.4 m beyond the radius: room for the 3-sigma ellipses
     connect_radius: 5.0

@@ -17,3 +17,4 @@ belief:
   sigma0: [[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.001]]
 planning:
   eta: 0.20
+  seed: 6              # m = 40: shortest route 0.25, best 0.12 (at seed 0 eta binds from m = 100 on)

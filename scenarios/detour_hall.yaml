@@ -1,7 +1,8 @@
 # An eta-binding detour: a 16 x 8 m hall split by a block into two lanes.  The short lane (south,
-# 14 m) sees no landmark: its goal trace is about 0.7.  The long lane (north, about 21-23 m)
-# passes three landmarks (two along it, one at the top of the east passage) and ends at about
-# 0.2-0.4 (m = 40-200).  eta = 0.40 lies between the two, so the robot must take the detour.
+# 14 m) sees no landmark: its goal trace is about 0.7.  The long lane (north, about 21 m) passes
+# two landmarks, and a third one (north_e) hangs at the top of the east passage, where a spur from
+# the short lane also sees it (about 19.7 m).  Both informative routes end at about 0.2-0.3
+# (m = 40-200).  eta = 0.40 lies between, so the robot must trade distance for information.
 #
 #    8 +--------------------------------------+
 #      |      north_w           north_c       |

@@ -305,7 +305,7 @@ def test_default_cap_does_not_change_the_bundled_roadmaps(name: str) -> None:
     b = json.dumps(sample_roadmap(_capped(s, None)).to_json(), indent=2)
     assert a == b
     if name.startswith("corridor"):
-        assert len(json.loads(a)["edges"]) == 424
+        assert len(json.loads(a)["edges"]) == 498
 
 
 def test_capped_roadmap_is_deterministic() -> None:

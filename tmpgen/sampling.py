@@ -88,6 +88,9 @@ REGION_TRIES = 400
 REGION_SPEND = 8
 #: Phase 3: candidates drawn per exploration node (uniform or bridge-test points).
 EXPLORE_CANDIDATES = 12
+#: Phase 3: weight of a candidate's clearance (distance to the walls minus the robot radius)
+#: against its distance to the nearest node.
+WALL_WEIGHT = 2.0
 #: Share of the pose budget phase 1's tree leaves to phases 2 and 3 when it is larger.
 RESERVE = 0.3
 #: Largest cell side [m] of the grid phase 2 walks along (a quarter of ``step`` when smaller).
@@ -485,9 +488,11 @@ class _Growth:
     def explore(self, rng: np.random.Generator, max_iterations: int) -> None:
         """Phase 3: until the budget is spent, of ``EXPLORE_CANDIDATES`` collision-free candidates
         (uniform in the start's region, plus bridge-test points: the free midpoint of two nearby
-        points in collision, which lands in doors and narrow passages) join the one farthest from
-        every node that some node within ``connect_radius`` sees; a dispersion sampler, so the
-        budget spreads over every route instead of densifying the first one."""
+        points in collision, which lands in doors and narrow passages) join the one with the
+        largest ``min(distance to the nearest node, WALL_WEIGHT * clearance)`` that some node within
+        ``connect_radius`` sees: a dispersion sampler over the free space that does not push poses
+        against the walls (where no uncertainty ellipse fits), so the budget spreads over every
+        route's middle instead of densifying the first route."""
         minx, miny, maxx, maxy = self.bounds
         sigma = 0.5 * self.cfg.step
         while self.n < self.m and self.iterations < max_iterations:
@@ -506,7 +511,9 @@ class _Growth:
                 continue
             C = np.array(cands)
             d = np.hypot(C[:, None, 0] - self.xy[None, :self.n, 0], C[:, None, 1] - self.xy[None, :self.n, 1]).min(axis=1)
-            for i in np.argsort(-d, kind="stable").tolist():
+            walls = shapely.distance(self.world.free.boundary, shapely.points(C)) - self.world.radius
+            score = np.minimum(d, WALL_WEIGHT * walls)
+            for i in np.argsort(-score, kind="stable").tolist():
                 if self.join(C[i]) >= 0:
                     break
 
