@@ -3,7 +3,7 @@ seed, the poses in every landmark's visible region (sensor range and line of sig
 and for the detour hall whether a route through the landmark lane exists (the roadmap without
 the short lane's poses still joins s and g).  Prints a markdown table.
 
-Usage: python benchmarks/bench_coverage.py [poses] [seeds]
+Usage: python benchmarks/bench_coverage.py [poses|-] [seeds]   (-: the scenarios' own poses)
 """
 
 from __future__ import annotations
@@ -39,4 +39,4 @@ def main(poses: int | None, seeds: int) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else None, int(sys.argv[2]) if len(sys.argv) > 2 else 5)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1] != "-" else None, int(sys.argv[2]) if len(sys.argv) > 2 else 5)
