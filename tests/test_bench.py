@@ -242,6 +242,7 @@ def test_belief_suite_catalogue():
                                                                ("exact", "numeric")]
         exact = next(c for c in mine if c.planner == "exact")
         assert exact.build_key == next(c for c in mine if c.flavour == "numeric" and c.planner == "enhsp").build_key
+    assert all(c.precheck for c in todo)  # tmpgen solve defaults: the pre-checks prove infeasibility
     assert [c for c in B.cases() if c.group.startswith("belief")] == todo  # part of the full run
     assert not any(c.group.startswith("belief") for c in B.cases(suite="paper"))
     assert not any(c.group.startswith("belief") for c in B.cases(smoke=True))  # --smoke stays one cell

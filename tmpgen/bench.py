@@ -91,6 +91,7 @@ class Case:
     flavour: str = DEFAULT_FLAVOUR
     belief: str = DEFAULT_BELIEF
     planner: str = "enhsp"
+    precheck: bool = False  # run tmpgen solve's pre-checks (battery, eta) first, as `tmpgen solve` does
 
     def __post_init__(self) -> None:
         if self.planner not in ("enhsp", "exact"):
@@ -185,13 +186,14 @@ class BenchResult:
 
 def belief_cases(*, exact: bool = True) -> list[Case]:
     """The belief-binding suite: every :data:`BELIEF_SUITE` task with ENHSP in both flavours
-    (``tmpgen solve`` defaults otherwise) and, when ``exact``, the exact planner (on the numeric
-    build, its reference optimum for the gap)."""
+    (``tmpgen solve`` defaults otherwise, its pre-checks included: an infeasible task is proved so
+    end to end) and, when ``exact``, the exact planner (on the numeric build, its reference optimum
+    for the gap)."""
     out = []
     for name, m in BELIEF_SUITE:
-        out += [Case("belief", scenario=name, poses=m, flavour=fl) for fl in BELIEF_FLAVOURS]
+        out += [Case("belief", scenario=name, poses=m, flavour=fl, precheck=True) for fl in BELIEF_FLAVOURS]
         if exact:
-            out.append(Case("belief-exact", scenario=name, poses=m, flavour="numeric", planner="exact"))
+            out.append(Case("belief-exact", scenario=name, poses=m, flavour="numeric", planner="exact", precheck=True))
     return out
 
 
@@ -312,8 +314,9 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
             build_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         try:
-            # the planners' own answers: the pre-check has a row of its own
-            done = run(compiled, planner=case.planner, timeout=timeout, precheck=False, validate=do_validate)
+            # paper rows: the planners' own answers (the pre-check has a row of its own); the belief suite runs
+            # the pre-checks as tmpgen solve does (Case.precheck)
+            done = run(compiled, planner=case.planner, timeout=timeout, precheck=case.precheck, validate=do_validate)
         except Exception as exc:  # recorded, not swallowed: the run's status names it
             return (Run(case, "error", _exc(exc), build_s=build_s, solve_s=time.perf_counter() - t1),
                     compiled, build_s)
