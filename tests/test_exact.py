@@ -305,6 +305,14 @@ def _with_chance(p: ExactProblem, seed: int) -> ExactProblem:
                         p.battery, p.eta)
 
 
+def test_empty_chance_rows_are_no_constraint() -> None:
+    p = _line_problem(trace_weight=0.0)
+    q = replace(p, transitions=tuple(replace(t, chance=np.zeros((0, 6))) for t in p.transitions))
+    a, b = search(p), search(q)
+    assert a.solved and b.solved and a.cost == b.cost and a.path == b.path and a.expanded == b.expanded
+    assert all(t.allows(np.eye(3) * 1e6) for t in q.transitions)
+
+
 @pytest.mark.parametrize("seed", range(25))
 def test_search_equals_brute_force_with_chance_rows(seed: int) -> None:
     p = _with_chance(random_problem(400 + seed, slack=1.4), seed)

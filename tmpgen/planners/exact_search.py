@@ -363,6 +363,11 @@ class _Bucket:
         self.labels.append(lab)
 
 
+def _has_chance(p: ExactProblem) -> bool:
+    """Does any edge carry a chance row (an empty row set, as for an edge no wall constrains, is none)?"""
+    return any(t.chance is not None and len(t.chance) for t in p.transitions)
+
+
 def _fmt(x: float) -> str:
     return f"{x:.4g}"
 
@@ -385,7 +390,7 @@ class _Search:
         self._trace_bounds(n)
         self._out_arrays(n)
         # the covariance matters when the cost, eta or a chance row reads it
-        use_cov = p.trace_weight > 0 or p.eta is not None or any(t.chance is not None for t in p.transitions)
+        use_cov = p.trace_weight > 0 or p.eta is not None or _has_chance(p)
         self.buckets = [_Bucket(use_cov, eps) for _ in range(n)]
         # the finish bounds (tmpgen.planners.exact_bounds): eta-aware remaining distance and time,
         # and a covariance-dependent goal-trace bound; None when the covariance plays no part
@@ -663,10 +668,10 @@ class _Search:
                     f"{s} -> {g} takes {_fmt(shortest)}")
         if p.eta is not None:
             lb = self.bounds.lb_trace(p.start, p.sigma0) if self.bounds is not None else 0.0
-            chance = " and the collision chance constraint" if any(t.chance is not None for t in p.transitions) else ""
+            chance = " and the collision chance constraint" if _has_chance(p) else ""
             return (f"no route reaches trace < eta {_fmt(p.eta)} within the horizon{chance} and the battery"
                     + (f" (the smallest goal trace any route reaches is at least {_fmt(lb)})" if lb > 0 else ""))
-        if any(t.chance is not None for t in p.transitions):
+        if _has_chance(p):
             return f"no plan from {s} to {g} within the horizon and the battery meets the collision chance constraint"
         return f"no plan from {s} to {g} within the horizon and the battery"  # pragma: no cover
 
