@@ -201,7 +201,7 @@ def test_machine_info():
 
 def test_cli_rejects_bad_options(tmp_path):
     res = CliRunner().invoke(cli, ["bench", "--repeat", "0", "-o", str(tmp_path / "r.md")])
-    assert res.exit_code == 2 and "--repeat" in res.output
+    assert res.exit_code == 1 and "--repeat" in res.output  # usage errors exit 1 (2 means "no plan exists")
     assert not (tmp_path / "r.md").exists()
 
 

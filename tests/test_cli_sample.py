@@ -82,7 +82,7 @@ def test_bad_invocations(tmp_path: Path, args: list[str], message: str) -> None:
 
 def test_output_option_is_required() -> None:
     result = run("corridor")
-    assert result.exit_code == 2 and "Missing option '-o'" in result.output
+    assert result.exit_code == 1 and "Missing option '-o'" in result.output  # 1, never 2 ("no plan exists")
 
 
 def test_plotting_layers_and_save_figure(tmp_path: Path) -> None:

@@ -194,7 +194,7 @@ def test_write_and_from_dir(tmp_path):
     assert back.domain == c.domain and back.problem_text == c.problem_text and back.options == c.options
     assert back.scenario.planning.eta == 0.4
     (tmp_path / "problem.pddl").write_text(c.problem_text.replace("(robot_at s)", "(robot_at g)"), encoding="utf-8")
-    with pytest.raises(CompileError, match="differs from the recompiled problem.pddl"):
+    with pytest.raises(CompileError, match="differs from the problem.pddl recompiled from names.json"):
         Compiled.from_dir(tmp_path)
 
 

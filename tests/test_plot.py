@@ -199,7 +199,7 @@ def test_not_a_directory(tmp_path):
 
 def test_bad_k_sigma(cov_dir):
     res = CliRunner().invoke(cli, ["plot", str(cov_dir), "-k", "0"])
-    assert res.exit_code == 2 and "k-sigma" in res.output
+    assert res.exit_code == 1 and "k-sigma" in res.output  # usage errors exit 1 (2 means "no plan exists")
 
 
 # ----------------------------------------------------------------------------- the numbers

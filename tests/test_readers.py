@@ -477,3 +477,24 @@ def test_scenario_path_is_recorded_absolute(tmp_path: Path, monkeypatch: pytest.
     out = compile(load_scenario("tiny.yaml"), roadmap=Roadmap.read(GOLDEN / "tiny_roadmap.json"),
                   scenario_path="tiny.yaml")
     assert out.names["scenario"]["path"] == str(tmp_path / "cases" / "tiny.yaml")
+
+
+# --------------------------------------------------------------------------- planner output
+
+
+_ENHSP_WORDS = ["Problem Solved", "Found Plan:", "Plan-Length:", "0.0: (goto_waypoint s g)", "1e400: (go)",
+                "Expanded Nodes: 1e400", "Expanded Nodes: 12", "-------------Time: 9s ; Expanded Nodes: 9" + "9" * 5000,
+                "Unsolvable Problem", "java.lang.NullPointerException: x", "\tat com.x.Y.parseDomain(Y.java)",
+                "Planning Time (msec): NaN", "x" * 5000, "\n", " ", "1e999999999: (goto_waypoint s g)"]
+
+
+@FUZZ
+@given(st.lists(st.sampled_from(_ENHSP_WORDS), max_size=12), st.sampled_from([0, 1, 255, -9, None]))
+def test_interpret_fuzz(words: list[str], retval: int | None) -> None:
+    """ENHSP's output is read into a status on every input, quickly, with a short message."""
+    from tmpgen.planners.enhsp_output import interpret
+
+    text = "\n".join(words)
+    with time_bound(5):
+        interp = interpret(text, text[::-1], retval, domain_text="(define (domain d) (:action go))")
+    assert len(interp.message) < 3000

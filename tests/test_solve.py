@@ -205,8 +205,10 @@ def test_interrupt_kills_the_group(tmp_path):
 
 
 def test_bad_timeout_refused():
-    with pytest.raises(PlannerError, match=r"timeout: must be > 0 seconds, got -1"):
+    with pytest.raises(PlannerError, match=r"timeout: must be a finite number > 0 of seconds, got -1"):
         run_planner(["true"], timeout=-1)
+    with pytest.raises(PlannerError, match=r"got inf"):
+        run_planner(["true"], timeout=float("inf"))
 
 
 def test_missing_java_named():
@@ -408,7 +410,7 @@ def test_cli_build_directory_numeric_runs_the_ground_form_when_it_rebuilds(tmp_p
     assert (tmp_path / "plan.pddl").read_text().count("(goto_waypoint ") == data["plan_length"]
     if edit:  # a plan, but the validator cannot rebuild the task: an error (exit 1), as before
         assert r.exit_code == 1 and data["status"] == "error"
-        assert "differs from the recompiled problem.pddl" in r.output
+        assert "problem.pddl: differs from the problem.pddl recompiled" in r.output
     else:
         assert r.exit_code == 0 and data["status"] == "solved", r.output
 

@@ -790,12 +790,35 @@ class Compiled:
         path = str(manifest.scenario_file(error=CompileError))
         out = compile(scenario, roadmap=roadmap, options=manifest.compile_options(),
                       scenario_path=path)
-        for fname, text in (("domain.pddl", out.domain_text), ("problem.pddl", out.problem_text)):
+        from .errors import InputFileError
+        from .fileio import read_text
+        from .limits import PDDL_BYTES
+
+        for fname, text in (("domain.pddl", out.domain), ("problem.pddl", out.problem_text)):
             f = d / fname
-            if f.exists() and f.read_text(encoding="utf-8") != text:
-                raise CompileError(f"{f}: differs from the recompiled {fname} (edited, or built by another "
-                                   "tmpgen version)")
+            if not f.exists():
+                continue
+            try:
+                same = read_text(f, PDDL_BYTES, "PDDL file") == text
+            except InputFileError as exc:
+                raise CompileError(f"{f}: {exc}") from None
+            if not same:
+                raise CompileError(f"{f}: differs from the {fname} recompiled from names.json and {path} "
+                                   f"({_why_different(Path(path), manifest.source or d, f)})")
         return out
+
+
+def _why_different(scenario: Path, names: Path, pddl: Path) -> str:
+    """Which side changed since the build, as far as modification times tell."""
+    try:
+        built, scen, mine = names.stat().st_mtime, scenario.stat().st_mtime, pddl.stat().st_mtime
+    except OSError:
+        return "edited, or built by another tmpgen version"
+    if scen > built:
+        return f"{scenario.name} was modified after this build: rebuild it"
+    if mine > built + 1.0:  # the set is written within a second
+        return f"{pddl.name} was edited after the build"
+    return "edited, or built by another tmpgen version"
 
 
 def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: CompileOptions = CompileOptions(),

@@ -57,6 +57,11 @@ class InputFileError(TmpgenError, ValueError):
     """
 
 
+class OutputError(TmpgenError, OSError):
+    """An output could not be written (disk full, read-only file system, a path under a file, a
+    directory another run holds); nothing of the set was published."""
+
+
 class _Full(Exception):
     pass
 

@@ -9,19 +9,20 @@ written.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import stat
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from .errors import InputFileError
+from .errors import InputFileError, OutputError
 
 
 def _size(n: int) -> str:
-    for unit, f in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+    for unit, f in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
         if n >= f:
             return f"{n / f:.3g} {unit}"
     return f"{n} bytes"
@@ -88,11 +89,11 @@ def read_json(path: str | Path, limit: int, what: str = "JSON file") -> Any:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise InputFileError(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+        raise InputFileError(f"is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
     except RecursionError:
-        raise InputFileError(f"not usable JSON: nested deeper than {NESTING} levels") from None
+        raise InputFileError(f"is not usable JSON: nested deeper than {NESTING} levels") from None
     except ValueError as exc:  # an integer too long for str -> int
-        raise InputFileError(f"not usable JSON: {str(exc)[:120]}") from None
+        raise InputFileError(f"is not usable JSON: {str(exc)[:120]}") from None
     _check_depth(data, NESTING)
     return data
 
@@ -109,22 +110,154 @@ def _check_depth(data: Any, limit: int) -> None:
             stack.extend((x, d + 1) for x in v)
 
 
-def write_outputs(directory: str | Path, files: Mapping[str, str | bytes]) -> list[Path]:
-    """Write ``{file name: content}`` into ``directory`` atomically; returns the final paths."""
+# --------------------------------------------------------------------------- output directories
+
+#: What each stage writes into a directory.  A stage's outputs replace the previous run's files of
+#: that stage *and* of every later stage as a whole (docs/solve.md, "Output directories"): a new
+#: build removes an old plan and result, a new result removes old plots.
+BUILD_FILES = ("domain.pddl", "problem.pddl", "names.json", "roadmap.json",
+               "ground/domain.pddl", "ground/problem.pddl", "ground/actions.json")
+RESULT_FILES = ("result.json", "plan.pddl", "enhsp.log")
+PLOT_FILES = ("plan.png", "plan.svg", "trace.png", "trace.svg")
+#: Everything made from a plan after the solve (``tmpgen plot``, ``tmpgen simulate``).
+DERIVED_FILES = PLOT_FILES + ("simulate.json", "simulate.png")
+#: Published after every other file of a set: a plan is never on disk before the result.json
+#: that describes it.
+PUBLISHED_LAST = ("plan.pddl",)
+
+
+def _output_error(path: Path, exc: OSError, what: str = "cannot write") -> OutputError:
+    if isinstance(exc, FileExistsError) and path.is_symlink() and not path.exists():
+        return OutputError(f"{path}: is a dangling symbolic link")
+    if isinstance(exc, (FileExistsError, NotADirectoryError)) and not path.is_dir():
+        bad = next((q for q in (path, *path.parents) if q.exists() and not q.is_dir()), None)
+        if bad is not None:
+            return OutputError(f"{path}: {what}: {bad} is not a directory")
+    return OutputError(f"{path}: {what}: {exc.strerror or exc}")
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def publish(directory: str | Path, files: Mapping[str, str | bytes], *, replaces: Iterable[str] = ()) -> list[Path]:
+    """Write ``{relative name: content}`` into ``directory`` as one set.
+
+    Every file is first written in full to a temporary name beside its final one (an OS error --
+    disk full, read-only file system, a path under a file -- removes every temporary file and
+    raises :class:`~tmpgen.errors.OutputError`, one line, the directory as it was); then the
+    files of ``replaces`` that are not in ``files`` are removed (a previous run's outputs that
+    this set supersedes), and the temporary files are renamed into place, those of
+    :data:`PUBLISHED_LAST` last.  Files get the mode a plain ``open`` would give them
+    (``0o666`` minus the umask).  Returns the final paths in ``files``' sorted order.
+    """
     d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _output_error(d, exc, "cannot create the output directory") from None
+    mode = 0o666 & ~_umask()
     temps: list[tuple[Path, Path]] = []
     try:
         for name in sorted(files):
+            final = d / name
+            try:
+                final.parent.mkdir(parents=True, exist_ok=True)
+                fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
+            except OSError as exc:
+                raise _output_error(final, exc) from None
+            temps.append((Path(tmp_name), final))
             content = files[name]
-            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=d)
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(content.encode("utf-8") if isinstance(content, str) else content)
-            temps.append((Path(tmp), d / name))
+            try:
+                with os.fdopen(fd, "wb") as fh:
+                    os.fchmod(fh.fileno(), mode)
+                    fh.write(content.encode("utf-8") if isinstance(content, str) else content)
+            except OSError as exc:
+                raise _output_error(final, exc) from None
     except BaseException:
         for written, _ in temps:
             written.unlink(missing_ok=True)
         raise
-    for written, final in temps:
-        os.replace(written, final)
+    new = {str(Path(n)) for n in files}
+    with _signals_held(), _publish_errors(d, temps):
+        for name in replaces:
+            if str(Path(name)) not in new:
+                stale = d / name
+                if stale.is_file() or stale.is_symlink():
+                    stale.unlink()
+                if stale.parent != d and stale.parent.is_dir() and not any(stale.parent.iterdir()):
+                    stale.parent.rmdir()
+        for written, final in sorted(temps, key=lambda t: (t[1].name in PUBLISHED_LAST, str(t[1]))):
+            os.replace(written, final)
     return [final for _, final in temps]
+
+
+@contextlib.contextmanager
+def _publish_errors(d: Path, temps: list[tuple[Path, Path]]) -> Iterator[None]:
+    try:
+        yield
+    except OSError as exc:
+        for written, _ in temps:
+            written.unlink(missing_ok=True)
+        raise _output_error(d, exc, "cannot publish the outputs") from None
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP held back (delivered right after) while a set is renamed into
+    place, so an interrupt cannot leave half of the new set beside half of the old one."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextlib.contextmanager
+def output_directory(directory: str | Path) -> Iterator[Path]:
+    """Hold ``directory`` for one run: created if missing, locked against other tmpgen runs
+    (``flock`` on the directory itself: nothing is added to it, and the lock dies with the
+    process), and removed again if this run created it and leaves it empty (an error before
+    anything was published leaves the file system as it was).
+
+    A second run into a locked directory is refused at once with
+    :class:`~tmpgen.errors.OutputError`, before it writes anything.
+    """
+    import fcntl
+
+    d = Path(directory)
+    created = not d.exists() and not d.is_symlink()
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        fd = os.open(d, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise _output_error(d, exc, "cannot create the output directory") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise OutputError(f"{d}: another tmpgen run is writing into this directory (wait for it, "
+                              "or choose another -o)") from None
+        try:
+            yield d
+        finally:
+            if created:
+                with contextlib.suppress(OSError):
+                    d.rmdir()  # only if empty
+    finally:
+        os.close(fd)
+
+
+def write_outputs(directory: str | Path, files: Mapping[str, str | bytes]) -> list[Path]:
+    """Write ``{file name: content}`` into ``directory`` atomically (:func:`publish`, replacing
+    nothing else); returns the final paths."""
+    return publish(directory, files)

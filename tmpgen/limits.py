@@ -56,3 +56,6 @@ COORDINATE = 1e7
 EXCERPT = 60
 #: Characters of planner output quoted in an error message or result.json.
 PLANNER_EXCERPT = 2000
+#: Bytes of a planner's stdout (and of its stderr) kept in memory and in enhsp.log: the first
+#: eighth and the rest from the end (ENHSP's plan and statistics come last).
+PLANNER_OUTPUT_BYTES = 64 * 1024 * 1024

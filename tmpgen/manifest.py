@@ -16,7 +16,6 @@ compiler, ``ReportError`` for plots...), so each stage keeps its own family and 
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -128,20 +127,19 @@ class Manifest:
     def load(cls, directory: str | Path, *, error: type[TmpgenError] = TmpgenError) -> "Manifest":
         """``DIR/names.json``; raises ``error`` naming the file when it is missing, unreadable or
         not a JSON object."""
+        from .errors import InputFileError
+        from .fileio import read_json
+        from .limits import JSON_BYTES
+
         path = Path(directory) / FILE_NAME
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
+        if not path.exists():
             raise error(f"{path}: no names file (not a tmpgen build directory; build one with "
-                        "tmpgen build SCENARIO -o DIR)") from None
-        except OSError as exc:
-            raise error(f"{path}: cannot read the names file: {exc.strerror}") from None
-        except UnicodeDecodeError as exc:
-            raise error(f"{path}: the names file is not UTF-8 text: {exc.reason}") from None
+                        "tmpgen build SCENARIO -o DIR)")
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise error(f"{path}: the names file is not valid JSON: {exc}") from None
+            data = read_json(path, JSON_BYTES, "names file")
+        except InputFileError as exc:  # not a regular file, too large, not UTF-8, not JSON, too deep
+            why = str(exc)
+            raise error(f"{path}: the names file {why}" if why.startswith("is ") else f"{path}: {why}") from None
         return cls.from_json(data, source=path, error=error)
 
     @classmethod

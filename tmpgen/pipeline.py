@@ -10,8 +10,12 @@ is recompiled (:meth:`Compiled.from_dir`, its files verified equal), so the grou
 pre-check and the UP plan work as from a scenario; files that cannot be rebuilt run as given.
 The plan is validated (:func:`tmpgen.validate.validate`) when ``validate`` and there is a task to
 validate against; the verdict is folded into the result (INVALID, or ERROR when the validator
-itself failed).  With ``output`` the build (from a scenario), ``plan.pddl``, ``result.json`` and
-``enhsp.log`` are written there atomically.
+itself failed).  With ``output`` the run's files -- the build (from a scenario), ``result.json``,
+``plan.pddl``, ``enhsp.log`` -- are published there as one set once planner and validator are done
+(:func:`tmpgen.fileio.publish`: the previous run's plan, log, plots and simulation results that the
+new set does not replace are removed; ``plan.pddl`` last); the directory is locked for the run
+(:func:`tmpgen.fileio.output_directory`); any error before the end leaves it as it was
+(docs/solve.md, "Output directories").
 """
 
 from __future__ import annotations
@@ -104,15 +108,15 @@ def check_file_overrides(manifest: Manifest | None, *, delta: float | None = Non
                                "(rebuild from the scenario to change it)")
 
 
-def _rebuilt(directory: Path) -> "Compiled | None":
-    """The build directory recompiled from names.json, or None when it cannot be: the files then
-    run as given, and the validator reports why it cannot rebuild them."""
+def _rebuilt(directory: Path) -> "tuple[Compiled | None, str | None]":
+    """The build directory recompiled from names.json and None, or None and the reason it cannot
+    be: the files then run as given, the result says why, and the validator reports it too."""
     from .compiler import Compiled
 
     try:
-        return Compiled.from_dir(directory)
-    except (CompileError, ScenarioError):
-        return None
+        return Compiled.from_dir(directory), None
+    except (CompileError, ScenarioError) as exc:
+        return None, str(exc)
 
 
 def _validated(result: SolveResult, target: "Compiled | Path") -> tuple[SolveResult, "Verdict | None"]:
@@ -136,75 +140,89 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     Planner failures are statuses (``result.status``, ``exit_code``); bad inputs raise
     :class:`~tmpgen.errors.TmpgenError` subclasses naming the file and the field.
     """
+    import contextlib
+    import math
+    from dataclasses import replace
+
     from .compiler import Compiled
+    from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, output_directory, publish
+    from .planners.params import check_params
     from .scenario import Scenario
 
+    # every option and input is checked before anything is built, run or written
+    if timeout is not None and not (timeout > 0 and math.isfinite(timeout)):
+        raise PlannerError(f"timeout: must be a finite number > 0 of seconds, got {timeout!r}")
+    if params is not None:
+        check_params(params.split())
     out = Path(output) if output is not None else None
-    compiled: Compiled | None = None
-    target: Compiled | Path | None = None
-    solve_source: object
-    build_s = 0.0
-    if isinstance(source, Compiled):
-        if poses is not None:
+    from_scenario = isinstance(source, Scenario) or (isinstance(source, (str, Path)) and is_scenario_path(source))
+    pair: tuple[Path, Path] | None = None
+    directory: Path | None = None
+    if isinstance(source, Compiled) or from_scenario:
+        if isinstance(source, Compiled) and poses is not None:
             raise PlannerError(f"--poses {poses}: a compiled task has its roadmap; give the scenario to resample")
-        check_file_overrides(Manifest.from_json(source.names), delta=delta, dfactor=dfactor, flavour=flavour,
-                             belief=belief, battery=battery)
-        compiled = target = source
-        solve_source = source
-    elif isinstance(source, Scenario) or (isinstance(source, (str, Path)) and is_scenario_path(source)):
-        t0 = time.perf_counter()
-        compiled = _compile_scenario(source, delta=delta, dfactor=dfactor, poses=poses, flavour=flavour,
-                                     belief=belief, battery=battery)
-        build_s = time.perf_counter() - t0
-        if out is not None:
-            compiled.write(out)
-        target = solve_source = compiled
     else:
         if isinstance(source, (str, Path)):
-            d = Path(source)
-            if not d.is_dir():
+            directory = Path(source)
+            if not directory.is_dir():
                 raise PlannerError(f"{source}: not a scenario (.yaml) nor a build directory")
-            pair = (d / "domain.pddl", d / "problem.pddl")
-            directory: Path | None = d
+            pair = (directory / "domain.pddl", directory / "problem.pddl")
         elif isinstance(source, tuple) and len(source) == 2:
             pair = (Path(source[0]), Path(source[1]))
-            directory = None
         else:
             raise PlannerError(f"input: expected a scenario, a Compiled, a build directory or (domain, problem) "
                                f"paths, got {source!r}")
-        manifest = read_names(pair[1].parent)
         if poses is not None:
             raise PlannerError(f"--poses {poses}: built files have their roadmap; give the scenario to resample")
-        check_file_overrides(manifest, delta=delta, dfactor=dfactor, flavour=flavour, belief=belief, battery=battery)
         out = out or pair[1].parent
-        solve_source = pair
-        target = pair[1].parent if manifest is not None else None
-        if directory is not None and manifest is not None:
-            rebuilt = _rebuilt(directory)
-            if rebuilt is not None:  # the same texts, with its model: ground form, pre-check, UP plan
-                compiled = target = solve_source = rebuilt
-    t1 = time.perf_counter()
-    planned = solve(solve_source, planner=planner, timeout=timeout, params=params, java=java, memory_mb=memory_mb,
-                    precheck=precheck, ground=ground)
-    solve_s = time.perf_counter() - t1
-    result, verdict, validate_s = planned, None, 0.0
-    if planned.plan is not None and validate:
-        if target is not None:
-            if out is not None:  # the plan is on disk before the validator runs
-                _write(out, {"plan.pddl": planned.plan.to_pddl()})
-            t2 = time.perf_counter()
-            result, verdict = _validated(planned, target)
-            validate_s = time.perf_counter() - t2
+    with output_directory(out) if out is not None else contextlib.nullcontext(None) as held:
+        compiled: Compiled | None = None
+        target: Compiled | Path | None = None
+        solve_source: object
+        build_files: dict[str, str] = {}
+        mismatch: str | None = None
+        build_s = 0.0
+        if isinstance(source, Compiled):
+            check_file_overrides(Manifest.from_json(source.names), delta=delta, dfactor=dfactor, flavour=flavour,
+                                 belief=belief, battery=battery)
+            compiled = target = source
+            solve_source = source
+        elif from_scenario:
+            t0 = time.perf_counter()
+            compiled = _compile_scenario(source, delta=delta, dfactor=dfactor, poses=poses,  # type: ignore[arg-type]
+                                         flavour=flavour, belief=belief, battery=battery)
+            build_s = time.perf_counter() - t0
+            build_files = compiled.files()
+            target = solve_source = compiled
         else:
-            result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "
-                                                    "not validated"], skipped=True)
-    if out is not None:
-        _write(out, result_files(result))
+            assert pair is not None
+            manifest = read_names(pair[1].parent)
+            check_file_overrides(manifest, delta=delta, dfactor=dfactor, flavour=flavour, belief=belief,
+                                 battery=battery)
+            solve_source = pair
+            target = pair[1].parent if manifest is not None else None
+            if manifest is not None:
+                rebuilt, mismatch = _rebuilt(pair[1].parent)
+                if rebuilt is not None and directory is not None:  # the same texts, with its model
+                    compiled = target = solve_source = rebuilt
+        t1 = time.perf_counter()
+        planned = solve(solve_source, planner=planner, timeout=timeout, params=params, java=java,  # type: ignore[arg-type]
+                        memory_mb=memory_mb, precheck=precheck, ground=ground)
+        solve_s = time.perf_counter() - t1
+        result, verdict, validate_s = planned, None, 0.0
+        if planned.plan is not None and validate:
+            if target is not None:
+                t2 = time.perf_counter()
+                result, verdict = _validated(planned, target)
+                validate_s = time.perf_counter() - t2
+            else:
+                result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "
+                                                        "not validated"], skipped=True)
+        if mismatch is not None:  # say so: "no plan exists" may be about files that no longer match
+            result = replace(result, message=f"{result.message}; note: the files ran as given, they do not "
+                                             f"match their build: {mismatch}")
+        if held is not None:  # one set: no plan, log, plot or simulation of an earlier run stays
+            publish(held, {**build_files, **result_files(result)},
+                    replaces=(BUILD_FILES if build_files else ()) + RESULT_FILES + DERIVED_FILES)
     return RunResult(planned=planned, result=result, verdict=verdict, compiled=compiled, output=out,
                      build_s=build_s, solve_s=solve_s, validate_s=validate_s)
-
-
-def _write(directory: Path, files: dict[str, str]) -> None:
-    from .fileio import write_outputs
-
-    write_outputs(directory, files)

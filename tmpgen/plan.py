@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .errors import TmpgenError, ValidationError, excerpt
@@ -60,11 +61,29 @@ class Plan:
             words = m.group("body").lower().split()
             if not words:
                 raise ValidationError(f"{source}: line {lineno}: empty action: {excerpt(raw)}")
-            steps.append(PlanStep(float(m.group("time")), words[0], tuple(words[1:])))
+            t = float(m.group("time"))
+            if not t < 1e300:
+                raise ValidationError(f"{source}: line {lineno}: time must be a finite number, got "
+                                      f"{excerpt(m.group('time'))}")
+            steps.append(PlanStep(t, words[0], tuple(words[1:])))
         for a, b in zip(steps, steps[1:]):
             if b.time < a.time:
                 raise ValidationError(f"{source}: plan times must not decrease: {a.time} then {b.time}")
         return cls(tuple(steps), timed=timed)
+
+    @classmethod
+    def read(cls, path: str | Path, *, timed: bool = True) -> "Plan":
+        """:meth:`parse` the plan file ``path`` (a regular UTF-8 text file of at most
+        ``limits.PLAN_BYTES``: a binary, huge or special file is a :class:`ValidationError`)."""
+        from .errors import InputFileError
+        from .fileio import read_text
+        from .limits import PLAN_BYTES
+
+        try:
+            text = read_text(path, PLAN_BYTES, "plan file")
+        except InputFileError as exc:
+            raise ValidationError(f"{path}: {exc}") from None
+        return cls.parse(text, source=str(path), timed=timed)
 
 
 def plan_waypoints(plan: Plan) -> tuple[str, ...]:

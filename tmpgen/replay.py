@@ -233,11 +233,21 @@ def load_pddl_text(domain: str, problem: str, *, source: str = "pddl"):
 
 def load_pddl(domain_path: str | Path, problem_path: str | Path):
     """Read a domain and a problem file; see :func:`load_pddl_text`."""
+    from .errors import InputFileError
+    from .fileio import read_text
+    from .limits import PDDL_BYTES
+
     paths = [Path(domain_path), Path(problem_path)]
     for p in paths:
-        if not p.is_file():
+        if not p.exists():
             raise ValidationError(f"{p}: no such file")
-    return load_pddl_text(paths[0].read_text(), paths[1].read_text(), source=f"{paths[0]} + {paths[1]}")
+    texts = []
+    for p in paths:  # a regular UTF-8 file of bounded size (not /dev/zero, not a binary)
+        try:
+            texts.append(read_text(p, PDDL_BYTES, "PDDL file"))
+        except InputFileError as exc:
+            raise ValidationError(f"{p}: {exc}") from None
+    return load_pddl_text(texts[0], texts[1], source=f"{paths[0]} + {paths[1]}")
 
 
 # --------------------------------------------------------------------------------------------

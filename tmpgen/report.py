@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import TmpgenError
+from .fileio import PLOT_FILES  # the files write_plots writes (re-exported)
 from .manifest import Manifest
 from .plan import Plan, plan_path
 
@@ -53,8 +54,6 @@ if TYPE_CHECKING:
 __all__ = ["ReportError", "PlanReport", "load_report", "plan_figure", "trace_figure", "ellipses_inside", "plot_files", "write_plots",
            "path_nodes", "PLOT_FILES"]
 
-#: The files :func:`write_plots` writes.
-PLOT_FILES = ("plan.png", "plan.svg", "trace.png", "trace.svg")
 PATH_COLOUR = "#08519c"
 ELLIPSE_COLOUR = "#756bb1"
 APPROX_COLOUR = "#e6550d"
@@ -128,14 +127,17 @@ class PlanReport:
 
 
 def _read_json(path: Path, what: str) -> Any:
+    from .errors import InputFileError
+    from .fileio import read_json
+    from .limits import JSON_BYTES
+
+    if not path.exists():
+        raise ReportError(f"{path}: no {what} (build the directory first: tmpgen solve SCENARIO -o DIR)")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ReportError(f"{path}: no {what} (build the directory first: tmpgen solve SCENARIO -o DIR)") from None
-    except OSError as exc:
-        raise ReportError(f"{path}: cannot read the {what}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise ReportError(f"{path}: the {what} is not valid JSON: {exc}") from None
+        return read_json(path, JSON_BYTES, what)
+    except InputFileError as exc:
+        why = str(exc)
+        raise ReportError(f"{path}: the {what} {why}" if why.startswith("is ") else f"{path}: {why}") from None
 
 
 def _roadmap(directory: Path, manifest: Manifest) -> "Roadmap":
@@ -194,17 +196,13 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
     if not d.is_dir():
         raise ReportError(f"{d}: not a directory")
     pf = Path(plan_path) if plan_path is not None else d / "plan.pddl"
-    try:
-        text = pf.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ReportError(f"{pf}: no plan ({_no_plan_reason(d)})") from None
-    except OSError as exc:
-        raise ReportError(f"{pf}: cannot read the plan: {exc.strerror}") from None
+    if not pf.exists():
+        raise ReportError(f"{pf}: no plan ({_no_plan_reason(d)})")
     manifest = Manifest.load(d, error=ReportError)
     flavour = manifest.flavour or "pddl+"
     mode = manifest.belief or "covariance"
     try:
-        plan = Plan.parse(text, source=str(pf), timed=flavour == "pddl+")
+        plan = Plan.read(pf, timed=flavour == "pddl+")
     except TmpgenError as exc:
         raise ReportError(str(exc)) from None
     if not plan.steps:
@@ -406,7 +404,9 @@ def plot_files(report: PlanReport, *, k_sigma: float = 3.0) -> dict[str, bytes]:
 def write_plots(directory: str | Path, out: str | Path | None = None, *, k_sigma: float = 3.0,
                 plan_path: str | Path | None = None) -> list[Path]:
     """Load ``directory`` and write :data:`PLOT_FILES` into ``out`` (default: ``directory``)."""
-    from .fileio import write_outputs
+    from .fileio import output_directory, publish
 
     report = load_report(directory, plan_path=plan_path)
-    return write_outputs(Path(out) if out is not None else Path(directory), plot_files(report, k_sigma=k_sigma))
+    files = plot_files(report, k_sigma=k_sigma)
+    with output_directory(Path(out) if out is not None else Path(directory)) as d:
+        return publish(d, files)

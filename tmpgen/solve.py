@@ -12,6 +12,7 @@ directory's names.json is read through :class:`tmpgen.manifest.Manifest`.
 from __future__ import annotations
 
 import json
+import re
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -114,10 +115,14 @@ class SolveResult:
 
 
 def _read(path: Path, what: str) -> str:
+    from .errors import InputFileError
+    from .fileio import read_text
+    from .limits import PDDL_BYTES
+
     try:
-        return path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise PlannerError(f"{what} {str(path)!r}: cannot read: {exc.strerror}") from None
+        return read_text(path, PDDL_BYTES, what)
+    except InputFileError as exc:
+        raise PlannerError(f"{what} {str(path)!r}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -149,7 +154,21 @@ def _inputs(source: Any) -> _Inputs:  # duck-typed: a Compiled has domain_text a
         raise PlannerError(f"input: expected a Compiled, a build directory or (domain, problem) paths, got {source!r}")
     dom, prob = Path(source[0]), Path(source[1])
     manifest = read_names(prob.parent)
-    return _Inputs(_read(dom, "domain file"), _read(prob, "problem file"), manifest, None, prob.parent)
+    domain_text, problem_text = _read(dom, "domain file"), _read(prob, "problem file")
+    _check_domain_name(domain_text, problem_text, dom, prob)
+    return _Inputs(domain_text, problem_text, manifest, None, prob.parent)
+
+
+_DOMAIN_NAME = re.compile(r"\(\s*define\s*\(\s*domain\s+([^\s()]+)", re.I)
+_PROBLEM_DOMAIN = re.compile(r"\(\s*:domain\s+([^\s()]+)", re.I)
+
+
+def _check_domain_name(domain_text: str, problem_text: str, dom: Path, prob: Path) -> None:
+    """The problem must name the domain it is given with (PDDL names ignore case)."""
+    d, p = _DOMAIN_NAME.search(domain_text[:4096]), _PROBLEM_DOMAIN.search(problem_text[:4096])
+    if d is not None and p is not None and d.group(1).lower() != p.group(1).lower():
+        raise PlannerError(f"{prob}: (:domain {p.group(1)[:60]}) does not name the domain of {dom} "
+                           f"({d.group(1)[:60]})")
 
 
 def _trace(state: Mapping[str, float], manifest: Manifest | None) -> float | None:

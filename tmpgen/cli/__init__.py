@@ -6,8 +6,14 @@ at its edge (``tmpgen.cli.common.tmpgen_errors``).
 
 from __future__ import annotations
 
+import signal
+import sys
+from collections.abc import Sequence
+from typing import Any
+
 import click
 
+from .common import Interrupted, signals_as_exceptions
 from .bench import bench
 from .build import build
 from .plot import plot
@@ -19,7 +25,37 @@ from .solve import solve
 from .validate import validate
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Group(click.Group):
+    """The ``tmpgen`` group: every error exits 1 with one line on stderr.
+
+    Click exits 2 on usage errors, but ``tmpgen solve`` reserves 2 for "no plan exists" (and 3, 4
+    for timeouts and flawed plans): a mistyped option must never read as a planning verdict.
+    """
+
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,  # type: ignore[override]
+             complete_var: str | None = None, standalone_mode: bool = True, **extra: Any) -> Any:
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            with signals_as_exceptions():
+                code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except Interrupted as exc:  # SIGTERM, SIGHUP: stopped like Ctrl-C, exit 128 + n
+            click.echo(f"Error: interrupted by {signal.Signals(exc.signum).name}", err=True)
+            sys.exit(128 + exc.signum)
+        except click.UsageError as exc:
+            hint = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
+            click.echo(f"Error: {exc.format_message()}{hint}", err=True)
+            sys.exit(1)
+        except click.ClickException as exc:
+            exc.show()
+            sys.exit(1)
+        except click.Abort:  # Ctrl-C (click turns KeyboardInterrupt into Abort)
+            click.echo("Error: interrupted by SIGINT", err=True)
+            sys.exit(128 + signal.SIGINT)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="tmpgen")
 def cli() -> None:
     """Task-motion planning in belief space with PDDL+ (sample, build, solve, validate, plot, simulate, sweep, bench)."""

@@ -10,7 +10,7 @@ from typing import Any
 
 import click
 
-from .common import tmpgen_errors
+from .common import positive_finite, tmpgen_errors
 
 
 @click.command()
@@ -19,7 +19,7 @@ from .common import tmpgen_errors
 @click.option("--smoke", is_flag=True, help="One cell only (Delta 1, dFactor 2) and its exact run: for CI.")
 @click.option("--repeat", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs per case; times are the median.")
-@click.option("--timeout", type=click.FloatRange(min=0.0, min_open=True), default=60.0, show_default=True,
+@click.option("--timeout", type=float, default=60.0, show_default=True, callback=positive_finite(unit=" of seconds"),
               help="Planner time limit per run [s].")
 @click.option("--exact/--no-exact", "exact", default=True, show_default=True,
               help="Also run the exact planner (optimality gap, battery proof).")

@@ -9,11 +9,9 @@ encoding is described in ``docs/encoding.md``.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import click
 
-from .common import tmpgen_errors
+from .common import poses_note, tmpgen_errors
 
 
 @click.command()
@@ -54,26 +52,25 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
     """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
     from ..compiler import compile
     from ..encoding import CompileOptions
+    from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, output_directory, publish
     from ..roadmap import Roadmap
     from ..scenario import load_scenario, resolve_scenario_path
 
     options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight,
                              battery=battery, portable=portable)
-    path = resolve_scenario_path(scenario)
-    sc = load_scenario(path).with_planning(delta=delta, dfactor=dfactor, eta=eta, horizon=horizon,
-                                           poses=poses, seed=seed)
-    roadmap = Roadmap.read(roadmap_path) if roadmap_path else None
-    compiled = compile(sc, roadmap=roadmap, options=options, scenario_path=str(path.resolve()))
-    ground_files = None
-    if ground:
-        from ..grounding import enhsp_task
+    with output_directory(output) as out:
+        path = resolve_scenario_path(scenario)
+        sc = load_scenario(path).with_planning(delta=delta, dfactor=dfactor, eta=eta, horizon=horizon,
+                                               poses=poses, seed=seed)
+        roadmap = Roadmap.read(roadmap_path) if roadmap_path else None
+        compiled = compile(sc, roadmap=roadmap, options=options, scenario_path=str(path.resolve()))
+        files = compiled.files()
+        if ground:
+            from ..grounding import enhsp_task
 
-        ground_files = enhsp_task(compiled.model).files()  # before writing anything: it may refuse
-    paths = compiled.write(output)
-    if ground_files is not None:
-        from ..fileio import write_outputs
-
-        paths += write_outputs(Path(output) / "ground", ground_files)
+            files.update({f"ground/{k}": v for k, v in enhsp_task(compiled.model).files().items()})
+        # the set replaces the previous build as a whole, and the plan, result and plots made from it
+        paths = publish(out, files, replaces=BUILD_FILES + RESULT_FILES + DERIVED_FILES)
     m = compiled.model
     click.echo(f"{sc.name}: {len(m.waypoints)} waypoints, {len(m.edges)} directed edges, "
                f"<= {m.max_steps} steps per edge, horizon {m.horizon_steps} steps; "
@@ -86,5 +83,8 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
         click.echo(f"portable: numbers to {PORTABLE_DIGITS} significant digits; goal trace along the shortest "
                    f"path {err['trace_files']:.9g} vs the exact EKF {err['trace_exact']:.9g} (error "
                    f"{err['abs_error']:.2e}, relative {err['rel_error']:.2e})")
+    note = poses_note(sc.planning.poses, len(compiled.roadmap.nodes)) if roadmap is None else None
+    if note:
+        click.echo(note)
     for p in paths:
         click.echo(f"wrote {p}")

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Callable
+import signal
+import threading
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import click
@@ -19,6 +22,76 @@ def tmpgen_errors(func: Callable[..., Any]) -> Callable[..., Any]:
         try:
             return func(*args, **kwargs)
         except TmpgenError as exc:
-            raise click.ClickException(str(exc)) from exc
+            raise click.ClickException(_one_line(str(exc))) from exc
+        except OSError as exc:  # the safety net: every OS error is worded at the edge, one line
+            where = f"{exc.filename}: " if exc.filename else ""
+            raise click.ClickException(_one_line(f"{where}{exc.strerror or exc}")) from exc
 
     return wrapper
+
+
+def _one_line(message: str, limit: int = 2000) -> str:
+    """A message as one line of at most ``limit`` characters (a quoted planner line or a YAML
+    problem may hold newlines)."""
+    text = " | ".join(part.strip() for part in message.splitlines() if part.strip())
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+class Interrupted(BaseException):
+    """SIGTERM or SIGHUP arrived: raised in the main thread like ``KeyboardInterrupt`` for SIGINT,
+    so every ``finally`` runs (the planner's process group is stopped, temporary files and
+    directories are removed, nothing half-written is published)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: The signals tmpgen turns into an orderly stop (SIGINT is Python's KeyboardInterrupt).
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+@contextlib.contextmanager
+def signals_as_exceptions() -> Iterator[None]:
+    """Within the block, SIGTERM and SIGHUP raise :class:`Interrupted` (once: a repeated signal
+    is ignored while the cleanup runs).  Only in the main thread; the old handlers come back."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        for s in STOP_SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def poses_note(wanted: int, placed: int) -> str | None:
+    """The line that says the sampler placed fewer poses than ``planning.poses`` asked for."""
+    if placed >= wanted:
+        return None
+    return (f"note: planning.poses = {wanted}, the sampler placed {placed} poses (it stops at "
+            "planning.sampler.max_iterations or when no free space is left near the tree)")
+
+
+def positive_finite(at_least: float | None = None, unit: str = "") -> Callable[..., float | None]:
+    """A click callback: the value must be a finite number > 0 (and >= ``at_least``): ``inf``,
+    ``nan``, ``-1`` are refused before anything runs, and so is a tiny value that would turn a
+    loop over steps into a time bomb."""
+    import math
+
+    def check(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
+        if value is None:
+            return value
+        what = f"a finite number{unit} > 0" + (f" and >= {at_least:g}" if at_least is not None else "")
+        if not (value > 0 and math.isfinite(value)) or (at_least is not None and value < at_least):
+            raise click.BadParameter(f"must be {what}, got {value!r}")
+        return value
+
+    return check

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .common import tmpgen_errors
+from .common import positive_finite, tmpgen_errors
 
 
 @click.command()
@@ -15,7 +15,7 @@ from .common import tmpgen_errors
               help="Directory for plan.png/.svg and trace.png/.svg (default: DIR).")
 @click.option("--plan", "plan_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Plan file (default DIR/plan.pddl).")
-@click.option("-k", "--k-sigma", type=click.FloatRange(min=0.0, min_open=True), default=3.0, show_default=True,
+@click.option("-k", "--k-sigma", type=float, default=3.0, show_default=True, callback=positive_finite(),
               help="Size of the position ellipses (k-sigma).")
 @tmpgen_errors
 def plot(directory: Path, output: Path | None, plan_path: Path | None, k_sigma: float) -> None:

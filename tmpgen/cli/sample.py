@@ -27,18 +27,19 @@ def sample(scenario: str, output: str, poses: int | None, seed: int | None) -> N
 
     matplotlib.use("Agg")  # headless; selected here, never at import time
 
-    from ..fileio import write_outputs
+    from ..fileio import output_directory, publish
     from ..geometry import build_world
     from ..plotting import figure_bytes, roadmap_figure
     from ..sampling import landmark_share, sample_roadmap
     from ..scenario import load_scenario
 
-    sc = load_scenario(scenario).with_planning(poses=poses, seed=seed)
-    world = build_world(sc.map, sc.robot.radius)
-    roadmap = sample_roadmap(sc, world)
-    text = json.dumps(roadmap.to_json(), indent=2) + "\n"
-    png = figure_bytes(roadmap_figure(sc, world, roadmap))
-    paths = write_outputs(output, {"roadmap.json": text, "roadmap.png": png})
+    with output_directory(output) as out:
+        sc = load_scenario(scenario).with_planning(poses=poses, seed=seed)
+        world = build_world(sc.map, sc.robot.radius)
+        roadmap = sample_roadmap(sc, world)
+        text = json.dumps(roadmap.to_json(), indent=2) + "\n"
+        png = figure_bytes(roadmap_figure(sc, world, roadmap))
+        paths = publish(out, {"roadmap.json": text, "roadmap.png": png})
     click.echo(f"{sc.name}: {len(roadmap.nodes)} poses ({landmark_share(roadmap):.0%} see a landmark), "
                f"{len(roadmap.edges) // 2} edges, seed {roadmap.seed}")
     for p in paths:

@@ -14,7 +14,7 @@ import click
 
 from ..encoding import DEFAULT_FLAVOUR
 from ..errors import PlannerError
-from .common import tmpgen_errors
+from .common import poses_note, positive_finite, tmpgen_errors
 
 
 @click.command()
@@ -25,7 +25,8 @@ from .common import tmpgen_errors
 @click.option("--planner", default="enhsp", show_default=True, metavar="NAME",
               help="enhsp, exact, or any installed unified-planning engine that supports the problem kind "
                    "(e.g. lpg, tamer: numeric flavour).")
-@click.option("--timeout", type=float, default=60.0, show_default=True, help="Planner time limit [s].")
+@click.option("--timeout", type=float, default=60.0, show_default=True, callback=positive_finite(unit=" of seconds"),
+              help="Planner time limit [s] (> 0, finite).")
 @click.option("--params", default=None, help="ENHSP options (default: the flavour's table in docs/solve.md); "
               "-delta is added from the compile Delta and must equal it.")
 @click.option("--delta", type=float, default=None, help="Override the scenario's Delta (as in build).")
@@ -36,7 +37,7 @@ from .common import tmpgen_errors
 @click.option("--belief", type=click.Choice(["covariance", "trace"]), default=None)
 @click.option("--battery", type=click.Choice(["edge", "process"]), default=None,
               help="Battery encoding when building (docs/encoding.md): edge (default) or process.")
-@click.option("--memory-mb", type=int, default=None, help="Java heap limit (-Xmx) [MiB].")
+@click.option("--memory-mb", type=click.IntRange(min=16), default=None, help="Java heap limit (-Xmx) [MiB].")
 @click.option("--validate/--no-validate", "do_validate", default=True, show_default=True)
 @click.option("--precheck/--no-precheck", "do_precheck", default=True, show_default=True,
               help="Prove 'no plan' with the battery and eta pre-checks before running the planner.")
@@ -69,5 +70,9 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
     done = run(source, output=output, planner=planner, timeout=timeout, params=params, java=java,
                memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
                dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery)
+    if done.compiled is not None and len(inputs) == 1 and is_scenario_path(inputs[0]):
+        note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
+        if note:
+            click.echo(note)
     click.echo(summary(done.result, done.output))
     ctx.exit(done.exit_code)

@@ -12,17 +12,13 @@ import click
 
 from ..errors import ValidationError
 from ..plan import Plan
-from .common import tmpgen_errors
+from .common import positive_finite, tmpgen_errors
 
 EXIT_INVALID = 4
 
 
 def _read_plan(path: Path, *, timed: bool) -> Plan:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValidationError(f"{path}: cannot read the plan: {exc.strerror}") from None
-    return Plan.parse(text, source=str(path), timed=timed)
+    return Plan.read(path, timed=timed)
 
 
 def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, tolerance: float,
@@ -63,13 +59,15 @@ def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma
 @click.option("--plan", "plan_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Plan file (default DIR/plan.pddl); build-directory mode only.")
 @click.option("--json", "as_json", is_flag=True, help="Print the verdict as JSON.")
-@click.option("--k-sigma", type=float, default=3.0, show_default=True,
+@click.option("--k-sigma", type=float, default=3.0, show_default=True, callback=positive_finite(),
               help="Size of the position ellipses checked against the walls.")
-@click.option("--step", type=float, default=0.05, show_default=True, help="Spacing of the ellipse checks along the path [m] (the belief model is the planner's).")
-@click.option("--tolerance", type=float, default=0.001, show_default=True, help="VAL's -t (RK4 step).")
+@click.option("--step", type=float, default=0.05, show_default=True, callback=positive_finite(1e-4, " of metres"),
+              help="Spacing of the ellipse checks along the path [m] (>= 1e-4; the belief model is the planner's).")
+@click.option("--tolerance", type=float, default=0.001, show_default=True, callback=positive_finite(1e-6),
+              help="VAL's -t (RK4 step; >= 1e-6).")
 @click.option("--cascade", type=click.Choice(["val", "full"]), default="val", show_default=True,
               help="Event triggering: VAL's rule, or every cascade round (ENHSP).")
-@click.option("--horizon", type=float, default=None,
+@click.option("--horizon", type=float, default=None, callback=positive_finite(),
               help="PDDL mode: let time run after the last action until the goal holds, up to this time.")
 @click.option("--sequential", is_flag=True, help="PDDL mode: the plan is sequential (numeric, no time).")
 @tmpgen_errors

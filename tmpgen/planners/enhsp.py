@@ -169,14 +169,22 @@ class TmpgenEnhspEngine(ENHSPEngine):
     def _run_once(self, domain_text: str, problem_text: str, params: list[str],
                   timeout: float | None) -> tuple[Run, str | None, str | None]:
         """One ENHSP run in a fresh temporary directory: (run, plan file text, ``-pt`` trajectory)."""
-        with tempfile.TemporaryDirectory(prefix="tmpgen-enhsp-") as tmp:
-            d, p, pl = (os.path.join(tmp, n) for n in ("domain.pddl", "problem.pddl", "plan.txt"))
-            Path(d).write_text(domain_text, encoding="utf-8")
-            Path(p).write_text(problem_text, encoding="utf-8")
-            run = run_planner(self._command(d, p, pl, params), timeout=timeout, cwd=tmp, grace=self._grace)
-            plan_file = Path(pl).read_text(encoding="utf-8", errors="replace") if os.path.isfile(pl) else None
-            npts = sorted(Path(tmp).glob("*.npt"))
-            trajectory = npts[0].read_text(encoding="utf-8", errors="replace") if npts else None
+        try:
+            with tempfile.TemporaryDirectory(prefix="tmpgen-enhsp-") as tmp:
+                d, p, pl = (os.path.join(tmp, n) for n in ("domain.pddl", "problem.pddl", "plan.txt"))
+                try:
+                    Path(d).write_text(domain_text, encoding="utf-8")
+                    Path(p).write_text(problem_text, encoding="utf-8")
+                except OSError as exc:
+                    raise PlannerError(f"cannot write ENHSP's input files to {tmp}: {exc.strerror or exc}") from None
+                run = run_planner(self._command(d, p, pl, params), timeout=timeout, cwd=tmp, grace=self._grace,
+                                  cleanup=tmp)
+                plan_file = _read_output(pl)
+                npts = sorted(Path(tmp).glob("*.npt"))
+                trajectory = _read_output(str(npts[0])) if npts else None
+        except OSError as exc:  # TMPDIR missing, full or read-only
+            raise PlannerError(f"cannot use the temporary directory {tempfile.gettempdir()} for ENHSP: "
+                               f"{exc.strerror or exc}") from None
         return run, plan_file, trajectory
 
     def _solve(self, problem: Any, heuristic: Any = None, timeout: float | None = None,
@@ -218,6 +226,20 @@ class TmpgenEnhspEngine(ENHSPEngine):
         metrics["tmpgen_message"] = interp.message
         return PlanGenerationResult(to_up_status(interp.status), up_plan, engine_name=self.name, log_messages=logs,
                                     metrics=metrics)
+
+
+def _read_output(path: str) -> str | None:
+    """A file ENHSP wrote (plan, ``-pt`` trajectory), bounded like its output; None if absent."""
+    from ..errors import InputFileError
+    from ..fileio import read_input
+    from ..limits import PLANNER_OUTPUT_BYTES
+
+    if not os.path.isfile(path):
+        return None
+    try:
+        return read_input(path, PLANNER_OUTPUT_BYTES, "planner output file").decode("utf-8", "replace")
+    except InputFileError as exc:
+        raise PlannerError(f"ENHSP's {os.path.basename(path)}: {exc}") from None
 
 
 def register_engines(env: Any = None) -> None:

@@ -8,6 +8,8 @@ syntax error.  :func:`final_state` reads the last state of the ``-pt`` trajector
 
 from __future__ import annotations
 
+import math
+
 import re
 import signal
 from collections.abc import Mapping
@@ -91,7 +93,9 @@ _STATS = {
     "plan_length_reported": re.compile(rf"^Plan-Length:\s*({_NUM})\s*$", re.M),
     "h_init": re.compile(rf"^h\(I\):\s*({_NUM})\s*$", re.M),
 }
-_PROGRESS = re.compile(r"^-+Time:\s*(\d+)s\s*;\s*Expanded Nodes:\s*(\d+).*?Evaluated States:\s*(\d+)", re.M)
+# possessive digits, one line: no backtracking over a flood of digits (quadratic before)
+_PROGRESS = re.compile(r"^-++Time:[ \t]*+(\d++)s[ \t]*+;[ \t]*+Expanded Nodes:[ \t]*+(\d++)[^\n]*?Evaluated States:"
+                       r"[ \t]*+(\d++)", re.M)
 _EXC_LINE = re.compile(r"^(?:Exception in thread \"[^\"]*\"\s+)?((?:[a-z_$][\w$]*\.)+[A-Z][\w$]*(?:Exception|Error)\b.*)$",
                        re.M)
 _FRAME = re.compile(r"^\s+at\s+([\w$.<>/]+)\(", re.M)
@@ -100,14 +104,24 @@ _PARSE_FRAMES = ("parseDomain", "parseProblem", "FactoryConditions", "PDDLDomain
 
 
 def _fraction(text: str) -> Fraction:
+    """A time ENHSP printed, exactly; refused (ValueError) unless finite and below 1e300 (a
+    printed ``1e999999999`` would otherwise become a billion-digit integer)."""
     try:
-        return Fraction(Decimal(text))
+        d = Decimal(text)
+        if not d.is_finite() or (d != 0 and d.adjusted() > 300) or len(text) > 64:
+            raise ValueError(text)
+        return Fraction(d)
     except (InvalidOperation, ValueError):
-        raise ValueError(text) from None
+        raise ValueError(f"not a usable time: {text[:40]}") from None
 
 
 def number(text: str) -> float | int:
+    """A finite number printed by ENHSP (ValueError otherwise: ``1e400``, ``NaN``, 10^5 digits)."""
+    if len(text) > 64:
+        raise ValueError(f"number of {len(text)} characters")
     value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"not a finite number: {text}")
     return int(value) if value.is_integer() and abs(value) < 2**53 else value
 
 
@@ -116,13 +130,21 @@ def _find_stats(stdout: str) -> dict[str, float]:
     for key, rx in _STATS.items():
         found = rx.findall(stdout)
         if found:
-            stats[key] = number(found[-1])
+            try:
+                stats[key] = number(found[-1])
+            except ValueError:  # an absurd figure is no statistic
+                continue
     progress = _PROGRESS.findall(stdout)
     if progress:
-        secs, expanded, evaluated = progress[-1]
-        stats.setdefault("expanded", int(expanded))
-        stats.setdefault("evaluated", int(evaluated))
-        stats["progress_s"] = int(secs)
+        for key, text in zip(("progress_s", "expanded", "evaluated"), progress[-1]):
+            try:
+                value = number(text)
+            except ValueError:
+                continue
+            if key == "progress_s":
+                stats[key] = value
+            else:
+                stats.setdefault(key, value)
     return stats
 
 
@@ -207,7 +229,7 @@ def _exception(stdout: str, stderr: str) -> str | None:
             frame = _FRAME.search(text, m.end())
             if frame is not None and _PT_FRAME in frame.group(1):
                 continue
-            return m.group(1).strip() + (f" (at {frame.group(1)})" if frame else "")
+            return _cut(m.group(1).strip()) + (f" (at {_cut(frame.group(1))})" if frame else "")
         severe = severe or "SEVERE:" in text
     if severe and _PT_FRAME not in stderr + stdout:
         return "SEVERE error logged by ENHSP"
@@ -215,8 +237,24 @@ def _exception(stdout: str, stderr: str) -> str | None:
 
 
 def _tail(text: str, n: int = 3) -> str:
-    lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
-    return " | ".join(lines[-n:])
+    """The last ``n`` non-empty lines, each cut to a short excerpt (a planner's 300 MB line must
+    not reach the terminal or result.json)."""
+    lines: list[str] = []
+    end = len(text)
+    while len(lines) < n and end > 0:  # from the end, without splitting the whole text
+        start = text.rfind("\n", 0, end) + 1
+        line = text[start:end].strip() if end - start <= 4 * _LINE_EXCERPT else text[start:start + _LINE_EXCERPT]
+        if line:
+            lines.append(_cut(line.strip()))
+        end = start - 1
+    return " | ".join(reversed(lines))
+
+
+_LINE_EXCERPT = 300
+
+
+def _cut(line: str, limit: int = _LINE_EXCERPT) -> str:
+    return line if len(line) <= limit else line[:limit] + f"... ({len(line)} characters)"
 
 
 def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_out: bool = False,

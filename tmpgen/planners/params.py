@@ -30,6 +30,47 @@ DELTA_FLAGS = ("-delta", "-d", "--delta", "-dp", "--delta_planning", "-de", "--d
                "-dh", "--delta_heuristic", "-dv", "--delta_validation")
 
 
+#: ENHSP's command-line options (``java -jar enhsp.jar -help``, the jar up-enhsp ships), each with
+#: whether it takes a value.  ``--params`` is checked against it before ENHSP runs: ENHSP's own
+#: parser reads an unknown ``-frobnicate`` as ``-f robnicate`` (another problem file!), and a run
+#: with a made-up flag must not be recorded as having used it.
+ENHSP_OPTIONS: Mapping[str, bool] = {
+    **dict.fromkeys(("-anytime", "-autoanytime", "-dap", "-ival", "-npm", "-onlyplan", "-pai", "-pe",
+                     "--print-events-plan", "-print_actions", "-pt", "-sdac", "-silent", "-sjr", "-stopgro",
+                     "-uch"), False),
+    **dict.fromkeys(("-d", "--delta", "-de", "--delta_execution", "-dh", "--delta_heuristic", "-dl", "-dp",
+                     "--delta_planning", "-dv", "--delta_validation", "-epsilon", "-gro", "--grounding", "-h",
+                     "-ha", "--helpful-actions", "-ht", "--helpful-transitions", "-inputplan", "-k", "-planner",
+                     "-red", "--redundant_constraints", "-s", "-sp", "-ties", "-timeout", "-tolerance", "-wh"),
+                    True),
+}
+# ENHSP's parser (Apache commons-cli) also takes a long option with one dash (``-delta``)
+ENHSP_OPTIONS = {**ENHSP_OPTIONS, **{k[1:]: v for k, v in ENHSP_OPTIONS.items() if k.startswith("--")}}
+#: Options tmpgen sets itself: the domain and problem files.
+FILE_OPTIONS = ("-o", "--domain", "-domain", "-f", "--problem", "-problem")
+
+
+def check_params(tokens: Sequence[str]) -> None:
+    """Refuse (:class:`PlannerError`) a token that is not one of :data:`ENHSP_OPTIONS`, an option
+    without its value, or the file options tmpgen passes itself."""
+    from ..errors import excerpt
+
+    i = 0
+    while i < len(tokens):
+        tok = tokens[i]
+        if tok in FILE_OPTIONS:
+            raise PlannerError(f"params: {tok} is set by tmpgen (the domain and problem files)")
+        if tok not in ENHSP_OPTIONS:
+            known = ", ".join(sorted(k for k in ENHSP_OPTIONS if len(k) < 10 and not k.startswith("--")))
+            what = "not an ENHSP option" if tok.startswith("-") else "a value without an option"
+            raise PlannerError(f"params: {excerpt(tok)} is {what} (ENHSP's options: {known})")
+        if ENHSP_OPTIONS[tok]:
+            if i + 1 >= len(tokens) or tokens[i + 1] in ENHSP_OPTIONS or tokens[i + 1] in FILE_OPTIONS:
+                raise PlannerError(f"params: {tok} needs a value")
+            i += 1
+        i += 1
+
+
 def _fmt_num(x: float) -> str:
     return repr(float(x)).rstrip("0").rstrip(".") if "." in repr(float(x)) else repr(float(x))
 
@@ -47,6 +88,7 @@ def enhsp_params(params: str | Sequence[str] | None, *, flavour: str, delta: flo
         out = list(DEFAULT_PARAMS[flavour])
     else:
         out = params.split() if isinstance(params, str) else [str(p) for p in params]
+        check_params(out)
     for i, tok in enumerate(out):
         if tok in DELTA_FLAGS:
             if i + 1 >= len(out):
