@@ -173,7 +173,7 @@ def _planner_trace(directory: Path) -> float | None:
     return None if value is None else float(value)
 
 
-def _no_plan_reason(d: Path) -> str:
+def no_plan_reason(d: Path) -> str:
     """Why there is no plan: the solver's status from result.json, else a hint to solve first."""
     f = d / "result.json"
     try:
@@ -197,7 +197,7 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
         raise ReportError(f"{d}: not a directory")
     pf = Path(plan_path) if plan_path is not None else d / "plan.pddl"
     if not pf.exists():
-        raise ReportError(f"{pf}: no plan ({_no_plan_reason(d)})")
+        raise ReportError(f"{pf}: no plan ({no_plan_reason(d)})")
     manifest = Manifest.load(d, error=ReportError)
     flavour = manifest.flavour or "pddl+"
     mode = manifest.belief or "covariance"

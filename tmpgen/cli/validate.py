@@ -43,8 +43,11 @@ def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, t
 
 def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma: float, step: float,
               tolerance: float, cascade: str) -> bool:
+    from ..report import no_plan_reason
     from ..validate import validate
 
+    if plan_path is None and not (directory / "plan.pddl").exists():  # say why, from result.json
+        raise ValidationError(f"{directory / 'plan.pddl'}: no plan ({no_plan_reason(directory)})")
     plan = _read_plan(plan_path or directory / "plan.pddl", timed=True)
     verdict = validate(directory, plan, k_sigma=k_sigma, step=step, tolerance=tolerance, cascade=cascade)
     if as_json:
