@@ -1,9 +1,11 @@
 """The collision chance constraint: linear conditions on an edge's entry covariance (numpy only).
 
-The check it must imply (``tmpgen.validate``): at every step pose ``p_j`` of an edge (the pose
-after step ``j``, with the exact covariance ``S_j`` of the same step model), the ``k``-sigma
-ellipse of the position block ``P_j`` (``{x : (x - p_j)' P_j^-1 (x - p_j) <= k^2}``) lies in the
-safe space (free space eroded by the robot radius ``r``).
+The check it must imply (``tmpgen.validate``): at every checkpoint ``p_j`` of an edge
+(:meth:`~tmpgen.attachments.edges.EdgeBelief.checkpoints`: every ``spacing`` metres, the belief
+between the planning steps' measurements is the prediction from the step's entry covariance,
+``C(s) = F(s) S_{k-1} F(s)' + R(s)``, the last one of a step its covariance before the update), the
+``k``-sigma ellipse of the position block ``P_j`` (``{x : (x - p_j)' P_j^-1 (x - p_j) <= k^2}``)
+lies in the safe space (free space eroded by the robot radius ``r``).
 
 1. **Walls as half-planes.**  The free space's boundary is a set of segments.  For a segment ``s``
    let ``q`` be its point nearest to ``p``, ``d_s = |q - p| - r`` and ``n = (q - p) / |q - p|``.
@@ -35,6 +37,10 @@ safe space (free space eroded by the robot radius ``r``).
 
        v' S_j(Sigma) v <= c + g' Sigma g,      c = v' S_j(Sigma_ref) v - g' Sigma_ref g.
 
+   A checkpoint inside step ``k`` is the affine, increasing ``C(s) = F(s) S_{k-1} F(s)' + R(s)`` of
+   the step's entry covariance, so the same holds with ``Phi = F(s) Phi_{k-1}`` and the reference
+   ``C_ref(s) = F(s) S_{k-1}(ref) F(s)' + R(s)``.
+
    For a wall (``v = (n, 0)``) the condition ``k^2 n' P_j n <= d^2`` is therefore implied by
    ``g' Sigma g <= h`` with ``h = (d / k)^2 - c``; for the far walls (``E = diag(1, 1, 0)``)
    ``tr(E S_j) <= tr(E S_j(ref)) + <Phi_j' E Phi_j, Sigma - ref>`` gives the same form with a
@@ -42,7 +48,8 @@ safe space (free space eroded by the robot radius ``r``).
    means no covariance satisfies it (the step pose is too close to a wall even for an exact
    belief, or the tangent says so): the edge is *blocked*.
 4. **Few conditions per edge.**  Conditions are grouped by the direction of ``n`` (``bins``
-   sectors of the plane, plus one group for the far walls); a group ``{G_i}`` is replaced by one
+   sectors of the plane, plus one group for the far walls; an edge left with more than
+   :data:`MAX_ROWS` groups is regrouped in :data:`FALLBACK_BINS` sectors); a group ``{G_i}`` is replaced by one
    ``alpha B`` with ``B = sum_i G_i`` (plus a 1e-9 ridge) and ``alpha = max_i lambda_max(B^-1 G_i)``,
    so ``G_i <= alpha B`` (Loewner) for every member: ``<alpha B, Sigma> <= 1`` implies every
    member's condition for every PSD ``Sigma`` (sound; exact when the members are parallel).
@@ -77,9 +84,9 @@ import numpy as np
 from .edges import SYM_INDEX, EdgeBelief, sym_vec
 from .errors import AttachmentError
 
-__all__ = ["EdgeChance", "ChanceTables", "chance_tables", "chance_arrays", "k_from_probability",
+__all__ = ["EdgeChance", "ChanceTables", "chance_tables", "chance_arrays", "live_edges", "k_from_probability",
            "probability_from_k", "DEFAULT_K", "DEFAULT_NEAR", "DEFAULT_MARGIN", "DEFAULT_BINS",
-           "tangent_bound", "step_covariances"]
+           "tangent_bound", "step_covariances", "checkpoint_arrays", "DEFAULT_SPACING"]
 
 #: The validator's default confidence (3-sigma ellipses).
 DEFAULT_K: float = 3.0
@@ -87,8 +94,15 @@ DEFAULT_K: float = 3.0
 DEFAULT_NEAR: float = 2.0
 #: Safety margin [m] taken off every wall distance.
 DEFAULT_MARGIN: float = 1e-3
-#: Direction sectors per edge (conditions per edge: at most bins + 1).
-DEFAULT_BINS: int = 8
+#: Checkpoint spacing along an edge [m]: the validator's default ``step`` (``tmpgen.validate``).
+DEFAULT_SPACING: float = 0.05
+#: Direction sectors per edge (conditions per edge: at most bins + 1).  64 sectors keep the
+#: merged rows within ~3 % of the unmerged conditions on the corridor (measured: 980 of the 1 012
+#: exactly-safe test entries pass at 64 sectors, 934 at 8).
+DEFAULT_BINS: int = 64
+#: Most rows an edge keeps; an edge with more is recomputed with :data:`FALLBACK_BINS` sectors.
+MAX_ROWS: int = 12
+FALLBACK_BINS: int = 8
 
 _RIDGE = 1e-9
 _E = np.diag([1.0, 1.0, 0.0])
@@ -153,13 +167,19 @@ class EdgeChance:
 @dataclass(frozen=True, eq=False)
 class ChanceTables:
     """Per edge key (``(source, target)`` node indices, sorted) its :class:`EdgeChance`, the
-    parameters they were computed with, and the blocked edges (sorted)."""
+    parameters they were computed with, the blocked edges (sorted) and ``dead``: the edges no
+    reachable belief can take (blocked ones included; :func:`live_edges`; empty until computed)."""
 
     edges: Mapping[tuple[int, int], EdgeChance]
     k_sigma: float
     near: float
     margin: float
     radius: float
+    dead: frozenset[tuple[int, int]] = frozenset()
+
+    def usable(self, key: tuple[int, int]) -> bool:
+        """Edge ``key`` is neither blocked nor dead."""
+        return key not in self.dead and not self.edges[key].blocked
 
     @property
     def blocked(self) -> tuple[tuple[int, int], ...]:
@@ -224,6 +244,38 @@ def _propagate(F: np.ndarray, R: np.ndarray, W: np.ndarray, offsets: np.ndarray,
     return Sall, Pall
 
 
+def checkpoint_arrays(u: np.ndarray, before: np.ndarray, after: np.ndarray, R: np.ndarray,
+                      noise: tuple[float, float, float], spacing: float) -> tuple[np.ndarray, ...]:
+    """Every step's checkpoints, as :meth:`EdgeBelief.checkpoints` places them: ``(step, F, R, xy)``
+    with ``step`` (C,) the step index, ``F``, ``R`` (C, 3, 3) the partial predict
+    ``C = F S_{k-1} F' + R`` and ``xy`` (C, 2) the pose; ``noise`` = (trans_var, drift, turn)."""
+    if not (spacing > 0 and math.isfinite(spacing)):
+        raise AttachmentError(f"checkpoint spacing: must be > 0 m, got {spacing!r}")
+    t = u[:, 1]
+    n = np.maximum(1, np.ceil(t / spacing - 1e-9)).astype(np.int64)
+    step = np.repeat(np.arange(len(t)), n)
+    j = np.arange(int(n.sum())) - np.repeat(np.concatenate([[0], np.cumsum(n)[:-1]]), n) + 1
+    last = j == n[step]
+    sj = np.where(last, t[step], j * spacing)
+    rot1, rot2 = u[step, 0], np.where(last, u[step, 2], 0.0)
+    a = before[step, 2] + rot1
+    ca, sa = np.cos(a), np.sin(a)
+    F = np.broadcast_to(np.eye(3), (len(step), 3, 3)).copy()
+    F[:, 0, 2] = -sj * sa
+    F[:, 1, 2] = sj * ca
+    V = np.zeros((len(step), 3, 3))
+    V[:, 0, 0], V[:, 0, 1] = -sj * sa, ca
+    V[:, 1, 0], V[:, 1, 1] = sj * ca, sa
+    V[:, 2, 0] = V[:, 2, 2] = 1.0
+    trans_var, drift, turn = noise
+    asj = np.abs(sj)
+    m = np.column_stack([turn * rot1 ** 2 + drift * asj, trans_var * asj, turn * rot2 ** 2 + drift * asj])
+    Rc = (V * m[:, None, :]) @ np.swapaxes(V, 1, 2)
+    Rc = np.where(last[:, None, None], R[step], 0.5 * (Rc + np.swapaxes(Rc, 1, 2)))
+    xy = np.where(last[:, None], after[step, :2], before[step, :2] + sj[:, None] * np.column_stack([ca, sa]))
+    return step, F, Rc, xy
+
+
 def _nearest(points: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distance and unit direction from each point (N, 2) to its paired segment (N, 2, 2)."""
     a, b = seg[:, 0], seg[:, 1]
@@ -244,14 +296,15 @@ def _sym_rows(G: np.ndarray) -> np.ndarray:
 
 def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray, offsets: np.ndarray,
                   refs: np.ndarray, segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
-                  near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN,
-                  bins: int = DEFAULT_BINS) -> list[tuple[np.ndarray, bool, float]]:
+                  near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN, bins: int = DEFAULT_BINS,
+                  checkpoints: tuple[np.ndarray, ...] | None = None) -> list[tuple[np.ndarray, bool, float]]:
     """The constraint of E edges from flat step arrays (the vectorised core of :func:`chance_tables`).
 
     ``F, R, W`` (S, 3, 3) and ``after`` (S, 3) per step, edge ``e`` owning steps
     ``offsets[e]:offsets[e + 1]``; ``refs`` (E, 3, 3) the reference entry covariances;
-    ``segments`` (M, 2, 2) the free space's boundary segments.  Per edge ``(rows, blocked,
-    clearance)`` (module docstring).
+    ``segments`` (M, 2, 2) the free space's boundary segments; ``checkpoints``: the output of
+    :func:`checkpoint_arrays` for these steps (None: check the covariance after each step at
+    ``after``, the update included).  Per edge ``(rows, blocked, clearance)`` (module docstring).
     """
     if not (k_sigma > 0 and math.isfinite(k_sigma)):
         raise AttachmentError(f"k_sigma: must be > 0, got {k_sigma!r}")
@@ -263,9 +316,21 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     n = np.diff(offsets)
     E = len(n)
     seg = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
-    Sref, Phi = _propagate(F, R, W, offsets, n, refs)
-    edge_of = np.repeat(np.arange(E), n)
-    pts = np.asarray(after, dtype=float)[:, :2]
+    Sstep, Pstep = _propagate(F, R, W, offsets, n, refs)
+    step_edge = np.repeat(np.arange(E), n)
+    if checkpoints is None:
+        Sref, Phi, edge_of = Sstep, Pstep, step_edge
+        pts = np.asarray(after, dtype=float)[:, :2]
+    else:  # the step's entry (previous step's result, or the edge's reference) through the partial predict
+        cstep, Fc, Rc, pts = checkpoints
+        first = np.zeros(len(step_edge), dtype=bool)
+        first[offsets[:-1][n > 0]] = True
+        prev = np.maximum(np.arange(len(step_edge)) - 1, 0)
+        S_in = np.where(first[:, None, None], refs[step_edge], Sstep[prev])
+        P_in = np.where(first[:, None, None], np.eye(3), Pstep[prev])
+        Sref = Fc @ S_in[cstep] @ np.swapaxes(Fc, 1, 2) + Rc
+        Phi = Fc @ P_in[cstep]
+        edge_of = step_edge[cstep]
     k2 = float(k_sigma) ** 2
     # candidate segments per step: bounding boxes within `near` (exact distances below)
     if len(seg):
@@ -320,7 +385,7 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     owner = ukeys // (bins + 1)
     start = np.searchsorted(owner, np.arange(E + 1))
     clear_e = np.full(E, np.inf)
-    if len(pts):
+    if len(pts):  # per checkpoint
         np.minimum.at(clear_e, edge_of, clear)
     out = []
     for e in range(E):
@@ -334,14 +399,17 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
 def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[int, np.ndarray],
                   segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
                   near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN,
-                  bins: int = DEFAULT_BINS) -> ChanceTables:
+                  bins: int = DEFAULT_BINS, noise: tuple[float, float, float] | None = None,
+                  spacing: float = DEFAULT_SPACING) -> ChanceTables:
     """The :class:`EdgeChance` of every edge of ``tables`` (``(source, target) -> EdgeBelief``, the
     step model the validator checks), tangents at ``refs[source]`` (an entry covariance per
-    source node), walls ``segments`` (M, 2, 2), robot ``radius`` [m]."""
+    source node), walls ``segments`` (M, 2, 2), robot ``radius`` [m].  ``noise`` (trans_var,
+    drift, turn, the model's): check the validator's checkpoints every ``spacing`` metres (the
+    prediction between measurements); None: only the covariance after each step."""
     keys = sorted(tables)
     if not keys:
         return ChanceTables({}, float(k_sigma), float(near), float(margin), float(radius))
-    F, R, W, after, n = [], [], [], [], []
+    F, R, W, after, U, before, n = [], [], [], [], [], [], []
     for kk in keys:
         eb = tables[kk]
         st = eb._batch.arrays
@@ -350,14 +418,33 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
         R.append(st.R[sl])
         W.append(st.W[sl])
         after.append(st.after[sl])
+        U.append(st.u[sl])
+        before.append(st.before[sl])
         n.append(eb.n_steps)
     offsets = np.concatenate([[0], np.cumsum(n)])
     try:
         ref = np.stack([np.asarray(refs[kk[0]], dtype=float) for kk in keys])
     except KeyError as exc:
         raise AttachmentError(f"chance_tables: no reference covariance for node {exc.args[0]}") from None
-    res = chance_arrays(np.concatenate(F), np.concatenate(R), np.concatenate(W), np.concatenate(after), offsets,
-                        ref, segments, radius=radius, k_sigma=k_sigma, near=near, margin=margin, bins=bins)
+    args = (np.concatenate(F), np.concatenate(R), np.concatenate(W), np.concatenate(after))
+    Uc, Bc = np.concatenate(U), np.concatenate(before)
+    kw = dict(radius=radius, k_sigma=k_sigma, near=near, margin=margin)
+
+    def cps(steps: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        if noise is None:
+            return None
+        return checkpoint_arrays(Uc[steps], Bc[steps], args[3][steps], args[1][steps], noise, spacing)
+
+    res = chance_arrays(*args, offsets, ref, segments, bins=bins, checkpoints=cps(np.arange(len(Uc))),
+                        **kw)  # type: ignore[arg-type]
+    many = [e for e, (rows, _, _) in enumerate(res) if len(rows) > MAX_ROWS]
+    if many:  # too many directions: fewer, wider sectors for these edges
+        steps = np.concatenate([np.arange(offsets[e], offsets[e + 1]) for e in many])
+        sub_off = np.concatenate([[0], np.cumsum([offsets[e + 1] - offsets[e] for e in many])])
+        again = chance_arrays(*(a[steps] for a in args), sub_off, ref[many], segments,
+                              bins=min(bins, FALLBACK_BINS), checkpoints=cps(steps), **kw)  # type: ignore[arg-type]
+        for e, r in zip(many, again):
+            res[e] = r
     edges = {}
     for kk, r, (rows, blocked, clear) in zip(keys, ref, res):
         rows = np.array(rows, dtype=float)
@@ -375,3 +462,35 @@ def _max_eig(rows: np.ndarray) -> float:
     for c, (i, j) in enumerate(SYM_INDEX):
         G[:, i, j] = G[:, j, i] = rows[:, c] / _MULT[c]
     return float(np.linalg.eigvalsh(G)[:, -1].max())
+
+
+def live_edges(chance: ChanceTables, floors: Mapping[tuple[int, int], np.ndarray], start: int,
+               Sigma0: np.ndarray) -> tuple[frozenset[tuple[int, int]], int]:
+    """The edges whose constraint some reachable belief can meet, and how many rounds it took.
+
+    Soundness (monotone propagation): every step map is monotone, so a belief that arrives at
+    node ``v`` over edge ``e`` is ``S_e(Sigma) >= S_e(0) = floors[e]`` (``floors``: the edge map
+    applied to the zero covariance), and at the start it may also be ``Sigma0``.  The rows are
+    PSD, so ``row . Sigma >= row . L`` whenever ``Sigma >= L``: an edge ``(v, j)`` whose rows fail at
+    every such lower bound of ``v`` (over the live edges into ``v``, and ``Sigma0`` at the start)
+    fails at every belief that can reach ``v``; it is dead, and so is every edge out of a node that
+    only dead edges (or none) reach.  Repeated to a fixed point; blocked edges are dead from the
+    start.  A plan uses live edges only.
+    """
+    S0 = np.asarray(Sigma0, dtype=float)
+    live = {k for k, c in chance.edges.items() if not c.blocked}
+    rounds = 0
+    while True:
+        rounds += 1
+        into: dict[int, list[np.ndarray]] = {}
+        for (i, j) in sorted(live):
+            into.setdefault(j, []).append(np.asarray(floors[(i, j)], dtype=float))
+        into.setdefault(start, []).append(S0)
+        dead = set()
+        for key in sorted(live):
+            lbs = into.get(key[0])
+            if not lbs or not any(chance.edges[key].allows(L) for L in lbs):
+                dead.add(key)
+        if not dead:
+            return frozenset(live), rounds
+        live -= dead

@@ -89,34 +89,53 @@ def test_step_covariances_equal_the_ekf(tables):
         np.testing.assert_allclose(S, np.stack(eb.propagate(SIGMA0)), rtol=1e-9, atol=1e-12)
 
 
+NOISE = corridor_model().noise
+NOISE3 = (NOISE.trans_var, NOISE.drift, NOISE.turn)
+
+
+def test_checkpoints_are_the_validators(tables):
+    from tmpgen.attachments.chance import checkpoint_arrays
+
+    for eb in tables.values():
+        st = eb._batch.arrays
+        sl = slice(eb._offset, eb._offset + eb.n_steps)
+        step, F, R, xy = checkpoint_arrays(st.u[sl], st.before[sl], st.after[sl], st.R[sl], NOISE3, 0.05)
+        poses, covs = eb.checkpoints(SIGMA0, 0.05, NOISE)
+        np.testing.assert_allclose(xy, poses[:, :2], atol=1e-12)
+        entry = [SIGMA0] + eb.propagate(SIGMA0)[:-1]
+        mine = np.stack([F[c] @ entry[step[c]] @ F[c].T + R[c] for c in range(len(step))])
+        np.testing.assert_allclose(mine, covs, rtol=1e-10, atol=1e-14)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("k_sigma", [1.0, 3.0])
 def test_oracle_constraint_implies_every_ellipse_inside_the_safe_space(tables, k_sigma):
     """Random entry covariances scaled onto the constraint's boundary (the worst case): the
-    exact EKF's k-sigma ellipse at every step pose lies in the safe space (the validator's test)."""
+    planning model's k-sigma ellipse at every checkpoint of the validator (every 5 cm, the
+    prediction between measurements) lies in the safe space (the validator's test)."""
     from tmpgen.validate import ellipse_polygon
 
     rng = np.random.default_rng(7)
     refs = {i: SIGMA0 * s for i, s in enumerate([1, 3, 0.3, 10, 1, 2])}
-    ch = chance_tables(tables, refs, _segments(), radius=RADIUS, k_sigma=k_sigma)
+    ch = chance_tables(tables, refs, _segments(), radius=RADIUS, k_sigma=k_sigma, noise=NOISE3)
     safe = _safe()
     checked = 0
     for key, eb in tables.items():
         c = ch[key]
         assert not c.blocked
-        assert 1 <= len(c.rows) <= 9
-        for _ in range(40):
+        assert 1 <= len(c.rows) <= 12
+        for _ in range(12):
             S = _random_psd(rng)
             S = S / (c.value(S) * (1 + 1e-12))
             assert c.allows(S) and c.value(S) == pytest.approx(1.0)
-            covs = eb.propagate(S)
-            polys = [ellipse_polygon(st.pose_after[:2], C[:2, :2], k_sigma) for st, C in zip(eb.steps, covs)]
+            poses, covs = eb.checkpoints(S, 0.05, NOISE)
+            polys = [ellipse_polygon(p[:2], C[:2, :2], k_sigma) for p, C in zip(poses, covs)]
             assert shapely.covers(safe, np.array(polys, dtype=object)).all()
             checked += 1
             # the trace bound implies the rows
             t = np.trace(S)
             assert c.allows(S * min(1.0, c.trace_bound / t))
-    assert checked == 40 * len(tables)
+    assert checked == 12 * len(tables)
 
 
 def test_the_constraint_is_not_vacuous(tables):

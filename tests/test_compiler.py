@@ -51,8 +51,13 @@ def tiny_roadmap() -> Roadmap:
     return Roadmap.read(GOLDEN / "tiny_roadmap.json")
 
 
-def build(options: CompileOptions = CompileOptions(), path: Path = TINY, **planning) -> Compiled:
-    return compile(tiny(path, **planning), roadmap=tiny_roadmap(), options=options, scenario_path=str(path))
+def build(options: CompileOptions = CompileOptions(), path: Path = TINY, *, chance: bool = False,
+          **planning) -> Compiled:
+    """The tiny task.  ``chance`` off by default: the 3-sigma chance constraint drops tiny's edges
+    that end 0.3 m from a wall (s <- wp1, wp1 -> g, g -> wp1), and these tests pin the belief,
+    timing, battery and horizon encodings on every edge; the chance tests and the goldens turn it on."""
+    return compile(tiny(path, **planning), roadmap=tiny_roadmap(), options=replace(options, chance=chance),
+                   scenario_path=str(path))
 
 
 # --------------------------------------------------------------------------- options
@@ -118,12 +123,14 @@ GOLDEN_CASES = {
     "pddlplus_cov_staged": CompileOptions(events="staged"),
     "numeric_cov": CompileOptions(flavour="numeric"),
     "pddlplus_trace_perstep": CompileOptions(belief="trace", events="per-step"),
+    "numeric_cov_chance": CompileOptions(flavour="numeric", chance=True),
+    "pddlplus_cov_chance": CompileOptions(chance=True),
 }
 
 
 @pytest.mark.parametrize("case", sorted(GOLDEN_CASES))
 def test_golden_files(case):
-    c = build(GOLDEN_CASES[case], eta=0.5)
+    c = build(GOLDEN_CASES[case], eta=0.5, chance=GOLDEN_CASES[case].chance)
     for kind, text in (("domain", c.domain), ("problem", c.problem_text)):
         f = GOLDEN / f"tiny_{case}_{kind}.pddl"
         if os.environ.get("TMPGEN_REGEN_GOLDEN"):
@@ -133,7 +140,7 @@ def test_golden_files(case):
 
 @pytest.mark.parametrize("case", sorted(GOLDEN_CASES))
 def test_files_follow_the_tool_rules(case):
-    c = build(GOLDEN_CASES[case], eta=0.5)
+    c = build(GOLDEN_CASES[case], eta=0.5, chance=GOLDEN_CASES[case].chance)
     import re
 
     for text in (c.domain, c.problem_text):
@@ -387,7 +394,7 @@ def test_arrival_fires_at_the_nth_tick_and_before_the_next_decision_point(tick):
 def test_battery_is_an_exact_per_edge_linear_map():
     sc = load_scenario(TINY_BATTERY)
     for flavour in ("pddl+", "numeric"):
-        c = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions(flavour=flavour, belief="trace"))
+        c = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions(flavour=flavour, belief="trace", chance=False))
         it, _, _ = run_path(c)
         steps = sum(e.steps for e in c.model.edges if (e.source, e.target) in set(zip(PATH, PATH[1:])))
         charge = sc.battery.charge_after(sc.battery.charge, steps * sc.planning.delta)
@@ -532,7 +539,11 @@ def test_cli_build_writes_the_four_files(tmp_path):
     res = runner.invoke(cli, ["build", str(TINY), "-o", str(out), "--roadmap", str(GOLDEN / "tiny_roadmap.json"),
                               "--eta", "0.5", "--flavour", "numeric", "--belief", "trace"])
     assert res.exit_code == 0, res.output
-    assert "tiny: 4 waypoints, 8 directed edges" in res.output
+    assert "tiny: 4 waypoints, 8 directed edges" in res.output and "chance" not in res.output
+    res = runner.invoke(cli, ["build", str(TINY), "-o", str(tmp_path / "c"), "--roadmap", str(GOLDEN / "tiny_roadmap.json"),
+                              "--eta", "0.5", "--flavour", "numeric", "--chance"])
+    assert res.exit_code == 0, res.output
+    assert "chance constraint k = 3," in res.output and "edges dropped" in res.output
     assert sorted(p.name for p in out.iterdir()) == ["domain.pddl", "names.json", "problem.pddl", "roadmap.json"]
     names = json.loads((out / "names.json").read_text())
     assert names["options"]["flavour"] == "numeric" and names["planning"]["eta"] == 0.5

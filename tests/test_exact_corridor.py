@@ -352,7 +352,8 @@ def test_real_chance_rows_are_honoured_on_the_corridor(corridor) -> None:
     ct = roadmap_chance(sc, rm, world, tables)
     p = problem_from_tables(sc, rm, tables, trace_weight=1.0, chance=ct)
     live = {(t.source, t.target) for t in p.transitions}
-    assert all(k not in live for k in ct.blocked) and len(live) == len(rm.edges) - len(ct.blocked)
+    gone = set(ct.blocked) | set(ct.dead)  # dead: no reachable belief meets the rows (live_edges)
+    assert all(k not in live for k in gone) and len(live) == len(rm.edges) - len(gone)
     r = exact_plan(sc, rm, trace_weight=1.0, tables=tables, chance=ct)
     if r.solved:
         S = sc.belief.Sigma0

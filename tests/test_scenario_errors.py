@@ -133,12 +133,29 @@ CASES: dict[str, tuple[str, str]] = {
                  r"robot\.noise: trans and drift cannot both be 0"),
     "battery below threshold": (text(with_value("battery", {"charge": 10, "threshold": 20})),
                                 r"battery\.charge: must be above battery\.threshold \(20\), got 10"),
+    "safety k and probability": (text({**BASE, "safety": {"k_sigma": 3, "probability": 0.9}}),
+                                 r"^bad\.yaml: safety: give k_sigma or probability, not both"),
+    "safety probability 1": (text({**BASE, "safety": {"probability": 1}}),
+                             r"^bad\.yaml: safety\.probability: must be < 1, got 1$"),
+    "safety k negative": (text({**BASE, "safety": {"k_sigma": -1}}), r"^bad\.yaml: safety\.k_sigma: must be > 0, got -1$"),
     "duplicate yaml key": ("name: tiny\nname: other\n", r"^bad\.yaml: not valid YAML at line 2, column 1: duplicate field 'name'"),
     "invalid yaml": ("name: [tiny\n", r"^bad\.yaml: not valid YAML at line \d+, column \d+"),
     "extends a missing file": ("extends: nowhere.yaml\n", r"^bad\.yaml: extends: file not found: 'nowhere\.yaml'"),
     "extends itself": ("extends: bad.yaml\n", r"^bad\.yaml: extends: cycle of extends: bad\.yaml -> bad\.yaml"),
     "extends not a string": ("extends: [a.yaml]\n", r"^bad\.yaml: extends: must be the path of a scenario file"),
 }
+
+
+def test_safety_probability_converts_to_k(tmp_path) -> None:
+    from tmpgen.scenario import load_scenario
+
+    p = tmp_path / "ok.yaml"
+    p.write_text(text({**BASE, "safety": {"probability": 0.9}}))
+    s = load_scenario(p)
+    assert s.safety.k_sigma == pytest.approx(math.sqrt(-2 * math.log(0.1)))
+    assert s.safety.probability == pytest.approx(0.9)
+    p.write_text(text(BASE))
+    assert load_scenario(p).safety.k_sigma == 3.0
 
 
 def test_catalogue_is_large_enough() -> None:

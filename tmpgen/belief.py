@@ -120,12 +120,17 @@ def _check_steps(scenario: Scenario, roadmap: Roadmap, delta_trans: float) -> No
                             "fewer poses)")
 
 
-def tables_in_edge_order(roadmap: Roadmap, tables: dict, error: type[Exception]) -> list[tuple[Any, Any]]:
+def tables_in_edge_order(roadmap: Roadmap, tables: dict, error: type[Exception],
+                         *, complete: bool = True) -> list[tuple[Any, Any]]:
     """``(edge, tables[(source, target)])`` for every roadmap edge sorted by (source, target), the
-    order every downstream stage encodes edges in; a missing table raises ``error`` naming the edge."""
+    order every downstream stage encodes edges in; a missing table raises ``error`` naming the edge
+    (``complete=False``: is skipped -- the compiled model's tables, without the edges the chance
+    constraint dropped)."""
     out = []
     for e in sorted(roadmap.edges, key=lambda e: (e.source, e.target)):
         tb = tables.get((e.source, e.target))
+        if tb is None and not complete:
+            continue
         if tb is None:
             raise error(f"no belief tables for roadmap edge {roadmap.nodes[e.source].name} -> "
                         f"{roadmap.nodes[e.target].name}")

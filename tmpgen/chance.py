@@ -9,11 +9,12 @@ compiler encodes.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 
 import numpy as np
 import shapely
 
-from .attachments.chance import ChanceTables, chance_tables
+from .attachments.chance import ChanceTables, chance_tables, live_edges
 from .attachments.edges import EdgeBelief
 from .attachments.errors import AttachmentError
 from .attachments.priors import arrival_priors
@@ -50,10 +51,19 @@ def reference_covariances(scenario: Scenario, roadmap: Roadmap,
 
 
 def roadmap_chance(scenario: Scenario, roadmap: Roadmap, world: WorldMap,
-                   tables: Mapping[tuple[int, int], EdgeBelief], *, k_sigma: float = 3.0) -> ChanceTables:
-    """The chance constraint of every edge of ``tables`` (the planning step model)."""
+                   tables: Mapping[tuple[int, int], EdgeBelief], *, k_sigma: float | None = None) -> ChanceTables:
+    """The chance constraint of every edge of ``tables`` (the planning step model, the one the
+    compiler encodes), at ``k_sigma`` (default: the scenario's ``safety.k_sigma``), with the dead
+    edges (no reachable belief meets their constraint, :func:`~tmpgen.attachments.chance.live_edges`)."""
+    k = float(scenario.safety.k_sigma if k_sigma is None else k_sigma)
+    S0 = np.asarray(scenario.belief.Sigma0, dtype=float)
     try:
-        return chance_tables(tables, reference_covariances(scenario, roadmap, tables), wall_segments(world),
-                             radius=float(scenario.robot.radius), k_sigma=k_sigma)
+        nz = scenario.robot.noise
+        ct = chance_tables(tables, reference_covariances(scenario, roadmap, tables), wall_segments(world),
+                           radius=float(scenario.robot.radius), k_sigma=k,
+                           noise=(float(nz.trans), float(nz.drift), float(nz.turn)))
+        floors = {key: tables[key].apply(np.zeros((3, 3))) for key in sorted(tables)}
+        live, _ = live_edges(ct, floors, roadmap.start, S0)
     except AttachmentError as exc:
         raise ScenarioError(scenario.source, "", str(exc)) from None
+    return replace(ct, dead=frozenset(k for k in ct.edges if k not in live))

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import itertools
+import math
 import json
 import warnings
 from collections.abc import Iterable
@@ -27,7 +29,7 @@ from unified_planning.model.fnode import FNode, FNodeContent
 from unified_planning.model.operators import OperatorKind
 
 from .encoding import (
-    COV_FLUENTS, LFT_NAMES, TRACE_NAMES, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
+    COV_FLUENTS, LFT_NAMES, TRACE_CHANCE, TRACE_NAMES, chance_names, total, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
     FINISH, STAGE_FLUENTS, arrival_threshold, significant, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
@@ -48,23 +50,35 @@ __all__ = ["CompileOptions", "Compiled", "TmpgenProblem", "compile", "build_mode
 # --------------------------------------------------------------------------- numbers model
 
 
-def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: CompileOptions) -> Model:
-    """The numbers model from the belief layer's ``{(source, target): EdgeBelief}`` tables."""
+def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: CompileOptions,
+                chance: Any = None) -> Model:
+    """The numbers model from the belief layer's ``{(source, target): EdgeBelief}`` tables.
+
+    ``chance``: the ``attachments.chance.ChanceTables`` of the same tables (``options.chance``);
+    its blocked and dead edges (no reachable belief meets their constraint) are left out and counted
+    (``Model.chance_dropped``), every other edge carries its rows."""
     from .belief import tables_in_edge_order
 
     p = scenario.planning
     bat = scenario.battery
     if roadmap.scenario != scenario.name:
         raise CompileError(f"roadmap: was sampled for scenario {roadmap.scenario!r}, not {scenario.name!r}")
+    if options.chance and chance is None:
+        raise CompileError("options.chance: build_model needs the chance tables (tmpgen.chance.roadmap_chance)")
     edges = []
+    blocked = 0
     for e, eb in tables_in_edge_order(roadmap, beliefs, CompileError):
         # process form: no per-edge charge map
         battery = (battery_edge_effect(bat.k, bat.c0, int(eb.n_steps) * p.delta)
                    if bat is not None and options.battery == "edge" else None)
+        ec = chance[(e.source, e.target)] if options.chance else None
+        if ec is not None and not chance.usable((e.source, e.target)):
+            blocked += 1
+            continue
         edges.append(edge_data_from_belief(roadmap.nodes[e.source].name, roadmap.nodes[e.target].name, eb, battery,
-                                           with_steps=options.events == "per-step"))
-    if not edges:
-        raise CompileError(f"roadmap of {scenario.name!r} has no edges")
+                                           with_steps=options.events == "per-step", chance=ec))
+    if not edges and not blocked:  # all dropped by the chance constraint: a task without a plan, said by
+        raise CompileError(f"roadmap of {scenario.name!r} has no edges")  # tmpgen.precheck.reach_precheck
     return Model(
         domain_name=str(scenario.name), waypoints=tuple(nd.name for nd in roadmap.nodes),
         start=roadmap.nodes[roadmap.start].name, goal=roadmap.nodes[roadmap.goal].name,
@@ -73,6 +87,7 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         battery=None if bat is None else (bat.charge, bat.threshold), options=options,
         battery_steps=None if bat is None else battery_steps(bat.time_to_threshold(), p.delta),
         battery_law=None if bat is None else (bat.k, bat.c0),
+        k_sigma=float(scenario.safety.k_sigma) if options.chance else None, chance_dropped=blocked,
     )
 
 
@@ -201,6 +216,7 @@ def _goto(model: Model) -> Transition:
     # the battery is a step bound too (charge depends on the moving time only: Model.battery_steps);
     # a precondition reading (charge) made ENHSP's grounder run out of heap (docs/encoding.md)
     conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("need")), Num(float(model.step_bound))))
+    conds += _chance_conds(model)
     eff: list = [Del(Atom("robot_at", ("?from",)))]
     if pddl_plus:
         eff += [Add(Atom("moving")), Add(Atom("on_edge", ("?from", "?to"))),
@@ -216,6 +232,40 @@ def _goto(model: Model) -> Transition:
     if model.battery is not None and not model.battery_process:
         eff.append(Assign(Ref("charge"), add(mul(_edge_fn("bm"), Ref("charge")), _edge_fn("bq"))))
     return Transition("action", "goto_waypoint", FROM_TO, tuple(conds), tuple(eff))
+
+
+def _chance_conds(model: Model) -> list[Cmp]:
+    """The collision chance constraint on the entry belief (``attachments.chance``).
+
+    Covariance mode: per row ``r`` ``(<= (+ (* (chRs11 ?from ?to) (s11)) ... (* (chRs33 ?from ?to) (s33))) 1)``,
+    a linear condition on the six fluents that implies every step's ``k``-sigma ellipse inside the
+    safe space for the exact belief.  Trace mode: ``(<= (tr) (trmax ?from ?to))`` with
+    ``trmax = 1 / max_r lambda_max(row r)``, which implies the rows when the trace fluent bounds the
+    true trace (docs/encoding.md, "Chance constraint")."""
+    if model.k_sigma is None:
+        return []
+    if model.options.belief == "trace":
+        return [Cmp("<=", Ref("tr"), _edge_fn(TRACE_CHANCE))]
+    return [Cmp("<=", total([mul(_edge_fn(c), Ref(n)) for c, (n, _, _) in zip(chance_names(r), COV_FLUENTS)]),
+                Num(1.0)) for r in range(1, model.chance_rows + 1)]
+
+
+def _chance_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
+    a = (e.source, e.target)
+    if model.k_sigma is None:
+        return []
+    if model.options.belief == "trace":
+        # inf (no wall within reach) is written as a bound no trace reaches
+        return [(Ref(TRACE_CHANCE, a), e.chance_trace if math.isfinite(e.chance_trace) else _NO_BOUND)]
+    out = []
+    for r in range(model.chance_rows):
+        row = e.chance[r] if r < len(e.chance) else (0.0,) * 6
+        out += [(Ref(c, a), v) for c, v in zip(chance_names(r + 1), row)]
+    return out
+
+
+#: The trace-mode chance bound of an edge that no wall constrains (no finite ``trmax``).
+_NO_BOUND = 1e9
 
 
 def _timing(model: Model) -> list[Transition]:
@@ -336,6 +386,11 @@ def domain_schema(model: Model) -> DomainSchema:
         fns += [Signature(n, FROM_TO) for n in coef]
     if model.battery is not None and not model.battery_process:
         fns += [Signature(n, FROM_TO) for n in ("bm", "bq")]
+    if model.k_sigma is not None:
+        if o.belief == "trace":
+            fns.append(Signature(TRACE_CHANCE, FROM_TO))
+        else:
+            fns += [Signature(c, FROM_TO) for r in range(1, model.chance_rows + 1) for c in chance_names(r)]
     consts = _objects(model)
     trans = [_goto(model)] + ([_finish(model)] + _timing(model) if pddl_plus else [])
     # :action-costs: the metric's total-cost (VAL warns "Undeclared requirement :action-costs" otherwise)
@@ -376,7 +431,7 @@ def _edge_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
         vals += [(Ref(n, a), e.lft_value(n)) for n in LFT_NAMES]
     if e.battery is not None:
         vals += [(Ref("bm", a), e.battery[0]), (Ref("bq", a), e.battery[1])]
-    return vals
+    return vals + _chance_values(model, e)
 
 
 def _lft_value(lft: tuple[float, ...], name: str) -> float:
@@ -475,6 +530,8 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
         steps={k: i for i, k in enumerate(model.step_objects, start=1)} if model.options.events == "per-step" else {},
         landmarks={str(lm.name): [lm.x, lm.y] for lm in scenario.landmarks},
         edges={f"{e.source} {e.target}": {"length": e.length, "steps": e.steps} for e in model.edges},
+        chance=None if model.k_sigma is None else {
+            "k_sigma": model.k_sigma, "rows": model.chance_rows, "dropped_edges": model.chance_dropped},
         roadmap=roadmap.to_json(),
     ).to_json()
 
@@ -847,7 +904,12 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
         from .belief import edge_beliefs
 
         beliefs = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
-    model = build_model(scenario, roadmap, beliefs, options)
+    chance = None
+    if options.chance:
+        from .chance import roadmap_chance
+
+        chance = roadmap_chance(scenario, roadmap, world, beliefs, k_sigma=scenario.safety.k_sigma)
+    model = build_model(scenario, roadmap, beliefs, options, chance)
     if options.portable:
         model = portable_model(model)
     domain, problem = render(domain_schema(model), problem_schema(model), model)

@@ -59,6 +59,18 @@ COV_FLUENTS: tuple[tuple[str, int, int], ...] = (
 #: Names of the 36 per-edge static functions of an LFT map: block letter a/b/c/d, row, column.
 LFT_NAMES: tuple[str, ...] = tuple(f"c{blk}{i + 1}{j + 1}" for blk in "abcd" for i in range(3) for j in range(3))
 TRACE_NAMES: tuple[str, ...] = ("ta", "tb", "tc")
+#: Most chance-constraint rows per edge (``attachments.chance``: direction sectors + far walls).
+CHANCE_MAX_ROWS = 12  # attachments.chance.MAX_ROWS
+
+
+def chance_names(row: int) -> tuple[str, ...]:
+    """Static functions of chance row ``row`` (1-based): the coefficients on s11 .. s33
+    (``ch1s11 .. ch1s33``)."""
+    return tuple(f"ch{row}{n}" for n, _, _ in COV_FLUENTS)
+
+
+#: Static function of the trace-mode chance bound ``tr <= trmax``.
+TRACE_CHANCE = "trmax"
 
 
 @dataclass(frozen=True)
@@ -79,7 +91,11 @@ class CompileOptions:
     the horizon precondition) or ``process`` (the paper's form, PDDL+ only: the non-linear process
     ``discharge`` with ``d(charge)/dt = -k (c0 - charge)`` while ``(moving)``, the event
     ``battery_status`` at the threshold, no per-edge charge effect and no battery step bound; see
-    docs/encoding.md "Battery" for which planners handle it).
+    docs/encoding.md "Battery" for which planners handle it);
+    ``chance``: the collision chance constraint (``safety.k_sigma`` of the scenario) as
+    ``goto_waypoint`` preconditions (default off for now: with the validator's 5 cm checkpoints its
+    rows are too conservative on the bundled corridor, which then has no plan although an
+    exactly-safe one exists; docs/encoding.md section 3b).
     """
 
     belief: str = "covariance"
@@ -88,6 +104,7 @@ class CompileOptions:
     trace_weight: float = 1.0
     battery: str = "edge"
     portable: bool = False
+    chance: bool = False
 
     def __post_init__(self) -> None:
         if self.belief not in BELIEFS:
@@ -112,17 +129,22 @@ class CompileOptions:
         w = self.trace_weight
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
             raise CompileError(f"trace_weight: must be a finite number >= 0, got {w!r}")
+        if not isinstance(self.chance, bool):
+            raise CompileError(f"chance: must be true or false, got {self.chance!r}")
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"belief": self.belief, "flavour": self.flavour, "events": self.events,
                                "trace_weight": float(self.trace_weight), "battery": self.battery}
         if self.portable:
             out["portable"] = True
+        if self.chance:
+            out["chance"] = True
         return out
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> "CompileOptions":
-        return cls(**{k: data[k] for k in ("belief", "flavour", "events", "trace_weight", "battery", "portable")
+        return cls(**{k: data[k] for k in ("belief", "flavour", "events", "trace_weight", "battery", "portable",
+                                           "chance")
                       if k in data})
 
 
@@ -354,11 +376,18 @@ class EdgeData:
     trace: tuple[float, float, float]  # (a, b, c)
     step_data: tuple[StepData, ...]  # empty unless the per-step events need it
     battery: tuple[float, float] | None  # charge' = m * charge + q over the edge's duration
+    #: chance constraint rows on the entry covariance: sum_c row[c] * s_c <= 1 (attachments.chance)
+    chance: tuple[tuple[float, ...], ...] = ()
+    #: trace-mode chance bound: tr <= chance_trace (inf: none)
+    chance_trace: float = math.inf
 
     def __post_init__(self) -> None:
         if self.steps < 1 or (self.step_data and self.steps != len(self.step_data)):
             raise CompileError(f"edge {self.source}->{self.target}: steps must be >= 1 and match the step "
                                f"table, got {self.steps} and {len(self.step_data)}")
+        if len(self.chance) > CHANCE_MAX_ROWS or any(len(r) != 6 for r in self.chance):
+            raise CompileError(f"edge {self.source}->{self.target}: chance rows must be at most {CHANCE_MAX_ROWS} "
+                               f"rows of 6 numbers, got {[len(r) for r in self.chance]}")
         if len(self.lft) != 36:
             raise CompileError(f"edge {self.source}->{self.target}: LFT needs 36 numbers, got {len(self.lft)}")
 
@@ -400,6 +429,8 @@ class Model:
     options: CompileOptions
     battery_steps: int | None = None  # whole steps the battery lasts above its threshold
     battery_law: tuple[float, float] | None = None  # (k, c0) of d(charge)/dt = -k (c0 - charge)
+    k_sigma: float | None = None  # the chance constraint's confidence (None: off)
+    chance_dropped: int = 0  # roadmap edges dropped: no belief meets their chance constraint
     max_steps: int = field(init=False)
     to_goal: dict[str, int] = field(init=False, repr=False)
 
@@ -429,6 +460,12 @@ class Model:
         return min(e.steps + self.to_goal[e.target], self.step_bound + 1)
 
     @property
+    def chance_rows(self) -> int:
+        """Chance rows every edge carries in the lifted files (the most any edge has; fewer are
+        padded with zero rows, ``0 <= 1``)."""
+        return max((len(e.chance) for e in self.edges), default=0)
+
+    @property
     def step_objects(self) -> tuple[str, ...]:
         return tuple(f"k{i}" for i in range(1, self.max_steps + 1))
 
@@ -455,6 +492,42 @@ class Model:
         return Plan(tuple(out), timed=timed)
 
 
+def simplify(e: Expr) -> Expr:
+    """``e`` with constant sub-trees folded and ``0 * x``, ``x * 0``, ``0 + x``, ``x + 0`` removed
+    (the ground form's zero coefficients); evaluation order and every other node unchanged."""
+    if not isinstance(e, Op):
+        return e
+    a, b = simplify(e.a), simplify(e.b)
+    if isinstance(a, Num) and isinstance(b, Num):
+        return Num(evaluate(Op(e.op, a, b), lambda r: 0.0))
+    zero = lambda x: isinstance(x, Num) and x.value == 0.0  # noqa: E731
+    if e.op == "*" and (zero(a) or zero(b)):
+        return Num(0.0)
+    if e.op == "+" and zero(a):
+        return b
+    if e.op in "+-" and zero(b):
+        return a
+    return Op(e.op, a, b)
+
+
+def chance_violations(model: "Model", path: Sequence[tuple[str, str]]) -> list[tuple[str, str]]:
+    """The edges of ``path`` (``(source, target)`` names, in order) whose chance rows fail at the
+    covariance the encoding brings to them (``sigma0`` through the edges' LFT maps): what the
+    PDDL's ``goto_waypoint`` preconditions would refuse; unknown edges end the check."""
+    by = {(e.source, e.target): e for e in model.edges}
+    S = np.asarray(model.sigma0, dtype=float)
+    bad = []
+    for key in path:
+        e = by.get(tuple(key))  # type: ignore[arg-type]
+        if e is None:
+            break
+        v = np.array([S[i, j] for _, i, j in COV_FLUENTS])
+        if e.chance and float(np.max(np.asarray(e.chance) @ v)) > 1.0:
+            bad.append((e.source, e.target))
+        S = apply_lft(np.asarray(e.lft, dtype=float).reshape(6, 6), S)
+    return bad
+
+
 def _as_tuple(a: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in np.asarray(a, dtype=float).ravel())
 
@@ -465,19 +538,25 @@ def step_lft(F: np.ndarray, R: np.ndarray, W: np.ndarray) -> np.ndarray:
 
 
 def edge_data_from_belief(source: str, target: str, eb: Any, battery: tuple[float, float] | None,
-                          with_steps: bool = False) -> EdgeData:
+                          with_steps: bool = False, chance: Any = None) -> EdgeData:
     """:class:`EdgeData` of one edge from the belief layer's ``EdgeBelief`` (duck-typed).
 
     Reads ``length``, ``n_steps``, ``A, B, C, D`` (the edge map), ``trace_coeffs`` and, with
     ``with_steps``, per step ``F, R, W, trace_coeffs``; the step maps are :func:`step_lft`.
+    ``chance``: the edge's ``attachments.chance.EdgeChance`` (``rows``, ``trace_bound``) or None.
     """
     H = np.block([[eb.A, eb.B], [eb.C, eb.D]])
     steps: tuple[StepData, ...] = ()
     if with_steps:
         steps = tuple(StepData(_as_tuple(step_lft(st.F, st.R, st.W)), _triple(st.trace_coeffs))
                       for st in eb.steps)
+    rows: tuple[tuple[float, ...], ...] = ()
+    bound = math.inf
+    if chance is not None:
+        rows = tuple(tuple(float(v) for v in r) for r in np.asarray(chance.rows, dtype=float))
+        bound = float(chance.trace_bound)
     return EdgeData(source, target, float(eb.length), int(eb.n_steps), _as_tuple(H),
-                    tuple(float(v) for v in eb.trace_coeffs), steps, battery)  # type: ignore[arg-type]
+                    tuple(float(v) for v in eb.trace_coeffs), steps, battery, rows, bound)  # type: ignore[arg-type]
 
 
 def _triple(values: Sequence[float]) -> tuple[float, float, float]:

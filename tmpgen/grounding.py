@@ -37,7 +37,7 @@ from typing import Any
 from .compiler import domain_schema, problem_schema, render
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, Add, Assign, Atom, Cmp, Del, DomainSchema, Expr, Model, Not, Num, Op,
-    ProblemSchema, Ref, Signature, Transition, lft_effect_exprs,
+    ProblemSchema, Ref, Signature, Transition, lft_effect_exprs, simplify,
 )
 from .errors import CompileError
 
@@ -138,8 +138,11 @@ def ground_transition(t: Transition, name: str, binding: Mapping[str, str], stat
         elif isinstance(c, Not):
             conds.append(Not(Atom(c.atom.pred, _subst_args(c.atom.args, binding))))
         else:
-            conds.append(Cmp(c.op, _ground_expr(c.a, binding, static, values),
-                             _ground_expr(c.b, binding, static, values)))
+            g = Cmp(c.op, simplify(_ground_expr(c.a, binding, static, values)),
+                    simplify(_ground_expr(c.b, binding, static, values)))
+            if isinstance(g.a, Num) and isinstance(g.b, Num) and _holds(g):
+                continue  # e.g. a zero-padded chance row, 0 <= 1
+            conds.append(g)
     effects: list = []
     for e in t.effects:
         if isinstance(e, (Add, Del)):
@@ -150,6 +153,12 @@ def ground_transition(t: Transition, name: str, binding: Mapping[str, str], stat
         else:  # a Rate: the numeric flavour, the only one grounded, has no processes
             raise CompileError(f"enhsp_task: {t.kind} {t.name}: a continuous effect cannot be grounded")
     return Transition(t.kind, name, (), tuple(conds), tuple(effects))
+
+
+def _holds(c: Cmp) -> bool:
+    """A comparison of two numbers."""
+    a, b = c.a.value, c.b.value  # type: ignore[union-attr]
+    return {"<": a < b, "<=": a <= b, ">": a > b, ">=": a >= b, "=": a == b}[c.op]
 
 
 def _stage_fluent(name: str) -> str:

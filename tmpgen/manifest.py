@@ -36,7 +36,7 @@ PLANNING_KEYS = ("poses", "delta", "dfactor", "horizon", "eta", "seed", "delta_t
 _REAPPLIED = PLANNING_KEYS[:6]
 
 _KNOWN = ("format", "scenario", "planning", "options", "domain", "problem", "horizon_steps", "battery_steps",
-          "step_bound", "enhsp_params", "waypoints", "steps", "landmarks", "edges", "roadmap")
+          "step_bound", "enhsp_params", "waypoints", "steps", "landmarks", "edges", "chance", "roadmap")
 
 
 def _mapping(value: Any) -> dict[str, Any]:
@@ -77,6 +77,8 @@ class Manifest:
     steps: Mapping[str, int] = field(default_factory=dict)
     landmarks: Mapping[str, Any] = field(default_factory=dict)
     edges: Mapping[str, Any] = field(default_factory=dict)
+    #: the chance constraint: ``{k_sigma, rows, dropped_edges}`` (None: compiled without it)
+    chance: Mapping[str, Any] | None = None
     roadmap: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
     has_scenario: bool = field(default=True, compare=False)
@@ -96,6 +98,7 @@ class Manifest:
         out["steps"] = dict(self.steps)
         out["landmarks"] = dict(self.landmarks)
         out["edges"] = dict(self.edges)
+        out["chance"] = None if self.chance is None else dict(self.chance)
         if self.roadmap is not None:
             out["roadmap"] = dict(self.roadmap)
         out.update(self.extra)
@@ -119,6 +122,7 @@ class Manifest:
             step_bound=data.get("step_bound"), enhsp_params=data.get("enhsp_params"), waypoints=wps,
             steps=_mapping(data.get("steps")), landmarks=_mapping(data.get("landmarks")),
             edges=_mapping(data.get("edges")),
+            chance=_mapping(data["chance"]) if isinstance(data.get("chance"), Mapping) else None,
             roadmap=_mapping(data["roadmap"]) if isinstance(data.get("roadmap"), Mapping) else None,
             extra={k: v for k, v in data.items() if k not in _KNOWN}, has_scenario="scenario" in data,
             source=source)

@@ -15,6 +15,9 @@ its threshold after ``t_b = Battery.time_to_threshold()`` of driving, and the ch
 of any path is ``charge_after(charge, its driving time) <= charge_after(charge, t_g)`` (the law
 only discharges), so ``t_g > t_b`` proves that every path arrives with the battery down: no plan
 exists, whatever the planner.  ``feasible`` True proves nothing (a path may exist).
+
+:func:`reach_precheck`: the goal against the compiled edges (after the chance constraint's
+drops) and the step bound.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 from typing import Any
 
@@ -81,6 +85,19 @@ class EtaPrecheck:
     reason: str
 
 
+@dataclass(frozen=True)
+class ReachCheck:
+    """Can the goal be reached at all over the compiled edges (within the step bound)?"""
+
+    feasible: bool
+    steps_needed: int | None  # fewest belief steps start -> goal over the compiled edges (None: unreachable)
+    step_bound: int
+    dropped: int  # edges the chance constraint left out
+    reached: int  # poses reachable from the start over the compiled edges
+    seconds: float
+    reason: str
+
+
 def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = None, *,
                  world: Any = None, chance: Any = None, compiled: bool = False) -> EtaPrecheck | None:
     """The pre-check of the module docstring (``None`` when the scenario has no eta).
@@ -125,3 +142,45 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
         reason = (f"the smallest reachable goal trace is at least {lb:.4g} (eta {eta:g}); a route below eta takes "
                   f"at least {need_t:.4g} of {budget:.4g} time units: a plan may exist")
     return EtaPrecheck(feasible, float(eta), lb, need_t, need_l, budget, time.perf_counter() - t0, reason)
+
+
+def reach_precheck(model: Any, roadmap: Roadmap) -> ReachCheck:
+    """The goal against the compiled edges: a plan is a path over them (the chance constraint's
+    blocked and dead edges are not in the model, ``tmpgen.attachments.chance.live_edges``) of at
+    most ``model.step_bound`` belief steps (horizon and battery: the ``need`` precondition), so
+    ``model.to_goal[start] > step_bound`` proves that no plan exists, whatever the planner.  The
+    reason names the safe part of the roadmap: how many poses the start reaches and the one
+    nearest to the goal."""
+    t0 = time.perf_counter()
+    need = int(model.to_goal.get(model.start, model.step_bound + 1))
+    bound = int(model.step_bound)
+    out: dict[str, list[str]] = {}
+    for e in model.edges:
+        out.setdefault(e.source, []).append(e.target)
+    seen = {model.start}
+    stack = [model.start]
+    while stack:
+        for w in out.get(stack.pop(), ()):
+            if w not in seen:
+                seen.add(w)
+                stack.append(w)
+    feasible = need <= bound
+    dropped = int(getattr(model, "chance_dropped", 0))
+    k = getattr(model, "k_sigma", None)
+    why = (f"; the chance constraint (k = {k:g}) left out {dropped} edges whose {k:g}-sigma position ellipses "
+           "leave the safe space from every reachable belief") if k is not None and dropped else ""
+    if feasible:
+        reason = f"the goal is {need} belief steps away over the compiled edges (bound {bound}){why}"
+    elif model.goal in seen:
+        reason = (f"the goal needs {need} belief steps over the compiled edges, more than the bound of {bound} "
+                  f"(horizon / battery){why}")
+    else:
+        gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+        near = min(sorted(seen), key=lambda n: math.hypot(roadmap.nodes[roadmap.index[n]].pose[0] - gx,
+                                                          roadmap.nodes[roadmap.index[n]].pose[1] - gy))
+        nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
+        reason = (f"no compiled roadmap path reaches the goal {model.goal}: the start reaches {len(seen)} of "
+                  f"{len(model.waypoints)} poses, the nearest to the goal is {near} at ({nx:.2f}, {ny:.2f}), "
+                  f"{math.hypot(nx - gx, ny - gy):.2f} m away{why}")
+    return ReachCheck(feasible, need if model.goal in seen else None, bound, dropped, len(seen),
+                      time.perf_counter() - t0, reason)

@@ -150,6 +150,19 @@ class Battery:
 
 
 @dataclass(frozen=True)
+class Safety:
+    """The collision chance constraint: every planned pose's ``k_sigma`` position ellipse inside
+    the safe space (``tmpgen.attachments.chance``; the validator checks the same ``k``).  A file
+    gives ``k_sigma`` or ``probability`` (the ellipse's position mass, ``1 - exp(-k^2 / 2)``)."""
+
+    k_sigma: float = 3.0
+
+    @property
+    def probability(self) -> float:
+        return -math.expm1(-0.5 * self.k_sigma ** 2)
+
+
+@dataclass(frozen=True)
 class SamplerConfig:
     """Knobs of the potential-field RRT (see ``tmpgen.sampling``)."""
 
@@ -193,6 +206,7 @@ class Scenario:
     goal: Pose
     battery: Battery | None
     planning: Planning
+    safety: Safety = field(default_factory=Safety)
 
     @property
     def start(self) -> Pose:
@@ -444,6 +458,18 @@ def _read_battery(r: _Reader, raw: Any) -> Battery | None:
     return b
 
 
+def _read_safety(r: _Reader, raw: Any) -> Safety:
+    if raw is None:
+        return Safety()
+    d = r.mapping(raw, "safety", allowed={"k_sigma", "probability"})
+    if "k_sigma" in d and "probability" in d:
+        raise r.fail("safety", f"give k_sigma or probability, not both, got {_fmt(d)}")
+    if "probability" in d:
+        p = r.number(d["probability"], "safety.probability", gt=0, lt=1)
+        return Safety(k_sigma=math.sqrt(-2.0 * math.log1p(-p)))
+    return Safety(k_sigma=r.number(d.get("k_sigma", Safety.k_sigma), "safety.k_sigma", gt=0))
+
+
 def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:
     if raw is None:
         return base
@@ -504,7 +530,7 @@ def _check_planning_sizes(r: _Reader, p: Planning) -> None:
                                          f"{limits.HORIZON_STEPS} are allowed")
 
 
-_TOP = {"name", "map", "robot", "sensor", "landmarks", "belief", "goal", "battery", "planning"}
+_TOP = {"name", "map", "robot", "sensor", "landmarks", "belief", "goal", "battery", "planning", "safety"}
 
 #: Node names the sampler gives roadmap poses; a landmark may not use one (they share PDDL objects).
 _NODE_NAME = re.compile(r"s|g|wp[0-9]+", re.IGNORECASE)  # with fullmatch
@@ -534,6 +560,7 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
         goal=r.vector(r.required(d, "goal", ""), "goal", 3, bound=limits.COORDINATE),  # type: ignore[arg-type]
         battery=_read_battery(r, d.get("battery")),
         planning=_read_planning(r, d.get("planning")),
+        safety=_read_safety(r, d.get("safety")),
     )
 
     check_scenario_geometry(r, scenario)

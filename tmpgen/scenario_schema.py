@@ -59,6 +59,12 @@ def json_schema() -> dict[str, Any]:
                 "c0": _num("c0 in the discharge law", exclusiveMinimum=100),
                 "threshold": _num("battery_down below this charge [%]", minimum=0, exclusiveMaximum=100),
             }, ["charge"]),
+            "safety": obj({
+                "k_sigma": _num("collision chance constraint: every planned k-sigma position ellipse "
+                                "inside the safe space (default 3)", exclusiveMinimum=0),
+                "probability": _num("the same as the ellipse's position mass 1 - exp(-k^2/2) (instead of "
+                                    "k_sigma)", exclusiveMinimum=0, exclusiveMaximum=1),
+            }),
             "planning": obj({
                 "poses": {"type": "integer", "minimum": 2, "description": "m, sampled poses"},
                 "delta": _num("PDDL+ discretisation Delta", exclusiveMinimum=0),

@@ -314,7 +314,8 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     if not isinstance(planner, str) or not planner:
         raise PlannerError(f"planner: must be an engine name, got {planner!r}")
     inputs = _inputs(compiled_or_paths)
-    early = (_battery_precheck(inputs.compiled) or _eta_precheck(inputs.compiled)) if precheck else None
+    early = (_battery_precheck(inputs.compiled) or _eta_precheck(inputs.compiled)
+             or _reach_precheck(inputs.compiled)) if precheck else None
     if early is not None:
         return early
     if planner != "enhsp":
@@ -323,10 +324,70 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     flavour = (m.flavour if m is not None else None) or ("pddl+" if is_timed(inputs.domain) else "numeric")
     plist = enhsp_params(params, flavour=flavour, delta=m.delta if m is not None else None)
     java_path = find_java(java)
-    # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
-    problem = inputs.compiled.up_problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
     engine_params: dict[str, Any] = {"params": " ".join(plist), "java": java_path, "memory_mb": memory_mb, "grace": grace,
                      "ground": ground}
+    model = getattr(inputs.compiled, "model", None)
+    if model is not None and model.k_sigma is not None and model.options.belief == "covariance":
+        return _enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path)
+    # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
+    problem = inputs.compiled.up_problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
+    return _enhsp_once(problem, engine_params, timeout, through_up, m, java_path)
+
+
+def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], timeout: float | None,
+                       through_up: bool, m: Manifest | None, java_path: str) -> SolveResult:
+    """ENHSP on a task with the chance constraint, its rows added where a plan needs them.
+
+    ENHSP's grounder spends ~0.5-1 s per edge that carries linear conditions on the covariance
+    (measured on the corridor, 541 edges: every edge's rows did not ground in 60 s; docs/encoding.md
+    "Chance constraint"), so ENHSP first solves the task with no rows, tmpgen checks the plan's
+    edges against their rows at the covariance the encoding brings to them
+    (:func:`tmpgen.encoding.chance_violations`), adds the rows of the violated edges and solves
+    again, until a plan meets every row on its path.  Sound and complete for the full task: each
+    round's task is a relaxation of it (fewer preconditions), so "unsolvable" in a round proves
+    the full task unsolvable, and a plan meeting every row of its own edges meets every
+    precondition of the full task (rows of edges it does not take do not matter).
+    """
+    import copy
+
+    deadline = None if timeout is None else time.monotonic() + timeout
+    active: set[tuple[str, str]] = set()
+    base = inputs.compiled.up_problem
+    total = 0.0
+    rounds = 0
+    while True:
+        rounds += 1
+        sub = replace(model, edges=tuple(e if (e.source, e.target) in active else replace(e, chance=())
+                                         for e in model.edges))
+        problem = copy.copy(base)  # the same UP problem; only the numbers model the engine grounds differs
+        problem.tmpgen_info = {k: v for k, v in base.tmpgen_info.items() if k not in ("domain_text", "problem_text")}
+        problem.tmpgen_info["model"] = sub
+        left = None if deadline is None else max(1.0, deadline - time.monotonic())
+        res = _enhsp_once(problem, engine_params, left, through_up, m, java_path)
+        total += res.wall_time
+        if res.status is not Status.SOLVED or res.plan is None:
+            note = f" (chance rows on {len(active)} edges, round {rounds})" if active else ""
+            return replace(res, message=res.message + note, wall_time=total)
+        path = [tuple(s.args) for s in res.plan.steps if s.action == "goto_waypoint"]
+        bad = [k for k in _violations(model, path) if k not in active]
+        if not bad:
+            return replace(res, wall_time=total, message=res.message + (
+                f" (chance rows on {len(active)} edges, {rounds} rounds)" if active else ""))
+        active.update(bad)
+        if deadline is not None and time.monotonic() >= deadline:
+            return replace(res, status=Status.TIMEOUT, plan=None, up_plan=None, wall_time=total,
+                           message=f"timeout: the plan of round {rounds} breaks the chance rows of {len(bad)} edges")
+
+
+def _violations(model: Any, path: Sequence[tuple[str, ...]]) -> list[tuple[str, str]]:
+    from .encoding import chance_violations
+
+    names = {w.lower(): w for w in model.waypoints}  # ENHSP prints lower case
+    return chance_violations(model, [(names.get(a.lower(), a), names.get(b.lower(), b)) for a, b in path])
+
+
+def _enhsp_once(problem: Any, engine_params: dict[str, Any], timeout: float | None, through_up: bool,
+                m: Manifest | None, java_path: str) -> SolveResult:
     start = time.monotonic()
     if through_up:
         from unified_planning.shortcuts import OneshotPlanner
@@ -350,6 +411,20 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
         waits=tuple(h for h in interp.happenings if h.kind == "wait"), wall_time=wall, final_state=state,
         trace_at_goal=_trace(state, m), path=path_of(plan, m) if plan else (), java=java_path,
         stdout=outcome.run.stdout if outcome.run else "", stderr=outcome.run.stderr if outcome.run else "")
+
+
+def _reach_precheck(compiled: Any) -> SolveResult | None:
+    """UNSOLVABLE when no compiled edge path (after the chance constraint's drops) reaches the goal
+    within the step bound (:func:`tmpgen.precheck.reach_precheck`), else None."""
+    if compiled is None or getattr(compiled, "model", None) is None or not hasattr(compiled, "roadmap"):
+        return None
+    from .precheck import reach_precheck
+
+    check = reach_precheck(compiled.model, compiled.roadmap)
+    if check.feasible:
+        return None
+    return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (roadmap pre-check): {check.reason}",
+                       planner="pre-check", wall_time=check.seconds)
 
 
 def _battery_precheck(compiled: Any) -> SolveResult | None:

@@ -49,6 +49,7 @@ import numpy as np
 import shapely
 
 from .encoding import horizon_steps
+from .attachments.chance import DEFAULT_SPACING  # the chance constraint holds at this spacing
 from .errors import CompileError, ValidationError
 from .plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
@@ -269,22 +270,27 @@ def _pddl_trace(compiled: Any, res: ReplayResult) -> float | None:
 # Entry point
 
 
-def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: float = 3.0, step: float = 0.05,
+def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: float | None = None,
+             step: float = DEFAULT_SPACING,
              tolerance: float = 0.001, cascade: str = "val") -> Verdict:
     """Validate ``plan`` on a compiled task (a ``Compiled`` or its build directory).
 
-    ``k_sigma`` (> 0) sizes the position ellipses, ``step`` (> 0, metres) is the spacing of the
-    ellipse checks along the path (the belief model is the planner's, whatever ``step``),
+    ``k_sigma`` (> 0) sizes the position ellipses (default: the scenario's ``safety.k_sigma``, the
+    confidence the compiler's chance constraint uses, 3 unless the scenario says), ``step`` (> 0,
+    metres) is the spacing of the ellipse checks along the path (the belief model is the planner's,
+    whatever ``step``),
     ``tolerance`` and ``cascade`` go to :func:`tmpgen.replay.replay`.  Raises
     :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
     waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
     """
-    if not (k_sigma > 0 and math.isfinite(k_sigma)):
+    if k_sigma is not None and not (k_sigma > 0 and math.isfinite(k_sigma)):
         raise ValidationError(f"validate: k_sigma must be > 0, got {k_sigma!r}")
     if not (step > 0 and math.isfinite(step)):
         raise ValidationError(f"validate: step must be > 0 m, got {step!r}")
     compiled = _load(compiled_or_dir)
     sc = compiled.scenario
+    if k_sigma is None:
+        k_sigma = float(sc.safety.k_sigma)
     timed = compiled.options.flavour == "pddl+"
     if plan.timed != timed:
         plan = Plan(plan.steps, timed=timed)

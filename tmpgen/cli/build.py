@@ -38,6 +38,9 @@ from .common import poses_note, tmpgen_errors
 @click.option("--battery", type=click.Choice(["edge", "process"]), default="edge", show_default=True,
               help="edge: exact per-edge charge map + battery step bound; process: the paper's non-linear "
                    "process discharge + event battery_status (pddl+ only; see docs/encoding.md).")
+@click.option("--chance/--no-chance", "chance", default=False, show_default=True,
+              help="The collision chance constraint (scenario safety.k_sigma) as goto_waypoint preconditions; "
+                   "--no-chance only for experiments (docs/encoding.md, 'Chance constraint').")
 @click.option("--ground", "ground", is_flag=True,
               help="Also write DIR/ground/{domain,problem}.pddl and actions.json: the ground, staged form "
                    "tmpgen solve hands ENHSP (numeric flavour; docs/encoding.md section 3).")
@@ -48,7 +51,8 @@ from .common import poses_note, tmpgen_errors
 @tmpgen_errors
 def build(scenario: str, output: str, roadmap_path: str | None, delta: float | None, dfactor: float | None,
           eta: float | None, horizon: float | None, poses: int | None, seed: int | None, belief: str,
-          flavour: str, events: str, trace_weight: float, battery: str, ground: bool, portable: bool) -> None:
+          flavour: str, events: str, trace_weight: float, battery: str, chance: bool, ground: bool,
+          portable: bool) -> None:
     """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
     from ..compiler import compile
     from ..encoding import CompileOptions
@@ -57,7 +61,7 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
     from ..scenario import load_scenario, resolve_scenario_path
 
     options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight,
-                             battery=battery, portable=portable)
+                             battery=battery, portable=portable, chance=chance)
     with output_directory(output) as out:
         path = resolve_scenario_path(scenario)
         sc = load_scenario(path).with_planning(delta=delta, dfactor=dfactor, eta=eta, horizon=horizon,
@@ -74,7 +78,9 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
     m = compiled.model
     click.echo(f"{sc.name}: {len(m.waypoints)} waypoints, {len(m.edges)} directed edges, "
                f"<= {m.max_steps} steps per edge, horizon {m.horizon_steps} steps; "
-               f"{options.flavour}, {options.belief}, {options.events}")
+               f"{options.flavour}, {options.belief}, {options.events}"
+               + ("" if m.k_sigma is None else f"; chance constraint k = {m.k_sigma:g}, {m.chance_dropped} edges "
+                  "dropped (no reachable belief keeps their ellipses in the safe space)"))
     if portable:
         from ..compiler import portable_belief_error
         from ..encoding import PORTABLE_DIGITS

@@ -41,7 +41,7 @@ def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, t
     return res.valid
 
 
-def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma: float, step: float,
+def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma: float | None, step: float,
               tolerance: float, cascade: str) -> bool:
     from ..report import no_plan_reason
     from ..validate import validate
@@ -62,8 +62,9 @@ def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma
 @click.option("--plan", "plan_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Plan file (default DIR/plan.pddl); build-directory mode only.")
 @click.option("--json", "as_json", is_flag=True, help="Print the verdict as JSON.")
-@click.option("--k-sigma", type=float, default=3.0, show_default=True, callback=positive_finite(),
-              help="Size of the position ellipses checked against the walls.")
+@click.option("--k-sigma", type=float, default=None, callback=positive_finite(),
+              help="Size of the position ellipses checked against the walls (default: the scenario's "
+                   "safety.k_sigma, 3 unless it says).")
 @click.option("--step", type=float, default=0.05, show_default=True, callback=positive_finite(1e-4, " of metres"),
               help="Spacing of the ellipse checks along the path [m] (>= 1e-4; the belief model is the planner's).")
 @click.option("--tolerance", type=float, default=0.001, show_default=True, callback=positive_finite(1e-6),
@@ -74,7 +75,7 @@ def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma
               help="PDDL mode: let time run after the last action until the goal holds, up to this time.")
 @click.option("--sequential", is_flag=True, help="PDDL mode: the plan is sequential (numeric, no time).")
 @tmpgen_errors
-def validate(paths: tuple[Path, ...], plan_path: Path | None, as_json: bool, k_sigma: float, step: float,
+def validate(paths: tuple[Path, ...], plan_path: Path | None, as_json: bool, k_sigma: float | None, step: float,
              tolerance: float, cascade: str, horizon: float | None, sequential: bool) -> None:
     """Validate a plan.
 

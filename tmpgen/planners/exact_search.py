@@ -195,6 +195,7 @@ class ExactProblem:
     eta: float | None = None
     trace: Callable[[np.ndarray], float] = field(default=lambda s: float(np.trace(s)))
     horizon_text: str | None = None  # how reasons name the horizon (default "T = <horizon>")
+    dropped_edges: int = 0  # roadmap edges that are no transition (the chance constraint left them out)
 
     def __post_init__(self) -> None:
         n = len(self.node_names)
@@ -657,7 +658,8 @@ class _Search:
         s, g = names[p.start], names[p.goal]
         shortest = self.h_time[p.start]
         if not math.isfinite(shortest):
-            return f"goal {g} is not reachable from {s} on the roadmap"
+            why = (f" (the collision chance constraint left out {p.dropped_edges} edges)" if p.dropped_edges else "")
+            return f"goal {g} is not reachable from {s} on the roadmap{why}"
         if shortest > p.horizon:
             return (f"no roadmap path within the horizon {p.horizon_text or 'T = ' + _fmt(p.horizon)}: the shortest path "
                     f"{s} -> {g} takes {_fmt(shortest)} time units")
@@ -869,7 +871,7 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
     return ExactProblem(
         node_names=tuple(str(nd.name) for nd in roadmap.nodes), start=roadmap.start, goal=roadmap.goal,
         sigma0=scenario.belief.Sigma0, transitions=tuple(trans), trace_weight=float(trace_weight),
-        horizon=horizon, battery=scenario.battery, eta=p.eta,
+        horizon=horizon, battery=scenario.battery, eta=p.eta, dropped_edges=len(roadmap.edges) - len(trans),
         horizon_text=(f"T = {_fmt(p.horizon)} ({horizon_steps(p.horizon, p.delta)} steps of Delta = {_fmt(p.delta)})"
                       if timing == "steps" else None))
 

@@ -1,0 +1,132 @@
+"""The chance constraint in the encodings: the PDDL preconditions are the library's rows."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from test_compiler import Interpreter, build, tiny, tiny_roadmap
+
+from tmpgen.compiler import domain_schema, problem_schema
+from tmpgen.encoding import COV_FLUENTS, Cmp, CompileOptions
+from tmpgen.geometry import build_world
+from tmpgen.grounding import ground_schemas
+
+COV = [CompileOptions(), CompileOptions(events="staged"), CompileOptions(flavour="numeric"),
+       CompileOptions(events="per-step")]
+
+
+def _tables():
+    from tmpgen.belief import edge_beliefs
+    from tmpgen.chance import roadmap_chance
+
+    sc, rm = tiny(eta=0.5), tiny_roadmap()
+    world = build_world(sc.map, sc.robot.radius)
+    tb = edge_beliefs(sc, rm, world)
+    return sc, rm, roadmap_chance(sc, rm, world, tb)
+
+
+def _chance_conds(t):
+    return [c for c in t.conds if isinstance(c, Cmp) and ("Ref(name='ch" in repr(c) or "trmax" in repr(c))]
+
+
+def _reads_covariance(c) -> bool:
+    return isinstance(c, Cmp) and re.search(r"Ref\(name='s[123][123]'", repr(c)) is not None
+
+
+@pytest.mark.parametrize("options", COV, ids=lambda o: f"{o.flavour}-{o.events}")
+def test_goto_precondition_equals_the_rows(options):
+    sc, rm, ch = _tables()
+    c = build(options, eta=0.5, chance=True)
+    m = c.model
+    kept = {(e.source, e.target) for e in m.edges}
+    usable = {(rm.nodes[i].name, rm.nodes[j].name) for (i, j) in ch.edges if ch.usable((i, j))}
+    assert kept == usable and m.chance_dropped == len(ch.edges) - len(usable) > 0
+    ds, ps = domain_schema(m), problem_schema(m)
+    (goto,) = [t for t in ds.transitions if t.name == "goto_waypoint"]
+    conds = _chance_conds(goto)
+    assert len(conds) == m.chance_rows
+    rng = np.random.default_rng(3)
+    it = Interpreter(ps)
+    idx = {n.name: i for i, n in enumerate(rm.nodes)}
+    for e in m.edges:
+        b = {"?from": e.source, "?to": e.target}
+        ec = ch[(idx[e.source], idx[e.target])]
+        for _ in range(30):
+            A = rng.normal(size=(3, 3)) * 0.2
+            S = A @ A.T
+            for name, i, j in COV_FLUENTS:
+                it.values[(name, ())] = S[i, j]
+            assert all(it.holds(cc, b) for cc in conds) == ec.allows(S)
+
+
+def test_ground_form_keeps_the_rows_and_drops_the_padding():
+    c = build(CompileOptions(flavour="numeric"), eta=0.5, chance=True)
+    m = c.model
+    gds, gps, back = ground_schemas(m)
+    for t in gds.transitions:
+        if t.name == "belief_apply":
+            continue
+        e = next(e for e in m.edges if back[t.name.lower()][1] == (e.source, e.target))
+        rows = [cc for cc in t.conds if _reads_covariance(cc)]
+        assert len(rows) == len(e.chance)  # zero rows (padding) are gone, every real row is there
+
+
+def test_trace_mode_bound():
+    sc, rm, ch = _tables()
+    c = build(CompileOptions(belief="trace"), eta=0.5, chance=True)
+    assert "(<= (tr) (trmax ?from ?to))" in c.domain
+    idx = {n.name: i for i, n in enumerate(rm.nodes)}
+    for e in c.model.edges:
+        ec = ch[(idx[e.source], idx[e.target])]
+        assert e.chance_trace == ec.trace_bound
+        # the bound implies the rows: the isotropic covariance at the bound passes them
+        assert ec.allows(np.eye(3) * ec.trace_bound / 3.0)
+
+
+def test_chance_off_and_names():
+    off = build(CompileOptions(), eta=0.5)
+    on = build(CompileOptions(), eta=0.5, chance=True)
+    assert "ch1s11" not in off.domain and off.names["chance"] is None
+    assert on.names["chance"] == {"k_sigma": 3.0, "rows": on.model.chance_rows,
+                                  "dropped_edges": on.model.chance_dropped}
+    assert len(off.model.edges) == 8 and len(on.model.edges) == 8 - on.model.chance_dropped
+
+
+def test_k_sigma_from_the_scenario(tmp_path):
+    from tmpgen.compiler import compile
+    from tmpgen.scenario import load_scenario
+
+    from test_compiler import TINY
+
+    text = TINY.read_text() + "safety: {k_sigma: 1.0}\n"
+    p = tmp_path / "tiny1.yaml"
+    p.write_text(text)
+    sc = load_scenario(p).with_planning(eta=0.5)
+    assert sc.safety.k_sigma == 1.0
+    c = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions(chance=True), scenario_path=str(p))
+    assert c.model.k_sigma == 1.0 and c.model.chance_dropped < build(CompileOptions(), eta=0.5, chance=True).model.chance_dropped
+
+
+def test_reach_precheck_proves_no_safe_plan(tmp_path):
+    from tmpgen.compiler import compile
+    from tmpgen.precheck import reach_precheck
+    from tmpgen.scenario import load_scenario
+
+    from test_compiler import TINY
+
+    ok = build(CompileOptions(flavour="numeric"), eta=0.5)
+    r = reach_precheck(ok.model, ok.roadmap)
+    assert r.feasible and r.steps_needed == ok.model.to_goal["s"] and "belief steps away" in r.reason
+    p = tmp_path / "tiny10.yaml"
+    p.write_text(TINY.read_text() + "safety: {k_sigma: 10}\n")
+    c = compile(load_scenario(p), roadmap=tiny_roadmap(), options=CompileOptions(flavour="numeric", chance=True),
+                scenario_path=str(p))
+    r = reach_precheck(c.model, c.roadmap)
+    assert not r.feasible and r.steps_needed is None and r.dropped == c.model.chance_dropped > 0
+    assert "no compiled roadmap path reaches the goal g" in r.reason
+    assert "the chance constraint (k = 10) left out" in r.reason
+    tight = build(CompileOptions(flavour="numeric"), horizon=3)
+    r = reach_precheck(tight.model, tight.roadmap)
+    assert not r.feasible and "more than the bound of 3" in r.reason
