@@ -73,6 +73,7 @@ from .edges import (
     EdgeCache,
     StepBelief,
     apply_lft,
+    apply_lft_matrix,
     apply_trace,
     edge_belief,
     edge_controls,
@@ -110,7 +111,7 @@ from .simulate import SimulationResult, path_controls, simulate
 __all__ = [
     "ChanceTables", "EdgeChance", "chance_tables", "k_from_probability", "probability_from_k",
     "DEFAULT_SCALES", "Checkpoint", "arrival_priors", "roadmap_tables", "check_covariances", "edge_tables", "refit_traces", "SYM_INDEX", "AttachmentError", "BeliefModel", "EdgeBelief", "EdgeCache", "MotionNoise",
-    "SimulationResult", "StepBelief", "apply_lft", "apply_trace", "check_covariance", "control_noise",
+    "SimulationResult", "StepBelief", "apply_lft", "apply_lft_matrix", "apply_trace", "check_covariance", "control_noise",
     "edge_belief", "edge_controls", "fit_trace", "information", "jacobian_F", "jacobian_H",
     "jacobian_V", "kalman_cov_update", "measure", "motion", "motion_noise", "path_controls",
     "predict", "predict_cov", "predict_table", "propagate_path", "rank1_factors", "rank1_update",

@@ -140,6 +140,13 @@ def apply_lft(blocks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], Sig
     return 0.5 * (S + S.T)
 
 
+def apply_lft_matrix(H: np.ndarray, Sigma: np.ndarray) -> np.ndarray:
+    """:func:`apply_lft` with the four blocks packed as one 6x6 matrix ``[[A, B], [C, D]]`` (the
+    row-major 36 numbers the compiler's model keeps per edge)."""
+    H = np.asarray(H, dtype=float).reshape(6, 6)
+    return apply_lft((H[:3, :3], H[:3, 3:], H[3:, :3], H[3:, 3:]), Sigma)
+
+
 def apply_trace(coeffs: TraceCoeffs, tr: float) -> float:
     """(a tr + b) / (c tr + 1)."""
     a, b, c = coeffs

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import gc
-import itertools
 import math
 import json
 import warnings
@@ -112,7 +111,7 @@ def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, 
     exact EKF at the planning step: ``{"trace_exact", "trace_files", "abs_error", "rel_error"}``."""
     import numpy as np
 
-    from .attachments.edges import apply_lft, apply_trace
+    from .attachments.edges import apply_lft_matrix, apply_trace
     from .belief import path_belief
     from .roadmap import shortest_path
 
@@ -126,8 +125,7 @@ def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, 
     by = {(e.source, e.target): e for e in m.edges}
     S = np.asarray(m.sigma0, dtype=float)
     for a, b in zip(names, names[1:]):
-        H = np.asarray(by[(a, b)].lft, dtype=float).reshape(6, 6)
-        S = apply_lft((H[:3, :3], H[:3, 3:], H[3:, :3], H[3:, 3:]), S)
+        S = apply_lft_matrix(np.asarray(by[(a, b)].lft, dtype=float), S)
     exact = float(np.trace(path_belief(compiled.scenario, rm, world, nodes).covariances[-1]))
     files = float(np.trace(S)) if m.options.belief == "covariance" else float("nan")
     if m.options.belief == "trace":  # the trace mode's own map (approximate by design)

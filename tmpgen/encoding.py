@@ -28,6 +28,7 @@ from typing import Any, Union
 
 import numpy as np
 
+from .attachments.edges import apply_lft_matrix
 from .errors import CompileError
 from .graph import dijkstra
 from .plan import FINISH, Plan, PlanStep
@@ -524,7 +525,7 @@ def chance_violations(model: "Model", path: Sequence[tuple[str, str]]) -> list[t
         v = np.array([S[i, j] for _, i, j in COV_FLUENTS])
         if e.chance and float(np.max(np.asarray(e.chance) @ v)) > 1.0:
             bad.append((e.source, e.target))
-        S = apply_lft(np.asarray(e.lft, dtype=float).reshape(6, 6), S)
+        S = apply_lft_matrix(np.asarray(e.lft, dtype=float), S)
     return bad
 
 

@@ -27,8 +27,6 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from typing import Any
-
 from .roadmap import Roadmap, shortest_from_start
 from .scenario import Scenario
 
