@@ -426,28 +426,25 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
         ref = np.stack([np.asarray(refs[kk[0]], dtype=float) for kk in keys])
     except KeyError as exc:
         raise AttachmentError(f"chance_tables: no reference covariance for node {exc.args[0]}") from None
-    args = (np.concatenate(F), np.concatenate(R), np.concatenate(W), np.concatenate(after))
+    F_all, R_all, W_all, A_all = np.concatenate(F), np.concatenate(R), np.concatenate(W), np.concatenate(after)
     Uc, Bc = np.concatenate(U), np.concatenate(before)
-    kw = dict(radius=radius, k_sigma=k_sigma, near=near, margin=margin)
 
-    def cps(steps: np.ndarray) -> tuple[np.ndarray, ...] | None:
-        if noise is None:
-            return None
-        return checkpoint_arrays(Uc[steps], Bc[steps], args[3][steps], args[1][steps], noise, spacing)
+    def core(steps: np.ndarray, offs: np.ndarray, refs_: np.ndarray, bins_: int) -> list[tuple[np.ndarray, bool, float]]:
+        cps = None if noise is None else checkpoint_arrays(Uc[steps], Bc[steps], A_all[steps], R_all[steps], noise, spacing)
+        return chance_arrays(F_all[steps], R_all[steps], W_all[steps], A_all[steps], offs, refs_, segments,
+                             radius=radius, k_sigma=k_sigma, near=near, margin=margin, bins=bins_, checkpoints=cps)
 
-    res = chance_arrays(*args, offsets, ref, segments, bins=bins, checkpoints=cps(np.arange(len(Uc))),
-                        **kw)  # type: ignore[arg-type]
+    res = core(np.arange(len(Uc)), offsets, ref, bins)
     many = [e for e, (rows, _, _) in enumerate(res) if len(rows) > MAX_ROWS]
     if many:  # too many directions: fewer, wider sectors for these edges
         steps = np.concatenate([np.arange(offsets[e], offsets[e + 1]) for e in many])
         sub_off = np.concatenate([[0], np.cumsum([offsets[e + 1] - offsets[e] for e in many])])
-        again = chance_arrays(*(a[steps] for a in args), sub_off, ref[many], segments,
-                              bins=min(bins, FALLBACK_BINS), checkpoints=cps(steps), **kw)  # type: ignore[arg-type]
-        for e, r in zip(many, again):
-            res[e] = r
+        again = core(steps, sub_off, ref[many], min(bins, FALLBACK_BINS))
+        for e, redo in zip(many, again):
+            res[e] = redo
     edges = {}
-    for kk, r, (rows, blocked, clear) in zip(keys, ref, res):
-        rows = np.array(rows, dtype=float)
+    for kk, r, (rows_e, blocked, clear) in zip(keys, ref, res):
+        rows = np.array(rows_e, dtype=float)
         rows.setflags(write=False)
         r = np.array(r)
         r.setflags(write=False)
