@@ -49,10 +49,16 @@ lies in the safe space (free space eroded by the robot radius ``r``).
    belief, or the tangent says so): the edge is *blocked*.
 4. **Few conditions per edge.**  Conditions are grouped by the direction of ``n`` (``bins``
    sectors of the plane, plus one group for the far walls; an edge left with more than
-   :data:`MAX_ROWS` groups is regrouped in :data:`FALLBACK_BINS` sectors); a group ``{G_i}`` is replaced by one
-   ``alpha B`` with ``B = sum_i G_i`` (plus a 1e-9 ridge) and ``alpha = max_i lambda_max(B^-1 G_i)``,
-   so ``G_i <= alpha B`` (Loewner) for every member: ``<alpha B, Sigma> <= 1`` implies every
-   member's condition for every PSD ``Sigma`` (sound; exact when the members are parallel).
+   :data:`MAX_ROWS` groups is regrouped in :data:`FALLBACK_BINS` sectors); a group ``{G_i}`` is
+   replaced by one ``alpha B``: for any positive definite ``B``, ``alpha = max_i lambda_max(B^-1 G_i)``
+   gives ``G_i <= alpha B`` (Loewner) for every member, so ``<alpha B, Sigma> <= 1`` implies every
+   member's condition for every PSD ``Sigma`` (sound whatever ``B`` is).  The candidates are
+   ``B = sum_i G_i`` and ``B = G_top`` (the member largest at the reference), each plus a ridge
+   ``rho tr(.) I`` for every ``rho`` in :data:`_RIDGES`; the one smallest at the reference is kept.
+   The ridge matters: with ``B = sum_i G_i`` and a negligible ridge, two members that are *nearly*
+   (not exactly) parallel give ``alpha = 1`` (``B^-1/2 G_i B^-1/2`` are complementary rank-1
+   projectors), i.e. the row is the *sum* of the members, not their maximum -- on the corridor that
+   made a merged row up to 7x its largest member (2.92 vs 0.40) (docs/notes/2026-12-15-chance-conservatism.md).
 5. **Margin.**  Distances are reduced by ``margin`` metres (default 1 mm) before anything else,
    which absorbs the rounding of the PDDL's covariance arithmetic and of shapely's predicates.
 
@@ -97,14 +103,15 @@ DEFAULT_MARGIN: float = 1e-3
 #: Checkpoint spacing along an edge [m]: the validator's default ``step`` (``tmpgen.validate``).
 DEFAULT_SPACING: float = 0.05
 #: Direction sectors per edge (conditions per edge: at most bins + 1).  64 sectors keep the
-#: merged rows within ~3 % of the unmerged conditions on the corridor (measured: 980 of the 1 012
-#: exactly-safe test entries pass at 64 sectors, 934 at 8).
+#: merged rows within ~3 % of the unmerged conditions on the corridor (measured before the ridge
+#: candidates of point 4: 980 of the 1 012 exactly-safe test entries pass at 64 sectors, 934 at 8).
 DEFAULT_BINS: int = 64
 #: Most rows an edge keeps; an edge with more is recomputed with :data:`FALLBACK_BINS` sectors.
 MAX_ROWS: int = 12
 FALLBACK_BINS: int = 8
 
-_RIDGE = 1e-9
+#: Ridges tried in the merge (fractions of the group's trace; point 4 of the module docstring).
+_RIDGES = (1e-9, 1e-6, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1)
 _E = np.diag([1.0, 1.0, 0.0])
 #: Multiplicity of each SYM_INDEX entry in <G, Sigma> = sum_ab G_ab Sigma_ab.
 _MULT = np.array([1.0 if i == j else 2.0 for i, j in SYM_INDEX])
@@ -367,20 +374,35 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     blocked[all_e[bad]] = True
     ok = ~bad & ~blocked[all_e]
     all_e, all_g, all_G, all_h = all_e[ok], all_g[ok], all_G[ok] / all_h[ok, None, None], all_h[ok]
-    # merge per (edge, group): alpha B with B = sum G_i + ridge, alpha = max lambda_max(B^-1 G_i)
+    # merge per (edge, group): alpha B with B = sum G_i + rho tr(sum G_i) I, alpha = max lambda_max(B^-1 G_i)
     key = all_e * (bins + 1) + all_g
     ukeys, inv = np.unique(key, return_inverse=True)
-    B = np.zeros((len(ukeys), 3, 3))
-    np.add.at(B, inv, all_G)
-    B += (_RIDGE * np.einsum("kii->k", B) + 1e-300)[:, None, None] * np.eye(3)
-    L = np.linalg.cholesky(B)
-    Li = np.linalg.inv(L)
-    Mi = Li[inv] @ all_G @ np.swapaxes(Li[inv], 1, 2)
-    lam = np.linalg.eigvalsh(0.5 * (Mi + np.swapaxes(Mi, 1, 2)))[:, -1]
-    alpha = np.zeros(len(ukeys))
-    np.maximum.at(alpha, inv, lam)
-    alpha *= 1.0 + 1e-12  # the eigenvalue's rounding, on the safe side
-    Gm = alpha[:, None, None] * B
+    Bsum = np.zeros((len(ukeys), 3, 3))
+    np.add.at(Bsum, inv, all_G)
+    tr = np.einsum("kii->k", Bsum)
+    ref_g = refs[ukeys // (bins + 1)]
+    Gm = np.zeros_like(Bsum)
+    best = np.full(len(ukeys), np.inf)
+    # the member largest at the reference (its direction is the one that binds)
+    mval = np.einsum("sij,sji->s", all_G, ref_g[inv])
+    order = np.lexsort((-mval, inv))
+    first = order[np.searchsorted(inv[order], np.arange(len(ukeys)))]
+    Gtop = all_G[first]
+    trtop = np.einsum("kii->k", Gtop)
+    for base, btr, rho in [(Bsum, tr, r) for r in _RIDGES] + [(Gtop, trtop, r) for r in _RIDGES]:
+        # every candidate PD matrix B gives a sound alpha B; keep the one smallest at the reference
+        B = base + (rho * btr + 1e-300)[:, None, None] * np.eye(3)
+        Li = np.linalg.inv(np.linalg.cholesky(B))
+        Mi = Li[inv] @ all_G @ np.swapaxes(Li[inv], 1, 2)
+        lam = np.linalg.eigvalsh(0.5 * (Mi + np.swapaxes(Mi, 1, 2)))[:, -1]
+        alpha = np.zeros(len(ukeys))
+        np.maximum.at(alpha, inv, lam)
+        alpha *= 1.0 + 1e-12  # the eigenvalue's rounding, on the safe side
+        cand = alpha[:, None, None] * B
+        val = np.einsum("kij,kji->k", cand, ref_g)
+        better = val < best
+        best[better] = val[better]
+        Gm[better] = cand[better]
     rows = _sym_rows(Gm)
     owner = ukeys // (bins + 1)
     start = np.searchsorted(owner, np.arange(E + 1))
