@@ -40,8 +40,8 @@ BATTERY = {"pddl+ trace, battery edge": dict(belief="trace"),
 
 
 def cases(which: str) -> list[tuple[str, int | None, str, dict]]:
-    small = [("corridor", 10, k, v) for k, v in FLAVOURS.items()]
-    small += [("corridor_battery", 10, k, v) for k, v in BATTERY.items()]
+    small = [("corridor", 14, k, v) for k, v in FLAVOURS.items()]
+    small += [("corridor_battery", 14, k, v) for k, v in BATTERY.items()]
     default = [("corridor", None, "numeric cov", FLAVOURS["numeric cov"]),
                ("corridor", None, "pddl+ cov", FLAVOURS["pddl+ cov"]),
                ("office", None, "numeric cov", FLAVOURS["numeric cov"]),

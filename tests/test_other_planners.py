@@ -1,5 +1,5 @@
 """Other planners on tmpgen's files: LPG (up-lpg) and TAMER (up-tamer) solve the numeric flavours of a
-small corridor (``--poses 10``) in the portable profile, and tmpgen's validator checks every plan they
+small corridor (``--poses 14``) in the portable profile, and tmpgen's validator checks every plan they
 return (a rejected plan fails the test with the validator's reasons).  Also the portable profile itself.
 """
 
@@ -22,13 +22,16 @@ from tmpgen.validate import validate
 
 HAVE = {name: importlib.util.find_spec(mod) is not None for name, mod in (("lpg", "up_lpg"), ("tamer", "up_tamer"))}
 _CACHE: dict[tuple, Compiled] = {}
+#: the small corridor: the fewest poses (plus one) whose roadmap connects s and g with the sampler's
+#: landmark-coverage phase (10 did before it; at 12 the tree path needs 13 poses)
+SMALL_POSES = 14
 
 
 def small(belief: str, flavour: str = "numeric", portable: bool = True) -> Compiled:
     key = (belief, flavour, portable)
     if key not in _CACHE:
         path = resolve_scenario_path("corridor")
-        _CACHE[key] = compile(load_scenario(path).with_planning(poses=10),
+        _CACHE[key] = compile(load_scenario(path).with_planning(poses=SMALL_POSES),
                               options=CompileOptions(belief=belief, flavour=flavour, portable=portable),
                               scenario_path=str(path))
     return _CACHE[key]
