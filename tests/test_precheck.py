@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -185,3 +186,195 @@ def test_cli_eta_pre_check_says_no_plan(tmp_path: Path) -> None:
     data = json.loads((out / "result.json").read_text())
     assert data["status"] == "unsolvable" and data["planner"] == "pre-check"
     assert not (out / "plan.pddl").exists()
+
+
+# --------------------------------------------------------------------------- the reach pre-check: where it fails
+
+DOOR = Path(__file__).resolve().parent / "data" / "door.yaml"
+
+
+@cache
+def _door(poses: int = 12, chance: bool = True):
+    """tests/data/door.yaml compiled with the chance constraint: at 12 poses no edge through the
+    door survives it (the start's 3-sigma ellipse does not fit the 0.3 m clearance)."""
+    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.geometry import build_world
+
+    sc = load_scenario(DOOR).with_planning(poses=poses)
+    world = build_world(sc.map, sc.robot.radius)
+    return compile(sc, options=CompileOptions(flavour="numeric", chance=chance), world=world,
+                   scenario_path=str(DOOR)), world
+
+
+def _walk_beliefs(model, depth: int) -> dict[str, list]:
+    """Brute force: every walk of at most ``depth`` edges from the start whose every edge's rows
+    hold at its entry belief; per pose the beliefs they bring."""
+    import numpy as np
+
+    from tmpgen.attachments.edges import apply_lft_matrix, sym_vec
+
+    out: dict[str, list] = {}
+    for e in model.edges:
+        out.setdefault(e.source, []).append(e)
+    found: dict[str, list] = {model.start: [np.asarray(model.sigma0, dtype=float)]}
+    frontier = [(model.start, found[model.start][0])]
+    for _ in range(depth):
+        nxt = []
+        for v, S in frontier:
+            for e in out.get(v, ()):
+                rows = np.asarray(e.chance, dtype=float).reshape(-1, 6)
+                if len(rows) and float(np.max(rows @ sym_vec(S))) > 1.0:
+                    continue
+                T = apply_lft_matrix(np.asarray(e.lft, dtype=float), S)
+                found.setdefault(e.target, []).append(T)
+                nxt.append((e.target, T))
+        frontier = nxt
+    return found
+
+
+def test_reach_reason_names_the_reached_region_and_the_dropped_edges_out_of_it() -> None:
+    import re
+
+    import numpy as np
+    import shapely
+
+    from tmpgen.precheck import reach_precheck, safe_beliefs
+
+    c, world = _door()
+    rm, model = c.roadmap, c.model
+    r = reach_precheck(model, rm, world=world)
+    assert not r.feasible and r.steps_needed is None
+    m = re.search(r"the start reaches (\d+) of 12 poses \(x ([\d.]+)\.\.([\d.]+) m, y ([\d.]+)\.\.([\d.]+) m\), "
+                  r"the nearest to the goal is (\w+) at", r.reason)
+    assert m, r.reason
+    xs = sorted(nd.x for nd in rm.nodes if nd.name in _names_reached(model))
+    assert int(m[1]) == r.reached == len(xs) and float(m[2]) == pytest.approx(xs[0], abs=0.051)
+    assert m[6] == r.nearest
+    # every pose the search reached lies west of the door, the goal east of it
+    assert float(m[3]) < 3.9 < rm.nodes[rm.goal].x
+    assert r.bottlenecks and f"{len(r.bottlenecks)} of them leave the reached poses, nearest to the goal: " in r.reason
+    compiled = {(e.source, e.target) for e in model.edges}
+    safe = safe_beliefs(model, rm)
+    gx, gy = rm.nodes[rm.goal].xy
+    dist = [math.hypot(rm.nodes[rm.index[b.target]].x - gx, rm.nodes[rm.index[b.target]].y - gy) for b in r.bottlenecks]
+    assert dist == sorted(dist)
+    for b in r.bottlenecks:
+        assert (b.source, b.target) not in compiled and b.source in _names_reached(model)
+        a, z = np.array(rm.nodes[rm.index[b.source]].xy), np.array(rm.nodes[rm.index[b.target]].xy)
+        # oracle: the clearance is the smallest distance to the safe space's boundary along the segment
+        pts = a + np.linspace(0, 1, 2001)[:, None] * (z - a)
+        brute = float(np.min(shapely.distance(world.safe.boundary, shapely.points(pts))))
+        assert b.clearance == pytest.approx(brute, abs=2e-3)
+        S = safe.get(b.source)
+        assert (b.sigma is None) == (S is None)
+        if S is not None:
+            assert b.sigma == pytest.approx(math.sqrt(np.linalg.eigvalsh(S[:2, :2])[-1]))
+    first = r.bottlenecks[0]
+    assert (f"{first.source}->{first.target} ({first.clearance:.2f} m from a wall: 3 sigma <= {first.clearance:.2f} m "
+            f"needs sigma <= {first.clearance / 3:.3f} m") in r.reason
+    assert "\n" not in r.reason
+
+
+def _names_reached(model) -> set[str]:
+    seen, todo = {model.start}, [model.start]
+    while todo:
+        v = todo.pop()
+        for e in model.edges:
+            if e.source == v and e.target not in seen:
+                seen.add(e.target)
+                todo.append(e.target)
+    return seen
+
+
+def test_safe_beliefs_is_an_inner_bound_of_the_safely_reachable_poses() -> None:
+    import numpy as np
+
+    from tmpgen.precheck import safe_beliefs
+
+    c, _ = _door()
+    safe = safe_beliefs(c.model, c.roadmap)
+    assert c.model.start in safe and 2 <= len(safe) < len(c.roadmap.nodes)
+    assert set(safe) <= _names_reached(c.model)  # inner within outer
+    brute = _walk_beliefs(c.model, depth=len(safe) - 1)  # a witness walk visits safe poses only
+    for v, S in safe.items():  # every label is the belief of a concrete walk meeting every row on its way
+        assert any(np.allclose(S, T, rtol=1e-9, atol=1e-12) for T in brute.get(v, [])), v
+
+
+def test_without_the_chance_constraint_every_reached_pose_is_safe() -> None:
+    from tmpgen.precheck import reach_precheck, safe_beliefs
+
+    c, world = _door(chance=False)
+    r = reach_precheck(c.model, c.roadmap, world=world)
+    assert r.feasible and r.bottlenecks == () and r.safe == r.reached == len(c.roadmap.nodes)
+    assert set(safe_beliefs(c.model, c.roadmap)) == {nd.name for nd in c.roadmap.nodes}
+
+
+@pytest.mark.slow
+def test_cli_says_where_no_safe_plan_exists(tmp_path: Path) -> None:
+    build = tmp_path / "b"
+    assert CliRunner().invoke(cli, ["build", str(DOOR), "--chance", "--flavour", "numeric", "-o", str(build)]).exit_code == 0
+    result = CliRunner().invoke(cli, ["solve", str(build), "--planner", "exact", "--no-validate"])
+    assert result.exit_code == 2, result.output
+    assert "no plan exists (roadmap pre-check): no compiled roadmap path reaches the goal g: the start reaches" \
+        in result.output
+    assert "leave the reached poses, nearest to the goal: " in result.output
+    assert "m from a wall: 3 sigma <= " in result.output
+
+
+# --------------------------------------------------------------------------- densify
+
+
+def test_densify_grows_the_safe_part_and_keeps_the_roadmap() -> None:
+    from tmpgen.densify import densify_compiled
+    from tmpgen.precheck import safe_beliefs
+
+    c, world = _door()
+    d = densify_compiled(c, 12, world=world)
+    rm0, rm1 = c.roadmap, d.compiled.roadmap
+    assert d.added == len(rm1.nodes) - len(rm0.nodes) and 0 < d.added <= 12
+    assert [(nd.name, nd.x, nd.y) for nd in rm1.nodes[:len(rm0.nodes)]] == [(nd.name, nd.x, nd.y) for nd in rm0.nodes]
+    assert d.rounds[0].safe == len(safe_beliefs(c.model, rm0))
+    assert d.rounds[-1].safe == len(safe_beliefs(d.compiled.model, rm1)) > d.rounds[0].safe
+    assert d.rounds[-1].poses == len(rm1.nodes) and sum(r.added for r in d.rounds) == d.added
+    assert d.summary().startswith(f"densify: {d.added} of 12 poses added in ")
+    again = densify_compiled(c, 12, world=world)
+    assert again.compiled.problem_text == d.compiled.problem_text  # deterministic
+    none = densify_compiled(c, 0, world=world)
+    assert none.compiled is c and none.added == 0
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    (dict(densify=-1), r"--densify: must be an integer >= 0 of poses, got -1"),
+    (dict(densify=True), r"--densify: must be an integer >= 0 of poses, got True"),
+])
+def test_densify_option_errors(kw, match, tmp_path: Path) -> None:
+    from tmpgen.errors import PlannerError
+    from tmpgen.pipeline import run
+
+    with pytest.raises(PlannerError, match=match):
+        run(str(DOOR), output=tmp_path, **kw)
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_densify_needs_a_tmpgen_build(tmp_path: Path) -> None:
+    from tmpgen.errors import PlannerError
+    from tmpgen.pipeline import run
+
+    c, _ = _door()
+    (tmp_path / "domain.pddl").write_text(c.domain)
+    (tmp_path / "problem.pddl").write_text(c.problem_text)
+    with pytest.raises(PlannerError, match=r"--densify 5: needs a scenario or a tmpgen build directory"):
+        run((tmp_path / "domain.pddl", tmp_path / "problem.pddl"), densify=5, planner="exact")
+
+
+@pytest.mark.slow
+def test_solve_densify_reports_its_rounds_and_writes_the_densified_build(tmp_path: Path) -> None:
+    from tmpgen.compiler import Compiled
+    from tmpgen.pipeline import run
+
+    c, _ = _door()
+    done = run(c, output=tmp_path, planner="exact", timeout=60, densify=12, validate=False)
+    assert done.exit_code in (0, 2), done.result.message
+    assert "densify: " in done.result.message and " of 12 poses added in " in done.result.message
+    back = Compiled.from_dir(tmp_path)  # the densified roadmap rides in names.json and recompiles equal
+    assert len(back.roadmap.nodes) > len(c.roadmap.nodes) and back.problem_text == done.compiled.problem_text

@@ -134,8 +134,13 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         timeout: float | None = 60.0, params: str | None = None, java: str | None = None,
         memory_mb: int | None = None, precheck: bool = True, ground: bool = True, validate: bool = True,
         delta: float | None = None, dfactor: float | None = None, poses: int | None = None,
-        flavour: str | None = None, belief: str | None = None, battery: str | None = None) -> RunResult:
+        flavour: str | None = None, belief: str | None = None, battery: str | None = None,
+        densify: int = 0) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
+
+    ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
+    reach check, :mod:`tmpgen.densify`), up to that many poses are added where the safe search
+    stops before the planner runs (a scenario or a Compiled; 0, the default: the roadmap as sampled).
 
     Planner failures are statuses (``result.status``, ``exit_code``); bad inputs raise
     :class:`~tmpgen.errors.TmpgenError` subclasses naming the file and the field.
@@ -154,6 +159,8 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         raise PlannerError(f"timeout: must be a finite number > 0 of seconds, got {timeout!r}")
     if params is not None:
         check_params(params.split())
+    if isinstance(densify, bool) or not isinstance(densify, int) or densify < 0:
+        raise PlannerError(f"--densify: must be an integer >= 0 of poses, got {densify!r}")
     out = Path(output) if output is not None else None
     from_scenario = isinstance(source, Scenario) or (isinstance(source, (str, Path)) and is_scenario_path(source))
     pair: tuple[Path, Path] | None = None
@@ -205,6 +212,20 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
                 rebuilt, mismatch = _rebuilt(pair[1].parent)
                 if rebuilt is not None and directory is not None:  # the same texts, with its model
                     compiled = target = solve_source = rebuilt
+        densified = None
+        if densify:
+            if compiled is None or mismatch is not None:
+                raise PlannerError(f"--densify {densify}: needs a scenario or a tmpgen build directory that matches "
+                                   "its names.json (the roadmap is resampled around its own poses)")
+            if compiled.model.k_sigma is not None:  # without the chance constraint every roadmap route is safe
+                from .densify import densify_compiled
+
+                t0 = time.perf_counter()
+                densified = densify_compiled(compiled, densify)
+                build_s += time.perf_counter() - t0
+                if densified.added:
+                    compiled = target = solve_source = densified.compiled
+                    build_files = compiled.files()
         t1 = time.perf_counter()
         planned = solve(solve_source, planner=planner, timeout=timeout, params=params, java=java,  # type: ignore[arg-type]
                         memory_mb=memory_mb, precheck=precheck, ground=ground)
@@ -218,6 +239,8 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             else:
                 result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "
                                                         "not validated"], skipped=True)
+        if densified is not None:
+            result = replace(result, message=f"{result.message}; {densified.summary()}")
         if mismatch is not None:  # say so: "no plan exists" may be about files that no longer match
             result = replace(result, message=f"{result.message}; note: the files ran as given, they do not "
                                              f"match their build: {mismatch}")

@@ -84,8 +84,28 @@ class EtaPrecheck:
 
 
 @dataclass(frozen=True)
+class Bottleneck:
+    """A roadmap edge the chance constraint left out that leaves the part of the roadmap the start
+    reaches: where the safe search stops.  ``clearance``: the segment's distance to the walls
+    minus the robot radius [m] (a k-sigma ellipse fits along it only while k sigma stays below
+    it); ``sigma``: sqrt of the largest eigenvalue of the position block of the smallest-trace
+    belief the safe routes found bring to ``source`` (:func:`safe_beliefs`; None: none found)."""
+
+    source: str
+    target: str
+    clearance: float
+    sigma: float | None
+
+
+@dataclass(frozen=True)
 class ReachCheck:
-    """Can the goal be reached at all over the compiled edges (within the step bound)?"""
+    """Can the goal be reached at all over the compiled edges (within the step bound)?
+
+    ``reached``: poses reachable from the start over the compiled edges (an outer bound on the
+    poses a safe plan can visit); ``safe``: poses a concrete belief reaches over edges whose chance
+    rows it meets (:func:`safe_beliefs`, an inner bound; equal to ``reached`` without the chance
+    constraint); ``nearest``: the reached pose nearest to the goal; ``bottlenecks``: dropped edges
+    out of the reached part, nearest to the goal first."""
 
     feasible: bool
     steps_needed: int | None  # fewest belief steps start -> goal over the compiled edges (None: unreachable)
@@ -94,6 +114,9 @@ class ReachCheck:
     reached: int  # poses reachable from the start over the compiled edges
     seconds: float
     reason: str
+    safe: int = 0
+    nearest: str | None = None
+    bottlenecks: tuple[Bottleneck, ...] = ()
 
 
 def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = None, *,
@@ -142,16 +165,55 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     return EtaPrecheck(feasible, float(eta), lb, need_t, need_l, budget, time.perf_counter() - t0, reason)
 
 
-def reach_precheck(model: Any, roadmap: Roadmap) -> ReachCheck:
+#: Bottleneck edges a reach pre-check's reason names (nearest to the goal first).
+NAMED_BOTTLENECKS = 3
+
+
+def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None) -> ReachCheck:
     """The goal against the compiled edges: a plan is a path over them (the chance constraint's
     blocked and dead edges are not in the model, ``tmpgen.attachments.chance.live_edges``) of at
     most ``model.step_bound`` belief steps (horizon and battery: the ``need`` precondition), so
-    ``model.to_goal[start] > step_bound`` proves that no plan exists, whatever the planner.  The
-    reason names the safe part of the roadmap: how many poses the start reaches and the one
-    nearest to the goal."""
+    ``model.to_goal[start] > step_bound`` proves that no plan exists, whatever the planner.
+
+    The reason (one line) says where the safe part of the roadmap ends: how many poses the start
+    reaches, their extent, the one nearest to the goal, and the dropped edges out of that part
+    (:class:`Bottleneck`, nearest to the goal first: how close they pass to a wall -- ``world``,
+    the :class:`~tmpgen.geometry.WorldMap`, gives the clearance; without it the edge is named
+    only -- and the position sigma the safe routes bring to their source), so that a user (or
+    ``tmpgen.densify``) knows where poses are missing."""
     t0 = time.perf_counter()
     need = int(model.to_goal.get(model.start, model.step_bound + 1))
     bound = int(model.step_bound)
+    seen = _reached(model)
+    feasible = need <= bound
+    dropped = int(getattr(model, "chance_dropped", 0))
+    k = getattr(model, "k_sigma", None)
+    safe = safe_beliefs(model, roadmap) if k is not None else None
+    n_safe = len(seen) if safe is None else len(safe)
+    near = nearest_to_goal(roadmap, seen)
+    necks = bottlenecks(model, roadmap, seen, world=world, safe=safe) if k is not None else ()
+    why = (f"; the chance constraint (k = {k:g}) left out {dropped} edges whose {k:g}-sigma position ellipses "
+           "leave the safe space from every reachable belief") if k is not None and dropped else ""
+    if feasible:
+        reason = f"the goal is {need} belief steps away over the compiled edges (bound {bound}){why}"
+    elif model.goal in seen:
+        reason = (f"the goal needs {need} belief steps over the compiled edges, more than the bound of {bound} "
+                  f"(horizon / battery){why}")
+    else:
+        gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+        nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
+        xs = [roadmap.nodes[roadmap.index[n]].pose[0] for n in seen]
+        ys = [roadmap.nodes[roadmap.index[n]].pose[1] for n in seen]
+        reason = (f"no compiled roadmap path reaches the goal {model.goal}: the start reaches {len(seen)} of "
+                  f"{len(model.waypoints)} poses (x {min(xs):.1f}..{max(xs):.1f} m, y {min(ys):.1f}..{max(ys):.1f} m), "
+                  f"the nearest to the goal is {near} at ({nx:.2f}, {ny:.2f}), "
+                  f"{math.hypot(nx - gx, ny - gy):.2f} m away{why}" + _necks_text(necks, k, dropped))
+    return ReachCheck(feasible, need if model.goal in seen else None, bound, dropped, len(seen),
+                      time.perf_counter() - t0, reason, safe=n_safe, nearest=near, bottlenecks=necks)
+
+
+def _reached(model: Any) -> set[str]:
+    """Poses reachable from the start over the compiled edges."""
     out: dict[str, list[str]] = {}
     for e in model.edges:
         out.setdefault(e.source, []).append(e.target)
@@ -162,23 +224,92 @@ def reach_precheck(model: Any, roadmap: Roadmap) -> ReachCheck:
             if w not in seen:
                 seen.add(w)
                 stack.append(w)
-    feasible = need <= bound
-    dropped = int(getattr(model, "chance_dropped", 0))
-    k = getattr(model, "k_sigma", None)
-    why = (f"; the chance constraint (k = {k:g}) left out {dropped} edges whose {k:g}-sigma position ellipses "
-           "leave the safe space from every reachable belief") if k is not None and dropped else ""
-    if feasible:
-        reason = f"the goal is {need} belief steps away over the compiled edges (bound {bound}){why}"
-    elif model.goal in seen:
-        reason = (f"the goal needs {need} belief steps over the compiled edges, more than the bound of {bound} "
-                  f"(horizon / battery){why}")
-    else:
-        gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
-        near = min(sorted(seen), key=lambda n: math.hypot(roadmap.nodes[roadmap.index[n]].pose[0] - gx,
-                                                          roadmap.nodes[roadmap.index[n]].pose[1] - gy))
-        nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
-        reason = (f"no compiled roadmap path reaches the goal {model.goal}: the start reaches {len(seen)} of "
-                  f"{len(model.waypoints)} poses, the nearest to the goal is {near} at ({nx:.2f}, {ny:.2f}), "
-                  f"{math.hypot(nx - gx, ny - gy):.2f} m away{why}")
-    return ReachCheck(feasible, need if model.goal in seen else None, bound, dropped, len(seen),
-                      time.perf_counter() - t0, reason)
+    return seen
+
+
+def nearest_to_goal(roadmap: Roadmap, names: Any) -> str:
+    """Of the poses ``names``, the one nearest to the goal (straight line; ties by name)."""
+    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+    return min(sorted(names), key=lambda n: math.hypot(roadmap.nodes[roadmap.index[n]].pose[0] - gx,
+                                                       roadmap.nodes[roadmap.index[n]].pose[1] - gy))
+
+
+def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
+    """Per pose the smallest-trace entry covariance found for it over edges whose chance rows the
+    belief meets (a label-correcting search from Sigma0, one label per pose, the compiled edge
+    maps and rows: the numbers the PDDL holds).  Every pose in the result is reached by a
+    concrete belief that meets every row on its way -- an inner bound of the safely reachable
+    poses (one label per pose is not complete: a larger-trace belief can meet a row a smaller
+    one fails); horizon and battery are ignored."""
+    import heapq
+
+    import numpy as np
+
+    from .attachments.edges import apply_lft_matrix, sym_vec
+
+    out: dict[str, list[Any]] = {}
+    for e in model.edges:
+        out.setdefault(e.source, []).append(e)
+    S0 = np.asarray(model.sigma0, dtype=float)
+    best: dict[str, Any] = {model.start: S0}
+    heap = [(float(np.trace(S0)), model.start)]
+    while heap:
+        tr, v = heapq.heappop(heap)
+        S = best[v]
+        if tr > float(np.trace(S)) + 1e-15:
+            continue
+        sv = sym_vec(S)
+        for e in out.get(v, ()):
+            rows = getattr(e, "chance", None)
+            if rows is not None and len(rows) and float(np.max(np.asarray(rows, dtype=float).reshape(-1, 6) @ sv)) > 1.0:
+                continue
+            nxt = apply_lft_matrix(np.asarray(e.lft, dtype=float), S)
+            t = float(np.trace(nxt))
+            if e.target not in best or t < float(np.trace(best[e.target])) - 1e-15:
+                best[e.target] = nxt
+                heapq.heappush(heap, (t, e.target))
+    return best
+
+
+def bottlenecks(model: Any, roadmap: Roadmap, reached: Any, *, world: Any = None,
+                safe: dict[str, Any] | None = None) -> tuple[Bottleneck, ...]:
+    """The roadmap edges out of ``reached`` (pose names) that the model left out, nearest to the
+    goal (their target's straight-line distance) first; see :class:`Bottleneck`."""
+    import numpy as np
+    import shapely
+
+    compiled = {(e.source, e.target) for e in model.edges}
+    names = [nd.name for nd in roadmap.nodes]
+    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+    cands = sorted({(names[e.source], names[e.target]) for e in roadmap.edges
+                    if names[e.source] in reached and names[e.target] not in reached}
+                   - compiled,
+                   key=lambda st: (math.hypot(roadmap.nodes[roadmap.index[st[1]]].pose[0] - gx,
+                                              roadmap.nodes[roadmap.index[st[1]]].pose[1] - gy), st))
+    boundary = world.safe.boundary if world is not None else None
+    out = []
+    for s, t in cands:
+        a, b = roadmap.nodes[roadmap.index[s]].pose[:2], roadmap.nodes[roadmap.index[t]].pose[:2]
+        clear = float(shapely.distance(boundary, shapely.LineString([a, b]))) if boundary is not None else math.nan
+        S = None if safe is None else safe.get(s)
+        sigma = None if S is None else float(math.sqrt(max(np.linalg.eigvalsh(np.asarray(S)[:2, :2])[-1], 0.0)))
+        out.append(Bottleneck(s, t, clear, sigma))
+    return tuple(out)
+
+
+def _necks_text(necks: tuple[Bottleneck, ...], k: float | None, dropped: int) -> str:
+    if k is None or not dropped:
+        return ""
+    if not necks:
+        return "; no dropped edge leaves the reached poses"
+    parts = []
+    for b in necks[:NAMED_BOTTLENECKS]:
+        why = []
+        if math.isfinite(b.clearance):
+            why.append(f"{b.clearance:.2f} m from a wall: {k:g} sigma <= {b.clearance:.2f} m needs "
+                       f"sigma <= {b.clearance / k:.3f} m")
+        why.append(f"no safe route found to {b.source}" if b.sigma is None
+                   else f"the safe routes bring sigma {b.sigma:.3f} m to {b.source}")
+        parts.append(f"{b.source}->{b.target} ({', '.join(why)})")
+    more = f", and {len(necks) - NAMED_BOTTLENECKS} more" if len(necks) > NAMED_BOTTLENECKS else ""
+    return (f"; {len(necks)} of them leave the reached poses, nearest to the goal: " + ", ".join(parts) + more)

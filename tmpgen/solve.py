@@ -418,9 +418,12 @@ def _reach_precheck(compiled: Any) -> SolveResult | None:
     within the step bound (:func:`tmpgen.precheck.reach_precheck`), else None."""
     if compiled is None or getattr(compiled, "model", None) is None or not hasattr(compiled, "roadmap"):
         return None
+    from .geometry import build_world
     from .precheck import reach_precheck
 
-    check = reach_precheck(compiled.model, compiled.roadmap)
+    scenario = getattr(compiled, "scenario", None)
+    world = build_world(scenario.map, scenario.robot.radius) if scenario is not None else None
+    check = reach_precheck(compiled.model, compiled.roadmap, world=world)
     if check.feasible:
         return None
     return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (roadmap pre-check): {check.reason}",
