@@ -300,6 +300,37 @@ def test_safe_beliefs_is_an_inner_bound_of_the_safely_reachable_poses() -> None:
         assert any(np.allclose(S, T, rtol=1e-9, atol=1e-12) for T in brute.get(v, [])), v
 
 
+def test_exact_leaves_tells_geometry_from_the_rows_conservatism() -> None:
+    """A straight lane through the door's middle: driven from the belief the safe routes bring to
+    the door, every validator ellipse of the next edge fits (the chance rows may still refuse it:
+    they are a sound, conservative bound); from a belief 25 times larger it leaves at the door."""
+    import numpy as np
+
+    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.geometry import build_world
+    from tmpgen.names import Name
+    from tmpgen.precheck import Bottleneck, exact_leaves, safe_beliefs
+    from tmpgen.roadmap import Node, Roadmap
+    from tmpgen.sampling import roadmap_edges
+
+    sc = load_scenario(DOOR)
+    world = build_world(sc.map, sc.robot.radius)
+    xy = np.array([(1.0, 2.0), (7.0, 2.0)] + [(x, 2.0) for x in np.arange(1.5, 6.9, 0.5)])
+    nodes = tuple(Node(Name("s" if i == 0 else "g" if i == 1 else f"wp{i - 1}"), float(x), float(y), 0.0)
+                  for i, (x, y) in enumerate(xy))
+    rm = Roadmap(scenario=sc.name, seed=0, nodes=nodes, edges=roadmap_edges(world, xy, 0.6), start=0, goal=1)
+    c = compile(sc, roadmap=rm, options=CompileOptions(flavour="numeric", chance=True), world=world)
+    safe = safe_beliefs(c.model, rm)
+    door = next(nd.name for nd in rm.nodes if abs(nd.x - 4.0) < 1e-9)
+    after = next(nd.name for nd in rm.nodes if abs(nd.x - 4.5) < 1e-9)
+    assert door in safe
+    neck = Bottleneck(door, after, 0.3, None)
+    fits = exact_leaves(sc, rm, world, neck, safe[door], 3.0)
+    assert fits.checked and fits.leaves_at is None
+    wide = exact_leaves(sc, rm, world, neck, 25.0 * safe[door], 3.0)
+    assert wide.checked and wide.leaves_at is not None and 3.9 <= wide.leaves_at[0] <= 4.6
+
+
 def test_without_the_chance_constraint_every_reached_pose_is_safe() -> None:
     from tmpgen.precheck import reach_precheck, safe_beliefs
 
@@ -318,7 +349,8 @@ def test_cli_says_where_no_safe_plan_exists(tmp_path: Path) -> None:
     assert "no plan exists (roadmap pre-check): no compiled roadmap path reaches the goal g: the start reaches" \
         in result.output
     assert "leave the reached poses, nearest to the goal: " in result.output
-    assert "m from a wall: 3 sigma <= " in result.output
+    assert "m from a wall: 3 sigma <= " in result.output and "from there the 3-sigma ellipse leaves the safe space at (" \
+        in result.output
 
 
 # --------------------------------------------------------------------------- densify

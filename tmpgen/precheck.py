@@ -89,12 +89,20 @@ class Bottleneck:
     reaches: where the safe search stops.  ``clearance``: the segment's distance to the walls
     minus the robot radius [m] (a k-sigma ellipse fits along it only while k sigma stays below
     it); ``sigma``: sqrt of the largest eigenvalue of the position block of the smallest-trace
-    belief the safe routes found bring to ``source`` (:func:`safe_beliefs`; None: none found)."""
+    belief the safe routes found bring to ``source`` (:func:`safe_beliefs`; None: none found).
+
+    ``leaves_at``: the validator's check of the edge driven from that belief (k-sigma ellipses,
+    32-gons, at the validator's 5 cm checkpoints, :func:`exact_leaves`): the first checkpoint
+    whose ellipse leaves the safe space, or None when every ellipse fits -- then the edge was
+    dropped by the linear rows' conservatism, not by the geometry (not computed: ``checked``
+    False)."""
 
     source: str
     target: str
     clearance: float
     sigma: float | None
+    checked: bool = False
+    leaves_at: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -169,7 +177,7 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
 NAMED_BOTTLENECKS = 3
 
 
-def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None) -> ReachCheck:
+def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario: Scenario | None = None) -> ReachCheck:
     """The goal against the compiled edges: a plan is a path over them (the chance constraint's
     blocked and dead edges are not in the model, ``tmpgen.attachments.chance.live_edges``) of at
     most ``model.step_bound`` belief steps (horizon and battery: the ``need`` precondition), so
@@ -179,8 +187,9 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None) -> ReachC
     reaches, their extent, the one nearest to the goal, and the dropped edges out of that part
     (:class:`Bottleneck`, nearest to the goal first: how close they pass to a wall -- ``world``,
     the :class:`~tmpgen.geometry.WorldMap`, gives the clearance; without it the edge is named
-    only -- and the position sigma the safe routes bring to their source), so that a user (or
-    ``tmpgen.densify``) knows where poses are missing."""
+    only -- and the position sigma the safe routes bring to their source; with ``scenario`` too,
+    whether the validator's ellipses fit along the first :data:`NAMED_BOTTLENECKS` of them from
+    that belief), so that a user (or ``tmpgen.densify``) knows where poses are missing."""
     t0 = time.perf_counter()
     need = int(model.to_goal.get(model.start, model.step_bound + 1))
     bound = int(model.step_bound)
@@ -192,6 +201,10 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None) -> ReachC
     n_safe = len(seen) if safe is None else len(safe)
     near = nearest_to_goal(roadmap, seen)
     necks = bottlenecks(model, roadmap, seen, world=world, safe=safe) if k is not None else ()
+    if scenario is not None and world is not None and necks and k is not None and not feasible:
+        necks = tuple(exact_leaves(scenario, roadmap, world, b, safe[b.source], float(k))
+                      if i < NAMED_BOTTLENECKS and b.sigma is not None and safe is not None else b
+                      for i, b in enumerate(necks))
     why = (f"; the chance constraint (k = {k:g}) left out {dropped} edges whose {k:g}-sigma position ellipses "
            "leave the safe space from every reachable belief") if k is not None and dropped else ""
     if feasible:
@@ -297,6 +310,33 @@ def bottlenecks(model: Any, roadmap: Roadmap, reached: Any, *, world: Any = None
     return tuple(out)
 
 
+def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottleneck, Sigma: Any,
+                 k: float) -> Bottleneck:
+    """``neck`` with the validator's check of its edge driven from entry covariance ``Sigma``: the
+    edge's belief tables (:func:`tmpgen.belief.belief_model`, the compile's step length; aligned
+    to the goal's heading when it ends there), its checkpoints every
+    :data:`~tmpgen.attachments.chance.DEFAULT_SPACING` m, each k-sigma ellipse
+    (:func:`tmpgen.validate.ellipse_polygon`) covered by ``world.safe`` or not."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from .attachments.chance import DEFAULT_SPACING
+    from .attachments.edges import edge_belief
+    from .belief import belief_model
+    from .validate import ellipse_polygon
+
+    bm = belief_model(scenario, world)
+    i, j = roadmap.index[neck.source], roadmap.index[neck.target]
+    eb = edge_belief(bm, roadmap.nodes[i].pose, roadmap.nodes[j].pose, scenario.planning.delta_trans,
+                     scenario.planning.dfactor, align_end=j == roadmap.goal)
+    poses, covs = eb.checkpoints(np.asarray(Sigma, dtype=float), DEFAULT_SPACING, bm.noise)
+    for p, P in zip(poses, covs):
+        if not world.safe.covers(ellipse_polygon(p[:2], P[:2, :2], k)):
+            return replace(neck, checked=True, leaves_at=(float(p[0]), float(p[1])))
+    return replace(neck, checked=True, leaves_at=None)
+
+
 def _necks_text(necks: tuple[Bottleneck, ...], k: float | None, dropped: int) -> str:
     if k is None or not dropped:
         return ""
@@ -310,6 +350,11 @@ def _necks_text(necks: tuple[Bottleneck, ...], k: float | None, dropped: int) ->
                        f"sigma <= {b.clearance / k:.3f} m")
         why.append(f"no safe route found to {b.source}" if b.sigma is None
                    else f"the safe routes bring sigma {b.sigma:.3f} m to {b.source}")
+        if b.checked:
+            why.append("from there the ellipses fit at every checkpoint: the linear rows refuse it"
+                       if b.leaves_at is None else
+                       f"from there the {k:g}-sigma ellipse leaves the safe space at "
+                       f"({b.leaves_at[0]:.2f}, {b.leaves_at[1]:.2f})")
         parts.append(f"{b.source}->{b.target} ({', '.join(why)})")
     more = f", and {len(necks) - NAMED_BOTTLENECKS} more" if len(necks) > NAMED_BOTTLENECKS else ""
-    return (f"; {len(necks)} of them leave the reached poses, nearest to the goal: " + ", ".join(parts) + more)
+    return (f"; {len(necks)} of them {'leaves' if len(necks) == 1 else 'leave'} the reached poses, nearest to the goal: " + ", ".join(parts) + more)

@@ -423,7 +423,7 @@ def _reach_precheck(compiled: Any) -> SolveResult | None:
 
     scenario = getattr(compiled, "scenario", None)
     world = build_world(scenario.map, scenario.robot.radius) if scenario is not None else None
-    check = reach_precheck(compiled.model, compiled.roadmap, world=world)
+    check = reach_precheck(compiled.model, compiled.roadmap, world=world, scenario=scenario)
     if check.feasible:
         return None
     return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (roadmap pre-check): {check.reason}",
