@@ -402,7 +402,7 @@ def test_cli_build_directory_numeric_runs_the_ground_form_when_it_rebuilds(tmp_p
     if edit:
         prob = tmp_path / "problem.pddl"
         prob.write_text(prob.read_text().replace("(:init", "(:init\n    ; edited by hand", 1))
-    r = run_cli(str(tmp_path))
+    r = run_cli(str(tmp_path), "--once")  # the form dispatch; the anytime loop: tests/test_anytime.py
     log = (tmp_path / "enhsp.log").read_text()
     assert ("(goto__s__" in log) == ground and ("(goto_waypoint s " in log) == (not ground)
     data = json.loads((tmp_path / "result.json").read_text())

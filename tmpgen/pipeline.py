@@ -135,7 +135,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         memory_mb: int | None = None, precheck: bool = True, ground: bool = True, validate: bool = True,
         delta: float | None = None, dfactor: float | None = None, poses: int | None = None,
         flavour: str | None = None, belief: str | None = None, battery: str | None = None,
-        densify: int = 0) -> RunResult:
+        densify: int = 0, anytime: bool = True) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
 
     ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
@@ -228,7 +228,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
                     build_files = compiled.files()
         t1 = time.perf_counter()
         planned = solve(solve_source, planner=planner, timeout=timeout, params=params, java=java,  # type: ignore[arg-type]
-                        memory_mb=memory_mb, precheck=precheck, ground=ground)
+                        memory_mb=memory_mb, precheck=precheck, ground=ground, anytime=anytime)
         solve_s = time.perf_counter() - t1
         result, verdict, validate_s = planned, None, 0.0
         if planned.plan is not None and validate:

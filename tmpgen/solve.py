@@ -44,7 +44,9 @@ class SolveResult:
     """The outcome of :func:`solve` (frozen, built by keyword; ``to_json`` is what ``result.json``
     holds).  ``params`` are the planner's flags as run, ``up_plan`` the plan on the UP problem
     (None for raw files), ``events``/``waits`` ENHSP's printed events and waiting intervals,
-    ``final_state`` the numeric fluents at the end of ENHSP's ``-pt`` trajectory."""
+    ``final_state`` the numeric fluents at the end of ENHSP's ``-pt`` trajectory; ``anytime`` the
+    guided anytime loop's record (:mod:`tmpgen.planners.anytime`: cost, proven lower bound, rounds),
+    None for a single run."""
 
     status: Status
     message: str
@@ -60,6 +62,7 @@ class SolveResult:
     trace_at_goal: float | None = None
     path: tuple[Mapping[str, Any], ...] = ()
     validation: Mapping[str, Any] | None = None
+    anytime: Mapping[str, Any] | None = None
     java: str | None = None
     stdout: str = field(default="", repr=False, compare=False)
     stderr: str = field(default="", repr=False, compare=False)
@@ -111,6 +114,7 @@ class SolveResult:
             "trace_at_goal": self.trace_at_goal,
             "path": [dict(p) for p in self.path],
             "validation": self.validation,
+            **({"anytime": dict(self.anytime)} if self.anytime is not None else {}),
         }
 
 
@@ -293,7 +297,8 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
 
 def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: float | None = 60.0,
           params: str | Sequence[str] | None = None, java: str | None = None, memory_mb: int | None = None,
-          grace: float = 2.0, through_up: bool = True, precheck: bool = True, ground: bool = True) -> SolveResult:
+          grace: float = 2.0, through_up: bool = True, precheck: bool = True, ground: bool = True,
+          anytime: bool = True) -> SolveResult:
     """Solve a compiled task with ENHSP (or the exact planner, or any unified-planning engine) and
     read the outcome.
 
@@ -308,7 +313,11 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     form (:func:`tmpgen.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
     given).  ``planner``: ``enhsp``, ``exact`` (``tmpgen-exact``) or the name of any installed
     unified-planning engine that supports the problem kind (:func:`up_engine_problem`: ``lpg``,
-    ``tamer`` take the numeric flavour, without its metric); it needs a compiled task.  Planner
+    ``tamer`` take the numeric flavour, without its metric); it needs a compiled task.
+    ``anytime``: ENHSP on a numeric, covariance-mode Compiled task without ``params`` runs the
+    guided anytime loop (:func:`tmpgen.planners.anytime.anytime_solve`: greedy search on the
+    guided ground task under a bisected cost bound ``dist + w tr < J_b``; the result is the best
+    plan found, ``result.anytime`` its record); False, or ``params`` given: one ENHSP run.  Planner
     failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`.
     """
     if not isinstance(planner, str) or not planner:
@@ -327,6 +336,8 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     engine_params: dict[str, Any] = {"params": " ".join(plist), "java": java_path, "memory_mb": memory_mb, "grace": grace,
                      "ground": ground}
     model = getattr(inputs.compiled, "model", None)
+    if anytime and params is None and ground and _guidable(inputs):
+        return _enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path)
     if model is not None and model.k_sigma is not None and model.options.belief == "covariance":
         return _enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path)
     # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
@@ -379,6 +390,47 @@ def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], t
                            message=f"timeout: the plan of round {rounds} breaks the chance rows of {len(bad)} edges")
 
 
+def _guidable(inputs: _Inputs) -> bool:
+    from .planners.guide import guidable
+
+    c = inputs.compiled
+    return c is not None and hasattr(c, "roadmap") and hasattr(c, "scenario") and guidable(getattr(c, "model", None))
+
+
+def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: float | None, through_up: bool,
+                   m: Manifest | None, java_path: str) -> SolveResult:
+    """:func:`tmpgen.planners.anytime.anytime_solve` with ENHSP runs through :func:`_enhsp_once`
+    on the guided ground texts; the best plan's result with the loop's record."""
+    from .planners.anytime import anytime_solve
+    from .planners.params import with_trajectory
+
+    start = time.monotonic()
+    problem = inputs.compiled.up_problem
+
+    def run(task: Any, plist: Sequence[str], left: float | None) -> SolveResult:
+        ep = {**engine_params, "params": " ".join(with_trajectory(plist))}
+        return _enhsp_once(problem, ep, left, through_up, m, java_path, texts=(task.domain, task.problem, task))
+
+    out = anytime_solve(inputs.compiled, run, timeout=timeout)
+    wall = time.monotonic() - start
+    if out.result is None:  # the guide's own proof, before any ENHSP run
+        return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (guide bounds): {out.reason}",
+                           planner="enhsp", wall_time=wall, java=java_path)
+    res = out.result
+    record = {"cost": out.cost, "lower_bound": out.lower, "gap_bound": out.gap, "closed": out.closed,
+              "reason": out.reason, "guide_seconds": round(out.guide_seconds, 3),
+              "rounds": [r.to_json() for r in out.rounds]}
+    stats = {**res.stats, "rounds": float(len(out.rounds))}
+    if out.cost is None:
+        return replace(res, wall_time=wall, anytime=record, stats=stats,
+                       message=f"{res.message} (guided task, {len(out.rounds)} round)")
+    gap = f"within {100 * out.gap:.2f} % of the optimum (proven)" if out.gap is not None else "no lower bound"
+    note = (f"guided anytime: cost {out.cost:.6g} after {len(out.rounds)} rounds, lower bound {out.lower:.6g}: "
+            f"{gap}; stopped: {out.reason}")
+    return replace(res, wall_time=wall, anytime=record, stats={**stats, "cost": out.cost, "cost_lower": out.lower},
+                   message=f"{res.message}; {note}")
+
+
 def _violations(model: Any, path: Sequence[tuple[str, ...]]) -> list[tuple[str, str]]:
     from .encoding import chance_violations
 
@@ -387,17 +439,23 @@ def _violations(model: Any, path: Sequence[tuple[str, ...]]) -> list[tuple[str, 
 
 
 def _enhsp_once(problem: Any, engine_params: dict[str, Any], timeout: float | None, through_up: bool,
-                m: Manifest | None, java_path: str) -> SolveResult:
+                m: Manifest | None, java_path: str, texts: tuple[str, str, Any] | None = None) -> SolveResult:
+    """One ENHSP run on ``problem`` (its own texts, or ``texts``: domain, problem and the map back
+    of their actions, for this call only)."""
     start = time.monotonic()
     if through_up:
         from unified_planning.shortcuts import OneshotPlanner
 
         register_engines()
         with OneshotPlanner(name=ENGINE_NAME, params=engine_params) as eng:
+            if texts is not None:
+                eng.use_pddl(*texts)
             res = eng.solve(problem, timeout=timeout)
             outcome = eng.last_outcome
     else:
         direct = TmpgenEnhspEngine(**engine_params)
+        if texts is not None:
+            direct.use_pddl(*texts)
         res = direct._solve(problem, timeout=timeout)
         outcome = direct.last_outcome
     wall = time.monotonic() - start

@@ -48,12 +48,17 @@ from .common import poses_note, positive_finite, tmpgen_errors
 @click.option("--ground/--lifted", "ground", default=True, show_default=True,
               help="Numeric flavour from a scenario: ENHSP solves the ground, staged form (docs/encoding.md "
                    "section 3) or the lifted files as written.")
+@click.option("--anytime/--once", "anytime", default=True, show_default=True,
+              help="ENHSP without --params on a numeric covariance task: the guided anytime loop (cost bound "
+                   "dist + w tr < J tightened until within the gap of a proven lower bound; docs/solve.md), "
+                   "or one run with the flavour's default parameters.")
 @click.pass_context
 @tmpgen_errors
 def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, planner: str, timeout: float,
           params: str | None, delta: float | None, dfactor: float | None, flavour: str | None,
           belief: str | None, memory_mb: int | None, do_validate: bool, java: str | None,
-          battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int) -> None:
+          battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int,
+          anytime: bool) -> None:
     """Solve SCENARIO.yaml (built first into -o DIR), a build DIR, or DOMAIN.pddl PROBLEM.pddl.
 
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
@@ -72,7 +77,8 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
         raise PlannerError(f"{inputs[0]}: a scenario needs -o DIR for the build and the results")
     done = run(source, output=output, planner=planner, timeout=timeout, params=params, java=java,
                memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
-               dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify)
+               dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
+               anytime=anytime)
     if done.compiled is not None and len(inputs) == 1 and is_scenario_path(inputs[0]):
         note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
         if note:

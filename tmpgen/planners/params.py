@@ -10,12 +10,33 @@ runs without ``--params``.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from ..errors import PlannerError
 
 DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
     "pddl+": ("-planner", "sat-hmrp", "-dap", "-pe"),
     "numeric": ("-s", "WAStar", "-h", "hadd", "-dap"),
+}
+
+#: The guided anytime strategy (:mod:`tmpgen.planners.anytime`), ``tmpgen solve``'s default for a
+#: numeric, covariance-mode task built from a scenario when no ``--params`` are given:
+#: ``params`` ENHSP's search in every round (greedy: WAStar+hadd expanded 10^5 nodes on the
+#: eta-binding detour hall where gbfs+hadd under a cost bound needs 20-300, docs/solve.md);
+#: ``gap`` stop when the best cost is within this fraction of the proven lower bound; ``split``
+#: where in [lower, best] the next cost bound lies; ``round_share`` the share of the time left a
+#: bounded round may take; ``min_round`` [s] no round with less time than this; ``max_rounds``;
+#: ``front_points`` / ``front_step`` for ``--pareto`` (points, and each eta this fraction below
+#: the previous point's trace).
+ANYTIME: Mapping[str, Any] = {
+    "params": ("-s", "gbfs", "-h", "hadd", "-dap"),
+    "gap": 0.01,
+    "split": 0.5,
+    "round_share": 0.5,
+    "min_round": 1.0,
+    "max_rounds": 12,
+    "front_points": 8,
+    "front_step": 0.02,
 }
 
 #: up-enhsp's own default search, used when neither params nor a flavour are known.

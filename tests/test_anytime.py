@@ -1,0 +1,128 @@
+"""Guided ENHSP (tmpgen.planners.guide, tmpgen.planners.anytime): the guide keeps every plan
+(oracle: the exact planner's distance / trace front replayed through the guided schemas), its
+lower bound is below the exact optimum, and ENHSP, run for real, solves near the optimum, proves
+"no cheaper plan" below it, and improves monotonically."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from test_compiler import Interpreter
+
+from tmpgen.compiler import CompileOptions, compile
+from tmpgen.grounding import APPLY
+from tmpgen.planners.anytime import _start_lower
+from tmpgen.planners.exact_search import exact_front, exact_plan, tables_from_model
+from tmpgen.planners.guide import BLIND_SUFFIX, compute_guide, guided_schemas, guided_task, path_cost
+from tmpgen.planners.status import Status
+from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.solve import solve
+
+SCENARIOS = ["detour_hall", "detour_hall_battery", "corridor_paper"]
+
+
+def _compiled(name: str, poses: int = 40):
+    path = resolve_scenario_path(name)
+    scenario = load_scenario(path).with_planning(poses=poses)
+    return compile(scenario, options=CompileOptions(flavour="numeric"), scenario_path=str(path))
+
+
+@pytest.fixture(scope="module", params=SCENARIOS)
+def task(request):
+    c = _compiled(request.param)
+    return c, _front(c)
+
+
+def _exact_optimum(c) -> float:
+    r = exact_plan(c.scenario, c.roadmap, trace_weight=c.model.options.trace_weight,
+                   tables=tables_from_model(c.model, c.roadmap), compiled=True, timed=False, timeout=60)
+    assert r.solved
+    return float(r.cost)
+
+
+def _front(c, points: int = 5):
+    """The first points of the exact front (the least-distance plans below eta and below each
+    point's trace): the cost optimum is among them on these tasks, and they are plans to replay."""
+    return exact_front(c.scenario, c.roadmap, tables=tables_from_model(c.model, c.roadmap), compiled=True,
+                       timed=False, timeout=30, max_points=points)
+
+
+def _replay(c, gds, gps, back, path) -> bool:
+    """Drive the ground schemas along ``path`` (waypoint names): an enabled copy of each edge's
+    goto, then belief_apply; True when every step was enabled and the goal holds at the end."""
+    by = {t.name.lower(): t for t in gds.transitions}
+    it = Interpreter(gps)
+    for a, b in zip(path, path[1:]):
+        copies = [by[k] for k, v in back.items() if v == ("goto_waypoint", (a, b)) and k in by]
+        enabled = [t for t in copies if it.enabled(t, {})]
+        if not enabled:
+            return False
+        it.apply(enabled[0], {})
+        it.apply(by[APPLY], {})
+    return all(it.holds(g, {}) for g in gps.goal)
+
+
+def test_the_guide_keeps_every_front_plan(task):
+    c, front = task
+    assert front.points
+    guide = compute_guide(c)
+    w = guide.trace_weight
+    assert _start_lower(guide) <= min(q.cost(w) for q in front.points) * (1 + 1e-9)
+    unbounded = guided_schemas(c.model, guide)
+    for q in front.points:
+        dist, tr = path_cost(guide, list(zip(q.path, q.path[1:])))
+        assert dist == pytest.approx(q.distance, rel=1e-9) and tr == pytest.approx(q.trace, rel=1e-7)
+        assert _replay(c, *unbounded[:3], q.path), q.path
+        # under a cost bound just above the plan's own cost the plan still passes every condition
+        bounded = guided_schemas(c.model, guide, j_bound=q.cost(w) * (1 + 1e-7))
+        assert _replay(c, *bounded[:3], q.path), q.path
+
+
+def test_the_guide_prunes_on_the_detour_hall():
+    c = _compiled("detour_hall")
+    guide = compute_guide(c)
+    gds, _, back, kept = guided_schemas(c.model, guide, j_bound=18.4)
+    # the bound leaves out edges and adds the observation-free copies on the short lane
+    assert kept < len(c.model.edges)
+    assert any(t.name.endswith(BLIND_SUFFIX) for t in gds.transitions)
+    assert all(back[t.name.lower()] is not None for t in gds.transitions if t.name != APPLY)
+
+
+@pytest.mark.java
+@pytest.mark.slow
+def test_enhsp_finds_below_and_proves_above_the_optimum(tmp_path):
+    c = _compiled("detour_hall")
+    guide = compute_guide(c)
+    opt = _exact_optimum(c)
+    for factor, expect in ((1.005, Status.SOLVED), (0.995, Status.UNSOLVABLE)):
+        task, _ = guided_task(c.model, guide, j_bound=opt * factor)
+        d = tmp_path / f"f{factor}"
+        d.mkdir()
+        (d / "domain.pddl").write_text(task.domain)
+        (d / "problem.pddl").write_text(task.problem)
+        res = solve((d / "domain.pddl", d / "problem.pddl"), params="-s gbfs -h hadd -dap", timeout=120)
+        assert res.status is expect, res.message
+        if expect is Status.SOLVED:
+            path = [task.lift(s.action, s.args)[1] for s in res.plan.steps if task.lift(s.action, s.args)]
+            dist, tr = path_cost(guide, path)
+            assert opt * (1 - 1e-9) <= dist + guide.trace_weight * tr < opt * factor
+
+
+@pytest.mark.java
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["detour_hall", "detour_hall_battery"])
+def test_default_solve_is_the_anytime_loop(name):
+    c = _compiled(name)
+    opt = _exact_optimum(c)
+    res = solve(c, timeout=120)
+    assert res.status is Status.SOLVED, res.message
+    a = res.anytime
+    assert a is not None and res.to_json()["anytime"]["rounds"] == a["rounds"]
+    assert a["lower_bound"] <= opt * (1 + 1e-9) <= a["cost"] * (1 + 1e-9)
+    assert a["cost"] <= opt * 1.02  # the issue's floor, here as a check of this one task
+    solved = [r for r in a["rounds"] if r["cost"] is not None]
+    assert solved and all(r["bound"] is None or r["cost"] < r["bound"] for r in solved)
+    costs = [r["cost"] for r in solved]
+    assert costs == sorted(costs, reverse=True) and len(set(costs)) == len(costs)  # strictly improving
+    assert a["cost"] == costs[-1] and not math.isnan(a["cost"])

@@ -1,0 +1,296 @@
+"""Sound search guidance for ENHSP on the ground numeric task: per-edge finish bounds as linear
+preconditions, and a cost bound as a linear goal.
+
+ENHSP's numeric heuristics cannot see through the belief (``belief_apply`` is a rational map of
+the covariance fluents), so on an eta-binding task WAStar+hadd expands every path whose distance
+stays below the optimum (the detour hall at m = 40: 111 000 nodes, 57 s), and greedy search
+returns whatever detour it meets first.  This module gives the search what the monotone EKF maps
+prove, in a form ENHSP reads: conditions on ``total-dist`` only (a fluent that ``goto`` increases
+by a constant, which hadd and the grounder handle cheaply).
+
+**Per-edge finish bounds.**  For every edge ``e = (u, v)`` let ``L_u`` be the forward lower bound
+of :func:`tmpgen.planners.exact_bounds.forward_lower_bounds` (every covariance any walk brings to
+``u`` is ``>= L_u`` in the Loewner order) and ``S_e = map_e(L_u)``; by monotonicity every
+covariance after ``e`` is ``>= S_e``.  :class:`~tmpgen.planners.exact_bounds.FinishBounds` gives,
+monotone in the covariance,
+
+* ``rest_e = need(v, S_e)``: a lower bound of the length of every finish from ``v`` whose goal
+  trace is below eta, from *any* covariance after ``e`` (``inf``: no finish is: the edge is dead);
+* ``lbt_e = lb_trace(v, S_e)``: a lower bound of the goal trace of every finish after ``e``.
+
+So every plan that takes ``e`` with ``total-dist = d`` before it has distance ``>= d + len_e +
+rest_e`` and cost ``J = dist + w tr >= d + len_e + rest_e + w lbt_e`` (both bounds hold for every
+finish, so their sum bounds the least sum).  Hence, soundly (no plan of the original task is lost):
+
+* a dead edge (``rest_e = inf``) is left out of the task;
+* under a cost bound ``J < J_b`` (:func:`guided_task`'s ``j_bound``), the ground ``goto`` of ``e``
+  gets the precondition ``total-dist <= J_b - len_e - rest_e - w lbt_e`` (plus :data:`SLACK`), and
+  is left out where that bound is negative; the goal gets ``total-dist + w tr < J_b``, linear in the
+  fluents (ENHSP accepts linear goal conditions; it crashes on a ``:metric`` that reads them).
+
+**Per-node covariance conditions.**  ``need(u, Sigma)`` itself is ``min(obs_u, min{w_k :
+tau_u(Sigma) + q_k < eta})`` (``obs_u``: the least length of a finish through an observing edge;
+``(w_k, q_k)``: the front of observation-free finishes, where the goal trace is exactly
+``tau_u(Sigma) + q`` with ``tau_u`` *linear* in the six covariance fluents).  So a state at ``u``
+with covariance ``Sigma`` and ``total-dist = d`` can still finish with cost below ``J_b`` only if
+
+    d + obs_u + w lbt_u < J_b    or    ( tau_u(Sigma) < eta - qmin_u  and  d + wmin_u + w lbt_u < J_b ),
+
+a relaxation of the union over the front (``qmin_u``, ``wmin_u = need(u, 0)``: its least entries;
+``lbt_u = lb_trace(u, L_u)``).  Without ``J_b`` the first disjunct is ``obs_u < inf``.  PDDL here has
+no ``or``, so each ``goto`` from ``u`` comes in (at most) two copies with the same effects: one with
+the first disjunct as its precondition, one (``..__blind``) with the second; both lift back to the
+same step.  On the detour hall this is the condition that kills the short lane: a state there whose
+covariance cannot end below eta without a landmark, and that cannot afford the detour, is dead.
+
+Round-off: every bound of :mod:`~tmpgen.planners.exact_bounds` is already lowered by its relative
+margin; :data:`SLACK` loosens each distance cap once more against ENHSP's double arithmetic (a
+looser precondition keeps every plan; only the goal's ``< J_b`` decides which plans count).
+
+Only the covariance belief is guided (the bounds are about covariance maps; trace mode's scalar map
+is an approximation with its own numbers) and only the numeric flavour (the ground task).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..encoding import Cmp, Model, Num, Ref, add, mul, trace_expr
+from ..errors import PlannerError
+from ..grounding import GOTO_PREFIX, GroundTask, ground_schemas
+
+__all__ = ["EdgeGuide", "Guide", "compute_guide", "guided_task", "guided_schemas", "path_cost", "SLACK", "guidable"]
+
+#: Suffix of the second copy of a ground ``goto`` (the observation-free finish's condition).
+BLIND_SUFFIX = "__blind"
+#: Absolute + relative loosening of every distance cap [m] (ENHSP's double arithmetic).
+SLACK = 1e-6
+
+
+@dataclass(frozen=True)
+class EdgeGuide:
+    """The finish bounds of one edge (module docstring): ``rest`` [m] (``inf``: dead) and
+    ``trace_lb``."""
+
+    source: str
+    target: str
+    length: float
+    rest: float
+    trace_lb: float
+
+    def cap(self, j_bound: float, trace_weight: float) -> float:
+        """The largest ``total-dist`` before this edge of a plan with cost below ``j_bound``."""
+        return j_bound - self.length - self.rest - trace_weight * self.trace_lb
+
+
+@dataclass(frozen=True)
+class NodeGuide:
+    """The finish bounds of one node ``u`` (module docstring): ``obs`` (``inf``: no observing
+    finish), ``blind`` the least length of an observation-free finish (``inf``: none), ``tau`` the
+    coefficients of ``tau_u`` on ``(s11, s12, s13, s22, s23, s33)`` (None: ``u`` has no
+    observation-free finish), ``tau_max`` the bound ``tau_u(Sigma) < tau_max`` of such a finish
+    meeting eta, ``trace_lb`` a lower bound of every finish's goal trace."""
+
+    name: str
+    obs: float
+    blind: float
+    tau: tuple[float, ...] | None
+    tau_max: float
+    trace_lb: float
+
+
+@dataclass(frozen=True)
+class Guide:
+    """Per-edge bounds of a compiled task and what they imply.
+
+    ``edges`` maps ``(source, target)`` waypoint names to :class:`EdgeGuide`; ``trace_weight`` is
+    the cost's ``w``; ``start_trace`` a lower bound of every plan's goal trace; ``problem`` the
+    :class:`~tmpgen.planners.exact_search.ExactProblem` of the same numbers (:func:`path_cost`
+    evaluates plans on it); ``seconds`` the time to compute it."""
+
+    edges: Mapping[tuple[str, str], EdgeGuide]
+    nodes: Mapping[str, NodeGuide]
+    trace_weight: float
+    start_trace: float
+    seconds: float
+    problem: Any = field(repr=False, compare=False)
+
+    @property
+    def dead(self) -> tuple[tuple[str, str], ...]:
+        """Edges no plan meeting eta can take, sorted."""
+        return tuple(sorted(k for k, g in self.edges.items() if not math.isfinite(g.rest)))
+
+
+def guidable(model: Model | None) -> bool:
+    """Does :func:`guided_task` apply (numeric flavour, covariance belief)?"""
+    return model is not None and model.options.flavour == "numeric" and model.options.belief == "covariance"
+
+
+def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[assignment]
+                  trace_weight: float | None = None) -> Guide:
+    """The :class:`Guide` of a numeric, covariance-mode ``Compiled`` task, from the very numbers
+    its PDDL holds (:func:`tmpgen.planners.exact_search.tables_from_model`).  ``eta``: override
+    the task's eta (None: no eta; default: the task's); ``trace_weight``: override ``w``."""
+    from dataclasses import replace
+
+    from .exact_bounds import MARGIN, FinishBounds
+    from ..graph import dijkstra
+    from .exact_search import problem_from_tables, tables_from_model
+
+    model = compiled.model
+    if not guidable(model):
+        raise PlannerError("guide: needs a numeric-flavour task in covariance mode")
+    t0 = time.perf_counter()
+    w = float(model.options.trace_weight if trace_weight is None else trace_weight)
+    roadmap = compiled.roadmap
+    problem = problem_from_tables(compiled.scenario, roadmap, tables_from_model(model, roadmap), trace_weight=w,
+                                  compiled=True)
+    if eta is not ...:
+        problem = replace(problem, eta=eta)
+    n = len(problem.node_names)
+    into: list[list[Any]] = [[] for _ in range(n)]
+    for t in problem.transitions:
+        into[t.target].append(t)
+    found, _ = dijkstra(problem.goal, lambda v: ((t.source, t.length) for t in into[v]))
+    to_goal = [float(found.get(v, math.inf)) for v in range(n)]  # shortest distance to g
+    fb = FinishBounds(n, problem.start, problem.goal, problem.sigma0, problem.transitions, problem.trace,
+                      problem.eta)
+    names = problem.node_names
+    out: dict[tuple[str, str], EdgeGuide] = {}
+    for t in problem.transitions:
+        if fb.enabled:
+            S = t.apply(fb.lower[t.source])
+            rest, lbt = fb.need(t.target, S, "length"), fb.lb_trace(t.target, S)
+        else:  # a trace that is not linear: no trace bound
+            rest, lbt = 0.0, 0.0
+        rest = max(rest, to_goal[t.target])  # any finish is at least the shortest way to g
+        key = (names[t.source], names[t.target])
+        out[key] = EdgeGuide(key[0], key[1], float(t.length), float(rest), float(lbt))
+    nodes: dict[str, NodeGuide] = {}
+    eta_now = problem.eta
+    for v, name in enumerate(names):
+        if not fb.enabled or eta_now is None:
+            nodes[name] = NodeGuide(name, 0.0, 0.0, None, math.inf, 0.0)
+            continue
+        lbt = fb.lb_trace(v, fb.lower[v])
+        huge = np.eye(3) * 1e300  # tau = inf: only the observing finishes remain
+        obs = max(float(fb.need(v, huge, "length")), to_goal[v])
+        if fb.tele[v] and np.any(fb.M[v]):
+            M = fb.M[v]
+            coef = (M[0, 0], 2 * M[0, 1], 2 * M[0, 2], M[1, 1], 2 * M[1, 2], M[2, 2])
+            blind = max(float(fb.need(v, np.zeros((3, 3)), "length")), to_goal[v])  # <= every front entry's
+            # need()'s own test: tau (1 - MARGIN) + q < eta (1 + MARGIN), at the least q
+            tau_max = (eta_now * (1.0 + MARGIN) - float(fb.qmin[v])) / (1.0 - MARGIN)
+            nodes[name] = NodeGuide(name, obs, blind, tuple(float(x) for x in coef), tau_max, float(lbt))
+        else:  # tau identically 0 or no observation-free finish: need() does not depend on Sigma
+            nodes[name] = NodeGuide(name, float(fb.need(v, fb.lower[v], "length")), math.inf, None, math.inf,
+                                    float(lbt))
+    start_trace = fb.start_bound(problem.start, problem.sigma0) if fb.enabled else 0.0
+    return Guide(edges=out, nodes=nodes, trace_weight=w, start_trace=float(start_trace), seconds=time.perf_counter() - t0,
+                 problem=problem)
+
+
+def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None) -> tuple[GroundTask, int]:
+    """:func:`guided_schemas` rendered by the compiler's templates: the ground task and the number
+    of roadmap edges it keeps."""
+    from ..compiler import render
+
+    gds, gps, back, kept = guided_schemas(model, guide, j_bound=j_bound)
+    domain, problem = render(gds, gps, model, form="ground (ENHSP), guided")
+    return GroundTask(domain, problem, back), kept
+
+
+def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None) -> tuple[Any, Any, dict[str, Any], int]:
+    """ENHSP's ground task (:func:`tmpgen.grounding.ground_schemas`) with the guide's sound
+    pruning, and with ``j_bound`` the goal ``total-dist + w tr < j_bound`` and its per-edge caps
+    (module docstring); the guide must be computed for the model's eta.  Returns the domain and
+    problem schemas, the map back (ground action name -> lifted step) and the number of roadmap
+    edges kept."""
+    gds, gps, back = ground_schemas(model)
+    w = guide.trace_weight
+    bound = None if j_bound is None or not math.isfinite(j_bound) else float(j_bound)
+    actions = []
+    kept = 0
+    taken = set(back)
+    for t in gds.transitions:
+        step = back.get(t.name.lower())
+        if step is None or not t.name.startswith(GOTO_PREFIX):
+            actions.append(t)
+            continue
+        source, target = step[1]
+        g, u = guide.edges.get((source, target)), guide.nodes.get(source)
+        if g is None or u is None:
+            raise PlannerError(f"guide: no bounds for edge {source} -> {target} (a guide of another task?)")
+        if not math.isfinite(g.rest):
+            continue
+        conds = t.conds
+        if bound is not None:
+            cap = g.cap(bound, w) + SLACK * (1.0 + abs(bound))
+            if cap < 0:
+                continue
+            conds = (*conds, _dist_at_most(cap))
+        copies = []
+        obs_ok = math.isfinite(u.obs) and (bound is None or u.obs + w * u.trace_lb < bound + SLACK * (1.0 + abs(bound)))
+        blind_ok = u.tau is not None and math.isfinite(u.blind) and u.tau_max > 0 and (
+            bound is None or u.blind + w * u.trace_lb < bound + SLACK * (1.0 + abs(bound)))
+        if obs_ok:
+            extra: tuple[Cmp, ...] = () if bound is None else (
+                _dist_at_most(bound - u.obs - w * u.trace_lb + SLACK * (1.0 + abs(bound))),)
+            copies.append((t.name, (*conds, *extra)))
+        if blind_ok and not (obs_ok and bound is None):  # without J_b the first copy has no condition
+            assert u.tau is not None
+            extra = (Cmp("<", _linear(u.tau), Num(u.tau_max)),)
+            if bound is not None:
+                extra += (_dist_at_most(bound - u.blind - w * u.trace_lb + SLACK * (1.0 + abs(bound))),)
+            name = f"{t.name}{BLIND_SUFFIX}"
+            if name.lower() in taken:
+                raise PlannerError(f"guide: ground action name {name!r} is not unique")
+            taken.add(name.lower())
+            back[name.lower()] = step
+            copies.append((name, (*conds, *extra)))
+        for name, cs in copies:
+            actions.append(type(t)(t.kind, name, t.params, cs, t.effects))
+        kept += bool(copies)
+    goal = list(gps.goal)
+    if bound is not None:
+        cost = Ref("total-dist") if w == 0 else add(Ref("total-dist"), mul(Num(w), trace_expr()))
+        goal.append(Cmp("<", cost, Num(bound)))
+    gds2 = type(gds)(gds.name, gds.requirements, gds.types, gds.constants, gds.predicates, gds.functions,
+                     tuple(actions))
+    gps2 = type(gps)(gps.name, gps.domain, gps.init_atoms, gps.init_values, tuple(goal), gps.metric, gps.objects)
+    return gds2, gps2, back, kept
+
+
+def _dist_at_most(cap: float) -> Cmp:
+    return Cmp("<=", Ref("total-dist"), Num(float(cap)))
+
+
+def _linear(coef: Sequence[float]) -> Any:
+    """``sum coef_c * s_c`` over the six covariance fluents (zero terms left out)."""
+    from ..encoding import COV_FLUENTS, total
+
+    terms = [mul(Num(float(c)), Ref(n)) for c, (n, _, _) in zip(coef, COV_FLUENTS) if c != 0.0]
+    return total(terms)
+
+
+def path_cost(guide: Guide, path: Sequence[tuple[str, str]]) -> tuple[float, float]:
+    """``(distance, goal trace)`` of a walk given as (source, target) waypoint names, on the
+    guide's exact problem (the compiled numbers, applied edge by edge from Sigma0)."""
+    p = guide.problem
+    index = {name.lower(): i for i, name in enumerate(p.node_names)}
+    by_key = {(t.source, t.target): t for t in p.transitions}
+    sigma = np.asarray(p.sigma0, dtype=float)
+    dist = 0.0
+    for a, b in path:
+        t = by_key.get((index.get(a.lower(), -1), index.get(b.lower(), -1)))
+        if t is None:
+            raise PlannerError(f"plan: edge {a} -> {b} is not an edge of the task")
+        sigma = t.apply(sigma)
+        dist += t.length
+    return dist, float(p.trace(sigma))
