@@ -389,6 +389,50 @@ def test_epsilon_dominance_stays_within_its_bound(seed: int, eps: float) -> None
     assert bcost * (1 - 1e-9) <= r.cost <= upper * (1 + 1e-9)
 
 
+@pytest.mark.parametrize("eps", [1e-2, 0.3])
+@pytest.mark.parametrize("seed", range(15))
+def test_epsilon_gap_bound_holds_against_brute_force(seed: int, eps: float) -> None:
+    """The a-posteriori ``gap_bound`` bounds ``J_eps - J*`` (no eta, no chance rows: no margin
+    needed), is 0 for exact dominance, and ``optimal`` says which."""
+    p = random_problem(700 + seed, slack=1.4)
+    (bcost, _, _), _, _ = _brute_force(p)
+    r = search(p, epsilon=eps)
+    assert r.solved and not r.optimal and r.gap_bound is not None
+    assert r.gap_bound > 0 if p.trace_weight > 0 else r.gap_bound == 0
+    assert r.cost - bcost <= r.gap_bound * (1 + 1e-9) + 1e-12
+    exact = search(p)
+    assert exact.optimal and exact.gap_bound == 0.0 and exact.cost == pytest.approx(bcost, rel=1e-9)
+
+
+def _walk_edges(p: ExactProblem, cost: float) -> int:
+    """The most edges of a walk s -> g with length <= cost within the horizon (brute force)."""
+    out: dict[int, list[EdgeTransition]] = {}
+    for t in p.transitions:
+        out.setdefault(t.source, []).append(t)
+    best = 0
+    stack = [(p.start, 0.0, 0.0, 0)]
+    while stack:
+        v, d, tm, k = stack.pop()
+        if v == p.goal:
+            best = max(best, k)
+        for t in out.get(v, []):
+            if tm + t.duration <= p.horizon and d + t.length <= cost:
+                stack.append((t.target, d + t.length, tm + t.duration, k + 1))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_max_edges_bounds_every_walk_below_the_cost(seed: int) -> None:
+    from tmpgen.planners.exact_search import _Search
+
+    p = random_problem(800 + seed, slack=1.4)
+    run = _Search(p, None, None)
+    d0 = run.h_dist[p.start]
+    for cost in (d0, 1.2 * d0, 2.0 * d0):
+        assert _walk_edges(p, cost) <= run.max_edges(cost)
+    assert run.max_edges(0.5 * d0) == 0
+
+
 def test_epsilon_search_that_finds_nothing_is_repeated_exactly() -> None:
     p = _line_problem(eta=1e-6)
     r = search(p, epsilon=0.1)

@@ -66,7 +66,7 @@ from ..graph import dijkstra_from
 if TYPE_CHECKING:
     from .exact_search import EdgeTransition
 
-__all__ = ["FinishBounds", "forward_lower_bounds", "meet", "MARGIN", "FORWARD_ROUNDS"]
+__all__ = ["FinishBounds", "forward_lower_bounds", "meet", "apply_maps", "linear_trace", "MARGIN", "FORWARD_ROUNDS"]
 
 #: Relative margin by which every trace bound is lowered (round-off of the maps and potentials).
 MARGIN = 1e-7
@@ -78,7 +78,7 @@ FORWARD_ROUNDS = 8
 FRONT_CAP = 256
 
 
-def _apply(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, S: np.ndarray) -> np.ndarray:
+def apply_maps(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, S: np.ndarray) -> np.ndarray:
     """Stacked linear-fractional maps ``(A S + B)(C S + D)^-1`` (all (k, 3, 3)), symmetrised."""
     N = A @ S + B
     M = C @ S + D
@@ -150,7 +150,7 @@ def forward_lower_bounds(n: int, start: int, sigma0: np.ndarray, transitions: Se
     Ao, Bo, Co, Do, so = A[order], B[order], C[order], D[order], src[order]
     prev = None
     for _ in range(rounds):
-        img = _apply(Ao, Bo, Co, Do, L[so])
+        img = apply_maps(Ao, Bo, Co, Do, L[so])
         new = _meet_groups(np.concatenate([extra, img])[srt], grp, n)
         if prev is not None and np.allclose(new, prev, rtol=1e-9, atol=0.0):
             return new
@@ -180,7 +180,7 @@ def _meet_groups(vals: np.ndarray, grp: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-def _linear_trace(trace: Callable[[np.ndarray], float]) -> np.ndarray | None:
+def linear_trace(trace: Callable[[np.ndarray], float]) -> np.ndarray | None:
     """``P`` with ``trace(S) == <P, S>`` for symmetric ``S``, or ``None`` if ``trace`` is not linear."""
     P = np.zeros((3, 3))
     for i in range(3):
@@ -205,11 +205,17 @@ def _linear_trace(trace: Callable[[np.ndarray], float]) -> np.ndarray | None:
 
 @dataclass(frozen=True, eq=False)
 class _Front:
-    """One weight's bounds: per node the front (w ascending, q descending) and ``obs``."""
+    """One weight's bounds: per node the front (w ascending, q descending) and ``obs``.
+
+    ``wpad``/``qpad`` (n, F + 1): the fronts padded to one width for the vectorised query of
+    :meth:`FinishBounds.many` (``q`` padded with ``-inf``, ``w`` with ``inf``, so the number of
+    entries with ``q >= thr`` indexes the first entry below ``thr``, or the padding)."""
 
     w: tuple[np.ndarray, ...]
     q: tuple[np.ndarray, ...]
     obs: np.ndarray
+    wpad: np.ndarray
+    qpad: np.ndarray
 
 
 class FinishBounds:
@@ -226,7 +232,7 @@ class FinishBounds:
                  trace: Callable[[np.ndarray], float], eta: float | None,
                  lower: np.ndarray | None = None, rounds: int = FORWARD_ROUNDS):
         self.n, self.goal, self.eta = n, goal, eta
-        P = _linear_trace(trace)
+        P = linear_trace(trace)
         self.enabled = P is not None
         self.P = P if P is not None else np.eye(3)
         self.M = np.zeros((n, 3, 3))  # tau_v(S) = <M_v, S>; zero where v has no telescoping walk to g
@@ -312,7 +318,7 @@ class FinishBounds:
         ti = [i for i, x in enumerate(self.tele_edge) if x]
         if ti:
             ts = [trans[i] for i in ti]
-            Q = _apply(np.stack([t.A for t in ts]), np.stack([t.B for t in ts]), np.stack([t.C for t in ts]),
+            Q = apply_maps(np.stack([t.A for t in ts]), np.stack([t.B for t in ts]), np.stack([t.C for t in ts]),
                        np.stack([t.D for t in ts]), np.zeros((len(ts), 3, 3)))
             self.c[ti] = np.maximum(np.einsum("kij,kij->k", self.M[[t.target for t in ts]], Q), 0.0)
         return [not x for x in self.tele_edge]
@@ -328,7 +334,7 @@ class FinishBounds:
         idx = [i for i, g in enumerate(generic) if g and self.tele[trans[i].target]]
         if idx:
             ts = [trans[i] for i in idx]
-            X = _apply(np.stack([t.A for t in ts]), np.stack([t.B for t in ts]), np.stack([t.C for t in ts]),
+            X = apply_maps(np.stack([t.A for t in ts]), np.stack([t.B for t in ts]), np.stack([t.C for t in ts]),
                        np.stack([t.D for t in ts]), self.lower[[t.source for t in ts]])
             vals = np.einsum("kij,kij->k", self.M[[t.target for t in ts]], X)
             z[idx] = np.maximum(vals, 0.0)
@@ -395,7 +401,13 @@ class FinishBounds:
             if math.isfinite(tail):
                 seeds.append((wt[i] + tail, t.source))
         obs = _dijkstra_back(n, None, [(t.source, t.target, wt[i]) for i, t in enumerate(trans)], seeds)
-        return _Front(ws, qs, obs)
+        width = max((len(x) for x in ws), default=0)
+        wpad = np.full((n, width + 1), math.inf)
+        qpad = np.full((n, width + 1), -math.inf)
+        for v in range(n):
+            wpad[v, :len(ws[v])] = ws[v]
+            qpad[v, :len(qs[v])] = qs[v]
+        return _Front(ws, qs, obs, wpad, qpad)
 
     # ........................................................ queries
 
@@ -439,11 +451,9 @@ class FinishBounds:
         thr = self.eta * (1.0 + MARGIN) - tau * (1.0 - MARGIN)
         for which in ("length", "duration"):
             f = self._fronts[which]
-            need = f.obs[vs].copy()
-            for j in np.flatnonzero(tele).tolist():
-                v = int(vs[j])
-                need[j] = min(need[j], _first_below(f.w[v], f.q[v], float(thr[j])))
-            out.append(need)
+            first = (f.qpad[vs] >= thr[:, None]).sum(axis=1)  # q descending: the first entry below thr
+            front = np.where(tele, f.wpad[vs, first], math.inf)
+            out.append(np.minimum(f.obs[vs], front))
         return out[0], out[1], lbt
 
     def start_bound(self, start: int, sigma0: np.ndarray) -> float:

@@ -147,10 +147,12 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
             return PlanGenerationResult(to_up_status(r.status), None, self.name, metrics=metrics,
                                         log_messages=[LogMessage(LogLevel.INFO, f"tmpgen-exact: {r.reason}")])
         metrics.update({"cost": repr(r.cost), "trace": repr(r.trace), "distance": repr(r.distance),
-                        "time": repr(r.time)})
-        msg = (f"tmpgen-exact: optimal cost {r.cost:.6g} (distance {r.distance:.6g}, trace {r.trace:.6g}), "
+                        "time": repr(r.time), "epsilon": repr(r.epsilon), "gap_bound": repr(r.gap_bound)})
+        what = "optimal cost" if r.optimal else f"cost (epsilon {r.epsilon:g}, within {r.gap_bound:.3g} of the optimum)"
+        msg = (f"tmpgen-exact: {what} {r.cost:.6g} (distance {r.distance:.6g}, trace {r.trace:.6g}), "
                f"{r.expanded} labels expanded")
-        return PlanGenerationResult(to_up_status(r.status, optimal=True), to_up_plan(problem, r.plan) if r.plan is not None else None, self.name, metrics=metrics,
+        plan = to_up_plan(problem, r.plan) if r.plan is not None else None
+        return PlanGenerationResult(to_up_status(r.status, optimal=r.optimal), plan, self.name, metrics=metrics,
                                     log_messages=[LogMessage(LogLevel.INFO, msg)])
 
 

@@ -63,7 +63,7 @@ from ..encoding import FINISH, horizon_steps
 from ..errors import PlannerError
 from ..graph import dijkstra
 from ..plan import Plan, PlanStep
-from .exact_bounds import FORWARD_ROUNDS, FinishBounds
+from .exact_bounds import FORWARD_ROUNDS, FinishBounds, apply_maps, linear_trace
 from .status import Status
 
 if TYPE_CHECKING:
@@ -227,7 +227,9 @@ class ExactResult:
     ``charge`` the battery at the goal (``None`` without a battery); ``path`` the waypoint names;
     ``expanded``/``generated`` count labels; ``seconds`` is the wall time of the search (for
     reports only).  ``reason`` says why no plan exists (``None`` when solved).  ``epsilon``: the
-    dominance tolerance the plan was found with (0: optimal; see :func:`search` for the bound).
+    dominance tolerance the plan was found with (0: optimal); ``gap_bound``: with ``epsilon > 0``,
+    a bound on ``cost - J(W)`` for every plan ``W`` that meets its constraints with the margin of
+    :func:`search` (0 when ``epsilon`` is 0: the plan is optimal; ``None`` when unsolvable).
     """
 
     status: Status
@@ -244,6 +246,12 @@ class ExactResult:
     seconds: float
     reason: str | None = None
     epsilon: float = 0.0
+    gap_bound: float | None = None
+
+    @property
+    def optimal(self) -> bool:
+        """Solved with exact dominance: the plan is optimal."""
+        return self.solved and self.epsilon == 0.0
 
     @property
     def solved(self) -> bool:
@@ -439,6 +447,8 @@ class _Search:
             self.direct[t.source].append(t)
             self.node_lb[t.source] = min(self.node_lb[t.source], self._margin(p.trace(floors[id(t)])))
         self.node_lb = [0.0 if not math.isfinite(v) else v for v in self.node_lb]
+        self.node_lb_arr = np.array(self.node_lb, dtype=float)
+        self.P = linear_trace(p.trace)  # trace(S) = <P, S>, or None (then the scalar path)
 
     @staticmethod
     def _margin(lb: float) -> float:
@@ -498,6 +508,15 @@ class _Search:
             self.maps.append(None if not es else (np.stack([t.A for t in es]), np.stack([t.B for t in es]),
                                                   np.stack([t.C for t in es]), np.stack([t.D for t in es]),
                                                   np.array([t.target for t in es], dtype=np.intp)))
+        # the one-edge finishes of every out-edge's target, stacked per node, with the out-edge index
+        # of each row (the children's exact 1-edge goal-trace bound in one batched solve)
+        self.direct_maps: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = []
+        for v in range(n):
+            rows2 = [(i, d) for i, t in enumerate(self.out[v]) for d in self.direct[t.target]]
+            self.direct_maps.append(None if not rows2 else (
+                np.stack([d.A for _, d in rows2]), np.stack([d.B for _, d in rows2]),
+                np.stack([d.C for _, d in rows2]), np.stack([d.D for _, d in rows2]),
+                np.array([i for i, _ in rows2], dtype=np.intp)))
         # chance rows of every out-edge of a node, stacked, with the out-edge index of each row
         self.chance: list[tuple[np.ndarray, np.ndarray] | None] = []
         for v in range(n):
@@ -548,8 +567,7 @@ class _Search:
         S = 0.5 * (X + np.swapaxes(X, 1, 2))
         vs = tg[ii]
         dur, length = self.arrays[lab.node][0][ii], self.arrays[lab.node][1][ii]
-        old = np.array([self._label_lb(int(v), S[k]) if w > 0 and self.direct[v] else self.node_lb[v]
-                        for k, v in enumerate(vs.tolist())])
+        old = self._children_lb(lab.node, ii, vs, S)
         hd = np.asarray(self.h_dist)[vs]
         fb = self.bounds
         if fb is None:
@@ -564,6 +582,30 @@ class _Search:
                 dead |= ~(b.c0 - (b.c0 - nc) * np.exp(b.k * np.where(np.isfinite(need_t), need_t, 0.0)) >= b.threshold)
             dead |= ~np.isfinite(need_t)
         return S, np.where(dead, math.inf, f)
+
+    def _children_lb(self, node: int, ii: np.ndarray, vs: np.ndarray, S: np.ndarray) -> np.ndarray:
+        """:meth:`_label_lb` of the children along out-edges ``ii`` of ``node`` (targets ``vs``,
+        covariances ``S``): every one-edge finish of every child in one batched solve."""
+        base = self.node_lb_arr[vs]
+        dm = self.direct_maps[node]
+        if self.p.trace_weight <= 0 or dm is None:
+            return base
+        if self.P is None:  # a trace that is not linear: one child at a time
+            return np.array([self._label_lb(int(v), S[k]) if self.direct[v] else self.node_lb[v]
+                             for k, v in enumerate(vs.tolist())])
+        A, B, C, D, owner = dm
+        pos = np.full(len(self.out[node]), -1, dtype=np.intp)
+        pos[ii] = np.arange(len(ii))
+        sel = np.flatnonzero(pos[owner] >= 0)
+        if not len(sel):
+            return base
+        rows = pos[owner[sel]]
+        X = apply_maps(A[sel], B[sel], C[sel], D[sel], S[rows])
+        tr = np.einsum("ij,kij->k", self.P, X)
+        mins = np.full(len(ii), math.inf)
+        np.minimum.at(mins, rows, tr)
+        lbd = np.maximum(0.0, mins * (1.0 - _LB_MARGIN) - 1e-15)
+        return np.where(np.isfinite(mins), np.minimum(self.lb2, lbd), base)
 
     def _follow(self, h: list[float], weight: Callable[[EdgeTransition], float]) -> _Label | None:
         """The label at the goal of a shortest path (by ``weight``, ``h`` its Dijkstra table)."""
@@ -649,6 +691,51 @@ class _Search:
         if inc is not None:
             return inc, bound
         return None, None
+
+    # .................................................................. the epsilon guarantee
+
+    def max_edges(self, cost: float) -> int:
+        """The most edges of any walk ``s -> g`` of length ``<= cost`` and duration within the
+        horizon: ``k`` such that the shortest walk of exactly ``k`` edges meets both (a walk of
+        ``k`` edges is at least as long, and lasts at least as long, as the shortest of that many
+        edges; by length and by duration separately, each a necessary condition).  ``k`` runs up to
+        ``horizon / min duration``, the most edges any plan can have."""
+        p = self.p
+        if not p.transitions:
+            return 0
+        src = np.array([t.source for t in p.transitions], dtype=np.intp)
+        dst = np.array([t.target for t in p.transitions], dtype=np.intp)
+        ln = np.array([t.length for t in p.transitions])
+        du = np.array([t.duration for t in p.transitions])
+        n = len(p.node_names)
+        dl = np.full(n, math.inf)
+        dt = np.full(n, math.inf)
+        dl[p.start] = dt[p.start] = 0.0
+        limit = cost * (1.0 + 1e-12) + 1e-12
+        best = 0
+        for k in range(1, int(self.horizon / du.min()) + 1):
+            nl = np.full(n, math.inf)
+            nt = np.full(n, math.inf)
+            np.minimum.at(nl, dst, dl[src] + ln)
+            np.minimum.at(nt, dst, dt[src] + du)
+            dl, dt = nl, nt
+            if dl[p.goal] <= limit and dt[p.goal] <= self.horizon:
+                best = k
+            if not (np.isfinite(dt) & (dt <= self.horizon)).any():
+                break
+        return best
+
+    def gap_bound(self, cost: float) -> float:
+        """The a-posteriori bound of :func:`search`: ``cost - J(W) <= ((1 + eps)^K - 1) * min(cost -
+        d_min, w eta)`` for every plan ``W`` with the margin, ``K = max_edges(cost)``, ``d_min`` the
+        shortest roadmap distance ``s -> g`` (0 when ``eps`` is 0 or the cost ignores the trace)."""
+        p = self.p
+        if self.eps == 0.0 or p.trace_weight == 0.0:
+            return 0.0
+        trace_part = max(0.0, cost - self.h_dist[p.start])
+        if p.eta is not None:
+            trace_part = min(trace_part, p.trace_weight * p.eta)
+        return math.expm1(self.max_edges(cost) * math.log1p(self.eps)) * trace_part
 
     # .................................................................. explanations
 
@@ -737,10 +824,11 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
     edges.reverse()
     names = problem.node_names
     path = tuple([names[problem.start], *(names[e.target] for e in edges)])
+    assert cost is not None
     return ExactResult(
         Status.SOLVED, plan_of_path(edges, names, timed=timed), cost, problem.trace(lab.sigma),
         lab.dist, lab.time, None if problem.battery is None else lab.charge, path, lab.sigma.copy(),
-        run.expanded, run.generated, seconds, None, run.eps)
+        run.expanded, run.generated, seconds, None, run.eps, run.gap_bound(cost))
 
 
 # --------------------------------------------------------------------------- the distance / trace front
