@@ -215,14 +215,30 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario:
     else:
         gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
         nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
-        xs = [roadmap.nodes[roadmap.index[n]].pose[0] for n in seen]
-        ys = [roadmap.nodes[roadmap.index[n]].pose[1] for n in seen]
         reason = (f"no compiled roadmap path reaches the goal {model.goal}: the start reaches {len(seen)} of "
-                  f"{len(model.waypoints)} poses (x {min(xs):.1f}..{max(xs):.1f} m, y {min(ys):.1f}..{max(ys):.1f} m), "
+                  f"{len(model.waypoints)} poses ({_extent(roadmap, seen)}), "
                   f"the nearest to the goal is {near} at ({nx:.2f}, {ny:.2f}), "
-                  f"{math.hypot(nx - gx, ny - gy):.2f} m away{why}" + _necks_text(necks, k, dropped))
+                  f"{math.hypot(nx - gx, ny - gy):.2f} m away" + _safe_text(roadmap, seen, safe) + why
+                  + _necks_text(necks, k, dropped))
     return ReachCheck(feasible, need if model.goal in seen else None, bound, dropped, len(seen),
                       time.perf_counter() - t0, reason, safe=n_safe, nearest=near, bottlenecks=necks)
+
+
+def _extent(roadmap: Roadmap, names: Any) -> str:
+    xs = [roadmap.nodes[roadmap.index[n]].pose[0] for n in names]
+    ys = [roadmap.nodes[roadmap.index[n]].pose[1] for n in names]
+    return f"x {min(xs):.1f}..{max(xs):.1f} m, y {min(ys):.1f}..{max(ys):.1f} m"
+
+
+def _safe_text(roadmap: Roadmap, seen: set[str], safe: dict[str, Any] | None) -> str:
+    """The inner bound, when it is smaller than the outer one."""
+    if safe is None or len(safe) >= len(seen):
+        return ""
+    near = nearest_to_goal(roadmap, safe)
+    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+    nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
+    return (f"; a belief meeting every chance row on its way was found at {len(safe)} of them "
+            f"({_extent(roadmap, safe)}, nearest to the goal {near}, {math.hypot(nx - gx, ny - gy):.2f} m away)")
 
 
 def _reached(model: Any) -> set[str]:
