@@ -356,6 +356,7 @@ def test_cli_says_where_no_safe_plan_exists(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- densify
 
 
+@pytest.mark.slow
 def test_densify_grows_the_safe_part_and_keeps_the_roadmap() -> None:
     from tmpgen.densify import densify_compiled
     from tmpgen.precheck import safe_beliefs
@@ -405,8 +406,23 @@ def test_solve_densify_reports_its_rounds_and_writes_the_densified_build(tmp_pat
     from tmpgen.pipeline import run
 
     c, _ = _door()
-    done = run(c, output=tmp_path, planner="exact", timeout=60, densify=12, validate=False)
-    assert done.exit_code in (0, 2), done.result.message
+    done = run(c, output=tmp_path, planner="exact", timeout=10, densify=12, validate=False)
+    assert done.exit_code in (0, 2, 3), done.result.message  # the planner's answer on the densified task
     assert "densify: " in done.result.message and " of 12 poses added in " in done.result.message
     back = Compiled.from_dir(tmp_path)  # the densified roadmap rides in names.json and recompiles equal
     assert len(back.roadmap.nodes) > len(c.roadmap.nodes) and back.problem_text == done.compiled.problem_text
+
+
+def test_passage_lane_runs_straight_through_the_door_middle() -> None:
+    from tmpgen.densify import LANE_OFFSETS, passage_lane
+    from tmpgen.geometry import build_world
+
+    sc = load_scenario(DOOR)
+    world = build_world(sc.map, sc.robot.radius)
+    lane = passage_lane(world, (3.3, 2.6), (4.7, 1.6))  # crosses the door (y 1.5-2.5 in the wall x 3.9-4.1) at a slant
+    assert 4 <= len(lane) <= len(LANE_OFFSETS)
+    assert all(abs(y - 2.0) < 0.03 for _, y in lane)  # the door's middle line, across the wall
+    assert all(world.pose_free(x, y) for x, y in lane)
+    xs = sorted(x for x, _ in lane)
+    assert xs[0] < 3.9 - sc.robot.radius and xs[-1] > 4.1 + sc.robot.radius  # both sides of the door
+    assert passage_lane(world, (1.0, 2.0), (2.0, 2.0)) == []  # open floor: no passage

@@ -10,10 +10,12 @@ runs before it gives up.  Each round:
 2. the **frontier**: the roadmap edges out of the safe part, nearest to the goal first (the
    dropped ones and those whose rows the safe belief fails), at most :data:`FRONTIER_EDGES`;
 3. :func:`tmpgen.sampling.densify` adds up to ``ceil(budget / ROUNDS)`` poses (at least
-   :data:`ROUND_MIN`): per frontier edge a pose near it with the largest wall clearance (the
-   middle of a door, away from the wall the edge grazes), and poses in regions: a disc of
-   ``connect_radius`` around the frontier edges' ends, and the visible disc (sensor range) of the
-   landmark nearest to the frontier (a pose that measures it shrinks the belief before the passage);
+   :data:`ROUND_MIN`), round robin over regions, then edges: poses on a straight lane through
+   the narrowest place of the first :data:`LANES` frontier edges (:func:`passage_lane`: a door
+   crossed with no turn), a disc of ``connect_radius / 2`` around the frontier edges' ends, the
+   visible disc (sensor range) of the landmark nearest to the frontier (a pose that measures it
+   shrinks the belief before the passage); per frontier edge a pose near it with the largest
+   wall clearance (away from the wall the edge grazes);
 4. the task is recompiled on the larger roadmap (beliefs, chance rows, dropped edges: the
    compile of :func:`tmpgen.compiler.compile`, nothing reused) and checked again.
 
@@ -33,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import shapely
+import shapely.ops
 
 from .errors import PlannerError
 
@@ -44,6 +47,16 @@ ROUNDS = 4
 ROUND_MIN = 4
 #: Frontier edges one round densifies around (nearest to the goal first).
 FRONTIER_EDGES = 6
+#: Frontier edges whose narrowest point gets a lane (nearest to the goal first).
+LANES = 2
+#: A frontier edge's narrowest point is a passage when its clearance is below this [m].
+PASSAGE_CLEARANCE = 0.6
+#: Lane poses: offsets [m] along the passage axis from its middle (0: the middle itself).
+LANE_OFFSETS = (0.0, -0.5, 0.5, -1.0, 1.0, -1.5, 1.5)
+#: Length [m] of the rays that find a passage's opposite side.
+RAY = 3.0
+#: Radius [m] of the small disc each lane pose is drawn in.
+LANE_TOLERANCE = 0.05
 
 
 @dataclass(frozen=True)
@@ -96,8 +109,57 @@ def _frontier(compiled: Any, safe: dict[str, Any]) -> list[tuple[int, int]]:
     return pairs[:FRONTIER_EDGES]
 
 
+def passage_lane(world: Any, a: Any, b: Any) -> list[tuple[float, float]]:
+    """Points of a straight lane through the narrowest place of segment a-b.
+
+    p: the segment's point nearest to the walls (of 51 evenly spaced); no lane unless its
+    clearance is below :data:`PASSAGE_CLEARANCE`.  The passage's middle: from p, w1 is the
+    nearest point of the safe space's boundary and w2 the nearest boundary point hit by a fan of
+    25 rays (+-60 degrees around the direction away from w1, :data:`RAY` m long): the opposite
+    side; their midpoint is the next p (three times: a door's middle between its two jambs).  The axis is perpendicular to w2 - w1 (through a door: across the wall), and the lane
+    is middle + t axis for t in :data:`LANE_OFFSETS`, the collision-free ones.  A lane is driven
+    with no turn, and a turn is what blows the heading variance up before a door."""
+    import numpy as np
+
+    boundary = world.safe.boundary
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    pts = a + np.linspace(0.0, 1.0, 51)[:, None] * (b - a)
+    clear = shapely.distance(boundary, shapely.points(pts))
+    if float(np.min(clear)) >= PASSAGE_CLEARANCE:
+        return []
+    p = pts[int(np.argmin(clear))]
+    across = None
+    for _ in range(3):
+        w1 = shapely.ops.nearest_points(boundary, shapely.Point(*p))[0]
+        n = np.array([p[0] - w1.x, p[1] - w1.y])
+        if float(np.hypot(*n)) < 1e-9:
+            return []
+        base = math.atan2(n[1], n[0])
+        best = None
+        for da in np.linspace(-math.pi / 3, math.pi / 3, 25):  # the fan's shortest ray ends at the opposite side
+            d = np.array([math.cos(base + da), math.sin(base + da)])
+            hit = shapely.intersection(shapely.LineString([p, p + RAY * d]), boundary)
+            if hit.is_empty:
+                continue
+            w = shapely.ops.nearest_points(hit, shapely.Point(*p))[0]
+            dist = math.hypot(w.x - p[0], w.y - p[1])
+            if dist > 1e-6 and (best is None or dist < best[0]):
+                best = (dist, w)
+        if best is None:
+            return []
+        w2 = best[1]
+        across = np.array([w2.x - w1.x, w2.y - w1.y])
+        p = np.array([0.5 * (w1.x + w2.x), 0.5 * (w1.y + w2.y)])
+    if across is None or float(np.hypot(*across)) < 1e-9:
+        return []
+    axis = np.array([-across[1], across[0]]) / float(np.hypot(*across))
+    lane = [p + t * axis for t in LANE_OFFSETS]
+    return [(float(x), float(y)) for x, y in lane if world.pose_free(x, y)]
+
+
 def _regions(compiled: Any, world: Any, frontier: list[tuple[int, int]], safe: dict[str, Any]) -> list[Any]:
-    """Discs around the frontier's ends (or around the safe pose nearest to the goal) and the
+    """Small discs on the lanes through the first frontier edges' passages (:func:`passage_lane`),
+    discs around the frontier's ends (or around the safe pose nearest to the goal) and the
     visible disc of the landmark nearest to the first frontier edge."""
     from .precheck import nearest_to_goal
 
@@ -107,7 +169,9 @@ def _regions(compiled: Any, world: Any, frontier: list[tuple[int, int]], safe: d
         pts = [rm.nodes[i].xy for i, _ in frontier[:2]] + [rm.nodes[j].xy for _, j in frontier[:2]]
     else:
         pts = [rm.nodes[rm.index[nearest_to_goal(rm, safe)]].xy]
-    regions = [shapely.Point(*p).buffer(0.5 * r) for p in pts]
+    lanes = [q for i, j in frontier[:LANES] for q in passage_lane(world, rm.nodes[i].xy, rm.nodes[j].xy)]
+    regions = [shapely.Point(*q).buffer(LANE_TOLERANCE) for q in lanes]
+    regions += [shapely.Point(*p).buffer(0.5 * r) for p in pts]
     if sc.landmarks:
         fx, fy = pts[0]
         lm = min(sc.landmarks, key=lambda lm: (math.hypot(lm.x - fx, lm.y - fy), lm.name))

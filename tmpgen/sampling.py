@@ -86,6 +86,8 @@ MIN_SEPARATION = 0.1
 REGION_POSES = 2
 REGION_TRIES = 400
 REGION_SPEND = 8
+#: densify: grid walks tried per region and round (each one a breadth-first search of the grid).
+REGION_WALKS = 3
 #: Phase 3: candidates drawn per exploration node (uniform or bridge-test points).
 EXPLORE_CANDIDATES = 12
 #: Phase 3: weight of a candidate's clearance (distance to the walls minus the robot radius)
@@ -157,7 +159,8 @@ def densify(scenario: Scenario, roadmap: Roadmap, world: WorldMap | None = None,
     ``regions``: shapely geometries (e.g. buffers around the poses where a chance constraint
     blocks, or a landmark's visible region): poses drawn uniformly in each region's collision-free
     part, joined to a node within ``connect_radius`` that sees them, or reached by walking the
-    free grid from the nearest node (phase 2's :meth:`_Growth.walk_to`); ``edges``: node index
+    free grid from the nearest node (phase 2's :meth:`_Growth.walk_to`, at most ``REGION_WALKS``
+    walks per region and round; a point too close to a node is redrawn); ``edges``: node index
     pairs (failing edges): per edge, of ``EXPLORE_CANDIDATES`` points near it (uniform along the
     segment, offset across it by up to ``connect_radius / 2``) the one with the largest clearance
     from the walls is added, i.e. an alternative pose away from the wall the edge grazes.  The
@@ -193,11 +196,19 @@ def densify(scenario: Scenario, roadmap: Roadmap, world: WorldMap | None = None,
             if part.is_empty or growth.n >= growth.m:
                 continue
             minx, miny, maxx, maxy = part.bounds
+            walks = 0
             for _ in range(REGION_TRIES):
                 q = np.array([rng.uniform(minx, maxx), rng.uniform(miny, maxy)])
-                if part.covers(shapely.Point(q)) and (growth.join(q) >= 0 or growth.walk_to(q, growth.m - growth.n) >= 0):
+                if not part.covers(shapely.Point(q)) or growth.too_close(q):
+                    continue
+                if growth.join(q) >= 0:
                     progress = True
                     break
+                if walks < REGION_WALKS:  # a grid walk is a breadth-first search: a few per region
+                    walks += 1
+                    if growth.walk_to(q, growth.m - growth.n) >= 0:
+                        progress = True
+                        break
         for i, j in edges:
             if growth.n >= growth.m:
                 break
@@ -564,6 +575,10 @@ class _Growth:
         if self._grid is None:
             self._grid = _Grid(self.world, self.bounds, min(GRID_CELL, 0.25 * self.cfg.step))
         return self._grid
+
+    def too_close(self, q: np.ndarray) -> bool:
+        """q is nearer than ``MIN_SEPARATION * step`` to a node (no node can be added there)."""
+        return bool(np.min(np.hypot(self.xy[:self.n, 0] - q[0], self.xy[:self.n, 1] - q[1])) < self.min_sep)
 
     def join(self, q: np.ndarray) -> int:
         """Add q as a node whose parent is the nearest node within ``connect_radius`` with a free
