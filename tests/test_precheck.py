@@ -426,3 +426,19 @@ def test_passage_lane_runs_straight_through_the_door_middle() -> None:
     xs = sorted(x for x, _ in lane)
     assert xs[0] < 3.9 - sc.robot.radius and xs[-1] > 4.1 + sc.robot.radius  # both sides of the door
     assert passage_lane(world, (1.0, 2.0), (2.0, 2.0)) == []  # open floor: no passage
+
+
+def test_a_planners_no_plan_says_where_the_safe_search_stops(tmp_path: Path) -> None:
+    from tmpgen.pipeline import run
+    from tmpgen.precheck import safe_beliefs, safe_part
+
+    c, world = _door()
+    text = safe_part(c.model, c.roadmap, c.scenario, world)
+    n = len(safe_beliefs(c.model, c.roadmap))
+    assert text.startswith(f"where the safe search stops: a belief meeting every chance row reaches {n} of 12 poses (")
+    assert ", edges out of them nearest to the goal: " in text and "\n" not in text
+    done = run(c, output=tmp_path, planner="exact", precheck=False, timeout=60, validate=False)
+    assert done.exit_code == 2 and done.result.planner != "pre-check", done.result.message
+    assert done.result.message.endswith(text)
+    free, _ = _door(chance=False)
+    assert safe_part(free.model, free.roadmap, free.scenario, world) == ""  # no chance constraint: nothing to say

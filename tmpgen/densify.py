@@ -39,7 +39,7 @@ import shapely.ops
 
 from .errors import PlannerError
 
-__all__ = ["DensifyRound", "Densified", "densify_compiled", "ROUNDS", "ROUND_MIN", "FRONTIER_EDGES"]
+__all__ = ["DensifyRound", "Densified", "densify_compiled", "frontier_edges", "passage_lane", "ROUNDS", "ROUND_MIN", "FRONTIER_EDGES"]
 
 #: The budget is spread over this many rounds (fewer when it is small).
 ROUNDS = 4
@@ -99,7 +99,7 @@ class Densified:
                 f"({first.poses} -> {last.poses} poses, safely reached {first.safe} -> {last.safe}); {state}")
 
 
-def _frontier(compiled: Any, safe: dict[str, Any]) -> list[tuple[int, int]]:
+def frontier_edges(compiled: Any, safe: dict[str, Any]) -> list[tuple[int, int]]:
     """Roadmap edges (node indices) out of the safe part, nearest to the goal first."""
     rm = compiled.roadmap
     gx, gy = rm.nodes[rm.goal].pose[:2]
@@ -206,7 +206,7 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
             rounds.append(DensifyRound(len(compiled.roadmap.nodes), check.reached, len(safe), goal_safe, near, 0,
                                        time.perf_counter() - t0))
             break
-        frontier = _frontier(compiled, safe)
+        frontier = frontier_edges(compiled, safe)
         regions = _regions(compiled, world, frontier, safe)
         want = min(left, per_round)
         rm = densify(sc, compiled.roadmap, world, regions=regions, edges=frontier, budget=want,

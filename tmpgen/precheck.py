@@ -353,6 +353,41 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
     return replace(neck, checked=True, leaves_at=None)
 
 
+def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> str:
+    """Where the safe search stops when the goal is reachable over the compiled edges but a
+    planner found no plan meeting the chance constraint (the pre-check cannot say): the poses a
+    belief reaches meeting every chance row (:func:`safe_beliefs`), the one nearest to the goal,
+    and the first :data:`NAMED_BOTTLENECKS` roadmap edges out of them, nearest to the goal first,
+    each with the validator's check driven from the safe belief (:func:`exact_leaves`): where the
+    ellipse leaves, or that it fits and the linear rows refuse the edge.  One clause, "" when the
+    model has no chance constraint or the goal is safely reached."""
+    k = getattr(model, "k_sigma", None)
+    if k is None:
+        return ""
+    safe = safe_beliefs(model, roadmap)
+    if model.goal in safe:
+        return ""
+    near = nearest_to_goal(roadmap, safe)
+    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+    nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
+    names = [nd.name for nd in roadmap.nodes]
+    out = sorted({(names[e.source], names[e.target]) for e in roadmap.edges
+                  if names[e.source] in safe and names[e.target] not in safe},
+                 key=lambda st: (math.hypot(roadmap.nodes[roadmap.index[st[1]]].pose[0] - gx,
+                                            roadmap.nodes[roadmap.index[st[1]]].pose[1] - gy), st))
+    parts = []
+    for a, b in out[:NAMED_BOTTLENECKS]:
+        r = exact_leaves(scenario, roadmap, world, Bottleneck(a, b, math.nan, None), safe[a], float(k))
+        parts.append(f"{a}->{b} (" + ("the ellipses fit from the safe belief: the linear rows refuse it"
+                                      if r.leaves_at is None else
+                                      f"the {k:g}-sigma ellipse leaves at ({r.leaves_at[0]:.2f}, {r.leaves_at[1]:.2f})")
+                     + ")")
+    return (f"where the safe search stops: a belief meeting every chance row reaches {len(safe)} of "
+            f"{len(roadmap.nodes)} poses ({_extent(roadmap, safe)}), the nearest to the goal is {near}, "
+            f"{math.hypot(nx - gx, ny - gy):.2f} m away" + (", edges out of them nearest to the goal: " + ", ".join(parts)
+                                                            if parts else ""))
+
+
 def _necks_text(necks: tuple[Bottleneck, ...], k: float | None, dropped: int) -> str:
     if k is None or not dropped:
         return ""
