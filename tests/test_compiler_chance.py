@@ -9,7 +9,7 @@ import pytest
 from test_compiler import Interpreter, build, tiny, tiny_roadmap
 
 from tmpgen.compiler import domain_schema, problem_schema
-from tmpgen.encoding import COV_FLUENTS, Cmp, CompileOptions
+from tmpgen.encoding import COV_FLUENTS, Assign, Atom, Cmp, CompileOptions, Not
 from tmpgen.geometry import build_world
 from tmpgen.grounding import ground_schemas
 
@@ -44,9 +44,17 @@ def test_goto_precondition_equals_the_rows(options):
     usable = {(rm.nodes[i].name, rm.nodes[j].name) for (i, j) in ch.edges if ch.usable((i, j))}
     assert kept == usable and m.chance_dropped == len(ch.edges) - len(usable) > 0
     ds, ps = domain_schema(m), problem_schema(m)
-    (goto,) = [t for t in ds.transitions if t.name == "goto_waypoint"]
-    conds = _chance_conds(goto)
-    assert len(conds) == m.chance_rows
+    by = {t.name: t for t in ds.transitions}
+    goto = by["goto_waypoint"]
+    staged = options.flavour == "pddl+"  # the rows staged: goto assigns xchR, reached checks it
+    if staged:
+        assert not _chance_conds(goto)
+        stage = [x for x in goto.effects if isinstance(x, Assign) and x.target.name.startswith("xch")]
+        conds = [cc for cc in by["reached"].conds if isinstance(cc, Cmp) and "name='xch" in repr(cc)]
+        assert len(stage) == len(conds) == m.chance_rows
+    else:
+        stage, conds = [], _chance_conds(goto)
+        assert len(conds) == m.chance_rows
     rng = np.random.default_rng(3)
     it = Interpreter(ps)
     idx = {n.name: i for i, n in enumerate(rm.nodes)}
@@ -58,7 +66,24 @@ def test_goto_precondition_equals_the_rows(options):
             S = A @ A.T
             for name, i, j in COV_FLUENTS:
                 it.values[(name, ())] = S[i, j]
+            staged_values = {(x.target.name, ()): it.value(x.value, b) for x in stage}  # at the entry S
+            it.values.update(staged_values)
             assert all(it.holds(cc, b) for cc in conds) == ec.allows(S)
+
+
+def test_pddlplus_staged_rows_are_written_by_goto_only():
+    """The argument of :func:`tmpgen.compiler._chance_staged` rests on it: only goto_waypoint writes
+    the xchR, nothing but reached reads them, and no goto starts while (moving)."""
+    c = build(CompileOptions(), eta=0.5, chance=True)
+    ds = domain_schema(c.model)
+    xs = {f"xch{r}" for r in range(1, c.model.chance_rows + 1)}
+    for t in ds.transitions:
+        written = {x.target.name for x in t.effects if isinstance(x, Assign)} & xs
+        read = {n for cc in t.conds for n in xs if f"name='{n}'" in repr(cc)}
+        read |= {n for x in t.effects if isinstance(x, Assign) for n in xs if f"name='{n}'" in repr(x.value)}
+        assert written == (xs if t.name == "goto_waypoint" else set()), t.name
+        assert read == (xs if t.name == "reached" else set()), t.name
+    assert Not(Atom("moving")) in {t.name: t for t in ds.transitions}["goto_waypoint"].conds
 
 
 def test_ground_form_keeps_the_rows_and_drops_the_padding():

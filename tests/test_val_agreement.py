@@ -29,7 +29,11 @@ from shared_data import BUNDLED_VAL_SAMPLES, SHARED
 
 GOLDEN = Path(__file__).parent / "golden"
 TINY, TINY_BATTERY = GOLDEN / "tiny.yaml", GOLDEN / "tiny_battery.yaml"
+TINY_CHANCE = GOLDEN / "tiny_chance.yaml"
 PATH = ("s", "wp1", "wp2", "g")
+#: The path of a key's ``valid`` plan where it is not PATH; ``unsafe``: a path breaking a chance row.
+PATHS = {"cov-chance": ("s", "wp1", "g")}
+UNSAFE = ("s", "wp1", "wp2", "g")  # its (wp2, g) rows refuse the covariance the detour brings
 VALIDATE = shutil.which("Validate")
 needs_val = pytest.mark.skipif(VALIDATE is None, reason="VAL's Validate is not on PATH (build KCL-Planning/VAL "
                                                         "with cmake and `make Validate`): VAL's verdicts not checked")
@@ -42,6 +46,7 @@ OPTIONS = {
     "perstep-cov": (TINY, CompileOptions(events="per-step")),
     "battery-edge": (TINY_BATTERY, CompileOptions(belief="trace")),
     "battery-process": (TINY_BATTERY, CompileOptions(belief="trace", battery="process")),
+    "cov-chance": (TINY_CHANCE, CompileOptions(chance=True)),
     "numeric-cov": (TINY, CompileOptions(flavour="numeric")),
     "numeric-trace": (TINY, CompileOptions(flavour="numeric", belief="trace")),
 }
@@ -62,12 +67,14 @@ def _shifted(plan: Plan, shift: dict[int, float]) -> Plan:
                       for i, s in enumerate(plan.steps)), timed=plan.timed)
 
 
-def make_plan(c: Compiled, kind: str) -> Plan:
-    """``valid``: the model's plan of PATH; ``waiting``: 1.25 time units of waiting before every
+def make_plan(c: Compiled, kind: str, path: tuple[str, ...] = PATH) -> Plan:
+    """``valid``: the model's plan of ``path``; ``waiting``: 1.25 time units of waiting before every
     step after the first (VAL's rule 4); ``goal-late``: the PDDL+ plan without its final action
     (rule 1; numeric: without its last move); ``early``: the second move 0.1 before the first
-    edge is driven."""
-    plan = c.model.plan(PATH)
+    edge is driven; ``unsafe``: the plan of :data:`UNSAFE` (a chance row broken)."""
+    if kind == "unsafe":
+        return c.model.plan(UNSAFE)
+    plan = c.model.plan(path)
     if kind == "valid":
         return plan
     if kind == "waiting":
@@ -85,6 +92,12 @@ CATALOGUE = {(k, "valid"): (True, None) for k in OPTIONS}
 CATALOGUE |= {(k, "waiting"): (True, None) for k in PDDLPLUS}
 CATALOGUE |= {(k, "goal-late"): (False, "goal") for k in OPTIONS}
 CATALOGUE |= {(k, "early"): (False, "precondition") for k in PDDLPLUS}
+# the staged rows (tmpgen.compiler._chance_staged): reached never fires, finish finds no (robot_at g)
+CATALOGUE |= {("cov-chance", "unsafe"): (False, "precondition")}
+
+
+def catalogue_plan(key: str, kind: str) -> Plan:
+    return make_plan(compiled(key), kind, PATHS.get(key, PATH))
 
 
 def run_val(tmp_path: Path, domain: str, problem: str, plan: Plan) -> tuple[bool, str]:
@@ -100,7 +113,7 @@ def run_val(tmp_path: Path, domain: str, problem: str, plan: Plan) -> tuple[bool
 def test_catalogue_replay_follows_vals_rules(key: str, kind: str) -> None:
     c = compiled(key)
     valid, failure = CATALOGUE[(key, kind)]
-    res = replay(c.problem, make_plan(c, kind))
+    res = replay(c.problem, catalogue_plan(key, kind))
     assert res.valid is valid, res.failure
     if failure is not None:
         assert res.failure.kind == failure, res.failure
@@ -112,7 +125,7 @@ def test_catalogue_replay_follows_vals_rules(key: str, kind: str) -> None:
 @pytest.mark.parametrize("key, kind", sorted(CATALOGUE), ids=[f"{k}-{p}" for k, p in sorted(CATALOGUE)])
 def test_catalogue_val_agrees(tmp_path: Path, key: str, kind: str) -> None:
     c = compiled(key)
-    plan = make_plan(c, kind)
+    plan = catalogue_plan(key, kind)
     ok, out = run_val(tmp_path, c.domain, c.problem_text, plan)
     assert ok is CATALOGUE[(key, kind)][0], out[-2000:]
     assert ok is replay(c.problem, plan).valid
@@ -218,14 +231,14 @@ def test_val_itself_gives_the_recorded_verdicts(row: dict[str, str]) -> None:
 
 def test_finish_is_the_last_step_of_every_pddl_plus_plan() -> None:
     for key in PDDLPLUS:
-        steps = compiled(key).model.plan(PATH).steps
+        steps = compiled(key).model.plan(PATHS.get(key, PATH)).steps
         assert steps[-1].action == FINISH and all(s.action == "goto_waypoint" for s in steps[:-1])
 
 
 # ---------------------------------------------------------------------------------------------
 # The plans tmpgen returns: the exact planner in every flavour, ENHSP where it solves
 
-ENHSP_SOLVES = ["cov", "trace", "battery-edge", "numeric-cov", "numeric-trace"]  # docs/encoding.md section 9
+ENHSP_SOLVES = ["cov", "cov-chance", "trace", "battery-edge", "numeric-cov", "numeric-trace"]  # docs/encoding.md section 9
 
 
 def _returned_plan_checks(tmp_path: Path, c: Compiled, plan: Plan) -> None:
@@ -256,3 +269,75 @@ def test_enhsp_plans_are_val_valid(tmp_path: Path, key: str) -> None:
     res = solve(c, timeout=120)
     assert res.status.value == "solved", res.message
     _returned_plan_checks(tmp_path, c, Plan(res.plan.steps, timed=c.options.flavour == "pddl+"))
+
+
+# ---------------------------------------------------------------------------------------------
+# The staged chance rows against the rows as goto_waypoint preconditions (the unstaged task)
+
+
+def _unstaged(c: Compiled) -> tuple[str, str]:
+    """``c``'s PDDL+ files with each staged row ``(assign (xchR) <row>)`` moved back into
+    goto_waypoint's precondition as ``(<= <row> 1)`` and the ``xchR`` gone: the task
+    :func:`tmpgen.compiler._chance_staged` argues it equals."""
+    from tmpgen.compiler import domain_schema, problem_schema, render
+    from tmpgen.encoding import Assign, Cmp, Num
+
+    m = c.model
+    ds, ps = domain_schema(m), problem_schema(m)
+    xs = {f"xch{r}" for r in range(1, m.chance_rows + 1)}
+    assert xs and {s.name for s in ds.functions} >= xs
+    trans = []
+    for t in ds.transitions:
+        staged = [e for e in t.effects if isinstance(e, Assign) and e.target.name in xs]
+        rows = tuple(Cmp("<=", e.value, Num(1.0)) for e in staged)
+        conds = tuple(x for x in t.conds if not (isinstance(x, Cmp) and getattr(x.a, "name", "") in xs)) + rows
+        trans.append(dataclasses.replace(t, conds=conds, effects=tuple(e for e in t.effects if e not in staged)))
+    ds = dataclasses.replace(ds, transitions=tuple(trans), functions=tuple(f for f in ds.functions if f.name not in xs))
+    ps = dataclasses.replace(ps, init_values=tuple((r, v) for r, v in ps.init_values if r.name not in xs))
+    return render(ds, ps, m)
+
+
+def _walks(c: Compiled, most: int) -> list[tuple[str, ...]]:
+    """Every walk from the start to the goal over compiled edges with at most ``most`` edges."""
+    m = c.model
+    out, front = [], [(m.start,)]
+    for _ in range(most):
+        front = [w + (e.target,) for w in front for e in m.edges if e.source == w[-1]]
+        out += [w for w in front if w[-1] == m.goal]
+    return sorted(out)
+
+
+def _oracle_plans(c: Compiled) -> list[Plan]:
+    plans = []
+    for walk in _walks(c, 4):
+        plan = c.model.plan(walk)
+        plans += [plan, _shifted(plan, {len(plan.steps) - 1: 0.5}), _shifted(plan, {1: -0.1}),
+                  Plan(plan.steps[:-1], timed=True)]
+    return plans
+
+
+def test_staged_rows_give_the_plans_of_the_unstaged_task() -> None:
+    """Brute force over every walk of up to 4 edges (and late, early, unfinished variants): the
+    replay's verdict on the staged files equals its verdict on the unstaged ones, and both kinds
+    occur (safe and unsafe walks)."""
+    c = compiled("cov-chance")
+    prob, renames = load_pddl_text(*_unstaged(c))
+    staged, unstaged = [], []
+    for plan in _oracle_plans(c):
+        staged.append(replay(c.problem, plan).valid)
+        unstaged.append(replay(prob, plan, renames=renames).valid)
+    assert staged == unstaged
+    assert any(staged) and not all(staged)
+    walks = _walks(c, 4)
+    assert UNSAFE in walks and PATHS["cov-chance"] in walks
+
+
+@needs_val
+def test_staged_rows_val_gives_the_verdicts_of_the_unstaged_task(tmp_path: Path) -> None:
+    c = compiled("cov-chance")
+    domain, problem = _unstaged(c)
+    for i, plan in enumerate(_oracle_plans(c)):
+        ok_staged, out = run_val(tmp_path, c.domain, c.problem_text, plan)
+        ok_unstaged, out_u = run_val(tmp_path, domain, problem, plan)
+        assert ok_staged is ok_unstaged is replay(c.problem, plan).valid, (i, out[-800:], out_u[-800:])
+        assert "undefined" not in out and "twice" not in out, out[-2000:]

@@ -214,7 +214,9 @@ def _goto(model: Model) -> Transition:
     # the battery is a step bound too (charge depends on the moving time only: Model.battery_steps);
     # a precondition reading (charge) made ENHSP's grounder run out of heap (docs/encoding.md)
     conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("need")), Num(float(model.step_bound))))
-    conds += _chance_conds(model)
+    rows = _chance_conds(model)
+    if not _chance_staged(model):
+        conds += rows
     eff: list = [Del(Atom("robot_at", ("?from",)))]
     if pddl_plus:
         eff += [Add(Atom("moving")), Add(Atom("on_edge", ("?from", "?to"))),
@@ -225,6 +227,8 @@ def _goto(model: Model) -> Transition:
         eff.append(Add(Atom("robot_at", ("?to",))))
     eff += [Assign(Ref("steps_used"), _edge_fn("nsteps"), "increase"),
             Assign(Ref("total-dist"), _edge_fn("len"), "increase"), _cost_effect(model)]
+    if _chance_staged(model):  # each row's value at the entry covariance (effects read the pre-state)
+        eff += [Assign(x, row.a) for x, row in zip(_chance_stage_fluents(model), rows)]
     if not per_step:
         eff += _belief_effects(o, per_step=False)
     if model.battery is not None and not model.battery_process:
@@ -246,6 +250,48 @@ def _chance_conds(model: Model) -> list[Cmp]:
         return [Cmp("<=", Ref("tr"), _edge_fn(TRACE_CHANCE))]
     return [Cmp("<=", total([mul(_edge_fn(c), Ref(n)) for c, (n, _, _) in zip(chance_names(r), COV_FLUENTS)]),
                 Num(1.0)) for r in range(1, model.chance_rows + 1)]
+
+
+def _chance_staged(model: Model) -> bool:
+    """The PDDL+ flavour in covariance mode carries the chance rows *staged*.
+
+    ``goto_waypoint ?from ?to`` assigns each row's value at the entry covariance to a 0-ary
+    fluent, ``(assign (xchR) (+ (* (chRs11 ?from ?to) (s11)) ...))`` (PDDL effects read the
+    pre-state: the entry belief, not the one the same action's belief effects write), and the
+    ``reached ?from ?to`` event needs ``(<= (xchR) 1)`` for every ``R`` instead of ``goto_waypoint``
+    needing the row itself.  Why: ENHSP's grounder does not finish grounding the unstaged task on
+    the corridor (40 poses, 428 edges, 12 rows: no end of grounding in 200 s; with the staged rows
+    9 s, as without any row; docs/notes/2026-12-20-pddlplus-chance.md): it grounds each row per edge
+    as a distinct condition over static functions, while here every ground ``reached`` shares the
+    same ``R`` ground conditions ``(<= (xchR) 1)``.
+
+    The staged task has exactly the plans of the unstaged one (the same happenings at the same
+    times, VAL's semantics and ENHSP's alike; the ``xchR`` are extra fluents nothing else reads):
+
+    * only ``goto_waypoint`` writes ``xchR``, and no ``goto_waypoint`` starts while ``(moving)``
+      holds, so between a ``goto_waypoint`` and its ``reached`` the ``xchR`` are constants: that
+      goto's rows at its entry covariance;
+    * unstaged-valid => staged-valid: every goto's rows held at its entry, so the added conditions
+      of its ``reached`` hold throughout the edge and it fires at the same instant as in the
+      unstaged task; every other happening sees the same state;
+    * staged-valid => unstaged-valid: ``robot_at`` holds for no waypoint between a goto and its
+      ``reached`` (the goto deletes ``?from``; only ``reached`` adds one), and the next goto needs
+      ``(robot_at ?from) (not (moving))``, ``finish`` needs ``(robot_at ?w)``, and the plan ends with
+      ``finish`` (the problem's goal ``(finished)``; no goto after it).  So every goto of a valid
+      staged plan is followed by its ``reached``, whose conditions are that goto's rows at its
+      entry: each goto was applicable in the unstaged task, and the trajectories coincide.
+
+    A plan whose goto breaks a row is refused either way: unstaged at the goto ("unsatisfied
+    precondition"), staged at the next happening (``reached`` never fires, the robot never
+    arrives).  Rows an edge does not have are zero-padded (``0 <= 1``).  The numeric flavour keeps
+    the rows in ``goto_waypoint`` (ENHSP solves its ground form, :mod:`tmpgen.grounding`); trace
+    mode keeps its one bound ``(<= (tr) (trmax ?from ?to))``."""
+    return model.k_sigma is not None and model.options.flavour == "pddl+" and model.options.belief == "covariance"
+
+
+def _chance_stage_fluents(model: Model) -> list[Ref]:
+    """The 0-ary fluents ``xch1 .. xchR`` of the staged chance rows (:func:`_chance_staged`)."""
+    return [Ref(f"xch{r}") for r in range(1, model.chance_rows + 1)] if _chance_staged(model) else []
 
 
 def _chance_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
@@ -299,6 +345,7 @@ def _timing(model: Model) -> list[Transition]:
     conds: list = [*on, Cmp("<=", togo, Num(_number(model, arrival_threshold(model.delta))))]
     if _staged(model.options):
         conds.append(Not(Atom("pending")))
+    conds += [Cmp("<=", x, Num(1.0)) for x in _chance_stage_fluents(model)]  # the goto's rows, staged
     stepno = Ref("stepno", ("?from", "?to"))
     if per_step:
         conds.append(Cmp(">=", stepno, _edge_fn("nsteps")))
@@ -369,6 +416,7 @@ def domain_schema(model: Model) -> DomainSchema:
     fns = [Signature(n) for n in belief]
     if _staged(o):
         fns += [Signature(n) for n in STAGE_FLUENTS]
+    fns += [Signature(x.name) for x in _chance_stage_fluents(model)]
     fns += [Signature(n) for n in ("steps_used", "total-dist", "total-cost")]
     if pddl_plus:
         fns.append(Signature("togo", FROM_TO))
@@ -451,6 +499,7 @@ def problem_schema(model: Model) -> ProblemSchema:
         vals += [(Ref(n), float(model.sigma0[i][j])) for n, i, j in COV_FLUENTS]
         if _staged(o):
             vals += [(Ref(n), 0.0) for n in STAGE_FLUENTS]
+        vals += [(x, 0.0) for x in _chance_stage_fluents(model)]
     vals += [(Ref(n), 0.0) for n in ("steps_used", "total-dist", "total-cost")]
     if pddl_plus:
         vals += [(Ref("togo", (e.source, e.target)), 0.0) for e in model.edges]

@@ -338,7 +338,10 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     model = getattr(inputs.compiled, "model", None)
     if anytime and params is None and ground and _guidable(inputs):
         return _enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path)
-    if model is not None and model.k_sigma is not None and model.options.belief == "covariance":
+    # PDDL+ carries the rows staged (tmpgen.compiler._chance_staged): ENHSP grounds all of them at
+    # once about as fast as none, so one run on the full task; the numeric flavour adds them lazily
+    if (model is not None and model.k_sigma is not None and model.options.belief == "covariance"
+            and model.options.flavour != "pddl+"):
         return _enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path)
     # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
     problem = inputs.compiled.up_problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
@@ -347,7 +350,8 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
 
 def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], timeout: float | None,
                        through_up: bool, m: Manifest | None, java_path: str) -> SolveResult:
-    """ENHSP on a task with the chance constraint, its rows added where a plan needs them.
+    """ENHSP on a numeric-flavour task with the chance constraint, its rows added where a plan
+    needs them (the PDDL+ flavour's rows are staged and solved in one run: see :func:`solve`).
 
     ENHSP's grounder spends ~0.5-1 s per edge that carries linear conditions on the covariance
     (measured on the corridor, 541 edges: every edge's rows did not ground in 60 s; docs/encoding.md
