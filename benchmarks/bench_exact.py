@@ -2,6 +2,7 @@
 
     python benchmarks/bench_exact.py [--big-poses 400] [--weight 1.0] [--no-big] [--no-corridor]
                                      [--hall-poses 40,60,200,400] [--no-hall] [--scenarios A,B]
+                                     [--chance] [--timeout 300]
 
 Tables:
 
@@ -38,14 +39,18 @@ from tmpgen.attachments.sensing import visible_landmarks
 from tmpgen.belief import edge_beliefs
 from tmpgen.geometry import build_world, with_clearance
 from tmpgen.names import Name
-from tmpgen.planners.exact_search import SearchLimit, exact_front, exact_plan
+from tmpgen.chance import roadmap_chance
+from tmpgen.planners.exact_search import EPSILON, EXACT_LABELS, SearchLimit, exact_front, exact_plan
 from tmpgen.precheck import eta_precheck
 from tmpgen.roadmap import Node, Roadmap
 from tmpgen.sampling import roadmap_edges, sample_roadmap
 from tmpgen.scenario import Battery, load_scenario, scenario_from_dict
 
 HEADER = (f"{'roadmap':>10} {'Delta':>5} {'dF':>3} {'timing':>10} {'edges':>6} {'tables s':>8} {'search s':>8} {'total s':>7} "
-          f"{'expanded':>8} {'generated':>9} {'status':>10} {'cost':>9} {'dist':>8} {'trace':>8} {'time':>6} {'hops':>4}")
+          f"{'expanded':>8} {'generated':>9} {'status':>10} {'cost':>9} {'dist':>8} {'trace':>8} {'time':>6} {'hops':>4} "
+          f"{'gap<=':>7}")
+#: Per-run time limit [s] (``--timeout``).
+TIMEOUT = [300.0]
 
 #: The eta-binding hall of issue 15: 16 x 8 m, short lane without landmarks, long lane past three.
 HALL = """
@@ -91,16 +96,21 @@ def uniform_roadmap(sc, world, m: int, seed: int, k: int = 12) -> Roadmap:
 
 
 def row(name: str, sc, rm, world, timing: str, weight: float, tables: dict, t_tables: float,
-        epsilon: float = 0.0) -> str:
+        epsilon: float = 0.0, exact_labels: int | None = None, chance=None) -> str:
+    """One run of ``exact_plan``; ``epsilon``/``exact_labels`` as in ``exact_search.search`` (the
+    engine's default schedule: ``EPSILON``, ``EXACT_LABELS``); status ``optimal``, or ``eps`` with
+    the a-posteriori gap bound."""
     t0 = time.perf_counter()
     try:
-        r = exact_plan(sc, rm, trace_weight=weight, tables=tables, timing=timing, epsilon=epsilon, timeout=300.0)
+        r = exact_plan(sc, rm, trace_weight=weight, tables=tables, timing=timing, epsilon=epsilon,
+                       exact_labels=exact_labels, timeout=TIMEOUT[0], chance=chance)
     except SearchLimit as exc:
-        return f"{name:>10}  {exc}"
+        return f"{name:>10} {'':>5} {'':>3} {timing:>10} {len(rm.edges):6d}  eps {epsilon:g}: {exc}"
     total = time.perf_counter() - t0
     p = sc.planning
     if r.solved:
-        tail = f"{'optimal' if not epsilon else 'eps':>10} {r.cost:9.4f} {r.distance:8.3f} {r.trace:8.4f} {r.time:6.2f} {len(r.path) - 2:4d}"
+        tail = (f"{'optimal' if r.optimal else f'eps {r.epsilon:g}':>10} {r.cost:9.4f} {r.distance:8.3f} {r.trace:8.4f} "
+                f"{r.time:6.2f} {len(r.path) - 2:4d} {r.gap_bound:7.4f}")
     else:
         tail = f"{'none':>10}  {r.reason}"
     return (f"{name:>10} {p.delta:5.1f} {p.dfactor:3.0f} {timing:>10} {len(rm.edges):6d} {t_tables:8.3f} "
@@ -124,8 +134,8 @@ def _timed_tables(sc, rm, world) -> tuple[dict, float]:
     return tables, time.perf_counter() - t0
 
 
-def _precheck_row(name: str, sc, rm, tables: dict, t_tables: float) -> str:
-    c = eta_precheck(sc, rm, tables)
+def _precheck_row(name: str, sc, rm, tables: dict, t_tables: float, chance=None) -> str:
+    c = eta_precheck(sc, rm, tables, chance=chance)
     if c is None:
         return f"{name:>22} m={len(rm.nodes):<4} no eta"
     verdict = "feasible?" if c.feasible else "PROVED"
@@ -141,8 +151,8 @@ def hall(poses: list[int], weight: float) -> None:
     for m in poses:
         rm = uniform_roadmap(base, world, m, seed=0)
         tables, t_tables = _timed_tables(base, rm, world)
-        for eps in (0.0, 1e-3):
-            print(row(f"m={m}", base, rm, world, "steps", weight, tables, t_tables, eps), flush=True)
+        for eps, first in ((0.0, None), (1e-3, None), (EPSILON, EXACT_LABELS)):
+            print(row(f"m={m}", base, rm, world, "steps", weight, tables, t_tables, eps, first), flush=True)
     print("\ninfeasible variants: eta pre-check (sound bound), then the exact search's proof")
     for m in poses:
         rm = uniform_roadmap(base, world, m, seed=0)
@@ -161,18 +171,27 @@ def hall(poses: list[int], weight: float) -> None:
         print(f"  distance {q.distance:8.3f}  trace {q.trace:.4f}  hops {len(q.path) - 2}")
 
 
-def scenarios(names: list[str], poses: list[int], weight: float) -> None:
+def scenarios(names: list[str], poses: list[int], weight: float, chance: bool = False) -> None:
+    """Bundled scenarios with their own sampler: the eta pre-check, the exact search (epsilon 0)
+    and the engine's default schedule (exact within EXACT_LABELS labels, then EPSILON); with
+    ``chance`` the collision chance constraint (``tmpgen.chance.roadmap_chance``) on every edge."""
     for name in names:
         base = load_scenario(name)
         world = build_world(base.map, base.robot.radius)
-        print(f"\n{name} (eta {base.planning.eta}, its own sampler)")
+        print(f"\n{name} (eta {base.planning.eta}, its own sampler, chance constraint {'on' if chance else 'off'})")
         print(HEADER)
         for m in poses:
             sc = base.with_planning(poses=m)
             rm = sample_roadmap(sc, world)
             tables, t_tables = _timed_tables(sc, rm, world)
-            print(_precheck_row(name, sc, rm, tables, t_tables), flush=True)
-            print(row(f"m={m}", sc, rm, world, "steps", weight, tables, t_tables), flush=True)
+            ch = None
+            if chance:
+                t0 = time.perf_counter()
+                ch = roadmap_chance(sc, rm, world, tables)
+                print(f"{'':>10} chance tables {time.perf_counter() - t0:.2f} s", flush=True)
+            print(_precheck_row(name, sc, rm, tables, t_tables, ch), flush=True)
+            print(row(f"m={m}", sc, rm, world, "steps", weight, tables, t_tables, chance=ch), flush=True)
+            print(row(f"m={m}", sc, rm, world, "steps", weight, tables, t_tables, EPSILON, EXACT_LABELS, ch), flush=True)
 
 
 def main() -> None:
@@ -184,7 +203,10 @@ def main() -> None:
     ap.add_argument("--no-hall", action="store_true")
     ap.add_argument("--hall-poses", default="40,60,200,400")
     ap.add_argument("--scenarios", default="", help="comma-separated bundled scenarios (default none)")
+    ap.add_argument("--chance", action="store_true", help="--scenarios with the collision chance constraint")
+    ap.add_argument("--timeout", type=float, default=300.0, help="per-run time limit [s] (default 300)")
     a = ap.parse_args()
+    TIMEOUT[0] = a.timeout
     poses = [int(x) for x in a.hall_poses.split(",") if x]
     if not a.no_corridor:
         base = load_scenario("corridor")
@@ -198,7 +220,7 @@ def main() -> None:
     if not a.no_hall:
         hall(poses, a.weight)
     if a.scenarios:
-        scenarios([s for s in a.scenarios.split(",") if s], poses, a.weight)
+        scenarios([s for s in a.scenarios.split(",") if s], poses, a.weight, a.chance)
 
 
 if __name__ == "__main__":

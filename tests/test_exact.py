@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from tmpgen.errors import PlannerError
-from tmpgen.planners.exact_search import EdgeTransition, ExactProblem, plan_of_path, search
+from tmpgen.planners.exact_search import EdgeTransition, ExactProblem, SearchLimit, plan_of_path, search
 from tmpgen.planners.status import Status
 from tmpgen.plan import Plan
 from tmpgen.scenario import Battery
@@ -402,6 +402,26 @@ def test_epsilon_gap_bound_holds_against_brute_force(seed: int, eps: float) -> N
     assert r.cost - bcost <= r.gap_bound * (1 + 1e-9) + 1e-12
     exact = search(p)
     assert exact.optimal and exact.gap_bound == 0.0 and exact.cost == pytest.approx(bcost, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_exact_first_schedule(seed: int) -> None:
+    """``exact_labels``: the exact search while it fits in the budget (optimal), else the epsilon
+    search within its gap bound; the labels of both stages are counted."""
+    p = random_problem(900 + seed, slack=1.4)
+    (bcost, _, _), _, _ = _brute_force(p)
+    exact = search(p)
+    roomy = search(p, epsilon=0.05, exact_labels=exact.generated + 1)
+    assert roomy.optimal and roomy.cost == exact.cost and roomy.generated == exact.generated
+    if exact.generated > 1:
+        tight = search(p, epsilon=0.05, exact_labels=1)
+        assert tight.solved and not tight.optimal and tight.epsilon == 0.05
+        assert tight.cost - bcost <= tight.gap_bound * (1 + 1e-9) + 1e-12
+        assert tight.generated > search(p, epsilon=0.05).generated
+        with pytest.raises(SearchLimit, match="more than 1 labels"):  # max_labels caps both stages
+            search(p, epsilon=0.05, exact_labels=5, max_labels=1)
+    with pytest.raises(PlannerError, match="exact_labels must be >= 1"):
+        search(p, epsilon=0.05, exact_labels=0)
 
 
 def _walk_edges(p: ExactProblem, cost: float) -> int:

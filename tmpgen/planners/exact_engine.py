@@ -22,7 +22,7 @@ from ..errors import PlannerError
 from ..manifest import Manifest
 from .status import Status, to_up_status
 from .up_plan import to_up_plan
-from .exact_search import TIMINGS, ExactResult, SearchLimit, exact_plan, tables_from_model
+from .exact_search import EPSILON, EXACT_LABELS, TIMINGS, ExactResult, SearchLimit, exact_plan, tables_from_model
 
 ENGINE_NAME = "tmpgen-exact"
 
@@ -53,7 +53,8 @@ def _info(problem: Any) -> dict:
 
 
 def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: str = "steps",
-                  timeout: float | None = None, max_labels: int | None = None, epsilon: float = 0.0) -> ExactResult:
+                  timeout: float | None = None, max_labels: int | None = None, epsilon: float = 0.0,
+                  exact_labels: int | None = None) -> ExactResult:
     """Solve a compiled tmpgen UP problem: tables from ``tmpgen_info['model']`` (the compiled
     numbers) or, without it, recomputed with ``tmpgen.belief.edge_beliefs``; a ``tmpgen_info``
     holding only ``names`` (names.json) is rebuilt with :func:`info_from_names`.
@@ -63,7 +64,7 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     ``total-cost`` is the distance alone (ENHSP crashes on trace-dependent metrics, see
     ``tmpgen.compiler._cost_effect``), i.e. ``trace_weight=0``.  The compiled numbers carry the
     task's edges and their collision chance rows, so the search answers the compiled task.
-    ``epsilon``: see :func:`~tmpgen.planners.exact_search.search` (0: optimal).
+    ``epsilon``, ``exact_labels``: see :func:`~tmpgen.planners.exact_search.search` (default: optimal).
     """
     info = _info(problem)
     scenario, roadmap, options = info["scenario"], info["roadmap"], info.get("options")
@@ -72,7 +73,8 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     tables = tables_from_model(model, roadmap) if model is not None else None
     timed = getattr(options, "flavour", "pddl+") == "pddl+"
     return exact_plan(scenario, roadmap, trace_weight=w, tables=tables, timing=timing, timed=timed,
-                      timeout=timeout, max_labels=max_labels, compiled=model is not None, epsilon=epsilon)
+                      timeout=timeout, max_labels=max_labels, compiled=model is not None, epsilon=epsilon,
+                      exact_labels=exact_labels)
 
 
 class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type]
@@ -80,11 +82,15 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
 
     Options (``OneshotPlanner(name='tmpgen-exact', params={...})``): ``timing`` (``steps`` or
     ``continuous``), ``trace_weight`` (default: the problem's metric), ``max_labels``, ``epsilon``
-    (epsilon-dominance, default 0: optimal; its bound in ``exact_search.search``).
+    and ``exact_labels`` (default: the exact search within ``EXACT_LABELS`` = 5000 generated
+    labels, then epsilon-dominance at ``EPSILON`` = 1e-2 with the bound of ``exact_search.search``;
+    ``epsilon=0``: the exact search alone, however long).  SOLVED_OPTIMALLY when the plan is
+    optimal, SOLVED_SATISFICING with ``epsilon`` and ``gap_bound`` in the metrics otherwise.
     """
 
     def __init__(self, timing: str = "steps", trace_weight: float | None = None,
-                 max_labels: int | None = None, epsilon: float = 0.0, **kwargs: Any):
+                 max_labels: int | None = None, epsilon: float = EPSILON, exact_labels: int | None = EXACT_LABELS,
+                 **kwargs: Any):
         Engine.__init__(self)
         OneshotPlannerMixin.__init__(self)
         if timing not in TIMINGS:
@@ -97,6 +103,9 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
         if not (isinstance(epsilon, (int, float)) and math.isfinite(epsilon) and epsilon >= 0):
             raise PlannerError(f"tmpgen-exact: epsilon must be a number >= 0, got {epsilon!r}")
         self.epsilon = float(epsilon)
+        if exact_labels is not None and not (isinstance(exact_labels, int) and exact_labels >= 1):
+            raise PlannerError(f"tmpgen-exact: exact_labels must be an integer >= 1, got {exact_labels!r}")
+        self.exact_labels = exact_labels
 
     @property
     def name(self) -> str:
@@ -138,7 +147,7 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
                output_stream: Any = None) -> PlanGenerationResult:
         try:
             r = solve_problem(problem, trace_weight=self.trace_weight, timing=self.timing, timeout=timeout,
-                              max_labels=self.max_labels, epsilon=self.epsilon)
+                              max_labels=self.max_labels, epsilon=self.epsilon, exact_labels=self.exact_labels)
         except SearchLimit as exc:
             status = to_up_status(Status.TIMEOUT if exc.kind == "time" else Status.MEMORY)
             return PlanGenerationResult(status, None, self.name, log_messages=[LogMessage(LogLevel.ERROR, str(exc))])

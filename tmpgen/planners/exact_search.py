@@ -78,6 +78,10 @@ _LB_MARGIN = 1e-9
 _DOMINANCE_SLACK = 1e-12
 #: Relative tolerance of the horizon test (sums of n * Delta in floating point; far below one step).
 _HORIZON_TOL = 1e-9
+#: The engine's default schedule (:func:`search` with ``exact_labels``): the exact search within
+#: ``EXACT_LABELS`` generated labels, then epsilon-dominance at ``EPSILON`` with its stated bound.
+EPSILON = 1e-2
+EXACT_LABELS = 5000
 
 
 class SearchLimit(PlannerError):
@@ -784,7 +788,8 @@ def plan_of_path(edges: Sequence[EdgeTransition], node_names: Sequence[str], *, 
 
 
 def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None = None,
-           timeout: float | None = None, epsilon: float = 0.0, guide: bool = True) -> ExactResult:
+           timeout: float | None = None, epsilon: float = 0.0, guide: bool = True,
+           exact_labels: int | None = None) -> ExactResult:
     """Run the exact search on an :class:`ExactProblem`.
 
     ``max_labels``/``timeout`` [s] only guard against runaway searches: exceeding them raises
@@ -801,18 +806,49 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
     factor.  In particular, if the optimum ``W*`` meets its constraints with that margin,
     ``J <= J* + w ((1 + epsilon)^k - 1) tr(W*)``.  A search with ``epsilon > 0`` that finds no plan
     proves nothing, so it is repeated with ``epsilon = 0``: "unsolvable" is always a proof.
+    The returned ``gap_bound`` turns this into a number (:meth:`_Search.gap_bound`): for every
+    plan ``W`` with that margin and ``J(W) <= J``, ``J - J(W) <= ((1 + epsilon)^K - 1) * min(J -
+    d_min, w eta)``: ``W`` has at most ``K`` edges (the most edges of any walk no longer than
+    ``J`` within the horizon, :meth:`_Search.max_edges`), and ``w tr(W) = J(W) - dist(W)`` is at
+    most ``J - d_min`` (``d_min``: the shortest roadmap distance) and below ``w eta``.
+
+    ``exact_labels`` (with ``epsilon > 0``): first the exact search (``epsilon = 0``) within that
+    many generated labels; only when it runs out, the epsilon search (so small tasks still get
+    the optimum, ``optimal`` says which).  The engine's default is this schedule with
+    :data:`EXACT_LABELS` and :data:`EPSILON`.
+
     ``guide=False`` switches the finish bounds (:mod:`~tmpgen.planners.exact_bounds`) off (for
     tests and benchmarks; the result is the same, the search slower).
     """
     if not (math.isfinite(epsilon) and epsilon >= 0):
         raise PlannerError(f"epsilon must be >= 0, got {epsilon}")
+    if exact_labels is not None and exact_labels < 1:
+        raise PlannerError(f"exact_labels must be >= 1, got {exact_labels}")
     t0 = _time.perf_counter()
-    run = _Search(problem, max_labels, None if timeout is None else t0 + timeout, epsilon, guide)
+    deadline = None if timeout is None else t0 + timeout
+    spent = (0, 0)  # labels of a first exact stage that ran out (counted in the result)
+    if epsilon > 0 and exact_labels is not None:
+        budget = exact_labels if max_labels is None else min(exact_labels, max_labels)
+        first = _Search(problem, budget, deadline, 0.0, guide)
+        try:
+            lab, cost = first.run()
+            return _result(problem, first, lab, cost, timed, _time.perf_counter() - t0)
+        except SearchLimit as exc:
+            if exc.kind != "labels" or budget == max_labels:
+                raise
+            spent = (first.expanded, first.generated)
+    run = _Search(problem, max_labels, deadline, epsilon, guide)
     lab, cost = run.run()
     if lab is None and epsilon > 0:
-        run = _Search(problem, max_labels, None if timeout is None else t0 + timeout, 0.0, guide)
+        run = _Search(problem, max_labels, deadline, 0.0, guide)
         lab, cost = run.run()
-    seconds = _time.perf_counter() - t0
+    r = _result(problem, run, lab, cost, timed, _time.perf_counter() - t0)
+    return replace(r, expanded=r.expanded + spent[0], generated=r.generated + spent[1])
+
+
+def _result(problem: ExactProblem, run: _Search, lab: _Label | None, cost: float | None, timed: bool,
+            seconds: float) -> ExactResult:
+    """The :class:`ExactResult` of a finished run (its goal label, or the proof)."""
     if lab is None:
         return ExactResult(Status.UNSOLVABLE, None, None, None, None, None, None, (), None,
                            run.expanded, run.generated, seconds, run.reason())
@@ -1009,17 +1045,18 @@ def scenario_problem(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: 
 def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float, world: Any = None,
                tables: dict | None = None, timing: str = "steps", timed: bool = True,
                timeout: float | None = None, max_labels: int | None = None, chance: Any = None,
-               compiled: bool = False, epsilon: float = 0.0) -> ExactResult:
+               compiled: bool = False, epsilon: float = 0.0, exact_labels: int | None = None) -> ExactResult:
     """The optimal plan of ``scenario`` on ``roadmap`` for cost ``distance + trace_weight * tr``.
 
     ``tables``: per-edge belief tables (default: ``tmpgen.belief.edge_beliefs`` at the scenario's
     ``Delta * dFactor``, the tables the compiler uses); ``timing``, ``chance`` and ``compiled`` see
     :func:`problem_from_tables`; ``timed``: a timed (PDDL+) or sequential (numeric) plan;
-    ``epsilon``: see :func:`search` (0: optimal).
+    ``epsilon``, ``exact_labels``: see :func:`search` (default: optimal).
     """
     problem = scenario_problem(scenario, roadmap, trace_weight=trace_weight, world=world, tables=tables,
                                timing=timing, chance=chance, compiled=compiled)
-    return search(problem, timed=timed, max_labels=max_labels, timeout=timeout, epsilon=epsilon)
+    return search(problem, timed=timed, max_labels=max_labels, timeout=timeout, epsilon=epsilon,
+                  exact_labels=exact_labels)
 
 
 def exact_front(scenario: "Scenario", roadmap: "Roadmap", *, world: Any = None, tables: dict | None = None,
