@@ -2,7 +2,7 @@
 
     python benchmarks/bench_exact.py [--big-poses 400] [--weight 1.0] [--no-big] [--no-corridor]
                                      [--hall-poses 40,60,200,400] [--no-hall] [--scenarios A,B]
-                                     [--chance] [--timeout 300]
+                                     [--chance] [--no-exact0] [--timeout 300]
 
 Tables:
 
@@ -171,10 +171,11 @@ def hall(poses: list[int], weight: float) -> None:
         print(f"  distance {q.distance:8.3f}  trace {q.trace:.4f}  hops {len(q.path) - 2}")
 
 
-def scenarios(names: list[str], poses: list[int], weight: float, chance: bool = False) -> None:
+def scenarios(names: list[str], poses: list[int], weight: float, chance: bool = False, exact0: bool = True) -> None:
     """Bundled scenarios with their own sampler: the eta pre-check, the exact search (epsilon 0)
     and the engine's default schedule (exact within EXACT_LABELS labels, then EPSILON); with
-    ``chance`` the collision chance constraint (``tmpgen.chance.roadmap_chance``) on every edge."""
+    ``chance`` the collision chance constraint (``tmpgen.chance.roadmap_chance``) on every edge;
+    ``exact0`` False: the schedule's row alone."""
     for name in names:
         base = load_scenario(name)
         world = build_world(base.map, base.robot.radius)
@@ -190,7 +191,8 @@ def scenarios(names: list[str], poses: list[int], weight: float, chance: bool = 
                 ch = roadmap_chance(sc, rm, world, tables)
                 print(f"{'':>10} chance tables {time.perf_counter() - t0:.2f} s", flush=True)
             print(_precheck_row(name, sc, rm, tables, t_tables, ch), flush=True)
-            print(row(f"m={m}", sc, rm, world, "steps", weight, tables, t_tables, chance=ch), flush=True)
+            if exact0:
+                print(row(f"m={m}", sc, rm, world, "steps", weight, tables, t_tables, chance=ch), flush=True)
             print(row(f"m={m}", sc, rm, world, "steps", weight, tables, t_tables, EPSILON, EXACT_LABELS, ch), flush=True)
 
 
@@ -204,6 +206,7 @@ def main() -> None:
     ap.add_argument("--hall-poses", default="40,60,200,400")
     ap.add_argument("--scenarios", default="", help="comma-separated bundled scenarios (default none)")
     ap.add_argument("--chance", action="store_true", help="--scenarios with the collision chance constraint")
+    ap.add_argument("--no-exact0", action="store_true", help="--scenarios: skip the epsilon-0 rows")
     ap.add_argument("--timeout", type=float, default=300.0, help="per-run time limit [s] (default 300)")
     a = ap.parse_args()
     TIMEOUT[0] = a.timeout
@@ -220,7 +223,7 @@ def main() -> None:
     if not a.no_hall:
         hall(poses, a.weight)
     if a.scenarios:
-        scenarios([s for s in a.scenarios.split(",") if s], poses, a.weight, a.chance)
+        scenarios([s for s in a.scenarios.split(",") if s], poses, a.weight, a.chance, not a.no_exact0)
 
 
 if __name__ == "__main__":

@@ -82,7 +82,7 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
 
     Options (``OneshotPlanner(name='tmpgen-exact', params={...})``): ``timing`` (``steps`` or
     ``continuous``), ``trace_weight`` (default: the problem's metric), ``max_labels``, ``epsilon``
-    and ``exact_labels`` (default: the exact search within ``EXACT_LABELS`` = 5000 generated
+    and ``exact_labels`` (default: the exact search within ``EXACT_LABELS`` = 1000 generated
     labels, then epsilon-dominance at ``EPSILON`` = 1e-2 with the bound of ``exact_search.search``;
     ``epsilon=0``: the exact search alone, however long).  SOLVED_OPTIMALLY when the plan is
     optimal, SOLVED_SATISFICING with ``epsilon`` and ``gap_bound`` in the metrics otherwise.

@@ -81,7 +81,7 @@ _HORIZON_TOL = 1e-9
 #: The engine's default schedule (:func:`search` with ``exact_labels``): the exact search within
 #: ``EXACT_LABELS`` generated labels, then epsilon-dominance at ``EPSILON`` with its stated bound.
 EPSILON = 1e-2
-EXACT_LABELS = 5000
+EXACT_LABELS = 1000
 
 
 class SearchLimit(PlannerError):
@@ -493,34 +493,41 @@ class _Search:
     def _out_arrays(self, n: int) -> None:
         """Per node, arrays over its out-edges for the vectorised child filter (:meth:`_children`):
         durations, lengths, remaining time at the target, ``h_dist + w * node_lb`` at the target
-        and, with a battery, ``e^{k duration}`` and ``e^{k rest}``."""
+        and, with a battery, ``e^{k duration}`` and ``e^{k rest}``; the out-edges' maps and targets
+        (all children of a label in one solve).  Each is a slice of one array over all out-edges
+        in node order, stacked once."""
         p = self.p
         k = p.battery.k if p.battery is not None else 0.0
+        flat = [t for v in range(n) for t in self.out[v]]
+        offs = np.cumsum([0] + [len(self.out[v]) for v in range(n)]).tolist()
+        tg = np.array([t.target for t in flat], dtype=np.intp)
+        dur = np.array([t.duration for t in flat], dtype=float)
+        length = np.array([t.length for t in flat], dtype=float)
+        rest = np.asarray(self.h_time, dtype=float)[tg] if flat else np.zeros(0)
+        hl = (np.asarray(self.h_dist, dtype=float)[tg] + p.trace_weight * self.node_lb_arr[tg]) if flat else np.zeros(0)
+        finite = np.where(np.isfinite(rest), rest, 0.0)  # unreachable targets fail the horizon test anyway
+        edur, erest = np.exp(k * dur), np.exp(k * finite)
+        if flat:
+            A, B, C, D = (np.stack([getattr(t, x) for t in flat]) for x in "ABCD")
         self.arrays = []
-        for v in range(n):
-            es = self.out[v]
-            dur = np.array([t.duration for t in es], dtype=float)
-            rest = np.array([self.h_time[t.target] for t in es], dtype=float)
-            hl = np.array([self.h_dist[t.target] + p.trace_weight * self.node_lb[t.target] for t in es], dtype=float)
-            length = np.array([t.length for t in es], dtype=float)
-            finite = np.where(np.isfinite(rest), rest, 0.0)  # unreachable targets fail the horizon test anyway
-            self.arrays.append((dur, length, rest, hl, np.exp(k * dur), np.exp(k * finite)))
-        # the out-edges' maps and targets, stacked per node (all children of a label in one solve)
         self.maps: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = []
         for v in range(n):
-            es = self.out[v]
-            self.maps.append(None if not es else (np.stack([t.A for t in es]), np.stack([t.B for t in es]),
-                                                  np.stack([t.C for t in es]), np.stack([t.D for t in es]),
-                                                  np.array([t.target for t in es], dtype=np.intp)))
-        # the one-edge finishes of every out-edge's target, stacked per node, with the out-edge index
-        # of each row (the children's exact 1-edge goal-trace bound in one batched solve)
-        self.direct_maps: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = []
+            a, b = offs[v], offs[v + 1]
+            sl = slice(a, b)
+            self.arrays.append((dur[sl], length[sl], rest[sl], hl[sl], edur[sl], erest[sl]))
+            self.maps.append(None if a == b else (A[sl], B[sl], C[sl], D[sl], tg[sl]))
+        # the one-edge finishes of every out-edge's target, per node: indices into one stack of the
+        # edges into the goal, with the out-edge index of each row (the children's exact 1-edge
+        # goal-trace bound in one batched solve)
+        into_goal = [t for t in flat if t.target == p.goal]
+        gidx = {id(t): i for i, t in enumerate(into_goal)}
+        self.goal_maps = (tuple(np.stack([getattr(t, x) for t in into_goal]) for x in "ABCD")
+                          if into_goal else None)
+        self.direct_maps: list[tuple[np.ndarray, np.ndarray] | None] = []
         for v in range(n):
-            rows2 = [(i, d) for i, t in enumerate(self.out[v]) for d in self.direct[t.target]]
-            self.direct_maps.append(None if not rows2 else (
-                np.stack([d.A for _, d in rows2]), np.stack([d.B for _, d in rows2]),
-                np.stack([d.C for _, d in rows2]), np.stack([d.D for _, d in rows2]),
-                np.array([i for i, _ in rows2], dtype=np.intp)))
+            rows2 = [(i, gidx[id(d)]) for i, t in enumerate(self.out[v]) for d in self.direct[t.target]]
+            self.direct_maps.append(None if not rows2 else (np.array([i for i, _ in rows2], dtype=np.intp),
+                                                            np.array([j for _, j in rows2], dtype=np.intp)))
         # chance rows of every out-edge of a node, stacked, with the out-edge index of each row
         self.chance: list[tuple[np.ndarray, np.ndarray] | None] = []
         for v in range(n):
@@ -597,14 +604,16 @@ class _Search:
         if self.P is None:  # a trace that is not linear: one child at a time
             return np.array([self._label_lb(int(v), S[k]) if self.direct[v] else self.node_lb[v]
                              for k, v in enumerate(vs.tolist())])
-        A, B, C, D, owner = dm
+        owner, which = dm
+        assert self.goal_maps is not None  # a direct finish is an edge into the goal
         pos = np.full(len(self.out[node]), -1, dtype=np.intp)
         pos[ii] = np.arange(len(ii))
         sel = np.flatnonzero(pos[owner] >= 0)
         if not len(sel):
             return base
         rows = pos[owner[sel]]
-        X = apply_maps(A[sel], B[sel], C[sel], D[sel], S[rows])
+        A, B, C, D = (x[which[sel]] for x in self.goal_maps)
+        X = apply_maps(A, B, C, D, S[rows])
         tr = np.einsum("ij,kij->k", self.P, X)
         mins = np.full(len(ii), math.inf)
         np.minimum.at(mins, rows, tr)
@@ -731,15 +740,25 @@ class _Search:
 
     def gap_bound(self, cost: float) -> float:
         """The a-posteriori bound of :func:`search`: ``cost - J(W) <= ((1 + eps)^K - 1) * min(cost -
-        d_min, w eta)`` for every plan ``W`` with the margin, ``K = max_edges(cost)``, ``d_min`` the
-        shortest roadmap distance ``s -> g`` (0 when ``eps`` is 0 or the cost ignores the trace)."""
+        d_min, w eta)`` for every plan ``W`` with the margin and ``J(W) <= cost`` (0 when ``eps`` is 0
+        or the cost ignores the trace).  ``d_min``: a lower bound of ``dist(W)``, the shortest
+        roadmap distance or, with eta, the least length of a finish from the start that can end
+        below eta (:meth:`FinishBounds.need`), whichever is larger; ``K = max_edges(cost - w lb)``
+        with ``lb`` the least goal trace of any walk (``dist(W) <= J(W) - w tr(W)``)."""
         p = self.p
         if self.eps == 0.0 or p.trace_weight == 0.0:
             return 0.0
-        trace_part = max(0.0, cost - self.h_dist[p.start])
+        d_min = self.h_dist[p.start]
+        lb = 0.0
+        if self.bounds is not None:
+            lb = self.bounds.lb_trace(p.start, p.sigma0)
+            if p.eta is not None:
+                d_min = max(d_min, self.bounds.need(p.start, p.sigma0, "length"))
+        trace_part = max(0.0, cost - d_min)
         if p.eta is not None:
             trace_part = min(trace_part, p.trace_weight * p.eta)
-        return math.expm1(self.max_edges(cost) * math.log1p(self.eps)) * trace_part
+        k = self.max_edges(cost - p.trace_weight * lb)
+        return math.expm1(k * math.log1p(self.eps)) * trace_part
 
     # .................................................................. explanations
 
@@ -809,8 +828,10 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
     The returned ``gap_bound`` turns this into a number (:meth:`_Search.gap_bound`): for every
     plan ``W`` with that margin and ``J(W) <= J``, ``J - J(W) <= ((1 + epsilon)^K - 1) * min(J -
     d_min, w eta)``: ``W`` has at most ``K`` edges (the most edges of any walk no longer than
-    ``J`` within the horizon, :meth:`_Search.max_edges`), and ``w tr(W) = J(W) - dist(W)`` is at
-    most ``J - d_min`` (``d_min``: the shortest roadmap distance) and below ``w eta``.
+    ``J - w lb`` within the horizon, :meth:`_Search.max_edges`; ``lb`` the least goal trace of any
+    walk), and ``w tr(W) = J(W) - dist(W)`` is at most ``J - d_min`` (``d_min``: the shortest
+    roadmap distance, or with eta the least length of a route that can end below it) and below
+    ``w eta``.
 
     ``exact_labels`` (with ``epsilon > 0``): first the exact search (``epsilon = 0``) within that
     many generated labels; only when it runs out, the epsilon search (so small tasks still get
