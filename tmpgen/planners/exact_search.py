@@ -388,29 +388,40 @@ def _fmt(x: float) -> str:
 class _Search:
     """One A* run over labels (state kept here, not in module globals)."""
 
+    #: What a run precomputes from the problem alone (read-only during the search): another run
+    #: on the same problem with the same ``guide`` shares it (``prep``).
+    _SHARED = ("out", "h_dist", "h_time", "lb2", "direct", "node_lb", "node_lb_arr", "P", "arrays", "maps",
+               "goal_maps", "direct_maps", "chance", "bounds")
+    guide: bool
+
     def __init__(self, p: ExactProblem, max_labels: int | None, deadline: float | None, eps: float = 0.0,
-                 guide: bool = True):
+                 guide: bool = True, prep: "_Search | None" = None):
         self.p = p
         self.max_labels = max_labels
         self.deadline = deadline
         self.eps = eps
         n = len(p.node_names)
-        self.out: list[list[EdgeTransition]] = [[] for _ in range(n)]
-        for t in sorted(p.transitions, key=lambda t: (t.source, t.target)):
-            self.out[t.source].append(t)
-        self.h_dist = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.length)
-        self.h_time = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.duration)
-        self._trace_bounds(n)
-        self._out_arrays(n)
         # the covariance matters when the cost, eta or a chance row reads it
         use_cov = p.trace_weight > 0 or p.eta is not None or _has_chance(p)
+        if prep is not None and prep.p is p and prep.guide == guide:
+            for name in self._SHARED:
+                setattr(self, name, getattr(prep, name))
+        else:
+            self.out: list[list[EdgeTransition]] = [[] for _ in range(n)]
+            for t in sorted(p.transitions, key=lambda t: (t.source, t.target)):
+                self.out[t.source].append(t)
+            self.h_dist = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.length)
+            self.h_time = _dijkstra_to(p.goal, n, p.transitions, lambda t: t.duration)
+            self._trace_bounds(n)
+            self._out_arrays(n)
+            # the finish bounds (tmpgen.planners.exact_bounds): eta-aware remaining distance and time,
+            # and a covariance-dependent goal-trace bound; None when the covariance plays no part
+            # without eta the forward lower bounds only sharpen lb_trace a little: not worth their rounds
+            self.bounds = (FinishBounds(n, p.start, p.goal, p.sigma0, p.transitions, p.trace, p.eta,
+                                        rounds=FORWARD_ROUNDS if p.eta is not None else 0)
+                           if use_cov and guide else None)
+        self.guide = guide
         self.buckets = [_Bucket(use_cov, eps) for _ in range(n)]
-        # the finish bounds (tmpgen.planners.exact_bounds): eta-aware remaining distance and time,
-        # and a covariance-dependent goal-trace bound; None when the covariance plays no part
-        # without eta the forward lower bounds only sharpen lb_trace a little: not worth their rounds
-        self.bounds = (FinishBounds(n, p.start, p.goal, p.sigma0, p.transitions, p.trace, p.eta,
-                                    rounds=FORWARD_ROUNDS if p.eta is not None else 0)
-                       if use_cov and guide else None)
         self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
         self.charge0 = p.battery.charge if p.battery is not None else math.inf
         self.expanded = 0
@@ -848,9 +859,10 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
     t0 = _time.perf_counter()
     deadline = None if timeout is None else t0 + timeout
     spent = (0, 0)  # labels of a first exact stage that ran out (counted in the result)
+    prep: _Search | None = None  # a run whose precomputed tables the next one shares
     if epsilon > 0 and exact_labels is not None:
         budget = exact_labels if max_labels is None else min(exact_labels, max_labels)
-        first = _Search(problem, budget, deadline, 0.0, guide)
+        first = prep = _Search(problem, budget, deadline, 0.0, guide)
         try:
             lab, cost = first.run()
             return _result(problem, first, lab, cost, timed, _time.perf_counter() - t0)
@@ -858,10 +870,10 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
             if exc.kind != "labels" or budget == max_labels:
                 raise
             spent = (first.expanded, first.generated)
-    run = _Search(problem, max_labels, deadline, epsilon, guide)
+    run = _Search(problem, max_labels, deadline, epsilon, guide, prep)
     lab, cost = run.run()
     if lab is None and epsilon > 0:
-        run = _Search(problem, max_labels, deadline, 0.0, guide)
+        run = _Search(problem, max_labels, deadline, 0.0, guide, run)
         lab, cost = run.run()
     r = _result(problem, run, lab, cost, timed, _time.perf_counter() - t0)
     return replace(r, expanded=r.expanded + spent[0], generated=r.generated + spent[1])
