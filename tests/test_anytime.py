@@ -14,7 +14,7 @@ from tmpgen.compiler import CompileOptions, compile
 from tmpgen.grounding import APPLY
 from tmpgen.planners.anytime import _start_lower
 from tmpgen.planners.exact_search import exact_front, exact_plan, tables_from_model
-from tmpgen.planners.guide import BLIND_SUFFIX, compute_guide, guided_schemas, guided_task, path_cost
+from tmpgen.planners.guide import BLIND_SUFFIX, CHECK_PREFIX, compute_guide, guided_schemas, guided_task, path_cost
 from tmpgen.planners.status import Status
 from tmpgen.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
@@ -50,10 +50,14 @@ def _front(c, points: int = 5):
 
 def _replay(c, gds, gps, back, path) -> bool:
     """Drive the ground schemas along ``path`` (waypoint names): an enabled copy of each edge's
-    goto, then belief_apply; True when every step was enabled and the goal holds at the end."""
+    goto (after the node's check action when it is enabled), then belief_apply; True when every
+    step was enabled and the goal holds at the end."""
     by = {t.name.lower(): t for t in gds.transitions}
     it = Interpreter(gps)
     for a, b in zip(path, path[1:]):
+        check = by.get(f"{CHECK_PREFIX}{a}".lower())
+        if check is not None and it.enabled(check, {}):
+            it.apply(check, {})
         copies = [by[k] for k, v in back.items() if v == ("goto_waypoint", (a, b)) and k in by]
         enabled = [t for t in copies if it.enabled(t, {})]
         if not enabled:
@@ -74,9 +78,11 @@ def test_the_guide_keeps_every_front_plan(task):
         dist, tr = path_cost(guide, list(zip(q.path, q.path[1:])))
         assert dist == pytest.approx(q.distance, rel=1e-9) and tr == pytest.approx(q.trace, rel=1e-7)
         assert _replay(c, *unbounded[:3], q.path), q.path
-        # under a cost bound just above the plan's own cost the plan still passes every condition
-        bounded = guided_schemas(c.model, guide, j_bound=q.cost(w) * (1 + 1e-7))
-        assert _replay(c, *bounded[:3], q.path), q.path
+        # under a cost bound just above the plan's own cost the plan still passes every condition,
+        # with the observation-free copies and without them, caps on a grid or exact
+        for blind, grid in ((True, 0.0), (False, 0.0), (True, 0.25)):
+            bounded = guided_schemas(c.model, guide, j_bound=q.cost(w) * (1 + 1e-7), blind=blind, grid=grid)
+            assert _replay(c, *bounded[:3], q.path), (q.path, blind, grid)
 
 
 def test_the_guide_prunes_on_the_detour_hall():
@@ -86,7 +92,9 @@ def test_the_guide_prunes_on_the_detour_hall():
     # the bound leaves out edges and adds the observation-free copies on the short lane
     assert kept < len(c.model.edges)
     assert any(t.name.endswith(BLIND_SUFFIX) for t in gds.transitions)
-    assert all(back[t.name.lower()] is not None for t in gds.transitions if t.name != APPLY)
+    assert any(t.name.startswith(CHECK_PREFIX) for t in gds.transitions)
+    assert all((back[t.name.lower()] is None) == (t.name == APPLY or t.name.startswith(CHECK_PREFIX))
+               for t in gds.transitions)
 
 
 @pytest.mark.java

@@ -427,9 +427,10 @@ def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: floa
     stats = {**res.stats, "rounds": float(len(out.rounds))}
     if out.cost is None:
         return replace(res, wall_time=wall, anytime=record, stats=stats,
-                       message=f"{res.message} (guided task, {len(out.rounds)} round)")
-    gap = f"within {100 * out.gap:.2f} % of the optimum (proven)" if out.gap is not None else "no lower bound"
-    note = (f"guided anytime: cost {out.cost:.6g} after {len(out.rounds)} rounds, lower bound {out.lower:.6g}: "
+                       message=f"{res.message} (guided task, {len(out.rounds)} ENHSP runs)")
+    gap = (f"at most {100 * out.gap:.2f} % above the optimum" if out.gap is not None else "no lower bound")
+    rounds = f"{len(out.rounds)} round{'s' if len(out.rounds) != 1 else ''}"
+    note = (f"guided anytime: cost {out.cost:.6g} after {rounds}, proven lower bound {out.lower:.6g}: "
             f"{gap}; stopped: {out.reason}")
     return replace(res, wall_time=wall, anytime=record, stats={**stats, "cost": out.cost, "cost_lower": out.lower},
                    message=f"{res.message}; {note}")

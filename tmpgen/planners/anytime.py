@@ -131,7 +131,7 @@ def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: 
         return None if deadline is None else deadline - time.monotonic()
 
     def one(bound: float | None, share: float | None) -> tuple[Any, Round]:
-        task, kept = guided_task(model, guide, j_bound=bound)
+        task, kept = guided_task(model, guide, j_bound=bound, grid=float(ANYTIME["cap_grid"]))
         t = time.monotonic()
         res = run(task, plist, share)
         dist = trace = cost = None

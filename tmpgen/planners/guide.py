@@ -40,7 +40,12 @@ a relaxation of the union over the front (``qmin_u``, ``wmin_u = need(u, 0)``: i
 ``lbt_u = lb_trace(u, L_u)``).  Without ``J_b`` the first disjunct is ``obs_u < inf``.  PDDL here has
 no ``or``, so each ``goto`` from ``u`` comes in (at most) two copies with the same effects: one with
 the first disjunct as its precondition, one (``..__blind``) with the second; both lift back to the
-same step.  On the detour hall this is the condition that kills the short lane: a state there whose
+same step.  The covariance condition sits in one action per node, ``check__u`` (``robot_at u``,
+``tau_u(Sigma) < tau_max_u``; adds ``(viable)``), and the ``__blind`` copies need ``(viable)``,
+which every ``goto`` deletes: ENHSP's grounder spends ~50 ms per occurrence of a covariance
+condition (1 772 copies at m = 200: 126 s), per node it is one occurrence.  Sound: between the
+check and the ``goto`` only ``check`` actions can run (``belief_apply`` needs ``(pending)``), so
+the covariance the check saw is the one the ``goto`` leaves from.  On the detour hall this is the condition that kills the short lane: a state there whose
 covariance cannot end below eta without a landmark, and that cannot afford the detour, is dead.
 
 Round-off: every bound of :mod:`~tmpgen.planners.exact_bounds` is already lowered by its relative
@@ -61,14 +66,18 @@ from typing import Any
 
 import numpy as np
 
-from ..encoding import Cmp, Model, Num, Ref, add, mul, trace_expr
+from ..encoding import Add, Atom, Cmp, Del, Model, Not, Num, Ref, Signature, Transition, add, mul, trace_expr
 from ..errors import PlannerError
 from ..grounding import GOTO_PREFIX, GroundTask, ground_schemas
 
-__all__ = ["EdgeGuide", "Guide", "compute_guide", "guided_task", "guided_schemas", "path_cost", "SLACK", "guidable"]
+__all__ = ["EdgeGuide", "Guide", "compute_guide", "guided_task", "guided_schemas", "path_cost", "CHECK_PREFIX", "BLIND_SUFFIX", "SLACK", "guidable"]
 
 #: Suffix of the second copy of a ground ``goto`` (the observation-free finish's condition).
 BLIND_SUFFIX = "__blind"
+#: Name of the per-node action that checks the observation-free finish's condition.
+CHECK_PREFIX = "check__"
+_VIABLE = Atom("viable")
+_PENDING = Atom("pending")
 #: Absolute + relative loosening of every distance cap [m] (ENHSP's double arithmetic).
 SLACK = 1e-6
 
@@ -196,17 +205,19 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
                  problem=problem)
 
 
-def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None) -> tuple[GroundTask, int]:
+def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None,
+                blind: bool = True, grid: float = 0.0) -> tuple[GroundTask, int]:
     """:func:`guided_schemas` rendered by the compiler's templates: the ground task and the number
     of roadmap edges it keeps."""
     from ..compiler import render
 
-    gds, gps, back, kept = guided_schemas(model, guide, j_bound=j_bound)
+    gds, gps, back, kept = guided_schemas(model, guide, j_bound=j_bound, blind=blind, grid=grid)
     domain, problem = render(gds, gps, model, form="ground (ENHSP), guided")
     return GroundTask(domain, problem, back), kept
 
 
-def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None) -> tuple[Any, Any, dict[str, Any], int]:
+def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
+                   blind: bool = True, grid: float = 0.0) -> tuple[Any, Any, dict[str, Any], int]:
     """ENHSP's ground task (:func:`tmpgen.grounding.ground_schemas`) with the guide's sound
     pruning, and with ``j_bound`` the goal ``total-dist + w tr < j_bound`` and its per-edge caps
     (module docstring); the guide must be computed for the model's eta.  Returns the domain and
@@ -218,6 +229,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None) 
     actions = []
     kept = 0
     taken = set(back)
+    checks: set[str] = set()
     for t in gds.transitions:
         step = back.get(t.name.lower())
         if step is None or not t.name.startswith(GOTO_PREFIX):
@@ -229,42 +241,58 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None) 
             raise PlannerError(f"guide: no bounds for edge {source} -> {target} (a guide of another task?)")
         if not math.isfinite(g.rest):
             continue
-        conds = t.conds
-        if bound is not None:
-            cap = g.cap(bound, w) + SLACK * (1.0 + abs(bound))
-            if cap < 0:
-                continue
-            conds = (*conds, _dist_at_most(cap))
-        copies = []
-        obs_ok = math.isfinite(u.obs) and (bound is None or u.obs + w * u.trace_lb < bound + SLACK * (1.0 + abs(bound)))
-        blind_ok = u.tau is not None and math.isfinite(u.blind) and u.tau_max > 0 and (
-            bound is None or u.blind + w * u.trace_lb < bound + SLACK * (1.0 + abs(bound)))
-        if obs_ok:
-            extra: tuple[Cmp, ...] = () if bound is None else (
-                _dist_at_most(bound - u.obs - w * u.trace_lb + SLACK * (1.0 + abs(bound))),)
-            copies.append((t.name, (*conds, *extra)))
-        if blind_ok and not (obs_ok and bound is None):  # without J_b the first copy has no condition
-            assert u.tau is not None
-            extra = (Cmp("<", _linear(u.tau), Num(u.tau_max)),)
-            if bound is not None:
-                extra += (_dist_at_most(bound - u.blind - w * u.trace_lb + SLACK * (1.0 + abs(bound))),)
+        slack = 0.0 if bound is None else SLACK * (1.0 + abs(bound))
+        edge_cap = math.inf if bound is None else g.cap(bound, w) + slack
+        # without the observation-free copies, their finishes count in the one copy's bound
+        obs = u.obs if blind else min(u.obs, u.blind)
+        copies: list[tuple[str, float, tuple[Cmp, ...]]] = []
+        if math.isfinite(obs):
+            copies.append((t.name, min(edge_cap, math.inf if bound is None else bound - obs - w * u.trace_lb + slack),
+                           ()))
+        if blind and _checkable(u) and not (bound is None and math.isfinite(obs)):  # no bound: copy 1 is free
             name = f"{t.name}{BLIND_SUFFIX}"
             if name.lower() in taken:
                 raise PlannerError(f"guide: ground action name {name!r} is not unique")
-            taken.add(name.lower())
-            back[name.lower()] = step
-            copies.append((name, (*conds, *extra)))
-        for name, cs in copies:
-            actions.append(type(t)(t.kind, name, t.params, cs, t.effects))
+            cap = min(edge_cap, math.inf if bound is None else bound - u.blind - w * u.trace_lb + slack)
+            copies.append((name, cap, (_VIABLE,)))
+            checks.add(source)
+        copies = [c for c in copies if c[1] >= 0]
+        for name, cap, extra in copies:
+            if name != t.name:
+                taken.add(name.lower())
+                back[name.lower()] = step
+            dist = (_dist_at_most(_round_up(cap, grid)),) if math.isfinite(cap) else ()
+            effects = (*t.effects, Del(_VIABLE)) if blind else t.effects  # the check was about this node
+            actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *extra), effects))
         kept += bool(copies)
+    for name in sorted(checks, key=model.waypoints.index):
+        u = guide.nodes[name]
+        assert u.tau is not None
+        check = f"{CHECK_PREFIX}{name}"
+        if check.lower() in taken:
+            raise PlannerError(f"guide: ground action name {check!r} is not unique")
+        taken.add(check.lower())
+        back[check.lower()] = None
+        actions.append(Transition("action", check, (), (Not(_PENDING), Atom("robot_at", (name,)),
+                                                         Cmp("<", _linear(u.tau), Num(u.tau_max))), (Add(_VIABLE),)))
+    preds = gds.predicates + ((Signature(_VIABLE.pred),) if checks else ())
     goal = list(gps.goal)
     if bound is not None:
         cost = Ref("total-dist") if w == 0 else add(Ref("total-dist"), mul(Num(w), trace_expr()))
         goal.append(Cmp("<", cost, Num(bound)))
-    gds2 = type(gds)(gds.name, gds.requirements, gds.types, gds.constants, gds.predicates, gds.functions,
-                     tuple(actions))
+    gds2 = type(gds)(gds.name, gds.requirements, gds.types, gds.constants, preds, gds.functions, tuple(actions))
     gps2 = type(gps)(gps.name, gps.domain, gps.init_atoms, gps.init_values, tuple(goal), gps.metric, gps.objects)
     return gds2, gps2, back, kept
+
+
+def _checkable(u: NodeGuide) -> bool:
+    """Has ``u`` an observation-free finish that can meet eta from some covariance?"""
+    return u.tau is not None and math.isfinite(u.blind) and u.tau_max > 0
+
+
+def _round_up(x: float, grid: float) -> float:
+    """``x`` rounded up to a multiple of ``grid`` (0: unchanged): a looser cap, still sound."""
+    return x if grid <= 0 else math.ceil(x / grid) * grid
 
 
 def _dist_at_most(cap: float) -> Cmp:

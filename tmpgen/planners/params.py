@@ -26,6 +26,8 @@ DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
 #: ``gap`` stop when the best cost is within this fraction of the proven lower bound; ``split``
 #: where in [lower, best] the next cost bound lies; ``round_share`` the share of the time left a
 #: bounded round may take; ``min_round`` [s] no round with less time than this; ``max_rounds``;
+#: ``cap_grid`` [m] the guide's distance caps rounded up to this grid (looser, still sound: ENHSP's
+#: grounder slows with the number of distinct numeric conditions, 18 s against > 100 s at m = 200);
 #: ``front_points`` / ``front_step`` for ``--pareto`` (points, and each eta this fraction below
 #: the previous point's trace).
 ANYTIME: Mapping[str, Any] = {
@@ -35,6 +37,7 @@ ANYTIME: Mapping[str, Any] = {
     "round_share": 0.5,
     "min_round": 1.0,
     "max_rounds": 12,
+    "cap_grid": 0.1,
     "front_points": 8,
     "front_step": 0.02,
 }
