@@ -275,7 +275,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         back[check.lower()] = None
         actions.append(Transition("action", check, (), (Not(_PENDING), Atom("robot_at", (name,)),
                                                          Cmp("<", _linear(u.tau), Num(u.tau_max))), (Add(_VIABLE),)))
-    preds = gds.predicates + ((Signature(_VIABLE.pred),) if checks else ())
+    preds = gds.predicates + ((Signature(_VIABLE.pred),) if blind else ())  # every goto deletes it
     goal = list(gps.goal)
     if bound is not None:
         cost = Ref("total-dist") if w == 0 else add(Ref("total-dist"), mul(Num(w), trace_expr()))
