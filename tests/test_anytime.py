@@ -134,3 +134,27 @@ def test_default_solve_is_the_anytime_loop(name):
     costs = [r["cost"] for r in solved]
     assert costs == sorted(costs, reverse=True) and len(set(costs)) == len(costs)  # strictly improving
     assert a["cost"] == costs[-1] and not math.isnan(a["cost"])
+
+
+@pytest.mark.java
+@pytest.mark.slow
+def test_pareto_points_are_plans_beside_the_exact_front(tmp_path):
+    from tmpgen.report import PARETO_FILES, pareto_files, pareto_table
+    from tmpgen.solve import pareto
+
+    c = _compiled("detour_hall")
+    res = pareto(c, timeout=60, weights=(0.0, 1.0), max_points=6)
+    w = res.trace_weight
+    assert res.enhsp.points and res.exact.points
+    pts = res.enhsp.points
+    assert all(a.distance < b.distance and a.trace > b.trace for a, b in zip(pts, pts[1:]))  # none dominated
+    guide = compute_guide(c)
+    for q in pts:  # every point is a plan of the task, its numbers re-evaluated
+        dist, tr = path_cost(guide, list(q.path))
+        assert (dist, tr) == pytest.approx((q.distance, q.trace)) and tr < c.model.eta
+    opt = _exact_optimum(c)
+    assert res.exact.best(w).cost(w) == pytest.approx(opt, rel=1e-9)
+    assert 0.0 <= res.gap <= 0.02
+    files = pareto_files(res)
+    assert sorted(files) == sorted(PARETO_FILES)
+    assert f"{100 * res.gap:.2f} %" in pareto_table(res) and files["pareto.png"][:4] == b"\x89PNG"

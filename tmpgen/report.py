@@ -410,3 +410,87 @@ def write_plots(directory: str | Path, out: str | Path | None = None, *, k_sigma
     files = plot_files(report, k_sigma=k_sigma)
     with output_directory(Path(out) if out is not None else Path(directory)) as d:
         return publish(d, files)
+
+
+# --------------------------------------------------------------------------- the trade-off front
+
+#: Files of ``tmpgen solve --pareto``.
+PARETO_FILES = ("pareto.json", "pareto.md", "pareto.png", "pareto.svg")
+
+
+def pareto_rows(result: Any) -> list[dict[str, Any]]:
+    """One row per point of both fronts (``tmpgen.solve.ParetoResult``): planner, index, the trace
+    weight it minimised (ENHSP), distance, trace and the task's cost ``dist + w tr``."""
+    w = result.trace_weight
+    rows = []
+    for name, front in (("enhsp", result.enhsp), ("exact", result.exact)):
+        for i, q in enumerate(front.points):
+            rows.append({"planner": name, "point": i, "weight": getattr(q, "weight", None), "distance": q.distance,
+                         "trace": q.trace, "cost": q.cost(w)})
+    return rows
+
+
+def pareto_table(result: Any) -> str:
+    """The Markdown table of :func:`pareto_rows` and a line with both optima and ENHSP's gap."""
+    w = result.trace_weight
+    lines = [f"| planner | point | weight minimised | distance [m] | trace | J = dist + {w:g} tr |",
+             "|---|---:|---:|---:|---:|---:|"]
+    for r in pareto_rows(result):
+        wt = "" if r["weight"] is None else f"{r['weight']:g}"
+        lines.append(f"| {r['planner']} | {r['point']} | {wt} | {r['distance']:.3f} | {r['trace']:.4f} "
+                     f"| {r['cost']:.4f} |")
+    a, b = result.enhsp.best(w), result.exact.best(w)
+    summary = []
+    for name, q, front in (("ENHSP", a, result.enhsp), ("exact", b, result.exact)):
+        done = "complete" if front.complete else "cut short"
+        summary.append(f"{name}: best J {q.cost(w):.4f}" if q is not None else f"{name}: no point")
+        summary[-1] += f" ({len(front.points)} points, {done}, {front.searches} searches, {front.seconds:.1f} s)"
+    gap = result.gap
+    summary.append("gap to the exact optimum: " + ("n/a" if gap is None else f"{100 * gap:.2f} %"))
+    return "\n".join(lines) + "\n\n" + "; ".join(summary) + "\n"
+
+
+def pareto_figure(result: Any) -> "Figure":
+    """Distance against goal trace: ENHSP's points and the exact front (steps), the iso-cost line
+    through the exact optimum."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    w = result.trace_weight
+    fig = Figure(figsize=(6.0, 4.2), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    ex = result.exact.points
+    if ex:
+        ax.step([q.trace for q in ex], [q.distance for q in ex], where="post", color="#3182bd", lw=1, alpha=0.6)
+        ax.plot([q.trace for q in ex], [q.distance for q in ex], "o", color="#3182bd", label="exact front")
+    en = result.enhsp.points
+    if en:
+        ax.plot([q.trace for q in en], [q.distance for q in en], "x", color="#e6550d", ms=9, mew=2,
+                label="ENHSP (anytime)")
+    best = result.exact.best(w)
+    if best is not None and w > 0 and ex:
+        ts = np.linspace(min(q.trace for q in ex + en), max(q.trace for q in ex + en), 2)
+        ax.plot(ts, best.cost(w) - w * ts, "--", color="#7f7f7f", lw=1, label=f"J = {best.cost(w):.3f}")
+    ax.set_xlabel("goal trace tr(Sigma_g)")
+    ax.set_ylabel("distance [m]")
+    ax.set_title(f"distance / trace trade-off (w = {w:g})")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def pareto_files(result: Any) -> dict[str, str | bytes]:
+    """``{file name: content}`` of :data:`PARETO_FILES` (deterministic SVG)."""
+    import matplotlib
+
+    from .plotting import figure_bytes
+
+    data = {"trace_weight": result.trace_weight, "gap": result.gap, "points": pareto_rows(result),
+            "complete": {"enhsp": result.enhsp.complete, "exact": result.exact.complete}}
+    fig = pareto_figure(result)
+    with matplotlib.rc_context({"svg.hashsalt": "tmpgen", "svg.fonttype": "path"}):
+        plots = {f"pareto.{fmt}": figure_bytes(fig, fmt) for fmt in ("png", "svg")}
+    return {"pareto.json": json.dumps(data, indent=1, sort_keys=True) + "\n", "pareto.md": pareto_table(result),
+            **plots}

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 #: What :func:`solve` accepts: a compiled task, a build directory, or (domain.pddl, problem.pddl).
 SolveInput = Union["Compiled", str, Path, tuple[Union[str, Path], Union[str, Path]]]
 
-__all__ = ["SolveResult", "Status", "solve", "result_files", "summary", "path_of", "read_names",
+__all__ = ["SolveResult", "Status", "solve", "pareto", "ParetoResult", "result_files", "summary", "path_of", "read_names",
            "DEFAULT_PARAMS", "EXIT_CODES", "ENGINE_NAME", "register_engines"]
 
 
@@ -401,20 +401,29 @@ def _guidable(inputs: _Inputs) -> bool:
     return c is not None and hasattr(c, "roadmap") and hasattr(c, "scenario") and guidable(getattr(c, "model", None))
 
 
-def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: float | None, through_up: bool,
-                   m: Manifest | None, java_path: str) -> SolveResult:
-    """:func:`tmpgen.planners.anytime.anytime_solve` with ENHSP runs through :func:`_enhsp_once`
-    on the guided ground texts; the best plan's result with the loop's record."""
-    from .planners.anytime import anytime_solve
+def _ground_runner(inputs: _Inputs, engine_params: dict[str, Any], through_up: bool, m: Manifest | None,
+                   java_path: str) -> Any:
+    """``run(task, params, timeout)``: one ENHSP run on a ground task's texts (the plan mapped
+    back onto the compiled problem), as :mod:`tmpgen.planners.anytime` calls it."""
     from .planners.params import with_trajectory
 
-    start = time.monotonic()
     problem = inputs.compiled.up_problem
 
     def run(task: Any, plist: Sequence[str], left: float | None) -> SolveResult:
         ep = {**engine_params, "params": " ".join(with_trajectory(plist))}
         return _enhsp_once(problem, ep, left, through_up, m, java_path, texts=(task.domain, task.problem, task))
 
+    return run
+
+
+def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: float | None, through_up: bool,
+                   m: Manifest | None, java_path: str) -> SolveResult:
+    """:func:`tmpgen.planners.anytime.anytime_solve` with ENHSP runs through :func:`_enhsp_once`
+    on the guided ground texts; the best plan's result with the loop's record."""
+    from .planners.anytime import anytime_solve
+
+    start = time.monotonic()
+    run = _ground_runner(inputs, engine_params, through_up, m, java_path)
     out = anytime_solve(inputs.compiled, run, timeout=timeout)
     wall = time.monotonic() - start
     if out.result is None:  # the guide's own proof, before any ENHSP run
@@ -434,6 +443,47 @@ def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: floa
             f"{gap}; stopped: {out.reason}")
     return replace(res, wall_time=wall, anytime=record, stats={**stats, "cost": out.cost, "cost_lower": out.lower},
                    message=f"{res.message}; {note}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ParetoResult:
+    """``tmpgen solve --pareto``: ENHSP's distance / trace points
+    (:func:`tmpgen.planners.anytime.anytime_front`) beside the exact front
+    (:func:`tmpgen.planners.exact_search.exact_front`, the reference), the cost weight ``w`` and
+    ENHSP's gap to the exact optimum of ``dist + w tr``."""
+
+    enhsp: Any
+    exact: Any
+    trace_weight: float
+
+    @property
+    def gap(self) -> float | None:
+        """``J_enhsp / J_exact - 1`` of the best points (None when either front is empty)."""
+        a, b = self.enhsp.best(self.trace_weight), self.exact.best(self.trace_weight)
+        if a is None or b is None:
+            return None
+        jb = b.cost(self.trace_weight)
+        return a.cost(self.trace_weight) / jb - 1.0 if jb > 0 else None
+
+
+def pareto(compiled: Any, *, timeout: float | None = 60.0, java: str | None = None, memory_mb: int | None = None,
+           max_points: int = 16, weights: Sequence[float] | None = None) -> ParetoResult:
+    """ENHSP's trade-off points (weighted sums, :data:`tmpgen.planners.params.ANYTIME`
+    ``front_weights``) and the exact front (at most ``max_points``) for a numeric, covariance-mode
+    Compiled task, each within ``timeout`` seconds; ``weights`` overrides ``front_weights``."""
+    from .planners.anytime import anytime_front
+    from .planners.exact_search import exact_front, tables_from_model
+    inputs = _inputs(compiled)
+    if not _guidable(inputs):
+        raise PlannerError("--pareto: needs a numeric-flavour task in covariance mode built from a scenario")
+    java_path = find_java(java)
+    engine_params: dict[str, Any] = {"params": "", "java": java_path, "memory_mb": memory_mb, "grace": 2.0,
+                                     "ground": True}
+    run = _ground_runner(inputs, engine_params, True, inputs.manifest, java_path)
+    mine = anytime_front(compiled, run, timeout=timeout, weights=weights)
+    ref = exact_front(compiled.scenario, compiled.roadmap, tables=tables_from_model(compiled.model, compiled.roadmap),
+                      compiled=True, timed=False, timeout=timeout, max_points=max_points)
+    return ParetoResult(enhsp=mine, exact=ref, trace_weight=float(compiled.model.options.trace_weight))
 
 
 def _violations(model: Any, path: Sequence[tuple[str, ...]]) -> list[tuple[str, str]]:

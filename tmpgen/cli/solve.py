@@ -52,13 +52,16 @@ from .common import poses_note, positive_finite, tmpgen_errors
               help="ENHSP without --params on a numeric covariance task: the guided anytime loop (cost bound "
                    "dist + w tr < J tightened until within the gap of a proven lower bound; docs/solve.md), "
                    "or one run with the flavour's default parameters.")
+@click.option("--pareto", is_flag=True, default=False,
+              help="Also trace ENHSP's distance / goal-trace trade-off (anytime, falling eta) beside the exact "
+                   "front, each within --timeout: DIR/pareto.md (table), pareto.png/.svg (plot), pareto.json.")
 @click.pass_context
 @tmpgen_errors
 def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, planner: str, timeout: float,
           params: str | None, delta: float | None, dfactor: float | None, flavour: str | None,
           belief: str | None, memory_mb: int | None, do_validate: bool, java: str | None,
           battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int,
-          anytime: bool) -> None:
+          anytime: bool, pareto: bool) -> None:
     """Solve SCENARIO.yaml (built first into -o DIR), a build DIR, or DOMAIN.pddl PROBLEM.pddl.
 
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
@@ -84,4 +87,20 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
         if note:
             click.echo(note)
     click.echo(summary(done.result, done.output))
+    if pareto:
+        _pareto(done, timeout, java, memory_mb)
     ctx.exit(done.exit_code)
+
+
+def _pareto(done: Any, timeout: float, java: str | None, memory_mb: int | None) -> None:
+    """``--pareto``: both fronts of the task just solved, written beside its results."""
+    from ..fileio import write_outputs
+    from ..report import pareto_files, pareto_table
+    from ..solve import pareto
+
+    if done.compiled is None or done.output is None:
+        raise PlannerError("--pareto: needs a scenario or a tmpgen build directory (and an output directory)")
+    result = pareto(done.compiled, timeout=timeout, java=java, memory_mb=memory_mb)
+    write_outputs(done.output, pareto_files(result))
+    click.echo(pareto_table(result).rstrip())
+    click.echo(f"-> {Path(done.output) / 'pareto.md'}, pareto.png")

@@ -24,9 +24,10 @@ per-node finish bounds as preconditions) and bisects the cost:
   distance and trace, time): ``(J_best - lo) / lo`` bounds the gap to the exact optimum whenever
   ``lo`` came from a proof.
 
-:func:`anytime_front` repeats it for a falling eta (the epsilon-constraint method of
-:func:`tmpgen.planners.exact_search.pareto_front`, with ENHSP's anytime distance in place of the
-exact minimum): each point is the shortest plan ENHSP found with trace below the previous point's.
+:func:`anytime_front` repeats it for several trace weights ``w`` (weighted sums): each point is
+the plan of least ``dist + w tr`` that ENHSP found; together they trace the distance / trace
+trade-off (its convex hull), beside the exact front of
+:func:`tmpgen.planners.exact_search.pareto_front`.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import PlannerError
@@ -203,11 +204,11 @@ def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: 
 
 @dataclass(frozen=True)
 class FrontPoint:
-    """A plan ENHSP found: its distance, goal trace and the eta it was asked for."""
+    """A plan ENHSP found: its distance, goal trace and the trace weight ``w`` it minimised."""
 
     distance: float
     trace: float
-    eta: float | None
+    weight: float
     path: tuple[tuple[str, str], ...] = field(repr=False)
 
     def cost(self, trace_weight: float) -> float:
@@ -228,45 +229,41 @@ class EnhspFront:
         return min(self.points, key=lambda q: (q.cost(trace_weight), q.distance), default=None)
 
 
-def anytime_front(compiled: Any, run: RunOnce, *, timeout: float | None, max_points: int | None = None,
+def anytime_front(compiled: Any, run: RunOnce, *, timeout: float | None, weights: Sequence[float] | None = None,
                   params: Sequence[str] | None = None, gap: float | None = None) -> EnhspFront:
-    """ENHSP's trade-off curve: point ``k`` is :func:`anytime_solve` with ``w = 0`` (shortest
-    distance) and ``tr < eta_k``; ``eta_0`` the task's eta, ``eta_{k+1}`` point ``k``'s trace times
-    ``1 - ANYTIME['front_step']``; until no plan (``complete``), ``max_points`` or the budget."""
+    """ENHSP's trade-off curve by weighted sums: for each ``w`` of ``weights`` (default
+    :data:`ANYTIME` ``front_weights``) :func:`anytime_solve` on the cost ``dist + w tr`` (the task's
+    eta still bounds the trace), each with an equal share of the time left; the points found, the
+    dominated ones dropped.  (Weighted sums reach the points on the front's convex hull; every
+    point is a plan ENHSP found, evaluated on the compiled numbers.)  ``complete`` is True when
+    every weight's loop closed its gap."""
     t0 = time.monotonic()
     deadline = None if timeout is None else t0 + timeout
-    base = compiled.model
-    cap = int(ANYTIME["front_points"] if max_points is None else max_points)
-    if cap < 1:
-        raise PlannerError(f"max_points must be >= 1, got {cap}")
-    eta = base.eta
+    ws = tuple(float(w) for w in (ANYTIME["front_weights"] if weights is None else weights))
+    if not ws or any(not (math.isfinite(w) and w >= 0) for w in ws):
+        raise PlannerError(f"front weights must be finite numbers >= 0, got {ws}")
     points: list[FrontPoint] = []
     searches = 0
-    complete = False
-    step = float(ANYTIME["front_step"])
-    while len(points) < cap:
+    closed = True
+    for i, w in enumerate(ws):
         rest = None if deadline is None else deadline - time.monotonic()
         if rest is not None and rest <= float(ANYTIME["min_round"]):
+            closed = False
             break
-        model = replace(base, eta=eta)
-        guide = compute_guide(compiled, eta=eta, trace_weight=0.0)
-        out = anytime_solve(compiled, run, timeout=rest, guide=guide, params=params, gap=gap, model=model)
+        share = None if rest is None else rest / (len(ws) - i)
+        guide = compute_guide(compiled, trace_weight=w)
+        out = anytime_solve(compiled, run, timeout=share, guide=guide, params=params, gap=gap)
         searches += len(out.rounds)
+        closed = closed and out.closed
         if out.cost is None:
-            complete = out.closed
-            break
-        assert out.result.plan is not None
+            continue
         dist, tr = path_cost(guide, _path(out.result))
-        if points and dist <= points[-1].distance:
-            points.pop()
-        points.append(FrontPoint(dist, tr, eta, tuple(_path(out.result))))
-        eta = tr * (1.0 - step)
-    pts = sorted(points, key=lambda q: q.distance)
+        points.append(FrontPoint(dist, tr, w, tuple(_path(out.result))))
     kept: list[FrontPoint] = []
-    for q in pts:
+    for q in sorted(points, key=lambda q: (q.distance, q.trace)):
         if not kept or q.trace < kept[-1].trace:
             kept.append(q)
-    return EnhspFront(tuple(kept), complete, searches, time.monotonic() - t0)
+    return EnhspFront(tuple(kept), closed, searches, time.monotonic() - t0)
 
 
 def rounds_json(rounds: Sequence[Round]) -> list[Mapping[str, Any]]:

@@ -28,8 +28,7 @@ DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
 #: bounded round may take; ``min_round`` [s] no round with less time than this; ``max_rounds``;
 #: ``cap_grid`` [m] the guide's distance caps rounded up to this grid (looser, still sound: ENHSP's
 #: grounder slows with the number of distinct numeric conditions, 18 s against > 100 s at m = 200);
-#: ``front_points`` / ``front_step`` for ``--pareto`` (points, and each eta this fraction below
-#: the previous point's trace).
+#: ``front_weights`` the trace weights ``w`` of ``--pareto``'s weighted sums.
 ANYTIME: Mapping[str, Any] = {
     "params": ("-s", "gbfs", "-h", "hadd", "-dap"),
     "gap": 0.01,
@@ -38,8 +37,7 @@ ANYTIME: Mapping[str, Any] = {
     "min_round": 1.0,
     "max_rounds": 12,
     "cap_grid": 0.1,
-    "front_points": 8,
-    "front_step": 0.02,
+    "front_weights": (0.0, 1.0, 10.0, 100.0, 1000.0),
 }
 
 #: up-enhsp's own default search, used when neither params nor a flavour are known.
