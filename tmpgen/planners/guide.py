@@ -245,7 +245,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         edge_cap = math.inf if bound is None else g.cap(bound, w) + slack
         # without the observation-free copies, their finishes count in the one copy's bound
         obs = u.obs if blind else min(u.obs, u.blind)
-        copies: list[tuple[str, float, tuple[Cmp, ...]]] = []
+        copies: list[tuple[str, float, tuple[Atom, ...]]] = []
         if math.isfinite(obs):
             copies.append((t.name, min(edge_cap, math.inf if bound is None else bound - obs - w * u.trace_lb + slack),
                            ()))
