@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 from functools import cache
 from pathlib import Path
@@ -442,3 +443,16 @@ def test_a_planners_no_plan_says_where_the_safe_search_stops(tmp_path: Path) -> 
     assert done.result.message.endswith(text)
     free, _ = _door(chance=False)
     assert safe_part(free.model, free.roadmap, free.scenario, world) == ""  # no chance constraint: nothing to say
+
+
+def test_eta_precheck_says_when_the_chance_constraint_cuts_the_goal_off() -> None:
+    """No walk reaches the goal over the compiled (chance-surviving) edges: the eta pre-check says
+    so instead of an infinite trace bound."""
+    from tmpgen.planners.exact_search import tables_from_model
+
+    c, _ = _door()
+    sc = c.scenario.with_planning(eta=1.0)
+    check = eta_precheck(sc, c.roadmap, tables_from_model(c.model, c.roadmap), compiled=True)
+    assert check is not None and not check.feasible
+    assert re.fullmatch(r"no route reaches trace < eta 1: no route reaches the goal over the edges the collision "
+                        r"chance constraint leaves \(\d+ left out\)", check.reason), check.reason

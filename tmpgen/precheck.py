@@ -157,7 +157,12 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     t_b = bat.time_to_threshold() if bat is not None else math.inf
     budget = min(p.horizon, t_b)
     what = "the battery's" if t_b < p.horizon else "the horizon's"
-    if lb >= eta:
+    if math.isinf(lb):  # no walk reaches the goal over the transitions at all
+        feasible = False
+        why = (f" over the edges the collision chance constraint leaves ({p.dropped_edges} left out)"
+               if p.dropped_edges else " on the roadmap")
+        reason = f"no route reaches trace < eta {eta:g}: no route reaches the goal{why}"
+    elif lb >= eta:
         feasible = False
         reason = f"no route reaches trace < eta {eta:g}: the smallest reachable goal trace is at least {lb:.4g}"
     elif need_t > budget:

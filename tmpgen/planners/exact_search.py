@@ -39,6 +39,12 @@ Soundness of the pruning (why the result is optimal):
 * labels that cannot reach the goal inside the horizon or the battery (remaining *time* by
   Dijkstra on durations) are never generated.
 
+With ``epsilon > 0`` (:func:`search`; the engine's default schedule once the exact search has
+spent ``EXACT_LABELS``) a new label is also refused by a kept one within a factor ``1 + epsilon``
+of its covariance: the plan is then within ``ExactResult.gap_bound`` of the optimum of every plan
+that meets eta and the chance rows with that margin (the guarantee and its proof in
+:func:`search`), and a search that finds nothing is repeated exactly, so "unsolvable" stays a proof.
+
 Cycles are allowed (revisiting a landmark can lower the trace); the horizon bounds them, as every
 edge has a positive duration.  A goal label is a candidate plan when it satisfies eta; it is pushed
 as a *terminal* entry with its final cost, and the first terminal entry popped is optimal.  When the
