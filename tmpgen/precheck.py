@@ -225,6 +225,9 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario:
                   f"the nearest to the goal is {near} at ({nx:.2f}, {ny:.2f}), "
                   f"{math.hypot(nx - gx, ny - gy):.2f} m away" + _safe_text(roadmap, seen, safe) + why
                   + _necks_text(necks, k, dropped))
+        if scenario is not None and world is not None and safe is not None and len(safe) < len(seen) \
+                and not any(b.sigma is not None for b in necks[:NAMED_BOTTLENECKS]):
+            reason += "; " + safe_part(model, roadmap, scenario, world)  # the named edges are beyond the safe part
     return ReachCheck(feasible, need if model.goal in seen else None, bound, dropped, len(seen),
                       time.perf_counter() - t0, reason, safe=n_safe, nearest=near, bottlenecks=necks)
 
