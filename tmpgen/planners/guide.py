@@ -25,7 +25,8 @@ finish, so their sum bounds the least sum).  Hence, soundly (no plan of the orig
 * a dead edge (``rest_e = inf``) is left out of the task;
 * under a cost bound ``J < J_b`` (:func:`guided_task`'s ``j_bound``), the ground ``goto`` of ``e``
   gets the precondition ``total-dist <= J_b - len_e - rest_e - w lbt_e`` (plus :data:`SLACK`), and
-  is left out where that bound is negative; the goal gets ``total-dist + w tr < J_b``, linear in the
+  is left out where that bound is below the shortest distance from the start to its source (no
+  plan has less ``total-dist`` there); the goal gets ``total-dist + w tr < J_b``, linear in the
   fluents (ENHSP accepts linear goal conditions; it crashes on a ``:metric`` that reads them).
 
 **Per-node covariance conditions.**  ``need(u, Sigma)`` itself is ``min(obs_u, min{w_k :
@@ -92,6 +93,7 @@ class EdgeGuide:
     length: float
     rest: float
     trace_lb: float
+    before: float = 0.0  #: the shortest distance from the start to ``source``: no plan has less there
 
     def cap(self, j_bound: float, trace_weight: float) -> float:
         """The largest ``total-dist`` before this edge of a plan with cost below ``j_bound``."""
@@ -168,6 +170,11 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
         into[t.target].append(t)
     found, _ = dijkstra(problem.goal, lambda v: ((t.source, t.length) for t in into[v]))
     to_goal = [float(found.get(v, math.inf)) for v in range(n)]  # shortest distance to g
+    outof: list[list[Any]] = [[] for _ in range(n)]
+    for t in problem.transitions:
+        outof[t.source].append(t)
+    found, _ = dijkstra(problem.start, lambda v: ((t.target, t.length) for t in outof[v]))
+    from_start = [float(found.get(v, math.inf)) for v in range(n)]  # shortest distance from s
     fb = FinishBounds(n, problem.start, problem.goal, problem.sigma0, problem.transitions, problem.trace,
                       problem.eta)
     names = problem.node_names
@@ -180,7 +187,7 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
             rest, lbt = 0.0, 0.0
         rest = max(rest, to_goal[t.target])  # any finish is at least the shortest way to g
         key = (names[t.source], names[t.target])
-        out[key] = EdgeGuide(key[0], key[1], float(t.length), float(rest), float(lbt))
+        out[key] = EdgeGuide(key[0], key[1], float(t.length), float(rest), float(lbt), from_start[t.source])
     nodes: dict[str, NodeGuide] = {}
     eta_now = problem.eta
     for v, name in enumerate(names):
@@ -256,7 +263,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
             cap = min(edge_cap, math.inf if bound is None else bound - u.blind - w * u.trace_lb + slack)
             copies.append((name, cap, (_VIABLE,)))
             checks.add(source)
-        copies = [c for c in copies if c[1] >= 0]
+        copies = [c for c in copies if c[1] >= g.before]  # total-dist at the source is at least that
         for name, cap, extra in copies:
             if name != t.name:
                 taken.add(name.lower())
