@@ -14,7 +14,7 @@ from tmpgen.compiler import CompileOptions, compile
 from tmpgen.grounding import APPLY
 from tmpgen.planners.anytime import _start_lower
 from tmpgen.planners.exact_search import exact_front, exact_plan, tables_from_model
-from tmpgen.planners.guide import BLIND_SUFFIX, CHECK_PREFIX, compute_guide, guided_schemas, guided_task, path_cost
+from tmpgen.planners.guide import BLIND_SUFFIX, CHECK, compute_guide, guided_schemas, guided_task, path_cost
 from tmpgen.planners.status import Status
 from tmpgen.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
@@ -55,8 +55,8 @@ def _replay(c, gds, gps, back, path) -> bool:
     by = {t.name.lower(): t for t in gds.transitions}
     it = Interpreter(gps)
     for a, b in zip(path, path[1:]):
-        check = by.get(f"{CHECK_PREFIX}{a}".lower())
-        if check is not None and it.enabled(check, {}):
+        check = by.get(CHECK)
+        if check is not None and it.enabled(check, {}):  # the current node's staged condition
             it.apply(check, {})
         copies = [by[k] for k, v in back.items() if v == ("goto_waypoint", (a, b)) and k in by]
         enabled = [t for t in copies if it.enabled(t, {})]
@@ -92,8 +92,8 @@ def test_the_guide_prunes_on_the_detour_hall():
     # the bound leaves out edges and adds the observation-free copies on the short lane
     assert kept < len(c.model.edges)
     assert any(t.name.endswith(BLIND_SUFFIX) for t in gds.transitions)
-    assert any(t.name.startswith(CHECK_PREFIX) for t in gds.transitions)
-    assert all((back[t.name.lower()] is None) == (t.name == APPLY or t.name.startswith(CHECK_PREFIX))
+    assert [t.name for t in gds.transitions if t.name == CHECK] == [CHECK]
+    assert all((back[t.name.lower()] is None) == (t.name in (APPLY, CHECK))
                for t in gds.transitions)
 
 

@@ -41,12 +41,15 @@ a relaxation of the union over the front (``qmin_u``, ``wmin_u = need(u, 0)``: i
 ``lbt_u = lb_trace(u, L_u)``).  Without ``J_b`` the first disjunct is ``obs_u < inf``.  PDDL here has
 no ``or``, so each ``goto`` from ``u`` comes in (at most) two copies with the same effects: one with
 the first disjunct as its precondition, one (``..__blind``) with the second; both lift back to the
-same step.  The covariance condition sits in one action per node, ``check__u`` (``robot_at u``,
-``tau_u(Sigma) < tau_max_u``; adds ``(viable)``), and the ``__blind`` copies need ``(viable)``,
-which every ``goto`` deletes: ENHSP's grounder spends ~50 ms per occurrence of a covariance
-condition (1 772 copies at m = 200: 126 s), per node it is one occurrence.  Sound: between the
-check and the ``goto`` only ``check`` actions can run (``belief_apply`` needs ``(pending)``), so
-the covariance the check saw is the one the ``goto`` leaves from.  On the detour hall this is the condition that kills the short lane: a state there whose
+same step.  The covariance condition sits in one action, ``check_blind``: every ``goto`` into ``v`` stages
+``tau_v``'s six coefficients and ``tau_max_v`` in fluents (``xtau11 .. xtau33``, ``xtaumax``; -1
+where ``v`` has no observation-free finish; the start's are initial values), ``check_blind``
+needs ``sum xtau_c s_c < xtaumax`` and adds ``(viable)``, the ``__blind`` copies need
+``(viable)``, which every ``goto`` deletes.  ENHSP's grounder spends 50-200 ms per occurrence of
+a covariance condition (1 772 per-edge copies at m = 200: 126 s; one check action per node:
+41 s); here there is one.  Sound: between the check and the ``goto`` only ``check_blind`` can run
+(``belief_apply`` needs ``(pending)``), so the covariance the check saw is the one the ``goto``
+leaves from, and the staged numbers are the current node's.  On the detour hall this is the condition that kills the short lane: a state there whose
 covariance cannot end below eta without a landmark, and that cannot afford the detour, is dead.
 
 Round-off: every bound of :mod:`~tmpgen.planners.exact_bounds` is already lowered by its relative
@@ -67,16 +70,21 @@ from typing import Any
 
 import numpy as np
 
-from ..encoding import Add, Atom, Cmp, Del, Model, Not, Num, Ref, Signature, Transition, add, mul, trace_expr
+from ..encoding import (
+    COV_FLUENTS, Add, Assign, Atom, Cmp, Del, Model, Not, Num, Ref, Signature, Transition, add, mul, total, trace_expr,
+)
 from ..errors import PlannerError
 from ..grounding import GOTO_PREFIX, GroundTask, ground_schemas
 
-__all__ = ["EdgeGuide", "Guide", "compute_guide", "guided_task", "guided_schemas", "path_cost", "CHECK_PREFIX", "BLIND_SUFFIX", "SLACK", "guidable"]
+__all__ = ["EdgeGuide", "Guide", "compute_guide", "guided_task", "guided_schemas", "path_cost", "CHECK", "BLIND_SUFFIX", "SLACK", "guidable"]
 
 #: Suffix of the second copy of a ground ``goto`` (the observation-free finish's condition).
 BLIND_SUFFIX = "__blind"
-#: Name of the per-node action that checks the observation-free finish's condition.
-CHECK_PREFIX = "check__"
+#: The one action that checks the current node's observation-free condition (staged by the goto
+#: that arrived there in :data:`TAU_FLUENTS` and :data:`TAU_MAX`).
+CHECK = "check_blind"
+TAU_FLUENTS = tuple(f"xtau{n[1:]}" for n in ("s11", "s12", "s13", "s22", "s23", "s33"))
+TAU_MAX = "xtaumax"
 _VIABLE = Atom("viable")
 _PENDING = Atom("pending")
 #: Absolute + relative loosening of every distance cap [m] (ENHSP's double arithmetic).
@@ -236,7 +244,6 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
     actions = []
     kept = 0
     taken = set(back)
-    checks: set[str] = set()
     for t in gds.transitions:
         step = back.get(t.name.lower())
         if step is None or not t.name.startswith(GOTO_PREFIX):
@@ -262,34 +269,45 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
                 raise PlannerError(f"guide: ground action name {name!r} is not unique")
             cap = min(edge_cap, math.inf if bound is None else bound - u.blind - w * u.trace_lb + slack)
             copies.append((name, cap, (_VIABLE,)))
-            checks.add(source)
         copies = [c for c in copies if c[1] >= g.before]  # total-dist at the source is at least that
         for name, cap, extra in copies:
             if name != t.name:
                 taken.add(name.lower())
                 back[name.lower()] = step
             dist = (_dist_at_most(_round_up(cap, grid)),) if math.isfinite(cap) else ()
-            effects = (*t.effects, Del(_VIABLE)) if blind else t.effects  # the check was about this node
+            # the check was about this node; stage the next node's condition for the one check action
+            effects = (*t.effects, Del(_VIABLE), *_stage_tau(guide.nodes[target])) if blind else t.effects
             actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *extra), effects))
         kept += bool(copies)
-    for name in sorted(checks, key=model.waypoints.index):
-        u = guide.nodes[name]
-        assert u.tau is not None
-        check = f"{CHECK_PREFIX}{name}"
-        if check.lower() in taken:
-            raise PlannerError(f"guide: ground action name {check!r} is not unique")
-        taken.add(check.lower())
-        back[check.lower()] = None
-        actions.append(Transition("action", check, (), (Not(_PENDING), Atom("robot_at", (name,)),
-                                                         Cmp("<", _linear(u.tau), Num(u.tau_max))), (Add(_VIABLE),)))
+    funcs = gds.functions
+    init_values = gps.init_values
+    if blind:
+        if CHECK.lower() in taken:
+            raise PlannerError(f"guide: ground action name {CHECK!r} is not unique")
+        back[CHECK.lower()] = None
+        tau = total([mul(Ref(f), Ref(n)) for f, (n, _, _) in zip(TAU_FLUENTS, COV_FLUENTS)])
+        actions.append(Transition("action", CHECK, (), (Not(_PENDING), Cmp("<", tau, Ref(TAU_MAX))),
+                                  (Add(_VIABLE),)))
+        funcs = (*funcs, *(Signature(f) for f in (*TAU_FLUENTS, TAU_MAX)))
+        start = guide.nodes[model.start]
+        init_values = (*init_values, *((e.target, e.value.value) for e in _stage_tau(start)))  # type: ignore[union-attr]
     preds = gds.predicates + ((Signature(_VIABLE.pred),) if blind else ())  # every goto deletes it
     goal = list(gps.goal)
     if bound is not None:
         cost = Ref("total-dist") if w == 0 else add(Ref("total-dist"), mul(Num(w), trace_expr()))
         goal.append(Cmp("<", cost, Num(bound)))
-    gds2 = type(gds)(gds.name, gds.requirements, gds.types, gds.constants, preds, gds.functions, tuple(actions))
-    gps2 = type(gps)(gps.name, gps.domain, gps.init_atoms, gps.init_values, tuple(goal), gps.metric, gps.objects)
+    gds2 = type(gds)(gds.name, gds.requirements, gds.types, gds.constants, preds, tuple(funcs), tuple(actions))
+    gps2 = type(gps)(gps.name, gps.domain, gps.init_atoms, tuple(init_values), tuple(goal), gps.metric, gps.objects)
     return gds2, gps2, back, kept
+
+
+def _stage_tau(v: NodeGuide) -> tuple[Assign, ...]:
+    """Effects that stage node ``v``'s observation-free condition ``tau_v(Sigma) < tau_max_v`` for
+    :data:`CHECK` (``tau_max`` -1 where ``v`` has none: ``tau >= 0`` never passes it)."""
+    coef = v.tau if _checkable(v) and v.tau is not None else (0.0,) * 6
+    tmax = v.tau_max if _checkable(v) else -1.0
+    return (*(Assign(Ref(f), Num(float(c)), "assign") for f, c in zip(TAU_FLUENTS, coef)),
+            Assign(Ref(TAU_MAX), Num(float(tmax)), "assign"))
 
 
 def _checkable(u: NodeGuide) -> bool:
@@ -308,8 +326,6 @@ def _dist_at_most(cap: float) -> Cmp:
 
 def _linear(coef: Sequence[float]) -> Any:
     """``sum coef_c * s_c`` over the six covariance fluents (zero terms left out)."""
-    from ..encoding import COV_FLUENTS, total
-
     terms = [mul(Num(float(c)), Ref(n)) for c, (n, _, _) in zip(coef, COV_FLUENTS) if c != 0.0]
     return total(terms)
 
