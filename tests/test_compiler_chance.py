@@ -71,12 +71,14 @@ def test_goto_precondition_equals_the_rows(options):
             assert all(it.holds(cc, b) for cc in conds) == ec.allows(S)
 
 
-def test_pddlplus_staged_rows_are_written_by_goto_only():
+@pytest.mark.parametrize("belief", ["covariance", "trace"])
+def test_pddlplus_staged_rows_are_written_by_goto_only(belief):
     """The argument of :func:`tmpgen.compiler._chance_staged` rests on it: only goto_waypoint writes
     the xchR, nothing but reached reads them, and no goto starts while (moving)."""
-    c = build(CompileOptions(), eta=0.5, chance=True)
+    c = build(CompileOptions(belief=belief), eta=0.5, chance=True)
     ds = domain_schema(c.model)
-    xs = {f"xch{r}" for r in range(1, c.model.chance_rows + 1)}
+    xs = {f"xch{r}" for r in range(1, (c.model.chance_rows if belief == "covariance" else 1) + 1)}
+    assert {f.name for f in ds.functions} >= xs
     for t in ds.transitions:
         written = {x.target.name for x in t.effects if isinstance(x, Assign)} & xs
         read = {n for cc in t.conds for n in xs if f"name='{n}'" in repr(cc)}
@@ -100,8 +102,10 @@ def test_ground_form_keeps_the_rows_and_drops_the_padding():
 
 def test_trace_mode_bound():
     sc, rm, ch = _tables()
-    c = build(CompileOptions(belief="trace"), eta=0.5, chance=True)
-    assert "(<= (tr) (trmax ?from ?to))" in c.domain
+    c = build(CompileOptions(belief="trace"), eta=0.5, chance=True)  # PDDL+: staged (compiler._chance_staged)
+    assert "(assign (xch1) (- (tr) (trmax ?from ?to)))" in c.domain and "(<= (xch1) 0)" in c.domain
+    assert "(<= (tr) (trmax ?from ?to))" in build(CompileOptions(flavour="numeric", belief="trace"), eta=0.5,
+                                                  chance=True).domain
     idx = {n.name: i for i, n in enumerate(rm.nodes)}
     for e in c.model.edges:
         ec = ch[(idx[e.source], idx[e.target])]

@@ -32,7 +32,7 @@ TINY, TINY_BATTERY = GOLDEN / "tiny.yaml", GOLDEN / "tiny_battery.yaml"
 TINY_CHANCE = GOLDEN / "tiny_chance.yaml"
 PATH = ("s", "wp1", "wp2", "g")
 #: The path of a key's ``valid`` plan where it is not PATH; ``unsafe``: a path breaking a chance row.
-PATHS = {"cov-chance": ("s", "wp1", "g")}
+PATHS = {"cov-chance": ("s", "wp1", "g"), "trace-chance": ("s", "wp1", "g")}
 UNSAFE = ("s", "wp1", "wp2", "g")  # its (wp2, g) rows refuse the covariance the detour brings
 VALIDATE = shutil.which("Validate")
 needs_val = pytest.mark.skipif(VALIDATE is None, reason="VAL's Validate is not on PATH (build KCL-Planning/VAL "
@@ -47,6 +47,7 @@ OPTIONS = {
     "battery-edge": (TINY_BATTERY, CompileOptions(belief="trace")),
     "battery-process": (TINY_BATTERY, CompileOptions(belief="trace", battery="process")),
     "cov-chance": (TINY_CHANCE, CompileOptions(chance=True)),
+    "trace-chance": (TINY_CHANCE, CompileOptions(belief="trace", chance=True)),
     "numeric-cov": (TINY, CompileOptions(flavour="numeric")),
     "numeric-trace": (TINY, CompileOptions(flavour="numeric", belief="trace")),
 }
@@ -93,7 +94,7 @@ CATALOGUE |= {(k, "waiting"): (True, None) for k in PDDLPLUS}
 CATALOGUE |= {(k, "goal-late"): (False, "goal") for k in OPTIONS}
 CATALOGUE |= {(k, "early"): (False, "precondition") for k in PDDLPLUS}
 # the staged rows (tmpgen.compiler._chance_staged): reached never fires, finish finds no (robot_at g)
-CATALOGUE |= {("cov-chance", "unsafe"): (False, "precondition")}
+CATALOGUE |= {(k, "unsafe"): (False, "precondition") for k in ("cov-chance", "trace-chance")}
 
 
 def catalogue_plan(key: str, kind: str) -> Plan:
@@ -238,7 +239,7 @@ def test_finish_is_the_last_step_of_every_pddl_plus_plan() -> None:
 # ---------------------------------------------------------------------------------------------
 # The plans tmpgen returns: the exact planner in every flavour, ENHSP where it solves
 
-ENHSP_SOLVES = ["cov", "cov-chance", "trace", "battery-edge", "numeric-cov", "numeric-trace"]  # docs/encoding.md section 9
+ENHSP_SOLVES = ["cov", "cov-chance", "trace", "trace-chance", "battery-edge", "numeric-cov", "numeric-trace"]  # docs/encoding.md section 9
 
 
 def _returned_plan_checks(tmp_path: Path, c: Compiled, plan: Plan) -> None:
@@ -280,16 +281,23 @@ def _unstaged(c: Compiled) -> tuple[str, str]:
     goto_waypoint's precondition as ``(<= <row> 1)`` and the ``xchR`` gone: the task
     :func:`tmpgen.compiler._chance_staged` argues it equals."""
     from tmpgen.compiler import domain_schema, problem_schema, render
-    from tmpgen.encoding import Assign, Cmp, Num
+    from tmpgen.encoding import Assign, Cmp, Num, Op
 
     m = c.model
     ds, ps = domain_schema(m), problem_schema(m)
-    xs = {f"xch{r}" for r in range(1, m.chance_rows + 1)}
-    assert xs and {s.name for s in ds.functions} >= xs
+    xs = {f.name for f in ds.functions if f.name.startswith("xch")}
+    assert xs
+
+    def row(value):  # trace mode stages tr <= trmax as tr - trmax <= 0
+        if m.options.belief == "trace":
+            assert isinstance(value, Op) and value.op == "-"
+            return Cmp("<=", value.a, value.b)
+        return Cmp("<=", value, Num(1.0))
+
     trans = []
     for t in ds.transitions:
         staged = [e for e in t.effects if isinstance(e, Assign) and e.target.name in xs]
-        rows = tuple(Cmp("<=", e.value, Num(1.0)) for e in staged)
+        rows = tuple(row(e.value) for e in staged)
         conds = tuple(x for x in t.conds if not (isinstance(x, Cmp) and getattr(x.a, "name", "") in xs)) + rows
         trans.append(dataclasses.replace(t, conds=conds, effects=tuple(e for e in t.effects if e not in staged)))
     ds = dataclasses.replace(ds, transitions=tuple(trans), functions=tuple(f for f in ds.functions if f.name not in xs))
@@ -316,11 +324,12 @@ def _oracle_plans(c: Compiled) -> list[Plan]:
     return plans
 
 
-def test_staged_rows_give_the_plans_of_the_unstaged_task() -> None:
+@pytest.mark.parametrize("key", ["cov-chance", "trace-chance"])
+def test_staged_rows_give_the_plans_of_the_unstaged_task(key: str) -> None:
     """Brute force over every walk of up to 4 edges (and late, early, unfinished variants): the
     replay's verdict on the staged files equals its verdict on the unstaged ones, and both kinds
     occur (safe and unsafe walks)."""
-    c = compiled("cov-chance")
+    c = compiled(key)
     prob, renames = load_pddl_text(*_unstaged(c))
     staged, unstaged = [], []
     for plan in _oracle_plans(c):
@@ -329,12 +338,13 @@ def test_staged_rows_give_the_plans_of_the_unstaged_task() -> None:
     assert staged == unstaged
     assert any(staged) and not all(staged)
     walks = _walks(c, 4)
-    assert UNSAFE in walks and PATHS["cov-chance"] in walks
+    assert UNSAFE in walks and PATHS[key] in walks
 
 
 @needs_val
-def test_staged_rows_val_gives_the_verdicts_of_the_unstaged_task(tmp_path: Path) -> None:
-    c = compiled("cov-chance")
+@pytest.mark.parametrize("key", ["cov-chance", "trace-chance"])
+def test_staged_rows_val_gives_the_verdicts_of_the_unstaged_task(tmp_path: Path, key: str) -> None:
+    c = compiled(key)
     domain, problem = _unstaged(c)
     for i, plan in enumerate(_oracle_plans(c)):
         ok_staged, out = run_val(tmp_path, c.domain, c.problem_text, plan)

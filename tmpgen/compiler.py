@@ -214,9 +214,8 @@ def _goto(model: Model) -> Transition:
     # the battery is a step bound too (charge depends on the moving time only: Model.battery_steps);
     # a precondition reading (charge) made ENHSP's grounder run out of heap (docs/encoding.md)
     conds.append(Cmp("<=", add(Ref("steps_used"), _edge_fn("need")), Num(float(model.step_bound))))
-    rows = _chance_conds(model)
     if not _chance_staged(model):
-        conds += rows
+        conds += _chance_conds(model)
     eff: list = [Del(Atom("robot_at", ("?from",)))]
     if pddl_plus:
         eff += [Add(Atom("moving")), Add(Atom("on_edge", ("?from", "?to"))),
@@ -227,8 +226,8 @@ def _goto(model: Model) -> Transition:
         eff.append(Add(Atom("robot_at", ("?to",))))
     eff += [Assign(Ref("steps_used"), _edge_fn("nsteps"), "increase"),
             Assign(Ref("total-dist"), _edge_fn("len"), "increase"), _cost_effect(model)]
-    if _chance_staged(model):  # each row's value at the entry covariance (effects read the pre-state)
-        eff += [Assign(x, row.a) for x, row in zip(_chance_stage_fluents(model), rows)]
+    # each row's value at the entry belief (effects read the pre-state)
+    eff += [Assign(x, value) for x, value, _ in _chance_stage(model)]
     if not per_step:
         eff += _belief_effects(o, per_step=False)
     if model.battery is not None and not model.battery_process:
@@ -253,13 +252,16 @@ def _chance_conds(model: Model) -> list[Cmp]:
 
 
 def _chance_staged(model: Model) -> bool:
-    """The PDDL+ flavour in covariance mode carries the chance rows *staged*.
+    """The PDDL+ flavour carries the chance rows *staged*.
 
     ``goto_waypoint ?from ?to`` assigns each row's value at the entry covariance to a 0-ary
     fluent, ``(assign (xchR) (+ (* (chRs11 ?from ?to) (s11)) ...))`` (PDDL effects read the
     pre-state: the entry belief, not the one the same action's belief effects write), and the
     ``reached ?from ?to`` event needs ``(<= (xchR) 1)`` for every ``R`` instead of ``goto_waypoint``
-    needing the row itself.  Why: ENHSP's grounder does not finish grounding the unstaged task on
+    needing the row itself.  Trace mode, its one bound ``tr <= trmax``: ``(assign (xch1) (- (tr)
+    (trmax ?from ?to)))`` and ``(<= (xch1) 0)`` (the same comparison: in IEEE arithmetic
+    ``a - b <= 0`` iff ``a <= b``, the difference of two finite doubles rounds to 0 only when they
+    are equal; VAL's lenient point tolerance compares the same difference).  Why: ENHSP's grounder does not finish grounding the unstaged task on
     the corridor (40 poses, 428 edges, 12 rows: no end of grounding in 200 s; with the staged rows
     9 s, as without any row; docs/notes/2026-12-20-pddlplus-chance.md): it grounds each row per edge
     as a distinct condition over static functions, while here every ground ``reached`` shares the
@@ -284,14 +286,23 @@ def _chance_staged(model: Model) -> bool:
     A plan whose goto breaks a row is refused either way: unstaged at the goto ("unsatisfied
     precondition"), staged at the next happening (``reached`` never fires, the robot never
     arrives).  Rows an edge does not have are zero-padded (``0 <= 1``).  The numeric flavour keeps
-    the rows in ``goto_waypoint`` (ENHSP solves its ground form, :mod:`tmpgen.grounding`); trace
-    mode keeps its one bound ``(<= (tr) (trmax ?from ?to))``."""
-    return model.k_sigma is not None and model.options.flavour == "pddl+" and model.options.belief == "covariance"
+    the rows in ``goto_waypoint`` (ENHSP solves its ground form, :mod:`tmpgen.grounding`)."""
+    return model.k_sigma is not None and model.options.flavour == "pddl+"
 
 
-def _chance_stage_fluents(model: Model) -> list[Ref]:
-    """The 0-ary fluents ``xch1 .. xchR`` of the staged chance rows (:func:`_chance_staged`)."""
-    return [Ref(f"xch{r}") for r in range(1, model.chance_rows + 1)] if _chance_staged(model) else []
+def _chance_stage(model: Model) -> list[tuple[Ref, Expr, Cmp]]:
+    """The staged chance rows (:func:`_chance_staged`): per row the 0-ary fluent ``xchR``, the
+    value ``goto_waypoint`` assigns it and the condition ``reached`` needs; empty when not staged."""
+    if not _chance_staged(model):
+        return []
+    out = []
+    for r, row in enumerate(_chance_conds(model), start=1):
+        x = Ref(f"xch{r}")
+        if model.options.belief == "trace":  # tr <= trmax as tr - trmax <= 0
+            out.append((x, sub(row.a, row.b), Cmp("<=", x, Num(0.0))))
+        else:
+            out.append((x, row.a, Cmp("<=", x, row.b)))
+    return out
 
 
 def _chance_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
@@ -345,7 +356,7 @@ def _timing(model: Model) -> list[Transition]:
     conds: list = [*on, Cmp("<=", togo, Num(_number(model, arrival_threshold(model.delta))))]
     if _staged(model.options):
         conds.append(Not(Atom("pending")))
-    conds += [Cmp("<=", x, Num(1.0)) for x in _chance_stage_fluents(model)]  # the goto's rows, staged
+    conds += [check for _, _, check in _chance_stage(model)]  # the goto's rows, staged
     stepno = Ref("stepno", ("?from", "?to"))
     if per_step:
         conds.append(Cmp(">=", stepno, _edge_fn("nsteps")))
@@ -416,7 +427,7 @@ def domain_schema(model: Model) -> DomainSchema:
     fns = [Signature(n) for n in belief]
     if _staged(o):
         fns += [Signature(n) for n in STAGE_FLUENTS]
-    fns += [Signature(x.name) for x in _chance_stage_fluents(model)]
+    fns += [Signature(x.name) for x, _, _ in _chance_stage(model)]
     fns += [Signature(n) for n in ("steps_used", "total-dist", "total-cost")]
     if pddl_plus:
         fns.append(Signature("togo", FROM_TO))
@@ -499,7 +510,7 @@ def problem_schema(model: Model) -> ProblemSchema:
         vals += [(Ref(n), float(model.sigma0[i][j])) for n, i, j in COV_FLUENTS]
         if _staged(o):
             vals += [(Ref(n), 0.0) for n in STAGE_FLUENTS]
-        vals += [(x, 0.0) for x in _chance_stage_fluents(model)]
+    vals += [(x, 0.0) for x, _, _ in _chance_stage(model)]
     vals += [(Ref(n), 0.0) for n in ("steps_used", "total-dist", "total-cost")]
     if pddl_plus:
         vals += [(Ref("togo", (e.source, e.target)), 0.0) for e in model.edges]
