@@ -151,7 +151,9 @@ def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: 
     best: Any = None
     best_cost = math.inf
     # round 1, optimistic: a plan within the tolerance of the lower bound closes the gap at once
-    res, r = one(lower * (1.0 + tol) if lower > 0 else None, _share(left()))
+    rest = left()
+    res, r = one(lower * (1.0 + tol) if lower > 0 else None,
+                 None if rest is None else max(float(ANYTIME["min_round"]), rest * float(ANYTIME["first_share"])))
     if r.cost is not None:
         best, best_cost = res, r.cost
     elif res.status is Status.UNSOLVABLE and r.bound is not None:

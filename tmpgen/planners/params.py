@@ -25,7 +25,7 @@ DEFAULT_PARAMS: Mapping[str, tuple[str, ...]] = {
 #: eta-binding detour hall where gbfs+hadd under a cost bound needs 20-300, docs/solve.md);
 #: ``gap`` stop when the best cost is within this fraction of the proven lower bound; ``split``
 #: where in [lower, best] the next cost bound lies; ``round_share`` the share of the time left a
-#: bounded round may take; ``min_round`` [s] no round with less time than this; ``max_rounds``;
+#: bounded round may take (``first_share`` the optimistic first round, the one that usually ends it); ``min_round`` [s] no round with less time than this; ``max_rounds``;
 #: ``cap_grid`` [m] the guide's distance caps rounded up to this grid (looser, still sound: ENHSP's
 #: grounder slows with the number of distinct numeric conditions, 18 s against > 100 s at m = 200);
 #: ``front_weights`` the trace weights ``w`` of ``--pareto``'s weighted sums.
@@ -34,6 +34,7 @@ ANYTIME: Mapping[str, Any] = {
     "gap": 0.01,
     "split": 0.5,
     "round_share": 0.5,
+    "first_share": 0.8,
     "min_round": 1.0,
     "max_rounds": 12,
     "cap_grid": 0.1,
