@@ -421,3 +421,22 @@ def test_densify_errors(kw, match) -> None:
     s = load_scenario("corridor")
     with pytest.raises(ValueError, match=match):
         densify(s, sample_roadmap(s), **kw)
+
+
+def test_geodesic_to_goes_round_the_walls() -> None:
+    """The free-space distance behind a wall is the way round through the door, not the straight line."""
+    from tmpgen.sampling import GRID_CELL, geodesic_to
+
+    s = load_scenario("office")
+    world = build_world(s.map, s.robot.radius)
+    field = geodesic_to(world, s.goal[:2])
+    pts = np.array([s.goal[:2], (6.5, 5.0), (3.0, 5.0), (3.0, 7.5)])
+    d = field(pts)
+    assert d[0] == 0.0
+    straight = np.hypot(pts[:, 0] - s.goal[0], pts[:, 1] - s.goal[1])
+    assert np.all(d[1:] >= straight[1:] - 2 * GRID_CELL)  # never shorter than the straight line
+    assert d[2] < d[1]  # room A: by its door (x 2.5-3.5) nearer than its east wall, which is nearer in a straight line
+    assert straight[2] > straight[1]
+    assert d[3] < d[2]  # through the door into the hallway
+    inside = field(np.array([(3.0, 6.0 - 0.5), (3.0, 6.0 + 0.5)]))
+    assert np.all(np.isfinite(inside))

@@ -7,8 +7,10 @@ runs before it gives up.  Each round:
 
 1. the **safe part** of the roadmap: the poses a concrete belief reaches over compiled edges whose
    chance rows it meets (:func:`tmpgen.precheck.safe_beliefs`);
-2. the **frontier**: the roadmap edges out of the safe part, nearest to the goal first (the
-   dropped ones and those whose rows the safe belief fails), at most :data:`FRONTIER_EDGES`;
+2. the **frontier**: the roadmap edges out of the safe part, nearest to the goal through the
+   free space first (:func:`tmpgen.sampling.geodesic_to`: a room's far corner is not "near" a goal
+   behind its wall), the dropped ones and those whose rows the safe belief fails, at most
+   :data:`FRONTIER_EDGES`;
 3. :func:`tmpgen.sampling.densify` adds up to ``ceil(budget / ROUNDS)`` poses (at least
    :data:`ROUND_MIN`), round robin over regions, then edges: poses on a straight lane through
    the narrowest place of the first :data:`LANES` frontier edges (:func:`passage_lane`: a door
@@ -99,14 +101,23 @@ class Densified:
                 f"({first.poses} -> {last.poses} poses, safely reached {first.safe} -> {last.safe}); {state}")
 
 
-def frontier_edges(compiled: Any, safe: dict[str, Any]) -> list[tuple[int, int]]:
-    """Roadmap edges (node indices) out of the safe part, nearest to the goal first."""
+def frontier_edges(compiled: Any, safe: dict[str, Any], to_goal: Any = None) -> list[tuple[int, int]]:
+    """Roadmap edges (node indices) out of the safe part, nearest to the goal first: by their
+    target's distance to the goal through the free space (``to_goal``, a
+    :func:`tmpgen.sampling.geodesic_to` field; straight line when None), ties by the pair."""
+    import numpy as np
+
     rm = compiled.roadmap
-    gx, gy = rm.nodes[rm.goal].pose[:2]
     names = [nd.name for nd in rm.nodes]
-    pairs = sorted({(e.source, e.target) for e in rm.edges if names[e.source] in safe and names[e.target] not in safe},
-                   key=lambda p: (math.hypot(rm.nodes[p[1]].x - gx, rm.nodes[p[1]].y - gy), p))
-    return pairs[:FRONTIER_EDGES]
+    pairs = sorted({(e.source, e.target) for e in rm.edges if names[e.source] in safe and names[e.target] not in safe})
+    if not pairs:
+        return []
+    ends = np.array([rm.nodes[j].xy for _, j in pairs], dtype=float)
+    gx, gy = rm.nodes[rm.goal].xy
+    straight = np.hypot(ends[:, 0] - gx, ends[:, 1] - gy)
+    d = to_goal(ends) if to_goal is not None else straight
+    order = sorted(range(len(pairs)), key=lambda k: (float(d[k]), float(straight[k]), pairs[k]))
+    return [pairs[k] for k in order][:FRONTIER_EDGES]
 
 
 def passage_lane(world: Any, a: Any, b: Any) -> list[tuple[float, float]]:
@@ -191,6 +202,9 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
         raise PlannerError(f"--densify: must be an integer >= 0 of poses, got {budget!r}")
     sc = compiled.scenario
     world = world if world is not None else build_world(sc.map, sc.robot.radius)
+    from .sampling import geodesic_to
+
+    to_goal = geodesic_to(world, sc.goal[:2])
     path = (compiled.names.get("scenario") or {}).get("path")
     rounds: list[DensifyRound] = []
     left = budget
@@ -206,7 +220,7 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
             rounds.append(DensifyRound(len(compiled.roadmap.nodes), check.reached, len(safe), goal_safe, near, 0,
                                        time.perf_counter() - t0))
             break
-        frontier = frontier_edges(compiled, safe)
+        frontier = frontier_edges(compiled, safe, to_goal)
         regions = _regions(compiled, world, frontier, safe)
         want = min(left, per_round)
         rm = densify(sc, compiled.roadmap, world, regions=regions, edges=frontier, budget=want,

@@ -315,6 +315,22 @@ def _k_nearest_pairs(xy: np.ndarray, a: np.ndarray, b: np.ndarray, k: int) -> np
     return kept
 
 
+def geodesic_to(world: WorldMap, target: Sequence[float], cell: float = GRID_CELL) -> Any:
+    """A function from (N, 2) points to their distance [m] to ``target`` through the free space:
+    breadth-first cell distances on the grid of collision-free cell centres (``cell`` m, 4-neighbour,
+    so up to sqrt(2) times the Euclidean length of a diagonal path) of ``world.safe``'s part that
+    holds ``target``; ``inf`` where that part is not reached.  What "nearest to the goal" should
+    mean behind walls (densification ranks the frontier by it)."""
+    region = _region_of(world, float(target[0]), float(target[1]))
+    bounds = region.bounds if region is not None else world.safe.bounds
+    grid = _Grid(world, bounds, cell)
+    dist = grid.distances_to(np.asarray(target[:2], dtype=float))
+
+    def field(xy: np.ndarray) -> np.ndarray:
+        return dist[grid.cell_of(np.asarray(xy, dtype=float).reshape(-1, 2))] * cell
+    return field
+
+
 def landmark_share(roadmap: Roadmap) -> float:
     """Fraction of the roadmap's poses that see at least one landmark."""
     return sum(1 for nd in roadmap.nodes if nd.sees) / len(roadmap.nodes)
