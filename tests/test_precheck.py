@@ -256,9 +256,11 @@ def test_reach_reason_names_the_reached_region_and_the_dropped_edges_out_of_it()
     assert r.bottlenecks and f"{len(r.bottlenecks)} of them leave the reached poses, nearest to the goal: " in r.reason
     compiled = {(e.source, e.target) for e in model.edges}
     safe = safe_beliefs(model, rm)
-    gx, gy = rm.nodes[rm.goal].xy
-    dist = [math.hypot(rm.nodes[rm.index[b.target]].x - gx, rm.nodes[rm.index[b.target]].y - gy) for b in r.bottlenecks]
-    assert dist == sorted(dist)
+    from tmpgen.sampling import geodesic_to
+
+    free = geodesic_to(world, rm.nodes[rm.goal].xy)
+    dist = [float(free(np.array([rm.nodes[rm.index[b.target]].xy]))[0]) for b in r.bottlenecks]
+    assert dist == sorted(dist)  # nearest to the goal through the free space first
     for b in r.bottlenecks:
         assert (b.source, b.target) not in compiled and b.source in _names_reached(model)
         a, z = np.array(rm.nodes[rm.index[b.source]].xy), np.array(rm.nodes[rm.index[b.target]].xy)

@@ -264,6 +264,23 @@ def _reached(model: Any) -> set[str]:
     return seen
 
 
+def _goal_order(roadmap: Roadmap, world: Any) -> Any:
+    """Sort key of a pose name: its distance to the goal through the free space (with ``world``,
+    :func:`tmpgen.sampling.geodesic_to`), then in a straight line, then the name."""
+    import numpy as np
+
+    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+    xy = np.array([nd.xy for nd in roadmap.nodes], dtype=float)
+    straight = np.hypot(xy[:, 0] - gx, xy[:, 1] - gy)
+    if world is not None:
+        from .sampling import geodesic_to
+
+        free = geodesic_to(world, (gx, gy))(xy)
+    else:
+        free = straight
+    return lambda name: (float(free[roadmap.index[name]]), float(straight[roadmap.index[name]]), name)
+
+
 def nearest_to_goal(roadmap: Roadmap, names: Any) -> str:
     """Of the poses ``names``, the one nearest to the goal (straight line; ties by name)."""
     gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
@@ -311,18 +328,17 @@ def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
 def bottlenecks(model: Any, roadmap: Roadmap, reached: Any, *, world: Any = None,
                 safe: dict[str, Any] | None = None) -> tuple[Bottleneck, ...]:
     """The roadmap edges out of ``reached`` (pose names) that the model left out, nearest to the
-    goal (their target's straight-line distance) first; see :class:`Bottleneck`."""
+    goal first (their target's distance through the free space with ``world``, else the straight
+    line); see :class:`Bottleneck`."""
     import numpy as np
     import shapely
 
     compiled = {(e.source, e.target) for e in model.edges}
     names = [nd.name for nd in roadmap.nodes]
-    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+    order = _goal_order(roadmap, world)
     cands = sorted({(names[e.source], names[e.target]) for e in roadmap.edges
                     if names[e.source] in reached and names[e.target] not in reached}
-                   - compiled,
-                   key=lambda st: (math.hypot(roadmap.nodes[roadmap.index[st[1]]].pose[0] - gx,
-                                              roadmap.nodes[roadmap.index[st[1]]].pose[1] - gy), st))
+                   - compiled, key=lambda st: (order(st[1]), st))
     boundary = world.safe.boundary if world is not None else None
     out = []
     for s, t in cands:
@@ -365,7 +381,8 @@ def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> s
     """Where the safe search stops when the goal is reachable over the compiled edges but a
     planner found no plan meeting the chance constraint (the pre-check cannot say): the poses a
     belief reaches meeting every chance row (:func:`safe_beliefs`), the one nearest to the goal,
-    and the first :data:`NAMED_BOTTLENECKS` roadmap edges out of them, nearest to the goal first,
+    and the first :data:`NAMED_BOTTLENECKS` roadmap edges out of them, nearest to the goal (through
+    the free space) first,
     each with the validator's check driven from the safe belief (:func:`exact_leaves`): where the
     ellipse leaves, or that it fits and the linear rows refuse the edge.  One clause, "" when the
     model has no chance constraint or the goal is safely reached."""
@@ -379,10 +396,9 @@ def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> s
     gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
     nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
     names = [nd.name for nd in roadmap.nodes]
+    order = _goal_order(roadmap, world)
     out = sorted({(names[e.source], names[e.target]) for e in roadmap.edges
-                  if names[e.source] in safe and names[e.target] not in safe},
-                 key=lambda st: (math.hypot(roadmap.nodes[roadmap.index[st[1]]].pose[0] - gx,
-                                            roadmap.nodes[roadmap.index[st[1]]].pose[1] - gy), st))
+                  if names[e.source] in safe and names[e.target] not in safe}, key=lambda st: (order(st[1]), st))
     parts = []
     for a, b in out[:NAMED_BOTTLENECKS]:
         r = exact_leaves(scenario, roadmap, world, Bottleneck(a, b, math.nan, None), safe[a], float(k))
