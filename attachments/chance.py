@@ -364,16 +364,20 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     Gfar = np.swapaxes(Phi, 1, 2) @ _E @ Phi
     cfar = np.einsum("sii->s", _E @ Sref) - np.einsum("sij,sji->s", Gfar, refs[edge_of])
     hfar = far - cfar
-    # every condition as (edge, group, G, h)
+    # every condition as (edge, group, V, h) with G = V'V: a wall's V is (g', 0), the far walls' the
+    # position rows of Phi (G_far = Phi' E Phi), so lambda_max(L G L') = lambda_max((V L')(V L')'),
+    # a 2 x 2 eigenvalue in closed form (no batched 3 x 3 eigensolver over every condition)
     all_e = np.concatenate([edge_of[st_i], edge_of])
     all_g = np.concatenate([grp, np.full(len(pts), bins)])
-    all_G = np.concatenate([np.einsum("si,sj->sij", g, g), Gfar])
+    all_V = np.concatenate([np.stack([g, np.zeros_like(g)], axis=1), Phi[:, :2, :]])
     all_h = np.concatenate([h, hfar])
     bad = all_h <= 0
     blocked = np.zeros(E, dtype=bool)
     blocked[all_e[bad]] = True
     ok = ~bad & ~blocked[all_e]
-    all_e, all_g, all_G, all_h = all_e[ok], all_g[ok], all_G[ok] / all_h[ok, None, None], all_h[ok]
+    all_e, all_g, all_h = all_e[ok], all_g[ok], all_h[ok]
+    all_V = all_V[ok] / np.sqrt(all_h)[:, None, None]
+    all_G = np.swapaxes(all_V, 1, 2) @ all_V
     # merge per (edge, group): alpha B with B = sum G_i + rho tr(sum G_i) I, alpha = max lambda_max(B^-1 G_i)
     key = all_e * (bins + 1) + all_g
     ukeys, inv = np.unique(key, return_inverse=True)
@@ -393,8 +397,7 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
         # every candidate PD matrix B gives a sound alpha B; keep the one smallest at the reference
         B = base + (rho * btr + 1e-300)[:, None, None] * np.eye(3)
         Li = np.linalg.inv(np.linalg.cholesky(B))
-        Mi = Li[inv] @ all_G @ np.swapaxes(Li[inv], 1, 2)
-        lam = np.linalg.eigvalsh(0.5 * (Mi + np.swapaxes(Mi, 1, 2)))[:, -1]
+        lam = _lam_max_2x2(all_V @ np.swapaxes(Li, 1, 2)[inv])
         alpha = np.zeros(len(ukeys))
         np.maximum.at(alpha, inv, lam)
         alpha *= 1.0 + 1e-12  # the eigenvalue's rounding, on the safe side
@@ -416,6 +419,16 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
         else:
             out.append((rows[start[e]:start[e + 1]], False, float(clear_e[e])))
     return out
+
+
+def _lam_max_2x2(Wm: np.ndarray) -> np.ndarray:
+    """lambda_max(W' W) = lambda_max(W W') for (N, 2, 3) ``Wm``: the larger root of the 2 x 2
+    ``[[a, b], [b, c]] = W W'``, ``(a + c) / 2 + hypot((a - c) / 2, b)`` (exact up to rounding,
+    which the caller's ``1 + 1e-12`` covers)."""
+    a = np.einsum("ni,ni->n", Wm[:, 0], Wm[:, 0])
+    b = np.einsum("ni,ni->n", Wm[:, 0], Wm[:, 1])
+    c = np.einsum("ni,ni->n", Wm[:, 1], Wm[:, 1])
+    return 0.5 * (a + c) + np.hypot(0.5 * (a - c), b)
 
 
 def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[int, np.ndarray],

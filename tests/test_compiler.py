@@ -119,10 +119,10 @@ def test_format_number_refuses_non_finite(x):
 # --------------------------------------------------------------------------- golden files
 
 GOLDEN_CASES = {
-    "pddlplus_cov": CompileOptions(),
-    "pddlplus_cov_staged": CompileOptions(events="staged"),
-    "numeric_cov": CompileOptions(flavour="numeric"),
-    "pddlplus_trace_perstep": CompileOptions(belief="trace", events="per-step"),
+    "pddlplus_cov": CompileOptions(chance=False),
+    "pddlplus_cov_staged": CompileOptions(events="staged", chance=False),
+    "numeric_cov": CompileOptions(flavour="numeric", chance=False),
+    "pddlplus_trace_perstep": CompileOptions(belief="trace", events="per-step", chance=False),
     "numeric_cov_chance": CompileOptions(flavour="numeric", chance=True),
     "pddlplus_cov_chance": CompileOptions(chance=True),
 }
@@ -436,7 +436,7 @@ def test_horizon_bounds_the_steps_with_a_sound_look_ahead(flavour):
 def test_up_problem_is_built_directly(options):
     c = build(options, path=TINY_BATTERY, eta=0.5)
     p = c.problem
-    assert isinstance(p, TmpgenProblem) and p.tmpgen_info["options"] == options
+    assert isinstance(p, TmpgenProblem) and p.tmpgen_info["options"] == replace(options, chance=False)
     assert p.tmpgen_info["domain_text"] == c.domain and p.tmpgen_info["names"] is c.names
     assert [a.name for a in p.actions] == (["goto_waypoint"] if options.flavour == "numeric" else ["goto_waypoint", FINISH])
     ds = domain_schema(c.model)
@@ -491,7 +491,8 @@ def test_fast_up_problem_equals_the_reference_build_on_tiny(options):
 
 @pytest.mark.slow
 def test_fast_up_problem_equals_the_reference_build_on_the_corridor():
-    c = compile(load_scenario("corridor").with_planning(delta=1.0, dfactor=2.0), options=CompileOptions(flavour="numeric"))
+    c = compile(load_scenario("corridor").with_planning(delta=1.0, dfactor=2.0),
+                options=CompileOptions(flavour="numeric", chance=False))
     assert len(c.model.edges) > 400  # 498 directed edges at the bundled seed
     fast, ref = _fast_and_reference(c)
     _assert_same_up_problem(fast, ref, problem_schema(c.model))
@@ -537,7 +538,7 @@ def test_cli_build_writes_the_four_files(tmp_path):
     runner = CliRunner()
     out = tmp_path / "b"
     res = runner.invoke(cli, ["build", str(TINY), "-o", str(out), "--roadmap", str(GOLDEN / "tiny_roadmap.json"),
-                              "--eta", "0.5", "--flavour", "numeric", "--belief", "trace"])
+                              "--eta", "0.5", "--flavour", "numeric", "--belief", "trace", "--no-chance"])
     assert res.exit_code == 0, res.output
     assert "tiny: 4 waypoints, 8 directed edges" in res.output and "chance" not in res.output
     res = runner.invoke(cli, ["build", str(TINY), "-o", str(tmp_path / "c"), "--roadmap", str(GOLDEN / "tiny_roadmap.json"),

@@ -49,8 +49,11 @@ def tiny_battery(charge: float | None = None, **planning):
 
 
 def build(options: CompileOptions, charge: float | None = None, path: Path = TINY_BATTERY) -> Compiled:
+    """The tiny battery task, without the chance constraint (it drops tiny's edges 0.3 m from a
+    wall; these tests pin the battery encodings on every edge, as tests/test_compiler.py's build)."""
     sc = tiny_battery(charge, eta=0.5) if path == TINY_BATTERY else load_scenario(path).with_planning(eta=0.5)
-    return compile(sc, roadmap=Roadmap.read(GOLDEN / "tiny_roadmap.json"), options=options, scenario_path=str(path))
+    return compile(sc, roadmap=Roadmap.read(GOLDEN / "tiny_roadmap.json"),
+                   options=dataclasses.replace(options, chance=False), scenario_path=str(path))
 
 
 def path_plan(c: Compiled, path=PATH) -> tuple[Plan, float, float]:

@@ -88,16 +88,36 @@ def test_pddlplus_staged_rows_are_written_by_goto_only(belief):
     assert Not(Atom("moving")) in {t.name: t for t in ds.transitions}["goto_waypoint"].conds
 
 
-def test_ground_form_keeps_the_rows_and_drops_the_padding():
+def test_ground_form_stages_the_row_values_and_checks_them_in_belief_apply():
+    """The ground numeric form (tmpgen.grounding): no goto precondition reads the covariance; each
+    goto assigns xch<r> = row r . sym_vec(Sigma) on the entry covariance (0 past the edge's rows),
+    and belief_apply needs every xch<r> <= 1: exactly the lifted rows, at random PSD entries."""
+    from tmpgen.encoding import Assign, Ref, evaluate
+
     c = build(CompileOptions(flavour="numeric"), eta=0.5, chance=True)
     m = c.model
     gds, gps, back = ground_schemas(m)
+    (apply,) = [t for t in gds.transitions if t.name == "belief_apply"]
+    staged = [f"xch{r}" for r in range(1, m.chance_rows + 1)]
+    assert m.chance_rows >= 1
+    assert [(cc.op, cc.a, cc.b.value) for cc in apply.conds if isinstance(cc, Cmp)] == \
+        [("<=", Ref(n), 1.0) for n in staged]
+    rng = np.random.default_rng(4)
     for t in gds.transitions:
         if t.name == "belief_apply":
             continue
+        assert not any(_reads_covariance(cc) for cc in t.conds)
         e = next(e for e in m.edges if back[t.name.lower()][1] == (e.source, e.target))
-        rows = [cc for cc in t.conds if _reads_covariance(cc)]
-        assert len(rows) == len(e.chance)  # zero rows (padding) are gone, every real row is there
+        got = {x.target.name: x.value for x in t.effects if isinstance(x, Assign) and x.target.name in staged}
+        assert sorted(got) == sorted(staged)
+        for _ in range(5):
+            A = rng.normal(size=(3, 3)) * 0.05
+            S = A @ A.T
+            env = {n: S[i, j] for n, i, j in COV_FLUENTS}
+            vals = [evaluate(got[n], lambda ref: env[ref.name]) for n in staged]
+            want = [float(np.dot(row, [env[n] for n, _, _ in COV_FLUENTS])) for row in e.chance]
+            want += [0.0] * (m.chance_rows - len(e.chance))
+            assert np.allclose(vals, want, rtol=1e-12, atol=1e-15)
 
 
 def test_trace_mode_bound():

@@ -201,14 +201,14 @@ def test_plan_times_are_cumulative_step_durations(corridor) -> None:
 @pytest.fixture(scope="module")
 def compiled(corridor):
     sc, world, rm = corridor
-    return compile(sc, roadmap=rm, world=world, options=CompileOptions(trace_weight=1.0))
+    return compile(sc, roadmap=rm, world=world, options=CompileOptions(trace_weight=1.0, chance=False))
 
 
 @pytest.fixture(scope="module")
 def compiled_numeric(corridor):
     sc, world, rm = corridor
     return compile(sc, roadmap=rm, world=world,
-                   options=CompileOptions(belief="trace", flavour="numeric", trace_weight=5.0))
+                   options=CompileOptions(belief="trace", flavour="numeric", trace_weight=5.0, chance=False))
 
 
 @pytest.mark.slow

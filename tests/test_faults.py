@@ -50,8 +50,10 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A complete build directory of the tiny scenario (its scenario file beside it)."""
     root = tmp_path_factory.mktemp("built")
     (root / "tiny.yaml").write_text(TINY)
+    # without the chance constraint: it drops tiny's edges 0.3 m from a wall, and the faults below
+    # need a task that reaches the planner
     res = CliRunner().invoke(cli, ["build", str(root / "tiny.yaml"), "--roadmap", str(GOLDEN / "tiny_roadmap.json"),
-                                   "-o", str(root / "D")])
+                                   "-o", str(root / "D"), "--no-chance"])
     assert res.exit_code == 0, res.output
     return root
 

@@ -32,7 +32,8 @@ def small(belief: str, flavour: str = "numeric", portable: bool = True) -> Compi
     if key not in _CACHE:
         path = resolve_scenario_path("corridor")
         _CACHE[key] = compile(load_scenario(path).with_planning(poses=SMALL_POSES),
-                              options=CompileOptions(belief=belief, flavour=flavour, portable=portable),
+                              # LPG and TAMER read the files without the chance rows (not measured with them)
+                              options=CompileOptions(belief=belief, flavour=flavour, portable=portable, chance=False),
                               scenario_path=str(path))
     return _CACHE[key]
 

@@ -18,7 +18,7 @@ pytestmark = [pytest.mark.java, pytest.mark.slow]  # conftest skips java tests, 
 
 
 def test_run_builds_solves_validates_and_writes(tmp_path):
-    done = tmpgen.run(TINY, output=tmp_path, timeout=120)
+    done = tmpgen.run(TINY, output=tmp_path, timeout=120, chance=False)  # tiny's edges fail k = 3
     assert done.planned.status is tmpgen.Status.SOLVED and done.compiled is not None
     assert done.verdict is not None and done.result.validation["ok"] is done.verdict.ok
     assert done.exit_code == (0 if done.verdict.ok else 4) and done.build_s > 0 and done.solve_s > 0

@@ -155,7 +155,7 @@ def test_second_failing_solve_leaves_no_stale_plan(tmp_path: Path) -> None:
     """Solve into D (a plan), then solve D again and time out: the old plan.pddl and enhsp.log go
     with the old result, so ``tmpgen validate D`` cannot call a stale plan VALID."""
     (tmp_path / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text())
-    assert _run("build", "tiny.yaml", "--roadmap", str(GOLDEN / "tiny_roadmap.json"), "-o", "D",
+    assert _run("build", "tiny.yaml", "--no-chance", "--roadmap", str(GOLDEN / "tiny_roadmap.json"), "-o", "D",
                 cwd=tmp_path).returncode == 0
     first = _run("solve", "D", cwd=tmp_path)
     assert first.returncode in (0, 4), first.stderr + first.stdout
@@ -178,7 +178,7 @@ def test_solve_from_a_scenario_replaces_the_build_and_results_as_one_set(tmp_pat
     """A failed solve from a scenario (bad option after a good run) leaves the good run whole; a
     successful one replaces build and results together."""
     (tmp_path / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text())
-    assert _run("build", "tiny.yaml", "--roadmap", str(GOLDEN / "tiny_roadmap.json"), "-o", "D",
+    assert _run("build", "tiny.yaml", "--no-chance", "--roadmap", str(GOLDEN / "tiny_roadmap.json"), "-o", "D",
                 cwd=tmp_path).returncode == 0
     assert _run("solve", "D", cwd=tmp_path).returncode in (0, 4)
     before = snapshot(tmp_path / "D")
@@ -191,7 +191,7 @@ def test_solve_from_a_scenario_replaces_the_build_and_results_as_one_set(tmp_pat
 def test_edited_problem_is_flagged(tmp_path: Path) -> None:
     """An edited problem.pddl runs as given, and the result says the files no longer match."""
     (tmp_path / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text())
-    assert _run("build", "tiny.yaml", "--roadmap", str(GOLDEN / "tiny_roadmap.json"), "-o", "D",
+    assert _run("build", "tiny.yaml", "--no-chance", "--roadmap", str(GOLDEN / "tiny_roadmap.json"), "-o", "D",
                 cwd=tmp_path).returncode == 0
     prob = tmp_path / "D" / "problem.pddl"
     time.sleep(1.1)
@@ -204,7 +204,7 @@ def test_edited_problem_is_flagged(tmp_path: Path) -> None:
 
 def test_edited_scenario_is_named(tmp_path: Path) -> None:
     (tmp_path / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text())
-    assert _run("build", "tiny.yaml", "--roadmap", str(GOLDEN / "tiny_roadmap.json"), "-o", "D",
+    assert _run("build", "tiny.yaml", "--no-chance", "--roadmap", str(GOLDEN / "tiny_roadmap.json"), "-o", "D",
                 cwd=tmp_path).returncode == 0
     time.sleep(1.1)
     (tmp_path / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text().replace("range: 2.0", "range: 2.5"))
@@ -219,7 +219,7 @@ def test_build_dir_usable_from_elsewhere(tmp_path: Path) -> None:
     cases = tmp_path / "cases"
     cases.mkdir()
     (cases / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text())
-    assert _run("solve", "tiny.yaml", "-o", "D", cwd=cases).returncode in (0, 4)
+    assert _run("solve", "tiny.yaml", "--no-chance", "-o", "D", cwd=cases).returncode in (0, 4)
     names = json.loads((cases / "D" / "names.json").read_text())
     assert names["scenario"]["path"] == str(cases / "tiny.yaml")
     v = _run("validate", str(cases / "D"), cwd=Path("/"))

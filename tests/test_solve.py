@@ -355,7 +355,9 @@ def test_cli_scenario_needs_output(tmp_path):
 
 
 @pytest.mark.parametrize("args", [
-    ("--flavour", "numeric", "--belief", "trace"),
+    # trace mode with the chance constraint times out on the corridor (its one-number bound per edge
+    # is conservative, docs/encoding.md 3b): this case pins the trace-mode pipeline without it
+    ("--flavour", "numeric", "--belief", "trace", "--no-chance"),
     ("--planner", "exact"),
     ("--lifted", "--poses", "30"),
 ])
@@ -381,7 +383,7 @@ def test_cli_build_directory(tmp_path):
     from tmpgen.scenario import load_scenario, resolve_scenario_path
 
     path = resolve_scenario_path("corridor")
-    compile(load_scenario(path), options=CompileOptions(flavour="numeric", belief="trace"),
+    compile(load_scenario(path), options=CompileOptions(flavour="numeric", belief="trace", chance=False),
             scenario_path=str(path)).write(tmp_path)
     r = run_cli(str(tmp_path), "--no-validate")
     assert r.exit_code == 0, r.output
@@ -397,7 +399,9 @@ def test_cli_build_directory(tmp_path):
 def test_cli_build_directory_numeric_runs_the_ground_form_when_it_rebuilds(tmp_path, edit, ground):
     """A build directory that recompiles to the same files is solved like its scenario (ground form);
     an edited one runs as written, and the validator says why it cannot rebuild it."""
-    r = CliRunner().invoke(cli, ["build", "corridor", "--flavour", "numeric", "-o", str(tmp_path)])
+    # the edited files run lifted, where ENHSP gets the chance rows in rounds (slow): built without them
+    r = CliRunner().invoke(cli, ["build", "corridor", "--flavour", "numeric", "-o", str(tmp_path)]
+                           + (["--no-chance"] if edit else []))
     assert r.exit_code == 0, r.output
     if edit:
         prob = tmp_path / "problem.pddl"
@@ -426,7 +430,8 @@ def test_engine_solves_a_compiled_problem_as_is():
     from tmpgen.scenario import load_scenario, resolve_scenario_path
 
     path = resolve_scenario_path("corridor")
-    compiled = compile(load_scenario(path), options=CompileOptions(belief="trace"), scenario_path=str(path))
+    compiled = compile(load_scenario(path), options=CompileOptions(belief="trace", chance=False),
+                       scenario_path=str(path))
     problem = compiled.problem
     register_engines()
     with OneshotPlanner(name=ENGINE_NAME) as planner:

@@ -58,8 +58,10 @@ def compiled(key: str) -> Compiled:
     if key not in _CACHE:
         path, options = OPTIONS[key]
         sc = load_scenario(path).with_planning(eta=0.5)
-        _CACHE[key] = compile(sc, roadmap=Roadmap.read(GOLDEN / "tiny_roadmap.json"), options=options,
-                              scenario_path=str(path))
+        # without the chance constraint: it drops tiny's edges 0.3 m from a wall, and this catalogue
+        # pins VAL's semantics on every edge (tests/test_compiler.py's build does the same)
+        _CACHE[key] = compile(sc, roadmap=Roadmap.read(GOLDEN / "tiny_roadmap.json"),
+                              options=dataclasses.replace(options, chance=False), scenario_path=str(path))
     return _CACHE[key]
 
 

@@ -93,10 +93,10 @@ class CompileOptions:
     ``discharge`` with ``d(charge)/dt = -k (c0 - charge)`` while ``(moving)``, the event
     ``battery_status`` at the threshold, no per-edge charge effect and no battery step bound; see
     docs/encoding.md "Battery" for which planners handle it);
-    ``chance``: the collision chance constraint (``safety.k_sigma`` of the scenario) as
-    ``goto_waypoint`` preconditions (default off for now: with the validator's 5 cm checkpoints its
-    rows are too conservative on the bundled corridor, which then has no plan although an
-    exactly-safe one exists; docs/encoding.md section 3b).
+    ``chance``: the collision chance constraint (``safety.k_sigma`` of the scenario, default 3, the
+    validator's ellipse) as ``goto_waypoint`` preconditions (default on: a plan that meets the
+    preconditions keeps the validator's ellipses in the safe space; ``False`` only for experiments;
+    docs/encoding.md section 3b).
     """
 
     belief: str = "covariance"
@@ -105,7 +105,7 @@ class CompileOptions:
     trace_weight: float = 1.0
     battery: str = "edge"
     portable: bool = False
-    chance: bool = False
+    chance: bool = True
 
     def __post_init__(self) -> None:
         if self.belief not in BELIEFS:
@@ -138,15 +138,15 @@ class CompileOptions:
                                "trace_weight": float(self.trace_weight), "battery": self.battery}
         if self.portable:
             out["portable"] = True
-        if self.chance:
-            out["chance"] = True
+        out["chance"] = bool(self.chance)
         return out
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> "CompileOptions":
-        return cls(**{k: data[k] for k in ("belief", "flavour", "events", "trace_weight", "battery", "portable",
-                                           "chance")
-                      if k in data})
+        """The options of a names.json; one written before the chance constraint was on by default
+        has no ``chance`` key and was built without it."""
+        return cls(**{"chance": False, **{k: data[k] for k in ("belief", "flavour", "events", "trace_weight",
+                                                                 "battery", "portable", "chance") if k in data}})
 
 
 # --------------------------------------------------------------------------- numbers

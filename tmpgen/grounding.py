@@ -19,7 +19,21 @@ unified-planning's grounding compilers do, with a map back:
   and the goal need ``(not (pending))``, so each plan is ``goto, belief_apply, goto, ...`` and the
   pair has exactly the effect of the lifted ``goto_waypoint`` (tests/test_grounding.py evaluates
   both on every edge);
-* trace mode: the small trace map stays in the ground ``goto`` (no stage).
+* trace mode: the small trace map stays in the ground ``goto`` (no stage);
+* the collision chance constraint (``Model.chance_rows`` rows ``<g_r, Sigma> <= 1`` on the edge's
+  *entry* covariance, ``attachments.chance``) is staged too, in covariance mode: the ground
+  ``goto`` assigns each row's value on the entry covariance, ``(assign (xch<r>) (+ (* c11 (s11))
+  ...))``, to a staging fluent (0 for the rows an edge does not have: ``R`` is the most rows any
+  edge has), and ``belief_apply`` carries ``(<= (xch<r>) 1)`` for ``r = 1 .. R`` as its
+  precondition.  ``goto`` reads the covariance fluents before ``belief_apply`` writes them, so the
+  rows are tested on exactly what the lifted ``goto_waypoint`` tests, and a plan is a plan of the
+  staged task iff its lifted form is a plan of the lifted task (a ``goto`` whose rows fail leaves
+  ``(pending)`` set for good; the goal needs ``(not (pending))``).  Why staged: ENHSP's grounder
+  walks every *distinct* ground condition once per numeric fluent each transition writes
+  (``PDDLDomain.getDynamicPredicateMap``), so 428 edges with their own rows in the precondition
+  took 89 s to ground on the corridor; with the rows' coefficients staged as 72 fluents it was
+  still 10 s (12 six-term rows walked 108 times per edge), with the rows' values staged it is
+  about the time of the task without the constraint (docs/encoding.md, "Chance constraint").
 
 :attr:`GroundTask.back` maps every ground action name to the lifted step it stands for
 (``("goto_waypoint", (from, to))``) or to None for ``belief_apply``; :meth:`GroundTask.lift`
@@ -37,7 +51,7 @@ from typing import Any
 from .compiler import domain_schema, problem_schema, render
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, Add, Assign, Atom, Cmp, Del, DomainSchema, Expr, Model, Not, Num, Op,
-    ProblemSchema, Ref, Signature, Transition, lft_effect_exprs, simplify,
+    ProblemSchema, Ref, Signature, Transition, chance_names, lft_effect_exprs, mul, simplify, total,
 )
 from .errors import CompileError
 
@@ -172,9 +186,40 @@ def _staged_belief(e: Any, targets: Sequence[Ref]) -> list:
     return [Add(_PENDING), *(Assign(t, Num(e.lft_value(n))) for t, n in zip(targets, LFT_NAMES))]
 
 
-def _apply() -> Transition:
+def _chance_stage_names(rows: int) -> tuple[str, ...]:
+    """The staging fluents of the chance rows: ``xch1 .. xch<rows>``, each one row's value."""
+    return tuple(f"xch{r}" for r in range(1, rows + 1))
+
+
+def _staged_chance(e: Any, rows: int, targets: Sequence[Ref]) -> list:
+    """The first stage of an edge's chance rows: each row's value ``<g_r, Sigma>`` on the entry
+    covariance into its staging fluent (``targets``), 0 where the edge has fewer than ``rows``."""
+    out = []
+    for r, t in enumerate(targets):
+        row = e.chance[r] if r < len(e.chance) else ()
+        terms = [mul(Num(float(c)), Ref(n)) for c, (n, _, _) in zip(row, COV_FLUENTS) if c != 0.0]
+        out.append(Assign(t, total(terms) if terms else Num(0.0)))
+    return out
+
+
+def _chance_rows(rows: int) -> tuple[Cmp, ...]:
+    """``belief_apply``'s precondition: every staged row value at most 1."""
+    return tuple(Cmp("<=", Ref(n), Num(1.0)) for n in _chance_stage_names(rows))
+
+
+def _reads(c: Any, names: frozenset[str]) -> bool:
+    """Whether condition ``c`` reads one of the functions ``names``."""
+    def walk(e: Expr) -> bool:
+        if isinstance(e, Ref):
+            return e.name in names
+        return isinstance(e, Op) and (walk(e.a) or walk(e.b))
+
+    return isinstance(c, Cmp) and (walk(c.a) or walk(c.b))
+
+
+def _apply(chance_rows: int = 0) -> Transition:
     exprs = lft_effect_exprs(lambda blk, i, j: Ref(_stage_fluent(f"c{blk}{i + 1}{j + 1}")))
-    return Transition("action", APPLY, (), (_PENDING,),
+    return Transition("action", APPLY, (), (_PENDING, *_chance_rows(chance_rows)),
                       (Del(_PENDING), *(Assign(Ref(n), exprs[n]) for n, _, _ in COV_FLUENTS)))
 
 
@@ -192,13 +237,16 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
     staged = model.options.belief == "covariance"
     cov = {n for n, _, _ in COV_FLUENTS}
     (goto,) = [t for t in ds.transitions if t.name == "goto_waypoint"]
-    if staged:  # the belief map moves to the two stages below; do not ground its 2 000 nodes
-        goto = Transition(goto.kind, goto.name, goto.params, goto.conds,
+    rows = model.chance_rows if staged and model.k_sigma is not None else 0
+    chance_fns = frozenset(c for r in range(1, rows + 1) for c in chance_names(r))
+    if staged:  # the belief map (and the chance rows) move to the two stages below
+        goto = Transition(goto.kind, goto.name, goto.params, tuple(c for c in goto.conds if not _reads(c, chance_fns)),
                           tuple(x for x in goto.effects if not (isinstance(x, Assign) and x.target.name in cov)))
     read = _static_refs(goto, static)  # only what the ground goto reads (not the 36 LFT numbers)
     values = {(r.name, r.args): v for r, v in ps.init_values if r.name in read}
     atoms = frozenset((a.pred, a.args) for a in ps.init_atoms if a.pred in static)
     targets = tuple(Ref(_stage_fluent(n)) for n in LFT_NAMES)
+    chance_targets = tuple(Ref(n) for n in _chance_stage_names(rows))
     params = [p for p, _ in goto.params]
     back: dict[str, Any] = {}
     actions = []
@@ -209,21 +257,22 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
         back[name.lower()] = ("goto_waypoint", (e.source, e.target))
         g = ground_transition(goto, name, dict(zip(params, (e.source, e.target))), static, values, atoms)
         if staged:
-            g = Transition(g.kind, g.name, (), (Not(_PENDING), *g.conds), (*g.effects, *_staged_belief(e, targets)))
+            g = Transition(g.kind, g.name, (), (Not(_PENDING), *g.conds),
+                           (*g.effects, *_staged_belief(e, targets), *_staged_chance(e, rows, chance_targets)))
         actions.append(g)
     preds = [s for s in ds.predicates if s.name not in static]
     funcs = [s for s in ds.functions if s.name not in static]
     if staged:
-        actions.append(_apply())
+        actions.append(_apply(rows))
         back[APPLY] = None
         preds.append(Signature(_PENDING.pred))
-        funcs += [Signature(_stage_fluent(n)) for n in LFT_NAMES]
+        funcs += [Signature(_stage_fluent(n)) for n in LFT_NAMES] + [Signature(n) for n in _chance_stage_names(rows)]
     reqs = tuple(dict.fromkeys((*ds.requirements, ":negative-preconditions"))) if staged else ds.requirements
     # the ground actions name waypoints: they are domain constants here (also in the portable profile)
     gds = DomainSchema(ds.name, reqs, ds.types, ds.constants or ps.objects, tuple(preds), tuple(funcs), tuple(actions))
     init_values = [(r, v) for r, v in ps.init_values if r.name not in static]
     if staged:
-        init_values += [(Ref(_stage_fluent(n)), 0.0) for n in LFT_NAMES]
+        init_values += [(Ref(n), 0.0) for n in (*map(_stage_fluent, LFT_NAMES), *_chance_stage_names(rows))]
     goal = ((Not(_PENDING),) if staged else ()) + ps.goal
     gps = ProblemSchema(ps.name, ps.domain, tuple(a for a in ps.init_atoms if a.pred not in static),
                         tuple(init_values), goal, ps.metric)

@@ -73,7 +73,7 @@ def is_scenario_path(path: str | Path) -> bool:
 
 def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None, dfactor: float | None,
                       poses: int | None, flavour: str | None, belief: str | None,
-                      battery: str | None) -> "Compiled":
+                      battery: str | None, chance: bool | None = None) -> "Compiled":
     from .compiler import CompileOptions, compile
     from .scenario import Scenario, load_scenario, resolve_scenario_path
 
@@ -85,19 +85,21 @@ def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None,
     if changes:
         scenario = scenario.with_planning(**changes)
     opts = {k: v for k, v in (("flavour", flavour or DEFAULT_FLAVOUR), ("belief", belief),
-                              ("battery", battery)) if v is not None}
+                              ("battery", battery), ("chance", chance)) if v is not None}
     return compile(scenario, options=CompileOptions(**opts),  # type: ignore[arg-type]
                    scenario_path=str(path) if path is not None else None)
 
 
 def check_file_overrides(manifest: Manifest | None, *, delta: float | None = None, dfactor: float | None = None,
-                         flavour: str | None = None, belief: str | None = None, battery: str | None = None) -> None:
+                         flavour: str | None = None, belief: str | None = None, battery: str | None = None,
+                         chance: bool | None = None) -> None:
     """With built files the compile settings are fixed: an override must equal them."""
     planning = manifest.planning if manifest is not None else {}
     for key, value, have in (("delta", delta, planning.get("delta")), ("dfactor", dfactor, planning.get("dfactor")),
                              ("flavour", flavour, manifest.flavour if manifest else None),
                              ("belief", belief, manifest.belief if manifest else None),
-                             ("battery", battery, manifest.battery if manifest else None)):
+                             ("battery", battery, manifest.battery if manifest else None),
+                             ("chance", chance, manifest.compile_options().chance if manifest else None)):
         if value is None:
             continue
         if have is None:
@@ -135,7 +137,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         memory_mb: int | None = None, precheck: bool = True, ground: bool = True, validate: bool = True,
         delta: float | None = None, dfactor: float | None = None, poses: int | None = None,
         flavour: str | None = None, belief: str | None = None, battery: str | None = None,
-        densify: int = 0, anytime: bool = True) -> RunResult:
+        densify: int = 0, anytime: bool = True, chance: bool | None = None) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
 
     ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
@@ -191,13 +193,13 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         build_s = 0.0
         if isinstance(source, Compiled):
             check_file_overrides(Manifest.from_json(source.names), delta=delta, dfactor=dfactor, flavour=flavour,
-                                 belief=belief, battery=battery)
+                                 belief=belief, battery=battery, chance=chance)
             compiled = target = source
             solve_source = source
         elif from_scenario:
             t0 = time.perf_counter()
             compiled = _compile_scenario(source, delta=delta, dfactor=dfactor, poses=poses,  # type: ignore[arg-type]
-                                         flavour=flavour, belief=belief, battery=battery)
+                                         flavour=flavour, belief=belief, battery=battery, chance=chance)
             build_s = time.perf_counter() - t0
             build_files = compiled.files()
             target = solve_source = compiled
@@ -205,7 +207,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             assert pair is not None
             manifest = read_names(pair[1].parent)
             check_file_overrides(manifest, delta=delta, dfactor=dfactor, flavour=flavour, belief=belief,
-                                 battery=battery)
+                                 battery=battery, chance=chance)
             solve_source = pair
             target = pair[1].parent if manifest is not None else None
             if manifest is not None:

@@ -338,10 +338,11 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     model = getattr(inputs.compiled, "model", None)
     if anytime and params is None and ground and _guidable(inputs):
         return _enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path)
-    # PDDL+ carries the rows staged (tmpgen.compiler._chance_staged): ENHSP grounds all of them at
-    # once about as fast as none, so one run on the full task; the numeric flavour adds them lazily
+    # PDDL+ carries the rows staged (tmpgen.compiler._chance_staged) and so does the numeric ground
+    # form (tmpgen.grounding): ENHSP grounds them about as fast as none, one run on the full task;
+    # lifted numeric files (ground=False) get them lazily
     if (model is not None and model.k_sigma is not None and model.options.belief == "covariance"
-            and model.options.flavour != "pddl+"):
+            and model.options.flavour == "numeric" and not ground):
         return _enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path)
     # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
     problem = inputs.compiled.up_problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
@@ -350,12 +351,14 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
 
 def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], timeout: float | None,
                        through_up: bool, m: Manifest | None, java_path: str) -> SolveResult:
-    """ENHSP on a numeric-flavour task with the chance constraint, its rows added where a plan
-    needs them (the PDDL+ flavour's rows are staged and solved in one run: see :func:`solve`).
+    """ENHSP on lifted numeric-flavour files (``ground=False``) with the chance constraint, its rows
+    added where a plan needs them (the PDDL+ flavour and the numeric ground form stage their rows
+    and are solved in one run: see :func:`solve`).
 
-    ENHSP's grounder spends ~0.5-1 s per edge that carries linear conditions on the covariance
-    (measured on the corridor, 541 edges: every edge's rows did not ground in 60 s; docs/encoding.md
-    "Chance constraint"), so ENHSP first solves the task with no rows, tmpgen checks the plan's
+    ENHSP's grounder compares every distinct ground condition with every transition, so edges
+    with their own covariance rows ground slowly (~0.2 s per edge on the corridor; docs/encoding.md
+    "Chance constraint"; the numeric ground form stages the rows instead,
+    :mod:`tmpgen.grounding`), so ENHSP first solves the task with no rows, tmpgen checks the plan's
     edges against their rows at the covariance the encoding brings to them
     (:func:`tmpgen.encoding.chance_violations`), adds the rows of the violated edges and solves
     again, until a plan meets every row on its path.  Sound and complete for the full task: each

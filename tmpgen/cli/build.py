@@ -38,7 +38,7 @@ from .common import poses_note, tmpgen_errors
 @click.option("--battery", type=click.Choice(["edge", "process"]), default="edge", show_default=True,
               help="edge: exact per-edge charge map + battery step bound; process: the paper's non-linear "
                    "process discharge + event battery_status (pddl+ only; see docs/encoding.md).")
-@click.option("--chance/--no-chance", "chance", default=False, show_default=True,
+@click.option("--chance/--no-chance", "chance", default=True, show_default=True,
               help="The collision chance constraint (scenario safety.k_sigma) as goto_waypoint preconditions; "
                    "--no-chance only for experiments (docs/encoding.md, 'Chance constraint').")
 @click.option("--ground", "ground", is_flag=True,

@@ -37,6 +37,9 @@ from .common import poses_note, positive_finite, tmpgen_errors
 @click.option("--belief", type=click.Choice(["covariance", "trace"]), default=None)
 @click.option("--battery", type=click.Choice(["edge", "process"]), default=None,
               help="Battery encoding when building (docs/encoding.md): edge (default) or process.")
+@click.option("--chance/--no-chance", "chance", default=None,
+              help="Building: the collision chance constraint (scenario safety, default on; --no-chance only "
+                   "for experiments, its plans may leave the safe space); build files keep theirs.")
 @click.option("--memory-mb", type=click.IntRange(min=16), default=None, help="Java heap limit (-Xmx) [MiB].")
 @click.option("--validate/--no-validate", "do_validate", default=True, show_default=True)
 @click.option("--precheck/--no-precheck", "do_precheck", default=True, show_default=True,
@@ -61,7 +64,7 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
           params: str | None, delta: float | None, dfactor: float | None, flavour: str | None,
           belief: str | None, memory_mb: int | None, do_validate: bool, java: str | None,
           battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int,
-          anytime: bool, pareto: bool) -> None:
+          anytime: bool, pareto: bool, chance: bool | None) -> None:
     """Solve SCENARIO.yaml (built first into -o DIR), a build DIR, or DOMAIN.pddl PROBLEM.pddl.
 
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
@@ -81,7 +84,7 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
     done = run(source, output=output, planner=planner, timeout=timeout, params=params, java=java,
                memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
                dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
-               anytime=anytime)
+               anytime=anytime, chance=chance)
     if done.compiled is not None and len(inputs) == 1 and is_scenario_path(inputs[0]):
         note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
         if note:
