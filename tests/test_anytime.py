@@ -25,7 +25,9 @@ SCENARIOS = ["detour_hall", "detour_hall_battery", "corridor_paper"]
 def _compiled(name: str, poses: int = 40):
     path = resolve_scenario_path(name)
     scenario = load_scenario(path).with_planning(poses=poses)
-    return compile(scenario, options=CompileOptions(flavour="numeric"), scenario_path=str(path))
+    # without the chance constraint: at k = 3 the detour halls have no safe plan (the exact planner
+    # proves it at m = 40), and these tests pin the anytime loop on eta-binding tasks
+    return compile(scenario, options=CompileOptions(flavour="numeric", chance=False), scenario_path=str(path))
 
 
 @pytest.fixture(scope="module", params=SCENARIOS)

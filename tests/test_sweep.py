@@ -22,6 +22,7 @@ SMALL = """\
 runs: 30
 grid:
   scenario: corridor
+  delta: 0.5
   dfactor: [1, 2]
   seed: [0, 1]
   planner: exact
@@ -53,7 +54,7 @@ def serial(spec, tmp_path_factory):
 def test_grid_is_the_cartesian_product_in_order(spec):
     assert len(spec.cells) == 4 and spec.runs == 30 and spec.timeout == 60.0
     assert [(c.dfactor, c.seed) for c in spec.cells] == [(1.0, 0), (1.0, 1), (2.0, 0), (2.0, 1)]
-    assert spec.cells[0] == Cell(scenario="corridor", dfactor=1.0, seed=0, planner="exact", flavour="numeric")
+    assert spec.cells[0] == Cell(scenario="corridor", delta=0.5, dfactor=1.0, seed=0, planner="exact", flavour="numeric")
     keys = {c.key(30, 60.0) for c in spec.cells}
     assert len(keys) == 4 and spec.cells[0].key(30, 60.0) != spec.cells[0].key(31, 60.0)
 

@@ -38,18 +38,20 @@ VALIDATE = shutil.which("Validate")
 needs_val = pytest.mark.skipif(VALIDATE is None, reason="VAL's Validate is not on PATH (build KCL-Planning/VAL "
                                                         "with cmake and `make Validate`): VAL's verdicts not checked")
 
+# tiny without the chance constraint (it drops tiny's edges 0.3 m from a wall; this catalogue pins
+# VAL's semantics on every edge); tiny_chance with it
 OPTIONS = {
-    "cov": (TINY, CompileOptions()),
-    "trace": (TINY, CompileOptions(belief="trace")),
-    "staged": (TINY, CompileOptions(events="staged")),
-    "perstep-trace": (TINY, CompileOptions(events="per-step", belief="trace")),
-    "perstep-cov": (TINY, CompileOptions(events="per-step")),
-    "battery-edge": (TINY_BATTERY, CompileOptions(belief="trace")),
-    "battery-process": (TINY_BATTERY, CompileOptions(belief="trace", battery="process")),
+    "cov": (TINY, CompileOptions(chance=False)),
+    "trace": (TINY, CompileOptions(belief="trace", chance=False)),
+    "staged": (TINY, CompileOptions(events="staged", chance=False)),
+    "perstep-trace": (TINY, CompileOptions(events="per-step", belief="trace", chance=False)),
+    "perstep-cov": (TINY, CompileOptions(events="per-step", chance=False)),
+    "battery-edge": (TINY_BATTERY, CompileOptions(belief="trace", chance=False)),
+    "battery-process": (TINY_BATTERY, CompileOptions(belief="trace", battery="process", chance=False)),
     "cov-chance": (TINY_CHANCE, CompileOptions(chance=True)),
     "trace-chance": (TINY_CHANCE, CompileOptions(belief="trace", chance=True)),
-    "numeric-cov": (TINY, CompileOptions(flavour="numeric")),
-    "numeric-trace": (TINY, CompileOptions(flavour="numeric", belief="trace")),
+    "numeric-cov": (TINY, CompileOptions(flavour="numeric", chance=False)),
+    "numeric-trace": (TINY, CompileOptions(flavour="numeric", belief="trace", chance=False)),
 }
 _CACHE: dict[str, Compiled] = {}
 
@@ -58,10 +60,8 @@ def compiled(key: str) -> Compiled:
     if key not in _CACHE:
         path, options = OPTIONS[key]
         sc = load_scenario(path).with_planning(eta=0.5)
-        # without the chance constraint: it drops tiny's edges 0.3 m from a wall, and this catalogue
-        # pins VAL's semantics on every edge (tests/test_compiler.py's build does the same)
-        _CACHE[key] = compile(sc, roadmap=Roadmap.read(GOLDEN / "tiny_roadmap.json"),
-                              options=dataclasses.replace(options, chance=False), scenario_path=str(path))
+        _CACHE[key] = compile(sc, roadmap=Roadmap.read(GOLDEN / "tiny_roadmap.json"), options=options,
+                              scenario_path=str(path))
     return _CACHE[key]
 
 
