@@ -1021,7 +1021,7 @@ def _roots(p: Polynomial, span: float) -> tuple[float, ...]:
         return ()
     out = []
     dp = trimmed.deriv()
-    for z in trimmed.roots():
+    for z in map(complex, trimmed.roots()):  # typed: numpy types roots() as object_
         if abs(z.imag) > 1e-7 * max(1.0, abs(z.real)):
             continue
         r = float(z.real)
