@@ -28,7 +28,7 @@ from unified_planning.model.fnode import FNode, FNodeContent
 from unified_planning.model.operators import OperatorKind
 
 from .encoding import (
-    COV_FLUENTS, LFT_NAMES, TRACE_CHANCE, TRACE_NAMES, chance_names, total, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
+    COV_FLUENTS, LFT_NAMES, TRACE_CHANCE, TRACE_NAMES, chance_names, chance_stage_name, total, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
     FINISH, STAGE_FLUENTS, arrival_threshold, significant, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
@@ -297,7 +297,7 @@ def _chance_stage(model: Model) -> list[tuple[Ref, Expr, Cmp]]:
         return []
     out = []
     for r, row in enumerate(_chance_conds(model), start=1):
-        x = Ref(f"xch{r}")
+        x = Ref(chance_stage_name(r))
         if model.options.belief == "trace":  # tr <= trmax as tr - trmax <= 0
             out.append((x, sub(row.a, row.b), Cmp("<=", x, Num(0.0))))
         else:

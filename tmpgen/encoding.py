@@ -70,6 +70,13 @@ def chance_names(row: int) -> tuple[str, ...]:
     return tuple(f"ch{row}{n}" for n, _, _ in COV_FLUENTS)
 
 
+def chance_stage_name(row: int) -> str:
+    """The 0-ary fluent that holds chance row ``row``'s (1-based) value on the entry belief where the
+    rows are staged (``xch1 ..``): the PDDL+ flavour (``compiler._chance_staged``) and the numeric
+    ground form (``tmpgen.grounding``)."""
+    return f"xch{row}"
+
+
 #: Static function of the trace-mode chance bound ``tr <= trmax``.
 TRACE_CHANCE = "trmax"
 

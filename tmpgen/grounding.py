@@ -51,7 +51,7 @@ from typing import Any
 from .compiler import domain_schema, problem_schema, render
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, Add, Assign, Atom, Cmp, Del, DomainSchema, Expr, Model, Not, Num, Op,
-    ProblemSchema, Ref, Signature, Transition, chance_names, lft_effect_exprs, mul, simplify, total,
+    ProblemSchema, Ref, Signature, Transition, chance_names, chance_stage_name, lft_effect_exprs, mul, simplify, total,
 )
 from .errors import CompileError
 
@@ -188,7 +188,7 @@ def _staged_belief(e: Any, targets: Sequence[Ref]) -> list:
 
 def _chance_stage_names(rows: int) -> tuple[str, ...]:
     """The staging fluents of the chance rows: ``xch1 .. xch<rows>``, each one row's value."""
-    return tuple(f"xch{r}" for r in range(1, rows + 1))
+    return tuple(chance_stage_name(r) for r in range(1, rows + 1))
 
 
 def _staged_chance(e: Any, rows: int, targets: Sequence[Ref]) -> list:
