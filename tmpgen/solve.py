@@ -366,8 +366,6 @@ def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], t
     the full task unsolvable, and a plan meeting every row of its own edges meets every
     precondition of the full task (rows of edges it does not take do not matter).
     """
-    import copy
-
     deadline = None if timeout is None else time.monotonic() + timeout
     active: set[tuple[str, str]] = set()
     base = inputs.compiled.up_problem
@@ -377,9 +375,7 @@ def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], t
         rounds += 1
         sub = replace(model, edges=tuple(e if (e.source, e.target) in active else replace(e, chance=())
                                          for e in model.edges))
-        problem = copy.copy(base)  # the same UP problem; only the numbers model the engine grounds differs
-        problem.tmpgen_info = {k: v for k, v in base.tmpgen_info.items() if k not in ("domain_text", "problem_text")}
-        problem.tmpgen_info["model"] = sub
+        problem = _with_info(base, model=sub)  # the same UP problem; only the numbers model the engine grounds differs
         left = None if deadline is None else max(1.0, deadline - time.monotonic())
         res = _enhsp_once(problem, engine_params, left, through_up, m, java_path)
         total += res.wall_time
@@ -414,7 +410,7 @@ def _ground_runner(inputs: _Inputs, engine_params: dict[str, Any], through_up: b
 
     def run(task: Any, plist: Sequence[str], left: float | None) -> SolveResult:
         ep = {**engine_params, "params": " ".join(with_trajectory(plist))}
-        return _enhsp_once(problem, ep, left, through_up, m, java_path, texts=(task.domain, task.problem, task))
+        return _enhsp_once(_with_info(problem, ground_task=task), ep, left, through_up, m, java_path)
 
     return run
 
@@ -496,24 +492,31 @@ def _violations(model: Any, path: Sequence[tuple[str, ...]]) -> list[tuple[str, 
     return chance_violations(model, [(names.get(a.lower(), a), names.get(b.lower(), b)) for a, b in path])
 
 
+def _with_info(problem: Any, **info: Any) -> Any:
+    """A shallow copy of a compiled UP problem whose ``tmpgen_info`` carries ``info`` for one call
+    (a numbers ``model`` or a ``ground_task`` the engine runs instead of the problem's own; its
+    rendered texts are dropped): the per-call data rides on the problem, not on the engine."""
+    import copy
+
+    out = copy.copy(problem)
+    out.tmpgen_info = {**{k: v for k, v in problem.tmpgen_info.items() if k not in ("domain_text", "problem_text")},
+                       **info}
+    return out
+
+
 def _enhsp_once(problem: Any, engine_params: dict[str, Any], timeout: float | None, through_up: bool,
-                m: Manifest | None, java_path: str, texts: tuple[str, str, Any] | None = None) -> SolveResult:
-    """One ENHSP run on ``problem`` (its own texts, or ``texts``: domain, problem and the map back
-    of their actions, for this call only)."""
+                m: Manifest | None, java_path: str) -> SolveResult:
+    """One ENHSP run on ``problem`` (its texts, numbers model or ground task: ``tmpgen_info``)."""
     start = time.monotonic()
     if through_up:
         from unified_planning.shortcuts import OneshotPlanner
 
         register_engines()
         with OneshotPlanner(name=ENGINE_NAME, params=engine_params) as eng:
-            if texts is not None:
-                eng.use_pddl(*texts)
             res = eng.solve(problem, timeout=timeout)
             outcome = eng.last_outcome
     else:
         direct = TmpgenEnhspEngine(**engine_params)
-        if texts is not None:
-            direct.use_pddl(*texts)
         res = direct._solve(problem, timeout=timeout)
         outcome = direct.last_outcome
     wall = time.monotonic() - start

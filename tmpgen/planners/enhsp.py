@@ -135,13 +135,16 @@ class TmpgenEnhspEngine(ENHSPEngine):
 
     def _texts(self, problem: Any) -> tuple[str, str, Lift | None] | None:
         """The PDDL to run and the map back of its actions: the one-shot :meth:`use_pddl` text, else
-        for a ``TmpgenProblem`` its ground task (numeric flavour, ``ground=True``) or its texts
+        for a ``TmpgenProblem`` the ``tmpgen_info['ground_task']`` it carries, else its ground task (numeric flavour, ``ground=True``) or its texts
         (rendered by the compiler from ``tmpgen_info['model']``, the same numbers model), else None."""
         pending, self._next_text = self._next_text, None
         if pending is not None:
             return pending
         info = getattr(problem, "tmpgen_info", None)
         if isinstance(info, Mapping):
+            task = info.get("ground_task")
+            if task is not None:  # a ground task given for this call (tmpgen.solve's anytime runs)
+                return task.domain, task.problem, task
             model = info.get("model")
             if self._ground and model is not None and model.options.flavour == "numeric":
                 from ..grounding import enhsp_task
