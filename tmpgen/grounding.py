@@ -97,26 +97,25 @@ def _static_names(ds: DomainSchema) -> frozenset[str]:
     return frozenset(s.name for s in (*ds.functions, *ds.predicates) if s.name not in written)
 
 
+def _ref_names(e: Expr) -> set[str]:
+    """The functions expression ``e`` reads."""
+    if isinstance(e, Ref):
+        return {e.name}
+    if isinstance(e, Op):
+        return _ref_names(e.a) | _ref_names(e.b)
+    return set()
+
+
 def _static_refs(t: Transition, static: frozenset[str]) -> frozenset[str]:
     """The static functions ``t``'s conditions and effects read."""
     out: set[str] = set()
-
-    def walk(e: Expr) -> None:
-        if isinstance(e, Ref):
-            if e.name in static:
-                out.add(e.name)
-        elif isinstance(e, Op):
-            walk(e.a)
-            walk(e.b)
-
     for c in t.conds:
         if isinstance(c, Cmp):
-            walk(c.a)
-            walk(c.b)
+            out |= _ref_names(c.a) | _ref_names(c.b)
     for x in t.effects:
         if isinstance(x, Assign):
-            walk(x.value)
-    return frozenset(out)
+            out |= _ref_names(x.value)
+    return frozenset(out & static)
 
 
 def _subst_args(args: Iterable[str], binding: Mapping[str, str]) -> tuple[str, ...]:
@@ -209,12 +208,7 @@ def _chance_rows(rows: int) -> tuple[Cmp, ...]:
 
 def _reads(c: Any, names: frozenset[str]) -> bool:
     """Whether condition ``c`` reads one of the functions ``names``."""
-    def walk(e: Expr) -> bool:
-        if isinstance(e, Ref):
-            return e.name in names
-        return isinstance(e, Op) and (walk(e.a) or walk(e.b))
-
-    return isinstance(c, Cmp) and (walk(c.a) or walk(c.b))
+    return isinstance(c, Cmp) and not names.isdisjoint(_ref_names(c.a) | _ref_names(c.b))
 
 
 def _apply(chance_rows: int = 0) -> Transition:
