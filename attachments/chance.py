@@ -17,9 +17,16 @@ lies in the safe space (free space eroded by the robot radius ``r``).
    safe space.  shapely's eroded polygon (``WorldMap.safe``) replaces the arcs around convex wall
    corners by inscribed chords, so it contains the true safe space, and the validator's 32-gon is
    inscribed in the ellipse: the validator's check follows.
-2. **Far walls at once.**  Only segments closer than ``near`` metres to a step pose get their own
-   direction.  Every other segment is at least ``near`` away, so ``k^2 tr(P_j) <= (near - r)^2``
-   (which implies ``k^2 lambda_max(P_j) <= (near - r)^2``) keeps the ellipse off all of them.
+2. **Far walls at once.**  Only segments within ``near`` metres *beyond the nearest one* get their
+   own direction: with ``b_s`` the distance from ``p`` to segment ``s``'s bounding box (a lower
+   bound of the distance to ``s``), the segments with ``d_s < min_s b_s + near``.  Every other
+   segment is at least ``D = min(b_s, d_s of the dropped ones) >= near`` away, so
+   ``k^2 tr(P_j) <= (D - r)^2`` (which implies ``k^2 lambda_max(P_j) <= (D - r)^2``) keeps the
+   ellipse off all of them.  The threshold is relative because a fixed one made the trace bound
+   bind in open space: in a 4.5 m lane both side walls are 2.25 m away, beyond a fixed 2 m, and
+   ``tr <= (1.8 / 3)^2`` refused routes whose lateral ellipses fit with room to spare
+   (``scenarios/detour_lanes.yaml``: no safe route at a fixed 2 m, the validator accepts the
+   short lane).
 3. **A sound linear bound on the entry covariance.**  Along a fixed nominal path each step is
    ``Sigma -> U(F Sigma F' + R)`` with the information-form update ``U(X) = (X^-1 + W)^-1``.  The
    predict is affine and monotone; ``U`` is monotone and matrix-concave (the Riccati map; Sinopoli
@@ -96,7 +103,7 @@ __all__ = ["EdgeChance", "ChanceTables", "chance_tables", "chance_arrays", "live
 
 #: The validator's default confidence (3-sigma ellipses).
 DEFAULT_K: float = 3.0
-#: Segments closer than this [m] to a step pose get their own direction; the rest one trace bound.
+#: Segments within this [m] beyond a checkpoint's nearest one get their own direction; the rest one trace bound.
 DEFAULT_NEAR: float = 2.0
 #: Safety margin [m] taken off every wall distance.
 DEFAULT_MARGIN: float = 1e-3
@@ -138,8 +145,8 @@ class EdgeChance:
     ``trace_bound``: ``tr(Sigma) <= trace_bound`` implies every row (``inf`` without rows);
     ``blocked``: no covariance satisfies the constraint (then ``rows`` is empty and
     ``trace_bound`` is 0); ``reference``: the entry covariance the tangents were taken at;
-    ``clearance``: the smallest wall distance minus radius and margin over the step poses [m]
-    (at most ``near - radius - margin``).
+    ``clearance``: the smallest wall distance minus radius and margin over the checkpoints [m]
+    (a lower bound where the nearest wall is beyond ``near``: its box distance).
     """
 
     rows: np.ndarray
@@ -343,14 +350,19 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     if len(seg):
         lo, hi = seg.min(axis=1), seg.max(axis=1)
         gap = np.maximum(0.0, np.maximum(lo[None] - pts[:, None], pts[:, None] - hi[None]))
-        st_i, sg_i = np.nonzero(np.hypot(gap[..., 0], gap[..., 1]) < near)
+        box = np.hypot(gap[..., 0], gap[..., 1])  # distance to the segment's box <= distance to it
+        thr = box.min(axis=1) + near  # per checkpoint: within `near` beyond the nearest wall's box
+        st_i, sg_i = np.nonzero(box < thr[:, None])
+        far_d = np.where(box < thr[:, None], np.inf, box).min(axis=1)
     else:
         st_i = sg_i = np.zeros(0, dtype=np.int64)
+        thr = far_d = np.full(len(pts), np.inf)
     d, u = _nearest(pts[st_i], seg[sg_i])
-    keep = d < near
+    keep = d < thr[st_i]
+    np.minimum.at(far_d, st_i[~keep], d[~keep])  # every far segment is at least far_d away (>= near)
     st_i, sg_i, d, u = st_i[keep], sg_i[keep], d[keep], u[keep]
     dd = d - radius - margin
-    clear = np.full(len(pts), near - radius - margin)
+    clear = far_d - radius - margin
     np.minimum.at(clear, st_i, dd)
     # wall conditions g' Sigma g <= h, g = Phi' (n, 0)
     v = np.concatenate([u, np.zeros((len(u), 1))], axis=1)
@@ -359,8 +371,8 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     h = np.where(dd > 0, np.maximum(dd, 0.0) ** 2 / k2, -1.0) - c
     ang = np.arctan2(u[:, 1], u[:, 0])
     grp = np.minimum((np.mod(ang, 2 * np.pi) / (2 * np.pi) * bins).astype(np.int64), bins - 1)
-    # far walls: tr(E S_j) <= (near - r - margin)^2 / k^2
-    far = (near - radius - margin) ** 2 / k2
+    # far walls: tr(E S_j) <= (far_d_j - r - margin)^2 / k^2 (no far segment: no condition)
+    far = np.where(np.isfinite(far_d), (far_d - radius - margin) ** 2 / k2, np.inf)
     Gfar = np.swapaxes(Phi, 1, 2) @ _E @ Phi
     cfar = np.einsum("sii->s", _E @ Sref) - np.einsum("sij,sji->s", Gfar, refs[edge_of])
     hfar = far - cfar
@@ -374,7 +386,7 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     bad = all_h <= 0
     blocked = np.zeros(E, dtype=bool)
     blocked[all_e[bad]] = True
-    ok = ~bad & ~blocked[all_e]
+    ok = ~bad & ~blocked[all_e] & np.isfinite(all_h)
     all_e, all_g, all_h = all_e[ok], all_g[ok], all_h[ok]
     all_V = all_V[ok] / np.sqrt(all_h)[:, None, None]
     all_G = np.swapaxes(all_V, 1, 2) @ all_V

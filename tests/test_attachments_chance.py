@@ -190,3 +190,36 @@ def test_bad_parameters(kw, match):
 def test_missing_reference(tables):
     with pytest.raises(AttachmentError, match="no reference covariance for node 0"):
         chance_tables(tables, {}, _segments(), radius=RADIUS)
+
+
+# An open hall 20 x 12 m: from its middle lane every wall is beyond the default 2 m
+HALL = [(0.0, 0.0), (20.0, 0.0), (20.0, 12.0), (0.0, 12.0)]
+
+
+def _hall_segments() -> np.ndarray:
+    ring = np.asarray(HALL + HALL[:1])
+    return np.stack([ring[:-1], ring[1:]], axis=1)
+
+
+@pytest.mark.parametrize("k_sigma", [1.0, 3.0])
+def test_far_walls_are_bounded_at_their_own_distance(k_sigma):
+    """Walls 5-6 m away: the far-wall trace bound uses their distance (module docstring, point 2),
+    so a belief whose 3-sigma ellipses clear them by metres passes (a fixed 2 m would have bounded
+    tr(P) by (1.8 / 3)^2 = 0.36 and refused it), and beliefs on the constraint's boundary still
+    keep every validator ellipse inside the safe space (the oracle)."""
+    from tmpgen.validate import ellipse_polygon
+
+    eb = edge_tables(corridor_model(landmarks=()), [((5.0, 6.0, 0.0), (11.0, 6.0, 0.0))], 0.25)[0]
+    ch = chance_tables({(0, 1): eb}, {0: SIGMA0}, _hall_segments(), radius=RADIUS, k_sigma=k_sigma, noise=NOISE3)
+    c = ch[(0, 1)]
+    assert not c.blocked and c.clearance == pytest.approx(5.0 - RADIUS - 1e-3, abs=0.05)  # first checkpoint 5 cm in
+    wide = np.diag([0.3, 0.3, 1e-4])  # 3 sigma = 1.6 m at the entry, 5 m to the nearest wall
+    assert c.allows(wide)
+    safe = shapely.Polygon(HALL).buffer(-RADIUS, quad_segs=16)
+    rng = np.random.default_rng(3)
+    for _ in range(12):
+        S = _random_psd(rng)
+        S = S / (c.value(S) * (1 + 1e-12))
+        poses, covs = eb.checkpoints(S, 0.05, NOISE)
+        polys = [ellipse_polygon(p[:2], C[:2, :2], k_sigma) for p, C in zip(poses, covs)]
+        assert shapely.covers(safe, np.array(polys, dtype=object)).all()
