@@ -160,3 +160,21 @@ def test_pareto_points_are_plans_beside_the_exact_front(tmp_path):
     files = pareto_files(res)
     assert sorted(files) == sorted(PARETO_FILES)
     assert f"{100 * res.gap:.2f} %" in pareto_table(res) and files["pareto.png"][:4] == b"\x89PNG"
+
+
+@pytest.mark.java
+@pytest.mark.slow
+def test_the_exact_prechecks_plan_bounds_round_one_on_a_safe_binding_task():
+    """detour_lanes (chance constraint on, eta binds): the exact pre-check's plan cost ``known``
+    (at least the optimum) sets round 1's bound ``known (1 + gap)``, so ENHSP's first run has a plan
+    to find; the loop ends within the gap of it, above the proven lower bound."""
+    path = resolve_scenario_path("detour_lanes")
+    c = compile(load_scenario(path), options=CompileOptions(flavour="numeric"), scenario_path=str(path))
+    opt = _exact_optimum(c)
+    res = solve(c, timeout=120)
+    assert res.status is Status.SOLVED, res.message
+    a = res.anytime
+    first = a["rounds"][0]
+    assert first["bound"] >= opt * 1.01 * (1 - 1e-9) and first["cost"] is not None and first["cost"] < first["bound"]
+    assert a["lower_bound"] <= opt * (1 + 1e-9) <= a["cost"] * (1 + 1e-9) <= opt * 1.02
+    assert "gap closed" in a["reason"] or "of the exact pre-check's plan" in a["reason"]

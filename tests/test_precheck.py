@@ -447,6 +447,29 @@ def test_a_planners_no_plan_says_where_the_safe_search_stops(tmp_path: Path) -> 
     assert safe_part(free.model, free.roadmap, free.scenario, world) == ""  # no chance constraint: nothing to say
 
 
+def test_exact_precheck_proves_no_safe_plan_before_enhsp_runs() -> None:
+    """detour_hall at k = 3: the goal is reachable over the compiled edges (the roadmap pre-check
+    passes) but no belief meets the rows all the way below eta; ``solve`` (ENHSP) answers with the
+    exact search's proof and where the safe search stops, before Java starts; the exact planner
+    without pre-checks gives the same reason."""
+    from tmpgen.compiler import compile
+    from tmpgen.geometry import build_world
+    from tmpgen.planners.status import Status
+    from tmpgen.precheck import safe_part
+    from tmpgen.solve import solve
+
+    sc = load_scenario("detour_hall")
+    world = build_world(sc.map, sc.robot.radius)
+    c = compile(sc, world=world)
+    res = solve(c, timeout=60)
+    assert res.status is Status.UNSOLVABLE and res.planner == "pre-check" and res.java is None, res.message
+    assert res.message.startswith("no plan exists (exact pre-check, ") and "\n" not in res.message
+    assert res.message.endswith("; " + safe_part(c.model, c.roadmap, c.scenario, world))
+    exact = solve(c, planner="exact", precheck=False, timeout=60)
+    assert exact.status is Status.UNSOLVABLE
+    assert exact.message.split(" (the smallest")[0].split(": ", 1)[1] in res.message
+
+
 def test_eta_precheck_says_when_the_chance_constraint_cuts_the_goal_off() -> None:
     """No walk reaches the goal over the compiled (chance-surviving) edges: the eta pre-check says
     so instead of an infinite trace bound."""

@@ -307,9 +307,9 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     the flavour and the waypoints).  ``params``: ENHSP options (default: the flavour's row of
     :data:`tmpgen.planners.params.DEFAULT_PARAMS`); ``-delta`` is added from the compile Delta and
     must equal it.  ``through_up``: run through ``OneshotPlanner(name='tmpgen-enhsp')`` (default)
-    or call the engine directly.  ``precheck``: for a Compiled task, the sound battery and eta
-    pre-checks (:mod:`tmpgen.precheck`) answer "no plan exists" before any planner runs when they
-    can.  ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged
+    or call the engine directly.  ``precheck``: for a Compiled task, the sound battery, eta and
+    roadmap pre-checks (:mod:`tmpgen.precheck`) answer "no plan exists" before any planner runs
+    when they can, and before ENHSP a budgeted exact search (:func:`_exact_precheck`).  ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged
     form (:func:`tmpgen.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
     given).  ``planner``: ``enhsp``, ``exact`` (``tmpgen-exact``) or the name of any installed
     unified-planning engine that supports the problem kind (:func:`up_engine_problem`: ``lpg``,
@@ -329,6 +329,14 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
         return early
     if planner != "enhsp":
         return _up_planner(inputs, planner, timeout)
+    known = None  # the cost of a plan the exact pre-check found (a bound for the anytime loop)
+    if precheck:
+        t0 = time.monotonic()
+        early, known = _exact_precheck(inputs.compiled, timeout)
+        if early is not None:
+            return early
+        if timeout is not None:  # the user's budget covers the pre-check too
+            timeout = max(timeout - (time.monotonic() - t0), 1.0)
     m = inputs.manifest
     flavour = (m.flavour if m is not None else None) or ("pddl+" if is_timed(inputs.domain) else "numeric")
     plist = enhsp_params(params, flavour=flavour, delta=m.delta if m is not None else None)
@@ -337,7 +345,7 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
                      "ground": ground}
     model = getattr(inputs.compiled, "model", None)
     if anytime and params is None and ground and _guidable(inputs):
-        return _enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path)
+        return _enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path, known)
     # PDDL+ carries the rows staged (tmpgen.compiler._chance_staged) and so does the numeric ground
     # form (tmpgen.grounding): ENHSP grounds them about as fast as none, one run on the full task;
     # lifted numeric files (ground=False) get them lazily
@@ -416,14 +424,14 @@ def _ground_runner(inputs: _Inputs, engine_params: dict[str, Any], through_up: b
 
 
 def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: float | None, through_up: bool,
-                   m: Manifest | None, java_path: str) -> SolveResult:
+                   m: Manifest | None, java_path: str, known: float | None = None) -> SolveResult:
     """:func:`tmpgen.planners.anytime.anytime_solve` with ENHSP runs through :func:`_enhsp_once`
     on the guided ground texts; the best plan's result with the loop's record."""
     from .planners.anytime import anytime_solve
 
     start = time.monotonic()
     run = _ground_runner(inputs, engine_params, through_up, m, java_path)
-    out = anytime_solve(inputs.compiled, run, timeout=timeout)
+    out = anytime_solve(inputs.compiled, run, timeout=timeout, known=known)
     wall = time.monotonic() - start
     if out.result is None:  # the guide's own proof, before any ENHSP run
         return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (guide bounds): {out.reason}",
@@ -530,6 +538,55 @@ def _enhsp_once(problem: Any, engine_params: dict[str, Any], timeout: float | No
         waits=tuple(h for h in interp.happenings if h.kind == "wait"), wall_time=wall, final_state=state,
         trace_at_goal=_trace(state, m), path=path_of(plan, m) if plan else (), java=java_path,
         stdout=outcome.run.stdout if outcome.run else "", stderr=outcome.run.stderr if outcome.run else "")
+
+
+#: The exact pre-check's share of an ENHSP solve's timeout, and its cap [s] (:func:`_exact_precheck`).
+EXACT_PRECHECK_SHARE = 0.2
+EXACT_PRECHECK_CAP = 10.0
+#: Its dominance tolerance: a feasible task is answered by the first plan of a coarse search
+#: (detour_lanes at m = 200: 0.8 s at 0.1, 59 s exact); "no plan" is proved exactly (epsilon 0).
+EXACT_PRECHECK_EPSILON = 0.1
+
+
+def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult | None, float | None]:
+    """``(UNSOLVABLE, None)`` when tmpgen's exact search, run before ENHSP within a small budget
+    (:data:`EXACT_PRECHECK_SHARE` of ``timeout``, at most :data:`EXACT_PRECHECK_CAP` s), exhausts the
+    compiled task without a plan; ``(None, J)`` when it found a plan of cost ``J`` (ENHSP still
+    solves; the anytime loop's first bound, :func:`tmpgen.planners.anytime.anytime_solve`
+    ``known``); ``(None, None)`` when the budget ran out or the check does not apply.
+
+    Sound: the search runs on the compiled numbers (the edge maps, chance rows, horizon and
+    battery the PDDL holds, ``tables_from_model``), and an epsilon search that finds no plan is
+    repeated with exact dominance, so "no plan" is a proof for the compiled task
+    (:func:`tmpgen.planners.exact_search.search`); a plan found only says "feasible".  Only for covariance
+    mode: trace-mode files hold a fitted trace map, a different task.  Why: where no safe plan
+    exists ENHSP often searches until its timeout (a detour hall whose informative routes the
+    chance constraint cuts: the exact search proves it in 0.5 s, ENHSP ran out after 57 s)."""
+    model = getattr(compiled, "model", None)
+    if model is None or model.options.belief != "covariance" or not hasattr(compiled, "roadmap"):
+        return None, None
+    from .planners.exact_search import SearchLimit, problem_from_tables, search, tables_from_model
+
+    budget = EXACT_PRECHECK_CAP if timeout is None else min(EXACT_PRECHECK_CAP, EXACT_PRECHECK_SHARE * timeout)
+    t0 = time.monotonic()
+    problem = problem_from_tables(compiled.scenario, compiled.roadmap, tables_from_model(model, compiled.roadmap),
+                                  trace_weight=float(model.options.trace_weight), compiled=True)
+    try:
+        r = search(problem, timed=model.options.flavour == "pddl+", timeout=budget, epsilon=EXACT_PRECHECK_EPSILON)
+    except SearchLimit:
+        return None, None
+    if r.solved:
+        return None, r.cost
+    message = f"no plan exists (exact pre-check, {r.expanded} labels expanded): {r.reason}"
+    if model.k_sigma is not None:  # with the chance constraint: where the safe search stops
+        from .geometry import build_world
+        from .precheck import safe_part
+
+        sc = compiled.scenario
+        where = safe_part(model, compiled.roadmap, sc, build_world(sc.map, sc.robot.radius))
+        message = f"{message}; {where}" if where else message
+    return SolveResult(status=Status.UNSOLVABLE, planner="pre-check", wall_time=time.monotonic() - t0,
+                       message=message), None
 
 
 def _reach_precheck(compiled: Any) -> SolveResult | None:

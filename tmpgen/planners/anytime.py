@@ -10,7 +10,9 @@ per-node finish bounds as preconditions) and bisects the cost:
 * ``lo`` starts at the guide's lower bound of every plan's cost (the least ``len + rest + w lbt``
   over the start's edges; ``inf``: no plan exists, no ENHSP run);
 * round 1, optimistic: ``J < lo (1 + gap)``.  A plan closes the gap at once; "unsolvable" raises
-  ``lo`` to that bound;
+  ``lo`` to that bound.  With ``known``, the cost of a plan tmpgen's exact pre-check found
+  (``tmpgen.solve``), round 1 demands ``J < known (1 + gap)`` instead (a task with a plan), and a
+  plan within ``gap`` of ``known`` ends the loop;
 * round 2 (only without a plan): no bound.  No plan (proven) means no plan of the task exists
   (the guide only removes what no plan meeting eta can use);
 * then the interval ``[lo, J_best]``, ``J_best`` the least cost of a plan found, evaluated by
@@ -114,11 +116,16 @@ def _share(rest: float | None) -> float | None:
 
 def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: Guide | None = None,
                   params: Sequence[str] | None = None, gap: float | None = None,
-                  model: Any = None) -> AnytimeOutcome:
+                  model: Any = None, known: float | None = None) -> AnytimeOutcome:
     """The module docstring's loop on ``compiled`` (numeric flavour, covariance belief).
 
     ``run`` runs ENHSP once; ``params``/``gap`` default to :data:`ANYTIME`; ``guide``/``model``:
-    a precomputed guide and the numbers model it belongs to (default: the task's)."""
+    a precomputed guide and the numbers model it belongs to (default: the task's).  ``known``: the
+    cost of a plan known to exist (``tmpgen.solve``'s exact pre-check found it): round 1 demands
+    ``J < max(lo, known) (1 + gap)``, a task with a plan, instead of the optimistic bound that
+    ENHSP may spend its time proving unsolvable (detour_lanes at m = 200: 28 s), and the loop
+    stops once ENHSP's plan costs at most ``known (1 + gap)`` (its proven gap stays what ``lo``
+    gives: ``known`` is a plan's cost, not a bound of the optimum's)."""
     t0 = time.monotonic()
     deadline = None if timeout is None else t0 + timeout
     model = compiled.model if model is None else model
@@ -150,9 +157,10 @@ def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: 
                               guide_seconds=guide.seconds, reason="no edge from the start can finish below eta")
     best: Any = None
     best_cost = math.inf
-    # round 1, optimistic: a plan within the tolerance of the lower bound closes the gap at once
+    # round 1, optimistic: a plan within the tolerance of the lower bound (or of the known plan's cost) ends it
     rest = left()
-    res, r = one(lower * (1.0 + tol) if lower > 0 else None,
+    first = max(lower, known) if known is not None and math.isfinite(known) else lower
+    res, r = one(first * (1.0 + tol) if first > 0 else None,
                  None if rest is None else max(float(ANYTIME["min_round"]), rest * float(ANYTIME["first_share"])))
     if r.cost is not None:
         best, best_cost = res, r.cost
@@ -173,6 +181,9 @@ def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: 
     while True:
         if best_cost - lower <= tol * best_cost:
             reason = f"gap closed ({100 * tol:g} %)"
+            break
+        if known is not None and best_cost <= known * (1.0 + tol):
+            reason = f"within {100 * tol:g} % of the exact pre-check's plan ({known:.6g})"
             break
         if len(rounds) >= int(ANYTIME["max_rounds"]):
             reason = f"{len(rounds)} rounds"
