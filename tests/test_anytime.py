@@ -178,3 +178,24 @@ def test_the_exact_prechecks_plan_bounds_round_one_on_a_safe_binding_task():
     assert first["bound"] >= opt * 1.01 * (1 - 1e-9) and first["cost"] is not None and first["cost"] < first["bound"]
     assert a["lower_bound"] <= opt * (1 + 1e-9) <= a["cost"] * (1 + 1e-9) <= opt * 1.02
     assert "gap closed" in a["reason"] or "of the exact pre-check's plan" in a["reason"]
+
+
+def test_no_round_starts_without_time_left():
+    """A first round that overruns its share (as a JVM can) leaves no time: the loop stops with
+    "time budget spent" instead of starting round 2 with a negative timeout."""
+    import time
+
+    from tmpgen.planners.anytime import anytime_solve
+    from tmpgen.solve import SolveResult
+
+    c = _compiled("detour_hall")
+    shares = []
+
+    def run(task, plist, share):  # an ENHSP run that overruns its share and finds nothing
+        shares.append(share)
+        time.sleep(share + 0.3)
+        return SolveResult(status=Status.TIMEOUT, message="stopped by the timeout", planner="enhsp")
+
+    out = anytime_solve(c, run, timeout=1.5)
+    assert len(shares) == 1 and shares[0] > 0
+    assert out.cost is None and out.reason == "time budget spent" and not out.closed

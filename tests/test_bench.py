@@ -265,7 +265,12 @@ def test_render_belief_suite(synthetic):
             _run(B.Case("belief-exact", scenario="detour_hall", flavour="numeric", planner="exact"), cost=20.7,
                  build_s=0.2, solve_s=0.3, validate_s=0.2, stats={"expanded": 321}),
             _run(B.Case("belief", scenario="two_rooms", flavour="numeric"), status="unsolvable", verdict="-",
-                 cost=None, trace=None, build_s=1.0, solve_s=2.0, validate_s=0.0)]
+                 cost=None, trace=None, build_s=1.0, solve_s=2.0, validate_s=0.0),
+            # no safe plan at k = 3: the exact planner's proof holds ENHSP to the proof floor
+            _run(B.Case("belief", scenario="office", flavour="numeric"), status="unsolvable", verdict="-",
+                 cost=None, trace=None, build_s=4.0, solve_s=1.0, validate_s=0.0),
+            _run(B.Case("belief-exact", scenario="office", flavour="numeric", planner="exact"), status="unsolvable",
+                 verdict="-", cost=None, trace=None, build_s=4.0, solve_s=0.5, validate_s=0.0)]
     md = B.render(replace(synthetic, runs=synthetic.runs + tuple(runs)))
     assert "## The belief-binding suite" in md
     row = _row(md, "| detour_hall | 40 | ENHSP numeric |")
@@ -276,6 +281,8 @@ def test_render_belief_suite(synthetic):
     assert _row(md, "| belief suite detour_hall, ENHSP numeric:")[1:] == ["10", "3.50", "yes"]
     assert _row(md, "| belief suite detour_hall, exact:")[1:] == ["1", "0.70", "yes"]
     assert _row(md, "| belief suite two_rooms, ENHSP numeric: no plan, proved")[1:] == ["10", "3.00", "yes"]
+    assert _row(md, "| belief suite office, ENHSP numeric: no plan, proved")[1:] == ["10", "5.00", "yes"]
+    assert _row(md, "| belief suite office, exact: no plan, proved")[1:] == ["10", "4.50", "yes"]
     # --suite belief keeps the paper's tables of the last full run
     paper = B.render(synthetic)
     merged = B.splice_belief(paper, md)

@@ -68,7 +68,8 @@ DEFAULT_BELIEF = "covariance"  # with tmpgen.solve.DEFAULT_FLAVOUR: what `tmpgen
 #: The belief-binding suite (docs/scenario.md, "Belief-binding scenarios"): (scenario, poses or
 #: None for the scenario's own m), each solved by ENHSP in both flavours and by the exact planner.
 BELIEF_SUITE: tuple[tuple[str, int | None], ...] = (
-    ("corridor_paper", None), ("detour_hall", None), ("detour_hall", 200), ("detour_hall_battery", None),
+    ("corridor_paper", None), ("detour_lanes", None), ("detour_lanes", 200), ("detour_lanes_battery", None),
+    ("detour_lanes_battery_low", None), ("detour_hall", None), ("detour_hall", 200), ("detour_hall_battery", None),
     ("detour_hall_battery_low", None), ("two_rooms", None), ("two_rooms", 200), ("office", None),
     ("ros_warehouse", None),
 )
@@ -686,8 +687,9 @@ def _floor_checks(res: BenchResult) -> list[tuple[str, Run | None, float, float 
     return checks
 
 
-#: Tasks of the belief-binding suite with no plan (the floors ask for a proof, not a plan).
-BELIEF_INFEASIBLE = ("detour_hall_battery_low", "two_rooms")
+#: Tasks of the belief-binding suite built to have no plan (the floors ask for a proof, not a plan);
+#: a task the exact planner proves infeasible (no safe plan at k = 3) is held to the same floor.
+BELIEF_INFEASIBLE = ("detour_hall_battery_low", "detour_lanes_battery_low", "two_rooms")
 
 
 def _belief_floor(res: BenchResult, r: Run) -> list[tuple[str, Run | None, float, float | None]]:
@@ -698,14 +700,14 @@ def _belief_floor(res: BenchResult, r: Run) -> list[tuple[str, Run | None, float
     big = c.poses is not None and c.poses > 100
     who = "exact" if c.planner == "exact" else f"ENHSP {c.flavour}"
     what = f"belief suite {c.scenario}{f' m = {c.poses}' if c.poses else ''}, {who}"
-    if c.scenario in BELIEF_INFEASIBLE:
+    ref = _find(res.runs, "belief-exact", scenario=c.scenario, poses=c.poses)
+    if c.scenario in BELIEF_INFEASIBLE or (ref is not None and ref.status == "unsolvable"):
         lim = 5.0 if "battery" in c.scenario else (60.0 if big else 10.0)
         return [(f"{what}: no plan, proved", r, lim, r.total_s if r.status == "unsolvable" else None)]
     if c.planner == "exact":
         return [(f"{what}: solved, valid", r, 10.0 if big else 1.0, r.total_s if r.verdict == "VALID" else None)]
     if c.flavour != DEFAULT_FLAVOUR:
         return []
-    ref = _find(res.runs, "belief-exact", scenario=c.scenario, poses=c.poses)
     close = ref is not None and ref.cost and r.cost is not None and r.cost <= 1.02 * ref.cost
     return [(f"{what}: solved, valid, J within 2 % of exact", r, 60.0 if big else 10.0,
              r.total_s if r.verdict == "VALID" and close else None)]

@@ -170,7 +170,11 @@ def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: 
         return AnytimeOutcome(result=res, cost=None, lower=lower, closed=res.status is Status.UNSOLVABLE,
                               rounds=tuple(rounds), guide_seconds=guide.seconds, reason=res.status.value)
     if best is None:  # round 2: no bound; no plan (proven) means none exists
-        res, r = one(None, left())
+        rest = left()
+        if rest is not None and rest <= float(ANYTIME["min_round"]):  # round 1 overran the budget
+            return AnytimeOutcome(result=res, cost=None, lower=lower, closed=False, rounds=tuple(rounds),
+                                  guide_seconds=guide.seconds, reason="time budget spent")
+        res, r = one(None, rest)
         if r.cost is None:
             return AnytimeOutcome(result=res, cost=None, lower=lower, closed=res.status is Status.UNSOLVABLE,
                                   rounds=tuple(rounds), guide_seconds=guide.seconds,
