@@ -336,7 +336,12 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
         if early is not None:
             return early
         if timeout is not None:  # the user's budget covers the pre-check too
-            timeout = max(timeout - (time.monotonic() - t0), 1.0)
+            spent = time.monotonic() - t0
+            if spent >= timeout:
+                return SolveResult(status=Status.TIMEOUT, planner="enhsp", wall_time=spent,
+                                   message=f"the time limit of {timeout:g} s was spent in the exact pre-check "
+                                           f"({spent:.3g} s) before ENHSP could start")
+            timeout -= spent
     m = inputs.manifest
     flavour = (m.flavour if m is not None else None) or ("pddl+" if is_timed(inputs.domain) else "numeric")
     plist = enhsp_params(params, flavour=flavour, delta=m.delta if m is not None else None)
