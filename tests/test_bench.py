@@ -289,4 +289,5 @@ def test_render_belief_suite(synthetic):
     assert merged.count(B.BELIEF_TITLE) == 1 and merged.index(B.BELIEF_TITLE) < merged.index("## Floors")
     assert "## Table I" in merged and _row(merged, "| detour_hall | 40 | exact |")[3] == "solved"
     assert B.splice_belief(merged, md) == merged  # replaced, not appended again
+    assert B.splice_belief(paper, merged) == merged  # --suite paper keeps the belief section of the last run
     assert B.splice_belief(paper, paper) == paper

@@ -48,13 +48,15 @@ def bench(output: Path, smoke: bool, repeat: int, timeout: float, exact: bool, p
             bar = wrap
         result = run_bench(smoke=smoke, repeat=repeat, timeout=timeout, exact=exact, progress=bar, suite=suite)
     text = render(result)
-    if suite == "belief" and output.is_file():  # keep the paper's tables of the last full run
+    if suite != "all" and output.is_file():  # keep the other suite's tables of the last run
         from ..bench import splice_belief
 
         try:
-            text = splice_belief(output.read_text(encoding="utf-8"), text)
+            old = output.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise click.ClickException(f"{output}: cannot read the results to update: {exc}") from None
+        # belief: the old file with the new belief section; paper: the new tables with the old one
+        text = splice_belief(old, text) if suite == "belief" else splice_belief(text, old)
     write_outputs(output.parent if str(output.parent) else Path("."), {output.name: text})
     solved = sum(1 for r in result.runs if r.solved)
     click.echo(f"{output}: {len(result.runs)} runs, {solved} with a plan, "
