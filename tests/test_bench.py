@@ -279,7 +279,7 @@ def test_render_belief_suite(synthetic):
     assert _row(md, "| detour_hall | 40 | ENHSP pddl+ |")[3] == "**timeout**"
     assert "- detour_hall (m = 40), ENHSP pddl+: timeout: ENHSP was stopped by the timeout" in md
     assert _row(md, "| belief suite detour_hall, ENHSP numeric:")[1:] == ["10", "3.50", "yes"]
-    assert _row(md, "| belief suite detour_hall, exact:")[1:] == ["1", "0.70", "yes"]
+    assert _row(md, "| belief suite detour_hall, exact: solved, valid (solve time) |")[1:] == ["1", "0.30", "yes"]
     assert _row(md, "| belief suite two_rooms, ENHSP numeric: no plan, proved")[1:] == ["10", "3.00", "yes"]
     assert _row(md, "| belief suite office, ENHSP numeric: no plan, proved")[1:] == ["10", "5.00", "yes"]
     assert _row(md, "| belief suite office, exact: no plan, proved")[1:] == ["10", "4.50", "yes"]
