@@ -36,3 +36,17 @@ def test_run_refuses_overrides_of_a_build(tmp_path):
         tmpgen.run(compiled, delta=0.25)
     with pytest.raises(PlannerError, match="--poses 5: a compiled task has its roadmap"):
         tmpgen.run(compiled, poses=5)
+
+
+@pytest.mark.parametrize("built, given, words", [
+    (False, True, "--chance differs from the compiled task without the chance constraint"),
+    (True, False, "--no-chance differs from the compiled task with the chance constraint"),
+])
+def test_a_flag_override_is_worded_as_the_flag(tmp_path, built, given, words):
+    from tmpgen.pipeline import check_file_overrides
+    from tmpgen.solve import read_names
+
+    tmpgen.compile(tmpgen.load_scenario(TINY), options=tmpgen.CompileOptions(chance=built)).write(tmp_path)
+    with pytest.raises(PlannerError, match=f"^{words} \\(rebuild from the scenario to change it\\)$"):
+        check_file_overrides(read_names(tmp_path), chance=given)
+    check_file_overrides(read_names(tmp_path), chance=built)  # equal: no complaint

@@ -102,11 +102,15 @@ def check_file_overrides(manifest: Manifest | None, *, delta: float | None = Non
                              ("chance", chance, manifest.compile_options().chance if manifest else None)):
         if value is None:
             continue
+        # a flag is worded as the user typed it (--chance / --no-chance), a value as --key value
+        given = (f"--{key}" if value else f"--no-{key}") if isinstance(value, bool) else f"--{key} {value}"
         if have is None:
-            raise PlannerError(f"--{key} {value}: the files have no names.json to check it against "
+            raise PlannerError(f"{given}: the files have no names.json to check it against "
                                "(give a scenario to build with it)")
         if (float(value) != float(have)) if key in ("delta", "dfactor") else (value != have):
-            raise PlannerError(f"--{key} {value} differs from the compiled {key} {have} "
+            built = (f"task {'with' if have else 'without'} the {key} constraint" if isinstance(have, bool)
+                     else f"{key} {have}")
+            raise PlannerError(f"{given} differs from the compiled {built} "
                                "(rebuild from the scenario to change it)")
 
 
