@@ -309,8 +309,9 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     must equal it.  ``through_up``: run through ``OneshotPlanner(name='tmpgen-enhsp')`` (default)
     or call the engine directly.  ``precheck``: for a Compiled task, the sound battery, eta and
     roadmap pre-checks (:mod:`tmpgen.precheck`) answer "no plan exists" before any planner runs
-    when they can, and before ENHSP a budgeted exact search (:func:`_exact_precheck`).  ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged
-    form (:func:`tmpgen.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
+    when they can, and before ENHSP a budgeted exact search (:func:`_exact_precheck`).
+    ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged form
+    (:func:`tmpgen.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
     given).  ``planner``: ``enhsp``, ``exact`` (``tmpgen-exact``) or the name of any installed
     unified-planning engine that supports the problem kind (:func:`up_engine_problem`: ``lpg``,
     ``tamer`` take the numeric flavour, without its metric); it needs a compiled task.
@@ -563,8 +564,8 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     Sound: the search runs on the compiled numbers (the edge maps, chance rows, horizon and
     battery the PDDL holds, ``tables_from_model``), and an epsilon search that finds no plan is
     repeated with exact dominance, so "no plan" is a proof for the compiled task
-    (:func:`tmpgen.planners.exact_search.search`); a plan found only says "feasible".  Only for covariance
-    mode: trace-mode files hold a fitted trace map, a different task.  Why: where no safe plan
+    (:func:`tmpgen.planners.exact_search.search`); a plan found only says "feasible".  Only for
+    covariance mode: trace-mode files hold a fitted trace map, a different task.  Why: where no safe plan
     exists ENHSP often searches until its timeout (a detour hall whose informative routes the
     chance constraint cuts: the exact search proves it in 0.5 s, ENHSP ran out after 57 s)."""
     model = getattr(compiled, "model", None)
