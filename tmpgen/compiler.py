@@ -115,10 +115,7 @@ def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, 
     from .belief import path_belief
     from .roadmap import shortest_path
 
-    if world is None:
-        from .geometry import build_world
-
-        world = build_world(compiled.scenario.map, compiled.scenario.robot.radius)
+    world = compiled.world if world is None else world
     rm, m = compiled.roadmap, compiled.model
     nodes = shortest_path(rm, lambda e: e.length)
     names = [str(rm.nodes[i].name) for i in nodes]
@@ -858,6 +855,24 @@ class Compiled:
         UP's node registry directly for the initial state (:func:`build_up_problem`)."""
         return build_up_problem(domain_schema(self.model), problem_schema(self.model), self.tmpgen_info)
 
+    @cached_property
+    def world(self) -> Any:
+        """The scenario's map as shapely geometry (:func:`tmpgen.geometry.build_world`), built once
+        for every stage that asks (the pre-checks, "where the safe search stops", densify)."""
+        from .geometry import build_world
+
+        return build_world(self.scenario.map, self.scenario.robot.radius)
+
+    @cached_property
+    def exact_problem(self) -> Any:
+        """The compiled numbers as an :class:`tmpgen.planners.exact_search.ExactProblem` (the edges,
+        chance rows, horizon and battery the PDDL holds; ``trace_weight`` the options'), built once
+        for the exact pre-check and the guide (``dataclasses.replace`` for another weight or eta)."""
+        from .planners.exact_search import problem_from_tables, tables_from_model
+
+        return problem_from_tables(self.scenario, self.roadmap, tables_from_model(self.model, self.roadmap),
+                                   trace_weight=float(self.options.trace_weight), compiled=True)
+
     @property
     def domain(self) -> str:
         """Alias of :attr:`domain_text` (the old name)."""
@@ -972,4 +987,6 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
         model = portable_model(model)
     domain, problem = render(domain_schema(model), problem_schema(model), model)
     names = build_names(scenario, roadmap, model, scenario_path)
-    return Compiled(domain, problem, names, roadmap, scenario, options, model)
+    out = Compiled(domain, problem, names, roadmap, scenario, options, model)
+    out.__dict__["world"] = world  # the geometry it was compiled on: Compiled.world without a rebuild
+    return out

@@ -194,14 +194,13 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
     """Densify ``compiled``'s roadmap where the safe search stops (module docstring), at most
     ``budget`` poses; returns the last compiled task (``compiled`` itself when nothing was added)."""
     from .compiler import compile
-    from .geometry import build_world
     from .precheck import nearest_to_goal, reach_precheck, safe_beliefs
     from .sampling import densify
 
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:
         raise PlannerError(f"--densify: must be an integer >= 0 of poses, got {budget!r}")
     sc = compiled.scenario
-    world = world if world is not None else build_world(sc.map, sc.robot.radius)
+    world = world if world is not None else compiled.world
     from .sampling import geodesic_to
 
     to_goal = geodesic_to(world, sc.goal[:2])

@@ -245,17 +245,6 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             else:
                 result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "
                                                         "not validated"], skipped=True)
-        from .planners.status import Status
-
-        if result.status is Status.UNSOLVABLE and result.planner != "pre-check" and compiled is not None \
-                and getattr(compiled.model, "k_sigma", None) is not None:
-            from .geometry import build_world
-            from .precheck import safe_part
-
-            sc = compiled.scenario
-            where = safe_part(compiled.model, compiled.roadmap, sc, build_world(sc.map, sc.robot.radius))
-            if where:  # the planner's "no plan" with the chance constraint: say where
-                result = replace(result, message=f"{result.message}; {where}")
         if densified is not None:
             result = replace(result, message=f"{result.message}; {densified.summary()}")
         if mismatch is not None:  # say so: "no plan exists" may be about files that no longer match

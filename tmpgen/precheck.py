@@ -128,13 +128,15 @@ class ReachCheck:
 
 
 def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = None, *,
-                 world: Any = None, chance: Any = None, compiled: bool = False) -> EtaPrecheck | None:
+                 world: Any = None, chance: Any = None, compiled: bool = False,
+                 problem: Any = None) -> EtaPrecheck | None:
     """The pre-check of the module docstring (``None`` when the scenario has no eta).
 
     ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or a compiled task's
     numbers through ``tmpgen.planners.exact_search.tables_from_model`` with ``compiled=True``);
     computed when not given.  ``chance``: see ``problem_from_tables`` (edges the collision chance
-    constraint blocks are no routes)."""
+    constraint blocks are no routes).  ``problem``: the ``ExactProblem`` of those tables, when the
+    caller has it (``Compiled.exact_problem``; its cost weight plays no part here)."""
     eta = scenario.planning.eta
     if eta is None:
         return None
@@ -142,13 +144,14 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     from .planners.exact_search import problem_from_tables
 
     t0 = time.perf_counter()
-    if tables is None:
+    if problem is None and tables is None:
         from .belief import edge_beliefs
         from .geometry import build_world
 
         world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
         tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
-    p = problem_from_tables(scenario, roadmap, tables, trace_weight=0.0, chance=chance, compiled=compiled)
+    p = problem if problem is not None else problem_from_tables(scenario, roadmap, tables, trace_weight=0.0,
+                                                                chance=chance, compiled=compiled)
     fb = FinishBounds(len(p.node_names), p.start, p.goal, p.sigma0, p.transitions, p.trace, eta)
     lb = fb.start_bound(p.start, p.sigma0)
     need_t = fb.need(p.start, p.sigma0, "duration")

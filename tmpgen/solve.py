@@ -326,8 +326,28 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     inputs = _inputs(compiled_or_paths)
     early = (_battery_precheck(inputs.compiled) or _eta_precheck(inputs.compiled)
              or _reach_precheck(inputs.compiled)) if precheck else None
-    if early is not None:
+    if early is not None:  # these say themselves why (and where the safe part ends)
         return early
+    return _said_where(_planned(inputs, planner, timeout, params, java, memory_mb, grace, through_up, precheck,
+                                ground, anytime), inputs.compiled)
+
+
+def _said_where(result: SolveResult, compiled: Any) -> SolveResult:
+    """A planner's (or the exact pre-check's) "no plan" on a task with the chance constraint, with
+    where the safe search stops (:func:`tmpgen.precheck.safe_part`) appended."""
+    if result.status is not Status.UNSOLVABLE or compiled is None or getattr(compiled.model, "k_sigma", None) is None:
+        return result
+    from .precheck import safe_part
+
+    where = safe_part(compiled.model, compiled.roadmap, compiled.scenario, compiled.world)
+    return replace(result, message=f"{result.message}; {where}") if where else result
+
+
+def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str | Sequence[str] | None,
+             java: str | None, memory_mb: int | None, grace: float, through_up: bool, precheck: bool,
+             ground: bool, anytime: bool) -> SolveResult:
+    """:func:`solve` after the pre-checks that say themselves why: the planner's answer (for
+    ENHSP, after the exact pre-check)."""
     if planner != "enhsp":
         return _up_planner(inputs, planner, timeout)
     known = None  # the cost of a plan the exact pre-check found (a bound for the anytime loop)
@@ -571,28 +591,18 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     model = getattr(compiled, "model", None)
     if model is None or model.options.belief != "covariance" or not hasattr(compiled, "roadmap"):
         return None, None
-    from .planners.exact_search import SearchLimit, problem_from_tables, search, tables_from_model
+    from .planners.exact_search import SearchLimit, search
 
     budget = EXACT_PRECHECK_CAP if timeout is None else min(EXACT_PRECHECK_CAP, EXACT_PRECHECK_SHARE * timeout)
     t0 = time.monotonic()
-    problem = problem_from_tables(compiled.scenario, compiled.roadmap, tables_from_model(model, compiled.roadmap),
-                                  trace_weight=float(model.options.trace_weight), compiled=True)
     try:
-        r = search(problem, timed=model.options.flavour == "pddl+", timeout=budget, epsilon=EXACT_PRECHECK_EPSILON)
+        r = search(compiled.exact_problem, timed=model.options.flavour == "pddl+", timeout=budget, epsilon=EXACT_PRECHECK_EPSILON)
     except SearchLimit:
         return None, None
     if r.solved:
         return None, r.cost
-    message = f"no plan exists (exact pre-check, {r.expanded} labels expanded): {r.reason}"
-    if model.k_sigma is not None:  # with the chance constraint: where the safe search stops
-        from .geometry import build_world
-        from .precheck import safe_part
-
-        sc = compiled.scenario
-        where = safe_part(model, compiled.roadmap, sc, build_world(sc.map, sc.robot.radius))
-        message = f"{message}; {where}" if where else message
     return SolveResult(status=Status.UNSOLVABLE, planner="pre-check", wall_time=time.monotonic() - t0,
-                       message=message), None
+                       message=f"no plan exists (exact pre-check, {r.expanded} labels expanded): {r.reason}"), None
 
 
 def _reach_precheck(compiled: Any) -> SolveResult | None:
@@ -600,12 +610,9 @@ def _reach_precheck(compiled: Any) -> SolveResult | None:
     within the step bound (:func:`tmpgen.precheck.reach_precheck`), else None."""
     if compiled is None or getattr(compiled, "model", None) is None or not hasattr(compiled, "roadmap"):
         return None
-    from .geometry import build_world
     from .precheck import reach_precheck
 
-    scenario = getattr(compiled, "scenario", None)
-    world = build_world(scenario.map, scenario.robot.radius) if scenario is not None else None
-    check = reach_precheck(compiled.model, compiled.roadmap, world=world, scenario=scenario)
+    check = reach_precheck(compiled.model, compiled.roadmap, world=compiled.world, scenario=compiled.scenario)
     if check.feasible:
         return None
     return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (roadmap pre-check): {check.reason}",
@@ -630,11 +637,9 @@ def _eta_precheck(compiled: Any) -> SolveResult | None:
     numbers) proves that no route can end below eta in time, else None."""
     if compiled is None or getattr(compiled, "model", None) is None or not hasattr(compiled, "roadmap"):
         return None
-    from .planners.exact_search import tables_from_model
     from .precheck import eta_precheck
 
-    check = eta_precheck(compiled.scenario, compiled.roadmap, tables_from_model(compiled.model, compiled.roadmap),
-                         compiled=True)
+    check = eta_precheck(compiled.scenario, compiled.roadmap, problem=compiled.exact_problem)
     if check is None or check.feasible:
         return None
     return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (eta pre-check): {check.reason}",

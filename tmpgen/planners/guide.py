@@ -160,16 +160,13 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
 
     from .exact_bounds import MARGIN, FinishBounds
     from ..graph import dijkstra
-    from .exact_search import problem_from_tables, tables_from_model
 
     model = compiled.model
     if not guidable(model):
         raise PlannerError("guide: needs a numeric-flavour task in covariance mode")
     t0 = time.perf_counter()
     w = float(model.options.trace_weight if trace_weight is None else trace_weight)
-    roadmap = compiled.roadmap
-    problem = problem_from_tables(compiled.scenario, roadmap, tables_from_model(model, roadmap), trace_weight=w,
-                                  compiled=True)
+    problem = replace(compiled.exact_problem, trace_weight=w)
     if eta is not ...:
         problem = replace(problem, eta=eta)
     n = len(problem.node_names)
