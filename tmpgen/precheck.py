@@ -221,12 +221,11 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario:
         reason = (f"the goal needs {need} belief steps over the compiled edges, more than the bound of {bound} "
                   f"(horizon / battery){why}")
     else:
-        gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
         nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
         reason = (f"no compiled roadmap path reaches the goal {model.goal}: the start reaches {len(seen)} of "
                   f"{len(model.waypoints)} poses ({_extent(roadmap, seen)}), "
                   f"the nearest to the goal is {near} at ({nx:.2f}, {ny:.2f}), "
-                  f"{math.hypot(nx - gx, ny - gy):.2f} m away" + _safe_text(roadmap, seen, safe) + why
+                  f"{_to_goal(roadmap, near):.2f} m away" + _safe_text(roadmap, seen, safe) + why
                   + _necks_text(necks, k, dropped))
         if scenario is not None and world is not None and safe is not None and len(safe) < len(seen) \
                 and not any(b.sigma is not None for b in necks[:NAMED_BOTTLENECKS]):
@@ -246,10 +245,8 @@ def _safe_text(roadmap: Roadmap, seen: set[str], safe: dict[str, Any] | None) ->
     if safe is None or len(safe) >= len(seen):
         return ""
     near = nearest_to_goal(roadmap, safe)
-    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
-    nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
     return (f"; a belief meeting every chance row on its way was found at {len(safe)} of them "
-            f"({_extent(roadmap, safe)}, nearest to the goal {near}, {math.hypot(nx - gx, ny - gy):.2f} m away)")
+            f"({_extent(roadmap, safe)}, nearest to the goal {near}, {_to_goal(roadmap, near):.2f} m away)")
 
 
 def _reached(model: Any) -> set[str]:
@@ -284,11 +281,23 @@ def _goal_order(roadmap: Roadmap, world: Any) -> Any:
     return lambda name: (float(free[roadmap.index[name]]), float(straight[roadmap.index[name]]), name)
 
 
+def _to_goal(roadmap: Roadmap, name: str) -> float:
+    """Straight-line distance from pose ``name`` to the goal [m]."""
+    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
+    nx, ny = roadmap.nodes[roadmap.index[name]].pose[:2]
+    return math.hypot(nx - gx, ny - gy)
+
+
+def _edges_out(roadmap: Roadmap, inside: Any) -> set[tuple[str, str]]:
+    """The roadmap edges (as pose names) from a pose in ``inside`` to one outside it."""
+    names = [nd.name for nd in roadmap.nodes]
+    return {(names[e.source], names[e.target]) for e in roadmap.edges
+            if names[e.source] in inside and names[e.target] not in inside}
+
+
 def nearest_to_goal(roadmap: Roadmap, names: Any) -> str:
     """Of the poses ``names``, the one nearest to the goal (straight line; ties by name)."""
-    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
-    return min(sorted(names), key=lambda n: math.hypot(roadmap.nodes[roadmap.index[n]].pose[0] - gx,
-                                                       roadmap.nodes[roadmap.index[n]].pose[1] - gy))
+    return min(sorted(names), key=lambda n: _to_goal(roadmap, n))
 
 
 def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
@@ -337,11 +346,8 @@ def bottlenecks(model: Any, roadmap: Roadmap, reached: Any, *, world: Any = None
     import shapely
 
     compiled = {(e.source, e.target) for e in model.edges}
-    names = [nd.name for nd in roadmap.nodes]
     order = _goal_order(roadmap, world)
-    cands = sorted({(names[e.source], names[e.target]) for e in roadmap.edges
-                    if names[e.source] in reached and names[e.target] not in reached}
-                   - compiled, key=lambda st: (order(st[1]), st))
+    cands = sorted(_edges_out(roadmap, reached) - compiled, key=lambda st: (order(st[1]), st))
     boundary = world.safe.boundary if world is not None else None
     out = []
     for s, t in cands:
@@ -396,12 +402,8 @@ def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> s
     if model.goal in safe:
         return ""
     near = nearest_to_goal(roadmap, safe)
-    gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
-    nx, ny = roadmap.nodes[roadmap.index[near]].pose[:2]
-    names = [nd.name for nd in roadmap.nodes]
     order = _goal_order(roadmap, world)
-    out = sorted({(names[e.source], names[e.target]) for e in roadmap.edges
-                  if names[e.source] in safe and names[e.target] not in safe}, key=lambda st: (order(st[1]), st))
+    out = sorted(_edges_out(roadmap, safe), key=lambda st: (order(st[1]), st))
     parts = []
     for a, b in out[:NAMED_BOTTLENECKS]:
         r = exact_leaves(scenario, roadmap, world, Bottleneck(a, b, math.nan, None), safe[a], float(k))
@@ -411,8 +413,8 @@ def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> s
                      + ")")
     return (f"where the safe search stops: a belief meeting every chance row reaches {len(safe)} of "
             f"{len(roadmap.nodes)} poses ({_extent(roadmap, safe)}), the nearest to the goal is {near}, "
-            f"{math.hypot(nx - gx, ny - gy):.2f} m away" + (", edges out of them nearest to the goal: " + ", ".join(parts)
-                                                            if parts else ""))
+            f"{_to_goal(roadmap, near):.2f} m away"
+            + (", edges out of them nearest to the goal: " + ", ".join(parts) if parts else ""))
 
 
 def _necks_text(necks: tuple[Bottleneck, ...], k: float | None, dropped: int) -> str:
