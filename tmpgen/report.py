@@ -476,7 +476,8 @@ def pareto_figure(result: Any) -> "Figure":
     ax.set_ylabel("distance [m]")
     ax.set_title(f"distance / trace trade-off (w = {w:g})")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    if ex or en:  # an empty front has nothing to label
+        ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     return fig
 

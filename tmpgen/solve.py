@@ -505,7 +505,7 @@ def pareto(compiled: Any, *, timeout: float | None = 60.0, java: str | None = No
     ``front_weights``) and the exact front (at most ``max_points``) for a numeric, covariance-mode
     Compiled task, each within ``timeout`` seconds; ``weights`` overrides ``front_weights``."""
     from .planners.anytime import anytime_front
-    from .planners.exact_search import exact_front, tables_from_model
+    from .planners.exact_search import pareto_front
     inputs = _inputs(compiled)
     if not _guidable(inputs):
         raise PlannerError("--pareto: needs a numeric-flavour task in covariance mode built from a scenario")
@@ -514,8 +514,7 @@ def pareto(compiled: Any, *, timeout: float | None = 60.0, java: str | None = No
                                      "ground": True}
     run = _ground_runner(inputs, engine_params, True, inputs.manifest, java_path)
     mine = anytime_front(compiled, run, timeout=timeout, weights=weights)
-    ref = exact_front(compiled.scenario, compiled.roadmap, tables=tables_from_model(compiled.model, compiled.roadmap),
-                      compiled=True, timed=False, timeout=timeout, max_points=max_points)
+    ref = pareto_front(compiled.exact_problem, timed=False, timeout=timeout, max_points=max_points)
     return ParetoResult(enhsp=mine, exact=ref, trace_weight=float(compiled.model.options.trace_weight))
 
 
