@@ -144,14 +144,15 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     from .planners.exact_search import problem_from_tables
 
     t0 = time.perf_counter()
-    if problem is None and tables is None:
-        from .belief import edge_beliefs
-        from .geometry import build_world
+    if problem is None:
+        if tables is None:
+            from .belief import edge_beliefs
+            from .geometry import build_world
 
-        world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
-        tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
-    p = problem if problem is not None else problem_from_tables(scenario, roadmap, tables, trace_weight=0.0,
-                                                                chance=chance, compiled=compiled)
+            world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
+            tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
+        problem = problem_from_tables(scenario, roadmap, tables, trace_weight=0.0, chance=chance, compiled=compiled)
+    p = problem
     fb = FinishBounds(len(p.node_names), p.start, p.goal, p.sigma0, p.transitions, p.trace, eta)
     lb = fb.start_bound(p.start, p.sigma0)
     need_t = fb.need(p.start, p.sigma0, "duration")
