@@ -60,9 +60,24 @@ lies in the safe space (free space eroded by the robot radius ``r``).
    replaced by one ``alpha B``: for any positive definite ``B``, ``alpha = max_i lambda_max(B^-1 G_i)``
    gives ``G_i <= alpha B`` (Loewner) for every member, so ``<alpha B, Sigma> <= 1`` implies every
    member's condition for every PSD ``Sigma`` (sound whatever ``B`` is).  The candidates are
-   ``B = sum_i G_i`` and ``B = G_top`` (the member largest at the reference), each plus a ridge
-   ``rho tr(.) I`` for every ``rho`` in :data:`_RIDGES`; the one smallest at the reference is kept.
-   The ridge matters: with ``B = sum_i G_i`` and a negligible ridge, two members that are *nearly*
+   the cover ``B`` (below), ``B = sum_i G_i`` and ``B = G_top`` (the member largest at the
+   reference), the last two each plus a ridge ``rho tr(.) I`` for every ``rho`` in :data:`_RIDGES`;
+   the one smallest at the reference is kept.  **The cover** is the best ``B`` there is: the row's
+   value at the reference ``<alpha B, ref>`` is smallest for the trace-smallest matrix above every
+   member in ``ref``'s coordinates (``ref = L L'``, ``H_i = L' G_i L``, ``min tr Y s.t. Y >= H_i``).
+   For rank-1 members ``H_i = h_i h_i'`` (``Y >= h h'`` iff ``h' Y^-1 h <= 1``: an ellipsoid through
+   the points ``h_i``) its Lagrange dual is ``max (tr M_mu^(1/2))^2`` over weights ``mu`` in the simplex,
+   ``M_mu = sum_i mu_i H_i``, attained at ``Y ~ M_mu^(1/2)``; :func:`_cover_candidates` climbs it with the
+   multiplicative update ``mu_i <- mu_i lambda_max(Y^-1/2 H_i Y^-1/2)^2`` (members outside the
+   current cover gain weight; Khachiyan's for the minimum-volume ellipsoid, with the exponent 2 as a
+   longer step: within 3.6 % of the dual's bound after 10 updates where the exponent 1 was within 7 % after 16,
+   ``tests/test_attachments_chance.py``) and offers ``L^-T M_mu^(1/2) L^-1`` after :data:`_COVER_SNAPSHOTS`
+   updates.  Optimality is not needed for soundness (``alpha`` makes any ``B`` sound); what it buys
+   (``benchmarks/bench_chance_merge.py``): the merged row over its largest member at the reference,
+   median / 90th / 99th percentile 1.14 / 1.82 / 3.10 before, 1.05 / 1.29 / 1.76 with the cover on
+   corridor_battery, whose refused edge wp4->wp19 now passes (the paper's battery run has a safe
+   plan).  The ridge matters for the other candidates:
+   with ``B = sum_i G_i`` and a negligible ridge, two members that are *nearly*
    (not exactly) parallel give ``alpha = 1`` (``B^-1/2 G_i B^-1/2`` are complementary rank-1
    projectors), i.e. the row is the *sum* of the members, not their maximum -- on the corridor that
    made a merged row up to 7x its largest member (2.92 vs 0.40) (docs/notes/2026-12-15-chance-conservatism.md).
@@ -118,7 +133,7 @@ MAX_ROWS: int = 12
 FALLBACK_BINS: int = 8
 
 #: Ridges tried in the merge (fractions of the group's trace; point 4 of the module docstring).
-_RIDGES = (1e-9, 1e-6, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1)
+_RIDGES = (1e-9, 1e-3, 1e-2, 3e-2, 1e-1, 3e-1)
 _E = np.diag([1.0, 1.0, 0.0])
 #: Multiplicity of each SYM_INDEX entry in <G, Sigma> = sum_ab G_ab Sigma_ab.
 _MULT = np.array([1.0 if i == j else 2.0 for i, j in SYM_INDEX])
@@ -389,35 +404,9 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     ok = ~bad & ~blocked[all_e] & np.isfinite(all_h)
     all_e, all_g, all_h = all_e[ok], all_g[ok], all_h[ok]
     all_V = all_V[ok] / np.sqrt(all_h)[:, None, None]
-    all_G = np.swapaxes(all_V, 1, 2) @ all_V
-    # merge per (edge, group): alpha B with B = sum G_i + rho tr(sum G_i) I, alpha = max lambda_max(B^-1 G_i)
     key = all_e * (bins + 1) + all_g
     ukeys, inv = np.unique(key, return_inverse=True)
-    Bsum = np.zeros((len(ukeys), 3, 3))
-    np.add.at(Bsum, inv, all_G)
-    tr = np.einsum("kii->k", Bsum)
-    ref_g = refs[ukeys // (bins + 1)]
-    Gm = np.zeros_like(Bsum)
-    best = np.full(len(ukeys), np.inf)
-    # the member largest at the reference (its direction is the one that binds)
-    mval = np.einsum("sij,sji->s", all_G, ref_g[inv])
-    order = np.lexsort((-mval, inv))
-    first = order[np.searchsorted(inv[order], np.arange(len(ukeys)))]
-    Gtop = all_G[first]
-    trtop = np.einsum("kii->k", Gtop)
-    for base, btr, rho in [(Bsum, tr, r) for r in _RIDGES] + [(Gtop, trtop, r) for r in _RIDGES]:
-        # every candidate PD matrix B gives a sound alpha B; keep the one smallest at the reference
-        B = base + (rho * btr + 1e-300)[:, None, None] * np.eye(3)
-        Li = np.linalg.inv(np.linalg.cholesky(B))
-        lam = _lam_max_2x2(all_V @ np.swapaxes(Li, 1, 2)[inv])
-        alpha = np.zeros(len(ukeys))
-        np.maximum.at(alpha, inv, lam)
-        alpha *= 1.0 + 1e-12  # the eigenvalue's rounding, on the safe side
-        cand = alpha[:, None, None] * B
-        val = np.einsum("kij,kji->k", cand, ref_g)
-        better = val < best
-        best[better] = val[better]
-        Gm[better] = cand[better]
+    Gm = _merge(all_V, inv, refs[ukeys // (bins + 1)])
     rows = _sym_rows(Gm)
     owner = ukeys // (bins + 1)
     start = np.searchsorted(owner, np.arange(E + 1))
@@ -430,6 +419,109 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
             out.append((np.zeros((0, 6)), True, float(clear_e[e])))
         else:
             out.append((rows[start[e]:start[e + 1]], False, float(clear_e[e])))
+    return out
+
+
+def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """One row per group (module docstring, point 4): members ``G_i = V_i' V_i`` ((N, 2, 3) ``V``)
+    of group ``inv[i]``, reference covariances ``ref`` (K, 3, 3); returns ``alpha B`` (K, 3, 3) for
+    the candidate ``B`` smallest at the reference, ``alpha = max_i lambda_max(B^-1 G_i)``."""
+    K = len(ref)
+    order = np.argsort(inv, kind="stable")  # members by group: reductions by np.*.reduceat
+    V, inv = V[order], inv[order]
+    starts = np.searchsorted(inv, np.arange(K))
+    G = np.swapaxes(V, 1, 2) @ V
+    Bsum = _group_sum(G, inv, K)
+    # the member largest at the reference (its direction is the one that binds)
+    mval = np.einsum("sij,sji->s", G, ref[inv])
+    top = np.maximum.reduceat(mval, starts)
+    first = np.full(K, len(inv) - 1)
+    np.minimum.at(first, inv[mval >= top[inv]], np.nonzero(mval >= top[inv])[0])
+    Gtop = G[first]
+    cands = [(Bsum, r) for r in _RIDGES] + [(Gtop, r) for r in _RIDGES]
+    cands += [(Y, 0.0) for Y in _cover_candidates(V, inv, starts, ref)]
+    Gm = np.zeros((K, 3, 3))
+    best = np.full(K, np.inf)
+    for base, rho in cands:
+        # every candidate PD matrix B gives a sound alpha B; keep the one smallest at the reference
+        B = base + (rho * np.einsum("kii->k", base) + 1e-300)[:, None, None] * np.eye(3)
+        Li = np.linalg.inv(np.linalg.cholesky(B))
+        lam = _lam_max_2x2(V @ np.swapaxes(Li, 1, 2)[inv])
+        alpha = np.maximum.reduceat(lam, starts) * (1.0 + 1e-12)  # the eigenvalue's rounding, on the safe side
+        cand = alpha[:, None, None] * B
+        val = np.einsum("kij,kji->k", cand, ref)
+        better = val < best
+        best[better] = val[better]
+        Gm[better] = cand[better]
+    return Gm
+
+
+#: Iterations of the cover's weight update after which a candidate is taken (point 4).
+_COVER_SNAPSHOTS = (3, 10)
+#: A group whose weighted members are within this of its largest is done (the dual's optimum).
+_COVER_TOL = 3e-2
+#: The cover's ridge in the reference's coordinates (:func:`_cover`).
+_COVER_RIDGE = 1e-5
+
+
+def _cover_candidates(V: np.ndarray, inv: np.ndarray, starts: np.ndarray, ref: np.ndarray) -> list[np.ndarray]:
+    """The cover candidates of the merge (module docstring, point 4): near the smallest ``<B, ref>``
+    over ``B >= G_i`` for every member ``G_i = V_i' V_i`` of each group (members sorted by group
+    ``inv``, group ``k``'s first at ``starts[k]``), one (K, 3, 3) stack per :data:`_COVER_SNAPSHOTS`.
+    Not necessarily optimal (a one-member group's is exact): the caller's ``alpha`` makes any sound."""
+    K = len(ref)
+    if not len(V) or not _COVER_SNAPSHOTS:
+        return []
+    scale = np.einsum("kii->k", ref)
+    L = np.linalg.cholesky(ref + np.where(scale > 0, 1e-12 * scale, 1.0)[:, None, None] * np.eye(3))
+    Linv = np.linalg.inv(L)
+    Vt = V @ L[inv]  # H_i = Vt_i' Vt_i
+    Ht = np.swapaxes(Vt, 1, 2) @ Vt
+    count = np.diff(np.append(starts, len(inv)))
+    mu = 1.0 / count[inv].astype(float)
+    Y = np.zeros((K, 3, 3))  # the latest cover per group, in ref's coordinates
+    act = np.arange(K)  # the groups still updated (a one-member group is done at once)
+    out = []
+    for it in range(1, max(_COVER_SNAPSHOTS) + 1):
+        w, U = np.linalg.eigh(_group_sum(mu[:, None, None] * Ht, inv, len(act)))
+        w = np.maximum(w, 1e-12 * np.maximum(w[:, -1:], 1e-300))
+        Y[act] = (U * np.sqrt(w)[:, None, :]) @ np.swapaxes(U, 1, 2)
+        if it in _COVER_SNAPSHOTS:
+            out.append(_cover(Linv, Y))
+        Yih = (U / np.sqrt(np.sqrt(w))[:, None, :]) @ np.swapaxes(U, 1, 2)  # Y^-1/2 with Y = M^1/2
+        lam = _lam_max_2x2(Vt @ Yih[inv])
+        top = np.maximum.reduceat(lam, starts)
+        # at the optimum every weighted member has the group's largest value: such a group is done
+        going = top > (1.0 + _COVER_TOL) * np.bincount(inv, weights=mu * lam, minlength=len(act))
+        keep = going[inv]
+        Vt, Ht, mu, inv = Vt[keep], Ht[keep], mu[keep] * lam[keep] ** 2, inv[keep]
+        act = act[going]
+        if not len(act):
+            break
+        inv = np.cumsum(going)[inv] - 1  # renumber the groups left
+        starts = np.searchsorted(inv, np.arange(len(act)))
+        mu = mu / np.bincount(inv, weights=mu, minlength=len(act))[inv]
+    while len(out) < len(_COVER_SNAPSHOTS):  # converged early: the last cover stands for the rest
+        out.append(_cover(Linv, Y))
+    return out
+
+
+def _cover(Linv: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """``L^-T (Y + rho tr(Y) I) L^-1`` (a cover back in the covariance's coordinates, exactly
+    symmetric): the optimal ``Y`` is singular when the members span fewer than three directions,
+    and ``alpha`` would then be ruled by rounding in the null space; the ridge
+    (:data:`_COVER_RIDGE`) costs at most ``3 rho`` of the value."""
+    Y = Y + (_COVER_RIDGE * np.einsum("kii->k", Y))[:, None, None] * np.eye(3)
+    B = np.swapaxes(Linv, 1, 2) @ Y @ Linv
+    return 0.5 * (B + np.swapaxes(B, 1, 2))
+
+
+def _group_sum(G: np.ndarray, inv: np.ndarray, K: int) -> np.ndarray:
+    """Per group the sum of its members' symmetric 3 x 3 ``G`` (N, 3, 3): (K, 3, 3), by one
+    ``bincount`` per upper entry (much faster than ``np.add.at`` or ``reduceat`` over 3 x 3 blocks)."""
+    out = np.empty((K, 3, 3))
+    for i, j in SYM_INDEX:
+        out[:, i, j] = out[:, j, i] = np.bincount(inv, weights=G[:, i, j], minlength=K)
     return out
 
 

@@ -223,3 +223,55 @@ def test_far_walls_are_bounded_at_their_own_distance(k_sigma):
         poses, covs = eb.checkpoints(S, 0.05, NOISE)
         polys = [ellipse_polygon(p[:2], C[:2, :2], k_sigma) for p, C in zip(poses, covs)]
         assert shapely.covers(safe, np.array(polys, dtype=object)).all()
+
+
+def _groups(rng: np.random.Generator, rank: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Random merge groups of 1-30 members ``G = V'V`` (rank 1: ``V``'s second row zero), each with a
+    random reference covariance: ``(V, inv, ref)`` as ``_merge`` takes them (members shuffled)."""
+    sizes = rng.integers(1, 31, size=40)
+    inv = np.repeat(np.arange(len(sizes)), sizes)
+    V = rng.normal(size=(len(inv), 2, 3)) * rng.uniform(0.1, 10.0, size=(len(inv), 1, 3))
+    if rank == 1:
+        V[:, 1] = 0.0
+    ref = np.stack([_random_psd(rng) for _ in sizes])
+    perm = rng.permutation(len(inv))
+    return V[perm], inv[perm], ref
+
+
+@pytest.mark.parametrize("rank", [1, 2])
+def test_merged_row_dominates_every_member(rank):
+    """The merge's soundness (module docstring, point 4): each group's row ``alpha B`` is above
+    every member in the Loewner order, so ``row . Sigma <= 1`` implies each member's condition."""
+    from tmpgen.attachments.chance import _merge
+
+    V, inv, ref = _groups(np.random.default_rng(rank), rank)
+    Gm = _merge(V, inv, ref)
+    G = np.swapaxes(V, 1, 2) @ V
+    gap = np.linalg.eigvalsh(Gm[inv] - G)[:, 0]
+    assert (gap >= -1e-12 * np.linalg.eigvalsh(G)[:, -1]).all()
+
+
+def test_merged_row_is_near_the_smallest_cover():
+    """The cover candidate against the oracle of weak duality: for rank-1 members and any weights
+    ``mu`` in the simplex, ``(tr (sum mu_i H_i)^(1/2))^2 <= min {tr Y : Y >= H_i}`` (``H_i`` in the
+    reference's coordinates).  The dual, climbed independently here by Frank-Wolfe for 2 000 steps,
+    bounds the merged row's value at the reference from below: the row is never below it (or the
+    merge would not dominate) and within 4 % of it in every group (the plain candidates alone,
+    ``sum G_i`` and ``G_top`` with ridges, were up to 2.4x it in this sample)."""
+    from tmpgen.attachments.chance import _merge
+
+    V, inv, ref = _groups(np.random.default_rng(7), 1)
+    val = np.einsum("kij,kji->k", _merge(V, inv, ref), ref)
+    for k in range(len(ref)):
+        L = np.linalg.cholesky(ref[k])
+        h = V[inv == k, 0] @ L  # H_i = h_i h_i'
+        mu = np.full(len(h), 1.0 / len(h))
+        for t in range(2000):
+            w, U = np.linalg.eigh((h.T * mu) @ h)
+            Mih = (U / np.sqrt(np.maximum(w, 1e-300))) @ U.T  # M^-1/2: the gradient of tr M^1/2 is M^-1/2 / 2
+            i = int(np.argmax(np.einsum("ni,ij,nj->n", h, Mih, h)))
+            mu *= 1.0 - 2.0 / (t + 3)
+            mu[i] += 2.0 / (t + 3)
+        w = np.linalg.eigvalsh((h.T * mu) @ h)
+        lower = float(np.sum(np.sqrt(np.maximum(w, 0.0)))) ** 2
+        assert lower * (1 - 1e-9) <= val[k] <= 1.04 * lower, k
