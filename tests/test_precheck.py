@@ -481,3 +481,19 @@ def test_eta_precheck_says_when_the_chance_constraint_cuts_the_goal_off() -> Non
     assert check is not None and not check.feasible
     assert re.fullmatch(r"no route reaches trace < eta 1: no route reaches the goal over the edges the collision "
                         r"chance constraint leaves \(\d+ left out\)", check.reason), check.reason
+
+
+def test_solve_says_where_when_the_goal_is_cut_off_and_eta_is_set() -> None:
+    """With an eta the eta pre-check would also refuse a goal no walk reaches, but only the roadmap
+    pre-check says where the safe part ends: ``solve`` asks it first."""
+    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.geometry import build_world
+    from tmpgen.planners.status import Status
+    from tmpgen.solve import solve
+
+    sc = load_scenario(DOOR).with_planning(poses=12, eta=1.0)
+    c = compile(sc, options=CompileOptions(flavour="numeric", chance=True), world=build_world(sc.map, sc.robot.radius))
+    res = solve(c, timeout=30)
+    assert res.status is Status.UNSOLVABLE and res.planner == "pre-check", res.message
+    assert res.message.startswith("no plan exists (roadmap pre-check): no compiled roadmap path reaches the goal")
+    assert "nearest to the goal: " in res.message

@@ -324,8 +324,9 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     if not isinstance(planner, str) or not planner:
         raise PlannerError(f"planner: must be an engine name, got {planner!r}")
     inputs = _inputs(compiled_or_paths)
-    early = (_battery_precheck(inputs.compiled) or _eta_precheck(inputs.compiled)
-             or _reach_precheck(inputs.compiled)) if precheck else None
+    # the roadmap pre-check before eta's: where no walk reaches the goal it says where the safe part ends
+    early = (_battery_precheck(inputs.compiled) or _reach_precheck(inputs.compiled)
+             or _eta_precheck(inputs.compiled)) if precheck else None
     if early is not None:  # these say themselves why (and where the safe part ends)
         return early
     return _said_where(_planned(inputs, planner, timeout, params, java, memory_mb, grace, through_up, precheck,
