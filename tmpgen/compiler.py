@@ -28,7 +28,7 @@ from unified_planning.model.fnode import FNode, FNodeContent
 from unified_planning.model.operators import OperatorKind
 
 from .encoding import (
-    COV_FLUENTS, LFT_NAMES, TRACE_CHANCE, TRACE_NAMES, chance_names, chance_stage_name, total, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
+    COV_FLUENTS, LFT_NAMES, TRACE_CHANCE, TRACE_NAMES, chance_names, chance_stage_name, chance_value, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
     FINISH, STAGE_FLUENTS, arrival_threshold, significant, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
@@ -244,8 +244,8 @@ def _chance_conds(model: Model) -> list[Cmp]:
         return []
     if model.options.belief == "trace":
         return [Cmp("<=", Ref("tr"), _edge_fn(TRACE_CHANCE))]
-    return [Cmp("<=", total([mul(_edge_fn(c), Ref(n)) for c, (n, _, _) in zip(chance_names(r), COV_FLUENTS)]),
-                Num(1.0)) for r in range(1, model.chance_rows + 1)]
+    return [Cmp("<=", chance_value([_edge_fn(c) for c in chance_names(r)]), Num(1.0))
+            for r in range(1, model.chance_rows + 1)]
 
 
 def _chance_staged(model: Model) -> bool:

@@ -70,6 +70,15 @@ def chance_names(row: int) -> tuple[str, ...]:
     return tuple(f"ch{row}{n}" for n, _, _ in COV_FLUENTS)
 
 
+def chance_value(coeffs: Sequence[Expr]) -> Expr:
+    """A chance row's value on the covariance fluents, ``<g, Sigma> = sum_c coeff_c s_c`` over
+    ``s11 .. s33`` (the row's off-diagonal coefficients already doubled, ``attachments.chance``):
+    the one form of it for the lifted PDDL (``coeffs`` the row's static functions) and the ground
+    task (numbers; a zero coefficient is left out, an all-zero row is ``0``)."""
+    terms = [mul(c, Ref(n)) for c, (n, _, _) in zip(coeffs, COV_FLUENTS) if not (isinstance(c, Num) and c.value == 0.0)]
+    return total(terms)
+
+
 def chance_stage_name(row: int) -> str:
     """The 0-ary fluent that holds chance row ``row``'s (1-based) value on the entry belief where the
     rows are staged (``xch1 ..``): the PDDL+ flavour (``compiler._chance_staged``) and the numeric

@@ -51,7 +51,7 @@ from typing import Any
 from .compiler import domain_schema, problem_schema, render
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, Add, Assign, Atom, Cmp, Del, DomainSchema, Expr, Model, Not, Num, Op,
-    ProblemSchema, Ref, Signature, Transition, chance_names, chance_stage_name, lft_effect_exprs, mul, simplify, total,
+    ProblemSchema, Ref, Signature, Transition, chance_names, chance_stage_name, chance_value, lft_effect_exprs, simplify,
 )
 from .errors import CompileError
 
@@ -196,8 +196,7 @@ def _staged_chance(e: Any, rows: int, targets: Sequence[Ref]) -> list:
     out = []
     for r, t in enumerate(targets):
         row = e.chance[r] if r < len(e.chance) else ()
-        terms = [mul(Num(float(c)), Ref(n)) for c, (n, _, _) in zip(row, COV_FLUENTS) if c != 0.0]
-        out.append(Assign(t, total(terms) if terms else Num(0.0)))
+        out.append(Assign(t, chance_value([Num(float(c)) for c in row])))
     return out
 
 
