@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Union
 
 import numpy as np
@@ -476,10 +477,11 @@ class Model:
         on the battery is never applicable)."""
         return min(e.steps + self.to_goal[e.target], self.step_bound + 1)
 
-    @property
+    @cached_property
     def chance_rows(self) -> int:
         """Chance rows every edge carries in the lifted files (the most any edge has; fewer are
-        padded with zero rows, ``0 <= 1``)."""
+        padded with zero rows, ``0 <= 1``).  Cached: the compiler asks once per edge (a scan of
+        every edge each time made it quadratic, 33 s of a 65 s build at m = 400)."""
         return max((len(e.chance) for e in self.edges), default=0)
 
     @property
