@@ -493,6 +493,16 @@ def _lft_value(lft: tuple[float, ...], name: str) -> float:
 
 
 def problem_schema(model: Model) -> ProblemSchema:
+    """The problem's atoms, initial values, goal and metric for ``model``.  Built once per model
+    (kept in the frozen model's ``__dict__``, as ``functools.cached_property`` keeps its values):
+    the render, the UP problem and the ground task each ask, and at m = 400 one build is 2.6 s."""
+    cached = model.__dict__.get("_problem_schema")
+    if cached is None:
+        cached = model.__dict__["_problem_schema"] = _problem_schema(model)
+    return cached
+
+
+def _problem_schema(model: Model) -> ProblemSchema:
     o = model.options
     pddl_plus = o.flavour == "pddl+"
     atoms = [Atom("robot_at", (model.start,))] + [Atom("edge", (e.source, e.target)) for e in model.edges]
