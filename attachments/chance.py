@@ -132,6 +132,8 @@ DEFAULT_BINS: int = 64
 MAX_ROWS: int = 12
 FALLBACK_BINS: int = 8
 
+#: Relative rounding of a merge candidate's factorisation per unit of its condition number (64 eps).
+_ROUNDING = 64 * float(np.finfo(float).eps)
 #: Ridges tried in the merge (fractions of the group's trace; point 4 of the module docstring).
 _RIDGES = (1e-9, 1e-3, 1e-2, 3e-2, 1e-1, 3e-1)
 _E = np.diag([1.0, 1.0, 0.0])
@@ -438,16 +440,24 @@ def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
     first = np.full(K, len(inv) - 1)
     np.minimum.at(first, inv[mval >= top[inv]], np.nonzero(mval >= top[inv])[0])
     Gtop = G[first]
-    cands = [(Bsum, r) for r in _RIDGES] + [(Gtop, r) for r in _RIDGES]
-    cands += [(Y, 0.0) for Y in _cover_candidates(V, inv, starts, ref)]
+    cands = [(Bsum, r, False) for r in _RIDGES] + [(Gtop, r, False) for r in _RIDGES]
+    cands += [(Y, 0.0, True) for Y in _cover_candidates(V, inv, starts, ref)]
     Gm = np.zeros((K, 3, 3))
     best = np.full(K, np.inf)
-    for base, rho in cands:
+    for base, rho, optional in cands:
         # every candidate PD matrix B gives a sound alpha B; keep the one smallest at the reference
         B = base + (rho * np.einsum("kii->k", base) + 1e-300)[:, None, None] * np.eye(3)
-        Li = np.linalg.inv(np.linalg.cholesky(B))
+        try:
+            Li = np.linalg.inv(np.linalg.cholesky(B))
+        except np.linalg.LinAlgError:
+            if optional:  # a cover too ill-conditioned to factor (a reference near singular): the others stand
+                continue
+            raise
         lam = _lam_max_2x2(V @ np.swapaxes(Li, 1, 2)[inv])
-        alpha = np.maximum.reduceat(lam, starts) * (1.0 + 1e-12)  # the eigenvalue's rounding, on the safe side
+        # rounding, on the safe side: of the eigenvalue (1e-12), and of B's factor, whose relative
+        # error grows with B's condition number (bounded above by ||B||_F ||L^-1||_F^2)
+        cond = np.sqrt(np.einsum("kij,kij->k", B, B)) * np.einsum("kij,kij->k", Li, Li)
+        alpha = np.maximum.reduceat(lam, starts) * (1.0 + 1e-12 + _ROUNDING * cond)
         cand = alpha[:, None, None] * B
         val = np.einsum("kij,kji->k", cand, ref)
         better = val < best

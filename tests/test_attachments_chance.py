@@ -238,13 +238,18 @@ def _groups(rng: np.random.Generator, rank: int) -> tuple[np.ndarray, np.ndarray
     return V[perm], inv[perm], ref
 
 
+@pytest.mark.parametrize("degenerate", [False, True])
 @pytest.mark.parametrize("rank", [1, 2])
-def test_merged_row_dominates_every_member(rank):
+def test_merged_row_dominates_every_member(rank, degenerate):
     """The merge's soundness (module docstring, point 4): each group's row ``alpha B`` is above
-    every member in the Loewner order, so ``row . Sigma <= 1`` implies each member's condition."""
+    every member in the Loewner order, so ``row . Sigma <= 1`` implies each member's condition --
+    also when the references are (nearly) singular, where a cover may not factor and the other
+    candidates stand in."""
     from tmpgen.attachments.chance import _merge
 
     V, inv, ref = _groups(np.random.default_rng(rank), rank)
+    if degenerate:
+        ref = np.stack([np.diag([1.0, 10.0 ** -(4 * (k % 5)), 0.0]) for k in range(len(ref))])
     Gm = _merge(V, inv, ref)
     G = np.swapaxes(V, 1, 2) @ V
     gap = np.linalg.eigvalsh(Gm[inv] - G)[:, 0]
