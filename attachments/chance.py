@@ -59,7 +59,9 @@ lies in the safe space (free space eroded by the robot radius ``r``).
    :data:`MAX_ROWS` groups is regrouped in :data:`FALLBACK_BINS` sectors); a group ``{G_i}`` is
    replaced by one ``alpha B``: for any positive definite ``B``, ``alpha = max_i lambda_max(B^-1 G_i)``
    gives ``G_i <= alpha B`` (Loewner) for every member, so ``<alpha B, Sigma> <= 1`` implies every
-   member's condition for every PSD ``Sigma`` (sound whatever ``B`` is).  The candidates are
+   member's condition for every PSD ``Sigma`` (sound whatever ``B`` is; the computed ``alpha`` is
+   raised by ``1e-12`` plus :data:`_ROUNDING` times an upper bound of ``B``'s condition number, the
+   relative error of the eigenvalue through ``B``'s Cholesky factor).  The candidates are
    the cover ``B`` (below), ``B = sum_i G_i`` and ``B = G_top`` (the member largest at the
    reference), the last two each plus a ridge ``rho tr(.) I`` for every ``rho`` in :data:`_RIDGES`;
    the one smallest at the reference is kept.  **The cover** is the best ``B`` there is: the row's
