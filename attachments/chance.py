@@ -431,7 +431,7 @@ def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
     of group ``inv[i]``, reference covariances ``ref`` (K, 3, 3); returns ``alpha B`` (K, 3, 3) for
     the candidate ``B`` smallest at the reference, ``alpha = max_i lambda_max(B^-1 G_i)``."""
     K = len(ref)
-    order = np.argsort(inv, kind="stable")  # members by group: reductions by np.*.reduceat
+    order = np.argsort(inv, kind="stable")  # members by group, for np.maximum.reduceat
     V, inv = V[order], inv[order]
     starts = np.searchsorted(inv, np.arange(K))
     G = np.swapaxes(V, 1, 2) @ V
@@ -530,7 +530,7 @@ def _cover(Linv: np.ndarray, Y: np.ndarray) -> np.ndarray:
 
 def _group_sum(G: np.ndarray, inv: np.ndarray, K: int) -> np.ndarray:
     """Per group the sum of its members' symmetric 3 x 3 ``G`` (N, 3, 3): (K, 3, 3), by one
-    ``bincount`` per upper entry (much faster than ``np.add.at`` or ``reduceat`` over 3 x 3 blocks)."""
+    ``bincount`` per upper entry (``np.add.at`` over the blocks took most of the merge's time)."""
     out = np.empty((K, 3, 3))
     for i, j in SYM_INDEX:
         out[:, i, j] = out[:, j, i] = np.bincount(inv, weights=G[:, i, j], minlength=K)
