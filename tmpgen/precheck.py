@@ -312,29 +312,41 @@ def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
 
     import numpy as np
 
-    from .attachments.edges import apply_lft_matrix, sym_vec
+    from .attachments.edges import sym_vec
+    from .planners.exact_bounds import apply_maps
 
-    out: dict[str, list[Any]] = {}
+    # per source its out-edges stacked once: targets, the maps' blocks (k, 3, 3) and the chance
+    # rows (R, 6) with the out-edge each belongs to; a popped pose's children in one batched solve
+    by_source: dict[str, list[Any]] = {}
     for e in model.edges:
-        out.setdefault(e.source, []).append(e)
+        by_source.setdefault(e.source, []).append(e)
+    out: dict[str, tuple[list[str], tuple[Any, ...], Any, Any]] = {}
+    for v, es in by_source.items():
+        H = np.stack([np.asarray(e.lft, dtype=float).reshape(6, 6) for e in es])
+        rows = [(i, np.asarray(e.chance, dtype=float).reshape(-1, 6)) for i, e in enumerate(es)
+                if getattr(e, "chance", None) is not None and len(e.chance)]
+        out[v] = ([e.target for e in es], (H[:, :3, :3], H[:, :3, 3:], H[:, 3:, :3], H[:, 3:, 3:]),
+                  np.concatenate([r for _, r in rows]) if rows else None,
+                  np.concatenate([np.full(len(r), i) for i, r in rows]) if rows else None)
     S0 = np.asarray(model.sigma0, dtype=float)
     best: dict[str, Any] = {model.start: S0}
     heap = [(float(np.trace(S0)), model.start)]
     while heap:
         tr, v = heapq.heappop(heap)
         S = best[v]
-        if tr > float(np.trace(S)) + 1e-15:
+        if tr > float(np.trace(S)) + 1e-15 or v not in out:
             continue
-        sv = sym_vec(S)
-        for e in out.get(v, ()):
-            rows = getattr(e, "chance", None)
-            if rows is not None and len(rows) and float(np.max(np.asarray(rows, dtype=float).reshape(-1, 6) @ sv)) > 1.0:
-                continue
-            nxt = apply_lft_matrix(np.asarray(e.lft, dtype=float), S)
+        targets, (A, B, C, D), rows, owner = out[v]
+        ok = np.ones(len(targets), dtype=bool)
+        if rows is not None:
+            ok[owner[rows @ sym_vec(S) > 1.0]] = False
+        idx = np.flatnonzero(ok)
+        for i, nxt in zip(idx.tolist(), apply_maps(A[idx], B[idx], C[idx], D[idx], S)):
             t = float(np.trace(nxt))
-            if e.target not in best or t < float(np.trace(best[e.target])) - 1e-15:
-                best[e.target] = nxt
-                heapq.heappush(heap, (t, e.target))
+            target = targets[i]
+            if target not in best or t < float(np.trace(best[target])) - 1e-15:
+                best[target] = nxt
+                heapq.heappush(heap, (t, target))
     return best
 
 
