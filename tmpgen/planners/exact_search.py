@@ -288,6 +288,11 @@ def _entries(S: np.ndarray) -> np.ndarray:
     return S[(0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
 
 
+def _entries_many(S: np.ndarray) -> np.ndarray:
+    """:func:`_entries` of a stack (k, 3, 3): (k, 6)."""
+    return S[:, (0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
+
+
 def _dijkstra_to(goal: int, n: int, transitions: Sequence[EdgeTransition],
                  weight: Callable[[EdgeTransition], float]) -> list[float]:
     """Shortest ``weight`` from every node to ``goal`` (:func:`tmpgen.graph.dijkstra` on the
@@ -309,10 +314,13 @@ def _slack(s6: np.ndarray) -> np.ndarray | float:
 class _Bucket:
     """The Pareto set of labels at one waypoint, as arrays for vectorised dominance tests.
 
-    Row ``r`` holds (dist, time, charge) and the six upper-triangle entries of Sigma.  A label
-    ``a`` dominates ``b`` when ``dist_a <= dist_b``, ``time_a <= time_b``, ``charge_a >= charge_b``
-    and ``Sigma_b - Sigma_a`` is PSD: the scalars and the diagonal (necessary for PSD) filter the
-    rows first, then the principal minors of the differences decide (:meth:`_psd`, vectorised).
+    Row ``r`` of ``data`` holds the label's key (dist, time, -charge, s11, s22, s33) and the six
+    upper-triangle entries of Sigma; a dead row's dist is ``inf``, so no key test passes it.  A
+    label ``a`` dominates ``b`` when ``dist_a <= dist_b``, ``time_a <= time_b``, ``charge_a >=
+    charge_b`` and ``Sigma_b - Sigma_a`` is PSD: the key (the scalars and the diagonal, necessary
+    for PSD) filters the rows first, then the principal minors of the differences decide
+    (:meth:`_psd`, vectorised).  :meth:`dominated_many` tests the children of one expansion
+    against their buckets in one batch.
 
     ``eps > 0`` (epsilon-dominance): a new label ``b`` is also refused when an existing ``a`` has
     ``Sigma_a <= (1 + eps) Sigma_b`` (and the scalars dominate); existing labels are killed only by
@@ -323,8 +331,7 @@ class _Bucket:
         self.use_cov = use_cov  # False: the covariance is irrelevant (no trace in the cost, no eta)
         self.eps = eps
         self.labels: list[_Label] = []
-        self.scal = np.empty((8, 3))
-        self.cov = np.empty((8, 6))
+        self.data = np.empty((8, 12))
         self.alive = np.zeros(8, dtype=bool)
 
     @staticmethod
@@ -344,40 +351,55 @@ class _Bucket:
         det = d11 * m23 - d12 * (d12 * d33 - d23 * d13) + d13 * (d12 * d23 - d22 * d13)
         return ok & (det >= 0)
 
-    def dominated(self, lab: _Label, s6: np.ndarray) -> bool:
-        n = len(self.labels)
-        if n == 0:
-            return False
-        sc, cv = self.scal[:n], self.cov[:n]
-        m = self.alive[:n] & (sc[:, 0] <= lab.dist) & (sc[:, 1] <= lab.time) & (sc[:, 2] >= lab.charge)
-        if not self.use_cov:
-            return bool(m.any())
-        if self.eps:
-            s6 = s6 * (1.0 + self.eps)
-        m &= (cv[:, [0, 3, 5]] <= s6[[0, 3, 5]] + _slack(s6)).all(axis=1)
-        idx = np.flatnonzero(m)
-        return bool(len(idx)) and bool(self._psd(s6[None, :] - cv[idx], _slack(s6)).any())
+    @staticmethod
+    def dominated_many(buckets: Sequence["_Bucket"], labs: Sequence[_Label], S6: np.ndarray) -> np.ndarray:
+        """Which of ``labs`` (``S6``: their entries, one row each) are dominated in their buckets
+        ``buckets`` (one per label, all of one search, so one ``use_cov`` and ``eps``; distinct,
+        or the batch would miss the dominance among its own labels): every bucket's rows in one
+        key test and one PSD test, the same tests and the same floats as one label at a time."""
+        out = np.zeros(len(labs), dtype=bool)
+        sizes = [len(b.labels) for b in buckets]
+        if not any(sizes):
+            return out
+        first = buckets[0]
+        data = np.concatenate([b.data[:n] for b, n in zip(buckets, sizes)])
+        owner = np.repeat(np.arange(len(labs)), sizes)
+        if first.eps:
+            S6 = S6 * (1.0 + first.eps)
+        slack = _slack(S6)
+        q = np.empty((len(labs), 6))
+        q[:, 0] = [lab.dist for lab in labs]
+        q[:, 1] = [lab.time for lab in labs]
+        q[:, 2] = [-lab.charge for lab in labs]
+        q[:, 3:] = S6[:, [0, 3, 5]] + np.reshape(slack, (-1, 1)) if first.use_cov else math.inf
+        rows = np.flatnonzero((data[:, :6] <= q[owner]).all(axis=1))
+        if first.use_cov and len(rows):
+            o = owner[rows]
+            rows = rows[_Bucket._psd(S6[o] - data[rows, 6:], np.asarray(slack)[o])]
+        out[owner[rows]] = True
+        return out
 
     def add(self, lab: _Label, s6: np.ndarray) -> None:
         """Insert ``lab`` (not dominated) and kill the labels it dominates."""
         n = len(self.labels)
         if n:
-            sc, cv = self.scal[:n], self.cov[:n]
-            m = self.alive[:n] & (sc[:, 0] >= lab.dist) & (sc[:, 1] >= lab.time) & (sc[:, 2] <= lab.charge)
+            d = self.data[:n]
+            m = self.alive[:n] & (d[:, 0] >= lab.dist) & (d[:, 1] >= lab.time) & (d[:, 2] >= -lab.charge)
             if self.use_cov:
-                m &= (cv[:, [0, 3, 5]] + np.asarray(_slack(cv))[:, None] >= s6[[0, 3, 5]]).all(axis=1)
+                m &= (d[:, 3:6] + np.asarray(_slack(d[:, 6:]))[:, None] >= s6[[0, 3, 5]]).all(axis=1)
             idx = np.flatnonzero(m)
             if len(idx):
-                keep = self._psd(cv[idx] - s6[None, :], _slack(cv[idx])) if self.use_cov else np.ones(len(idx), bool)
+                keep = self._psd(d[idx, 6:] - s6[None, :], _slack(d[idx, 6:])) if self.use_cov else np.ones(len(idx), bool)
                 for r in idx[keep].tolist():
                     self.alive[r] = False
+                    self.data[r, 0] = math.inf
                     self.labels[r].alive = False
         if n == len(self.alive):
-            self.scal = np.concatenate([self.scal, np.empty_like(self.scal)])
-            self.cov = np.concatenate([self.cov, np.empty_like(self.cov)])
+            self.data = np.concatenate([self.data, np.empty_like(self.data)])
             self.alive = np.concatenate([self.alive, np.zeros_like(self.alive)])
-        self.scal[n] = (lab.dist, lab.time, lab.charge)
-        self.cov[n] = s6
+        self.data[n, :3] = (lab.dist, lab.time, -lab.charge)
+        self.data[n, 3:6] = s6[[0, 3, 5]]
+        self.data[n, 6:] = s6
         self.alive[n] = True
         self.labels.append(lab)
 
@@ -496,14 +518,22 @@ class _Search:
         b = self.p.battery
         return b is None or self._charge_after(charge, rest) >= b.threshold
 
-    def _insert(self, lab: _Label) -> bool:
-        """Add ``lab`` to its node's Pareto set unless dominated; kill the labels it dominates."""
-        bucket = self.buckets[lab.node]
-        s6 = _entries(lab.sigma)
-        if bucket.dominated(lab, s6):
-            return False
-        bucket.add(lab, s6)
-        return True
+    def _insert_many(self, labs: Sequence[_Label], S6: np.ndarray) -> list[bool]:
+        """Add each of ``labs`` (``S6``: their covariances' entries) to its node's Pareto set unless
+        dominated, killing the labels it dominates; which were added.  Labels bound for distinct
+        nodes are tested in one batch (:meth:`_Bucket.dominated_many`), as the children of one
+        expansion are; otherwise one at a time, so that each sees the ones before it."""
+        nodes = [lab.node for lab in labs]
+        batches = [range(len(labs))] if len(set(nodes)) == len(nodes) else [[j] for j in range(len(labs))]
+        added = []
+        for batch in batches:
+            group = [labs[j] for j in batch]
+            dom = _Bucket.dominated_many([self.buckets[lab.node] for lab in group], group, S6[list(batch)])
+            for j, lab, d in zip(batch, group, dom.tolist()):
+                if not d:
+                    self.buckets[lab.node].add(lab, S6[j])
+                added.append(not d)
+        return added
 
     # .................................................................. main loop
 
@@ -679,7 +709,7 @@ class _Search:
         seq = 0
         inc, bound = self.incumbent()  # prune f >= bound; the incumbent is optimal if nothing beats it
         if self._can_finish(p.start, 0.0, self.charge0):
-            self._insert(root)
+            self._insert_many([root], _entries_many(p.sigma0[None]))
             heapq.heappush(heap, (self.h_dist[p.start] + w * self._label_lb(p.start, p.sigma0), 1, seq, root))
         while heap:
             f, kind, _, lab = heapq.heappop(heap)
@@ -705,19 +735,21 @@ class _Search:
             if not idx:
                 continue
             covs, fs = self._child_fs(lab, idx)
-            for k, i in enumerate(idx):
-                nf = float(fs[k])
-                if nf >= bound:
-                    continue
-                t = self.out[lab.node][i]
-                child = _Label(t.target, lab.dist + t.length, lab.time + t.duration,
-                               self._charge_after(lab.charge, t.duration), covs[k], lab, t)
-                self.generated += 1
-                if self.max_labels is not None and self.generated > self.max_labels:
-                    raise SearchLimit(f"tmpgen-exact: more than {self.max_labels} labels generated", "labels")
-                if self._insert(child):
+            keep = np.flatnonzero(fs < bound).tolist()
+            if not keep:
+                continue
+            if self.max_labels is not None and self.generated + len(keep) > self.max_labels:
+                self.generated = self.max_labels + 1
+                raise SearchLimit(f"tmpgen-exact: more than {self.max_labels} labels generated", "labels")
+            self.generated += len(keep)
+            out = self.out[lab.node]
+            kids = [_Label(out[idx[k]].target, lab.dist + out[idx[k]].length, lab.time + out[idx[k]].duration,
+                           self._charge_after(lab.charge, out[idx[k]].duration), covs[k], lab, out[idx[k]])
+                    for k in keep]
+            for k, child, added in zip(keep, kids, self._insert_many(kids, _entries_many(covs[keep]))):
+                if added:
                     seq += 1
-                    heapq.heappush(heap, (nf, 1, seq, child))
+                    heapq.heappush(heap, (float(fs[k]), 1, seq, child))
         if inc is not None:
             return inc, bound
         return None, None
