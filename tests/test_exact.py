@@ -587,3 +587,50 @@ def test_principal_minor_test_agrees_with_eigenvalues(seed: int) -> None:
             assert ev[0] >= -1e-12 * scale
         if ev[0] > 1e-6 * scale:  # accepts every clearly positive definite one
             assert ok
+
+
+@pytest.mark.parametrize("eps", [0.0, 1e-2])
+@pytest.mark.parametrize("seed", range(3))
+def test_batched_dominance_agrees_with_brute_force(seed: int, eps: float) -> None:
+    """``_Bucket.dominated_many`` (one batch over several buckets) against the definition, one
+    pair at a time by eigenvalues: ``a`` dominates ``b`` iff its scalars are no worse and
+    ``(1 + eps) Sigma_b - Sigma_a`` is PSD (clear cases only; ties are round-off's)."""
+    from tmpgen.planners.exact_search import _Bucket, _entries, _entries_many, _Label
+
+    rng = np.random.default_rng(seed)
+
+    def spd() -> np.ndarray:
+        L = rng.normal(size=(3, 3))
+        return L @ L.T + 0.05 * np.eye(3)
+
+    def label(node: int) -> _Label:
+        return _Label(node, float(rng.integers(0, 4)), float(rng.integers(0, 4)), float(rng.integers(0, 4)),
+                      spd(), None, None)
+
+    buckets = [_Bucket(True, eps) for _ in range(4)]
+    kept: list[list[_Label]] = [[] for _ in buckets]
+    for _ in range(60):  # fill the buckets through the search's own rule
+        lab = label(int(rng.integers(len(buckets))))
+        if not _Bucket.dominated_many([buckets[lab.node]], [lab], _entries(lab.sigma)[None])[0]:
+            buckets[lab.node].add(lab, _entries(lab.sigma))
+    for b, k in zip(buckets, kept):
+        k.extend(lab for lab in b.labels if lab.alive)
+    seen = {True: 0, False: 0}
+    for _ in range(50):
+        labs = [label(v) for v in range(len(buckets))]
+        for lab in labs:  # half of them above a kept label (a dominated query, unless a tie)
+            if kept[lab.node] and rng.random() < 0.5:
+                a = kept[lab.node][int(rng.integers(len(kept[lab.node])))]
+                lab.dist, lab.time, lab.charge = a.dist + 1.0, a.time, a.charge
+                lab.sigma = a.sigma + 0.1 * spd()
+        got = _Bucket.dominated_many(buckets, labs, _entries_many(np.stack([lab.sigma for lab in labs])))
+        for lab, g in zip(labs, got.tolist()):
+            margins = [np.linalg.eigvalsh((1.0 + eps) * lab.sigma - a.sigma)[0] for a in kept[lab.node]
+                       if a.dist <= lab.dist and a.time <= lab.time and a.charge >= lab.charge]
+            if any(m > 1e-9 for m in margins):
+                assert g
+                seen[True] += 1
+            elif all(m < -1e-9 for m in margins):
+                assert not g
+                seen[False] += 1
+    assert min(seen.values()) > 20, seen  # both verdicts exercised
