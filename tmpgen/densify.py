@@ -211,8 +211,8 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
     k = 0
     while True:
         t0 = time.perf_counter()
-        check = reach_precheck(compiled.model, compiled.roadmap, world=world)
         safe = safe_beliefs(compiled.model, compiled.roadmap)
+        check = reach_precheck(compiled.model, compiled.roadmap, world=world, safe=safe)
         goal_safe = compiled.model.goal in safe and check.feasible
         near = nearest_to_goal(compiled.roadmap, safe)
         if goal_safe or left <= 0:

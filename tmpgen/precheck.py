@@ -186,7 +186,8 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
 NAMED_BOTTLENECKS = 3
 
 
-def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario: Scenario | None = None) -> ReachCheck:
+def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario: Scenario | None = None,
+                   safe: dict[str, Any] | None = None) -> ReachCheck:
     """The goal against the compiled edges: a plan is a path over them (the chance constraint's
     blocked and dead edges are not in the model, ``tmpgen.attachments.chance.live_edges``) of at
     most ``model.step_bound`` belief steps (horizon and battery: the ``need`` precondition), so
@@ -198,7 +199,8 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario:
     the :class:`~tmpgen.geometry.WorldMap`, gives the clearance; without it the edge is named
     only -- and the position sigma the safe routes bring to their source; with ``scenario`` too,
     whether the validator's ellipses fit along the first :data:`NAMED_BOTTLENECKS` of them from
-    that belief), so that a user (or ``tmpgen.densify``) knows where poses are missing."""
+    that belief), so that a user (or ``tmpgen.densify``) knows where poses are missing.
+    ``safe``: :func:`safe_beliefs` of ``model`` when the caller has it (computed otherwise)."""
     t0 = time.perf_counter()
     need = int(model.to_goal.get(model.start, model.step_bound + 1))
     bound = int(model.step_bound)
@@ -206,7 +208,10 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario:
     feasible = need <= bound
     dropped = int(getattr(model, "chance_dropped", 0))
     k = getattr(model, "k_sigma", None)
-    safe = safe_beliefs(model, roadmap) if k is not None else None
+    if k is None:
+        safe = None
+    elif safe is None:
+        safe = safe_beliefs(model, roadmap)
     n_safe = len(seen) if safe is None else len(safe)
     near = nearest_to_goal(roadmap, seen)
     necks = bottlenecks(model, roadmap, seen, world=world, safe=safe) if k is not None else ()
