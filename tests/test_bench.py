@@ -235,7 +235,13 @@ def test_m400_floor_is_on_time_with_the_verdict_beside_it(synthetic, verdict, me
 
 def test_belief_suite_catalogue():
     todo = B.cases(suite="belief")
-    assert {c.group for c in todo} == {"belief", "belief-exact"}
+    assert {c.group for c in todo} == {"belief", "belief-exact", "belief-papernoise"}
+    grid = [c for c in todo if c.group == "belief-papernoise"]  # Table I's grid on the paper's noise, unsafe task
+    assert {(c.dfactor, c.delta) for c in grid} == set(B.PAPER_TABLE1) and len(grid) == len(B.PAPER_TABLE1)
+    assert all(c.scenario == B.PAPER_NOISE and not c.chance and c.planner == "enhsp" for c in grid)
+    assert all(c.chance for c in todo if c not in grid)
+    assert len({c.label for c in todo}) == len(todo) and len({c.build_key for c in grid}) == len(grid)
+    todo = [c for c in todo if c not in grid]
     for name, m in B.BELIEF_SUITE:  # both flavours and the exact planner on every task
         mine = [c for c in todo if (c.scenario, c.poses) == (name, m)]
         assert sorted((c.planner, c.flavour) for c in mine) == [("enhsp", "numeric"), ("enhsp", "pddl+"),
@@ -243,7 +249,7 @@ def test_belief_suite_catalogue():
         exact = next(c for c in mine if c.planner == "exact")
         assert exact.build_key == next(c for c in mine if c.flavour == "numeric" and c.planner == "enhsp").build_key
     assert all(c.precheck for c in todo)  # tmpgen solve defaults: the pre-checks prove infeasibility
-    assert [c for c in B.cases() if c.group.startswith("belief")] == todo  # part of the full run
+    assert [c for c in B.cases() if c.group.startswith("belief")] == todo + grid  # part of the full run
     assert not any(c.group.startswith("belief") for c in B.cases(suite="paper"))
     assert not any(c.group.startswith("belief") for c in B.cases(smoke=True))  # --smoke stays one cell
     assert not any(c.planner == "exact" for c in B.cases(suite="belief", exact=False))
@@ -271,8 +277,17 @@ def test_render_belief_suite(synthetic):
                  cost=None, trace=None, build_s=4.0, solve_s=1.0, validate_s=0.0),
             _run(B.Case("belief-exact", scenario="office", flavour="numeric", planner="exact"), status="unsolvable",
                  verdict="-", cost=None, trace=None, build_s=4.0, solve_s=0.5, validate_s=0.0)]
+    runs += [_run(B.Case("belief-papernoise", scenario=B.PAPER_NOISE, delta=1.0, dfactor=1.0, chance=False),
+                  verdict="FLAWED", trace=0.172, cost=15.35, stats={"expanded": 9},
+                  reasons=("3-sigma position ellipse leaves the safe space at 166 of 306 poses",))]
     md = B.render(replace(synthetic, runs=synthetic.runs + tuple(runs)))
     assert "## The belief-binding suite" in md
+    assert "### Table I at the paper's noise (corridor_paper, chance constraint off)" in md
+    assert _row(md, "| 1 | 1 | 549.96 | 0.21 |") == ["1", "1", "549.96", "0.21", "solved", "9", "3.50", "0.1720",
+                                                      "15.350", "FLAWED"]
+    assert "- dFactor 1, Delta 1: solved: 3-sigma position ellipse leaves the safe space at 166 of 306 poses" in md
+    assert _row(md, "| Table I at the paper's noise (corridor_paper, chance constraint off), dFactor 1 Delta 1:"
+                )[1:] == ["10", "-", "**no**"]
     row = _row(md, "| detour_hall | 40 | ENHSP numeric |")
     assert row[3:] == ["solved", "3.50", "12", "20.80", "0.2000", "0.4", "21.000", "1.4", "VALID"]
     assert _row(md, "| detour_hall | 40 | exact |")[3:6] == ["solved", "0.70", "321"]

@@ -74,6 +74,9 @@ BELIEF_SUITE: tuple[tuple[str, int | None], ...] = (
     ("ros_warehouse", None),
 )
 BELIEF_FLAVOURS = ("numeric", "pddl+")
+#: Table I's grid on the paper's noise (the scenario the suite solves first, chance constraint off):
+#: the paper's own task, whose traces 0.11-0.21 no safe plan reaches (docs/results.md says why).
+PAPER_NOISE = "corridor_paper"
 
 
 class BenchError(TmpgenError, ValueError):
@@ -93,6 +96,7 @@ class Case:
     belief: str = DEFAULT_BELIEF
     planner: str = "enhsp"
     precheck: bool = False  # run tmpgen solve's pre-checks (battery, eta) first, as `tmpgen solve` does
+    chance: bool = True  # the collision chance constraint (False: the paper's task, as `--no-chance`)
 
     def __post_init__(self) -> None:
         if self.planner not in ("enhsp", "exact"):
@@ -110,13 +114,13 @@ class Case:
         parts += [f"{k}={v:g}" for k, v in (("Delta", self.delta), ("dFactor", self.dfactor)) if v is not None]
         if self.poses is not None:
             parts.append(f"m={self.poses}")
-        parts += [self.flavour, self.belief, self.planner]
+        parts += [self.flavour, self.belief, self.planner] + ([] if self.chance else ["no-chance"])
         return " ".join(parts)
 
     @property
     def build_key(self) -> tuple:
         """Runs with equal keys compile the same task (the exact planner reuses ENHSP's build)."""
-        return (self.scenario, self.delta, self.dfactor, self.poses, self.flavour, self.belief)
+        return (self.scenario, self.delta, self.dfactor, self.poses, self.flavour, self.belief, self.chance)
 
 
 @dataclass(frozen=True)
@@ -189,12 +193,15 @@ def belief_cases(*, exact: bool = True) -> list[Case]:
     """The belief-binding suite: every :data:`BELIEF_SUITE` task with ENHSP in both flavours
     (``tmpgen solve`` defaults otherwise, its pre-checks included: an infeasible task is proved so
     end to end) and, when ``exact``, the exact planner (on the numeric build, its reference optimum
-    for the gap)."""
+    for the gap); then Table I's grid on :data:`PAPER_NOISE` without the chance constraint
+    (``tmpgen solve --no-chance`` defaults)."""
     out = []
     for name, m in BELIEF_SUITE:
         out += [Case("belief", scenario=name, poses=m, flavour=fl, precheck=True) for fl in BELIEF_FLAVOURS]
         if exact:
             out.append(Case("belief-exact", scenario=name, poses=m, flavour="numeric", planner="exact", precheck=True))
+    out += [Case("belief-papernoise", scenario=PAPER_NOISE, delta=d, dfactor=f, precheck=True, chance=False)
+            for f in DFACTORS for d in DELTAS]
     return out
 
 
@@ -255,7 +262,8 @@ def _build(case: Case, workdir: str) -> Any:
     from .compiler import CompileOptions, compile
     from .scenario import resolve_scenario_path
 
-    compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief),
+    compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief,
+                                                               chance=case.chance),
                        scenario_path=str(resolve_scenario_path(case.scenario)))
     _ = compiled.problem  # the UP problem is part of the build
     compiled.write(workdir)
@@ -698,6 +706,10 @@ def _belief_floor(res: BenchResult, r: Run) -> list[tuple[str, Run | None, float
     of solve time by the exact planner (10 s at m = 200); an infeasible one proved so in 5 s
     (battery) or 10 s (60 s) end to end."""
     c = r.case
+    if c.group == "belief-papernoise":  # the issue's "Table I at the paper's noise level"
+        return [(f"Table I at the paper's noise ({c.scenario}, chance constraint off), dFactor {c.dfactor:g} "
+                 f"Delta {c.delta:g}: solved, valid, end to end", r, FLOORS["cell"],
+                 r.total_s if r.verdict == "VALID" else None)]
     big = c.poses is not None and c.poses > 100
     who = "exact" if c.planner == "exact" else f"ENHSP {c.flavour}"
     what = f"belief suite {c.scenario}{f' m = {c.poses}' if c.poses else ''}, {who}"
@@ -777,6 +789,7 @@ def _belief_suite(res: BenchResult) -> list[str]:
             if r.verdict not in ("VALID", "-") or not r.solved:
                 notes.append(f"- {name} (m = {poses}), {who}: {r.status}: {_why(r)}")
     out += [""] + notes if notes else []
+    out += _paper_noise(res)
     out += ["", "### Floors of the suite (issue 15)", "", "| check | floor [s] | measured [s] | met |",
             "| --- | ---: | ---: | --- |"]
     for r in res.runs:
@@ -785,6 +798,28 @@ def _belief_suite(res: BenchResult) -> list[str]:
                 met = secs is not None and secs <= lim
                 out.append(f"| {what} | {lim:g} | {_f(secs)} | {'yes' if met else '**no**'} |")
     return out + [""]
+
+
+def _paper_noise(res: BenchResult) -> list[str]:
+    """Table I's grid on :data:`PAPER_NOISE` without the chance constraint (empty when not run)."""
+    runs = [r for r in res.runs if r.case.group == "belief-papernoise"]
+    if not runs:
+        return []
+    out = ["", f"### Table I at the paper's noise ({PAPER_NOISE}, chance constraint off)", "",
+           f"The paper's own task: `{PAPER_NOISE}` (the paper's odometry and sensor noise, eta 0.20) at Table I's "
+           "settings, solved by `tmpgen solve --no-chance` defaults.  With the constraint on it has no safe plan "
+           "(the first rows of the suite), not even at k = 1 (`python benchmarks/bench_paper_noise.py`): the "
+           "verdict column shows what the validator's 3-sigma ellipse check says of the paper's plans.", "",
+           "| dFactor | Delta | paper time | paper trace | status | nodes | total | trace | J | verdict |",
+           "| ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | --- |"]
+    for r in sorted(runs, key=lambda r: (r.case.dfactor or 0.0, r.case.delta or 0.0)):
+        f, d = r.case.dfactor or 0.0, r.case.delta or 0.0
+        _, pt, ptr = PAPER_TABLE1.get((f, d), (0, math.nan, math.nan))
+        out.append(f"| {f:g} | {d:g} | {pt:.2f} | {ptr:.2f} | {_status(r)} | {_i(r.stats, 'expanded')} | "
+                   f"{r.total_s:.2f} | {_f(r.trace, '.4f')} | {_f(r.cost, '.3f')} | {r.verdict} |")
+    notes = [f"- dFactor {r.case.dfactor:g}, Delta {r.case.delta:g}: {r.status}: {_why(r)}"
+             for r in runs if r.verdict != "VALID"]
+    return out + ([""] + notes if notes else [])
 
 
 BELIEF_TITLE = "## The belief-binding suite"
