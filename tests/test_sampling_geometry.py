@@ -6,7 +6,7 @@ import math
 
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon
 
@@ -177,11 +177,16 @@ def test_capped_roadmap_is_a_connected_subgraph_through_the_door(seed: int, k: i
 
 
 def _crossings(rm, x: float) -> int:
-    return sum(1 for e in rm.edges if (rm.nodes[e.source].x - x) * (rm.nodes[e.target].x - x) < 0)
+    """Edges that reach the wall's line x from either side or lie on it.  A pose can sit on the line
+    only in the doorway (the wall keeps every other pose at the robot's radius plus the clearance),
+    so a route through a doorway pose counts: seed 3 with a 0.81 m door at y 1.75 puts wp3 at
+    x = 5.0 exactly, and no edge had its ends strictly on opposite sides."""
+    return sum(1 for e in rm.edges if (rm.nodes[e.source].x - x) * (rm.nodes[e.target].x - x) <= 0)
 
 
 @SETTINGS
 @given(door=st.floats(0.7, 1.2), door_y=st.floats(0.3, 2.5), seed=st.integers(0, 10_000))
+@example(door=0.8125, door_y=1.75, seed=3)  # the route runs through a pose on the wall's line
 def test_a_narrow_door_to_a_landmark_room_gets_edges_through_it(door: float, door_y: float, seed: int) -> None:
     """Start and goal in the left room, the only landmark behind a narrow door (down to 0.1 m of
     play for the robot and the sampler's clearance): the landmark region gets poses, so the door
