@@ -86,10 +86,12 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+_SYM_ROWS, _SYM_COLS = (tuple(i for i, _ in SYM_INDEX), tuple(j for _, j in SYM_INDEX))
+
+
 def sym_vec(Sigma: np.ndarray) -> np.ndarray:
-    """(s11, s12, s13, s22, s23, s33) of a symmetric 3x3 matrix."""
-    S = np.asarray(Sigma, dtype=float)
-    return np.array([S[i, j] for i, j in SYM_INDEX])
+    """(s11, s12, s13, s22, s23, s33) of a symmetric 3x3 matrix, or of each of a stack (..., 3, 3)."""
+    return np.asarray(Sigma, dtype=float)[..., _SYM_ROWS, _SYM_COLS]
 
 
 def sym_mat(v: Sequence[float]) -> np.ndarray:

@@ -595,7 +595,8 @@ def test_batched_dominance_agrees_with_brute_force(seed: int, eps: float) -> Non
     """``_Bucket.dominated_many`` (one batch over several buckets) against the definition, one
     pair at a time by eigenvalues: ``a`` dominates ``b`` iff its scalars are no worse and
     ``(1 + eps) Sigma_b - Sigma_a`` is PSD (clear cases only; ties are round-off's)."""
-    from tmpgen.planners.exact_search import _Bucket, _entries, _entries_many, _Label
+    from tmpgen.attachments.edges import sym_vec
+    from tmpgen.planners.exact_search import _Bucket, _Label
 
     rng = np.random.default_rng(seed)
 
@@ -611,8 +612,8 @@ def test_batched_dominance_agrees_with_brute_force(seed: int, eps: float) -> Non
     kept: list[list[_Label]] = [[] for _ in buckets]
     for _ in range(60):  # fill the buckets through the search's own rule
         lab = label(int(rng.integers(len(buckets))))
-        if not _Bucket.dominated_many([buckets[lab.node]], [lab], _entries(lab.sigma)[None])[0]:
-            buckets[lab.node].add(lab, _entries(lab.sigma))
+        if not _Bucket.dominated_many([buckets[lab.node]], [lab], sym_vec(lab.sigma)[None])[0]:
+            buckets[lab.node].add(lab, sym_vec(lab.sigma))
     for b, k in zip(buckets, kept):
         k.extend(lab for lab in b.labels if lab.alive)
     seen = {True: 0, False: 0}
@@ -623,7 +624,7 @@ def test_batched_dominance_agrees_with_brute_force(seed: int, eps: float) -> Non
                 a = kept[lab.node][int(rng.integers(len(kept[lab.node])))]
                 lab.dist, lab.time, lab.charge = a.dist + 1.0, a.time, a.charge
                 lab.sigma = a.sigma + 0.1 * spd()
-        got = _Bucket.dominated_many(buckets, labs, _entries_many(np.stack([lab.sigma for lab in labs])))
+        got = _Bucket.dominated_many(buckets, labs, sym_vec(np.stack([lab.sigma for lab in labs])))
         for lab, g in zip(labs, got.tolist()):
             margins = [np.linalg.eigvalsh((1.0 + eps) * lab.sigma - a.sigma)[0] for a in kept[lab.node]
                        if a.dist <= lab.dist and a.time <= lab.time and a.charge >= lab.charge]

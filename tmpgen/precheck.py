@@ -318,21 +318,18 @@ def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
     import numpy as np
 
     from .attachments.edges import sym_vec
-    from .planners.exact_bounds import apply_maps
+    from .planners.exact_bounds import apply_maps, rows_fail, stack_rows
 
     # per source its out-edges stacked once: targets, the maps' blocks (k, 3, 3) and the chance
     # rows (R, 6) with the out-edge each belongs to; a popped pose's children in one batched solve
     by_source: dict[str, list[Any]] = {}
     for e in model.edges:
         by_source.setdefault(e.source, []).append(e)
-    out: dict[str, tuple[list[str], tuple[Any, ...], Any, Any]] = {}
+    out: dict[str, tuple[list[str], tuple[Any, ...], Any]] = {}
     for v, es in by_source.items():
         H = np.stack([np.asarray(e.lft, dtype=float).reshape(6, 6) for e in es])
-        rows = [(i, np.asarray(e.chance, dtype=float).reshape(-1, 6)) for i, e in enumerate(es)
-                if getattr(e, "chance", None) is not None and len(e.chance)]
         out[v] = ([e.target for e in es], (H[:, :3, :3], H[:, :3, 3:], H[:, 3:, :3], H[:, 3:, 3:]),
-                  np.concatenate([r for _, r in rows]) if rows else None,
-                  np.concatenate([np.full(len(r), i) for i, r in rows]) if rows else None)
+                  stack_rows([getattr(e, "chance", None) for e in es]))
     S0 = np.asarray(model.sigma0, dtype=float)
     best: dict[str, Any] = {model.start: S0}
     heap = [(float(np.trace(S0)), model.start)]
@@ -341,10 +338,10 @@ def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
         S = best[v]
         if tr > float(np.trace(S)) + 1e-15 or v not in out:
             continue
-        targets, (A, B, C, D), rows, owner = out[v]
+        targets, (A, B, C, D), stacked = out[v]
         ok = np.ones(len(targets), dtype=bool)
-        if rows is not None:
-            ok[owner[rows @ sym_vec(S) > 1.0]] = False
+        if stacked is not None:
+            ok[rows_fail(stacked, sym_vec(S))] = False
         idx = np.flatnonzero(ok)
         for i, nxt in zip(idx.tolist(), apply_maps(A[idx], B[idx], C[idx], D[idx], S)):
             t = float(np.trace(nxt))

@@ -60,13 +60,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..graph import dijkstra_from
 
 if TYPE_CHECKING:
     from .exact_search import EdgeTransition
 
-__all__ = ["FinishBounds", "forward_lower_bounds", "meet", "apply_maps", "linear_trace", "MARGIN", "FORWARD_ROUNDS"]
+__all__ = ["FinishBounds", "forward_lower_bounds", "meet", "apply_maps", "stack_rows", "rows_fail", "linear_trace",
+           "MARGIN", "FORWARD_ROUNDS"]
 
 #: Relative margin by which every trace bound is lowered (round-off of the maps and potentials).
 MARGIN = 1e-7
@@ -84,6 +86,22 @@ def apply_maps(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, S: np
     M = C @ S + D
     X = np.swapaxes(np.linalg.solve(np.swapaxes(M, -1, -2), np.swapaxes(N, -1, -2)), -1, -2)
     return 0.5 * (X + np.swapaxes(X, -1, -2))
+
+
+def stack_rows(rows: Sequence[ArrayLike | None]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The chance rows of several edges (each None, empty or (r, 6)) in one (R, 6) array, with the
+    index of the edge each row belongs to; None when no edge has a row."""
+    parts = [(i, np.asarray(r, dtype=float).reshape(-1, 6)) for i, r in enumerate(rows) if r is not None and np.size(r)]
+    if not parts:
+        return None
+    return (np.concatenate([r for _, r in parts]), np.concatenate([np.full(len(r), i) for i, r in parts]))
+
+
+def rows_fail(stacked: tuple[np.ndarray, np.ndarray], s6: np.ndarray) -> np.ndarray:
+    """The edges (indices, repeated) of :func:`stack_rows` whose chance rows ``<g, Sigma> <= 1``
+    the covariance entries ``s6`` (``attachments.edges.sym_vec``) break."""
+    rows, owner = stacked
+    return owner[rows @ s6 > 1.0]
 
 
 def meet(X: np.ndarray, Y: np.ndarray) -> np.ndarray:

@@ -65,11 +65,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..attachments.edges import sym_vec
 from ..encoding import FINISH, horizon_steps
 from ..errors import PlannerError
 from ..graph import dijkstra
 from ..plan import Plan, PlanStep
-from .exact_bounds import FORWARD_ROUNDS, FinishBounds, apply_maps, linear_trace
+from .exact_bounds import FORWARD_ROUNDS, FinishBounds, apply_maps, linear_trace, rows_fail, stack_rows
 from .status import Status
 
 if TYPE_CHECKING:
@@ -158,7 +159,7 @@ class EdgeTransition:
 
     def allows(self, sigma: np.ndarray) -> bool:
         """Does the chance constraint let the edge be taken from ``sigma``?"""
-        return self.chance is None or bool(np.all(self.chance @ _entries(sigma) <= 1.0))
+        return self.chance is None or bool(np.all(self.chance @ sym_vec(sigma) <= 1.0))
 
     @classmethod
     def from_hamiltonian(cls, source: int, target: int, length: float, duration: float,
@@ -283,16 +284,6 @@ class _Label:
     alive: bool = True
 
 
-def _entries(S: np.ndarray) -> np.ndarray:
-    """(s11, s12, s13, s22, s23, s33) of a symmetric 3x3 matrix."""
-    return S[(0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
-
-
-def _entries_many(S: np.ndarray) -> np.ndarray:
-    """:func:`_entries` of a stack (k, 3, 3): (k, 6)."""
-    return S[:, (0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)]
-
-
 def _dijkstra_to(goal: int, n: int, transitions: Sequence[EdgeTransition],
                  weight: Callable[[EdgeTransition], float]) -> list[float]:
     """Shortest ``weight`` from every node to ``goal`` (:func:`tmpgen.graph.dijkstra` on the
@@ -332,7 +323,6 @@ class _Bucket:
         self.eps = eps
         self.labels: list[_Label] = []
         self.data = np.empty((8, 12))
-        self.alive = np.zeros(8, dtype=bool)
 
     @staticmethod
     def _psd(D6: np.ndarray, slack: np.ndarray | float) -> np.ndarray:
@@ -384,23 +374,20 @@ class _Bucket:
         n = len(self.labels)
         if n:
             d = self.data[:n]
-            m = self.alive[:n] & (d[:, 0] >= lab.dist) & (d[:, 1] >= lab.time) & (d[:, 2] >= -lab.charge)
+            m = np.isfinite(d[:, 0]) & (d[:, 0] >= lab.dist) & (d[:, 1] >= lab.time) & (d[:, 2] >= -lab.charge)
             if self.use_cov:
                 m &= (d[:, 3:6] + np.asarray(_slack(d[:, 6:]))[:, None] >= s6[[0, 3, 5]]).all(axis=1)
             idx = np.flatnonzero(m)
             if len(idx):
                 keep = self._psd(d[idx, 6:] - s6[None, :], _slack(d[idx, 6:])) if self.use_cov else np.ones(len(idx), bool)
                 for r in idx[keep].tolist():
-                    self.alive[r] = False
                     self.data[r, 0] = math.inf
                     self.labels[r].alive = False
-        if n == len(self.alive):
+        if n == len(self.data):
             self.data = np.concatenate([self.data, np.empty_like(self.data)])
-            self.alive = np.concatenate([self.alive, np.zeros_like(self.alive)])
         self.data[n, :3] = (lab.dist, lab.time, -lab.charge)
         self.data[n, 3:6] = s6[[0, 3, 5]]
         self.data[n, 6:] = s6
-        self.alive[n] = True
         self.labels.append(lab)
 
 
@@ -576,14 +563,7 @@ class _Search:
             self.direct_maps.append(None if not rows2 else (np.array([i for i, _ in rows2], dtype=np.intp),
                                                             np.array([j for _, j in rows2], dtype=np.intp)))
         # chance rows of every out-edge of a node, stacked, with the out-edge index of each row
-        self.chance: list[tuple[np.ndarray, np.ndarray] | None] = []
-        for v in range(n):
-            rows = [(i, t.chance) for i, t in enumerate(self.out[v]) if t.chance is not None and len(t.chance)]
-            if rows:
-                self.chance.append((np.concatenate([r for _, r in rows]),
-                                    np.concatenate([np.full(len(r), i) for i, r in rows])))
-            else:
-                self.chance.append(None)
+        self.chance = [stack_rows([t.chance for t in self.out[v]]) for v in range(n)]
 
     def _children(self, lab: _Label, bound: float) -> list[int]:
         """Indices of ``lab``'s out-edges whose child can still finish within the horizon and the
@@ -600,8 +580,7 @@ class _Search:
             ok &= b.c0 - (b.c0 - nc) * erest >= b.threshold
         ch = self.chance[lab.node]
         if ch is not None:  # the collision chance constraint on the entry covariance
-            rows, which = ch
-            ok[which[rows @ _entries(lab.sigma) > 1.0]] = False
+            ok[rows_fail(ch, sym_vec(lab.sigma))] = False
         return np.flatnonzero(ok).tolist()
 
     def _child_fs(self, lab: _Label, idx: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -709,7 +688,7 @@ class _Search:
         seq = 0
         inc, bound = self.incumbent()  # prune f >= bound; the incumbent is optimal if nothing beats it
         if self._can_finish(p.start, 0.0, self.charge0):
-            self._insert_many([root], _entries_many(p.sigma0[None]))
+            self._insert_many([root], sym_vec(p.sigma0[None]))
             heapq.heappush(heap, (self.h_dist[p.start] + w * self._label_lb(p.start, p.sigma0), 1, seq, root))
         while heap:
             f, kind, _, lab = heapq.heappop(heap)
@@ -746,7 +725,7 @@ class _Search:
             kids = [_Label(out[idx[k]].target, lab.dist + out[idx[k]].length, lab.time + out[idx[k]].duration,
                            self._charge_after(lab.charge, out[idx[k]].duration), covs[k], lab, out[idx[k]])
                     for k in keep]
-            for k, child, added in zip(keep, kids, self._insert_many(kids, _entries_many(covs[keep]))):
+            for k, child, added in zip(keep, kids, self._insert_many(kids, sym_vec(covs[keep]))):
                 if added:
                     seq += 1
                     heapq.heappush(heap, (float(fs[k]), 1, seq, child))
