@@ -335,6 +335,27 @@ CASES: dict[str, Case] = {
 }
 
 
+# ---- issue 22, paths: path policy, bundled extends, content never quoted, sanitised output, nan/extends field naming
+CASES.update({
+})
+
+# ---- issue 22, sweep: sweep and the Dask cluster: signals, --scheduler, cells keyed by content, grid paths
+CASES.update({
+})
+
+# ---- issue 22, resources: Java heap, plan-length cap, --java, planner grandchildren, planner output
+CASES.update({
+})
+
+# ---- issue 22, outputs: the output-set contract: simulate, sample, publish, plot, bench, -o
+CASES.update({
+})
+
+# ---- issue 22, api: the Python API and typed errors
+CASES.update({
+})
+
+
 def test_catalogue_is_large_enough() -> None:
     assert len(CASES) >= 60
 
