@@ -11,6 +11,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# `.ci/run` reruns the property tests with another seed (`--hypothesis-profile=reseeded
+# --hypothesis-seed=N`); on CI Hypothesis otherwise loads its derandomised `ci` profile, which
+# draws the same examples on every run
+settings.register_profile("reseeded", derandomize=False, deadline=None, print_blob=True)
 
 _TESTS = str(Path(__file__).resolve().parent)
 if _TESTS not in sys.path:

@@ -2,7 +2,8 @@
 
 Golden files (tests/golden/tiny_*.pddl) were checked by hand once; regenerate them after an
 intended encoding change with ``TMPGEN_REGEN_GOLDEN=1 pytest tests/test_compiler.py`` and review
-the diff.
+the diff.  They are compared word for word and number by number within a stated tolerance
+(tests/golden_text.py): the numbers' last bits depend on the CPU's BLAS kernel.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from hypothesis import strategies as st
 from unified_planning.environment import Environment, get_environment
 from unified_planning.exceptions import UPTypeError
 
+from golden_text import difference
 from tmpgen.belief import path_belief
 from tmpgen.cli import cli
 from tmpgen.compiler import (
@@ -128,6 +130,7 @@ GOLDEN_CASES = {
 }
 
 
+@pytest.mark.machine
 @pytest.mark.parametrize("case", sorted(GOLDEN_CASES))
 def test_golden_files(case):
     c = build(GOLDEN_CASES[case], eta=0.5, chance=GOLDEN_CASES[case].chance)
@@ -135,7 +138,8 @@ def test_golden_files(case):
         f = GOLDEN / f"tiny_{case}_{kind}.pddl"
         if os.environ.get("TMPGEN_REGEN_GOLDEN"):
             f.write_text(text, encoding="utf-8")
-        assert text == f.read_text(encoding="utf-8"), f"{f.name} changed (TMPGEN_REGEN_GOLDEN=1 to regenerate)"
+        diff = difference(text, f.read_text(encoding="utf-8"))
+        assert diff is None, f"{f.name}: {diff} (TMPGEN_REGEN_GOLDEN=1 to regenerate)"
 
 
 @pytest.mark.parametrize("case", sorted(GOLDEN_CASES))

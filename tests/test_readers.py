@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from tmpgen import limits
@@ -490,6 +490,9 @@ _ENHSP_WORDS = ["Problem Solved", "Found Plan:", "Plan-Length:", "0.0: (goto_way
 
 @FUZZ
 @given(st.lists(st.sampled_from(_ENHSP_WORDS), max_size=12), st.sampled_from([0, 1, 255, -9, None]))
+# a random draw outside CI's derandomised profile: a 5 000-character line inside the printed
+# plan was quoted whole in the message (5 045 characters)
+@example(["Problem Solved", "Found Plan:", "x" * 5000, "Plan-Length:"], 0)
 def test_interpret_fuzz(words: list[str], retval: int | None) -> None:
     """ENHSP's output is read into a status on every input, quickly, with a short message."""
     from tmpgen.planners.enhsp_output import interpret

@@ -186,13 +186,13 @@ def _happenings(section: list[str], kinds: Mapping[str, str], timed: bool) -> li
             continue
         m = _HAPPEN.match(raw)
         if m is None:
-            raise ValueError(f"not a plan line: {raw!r}")
+            raise ValueError(f"not a plan line: {_cut(raw)!r}")
         words = m["body"].lower().split()
         if not words:
-            raise ValueError(f"empty happening: {raw!r}")
+            raise ValueError(f"empty happening: {_cut(raw)!r}")
         kind = kinds.get(words[0], "action" if not kinds else "")
         if kind not in ("action", "event"):
-            raise ValueError(f"{words[0]!r} is not an action or event of the domain: {raw!r}")
+            raise ValueError(f"{_cut(words[0])!r} is not an action or event of the domain: {_cut(raw)!r}")
         out.append(PrintedHappening(_fraction(m["t"]), kind, words[0], tuple(words[1:])))
     if timed:
         for a, b in zip(out, out[1:]):
@@ -209,7 +209,7 @@ def _plan_file_actions(text: str, kinds: Mapping[str, str]) -> list[tuple[str, t
             continue
         m = _HAPPEN.match(line) or _BARE.match(line)
         if m is None:
-            raise ValueError(f"plan file: not a plan line: {raw!r}")
+            raise ValueError(f"plan file: not a plan line: {_cut(raw)!r}")
         words = m["body"].lower().split()
         if words and kinds.get(words[0], "action") == "action":
             acts.append((words[0], tuple(words[1:])))
