@@ -273,7 +273,8 @@ def test_excerpt_is_bounded_and_lazy() -> None:
         shared = [shared] * 10
     t0 = time.monotonic()
     text = excerpt(shared)
-    assert len(text) <= limits.EXCERPT + 3 and text.endswith("...") and time.monotonic() - t0 < 0.1
+    # microseconds when lazy (the bound is 10^4 times that, not a speed test); 10^30 leaves never end
+    assert len(text) <= limits.EXCERPT + 3 and text.endswith("...") and time.monotonic() - t0 < 1.0
     assert excerpt("y" * 50_000_000).startswith("'yyy") and len(excerpt("y" * 50_000_000)) <= limits.EXCERPT + 3
     assert excerpt(10 ** 5000) == "<an integer of 16610 bits>"
     assert excerpt({"a": 1}) == "{'a': 1}"
