@@ -1,4 +1,4 @@
-"""Benchmark of the exact planner (``tmpgen.planners.exact_search``): prints tables, asserts nothing.
+"""Benchmark of the exact planner (``tmpgen.planners.exact``): prints tables, asserts nothing.
 
     python benchmarks/bench_exact.py [--big-poses 400] [--weight 1.0] [--no-big] [--no-corridor]
                                      [--hall-poses 40,60,200,400] [--no-hall] [--scenarios A,B]
@@ -40,7 +40,7 @@ from tmpgen.belief import edge_beliefs
 from tmpgen.geometry import build_world, with_clearance
 from tmpgen.names import Name
 from tmpgen.chance import roadmap_chance
-from tmpgen.planners.exact_search import EPSILON, EXACT_LABELS, SearchLimit, exact_front, exact_plan
+from tmpgen.planners.exact import EPSILON, EXACT_LABELS, SearchLimit, exact_front, exact_plan
 from tmpgen.precheck import eta_precheck
 from tmpgen.roadmap import Node, Roadmap
 from tmpgen.sampling import roadmap_edges, sample_roadmap
@@ -97,7 +97,7 @@ def uniform_roadmap(sc, world, m: int, seed: int, k: int = 12) -> Roadmap:
 
 def row(name: str, sc, rm, world, timing: str, weight: float, tables: dict, t_tables: float,
         epsilon: float = 0.0, exact_labels: int | None = None, chance=None) -> str:
-    """One run of ``exact_plan``; ``epsilon``/``exact_labels`` as in ``exact_search.search`` (the
+    """One run of ``exact_plan``; ``epsilon``/``exact_labels`` as in ``exact.astar.search`` (the
     engine's default schedule: ``EPSILON``, ``EXACT_LABELS``); status ``optimal``, or ``eps`` with
     the a-posteriori gap bound."""
     t0 = time.perf_counter()

@@ -27,7 +27,7 @@ import time
 from tmpgen.belief import edge_beliefs
 from tmpgen.chance import roadmap_chance
 from tmpgen.geometry import build_world
-from tmpgen.planners.exact_search import pareto_front, scenario_problem
+from tmpgen.planners.exact import pareto_front, scenario_problem
 from tmpgen.sampling import sample_roadmap
 from tmpgen.scenario import Safety, Scenario, load_scenario
 

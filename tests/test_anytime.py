@@ -13,7 +13,7 @@ from test_compiler import Interpreter
 from tmpgen.compiler import CompileOptions, compile
 from tmpgen.grounding import APPLY
 from tmpgen.planners.anytime import _start_lower
-from tmpgen.planners.exact_search import exact_front, exact_plan, tables_from_model
+from tmpgen.planners.exact import exact_front, exact_plan, tables_from_model
 from tmpgen.planners.guide import BLIND_SUFFIX, CHECK, compute_guide, guided_schemas, guided_task, path_cost
 from tmpgen.planners.status import Status
 from tmpgen.scenario import load_scenario, resolve_scenario_path

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from tmpgen.errors import PlannerError
-from tmpgen.planners.exact_search import EdgeTransition, ExactProblem, SearchLimit, plan_of_path, search
+from tmpgen.planners.exact import EdgeTransition, ExactProblem, SearchLimit, plan_of_path, search
 from tmpgen.planners.status import Status
 from tmpgen.plan import Plan
 from tmpgen.scenario import Battery
@@ -357,7 +357,7 @@ def _brute_front(p: ExactProblem) -> list[tuple[float, float]]:
 
 @pytest.mark.parametrize("seed", range(12))
 def test_pareto_front_equals_brute_force(seed: int) -> None:
-    from tmpgen.planners.exact_search import pareto_front
+    from tmpgen.planners.exact import pareto_front
 
     p = random_problem(500 + seed, slack=1.4)
     if seed % 3 == 0:
@@ -443,7 +443,7 @@ def _walk_edges(p: ExactProblem, cost: float) -> int:
 
 @pytest.mark.parametrize("seed", range(10))
 def test_max_edges_bounds_every_walk_below_the_cost(seed: int) -> None:
-    from tmpgen.planners.exact_search import _Search
+    from tmpgen.planners.exact.astar import _Search
 
     p = random_problem(800 + seed, slack=1.4)
     run = _Search(p, None, None)
@@ -568,7 +568,7 @@ def test_runaway_guard_raises_planner_error() -> None:
 
 @pytest.mark.parametrize("seed", range(5))
 def test_principal_minor_test_agrees_with_eigenvalues(seed: int) -> None:
-    from tmpgen.planners.exact_search import _Bucket
+    from tmpgen.planners.exact.dominance import _Bucket
 
     rng = np.random.default_rng(seed)
     mats = []
@@ -596,7 +596,7 @@ def test_batched_dominance_agrees_with_brute_force(seed: int, eps: float) -> Non
     pair at a time by eigenvalues: ``a`` dominates ``b`` iff its scalars are no worse and
     ``(1 + eps) Sigma_b - Sigma_a`` is PSD (clear cases only; ties are round-off's)."""
     from tmpgen.attachments.edges import sym_vec
-    from tmpgen.planners.exact_search import _Bucket, _Label
+    from tmpgen.planners.exact.dominance import _Bucket, _Label
 
     rng = np.random.default_rng(seed)
 

@@ -1,4 +1,4 @@
-"""The finish bounds (``tmpgen.planners.exact_bounds``) against brute-force enumeration of walks.
+"""The finish bounds (``tmpgen.planners.exact.bounds``) against brute-force enumeration of walks.
 
 Two stand-in EKFs: the odometry one of ``test_exact.py`` (each edge with its own random heading,
 so dead reckoning does *not* telescope and the generic bound is all there is), and a consistent one
@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from test_exact import _compose, _random_steps, random_problem  # tests/ is on sys.path (conftest.py)
-from tmpgen.planners.exact_bounds import FinishBounds, forward_lower_bounds, meet
-from tmpgen.planners.exact_search import EdgeTransition, ExactProblem, search
+from tmpgen.planners.exact.bounds import FinishBounds, forward_lower_bounds, meet
+from tmpgen.planners.exact import EdgeTransition, ExactProblem, search
 
 
 def _consistent_problem(seed: int, eta_scale: float | None = 1.0) -> ExactProblem:

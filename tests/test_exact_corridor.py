@@ -21,8 +21,8 @@ from unified_planning.shortcuts import OneshotPlanner, Problem
 
 from tmpgen.belief import edge_beliefs
 from tmpgen.compiler import CompileOptions, TmpgenProblem, compile
-from tmpgen.planners.exact_engine import ENGINE_NAME, NotATmpgenProblem, register_engine, solve_problem
-from tmpgen.planners.exact_search import exact_plan
+from tmpgen.planners.exact.engine import ENGINE_NAME, NotATmpgenProblem, register_engine, solve_problem
+from tmpgen.planners.exact import exact_plan
 from tmpgen.planners.status import Status
 from tmpgen.geometry import build_world
 from tmpgen.roadmap import Edge, Node, Roadmap, heading
@@ -345,7 +345,7 @@ def test_real_chance_rows_are_honoured_on_the_corridor(corridor) -> None:
     """The collision chance constraint of ``tmpgen.chance`` (the rows the encodings carry): every
     edge of the exact plan meets its rows at its entry covariance, blocked edges are no transitions."""
     from tmpgen.chance import roadmap_chance
-    from tmpgen.planners.exact_search import problem_from_tables
+    from tmpgen.planners.exact import problem_from_tables
 
     sc, world, rm = corridor
     tables = edge_beliefs(sc, rm, world, sc.planning.delta_trans)

@@ -66,11 +66,14 @@ def test_one_status_class_in_the_package():
     assert defined == {"Status": ["tmpgen/planners/status.py"], "DEFAULT_PARAMS": ["tmpgen/planners/params.py"]}
 
 
-def test_exact_search_imports_no_unified_planning():
-    tree = ast.parse((ROOT / "tmpgen" / "planners" / "exact_search.py").read_text(encoding="utf-8"))
+@pytest.mark.parametrize("module", sorted(p.name for p in (ROOT / "tmpgen" / "planners" / "exact").glob("*.py")
+                                           if p.name != "engine.py"))
+def test_exact_search_imports_no_unified_planning(module):
+    """The exact planner is numpy only; its unified-planning engine (engine.py) is the one exception."""
+    tree = ast.parse((ROOT / "tmpgen" / "planners" / "exact" / module).read_text(encoding="utf-8"))
     mods = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
     mods += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
-    assert not [m for m in mods if m.startswith(("unified_planning", "up_enhsp"))]
+    assert not [m for m in mods if m.startswith(("unified_planning", "up_enhsp")) or m == "engine"]
 
 
 # --------------------------------------------------------------------------- parameters

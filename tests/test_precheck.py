@@ -98,7 +98,7 @@ def test_no_eta_no_eta_check() -> None:
 
 @pytest.mark.slow
 def test_eta_bound_is_below_the_exact_minimum_and_proves_below_it() -> None:
-    from tmpgen.planners.exact_search import exact_plan
+    from tmpgen.planners.exact import exact_plan
 
     sc, rm, tables = _corridor_with()
     best = exact_plan(sc, rm, trace_weight=100.0, tables=tables)  # a low-trace plan: its trace bounds the minimum
@@ -152,7 +152,7 @@ def _hall(eta: float, **planning):
 
 
 def test_eta_binding_hall_needs_the_detour_and_the_horizon_proves_it() -> None:
-    from tmpgen.planners.exact_search import exact_plan
+    from tmpgen.planners.exact import exact_plan
 
     sc, rm, tables = _hall(1.0)
     short = exact_plan(sc, rm, trace_weight=0.0, tables=tables)
@@ -473,7 +473,7 @@ def test_exact_precheck_proves_no_safe_plan_before_enhsp_runs() -> None:
 def test_eta_precheck_says_when_the_chance_constraint_cuts_the_goal_off() -> None:
     """No walk reaches the goal over the compiled (chance-surviving) edges: the eta pre-check says
     so instead of an infinite trace bound."""
-    from tmpgen.planners.exact_search import tables_from_model
+    from tmpgen.planners.exact import tables_from_model
 
     c, _ = _door()
     sc = c.scenario.with_planning(eta=1.0)

@@ -290,7 +290,7 @@ def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | No
 def metric_weight(compiled: Any) -> float:
     """The trace weight ``w`` of the paper's cost ``distance + w tr(Sigma_g)``: the compile option
     ``CompileOptions.trace_weight``, which the exact planner minimises with
-    (:func:`tmpgen.planners.exact_engine.solve_problem`; the PDDL metric may hold the distance alone)."""
+    (:func:`tmpgen.planners.exact.engine.solve_problem`; the PDDL metric may hold the distance alone)."""
     return float(compiled.options.trace_weight)
 
 

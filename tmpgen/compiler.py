@@ -875,10 +875,10 @@ class Compiled:
 
     @cached_property
     def exact_problem(self) -> Any:
-        """The compiled numbers as an :class:`tmpgen.planners.exact_search.ExactProblem` (the edges,
+        """The compiled numbers as an :class:`tmpgen.planners.exact.ExactProblem` (the edges,
         chance rows, horizon and battery the PDDL holds; ``trace_weight`` the options'), built once
         for the exact pre-check and the guide (``dataclasses.replace`` for another weight or eta)."""
-        from .planners.exact_search import problem_from_tables, tables_from_model
+        from .planners.exact import problem_from_tables, tables_from_model
 
         return problem_from_tables(self.scenario, self.roadmap, tables_from_model(self.model, self.roadmap),
                                    trace_weight=float(self.options.trace_weight), compiled=True)

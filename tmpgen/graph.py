@@ -1,6 +1,6 @@
 """The one shortest-path routine (Dijkstra), for every graph tmpgen searches: the roadmap from its
 start (:func:`tmpgen.roadmap.shortest_from_start`), the exact planner's remaining distance and
-time to the goal (:mod:`tmpgen.planners.exact_search`), the compiler's fewest steps to the goal
+time to the goal (:mod:`tmpgen.planners.exact`), the compiler's fewest steps to the goal
 (:func:`tmpgen.encoding.steps_to_goal`).  Standard library only.
 """
 

@@ -1,6 +1,6 @@
 """Sound pre-checks that prove a task infeasible before any planner runs.
 
-:func:`eta_precheck`: the goal-trace bounds of :mod:`tmpgen.planners.exact_bounds` from the
+:func:`eta_precheck`: the goal-trace bounds of :mod:`tmpgen.planners.exact.bounds` from the
 start.  Every edge map is monotone in the entry covariance, so lower bounds propagate: the
 smallest goal trace any route (any walk, cycles included, ignoring horizon and battery) can reach
 is at least ``min_trace``, and every route whose goal trace can still be below eta takes at least
@@ -133,15 +133,15 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     """The pre-check of the module docstring (``None`` when the scenario has no eta).
 
     ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or a compiled task's
-    numbers through ``tmpgen.planners.exact_search.tables_from_model`` with ``compiled=True``);
+    numbers through ``tmpgen.planners.exact.tables_from_model`` with ``compiled=True``);
     computed when not given.  ``chance``: see ``problem_from_tables`` (edges the collision chance
     constraint blocks are no routes).  ``problem``: the ``ExactProblem`` of those tables, when the
     caller has it (``Compiled.exact_problem``; its cost weight plays no part here)."""
     eta = scenario.planning.eta
     if eta is None:
         return None
-    from .planners.exact_bounds import FinishBounds
-    from .planners.exact_search import problem_from_tables
+    from .planners.exact.bounds import FinishBounds
+    from .planners.exact import problem_from_tables
 
     t0 = time.perf_counter()
     if problem is None:
@@ -318,7 +318,7 @@ def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
     import numpy as np
 
     from .attachments.edges import sym_vec
-    from .planners.exact_bounds import apply_maps, rows_fail, stack_rows
+    from .planners.exact.bounds import apply_maps, rows_fail, stack_rows
 
     # per source its out-edges stacked once: targets, the maps' blocks (k, 3, 3) and the chance
     # rows (R, 6) with the out-edge each belongs to; a popped pose's children in one batched solve

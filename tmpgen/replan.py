@@ -145,7 +145,7 @@ class _Planner:
         """(new node path or None, wall time)."""
         from .compiler import compile
         from .errors import TmpgenError
-        from .planners.exact_search import exact_plan
+        from .planners.exact import exact_plan
         from .report import path_nodes
         from .scenario import Belief
         from .solve import solve

@@ -5,7 +5,7 @@ The parts live in :mod:`tmpgen.planners`: the child-process runner and Java look
 (:mod:`~tmpgen.planners.runner`), ENHSP's output parser (:mod:`~tmpgen.planners.enhsp_output`),
 the parameter table (:mod:`~tmpgen.planners.params`), the ``tmpgen-enhsp`` engine
 (:mod:`~tmpgen.planners.enhsp`), the one :class:`~tmpgen.planners.status.Status`, and the exact
-planner (:mod:`~tmpgen.planners.exact_search`, :mod:`~tmpgen.planners.exact_engine`).  A build
+planner (:mod:`~tmpgen.planners.exact`, :mod:`~tmpgen.planners.exact.engine`).  A build
 directory's names.json is read through :class:`tmpgen.manifest.Manifest`.
 """
 
@@ -483,7 +483,7 @@ def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: floa
 class ParetoResult:
     """``tmpgen solve --pareto``: ENHSP's distance / trace points
     (:func:`tmpgen.planners.anytime.anytime_front`) beside the exact front
-    (:func:`tmpgen.planners.exact_search.exact_front`, the reference), the cost weight ``w`` and
+    (:func:`tmpgen.planners.exact.exact_front`, the reference), the cost weight ``w`` and
     ENHSP's gap to the exact optimum of ``dist + w tr``."""
 
     enhsp: Any
@@ -506,7 +506,7 @@ def pareto(compiled: Any, *, timeout: float | None = 60.0, java: str | None = No
     ``front_weights``) and the exact front (at most ``max_points``) for a numeric, covariance-mode
     Compiled task, each within ``timeout`` seconds; ``weights`` overrides ``front_weights``."""
     from .planners.anytime import anytime_front
-    from .planners.exact_search import pareto_front
+    from .planners.exact import pareto_front
     inputs = _inputs(compiled)
     if not _guidable(inputs):
         raise PlannerError("--pareto: needs a numeric-flavour task in covariance mode built from a scenario")
@@ -584,14 +584,14 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     Sound: the search runs on the compiled numbers (the edge maps, chance rows, horizon and
     battery the PDDL holds, ``tables_from_model``), and an epsilon search that finds no plan is
     repeated with exact dominance, so "no plan" is a proof for the compiled task
-    (:func:`tmpgen.planners.exact_search.search`); a plan found only says "feasible".  Only for
+    (:func:`tmpgen.planners.exact.astar.search`); a plan found only says "feasible".  Only for
     covariance mode: trace-mode files hold a fitted trace map, a different task.  Why: where no safe plan
     exists ENHSP often searches until its timeout (a detour hall whose informative routes the
     chance constraint cuts: the exact search proves it in 0.5 s, ENHSP ran out after 57 s)."""
     model = getattr(compiled, "model", None)
     if model is None or model.options.belief != "covariance" or not hasattr(compiled, "roadmap"):
         return None, None
-    from .planners.exact_search import SearchLimit, search
+    from .planners.exact import SearchLimit, search
 
     budget = EXACT_PRECHECK_CAP if timeout is None else min(EXACT_PRECHECK_CAP, EXACT_PRECHECK_SHARE * timeout)
     t0 = time.monotonic()

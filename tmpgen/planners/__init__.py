@@ -5,8 +5,8 @@
 * :mod:`~tmpgen.planners.runner` -- Java lookup and the child-process runner;
 * :mod:`~tmpgen.planners.enhsp_output` -- ENHSP's output parser (pure functions of text);
 * :mod:`~tmpgen.planners.enhsp` -- the ``tmpgen-enhsp`` UP engine;
-* :mod:`~tmpgen.planners.exact_search` -- the exact belief-space search (no unified-planning);
-* :mod:`~tmpgen.planners.exact_engine` -- the ``tmpgen-exact`` UP engine around it.
+* :mod:`~tmpgen.planners.exact` -- the exact belief-space search (no unified-planning);
+* :mod:`~tmpgen.planners.exact.engine` -- the ``tmpgen-exact`` UP engine around it.
 
 Importing this package imports none of them (the compiler reads the parameter table without
 loading the engines); :func:`tmpgen.solve.solve` is the API on top.

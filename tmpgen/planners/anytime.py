@@ -29,7 +29,7 @@ per-node finish bounds as preconditions) and bisects the cost:
 :func:`anytime_front` repeats it for several trace weights ``w`` (weighted sums): each point is
 the plan of least ``dist + w tr`` that ENHSP found; together they trace the distance / trace
 trade-off (its convex hull), beside the exact front of
-:func:`tmpgen.planners.exact_search.pareto_front`.
+:func:`tmpgen.planners.exact.pareto_front`.
 """
 
 from __future__ import annotations

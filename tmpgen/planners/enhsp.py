@@ -250,7 +250,7 @@ def register_engines(env: Any = None) -> None:
     no effect at import time."""
     import unified_planning.environment as upe
 
-    from .exact_engine import register_engine as register_exact
+    from .exact.engine import register_engine as register_exact
 
     factory = (env or upe.get_environment()).factory
     if ENGINE_NAME not in factory.engines:

@@ -9,9 +9,9 @@ prove, in a form ENHSP reads: conditions on ``total-dist`` only (a fluent that `
 by a constant, which hadd and the grounder handle cheaply).
 
 **Per-edge finish bounds.**  For every edge ``e = (u, v)`` let ``L_u`` be the forward lower bound
-of :func:`tmpgen.planners.exact_bounds.forward_lower_bounds` (every covariance any walk brings to
+of :func:`tmpgen.planners.exact.bounds.forward_lower_bounds` (every covariance any walk brings to
 ``u`` is ``>= L_u`` in the Loewner order) and ``S_e = map_e(L_u)``; by monotonicity every
-covariance after ``e`` is ``>= S_e``.  :class:`~tmpgen.planners.exact_bounds.FinishBounds` gives,
+covariance after ``e`` is ``>= S_e``.  :class:`~tmpgen.planners.exact.bounds.FinishBounds` gives,
 monotone in the covariance,
 
 * ``rest_e = need(v, S_e)``: a lower bound of the length of every finish from ``v`` whose goal
@@ -52,7 +52,7 @@ a covariance condition (1 772 per-edge copies at m = 200: 126 s; one check actio
 leaves from, and the staged numbers are the current node's.  On the detour hall this is the condition that kills the short lane: a state there whose
 covariance cannot end below eta without a landmark, and that cannot afford the detour, is dead.
 
-Round-off: every bound of :mod:`~tmpgen.planners.exact_bounds` is already lowered by its relative
+Round-off: every bound of :mod:`~tmpgen.planners.exact.bounds` is already lowered by its relative
 margin; :data:`SLACK` loosens each distance cap once more against ENHSP's double arithmetic (a
 looser precondition keeps every plan; only the goal's ``< J_b`` decides which plans count).
 
@@ -130,7 +130,7 @@ class Guide:
 
     ``edges`` maps ``(source, target)`` waypoint names to :class:`EdgeGuide`; ``trace_weight`` is
     the cost's ``w``; ``start_trace`` a lower bound of every plan's goal trace; ``problem`` the
-    :class:`~tmpgen.planners.exact_search.ExactProblem` of the same numbers (:func:`path_cost`
+    :class:`~tmpgen.planners.exact.ExactProblem` of the same numbers (:func:`path_cost`
     evaluates plans on it); ``seconds`` the time to compute it."""
 
     edges: Mapping[tuple[str, str], EdgeGuide]
@@ -154,11 +154,11 @@ def guidable(model: Model | None) -> bool:
 def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[assignment]
                   trace_weight: float | None = None) -> Guide:
     """The :class:`Guide` of a numeric, covariance-mode ``Compiled`` task, from the very numbers
-    its PDDL holds (:func:`tmpgen.planners.exact_search.tables_from_model`).  ``eta``: override
+    its PDDL holds (:func:`tmpgen.planners.exact.tables_from_model`).  ``eta``: override
     the task's eta (None: no eta; default: the task's); ``trace_weight``: override ``w``."""
     from dataclasses import replace
 
-    from .exact_bounds import MARGIN, FinishBounds
+    from .exact.bounds import MARGIN, FinishBounds
     from ..graph import dijkstra
 
     model = compiled.model

@@ -2,7 +2,7 @@
 
 numpy only (no unified-planning).  Everything here is a *lower* bound on the goal trace of a
 walk, or on the distance / time of a walk whose goal trace can still meet eta; the search
-(:mod:`tmpgen.planners.exact_search`) uses them to prune and to rank labels, and
+(:mod:`tmpgen.planners.exact.astar`) uses them to prune and to rank labels, and
 :mod:`tmpgen.precheck` to prove a task infeasible before any planner runs.
 
 **Dead reckoning telescopes.**  An edge whose map has no observation (``C == 0`` in its
@@ -62,10 +62,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..graph import dijkstra_from
+from ...graph import dijkstra_from
 
 if TYPE_CHECKING:
-    from .exact_search import EdgeTransition
+    from .problem import EdgeTransition
 
 __all__ = ["FinishBounds", "forward_lower_bounds", "meet", "apply_maps", "stack_rows", "rows_fail", "linear_trace",
            "MARGIN", "FORWARD_ROUNDS"]

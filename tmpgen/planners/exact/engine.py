@@ -1,4 +1,4 @@
-"""``tmpgen-exact``: the exact belief-space search (:mod:`tmpgen.planners.exact_search`) as a
+"""``tmpgen-exact``: the exact belief-space search (:mod:`tmpgen.planners.exact.astar`) as a
 unified-planning engine.
 
 :func:`register_engine` (no import-time side effects) makes ``OneshotPlanner(name='tmpgen-exact')``
@@ -18,11 +18,12 @@ from unified_planning.engines.mixins.oneshot_planner import OptimalityGuarantee
 from unified_planning.engines.results import LogLevel, LogMessage
 from unified_planning.model import ProblemKind
 
-from ..errors import PlannerError
-from ..manifest import Manifest
-from .status import Status, to_up_status
-from .up_plan import to_up_plan
-from .exact_search import EPSILON, EXACT_LABELS, TIMINGS, ExactResult, SearchLimit, exact_plan, tables_from_model
+from ...errors import PlannerError
+from ...manifest import Manifest
+from ..status import Status, to_up_status
+from ..up_plan import to_up_plan
+from .build import TIMINGS, exact_plan, tables_from_model
+from .problem import EPSILON, EXACT_LABELS, ExactResult, SearchLimit
 
 ENGINE_NAME = "tmpgen-exact"
 
@@ -64,7 +65,7 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     ``total-cost`` is the distance alone (ENHSP crashes on trace-dependent metrics, see
     ``tmpgen.compiler._cost_effect``), i.e. ``trace_weight=0``.  The compiled numbers carry the
     task's edges and their collision chance rows, so the search answers the compiled task.
-    ``epsilon``, ``exact_labels``: see :func:`~tmpgen.planners.exact_search.search` (default: optimal).
+    ``epsilon``, ``exact_labels``: see :func:`~tmpgen.planners.exact.astar.search` (default: optimal).
     """
     info = _info(problem)
     scenario, roadmap, options = info["scenario"], info["roadmap"], info.get("options")
@@ -83,7 +84,7 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
     Options (``OneshotPlanner(name='tmpgen-exact', params={...})``): ``timing`` (``steps`` or
     ``continuous``), ``trace_weight`` (default: the problem's metric), ``max_labels``, ``epsilon``
     and ``exact_labels`` (default: the exact search within ``EXACT_LABELS`` = 1000 generated
-    labels, then epsilon-dominance at ``EPSILON`` = 1e-2 with the bound of ``exact_search.search``;
+    labels, then epsilon-dominance at ``EPSILON`` = 1e-2 with the bound of ``exact.astar.search``;
     ``epsilon=0``: the exact search alone, however long).  SOLVED_OPTIMALLY when the plan is
     optimal, SOLVED_SATISFICING with ``epsilon`` and ``gap_bound`` in the metrics otherwise.
     """
