@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tmpgen.graph import dijkstra, dijkstra_from
+from tmpgen.graph import arc_distances, dijkstra, dijkstra_from
 
 
 def bellman_ford(n: int, arcs: list[tuple[int, int, float]], source: int) -> list[float]:
@@ -52,3 +52,17 @@ def test_several_sources_are_the_least_of_single_sources(seed):
     for v in range(n):
         each = [d0 + bellman_ford(n, arcs, s)[v] for s, d0 in seeds]
         assert dist.get(v, math.inf) == pytest.approx(min(each))
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_arc_distances_forward_and_to_the_seeds(seed):
+    """Forward: Bellman-Ford from the seed; to the seeds: Bellman-Ford on the reversed arcs."""
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(2, 12))
+    arcs = [(int(u), int(v), float(rng.uniform(0, 3)))
+            for u, v in rng.integers(0, n, size=(int(rng.integers(0, 40)), 2)) if u != v]
+    s = int(rng.integers(0, n))
+    forward = arc_distances(arcs, [(s, 0.0)])
+    back = arc_distances(arcs, [(s, 0.0)], to_seeds=True)
+    assert [forward.get(v, math.inf) for v in range(n)] == pytest.approx(bellman_ford(n, arcs, s))
+    assert [back.get(v, math.inf) for v in range(n)] == pytest.approx(bellman_ford(n, [(b, a, w) for a, b, w in arcs], s))

@@ -31,7 +31,7 @@ import numpy as np
 
 from .attachments.edges import apply_lft_matrix
 from .errors import CompileError
-from .graph import dijkstra
+from .graph import arc_distances
 from .plan import FINISH, Plan, PlanStep
 
 # --------------------------------------------------------------------------- options
@@ -584,14 +584,10 @@ def _triple(values: Sequence[float]) -> tuple[float, float, float]:
 
 
 def steps_to_goal(edges: Sequence[EdgeData], goal: str, cap: int) -> dict[str, int]:
-    """Fewest belief steps from every waypoint to ``goal`` (:func:`tmpgen.graph.dijkstra` on the reversed edges,
+    """Fewest belief steps from every waypoint to ``goal`` (:func:`tmpgen.graph.arc_distances` to it,
     weights = steps); waypoints that cannot reach it get ``cap``."""
-    into: dict[str, list[tuple[str, int]]] = {}
-    nodes = {goal}
-    for e in edges:
-        into.setdefault(e.target, []).append((e.source, e.steps))
-        nodes.update((e.source, e.target))
-    dist, _ = dijkstra(goal, lambda v: sorted(into.get(v, ())), zero=0)
+    nodes = {goal, *(e.source for e in edges), *(e.target for e in edges)}
+    dist = arc_distances(((e.source, e.target, e.steps) for e in edges), [(goal, 0)], to_seeds=True)
     return {v: min(dist.get(v, cap), cap) for v in sorted(nodes)}
 
 

@@ -1,7 +1,9 @@
 """The one shortest-path routine (Dijkstra), for every graph tmpgen searches: the roadmap from its
 start (:func:`tmpgen.roadmap.shortest_from_start`), the exact planner's remaining distance and
-time to the goal (:mod:`tmpgen.planners.exact`), the compiler's fewest steps to the goal
-(:func:`tmpgen.encoding.steps_to_goal`).  Standard library only.
+time to the goal and its finish bounds (:mod:`tmpgen.planners.exact`), the ENHSP guide's
+distances (:mod:`tmpgen.planners.guide`), the compiler's fewest steps to the goal
+(:func:`tmpgen.encoding.steps_to_goal`).  :func:`arc_distances` is the form for a list of arcs,
+forward or to the seeds over the reversed arcs.  Standard library only.
 """
 
 from __future__ import annotations
@@ -49,3 +51,18 @@ def dijkstra_from(seeds: Iterable[tuple[N, Any]], neighbours: Callable[[N], Iter
                 dist[u], prev[u] = nd, v
                 heapq.heappush(heap, (nd, u))
     return dist, prev
+
+
+def arc_distances(arcs: Iterable[tuple[N, N, Any]], seeds: Iterable[tuple[N, Any]], *,
+                  to_seeds: bool = False) -> dict[N, Any]:
+    """Least ``seed value + path weight`` over the ``arcs`` ``(source, target, weight >= 0)``:
+    from the seeds ``(node, value)`` forward, or with ``to_seeds`` from every node *to* the seeds
+    (:func:`dijkstra_from` on the reversed arcs).  Nodes that reach no seed are absent."""
+    adjacent: dict[N, list[tuple[N, Any]]] = {}
+    for a, b, w in arcs:
+        if to_seeds:
+            adjacent.setdefault(b, []).append((a, w))
+        else:
+            adjacent.setdefault(a, []).append((b, w))
+    dist, _ = dijkstra_from(seeds, lambda v: adjacent.get(v, ()))
+    return dist

@@ -159,7 +159,7 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
     from dataclasses import replace
 
     from .exact.bounds import MARGIN, FinishBounds
-    from ..graph import dijkstra
+    from ..graph import arc_distances
 
     model = compiled.model
     if not guidable(model):
@@ -170,15 +170,10 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
     if eta is not ...:
         problem = replace(problem, eta=eta)
     n = len(problem.node_names)
-    into: list[list[Any]] = [[] for _ in range(n)]
-    for t in problem.transitions:
-        into[t.target].append(t)
-    found, _ = dijkstra(problem.goal, lambda v: ((t.source, t.length) for t in into[v]))
+    arcs = [(t.source, t.target, t.length) for t in problem.transitions]
+    found = arc_distances(arcs, [(problem.goal, 0.0)], to_seeds=True)
     to_goal = [float(found.get(v, math.inf)) for v in range(n)]  # shortest distance to g
-    outof: list[list[Any]] = [[] for _ in range(n)]
-    for t in problem.transitions:
-        outof[t.source].append(t)
-    found, _ = dijkstra(problem.start, lambda v: ((t.target, t.length) for t in outof[v]))
+    found = arc_distances(arcs, [(problem.start, 0.0)])
     from_start = [float(found.get(v, math.inf)) for v in range(n)]  # shortest distance from s
     fb = FinishBounds(n, problem.start, problem.goal, problem.sigma0, problem.transitions, problem.trace,
                       problem.eta)

@@ -67,7 +67,7 @@ import numpy as np
 from ...attachments.edges import sym_vec
 from ...encoding import FINISH
 from ...errors import PlannerError
-from ...graph import dijkstra
+from ...graph import arc_distances
 from ...plan import Plan, PlanStep
 from ..status import Status
 from .bounds import FORWARD_ROUNDS, FinishBounds, apply_maps, linear_trace, rows_fail, stack_rows
@@ -82,12 +82,9 @@ _HORIZON_TOL = 1e-9
 
 def _dijkstra_to(goal: int, n: int, transitions: Sequence[EdgeTransition],
                  weight: Callable[[EdgeTransition], float]) -> list[float]:
-    """Shortest ``weight`` from every node to ``goal`` (:func:`tmpgen.graph.dijkstra` on the
-    reversed edges; ``inf`` where the goal cannot be reached)."""
-    into: list[list[EdgeTransition]] = [[] for _ in range(n)]
-    for t in transitions:
-        into[t.target].append(t)
-    dist, _ = dijkstra(goal, lambda v: ((t.source, weight(t)) for t in into[v]))
+    """Shortest ``weight`` from every node to ``goal`` (:func:`tmpgen.graph.arc_distances` to it;
+    ``inf`` where the goal cannot be reached)."""
+    dist = arc_distances(((t.source, t.target, weight(t)) for t in transitions), [(goal, 0.0)], to_seeds=True)
     return [dist.get(v, math.inf) for v in range(n)]
 
 

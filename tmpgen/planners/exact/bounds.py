@@ -62,7 +62,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ...graph import dijkstra_from
+from ...graph import arc_distances
 
 if TYPE_CHECKING:
     from .problem import EdgeTransition
@@ -490,13 +490,10 @@ def _first_below(ws: np.ndarray, qs: np.ndarray, thr: float) -> float:
 def _dijkstra_back(n: int, goal: int | None, edges: list[tuple[int, int, float]],
                    seeds: list[tuple[float, int]] | None = None) -> np.ndarray:
     """Least ``seed + sum of weights`` from every node along ``edges`` (source, target, weight) to
-    ``goal`` (value 0) or to the seeds ``(value, node)`` (:func:`tmpgen.graph.dijkstra_from` on the
+    ``goal`` (value 0) or to the seeds ``(value, node)`` (:func:`tmpgen.graph.arc_distances` on the
     reversed edges)."""
-    into: list[list[tuple[int, float]]] = [[] for _ in range(n)]
-    for a, b, w in edges:
-        into[b].append((a, w))
     seeds = [*(seeds or []), *(((0.0, goal),) if goal is not None else ())]
-    found, _ = dijkstra_from([(v, d) for d, v in seeds], into.__getitem__)
+    found = arc_distances(edges, [(v, d) for d, v in seeds], to_seeds=True)
     dist = np.full(n, math.inf)
     for v, d in found.items():
         dist[v] = d
