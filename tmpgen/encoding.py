@@ -32,7 +32,7 @@ import numpy as np
 from .attachments.edges import apply_lft_matrix
 from .errors import CompileError
 from .graph import arc_distances
-from .plan import FINISH, Plan, PlanStep
+from .plan import FINISH, GOTO, Plan, PlanStep
 
 # --------------------------------------------------------------------------- options
 
@@ -504,7 +504,7 @@ class Model:
         for i, (a, b) in enumerate(zip(path, path[1:])):
             if (a, b) not in steps_of:
                 raise CompileError(f"path: {a} -> {b} is not an edge of the roadmap")
-            out.append(PlanStep(round(t, 9) if timed else float(i), "goto_waypoint", (a.lower(), b.lower())))
+            out.append(PlanStep(round(t, 9) if timed else float(i), GOTO, (a.lower(), b.lower())))
             t += steps_of[(a, b)] * self.delta
         if timed:
             out.append(PlanStep(round(t, 9), FINISH, (path[-1].lower(),)))

@@ -54,6 +54,7 @@ from .encoding import (
     ProblemSchema, Ref, Signature, Transition, chance_names, chance_stage_name, chance_value, lft_effect_exprs, simplify,
 )
 from .errors import CompileError
+from .plan import GOTO
 
 __all__ = ["GroundTask", "enhsp_task", "ground_schemas", "ground_transition", "GOTO_PREFIX", "APPLY"]
 
@@ -229,7 +230,7 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
     static = _static_names(ds)
     staged = model.options.belief == "covariance"
     cov = {n for n, _, _ in COV_FLUENTS}
-    (goto,) = [t for t in ds.transitions if t.name == "goto_waypoint"]
+    (goto,) = [t for t in ds.transitions if t.name == GOTO]
     rows = model.chance_rows if staged and model.k_sigma is not None else 0
     chance_fns = frozenset(c for r in range(1, rows + 1) for c in chance_names(r))
     if staged:  # the belief map (and the chance rows) move to the two stages below
@@ -247,7 +248,7 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
         name = _goto_name(e.source, e.target)
         if name.lower() in back:
             raise CompileError(f"enhsp_task: ground action name {name!r} is not unique (waypoint names with '__')")
-        back[name.lower()] = ("goto_waypoint", (e.source, e.target))
+        back[name.lower()] = (GOTO, (e.source, e.target))
         g = ground_transition(goto, name, dict(zip(params, (e.source, e.target))), static, values, atoms)
         if staged:
             g = Transition(g.kind, g.name, (), (Not(_PENDING), *g.conds),

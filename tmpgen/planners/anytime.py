@@ -42,6 +42,7 @@ from typing import Any
 
 from ..errors import PlannerError
 from ..grounding import GroundTask
+from ..plan import GOTO
 from .guide import Guide, compute_guide, guided_task, path_cost
 from .params import ANYTIME
 from .status import Status
@@ -95,7 +96,7 @@ class AnytimeOutcome:
 
 
 def _path(result: Any) -> list[tuple[str, str]]:
-    return [tuple(s.args) for s in result.plan.steps if s.action == "goto_waypoint"]  # type: ignore[misc]
+    return [tuple(s.args) for s in result.plan.steps if s.action == GOTO]  # type: ignore[misc]
 
 
 def _start_lower(guide: Guide) -> float:

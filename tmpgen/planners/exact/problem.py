@@ -16,13 +16,13 @@ import numpy as np
 
 from ...attachments.edges import sym_vec
 from ...errors import PlannerError
-from ...plan import Plan
+from ...plan import GOTO, Plan
 from ..status import Status
 
 if TYPE_CHECKING:
     from ...scenario import Battery
 
-ACTION = "goto_waypoint"
+ACTION = GOTO  # the plan's moving action (tmpgen.plan.GOTO)
 
 #: The engine's default schedule (:func:`search` with ``exact_labels``): the exact search within
 #: ``EXACT_LABELS`` generated labels, then epsilon-dominance at ``EPSILON`` with its stated bound.
