@@ -278,3 +278,100 @@ def test_ellipses_inside_the_safe_space(cov_dir):
     k3 = ellipses_inside(rep, 3.0)
     assert k3.shape == (len(rep.covariances),)
     assert (ellipses_inside(rep, 2.0) | ~k3).all()  # smaller ellipses are inside wherever larger ones are
+
+
+# ----------------------------------------------------------------------------- what the figures draw
+# (the options and layers are checked on the figure's artists, not on pixels)
+
+POSE_TEXT = r"(\d+:)?wp\d+"  # a pose's name as draw_roadmap or draw_path writes it
+
+
+def _pose_texts(ax) -> list[str]:
+    import re
+
+    return [t.get_text() for t in ax.texts if re.fullmatch(POSE_TEXT, t.get_text())]
+
+
+def _edge_collections(ax) -> list:
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import to_rgba
+
+    from tmpgen.plotting import EDGE_COLOUR
+
+    return [c for c in ax.collections if isinstance(c, LineCollection)
+            and np.allclose(c.get_colors()[0], to_rgba(EDGE_COLOUR))]
+
+
+def test_plan_labels_and_edges_options(cov_dir):
+    from tmpgen.report import plan_figure
+
+    rep = load_report(cov_dir)
+    n = len(rep.roadmap.nodes)
+    assert n <= 60  # the corridor: a small roadmap, every pose named by default
+    for labels, expected in ((None, n - 2), (True, n - 2), (False, 0)):  # s and g are named by draw_start_goal
+        ax = plan_figure(rep, labels=labels).axes[0]
+        names = _pose_texts(ax)
+        assert len(names) == expected, labels
+        assert len(set(names)) == len(names)  # no pose named twice (the plan's waypoints once, numbered)
+    assert len(_edge_collections(plan_figure(rep).axes[0])) == 1
+    assert _edge_collections(plan_figure(rep, edges=False).axes[0]) == []
+    legend = [t.get_text() for lg in plan_figure(rep, edges=False).legends for t in lg.get_texts()]
+    assert "roadmap edge" not in legend and "planned path" in legend
+
+
+def test_large_roadmap_names_only_the_plan(tmp_path, corridor):
+    from tmpgen.geometry import build_world
+    from tmpgen.plotting import LABEL_LIMIT
+    from tmpgen.report import plan_figure
+    from tmpgen.sampling import sample_roadmap
+
+    sc = corridor[0].with_planning(poses=LABEL_LIMIT + 20)
+    rm = sample_roadmap(sc, build_world(sc.map, sc.robot.radius))
+    rep = load_report(make_dir(tmp_path / "big", (sc, rm)))
+    assert len(rep.roadmap.nodes) > LABEL_LIMIT
+    inner = [f"{j}:{rm.nodes[i].name}" for j, i in enumerate(rep.nodes[1:-1], start=1)]
+    assert sorted(_pose_texts(plan_figure(rep).axes[0])) == sorted(inner)
+    assert len(_pose_texts(plan_figure(rep, labels=True).axes[0])) == len(rm.nodes) - 2
+
+
+def test_titles_fit_the_figure(cov_dir):
+    """Every line of the plan's and the trace's title fits the figure's width (and the saved file
+    is cropped to what is drawn, so nothing is cut off)."""
+    from tmpgen.plotting import wrap_title
+    from tmpgen.report import plan_figure, trace_figure
+
+    rep = load_report(cov_dir)
+    for fig, title in ((plan_figure(rep), lambda f: f.axes[0].title), (trace_figure(rep), lambda f: f._suptitle)):
+        r = fig.canvas.get_renderer()
+        fig.draw(r)
+        box = title(fig).get_window_extent(r)
+        assert 0 <= box.x0 and box.x1 <= fig.bbox.width, title(fig).get_text()
+    long = "path " + " -> ".join(f"wp{i}" for i in range(200))
+    wrapped = wrap_title(long, 10.0, 8.0)
+    assert wrapped.replace("\n", " ") == long and max(map(len, wrapped.splitlines())) <= 10.0 * 72 / (0.55 * 8)
+
+
+def test_trace_names_waypoints_and_eta(cov_dir):
+    from dataclasses import replace
+
+    from tmpgen.report import trace_figure
+
+    rep = replace(load_report(cov_dir), eta=0.05)
+    fig = trace_figure(rep)
+    for ax in fig.axes[:2]:
+        tops = [c for c in ax.child_axes]  # the secondary x axis that names the waypoints
+        assert [t.get_text() for t in tops[0].get_xticklabels()] == list(rep.names)
+        assert [t.get_text() for t in ax.texts] == ["eta = 0.05"]  # on its line, in each panel
+    legend = [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+    assert "eta = 0.05" in legend and "exact EKF" in legend
+
+
+@pytest.mark.slow
+def test_cli_label_and_edge_options_change_the_plan_only(cov_dir, tmp_path):
+    out = {}
+    for name, args in (("default", []), ("bare", ["--no-labels", "--no-edges"])):
+        res = CliRunner().invoke(cli, ["plot", str(cov_dir), "-o", str(tmp_path / name), *args])
+        assert res.exit_code == 0, res.output
+        out[name] = {f: (tmp_path / name / f).read_bytes() for f in ("plan.png", "trace.png")}
+    assert out["default"]["plan.png"] != out["bare"]["plan.png"]
+    assert out["default"]["trace.png"] == out["bare"]["trace.png"]

@@ -248,16 +248,19 @@ def ellipse_params(P: np.ndarray, k: float) -> tuple[float, float, float]:
     return 2.0 * k * math.sqrt(l1), 2.0 * k * math.sqrt(l2), math.degrees(math.atan2(v1[1], v1[0]))
 
 
-def draw_path(ax: "Axes", report: PlanReport) -> None:
-    """The plan's path (thick blue) with its waypoints numbered in visiting order."""
+def draw_path(ax: "Axes", report: PlanReport, *, labels: bool = True, zorder: float = 6) -> None:
+    """The plan's path (thick blue) with its waypoints numbered in visiting order (unless
+    ``labels`` is False)."""
     xy = np.array([report.roadmap.nodes[i].xy for i in report.nodes])
-    ax.plot(xy[:, 0], xy[:, 1], color=PATH_COLOUR, linewidth=2.2, zorder=6, solid_capstyle="round")
+    ax.plot(xy[:, 0], xy[:, 1], color=PATH_COLOUR, linewidth=2.2, zorder=zorder, solid_capstyle="round")
     ax.plot(report.poses[:, 0], report.poses[:, 1], linestyle="none", marker=".", markersize=3,
-            color=PATH_COLOUR, zorder=6)
+            color=PATH_COLOUR, zorder=zorder)
+    if not labels:
+        return
     for j, i in enumerate(report.nodes[1:-1], start=1):
         nd = report.roadmap.nodes[i]
         ax.annotate(f"{j}:{nd.name}", nd.xy, textcoords="offset points", xytext=(4, 4), fontsize=7,
-                    color=PATH_COLOUR, fontweight="bold", zorder=7)
+                    color=PATH_COLOUR, fontweight="bold", zorder=zorder + 1)
 
 
 def ellipses_inside(report: PlanReport, k: float) -> np.ndarray:
@@ -271,73 +274,77 @@ def ellipses_inside(report: PlanReport, k: float) -> np.ndarray:
     return np.asarray(shapely.covers(report.world.safe, np.array(polys, dtype=object)), dtype=bool)
 
 
-def draw_ellipses(ax: "Axes", report: PlanReport, k: float) -> int:
-    """The ``k``-sigma position ellipse after every belief step (and at the start); those leaving
-    the safe space are outlined in red.  Returns how many leave it."""
+def draw_ellipses(ax: "Axes", report: PlanReport, k: float, *, colour: str = ELLIPSE_COLOUR, fill: bool = True,
+                  zorder: float = 5) -> int:
+    """The ``k``-sigma position ellipse after every belief step (and at the start), filled
+    translucent (``fill``) or outlined only; those leaving the safe space are outlined in red.
+    Returns how many leave it."""
     from matplotlib.patches import Ellipse
 
     inside = ellipses_inside(report, k)
     for pose, S, seen, ok in zip(report.poses, report.covariances, report.observed, inside):
         w, h, ang = ellipse_params(S[:2, :2], k)
-        ax.add_patch(Ellipse((pose[0], pose[1]), w, h, angle=ang, facecolor=ELLIPSE_COLOUR,
-                             alpha=0.18 if seen else 0.10, edgecolor=ELLIPSE_COLOUR, linewidth=0.7, zorder=5))
+        if fill:
+            ax.add_patch(Ellipse((pose[0], pose[1]), w, h, angle=ang, facecolor=colour, alpha=0.18 if seen else 0.10,
+                                 edgecolor=colour, linewidth=0.7, zorder=zorder))
+        else:
+            ax.add_patch(Ellipse((pose[0], pose[1]), w, h, angle=ang, facecolor="none", edgecolor=colour,
+                                 linewidth=0.9, zorder=zorder))
         if not ok:
             ax.add_patch(Ellipse((pose[0], pose[1]), w, h, angle=ang, facecolor="none", edgecolor=UNSAFE_COLOUR,
-                                 linewidth=0.9, zorder=5))
+                                 linewidth=1.1, zorder=zorder))
     return int(np.count_nonzero(~inside))
 
 
-def _legend(ax: "Axes", k: float, *, loc: str = "lower center") -> None:
+def plan_handles(k: float, *, colour: str = ELLIPSE_COLOUR, fill: bool = True, unsafe: bool = True) -> list[Any]:
+    """Legend entries of :func:`draw_path` and :func:`draw_ellipses` (drawn with ``colour`` and
+    ``fill``; the unsafe outline only when ``unsafe``)."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from .plotting import EDGE_COLOUR, LANDMARK_COLOUR, NODE_COLOUR, SEEING_COLOUR, WALL_COLOUR
-
-    handles = [
-        Patch(facecolor=WALL_COLOUR, label="walls / obstacles"),
-        Line2D([], [], color=EDGE_COLOUR, label="roadmap edge"),
-        Line2D([], [], linestyle="none", marker="o", markersize=4, color=NODE_COLOUR, label="pose"),
-        Line2D([], [], linestyle="none", marker="o", markersize=4, color=SEEING_COLOUR, label="pose seeing a landmark"),
-        Line2D([], [], linestyle="none", marker="*", markersize=10, color=LANDMARK_COLOUR, markeredgecolor="black",
-               label="landmark (sensor range)"),
-        Line2D([], [], linestyle="none", marker="o", markersize=7, color="#31a354", markeredgecolor="black",
-               label="start s (mu0)"),
-        Line2D([], [], linestyle="none", marker="s", markersize=7, color="#de2d26", markeredgecolor="black",
-               label="goal g"),
-        Line2D([], [], color=PATH_COLOUR, linewidth=2.2, label="plan path"),
-        Patch(facecolor=ELLIPSE_COLOUR, alpha=0.3, edgecolor=ELLIPSE_COLOUR, label=f"{k:g}-sigma position ellipse"),
-        Patch(facecolor="none", edgecolor=UNSAFE_COLOUR, label="ellipse leaving the safe space"),
-    ]
-    ax.figure.legend(handles=handles, loc=loc, ncol=5, fontsize=7, frameon=False)  # type: ignore[call-overload]  # loc: a str
+    ellipse = (Patch(facecolor=colour, alpha=0.3, edgecolor=colour, label=f"planned {k:g}-sigma position ellipses")
+               if fill else Patch(facecolor="none", edgecolor=colour, label=f"planned {k:g}-sigma position ellipses"))
+    handles = [Line2D([], [], color=PATH_COLOUR, linewidth=2.2, label="planned path"), ellipse]
+    if unsafe:
+        handles.append(Patch(facecolor="none", edgecolor=UNSAFE_COLOUR, label="ellipse leaving the safe space"))
+    return handles
 
 
-def plan_figure(report: PlanReport, *, k_sigma: float = 3.0) -> "Figure":
-    """The map, the roadmap, the plan's path and the ``k_sigma`` ellipses at every belief step."""
-    from .plotting import draw_roadmap, draw_scenario, new_figure
+def plan_figure(report: PlanReport, *, k_sigma: float = 3.0, labels: bool | None = None,
+                edges: bool = True) -> "Figure":
+    """The map, the roadmap, the plan's path and the ``k_sigma`` ellipses at every belief step.
+
+    ``labels``: name every pose (True), none (False) or, by default, every pose of a roadmap of
+    at most :data:`tmpgen.plotting.LABEL_LIMIT` and else only the plan's waypoints (numbered in
+    visiting order); ``edges`` False leaves out the roadmap's edges."""
+    from .plotting import (draw_roadmap, draw_scenario, figure_legend, new_figure, path_text, pose_labels,
+                           roadmap_handles, scenario_handles, set_title)
 
     if not (k_sigma > 0 and math.isfinite(k_sigma)):
         raise ReportError(f"k_sigma: must be a finite number > 0, got {k_sigma!r}")
     minx, miny, maxx, maxy = report.world.bounds
     height = min(14.0, max(2.5, 10.0 * (maxy - miny) / max(maxx - minx, 1e-9) + 0.8)) + 1.2  # + title, legend
-    fig, ax = new_figure(10.0, height, world=report.world)
+    fig, ax = new_figure(10.0, height, world=report.world, layout="constrained")
     draw_scenario(ax, report.scenario, report.world)
-    draw_roadmap(ax, report.roadmap, headings=False)
+    named = pose_labels(report.roadmap, labels, report.nodes)
+    draw_roadmap(ax, report.roadmap, headings=False, edges=edges, labels=named - set(report.nodes))
     unsafe = draw_ellipses(ax, report, k_sigma)
-    draw_path(ax, report)
+    draw_path(ax, report, labels=bool(named))
     sc = report.scenario
     eta = "" if report.eta is None else f", eta {report.eta:g}"
-    ax.set_title(f"{sc.name}: plan of {len(report.plan.steps)} edges, {report.distance[-1]:.2f} m, "
-                 f"{len(report.covariances) - 1} belief steps (Delta {sc.planning.delta:g}, dFactor "
-                 f"{sc.planning.dfactor:g}); tr(Sigma_g) = {report.goal_trace:.4g} (exact EKF){eta}\n"
-                 f"{report.flavour}, belief mode {report.belief_mode}; {unsafe} of {len(report.covariances)} "
-                 f"{k_sigma:g}-sigma ellipses (planning-step EKF) leave the safe space; path {' -> '.join(report.names)}",
-                 fontsize=8)
-    _legend(ax, k_sigma)
-    fig.tight_layout(rect=(0.0, 0.55 / fig.get_figheight(), 1.0, 1.0))
+    set_title(ax, f"{sc.name}: plan of {len(report.plan.steps)} edges, {report.distance[-1]:.2f} m, "
+                  f"{len(report.covariances) - 1} belief steps (Delta {sc.planning.delta:g}, dFactor "
+                  f"{sc.planning.dfactor:g}), {report.flavour}, belief mode {report.belief_mode}\n"
+                  f"tr(Sigma_g) = {report.goal_trace:.4g} (exact EKF){eta}; {unsafe} of {len(report.covariances)} "
+                  f"{k_sigma:g}-sigma ellipses (planning-step EKF) leave the safe space\n"
+                  f"path {path_text(report.names)}")
+    figure_legend(fig, [*scenario_handles(), *roadmap_handles(edges=edges), *plan_handles(k_sigma)])
     return fig
 
 
-def _trace_panel(ax: "Axes", report: PlanReport, x: np.ndarray, xlabel: str, *, labels: bool) -> None:
+def _trace_panel(ax: "Axes", report: PlanReport, x: np.ndarray, xlabel: str) -> None:
+    """One panel of :func:`trace_figure` against ``x`` (step index or distance): the waypoints
+    are named on a top axis, where they do not cover the curve, and ``eta`` is named on its line."""
     tr = report.traces
     seen = np.array(report.observed)
     ax.plot(x, tr, color=PATH_COLOUR, linewidth=1.4, label="exact EKF", zorder=3)
@@ -356,14 +363,16 @@ def _trace_panel(ax: "Axes", report: PlanReport, x: np.ndarray, xlabel: str, *, 
         ax.plot([x[-1]], [report.planner_trace], linestyle="none", marker="D", markersize=7, color=APPROX_COLOUR,
                 markeredgecolor="black", label="planner's final trace (result.json)", zorder=5)
     if report.eta is not None:
-        ax.axhline(report.eta, color="#de2d26", linestyle=":", linewidth=1.2, label=f"eta = {report.eta:g}")
-    for j, s in enumerate(report.node_steps):
-        ax.axvline(x[s], color="#bdbdbd", linewidth=0.6, zorder=1)
-        if labels:
-            ax.annotate(report.names[j], (x[s], 1.0), xycoords=("data", "axes fraction"), xytext=(2, -10),
-                        textcoords="offset points", fontsize=6, color="#636363", rotation=90, va="top")
+        ax.axhline(report.eta, color=UNSAFE_COLOUR, linestyle=":", linewidth=1.2, label=f"eta = {report.eta:g}")
+        ax.annotate(f"eta = {report.eta:g}", (0.01, report.eta), xycoords=("axes fraction", "data"),
+                    xytext=(0, 2), textcoords="offset points", fontsize=7, color=UNSAFE_COLOUR, va="bottom")
+    at = x[list(report.node_steps)]
+    for v in at:
+        ax.axvline(v, color="#bdbdbd", linewidth=0.6, zorder=1)
+    top = ax.secondary_xaxis("top")
+    top.set_xticks(at, labels=list(report.names), rotation=90, fontsize=6, color="#636363")
+    top.tick_params(length=2, pad=1)
     ax.set_xlabel(xlabel)
-    ax.set_ylabel("tr(Sigma)  [m^2 + rad^2]")
     ax.set_yscale("log")
     ax.grid(True, which="both", linewidth=0.3, alpha=0.6)
 
@@ -373,41 +382,45 @@ def trace_figure(report: PlanReport) -> "Figure":
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11.0, 5.0), dpi=100)
+    from .plotting import figure_legend, wrap_title
+
+    fig = Figure(figsize=(11.0, 5.0), dpi=100, layout="constrained")
     FigureCanvasAgg(fig)
     a1, a2 = fig.subplots(1, 2, sharey=True)
     steps = np.arange(len(report.covariances), dtype=float)
-    _trace_panel(a1, report, steps, "belief update (step index)", labels=True)
-    _trace_panel(a2, report, report.distance, "distance driven [m]", labels=False)
-    a2.set_ylabel("")
-    handles, labels = a1.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(handles), 4), fontsize=7, frameon=False)
+    _trace_panel(a1, report, steps, "belief update (step index)")
+    _trace_panel(a2, report, report.distance, "distance driven [m]")
+    a1.set_ylabel("tr(Sigma)  [m^2 + rad^2]")
+    figure_legend(fig, a1.get_legend_handles_labels()[0], ncol=4)
     sc = report.scenario
-    fig.suptitle(f"{sc.name}: trace of the covariance per belief update, Delta*dFactor = "
-                 f"{sc.planning.delta_trans:g} m; tr(Sigma_g) = {report.goal_trace:.4g} (exact EKF)", fontsize=9)
-    fig.tight_layout(rect=(0.0, 0.1, 1.0, 1.0))
+    fig.suptitle(wrap_title(f"{sc.name}: trace of the covariance per belief update (waypoints on top), "
+                            f"Delta*dFactor = {sc.planning.delta_trans:g} m; tr(Sigma_g) = {report.goal_trace:.4g} "
+                            f"(exact EKF)", 11.0, 9), fontsize=9)
     return fig
 
 
-def plot_files(report: PlanReport, *, k_sigma: float = 3.0) -> dict[str, bytes]:
-    """``{file name: bytes}`` of :data:`PLOT_FILES` (deterministic: no dates, fixed SVG id salt)."""
+def plot_files(report: PlanReport, *, k_sigma: float = 3.0, labels: bool | None = None,
+               edges: bool = True) -> dict[str, bytes]:
+    """``{file name: bytes}`` of :data:`PLOT_FILES` (deterministic: no dates, fixed SVG id salt);
+    ``labels`` and ``edges`` as :func:`plan_figure`'s."""
     import matplotlib
 
     from .plotting import figure_bytes
 
-    figs = {"plan": plan_figure(report, k_sigma=k_sigma), "trace": trace_figure(report)}
+    figs = {"plan": plan_figure(report, k_sigma=k_sigma, labels=labels, edges=edges), "trace": trace_figure(report)}
     with matplotlib.rc_context({"svg.hashsalt": "tmpgen", "svg.fonttype": "path"}):
         return {f"{stem}.{fmt}": figure_bytes(fig, fmt) for stem, fig in sorted(figs.items())
                 for fmt in ("png", "svg")}
 
 
 def write_plots(directory: str | Path, out: str | Path | None = None, *, k_sigma: float = 3.0,
-                plan_path: str | Path | None = None) -> list[Path]:
-    """Load ``directory`` and write :data:`PLOT_FILES` into ``out`` (default: ``directory``)."""
+                plan_path: str | Path | None = None, labels: bool | None = None, edges: bool = True) -> list[Path]:
+    """Load ``directory`` and write :data:`PLOT_FILES` into ``out`` (default: ``directory``);
+    ``labels`` and ``edges`` as :func:`plan_figure`'s."""
     from .fileio import output_directory, publish
 
     report = load_report(directory, plan_path=plan_path)
-    files = plot_files(report, k_sigma=k_sigma)
+    files = plot_files(report, k_sigma=k_sigma, labels=labels, edges=edges)
     with output_directory(Path(out) if out is not None else Path(directory)) as d:
         return publish(d, files)
 
