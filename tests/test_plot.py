@@ -375,3 +375,84 @@ def test_cli_label_and_edge_options_change_the_plan_only(cov_dir, tmp_path):
         out[name] = {f: (tmp_path / name / f).read_bytes() for f in ("plan.png", "trace.png")}
     assert out["default"]["plan.png"] != out["bare"]["plan.png"]
     assert out["default"]["trace.png"] == out["bare"]["trace.png"]
+
+
+# ----------------------------------------------------------------------------- simulate.png
+
+
+@pytest.fixture(scope="module")
+def collided_summary(cov_dir):
+    """One chunk of runs in a noise-free world along the plan (none collides) and one started in the
+    corridor's lower wall (every run collides at its start): both outcomes for certain."""
+    from dataclasses import replace
+
+    from tmpgen.attachments.models import MotionNoise
+    from tmpgen.simulate import load_execution, run_chunk, summarise
+
+    ex = load_execution(cov_dir)
+    quiet = replace(ex, model=replace(ex.model, noise=MotionNoise(1e-12, 1e-12, 1e-12), range_std=1e-6,
+                                      bearing_std=1e-6))
+    tiny = 1e-12 * np.eye(3)
+    ok = run_chunk(quiet, 0, 0, 70, Sigma0=tiny)
+    wall = run_chunk(quiet, 0, 1, 5, Sigma0=tiny, mu0=(6.0, 2.5, 0.0))
+    assert not ok.collided.any() and wall.collided.all()
+    return ex, summarise(ex, [ok, wall], seed=0)
+
+
+def test_simulation_keeps_collided_runs_beyond_the_first(collided_summary):
+    from tmpgen.simulate import KEEP_TRAJECTORIES, shown_runs
+
+    _, s = collided_summary
+    assert len(s.trajectories) == KEEP_TRAJECTORIES + 5  # the first 60 runs, and the 5 collided after them
+    assert s.collided_shown.sum() == 5 and (s.shown_collision[s.collided_shown] == 0).all()
+    flags = np.zeros(500, dtype=bool)
+    flags[[3, 100, 400]] = True
+    assert shown_runs(flags).tolist() == [*range(KEEP_TRAJECTORIES), 100, 400]
+
+
+def test_simulation_figure_layers_and_legend(collided_summary):
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import to_rgba
+    from matplotlib.patches import Ellipse
+
+    from tmpgen.simulate import COLLIDED_COLOUR, PLANNED_COLOUR, RUN_COLOUR, simulation_figure
+
+    ex, s = collided_summary
+    fig = simulation_figure(ex, s)
+    ax = fig.axes[0]
+
+    def runs(colour):
+        found = [c for c in ax.collections if isinstance(c, LineCollection)
+                 and np.allclose(c.get_colors()[0][:3], to_rgba(colour)[:3])]
+        assert len(found) == 1, colour
+        return found[0]
+
+    ok, hit = runs(RUN_COLOUR), runs(COLLIDED_COLOUR)
+    assert len(ok.get_segments()) == int((~s.collided_shown).sum()) and len(hit.get_segments()) == 5
+    assert ok.get_alpha() < 1 and max(ok.get_linewidths()) < max(hit.get_linewidths())
+    planned = [p for p in ax.patches if isinstance(p, Ellipse) and np.allclose(p.get_edgecolor()[:3],
+                                                                               to_rgba(PLANNED_COLOUR)[:3])]
+    assert len(planned) == len(ex.report.covariances)
+    marks = [ln for ln in ax.lines if ln.get_marker() == "X"]
+    assert len(marks) == 1 and len(marks[0].get_xdata()) == 5
+    np.testing.assert_allclose(marks[0].get_xydata(), np.broadcast_to([6.0, 2.5], (5, 2)), atol=1e-4)
+    assert ok.get_zorder() < hit.get_zorder() < min(p.get_zorder() for p in planned) < marks[0].get_zorder()
+    legend = [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+    for name in ("planned path", "planned 3-sigma position ellipses", "collided runs (5 of 5 shown)",
+                 "first collision", "landmark (sensor range)", "start s (mu0)", "goal g"):
+        assert name in legend, (name, legend)
+    assert any(t.startswith("executed runs") for t in legend)
+
+
+def test_collision_point_is_where_the_run_leaves_the_safe_space(cov_dir):
+    import shapely
+
+    from tmpgen.simulate import collision_point
+
+    world = load_report(cov_dir).world
+    xy = np.array([[6.0, 3.5], [6.0, 1.5]])  # across the corridor's lower wall, from above
+    p = collision_point(world, xy, 0)
+    assert 1.5 < p[1] < 3.5 and p[0] == pytest.approx(6.0, abs=1e-9)
+    assert shapely.distance(world.safe.boundary, shapely.Point(p)) < 1e-9  # on the safe space's edge
+    assert shapely.covers(world.safe, shapely.Point(6.0, p[1] + 1e-6))
+    np.testing.assert_allclose(collision_point(world, np.array([[6.0, 2.5], [6.0, 3.5]]), 0), [6.0, 2.5])

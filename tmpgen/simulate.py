@@ -60,8 +60,10 @@ __all__ = ["SimulationError", "Execution", "ChunkResult", "ChanceTest", "Simulat
 CHUNK = 250
 #: The largest batch one summary holds.
 MAX_RUNS = 1_000_000
-#: Sampled true trajectories kept for the figure.
+#: Sampled true trajectories kept for the figure: the first runs ...
 KEEP_TRAJECTORIES = 60
+#: ... and besides them up to this many collided runs, so that rare collisions are seen.
+KEEP_COLLIDED = 30
 
 
 class SimulationError(TmpgenError, ValueError):
@@ -149,7 +151,7 @@ class ChunkResult:
     estimate| at arrival [m]; ``nees_final`` and ``nees_mean`` (over the run's steps); ``nees_sum``
     (K+1,) the per-step NEES summed over the chunk's runs; ``moving_time`` sum |trans| / dFactor;
     ``battery`` the charge at arrival (NaN without a battery); ``trajectories`` the true (x, y) of
-    the first runs (for the figure).
+    the runs ``shown`` (indices into the chunk, :func:`shown_runs`: for the figure).
     """
 
     runs: int
@@ -165,6 +167,15 @@ class ChunkResult:
     moving_time: np.ndarray
     battery: np.ndarray
     trajectories: np.ndarray
+    shown: np.ndarray
+
+
+def shown_runs(collided: np.ndarray) -> np.ndarray:
+    """Indices of the runs the figure shows, in order: the first :data:`KEEP_TRAJECTORIES` and up
+    to :data:`KEEP_COLLIDED` collided runs after them."""
+    collided = np.asarray(collided, dtype=bool)
+    extra = np.flatnonzero(collided[KEEP_TRAJECTORIES:])[:KEEP_COLLIDED] + KEEP_TRAJECTORIES
+    return np.concatenate([np.arange(min(len(collided), KEEP_TRAJECTORIES)), extra]).astype(np.intp)
 
 
 def _collisions(world: Any, true_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -197,6 +208,7 @@ def run_chunk(execution: Execution, seed: int, index: int, runs: int, *, Sigma0:
     goal = np.asarray(ex.report.roadmap.nodes[ex.report.nodes[-1]].xy, dtype=float)
     moving = np.abs(res.controls[:, :, 1]).sum(axis=1) / float(sc.planning.dfactor)
     bat = sc.battery
+    shown = shown_runs(first >= 0)
     battery = np.full(runs, math.nan) if bat is None else np.array([bat.charge_after(bat.charge, t) for t in moving])
     return ChunkResult(
         runs=runs, collided=first >= 0, first_collision=first, step_collisions=outside.sum(axis=0),
@@ -205,7 +217,7 @@ def run_chunk(execution: Execution, seed: int, index: int, runs: int, *, Sigma0:
         estimate_error=np.hypot(*(res.true_poses[:, -1, :2] - res.estimates[:, -1, :2]).T),
         nees_final=nees[:, -1], nees_mean=nees[:, 1:].mean(axis=1) if nees.shape[1] > 1 else nees[:, 0],
         nees_sum=nees.sum(axis=0), moving_time=moving, battery=battery,
-        trajectories=res.true_poses[:KEEP_TRAJECTORIES, :, :2].copy())
+        trajectories=res.true_poses[shown, :, :2].copy(), shown=shown)
 
 
 def chunk_sizes(runs: int) -> list[int]:
@@ -331,7 +343,13 @@ class SimulationSummary:
     chance: ChanceTest
     per_step_nees: tuple[float, ...] = field(repr=False)
     trajectories: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros((0, 0, 2)))
-    collided_shown: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0, dtype=bool))
+    shown_collision: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0, dtype=np.intp))
+
+    @property
+    def collided_shown(self) -> np.ndarray:
+        """Per trajectory shown: did the run collide (``shown_collision`` is its first colliding
+        segment, -1 for none)?"""
+        return np.asarray(self.shown_collision) >= 0
 
     def to_json(self) -> dict[str, Any]:
         iv = lambda v: None if v is None else v.to_json()  # noqa: E731
@@ -420,6 +438,8 @@ def summarise(execution: Execution, chunks: Sequence[ChunkResult], *, seed: int)
     band = (chi2_quantile(3 * n, 0.025) / n, chi2_quantile(3 * n, 0.975) / n)
     inner = per_step[1:] if len(per_step) > 1 else per_step
     err = cat("final_error")
+    shown_first = np.concatenate([c.first_collision[c.shown] for c in chunks])
+    keep = shown_runs(shown_first >= 0)  # of the chunks' shown runs: the first runs and collided ones
     return SimulationSummary(
         directory=str(execution.report.directory), runs=n, seed=int(seed), step=execution.step,
         steps=execution.n_steps, controller=CONTROLLER, collision_rate=wilson(int(collided.sum()), n), eta=eta,
@@ -431,8 +451,7 @@ def summarise(execution: Execution, chunks: Sequence[ChunkResult], *, seed: int)
         battery_low=battery_low,
         chance=chance_test(step_coll, n, execution.ellipses_inside, execution.k_sigma),
         per_step_nees=tuple(float(v) for v in per_step),
-        trajectories=np.concatenate([c.trajectories for c in chunks])[:KEEP_TRAJECTORIES],
-        collided_shown=np.concatenate([c.collided[: len(c.trajectories)] for c in chunks])[:KEEP_TRAJECTORIES],
+        trajectories=np.concatenate([c.trajectories for c in chunks])[keep], shown_collision=shown_first[keep],
     )
 
 
@@ -440,29 +459,74 @@ def summarise(execution: Execution, chunks: Sequence[ChunkResult], *, seed: int)
 # Figure
 
 
+RUN_COLOUR = "#636363"
+COLLIDED_COLOUR = "#e41a1c"
+PLANNED_COLOUR = "#c51b8a"
+#: Layers, bottom to top: the executed runs, the collided runs, the plan's path and its planned
+#: ellipses (on top of every run), the collision points.
+RUN_Z, COLLIDED_Z, PATH_Z, PLANNED_Z, COLLISION_Z = 4.5, 5.5, 6.5, 7.5, 8.5
+
+
+def collision_point(world: Any, xy: np.ndarray, segment: int) -> np.ndarray:
+    """Where the true position along ``xy`` first leaves the safe space in ``segment`` (the first
+    colliding segment :func:`run_chunk` found): the segment's start when that is already outside,
+    else the point of the segment outside nearest its start."""
+    a, b = np.asarray(xy[segment], dtype=float), np.asarray(xy[segment + 1], dtype=float)
+    if not shapely.covers(world.safe, shapely.Point(a)) or np.array_equal(a, b):
+        return a if not shapely.covers(world.safe, shapely.Point(a)) else b
+    line = shapely.LineString([a, b])
+    pts = shapely.get_coordinates(line.difference(world.safe))
+    if len(pts) == 0:
+        return b
+    return np.asarray(pts[int(np.argmin(shapely.line_locate_point(line, shapely.points(pts))))], dtype=float)
+
+
 def simulation_figure(execution: Execution, summary: SimulationSummary) -> "Figure":
-    """Sampled true trajectories over the map, with the plan and its planned ``k``-sigma ellipses."""
-    from .plotting import draw_roadmap, draw_scenario, new_figure
-    from .report import draw_ellipses, draw_path
+    """Sampled true trajectories over the map, with the plan and its planned ``k``-sigma ellipses.
+
+    The runs are thin and translucent; collided runs are red, above them, with their first
+    collision marked; the planned ellipses are outlined on top of every run (layers:
+    :data:`RUN_Z` ... :data:`COLLISION_Z`); one legend names every layer."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+
+    from .plotting import draw_scenario, figure_legend, new_figure, scenario_handles, set_title
+    from .report import draw_ellipses, draw_path, plan_handles
 
     rep = execution.report
     minx, miny, maxx, maxy = rep.world.bounds
-    height = min(14.0, max(2.5, 10.0 * (maxy - miny) / max(maxx - minx, 1e-9) + 0.8)) + 1.0
-    fig, ax = new_figure(10.0, height, world=rep.world)
+    height = min(14.0, max(2.5, 10.0 * (maxy - miny) / max(maxx - minx, 1e-9) + 0.8)) + 1.2
+    fig, ax = new_figure(10.0, height, world=rep.world, layout="constrained")
     draw_scenario(ax, rep.scenario, rep.world)
-    draw_roadmap(ax, rep.roadmap, headings=False)
-    draw_ellipses(ax, rep, execution.k_sigma)
-    draw_path(ax, rep)
-    for xy, hit in zip(summary.trajectories, summary.collided_shown):
-        ax.plot(xy[:, 0], xy[:, 1], color="#cb181d" if hit else "#525252", linewidth=0.6,
-                alpha=0.9 if hit else 0.35, zorder=8)
-        ax.plot(xy[-1:, 0], xy[-1:, 1], linestyle="none", marker=".", markersize=2.5, color="#252525", zorder=8)
+    hit = summary.collided_shown
+    runs = np.asarray(summary.trajectories)
+    ok, bad = runs[~hit] if len(runs) else runs, runs[hit] if len(runs) else runs
+    if len(ok):
+        ax.add_collection(LineCollection(list(ok), colors=RUN_COLOUR, linewidths=0.5, alpha=0.3, zorder=RUN_Z))
+    few = len(bad) <= 10  # a few collided runs stand out; many are thinned so the plan stays visible
+    if len(bad):
+        ax.add_collection(LineCollection(list(bad), colors=COLLIDED_COLOUR, linewidths=1.1 if few else 0.6,
+                                         alpha=0.9 if few else 0.4, zorder=COLLIDED_Z))
+        pts = np.array([collision_point(rep.world, xy, int(j))
+                        for xy, j in zip(bad, np.asarray(summary.shown_collision)[hit])])
+        ax.plot(pts[:, 0], pts[:, 1], linestyle="none", marker="X", markersize=8 if few else 6, color=COLLIDED_COLOUR,
+                markeredgecolor="black", markeredgewidth=0.6, zorder=COLLISION_Z)
+    draw_path(ax, rep, zorder=PATH_Z)
+    unsafe = draw_ellipses(ax, rep, execution.k_sigma, colour=PLANNED_COLOUR, fill=False, zorder=PLANNED_Z)
     c = summary.chance
+    collided = round(summary.collision_rate.value * summary.runs)
+    handles = [*plan_handles(c.k_sigma, colour=PLANNED_COLOUR, fill=False, unsafe=unsafe > 0),
+               Line2D([], [], color=RUN_COLOUR, linewidth=1.0, alpha=0.6,
+                      label=f"executed runs ({int(np.count_nonzero(~hit))} shown)"),
+               Line2D([], [], color=COLLIDED_COLOUR, linewidth=1.1,
+                      label=f"collided runs ({len(bad)} of {collided} shown)"),
+               Line2D([], [], linestyle="none", marker="X", markersize=8, color=COLLIDED_COLOUR,
+                      markeredgecolor="black", label="first collision"),
+               *scenario_handles()]
+    figure_legend(fig, handles)
     eta = "" if summary.eta_rate is None else f"; tr < eta {summary.eta:g}: {summary.eta_rate}"
-    ax.set_title(
-        f"{rep.scenario.name}: {len(summary.trajectories)} of {summary.runs} simulated runs (true poses; red: collided) "
-        f"over the plan and its {c.k_sigma:g}-sigma planned ellipses\ncollision rate {summary.collision_rate}"
-        f" (per-pose promise <= {c.bound:.3g}: {'consistent' if c.consistent else 'rejected'}){eta}; "
-        f"final error {summary.final_error.value:.3f} m; mean NEES {summary.nees_mean.value:.2f}", fontsize=8)
-    fig.tight_layout()
+    set_title(ax, f"{rep.scenario.name}: {len(runs)} of {summary.runs} simulated runs (true poses) over the plan "
+                  f"and its {c.k_sigma:g}-sigma planned ellipses\ncollision rate {summary.collision_rate}"
+                  f" (per-pose promise <= {c.bound:.3g}: {'consistent' if c.consistent else 'rejected'}){eta}; "
+                  f"final error {summary.final_error.value:.3f} m; mean NEES {summary.nees_mean.value:.2f}")
     return fig
