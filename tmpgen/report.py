@@ -370,7 +370,7 @@ def _trace_panel(ax: "Axes", report: PlanReport, x: np.ndarray, xlabel: str) -> 
     for v in at:
         ax.axvline(v, color="#bdbdbd", linewidth=0.6, zorder=1)
     top = ax.secondary_xaxis("top")
-    top.set_xticks(at, labels=list(report.names), rotation=90, fontsize=6, color="#636363")
+    top.set_xticks(at, labels=list(report.names), rotation=90, fontsize=7, color="#525252")
     top.tick_params(length=2, pad=1)
     ax.set_xlabel(xlabel)
     ax.set_yscale("log")

@@ -464,7 +464,7 @@ COLLIDED_COLOUR = "#e41a1c"
 PLANNED_COLOUR = "#c51b8a"
 #: Layers, bottom to top: the executed runs, the collided runs, the plan's path and its planned
 #: ellipses (on top of every run), the collision points.
-RUN_Z, COLLIDED_Z, PATH_Z, PLANNED_Z, COLLISION_Z = 4.5, 5.5, 6.5, 7.5, 8.5
+RUN_Z, COLLIDED_Z, PATH_Z, PLANNED_Z, COLLISION_Z = 4.5, 5.5, 6.5, 7.0, 8.5  # path labels: PATH_Z + 1
 
 
 def collision_point(world: Any, xy: np.ndarray, segment: int) -> np.ndarray:
