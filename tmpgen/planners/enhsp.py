@@ -112,9 +112,24 @@ class TmpgenEnhspEngine(ENHSPEngine):
     def _command(self, domain_filename: str, problem_filename: str, plan_filename: str,
                  params: list[str]) -> list[str]:
         java = find_java(self._java)
-        mem = [f"-Xmx{self._memory_mb}m"] if self._memory_mb else []
-        return [java, *JVM_OPTIONS, *mem, "-jar", ENHSP_JAR, "-o", domain_filename, "-f", problem_filename,
+        heap = f"-Xmx{self._heap_mb(domain_filename, problem_filename)}m"
+        return [java, *JVM_OPTIONS, heap, "-jar", ENHSP_JAR, "-o", domain_filename, "-f", problem_filename,
                 "-sp", plan_filename, "-npm", *params]
+
+    def _heap_mb(self, domain_filename: str, problem_filename: str) -> int:
+        """``memory_mb``, else the default derived from this call's input files
+        (:func:`tmpgen.limits.java_heap_mb`): the call's data stays out of the engine."""
+        from ..limits import java_heap_mb
+
+        if self._memory_mb:
+            return self._memory_mb
+        size = 0
+        for f in (domain_filename, problem_filename):
+            try:
+                size += os.path.getsize(f)
+            except OSError:  # ENHSP will say the file is missing
+                pass
+        return java_heap_mb(size)
 
     def _result_status(self, problem: Any, plan: Any, retval: int = 0,
                        log_messages: list[LogMessage] | None = None) -> Any:
@@ -216,6 +231,7 @@ class TmpgenEnhspEngine(ENHSPEngine):
                 again = interpret(run.stdout, run.stderr, run.retval, timed_out=run.timed_out,
                                   plan_file=plan_file, domain_text=domain_text, timeout=timeout)
                 interp = replace(again, message=f"{again.message} ({claim}; rerun with -dap)")
+        interp = _heap_noted(interp, run)
         if output_stream is not None:
             (output_stream[0] if isinstance(output_stream, tuple) else output_stream).write(run.stdout)
         if lift is not None:
@@ -229,6 +245,15 @@ class TmpgenEnhspEngine(ENHSPEngine):
         metrics["tmpgen_message"] = interp.message
         return PlanGenerationResult(to_up_status(interp.status), up_plan, engine_name=self.name, log_messages=logs,
                                     metrics=metrics)
+
+
+def _heap_noted(interp: Interpretation, run: Run) -> Interpretation:
+    """A ``memory`` status with the heap limit the run had and how to raise it."""
+    heap = next((t[4:] for t in run.cmd if t.startswith("-Xmx")), None)
+    if interp.status is not Status.MEMORY or heap is None:
+        return interp
+    return replace(interp, message=f"{interp.message}; Java heap limit -Xmx{heap} "
+                                   "(the default grows with the task's size; raise it with --memory-mb)")
 
 
 def _read_output(path: str) -> str | None:
