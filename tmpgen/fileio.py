@@ -73,7 +73,11 @@ def read_input(path: str | Path, limit: int, what: str = "file") -> bytes:
 
 def read_text(path: str | Path, limit: int, what: str = "file") -> str:
     """:func:`read_input` decoded as UTF-8 (refused with ``is not UTF-8 text`` otherwise)."""
-    data = read_input(path, limit, what)
+    return decode_text(read_input(path, limit, what))
+
+
+def decode_text(data: bytes) -> str:
+    """``data`` as UTF-8 text; :class:`~tmpgen.errors.InputFileError` ``is not UTF-8 text`` otherwise."""
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -72,18 +72,47 @@ class Plan:
         return cls(tuple(steps), timed=timed)
 
     @classmethod
-    def read(cls, path: str | Path, *, timed: bool = True) -> "Plan":
+    def read(cls, path: str | Path, *, timed: bool = True, max_steps: int | None = None) -> "Plan":
         """:meth:`parse` the plan file ``path`` (a regular UTF-8 text file of at most
-        ``limits.PLAN_BYTES``: a binary, huge or special file is a :class:`ValidationError`)."""
+        ``limits.PLAN_BYTES`` and ``limits.PLAN_LINES`` lines, with at most ``max_steps`` plan
+        lines (default and ceiling ``limits.PLAN_STEPS``; :func:`step_cap` gives a task's): a
+        binary, huge or special file, or a plan longer than that, is a :class:`ValidationError`.
+
+        The bounds are checked on the bytes, before any line is decoded or parsed: a 37 MB plan of
+        10^6 actions is refused in milliseconds instead of being replayed for minutes."""
         from .errors import InputFileError
-        from .fileio import read_text
-        from .limits import PLAN_BYTES
+        from .fileio import decode_text, read_input
+        from .limits import PLAN_BYTES, PLAN_LINES, PLAN_STEPS
 
         try:
-            text = read_text(path, PLAN_BYTES, "plan file")
+            data = read_input(path, PLAN_BYTES, "plan file")
+        except InputFileError as exc:
+            raise ValidationError(f"{path}: {exc}") from None
+        lines = data.count(b"\n") + (not data.endswith(b"\n") and bool(data))
+        if lines > PLAN_LINES:
+            raise ValidationError(f"{path}: the plan file has {lines} lines, more than the limit of {PLAN_LINES}")
+        cap = PLAN_STEPS if max_steps is None else min(max_steps, PLAN_STEPS)
+        steps = sum(1 for ln in data.split(b"\n") if ln.split(b";", 1)[0].strip())
+        if steps > cap:
+            why = "" if max_steps is None or max_steps >= PLAN_STEPS else " a plan of this task can have"
+            raise ValidationError(f"{path}: the plan has {steps} steps, more than the{why} limit of {cap}")
+        try:
+            text = decode_text(data)
         except InputFileError as exc:
             raise ValidationError(f"{path}: {exc}") from None
         return cls.parse(text, source=str(path), timed=timed)
+
+
+def step_cap(step_bound: int | None) -> int:
+    """The most plan lines a plan of a task can have: every ``goto_waypoint`` takes at least one
+    belief step and a plan uses at most ``step_bound`` of them (names.json's ``step_bound``:
+    horizon and battery), plus the PDDL+ flavour's ``finish``; ``limits.PLAN_STEPS`` when the
+    bound is unknown."""
+    from .limits import PLAN_STEPS
+
+    if step_bound is None or isinstance(step_bound, bool) or not isinstance(step_bound, int) or step_bound < 0:
+        return PLAN_STEPS
+    return min(step_bound + 1, PLAN_STEPS)
 
 
 def plan_waypoints(plan: Plan) -> tuple[str, ...]:

@@ -40,7 +40,7 @@ import numpy as np
 from .errors import TmpgenError
 from .fileio import PLOT_FILES  # the files write_plots writes (re-exported)
 from .manifest import Manifest
-from .plan import Plan, plan_path
+from .plan import Plan, plan_path, step_cap
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -202,7 +202,7 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
     flavour = manifest.flavour or "pddl+"
     mode = manifest.belief or "covariance"
     try:
-        plan = Plan.read(pf, timed=flavour == "pddl+")
+        plan = Plan.read(pf, timed=flavour == "pddl+", max_steps=step_cap(manifest.step_bound))
     except TmpgenError as exc:
         raise ReportError(str(exc)) from None
     if not plan.steps:

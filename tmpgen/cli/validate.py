@@ -17,16 +17,22 @@ from .common import positive_finite, tmpgen_errors
 EXIT_INVALID = 4
 
 
-def _read_plan(path: Path, *, timed: bool) -> Plan:
-    return Plan.read(path, timed=timed)
+def _read_plan(path: Path, *, timed: bool, directory: Path | None = None) -> Plan:
+    """The plan file, its length bounded before it is parsed: by the task of ``directory``'s
+    names.json (:func:`tmpgen.plan.step_cap`) when there is one, else by ``limits.PLAN_STEPS``."""
+    from ..manifest import Manifest
+    from ..plan import step_cap
+
+    manifest = Manifest.find(directory, error=ValidationError) if directory is not None else None
+    return Plan.read(path, timed=timed, max_steps=step_cap(manifest.step_bound) if manifest is not None else None)
 
 
 def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, tolerance: float,
                cascade: str, horizon: float | None, sequential: bool) -> bool:
     from ..replay import load_pddl, replay
 
+    plan = _read_plan(plan_path, timed=not sequential)  # the cheap bounds first: the PDDL takes seconds to load
     prob, renames = load_pddl(domain, problem)
-    plan = _read_plan(plan_path, timed=not sequential)
     res = replay(prob, plan, tolerance=tolerance, renames=renames, cascade=cascade, horizon=horizon)
     if as_json:
         click.echo(json.dumps({"ok": res.valid, **res.to_dict()}, indent=1, sort_keys=True))
@@ -48,7 +54,7 @@ def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma
 
     if plan_path is None and not (directory / "plan.pddl").exists():  # say why, from result.json
         raise ValidationError(f"{directory / 'plan.pddl'}: no plan ({no_plan_reason(directory)})")
-    plan = _read_plan(plan_path or directory / "plan.pddl", timed=True)
+    plan = _read_plan(plan_path or directory / "plan.pddl", timed=True, directory=directory)
     verdict = validate(directory, plan, k_sigma=k_sigma, step=step, tolerance=tolerance, cascade=cascade)
     if as_json:
         click.echo(json.dumps(verdict.to_dict(), indent=1, sort_keys=True))
