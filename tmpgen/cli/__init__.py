@@ -25,6 +25,15 @@ from .solve import solve
 from .validate import validate
 
 
+def error_line(message: str) -> None:
+    """The one error printer: ``Error: MESSAGE`` on stderr, one line, every control character and
+    terminal escape (from a file name, a file's bytes, a planner's output) written as an escape
+    (:func:`tmpgen.text.printable`)."""
+    from ..text import printable
+
+    click.echo(f"Error: {printable(' | '.join(message.splitlines()))}", err=True)
+
+
 class _Group(click.Group):
     """The ``tmpgen`` group: every error exits 1 with one line on stderr.
 
@@ -40,17 +49,17 @@ class _Group(click.Group):
             with signals_as_exceptions():
                 code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except Interrupted as exc:  # SIGTERM, SIGHUP: stopped like Ctrl-C, exit 128 + n
-            click.echo(f"Error: interrupted by {signal.Signals(exc.signum).name}", err=True)
+            error_line(f"interrupted by {signal.Signals(exc.signum).name}")
             sys.exit(128 + exc.signum)
         except click.UsageError as exc:
             hint = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
-            click.echo(f"Error: {exc.format_message()}{hint}", err=True)
+            error_line(f"{exc.format_message()}{hint}")
             sys.exit(1)
         except click.ClickException as exc:
-            exc.show()
+            error_line(exc.format_message())
             sys.exit(1)
         except click.Abort:  # Ctrl-C (click turns KeyboardInterrupt into Abort)
-            click.echo("Error: interrupted by SIGINT", err=True)
+            error_line("interrupted by SIGINT")
             sys.exit(128 + signal.SIGINT)
         sys.exit(code if isinstance(code, int) else 0)
 

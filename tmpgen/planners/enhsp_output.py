@@ -171,13 +171,27 @@ def transition_names(domain_text: str) -> dict[str, str]:
             for m in re.finditer(r"\(\s*:(action|process|event)\s+([^\s()]+)", text, re.I)}
 
 
+def action_arities(domain_text: str) -> dict[str, int]:
+    """``{action name: number of parameters}`` of a PDDL domain text (lower-cased names; an action
+    without ``:parameters`` takes none)."""
+    text = re.sub(r";[^\n]*", "", domain_text)
+    out: dict[str, int] = {}
+    for m in re.finditer(r"\(\s*:action\s+([^\s()]+)\s*(:parameters\s*\(([^()]*)\))?", text, re.I):
+        out[m.group(1).lower()] = m.group(3).count("?") if m.group(2) else 0
+    return out
+
+
 def is_timed(domain_text: str) -> bool:
     """Whether the domain has time: processes, events, durative actions or ``#t``."""
     text = re.sub(r";[^\n]*", "", domain_text).lower()
     return any(k in text for k in (":process", ":event", ":durative-action", "#t"))
 
 
-def _happenings(section: list[str], kinds: Mapping[str, str], timed: bool) -> list[PrintedHappening]:
+def _happenings(section: list[str], kinds: Mapping[str, str], timed: bool,
+                arities: Mapping[str, int] | None = None) -> list[PrintedHappening]:
+    """The printed plan's lines; ValueError for a line that is not one, a name that is not an
+    action or event of the domain, or an action with another number of arguments than the
+    domain's ``:parameters`` (``arities``)."""
     out: list[PrintedHappening] = []
     for raw in section:
         m = _WAIT.match(raw)
@@ -186,13 +200,17 @@ def _happenings(section: list[str], kinds: Mapping[str, str], timed: bool) -> li
             continue
         m = _HAPPEN.match(raw)
         if m is None:
-            raise ValueError(f"not a plan line: {raw!r}")
+            raise ValueError(f"not a plan line: '{_cut(raw)}'")
         words = m["body"].lower().split()
         if not words:
-            raise ValueError(f"empty happening: {raw!r}")
+            raise ValueError(f"empty happening: '{_cut(raw)}'")
         kind = kinds.get(words[0], "action" if not kinds else "")
         if kind not in ("action", "event"):
-            raise ValueError(f"{words[0]!r} is not an action or event of the domain: {raw!r}")
+            raise ValueError(f"{words[0]!r} is not an action or event of the domain: '{_cut(raw)}'")
+        want = (arities or {}).get(words[0]) if kind == "action" else None
+        if want is not None and len(words) - 1 != want:
+            raise ValueError(f"action {_cut(words[0], 80)} takes {want} argument{'s' if want != 1 else ''} "
+                             f"in the domain, the plan gives it {len(words) - 1}: '{_cut(raw)}'")
         out.append(PrintedHappening(_fraction(m["t"]), kind, words[0], tuple(words[1:])))
     if timed:
         for a, b in zip(out, out[1:]):
@@ -254,7 +272,11 @@ _LINE_EXCERPT = 300
 
 
 def _cut(line: str, limit: int = _LINE_EXCERPT) -> str:
-    return line if len(line) <= limit else line[:limit] + f"... ({len(line)} characters)"
+    """An excerpt of planner output for a message: at most ``limit`` characters, control
+    characters and terminal escapes written as escapes (:func:`tmpgen.text.printable`)."""
+    from ..text import printable
+
+    return printable(line, limit) + (f" ({len(line)} characters)" if len(line) > limit else "")
 
 
 def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_out: bool = False,
@@ -306,7 +328,7 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
             section = _plan_section(stdout)
             if section is None:
                 raise ValueError("'Problem Solved' without a 'Found Plan:' section")
-            happenings = _happenings(section, kinds, timed)
+            happenings = _happenings(section, kinds, timed, action_arities(domain_text) if domain_text else None)
             if plan_file is not None:
                 printed = [(h.name, h.args) for h in happenings if h.kind == "action"]
                 if _plan_file_actions(plan_file, kinds) != printed:
