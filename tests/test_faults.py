@@ -344,7 +344,45 @@ CASES.update({
 })
 
 # ---- issue 22, resources: Java heap, plan-length cap, --java, planner grandchildren, planner output
+# (the fake planners of this area, and the heap's memory status (exit 3), are in tests/test_resources_planner.py)
+def _long_plan(name: str, steps: int, line: bytes = b"0.000000: (goto_waypoint s wp1)\n") -> Callable[[Path], None]:
+    return _write(name, line * steps)
+
+
+def _plain_file(name: str) -> Callable[[Path], None]:
+    def setup(w: Path) -> None:
+        (w / name).write_text("#!/bin/sh\necho hi\n")
+        (w / name).chmod(0o644)
+    return setup
+
+
 CASES.update({
+    "validate plan of 10^6 actions (task cap, before parsing)": Case(
+        ("validate", "D", "--plan", "long.pddl"), r"long\.pddl: the plan has 1000000 steps, more than this task's limit "
+                                                  r"of 21$", _long_plan("long.pddl", 10**6)),
+    "validate plan one step above the task's step bound": Case(
+        ("validate", "D", "--plan", "p.pddl"), r"p\.pddl: the plan has 22 steps, more than this task's limit of 21$",
+        _long_plan("p.pddl", 22)),
+    "validate PDDL mode: the plan's length is checked before the PDDL": Case(
+        ("validate", "/dev/zero", "D/problem.pddl", "long.pddl"),
+        r"long\.pddl: the plan has 1000000 steps, more than the limit of 100000$", _long_plan("long.pddl", 10**6)),
+    "validate plan of 2 * 10^6 blank lines": Case(
+        ("validate", "D", "--plan", "blank.pddl"), r"blank\.pddl: the plan file has 2000000 lines, more than the limit of "
+                                                   r"1000000$", _long_plan("blank.pddl", 2 * 10**6, b"\n")),
+    "plot --plan of 10^6 actions": Case(
+        ("plot", "D", "--plan", "long.pddl"), r"long\.pddl: the plan has 1000000 steps, more than this task's limit of 21$",
+        _long_plan("long.pddl", 10**6)),
+    "solve --java ./missing (relative, from the current directory)": Case(
+        ("solve", "D", "--java", "./missing"), r"--java.*java: '\./missing' is not an executable file \(no such file\)"),
+    "solve --java not executable": Case(
+        ("solve", "D", "--java", "./plain.sh"), r"java: '\./plain\.sh' is not an executable file \(not executable\)",
+        _plain_file("plain.sh")),
+    "solve --java a directory": Case(("solve", "D", "--java", "./D"), r"java: '\./D' is not an executable file \(a directory\)"),
+    "solve --java not on PATH": Case(("solve", "D", "--java", "no-such-java-here"),
+                                     r"java: 'no-such-java-here' is not an executable file \(not found on PATH\)"),
+    "solve scenario --java missing, before the build": Case(
+        ("solve", "tiny.yaml", "-o", "NEW", "--java", "/nowhere/java"),
+        r"java: '/nowhere/java' is not an executable file \(no such file\)", None, ("NEW",)),
 })
 
 # ---- issue 22, outputs: the output-set contract: simulate, sample, publish, plot, bench, -o

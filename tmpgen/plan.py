@@ -94,8 +94,8 @@ class Plan:
         cap = PLAN_STEPS if max_steps is None else min(max_steps, PLAN_STEPS)
         steps = sum(1 for ln in data.split(b"\n") if ln.split(b";", 1)[0].strip())
         if steps > cap:
-            why = "" if max_steps is None or max_steps >= PLAN_STEPS else " a plan of this task can have"
-            raise ValidationError(f"{path}: the plan has {steps} steps, more than the{why} limit of {cap}")
+            whose = "this task's limit" if cap < PLAN_STEPS else "the limit"
+            raise ValidationError(f"{path}: the plan has {steps} steps, more than {whose} of {cap}")
         try:
             text = decode_text(data)
         except InputFileError as exc:
@@ -104,10 +104,10 @@ class Plan:
 
 
 def step_cap(step_bound: int | None) -> int:
-    """The most plan lines a plan of a task can have: every ``goto_waypoint`` takes at least one
-    belief step and a plan uses at most ``step_bound`` of them (names.json's ``step_bound``:
-    horizon and battery), plus the PDDL+ flavour's ``finish``; ``limits.PLAN_STEPS`` when the
-    bound is unknown."""
+    """The most plan lines a plan of a task can have ("this task's limit"): every
+    ``goto_waypoint`` takes at least one belief step and a plan uses at most ``step_bound`` of
+    them (names.json's ``step_bound``: horizon and battery), plus the PDDL+ flavour's
+    ``finish``; ``limits.PLAN_STEPS`` when the bound is unknown."""
     from .limits import PLAN_STEPS
 
     if step_bound is None or isinstance(step_bound, bool) or not isinstance(step_bound, int) or step_bound < 0:

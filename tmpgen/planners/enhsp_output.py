@@ -155,12 +155,16 @@ def _plan_section(stdout: str) -> list[str] | None:
         start = next(i for i, ln in enumerate(lines) if ln.strip() == "Found Plan:")
     except StopIteration:
         return None
+    from ..limits import PLAN_STEPS
+
     body: list[str] = []
     for ln in lines[start + 1:]:
         if ln.startswith("Plan-Length:"):
             return body
         if ln.strip():
             body.append(ln.strip())
+            if len(body) > 4 * PLAN_STEPS:  # actions, waits and events
+                raise ValueError(f"the printed plan has more than {4 * PLAN_STEPS} lines")
     raise ValueError("the printed plan has no 'Plan-Length:' line after it (truncated output)")
 
 
