@@ -303,7 +303,7 @@ CASES: dict[str, Case] = {
     "solve --timeout 0 exact": Case(("solve", "D", "--timeout", "0", "--planner", "exact"), r"got 0"),
     "solve scenario --timeout -1": Case(("solve", "tiny.yaml", "-o", "NEW", "--timeout", "-1"), r"got -1", None,
                                         ("NEW",)),
-    "solve --memory-mb 0": Case(("solve", "D", "--memory-mb", "0"), r"--memory-mb.*0 is not in the range x>=16"),
+    "solve --memory-mb 0": Case(("solve", "D", "--memory-mb", "0"), r"--memory-mb.*must be an integer of MiB >= 16, got 0"),
     "solve made-up ENHSP flag": Case(("solve", "D", "--params", "-frobnicate 3"),
                                      r"params: '-frobnicate' is not an ENHSP option"),
     "solve ENHSP flag without value": Case(("solve", "D", "--params", "-planner"), r"params: -planner needs a value"),
@@ -353,6 +353,18 @@ CASES.update({
 
 # ---- issue 22, api: the Python API and typed errors
 CASES.update({
+    # the CLI's option checks are the API's (tmpgen.arguments): the same words, after the flag
+    "api: solve --memory-mb 15": Case(("solve", "D", "--memory-mb", "15"),
+                                      r"--memory-mb.*must be an integer of MiB >= 16, got 15 \(see"),
+    "api: solve scenario --memory-mb -1": Case(("solve", "tiny.yaml", "-o", "NEW", "--memory-mb", "-1"),
+                                               r"--memory-mb.*must be an integer of MiB >= 16, got -1 \(see", None, ("NEW",)),
+    "api: solve --memory-mb 1.5": Case(("solve", "D", "--memory-mb", "1.5"), r"--memory-mb.*'1\.5' is not a valid integer"),
+    "api: solve --timeout 0": Case(("solve", "D", "--timeout", "0"),
+                                   r"--timeout.*must be a finite number of seconds > 0, got 0\.0 \(see"),
+    "api: bench --timeout -1": Case(("bench", "--smoke", "-o", "NEW/results.md", "--timeout", "-1"),
+                                    r"--timeout.*must be a finite number of seconds > 0, got -1\.0 \(see", None, ("NEW",)),
+    "api: validate --step 1e-9": Case(("validate", "D", "--step", "1e-9"),
+                                      r"--step.*must be a finite number of metres > 0 and >= 0\.0001, got 1e-09 \(see"),
 })
 
 

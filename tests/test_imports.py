@@ -88,15 +88,16 @@ def test_import_tmpgen_is_light():
     assert [m for m in mods if m.split(".")[0] in ("unified_planning", "up_enhsp", "matplotlib", "shapely")] == []
 
 
-API = ["CompileOptions", "Compiled", "Plan", "RunResult", "Scenario", "SolveResult", "Status", "Verdict", "compile",
-       "load_scenario", "run", "solve", "validate"]
+API = ["ArgumentError", "CompileError", "CompileOptions", "Compiled", "InputFileError", "OptionError", "OutputError",
+       "Plan", "PlannerError", "RunResult", "SamplingError", "Scenario", "ScenarioError", "SolveResult", "Status",
+       "TmpgenError", "ValidationError", "Verdict", "compile", "load_scenario", "run", "solve", "validate"]
 
 
 def test_dir_lists_the_api():
     import tmpgen
 
     assert [n for n in dir(tmpgen) if not n.startswith("__")] == API
-    assert sorted(tmpgen.__all__) == API
+    assert tmpgen.__all__ == API  # kept sorted
 
 
 @pytest.mark.slow

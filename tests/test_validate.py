@@ -9,7 +9,7 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from tmpgen.errors import ValidationError
+from tmpgen.errors import OptionError, ValidationError
 from tmpgen.plan import Plan, PlanStep
 from tmpgen.roadmap import shortest_path
 from tmpgen.validate import ellipse_polygon, validate
@@ -191,12 +191,12 @@ def test_hand_made_invalid_plans(good, corridor, mutate: str, pddl_kind: str) ->
         ([PlanStep(0.0, "fly", ("s", "g"))], {}, "unknown action"),
         ([PlanStep(0.0, "goto_waypoint", ("s", "nowhere"))], {}, "'nowhere' is not a waypoint"),
         ([PlanStep(0.0, "goto_waypoint", ("s",))], {}, "takes \\(from to\\)"),
-        ([], {"k_sigma": 0.0}, "k_sigma must be > 0"),
-        ([], {"step": -1.0}, "step must be > 0"),
+        ([], {"k_sigma": 0.0}, "validate: k_sigma: must be a finite number > 0, got 0.0"),
+        ([], {"step": -1.0}, "validate: step: must be a finite number of metres > 0, got -1.0"),
     ],
 )
 def test_unusable_inputs_raise(corridor, steps, kwargs, match) -> None:
-    with pytest.raises(ValidationError, match=match):
+    with pytest.raises(ValidationError if not kwargs else OptionError, match=match):
         validate(corridor, Plan(tuple(steps)), **kwargs)
 
 

@@ -8,6 +8,10 @@ The public API, one stage per name::
     validate(compiled, plan)             -> Verdict       (tmpgen.validate; Plan)
     run(scenario, validate=True)         -> RunResult     (tmpgen.pipeline: all of the above)
 
+and the errors they raise on purpose (``TmpgenError`` and its subclasses, :mod:`tmpgen.errors`;
+each is also the stdlib exception it is: ``ArgumentError`` a ``TypeError``, ``OptionError`` a
+``ValueError``, ...).
+
 Import-light: ``import tmpgen`` loads none of the stages (no unified-planning, no matplotlib);
 each name is imported on first use (PEP 562 ``__getattr__``), is listed by ``dir(tmpgen)`` and
 is seen by type checkers and IDEs through the ``TYPE_CHECKING`` imports below (and ``py.typed``).
@@ -24,6 +28,8 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from .compiler import Compiled, compile
     from .encoding import CompileOptions
+    from .errors import (ArgumentError, CompileError, InputFileError, OptionError, OutputError, PlannerError,
+                         SamplingError, ScenarioError, TmpgenError, ValidationError)
     from .pipeline import RunResult, run
     from .plan import Plan
     from .planners.status import Status
@@ -31,8 +37,10 @@ if TYPE_CHECKING:
     from .solve import SolveResult, solve
     from .validate import Verdict, validate
 
-__all__ = ["load_scenario", "Scenario", "compile", "CompileOptions", "Compiled", "solve", "SolveResult", "Status",
-           "validate", "Verdict", "Plan", "run", "RunResult"]
+#: The errors the API raises on purpose (tmpgen/errors.py): ``except tmpgen.TmpgenError`` catches
+#: them all; each also derives from the stdlib exception it is (``ValueError``, ``TypeError``, ...).
+_ERRORS = ("ArgumentError", "CompileError", "InputFileError", "OptionError", "OutputError", "PlannerError",
+           "SamplingError", "ScenarioError", "TmpgenError", "ValidationError")
 
 _LAZY = {
     "load_scenario": "tmpgen.scenario",
@@ -48,7 +56,13 @@ _LAZY = {
     "Plan": "tmpgen.plan",
     "run": "tmpgen.pipeline",
     "RunResult": "tmpgen.pipeline",
+    **dict.fromkeys(_ERRORS, "tmpgen.errors"),
 }
+
+__all__ = ["ArgumentError", "CompileError", "CompileOptions", "Compiled", "InputFileError", "OptionError",
+           "OutputError", "Plan", "PlannerError", "RunResult", "SamplingError", "Scenario", "ScenarioError",
+           "SolveResult", "Status", "TmpgenError", "ValidationError", "Verdict", "compile", "load_scenario",
+           "run", "solve", "validate"]  # sorted; the same names as _LAZY (tests/test_imports.py)
 
 
 def __getattr__(name: str) -> Any:
@@ -79,3 +93,4 @@ class _Package(types.ModuleType):
 
 
 sys.modules[__name__].__class__ = _Package
+

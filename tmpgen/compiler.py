@@ -969,8 +969,13 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
     ``tmpgen.belief.edge_beliefs`` when not given.  ``scenario_path`` is recorded in names.json so
     ``Compiled.from_dir`` can rebuild everything.
     """
-    if not isinstance(options, CompileOptions):
-        raise CompileError(f"options: must be a CompileOptions, got {type(options).__name__}")
+    from .arguments import check_type
+
+    check_type("compile", "scenario", scenario, Scenario, "a Scenario (tmpgen.load_scenario)")
+    check_type("compile", "roadmap", roadmap, Roadmap, "a Roadmap", optional=True)
+    check_type("compile", "options", options, CompileOptions, "a CompileOptions")
+    check_type("compile", "scenario_path", scenario_path, (str, Path), "a path", optional=True)
+    check_type("compile", "beliefs", beliefs, dict, "a dict of EdgeBelief by (source, target)", optional=True)
     if world is None:
         from .geometry import build_world
 

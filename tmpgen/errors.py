@@ -62,6 +62,26 @@ class OutputError(TmpgenError, OSError):
     directory another run holds); nothing of the set was published."""
 
 
+class ArgumentError(TmpgenError, TypeError):
+    """A public function (``tmpgen.compile``, ``tmpgen.solve``, ...) was given an argument of the
+    wrong type; the message names the function, the argument, what it takes and what it got:
+    ``compile: scenario: expected a Scenario (tmpgen.load_scenario), got None``."""
+
+
+class OptionError(TmpgenError, ValueError):
+    """A numeric option is out of its range (``timeout=-1``, ``memory_mb=0``).
+
+    ``detail`` is the message without the function and the option's name (``must be a finite
+    number of seconds > 0, got -1``): the CLI puts the option's flag in front of it instead.
+    """
+
+    def __init__(self, where: str, name: str, detail: str):
+        self.where = where
+        self.name = name
+        self.detail = detail
+        super().__init__(f"{where}: {name}: {detail}" if where else f"{name}: {detail}")
+
+
 class _Full(Exception):
     pass
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Union
 
 from .encoding import DEFAULT_FLAVOUR
-from .errors import CompileError, PlannerError, ScenarioError, TmpgenError
+from .errors import ArgumentError, CompileError, PlannerError, ScenarioError, TmpgenError
 from .manifest import Manifest
 from .solve import SolveResult, read_names, result_files, solve
 
@@ -152,17 +152,20 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     :class:`~tmpgen.errors.TmpgenError` subclasses naming the file and the field.
     """
     import contextlib
-    import math
     from dataclasses import replace
 
+    from .arguments import check_memory_mb, check_timeout, check_type, given
     from .compiler import Compiled
     from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, output_directory, publish
     from .planners.params import check_params
     from .scenario import Scenario
 
     # every option and input is checked before anything is built, run or written
-    if timeout is not None and not (timeout > 0 and math.isfinite(timeout)):
-        raise PlannerError(f"timeout: must be a finite number > 0 of seconds, got {timeout!r}")
+    check_type("run", "output", output, (str, Path), "a directory path", optional=True)
+    check_timeout(timeout, "run")
+    check_memory_mb(memory_mb, "run")
+    check_type("run", "params", params, str, "ENHSP options (a str)", optional=True)
+    check_type("run", "java", java, (str, Path), "the path of a Java executable", optional=True)
     if params is not None:
         check_params(params.split())
     if isinstance(densify, bool) or not isinstance(densify, int) or densify < 0:
@@ -180,11 +183,11 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             if not directory.is_dir():
                 raise PlannerError(f"{source}: not a scenario (.yaml) nor a build directory")
             pair = (directory / "domain.pddl", directory / "problem.pddl")
-        elif isinstance(source, tuple) and len(source) == 2:
+        elif isinstance(source, tuple) and len(source) == 2 and all(isinstance(x, (str, Path)) for x in source):
             pair = (Path(source[0]), Path(source[1]))
         else:
-            raise PlannerError(f"input: expected a scenario, a Compiled, a build directory or (domain, problem) "
-                               f"paths, got {source!r}")
+            raise ArgumentError(f"run: source: expected a scenario, a Compiled, a build directory or (domain, problem) "
+                                f"paths, got {given(source)}")
         if poses is not None:
             raise PlannerError(f"--poses {poses}: built files have their roadmap; give the scenario to resample")
         out = out or pair[1].parent

@@ -666,6 +666,11 @@ def load_scenario(path: str | Path) -> Scenario:
     two documents are deep-merged, mappings key by key, every other value (lists included)
     replaced by the extending file's.  Chains are allowed, cycles are refused.
     """
+    from os import PathLike
+
+    from .arguments import check_type
+
+    check_type("load_scenario", "path", path, (str, PathLike), "a scenario path or a bundled name")
     p = resolve_scenario_path(path)
     if not p.exists() and not p.suffix:
         names = ", ".join(sorted(bundled_scenarios()))

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union
 
-from .errors import PlannerError
+from .arguments import check_memory_mb, check_positive, check_timeout, check_type, given
+from .errors import ArgumentError, PlannerError
 from .manifest import Manifest
 from .plan import Plan, plan_waypoints
 from .planners.enhsp import ENGINE_NAME, PddlText, TmpgenEnhspEngine, register_engines
@@ -154,8 +155,9 @@ def _inputs(source: Any) -> _Inputs:  # duck-typed: a Compiled has domain_text a
         if not d.is_dir():
             raise PlannerError(f"input {str(d)!r}: not a build directory (give domain and problem files)")
         source = (d / "domain.pddl", d / "problem.pddl")
-    if not isinstance(source, (tuple, list)) or len(source) != 2:
-        raise PlannerError(f"input: expected a Compiled, a build directory or (domain, problem) paths, got {source!r}")
+    if not isinstance(source, (tuple, list)) or len(source) != 2 or not all(isinstance(x, (str, Path)) for x in source):
+        raise ArgumentError(f"solve: compiled_or_paths: expected a Compiled, a build directory or (domain, problem) "
+                            f"paths, got {given(source)}")
     dom, prob = Path(source[0]), Path(source[1])
     manifest = read_names(prob.parent)
     domain_text, problem_text = _read(dom, "domain file"), _read(prob, "problem file")
@@ -319,10 +321,18 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     guided anytime loop (:func:`tmpgen.planners.anytime.anytime_solve`: greedy search on the
     guided ground task under a bisected cost bound ``dist + w tr < J_b``; the result is the best
     plan found, ``result.anytime`` its record); False, or ``params`` given: one ENHSP run.  Planner
-    failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`.
+    failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`, an argument of
+    the wrong type :class:`~tmpgen.errors.ArgumentError`, a number out of its range (``timeout``,
+    ``memory_mb``, ``grace``) :class:`~tmpgen.errors.OptionError` (:mod:`tmpgen.arguments`, the
+    checks the CLI's options use too).
     """
     if not isinstance(planner, str) or not planner:
-        raise PlannerError(f"planner: must be an engine name, got {planner!r}")
+        raise ArgumentError(f"solve: planner: expected an engine name, got {given(planner)}")
+    check_timeout(timeout)
+    check_memory_mb(memory_mb)
+    check_positive("solve", "grace", grace, unit=" of seconds")
+    check_type("solve", "params", params, (str, list, tuple), "ENHSP options (a str or a list of str)", optional=True)
+    check_type("solve", "java", java, (str, Path), "the path of a Java executable", optional=True)
     inputs = _inputs(compiled_or_paths)
     # the roadmap pre-check before eta's: where no walk reaches the goal it says where the safe part ends
     early = (_battery_precheck(inputs.compiled) or _reach_precheck(inputs.compiled)

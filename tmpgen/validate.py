@@ -283,10 +283,12 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
     waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
     """
-    if k_sigma is not None and not (k_sigma > 0 and math.isfinite(k_sigma)):
-        raise ValidationError(f"validate: k_sigma must be > 0, got {k_sigma!r}")
-    if not (step > 0 and math.isfinite(step)):
-        raise ValidationError(f"validate: step must be > 0 m, got {step!r}")
+    from .arguments import check_positive, check_type
+
+    check_type("validate", "plan", plan, Plan, "a Plan (tmpgen.Plan.parse, or a SolveResult's .plan)")
+    check_positive("validate", "k_sigma", k_sigma, optional=True)
+    check_positive("validate", "step", step, unit=" of metres")
+    check_positive("validate", "tolerance", tolerance)
     compiled = _load(compiled_or_dir)
     sc = compiled.scenario
     if k_sigma is None:

@@ -81,17 +81,23 @@ def poses_note(wanted: int, placed: int) -> str | None:
 
 
 def positive_finite(at_least: float | None = None, unit: str = "") -> Callable[..., float | None]:
-    """A click callback: the value must be a finite number > 0 (and >= ``at_least``): ``inf``,
-    ``nan``, ``-1`` are refused before anything runs, and so is a tiny value that would turn a
-    loop over steps into a time bomb."""
-    import math
+    """A click callback: the value must be a finite number > 0 (and >= ``at_least``), checked by
+    :func:`tmpgen.arguments.check_positive`, the check the API uses."""
+    from ..arguments import check_positive
 
-    def check(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
-        if value is None:
-            return value
-        what = f"a finite number{unit} > 0" + (f" and >= {at_least:g}" if at_least is not None else "")
-        if not (value > 0 and math.isfinite(value)) or (at_least is not None and value < at_least):
-            raise click.BadParameter(f"must be {what}, got {value!r}")
-        return value
+    return api_option(lambda value: check_positive("", "", value, unit=unit, at_least=at_least, optional=True))
 
-    return check
+
+def api_option(check: Callable[[Any], Any]) -> Callable[..., Any]:
+    """A click callback running one of :mod:`tmpgen.arguments`' checks (``check_timeout``,
+    ``check_memory_mb``): the CLI refuses an option in the words the API uses, after the flag
+    (``Invalid value for '--timeout': must be a finite number of seconds > 0, got -1.0``)."""
+    from ..errors import OptionError
+
+    def callback(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+        try:
+            return check(value)
+        except OptionError as exc:
+            raise click.BadParameter(exc.detail) from None
+
+    return callback

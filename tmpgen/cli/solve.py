@@ -12,9 +12,10 @@ from typing import Any
 
 import click
 
+from ..arguments import check_memory_mb, check_timeout
 from ..encoding import DEFAULT_FLAVOUR
 from ..errors import PlannerError
-from .common import poses_note, positive_finite, tmpgen_errors
+from .common import api_option, poses_note, tmpgen_errors
 
 
 @click.command()
@@ -25,7 +26,7 @@ from .common import poses_note, positive_finite, tmpgen_errors
 @click.option("--planner", default="enhsp", show_default=True, metavar="NAME",
               help="enhsp, exact, or any installed unified-planning engine that supports the problem kind "
                    "(e.g. lpg, tamer: numeric flavour).")
-@click.option("--timeout", type=float, default=60.0, show_default=True, callback=positive_finite(unit=" of seconds"),
+@click.option("--timeout", type=float, default=60.0, show_default=True, callback=api_option(check_timeout),
               help="Planner time limit [s] (> 0, finite).")
 @click.option("--params", default=None, help="ENHSP options (default: the flavour's table in docs/solve.md); "
               "-delta is added from the compile Delta and must equal it.")
@@ -40,7 +41,7 @@ from .common import poses_note, positive_finite, tmpgen_errors
 @click.option("--chance/--no-chance", "chance", default=None,
               help="Building: the collision chance constraint (scenario safety, default on; --no-chance only "
                    "for experiments, its plans may leave the safe space); build files keep theirs.")
-@click.option("--memory-mb", type=click.IntRange(min=16), default=None, help="Java heap limit (-Xmx) [MiB].")
+@click.option("--memory-mb", type=int, default=None, callback=api_option(check_memory_mb), help="Java heap limit (-Xmx) [MiB].")
 @click.option("--validate/--no-validate", "do_validate", default=True, show_default=True)
 @click.option("--precheck/--no-precheck", "do_precheck", default=True, show_default=True,
               help="Prove 'no plan' with the battery and eta pre-checks before running the planner.")

@@ -1,0 +1,84 @@
+"""The argument checks at the entry of the public API (``tmpgen.compile``, ``solve``, ``validate``,
+``run``, ``load_scenario``), and of the CLI options that are the same arguments.
+
+One home per check: ``tmpgen.solve(c, timeout=-1)`` and ``tmpgen solve --timeout -1`` are refused
+by the same function in the same words (the CLI's callbacks, :func:`tmpgen.cli.common.api_option`
+and ``positive_finite``, call these and put the flag in front of :attr:`OptionError.detail`).
+
+A wrong type is an :class:`~tmpgen.errors.ArgumentError` (a ``TypeError``), a number out of its
+range an :class:`~tmpgen.errors.OptionError` (a ``ValueError``); both are one line naming the
+function, the argument, what it takes and what it got (the value cut to an excerpt).
+Import-light: only the standard library and :mod:`tmpgen.errors`.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any
+
+from .errors import ArgumentError, OptionError, excerpt
+
+#: The smallest Java heap (``-Xmx``, MiB) ``solve`` / ``run`` / ``tmpgen solve --memory-mb`` take.
+MEMORY_MB_MIN = 16
+
+
+def given(value: object) -> str:
+    """What a caller passed, for a message: ``None``, ``int 123``, ``str 'garbage'`` (cut)."""
+    return "None" if value is None else f"{type(value).__name__} {excerpt(value, 60)}"
+
+
+def check_type(where: str, name: str, value: object, expected: type | tuple[type, ...], what: str, *,
+               optional: bool = False) -> None:
+    """Refuse ``value`` unless it is an instance of ``expected`` (or None when ``optional``);
+    ``what`` says what the argument takes, in words (``a Scenario (tmpgen.load_scenario)``)."""
+    if optional and value is None:
+        return
+    if not isinstance(value, expected) or (isinstance(value, bool) and bool not in _types(expected)):
+        raise _wrong(where, name, what, value, optional)
+
+
+def _types(expected: type | tuple[type, ...]) -> tuple[type, ...]:
+    return expected if isinstance(expected, tuple) else (expected,)
+
+
+def _wrong(where: str, name: str, what: str, value: object, optional: bool) -> ArgumentError:
+    return ArgumentError(f"{where}: {name}: expected {what}{' or None' if optional else ''}, got {given(value)}")
+
+
+def check_positive(where: str, name: str, value: Any, *, unit: str = "", at_least: float | None = None,
+                   optional: bool = False) -> Any:
+    """``value`` if it is a finite number > 0 (and >= ``at_least``): ``inf``, ``nan``, ``-1`` are
+    refused before anything runs, and so is a tiny value that would turn a loop over steps into a
+    time bomb.  ``unit`` reads after "number" (``" of seconds"``)."""
+    if optional and value is None:
+        return value
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise _wrong(where, name, f"a number{unit}", value, optional)
+    what = f"a finite number{unit} > 0" + (f" and >= {at_least:g}" if at_least is not None else "")
+    v = float(value)
+    if not (v > 0 and math.isfinite(v)) or (at_least is not None and v < at_least):
+        raise OptionError(where, name, f"must be {what}, got {value!r}")
+    return value
+
+
+def check_count(where: str, name: str, value: Any, *, at_least: int, unit: str = "",
+                optional: bool = False) -> Any:
+    """``value`` if it is an integer >= ``at_least`` (a bool or a float is not one)."""
+    if optional and value is None:
+        return value
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise _wrong(where, name, f"an integer{unit}", value, optional)
+    if value < at_least:
+        raise OptionError(where, name, f"must be an integer{unit} >= {at_least}, got {value!r}")
+    return value
+
+
+def check_timeout(value: Any, where: str = "solve") -> Any:
+    """The planner's time limit (None: no limit): a finite number of seconds > 0."""
+    return check_positive(where, "timeout", value, unit=" of seconds", optional=True)
+
+
+def check_memory_mb(value: Any, where: str = "solve") -> Any:
+    """The Java heap limit (None: the default): an integer of MiB >= :data:`MEMORY_MB_MIN`."""
+    return check_count(where, "memory_mb", value, at_least=MEMORY_MB_MIN, unit=" of MiB", optional=True)
