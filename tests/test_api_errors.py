@@ -1,13 +1,17 @@
 """The Python API's errors (issue 22, api): wrong types and out-of-range numbers at the entry of
 every public function are typed ``TmpgenError``s with a stdlib mixin and a one-line message naming
 the function, the argument, what it takes and what it got; the CLI refuses the same options in the
-same words; the errors are exported."""
+same words; the errors are exported; unified-planning's credits banner prints at most once."""
 
 from __future__ import annotations
 
 import inspect
+import io
 import math
+import os
 import re
+import subprocess
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -181,3 +185,68 @@ def test_the_errors_are_exported() -> None:
         # each one also is the stdlib exception a Python user expects
         assert cls is errors.TmpgenError or issubclass(cls, (ValueError, TypeError, OSError, RuntimeError))
     assert issubclass(tmpgen.ArgumentError, TypeError) and issubclass(tmpgen.OptionError, ValueError)
+
+
+# --------------------------------------------------------------------------- the credits banner
+
+BANNER = "*** Credits ***"
+
+
+def _python(code: str, cwd: Path, *flags: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONSAFEPATH", "PYTHONSTARTUP")}
+    return subprocess.run([sys.executable, *flags, "-c", code], cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_credits_banner_prints_once_per_process(tmp_path: Path) -> None:
+    """Three ENHSP engines built the way ``tmpgen.solve`` builds them (no Java runs): one banner."""
+    code = ("from tmpgen.solve import ENGINE_NAME, oneshot_planner, register_engines\n"
+            "register_engines()\n"
+            "for _ in range(3):\n"
+            "    with oneshot_planner(name=ENGINE_NAME) as engine:\n"
+            "        pass\n"
+            "print('done')\n")
+    out = _python(code, tmp_path, "-P")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count(BANNER) == 1 and out.stdout.rstrip().endswith("done"), out.stdout
+
+
+def test_credits_stream_the_caller_set_is_left_alone() -> None:
+    """A stream the caller chose gets every banner (tmpgen turns off only UP's default, stdout)."""
+    from unified_planning.shortcuts import get_environment
+
+    from tmpgen.solve import ENGINE_NAME, oneshot_planner, register_engines
+
+    env = get_environment()
+    before = env.credits_stream
+    mine = io.StringIO()
+    try:
+        env.credits_stream = mine
+        register_engines()
+        for _ in range(2):
+            with oneshot_planner(name=ENGINE_NAME):
+                pass
+        assert env.credits_stream is mine
+        assert mine.getvalue().count(BANNER) == 2
+    finally:
+        env.credits_stream = before
+
+
+def _readme_api_snippet() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    after = text[text.index("Python API"):]
+    snippet = after[after.index("```python\n") + len("```python\n"):]
+    return snippet[:snippet.index("```")]
+
+
+@pytest.mark.slow
+@pytest.mark.java
+def test_readme_api_example_prints_the_banner_once(tmp_path: Path) -> None:
+    """The README's "Python API" example as a script (``tmpgen.run``, then ``tmpgen.solve``: two
+    planners): it runs, and UP's credits banner appears once."""
+    snippet = _readme_api_snippet()
+    assert "tmpgen.run(" in snippet and "tmpgen.solve(" in snippet
+    out = _python(snippet, tmp_path, "-P")
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.count(BANNER) == 1, out.stdout
+    assert (tmp_path / "out" / "corridor" / "plan.pddl").is_file()

@@ -253,12 +253,32 @@ def up_engine_problem(name: str, problem: Any) -> tuple[Any, str]:
                        "the numeric flavour (--flavour numeric) has no processes or events")
 
 
+def oneshot_planner(**kwargs: Any) -> Any:
+    """``OneshotPlanner(**kwargs)``, with unified-planning's credits banner printed at most once per
+    process.
+
+    UP prints the engine's credits (ENHSP's developers, in colour) to its environment's
+    ``credits_stream`` (stdout unless set) each time a ``OneshotPlanner`` is built: a script that
+    follows the README's API example (``tmpgen.run``, then ``tmpgen.solve``) printed it twice, and a
+    loop of solves once per solve.  tmpgen keeps UP's convention of crediting the engine, once:
+    after the first planner is built, the stream is turned off if it is still UP's default (this
+    process's stdout); a stream the caller set, or None, is left as it is.  The CLI turns it off
+    before anything (its stdout is the command's report), and so do sweep workers."""
+    import sys
+
+    from unified_planning.shortcuts import OneshotPlanner, get_environment
+
+    env = get_environment()
+    engine = OneshotPlanner(**kwargs)
+    if env.credits_stream is not None and env.credits_stream in (sys.stdout, sys.__stdout__):
+        env.credits_stream = None  # printed once (just now); not again
+    return engine
+
+
 def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveResult:
     """Run a unified-planning engine (``tmpgen-exact``, or any UP engine name) on the compiled
     problem through ``OneshotPlanner`` and read its result."""
     import warnings
-
-    from unified_planning.shortcuts import OneshotPlanner
 
     register_engines()
     name = TMPGEN_PLANNERS.get(planner, planner)
@@ -270,7 +290,7 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # UP's "cannot establish ...", up-tamer's "does not support timeout"
         try:
-            with OneshotPlanner(name=name) as engine:
+            with oneshot_planner(name=name) as engine:
                 res = engine.solve(problem, timeout=timeout)
         except PlannerError:
             raise
@@ -553,10 +573,8 @@ def _enhsp_once(problem: Any, engine_params: dict[str, Any], timeout: float | No
     """One ENHSP run on ``problem`` (its texts, numbers model or ground task: ``tmpgen_info``)."""
     start = time.monotonic()
     if through_up:
-        from unified_planning.shortcuts import OneshotPlanner
-
         register_engines()
-        with OneshotPlanner(name=ENGINE_NAME, params=engine_params) as eng:
+        with oneshot_planner(name=ENGINE_NAME, params=engine_params) as eng:
             res = eng.solve(problem, timeout=timeout)
             outcome = eng.last_outcome
     else:
