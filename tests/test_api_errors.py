@@ -1,7 +1,8 @@
 """The Python API's errors (issue 22, api): wrong types and out-of-range numbers at the entry of
 every public function are typed ``TmpgenError``s with a stdlib mixin and a one-line message naming
 the function, the argument, what it takes and what it got; the CLI refuses the same options in the
-same words; the errors are exported; unified-planning's credits banner prints at most once."""
+same words; the errors are exported; unified-planning's credits banner prints at most once; Python
+run from a checkout that is not installed says what to do."""
 
 from __future__ import annotations
 
@@ -250,3 +251,27 @@ def test_readme_api_example_prints_the_banner_once(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.count(BANNER) == 1, out.stdout
     assert (tmp_path / "out" / "corridor" / "plan.pddl").is_file()
+
+
+# --------------------------------------------------------------------------- a checkout not installed
+
+
+def test_checkout_without_install_says_what_to_do() -> None:
+    """Python in the checkout's root without its site-packages (``-S``: no install of tmpgen, so
+    no editable import hook either) finds the checkout's ``tmpgen/`` folder, which has no
+    ``attachments``: ``import tmpgen`` is an ImportError saying what to do, not a bare
+    ``No module named 'tmpgen.attachments'`` from deep inside a stage."""
+    out = _python("import tmpgen", ROOT, "-S", timeout=60)
+    assert out.returncode == 1
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"ImportError: tmpgen is imported from the source checkout {ROOT} "), last
+    assert "pip install -e ." in last and "run Python from outside the checkout" in last
+    assert "ModuleNotFoundError" not in out.stderr
+
+
+def test_installed_tmpgen_maps_its_folders() -> None:
+    """The tmpgen the tests import (an editable install or a wheel) passes the same check and maps
+    ``tmpgen.attachments`` (outside the checkout's root, ``-P``)."""
+    out = _python("import tmpgen.attachments, tmpgen.templates, tmpgen.scenarios; print('ok')", Path("/"), "-P",
+                  timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

@@ -94,3 +94,33 @@ class _Package(types.ModuleType):
 
 sys.modules[__name__].__class__ = _Package
 
+
+def _checkout_message(root: str) -> str:
+    """What to do when Python imports tmpgen from the source checkout ``root`` without its folders
+    mapped (see :func:`_check_mapped`)."""
+    return (f"tmpgen is imported from the source checkout {root} (the current directory or PYTHONPATH), where "
+            "tmpgen.attachments, tmpgen.templates and tmpgen.scenarios do not exist (they are the checkout's "
+            "attachments/, templates/, scenarios/ folders, mapped by an install): install it editable "
+            "(pip install -e .) or run Python from outside the checkout")
+
+
+def _check_mapped() -> None:
+    """Refuse, with what to do, the one recognisable broken import: Python run from the root of a
+    checkout that is not installed editable finds ``tmpgen/`` itself, but ``tmpgen.attachments`` is
+    the checkout's ``attachments/`` folder (``[tool.setuptools.package-dir]``), which only a wheel
+    (a copy) or an editable install (an import hook) maps; every stage would fail later with a bare
+    ``ModuleNotFoundError: No module named 'tmpgen.attachments'``.  Any other import error is left
+    as it is.  Costs a few stat calls (``find_spec`` imports nothing)."""
+    import importlib.util
+    import os.path
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    root = os.path.dirname(here)
+    if os.path.isdir(os.path.join(here, "attachments")) or not os.path.isfile(
+            os.path.join(root, "attachments", "__init__.py")):
+        return  # an installed wheel (the folder is a copy inside), or not a checkout
+    if importlib.util.find_spec(__name__ + ".attachments") is None:
+        raise ImportError(_checkout_message(root), name=__name__ + ".attachments")
+
+
+_check_mapped()
