@@ -8,6 +8,10 @@ The public API, one stage per name::
     validate(compiled, plan)             -> Verdict       (tmpgen.validate; Plan)
     run(scenario, validate=True)         -> RunResult     (tmpgen.pipeline: all of the above)
 
+and the errors they raise on purpose (``TmpgenError`` and its subclasses, :mod:`tmpgen.errors`;
+each is also the stdlib exception it is: ``ArgumentError`` a ``TypeError``, ``OptionError`` a
+``ValueError``, ...).
+
 Import-light: ``import tmpgen`` loads none of the stages (no unified-planning, no matplotlib);
 each name is imported on first use (PEP 562 ``__getattr__``), is listed by ``dir(tmpgen)`` and
 is seen by type checkers and IDEs through the ``TYPE_CHECKING`` imports below (and ``py.typed``).
@@ -24,6 +28,8 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from .compiler import Compiled, compile
     from .encoding import CompileOptions
+    from .errors import (ArgumentError, CompileError, InputFileError, OptionError, OutputError, PlannerError,
+                         SamplingError, ScenarioError, TmpgenError, ValidationError)
     from .pipeline import RunResult, run
     from .plan import Plan
     from .planners.status import Status
@@ -31,8 +37,10 @@ if TYPE_CHECKING:
     from .solve import SolveResult, solve
     from .validate import Verdict, validate
 
-__all__ = ["load_scenario", "Scenario", "compile", "CompileOptions", "Compiled", "solve", "SolveResult", "Status",
-           "validate", "Verdict", "Plan", "run", "RunResult"]
+#: The errors the API raises on purpose (tmpgen/errors.py): ``except tmpgen.TmpgenError`` catches
+#: them all; each also derives from the stdlib exception it is (``ValueError``, ``TypeError``, ...).
+_ERRORS = ("ArgumentError", "CompileError", "InputFileError", "OptionError", "OutputError", "PlannerError",
+           "SamplingError", "ScenarioError", "TmpgenError", "ValidationError")
 
 _LAZY = {
     "load_scenario": "tmpgen.scenario",
@@ -48,7 +56,13 @@ _LAZY = {
     "Plan": "tmpgen.plan",
     "run": "tmpgen.pipeline",
     "RunResult": "tmpgen.pipeline",
+    **dict.fromkeys(_ERRORS, "tmpgen.errors"),
 }
+
+__all__ = ["ArgumentError", "CompileError", "CompileOptions", "Compiled", "InputFileError", "OptionError",
+           "OutputError", "Plan", "PlannerError", "RunResult", "SamplingError", "Scenario", "ScenarioError",
+           "SolveResult", "Status", "TmpgenError", "ValidationError", "Verdict", "compile", "load_scenario",
+           "run", "solve", "validate"]  # sorted; the same names as _LAZY (tests/test_imports.py)
 
 
 def __getattr__(name: str) -> Any:
@@ -79,3 +93,34 @@ class _Package(types.ModuleType):
 
 
 sys.modules[__name__].__class__ = _Package
+
+
+def _checkout_message(root: str) -> str:
+    """What to do when Python imports tmpgen from the source checkout ``root`` without its folders
+    mapped (see :func:`_check_mapped`)."""
+    return (f"tmpgen is imported from the source checkout {root} (the current directory or PYTHONPATH), where "
+            "tmpgen.attachments, tmpgen.templates and tmpgen.scenarios do not exist (they are the checkout's "
+            "attachments/, templates/, scenarios/ folders, mapped by an install): install it editable "
+            "(pip install -e .) or run Python from outside the checkout")
+
+
+def _check_mapped() -> None:
+    """Refuse, with what to do, the one recognisable broken import: Python run from the root of a
+    checkout that is not installed editable finds ``tmpgen/`` itself, but ``tmpgen.attachments`` is
+    the checkout's ``attachments/`` folder (``[tool.setuptools.package-dir]``), which only a wheel
+    (a copy) or an editable install (an import hook) maps; every stage would fail later with a bare
+    ``ModuleNotFoundError: No module named 'tmpgen.attachments'``.  Any other import error is left
+    as it is.  Costs a few stat calls (``find_spec`` imports nothing)."""
+    import importlib.util
+    import os.path
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    root = os.path.dirname(here)
+    if os.path.isdir(os.path.join(here, "attachments")) or not os.path.isfile(
+            os.path.join(root, "attachments", "__init__.py")):
+        return  # an installed wheel (the folder is a copy inside), or not a checkout
+    if importlib.util.find_spec(__name__ + ".attachments") is None:
+        raise ImportError(_checkout_message(root), name=__name__ + ".attachments")
+
+
+_check_mapped()

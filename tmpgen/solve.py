@@ -19,7 +19,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union
 
-from .errors import PlannerError
+from .arguments import check_memory_mb, check_positive, check_timeout, check_type, given
+from .errors import ArgumentError, PlannerError
 from .manifest import Manifest
 from .plan import Plan, plan_waypoints
 from .planners.enhsp import ENGINE_NAME, PddlText, TmpgenEnhspEngine, register_engines
@@ -154,8 +155,9 @@ def _inputs(source: Any) -> _Inputs:  # duck-typed: a Compiled has domain_text a
         if not d.is_dir():
             raise PlannerError(f"input {str(d)!r}: not a build directory (give domain and problem files)")
         source = (d / "domain.pddl", d / "problem.pddl")
-    if not isinstance(source, (tuple, list)) or len(source) != 2:
-        raise PlannerError(f"input: expected a Compiled, a build directory or (domain, problem) paths, got {source!r}")
+    if not isinstance(source, (tuple, list)) or len(source) != 2 or not all(isinstance(x, (str, Path)) for x in source):
+        raise ArgumentError(f"solve: compiled_or_paths: expected a Compiled, a build directory or (domain, problem) "
+                            f"paths, got {given(source)}")
     dom, prob = Path(source[0]), Path(source[1])
     manifest = read_names(prob.parent)
     domain_text, problem_text = _read(dom, "domain file"), _read(prob, "problem file")
@@ -251,12 +253,32 @@ def up_engine_problem(name: str, problem: Any) -> tuple[Any, str]:
                        "the numeric flavour (--flavour numeric) has no processes or events")
 
 
+def oneshot_planner(**kwargs: Any) -> Any:
+    """``OneshotPlanner(**kwargs)``, with unified-planning's credits banner printed at most once per
+    process.
+
+    UP prints the engine's credits (ENHSP's developers, in colour) to its environment's
+    ``credits_stream`` (stdout unless set) each time a ``OneshotPlanner`` is built: a script that
+    follows the README's API example (``tmpgen.run``, then ``tmpgen.solve``) printed it twice, and a
+    loop of solves once per solve.  tmpgen keeps UP's convention of crediting the engine, once:
+    after the first planner is built, the stream is turned off if it is still UP's default (this
+    process's stdout); a stream the caller set, or None, is left as it is.  The CLI turns it off
+    before anything (its stdout is the command's report), and so do sweep workers."""
+    import sys
+
+    from unified_planning.shortcuts import OneshotPlanner, get_environment
+
+    env = get_environment()
+    engine = OneshotPlanner(**kwargs)
+    if env.credits_stream is not None and env.credits_stream in (sys.stdout, sys.__stdout__):
+        env.credits_stream = None  # printed once (just now); not again
+    return engine
+
+
 def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveResult:
     """Run a unified-planning engine (``tmpgen-exact``, or any UP engine name) on the compiled
     problem through ``OneshotPlanner`` and read its result."""
     import warnings
-
-    from unified_planning.shortcuts import OneshotPlanner
 
     register_engines()
     name = TMPGEN_PLANNERS.get(planner, planner)
@@ -268,7 +290,7 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # UP's "cannot establish ...", up-tamer's "does not support timeout"
         try:
-            with OneshotPlanner(name=name) as engine:
+            with oneshot_planner(name=name) as engine:
                 res = engine.solve(problem, timeout=timeout)
         except PlannerError:
             raise
@@ -319,10 +341,18 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     guided anytime loop (:func:`tmpgen.planners.anytime.anytime_solve`: greedy search on the
     guided ground task under a bisected cost bound ``dist + w tr < J_b``; the result is the best
     plan found, ``result.anytime`` its record); False, or ``params`` given: one ENHSP run.  Planner
-    failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`.
+    failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`, an argument of
+    the wrong type :class:`~tmpgen.errors.ArgumentError`, a number out of its range (``timeout``,
+    ``memory_mb``, ``grace``) :class:`~tmpgen.errors.OptionError` (:mod:`tmpgen.arguments`, the
+    checks the CLI's options use too).
     """
     if not isinstance(planner, str) or not planner:
-        raise PlannerError(f"planner: must be an engine name, got {planner!r}")
+        raise ArgumentError(f"solve: planner: expected an engine name, got {given(planner)}")
+    check_timeout(timeout)
+    check_memory_mb(memory_mb)
+    check_positive("solve", "grace", grace, unit=" of seconds")
+    check_type("solve", "params", params, (str, list, tuple), "ENHSP options (a str or a list of str)", optional=True)
+    check_type("solve", "java", java, (str, Path), "the path of a Java executable", optional=True)
     inputs = _inputs(compiled_or_paths)
     # the roadmap pre-check before eta's: where no walk reaches the goal it says where the safe part ends
     early = (_battery_precheck(inputs.compiled) or _reach_precheck(inputs.compiled)
@@ -543,10 +573,8 @@ def _enhsp_once(problem: Any, engine_params: dict[str, Any], timeout: float | No
     """One ENHSP run on ``problem`` (its texts, numbers model or ground task: ``tmpgen_info``)."""
     start = time.monotonic()
     if through_up:
-        from unified_planning.shortcuts import OneshotPlanner
-
         register_engines()
-        with OneshotPlanner(name=ENGINE_NAME, params=engine_params) as eng:
+        with oneshot_planner(name=ENGINE_NAME, params=engine_params) as eng:
             res = eng.solve(problem, timeout=timeout)
             outcome = eng.last_outcome
     else:
