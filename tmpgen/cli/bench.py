@@ -1,4 +1,10 @@
-"""``tmpgen bench``: the paper's evaluation on the bundled corridor, written as Markdown."""
+"""``tmpgen bench``: the paper's evaluation on the bundled corridor, written as Markdown.
+
+A complete run (every case of its suite, the exact planner included) writes ``-o`` (default
+:data:`DEFAULT_OUTPUT`, the committed table, whose other suite's section it keeps).  A partial
+run (``--smoke``, ``--no-exact``) would replace that table with a fragment, so it writes only
+where ``-o`` is given; without it the Markdown goes to stdout.
+"""
 
 from __future__ import annotations
 
@@ -12,10 +18,14 @@ import click
 
 from .common import positive_finite, tmpgen_errors
 
+#: Where a complete run writes without ``-o``: the results table committed with the docs.
+DEFAULT_OUTPUT = Path("docs/results.md")
+
 
 @click.command()
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False, path_type=Path),
-              default=Path("docs/results.md"), show_default=True, help="The Markdown results file.")
+              default=None, help=f"The Markdown results file (default: {DEFAULT_OUTPUT} for a complete run; "
+              "--smoke and --no-exact print to stdout unless -o is given).")
 @click.option("--smoke", is_flag=True, help="One cell only (Delta 1, dFactor 2) and its exact run: for CI.")
 @click.option("--repeat", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs per case; times are the median.")
@@ -28,7 +38,7 @@ from .common import positive_finite, tmpgen_errors
 @click.option("--suite", type=click.Choice(["all", "paper", "belief"]), default="all", show_default=True,
               help="paper: Table I, modes, battery, scaling; belief: the belief-binding suite only; all: both.")
 @tmpgen_errors
-def bench(output: Path, smoke: bool, repeat: int, timeout: float, exact: bool, progress: bool, suite: str) -> None:
+def bench(output: Path | None, smoke: bool, repeat: int, timeout: float, exact: bool, progress: bool, suite: str) -> None:
     """Reproduce the paper's evaluation (Table I, battery, scaling, modes, optimality gap) into OUTPUT."""
     from unified_planning.environment import get_environment
 
@@ -48,6 +58,14 @@ def bench(output: Path, smoke: bool, repeat: int, timeout: float, exact: bool, p
             bar = wrap
         result = run_bench(smoke=smoke, repeat=repeat, timeout=timeout, exact=exact, progress=bar, suite=suite)
     text = render(result)
+    solved = sum(1 for r in result.runs if r.solved)
+    counts = (f"{len(result.runs)} runs, {solved} with a plan, "
+              f"{sum(1 for r in result.runs if r.verdict == 'VALID')} valid")
+    if output is None and (smoke or not exact):  # a fragment never replaces the committed table
+        click.echo(text, nl=False)
+        click.echo(f"stdout: {counts} (give -o FILE to write them)", err=True)
+        return
+    output = output or DEFAULT_OUTPUT
     if suite != "all" and output.is_file():  # keep the other suite's tables of the last run
         from ..bench import splice_belief
 
@@ -58,6 +76,4 @@ def bench(output: Path, smoke: bool, repeat: int, timeout: float, exact: bool, p
         # belief: the old file with the new belief section; paper: the new tables with the old one
         text = splice_belief(old, text) if suite == "belief" else splice_belief(text, old)
     write_outputs(output.parent if str(output.parent) else Path("."), {output.name: text})
-    solved = sum(1 for r in result.runs if r.solved)
-    click.echo(f"{output}: {len(result.runs)} runs, {solved} with a plan, "
-               f"{sum(1 for r in result.runs if r.verdict == 'VALID')} valid")
+    click.echo(f"{output}: {counts}")
