@@ -4,14 +4,18 @@
 (``tmpgen.limits``), so ``ros_map: /dev/zero``, a FIFO or a directory is refused at once and a huge
 file is refused before it is parsed.  :func:`write_outputs` writes every file of a stage to a
 temporary name in the target directory and renames them into place only once all of them were
-written.
+written (all or nothing: a failed rename puts the previous set back).  :func:`output_directory`
+locks a directory a run writes, :func:`source_directory` one it reads (:func:`held_directories`
+both at once).
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
+import secrets
 import stat
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping
@@ -119,8 +123,12 @@ BUILD_FILES = ("domain.pddl", "problem.pddl", "names.json", "roadmap.json",
                "ground/domain.pddl", "ground/problem.pddl", "ground/actions.json")
 RESULT_FILES = ("result.json", "plan.pddl", "enhsp.log")
 PLOT_FILES = ("plan.png", "plan.svg", "trace.png", "trace.svg")
+#: What ``tmpgen simulate`` writes.
+SIMULATE_FILES = ("simulate.json", "simulate.png")
 #: Everything made from a plan after the solve (``tmpgen plot``, ``tmpgen simulate``).
-DERIVED_FILES = PLOT_FILES + ("simulate.json", "simulate.png")
+DERIVED_FILES = PLOT_FILES + SIMULATE_FILES
+#: What ``tmpgen sample`` writes; it replaces a build of another roadmap and all made from it.
+SAMPLE_FILES = ("roadmap.json", "roadmap.png")
 #: Published after every other file of a set: a plan is never on disk before the result.json
 #: that describes it.
 PUBLISHED_LAST = ("plan.pddl",)
@@ -143,21 +151,26 @@ def _umask() -> int:
 
 
 def publish(directory: str | Path, files: Mapping[str, str | bytes], *, replaces: Iterable[str] = ()) -> list[Path]:
-    """Write ``{relative name: content}`` into ``directory`` as one set.
+    """Write ``{relative name: content}`` into ``directory`` as one set, all or nothing.
 
-    Every file is first written in full to a temporary name beside its final one (an OS error --
-    disk full, read-only file system, a path under a file -- removes every temporary file and
-    raises :class:`~tmpgen.errors.OutputError`, one line, the directory as it was); then the
-    files of ``replaces`` that are not in ``files`` are removed (a previous run's outputs that
-    this set supersedes), and the temporary files are renamed into place, those of
-    :data:`PUBLISHED_LAST` last.  Files get the mode a plain ``open`` would give them
-    (``0o666`` minus the umask).  Returns the final paths in ``files``' sorted order.
+    Every target is checked first (one that is a directory is refused before anything is
+    written); every file is then written in full to a temporary name beside its final one (an
+    OS error -- disk full, read-only file system, a path under a file -- removes every temporary
+    file and raises :class:`~tmpgen.errors.OutputError`, one line, the directory as it was);
+    then the files of ``replaces`` that are not in ``files`` are removed (a previous run's outputs
+    that this set supersedes), and the temporary files are renamed into place, those of
+    :data:`PUBLISHED_LAST` last.  The old files are kept under backup names (hard links) until the
+    last rename succeeded: a rename that fails puts every replaced and removed file back, so no
+    file of the new set is visible beside the old ones.  Files get the mode a plain ``open``
+    would give them (``0o666`` minus the umask).  Returns the final paths in ``files``' sorted
+    order.
     """
     d = Path(directory)
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise _output_error(d, exc, "cannot create the output directory") from None
+    check_replaceable(d, files)
     mode = 0o666 & ~_umask()
     temps: list[tuple[Path, Path]] = []
     try:
@@ -181,17 +194,79 @@ def publish(directory: str | Path, files: Mapping[str, str | bytes], *, replaces
             written.unlink(missing_ok=True)
         raise
     new = {str(Path(n)) for n in files}
+    stale = [d / name for name in replaces if str(Path(name)) not in new]
     with _signals_held(), _publish_errors(d, temps):
-        for name in replaces:
-            if str(Path(name)) not in new:
-                stale = d / name
-                if stale.is_file() or stale.is_symlink():
-                    stale.unlink()
-                if stale.parent != d and stale.parent.is_dir() and not any(stale.parent.iterdir()):
-                    stale.parent.rmdir()
-        for written, final in sorted(temps, key=lambda t: (t[1].name in PUBLISHED_LAST, str(t[1]))):
-            os.replace(written, final)
+        _commit(stale, sorted(temps, key=lambda t: (t[1].name in PUBLISHED_LAST, str(t[1]))))
+    for path in stale:  # an emptied subdirectory of the old set (ground/) goes with it
+        if path.parent != d and path.parent.is_dir() and not any(path.parent.iterdir()):
+            with contextlib.suppress(OSError):
+                path.parent.rmdir()
     return [final for _, final in temps]
+
+
+def check_replaceable(directory: str | Path, names: Iterable[str]) -> None:
+    """Refuse (:class:`~tmpgen.errors.OutputError`) when a file of ``names`` in ``directory``
+    could not be replaced: it is a directory.  :func:`publish` checks its set before writing; a
+    run checks what it may publish before the work (``tmpgen solve`` before the planner)."""
+    for name in names:
+        final = Path(directory) / name
+        if final.is_dir() and not final.is_symlink():
+            raise OutputError(f"{final}: cannot publish the outputs: it is a directory (remove it, or choose "
+                              "another -o)")
+
+
+def _backup(path: Path) -> Path | None:
+    """A hard link to ``path`` (a file or a symbolic link) under a fresh hidden name beside it, or
+    None when there is nothing at ``path``.  Linking (not renaming) keeps ``path`` in place until
+    the new file replaces it atomically."""
+    if not (path.is_file() or path.is_symlink()):
+        return None
+    while True:
+        bak = path.with_name(f".{path.name}.{secrets.token_hex(4)}.old.tmp")
+        try:
+            os.link(path, bak, follow_symlinks=False)
+            return bak
+        except FileExistsError:
+            continue
+        except OSError:  # a file system without hard links: a copy does
+            import shutil
+
+            shutil.copy2(path, bak, follow_symlinks=False)
+            return bak
+
+
+def _commit(stale: list[Path], renames: list[tuple[Path, Path]]) -> None:
+    """Remove ``stale`` and rename each ``(temporary, final)`` into place; on an OS error, undo
+    what was done (the old files back from their backups, new files removed) and re-raise."""
+    undo: list[tuple[Path | None, Path]] = []  # (backup or None: the path did not exist, path)
+    backups: list[Path] = []
+    try:
+        for path in stale:
+            bak = _backup(path)
+            if bak is None:
+                continue
+            backups.append(bak)
+            undo.append((bak, path))
+            path.unlink()
+        for written, final in renames:
+            bak = _backup(final)
+            if bak is not None:
+                backups.append(bak)
+            undo.append((bak, final))
+            os.replace(written, final)
+    except BaseException:
+        for bak, path in reversed(undo):
+            with contextlib.suppress(OSError):
+                if bak is not None:
+                    os.replace(bak, path)
+                else:
+                    path.unlink(missing_ok=True)
+        for bak in backups:
+            bak.unlink(missing_ok=True)
+        raise
+    for bak in backups:
+        with contextlib.suppress(OSError):
+            bak.unlink()
 
 
 @contextlib.contextmanager
@@ -222,6 +297,16 @@ def _signals_held() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def _lock(fd: int, d: Path, op: int) -> None:
+    import fcntl
+
+    try:
+        fcntl.flock(fd, op | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise OutputError(f"{d}: another tmpgen run is writing into this directory (wait for it, "
+                          "or choose another -o)") from None
+
+
 @contextlib.contextmanager
 def output_directory(directory: str | Path) -> Iterator[Path]:
     """Hold ``directory`` for one run: created if missing, locked against other tmpgen runs
@@ -230,7 +315,8 @@ def output_directory(directory: str | Path) -> Iterator[Path]:
     anything was published leaves the file system as it was).
 
     A second run into a locked directory is refused at once with
-    :class:`~tmpgen.errors.OutputError`, before it writes anything.
+    :class:`~tmpgen.errors.OutputError`, before it writes anything; so is a run into a directory
+    another run reads (:func:`source_directory`).
     """
     import fcntl
 
@@ -242,11 +328,7 @@ def output_directory(directory: str | Path) -> Iterator[Path]:
     except OSError as exc:
         raise _output_error(d, exc, "cannot create the output directory") from None
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise OutputError(f"{d}: another tmpgen run is writing into this directory (wait for it, "
-                              "or choose another -o)") from None
+        _lock(fd, d, fcntl.LOCK_EX)
         try:
             yield d
         finally:
@@ -255,6 +337,49 @@ def output_directory(directory: str | Path) -> Iterator[Path]:
                     d.rmdir()  # only if empty
     finally:
         os.close(fd)
+
+
+@contextlib.contextmanager
+def source_directory(directory: str | Path) -> Iterator[Path]:
+    """Hold an existing ``directory`` that a run reads (a solved build that ``plot`` or
+    ``simulate`` draws from): a shared ``flock``, so readers run side by side, but a run that
+    writes into it (:func:`output_directory`) cannot replace the plan while it is read, and a
+    reader is refused while such a run holds it.  Nothing is created."""
+    import fcntl
+
+    d = Path(directory)
+    try:
+        fd = os.open(d, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise OutputError(f"{d}: cannot read the directory: {exc.strerror or exc}") from None
+    try:
+        _lock(fd, d, fcntl.LOCK_SH)
+        yield d
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def held_directories(source: str | Path, output: str | Path) -> Iterator[Path]:
+    """``source`` read and ``output`` written by one run: :func:`output_directory` on ``output``
+    and, when it is another directory, :func:`source_directory` on ``source`` (source first, so
+    a run whose output is locked has read nothing).  Yields the output directory."""
+    src, out = Path(source), Path(output)
+    with contextlib.ExitStack() as stack:
+        same = out.exists() and src.exists() and os.path.samefile(src, out)
+        if not same:
+            stack.enter_context(source_directory(src))
+        yield stack.enter_context(output_directory(out))
+
+
+def file_digest(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, as hex (``""`` when it cannot be read): what a derived file
+    records of the plan it was made from."""
+    try:
+        with open(path, "rb") as fh:
+            return hashlib.file_digest(fh, "sha256").hexdigest()
+    except OSError:
+        return ""
 
 
 def write_outputs(directory: str | Path, files: Mapping[str, str | bytes]) -> list[Path]:

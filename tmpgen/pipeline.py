@@ -15,7 +15,9 @@ itself failed).  With ``output`` the run's files -- the build (from a scenario),
 (:func:`tmpgen.fileio.publish`: the previous run's plan, log, plots and simulation results that the
 new set does not replace are removed; ``plan.pddl`` last); the directory is locked for the run
 (:func:`tmpgen.fileio.output_directory`); any error before the end leaves it as it was
-(docs/solve.md, "Output directories").
+(docs/solve.md, "Output directories").  A build solved into another directory (``tmpgen solve D
+-o OUT``, or D's own domain and problem files byte for byte) carries its build files along, so
+OUT is a complete set that ``plot``, ``validate`` and ``simulate`` read alone.
 """
 
 from __future__ import annotations
@@ -28,12 +30,12 @@ from typing import TYPE_CHECKING, Union
 from .encoding import DEFAULT_FLAVOUR
 from .errors import CompileError, PlannerError, ScenarioError, TmpgenError
 from .manifest import Manifest
-from .solve import SolveResult, read_names, result_files, solve
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # tmpgen.solve loads unified-planning (seconds): imported where a run needs it
     from .compiler import Compiled
     from .planners.status import Status
     from .scenario import Scenario
+    from .solve import SolveResult
     from .validate import Verdict
 
 #: What :func:`run` accepts.
@@ -125,6 +127,27 @@ def _rebuilt(directory: Path) -> "tuple[Compiled | None, str | None]":
         return None, str(exc)
 
 
+def _is_build(pair: tuple[Path, Path], compiled: "Compiled") -> bool:
+    """Are ``(domain, problem)`` byte for byte the files of the build ``compiled`` was rebuilt
+    from (``tmpgen solve D/domain.pddl D/problem.pddl``), so that its names.json describes them?"""
+    from .errors import InputFileError
+    from .fileio import read_text
+    from .limits import PDDL_BYTES
+
+    try:
+        return (read_text(pair[0], PDDL_BYTES) == compiled.domain_text
+                and read_text(pair[1], PDDL_BYTES) == compiled.problem_text)
+    except InputFileError:
+        return False  # solve reads them again and says why
+
+
+def _same_dir(a: Path, b: Path) -> bool:
+    try:
+        return a.samefile(b)
+    except OSError:
+        return False
+
+
 def _validated(result: SolveResult, target: "Compiled | Path") -> tuple[SolveResult, "Verdict | None"]:
     from .validate import validate
 
@@ -156,9 +179,10 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     from dataclasses import replace
 
     from .compiler import Compiled
-    from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, output_directory, publish
+    from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, check_replaceable, output_directory, publish
     from .planners.params import check_params
     from .scenario import Scenario
+    from .solve import read_names, result_files, solve
 
     # every option and input is checked before anything is built, run or written
     if timeout is not None and not (timeout > 0 and math.isfinite(timeout)):
@@ -189,6 +213,8 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             raise PlannerError(f"--poses {poses}: built files have their roadmap; give the scenario to resample")
         out = out or pair[1].parent
     with output_directory(out) if out is not None else contextlib.nullcontext(None) as held:
+        if held is not None:  # a target that cannot be replaced is refused before the work
+            check_replaceable(held, BUILD_FILES + RESULT_FILES)
         compiled: Compiled | None = None
         target: Compiled | Path | None = None
         solve_source: object
@@ -216,8 +242,10 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             target = pair[1].parent if manifest is not None else None
             if manifest is not None:
                 rebuilt, mismatch = _rebuilt(pair[1].parent)
-                if rebuilt is not None and directory is not None:  # the same texts, with its model
-                    compiled = target = solve_source = rebuilt
+                if rebuilt is not None and (directory is not None or _is_build(pair, rebuilt)):
+                    compiled = target = solve_source = rebuilt  # the same texts, with its model
+                    if held is not None and not _same_dir(held, pair[1].parent):
+                        build_files = rebuilt.files()  # OUT gets the build it was solved from
         densified = None
         if densify:
             if compiled is None or mismatch is not None:

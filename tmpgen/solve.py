@@ -647,10 +647,12 @@ def _eta_precheck(compiled: Any) -> SolveResult | None:
 
 
 def result_files(result: SolveResult) -> dict[str, str]:
-    """``{file name: text}`` of a result: ``result.json`` always, ``plan.pddl`` when there is a plan,
-    ``enhsp.log`` (ENHSP's stdout, then its stderr) when ENHSP ran."""
+    """``{file name: text}`` of a result: ``result.json`` always, ``plan.pddl`` when there is a plan
+    and the run did not end in an error (the validator failed on it: result.json lists its steps,
+    but no plan.pddl invites ``validate``/``simulate`` to use it), ``enhsp.log`` (ENHSP's stdout,
+    then its stderr) when ENHSP ran."""
     files = {"result.json": json.dumps(result.to_json(), indent=1, sort_keys=True) + "\n"}
-    if result.plan is not None:
+    if result.plan is not None and result.status is not Status.ERROR:
         files["plan.pddl"] = result.plan.to_pddl()
     if result.stdout or result.stderr:
         files["enhsp.log"] = result.stdout + ("\n--- stderr ---\n" + result.stderr if result.stderr else "")

@@ -71,17 +71,19 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
     (and valid), 1 error, 2 no plan exists, 3 timeout or memory limit, 4 validation failed.
     """
-    from unified_planning.environment import get_environment
+    from ..pipeline import is_scenario_path  # light: the arguments are checked before the planner stack loads
 
-    from ..pipeline import is_scenario_path, run
-    from ..solve import summary
-
-    get_environment().credits_stream = None
     if len(inputs) > 2:
         raise PlannerError(f"inputs: give a scenario, a build directory, or DOMAIN PROBLEM; got {len(inputs)} paths")
     source: Any = inputs[0] if len(inputs) == 1 else (inputs[0], inputs[1])
     if len(inputs) == 1 and is_scenario_path(inputs[0]) and output is None:
         raise PlannerError(f"{inputs[0]}: a scenario needs -o DIR for the build and the results")
+    from unified_planning.environment import get_environment
+
+    from ..pipeline import run
+    from ..solve import summary
+
+    get_environment().credits_stream = None
     done = run(source, output=output, planner=planner, timeout=timeout, params=params, java=java,
                memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
                dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
