@@ -291,7 +291,8 @@ CASES: dict[str, Case] = {
     "plot --k-sigma inf": Case(("plot", "D", "-k", "inf"), r"got inf"),
     "plot binary plan": Case(("plot", "D", "--plan", "bin.pddl"), r"bin\.pddl: is not UTF-8 text",
                              _write("bin.pddl", b"\x00\xff\xfe" * 10)),
-    "plot without a plan": Case(("plot", "D"), r"D/plan\.pddl: no plan"),
+    # (plot D without a plan draws the map, exit 0: tests/test_outputs_contract.py)
+    "plot a plan file that is not there": Case(("plot", "D", "--plan", "none.pddl"), r"none\.pddl: no plan"),
     # ---- sample
     "sample -o a dangling symlink": Case(("sample", "tiny.yaml", "-o", "dangling"), r"dangling: is a dangling symbolic link",
                                          _symlink("dangling", "nowhere"), ("dangling",)),
@@ -348,7 +349,29 @@ CASES.update({
 })
 
 # ---- issue 22, outputs: the output-set contract: simulate, sample, publish, plot, bench, -o
+_OTHER_ROADMAP = _both(_roadmap(_node(1, "theta", 0.5)), lambda w: shutil.copy(w / "rm.json", w / "D/roadmap.json"),
+                       _write("D/plan.pddl", "0.000: (goto_waypoint s wp1) [1.5]\n"))
 CASES.update({
+    # a target of the set that cannot be replaced: refused before the planner runs, nothing replaced
+    "solve into a plan.pddl directory": Case(("solve", "D"), r"D/plan\.pddl: cannot publish the outputs: it is a "
+                                             r"directory", lambda w: (w / "D/plan.pddl").mkdir()),
+    "solve scenario into a result.json directory": Case(("solve", "tiny.yaml", "-o", "D"),
+                                                        r"D/result\.json: cannot publish the outputs: it is a directory",
+                                                        lambda w: (w / "D/result.json").mkdir()),
+    "build over a names.json directory": Case(("build", "tiny.yaml", "-o", "D"),
+                                              r"D/names\.json: cannot publish the outputs: it is a directory",
+                                              lambda w: ((w / "D/names.json").unlink(), (w / "D/names.json").mkdir())),
+    # one roadmap per directory: roadmap.json that is not the build's (names.json's) is refused
+    "validate another roadmap.json": Case(("validate", "D"), r"D/roadmap\.json: not the roadmap this build was "
+                                          r"compiled from", _OTHER_ROADMAP),
+    "plot another roadmap.json": Case(("plot", "D"), r"D/roadmap\.json: not the roadmap this build was compiled from",
+                                      _OTHER_ROADMAP),
+    "simulate another roadmap.json": Case(("simulate", "D", "--runs", "5"), r"D/roadmap\.json: not the roadmap this "
+                                          r"build was compiled from", _OTHER_ROADMAP),
+    "plot an unsolved build, roadmap.json another": Case(("plot", "D"), r"D/roadmap\.json: not the roadmap",
+                                                        _both(_roadmap(_node(1, "theta", 0.5)),
+                                                              lambda w: shutil.copy(w / "rm.json", w / "D/roadmap.json"))),
+    "simulate a missing directory": Case(("simulate", "nothing"), r"nothing: not a directory", None, ("nothing",)),
 })
 
 # ---- issue 22, api: the Python API and typed errors

@@ -119,10 +119,6 @@ def _bad_names(d: Path) -> None:
     (d / "names.json").write_text("{not json")
 
 
-def _no_plan(d: Path) -> None:
-    (d / "plan.pddl").unlink()
-
-
 def _unknown_wp(d: Path) -> None:
     (d / "plan.pddl").write_text("0.0: (goto_waypoint s nowhere)\n")
 
@@ -161,7 +157,6 @@ def _missing_scenario(d: Path) -> None:
 
 
 @pytest.mark.parametrize("breaker, match", [
-    (_no_plan, r"plan\.pddl: no plan"),
     (_bad_names, r"names\.json: the names file is not valid JSON"),
     (_no_names, r"names\.json: no names file"),
     (_unknown_wp, r"plan\.pddl: step .*'nowhere' is not a waypoint of the roadmap"),

@@ -926,7 +926,7 @@ class Compiled:
         d = Path(directory)
         manifest = Manifest.load(d, error=CompileError)
         scenario = manifest.scenario(error=CompileError)
-        roadmap = manifest.roadmap_of(error=CompileError)
+        roadmap = manifest.build_roadmap(d, error=CompileError)  # names.json's, equal to roadmap.json
         path = str(manifest.scenario_file(error=CompileError))
         out = compile(scenario, roadmap=roadmap, options=manifest.compile_options(),
                       scenario_path=path)

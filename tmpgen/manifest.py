@@ -228,3 +228,31 @@ class Manifest:
         if self.roadmap is None:
             raise error(f"{self.where}: no roadmap inside the names file")
         return Roadmap.from_json(self.roadmap, source=f"{self.where}: roadmap")
+
+    def build_roadmap(self, directory: str | Path, *, error: type[TmpgenError] = TmpgenError) -> "Roadmap":
+        """The one roadmap of the build directory: the one inside names.json (what the PDDL files
+        were compiled from), refused with ``error`` when ``roadmap.json`` beside it holds another
+        (``plot``, ``simulate``, ``validate`` and ``solve`` all see the same roadmap);
+        ``roadmap.json`` alone for a names file without one."""
+        from .errors import InputFileError
+        from .fileio import read_json
+        from .limits import JSON_BYTES
+        from .roadmap import Roadmap
+
+        f = Path(directory) / "roadmap.json"
+        inline = self.roadmap_of(error=error) if self.roadmap is not None else None
+        if not f.is_file():
+            if inline is None:
+                raise error(f"{f}: no roadmap (and no roadmap inside names.json)")
+            return inline
+        try:
+            on_disk = Roadmap.from_json(read_json(f, JSON_BYTES, "roadmap"), source=str(f))
+        except InputFileError as exc:
+            why = str(exc)
+            raise error(f"{f}: the roadmap {why}" if why.startswith("is ") else f"{f}: {why}") from None
+        except TmpgenError as exc:
+            raise error(str(exc)) from None
+        if inline is not None and on_disk.to_json() != inline.to_json():
+            raise error(f"{f}: not the roadmap this build was compiled from (the one inside {self.where}); "
+                        "rebuild the directory (tmpgen build SCENARIO --roadmap FILE -o DIR)")
+        return inline or on_disk

@@ -141,14 +141,7 @@ def _read_json(path: Path, what: str) -> Any:
 
 
 def _roadmap(directory: Path, manifest: Manifest) -> "Roadmap":
-    from .roadmap import Roadmap
-
-    f = directory / "roadmap.json"
-    if f.is_file():
-        return Roadmap.from_json(_read_json(f, "roadmap"), source=str(f))
-    if manifest.roadmap is not None:
-        return manifest.roadmap_of(error=ReportError)
-    raise ReportError(f"{f}: no roadmap (and no roadmap inside names.json)")
+    return manifest.build_roadmap(directory, error=ReportError)
 
 
 def path_nodes(plan: Plan, roadmap: "Roadmap", *, source: str = "plan") -> tuple[int, ...]:
@@ -403,13 +396,53 @@ def plot_files(report: PlanReport, *, k_sigma: float = 3.0) -> dict[str, bytes]:
 
 def write_plots(directory: str | Path, out: str | Path | None = None, *, k_sigma: float = 3.0,
                 plan_path: str | Path | None = None) -> list[Path]:
-    """Load ``directory`` and write :data:`PLOT_FILES` into ``out`` (default: ``directory``)."""
-    from .fileio import output_directory, publish
+    """Load ``directory`` and write :data:`PLOT_FILES` into ``out`` (default: ``directory``).
 
-    report = load_report(directory, plan_path=plan_path)
-    files = plot_files(report, k_sigma=k_sigma)
-    with output_directory(Path(out) if out is not None else Path(directory)) as d:
-        return publish(d, files)
+    ``directory`` is held for the read (:func:`tmpgen.fileio.held_directories`): a solve cannot
+    replace the plan between the read and the plots' publish."""
+    from .fileio import held_directories, publish
+
+    d = _plot_source(directory)
+    with held_directories(d, Path(out) if out is not None else d) as target:
+        report = load_report(d, plan_path=plan_path)
+        return publish(target, plot_files(report, k_sigma=k_sigma))
+
+
+def _plot_source(directory: str | Path) -> Path:
+    d = Path(directory)
+    if not d.is_dir():
+        raise ReportError(f"{d}: not a directory")
+    return d
+
+
+def map_files(directory: str | Path) -> dict[str, bytes]:
+    """``plan.png``/``plan.svg`` of a build without a plan: the map, the roadmap (names.json's,
+    checked against roadmap.json), landmarks, start and goal, titled with why there is no plan."""
+    import matplotlib
+
+    from .geometry import build_world
+    from .plotting import figure_bytes, roadmap_figure
+
+    d = _plot_source(directory)
+    manifest = Manifest.load(d, error=ReportError)
+    scenario = manifest.scenario(error=ReportError)
+    world = build_world(scenario.map, scenario.robot.radius)
+    fig = roadmap_figure(scenario, world, _roadmap(d, manifest))
+    ax = fig.axes[0]
+    ax.set_title(f"{ax.get_title()}\nno plan: {no_plan_reason(d)}"[:300], fontsize=9)
+    fig.tight_layout()
+    with matplotlib.rc_context({"svg.hashsalt": "tmpgen", "svg.fonttype": "path"}):
+        return {f"plan.{fmt}": figure_bytes(fig, fmt) for fmt in ("png", "svg")}
+
+
+def write_map_plots(directory: str | Path, out: str | Path | None = None) -> list[Path]:
+    """:func:`map_files` of ``directory`` into ``out`` (default: ``directory``), replacing every
+    plot of an earlier plan (:data:`PLOT_FILES`: no trace.png of another plan stays)."""
+    from .fileio import held_directories, publish
+
+    d = _plot_source(directory)
+    with held_directories(d, Path(out) if out is not None else d) as target:
+        return publish(target, map_files(d), replaces=PLOT_FILES)
 
 
 # --------------------------------------------------------------------------- the trade-off front

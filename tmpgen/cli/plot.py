@@ -20,8 +20,16 @@ from .common import positive_finite, tmpgen_errors
 @tmpgen_errors
 def plot(directory: Path, output: Path | None, plan_path: Path | None, k_sigma: float) -> None:
     """Plot a solved build DIR: DIR/plan.png, plan.svg (map, roadmap, path, k-sigma ellipses) and
-    DIR/trace.png, trace.svg (trace of the covariance per belief update, exact EKF and trace mode)."""
-    from ..report import write_plots
+    DIR/trace.png, trace.svg (trace of the covariance per belief update, exact EKF and trace mode).
 
-    for p in write_plots(directory, output, k_sigma=k_sigma, plan_path=plan_path):
+    A build without a plan (not solved yet, or no plan found) gets plan.png, plan.svg with what
+    there is -- the map, the roadmap, start and goal -- and a note saying why there is no plan."""
+    from ..report import no_plan_reason, write_map_plots, write_plots
+
+    if plan_path is None and directory.is_dir() and not (directory / "plan.pddl").exists():
+        paths = write_map_plots(directory, output)
+        click.echo(f"note: no plan ({no_plan_reason(directory)}); drew the map, the roadmap, start and goal")
+    else:
+        paths = write_plots(directory, output, k_sigma=k_sigma, plan_path=plan_path)
+    for p in paths:
         click.echo(str(p))

@@ -2,7 +2,9 @@
 
 Writes ``DIR/roadmap.json`` (the :class:`~tmpgen.roadmap.Roadmap`) and ``DIR/roadmap.png`` (map,
 walls, landmarks with their sensor ranges, nodes and edges) atomically: after an error no file
-is written.  ``SCENARIO`` is a path or the name of a bundled scenario (``corridor``).
+is written.  ``SCENARIO`` is a path or the name of a bundled scenario (``corridor``).  One
+roadmap per directory: a build in DIR (and its plan, results, plots, simulation) was made from
+another roadmap, so the new roadmap replaces that whole set (docs/solve.md, "Output directories").
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ def sample(scenario: str, output: str, poses: int | None, seed: int | None) -> N
 
     matplotlib.use("Agg")  # headless; selected here, never at import time
 
-    from ..fileio import output_directory, publish
+    from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, SAMPLE_FILES, output_directory, publish
     from ..geometry import build_world
     from ..plotting import figure_bytes, roadmap_figure
     from ..sampling import landmark_share, sample_roadmap
@@ -39,8 +41,12 @@ def sample(scenario: str, output: str, poses: int | None, seed: int | None) -> N
         roadmap = sample_roadmap(sc, world)
         text = json.dumps(roadmap.to_json(), indent=2) + "\n"
         png = figure_bytes(roadmap_figure(sc, world, roadmap))
-        paths = publish(out, {"roadmap.json": text, "roadmap.png": png})
+        later = BUILD_FILES + RESULT_FILES + DERIVED_FILES
+        removed = [name for name in later if name not in SAMPLE_FILES and (out / name).is_file()]
+        paths = publish(out, {"roadmap.json": text, "roadmap.png": png}, replaces=SAMPLE_FILES + later)
     click.echo(f"{sc.name}: {len(roadmap.nodes)} poses ({landmark_share(roadmap):.0%} see a landmark), "
                f"{len(roadmap.edges) // 2} edges, seed {roadmap.seed}")
     for p in paths:
         click.echo(f"wrote {p}")
+    if removed:
+        click.echo(f"removed {', '.join(removed)}: made from the previous roadmap")

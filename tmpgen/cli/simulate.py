@@ -1,8 +1,10 @@
 """``tmpgen simulate``: execute a solved plan many times under the scenario's noise (docs/simulate.md).
 
 Writes ``simulate.json`` (the summary) and ``simulate.png`` (sampled true trajectories over the
-map with the planned ellipses) into -o DIR (default: the solved directory).  Exit status 0, 1 on
-errors.
+map with the planned ellipses) into -o DIR (default: the solved directory) as one set.  The solved
+directory is held for the whole run (:func:`tmpgen.fileio.held_directories`: a solve into it is
+refused until the simulation is published), and ``simulate.json`` records the SHA-256 of the plan
+it executed (``plan_sha256``), checked again before publishing.  Exit status 0, 1 on errors.
 """
 
 from __future__ import annotations
@@ -65,7 +67,35 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
     Reports the collision rate of the true robot, arrival within eta, final error, NEES and battery
     (95 % intervals, Wilson for rates) and tests the collisions against the chance constraint.
     """
-    from ..fileio import write_outputs
+    from ..fileio import SIMULATE_FILES, file_digest, held_directories, publish
+    from ..simulate import SimulationError
+
+    out = output or directory
+    if not directory.is_dir():
+        raise SimulationError(f"{directory}: not a directory")
+    with held_directories(directory, out) as held:
+        plan_file = directory / "plan.pddl"
+        digest = file_digest(plan_file)
+        files, data, summary, replanned = _simulated(directory, runs, seed, step, k_sigma, plot, replan, planner,
+                                                     replan_timeout, workers, scheduler)
+        data["plan_sha256"] = digest
+        files["simulate.json"] = json.dumps(data, indent=1, sort_keys=True) + "\n"
+        if file_digest(plan_file) != digest:  # edited by hand meanwhile (tmpgen runs are locked out)
+            raise SimulationError(f"{plan_file}: changed while it was simulated; the results of the old plan "
+                                  "were not written (run tmpgen simulate again)")
+        publish(held, files, replaces=SIMULATE_FILES)
+    click.echo(json.dumps(data, indent=1, sort_keys=True) if as_json else summary.text())
+    if replanned is not None and not as_json:
+        click.echo(replanned.text())
+    if not as_json:
+        click.echo(f"wrote {', '.join(str(out / f) for f in sorted(files))}")
+
+
+def _simulated(directory: Path, runs: int, seed: int, step: float | None, k_sigma: float, plot: bool, replan: bool,
+               planner: str, replan_timeout: float, workers: int | None,
+               scheduler: str | None) -> tuple[dict[str, str | bytes], dict[str, Any], Any, Any]:
+    """The simulation of ``directory``'s plan (the directory held by the caller): the files to
+    publish, the summary as JSON, the summary and the replanning summary (or None)."""
     from ..simulate import chunk_sizes, load_execution, simulate_plan, simulation_figure
 
     ex = load_execution(directory, step=step, k_sigma=k_sigma)
@@ -89,10 +119,4 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
         from ..plotting import figure_bytes
 
         files["simulate.png"] = figure_bytes(simulation_figure(ex, summary), "png")
-    out = output or directory
-    write_outputs(out, files)
-    click.echo(json.dumps(data, indent=1, sort_keys=True) if as_json else summary.text())
-    if replanned is not None and not as_json:
-        click.echo(replanned.text())
-    if not as_json:
-        click.echo(f"wrote {', '.join(str(out / f) for f in sorted(files))}")
+    return files, data, summary, replanned
