@@ -146,6 +146,28 @@ def test_concurrent_run_into_one_directory_is_refused(endless) -> None:  # type:
     assert javas(tmpdir) == [] and list(tmpdir.iterdir()) == []
 
 
+@pytest.mark.parametrize("reader", [("simulate", "out", "--runs", "5"), ("plot", "out"),
+                                    ("simulate", "out", "--runs", "5", "-o", "elsewhere")],
+                         ids=["simulate", "plot", "simulate-o"])
+def test_a_reader_is_refused_while_a_solve_holds_the_directory(endless, reader) -> None:  # type: ignore[no-untyped-def]
+    """``tmpgen solve`` runs (a real process) into out: ``simulate out`` / ``plot out``, another real
+    process, is refused at once instead of reading the plan the solve is about to replace; nothing
+    is written anywhere."""
+    w, tmpdir, out = endless
+    before = snapshot(out)
+    first = _start_endless(w, tmpdir)
+    try:
+        second = tmpgen(*reader, tmpdir=tmpdir, cwd=w)
+        _, err = second.communicate(timeout=120)
+        assert second.returncode == 1, err
+        assert err.strip() == ("Error: out: another tmpgen run is writing into this directory (wait for it, "
+                               "or choose another -o)")
+    finally:
+        first.send_signal(signal.SIGTERM)
+        first.communicate(timeout=30)
+    assert snapshot(out) == before and not (w / "elsewhere").exists()
+
+
 def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", "from tmpgen.cli import main; main()", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=300)
