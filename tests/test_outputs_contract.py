@@ -77,6 +77,19 @@ def test_sample_into_a_build_replaces_the_whole_set(tmp_path: Path) -> None:
     assert v.exit_code == 1 and "VALID" not in v.stdout
 
 
+def test_a_build_keeps_the_sample_picture_only_of_its_own_roadmap(tmp_path: Path) -> None:
+    (tmp_path / "tiny.yaml").write_text(TINY)
+    d = tmp_path / "S"
+    assert CliRunner().invoke(cli, ["sample", str(tmp_path / "tiny.yaml"), "-o", str(d), "--poses", "6"]).exit_code == 0
+    same = CliRunner().invoke(cli, ["build", str(tmp_path / "tiny.yaml"), "--roadmap", str(d / "roadmap.json"),
+                                    "-o", str(d)])
+    assert same.exit_code == 0, same.output
+    assert (d / "roadmap.png").is_file()  # the picture of this build's roadmap
+    other = CliRunner().invoke(cli, ["build", str(tmp_path / "tiny.yaml"), "--poses", "7", "-o", str(d)])
+    assert other.exit_code == 0, other.output
+    assert _names(d) == ["domain.pddl", "names.json", "problem.pddl", "roadmap.json"]
+
+
 def test_a_roadmap_json_that_is_not_the_builds_is_refused(tmp_path: Path) -> None:
     """validate reads names.json's roadmap, plot and simulate read the same one, and each refuses
     a roadmap.json beside it that differs (the directory has one roadmap, or none)."""

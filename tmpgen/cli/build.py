@@ -9,6 +9,9 @@ encoding is described in ``docs/encoding.md``.
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import click
 
 from .common import poses_note, tmpgen_errors
@@ -73,8 +76,10 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
             from ..grounding import enhsp_task
 
             files.update({f"ground/{k}": v for k, v in enhsp_task(compiled.model).files().items()})
-        # the set replaces the previous build as a whole, and the plan, result and plots made from it
-        paths = publish(out, files, replaces=BUILD_FILES + RESULT_FILES + DERIVED_FILES)
+        # the set replaces the previous build as a whole, and the plan, result and plots made from it;
+        # a roadmap.png of tmpgen sample stays only while it shows this build's roadmap
+        picture = () if _same_roadmap(out / "roadmap.json", compiled.roadmap) else ("roadmap.png",)
+        paths = publish(out, files, replaces=BUILD_FILES + RESULT_FILES + DERIVED_FILES + picture)
     m = compiled.model
     click.echo(f"{sc.name}: {len(m.waypoints)} waypoints, {len(m.edges)} directed edges, "
                f"<= {m.max_steps} steps per edge, horizon {m.horizon_steps} steps; "
@@ -94,3 +99,16 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
         click.echo(note)
     for p in paths:
         click.echo(f"wrote {p}")
+
+
+def _same_roadmap(path: Path, roadmap: Any) -> bool:
+    """Does ``path`` (a directory's roadmap.json before the build) hold ``roadmap``?"""
+    from ..errors import TmpgenError
+    from ..roadmap import Roadmap
+
+    if not path.is_file():
+        return False
+    try:
+        return bool(Roadmap.read(path).to_json() == roadmap.to_json())
+    except TmpgenError:
+        return False
