@@ -154,7 +154,8 @@ CASES: dict[str, Case] = {
                                     lambda w: (w / "sub.yaml").mkdir()),
     "scenario is /dev/zero": Case(("build", "/dev/zero", "-o", "D"), r"zero: is a character device"),
     "scenario is a FIFO": Case(BUILD, r"bad\.yaml: is a FIFO, not a scenario file", _fifo("bad.yaml")),
-    "scenario empty": Case(BUILD, r"bad\.yaml: the top level must be a mapping of fields, got None", _write("bad.yaml", "")),
+    "scenario empty": Case(BUILD, r"bad\.yaml: the top level must be a mapping of fields, got an empty document",
+                           _write("bad.yaml", "")),
     "scenario binary": Case(BUILD, r"bad\.yaml: is not UTF-8 text", _write("bad.yaml", b"\xff\xfe\x00garbage")),
     "scenario 2 MiB": Case(BUILD, r"bad\.yaml: is 2 MiB, larger than the 1 MiB limit", _sparse("bad.yaml", 2 << 20)),
     "scenario 1 TiB sparse": Case(BUILD_NEW, r"is 1 TiB, larger than the 1 MiB limit", _sparse("bad.yaml", 1 << 40),
@@ -165,16 +166,20 @@ CASES: dict[str, Case] = {
     "5000-deep nesting": Case(BUILD, r"nested deeper than 64 levels",
                               _write("bad.yaml", TINY + "x: " + "[" * 5000 + "]" * 5000 + "\n")),
     "duplicate field": Case(BUILD, r"duplicate field 'name'", _write("bad.yaml", TINY + "name: again\n")),
-    "top level a list": Case(BUILD, r"the top level must be a mapping of fields, got \[1, 2\]", _write("bad.yaml", "[1, 2]\n")),
+    "top level a list": Case(BUILD, r"the top level must be a mapping of fields, got a list of 2 items$",
+                             _write("bad.yaml", "[1, 2]\n")),
     "python tag": Case(BUILD, r"not valid YAML", _write("bad.yaml", "name: !!python/object/apply:os.system [ls]\n")),
     "integer of 5000 digits": Case(BUILD, r"an integer of more than 4300 digits", _tiny("range: 2.0", "range: " + "9" * 5000)),
     "unknown field": Case(BUILD, r"bad\.yaml: sensor\.rnage: unknown field \(did you mean 'range'\?",
                           _tiny("range: 2.0", "rnage: 2.0")),
     # ---- extends
-    "extends /etc/passwd": Case(BUILD, r"passwd: the top level must be a mapping of fields, got 'root:.{20,60}\.\.\.$",
+    "extends /etc/passwd": Case(BUILD, r"^Error: bad\.yaml: extends: '/etc/passwd' is an absolute path; paths must be relative "
+                                r"and stay inside the scenario's folder \(docs/scenario\.md, Paths\)$",
                                 _write("bad.yaml", "extends: /etc/passwd\n")),
-    "extends /dev/zero": Case(BUILD, r"zero: is a character device", _write("bad.yaml", "extends: /dev/zero\n")),
-    "extends missing": Case(BUILD, r"bad\.yaml: extends: file not found: 'gone\.yaml'", _write("bad.yaml", "extends: gone.yaml\n")),
+    "extends /dev/zero": Case(BUILD, r"bad\.yaml: extends: '/dev/zero' is an absolute path",
+                              _write("bad.yaml", "extends: /dev/zero\n")),
+    "extends missing": Case(BUILD, r"bad\.yaml: extends: cannot read 'gone\.yaml': No such file",
+                            _write("bad.yaml", "extends: gone.yaml\n")),
     "extends cycle": Case(BUILD, r"extends: cycle of extends: bad\.yaml -> bad\.yaml",
                           _write("bad.yaml", "extends: bad.yaml\n")),
     # ---- names
@@ -210,9 +215,9 @@ CASES: dict[str, Case] = {
                          _tiny("range: 2.0", "range: " + "9" * 400)),
     "goal outside the map": Case(BUILD, r"goal: goal \(9\.5, 1\.0\) is not collision-free", _tiny("goal: [5.5", "goal: [9.5")),
     # ---- ROS maps
-    "ros_map /dev/zero": Case(BUILD, r"map\.ros_map: cannot read '/dev/zero': is a character device",
+    "ros_map /dev/zero": Case(BUILD, r"bad\.yaml: map\.ros_map: '/dev/zero' is an absolute path",
                               _tiny("  boundary: [[0, 0], [6, 0], [6, 3], [0, 3]]", "  ros_map: /dev/zero")),
-    "ros_map /etc/passwd": Case(BUILD, r"map\.ros_map\(passwd\): must be a mapping, got 'root:.{20,60}\.\.\.$",
+    "ros_map /etc/passwd": Case(BUILD, r"bad\.yaml: map\.ros_map: '/etc/passwd' is an absolute path; paths must be relative",
                                 _tiny("  boundary: [[0, 0], [6, 0], [6, 3], [0, 3]]", "  ros_map: /etc/passwd")),
     "ros_map missing": Case(BUILD, r"map\.ros_map: cannot read 'gone\.yaml': No such file",
                             _tiny("  boundary: [[0, 0], [6, 0], [6, 3], [0, 3]]", "  ros_map: gone.yaml")),
@@ -227,7 +232,7 @@ CASES: dict[str, Case] = {
     "PNG garbage": Case(BUILD, r"m\.png: not a readable image", _ros("m.png", image_bytes=b"\x89PNG\r\n\x1a\nnope")),
     "image is a directory": Case(BUILD, r"image: not a regular file: 'img'",
                                  _both(_ros("img"), lambda w: (w / "img").mkdir())),
-    "image is a device": Case(BUILD, r"image: not a regular file: '/dev/null'", _ros("/dev/null")),
+    "image is a device": Case(BUILD, r"map\.ros_map\(map\.yaml\)\.image: '/dev/null' is an absolute path", _ros("/dev/null")),
     # ---- options
     "--delta -1": Case(("build", "tiny.yaml", "-o", "D", "--delta", "-1"), r"planning\.delta: must be > 0, got -1"),
     "--delta nan": Case(("build", "tiny.yaml", "-o", "D", "--delta", "nan"), r"planning\.delta: must be finite, got nan"),
@@ -336,7 +341,90 @@ CASES: dict[str, Case] = {
 
 
 # ---- issue 22, paths: path policy, bundled extends, content never quoted, sanitised output, nan/extends field naming
+SECRET = "root:x:0:0:SECRET-TOKEN-0123456789:/root:/bin/bash\n"  # a file's text no message may quote
+OUTSIDE = r"paths must be relative and stay inside it \(docs/scenario\.md, Paths\)$"
+BOUNDARY = "  boundary: [[0, 0], [6, 0], [6, 3], [0, 3]]"
+
+
+def _outside(name: str = "secret.txt") -> Callable[[Path], None]:
+    """``SECRET`` in a file outside the working directory ``w`` (beside it, in the test's tmp_path)."""
+    return lambda w: (w.parent / name).write_text(SECRET)
+
+
+def _ros_at(ros_map: str) -> Callable[[Path], None]:
+    return _tiny(BOUNDARY, f"  ros_map: {ros_map}")
+
+
+def _map_yaml(image: str, name: str = "map.yaml") -> Callable[[Path], None]:
+    return _both(_write(name, f"image: {image}\nresolution: 0.05\norigin: [0, 0, 0]\n"), _ros_at(name))
+
+
 CASES.update({
+    # extends: the path policy (tmpgen.inputs.resolve_inside)
+    "extends ../../../..": Case(BUILD, r"^Error: bad\.yaml: extends: '\.\./\.\./\.\./\.\./\.\./etc/passwd' is outside "
+                                r"the scenario's folder; " + OUTSIDE,
+                                _write("bad.yaml", "extends: ../../../../../etc/passwd\n")),
+    "extends ../ a file beside the folder": Case(BUILD, r"extends: '\.\./secret\.txt' is outside the scenario's folder",
+                                                 _both(_outside(), _write("bad.yaml", "extends: ../secret.txt\n"))),
+    "extends a symlink out": Case(BUILD, r"extends: 'base\.yaml' is outside the scenario's folder "
+                                  r"\(through a symbolic link\); " + OUTSIDE,
+                                  _both(_outside(), lambda w: os.symlink(w.parent / "secret.txt", w / "base.yaml"),
+                                        _write("bad.yaml", "extends: base.yaml\n"))),
+    "extends through a symlinked folder": Case(BUILD, r"extends: 'etc/passwd' is outside .*\(through a symbolic link\)",
+                                               _both(_symlink("etc", "/etc"), _write("bad.yaml", "extends: etc/passwd\n"))),
+    "extends a FIFO in the folder": Case(BUILD, r"^Error: bad\.yaml: extends: 'base\.yaml' is a FIFO, not a scenario file$",
+                                         _both(_fifo("base.yaml"), _write("bad.yaml", "extends: base.yaml\n"))),
+    "extends a directory in the folder": Case(BUILD, r"^Error: bad\.yaml: extends: 'sub' is a directory, not a "
+                                              r"scenario file$",
+                                              _both(lambda w: (w / "sub").mkdir(), _write("bad.yaml", "extends: sub\n"))),
+    "extends a text file (not quoted)": Case(BUILD, r"^Error: secret\.txt: the top level must be a mapping of fields, "
+                                             r"got a string of 50 characters$",
+                                             _both(_write("secret.txt", SECRET), _write("bad.yaml", "extends: secret.txt\n"))),
+    "extends a bundled name": Case(BUILD, r"^Error: bad\.yaml: sensor\.range: must be > 0, got -1$",
+                                   _write("bad.yaml", "extends: office\nsensor: {range: -1}\n")),
+    "extends an unknown bare name": Case(BUILD, r"extends: 'offfice' is neither a file in the folder nor a bundled "
+                                         r"scenario \(did you mean 'office'\?",
+                                         _write("bad.yaml", "extends: offfice\n")),
+    "extends an empty string": Case(BUILD, r"extends: must be the path of a scenario file or a bundled name, got ''",
+                                    _write("bad.yaml", "extends: ''\n")),
+    "scenario a text file (not quoted)": Case(BUILD, r"^Error: bad\.yaml: the top level must be a mapping of fields, "
+                                              r"got a string of 50 characters$", _write("bad.yaml", SECRET)),
+    # map.ros_map and its image
+    "ros_map ../../../..": Case(BUILD, r"bad\.yaml: map\.ros_map: '\.\./\.\./\.\./\.\./etc/passwd' is outside the scenario's folder",
+                                _ros_at("../../../../etc/passwd")),
+    "ros_map a symlink out": Case(BUILD, r"map\.ros_map: 'map\.yaml' is outside .*\(through a symbolic link\)",
+                                  _both(_outside(), lambda w: os.symlink(w.parent / "secret.txt", w / "map.yaml"),
+                                        _ros_at("map.yaml"))),
+    "ros_map a FIFO": Case(BUILD, r"^Error: bad\.yaml: map\.ros_map: 'map\.yaml' is a FIFO, not a map_server \.yaml file$",
+                           _both(_fifo("map.yaml"), _ros_at("map.yaml"))),
+    "ros_map a directory": Case(BUILD, r"map\.ros_map: 'maps' is a directory, not a map_server \.yaml file",
+                                _both(lambda w: (w / "maps").mkdir(), _ros_at("maps"))),
+    "ros_map a text file (not quoted)": Case(BUILD, r"^Error: bad\.yaml: map\.ros_map\(map\.yaml\): the top level must be a "
+                                             r"mapping of fields, got a string of 50 characters$",
+                                             _both(_write("map.yaml", SECRET), _ros_at("map.yaml"))),
+    "ros_map a list": Case(BUILD, r"map\.ros_map\(map\.yaml\): the top level must be a mapping of fields, got a list of 2 "
+                           r"items$", _both(_write("map.yaml", "[1, 2]\n"), _ros_at("map.yaml"))),
+    "image /etc/passwd": Case(BUILD, r"map\.ros_map\(map\.yaml\)\.image: '/etc/passwd' is an absolute path; paths "
+                              r"must be relative",
+                              _map_yaml("/etc/passwd")),
+    "image ../../../..": Case(BUILD, r"map\.ros_map\(map\.yaml\)\.image: '\.\./\.\./\.\./\.\./etc/passwd' is outside",
+                              _map_yaml("../../../../etc/passwd")),
+    "image ../.. out of the scenario's folder": Case(BUILD, r"map\.ros_map\(m\.yaml\)\.image: '\.\./\.\./m\.pgm' is "
+                                                     r"outside the scenario's folder; " + OUTSIDE,
+                                                     _both(_write("maps/m.yaml", "image: ../../m.pgm\nresolution: 0.05\n"
+                                                                                 "origin: [0, 0, 0]\n"),
+                                                           lambda w: (w.parent / "m.pgm").write_bytes(b"P5 1 1 255\n\x00"),
+                                                           _ros_at("maps/m.yaml"))),
+    "image a symlink out": Case(BUILD, r"image: 'm\.pgm' is outside .*\(through a symbolic link\)",
+                                _both(_outside(), lambda w: os.symlink(w.parent / "secret.txt", w / "m.pgm"),
+                                      _map_yaml("m.pgm"))),
+    "PGM header token (not quoted)": Case(BUILD, r"^Error: m\.pgm: PGM width must be a positive integer of at most 9 "
+                                          r"digits, got a token of 12 bytes$",
+                                          _ros("m.pgm", image_bytes=b"P5 SECRET-TOKEN 2 255\n")),
+    "PGM magic (not quoted)": Case(BUILD, r"^Error: m\.pgm: not a PGM image \(it does not start with P5 or P2\)$",
+                                   _ros("m.pgm", image_bytes=SECRET.encode())),
+    "roadmap a JSON string (not quoted)": Case(RM, r"^Error: rm\.json: the top level must be a JSON object, got a string "
+                                               r"of 51 characters$", _write("rm.json", '"' + SECRET[:-1] + '\\n"')),
 })
 
 # ---- issue 22, sweep: sweep and the Dask cluster: signals, --scheduler, cells keyed by content, grid paths

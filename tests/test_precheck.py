@@ -173,13 +173,8 @@ def test_eta_binding_hall_needs_the_detour_and_the_horizon_proves_it() -> None:
 
 @pytest.mark.slow
 def test_cli_eta_pre_check_says_no_plan(tmp_path: Path) -> None:
-    import os
-
-    from tmpgen.scenario import bundled_scenarios
-
     scen = tmp_path / "tight.yaml"
-    corridor = os.path.relpath(bundled_scenarios()["corridor"], tmp_path)
-    scen.write_text(f"extends: {corridor}\nname: tight\nplanning:\n  eta: 0.0001\n")
+    scen.write_text("extends: corridor\nname: tight\nplanning:\n  eta: 0.0001\n")
     out = tmp_path / "out"
     result = CliRunner().invoke(cli, ["solve", str(scen), "-o", str(out)])
     assert result.exit_code == 2, result.output

@@ -70,14 +70,14 @@ def _png(w: int, h: int, rows: bytes | None = None) -> bytes:
     (b"P5 100 100 255", r"truncated PGM: no pixel data"),
     (b"P5 10 10 255\n" + b"\x00" * 99, r"truncated PGM: 99 bytes of pixel data, 100 expected"),
     (b"P2 2 2 255\n1 2 3", r"truncated PGM: 3 pixel values, 4 expected"),
-    (b"P2 2 1 255\n1 x", r"PGM pixel values must be integers, got b'x'"),
+    (b"P2 2 1 255\n1 x", r"PGM pixel values must be integers of at most 5 digits, got a token of 1 byte$"),
     (b"P2 2 1 255\n1 300", r"pixel value 300 exceeds maxval 255"),
     (b"P5 # comment with no end", r"truncated PGM header: no width"),
-    (b"P5 -3 2 255\n", r"PGM width must be a positive integer, got b'-3'"),
+    (b"P5 -3 2 255\n", r"PGM width must be a positive integer of at most 9 digits, got a token of 2 bytes$"),
     (b"P5 0 2 255\n", r"PGM width must be a positive integer"),
     (b"P5 2 2 70000\n", r"maxval must be at most 65535"),
     (b"P5 99999 99999 255\n", r"exceeds the 25000000 pixel limit"),
-    (b"P6 2 2 255\n", r"not a PGM image \(magic b'P6'"),
+    (b"P6 2 2 255\n", r"not a PGM image \(it does not start with P5 or P2\)$"),
 ])
 def test_pgm_refuses(data: bytes, message: str) -> None:
     with time_bound(5), pytest.raises(ScenarioError, match=message):
@@ -296,12 +296,19 @@ def _tiny_with(tmp_path: Path, old: str, new: str, name: str = "bad.yaml") -> Pa
     return p
 
 
-def test_extends_passwd_quotes_an_excerpt_only(tmp_path: Path) -> None:
+def test_a_named_text_file_is_described_never_quoted(tmp_path: Path) -> None:
+    """A file read as one YAML string (a copy of /etc/passwd inside the folder) gives its kind and
+    length, not its text (issue 22: the text landed in messages, result.json and sweep.csv)."""
+    (tmp_path / "passwd").write_text("root:x:0:0:SECRET:/root:/bin/bash\n")
     p = tmp_path / "s.yaml"
-    p.write_text("extends: /etc/passwd\n")
+    p.write_text("extends: passwd\n")
     with pytest.raises(ScenarioError) as info:
         load_scenario(p)
-    assert len(str(info.value)) < 200 and str(info.value).endswith("...")
+    assert str(info.value) == "passwd: the top level must be a mapping of fields, got a string of 33 characters"
+    p.write_text("extends: /etc/passwd\n")
+    with pytest.raises(ScenarioError, match=r"^s\.yaml: extends: '/etc/passwd' is an absolute path") as info:
+        load_scenario(p)
+    assert "root" not in str(info.value)
 
 
 @pytest.mark.slow

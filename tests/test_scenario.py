@@ -175,8 +175,8 @@ def test_docs_mention_every_field() -> None:
 
 
 def test_extends_keeps_map_paths_relative_to_the_base_file(tmp_path: Path) -> None:
-    base = bundled_scenarios()["ros_warehouse"]
-    child = _write(tmp_path / "child.yaml", f"extends: {base}\nname: child\nplanning: {{poses: 30}}\n")
+    base = bundled_scenarios()["ros_warehouse"]  # a bundled name: its map is read inside the bundled folder
+    child = _write(tmp_path / "child.yaml", "extends: ros_warehouse\nname: child\nplanning: {poses: 30}\n")
     s = load_scenario(child)
     assert s.map == load_scenario(base).map and s.planning.poses == 30
 
@@ -189,8 +189,7 @@ def test_scenario_from_dict_refuses_unresolved_extends() -> None:
 
 
 def test_null_in_child_removes_an_optional_value(tmp_path: Path) -> None:
-    base = bundled_scenarios()["corridor_battery"]
-    s = load_scenario(_write(tmp_path / "nobat.yaml", f"extends: {base}\nname: nobat\nbattery: null\n"))
+    s = load_scenario(_write(tmp_path / "nobat.yaml", "extends: corridor_battery\nname: nobat\nbattery: null\n"))
     assert s.battery is None and s.planning.eta == 0.20
 
 
@@ -202,7 +201,7 @@ def test_null_in_child_removes_an_optional_value(tmp_path: Path) -> None:
 ])
 def test_max_neighbours_is_read(tmp_path: Path, sampler: str, expected: int | None) -> None:
     base = bundled_scenarios()["corridor"]
-    child = _write(tmp_path / "child.yaml", f"extends: {base}\nname: child\nplanning: {{sampler: {sampler}}}\n")
+    child = _write(tmp_path / "child.yaml", f"extends: corridor\nname: child\nplanning: {{sampler: {sampler}}}\n")
     s = load_scenario(child)
     assert s.planning.sampler.max_neighbours == expected
     assert s.planning.sampler.connect_radius == load_scenario(base).planning.sampler.connect_radius

@@ -24,7 +24,6 @@ import shapely.affinity
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 
-from .errors import excerpt
 
 if TYPE_CHECKING:  # only for annotations: geometry never imports scenario (scenario imports geometry)
     from .scenario import MapSpec, RosMap, Scenario
@@ -175,7 +174,7 @@ def _read_pgm(data: bytes, source: str) -> np.ndarray:
 
     magic = data[:2]
     if magic not in (b"P2", b"P5"):
-        raise fail(f"not a PGM image (magic {excerpt(magic)}, expected b'P5' or b'P2')")
+        raise fail("not a PGM image (it does not start with P5 or P2)")
     n, pos, fields = len(data), 2, []
     for what in ("width", "height", "maxval"):
         while pos < n and (data[pos] in _PGM_SPACE or data[pos] == 0x23):  # whitespace, '#' comment
@@ -191,7 +190,7 @@ def _read_pgm(data: bytes, source: str) -> np.ndarray:
         if not token:
             raise fail(f"truncated PGM header: no {what}")
         if not token.isdigit() or len(token) > 9 or int(token) < 1:
-            raise fail(f"PGM {what} must be a positive integer, got {excerpt(token)}")
+            raise fail(f"PGM {what} must be a positive integer of at most 9 digits, got a token of {len(token)} byte{'s' * (len(token) != 1)}")
         fields.append(int(token))
     w, h, maxval = fields
     if maxval > 65535:
@@ -214,7 +213,7 @@ def _read_pgm(data: bytes, source: str) -> np.ndarray:
         words = words[: w * h]
         if not all(t.isdigit() and len(t) <= 5 for t in words):
             bad = next(t for t in words if not (t.isdigit() and len(t) <= 5))
-            raise fail(f"PGM pixel values must be integers, got {excerpt(bad)}")
+            raise fail(f"PGM pixel values must be integers of at most 5 digits, got a token of {len(bad)} byte{'s' * (len(bad) != 1)}")
         arr = np.array([int(t) for t in words], dtype=float).reshape(h, w)
     if arr.max() > maxval:
         raise fail(f"PGM pixel value {arr.max():g} exceeds maxval {maxval}")

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SamplingError, ScenarioError, excerpt
+from .inputs import describe
 from .graph import dijkstra
 from .names import Name
 
@@ -147,9 +148,10 @@ class Roadmap:
                 raise fail(path, f"must be a list, got {excerpt(v)}")
             return v
 
-        if not isinstance(data, dict) or data.get("format") != ROADMAP_FORMAT:
-            got = data.get("format") if isinstance(data, dict) else data
-            raise fail("format", f"must be {ROADMAP_FORMAT}, got {excerpt(got)}")
+        if not isinstance(data, dict):  # the whole file: described, never quoted (tmpgen.inputs)
+            raise fail("", f"the top level must be a JSON object, got {describe(data)}")
+        if data.get("format") != ROADMAP_FORMAT:
+            raise fail("format", f"must be {ROADMAP_FORMAT}, got {excerpt(data.get('format'))}")
         nodes = []
         for i, nd in enumerate(items(get(data, "nodes", ""), "nodes")):
             p = f"nodes[{i}]"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -26,6 +27,7 @@ from shapely.geometry import Polygon
 
 from . import limits
 from .errors import InputFileError, NameError_, ScenarioError, excerpt
+from .inputs import describe, resolve_inside
 from .geometry import build_world
 from .names import Name, check_unique
 
@@ -252,10 +254,10 @@ class _Reader:
         origin = self.origin(path) if path else None
         return ScenarioError(origin.name if origin is not None else self.source, path, message)
 
-    def mapping(self, value: Any, path: str, *, allowed: set[str] | None = None) -> dict:
+    def mapping(self, value: Any, path: str, *, allowed: set[str] | None = None, whole_file: bool = False) -> dict:
         if not isinstance(value, dict):
-            if not path:
-                raise self.fail(path, f"the top level must be a mapping of fields, got {excerpt(value)}")
+            if not path or whole_file:  # a whole file's contents: described, never quoted
+                raise self.fail(path, f"the top level must be a mapping of fields, got {describe(value)}")
             raise self.fail(path, f"must be a mapping, got {excerpt(value)}")
         bad_keys = sorted((k for k in value if not isinstance(k, str)), key=repr)
         if bad_keys:
@@ -346,13 +348,13 @@ def _fmt(v: Any) -> str:
     return excerpt(v) if not isinstance(v, str) else str(v)
 
 
-def _read_map(r: _Reader, raw: Any, base_dir: Path) -> MapSpec:
+def _read_map(r: _Reader, raw: Any, base_dir: Path, root: Path) -> MapSpec:
     m = r.mapping(raw, "map", allowed={"boundary", "obstacles", "ros_map"})
     if "ros_map" in m and m["ros_map"] is not None:
         if m.get("boundary") is not None or m.get("obstacles"):
             raise r.fail("map.ros_map", "cannot be combined with map.boundary or map.obstacles")
 
-        return MapSpec(boundary=None, obstacles=(), ros_map=read_ros_map_yaml(r, m["ros_map"], base_dir))
+        return MapSpec(boundary=None, obstacles=(), ros_map=read_ros_map_yaml(r, m["ros_map"], base_dir, root))
     boundary = r.points(r.required(m, "boundary", "map"), "map.boundary")
     obstacles = []
     raw_obs = m.get("obstacles") or []
@@ -548,11 +550,13 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
         raise r.fail("extends", "is resolved by load_scenario(path); scenario_from_dict needs the merged document")
     d = r.mapping(data, "", allowed=_TOP)
     map_origin = r.origin("map.ros_map")
-    map_dir = map_origin.parent if map_origin is not None else (base_dir or Path.cwd())
+    top = base_dir or Path.cwd()
+    map_dir = map_origin.parent if map_origin is not None else top
+    map_root = _root_of(map_origin, top) if map_origin is not None else top
     scenario = Scenario(
         name=r.name(r.required(d, "name", ""), "name"),
         source=source,
-        map=_read_map(r, r.required(d, "map", ""), map_dir),
+        map=_read_map(r, r.required(d, "map", ""), map_dir, map_root),
         robot=_read_robot(r, r.required(d, "robot", "")),
         sensor=_read_sensor(r, r.required(d, "sensor", "")),
         landmarks=_read_landmarks(r, r.required(d, "landmarks", "")),
@@ -571,21 +575,22 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
 # (the reader's side: field paths and ScenarioError; the geometry itself is tmpgen.geometry's)
 
 
-def read_ros_map_yaml(r: _Reader, value: Any, base_dir: Path) -> RosMap:
-    """Read a map_server ``.yaml`` (named relative to the scenario file) and check its fields."""
+def read_ros_map_yaml(r: _Reader, value: Any, base_dir: Path, root: Path | None = None) -> RosMap:
+    """Read a map_server ``.yaml`` (named relative to ``base_dir``, the folder of the scenario
+    file that sets it) and check its fields; the file and its image must be inside ``root``
+    (``base_dir`` by default; :func:`tmpgen.inputs.resolve_inside`)."""
+    root = base_dir if root is None else root
     if not isinstance(value, str):
         raise r.fail("map.ros_map", f"must be the path of a map_server .yaml file, got {excerpt(value)}")
-    path = (base_dir / value).resolve()
-    try:
-        meta = _read_yaml(path, limit=limits.MAP_YAML_BYTES, what="map_server .yaml file")
-    except ScenarioError as exc:
-        raise r.fail("map.ros_map", f"cannot read {excerpt(value)}: {exc.detail.removeprefix('cannot read file: ')}") from None
+    path = _named(r, "map.ros_map", value, base_dir, root)
+    meta = _read_named(r, "map.ros_map", value, path, limits.MAP_YAML_BYTES, "map_server .yaml file",
+                       parse_errors_here=True)
     p = f"map.ros_map({path.name})"
-    meta = r.mapping(meta, p)
+    meta = r.mapping(meta, p, whole_file=True)
     image = meta.get("image")
     if not isinstance(image, str):
         raise r.fail(f"{p}.image", f"must be an image file name, got {excerpt(image)}")
-    image_path = (path.parent / image).resolve()
+    image_path = _named(r, f"{p}.image", image, path.parent, root)
     if not image_path.exists():
         raise r.fail(f"{p}.image", f"file not found: {excerpt(image)}")
     if not image_path.is_file():
@@ -662,7 +667,8 @@ def check_scenario_geometry(r: _Reader, s: Scenario) -> None:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file.  A bare name (``corridor``) means a bundled one.
 
-    A file may start from another one with ``extends: other.yaml`` (relative to the file): the
+    A file may start from another one with ``extends: other.yaml`` (relative to the file, inside
+    its folder: :func:`tmpgen.inputs.resolve_inside`) or ``extends: office`` (a bundled name): the
     two documents are deep-merged, mappings key by key, every other value (lists included)
     replaced by the extending file's.  Chains are allowed, cycles are refused.
     """
@@ -676,24 +682,76 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def _load_tree(p: Path, chain: tuple[Path, ...]) -> tuple[dict, dict[str, Path]]:
     """The merged document of ``p`` and its ``extends`` ancestors, with each field's file."""
-    data = _read_yaml(p)
+    return _tree_of(_read_yaml(p), p, chain, p.parent)
+
+
+def _root_of(file: Path, root: Path) -> Path:
+    """The folder ``file``'s paths must stay in: the bundled scenarios' folder for a bundled
+    file, else ``root`` (the folder of the scenario the user gave: :mod:`tmpgen.inputs`)."""
+    from importlib.resources import files
+
+    bundled = Path(os.path.realpath(str(files("tmpgen.scenarios"))))
+    return bundled if bundled in Path(os.path.realpath(file)).parents else root
+
+
+def _tree_of(data: Any, p: Path, chain: tuple[Path, ...], root: Path) -> tuple[dict, dict[str, Path]]:
+    """:func:`_load_tree` of the document ``data`` read from ``p``; every ``extends`` inside
+    ``root`` (:func:`_root_of`)."""
+    root = _root_of(p, root)
     r = _Reader(p.name)
     d = r.mapping(data, "")
     if "extends" not in d:
         return d, _provenance(d, p, "")
     parent_name = d["extends"]
     if not isinstance(parent_name, str) or not parent_name:
-        raise r.fail("extends", f"must be the path of a scenario file, got {excerpt(parent_name)}")
-    parent = (p.parent / parent_name).resolve()
+        raise r.fail("extends", f"must be the path of a scenario file or a bundled name, got {excerpt(parent_name)}")
+    parent = _named(r, "extends", parent_name, p.parent, root, bundled=bundled_scenarios())
     here = p.resolve()
     if parent in (*chain, here):
         cycle = " -> ".join(q.name for q in (*chain, here, parent))
         raise r.fail("extends", f"cycle of extends: {cycle}")
-    if not parent.exists():
-        raise r.fail("extends", f"file not found: {excerpt(parent_name)}")
-    base, base_prov = _load_tree(parent, (*chain, here))
+    if not parent.exists() and re.fullmatch(r"[A-Za-z0-9_-]+", parent_name):
+        names = sorted(bundled_scenarios())
+        hint = difflib.get_close_matches(parent_name, names, n=1)
+        did = f"did you mean {excerpt(hint[0])}? " if hint else ""
+        raise r.fail("extends", f"{excerpt(parent_name)} is neither a file in the folder nor a bundled scenario "
+                                f"({did}bundled: {', '.join(names)})")
+    data = _read_named(r, "extends", parent_name, parent, limits.SCENARIO_BYTES, "scenario file")
+    base, base_prov = _tree_of(data, parent, (*chain, here), root)
     child = {k: v for k, v in d.items() if k != "extends"}
     return _merge(base, base_prov, child, p, "")
+
+
+def _named(r: _Reader, field: str, value: str, folder: Path, root: Path, *,
+           bundled: dict[str, Path] | None = None) -> Path:
+    """:func:`tmpgen.inputs.resolve_inside` with its refusal worded against ``field`` of ``r``'s file."""
+    try:
+        return resolve_inside(value, folder, root=root, bundled=bundled)
+    except InputFileError as exc:
+        raise r.fail(field, str(exc)) from None
+
+
+def _read_named(r: _Reader, field: str, value: str, path: Path, limit: int, what: str, *,
+                parse_errors_here: bool = False) -> Any:
+    """The YAML document of ``path``, which ``field`` of ``r``'s file names as ``value``: a file
+    that cannot be read (missing, a directory, a FIFO, too large, not UTF-8) is reported against
+    that field; a parse error names ``path`` itself (a scenario of the ``extends`` chain), or that
+    field too with ``parse_errors_here`` (a map_server file)."""
+    from .fileio import read_text
+
+    try:
+        text = read_text(path, limit, what)
+    except InputFileError as exc:
+        why = str(exc)
+        if why.startswith("is "):
+            raise r.fail(field, f"{excerpt(value)} {why}") from None
+        raise r.fail(field, f"cannot read {excerpt(value)}: {why.removeprefix('cannot read file: ')}") from None
+    try:
+        return load_yaml(text, source=path.name)
+    except ScenarioError as exc:
+        if not parse_errors_here:
+            raise
+        raise r.fail(field, f"cannot read {excerpt(value)}: {exc.detail}") from None
 
 
 def _read_yaml(p: Path, *, limit: int = limits.SCENARIO_BYTES, what: str = "scenario file") -> Any:
