@@ -423,6 +423,27 @@ CASES.update({
                                           _ros("m.pgm", image_bytes=b"P5 SECRET-TOKEN 2 255\n")),
     "PGM magic (not quoted)": Case(BUILD, r"^Error: m\.pgm: not a PGM image \(it does not start with P5 or P2\)$",
                                    _ros("m.pgm", image_bytes=SECRET.encode())),
+    # numbers: non-finite and overflowing values refused at load with file and field
+    "noise nan": Case(BUILD, r"^Error: bad\.yaml: robot\.noise\.trans: must be finite, got nan$",
+                      _tiny("trans: 0.004", "trans: .nan")),
+    "noise -inf": Case(BUILD, r"^Error: bad\.yaml: robot\.noise\.drift: must be finite, got -inf$",
+                       _tiny("drift: 0.0015", "drift: -.inf")),
+    "noise 1e300": Case(BUILD, r"^Error: bad\.yaml: robot\.noise\.trans: must be <= 10000, got 1e\+300$",
+                        _tiny("trans: 0.004", "trans: 1.0e+300")),
+    "drift 1e3": Case(BUILD, r"^Error: bad\.yaml: robot\.noise\.drift: must be <= 10, got 1000$",
+                      _tiny("drift: 0.0015", "drift: 1000.0")),
+    "range_std 1e-300": Case(BUILD, r"^Error: bad\.yaml: sensor\.range_std: must be >= 0\.001, got 1e-300$",
+                             _tiny("range_std: 0.05", "range_std: 1.0e-300")),
+    "bearing_std 1e300": Case(BUILD, r"^Error: bad\.yaml: sensor\.bearing_std_deg: must be <= 1000000, got 1e\+300$",
+                              _tiny("bearing_std_deg: 2.0", "bearing_std_deg: 1.0e+300")),
+    "k_sigma 1e300": Case(BUILD, r"^Error: bad\.yaml: safety\.k_sigma: must be <= 100, got 1e\+300$",
+                          _write("bad.yaml", TINY + "safety: {k_sigma: 1.0e+300}\n")),
+    "battery k 1e300": Case(BUILD, r"^Error: bad\.yaml: battery\.k: 1e\+300 makes the discharge factor exp\(k t\) overflow",
+                            _write("bad.yaml", TINY + "battery: {charge: 90, k: 1.0e+300}\n")),
+    "landmark x nan": Case(BUILD, r"^Error: bad\.yaml: landmarks\[0\]\.x: must be finite, got nan$",
+                           _tiny("x: 3.0", "x: .nan")),
+    "1.0e300 read as text": Case(BUILD, r"sensor\.range: must be a number, got '1\.0e300' \(YAML reads 1\.0e300 as text: "
+                                 r"write 1\.0e\+300\)$", _tiny("range: 2.0", "range: 1.0e300")),
     "roadmap a JSON string (not quoted)": Case(RM, r"^Error: rm\.json: the top level must be a JSON object, got a string "
                                                r"of 51 characters$", _write("rm.json", '"' + SECRET[:-1] + '\\n"')),
 })

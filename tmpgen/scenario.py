@@ -35,6 +35,23 @@ Point = tuple[float, float]
 
 #: Largest magnitude of an initial covariance entry [m^2, rad^2]: beyond it EKF products overflow.
 SIGMA0_MAX = 1e6
+#: Largest motion-noise variance rates, robot.noise.trans [m^2/m] and drift, turn [rad^2/m,
+#: rad^2/rad^2]: 1e300 overflows the EKF's covariance to inf and its inverse to a singular matrix,
+#: and a heading variance of 100 rad^2 per metre already leaves the EKF's linearisation (measured:
+#: singular matrices at drift 1e3).  1e4 (a 100 m standard deviation per metre) and 10 (3 rad per
+#: metre) are far beyond any robot.
+NOISE_MAX = {"trans": 1e4, "drift": 10.0, "turn": 10.0}
+#: Bounds of the sensor's standard deviations (sensor.range_std [m], sensor.bearing_std_deg [deg]):
+#: their squares are the measurement noise Q, which the EKF inverts -- 1e-300 squares to 0
+#: (singular), 1e300 to inf, and a range std of 0.1 mm already makes the update lose positive
+#: definiteness (measured); 1 mm and 0.001 degrees are below any real range-bearing sensor.
+SENSOR_STD = (1e-3, 1e6)
+#: Largest chance-constraint k_sigma: k^2 overflows past 1e154; a probability below 1 in float
+#: arithmetic gives k < 9, so 100 refuses only typing mistakes.
+K_SIGMA_MAX = 100.0
+#: Largest exponent of the battery law's factor exp(k t) over the horizon or an edge (the
+#: compiler writes exp(k * duration) into PDDL; exp(710) overflows).
+BATTERY_EXPONENT = 700.0
 Pose = tuple[float, float, float]
 
 
@@ -223,6 +240,7 @@ class Scenario:
         data.update(changes)
         r = _Reader(self.source)
         planning = _read_planning(r, {**data, "sampler": None}, self.planning.sampler)
+        _check_battery_growth(r, self.battery, planning)
         return replace(self, planning=planning)
 
 
@@ -282,10 +300,7 @@ class _Reader:
     def number(self, value: Any, path: str, *, gt: float | None = None, ge: float | None = None,
                le: float | None = None, lt: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            hint = ""
-            if isinstance(value, str) and re.fullmatch(r"[-+]?[0-9]+[eE][-+]?[0-9]+", value.strip()):
-                hint = f" (YAML reads {value.strip()} as text: write {value.strip().replace('e', '.0e').replace('E', '.0E')})"
-            raise self.fail(path, f"must be a number, got {excerpt(value)}{hint}")
+            raise self.fail(path, f"must be a number, got {excerpt(value)}{_yaml_float_hint(value)}")
         try:
             v = float(value)
         except OverflowError:  # an integer beyond float range (YAML ints are unbounded)
@@ -331,6 +346,19 @@ class _Reader:
                      for i, p in enumerate(value))
 
 
+_SCI = re.compile(r"([-+]?[0-9]+)(\.[0-9]*)?([eE])([-+]?)([0-9]+)")  # with fullmatch
+
+
+def _yaml_float_hint(value: Any) -> str:
+    """YAML 1.1 (PyYAML) reads ``1e-7`` and ``1.0e300`` as text: it wants a dot in the mantissa
+    and a sign in the exponent.  The spelling it reads as the number the user meant, or ''."""
+    m = _SCI.fullmatch(value.strip()) if isinstance(value, str) else None
+    if m is None:
+        return ""
+    whole, frac, e, sign, exp = m.groups()
+    return f" (YAML reads {value.strip()} as text: write {whole}{frac or '.0'}{e}{sign or '+'}{exp})"
+
+
 def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
@@ -348,7 +376,7 @@ def _fmt(v: Any) -> str:
     return excerpt(v) if not isinstance(v, str) else str(v)
 
 
-def _read_map(r: _Reader, raw: Any, base_dir: Path, root: Path) -> MapSpec:
+def _read_map(r: _Reader, raw: Any, base_dir: Path, root: Path | None) -> MapSpec:
     m = r.mapping(raw, "map", allowed={"boundary", "obstacles", "ros_map"})
     if "ros_map" in m and m["ros_map"] is not None:
         if m.get("boundary") is not None or m.get("obstacles"):
@@ -376,9 +404,9 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
     d = r.mapping(raw, "robot", allowed={"radius", "speed", "noise"})
     n = r.mapping(r.required(d, "noise", "robot"), "robot.noise", allowed={"trans", "drift", "turn"})
     noise = MotionNoise(
-        trans=r.number(r.required(n, "trans", "robot.noise"), "robot.noise.trans", ge=0),
-        drift=r.number(r.required(n, "drift", "robot.noise"), "robot.noise.drift", ge=0),
-        turn=r.number(n.get("turn", 0.0), "robot.noise.turn", ge=0),
+        trans=r.number(r.required(n, "trans", "robot.noise"), "robot.noise.trans", ge=0, le=NOISE_MAX["trans"]),
+        drift=r.number(r.required(n, "drift", "robot.noise"), "robot.noise.drift", ge=0, le=NOISE_MAX["drift"]),
+        turn=r.number(n.get("turn", 0.0), "robot.noise.turn", ge=0, le=NOISE_MAX["turn"]),
     )
     if noise.trans == 0 and noise.drift == 0:
         raise r.fail("robot.noise", "trans and drift cannot both be 0 (the belief would never grow)")
@@ -394,8 +422,10 @@ def _read_sensor(r: _Reader, raw: Any) -> Sensor:
     return Sensor(
         range=r.number(r.required(d, "range", "sensor"), "sensor.range", gt=0),
         fov_deg=r.number(d.get("fov_deg", 360.0), "sensor.fov_deg", gt=0, le=360),
-        range_std=r.number(r.required(d, "range_std", "sensor"), "sensor.range_std", gt=0),
-        bearing_std_deg=r.number(r.required(d, "bearing_std_deg", "sensor"), "sensor.bearing_std_deg", gt=0),
+        range_std=r.number(r.required(d, "range_std", "sensor"), "sensor.range_std", ge=SENSOR_STD[0],
+                           le=SENSOR_STD[1]),
+        bearing_std_deg=r.number(r.required(d, "bearing_std_deg", "sensor"), "sensor.bearing_std_deg",
+                                 ge=SENSOR_STD[0], le=SENSOR_STD[1]),
     )
 
 
@@ -468,8 +498,14 @@ def _read_safety(r: _Reader, raw: Any) -> Safety:
         raise r.fail("safety", f"give k_sigma or probability, not both, got {_fmt(d)}")
     if "probability" in d:
         p = r.number(d["probability"], "safety.probability", gt=0, lt=1)
-        return Safety(k_sigma=math.sqrt(-2.0 * math.log1p(-p)))
-    return Safety(k_sigma=r.number(d.get("k_sigma", Safety.k_sigma), "safety.k_sigma", gt=0))
+        k = math.sqrt(-2.0 * math.log1p(-p))
+        if not k > 0:  # a probability so small that k^2 / 2 underflows
+            raise r.fail("safety.probability", f"must be at least 1e-300, got {_fmt(p)}")
+        return Safety(k_sigma=k)
+    k = r.number(d.get("k_sigma", Safety.k_sigma), "safety.k_sigma", gt=0, le=K_SIGMA_MAX)
+    if not k * k > 0:
+        raise r.fail("safety.k_sigma", f"must be at least 1e-150 (its square underflows), got {_fmt(k)}")
+    return Safety(k_sigma=k)
 
 
 def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:
@@ -567,19 +603,32 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
         safety=_read_safety(r, d.get("safety")),
     )
 
+    _check_battery_growth(r, scenario.battery, scenario.planning)
     check_scenario_geometry(r, scenario)
     return scenario
+
+
+def _check_battery_growth(r: _Reader, battery: Battery | None, p: Planning) -> None:
+    """The battery law's factor exp(k t) must stay finite over the horizon and over the longest
+    edge the sampler makes (``BATTERY_EXPONENT``): ``battery.k: 1.0e+300`` would otherwise
+    overflow in the compiler."""
+    if battery is None or battery.k == 0:
+        return
+    t = max(p.horizon, p.sampler.connect_radius / p.dfactor)
+    if not battery.k * t <= BATTERY_EXPONENT:
+        raise r.fail("battery.k", f"{_fmt(battery.k)} makes the discharge factor exp(k t) overflow within "
+                                  f"t = {t:.3g} time units (the horizon or the longest edge); k * t must be at "
+                                  f"most {BATTERY_EXPONENT:g}")
 
 
 # --------------------------------------------------------------------------- the map and its geometry
 # (the reader's side: field paths and ScenarioError; the geometry itself is tmpgen.geometry's)
 
 
-def read_ros_map_yaml(r: _Reader, value: Any, base_dir: Path, root: Path | None = None) -> RosMap:
+def read_ros_map_yaml(r: _Reader, value: Any, base_dir: Path, root: Path | None) -> RosMap:
     """Read a map_server ``.yaml`` (named relative to ``base_dir``, the folder of the scenario
     file that sets it) and check its fields; the file and its image must be inside ``root``
-    (``base_dir`` by default; :func:`tmpgen.inputs.resolve_inside`)."""
-    root = base_dir if root is None else root
+    (:func:`tmpgen.inputs.resolve_inside`; None: a bundled scenario's map, not restricted)."""
     if not isinstance(value, str):
         raise r.fail("map.ros_map", f"must be the path of a map_server .yaml file, got {excerpt(value)}")
     path = _named(r, "map.ros_map", value, base_dir, root)
@@ -685,16 +734,19 @@ def _load_tree(p: Path, chain: tuple[Path, ...]) -> tuple[dict, dict[str, Path]]
     return _tree_of(_read_yaml(p), p, chain, p.parent)
 
 
-def _root_of(file: Path, root: Path) -> Path:
-    """The folder ``file``'s paths must stay in: the bundled scenarios' folder for a bundled
-    file, else ``root`` (the folder of the scenario the user gave: :mod:`tmpgen.inputs`)."""
+def _root_of(file: Path, root: Path | None) -> Path | None:
+    """The folder ``file``'s paths must stay in: ``root`` (the folder of the scenario the user
+    gave: :mod:`tmpgen.inputs`), or None for a bundled file (package data, trusted: its paths are
+    only resolved, wherever an installer put -- or linked -- the files)."""
     from importlib.resources import files
 
-    bundled = Path(os.path.realpath(str(files("tmpgen.scenarios"))))
-    return bundled if bundled in Path(os.path.realpath(file)).parents else root
+    dirs = {Path(os.path.realpath(str(files("tmpgen.scenarios"))))}
+    dirs.update(Path(os.path.realpath(f)).parent for f in bundled_scenarios().values())
+    real = Path(os.path.realpath(file))
+    return None if any(d in real.parents for d in dirs) else root
 
 
-def _tree_of(data: Any, p: Path, chain: tuple[Path, ...], root: Path) -> tuple[dict, dict[str, Path]]:
+def _tree_of(data: Any, p: Path, chain: tuple[Path, ...], root: Path | None) -> tuple[dict, dict[str, Path]]:
     """:func:`_load_tree` of the document ``data`` read from ``p``; every ``extends`` inside
     ``root`` (:func:`_root_of`)."""
     root = _root_of(p, root)
@@ -722,9 +774,14 @@ def _tree_of(data: Any, p: Path, chain: tuple[Path, ...], root: Path) -> tuple[d
     return _merge(base, base_prov, child, p, "")
 
 
-def _named(r: _Reader, field: str, value: str, folder: Path, root: Path, *,
+def _named(r: _Reader, field: str, value: str, folder: Path, root: Path | None, *,
            bundled: dict[str, Path] | None = None) -> Path:
-    """:func:`tmpgen.inputs.resolve_inside` with its refusal worded against ``field`` of ``r``'s file."""
+    """:func:`tmpgen.inputs.resolve_inside` with its refusal worded against ``field`` of ``r``'s
+    file; ``root`` None (a bundled file): resolved without the policy."""
+    if root is None:
+        if bundled is not None and value in bundled and not (folder / value).exists():
+            return Path(os.path.realpath(bundled[value]))
+        return Path(os.path.realpath(folder / value))
     try:
         return resolve_inside(value, folder, root=root, bundled=bundled)
     except InputFileError as exc:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from .scenario import K_SIGMA_MAX, NOISE_MAX, SENSOR_STD
+
 
 def _num(desc: str, **kw: Any) -> dict[str, Any]:
     return {"type": "number", "description": desc, **kw}
@@ -34,16 +36,16 @@ def json_schema() -> dict[str, Any]:
                 "radius": _num("robot radius [m]", exclusiveMinimum=0),
                 "speed": _num("real robot speed [m/s], reports only", exclusiveMinimum=0),
                 "noise": obj({
-                    "trans": _num("variance of delta_trans per metre [m^2/m]", minimum=0),
-                    "drift": _num("variance of each rotation per metre [rad^2/m]", minimum=0),
-                    "turn": _num("variance of a rotation per rad^2 turned", minimum=0),
+                    "trans": _num("variance of delta_trans per metre [m^2/m]", minimum=0, maximum=NOISE_MAX["trans"]),
+                    "drift": _num("variance of each rotation per metre [rad^2/m]", minimum=0, maximum=NOISE_MAX["drift"]),
+                    "turn": _num("variance of a rotation per rad^2 turned", minimum=0, maximum=NOISE_MAX["turn"]),
                 }, ["trans", "drift"]),
             }, ["radius", "noise"]),
             "sensor": obj({
                 "range": _num("maximum range [m]", exclusiveMinimum=0),
                 "fov_deg": _num("field of view [deg]", exclusiveMinimum=0, maximum=360),
-                "range_std": _num("range noise std [m]", exclusiveMinimum=0),
-                "bearing_std_deg": _num("bearing noise std [deg]", exclusiveMinimum=0),
+                "range_std": _num("range noise std [m]", minimum=SENSOR_STD[0], maximum=SENSOR_STD[1]),
+                "bearing_std_deg": _num("bearing noise std [deg]", minimum=SENSOR_STD[0], maximum=SENSOR_STD[1]),
             }, ["range", "range_std", "bearing_std_deg"]),
             "landmarks": {"type": "array", "items": obj(
                 {"name": _IDENT, "x": _num("x [m]"), "y": _num("y [m]")}, ["name", "x", "y"])},
@@ -61,7 +63,7 @@ def json_schema() -> dict[str, Any]:
             }, ["charge"]),
             "safety": obj({
                 "k_sigma": _num("collision chance constraint: every planned k-sigma position ellipse "
-                                "inside the safe space (default 3)", exclusiveMinimum=0),
+                                "inside the safe space (default 3)", exclusiveMinimum=0, maximum=K_SIGMA_MAX),
                 "probability": _num("the same as the ellipse's position mass 1 - exp(-k^2/2) (instead of "
                                     "k_sigma)", exclusiveMinimum=0, exclusiveMaximum=1),
             }),
