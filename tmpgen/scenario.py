@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -26,6 +27,7 @@ from shapely.geometry import Polygon
 
 from . import limits
 from .errors import InputFileError, NameError_, ScenarioError, excerpt
+from .inputs import describe, resolve_inside
 from .geometry import build_world
 from .names import Name, check_unique
 
@@ -33,6 +35,23 @@ Point = tuple[float, float]
 
 #: Largest magnitude of an initial covariance entry [m^2, rad^2]: beyond it EKF products overflow.
 SIGMA0_MAX = 1e6
+#: Largest motion-noise variance rates, robot.noise.trans [m^2/m] and drift, turn [rad^2/m,
+#: rad^2/rad^2]: 1e300 overflows the EKF's covariance to inf and its inverse to a singular matrix,
+#: and a heading variance of 100 rad^2 per metre already leaves the EKF's linearisation (measured:
+#: singular matrices at drift 1e3).  1e4 (a 100 m standard deviation per metre) and 10 (3 rad per
+#: metre) are far beyond any robot.
+NOISE_MAX = {"trans": 1e4, "drift": 10.0, "turn": 10.0}
+#: Bounds of the sensor's standard deviations (sensor.range_std [m], sensor.bearing_std_deg [deg]):
+#: their squares are the measurement noise Q, which the EKF inverts -- 1e-300 squares to 0
+#: (singular), 1e300 to inf, and a range std of 0.1 mm already makes the update lose positive
+#: definiteness (measured); 1 mm and 0.001 degrees are below any real range-bearing sensor.
+SENSOR_STD = (1e-3, 1e6)
+#: Largest chance-constraint k_sigma: k^2 overflows past 1e154; a probability below 1 in float
+#: arithmetic gives k < 9, so 100 refuses only typing mistakes.
+K_SIGMA_MAX = 100.0
+#: Largest exponent of the battery law's factor exp(k t) over the horizon or an edge (the
+#: compiler writes exp(k * duration) into PDDL; exp(710) overflows).
+BATTERY_EXPONENT = 700.0
 Pose = tuple[float, float, float]
 
 
@@ -221,6 +240,7 @@ class Scenario:
         data.update(changes)
         r = _Reader(self.source)
         planning = _read_planning(r, {**data, "sampler": None}, self.planning.sampler)
+        _check_battery_growth(r, self.battery, planning)
         return replace(self, planning=planning)
 
 
@@ -252,10 +272,10 @@ class _Reader:
         origin = self.origin(path) if path else None
         return ScenarioError(origin.name if origin is not None else self.source, path, message)
 
-    def mapping(self, value: Any, path: str, *, allowed: set[str] | None = None) -> dict:
+    def mapping(self, value: Any, path: str, *, allowed: set[str] | None = None, whole_file: bool = False) -> dict:
         if not isinstance(value, dict):
-            if not path:
-                raise self.fail(path, f"the top level must be a mapping of fields, got {excerpt(value)}")
+            if not path or whole_file:  # a whole file's contents: described, never quoted
+                raise self.fail(path, f"the top level must be a mapping of fields, got {describe(value)}")
             raise self.fail(path, f"must be a mapping, got {excerpt(value)}")
         bad_keys = sorted((k for k in value if not isinstance(k, str)), key=repr)
         if bad_keys:
@@ -280,10 +300,7 @@ class _Reader:
     def number(self, value: Any, path: str, *, gt: float | None = None, ge: float | None = None,
                le: float | None = None, lt: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            hint = ""
-            if isinstance(value, str) and re.fullmatch(r"[-+]?[0-9]+[eE][-+]?[0-9]+", value.strip()):
-                hint = f" (YAML reads {value.strip()} as text: write {value.strip().replace('e', '.0e').replace('E', '.0E')})"
-            raise self.fail(path, f"must be a number, got {excerpt(value)}{hint}")
+            raise self.fail(path, f"must be a number, got {excerpt(value)}{_yaml_float_hint(value)}")
         try:
             v = float(value)
         except OverflowError:  # an integer beyond float range (YAML ints are unbounded)
@@ -329,6 +346,19 @@ class _Reader:
                      for i, p in enumerate(value))
 
 
+_SCI = re.compile(r"([-+]?[0-9]+)(\.[0-9]*)?([eE])([-+]?)([0-9]+)")  # with fullmatch
+
+
+def _yaml_float_hint(value: Any) -> str:
+    """YAML 1.1 (PyYAML) reads ``1e-7`` and ``1.0e300`` as text: it wants a dot in the mantissa
+    and a sign in the exponent.  The spelling it reads as the number the user meant, or ''."""
+    m = _SCI.fullmatch(value.strip()) if isinstance(value, str) else None
+    if m is None:
+        return ""
+    whole, frac, e, sign, exp = m.groups()
+    return f" (YAML reads {value.strip()} as text: write {whole}{frac or '.0'}{e}{sign or '+'}{exp})"
+
+
 def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
@@ -346,13 +376,13 @@ def _fmt(v: Any) -> str:
     return excerpt(v) if not isinstance(v, str) else str(v)
 
 
-def _read_map(r: _Reader, raw: Any, base_dir: Path) -> MapSpec:
+def _read_map(r: _Reader, raw: Any, base_dir: Path, root: Path | None) -> MapSpec:
     m = r.mapping(raw, "map", allowed={"boundary", "obstacles", "ros_map"})
     if "ros_map" in m and m["ros_map"] is not None:
         if m.get("boundary") is not None or m.get("obstacles"):
             raise r.fail("map.ros_map", "cannot be combined with map.boundary or map.obstacles")
 
-        return MapSpec(boundary=None, obstacles=(), ros_map=read_ros_map_yaml(r, m["ros_map"], base_dir))
+        return MapSpec(boundary=None, obstacles=(), ros_map=read_ros_map_yaml(r, m["ros_map"], base_dir, root))
     boundary = r.points(r.required(m, "boundary", "map"), "map.boundary")
     obstacles = []
     raw_obs = m.get("obstacles") or []
@@ -374,9 +404,9 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
     d = r.mapping(raw, "robot", allowed={"radius", "speed", "noise"})
     n = r.mapping(r.required(d, "noise", "robot"), "robot.noise", allowed={"trans", "drift", "turn"})
     noise = MotionNoise(
-        trans=r.number(r.required(n, "trans", "robot.noise"), "robot.noise.trans", ge=0),
-        drift=r.number(r.required(n, "drift", "robot.noise"), "robot.noise.drift", ge=0),
-        turn=r.number(n.get("turn", 0.0), "robot.noise.turn", ge=0),
+        trans=r.number(r.required(n, "trans", "robot.noise"), "robot.noise.trans", ge=0, le=NOISE_MAX["trans"]),
+        drift=r.number(r.required(n, "drift", "robot.noise"), "robot.noise.drift", ge=0, le=NOISE_MAX["drift"]),
+        turn=r.number(n.get("turn", 0.0), "robot.noise.turn", ge=0, le=NOISE_MAX["turn"]),
     )
     if noise.trans == 0 and noise.drift == 0:
         raise r.fail("robot.noise", "trans and drift cannot both be 0 (the belief would never grow)")
@@ -392,8 +422,10 @@ def _read_sensor(r: _Reader, raw: Any) -> Sensor:
     return Sensor(
         range=r.number(r.required(d, "range", "sensor"), "sensor.range", gt=0),
         fov_deg=r.number(d.get("fov_deg", 360.0), "sensor.fov_deg", gt=0, le=360),
-        range_std=r.number(r.required(d, "range_std", "sensor"), "sensor.range_std", gt=0),
-        bearing_std_deg=r.number(r.required(d, "bearing_std_deg", "sensor"), "sensor.bearing_std_deg", gt=0),
+        range_std=r.number(r.required(d, "range_std", "sensor"), "sensor.range_std", ge=SENSOR_STD[0],
+                           le=SENSOR_STD[1]),
+        bearing_std_deg=r.number(r.required(d, "bearing_std_deg", "sensor"), "sensor.bearing_std_deg",
+                                 ge=SENSOR_STD[0], le=SENSOR_STD[1]),
     )
 
 
@@ -466,8 +498,14 @@ def _read_safety(r: _Reader, raw: Any) -> Safety:
         raise r.fail("safety", f"give k_sigma or probability, not both, got {_fmt(d)}")
     if "probability" in d:
         p = r.number(d["probability"], "safety.probability", gt=0, lt=1)
-        return Safety(k_sigma=math.sqrt(-2.0 * math.log1p(-p)))
-    return Safety(k_sigma=r.number(d.get("k_sigma", Safety.k_sigma), "safety.k_sigma", gt=0))
+        k = math.sqrt(-2.0 * math.log1p(-p))
+        if not k > 0:  # a probability so small that k^2 / 2 underflows
+            raise r.fail("safety.probability", f"must be at least 1e-300, got {_fmt(p)}")
+        return Safety(k_sigma=k)
+    k = r.number(d.get("k_sigma", Safety.k_sigma), "safety.k_sigma", gt=0, le=K_SIGMA_MAX)
+    if not k * k > 0:
+        raise r.fail("safety.k_sigma", f"must be at least 1e-150 (its square underflows), got {_fmt(k)}")
+    return Safety(k_sigma=k)
 
 
 def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:
@@ -548,11 +586,13 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
         raise r.fail("extends", "is resolved by load_scenario(path); scenario_from_dict needs the merged document")
     d = r.mapping(data, "", allowed=_TOP)
     map_origin = r.origin("map.ros_map")
-    map_dir = map_origin.parent if map_origin is not None else (base_dir or Path.cwd())
+    top = base_dir or Path.cwd()
+    map_dir = map_origin.parent if map_origin is not None else top
+    map_root = _root_of(map_origin, top) if map_origin is not None else top
     scenario = Scenario(
         name=r.name(r.required(d, "name", ""), "name"),
         source=source,
-        map=_read_map(r, r.required(d, "map", ""), map_dir),
+        map=_read_map(r, r.required(d, "map", ""), map_dir, map_root),
         robot=_read_robot(r, r.required(d, "robot", "")),
         sensor=_read_sensor(r, r.required(d, "sensor", "")),
         landmarks=_read_landmarks(r, r.required(d, "landmarks", "")),
@@ -563,29 +603,43 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
         safety=_read_safety(r, d.get("safety")),
     )
 
+    _check_battery_growth(r, scenario.battery, scenario.planning)
     check_scenario_geometry(r, scenario)
     return scenario
+
+
+def _check_battery_growth(r: _Reader, battery: Battery | None, p: Planning) -> None:
+    """The battery law's factor exp(k t) must stay finite over the horizon and over the longest
+    edge the sampler makes (``BATTERY_EXPONENT``): ``battery.k: 1.0e+300`` would otherwise
+    overflow in the compiler."""
+    if battery is None or battery.k == 0:
+        return
+    t = max(p.horizon, p.sampler.connect_radius / p.dfactor)
+    if not battery.k * t <= BATTERY_EXPONENT:
+        raise r.fail("battery.k", f"{_fmt(battery.k)} makes the discharge factor exp(k t) overflow within "
+                                  f"t = {t:.3g} time units (the horizon or the longest edge); k * t must be at "
+                                  f"most {BATTERY_EXPONENT:g}")
 
 
 # --------------------------------------------------------------------------- the map and its geometry
 # (the reader's side: field paths and ScenarioError; the geometry itself is tmpgen.geometry's)
 
 
-def read_ros_map_yaml(r: _Reader, value: Any, base_dir: Path) -> RosMap:
-    """Read a map_server ``.yaml`` (named relative to the scenario file) and check its fields."""
+def read_ros_map_yaml(r: _Reader, value: Any, base_dir: Path, root: Path | None) -> RosMap:
+    """Read a map_server ``.yaml`` (named relative to ``base_dir``, the folder of the scenario
+    file that sets it) and check its fields; the file and its image must be inside ``root``
+    (:func:`tmpgen.inputs.resolve_inside`; None: a bundled scenario's map, not restricted)."""
     if not isinstance(value, str):
         raise r.fail("map.ros_map", f"must be the path of a map_server .yaml file, got {excerpt(value)}")
-    path = (base_dir / value).resolve()
-    try:
-        meta = _read_yaml(path, limit=limits.MAP_YAML_BYTES, what="map_server .yaml file")
-    except ScenarioError as exc:
-        raise r.fail("map.ros_map", f"cannot read {excerpt(value)}: {exc.detail.removeprefix('cannot read file: ')}") from None
+    path = _named(r, "map.ros_map", value, base_dir, root)
+    meta = _read_named(r, "map.ros_map", value, path, limits.MAP_YAML_BYTES, "map_server .yaml file",
+                       parse_errors_here=True)
     p = f"map.ros_map({path.name})"
-    meta = r.mapping(meta, p)
+    meta = r.mapping(meta, p, whole_file=True)
     image = meta.get("image")
     if not isinstance(image, str):
         raise r.fail(f"{p}.image", f"must be an image file name, got {excerpt(image)}")
-    image_path = (path.parent / image).resolve()
+    image_path = _named(r, f"{p}.image", image, path.parent, root)
     if not image_path.exists():
         raise r.fail(f"{p}.image", f"file not found: {excerpt(image)}")
     if not image_path.is_file():
@@ -662,7 +716,8 @@ def check_scenario_geometry(r: _Reader, s: Scenario) -> None:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file.  A bare name (``corridor``) means a bundled one.
 
-    A file may start from another one with ``extends: other.yaml`` (relative to the file): the
+    A file may start from another one with ``extends: other.yaml`` (relative to the file, inside
+    its folder: :func:`tmpgen.inputs.resolve_inside`) or ``extends: office`` (a bundled name): the
     two documents are deep-merged, mappings key by key, every other value (lists included)
     replaced by the extending file's.  Chains are allowed, cycles are refused.
     """
@@ -681,24 +736,84 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def _load_tree(p: Path, chain: tuple[Path, ...]) -> tuple[dict, dict[str, Path]]:
     """The merged document of ``p`` and its ``extends`` ancestors, with each field's file."""
-    data = _read_yaml(p)
+    return _tree_of(_read_yaml(p), p, chain, p.parent)
+
+
+def _root_of(file: Path, root: Path | None) -> Path | None:
+    """The folder ``file``'s paths must stay in: ``root`` (the folder of the scenario the user
+    gave: :mod:`tmpgen.inputs`), or None for a bundled file (package data, trusted: its paths are
+    only resolved, wherever an installer put -- or linked -- the files)."""
+    from importlib.resources import files
+
+    dirs = {Path(os.path.realpath(str(files("tmpgen.scenarios"))))}
+    dirs.update(Path(os.path.realpath(f)).parent for f in bundled_scenarios().values())
+    real = Path(os.path.realpath(file))
+    return None if any(d in real.parents for d in dirs) else root
+
+
+def _tree_of(data: Any, p: Path, chain: tuple[Path, ...], root: Path | None) -> tuple[dict, dict[str, Path]]:
+    """:func:`_load_tree` of the document ``data`` read from ``p``; every ``extends`` inside
+    ``root`` (:func:`_root_of`)."""
+    root = _root_of(p, root)
     r = _Reader(p.name)
     d = r.mapping(data, "")
     if "extends" not in d:
         return d, _provenance(d, p, "")
     parent_name = d["extends"]
     if not isinstance(parent_name, str) or not parent_name:
-        raise r.fail("extends", f"must be the path of a scenario file, got {excerpt(parent_name)}")
-    parent = (p.parent / parent_name).resolve()
+        raise r.fail("extends", f"must be the path of a scenario file or a bundled name, got {excerpt(parent_name)}")
+    parent = _named(r, "extends", parent_name, p.parent, root, bundled=bundled_scenarios())
     here = p.resolve()
     if parent in (*chain, here):
         cycle = " -> ".join(q.name for q in (*chain, here, parent))
         raise r.fail("extends", f"cycle of extends: {cycle}")
-    if not parent.exists():
-        raise r.fail("extends", f"file not found: {excerpt(parent_name)}")
-    base, base_prov = _load_tree(parent, (*chain, here))
+    if not parent.exists() and re.fullmatch(r"[A-Za-z0-9_-]+", parent_name):
+        names = sorted(bundled_scenarios())
+        hint = difflib.get_close_matches(parent_name, names, n=1)
+        did = f"did you mean {excerpt(hint[0])}? " if hint else ""
+        raise r.fail("extends", f"{excerpt(parent_name)} is neither a file in the folder nor a bundled scenario "
+                                f"({did}bundled: {', '.join(names)})")
+    data = _read_named(r, "extends", parent_name, parent, limits.SCENARIO_BYTES, "scenario file")
+    base, base_prov = _tree_of(data, parent, (*chain, here), root)
     child = {k: v for k, v in d.items() if k != "extends"}
     return _merge(base, base_prov, child, p, "")
+
+
+def _named(r: _Reader, field: str, value: str, folder: Path, root: Path | None, *,
+           bundled: dict[str, Path] | None = None) -> Path:
+    """:func:`tmpgen.inputs.resolve_inside` with its refusal worded against ``field`` of ``r``'s
+    file; ``root`` None (a bundled file): resolved without the policy."""
+    if root is None:
+        if bundled is not None and value in bundled and not (folder / value).exists():
+            return Path(os.path.realpath(bundled[value]))
+        return Path(os.path.realpath(folder / value))
+    try:
+        return resolve_inside(value, folder, root=root, bundled=bundled)
+    except InputFileError as exc:
+        raise r.fail(field, str(exc)) from None
+
+
+def _read_named(r: _Reader, field: str, value: str, path: Path, limit: int, what: str, *,
+                parse_errors_here: bool = False) -> Any:
+    """The YAML document of ``path``, which ``field`` of ``r``'s file names as ``value``: a file
+    that cannot be read (missing, a directory, a FIFO, too large, not UTF-8) is reported against
+    that field; a parse error names ``path`` itself (a scenario of the ``extends`` chain), or that
+    field too with ``parse_errors_here`` (a map_server file)."""
+    from .fileio import read_text
+
+    try:
+        text = read_text(path, limit, what)
+    except InputFileError as exc:
+        why = str(exc)
+        if why.startswith("is "):
+            raise r.fail(field, f"{excerpt(value)} {why}") from None
+        raise r.fail(field, f"cannot read {excerpt(value)}: {why.removeprefix('cannot read file: ')}") from None
+    try:
+        return load_yaml(text, source=path.name)
+    except ScenarioError as exc:
+        if not parse_errors_here:
+            raise
+        raise r.fail(field, f"cannot read {excerpt(value)}: {exc.detail}") from None
 
 
 def _read_yaml(p: Path, *, limit: int = limits.SCENARIO_BYTES, what: str = "scenario file") -> Any:
