@@ -301,7 +301,7 @@ def interpret(stdout: str, stderr: str = "", retval: int | None = 0, *, timed_ou
     kinds = transition_names(domain_text) if domain_text else {}
     timed = is_timed(domain_text) if domain_text else True
     if timed_out:
-        limit = f" of {timeout:g} s" if timeout is not None else ""
+        limit = f" of {timeout:.3g} s" if timeout is not None else ""
         return Interpretation(Status.TIMEOUT, f"ENHSP was stopped by the timeout{limit} "
                               f"({int(stats.get('expanded', 0))} nodes expanded so far)", (), stats, timed)
     if "OutOfMemoryError" in both:
