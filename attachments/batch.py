@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .errors import AttachmentError
 from .models import BeliefModel, control_noise_many, jacobian_H_many, jacobians_many, motion_many, motion_noise_many
-from .sensing import visible
+from .sensing import robust_counts, sensing_margins, visible
 from .sensing import wrap_many as wrap
 
 SYM_I = np.array([0, 0, 0, 1, 1, 2])
@@ -61,6 +61,18 @@ class StepArrays:
     vis_step: np.ndarray  # (V,) step of each (step, landmark) measurement, sorted
     vis_lm: np.ndarray  # (V,) landmark of each measurement
     H: np.ndarray  # (V, 2, 3)
+    #: robust sensing (``sensing.sensing_margins``): each measurement's position and bearing
+    #: margins, and whether the tables count it (W sums the counted ones); the paper's model: inf, all
+    vis_pos: np.ndarray | None = None  # (V,)
+    vis_fov: np.ndarray | None = None  # (V,)
+    vis_counted: np.ndarray | None = None  # (V,) bool
+
+    def margins(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(vis_pos, vis_fov, vis_counted)``, the paper's model (inf, inf, all) where unset."""
+        V = len(self.vis_step)
+        inf = np.full(V, np.inf)
+        return (inf if self.vis_pos is None else self.vis_pos, inf if self.vis_fov is None else self.vis_fov,
+                np.ones(V, dtype=bool) if self.vis_counted is None else self.vis_counted)
 
 
 def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float,
@@ -101,11 +113,80 @@ def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_
     R = motion_noise_many(V, control_noise_many(u, model.noise))
     vis_step, vis_lm = _visibility(model, after)
     H = jacobian_H_many(after[vis_step], model.landmark_array[vis_lm]) if len(vis_step) else np.zeros((0, 2, 3))
+    W = information(model, H, vis_step, len(e))
+    if model.robust_k is None:
+        return StepArrays(L, h, n, offsets, e, u, before, after, F, R, W, vis_step, vis_lm, H)
+    m_pos, m_fov = sensing_margins(after[vis_step, :2], model.landmark_array, vis_lm, model.max_range, model.fov,
+                                   model.occluder_array, after[vis_step, 2])
+    return StepArrays(L, h, n, offsets, e, u, before, after, F, R, W, vis_step, vis_lm, H,
+                      m_pos - ROBUST_MARGIN, m_fov, np.ones(len(vis_step), dtype=bool))
+
+
+#: Metres taken off every position margin of the robust sensing model (rounding, as the chance
+#: constraint's ``DEFAULT_MARGIN``).
+ROBUST_MARGIN: float = 1e-3
+#: The robust model's choice of the measurements an edge's tables count (:func:`robust_choice`)
+#: asks the reference belief to fit its margins at ``CHOICE_INFLATION`` times the confidence: the
+#: tables then hold, with the chance rows that guarantee them, for entry beliefs up to about
+#: ``CHOICE_INFLATION ** 2`` times the reference covariance (a choice, not a soundness matter).
+CHOICE_INFLATION: float = 1.25
+
+
+def information(model: BeliefModel, H: np.ndarray, vis_step: np.ndarray, steps: int,
+                mask: np.ndarray | None = None) -> np.ndarray:
+    """``W`` (steps, 3, 3): per step the sum of ``H' Q^-1 H`` over its measurements (``mask``: those)."""
     Qi = np.linalg.inv(model.Q)
-    W = np.zeros((len(e), 3, 3))
-    np.add.at(W, vis_step, np.einsum("vai,ab,vbj->vij", H, Qi, H))
+    W = np.zeros((steps, 3, 3))
+    sel = slice(None) if mask is None else np.asarray(mask, dtype=bool)
+    np.add.at(W, vis_step[sel], np.einsum("vai,ab,vbj->vij", H[sel], Qi, H[sel]))
+    return 0.5 * (W + np.swapaxes(W, 1, 2))
+
+
+def _pairs_of(bounds: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The measurement indices of ``steps`` (``bounds``: ``searchsorted(vis_step, arange(S + 1))``)
+    and, for each, its position in ``steps``."""
+    lo, hi = bounds[steps], bounds[steps + 1]
+    c = hi - lo
+    owner = np.repeat(np.arange(len(steps)), c)
+    first = np.repeat(np.cumsum(c) - c, c)
+    return np.repeat(lo, c) + (np.arange(int(c.sum())) - first), owner
+
+
+def robust_choice(model: BeliefModel, st: StepArrays, refs: np.ndarray,
+                  inflation: float = CHOICE_INFLATION) -> StepArrays:
+    """``st`` with the measurements its tables count chosen by the robust rule along each edge
+    from the reference entry covariance ``refs[e]`` ((E, 3, 3)): step by step, predict, count the
+    candidates whose margins hold at ``inflation * robust_k`` (:func:`sensing.robust_counts`),
+    update with the counted ones.  The tables (W) then sum the counted measurements only; the
+    chance rows (``chance.chance_arrays``, sensing conditions) make them hold for every entry
+    belief the rows admit.  The paper's model (``robust_k`` None): ``st`` unchanged."""
+    if model.robust_k is None or st.vis_pos is None or not len(st.vis_step):
+        return st
+    m_pos, m_fov, _ = st.margins()
+    k = float(model.robust_k) * float(inflation)
+    Qi = np.linalg.inv(model.Q)
+    Y = np.einsum("vai,ab,vbj->vij", st.H, Qi, st.H)
+    bounds = np.searchsorted(st.vis_step, np.arange(len(st.edge_of) + 1))
+    counted = np.zeros(len(st.vis_step), dtype=bool)
+    W = np.zeros_like(st.W)
+    S = np.array(refs, dtype=float).reshape(-1, 3, 3).copy()
+    for j in range(int(st.n.max(initial=0))):
+        es = np.nonzero(st.n > j)[0]
+        s = st.offsets[es] + j
+        P = st.F[s] @ S[es] @ np.swapaxes(st.F[s], 1, 2) + st.R[s]
+        pairs, owner = _pairs_of(bounds, s)
+        if len(pairs):
+            ok = robust_counts(P[owner], st.H[pairs], m_pos[pairs], m_fov[pairs], k)
+            counted[pairs[ok]] = True
+            Wj = np.zeros((len(s), 3, 3))
+            np.add.at(Wj, owner[ok], Y[pairs[ok]])
+            W[s] = Wj
+            Sn = inv3(inv3(P) + Wj)
+        else:
+            Sn = P
+        S[es] = 0.5 * (Sn + np.swapaxes(Sn, 1, 2))
     W = 0.5 * (W + np.swapaxes(W, 1, 2))
-    return StepArrays(L, h, n, offsets, e, u, before, after, F, R, W, vis_step, vis_lm, H)
+    return replace(st, W=W, vis_counted=counted)
 
 
 def _visibility(model: BeliefModel, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

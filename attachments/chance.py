@@ -85,6 +85,17 @@ lies in the safe space (free space eroded by the robot radius ``r``).
    made a merged row up to 7x its largest member (2.92 vs 0.40) (docs/notes/2026-12-15-chance-conservatism.md).
 5. **Margin.**  Distances are reduced by ``margin`` metres (default 1 mm) before anything else,
    which absorbs the rounding of the PDDL's covariance arithmetic and of shapely's predicates.
+6. **Robust sensing** (``docs/attachments.md``, "Robust sensing").  Where the tables count a
+   measurement only on the condition that the ``k``-sigma region of the predicted belief lies in
+   its margins (``batch.robust_choice``), the condition joins the rows: at the step's predicted
+   covariance ``C`` (the step's last checkpoint, before its update), ``k^2 tr(E C) <= m_pos^2``
+   (which implies ``k^2 lambda_max(C_xy) <= m_pos^2``, the rule's position test) and
+   ``k^2 J C J' <= m_fov^2`` for the bearing; both through the tangent of point 3 (``C`` is
+   increasing and concave in the entry covariance along the tables' own trajectory), one group
+   each.  So an entry covariance that meets the rows makes every counted measurement robust: the
+   robust rule applied to the *actual* belief counts at least those (by induction over the steps:
+   its predicted covariance is never larger, so the same margins hold), and its covariance is
+   never larger than the tables' -- the planned belief bounds the validator's.
 
 Result per edge: :class:`EdgeChance` -- ``rows`` (m, 6): the condition ``rows @ sym_vec(Sigma) <= 1``
 on the entry covariance (entries ``(s11, s12, s13, s22, s23, s33)``, off-diagonal coefficients
@@ -330,8 +341,14 @@ def _sym_rows(G: np.ndarray) -> np.ndarray:
 def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray, offsets: np.ndarray,
                   refs: np.ndarray, segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
                   near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN, bins: int = DEFAULT_BINS,
-                  checkpoints: tuple[np.ndarray, ...] | None = None) -> list[tuple[np.ndarray, bool, float]]:
+                  checkpoints: tuple[np.ndarray, ...] | None = None,
+                  sensing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+                  ) -> list[tuple[np.ndarray, bool, float]]:
     """The constraint of E edges from flat step arrays (the vectorised core of :func:`chance_tables`).
+
+    ``sensing``: the robust sensing conditions (point 6 of the module docstring) of the measurements
+    the tables count, ``(step, m_pos, m_fov, J)`` per measurement (its step in these arrays, its
+    margins, the bearing's Jacobian (3,)).
 
     ``F, R, W`` (S, 3, 3) and ``after`` (S, 3) per step, edge ``e`` owning steps
     ``offsets[e]:offsets[e + 1]``; ``refs`` (E, 3, 3) the reference entry covariances;
@@ -402,17 +419,21 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     all_g = np.concatenate([grp, np.full(len(pts), bins)])
     all_V = np.concatenate([np.stack([g, np.zeros_like(g)], axis=1), Phi[:, :2, :]])
     all_h = np.concatenate([h, hfar])
+    if sensing is not None and len(sensing[0]):
+        se, sg, sV, sh = _sensing_conditions(F, R, Sstep, Pstep, offsets, n, refs, step_edge, sensing, k2, bins)
+        all_e, all_g = np.concatenate([all_e, se]), np.concatenate([all_g, sg])
+        all_V, all_h = np.concatenate([all_V, sV]), np.concatenate([all_h, sh])
     bad = all_h <= 0
     blocked = np.zeros(E, dtype=bool)
     blocked[all_e[bad]] = True
     ok = ~bad & ~blocked[all_e] & np.isfinite(all_h)
     all_e, all_g, all_h = all_e[ok], all_g[ok], all_h[ok]
     all_V = all_V[ok] / np.sqrt(all_h)[:, None, None]
-    key = all_e * (bins + 1) + all_g
+    key = all_e * (bins + 3) + all_g
     ukeys, inv = np.unique(key, return_inverse=True)
-    Gm = _merge(all_V, inv, refs[ukeys // (bins + 1)])
+    Gm = _merge(all_V, inv, refs[ukeys // (bins + 3)])
     rows = _sym_rows(Gm)
-    owner = ukeys // (bins + 1)
+    owner = ukeys // (bins + 3)
     start = np.searchsorted(owner, np.arange(E + 1))
     clear_e = np.full(E, np.inf)
     if len(pts):  # per checkpoint
@@ -424,6 +445,43 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
         else:
             out.append((rows[start[e]:start[e + 1]], False, float(clear_e[e])))
     return out
+
+
+def _sensing_conditions(F: np.ndarray, R: np.ndarray, Sstep: np.ndarray, Pstep: np.ndarray, offsets: np.ndarray,
+                        n: np.ndarray, refs: np.ndarray, step_edge: np.ndarray,
+                        sensing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], k2: float,
+                        bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(edge, group, V, h) of the robust sensing conditions (module docstring, point 6): per
+    counted measurement at step ``s``, on the predicted covariance ``C = F_s S_{s-1} F_s' + R_s``
+    (tangent ``F_s Phi_{s-1}``), ``k^2 tr(E C) <= m_pos^2`` (group ``bins + 1``) and, for a field of
+    view below 360 degrees, ``k^2 J C J' <= m_fov^2`` (group ``bins + 2``)."""
+    step, m_pos, m_fov, J = (np.asarray(a) for a in sensing)
+    step = step.astype(np.int64)
+    first = np.zeros(len(step_edge), dtype=bool)
+    first[offsets[:-1][n > 0]] = True
+    prev = np.maximum(step - 1, 0)
+    e = step_edge[step]
+    f = first[step]
+    S_in = np.where(f[:, None, None], refs[e], Sstep[prev])
+    P_in = np.where(f[:, None, None], np.eye(3), Pstep[prev])
+    Fs = F[step]
+    C = Fs @ S_in @ np.swapaxes(Fs, 1, 2) + R[step]
+    Phi = Fs @ P_in
+    # position: tr(E C(Sigma)) <= tr(E C_ref) + <Phi' E Phi, Sigma - ref>
+    Gp = np.swapaxes(Phi, 1, 2) @ _E @ Phi
+    cp = np.einsum("sii->s", _E @ C) - np.einsum("sij,sji->s", Gp, refs[e])
+    hp = np.where(m_pos > 0, np.maximum(m_pos, 0.0) ** 2 / k2, -1.0) - cp
+    out_e, out_g, out_V, out_h = [e], [np.full(len(e), bins + 1)], [Phi[:, :2, :]], [hp]
+    fin = np.isfinite(m_fov)
+    if np.any(fin):
+        g = np.einsum("sji,sj->si", Phi[fin], J[fin])
+        cf = np.einsum("si,sij,sj->s", J[fin], C[fin], J[fin]) - np.einsum("si,sij,sj->s", g, refs[e[fin]], g)
+        hf = np.where(m_fov[fin] > 0, np.maximum(m_fov[fin], 0.0) ** 2 / k2, -1.0) - cf
+        out_e.append(e[fin])
+        out_g.append(np.full(int(fin.sum()), bins + 2))
+        out_V.append(np.stack([g, np.zeros_like(g)], axis=1))
+        out_h.append(hf)
+    return np.concatenate(out_e), np.concatenate(out_g), np.concatenate(out_V), np.concatenate(out_h)
 
 
 def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -561,10 +619,18 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
     if not keys:
         return ChanceTables({}, float(k_sigma), float(near), float(margin), float(radius))
     F, R, W, after, U, before, n = [], [], [], [], [], [], []
+    sens: list[tuple[np.ndarray, ...]] = []
+    at = 0
     for kk in keys:
         eb = tables[kk]
         st = eb._batch.arrays
         sl = slice(eb._offset, eb._offset + eb.n_steps)
+        if st.vis_pos is not None:  # robust sensing: the counted measurements of these steps
+            m_pos, m_fov, counted = st.margins()
+            lo, hi = np.searchsorted(st.vis_step, [sl.start, sl.stop])
+            c = np.nonzero(counted[lo:hi])[0] + lo
+            sens.append((st.vis_step[c] - sl.start + at, m_pos[c], m_fov[c], st.H[c, 1, :]))
+        at += eb.n_steps
         F.append(st.F[sl])
         R.append(st.R[sl])
         W.append(st.W[sl])
@@ -580,10 +646,22 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
     F_all, R_all, W_all, A_all = np.concatenate(F), np.concatenate(R), np.concatenate(W), np.concatenate(after)
     Uc, Bc = np.concatenate(U), np.concatenate(before)
 
+    sensing_all = None
+    if sens:
+        sensing_all = tuple(np.concatenate([x[i] for x in sens]) for i in range(3)) + (
+            np.concatenate([x[3] for x in sens]).reshape(-1, 3),)
+
     def core(steps: np.ndarray, offs: np.ndarray, refs_: np.ndarray, bins_: int) -> list[tuple[np.ndarray, bool, float]]:
         cps = None if noise is None else checkpoint_arrays(Uc[steps], Bc[steps], A_all[steps], R_all[steps], noise, spacing)
+        sensing = None
+        if sensing_all is not None:  # these steps' measurements, their steps renumbered
+            where = np.full(len(Uc), -1, dtype=np.int64)
+            where[steps] = np.arange(len(steps))
+            mine = where[sensing_all[0]] >= 0
+            sensing = (where[sensing_all[0][mine]], sensing_all[1][mine], sensing_all[2][mine], sensing_all[3][mine])
         return chance_arrays(F_all[steps], R_all[steps], W_all[steps], A_all[steps], offs, refs_, segments,
-                             radius=radius, k_sigma=k_sigma, near=near, margin=margin, bins=bins_, checkpoints=cps)
+                             radius=radius, k_sigma=k_sigma, near=near, margin=margin, bins=bins_, checkpoints=cps,
+                             sensing=sensing)
 
     res = core(np.arange(len(Uc)), offsets, ref, bins)
     many = [e for e, (rows, _, _) in enumerate(res) if len(rows) > MAX_ROWS]

@@ -65,7 +65,7 @@ from . import batch
 from .ekf import check_covariance, check_covariances, predict_cov, rank1_update
 from .errors import AttachmentError
 from .models import BeliefModel, MotionNoise
-from .sensing import wrap_angle
+from .sensing import robust_counts, wrap_angle
 
 #: Order of the six independent entries of a symmetric 3x3 matrix in the covariance tables.
 SYM_INDEX: tuple[tuple[int, int], ...] = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
@@ -188,6 +188,12 @@ class StepBelief:
     P: np.ndarray
     r: np.ndarray
     trace_coeffs: TraceCoeffs
+    #: every landmark in range, field of view and line of sight of ``pose_after`` (ascending), with
+    #: its Jacobian and its robust sensing margins ``(m_pos, m_fov)`` (``sensing.sensing_margins``;
+    #: inf in the paper's model); ``visible`` are the ones the tables count
+    candidates: tuple[int, ...] = ()
+    candidate_H: tuple[np.ndarray, ...] = ()
+    margins: tuple[tuple[float, float], ...] = ()
 
     @property
     def observed(self) -> bool:
@@ -216,22 +222,26 @@ class StepBatch:
     vis_bounds: np.ndarray
 
     @cached_property
-    def _lists(self) -> tuple[list, list, list, list, list, list]:
+    def _lists(self) -> tuple[list, list, list, list, list, list, list, list]:
         """Python lists of the per-step scalars, converted once per batch."""
         st = self.arrays
+        m_pos, m_fov, counted = st.margins()
         return (st.u.tolist(), st.before.tolist(), st.after.tolist(), st.vis_lm.tolist(),
-                self.step_coeffs.tolist(), self.keep.tolist())
+                self.step_coeffs.tolist(), self.keep.tolist(), counted.tolist(),
+                list(zip(m_pos.tolist(), m_fov.tolist())))
 
     def step(self, s: int, k: int) -> StepBelief:
         st = self.arrays
-        u_l, b_l, a_l, vis_l, c_l, keep_l = self._lists
+        u_l, b_l, a_l, vis_l, c_l, keep_l, cnt_l, mar_l = self._lists
         v0, v1 = int(self.vis_bounds[s]), int(self.vis_bounds[s + 1])
         u = tuple(u_l[s])
+        mine = [v for v in range(v0, v1) if cnt_l[v]]
         return StepBelief(
             index=k, length=u[1], u=u, pose_before=tuple(b_l[s]), pose_after=tuple(a_l[s]),  # type: ignore[arg-type]
-            F=st.F[s], R=st.R[s], visible=tuple(vis_l[v0:v1]), H=tuple(st.H[v0:v1]), W=st.W[s],
+            F=st.F[s], R=st.R[s], visible=tuple(vis_l[v] for v in mine), H=tuple(st.H[v] for v in mine), W=st.W[s],
             w=tuple(self.w[s, :, j] for j in range(3) if keep_l[s][j]), P=self.P[s], r=self.r[s],
             trace_coeffs=tuple(c_l[s]),  # type: ignore[arg-type]
+            candidates=tuple(vis_l[v0:v1]), candidate_H=tuple(st.H[v0:v1]), margins=tuple(mar_l[v0:v1]),
         )
 
 
@@ -291,6 +301,33 @@ class EdgeBelief:
             out.append(S)
         return out
 
+    def propagate_robust(self, Sigma: np.ndarray, k: float, Q: np.ndarray) -> tuple[list[np.ndarray], int]:
+        """Covariances after every step under the robust sensing rule at the *actual* belief
+        (``docs/attachments.md``, "Robust sensing"): per step, predict, then update (Joseph form,
+        all at once) with the candidates whose margins hold at the predicted covariance
+        (:func:`~tmpgen.attachments.sensing.robust_counts` at ``k``); ``Q`` the measurement noise.
+        Returns the covariances and how many candidate measurements were dropped."""
+        S = check_covariance(Sigma)
+        Q = np.asarray(Q, dtype=float)
+        out, dropped = [], 0
+        for st in self.steps:
+            P = st.predict(S)
+            if st.candidates:
+                Hc = np.asarray(st.candidate_H, dtype=float).reshape(-1, 2, 3)
+                m = np.asarray(st.margins, dtype=float).reshape(-1, 2)
+                ok = robust_counts(np.broadcast_to(P, (len(Hc), 3, 3)), Hc, m[:, 0], m[:, 1], k)
+                dropped += int(np.count_nonzero(~ok))
+                if np.any(ok):
+                    Hs = Hc[ok].reshape(-1, 3)
+                    Qs = np.kron(np.eye(int(np.count_nonzero(ok))), Q)
+                    K = np.linalg.solve(Hs @ P @ Hs.T + Qs, Hs @ P).T
+                    IKH = np.eye(3) - K @ Hs
+                    P = IKH @ P @ IKH.T + K @ Qs @ K.T
+                    P = 0.5 * (P + P.T)
+            S = P
+            out.append(S)
+        return out, dropped
+
     def apply_trace(self, tr: float) -> float:
         """The trace-mode approximation of the whole edge."""
         return apply_trace(self.trace_coeffs, tr)
@@ -320,7 +357,8 @@ class EdgeBelief:
             out.append(Checkpoint(k, st.pose_after, st.F, st.R))  # the step's predict, before its update
         return out
 
-    def checkpoints(self, Sigma: np.ndarray, spacing: float, noise: MotionNoise) -> tuple[np.ndarray, np.ndarray]:
+    def checkpoints(self, Sigma: np.ndarray, spacing: float, noise: MotionNoise, *,
+                    after_steps: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Poses (K, 3) and covariances (K, 3, 3) along the edge driven from entry covariance
         ``Sigma``, at most ``spacing`` metres apart: the belief *between* measurements
         (``noise``: the model's motion noise, the one the tables were built with).
@@ -340,12 +378,19 @@ class EdgeBelief:
         function of the step's entry covariance, itself an increasing, matrix-concave function of
         the edge's entry covariance (predicts are affine, updates Riccati maps), so bounds that
         rely on monotonicity and concavity along an edge hold at every checkpoint too
-        (:meth:`checkpoint_maps` gives the affine maps).
+        (:meth:`checkpoint_maps` gives the affine maps).  ``after_steps``: the covariances after
+        every step when they come from elsewhere (the robust sensing rule at the actual belief,
+        :meth:`propagate_robust`), instead of this edge's tables.
         """
         maps = self.checkpoint_maps(spacing, noise)
         befores = [check_covariance(Sigma)]
-        for st in self.steps:
-            befores.append(st.apply(befores[-1]))
+        if after_steps is not None:
+            if len(after_steps) != self.n_steps:
+                raise AttachmentError(f"checkpoints: need {self.n_steps} step covariances, got {len(after_steps)}")
+            befores.extend(np.asarray(S, dtype=float) for S in after_steps)
+        else:
+            for st in self.steps:
+                befores.append(st.apply(befores[-1]))
         poses = np.array([c.pose for c in maps], dtype=float).reshape(-1, 3)
         covs = np.array([predict_cov(befores[c.step], c.F, c.R) for c in maps], dtype=float).reshape(-1, 3, 3)
         return poses, covs
@@ -415,6 +460,7 @@ def _objects(st: batch.StepArrays, Phi: np.ndarray, step_c: np.ndarray, edge_c: 
 def _build(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float,
            dfactor: float, align: np.ndarray) -> list[EdgeBelief]:
     st = batch.build_steps(model, starts, ends, delta_trans, align)
+    st = batch.robust_choice(model, st, np.broadcast_to(np.asarray(model.sigma_ref, dtype=float), (len(st.n), 3, 3)))
     fam = batch.family(model)
     step_c, edge_c = batch.trace_fits(st, fam[None], np.ones((1, fam.shape[0])), shared=True)
     return _objects(st, batch.lft_products(st), step_c, edge_c, starts, ends, delta_trans, dfactor, align)
@@ -521,6 +567,14 @@ def roadmap_tables(model: BeliefModel, poses: Sequence[Sequence[float]], pairs: 
     Phi = batch.lft_products(st)
     priors = arrival_priors_arrays(src, dst, st.length, Phi, len(P), start, S0, rng, trees=trees,
                                    max_per_node=max_per_node)
+    if model.robust_k is not None and len(st.vis_step):
+        # robust sensing: the counted measurements chosen from the mean arrival prior of each
+        # edge's source (S0 where no tree arrives), then the priors of the robust tables
+        refs = np.stack([np.mean(p, axis=0) if len(p) else S0 for p in priors])[src]
+        st = batch.robust_choice(model, st, refs)
+        Phi = batch.lft_products(st)
+        priors = arrival_priors_arrays(src, dst, st.length, Phi, len(P), start, S0, rng, trees=trees,
+                                       max_per_node=max_per_node)
     per_node = [p if len(p) else S0[None] for p in priors]  # unreached nodes: Sigma0 (irrelevant)
     samples, mask = batch.stack_samples(per_node, scales)
     if family_weight > 0:  # the reference family, lightly weighted, keeps extrapolation sane

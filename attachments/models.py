@@ -91,7 +91,12 @@ class BeliefModel:
     agree with ``line_of_sight``; the edge tables use it when given);
     ``sigma_ref``: the reference covariance *shape* used to fit the trace-mode coefficients
     (see :mod:`edges`), normally the initial covariance; ``trace_range``: the interval of traces
-    the fit is made on, as multiples of tr(sigma_ref).
+    the fit is made on, as multiples of tr(sigma_ref);
+    ``robust_k``: the robust sensing model's confidence (``docs/attachments.md``, "Robust
+    sensing": a measurement counts only where the whole ``robust_k``-sigma region of the pose
+    measures it; None: every measurement from the nominal pose counts, the paper's model);
+    ``occluders``: the wall segments ``((ax, ay), (bx, by))`` whose shadows bound the line-of-sight
+    margin (the robust model; the line of sight itself is ``line_of_sight``).
     """
 
     landmarks: tuple[tuple[float, float], ...]
@@ -104,8 +109,12 @@ class BeliefModel:
     line_of_sight_many: LineOfSightMany | None = None
     sigma_ref: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 0.1))
     trace_range: tuple[float, float] = (0.2, 20.0)
+    robust_k: float | None = None
+    occluders: tuple[tuple[tuple[float, float], tuple[float, float]], ...] = ()
 
     def __post_init__(self) -> None:
+        if self.robust_k is not None and not (self.robust_k > 0 and math.isfinite(self.robust_k)):
+            raise AttachmentError(f"BeliefModel.robust_k: must be > 0 or None, got {self.robust_k!r}")
         for i, lm in enumerate(self.landmarks):
             if len(lm) != 2 or not all(math.isfinite(float(c)) for c in lm):
                 raise AttachmentError(f"BeliefModel.landmarks[{i}]: must be a finite (x, y), got {lm!r}")
@@ -128,6 +137,11 @@ class BeliefModel:
     def Q(self) -> np.ndarray:
         """Measurement noise covariance diag(range_std^2, bearing_std^2)."""
         return np.diag([self.range_std**2, self.bearing_std**2])
+
+    @property
+    def occluder_array(self) -> np.ndarray:
+        """``occluders`` as an (M, 2, 2) array."""
+        return np.asarray(self.occluders, dtype=float).reshape(-1, 2, 2)
 
     @property
     def landmark_array(self) -> np.ndarray:

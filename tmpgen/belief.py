@@ -74,6 +74,13 @@ def line_of_sight_many(world: WorldMap) -> Callable[[np.ndarray, np.ndarray], np
     return many
 
 
+def _segments(world: WorldMap) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
+    """The free space's boundary (:func:`tmpgen.geometry.wall_segments`) as the model's occluders."""
+    from .geometry import wall_segments
+
+    return tuple(((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))) for a, b in wall_segments(world).tolist())
+
+
 def belief_model(scenario: Scenario, world: WorldMap) -> BeliefModel:
     """The library's model of this scenario, line of sight from ``world`` (scalar and vectorised)."""
     n = scenario.robot.noise
@@ -88,6 +95,8 @@ def belief_model(scenario: Scenario, world: WorldMap) -> BeliefModel:
             bearing_std=float(np.sqrt(s.Q[1, 1])), line_of_sight=world.line_of_sight,
             line_of_sight_many=line_of_sight_many(world),
             sigma_ref=ref, trace_range=(TRACE_FIT_RANGE[0] * tr, TRACE_FIT_RANGE[1] * tr),
+            robust_k=float(scenario.safety.k_sigma) if s.robust else None,
+            occluders=_segments(world) if s.robust else (),
         )
     except AttachmentError as exc:
         raise ScenarioError(scenario.source, "", str(exc)) from None
@@ -186,6 +195,8 @@ class PathBelief:
     step_covariances: tuple[np.ndarray, ...]  # Sigma0, then after every step
     approx_traces: tuple[float, ...]  # at every node, per-edge (a, b, c)
     approx_step_traces: tuple[float, ...]  # tr0, then after every step, per-step (a, b, c)
+    #: robust sensing: candidate measurements the rule dropped at the path's actual beliefs
+    dropped: int = 0
 
     @property
     def traces(self) -> tuple[float, ...]:
@@ -236,8 +247,28 @@ def path_belief(scenario: Scenario, roadmap: Roadmap, world: WorldMap, path: Seq
                                  align_end=b == roadmap.goal))
     S0 = scenario.belief.Sigma0 if Sigma0 is None else np.asarray(Sigma0, dtype=float)
     tr0 = float(np.trace(S0))
+    if cache.model.robust_k is not None:
+        nodes_c, steps_c, dropped = _robust_path(S0, ebs, cache.model)
+    else:
+        nodes_c, steps_c, dropped = propagate_path(S0, ebs), propagate_path(S0, ebs, steps=True), 0
     return PathBelief(
-        nodes=tuple(idx), edges=tuple(ebs),
-        covariances=tuple(propagate_path(S0, ebs)), step_covariances=tuple(propagate_path(S0, ebs, steps=True)),
+        nodes=tuple(idx), edges=tuple(ebs), covariances=tuple(nodes_c), step_covariances=tuple(steps_c),
         approx_traces=tuple(trace_path(tr0, ebs)), approx_step_traces=tuple(trace_path(tr0, ebs, steps=True)),
+        dropped=dropped,
     )
+
+
+def _robust_path(S0: np.ndarray, edges: Sequence[EdgeBelief],
+                 model: BeliefModel) -> tuple[list[np.ndarray], list[np.ndarray], int]:
+    """The exact EKF of the robust sensing model along ``edges`` (at every node, after every step,
+    and the measurements dropped): each candidate measurement counts where its margins hold at
+    the actual predicted covariance (:meth:`~tmpgen.attachments.edges.EdgeBelief.propagate_robust`).
+    Never larger than the planning tables' covariance where the chance rows held (docs/attachments.md)."""
+    k = float(model.robust_k if model.robust_k is not None else 0.0)
+    nodes, steps, dropped = [np.asarray(S0, dtype=float)], [np.asarray(S0, dtype=float)], 0
+    for eb in edges:
+        covs, d = eb.propagate_robust(nodes[-1], k, model.Q)
+        dropped += d
+        steps.extend(covs)
+        nodes.append(covs[-1] if covs else nodes[-1])
+    return nodes, steps, dropped

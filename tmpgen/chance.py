@@ -12,29 +12,17 @@ from collections.abc import Mapping
 from dataclasses import replace
 
 import numpy as np
-import shapely
 
 from .attachments.chance import ChanceTables, chance_tables, live_edges
 from .attachments.edges import EdgeBelief
 from .attachments.errors import AttachmentError
 from .attachments.priors import arrival_priors
 from .errors import ScenarioError
-from .geometry import WorldMap
+from .geometry import WorldMap, wall_segments
 from .roadmap import Roadmap
 from .scenario import Scenario
 
-__all__ = ["wall_segments", "reference_covariances", "roadmap_chance"]
-
-
-def wall_segments(world: WorldMap) -> np.ndarray:
-    """The free space's boundary as (M, 2, 2) segments (every ring of every part, in shapely's order)."""
-    parts = shapely.get_parts(shapely.get_rings(shapely.get_parts(world.free)))
-    segs = []
-    for ring in parts:
-        c = np.asarray(ring.coords, dtype=float)[:, :2]
-        if len(c) >= 2:
-            segs.append(np.stack([c[:-1], c[1:]], axis=1))
-    return np.concatenate(segs) if segs else np.zeros((0, 2, 2))
+__all__ = ["reference_covariances", "roadmap_chance"]
 
 
 def reference_covariances(scenario: Scenario, roadmap: Roadmap,

@@ -71,6 +71,17 @@ def _only_touches(walls: Any, seg: LineString) -> bool:
     return inter.is_empty or inter.length <= 1e-9
 
 
+def wall_segments(world: WorldMap) -> np.ndarray:
+    """The free space's boundary as (M, 2, 2) segments (every ring of every part, in shapely's order)."""
+    parts = shapely.get_parts(shapely.get_rings(shapely.get_parts(world.free)))
+    segs = []
+    for ring in parts:
+        c = np.asarray(ring.coords, dtype=float)[:, :2]
+        if len(c) >= 2:
+            segs.append(np.stack([c[:-1], c[1:]], axis=1))
+    return np.concatenate(segs) if segs else np.zeros((0, 2, 2))
+
+
 def build_world(spec: "MapSpec", robot_radius: float) -> WorldMap:
     """Free space, robot-safe space and occluders from a map specification."""
     if spec.ros_map is not None:

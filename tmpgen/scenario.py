@@ -124,6 +124,10 @@ class Sensor:
     fov_deg: float
     range_std: float
     bearing_std_deg: float
+    #: the robust sensing model (docs/attachments.md, "Robust sensing"): a measurement counts in
+    #: the planning belief only where the whole ``safety.k_sigma`` region of the pose measures it;
+    #: False (the default for now): wherever the nominal pose does (the paper's model)
+    robust: bool = False
 
     @property
     def fov(self) -> float:
@@ -418,8 +422,12 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
 
 
 def _read_sensor(r: _Reader, raw: Any) -> Sensor:
-    d = r.mapping(raw, "sensor", allowed={"range", "fov_deg", "range_std", "bearing_std_deg"})
+    d = r.mapping(raw, "sensor", allowed={"range", "fov_deg", "range_std", "bearing_std_deg", "robust"})
+    robust = d.get("robust", False)
+    if not isinstance(robust, bool):
+        raise r.fail("sensor.robust", f"must be true or false, got {excerpt(robust)}")
     return Sensor(
+        robust=robust,
         range=r.number(r.required(d, "range", "sensor"), "sensor.range", gt=0),
         fov_deg=r.number(d.get("fov_deg", 360.0), "sensor.fov_deg", gt=0, le=360),
         range_std=r.number(r.required(d, "range_std", "sensor"), "sensor.range_std", ge=SENSOR_STD[0],

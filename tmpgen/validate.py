@@ -181,8 +181,10 @@ def _checkpoints(compiled: Any, world: Any, coarse: Any, step: float) -> tuple[n
     noise = belief_model(compiled.scenario, world).noise
     poses = [np.asarray(rm.nodes[coarse.nodes[0]].pose, dtype=float)[None]]
     covs = [np.asarray(coarse.covariances[0], dtype=float)[None]]
+    at = 1  # coarse.step_covariances: Sigma0, then after every step (the robust rule's, where it is on)
     for eb, S in zip(coarse.edges, coarse.covariances):
-        p, c = eb.checkpoints(S, step, noise)
+        p, c = eb.checkpoints(S, step, noise, after_steps=coarse.step_covariances[at:at + eb.n_steps])
+        at += eb.n_steps
         poses.append(p)
         covs.append(c)
     return np.concatenate(poses), list(np.concatenate(covs))
@@ -318,7 +320,7 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     coarse = path_belief(sc, compiled.roadmap, world, nodes)
     poses, covs = _checkpoints(compiled, world, coarse, step)
     ekf_tr = coarse.goal_trace
-    numbers.update(ekf_trace=ekf_tr, path_length=float(coarse.length))
+    numbers.update(ekf_trace=ekf_tr, path_length=float(coarse.length), measurements_dropped=float(coarse.dropped))
     pddl_tr = _pddl_trace(compiled, res)
     if pddl_tr is not None:
         numbers.update(pddl_trace=pddl_tr, pddl_minus_ekf=pddl_tr - ekf_tr)
