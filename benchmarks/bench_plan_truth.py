@@ -1,0 +1,90 @@
+"""Planned against executed (issue 24, point 4): solve each scenario with tmpgen's default
+pipeline, execute the plan ``--runs`` times in the simulated world (``tmpgen.simulate``) and print
+one Markdown row per task: the verdict, the planned goal trace, the executed mean arrival trace
+and its ratio to the plan, the executed rate of arriving within eta (Wilson 95 % interval), the
+collision rate and the measurements the robust EKF drops on the plan.
+
+    python benchmarks/bench_plan_truth.py                       # bundled suite, paper's sensing
+    python benchmarks/bench_plan_truth.py --robust              # the same with sensor.robust: true
+    python benchmarks/bench_plan_truth.py --random 8 --runs 500 # plus 8 random maps (random_maps.py)
+
+Each task is solved in a temporary directory (``--keep DIR`` keeps them).  A scenario copy that
+only switches ``sensor.robust`` is written beside it as ``extends:`` of the bundled one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+#: The bundled tasks with a goal certainty (eta) whose plans the floors speak of.
+SUITE = ("corridor", "corridor_paper", "detour_lanes", "detour_lanes_battery", "detour_hall", "two_rooms")
+
+
+def _scenario_file(name: str, folder: Path, robust: bool) -> Path:
+    p = folder / f"{name}-{'robust' if robust else 'nominal'}.yaml"
+    p.write_text(f"extends: {name}\nname: {name}\nsensor: {{robust: {'true' if robust else 'false'}}}\n")
+    return p
+
+
+def _row(label: str, path: Path, out: Path, runs: int, timeout: float) -> str:
+    from tmpgen.errors import TmpgenError
+    from tmpgen.pipeline import run
+    from tmpgen.simulate import load_execution, simulate_plan
+
+    t0 = time.monotonic()
+    try:
+        done = run(str(path), output=out, timeout=timeout)
+    except TmpgenError as exc:
+        return f"| {label} | error: {str(exc)[:80]} | | | | | | | |"
+    took = time.monotonic() - t0
+    verdict = done.result.status.value
+    if done.verdict is not None:
+        verdict = "VALID" if done.verdict.ok else ("FLAWED" if done.verdict.flawed else "INVALID")
+    if done.exit_code not in (0, 4):
+        return f"| {label} | {verdict} (exit {done.exit_code}) | {took:.1f} | | | | | | |"
+    ex = load_execution(out)
+    s = simulate_plan(ex, runs=runs, seed=0)
+    dropped = int(done.verdict.numbers.get("measurements_dropped", 0)) if done.verdict is not None else 0
+    eta = "" if s.eta_rate is None else f"{s.eta_rate.value:.3f} [{s.eta_rate.low:.3f}, {s.eta_rate.high:.3f}]"
+    ratio = s.final_trace.value / s.planned_trace if s.planned_trace > 0 else float("nan")
+    return (f"| {label} | {verdict} | {took:.1f} | {s.planned_trace:.4f} | {s.final_trace.value:.4f} | "
+            f"{ratio:.2f} | {eta} | {s.collision_rate.value:.3f} | {dropped} |")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robust", action="store_true", help="plan with sensor.robust: true")
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--random", type=int, default=0, help="also this many random maps (seeds 0..N-1)")
+    ap.add_argument("--timeout", type=float, default=60.0)
+    ap.add_argument("--only", nargs="*", default=None, help="bundled scenarios to run (default: the suite)")
+    ap.add_argument("--keep", type=Path, default=None)
+    a = ap.parse_args(argv)
+    from random_maps import write_scenario
+
+    work = a.keep if a.keep is not None else Path(tempfile.mkdtemp(prefix="plan-truth-"))
+    work.mkdir(parents=True, exist_ok=True)
+    print(f"sensing: {'robust' if a.robust else 'nominal (the paper)'}; {a.runs} executions per plan\n")
+    print("| task | verdict | solve [s] | planned trace | executed trace | ratio | within eta | collisions | dropped |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name in (a.only if a.only is not None else SUITE):
+        print(_row(name, _scenario_file(name, work, a.robust), work / name, a.runs, a.timeout), flush=True)
+    for seed in range(a.random):
+        p = write_scenario(seed, work / f"random-{seed}.yaml")
+        if a.robust:
+            text = p.read_text()
+            p.write_text(text.replace("sensor: {", "sensor: {robust: true, ", 1) if "sensor: {" in text
+                         else text + "\n")
+        print(_row(f"random-{seed}", p, work / f"random-{seed}", a.runs, a.timeout), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
