@@ -70,6 +70,10 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
     from ..fileio import SIMULATE_FILES, file_digest, held_directories, publish
     from ..simulate import SimulationError
 
+    if scheduler is not None:
+        from ..cluster import check_scheduler
+
+        check_scheduler(scheduler)  # a bad address or a service that is not Dask's, before any work
     out = output or directory
     if not directory.is_dir():
         raise SimulationError(f"{directory}: not a directory")
