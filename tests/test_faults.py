@@ -450,7 +450,48 @@ CASES.update({
 })
 
 # ---- issue 22, sweep: sweep and the Dask cluster: signals, --scheduler, cells keyed by content, grid paths
+# (a --scheduler on a service that is not Dask's, and the stop signals: tests/test_sweep_faults.py)
+_SWEEP = _write("s.yaml", "runs: 0\ngrid: {scenario: tiny.yaml, planner: exact}\n")
 CASES.update({
+    "sweep-scheduler-not-an-address": Case(
+        ("sweep", "s.yaml", "-o", "S", "--scheduler", "localhost"),
+        r"^Error: --scheduler: must be an address like tcp://HOST:PORT \(PORT 1-65535\), got 'localhost'$",
+        _SWEEP, ("D", "S")),
+    "sweep-scheduler-port-out-of-range": Case(
+        ("sweep", "s.yaml", "-o", "S", "--scheduler", "tcp://127.0.0.1:65536"),
+        r"^Error: --scheduler: must be an address like tcp://HOST:PORT \(PORT 1-65535\), got 'tcp://127\.0\.0\.1:65536'$",
+        _SWEEP, ("D", "S")),
+    "sweep-scheduler-refused": Case(
+        ("sweep", "s.yaml", "-o", "S", "--scheduler", "tcp://127.0.0.1:9"),
+        r"^Error: --scheduler tcp://127\.0\.0\.1:9: cannot connect: Connection refused$", _SWEEP, ("D", "S")),
+    "simulate-scheduler-not-an-address": Case(
+        ("simulate", "D", "--scheduler", "tcp://127.0.0.1:port"),
+        r"^Error: --scheduler: must be an address like tcp://HOST:PORT \(PORT 1-65535\), got 'tcp://127\.0\.0\.1:port'$"),
+    "simulate-scheduler-refused": Case(
+        ("simulate", "D", "--scheduler", "tcp://127.0.0.1:9"),
+        r"^Error: --scheduler tcp://127\.0\.0\.1:9: cannot connect: Connection refused$"),
+    "sweep-serial-with-scheduler": Case(
+        ("sweep", "s.yaml", "-o", "S", "--serial", "--scheduler", "tcp://127.0.0.1:9"),
+        r"^Error: --serial runs without Dask: drop --scheduler/--workers/--threads$", _SWEEP, ("D", "S")),
+    # grid paths: inside the sweep file's folder (tmpgen.inputs.resolve_inside), refused before anything runs
+    "sweep-grid-scenario-absolute": Case(
+        ("sweep", "s.yaml", "-o", "S"),
+        r"^Error: s\.yaml: grid\.scenario: '/etc/passwd' is an absolute path; paths must be relative and stay inside "
+        r"the sweep file's folder \(docs/scenario\.md, Paths\)$",
+        _write("s.yaml", "grid: {scenario: /etc/passwd}\n"), ("D", "S")),
+    "sweep-grid-scenario-escape": Case(
+        ("sweep", "s.yaml", "-o", "S"),
+        r"^Error: s\.yaml: grid\.scenario\[1\]: '\.\./D/\.\./\.\./tiny\.yaml' is outside the sweep file's folder; paths "
+        r"must be relative and stay inside it",
+        _write("s.yaml", "grid: {scenario: [corridor, ../D/../../tiny.yaml]}\n"), ("D", "S")),
+    "sweep-grid-scenario-symlink-escape": Case(
+        ("sweep", "s.yaml", "-o", "S"),
+        r"^Error: s\.yaml: grid\.scenario: 'link\.yaml' is outside the sweep file's folder \(through a symbolic link\)",
+        _both(_write("s.yaml", "grid: {scenario: link.yaml}\n"), _symlink("link.yaml", "/etc/passwd")), ("D", "S")),
+    "sweep-grid-scenario-not-a-string": Case(
+        ("sweep", "s.yaml", "-o", "S"),
+        r"^Error: s\.yaml: grid\.scenario: must be a str, got \{'path': 'tiny\.yaml'\}$",
+        _write("s.yaml", "grid: {scenario: {path: tiny.yaml}}\n"), ("D", "S")),
 })
 
 # ---- issue 22, resources: Java heap, plan-length cap, --java, planner grandchildren, planner output

@@ -99,7 +99,7 @@ def test_interrupted_sweep_resumes_without_redoing_cells(spec, serial, tmp_path)
             proc.wait()
     first = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (out / "cells").glob("*.json")}
     assert 1 <= len(first) < 4, err
-    assert proc.returncode == 130 and "rerun to resume" in err
+    assert proc.returncode == 130 and "rerun the same command to resume" in err
     res = CliRunner().invoke(cli, ["sweep", str(f), "-o", str(out), "--workers", "2", "--threads", "--no-plot"])
     assert res.exit_code == 0, res.output
     assert f"4 cells: {len(first)} finished before, {4 - len(first)} run now" in res.output
@@ -145,7 +145,7 @@ def test_bad_scenario_is_a_finished_error_row(tmp_path):
 
 
 def test_bad_scheduler_address(spec, tmp_path):
-    with pytest.raises(ClusterError, match=r"--scheduler: must be an address like tcp://HOST:PORT, got 'localhost'"):
+    with pytest.raises(ClusterError, match=r"--scheduler: must be an address like tcp://HOST:PORT \(PORT 1-65535\), got 'localhost'"):
         run_sweep(spec, tmp_path, scheduler="localhost")
 
 
@@ -161,6 +161,6 @@ def test_sweep_on_a_scheduler_address(spec, serial, tmp_path):
 def test_unreachable_scheduler_is_a_one_line_error():
     from tmpgen.cluster import dask_client
 
-    with pytest.raises(ClusterError, match=r"--scheduler tcp://127\.0\.0\.1:9: cannot connect"):
+    with pytest.raises(ClusterError, match=r"--scheduler tcp://127\.0\.0\.1:9: cannot connect: Connection refused$"):
         with dask_client("tcp://127.0.0.1:9", connect_timeout=1.0):
             pass

@@ -19,17 +19,27 @@ scenario's value: ``None`` in the table).  A cell samples the roadmap with its s
 the planner, validates the plan, and simulates it ``runs`` times with the simulation seed = the
 cell's seed (:mod:`tmpgen.simulate`: the numbers depend on the cell's inputs only, not on the worker).
 
+A grid's scenario paths are resolved against the sweep file's folder and must stay inside it,
+or name a bundled scenario (:func:`grid_scenario_path`, the one place that turns a grid value
+into a file, under the path policy of :mod:`tmpgen.inputs`); :func:`load_sweep` refuses an
+absolute path or an escape with the file and the field.
+
 Results: ``OUT/cells/<id>.json`` per finished cell (written atomically by the client once the
-task returned; ``id`` is a hash of the cell's inputs and of ``runs``/``timeout``), and the tidy
-table ``OUT/sweep.csv`` (one row per cell, every input column and every measured figure, in grid
-order), rewritten after every finished cell, plus ``OUT/sweep.png`` at the end.  Resumable: a
-rerun reads ``OUT/cells/`` and submits only the cells without a file.  Columns ending in ``_s``
-are wall times (they differ from run to run); every other column is a function of the inputs.
+task returned; ``id`` is :meth:`Cell.key`, a hash of the cell's inputs, of ``runs``/``timeout``
+and of the scenario's content, :func:`scenario_digest`), and the tidy table ``OUT/sweep.csv`` (one
+row per cell, every input column and every measured figure, in grid order), rewritten after every
+finished cell, plus ``OUT/sweep.png`` at the end.  Resumable: a rerun reads ``OUT/cells/`` and
+submits only the cells without a verdict row under their current id -- an edited scenario has new
+ids (its cells run again), and an ``error`` row is run again.  Columns ending in ``_s`` are wall
+times (they differ from run to run); every other column is a function of the inputs.
 
 Execution: :func:`tmpgen.cluster.dask_client` -- an embedded ``dask.distributed.LocalCluster``
 (processes, one thread each, on 127.0.0.1) with one worker per core by default,
 ``scheduler="tcp://HOST:PORT"`` for an existing cluster -- or ``serial=True`` without Dask (the
-reference run).
+reference run).  On Dask the client hands out one cell per worker thread at a time, so that a
+stop (``stop``, set by the CLI's signal handler) starts nothing new: the running cells are
+cancelled, the cluster is closed, and the cells' temporary directories (below one directory of the
+client's, which also holds the LocalCluster's scratch space) are removed.
 """
 
 from __future__ import annotations
@@ -40,17 +50,20 @@ import io
 import itertools
 import json
 import math
+import shutil
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from .errors import TmpgenError
+from .errors import TmpgenError, excerpt
+from .inputs import describe
 
-__all__ = ["SweepError", "Cell", "SweepSpec", "GRID_KEYS", "load_sweep", "run_cell", "run_sweep", "read_cells",
-           "table_rows", "write_table", "sweep_figure"]
+__all__ = ["SweepError", "Cell", "SweepSpec", "GRID_KEYS", "load_sweep", "grid_scenario_path", "scenario_digest",
+           "run_cell", "run_sweep", "read_cells", "table_rows", "write_table", "sweep_figure"]
 
 #: The grid's input columns, in table order.
 GRID_KEYS = ("scenario", "delta", "dfactor", "poses", "seed", "planner", "flavour", "belief")
@@ -77,20 +90,26 @@ class Cell:
     flavour: str | None = None
     belief: str | None = None
 
-    def key(self, runs: int, timeout: float) -> str:
-        """A stable id of the cell and of what it measures (a hash of the JSON of both)."""
-        blob = json.dumps({**asdict(self), "runs": runs, "timeout": timeout}, sort_keys=True)
+    def key(self, runs: int, timeout: float, content: str = "") -> str:
+        """A stable id of the cell, of what it measures and of the scenario's ``content``
+        (:func:`scenario_digest`): a hash of the JSON of all three."""
+        blob = json.dumps({**asdict(self), "runs": runs, "timeout": timeout, "content": content}, sort_keys=True)
         return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """A parsed sweep file: the cells in grid order, the runs and the planner timeout."""
+    """A parsed sweep file: the cells in grid order, the runs, the planner timeout, and the
+    directory the grid's scenario paths are relative to (the sweep file's)."""
 
     source: str
     cells: tuple[Cell, ...]
     runs: int = 200
     timeout: float = 60.0
+    base_dir: Path = field(default_factory=Path.cwd)
+    #: grid ``scenario`` value -> the file it names (:func:`grid_scenario_path`, checked at parse
+    #: time); a value missing here is resolved when the cell runs
+    scenarios: Mapping[str, Path] = field(default_factory=dict, compare=False)
 
 
 def _fail(source: str, field_: str, msg: str) -> SweepError:
@@ -104,28 +123,30 @@ def _values(source: str, key: str, raw: Any) -> list[Any]:
     out = []
     for i, v in enumerate(vals):
         where = f"grid.{key}[{i}]" if isinstance(raw, list) else f"grid.{key}"
-        if isinstance(v, bool) or v is None:
-            raise _fail(source, where, f"must be a {_TYPES[key].__name__}, got {v!r}")
+        if isinstance(v, bool) or v is None or (_TYPES[key] is str and not isinstance(v, str)):
+            raise _fail(source, where, f"must be a {_TYPES[key].__name__}, got {excerpt(v)}")
         try:
             val = _TYPES[key](v)
         except (TypeError, ValueError):
-            raise _fail(source, where, f"must be a {_TYPES[key].__name__}, got {v!r}") from None
+            raise _fail(source, where, f"must be a {_TYPES[key].__name__}, got {excerpt(v)}") from None
         if key in ("poses",) and (val < 2 or float(v) != val):
-            raise _fail(source, where, f"must be an integer >= 2, got {v!r}")
+            raise _fail(source, where, f"must be an integer >= 2, got {excerpt(v)}")
         if key in ("delta", "dfactor") and not (math.isfinite(val) and val > 0):
-            raise _fail(source, where, f"must be a finite number > 0, got {v!r}")
+            raise _fail(source, where, f"must be a finite number > 0, got {excerpt(v)}")
         if key == "seed" and float(v) != val:
-            raise _fail(source, where, f"must be an integer, got {v!r}")
+            raise _fail(source, where, f"must be an integer, got {excerpt(v)}")
         if key in _CHOICES and val not in _CHOICES[key]:
-            raise _fail(source, where, f"must be one of {', '.join(_CHOICES[key])}, got {v!r}")
+            raise _fail(source, where, f"must be one of {', '.join(_CHOICES[key])}, got {excerpt(v)}")
         out.append(val)
     if len(set(out)) != len(out):
-        raise _fail(source, f"grid.{key}", f"repeats a value: {vals!r}")
+        raise _fail(source, f"grid.{key}", f"repeats a value: {excerpt(vals)}")
     return out
 
 
-def parse_sweep(data: Any, *, source: str = "<sweep>") -> SweepSpec:
-    """A :class:`SweepSpec` from the YAML data of a sweep file (errors name the file and the field)."""
+def parse_sweep(data: Any, *, source: str = "<sweep>", base_dir: str | Path | None = None) -> SweepSpec:
+    """A :class:`SweepSpec` from the YAML data of a sweep file (errors name the file and the
+    field); ``base_dir``: the directory scenario paths are relative to (default: the current one,
+    taken now)."""
     if not isinstance(data, dict):
         raise SweepError(f"{source}: must be a mapping with a 'grid', got {type(data).__name__}")
     unknown = sorted(set(data) - set(_TOP_KEYS))
@@ -133,7 +154,7 @@ def parse_sweep(data: Any, *, source: str = "<sweep>") -> SweepSpec:
         raise _fail(source, unknown[0], f"unknown key (allowed: {', '.join(_TOP_KEYS)})")
     grid = data.get("grid")
     if not isinstance(grid, dict):
-        raise _fail(source, "grid", f"must be a mapping of {', '.join(GRID_KEYS)}, got {grid!r}")
+        raise _fail(source, "grid", f"must be a mapping of {', '.join(GRID_KEYS)}, got {describe(grid)}")
     bad = sorted(set(grid) - set(GRID_KEYS))
     if bad:
         raise _fail(source, f"grid.{bad[0]}", f"unknown grid key (allowed: {', '.join(GRID_KEYS)})")
@@ -142,12 +163,28 @@ def parse_sweep(data: Any, *, source: str = "<sweep>") -> SweepSpec:
     axes = [(k, _values(source, k, grid[k])) for k in GRID_KEYS if k in grid]
     runs = data.get("runs", 200)
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 0:
-        raise _fail(source, "runs", f"must be an integer >= 0, got {runs!r}")
+        raise _fail(source, "runs", f"must be an integer >= 0, got {excerpt(runs)}")
     timeout = data.get("timeout", 60.0)
     if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not (math.isfinite(timeout) and timeout > 0):
-        raise _fail(source, "timeout", f"must be a number > 0 [s], got {timeout!r}")
+        raise _fail(source, "timeout", f"must be a number > 0 [s], got {excerpt(timeout)}")
     cells = tuple(Cell(**dict(zip([k for k, _ in axes], combo))) for combo in itertools.product(*[v for _, v in axes]))
-    return SweepSpec(source=source, cells=cells, runs=runs, timeout=float(timeout))
+    base = Path.cwd() if base_dir is None else Path(base_dir).absolute()
+    names = dict(axes)["scenario"]
+    raw = grid["scenario"]
+    scenarios = {name: _grid_path(source, f"grid.scenario[{i}]" if isinstance(raw, list) else "grid.scenario",
+                                  name, base) for i, name in enumerate(names)}
+    return SweepSpec(source=source, cells=cells, runs=runs, timeout=float(timeout), base_dir=base,
+                     scenarios=scenarios)
+
+
+def _grid_path(source: str, where: str, name: str, base_dir: Path) -> Path:
+    """:func:`grid_scenario_path`, its refusal worded against ``where`` of the sweep file."""
+    from .errors import InputFileError
+
+    try:
+        return grid_scenario_path(name, base_dir)
+    except InputFileError as exc:
+        raise _fail(source, where, str(exc)) from None
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
@@ -160,33 +197,94 @@ def load_sweep(path: str | Path) -> SweepSpec:
         data = _read_yaml(p)
     except ScenarioError as exc:
         raise SweepError(str(exc)) from None
-    return parse_sweep(data, source=p.name)
+    return parse_sweep(data, source=p.name, base_dir=p.absolute().parent)
+
+
+def grid_scenario_path(name: str, base_dir: Path) -> Path:
+    """The scenario file a grid's ``scenario`` value names, under the path policy of
+    :mod:`tmpgen.inputs` (:func:`~tmpgen.inputs.resolve_inside`): a path relative to ``base_dir``
+    (the sweep file's folder, whatever the current directory) that stays inside it once ``..``
+    and symbolic links are resolved, or the bundled scenario of that name (no suffix, no ``/``,
+    no such file in the folder).  An absolute path or an escape is an
+    :class:`~tmpgen.errors.InputFileError` (the bare reason; :func:`parse_sweep` names the file
+    and field).  The file need not exist: its cells are then ``error`` rows.
+
+    The one place a sweep turns a grid value into a file.
+    """
+    from .inputs import resolve_inside
+    from .scenario import bundled_scenarios
+
+    return resolve_inside(name, base_dir, bundled=bundled_scenarios(), what="the sweep file's folder")
+
+
+def _api_path(name: str, base_dir: Path) -> Path:
+    """A scenario named through the Python API (a :class:`SweepSpec` or :class:`Cell` made by
+    hand, not read from a sweep file): the caller's own choice, so no path policy -- relative to
+    ``base_dir``, or a bundled name."""
+    from .scenario import bundled_scenarios
+
+    p = Path(name)
+    local = p if p.is_absolute() else base_dir / p
+    if local.exists() or p.suffix:
+        return local
+    return bundled_scenarios().get(name, local)
+
+
+def scenario_digest(path: Path) -> str:
+    """A hash of the scenario at ``path``: the file's own bytes, the scenario as the loader
+    resolves it (``extends`` merged, every default filled in: a file it extends counts by the
+    values it gives), and the bytes of a ROS map's ``.yaml`` and image.  Any edit of the file,
+    and any edit of a file it names that changes what a cell computes, changes the digest; where
+    the files live does not.
+
+    Raises the loader's :class:`~tmpgen.errors.TmpgenError` for a scenario that does not load.
+    """
+    from . import limits
+    from .fileio import read_input
+    from .scenario import load_scenario
+
+    scenario = load_scenario(path)
+    resolved = asdict(scenario)
+    resolved.pop("source", None)
+    ros = scenario.map.ros_map
+    if ros is not None:  # the map's files by their bytes, not by where they are
+        resolved["map"]["ros_map"] = {**resolved["map"]["ros_map"], "yaml_path": None, "image_path": None}
+    h = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode("utf-8"))
+    h.update(hashlib.sha256(read_input(path, limits.SCENARIO_BYTES, "scenario file")).digest())
+    if ros is not None:
+        for f, limit in ((ros.yaml_path, limits.MAP_YAML_BYTES), (ros.image_path, limits.IMAGE_BYTES)):
+            h.update(hashlib.sha256(read_input(f, limit, "map file")).digest())
+    return h.hexdigest()
 
 
 # --------------------------------------------------------------------------------------------
 # One cell
 
 
-def run_cell(cell: Cell, runs: int, timeout: float) -> dict[str, Any]:
+def run_cell(cell: Cell, runs: int, timeout: float, *, scenario_path: str | None = None,
+             tmp_root: str | None = None) -> dict[str, Any]:
     """Build, solve, validate (:func:`tmpgen.pipeline.run`) and simulate one cell; the table row
     (inputs first).
 
-    Runs in a Dask worker (or in-process), in a temporary build directory.  A tmpgen error (bad
-    scenario, planner failure) is a row with ``status`` ``error`` and its message, not an
-    exception: the cell is finished.
+    Runs in a Dask worker (or in-process), in a temporary build directory below ``tmp_root`` when
+    that directory exists here (the client's, removed by it whatever happens to the worker), else
+    in the temp directory.  ``scenario_path``: the file :func:`grid_scenario_path` resolved
+    (default: ``cell.scenario`` against the current directory).  A tmpgen error (bad scenario,
+    planner failure) is a row with ``status`` ``error`` and its message, not an exception: the
+    cell is finished.
     """
     from unified_planning.environment import get_environment
 
     from .compiler import CompileOptions, compile
     from .encoding import DEFAULT_FLAVOUR
     from .pipeline import run
-    from .scenario import load_scenario, resolve_scenario_path
+    from .scenario import load_scenario
 
     get_environment().credits_stream = None  # UP's banner would go to the worker's (or our) stdout
     row: dict[str, Any] = {**asdict(cell), "runs": runs, "timeout": timeout}
     t0 = time.monotonic()
     try:
-        path = resolve_scenario_path(cell.scenario)
+        path = Path(scenario_path) if scenario_path is not None else _api_path(cell.scenario, Path.cwd())
         scenario = load_scenario(path).with_planning(delta=cell.delta, dfactor=cell.dfactor, poses=cell.poses,
                                                      seed=cell.seed)
         opts = CompileOptions(flavour=cell.flavour or DEFAULT_FLAVOUR)
@@ -194,7 +292,8 @@ def run_cell(cell: Cell, runs: int, timeout: float) -> dict[str, Any]:
             opts = replace(opts, belief=cell.belief)
         compiled = compile(scenario, options=opts, scenario_path=str(path))
         row["compile_s"] = time.monotonic() - t0
-        with tempfile.TemporaryDirectory(prefix="tmpgen-sweep-") as tmp:
+        parent = tmp_root if tmp_root is not None and Path(tmp_root).is_dir() else None
+        with tempfile.TemporaryDirectory(prefix="tmpgen-sweep-", dir=parent) as tmp:
             compiled.write(tmp)
             done = run(compiled, output=tmp, planner=cell.planner, timeout=timeout)
             planned, result, verdict = done.planned, done.result, done.verdict
@@ -245,9 +344,8 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def table_rows(spec: SweepSpec, done: Mapping[str, Mapping[str, Any]]) -> list[Mapping[str, Any]]:
-    """The finished rows in grid order."""
-    keys = [c.key(spec.runs, spec.timeout) for c in spec.cells]
+def table_rows(keys: Sequence[str], done: Mapping[str, Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The finished rows of the cells ``keys`` (:func:`cell_keys`), in that order."""
     return [done[k] for k in keys if k in done]
 
 
@@ -270,10 +368,11 @@ def table_text(rows: Sequence[Mapping[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def write_table(out: Path, spec: SweepSpec, done: Mapping[str, Mapping[str, Any]]) -> Path:
+def write_table(out: Path, keys: Sequence[str], done: Mapping[str, Mapping[str, Any]]) -> Path:
+    """Write ``out/sweep.csv``: the finished rows of the cells ``keys``, in that order."""
     from .fileio import write_outputs
 
-    return write_outputs(out, {"sweep.csv": table_text(table_rows(spec, done))})[0]
+    return write_outputs(out, {"sweep.csv": table_text(table_rows(keys, done))})[0]
 
 
 # --------------------------------------------------------------------------------------------
@@ -282,13 +381,40 @@ def write_table(out: Path, spec: SweepSpec, done: Mapping[str, Mapping[str, Any]
 
 @dataclass(frozen=True)
 class SweepOutcome:
-    """What :func:`run_sweep` did: cells in the grid, found finished, run now; the table's path."""
+    """What :func:`run_sweep` did: cells in the grid, found finished, run now; the table's path
+    (None when no cell has finished: nothing was written); ``stopped``: ``stop`` was set before
+    every cell had run."""
 
     cells: int
     reused: int
     ran: int
-    table: Path
+    table: Path | None
     rows: tuple[Mapping[str, Any], ...] = field(repr=False)
+    stopped: bool = False
+
+
+@dataclass(frozen=True)
+class _Todo:
+    """A cell to run: its id, its inputs and the scenario file it reads."""
+
+    key: str
+    cell: Cell
+    path: Path
+
+
+def cell_keys(spec: SweepSpec) -> list[tuple[str, Cell, Path]]:
+    """Every cell of ``spec`` in grid order with its id (:meth:`Cell.key` over the scenario's
+    :func:`scenario_digest`) and its scenario file; each scenario is read once.  A scenario that
+    does not load keys its cells by the failure (their rows are errors, run again on resume)."""
+    digests: dict[str, str] = {}
+    paths: dict[str, Path] = {}
+    for name in dict.fromkeys(c.scenario for c in spec.cells):
+        paths[name] = spec.scenarios.get(name) or _api_path(name, spec.base_dir)
+        try:
+            digests[name] = scenario_digest(paths[name])
+        except TmpgenError:
+            digests[name] = "does not load"
+    return [(c.key(spec.runs, spec.timeout, digests[c.scenario]), c, paths[c.scenario]) for c in spec.cells]
 
 
 def _record(out: Path, key: str, cell: Cell, row: Mapping[str, Any]) -> None:
@@ -300,56 +426,143 @@ def _record(out: Path, key: str, cell: Cell, row: Mapping[str, Any]) -> None:
 
 def run_sweep(spec: SweepSpec, out: str | Path, *, serial: bool = False, scheduler: str | None = None,
               workers: int | None = None, processes: bool = True,
-              on_done: Callable[[int, int], None] | None = None) -> SweepOutcome:
-    """Run the cells of ``spec`` not yet in ``out/cells`` and write ``out/sweep.csv``.
+              on_done: Callable[[int, int], None] | None = None,
+              stop: threading.Event | None = None) -> SweepOutcome:
+    """Run the cells of ``spec`` without a verdict row in ``out/cells`` (no file under their id,
+    or an ``error`` row) and write ``out/sweep.csv``.
 
     ``serial``: in this process, in grid order (no Dask).  Otherwise on Dask: the cluster at
     ``scheduler`` (``tcp://HOST:PORT``) or an embedded LocalCluster of ``workers`` (default: one
     per core) single-threaded workers, processes (``processes=False``: threads), on 127.0.0.1.
-    ``on_done(finished, total)`` is called after each cell (a progress bar).
+    ``on_done(finished, total)`` is called after each cell (a progress bar).  ``stop``: once set,
+    no cell is started, the outcome says ``stopped`` and nothing more is written; on Dask the
+    running cells are cancelled; in serial the caller's signal handler sets ``stop`` and raises
+    KeyboardInterrupt to end the running cell (a KeyboardInterrupt without ``stop`` set propagates).
     """
     out = Path(out)
+    stop = stop if stop is not None else threading.Event()
     done = read_cells(out)
-    todo = [(k, c) for k, c in ((c.key(spec.runs, spec.timeout), c) for c in spec.cells) if k not in done]
+    planned = cell_keys(spec)
+    keys = [k for k, _, _ in planned]
+    todo = [_Todo(k, c, p) for k, c, p in planned if done.get(k, {}).get("status") in (None, "error")]
     reused = len(spec.cells) - len(todo)
     finished = 0
 
     def record(key: str, cell: Cell, row: Mapping[str, Any]) -> None:
         nonlocal finished
-        _record(out, key, cell, row)
-        done[key] = dict(row)
-        write_table(out, spec, done)
-        finished += 1
+        from .fileio import _signals_held
+
+        with _signals_held():  # a stop comes after the cell's file and the table, never between
+            _record(out, key, cell, row)
+            done[key] = dict(row)
+            write_table(out, keys, done)
+            finished += 1
         if on_done is not None:
             on_done(finished, len(todo))
 
-    if serial or not todo:
-        for key, cell in todo:
-            record(key, cell, run_cell(cell, spec.runs, spec.timeout))
-    else:
-        _run_dask(todo, spec, record, scheduler=scheduler, workers=workers, processes=processes)
-    table = write_table(out, spec, done)
+    tmp_root = tempfile.mkdtemp(prefix="tmpgen-sweep-")
+    try:
+        if serial or not todo:
+            try:
+                for t in todo:
+                    if stop.is_set():
+                        break
+                    row = run_cell(t.cell, spec.runs, spec.timeout, scenario_path=str(t.path), tmp_root=tmp_root)
+                    record(t.key, t.cell, row)
+            except KeyboardInterrupt:
+                if not stop.is_set():  # not the caller's stop: a plain Ctrl-C in Python
+                    raise
+        else:
+            _run_dask(todo, spec, record, scheduler=scheduler, workers=workers, processes=processes, stop=stop,
+                      tmp_root=tmp_root)
+    finally:
+        shutil.rmtree(tmp_root, ignore_errors=True)
+    if not stop.is_set():
+        table: Path | None = write_table(out, keys, done)
+        return SweepOutcome(cells=len(spec.cells), reused=reused, ran=finished, table=table,
+                            rows=tuple(table_rows(keys, done)))
+    # stopped: the table was rewritten after every finished cell, nothing more is written; the
+    # rows kept are what the cell files say (a stop between a cell's file and its count included)
+    table = out / "sweep.csv" if (out / "sweep.csv").is_file() else None
     return SweepOutcome(cells=len(spec.cells), reused=reused, ran=finished, table=table,
-                        rows=tuple(table_rows(spec, done)))
+                        rows=tuple(table_rows(keys, read_cells(out))), stopped=True)
 
 
-def _run_dask(todo: Sequence[tuple[str, Cell]], spec: SweepSpec, record: Callable[[str, Cell, Mapping[str, Any]], None],
-              *, scheduler: str | None, workers: int | None, processes: bool) -> None:
-    """Submit every cell as a Dask task; record each as it completes (any order)."""
-    from dask.distributed import as_completed
+def _task_row(fut: Any, cell: Cell, runs: int, timeout: float) -> dict[str, Any]:
+    """The row a finished task returned, or an ``error`` row naming why the task failed (a worker
+    that died, an exception that is not a tmpgen error): never an exception in the client."""
+    try:
+        row = fut.result()
+    except Exception as exc:  # noqa: BLE001 -- the remote task's failure, worded as the cell's row
+        text = str(exc).splitlines()[0] if str(exc) else ""
+        msg = f"the Dask task failed: {type(exc).__name__}" + (f": {text}" if text else "")
+        return {**asdict(cell), "runs": runs, "timeout": timeout, "status": "error", "message": msg[:200]}
+    return dict(row)
 
+
+def _run_dask(todo: Sequence[_Todo], spec: SweepSpec, record: Callable[[str, Cell, Mapping[str, Any]], None],
+              *, scheduler: str | None, workers: int | None, processes: bool, stop: threading.Event,
+              tmp_root: str) -> None:
+    """Run the cells as Dask tasks, one per worker thread at a time (so that a stop starts
+    nothing new), recording each as it completes (any order); on ``stop`` cancel the running ones."""
     from .cluster import dask_client
 
-    with dask_client(scheduler, workers, processes=processes) as client:
-        futures = {client.submit(run_cell, cell, spec.runs, spec.timeout, key=f"tmpgen-cell-{key}", pure=False):
-                   (key, cell) for key, cell in todo}
-        for fut in as_completed(futures):
-            key, cell = futures[fut]
-            record(key, cell, fut.result())
+    if stop.is_set():  # stopped before the cluster would start
+        return
+    local = scheduler is None
+    with dask_client(scheduler, workers, processes=processes, local_directory=tmp_root if local else None) as client:
+        queue = list(todo)
+        running: dict[Any, _Todo] = {}
+        slots, asked = 1, -math.inf
+        while (queue or running) and not stop.is_set():
+            if queue and time.monotonic() - asked > 2.0:  # a remote cluster may grow or shrink
+                slots, asked = max(1, sum(client.nthreads().values())), time.monotonic()
+            while queue and len(running) < slots and not stop.is_set():
+                t = queue.pop(0)
+                fut = client.submit(run_cell, t.cell, spec.runs, spec.timeout, scenario_path=str(t.path),
+                                    tmp_root=tmp_root if local else None, key=f"tmpgen-cell-{t.key}", pure=False)
+                running[fut] = t
+            ready = [f for f in running if f.done()]
+            for fut in ready:
+                if stop.is_set():  # a task the same Ctrl-C interrupted in its worker is no finished cell
+                    break
+                t = running.pop(fut)
+                record(t.key, t.cell, _task_row(fut, t.cell, spec.runs, spec.timeout))
+            if not ready:
+                stop.wait(0.1)
+        if running:
+            client.cancel(list(running), force=True)
 
 
 # --------------------------------------------------------------------------------------------
 # Figure
+
+
+#: The most x labels the sweep figure prints (6-7 pt, vertical, on an 11-inch axis).
+_MAX_TICKS = 80
+#: The short form of a grid input in an x label: its prefix, and abbreviations of its values.
+_LABEL = {"scenario": ("", {}), "delta": ("\u0394", {}), "dfactor": ("f", {}), "poses": ("m", {}), "seed": ("s", {}),
+          "planner": ("", {"enhsp": "ENHSP"}), "flavour": ("", {"pddl+": "PDDL+", "numeric": "num"}),
+          "belief": ("", {"covariance": "cov", "trace": "tr"})}
+
+
+def cell_labels(rows: Sequence[Mapping[str, Any]]) -> tuple[list[str], str]:
+    """Short x labels of the cells -- only the grid inputs that vary across ``rows`` (``\u03940.5 f2
+    s1 exact cov``) -- and the constant ones as one line (``scenario corridor, m 40, flavour
+    numeric``; inputs left to the scenario are not shown)."""
+
+    def short(key: str, v: Any) -> str:
+        if key == "scenario":
+            return Path(str(v)).stem
+        if isinstance(v, float):
+            return f"{v:g}"
+        return _LABEL[key][1].get(str(v), str(v))
+
+    varying = [k for k in GRID_KEYS if len({repr(r.get(k)) for r in rows}) > 1]
+    labels = [" ".join(f"{_LABEL[k][0]}{short(k, r.get(k))}" for k in varying) for r in rows]
+    fixed = [f"{k} {Path(str(v)).stem if k == 'scenario' else _fmt(v)}" for k in GRID_KEYS if k not in varying
+             and rows and (v := rows[0].get(k)) is not None]
+    return labels, ", ".join(fixed)
 
 
 def sweep_figure(rows: Sequence[Mapping[str, Any]], *, title: str = "") -> Any:
@@ -388,9 +601,12 @@ def sweep_figure(rows: Sequence[Mapping[str, Any]], *, title: str = "") -> Any:
     a2.set_ylabel("wall time [s]")
     a2.grid(True, which="both", linewidth=0.3)
     a2.legend(fontsize=7, ncol=4)
-    labels = [f"{r.get('scenario')} D{_fmt(r.get('delta'))} f{_fmt(r.get('dfactor'))} m{_fmt(r.get('poses'))} "
-              f"s{_fmt(r.get('seed'))} {r.get('flavour') or ''} {r.get('belief') or ''}" for r in rows]
-    a2.set_xticks(x, labels, rotation=90, fontsize=5)
+    labels, constant = cell_labels(rows)
+    step = max(1, math.ceil(len(rows) / _MAX_TICKS))  # past that many, every step-th cell is labelled
+    a2.set_xticks(x[::step], labels[::step], rotation=0 if len(rows) <= 8 else 90,
+                  fontsize=7 if len(rows) <= 60 else 6)
+    a2.set_xlim(-0.6, len(rows) - 0.4)
+    a2.set_xlabel(f"cell ({constant})" if constant else "cell", fontsize=8)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return fig

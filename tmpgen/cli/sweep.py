@@ -1,24 +1,68 @@
 """``tmpgen sweep``: run a grid of build/solve/validate/simulate cells on Dask (docs/sweep.md).
 
 Writes OUT/cells/<id>.json per finished cell, OUT/sweep.csv (the tidy table) and OUT/sweep.png.
-A rerun with the same OUT reuses the finished cells.  Exit status 0, 1 on errors, 130 when
-interrupted (the finished cells are kept).
+A rerun with the same OUT reuses the finished cells.  Exit status 0, 1 on errors, 128 + the
+signal's number when SIGINT, SIGTERM or SIGHUP stopped it (the finished cells are kept).
 """
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import click
 
-from .common import tmpgen_errors
+from .common import STOP_SIGNALS, tmpgen_errors
 
 
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+class _Stop:
+    """The sweep's signal handler: the first SIGINT, SIGTERM or SIGHUP sets ``event`` (Dask: the
+    client starts nothing more and closes the cluster in order -- an exception raised into Dask's
+    synchronous wrappers would leave its event loop half-way); ``serial``: it also raises
+    KeyboardInterrupt once, which ends the cell running in this process.  Later signals are
+    ignored while the sweep stops."""
+
+    def __init__(self, serial: bool):
+        self.event = threading.Event()
+        self.signum: int | None = None
+        self.serial = serial
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        if self.signum is not None:
+            return
+        self.signum = signum
+        self.event.set()
+        if self.serial:
+            raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _stopping(serial: bool) -> Iterator[_Stop]:
+    """:class:`_Stop` as the handler of SIGINT, SIGTERM and SIGHUP within the block (main thread only)."""
+    stop = _Stop(serial)
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, *STOP_SIGNALS)}
+    try:
+        yield stop
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def stopped_message(signum: int, kept: int, cells: int, output: Path) -> str:
+    """The one line a stopped sweep prints: the signal, what was kept where, how to go on."""
+    name = signal.Signals(signum).name
+    if kept == 0:
+        return f"interrupted by {name} before any cell finished: nothing kept; rerun the same command to start again"
+    return (f"interrupted by {name}: {kept} of {cells} cells finished, kept in {output / 'cells'} (table "
+            f"{output / 'sweep.csv'}); rerun the same command to resume")
 
 
 @click.command()
@@ -47,15 +91,16 @@ def sweep(sweep_file: Path, output: Path, scheduler: str | None, workers: int | 
         if tty:
             click.echo(f"\r{done}/{total} cells", err=True, nl=done == total)
 
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
+    with _stopping(serial) as stop:
         outcome = run_sweep(spec, output, serial=serial, scheduler=scheduler, workers=workers,
-                            processes=not threads, on_done=progress)
-    except KeyboardInterrupt:
-        click.echo(f"interrupted: the finished cells are in {output / 'cells'}; rerun to resume", err=True)
-        sys.exit(130)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+                            processes=not threads, on_done=progress, stop=stop.event)
+        if outcome.stopped:
+            from ..text import printable
+
+            signum = stop.signum or signal.SIGINT
+            click.echo(f"Error: {printable(stopped_message(signum, len(outcome.rows), outcome.cells, output))}",
+                       err=True)
+            sys.exit(128 + signum)
     if plot and outcome.rows:
         from ..fileio import write_outputs
         from ..plotting import figure_bytes
