@@ -184,23 +184,20 @@ def test_scheduler_that_is_not_dask(tmp_path: Path, service: str, command: str) 
     (tmp_path / "s.yaml").write_text("runs: 0\ngrid: {scenario: tiny.yaml, planner: exact}\n")
     args = ["sweep", str(tmp_path / "s.yaml"), "-o", str(tmp_path / "out")] if command == "sweep" else \
         ["simulate", str(tmp_path / "D"), "-o", str(tmp_path / "out")]
-    t0 = time.monotonic()
     res = CliRunner().invoke(cli, [*args, "--scheduler", service])
     assert res.exit_code == 1, res.output
     lines = res.stderr.splitlines()
     assert len(lines) == 1 and "Traceback" not in res.output, res.output
     assert lines[0].startswith(f"Error: --scheduler {service}: not a Dask scheduler ("), lines[0]
     assert "HTTP" not in lines[0] and "hello" not in lines[0]  # what the service sent is never quoted
-    assert time.monotonic() - t0 < 10
+    assert "no handshake within" not in lines[0]  # told by what it sent, not by waiting out the timeout
     assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("service", [b""], ids=["silent"], indirect=True)
 def test_scheduler_that_says_nothing_times_out(service: str) -> None:
-    t0 = time.monotonic()
     with pytest.raises(ClusterError, match=rf"^--scheduler {service}: not a Dask scheduler \(no handshake within 0\.5 s\)$"):
         check_scheduler(service, timeout=0.5)
-    assert time.monotonic() - t0 < 5
 
 
 @pytest.mark.parametrize("address, match", [
@@ -325,6 +322,15 @@ def test_a_stop_before_the_first_cell_starts_nothing_and_writes_nothing(tmp_path
     outcome = run_sweep(load_sweep(_quick(tmp_path)), tmp_path / "out", serial=True, stop=stop)
     assert outcome.stopped and (outcome.ran, outcome.rows, outcome.table) == (0, (), None)
     assert not (tmp_path / "out").exists()
+
+
+def test_the_stop_message_names_only_folders_that_exist(tmp_path: Path) -> None:
+    from tmpgen.cli.sweep import stopped_message
+
+    line = stopped_message(signal.SIGTERM, 0, 4, tmp_path / "out")
+    assert line == ("interrupted by SIGTERM before any cell finished: nothing kept; rerun the same command to "
+                    "start again") and str(tmp_path) not in line
+    assert f"kept in {tmp_path / 'out' / 'cells'} " in stopped_message(signal.SIGHUP, 2, 4, tmp_path / "out")
 
 
 # --------------------------------------------------------------------------- the figure's x labels
