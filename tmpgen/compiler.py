@@ -240,7 +240,7 @@ def _chance_conds(model: Model) -> list[Cmp]:
     safe space for the exact belief.  Trace mode: ``(<= (tr) (trmax ?from ?to))`` with
     ``trmax = 1 / max_r lambda_max(row r)``, which implies the rows when the trace fluent bounds the
     true trace (docs/encoding.md, "Chance constraint")."""
-    if model.k_sigma is None:
+    if not model.chance:
         return []
     if model.options.belief == "trace":
         return [Cmp("<=", Ref("tr"), _edge_fn(TRACE_CHANCE))]
@@ -284,7 +284,7 @@ def _chance_staged(model: Model) -> bool:
     precondition"), staged at the next happening (``reached`` never fires, the robot never
     arrives).  Rows an edge does not have are zero-padded (``0 <= 1``).  The numeric flavour keeps
     the rows in ``goto_waypoint`` (ENHSP solves its ground form, :mod:`tmpgen.grounding`)."""
-    return model.k_sigma is not None and model.options.flavour == "pddl+"
+    return model.chance and model.options.flavour == "pddl+"
 
 
 def _chance_stage(model: Model) -> list[tuple[Ref, Expr, Cmp]]:
@@ -304,7 +304,7 @@ def _chance_stage(model: Model) -> list[tuple[Ref, Expr, Cmp]]:
 
 def _chance_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
     a = (e.source, e.target)
-    if model.k_sigma is None:
+    if not model.chance:
         return []
     if model.options.belief == "trace":
         # inf (no wall within reach) is written as a bound no trace reaches
@@ -440,7 +440,7 @@ def domain_schema(model: Model) -> DomainSchema:
         fns += [Signature(n, FROM_TO) for n in coef]
     if model.battery is not None and not model.battery_process:
         fns += [Signature(n, FROM_TO) for n in ("bm", "bq")]
-    if model.k_sigma is not None:
+    if model.chance:
         if o.belief == "trace":
             fns.append(Signature(TRACE_CHANCE, FROM_TO))
         else:

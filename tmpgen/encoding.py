@@ -459,6 +459,11 @@ class Model:
         object.__setattr__(self, "to_goal", steps_to_goal(self.edges, self.goal, self.step_bound + 1))
 
     @property
+    def chance(self) -> bool:
+        """The chance constraint is compiled in (``k_sigma`` is its confidence; off: None)."""
+        return self.k_sigma is not None
+
+    @property
     def battery_process(self) -> bool:
         """The battery is the paper's process + event (``options.battery == 'process'``, with a battery)."""
         return self.battery is not None and self.options.battery == "process"

@@ -231,7 +231,7 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
     staged = model.options.belief == "covariance"
     cov = {n for n, _, _ in COV_FLUENTS}
     (goto,) = [t for t in ds.transitions if t.name == GOTO]
-    rows = model.chance_rows if staged and model.k_sigma is not None else 0
+    rows = model.chance_rows if staged and model.chance else 0
     chance_fns = frozenset(c for r in range(1, rows + 1) for c in chance_names(r))
     if staged:  # the belief map (and the chance rows) move to the two stages below
         goto = Transition(goto.kind, goto.name, goto.params, tuple(c for c in goto.conds if not _reads(c, chance_fns)),

@@ -254,7 +254,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             if compiled is None or mismatch is not None:
                 raise PlannerError(f"--densify {densify}: needs a scenario or a tmpgen build directory that matches "
                                    "its names.json (the roadmap is resampled around its own poses)")
-            if compiled.model.k_sigma is not None:  # without the chance constraint every roadmap route is safe
+            if compiled.model.chance:  # without the chance constraint every roadmap route is safe
                 from .densify import densify_compiled
 
                 t0 = time.perf_counter()

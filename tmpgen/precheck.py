@@ -25,10 +25,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .roadmap import Roadmap, shortest_from_start
 from .scenario import Scenario
+
+if TYPE_CHECKING:
+    from .encoding import Model
 
 
 @dataclass(frozen=True)
@@ -186,7 +189,7 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
 NAMED_BOTTLENECKS = 3
 
 
-def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario: Scenario | None = None,
+def reach_precheck(model: "Model", roadmap: Roadmap, *, world: Any = None, scenario: Scenario | None = None,
                    safe: dict[str, Any] | None = None) -> ReachCheck:
     """The goal against the compiled edges: a plan is a path over them (the chance constraint's
     blocked and dead edges are not in the model, ``tmpgen.attachments.chance.live_edges``) of at
@@ -206,8 +209,8 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario:
     bound = int(model.step_bound)
     seen = _reached(model)
     feasible = need <= bound
-    dropped = int(getattr(model, "chance_dropped", 0))
-    k = getattr(model, "k_sigma", None)
+    dropped = int(model.chance_dropped)
+    k = model.k_sigma
     if k is None:
         safe = None
     elif safe is None:
@@ -401,7 +404,7 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
     return replace(neck, checked=True, leaves_at=None)
 
 
-def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> str:
+def safe_part(model: "Model", roadmap: Roadmap, scenario: Scenario, world: Any) -> str:
     """Where the safe search stops when the goal is reachable over the compiled edges but a
     planner found no plan meeting the chance constraint (the pre-check cannot say): the poses a
     belief reaches meeting every chance row (:func:`safe_beliefs`), the one nearest to the goal,
@@ -410,7 +413,7 @@ def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> s
     each with the validator's check driven from the safe belief (:func:`exact_leaves`): where the
     ellipse leaves, or that it fits and the linear rows refuse the edge.  One clause, "" when the
     model has no chance constraint or the goal is safely reached."""
-    k = getattr(model, "k_sigma", None)
+    k = model.k_sigma
     if k is None:
         return ""
     safe = safe_beliefs(model, roadmap)

@@ -366,7 +366,7 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
 def _said_where(result: SolveResult, compiled: Any) -> SolveResult:
     """A planner's (or the exact pre-check's) "no plan" on a task with the chance constraint, with
     where the safe search stops (:func:`tmpgen.precheck.safe_part`) appended."""
-    if result.status is not Status.UNSOLVABLE or compiled is None or getattr(compiled.model, "k_sigma", None) is None:
+    if result.status is not Status.UNSOLVABLE or compiled is None or not compiled.model.chance:
         return result
     from .precheck import safe_part
 
@@ -406,7 +406,7 @@ def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str |
     # PDDL+ carries the rows staged (tmpgen.compiler._chance_staged) and so does the numeric ground
     # form (tmpgen.grounding): ENHSP grounds them about as fast as none, one run on the full task;
     # lifted numeric files (ground=False) get them lazily
-    if (model is not None and model.k_sigma is not None and model.options.belief == "covariance"
+    if (model is not None and model.chance and model.options.belief == "covariance"
             and model.options.flavour == "numeric" and not ground):
         return _enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path)
     # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
