@@ -351,7 +351,8 @@ def test_trace_names_waypoints_and_eta(cov_dir):
 
     from tmpgen.report import trace_figure
 
-    rep = replace(load_report(cov_dir), eta=0.05)
+    rep0 = load_report(cov_dir)
+    rep = replace(rep0, planned_at=replace(rep0.planned_at, eta=0.05))
     fig = trace_figure(rep)
     for ax in fig.axes[:2]:
         tops = [c for c in ax.child_axes]  # the secondary x axis that names the waypoints

@@ -144,6 +144,7 @@ class Run:
     weight: float | None = None
     params: tuple[str, ...] = ()
     repeats: int = 1
+    eta: float | None = None  # the goal bound the task was compiled at (Compiled.planned_at; None: none or no build)
 
     @property
     def total_s(self) -> float:
@@ -327,15 +328,15 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
             # the pre-checks as tmpgen solve does (Case.precheck)
             done = run(compiled, planner=case.planner, timeout=timeout, precheck=case.precheck, validate=do_validate)
         except Exception as exc:  # recorded, not swallowed: the run's status names it
-            return (Run(case, "error", _exc(exc), build_s=build_s, solve_s=time.perf_counter() - t1),
-                    compiled, build_s)
+            return (Run(case, "error", _exc(exc), build_s=build_s, solve_s=time.perf_counter() - t1,
+                        eta=compiled.planned_at.eta), compiled, build_s)
     res = done.planned
     stats = dict(res.stats)
     m = _H1.findall(res.stdout or "")
     if m:
         stats["h1_setup_ms"] = int(m[-1])
     run_ = Run(case, res.status.value, res.message, build_s=build_s, solve_s=done.solve_s, stats=stats,
-               ground=ground_sizes(res.stdout or ""), params=tuple(res.params))
+               ground=ground_sizes(res.stdout or ""), params=tuple(res.params), eta=compiled.planned_at.eta)
     if res.plan is None:
         return run_, compiled, build_s
     names, length, trace, cost = _path_numbers(compiled, res.plan)
@@ -776,7 +777,8 @@ def _belief_suite(res: BenchResult) -> list[str]:
                 continue
             try:
                 sc = _scenario(r.case)
-                eta, poses = sc.planning.eta, sc.planning.poses
+                # the eta the task was compiled at; a row that never compiled shows the scenario's
+                eta, poses = (r.eta if r.status != "build-error" else sc.planning.eta), sc.planning.poses
             except Exception:  # the row's status already says why (build-error)
                 eta, poses = None, m
             who = "exact" if r.case.planner == "exact" else f"ENHSP {r.case.flavour}"

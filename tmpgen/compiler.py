@@ -34,7 +34,7 @@ from .encoding import (
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
-from .manifest import NAMES_FORMAT, Manifest
+from .manifest import NAMES_FORMAT, Manifest, PlannedAt
 from .planners.params import default_params
 from .roadmap import Roadmap
 from .scenario import Scenario
@@ -586,6 +586,7 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
         scenario_source=scenario.source,
         planning={"poses": p.poses, "delta": p.delta, "dfactor": p.dfactor, "horizon": p.horizon,
                   "eta": p.eta, "seed": p.seed, "delta_trans": p.delta_trans},
+        safety={"k_sigma": float(scenario.safety.k_sigma)},
         options=model.options.to_json(), domain=model.domain_name, problem=f"{model.domain_name}-problem",
         horizon_steps=model.horizon_steps, battery_steps=model.battery_steps, step_bound=model.step_bound,
         enhsp_params=" ".join(default_params(model.options.flavour, p.delta)),
@@ -876,12 +877,14 @@ class Compiled:
     @cached_property
     def exact_problem(self) -> Any:
         """The compiled numbers as an :class:`tmpgen.planners.exact.ExactProblem` (the edges,
-        chance rows, horizon and battery the PDDL holds; ``trace_weight`` the options'), built once
-        for the exact pre-check and the guide (``dataclasses.replace`` for another weight or eta)."""
+        chance rows, horizon and battery the PDDL holds; ``trace_weight`` the options', ``eta``
+        :attr:`planned_at`'s), built once for the exact pre-check and the guide
+        (``dataclasses.replace`` for another weight or eta)."""
         from .planners.exact import problem_from_tables, tables_from_model
 
-        return problem_from_tables(self.scenario, self.roadmap, tables_from_model(self.model, self.roadmap),
-                                   trace_weight=float(self.options.trace_weight), compiled=True)
+        problem = problem_from_tables(self.scenario, self.roadmap, tables_from_model(self.model, self.roadmap),
+                                      trace_weight=float(self.options.trace_weight), compiled=True)
+        return dataclasses.replace(problem, eta=self.planned_at.eta)
 
     @property
     def domain(self) -> str:
@@ -897,6 +900,13 @@ class Compiled:
     def manifest(self) -> Manifest:
         """``names`` as a :class:`tmpgen.manifest.Manifest`."""
         return Manifest.from_json(self.names)
+
+    @property
+    def planned_at(self) -> PlannedAt:
+        """The ``k_sigma`` and ``eta`` this task was compiled at (names.json's ``safety.k_sigma``
+        and ``planning.eta``; the scenario's with the build's overrides): what validate, the
+        pre-checks, plot, simulate and replan check against."""
+        return PlannedAt.of(self.scenario)
 
     @property
     def tmpgen_info(self) -> dict[str, Any]:

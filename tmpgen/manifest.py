@@ -8,7 +8,11 @@
 * :meth:`Manifest.load` -- ``DIR/names.json``, every OS and parse error worded with the file;
 * :meth:`Manifest.scenario` -- the one scenario resolver: the recorded ``scenario.path``
   (absolute since the compiler records it so), else relative to the build directory, else the
-  bundled scenario of the same stem; the planning values the build used applied on top.
+  bundled scenario of the same stem; the planning values and the ``safety.k_sigma`` the build
+  used applied on top;
+* :class:`PlannedAt` -- the confidence ``k_sigma`` and the certainty ``eta`` the task was planned
+  at, the one record every stage after the build reads (``Compiled.planned_at``,
+  ``PlanReport.planned_at``): validate, plot, simulate, replan, the pre-checks and bench.
 
 Errors are raised as the caller's exception class (``error=``: ``CompileError`` for the
 compiler, ``ReportError`` for plots...), so each stage keeps its own family and exit code.
@@ -35,7 +39,7 @@ FILE_NAME = "names.json"
 PLANNING_KEYS = ("poses", "delta", "dfactor", "horizon", "eta", "seed", "delta_trans")
 _REAPPLIED = PLANNING_KEYS[:6]
 
-_KNOWN = ("format", "scenario", "planning", "options", "domain", "problem", "horizon_steps", "battery_steps",
+_KNOWN = ("format", "scenario", "planning", "safety", "options", "domain", "problem", "horizon_steps", "battery_steps",
           "step_bound", "enhsp_params", "waypoints", "steps", "landmarks", "edges", "chance", "roadmap")
 
 
@@ -48,6 +52,30 @@ def _opt_float(value: Any) -> float | None:
         return None if value is None or isinstance(value, bool) else float(value)
     except (TypeError, ValueError):
         return None
+
+
+@dataclass(frozen=True)
+class PlannedAt:
+    """The confidence and certainty a task was planned at: ``k_sigma``, the size of the position
+    ellipses the chance constraint keeps in the safe space (the scenario's ``safety.k_sigma``, or
+    the ``--k-sigma`` of build/solve), and ``eta``, the bound on ``tr(Sigma)`` at the goal (None:
+    none; ``planning.eta`` or ``--eta``).  The compiler records both in names.json
+    (``safety.k_sigma``, ``planning.eta``); validate, plot, simulate, replan, the pre-checks and
+    bench read them from here, so a task planned at k = 2.3 is also drawn, simulated and
+    replanned at 2.3 (an explicit ``k_sigma=`` of plot or simulate still overrides it)."""
+
+    k_sigma: float
+    eta: float | None = None
+
+    @classmethod
+    def of(cls, scenario: "Scenario") -> "PlannedAt":
+        """What ``scenario`` (with its overrides applied) plans at."""
+        eta = scenario.planning.eta
+        return cls(k_sigma=float(scenario.safety.k_sigma), eta=None if eta is None else float(eta))
+
+    def k(self, override: float | None = None) -> float:
+        """``override`` when given (a "what if" plot or simulation), else the planned ``k_sigma``."""
+        return self.k_sigma if override is None else float(override)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,6 +94,9 @@ class Manifest:
     scenario_path: str | None = None
     scenario_source: str | None = None
     planning: Mapping[str, Any] = field(default_factory=dict)
+    #: ``{k_sigma}``: the chance constraint's confidence the task was planned at (empty in files
+    #: written before it was recorded: then ``chance.k_sigma``, else the scenario's)
+    safety: Mapping[str, Any] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
     domain: str | None = None
     problem: str | None = None
@@ -91,6 +122,8 @@ class Manifest:
         if self.has_scenario:
             out["scenario"] = {"name": self.scenario_name, "path": self.scenario_path, "source": self.scenario_source}
         out["planning"] = dict(self.planning)
+        if self.safety:
+            out["safety"] = dict(self.safety)
         out["options"] = dict(self.options)
         for key in ("domain", "problem", "horizon_steps", "battery_steps", "step_bound", "enhsp_params"):
             out[key] = getattr(self, key)
@@ -117,6 +150,7 @@ class Manifest:
         return cls(
             format=data.get("format"), scenario_name=scm.get("name"), scenario_path=scm.get("path"),
             scenario_source=scm.get("source"), planning=_mapping(data.get("planning")),
+            safety=_mapping(data.get("safety")),
             options=_mapping(data.get("options")), domain=data.get("domain"), problem=data.get("problem"),
             horizon_steps=data.get("horizon_steps"), battery_steps=data.get("battery_steps"),
             step_bound=data.get("step_bound"), enhsp_params=data.get("enhsp_params"), waypoints=wps,
@@ -165,6 +199,15 @@ class Manifest:
         return _opt_float(self.planning.get("delta"))
 
     @property
+    def k_sigma(self) -> float | None:
+        """The ``safety.k_sigma`` the task was compiled at (``chance.k_sigma`` in files written
+        before it was recorded), or None: the scenario's then applies."""
+        k = _opt_float(self.safety.get("k_sigma"))
+        if k is None and self.chance is not None:
+            k = _opt_float(self.chance.get("k_sigma"))
+        return k
+
+    @property
     def flavour(self) -> str | None:
         value = self.options.get("flavour")
         return None if value is None else str(value)
@@ -210,13 +253,15 @@ class Manifest:
         return path
 
     def scenario(self, *, error: type[TmpgenError] = TmpgenError) -> "Scenario":
-        """The scenario the build was compiled from, with the planning values it was built with
-        (:meth:`scenario_file`; ``error`` when it cannot be found or disagrees)."""
+        """The scenario the build was compiled from, with the planning values and the
+        ``safety.k_sigma`` it was built with (:meth:`scenario_file`; ``error`` when it cannot be
+        found or disagrees); :meth:`PlannedAt.of` it is what the task was planned at."""
         from .scenario import load_scenario
 
         scenario = load_scenario(self.scenario_file(error=error))
         pl = self.planning
         scenario = scenario.with_planning(**{k: pl[k] for k in _REAPPLIED if k in pl})
+        scenario = scenario.with_safety(k_sigma=self.k_sigma)
         if "eta" in pl and pl["eta"] is None and scenario.planning.eta is not None:
             raise error(f"{self.where}: planning.eta is null but the scenario sets {scenario.planning.eta}")
         return scenario

@@ -4,7 +4,9 @@
 ``source`` is a scenario (a ``.yaml`` path, a bundled name such as ``"corridor"``, or a
 :class:`~tmpgen.scenario.Scenario`), a :class:`~tmpgen.compiler.Compiled`, a build directory, or a
 ``(domain.pddl, problem.pddl)`` pair.  A scenario is compiled (with the ``delta``/``dfactor``/
-``poses`` overrides and the ``flavour``/``belief``/``battery`` options); built files keep their
+``poses``/``eta``/``k_sigma`` overrides and the ``flavour``/``belief``/``battery`` options, as
+``tmpgen build`` compiles it: names.json records the ``eta`` and ``k_sigma`` every later stage
+reads, :class:`~tmpgen.manifest.PlannedAt`); built files keep their
 settings, and an override that differs from them is refused.  A build directory with names.json
 is recompiled (:meth:`Compiled.from_dir`, its files verified equal), so the ground form, the
 pre-check and the UP plan work as from a scenario; files that cannot be rebuilt run as given.
@@ -75,7 +77,8 @@ def is_scenario_path(path: str | Path) -> bool:
 
 def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None, dfactor: float | None,
                       poses: int | None, flavour: str | None, belief: str | None,
-                      battery: str | None, chance: bool | None = None) -> "Compiled":
+                      battery: str | None, chance: bool | None = None, eta: float | None = None,
+                      k_sigma: float | None = None) -> "Compiled":
     from .compiler import CompileOptions, compile
     from .scenario import Scenario, load_scenario, resolve_scenario_path
 
@@ -83,9 +86,11 @@ def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None,
     if not isinstance(scenario, Scenario):
         path = resolve_scenario_path(scenario)
         scenario = load_scenario(path)
-    changes = {k: v for k, v in (("delta", delta), ("dfactor", dfactor), ("poses", poses)) if v is not None}
+    changes = {k: v for k, v in (("delta", delta), ("dfactor", dfactor), ("poses", poses), ("eta", eta))
+               if v is not None}
     if changes:
         scenario = scenario.with_planning(**changes)
+    scenario = scenario.with_safety(k_sigma=k_sigma)
     opts = {k: v for k, v in (("flavour", flavour or DEFAULT_FLAVOUR), ("belief", belief),
                               ("battery", battery), ("chance", chance)) if v is not None}
     return compile(scenario, options=CompileOptions(**opts),  # type: ignore[arg-type]
@@ -94,9 +99,21 @@ def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None,
 
 def check_file_overrides(manifest: Manifest | None, *, delta: float | None = None, dfactor: float | None = None,
                          flavour: str | None = None, belief: str | None = None, battery: str | None = None,
-                         chance: bool | None = None) -> None:
-    """With built files the compile settings are fixed: an override must equal them."""
+                         chance: bool | None = None, eta: float | None = None,
+                         k_sigma: float | None = None) -> None:
+    """With built files the compile settings are fixed: an override must equal them (``eta`` and
+    ``k_sigma`` the ones the task was planned at)."""
     planning = manifest.planning if manifest is not None else {}
+    for name, number, recorded in (("eta", eta, planning.get("eta")),
+                                   ("k-sigma", k_sigma, manifest.k_sigma if manifest else None)):
+        if number is None:
+            continue
+        if manifest is None:
+            raise PlannerError(f"--{name} {number}: the files have no names.json to check it against "
+                               "(give a scenario to build with it)")
+        if recorded is None or float(number) != float(recorded):
+            raise PlannerError(f"--{name} {number} differs from the compiled task's {name} {recorded} "
+                               "(rebuild from the scenario to change it)")
     for key, value, have in (("delta", delta, planning.get("delta")), ("dfactor", dfactor, planning.get("dfactor")),
                              ("flavour", flavour, manifest.flavour if manifest else None),
                              ("belief", belief, manifest.belief if manifest else None),
@@ -164,12 +181,15 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         memory_mb: int | None = None, precheck: bool = True, ground: bool = True, validate: bool = True,
         delta: float | None = None, dfactor: float | None = None, poses: int | None = None,
         flavour: str | None = None, belief: str | None = None, battery: str | None = None,
-        densify: int = 0, anytime: bool = True, chance: bool | None = None) -> RunResult:
+        densify: int = 0, anytime: bool = True, chance: bool | None = None, eta: float | None = None,
+        k_sigma: float | None = None) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
 
     ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
     reach check, :mod:`tmpgen.densify`), up to that many poses are added where the safe search
     stops before the planner runs (a scenario or a Compiled; 0, the default: the roadmap as sampled).
+    ``eta``, ``k_sigma``: the goal bound and the chance constraint's confidence to plan at (a
+    scenario is compiled with them; built files must already have them).
 
     Planner failures are statuses (``result.status``, ``exit_code``); bad inputs raise
     :class:`~tmpgen.errors.TmpgenError` subclasses naming the file and the field.
@@ -226,13 +246,14 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         build_s = 0.0
         if isinstance(source, Compiled):
             check_file_overrides(Manifest.from_json(source.names), delta=delta, dfactor=dfactor, flavour=flavour,
-                                 belief=belief, battery=battery, chance=chance)
+                                 belief=belief, battery=battery, chance=chance, eta=eta, k_sigma=k_sigma)
             compiled = target = source
             solve_source = source
         elif from_scenario:
             t0 = time.perf_counter()
             compiled = _compile_scenario(source, delta=delta, dfactor=dfactor, poses=poses,  # type: ignore[arg-type]
-                                         flavour=flavour, belief=belief, battery=battery, chance=chance)
+                                         flavour=flavour, belief=belief, battery=battery, chance=chance,
+                                         eta=eta, k_sigma=k_sigma)
             build_s = time.perf_counter() - t0
             build_files = compiled.files()
             target = solve_source = compiled
@@ -240,7 +261,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             assert pair is not None
             manifest = read_names(pair[1].parent)
             check_file_overrides(manifest, delta=delta, dfactor=dfactor, flavour=flavour, belief=belief,
-                                 battery=battery, chance=chance)
+                                 battery=battery, chance=chance, eta=eta, k_sigma=k_sigma)
             solve_source = pair
             target = pair[1].parent if manifest is not None else None
             if manifest is not None:

@@ -132,15 +132,19 @@ class ReachCheck:
 
 def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = None, *,
                  world: Any = None, chance: Any = None, compiled: bool = False,
-                 problem: Any = None) -> EtaPrecheck | None:
-    """The pre-check of the module docstring (``None`` when the scenario has no eta).
+                 problem: Any = None, eta: Any = ...) -> EtaPrecheck | None:
+    """The pre-check of the module docstring (``None`` when there is no eta).
+
+    ``eta``: the goal bound (default: the scenario's ``planning.eta``; a compiled task passes the
+    one it was planned at, ``Compiled.planned_at.eta``).
 
     ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or a compiled task's
     numbers through ``tmpgen.planners.exact.tables_from_model`` with ``compiled=True``);
     computed when not given.  ``chance``: see ``problem_from_tables`` (edges the collision chance
     constraint blocks are no routes).  ``problem``: the ``ExactProblem`` of those tables, when the
     caller has it (``Compiled.exact_problem``; its cost weight plays no part here)."""
-    eta = scenario.planning.eta
+    if eta is ...:
+        eta = scenario.planning.eta
     if eta is None:
         return None
     from .planners.exact.bounds import FinishBounds

@@ -93,6 +93,7 @@ class ReplanSummary:
     plan_time: Interval
     plan_time_max: float
     triggers: dict[str, int] = field(default_factory=dict)
+    k_sigma: float | None = None  # the ellipse size of the "unsafe" trigger and of the new plans' chance constraint
 
     def to_json(self) -> dict[str, Any]:
         iv = lambda v: None if v is None else v.to_json()  # noqa: E731
@@ -105,13 +106,18 @@ class ReplanSummary:
                 "eta_with": iv(self.eta_with), "eta_without": iv(self.eta_without),
                 "replans_per_run": iv(self.replans_per_run), "replans": self.replans,
                 "replans_failed": self.replans_failed, "plan_time": iv(self.plan_time),
-                "plan_time_max": self.plan_time_max, "triggers": dict(sorted(self.triggers.items()))}
+                "plan_time_max": self.plan_time_max, "triggers": dict(sorted(self.triggers.items())),
+                "k_sigma": self.k_sigma}
+
+    @property
+    def _k_text(self) -> str:
+        return "" if self.k_sigma is None else f" at {self.k_sigma:g} sigma"
 
     def text(self) -> str:
         o = self.options
         lines = [
             f"replanning ({self.planner}; triggers: drift d^2 > {o.drift_threshold:.2f}, covariance > "
-            f"{1 + o.cov_tol:g} x planned, unsafe ahead) on {self.runs} runs, seed {self.seed}:",
+            f"{1 + o.cov_tol:g} x planned, unsafe ahead{self._k_text}) on {self.runs} runs, seed {self.seed}:",
             f"  success with replanning {self.success_with}, without {self.success_without}",
             f"  collision rate with {self.collision_with}, without {self.collision_without}",
         ]
@@ -134,7 +140,9 @@ class _Planner:
         from .simulate import SimulationError
 
         rep = execution.report
-        self.scenario = rep.scenario
+        # the chance constraint a new plan meets is the one the run is checked against (the "unsafe"
+        # trigger): the task's k_sigma, or the one simulate was given
+        self.scenario = rep.scenario.with_safety(k_sigma=execution.k_sigma)
         self.roadmap = rep.roadmap
         self.world = rep.world
         self.options = options
@@ -205,7 +213,7 @@ def _becomes_unsafe(execution: Any, cache: Any, nodes: Sequence[int], S: np.ndar
     where the plan's stayed below?"""
     inside_s, tr_s = _ahead(execution, cache, nodes, S)
     inside_p, tr_p = _ahead(execution, cache, nodes, P)
-    eta = execution.report.scenario.planning.eta
+    eta = execution.eta
     return bool(np.any(inside_p & ~inside_s)) or (eta is not None and tr_p < float(eta) <= tr_s)
 
 
@@ -249,7 +257,7 @@ def simulate_replan(execution: Any, *, runs: int = 100, seed: int = 0, options: 
     cache = EdgeCache(ex.model)
     planner = _Planner(ex, options)
     bat = sc.battery
-    eta = sc.planning.eta
+    eta = ex.eta
     S0 = np.asarray(sc.belief.Sigma0, dtype=float)
     collided = np.zeros(runs, dtype=bool)
     ok_eta = np.ones(runs, dtype=bool)
@@ -309,4 +317,4 @@ def simulate_replan(execution: Any, *, runs: int = 100, seed: int = 0, options: 
         eta_with=None if eta is None else wilson(int(ok_eta.sum()), runs), eta_without=base.eta_rate,
         replans_per_run=mean_interval(replans), replans=int(replans.sum()), replans_failed=failed,
         plan_time=mean_interval(times) if times else Interval(math.nan, math.nan, math.nan),
-        plan_time_max=max(times) if times else math.nan, triggers=triggers)
+        plan_time_max=max(times) if times else math.nan, triggers=triggers, k_sigma=ex.k_sigma)

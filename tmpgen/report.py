@@ -39,7 +39,7 @@ import numpy as np
 
 from .errors import TmpgenError
 from .fileio import PLOT_FILES  # the files write_plots writes (re-exported)
-from .manifest import Manifest
+from .manifest import Manifest, PlannedAt
 from .plan import Plan, plan_path, step_cap
 
 if TYPE_CHECKING:
@@ -75,7 +75,9 @@ class PlanReport:
     per-step maps ``tr' = (a tr + b) / (c tr + 1)``) and ``approx_node_traces`` at every path node
     (one per-edge map: what the lifted encoding computes); both None unless the plan was made in
     trace mode; ``planner_trace`` the planner's final trace
-    (result.json), ``eta`` the scenario's bound.
+    (result.json); ``planned_at`` the ``k_sigma`` and ``eta`` the task was planned at (names.json,
+    :class:`~tmpgen.manifest.PlannedAt`): the ellipses are drawn, and the run simulated, at that
+    ``k_sigma`` unless a caller overrides it.
     """
 
     directory: Path
@@ -95,7 +97,7 @@ class PlanReport:
     approx_traces: tuple[float, ...] | None
     approx_node_traces: tuple[float, ...] | None
     planner_trace: float | None
-    eta: float | None
+    planned_at: PlannedAt
 
     def __post_init__(self) -> None:
         n = len(self.covariances)
@@ -107,6 +109,16 @@ class PlanReport:
         if self.approx_node_traces is not None and len(self.approx_node_traces) != len(self.node_steps):
             raise ReportError(f"{self.directory}: {len(self.approx_node_traces)} approximate node traces for "
                               f"{len(self.node_steps)} path nodes")
+
+    @property
+    def eta(self) -> float | None:
+        """The goal bound on ``tr(Sigma)`` the task was planned at (None: none)."""
+        return self.planned_at.eta
+
+    @property
+    def k_sigma(self) -> float:
+        """The chance constraint's ``k_sigma`` the task was planned at."""
+        return self.planned_at.k_sigma
 
     @property
     def traces(self) -> np.ndarray:
@@ -218,7 +230,7 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
         observed=(False, *(st.observed for st in steps)), node_steps=node_steps, belief_mode=mode,
         flavour=flavour, approx_traces=tuple(pb.approx_step_traces) if mode == "trace" else None,
         approx_node_traces=tuple(pb.approx_traces) if mode == "trace" else None,
-        planner_trace=_planner_trace(d), eta=scenario.planning.eta,
+        planner_trace=_planner_trace(d), planned_at=PlannedAt.of(scenario),
     )
 
 
@@ -303,16 +315,19 @@ def plan_handles(k: float, *, colour: str = ELLIPSE_COLOUR, fill: bool = True, u
     return handles
 
 
-def plan_figure(report: PlanReport, *, k_sigma: float = 3.0, labels: bool | None = None,
+def plan_figure(report: PlanReport, *, k_sigma: float | None = None, labels: bool | None = None,
                 edges: bool = True) -> "Figure":
     """The map, the roadmap, the plan's path and the ``k_sigma`` ellipses at every belief step.
 
     ``labels``: name every pose (True), none (False) or, by default, every pose of a roadmap of
     at most :data:`tmpgen.plotting.LABEL_LIMIT` and else only the plan's waypoints (numbered in
-    visiting order); ``edges`` False leaves out the roadmap's edges."""
+    visiting order); ``edges`` False leaves out the roadmap's edges.  ``k_sigma``: default the one
+    the task was planned at (``report.planned_at``); another is named as such in the title."""
     from .plotting import (draw_roadmap, draw_scenario, figure_legend, new_figure, path_text, pose_labels,
                            roadmap_handles, scenario_handles, set_title)
 
+    if k_sigma is None:
+        k_sigma = report.k_sigma
     if not (k_sigma > 0 and math.isfinite(k_sigma)):
         raise ReportError(f"k_sigma: must be a finite number > 0, got {k_sigma!r}")
     minx, miny, maxx, maxy = report.world.bounds
@@ -325,11 +340,12 @@ def plan_figure(report: PlanReport, *, k_sigma: float = 3.0, labels: bool | None
     draw_path(ax, report, labels=bool(named))
     sc = report.scenario
     eta = "" if report.eta is None else f", eta {report.eta:g}"
+    given = "" if k_sigma == report.k_sigma else f" (given; the task was planned at {report.k_sigma:g})"
     set_title(ax, f"{sc.name}: plan of {len(report.plan.steps)} edges, {report.distance[-1]:.2f} m, "
                   f"{len(report.covariances) - 1} belief steps (Delta {sc.planning.delta:g}, dFactor "
                   f"{sc.planning.dfactor:g}), {report.flavour}, belief mode {report.belief_mode}\n"
                   f"tr(Sigma_g) = {report.goal_trace:.4g} (exact EKF){eta}; {unsafe} of {len(report.covariances)} "
-                  f"{k_sigma:g}-sigma ellipses (planning-step EKF) leave the safe space\n"
+                  f"{k_sigma:g}-sigma ellipses{given} (planning-step EKF) leave the safe space\n"
                   f"path {path_text(report.names)}")
     figure_legend(fig, [*scenario_handles(), *roadmap_handles(edges=edges), *plan_handles(k_sigma)])
     return fig
@@ -392,7 +408,7 @@ def trace_figure(report: PlanReport) -> "Figure":
     return fig
 
 
-def plot_files(report: PlanReport, *, k_sigma: float = 3.0, labels: bool | None = None,
+def plot_files(report: PlanReport, *, k_sigma: float | None = None, labels: bool | None = None,
                edges: bool = True) -> dict[str, bytes]:
     """``{file name: bytes}`` of :data:`PLOT_FILES` (deterministic: no dates, fixed SVG id salt);
     ``labels`` and ``edges`` as :func:`plan_figure`'s."""
@@ -406,7 +422,7 @@ def plot_files(report: PlanReport, *, k_sigma: float = 3.0, labels: bool | None 
                 for fmt in ("png", "svg")}
 
 
-def write_plots(directory: str | Path, out: str | Path | None = None, *, k_sigma: float = 3.0,
+def write_plots(directory: str | Path, out: str | Path | None = None, *, k_sigma: float | None = None,
                 plan_path: str | Path | None = None, labels: bool | None = None, edges: bool = True) -> list[Path]:
     """Load ``directory`` and write :data:`PLOT_FILES` into ``out`` (default: ``directory``);
     ``labels`` and ``edges`` as :func:`plan_figure`'s.

@@ -243,6 +243,12 @@ class Scenario:
         _check_battery_growth(r, self.battery, planning)
         return replace(self, planning=planning)
 
+    def with_safety(self, k_sigma: float | None = None) -> "Scenario":
+        """A copy with ``safety.k_sigma`` overridden (``None`` ignored), validated as in a file."""
+        if k_sigma is None:
+            return self
+        return replace(self, safety=_read_safety(_Reader(self.source), {"k_sigma": k_sigma}))
+
 
 # --------------------------------------------------------------------------- reading
 

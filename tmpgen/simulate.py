@@ -77,8 +77,9 @@ class Execution:
     ``nominal`` (K+1, 3): the start and the nominal pose after each step (the controller's
     targets); ``controls`` (K, 3) the nominal controls; ``planned`` (K+1, 3, 3) the planner's exact
     EKF covariance along the path (maximum-likelihood observations); ``edge_of_step`` (K,) the
-    index of the path edge each step belongs to; ``k_sigma`` the ellipse size the plan was checked
-    with; ``ellipses_inside`` (K+1,) whether each planned ``k_sigma`` ellipse lies in the safe space.
+    index of the path edge each step belongs to; ``k_sigma`` the ellipse size the plan is checked
+    with (the task's, ``report.k_sigma``, unless overridden); ``ellipses_inside`` (K+1,) whether
+    each planned ``k_sigma`` ellipse lies in the safe space.
     """
 
     report: "PlanReport"
@@ -95,6 +96,11 @@ class Execution:
     def n_steps(self) -> int:
         return len(self.controls)
 
+    @property
+    def eta(self) -> float | None:
+        """The goal bound the task was planned at (``report.planned_at``; None: none)."""
+        return self.report.planned_at.eta
+
 
 def _check_positive(name: str, value: float) -> float:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -102,14 +108,15 @@ def _check_positive(name: str, value: float) -> float:
     return float(value)
 
 
-def execution_from_report(report: "PlanReport", *, step: float | None = None, k_sigma: float = 3.0,
+def execution_from_report(report: "PlanReport", *, step: float | None = None, k_sigma: float | None = None,
                           Sigma0: np.ndarray | None = None) -> Execution:
-    """The execution of ``report``'s path at ``step`` metres (default: the planning step)."""
+    """The execution of ``report``'s path at ``step`` metres (default: the planning step), its
+    ellipses at ``k_sigma`` (default: the task's, ``report.planned_at``)."""
     from .belief import belief_model, path_belief
     from .validate import ellipse_polygon
 
     sc = report.scenario
-    k = _check_positive("k_sigma", k_sigma)
+    k = _check_positive("k_sigma", report.planned_at.k(k_sigma))
     d = sc.planning.delta_trans if step is None else _check_positive("step", step)
     pb = path_belief(sc, report.roadmap, report.world, report.nodes, d, Sigma0=Sigma0)
     steps = [st for eb in pb.edges for st in eb.steps]
@@ -124,9 +131,10 @@ def execution_from_report(report: "PlanReport", *, step: float | None = None, k_
         k_sigma=k, ellipses_inside=inside)
 
 
-def load_execution(directory: str | Path, *, step: float | None = None, k_sigma: float = 3.0,
+def load_execution(directory: str | Path, *, step: float | None = None, k_sigma: float | None = None,
                    plan_path: str | Path | None = None) -> Execution:
-    """Read a solved build directory (names.json, roadmap, plan.pddl) into an :class:`Execution`."""
+    """Read a solved build directory (names.json, roadmap, plan.pddl) into an :class:`Execution`
+    (``k_sigma``: default the one the task was planned at, names.json's ``safety.k_sigma``)."""
     from .report import ReportError, load_report
 
     try:
@@ -314,6 +322,8 @@ class SimulationSummary:
     """What :func:`simulate_plan` reports (keyword-built; 95 % intervals, Wilson for rates).
 
     ``eta_rate`` is None without eta; ``battery``/``battery_low`` are None without a battery.
+    ``eta`` and ``planned_k_sigma`` are what the task was planned at; ``chance.k_sigma`` the
+    ellipse size tested (the planned one unless the caller gave another).
     NEES: ``nees_mean`` over every run and step; ``nees_final`` at arrival; ``nees_band`` the 95 %
     band of a per-step mean over the runs of a consistent filter, chi2(3 N) / N; ``nees_steps_inside``
     the fraction of steps whose mean NEES is inside it.
@@ -344,6 +354,15 @@ class SimulationSummary:
     per_step_nees: tuple[float, ...] = field(repr=False)
     trajectories: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros((0, 0, 2)))
     shown_collision: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0, dtype=np.intp))
+    planned_k_sigma: float | None = None
+
+    @property
+    def k_note(self) -> str:
+        """Whose ``k_sigma`` the chance test used: the task's, or a given one beside the task's."""
+        k, planned = self.chance.k_sigma, self.planned_k_sigma
+        if planned is None:
+            return ""
+        return " as planned" if k == planned else f" given, planned at {planned:g}"
 
     @property
     def collided_shown(self) -> np.ndarray:
@@ -362,7 +381,8 @@ class SimulationSummary:
             "planned_trace": self.planned_trace, "nees_mean": iv(self.nees_mean), "nees_final": iv(self.nees_final),
             "nees_band": list(self.nees_band), "nees_steps_inside": self.nees_steps_inside,
             "battery": iv(self.battery), "battery_low": iv(self.battery_low), "chance": self.chance.to_json(),
-            "per_step_nees": list(self.per_step_nees),
+            "per_step_nees": list(self.per_step_nees), "k_sigma": self.chance.k_sigma,
+            "planned_k_sigma": self.planned_k_sigma,
         }
 
     def row(self) -> dict[str, Any]:
@@ -386,7 +406,7 @@ class SimulationSummary:
             f"{self.runs} runs (seed {self.seed}) of {self.directory}: {self.steps} steps of {self.step:g} m, "
             f"controller: {self.controller}",
             f"  collision rate (true disc vs map) {self.collision_rate}",
-            f"  per-pose chance constraint ({c.k_sigma:g}-sigma, promise <= {c.bound:.4g} at {c.steps_tested} steps): "
+            f"  per-pose chance constraint ({c.k_sigma:g}-sigma{self.k_note}, promise <= {c.bound:.4g} at {c.steps_tested} steps): "
             f"worst step {c.worst_step} at {c.worst_rate}; one-sided binomial p = {c.p_value:.3g}, Bonferroni "
             f"x{c.steps_tested} = {min(1.0, c.p_value * c.steps_tested):.3g} vs alpha {c.alpha:g}: "
             f"{'consistent' if c.consistent else 'REJECTED'}; "
@@ -420,7 +440,7 @@ def summarise(execution: Execution, chunks: Sequence[ChunkResult], *, seed: int)
     sc = execution.report.scenario
     collided = cat("collided")
     final_trace = cat("final_trace")
-    eta = sc.planning.eta
+    eta = execution.eta
     ok = ~collided
     eta_rate = None
     if eta is not None:
@@ -452,6 +472,7 @@ def summarise(execution: Execution, chunks: Sequence[ChunkResult], *, seed: int)
         chance=chance_test(step_coll, n, execution.ellipses_inside, execution.k_sigma),
         per_step_nees=tuple(float(v) for v in per_step),
         trajectories=np.concatenate([c.trajectories for c in chunks])[keep], shown_collision=shown_first[keep],
+        planned_k_sigma=execution.report.k_sigma,
     )
 
 

@@ -667,7 +667,8 @@ def _eta_precheck(compiled: Any) -> SolveResult | None:
         return None
     from .precheck import eta_precheck
 
-    check = eta_precheck(compiled.scenario, compiled.roadmap, problem=compiled.exact_problem)
+    check = eta_precheck(compiled.scenario, compiled.roadmap, problem=compiled.exact_problem,
+                         eta=compiled.planned_at.eta)
     if check is None or check.feasible:
         return None
     return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (eta pre-check): {check.reason}",

@@ -275,8 +275,10 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
              tolerance: float = 0.001, cascade: str = "val") -> Verdict:
     """Validate ``plan`` on a compiled task (a ``Compiled`` or its build directory).
 
-    ``k_sigma`` (> 0) sizes the position ellipses (default: the scenario's ``safety.k_sigma``, the
-    confidence the compiler's chance constraint uses, 3 unless the scenario says), ``step`` (> 0,
+    ``k_sigma`` (> 0) sizes the position ellipses (default: the one the task was planned at,
+    ``compiled.planned_at``: the scenario's ``safety.k_sigma`` or the build's ``--k-sigma``, the
+    confidence the compiler's chance constraint uses, 3 unless they say); the goal bound is the
+    task's ``eta`` (``planned_at`` too); ``step`` (> 0,
     metres) is the spacing of the ellipse checks along the path (the belief model is the planner's,
     whatever ``step``),
     ``tolerance`` and ``cascade`` go to :func:`tmpgen.replay.replay`.  Raises
@@ -291,8 +293,8 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     check_positive("validate", "tolerance", tolerance)
     compiled = _load(compiled_or_dir)
     sc = compiled.scenario
-    if k_sigma is None:
-        k_sigma = float(sc.safety.k_sigma)
+    planned = compiled.planned_at
+    k_sigma = planned.k(k_sigma)
     timed = compiled.options.flavour == "pddl+"
     if plan.timed != timed:
         plan = Plan(plan.steps, timed=timed)
@@ -322,7 +324,7 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     pddl_tr = _pddl_trace(compiled, res)
     if pddl_tr is not None:
         numbers.update(pddl_trace=pddl_tr, pddl_minus_ekf=pddl_tr - ekf_tr)
-    eta = sc.planning.eta
+    eta = planned.eta
     if eta is not None:
         numbers["eta"] = float(eta)
         if not ekf_tr < eta:

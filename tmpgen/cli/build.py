@@ -14,7 +14,7 @@ from typing import Any
 
 import click
 
-from .common import poses_note, tmpgen_errors
+from .common import eta_option, k_sigma_option, poses_note, tmpgen_errors
 
 
 @click.command()
@@ -25,7 +25,8 @@ from .common import poses_note, tmpgen_errors
               help="Use this roadmap.json (from 'tmpgen sample') instead of sampling.")
 @click.option("--delta", type=float, default=None, help="Override planning.delta (time per belief step).")
 @click.option("--dfactor", type=float, default=None, help="Override planning.dfactor (metres per time unit).")
-@click.option("--eta", type=float, default=None, help="Override planning.eta (goal bound on trace(Sigma)).")
+@eta_option
+@k_sigma_option
 @click.option("--horizon", type=float, default=None, help="Override planning.horizon (T).")
 @click.option("--poses", type=int, default=None, help="Override planning.poses (m).")
 @click.option("--seed", type=int, default=None, help="Override planning.seed.")
@@ -53,8 +54,8 @@ from .common import poses_note, tmpgen_errors
                    "or none (numeric).")
 @tmpgen_errors
 def build(scenario: str, output: str, roadmap_path: str | None, delta: float | None, dfactor: float | None,
-          eta: float | None, horizon: float | None, poses: int | None, seed: int | None, belief: str,
-          flavour: str, events: str, trace_weight: float, battery: str, chance: bool, ground: bool,
+          eta: float | None, k_sigma: float | None, horizon: float | None, poses: int | None, seed: int | None,
+          belief: str, flavour: str, events: str, trace_weight: float, battery: str, chance: bool, ground: bool,
           portable: bool) -> None:
     """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
     from ..compiler import compile
@@ -68,7 +69,7 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
     with output_directory(output) as out:
         path = resolve_scenario_path(scenario)
         sc = load_scenario(path).with_planning(delta=delta, dfactor=dfactor, eta=eta, horizon=horizon,
-                                               poses=poses, seed=seed)
+                                               poses=poses, seed=seed).with_safety(k_sigma=k_sigma)
         roadmap = Roadmap.read(roadmap_path) if roadmap_path else None
         compiled = compile(sc, roadmap=roadmap, options=options, scenario_path=str(path.resolve()))
         files = compiled.files()

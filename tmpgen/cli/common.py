@@ -80,6 +80,22 @@ def poses_note(wanted: int, placed: int) -> str | None:
             "planning.sampler.max_iterations or when no free space is left near the tree)")
 
 
+def eta_option(func: Callable[..., Any]) -> Callable[..., Any]:
+    """``--eta X``: the goal bound on trace(Sigma) the task is planned at (build and solve, one
+    definition; checked by the scenario reader as ``planning.eta``)."""
+    return click.option("--eta", type=float, default=None,
+                        help="Override planning.eta (goal bound on trace(Sigma)).")(func)
+
+
+def k_sigma_option(func: Callable[..., Any]) -> Callable[..., Any]:
+    """``--k-sigma K``: the chance constraint's confidence the task is planned at (build and solve,
+    one definition; checked by the scenario reader as ``safety.k_sigma``).  Recorded in
+    names.json, so validate, plot, simulate and replan use it too."""
+    return click.option("--k-sigma", "k_sigma", type=float, default=None,
+                        help="Override safety.k_sigma (the chance constraint's k-sigma position ellipses; "
+                             "validate, plot, simulate and replan use it too).")(func)
+
+
 def positive_finite(at_least: float | None = None, unit: str = "") -> Callable[..., float | None]:
     """A click callback: the value must be a finite number > 0 (and >= ``at_least``), checked by
     :func:`tmpgen.arguments.check_positive`, the check the API uses."""

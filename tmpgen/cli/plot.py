@@ -15,14 +15,15 @@ from .common import positive_finite, tmpgen_errors
               help="Directory for plan.png/.svg and trace.png/.svg (default: DIR).")
 @click.option("--plan", "plan_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Plan file (default DIR/plan.pddl).")
-@click.option("-k", "--k-sigma", type=float, default=3.0, show_default=True, callback=positive_finite(),
-              help="Size of the position ellipses (k-sigma).")
+@click.option("-k", "--k-sigma", type=float, default=None, callback=positive_finite(),
+              help="Size of the position ellipses (k-sigma; default: the k the task was planned at, "
+                   "names.json's safety.k_sigma).")
 @click.option("--labels/--no-labels", default=None,
               help="Name every pose on plan.png, or none (default: every pose, but only the plan's waypoints "
                    "on a large roadmap: tmpgen.plotting.LABEL_LIMIT).")
 @click.option("--edges/--no-edges", default=True, show_default=True, help="Draw the roadmap's edges on plan.png.")
 @tmpgen_errors
-def plot(directory: Path, output: Path | None, plan_path: Path | None, k_sigma: float, labels: bool | None,
+def plot(directory: Path, output: Path | None, plan_path: Path | None, k_sigma: float | None, labels: bool | None,
          edges: bool) -> None:
     """Plot a solved build DIR: DIR/plan.png, plan.svg (map, roadmap, path, k-sigma ellipses) and
     DIR/trace.png, trace.svg (trace of the covariance per belief update, exact EKF and trace mode).

@@ -44,8 +44,9 @@ def _progress(label: str, total: int) -> Any:
 @click.option("--step", type=float, default=None,
               help="Execution step [m]: one control and one sensor reading per step (default: the planning "
                    "step Delta*dFactor, the model the plan was made with).")
-@click.option("--k-sigma", type=float, default=3.0, show_default=True,
-              help="Ellipse size of the chance constraint the collision rate is tested against.")
+@click.option("--k-sigma", type=float, default=None,
+              help="Ellipse size of the chance constraint the collision rate is tested against (and --replan "
+                   "replans with; default: the k the task was planned at, names.json's safety.k_sigma).")
 @click.option("-o", "--output", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Directory for simulate.json and simulate.png (default: DIRECTORY).")
 @click.option("--plot/--no-plot", default=True, show_default=True, help="Write simulate.png.")
@@ -59,7 +60,7 @@ def _progress(label: str, total: int) -> Any:
               help="Run the batches of runs as Dask tasks on a LocalCluster of this many workers.")
 @click.option("--scheduler", default=None, help="Run the batches on the Dask scheduler at tcp://HOST:PORT.")
 @tmpgen_errors
-def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma: float, output: Path | None,
+def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma: float | None, output: Path | None,
              plot: bool, as_json: bool, replan: bool, planner: str, replan_timeout: float, workers: int | None,
              scheduler: str | None) -> None:
     """Execute the plan of a solved DIRECTORY RUNS times with sampled noise, the EKF in the loop.
@@ -91,7 +92,7 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
         click.echo(f"wrote {', '.join(str(out / f) for f in sorted(files))}")
 
 
-def _simulated(directory: Path, runs: int, seed: int, step: float | None, k_sigma: float, plot: bool, replan: bool,
+def _simulated(directory: Path, runs: int, seed: int, step: float | None, k_sigma: float | None, plot: bool, replan: bool,
                planner: str, replan_timeout: float, workers: int | None,
                scheduler: str | None) -> tuple[dict[str, str | bytes], dict[str, Any], Any, Any]:
     """The simulation of ``directory``'s plan (the directory held by the caller): the files to

@@ -15,7 +15,7 @@ import click
 from ..arguments import check_memory_mb, check_timeout
 from ..encoding import DEFAULT_FLAVOUR
 from ..errors import PlannerError
-from .common import api_option, poses_note, tmpgen_errors
+from .common import api_option, eta_option, k_sigma_option, poses_note, tmpgen_errors
 
 
 def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
@@ -46,6 +46,8 @@ def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -
 @click.option("--delta", type=float, default=None, help="Override the scenario's Delta (as in build).")
 @click.option("--dfactor", type=float, default=None, help="Override the scenario's dFactor (as in build).")
 @click.option("--poses", type=int, default=None, help="Override the scenario's number of sampled poses m (as in build).")
+@eta_option
+@k_sigma_option
 @click.option("--flavour", type=click.Choice(["pddl+", "numeric"]), default=None,
               help=f"Flavour to build a scenario with (default {DEFAULT_FLAVOUR}; build files keep theirs).")
 @click.option("--belief", type=click.Choice(["covariance", "trace"]), default=None)
@@ -81,7 +83,7 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
           params: str | None, delta: float | None, dfactor: float | None, flavour: str | None,
           belief: str | None, memory_mb: int | None, do_validate: bool, java: str | None,
           battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int,
-          anytime: bool, pareto: bool, chance: bool | None) -> None:
+          anytime: bool, pareto: bool, chance: bool | None, eta: float | None, k_sigma: float | None) -> None:
     """Solve SCENARIO.yaml (built first into -o DIR), a build DIR, or DOMAIN.pddl PROBLEM.pddl.
 
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
@@ -104,7 +106,7 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
     done = run(source, output=output, planner=planner, timeout=timeout, params=params, java=java,
                memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
                dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
-               anytime=anytime, chance=chance)
+               anytime=anytime, chance=chance, eta=eta, k_sigma=k_sigma)
     if done.compiled is not None and len(inputs) == 1 and is_scenario_path(inputs[0]):
         note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
         if note:
