@@ -34,7 +34,7 @@ from .encoding import (
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
-from .manifest import NAMES_FORMAT, Manifest
+from .manifest import NAMES_FORMAT, Manifest, PlannedAt
 from .planners.params import default_params
 from .roadmap import Roadmap
 from .scenario import Scenario
@@ -240,7 +240,7 @@ def _chance_conds(model: Model) -> list[Cmp]:
     safe space for the exact belief.  Trace mode: ``(<= (tr) (trmax ?from ?to))`` with
     ``trmax = 1 / max_r lambda_max(row r)``, which implies the rows when the trace fluent bounds the
     true trace (docs/encoding.md, "Chance constraint")."""
-    if model.k_sigma is None:
+    if not model.chance:
         return []
     if model.options.belief == "trace":
         return [Cmp("<=", Ref("tr"), _edge_fn(TRACE_CHANCE))]
@@ -284,7 +284,7 @@ def _chance_staged(model: Model) -> bool:
     precondition"), staged at the next happening (``reached`` never fires, the robot never
     arrives).  Rows an edge does not have are zero-padded (``0 <= 1``).  The numeric flavour keeps
     the rows in ``goto_waypoint`` (ENHSP solves its ground form, :mod:`tmpgen.grounding`)."""
-    return model.k_sigma is not None and model.options.flavour == "pddl+"
+    return model.chance and model.options.flavour == "pddl+"
 
 
 def _chance_stage(model: Model) -> list[tuple[Ref, Expr, Cmp]]:
@@ -304,7 +304,7 @@ def _chance_stage(model: Model) -> list[tuple[Ref, Expr, Cmp]]:
 
 def _chance_values(model: Model, e: EdgeData) -> list[tuple[Ref, float]]:
     a = (e.source, e.target)
-    if model.k_sigma is None:
+    if not model.chance:
         return []
     if model.options.belief == "trace":
         # inf (no wall within reach) is written as a bound no trace reaches
@@ -440,7 +440,7 @@ def domain_schema(model: Model) -> DomainSchema:
         fns += [Signature(n, FROM_TO) for n in coef]
     if model.battery is not None and not model.battery_process:
         fns += [Signature(n, FROM_TO) for n in ("bm", "bq")]
-    if model.k_sigma is not None:
+    if model.chance:
         if o.belief == "trace":
             fns.append(Signature(TRACE_CHANCE, FROM_TO))
         else:
@@ -586,6 +586,7 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
         scenario_source=scenario.source,
         planning={"poses": p.poses, "delta": p.delta, "dfactor": p.dfactor, "horizon": p.horizon,
                   "eta": p.eta, "seed": p.seed, "delta_trans": p.delta_trans},
+        safety={"k_sigma": float(scenario.safety.k_sigma)},
         options=model.options.to_json(), domain=model.domain_name, problem=f"{model.domain_name}-problem",
         horizon_steps=model.horizon_steps, battery_steps=model.battery_steps, step_bound=model.step_bound,
         enhsp_params=" ".join(default_params(model.options.flavour, p.delta)),
@@ -876,12 +877,14 @@ class Compiled:
     @cached_property
     def exact_problem(self) -> Any:
         """The compiled numbers as an :class:`tmpgen.planners.exact.ExactProblem` (the edges,
-        chance rows, horizon and battery the PDDL holds; ``trace_weight`` the options'), built once
-        for the exact pre-check and the guide (``dataclasses.replace`` for another weight or eta)."""
+        chance rows, horizon and battery the PDDL holds; ``trace_weight`` the options', ``eta``
+        :attr:`planned_at`'s), built once for the exact pre-check and the guide
+        (``dataclasses.replace`` for another weight or eta)."""
         from .planners.exact import problem_from_tables, tables_from_model
 
-        return problem_from_tables(self.scenario, self.roadmap, tables_from_model(self.model, self.roadmap),
-                                   trace_weight=float(self.options.trace_weight), compiled=True)
+        problem = problem_from_tables(self.scenario, self.roadmap, tables_from_model(self.model, self.roadmap),
+                                      trace_weight=float(self.options.trace_weight), compiled=True)
+        return dataclasses.replace(problem, eta=self.planned_at.eta)
 
     @property
     def domain(self) -> str:
@@ -897,6 +900,13 @@ class Compiled:
     def manifest(self) -> Manifest:
         """``names`` as a :class:`tmpgen.manifest.Manifest`."""
         return Manifest.from_json(self.names)
+
+    @property
+    def planned_at(self) -> PlannedAt:
+        """The ``k_sigma`` and ``eta`` this task was compiled at (names.json's ``safety.k_sigma``
+        and ``planning.eta``; the scenario's with the build's overrides): what validate, the
+        pre-checks, plot, simulate and replan check against."""
+        return PlannedAt.of(self.scenario)
 
     @property
     def tmpgen_info(self) -> dict[str, Any]:

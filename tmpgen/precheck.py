@@ -25,10 +25,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .roadmap import Roadmap, shortest_from_start
 from .scenario import Scenario
+
+if TYPE_CHECKING:
+    from .encoding import Model
 
 
 @dataclass(frozen=True)
@@ -129,15 +132,19 @@ class ReachCheck:
 
 def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = None, *,
                  world: Any = None, chance: Any = None, compiled: bool = False,
-                 problem: Any = None) -> EtaPrecheck | None:
-    """The pre-check of the module docstring (``None`` when the scenario has no eta).
+                 problem: Any = None, eta: Any = ...) -> EtaPrecheck | None:
+    """The pre-check of the module docstring (``None`` when there is no eta).
+
+    ``eta``: the goal bound (default: the scenario's ``planning.eta``; a compiled task passes the
+    one it was planned at, ``Compiled.planned_at.eta``).
 
     ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or a compiled task's
     numbers through ``tmpgen.planners.exact.tables_from_model`` with ``compiled=True``);
     computed when not given.  ``chance``: see ``problem_from_tables`` (edges the collision chance
     constraint blocks are no routes).  ``problem``: the ``ExactProblem`` of those tables, when the
     caller has it (``Compiled.exact_problem``; its cost weight plays no part here)."""
-    eta = scenario.planning.eta
+    if eta is ...:
+        eta = scenario.planning.eta
     if eta is None:
         return None
     from .planners.exact.bounds import FinishBounds
@@ -186,7 +193,7 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
 NAMED_BOTTLENECKS = 3
 
 
-def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario: Scenario | None = None,
+def reach_precheck(model: "Model", roadmap: Roadmap, *, world: Any = None, scenario: Scenario | None = None,
                    safe: dict[str, Any] | None = None) -> ReachCheck:
     """The goal against the compiled edges: a plan is a path over them (the chance constraint's
     blocked and dead edges are not in the model, ``tmpgen.attachments.chance.live_edges``) of at
@@ -206,8 +213,8 @@ def reach_precheck(model: Any, roadmap: Roadmap, *, world: Any = None, scenario:
     bound = int(model.step_bound)
     seen = _reached(model)
     feasible = need <= bound
-    dropped = int(getattr(model, "chance_dropped", 0))
-    k = getattr(model, "k_sigma", None)
+    dropped = int(model.chance_dropped)
+    k = model.k_sigma
     if k is None:
         safe = None
     elif safe is None:
@@ -401,7 +408,7 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
     return replace(neck, checked=True, leaves_at=None)
 
 
-def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> str:
+def safe_part(model: "Model", roadmap: Roadmap, scenario: Scenario, world: Any) -> str:
     """Where the safe search stops when the goal is reachable over the compiled edges but a
     planner found no plan meeting the chance constraint (the pre-check cannot say): the poses a
     belief reaches meeting every chance row (:func:`safe_beliefs`), the one nearest to the goal,
@@ -410,7 +417,7 @@ def safe_part(model: Any, roadmap: Roadmap, scenario: Scenario, world: Any) -> s
     each with the validator's check driven from the safe belief (:func:`exact_leaves`): where the
     ellipse leaves, or that it fits and the linear rows refuse the edge.  One clause, "" when the
     model has no chance constraint or the goal is safely reached."""
-    k = getattr(model, "k_sigma", None)
+    k = model.k_sigma
     if k is None:
         return ""
     safe = safe_beliefs(model, roadmap)
