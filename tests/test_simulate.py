@@ -214,4 +214,5 @@ def test_batches_on_a_local_cluster_equal_the_serial_run(execution, solved, tmp_
     res = CliRunner().invoke(cli, ["simulate", str(solved), "--runs", "40", "--workers", "2", "--json", "--no-plot",
                                    "-o", str(tmp_path)])
     assert res.exit_code == 0, res.output
-    assert json.loads(res.output) == simulate_plan(execution, runs=40, seed=0).to_json()
+    out, expected = json.loads(res.output), simulate_plan(execution, runs=40, seed=0).to_json()
+    assert {k: out[k] for k in expected} == expected  # the CLI adds what it read: plan_sha256, k_sigma
