@@ -103,3 +103,11 @@ def test_compiled_names_and_aliases(built):
     c, _ = built
     assert c.domain is c.domain_text and c.problem is c.up_problem
     assert c.files()["domain.pddl"] == c.domain_text and c.manifest == Manifest.from_json(c.names)
+
+
+@pytest.mark.parametrize("path", ["/etc/passwd", "../../.ssh/id_rsa", "/tmp/x.json", "noext"])
+def test_names_json_may_name_only_a_scenario_file(path):
+    """A hostile names.json cannot send a run to read any file (issue 22, paths)."""
+    m = Manifest.from_json({"format": 1, "scenario": {"path": path}})
+    with pytest.raises(TmpgenError, match=r"scenario\.path must name a scenario's \.yaml file"):
+        m.scenario_file()

@@ -240,6 +240,9 @@ class Manifest:
         if not self.scenario_path:
             raise error(f"{self.where}: scenario.path is missing (compiled without a scenario file)")
         recorded = Path(str(self.scenario_path))
+        if recorded.suffix.lower() not in (".yaml", ".yml"):  # names.json may not send a run to any file
+            raise error(f"{self.where}: scenario.path must name a scenario's .yaml file, got a path ending in "
+                        f"{recorded.suffix or 'no suffix'!r}")
         candidates = [recorded]
         if self.source is not None and not recorded.is_absolute():
             candidates.append(self.source.parent / recorded)
