@@ -52,7 +52,7 @@ def _row(label: str, path: Path, out: Path, runs: int, timeout: float) -> str:
     ex = load_execution(out)
     s = simulate_plan(ex, runs=runs, seed=0)
     dropped = int(done.verdict.numbers.get("measurements_dropped", 0)) if done.verdict is not None else 0
-    eta = "" if s.eta_rate is None else f"{s.eta_rate.value:.3f} [{s.eta_rate.low:.3f}, {s.eta_rate.high:.3f}]"
+    eta = "" if s.eta_rate is None else f"{s.eta_rate.value:.3f} [{s.eta_rate.lo:.3f}, {s.eta_rate.hi:.3f}]"
     ratio = s.final_trace.value / s.planned_trace if s.planned_trace > 0 else float("nan")
     return (f"| {label} | {verdict} | {took:.1f} | {s.planned_trace:.4f} | {s.final_trace.value:.4f} | "
             f"{ratio:.2f} | {eta} | {s.collision_rate.value:.3f} | {dropped} |")
@@ -67,7 +67,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="*", default=None, help="bundled scenarios to run (default: the suite)")
     ap.add_argument("--keep", type=Path, default=None)
     a = ap.parse_args(argv)
+    from unified_planning.environment import get_environment
+
     from random_maps import write_scenario
+
+    get_environment().credits_stream = None
 
     work = a.keep if a.keep is not None else Path(tempfile.mkdtemp(prefix="plan-truth-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -75,14 +79,14 @@ def main(argv: list[str] | None = None) -> int:
     print("| task | verdict | solve [s] | planned trace | executed trace | ratio | within eta | collisions | dropped |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in (a.only if a.only is not None else SUITE):
-        print(_row(name, _scenario_file(name, work, a.robust), work / name, a.runs, a.timeout), flush=True)
+        print(_row(name, _scenario_file(name, work, a.robust), work / "out" / name, a.runs, a.timeout), flush=True)
     for seed in range(a.random):
         p = write_scenario(seed, work / f"random-{seed}.yaml")
         if a.robust:
             text = p.read_text()
             p.write_text(text.replace("sensor: {", "sensor: {robust: true, ", 1) if "sensor: {" in text
                          else text + "\n")
-        print(_row(f"random-{seed}", p, work / f"random-{seed}", a.runs, a.timeout), flush=True)
+        print(_row(f"random-{seed}", p, work / "out" / f"random-{seed}", a.runs, a.timeout), flush=True)
     return 0
 
 
