@@ -265,7 +265,8 @@ def test_belief_suite_scenarios_load():
 
 
 def test_render_belief_suite(synthetic):
-    runs = [_run(B.Case("belief", scenario="detour_hall", flavour="numeric"), cost=21.0, length=20.8, trace=0.2),
+    runs = [_run(B.Case("belief", scenario="detour_hall", flavour="numeric"), cost=21.0, length=20.8, trace=0.2,
+                 eta=0.4),
             _run(B.Case("belief", scenario="detour_hall", flavour="pddl+"), status="timeout", verdict="-",
                  cost=None, trace=None, message="ENHSP was stopped by the timeout"),
             _run(B.Case("belief-exact", scenario="detour_hall", flavour="numeric", planner="exact"), cost=20.7,
