@@ -411,11 +411,12 @@ def test_cli_build_directory_numeric_runs_the_ground_form_when_it_rebuilds(tmp_p
     assert ("(goto__s__" in log) == ground and ("(goto_waypoint s " in log) == (not ground)
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["path"][-1]["role"] == "goal"
-    assert (tmp_path / "plan.pddl").read_text().count("(goto_waypoint ") == data["plan_length"]
-    if edit:  # a plan, but the validator cannot rebuild the task: an error (exit 1), as before
+    if edit:  # a plan, but the validator cannot rebuild the task: an error (exit 1), and no plan.pddl
         assert r.exit_code == 1 and data["status"] == "error"
         assert "problem.pddl: differs from the problem.pddl recompiled" in r.output
+        assert not (tmp_path / "plan.pddl").exists()  # a run whose status is error publishes no plan (issue 22)
     else:
+        assert (tmp_path / "plan.pddl").read_text().count("(goto_waypoint ") == data["plan_length"]
         assert r.exit_code == 0 and data["status"] == "solved", r.output
 
 
