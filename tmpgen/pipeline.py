@@ -59,6 +59,8 @@ class RunResult:
     build_s: float = 0.0
     solve_s: float = 0.0
     validate_s: float = 0.0
+    #: what the run tried before this result (``safety.risk``: each confidence and its outcome)
+    notes: tuple[str, ...] = ()
 
     @property
     def status(self) -> "Status":
@@ -176,6 +178,41 @@ def _validated(result: SolveResult, target: "Compiled | Path") -> tuple[SolveRes
     return result.with_validation(bool(verdict.ok), list(verdict.reasons), details=verdict.to_dict()), verdict
 
 
+#: How ``safety.risk`` raises the per-pose confidence: ``k_sigma`` in steps of RISK_STEP, at most RISK_K_MAX.
+RISK_STEP: float = 0.5
+RISK_K_MAX: float = 6.0
+
+
+def _risk_ladder(source: object) -> list[float]:
+    """The confidences a scenario with ``safety.risk`` is tried at (empty: no risk, or not a scenario)."""
+    from .scenario import Scenario, load_scenario, resolve_scenario_path
+
+    if isinstance(source, Scenario):
+        sc = source
+    elif isinstance(source, (str, Path)) and is_scenario_path(source):
+        sc = load_scenario(resolve_scenario_path(source))
+    else:
+        return []
+    if sc.safety.risk is None:
+        return []
+    k0 = float(sc.safety.k_sigma)
+    return [k0 + i * RISK_STEP for i in range(int((RISK_K_MAX - k0) / RISK_STEP) + 1)] or [k0]
+
+
+def _risk_of(source: object) -> float | None:
+    from .scenario import Scenario, load_scenario, resolve_scenario_path
+
+    sc = source if isinstance(source, Scenario) else load_scenario(resolve_scenario_path(source))  # type: ignore[arg-type]
+    return sc.safety.risk
+
+
+def _fails_risk_only(done: RunResult) -> bool:
+    """The plan's only failures are its path-level collision bound (a larger k may fix it)."""
+    v = done.verdict
+    return v is not None and not v.ok and bool(v.reasons) and all(
+        r.startswith("path-level collision bound") for r in v.reasons)
+
+
 def run(source: Source, *, output: str | Path | None = None, planner: str = "enhsp",
         timeout: float | None = 60.0, params: str | None = None, java: str | None = None,
         memory_mb: int | None = None, precheck: bool = True, ground: bool = True, validate: bool = True,
@@ -191,11 +228,35 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     ``eta``, ``k_sigma``: the goal bound and the chance constraint's confidence to plan at (a
     scenario is compiled with them; built files must already have them).
 
+    A scenario with ``safety.risk`` (and no ``k_sigma`` given here) is solved at its
+    ``safety.k_sigma``, then at larger ones (:data:`RISK_STEP` up to :data:`RISK_K_MAX`) while
+    the validator's path-level collision bound is the only reason the plan fails
+    (:func:`_risk_ladder`; docs/validate.md, "Path-level risk").
+
     Planner failures are statuses (``result.status``, ``exit_code``); bad inputs raise
     :class:`~tmpgen.errors.TmpgenError` subclasses naming the file and the field.
     """
     import contextlib
     from dataclasses import replace
+
+    if k_sigma is None and validate:
+        ladder = _risk_ladder(source)
+        if ladder:
+            args = dict(output=output, planner=planner, timeout=timeout, params=params, java=java,
+                        memory_mb=memory_mb, precheck=precheck, ground=ground, validate=validate, delta=delta,
+                        dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery,
+                        densify=densify, anytime=anytime, chance=chance, eta=eta)
+            done, tried = None, []
+            for k in ladder:
+                done = run(source, **args, k_sigma=k)  # type: ignore[arg-type]
+                bound = None if done.verdict is None else done.verdict.numbers.get("collision_bound")
+                tried.append(f"k {k:g}: " + (f"collision bound {bound:.3g}" if bound is not None
+                                             else done.result.status.value))
+                if not _fails_risk_only(done):
+                    break
+            assert done is not None
+            risk = _risk_of(source)
+            return replace(done, notes=(f"safety.risk {risk:g}: tried " + "; ".join(tried),))
 
     from .arguments import check_memory_mb, check_timeout, check_type, given
     from .compiler import Compiled

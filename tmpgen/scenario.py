@@ -176,9 +176,13 @@ class Battery:
 class Safety:
     """The collision chance constraint: every planned pose's ``k_sigma`` position ellipse inside
     the safe space (``tmpgen.attachments.chance``; the validator checks the same ``k``).  A file
-    gives ``k_sigma`` or ``probability`` (the ellipse's position mass, ``1 - exp(-k^2 / 2)``)."""
+    gives ``k_sigma`` or ``probability`` (the ellipse's position mass, ``1 - exp(-k^2 / 2)``).
+    ``risk``: a path-level bound on the probability that a run touches a wall (docs/validate.md,
+    "Path-level risk"): the validator's Boole bound over the plan's checkpoints must not exceed
+    it, and ``tmpgen solve`` raises ``k_sigma`` until it does (None: no path-level bound)."""
 
     k_sigma: float = 3.0
+    risk: float | None = None
 
     @property
     def probability(self) -> float:
@@ -251,7 +255,7 @@ class Scenario:
         """A copy with ``safety.k_sigma`` overridden (``None`` ignored), validated as in a file."""
         if k_sigma is None:
             return self
-        return replace(self, safety=_read_safety(_Reader(self.source), {"k_sigma": k_sigma}))
+        return replace(self, safety=_read_safety(_Reader(self.source), {"k_sigma": k_sigma, "risk": self.safety.risk}))
 
 
 # --------------------------------------------------------------------------- reading
@@ -507,7 +511,8 @@ def _read_battery(r: _Reader, raw: Any) -> Battery | None:
 def _read_safety(r: _Reader, raw: Any) -> Safety:
     if raw is None:
         return Safety()
-    d = r.mapping(raw, "safety", allowed={"k_sigma", "probability"})
+    d = r.mapping(raw, "safety", allowed={"k_sigma", "probability", "risk"})
+    risk = None if d.get("risk") is None else r.number(d["risk"], "safety.risk", gt=0, lt=1)
     if "k_sigma" in d and "probability" in d:
         raise r.fail("safety", f"give k_sigma or probability, not both, got {_fmt(d)}")
     if "probability" in d:
@@ -515,11 +520,11 @@ def _read_safety(r: _Reader, raw: Any) -> Safety:
         k = math.sqrt(-2.0 * math.log1p(-p))
         if not k > 0:  # a probability so small that k^2 / 2 underflows
             raise r.fail("safety.probability", f"must be at least 1e-300, got {_fmt(p)}")
-        return Safety(k_sigma=k)
+        return Safety(k_sigma=k, risk=risk)
     k = r.number(d.get("k_sigma", Safety.k_sigma), "safety.k_sigma", gt=0, le=K_SIGMA_MAX)
     if not k * k > 0:
         raise r.fail("safety.k_sigma", f"must be at least 1e-150 (its square underflows), got {_fmt(k)}")
-    return Safety(k_sigma=k)
+    return Safety(k_sigma=k, risk=risk)
 
 
 def _read_sampler(r: _Reader, raw: Any, base: SamplerConfig) -> SamplerConfig:

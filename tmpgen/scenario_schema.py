@@ -69,6 +69,9 @@ def json_schema() -> dict[str, Any]:
                                 "inside the safe space (default 3)", exclusiveMinimum=0, maximum=K_SIGMA_MAX),
                 "probability": _num("the same as the ellipse's position mass 1 - exp(-k^2/2) (instead of "
                                     "k_sigma)", exclusiveMinimum=0, exclusiveMaximum=1),
+                "risk": _num("path-level bound on the probability that a run touches a wall (Boole over the "
+                             "plan's checkpoints; tmpgen solve raises k_sigma until the plan meets it)",
+                             exclusiveMinimum=0, exclusiveMaximum=1),
             }),
             "planning": obj({
                 "poses": {"type": "integer", "minimum": 2, "description": "m, sampled poses"},

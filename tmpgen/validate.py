@@ -210,7 +210,17 @@ def _geometry(world: Any, poses: np.ndarray, covs: Sequence[np.ndarray], k: floa
             f"({poses[i, 0]:.3f}, {poses[i, 1]:.3f}) (pose {i}, sqrt(lambda_max) {math.sqrt(lam_max[i]):.4f} m, "
             f"clearance {clear[i]:.4f} m)")
     return {"ellipse_violations": float(bad.size), "poses_checked": float(len(polys)),
-            "sigma_margin_min": float(np.min(margin))}, reasons
+            "sigma_margin_min": float(np.min(margin)), "collision_bound": collision_bound(margin)}, reasons
+
+
+def collision_bound(margin: np.ndarray) -> float:
+    """The path-level collision bound of a plan (docs/validate.md, "Path-level risk"): with
+    ``margin_j = c_j / sqrt(lambda_max(P_j))`` at checkpoint ``j`` (``c_j`` the mean's distance to
+    the unsafe set), ``P(collision at j) <= P(|x - mu| >= c_j) <= P(chi^2_2 >= margin_j^2) =
+    exp(-margin_j^2 / 2)`` (``P <= lambda_max I``), and by Boole over the checkpoints
+    ``P(any) <= sum_j exp(-margin_j^2 / 2)`` (a mean in collision counts 1); at most 1."""
+    m = np.maximum(np.asarray(margin, dtype=float), 0.0)
+    return float(min(1.0, float(np.sum(np.exp(-0.5 * m * m)))))
 
 
 def _timeline(compiled: Any, nodes: Sequence[int], times: Sequence[float], timed: bool) -> tuple[dict, list[str]]:
@@ -333,6 +343,13 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
             continuous.append(f"trace at the goal {ekf_tr:.6g} >= eta {eta:g} (exact EKF of the planning model, "
                               f"a measurement every {sc.planning.delta_trans:g} m)")
     geo, geo_reasons = _geometry(world, poses, covs, k_sigma, compiled.roadmap, nodes)
+    risk = sc.safety.risk
+    if risk is not None:
+        numbers["risk"] = float(risk)
+        if not geo["collision_bound"] <= risk:
+            geo_reasons.append(f"path-level collision bound {geo['collision_bound']:.3g} > safety.risk {risk:g} "
+                               f"(Boole over {int(geo['poses_checked'])} checkpoints of the {k_sigma:g}-sigma plan; "
+                               "a larger safety.k_sigma keeps the ellipses further from the walls)")
     numbers.update(geo)
     continuous += geo_reasons
     tl, tl_reasons = _timeline(compiled, nodes, times, timed)

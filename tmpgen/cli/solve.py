@@ -111,6 +111,8 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
         note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
         if note:
             click.echo(note)
+    for note in done.notes:
+        click.echo(note)
     click.echo(printable(summary(done.result, done.output)))
     if pareto:
         _pareto(done, timeout, java, memory_mb)
