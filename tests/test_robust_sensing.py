@@ -154,3 +154,18 @@ def test_soundness_on_random_maps(seed: int) -> None:
     except SamplingError:  # a map whose blocks separate start and goal: no roadmap to check
         reject()
     assert worst >= -LOEWNER_TOL
+
+
+def test_no_robust_plan_names_the_dropped_measurements(tmp_path) -> None:
+    """detour_lanes at m = 40 has no robust plan (docs/notes/2026-12-22-robust-sensing.md): exit 2,
+    and the message says what robust sensing dropped, naming landmarks, edges and margins."""
+    from tmpgen.pipeline import run
+
+    p = tmp_path / "lanes.yaml"
+    p.write_text("extends: detour_lanes\nname: lanes\nsensor: {robust: true}\n")
+    done = run(p, output=tmp_path / "D", planner="exact")
+    assert done.exit_code == 2
+    msg = done.result.message
+    assert "robust sensing dropped " in msg and " candidate measurements on the roadmap" in msg
+    names = {lm.name for lm in load_scenario(p).landmarks}
+    assert any(f"{n} from " in msg for n in names) and "position margin" in msg

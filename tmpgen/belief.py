@@ -272,3 +272,34 @@ def _robust_path(S0: np.ndarray, edges: Sequence[EdgeBelief],
         steps.extend(covs)
         nodes.append(covs[-1] if covs else nodes[-1])
     return nodes, steps, dropped
+
+
+def sensing_note(scenario: Scenario, roadmap: Roadmap, tables: dict[tuple[int, int], EdgeBelief],
+                 limit: int = 3) -> str:
+    """What the robust sensing model left out of the tables, in a user's terms (empty when nothing
+    was dropped): how many candidate measurements, and per landmark the dropped one nearest to
+    counting (the largest position margin) -- the landmark, the edge and the pose, and its margins.
+    ``limit`` landmarks are named, those with the largest margins first."""
+    best: dict[int, tuple[float, float, str, tuple[float, float]]] = {}
+    total = dropped = 0
+    for key in sorted(tables):
+        for st in tables[key].steps:
+            total += len(st.candidates)
+            for lm, (m_pos, m_fov) in zip(st.candidates, st.margins):
+                if lm in st.visible:
+                    continue
+                dropped += 1
+                if lm not in best or m_pos > best[lm][0]:
+                    edge = f"{roadmap.nodes[key[0]].name}->{roadmap.nodes[key[1]].name}"
+                    best[lm] = (m_pos, m_fov, edge, (st.pose_after[0], st.pose_after[1]))
+    if not dropped:
+        return ""
+    names = [lm.name for lm in scenario.landmarks]
+    top = sorted(best.items(), key=lambda kv: -kv[1][0])[:limit]
+    parts = [f"{names[i]} from {edge} at ({x:.2f}, {y:.2f}), position margin {m:.3f} m"
+             + (f", bearing margin {math.degrees(f):.1f} deg" if math.isfinite(f) else "")
+             for i, (m, f, edge, (x, y)) in top]
+    return (f"robust sensing dropped {dropped} of {total} candidate measurements on the roadmap (a measurement "
+            f"counts only where the whole {scenario.safety.k_sigma:g}-sigma region sees it); nearest to counting: "
+            + "; ".join(parts))
+

@@ -56,7 +56,7 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
     ``chance``: the ``attachments.chance.ChanceTables`` of the same tables (``options.chance``);
     its blocked and dead edges (no reachable belief meets their constraint) are left out and counted
     (``Model.chance_dropped``), every other edge carries its rows."""
-    from .belief import tables_in_edge_order
+    from .belief import sensing_note, tables_in_edge_order
 
     p = scenario.planning
     bat = scenario.battery
@@ -87,6 +87,7 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         battery_steps=None if bat is None else battery_steps(bat.time_to_threshold(), p.delta),
         battery_law=None if bat is None else (bat.k, bat.c0),
         k_sigma=float(scenario.safety.k_sigma) if options.chance else None, chance_dropped=blocked,
+        sensing_note=sensing_note(scenario, roadmap, beliefs) if scenario.sensor.robust else "",
     )
 
 

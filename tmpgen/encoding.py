@@ -449,6 +449,8 @@ class Model:
     battery_law: tuple[float, float] | None = None  # (k, c0) of d(charge)/dt = -k (c0 - charge)
     k_sigma: float | None = None  # the chance constraint's confidence (None: off)
     chance_dropped: int = 0  # roadmap edges dropped: no belief meets their chance constraint
+    #: what robust sensing dropped (:func:`tmpgen.belief.sensing_note`; "" when off or nothing)
+    sensing_note: str = ""
     max_steps: int = field(init=False)
     to_goal: dict[str, int] = field(init=False, repr=False)
 

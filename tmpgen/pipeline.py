@@ -262,6 +262,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     from .compiler import Compiled
     from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, check_replaceable, output_directory, publish
     from .planners.params import check_params
+    from .planners.status import Status
     from .scenario import Scenario
     from .solve import read_names, result_files, solve
 
@@ -349,6 +350,8 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         planned = solve(solve_source, planner=planner, timeout=timeout, params=params, java=java,  # type: ignore[arg-type]
                         memory_mb=memory_mb, precheck=precheck, ground=ground, anytime=anytime)
         solve_s = time.perf_counter() - t1
+        if planned.status == Status.UNSOLVABLE and compiled is not None and compiled.model.sensing_note:
+            planned = replace(planned, message=f"{planned.message}; {compiled.model.sensing_note}")
         result, verdict, validate_s = planned, None, 0.0
         if planned.plan is not None and validate:
             if target is not None:
