@@ -199,3 +199,27 @@ def test_no_round_starts_without_time_left():
     out = anytime_solve(c, run, timeout=1.5)
     assert len(shares) == 1 and shares[0] > 0
     assert out.cost is None and out.reason == "time budget spent" and not out.closed
+
+
+def test_the_best_plan_tmpgen_holds_is_returned():
+    """issue 26: where the exact pre-check's plan has a lower J than the anytime loop's, it is the
+    plan returned (its path, trace and cost), and the record says so; else ENHSP's stays."""
+    from dataclasses import replace
+
+    from tmpgen.planners.exact import search
+    from tmpgen.solve import SolveResult, _best_of, _inputs
+
+    path = resolve_scenario_path("detour_lanes")
+    c = compile(load_scenario(path), options=CompileOptions(flavour="numeric"), scenario_path=str(path))
+    found = search(c.exact_problem, timed=False, epsilon=0.1)
+    assert found.solved and found.plan is not None
+    other = SolveResult(status=Status.SOLVED, message="enhsp", planner="enhsp", plan=found.plan,
+                        anytime={"cost": found.cost * 1.01}, stats={"cost": found.cost * 1.01})
+    got = _best_of(other, found, _inputs(c))  # the loop's own plan does not matter here, only its cost
+    assert got.plan == found.plan and got.stats["cost"] == found.cost and got.trace_at_goal == found.trace
+    assert got.anytime["returned"] == "exact pre-check" and "returned the exact pre-check's plan" in got.message
+    assert got.path and got.path[0]["name"] == "s"
+    better = replace(other, anytime={"cost": found.cost * 0.99})
+    assert _best_of(better, found, _inputs(c)) is better
+    assert _best_of(other, None, _inputs(c)) is other
+    assert _best_of(replace(other, anytime={"cost": found.cost}), found, _inputs(c)).anytime == {"cost": found.cost}

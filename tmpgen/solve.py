@@ -381,10 +381,11 @@ def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str |
     ENHSP, after the exact pre-check)."""
     if planner != "enhsp":
         return _up_planner(inputs, planner, timeout)
-    known = None  # the cost of a plan the exact pre-check found (a bound for the anytime loop)
+    known = found = None  # the plan the exact pre-check found, and its cost (a bound for the anytime loop)
     if precheck:
         t0 = time.monotonic()
-        early, known = _exact_precheck(inputs.compiled, timeout)
+        early, found = _exact_precheck(inputs.compiled, timeout)
+        known = None if found is None else found.cost
         if early is not None:
             return early
         if timeout is not None:  # the user's budget covers the pre-check too
@@ -402,7 +403,8 @@ def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str |
                      "ground": ground}
     model = getattr(inputs.compiled, "model", None)
     if anytime and params is None and ground and _guidable(inputs):
-        return _enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path, known)
+        return _best_of(_enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path, known), found,
+                        inputs)
     # PDDL+ carries the rows staged (tmpgen.compiler._chance_staged) and so does the numeric ground
     # form (tmpgen.grounding): ENHSP grounds them about as fast as none, one run on the full task;
     # lifted numeric files (ground=False) get them lazily
@@ -602,12 +604,35 @@ EXACT_PRECHECK_CAP = 10.0
 EXACT_PRECHECK_EPSILON = 0.1
 
 
-def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult | None, float | None]:
+def _best_of(res: SolveResult, found: Any, inputs: _Inputs) -> SolveResult:
+    """The better of the anytime loop's result and the exact pre-check's plan ``found`` (an
+    :class:`~tmpgen.planners.exact.ExactResult`, or None) on the task's own cost ``J = distance +
+    w trace``, the one both minimise: the plan returned is the best tmpgen holds (issue 26).  The
+    exact plan replaces ENHSP's only when its J is lower by more than rounding (1e-9 relative)."""
+    mine = (res.anytime or {}).get("cost")
+    if found is None or found.plan is None or res.status is not Status.SOLVED or mine is None:
+        return res
+    if not found.cost < mine * (1 - 1e-9):
+        return res
+    from .planners.up_plan import to_up_plan
+
+    c = inputs.compiled
+    up_plan = to_up_plan(c.up_problem, found.plan) if c is not None else None
+    return replace(res, plan=found.plan, up_plan=up_plan, trace_at_goal=found.trace, final_state={},
+                   path=path_of(found.plan, inputs.manifest), stats={**res.stats, "cost": found.cost},
+                   anytime={**(res.anytime or {}), "returned": "exact pre-check", "enhsp_cost": mine},
+                   message=f"{res.message}; returned the exact pre-check's plan instead: J {found.cost:.6g} < "
+                           f"ENHSP's {mine:.6g}")
+
+
+def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult | None, Any]:
     """``(UNSOLVABLE, None)`` when tmpgen's exact search, run before ENHSP within a small budget
     (:data:`EXACT_PRECHECK_SHARE` of ``timeout``, at most :data:`EXACT_PRECHECK_CAP` s), exhausts the
-    compiled task without a plan; ``(None, J)`` when it found a plan of cost ``J`` (ENHSP still
-    solves; the anytime loop's first bound, :func:`tmpgen.planners.anytime.anytime_solve`
-    ``known``); ``(None, None)`` when the budget ran out or the check does not apply.
+    compiled task without a plan; ``(None, result)`` when it found a plan (its
+    :class:`~tmpgen.planners.exact.ExactResult`: ENHSP still solves, from the plan's cost as the
+    anytime loop's first bound, :func:`tmpgen.planners.anytime.anytime_solve` ``known``, and the
+    better of the two plans is returned, :func:`_best_of`); ``(None, None)`` when the budget ran
+    out or the check does not apply.
 
     Sound: the search runs on the compiled numbers (the edge maps, chance rows, horizon and
     battery the PDDL holds, ``tables_from_model``), and an epsilon search that finds no plan is
@@ -628,7 +653,7 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     except SearchLimit:
         return None, None
     if r.solved:
-        return None, r.cost
+        return None, r
     return SolveResult(status=Status.UNSOLVABLE, planner="pre-check", wall_time=time.monotonic() - t0,
                        message=f"no plan exists (exact pre-check, {r.expanded} labels expanded): {r.reason}"), None
 
