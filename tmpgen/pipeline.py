@@ -167,6 +167,29 @@ def _same_dir(a: Path, b: Path) -> bool:
         return False
 
 
+#: Seconds :func:`tmpgen.relax.largest_confidence` may take after a "no safe plan" (at most a third of the timeout).
+RELAX_BUDGET: float = 20.0
+
+
+def _relaxed(result: SolveResult, compiled: "Compiled", held: Path | None,
+             timeout: float | None) -> tuple[SolveResult, dict[str, str]]:
+    """A "no plan" under the chance constraint, with the largest confidence that has a plan on the
+    roadmap (:func:`tmpgen.relax.largest_confidence`) said in the message and its plan written
+    apart as ``relaxed/plan.pddl`` (with ``relaxed/relaxed.json``): never as the result's plan."""
+    import json
+    from dataclasses import replace
+
+    from .relax import largest_confidence
+
+    budget = RELAX_BUDGET if timeout is None else min(RELAX_BUDGET, timeout / 3)
+    found = largest_confidence(compiled, timeout=budget)
+    if found is None:
+        return result, {}
+    where = str(held / "relaxed" / "plan.pddl") if held is not None else "(not written: no output directory)"
+    files = {"relaxed/plan.pddl": found.plan.to_pddl(), "relaxed/relaxed.json": json.dumps(found.to_json(), indent=2)}
+    return replace(result, message=f"{result.message}; {found.note(where)}"), files if held is not None else {}
+
+
 def _validated(result: SolveResult, target: "Compiled | Path") -> tuple[SolveResult, "Verdict | None"]:
     from .validate import validate
 
@@ -366,8 +389,11 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         if mismatch is not None:  # say so: "no plan exists" may be about files that no longer match
             result = replace(result, message=f"{result.message}; note: the files ran as given, they do not "
                                              f"match their build: {mismatch}")
+        extra: dict[str, str] = {}
+        if result.status == Status.UNSOLVABLE and compiled is not None and compiled.model.chance:
+            result, extra = _relaxed(result, compiled, held, timeout)
         if held is not None:  # one set: no plan, log, plot or simulation of an earlier run stays
-            publish(held, {**build_files, **result_files(result)},
+            publish(held, {**build_files, **result_files(result), **extra},
                     replaces=(BUILD_FILES if build_files else ()) + RESULT_FILES + DERIVED_FILES)
     return RunResult(planned=planned, result=result, verdict=verdict, compiled=compiled, output=out,
                      build_s=build_s, solve_s=solve_s, validate_s=validate_s)

@@ -213,6 +213,30 @@ def _geometry(world: Any, poses: np.ndarray, covs: Sequence[np.ndarray], k: floa
             "sigma_margin_min": float(np.min(margin)), "collision_bound": collision_bound(margin)}, reasons
 
 
+def sigma_margin(scenario: Any, roadmap: Any, world: Any, nodes: Sequence[int], step: float = DEFAULT_SPACING) -> float:
+    """The smallest ``c_j / sqrt(lambda_max(P_j))`` along the path ``nodes`` (node indices) at the
+    validator's checkpoints every ``step`` metres: every ``k`` up to it keeps the path's ``k``-sigma
+    ellipses in the safe space (the ellipse lies in the disc of radius ``k sqrt(lambda_max)``)."""
+    from .belief import path_belief
+
+    coarse = path_belief(scenario, roadmap, world, nodes)
+    poses, covs = _checkpoints(_PathOnly(roadmap, scenario), world, coarse, step)
+    pts = shapely.points(poses[:, :2])
+    clear = shapely.distance(world.free.boundary, pts) - world.radius
+    inside = shapely.contains(world.safe, pts)
+    lam = np.array([max(float(np.linalg.eigvalsh(C[:2, :2])[-1]), 1e-300) for C in covs])
+    margin = np.where(inside, clear, 0.0) / np.sqrt(lam)
+    return float(np.min(margin))
+
+
+@dataclass(frozen=True)
+class _PathOnly:
+    """What :func:`_checkpoints` reads of a compiled task, for a bare scenario and roadmap."""
+
+    roadmap: Any
+    scenario: Any
+
+
 def collision_bound(margin: np.ndarray) -> float:
     """The path-level collision bound of a plan (docs/validate.md, "Path-level risk"): with
     ``margin_j = c_j / sqrt(lambda_max(P_j))`` at checkpoint ``j`` (``c_j`` the mean's distance to
@@ -238,7 +262,11 @@ def _timeline(compiled: Any, nodes: Sequence[int], times: Sequence[float], timed
     steps = 0
     crossed: float | None = None
     for i, (a, b) in enumerate(zip(nodes, nodes[1:])):
-        n = steps_of[(names[a], names[b])]
+        n = steps_of.get((names[a], names[b]))
+        if n is None:  # a roadmap edge the compiled task left out (the chance constraint's drop)
+            reasons.append(f"edge {names[a]} -> {names[b]} is not in the compiled task (the chance constraint left "
+                           "it out: no belief meets its rows)")
+            n = max(1, math.ceil(rm.edge(a, b).length / sc.planning.delta_trans - 1e-9))
         dur = n * delta
         start = float(times[i]) if timed else t_end
         if start < t_end - TIME_TOL:

@@ -1,0 +1,71 @@
+"""When the chance constraint leaves no plan (issue 25, point 3): the best confidence the roadmap
+has a plan for, that plan written apart and marked unsafe, never the result's plan; oracle: the
+validator passes the plan's ellipses at that k (and the requested k refuses them)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow  # two builds and solves of a fresh map (about a minute on 2 cores)
+
+from tmpgen.pipeline import run
+from tmpgen.plan import Plan
+from tmpgen.validate import validate
+
+#: A 12 x 8 m room split by a wall with a 1 m door, written from the schema (a user's first map):
+#: no 3-sigma plan passes the door by default.
+DOOR_ROOM = """\
+name: door_room
+map:
+  boundary: [[0, 0], [12, 0], [12, 8], [0, 8]]
+  obstacles:
+    - {name: wall_s, polygon: [[5.9, 0], [6.1, 0], [6.1, 3.5], [5.9, 3.5]]}
+    - {name: wall_n, polygon: [[5.9, 4.5], [6.1, 4.5], [6.1, 8], [5.9, 8]]}
+robot: {radius: 0.2, speed: 0.5, noise: {trans: 0.004, drift: 0.0015, turn: 0.002}}
+sensor: {range: 3.0, fov_deg: 360, range_std: 0.05, bearing_std_deg: 2.0}
+landmarks:
+  - {name: west, x: 2.0, y: 6.0}
+  - {name: east, x: 10.0, y: 2.0}
+belief: {mu0: [1.5, 1.5, 0.0], sigma0: [[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.001]]}
+goal: [10.5, 6.5, 0.0]
+planning: {poses: 40, delta: 1.0, dfactor: 1, horizon: 60, seed: 3}
+"""
+
+
+@pytest.fixture(scope="module")
+def unsolved(tmp_path_factory):
+    d = tmp_path_factory.mktemp("door")
+    (d / "door_room.yaml").write_text(DOOR_ROOM)
+    done = run(d / "door_room.yaml", output=d / "OUT", planner="exact")
+    return d / "OUT", done
+
+
+def test_no_safe_plan_says_the_best_confidence_and_writes_its_plan_apart(unsolved) -> None:
+    out, done = unsolved
+    if done.exit_code == 0:
+        pytest.skip("this roadmap has a safe plan (the sampler changed): nothing to relax")
+    assert done.exit_code == 2
+    msg = done.result.message
+    assert "the best confidence found on this roadmap is k = " in msg and "NOT safe at 3 sigma" in msg
+    assert not (out / "plan.pddl").exists()  # never the result's plan
+    info = json.loads((out / "relaxed" / "relaxed.json").read_text())
+    assert info["safe"] is False and 0 < info["k_sigma"] < info["k_requested"] == 3.0
+    plan = Plan.parse((out / "relaxed" / "plan.pddl").read_text(), timed=False)
+    at_k = validate(out, plan, k_sigma=info["k_sigma"])
+    assert at_k.numbers["ellipse_violations"] == 0  # the validator's own ellipses fit at that k
+    at_3 = validate(out, plan)
+    assert at_3.numbers["ellipse_violations"] > 0 and not at_3.ok
+
+
+def test_a_new_run_removes_the_old_relaxed_plan(unsolved, tmp_path: Path) -> None:
+    """relaxed/ is part of the result set: a run that finds a safe plan leaves no stale one."""
+    out, done = unsolved
+    if not (out / "relaxed").exists():
+        pytest.skip("no relaxed plan was written")
+    (tmp_path / "open.yaml").write_text(DOOR_ROOM.replace("wall_n, polygon: [[5.9, 4.5]", "wall_n, polygon: [[5.9, 6.5]"))
+    again = run(tmp_path / "open.yaml", output=out, planner="exact")
+    if again.exit_code == 0:
+        assert not (out / "relaxed" / "plan.pddl").exists()
