@@ -437,7 +437,7 @@ def test_a_planners_no_plan_says_where_the_safe_search_stops(tmp_path: Path) -> 
     assert ", edges out of them nearest to the goal: " in text and "\n" not in text
     done = run(c, output=tmp_path, planner="exact", precheck=False, timeout=60, validate=False)
     assert done.exit_code == 2 and done.result.planner != "pre-check", done.result.message
-    assert done.result.message.endswith(text)
+    assert text in done.result.message  # then, where a plan exists without the constraint, the best confidence
     free, _ = _door(chance=False)
     assert safe_part(free.model, free.roadmap, free.scenario, world) == ""  # no chance constraint: nothing to say
 

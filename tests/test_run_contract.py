@@ -128,14 +128,15 @@ def test_sigkill_of_tmpgen_still_stops_java(endless) -> None:  # type: ignore[no
     assert snapshot(out) == before
 
 
-def test_concurrent_run_into_one_directory_is_refused(endless) -> None:  # type: ignore[no-untyped-def]
+def _refused_while_held(endless, *second_args: str, timeout: float = 60) -> None:  # type: ignore[no-untyped-def]
+    """A real ``tmpgen solve`` runs into out; ``tmpgen *second_args``, another real process, is
+    refused at once with the one-line message, and out is left as it was."""
     w, tmpdir, out = endless
     before = snapshot(out)
     first = _start_endless(w, tmpdir)
     try:
-        second = tmpgen("solve", "domain.pddl", "problem.pddl", "-o", "out", "--params", PE, "--timeout", "5",
-                        tmpdir=tmpdir, cwd=w)
-        _, err = second.communicate(timeout=60)
+        second = tmpgen(*second_args, tmpdir=tmpdir, cwd=w)
+        _, err = second.communicate(timeout=timeout)
         assert second.returncode == 1, err
         assert err.strip() == ("Error: out: another tmpgen run is writing into this directory (wait for it, "
                                "or choose another -o)")
@@ -143,6 +144,12 @@ def test_concurrent_run_into_one_directory_is_refused(endless) -> None:  # type:
         first.send_signal(signal.SIGTERM)
         first.communicate(timeout=30)
     assert snapshot(out) == before
+
+
+def test_concurrent_run_into_one_directory_is_refused(endless) -> None:  # type: ignore[no-untyped-def]
+    _refused_while_held(endless, "solve", "domain.pddl", "problem.pddl", "-o", "out", "--params", PE,
+                        "--timeout", "5")
+    _, tmpdir, _ = endless
     assert javas(tmpdir) == [] and list(tmpdir.iterdir()) == []
 
 
@@ -153,19 +160,8 @@ def test_a_reader_is_refused_while_a_solve_holds_the_directory(endless, reader) 
     """``tmpgen solve`` runs (a real process) into out: ``simulate out`` / ``plot out``, another real
     process, is refused at once instead of reading the plan the solve is about to replace; nothing
     is written anywhere."""
-    w, tmpdir, out = endless
-    before = snapshot(out)
-    first = _start_endless(w, tmpdir)
-    try:
-        second = tmpgen(*reader, tmpdir=tmpdir, cwd=w)
-        _, err = second.communicate(timeout=120)
-        assert second.returncode == 1, err
-        assert err.strip() == ("Error: out: another tmpgen run is writing into this directory (wait for it, "
-                               "or choose another -o)")
-    finally:
-        first.send_signal(signal.SIGTERM)
-        first.communicate(timeout=30)
-    assert snapshot(out) == before and not (w / "elsewhere").exists()
+    _refused_while_held(endless, *reader, timeout=120)
+    assert not (endless[0] / "elsewhere").exists()
 
 
 def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
