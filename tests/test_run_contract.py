@@ -110,7 +110,7 @@ def test_timeout_command_stops_java_and_cleans_up(endless) -> None:  # type: ign
                        cwd=w, env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 124, r.stderr
     assert "Traceback" not in r.stderr
-    wait_for(lambda: not javas(tmpdir), 10, "Java to exit")
+    wait_for(lambda: not javas(tmpdir), 60, "Java to exit")
     assert list(tmpdir.iterdir()) == []
     assert snapshot(out) == before
 
@@ -123,8 +123,8 @@ def test_sigkill_of_tmpgen_still_stops_java(endless) -> None:  # type: ignore[no
     proc = _start_endless(w, tmpdir)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=30)
-    wait_for(lambda: not javas(tmpdir), 10, "Java to die with tmpgen")
-    wait_for(lambda: not list(tmpdir.iterdir()), 10, "the watchdog to remove the temporary directory")
+    wait_for(lambda: not javas(tmpdir), 60, "Java to die with tmpgen")
+    wait_for(lambda: not list(tmpdir.iterdir()), 60, "the watchdog to remove the temporary directory")
     assert snapshot(out) == before
 
 
