@@ -138,7 +138,9 @@ def test_solve_takes_eta_and_k_sigma_like_build(tmp_path, scenario):
     assert names["planning"]["eta"] == 0.4 and names["safety"] == {"k_sigma": 2.0}
     assert done.compiled is not None and done.compiled.planned_at == PlannedAt(k_sigma=2.0, eta=0.4)
     assert done.compiled.model.eta == 0.4 and done.compiled.model.k_sigma == 2.0
-    assert done.compiled.exact_problem.eta == 0.4
+    from tmpgen.planners.exact import compiled_problem
+
+    assert compiled_problem(done.compiled).eta == 0.4
     b = tmp_path / "B"
     from tmpgen.encoding import DEFAULT_FLAVOUR  # solve's flavour for a scenario
 

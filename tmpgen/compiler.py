@@ -874,18 +874,6 @@ class Compiled:
 
         return build_world(self.scenario.map, self.scenario.robot.radius)
 
-    @cached_property
-    def exact_problem(self) -> Any:
-        """The compiled numbers as an :class:`tmpgen.planners.exact.ExactProblem` (the edges,
-        chance rows, horizon and battery the PDDL holds; ``trace_weight`` the options', ``eta``
-        :attr:`planned_at`'s), built once for the exact pre-check and the guide
-        (``dataclasses.replace`` for another weight or eta)."""
-        from .planners.exact import problem_from_tables, tables_from_model
-
-        problem = problem_from_tables(self.scenario, self.roadmap, tables_from_model(self.model, self.roadmap),
-                                      trace_weight=float(self.options.trace_weight), compiled=True)
-        return dataclasses.replace(problem, eta=self.planned_at.eta)
-
     @property
     def domain(self) -> str:
         """Alias of :attr:`domain_text` (the old name)."""

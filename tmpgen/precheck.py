@@ -142,7 +142,7 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     numbers through ``tmpgen.planners.exact.tables_from_model`` with ``compiled=True``);
     computed when not given.  ``chance``: see ``problem_from_tables`` (edges the collision chance
     constraint blocks are no routes).  ``problem``: the ``ExactProblem`` of those tables, when the
-    caller has it (``Compiled.exact_problem``; its cost weight plays no part here)."""
+    caller has it (``tmpgen.planners.exact.compiled_problem``; its cost weight plays no part here)."""
     if eta is ...:
         eta = scenario.planning.eta
     if eta is None:

@@ -536,7 +536,7 @@ def pareto(compiled: Any, *, timeout: float | None = 60.0, java: str | None = No
     ``front_weights``) and the exact front (at most ``max_points``) for a numeric, covariance-mode
     Compiled task, each within ``timeout`` seconds; ``weights`` overrides ``front_weights``."""
     from .planners.anytime import anytime_front
-    from .planners.exact import pareto_front
+    from .planners.exact import compiled_problem, pareto_front
     inputs = _inputs(compiled)
     if not _guidable(inputs):
         raise PlannerError("--pareto: needs a numeric-flavour task in covariance mode built from a scenario")
@@ -545,7 +545,7 @@ def pareto(compiled: Any, *, timeout: float | None = 60.0, java: str | None = No
                                      "ground": True}
     run = _ground_runner(inputs, engine_params, True, inputs.manifest, java_path)
     mine = anytime_front(compiled, run, timeout=timeout, weights=weights)
-    ref = pareto_front(compiled.exact_problem, timed=False, timeout=timeout, max_points=max_points)
+    ref = pareto_front(compiled_problem(compiled), timed=False, timeout=timeout, max_points=max_points)
     return ParetoResult(enhsp=mine, exact=ref, trace_weight=float(compiled.model.options.trace_weight))
 
 
@@ -619,12 +619,12 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     model = getattr(compiled, "model", None)
     if model is None or model.options.belief != "covariance" or not hasattr(compiled, "roadmap"):
         return None, None
-    from .planners.exact import SearchLimit, search
+    from .planners.exact import SearchLimit, compiled_problem, search
 
     budget = EXACT_PRECHECK_CAP if timeout is None else min(EXACT_PRECHECK_CAP, EXACT_PRECHECK_SHARE * timeout)
     t0 = time.monotonic()
     try:
-        r = search(compiled.exact_problem, timed=model.options.flavour == "pddl+", timeout=budget, epsilon=EXACT_PRECHECK_EPSILON)
+        r = search(compiled_problem(compiled), timed=model.options.flavour == "pddl+", timeout=budget, epsilon=EXACT_PRECHECK_EPSILON)
     except SearchLimit:
         return None, None
     if r.solved:
@@ -665,9 +665,10 @@ def _eta_precheck(compiled: Any) -> SolveResult | None:
     numbers) proves that no route can end below eta in time, else None."""
     if compiled is None or getattr(compiled, "model", None) is None or not hasattr(compiled, "roadmap"):
         return None
+    from .planners.exact import compiled_problem
     from .precheck import eta_precheck
 
-    check = eta_precheck(compiled.scenario, compiled.roadmap, problem=compiled.exact_problem,
+    check = eta_precheck(compiled.scenario, compiled.roadmap, problem=compiled_problem(compiled),
                          eta=compiled.planned_at.eta)
     if check is None or check.feasible:
         return None

@@ -158,6 +158,7 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
     the task's eta (None: no eta; default: the task's); ``trace_weight``: override ``w``."""
     from dataclasses import replace
 
+    from .exact import compiled_problem
     from .exact.bounds import MARGIN, FinishBounds
     from ..graph import arc_distances
 
@@ -166,7 +167,7 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
         raise PlannerError("guide: needs a numeric-flavour task in covariance mode")
     t0 = time.perf_counter()
     w = float(model.options.trace_weight if trace_weight is None else trace_weight)
-    problem = replace(compiled.exact_problem, trace_weight=w)
+    problem = replace(compiled_problem(compiled), trace_weight=w)
     if eta is not ...:
         problem = replace(problem, eta=eta)
     n = len(problem.node_names)

@@ -11,10 +11,10 @@
 """
 
 from .astar import plan_of_path, search
-from .build import TIMINGS, exact_front, exact_plan, problem_from_tables, scenario_problem, tables_from_model
+from .build import TIMINGS, compiled_problem, exact_front, exact_plan, problem_from_tables, scenario_problem, tables_from_model
 from .front import Front, FrontPoint, pareto_front
 from .problem import ACTION, EPSILON, EXACT_LABELS, EdgeTransition, ExactProblem, ExactResult, SearchLimit
 
 __all__ = ["ACTION", "EPSILON", "EXACT_LABELS", "TIMINGS", "EdgeTransition", "ExactProblem", "ExactResult", "Front",
-           "FrontPoint", "SearchLimit", "exact_front", "exact_plan", "pareto_front", "plan_of_path", "problem_from_tables",
+           "FrontPoint", "SearchLimit", "compiled_problem", "exact_front", "exact_plan", "pareto_front", "plan_of_path", "problem_from_tables",
            "scenario_problem", "search", "tables_from_model"]

@@ -103,6 +103,23 @@ def tables_from_model(model: Any, roadmap: "Roadmap") -> dict[tuple[int, int], _
     return out
 
 
+def compiled_problem(compiled: Any) -> ExactProblem:
+    """A compiled task's numbers as an :class:`ExactProblem` (the edges, chance rows, horizon and
+    battery the PDDL holds; ``trace_weight`` the options', ``eta`` ``compiled.planned_at``'s), built
+    once per :class:`tmpgen.compiler.Compiled` for the exact pre-check and the guide (kept in its
+    ``__dict__``, as a ``functools.cached_property`` keeps its value; ``dataclasses.replace`` for
+    another weight or eta).  A function of the exact planner, not a property of ``Compiled``: the
+    compile stage imports no planner."""
+    cached = compiled.__dict__.get("_exact_problem")
+    if cached is not None:
+        return cached
+    problem = problem_from_tables(compiled.scenario, compiled.roadmap, tables_from_model(compiled.model, compiled.roadmap),
+                                  trace_weight=float(compiled.options.trace_weight), compiled=True)
+    problem = replace(problem, eta=compiled.planned_at.eta)
+    compiled.__dict__["_exact_problem"] = problem
+    return problem
+
+
 def scenario_problem(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float, world: Any = None,
                      tables: dict | None = None, timing: str = "steps", chance: Any = None,
                      compiled: bool = False) -> ExactProblem:
