@@ -39,7 +39,7 @@ def validator_search(c, world, tables=None) -> dict[int, object]:
 
     from tmpgen.attachments.chance import DEFAULT_SPACING
     from tmpgen.belief import belief_model, edge_beliefs
-    from tmpgen.validate import ellipse_polygon
+    from tmpgen.geometry import ellipse_polygon
 
     sc, rm = c.scenario, c.roadmap
     tables = tables if tables is not None else edge_beliefs(sc, rm, world, sc.planning.delta_trans)

@@ -14,6 +14,7 @@ Geometry is prepared (``shapely.prepare``) so repeated predicates are fast.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -23,6 +24,8 @@ import shapely
 import shapely.affinity
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
+
+from .errors import ValidationError
 
 
 if TYPE_CHECKING:  # only for annotations: geometry never imports scenario (scenario imports geometry)
@@ -300,3 +303,24 @@ def check_roadmap(world: WorldMap, roadmap: Any, scenario: "Scenario", source: s
         if not world.segment_free(a.xy, b.xy):
             raise fail(f"edges[{k}]", f"edge {a.name} -> {b.name} is not collision-free for a robot of radius "
                                       f"{world.radius:g} (it crosses a wall)")
+
+
+#: Vertices of :func:`ellipse_polygon`'s polygon.
+_ELLIPSE_VERTICES = 32
+
+
+def ellipse_polygon(mean: Sequence[float], P: np.ndarray, k: float, vertices: int = _ELLIPSE_VERTICES):
+    """The ``k``-sigma ellipse of the 2x2 covariance ``P`` at ``mean`` as a shapely polygon.
+
+    Vertices ``mean + k (sqrt(l1) cos(a) v1 + sqrt(l2) sin(a) v2)`` for ``a = 2 pi i / vertices``
+    with ``P = l1 v1 v1^T + l2 v2 v2^T`` (a degenerate ``P`` gives a degenerate, empty-area
+    polygon; negative round-off eigenvalues are clipped to 0).
+    """
+    P = np.asarray(P, dtype=float)
+    if P.shape != (2, 2) or not np.all(np.isfinite(P)):
+        raise ValidationError(f"ellipse: covariance must be a finite 2x2 matrix, got {P.tolist()}")
+    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
+    axes = vec * (k * np.sqrt(np.clip(lam, 0.0, None)))
+    a = 2.0 * math.pi * np.arange(vertices) / vertices
+    pts = np.asarray(mean[:2], dtype=float) + np.cos(a)[:, None] * axes[:, 0] + np.sin(a)[:, None] * axes[:, 1]
+    return shapely.Polygon(pts)

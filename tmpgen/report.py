@@ -270,10 +270,10 @@ def draw_path(ax: "Axes", report: PlanReport, *, labels: bool = True, zorder: fl
 
 def ellipses_inside(report: PlanReport, k: float) -> np.ndarray:
     """Per belief step: is the ``k``-sigma position ellipse inside the safe space (the validator's
-    test, :func:`tmpgen.validate.ellipse_polygon` against ``world.safe``, at the planning step)?"""
+    test, :func:`tmpgen.geometry.ellipse_polygon` against ``world.safe``, at the planning step)?"""
     import shapely
 
-    from .validate import ellipse_polygon
+    from .geometry import ellipse_polygon
 
     polys = [ellipse_polygon(p[:2], S[:2, :2], k) for p, S in zip(report.poses, report.covariances)]
     return np.asarray(shapely.covers(report.world.safe, np.array(polys, dtype=object)), dtype=bool)

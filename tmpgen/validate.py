@@ -51,18 +51,18 @@ import shapely
 from .encoding import horizon_steps
 from .attachments.chance import DEFAULT_SPACING  # the chance constraint holds at this spacing
 from .errors import CompileError, ValidationError
+from .geometry import ellipse_polygon
 from .plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
 
 if TYPE_CHECKING:
     from .compiler import Compiled
 
-__all__ = ["Verdict", "validate", "ellipse_polygon", "GOTO"]
+__all__ = ["Verdict", "validate", "GOTO"]
 
 #: The plan action that drives an edge (``goto_waypoint ?from ?to``).
 #: Time tolerance of the timeline checks (VAL's ``-t``).
 TIME_TOL = 1e-3
-_ELLIPSE_VERTICES = 32
 
 
 @dataclass(frozen=True)
@@ -118,23 +118,6 @@ class Verdict:
 
 # --------------------------------------------------------------------------------------------
 # Geometry
-
-
-def ellipse_polygon(mean: Sequence[float], P: np.ndarray, k: float, vertices: int = _ELLIPSE_VERTICES):
-    """The ``k``-sigma ellipse of the 2x2 covariance ``P`` at ``mean`` as a shapely polygon.
-
-    Vertices ``mean + k (sqrt(l1) cos(a) v1 + sqrt(l2) sin(a) v2)`` for ``a = 2 pi i / vertices``
-    with ``P = l1 v1 v1^T + l2 v2 v2^T`` (a degenerate ``P`` gives a degenerate, empty-area
-    polygon; negative round-off eigenvalues are clipped to 0).
-    """
-    P = np.asarray(P, dtype=float)
-    if P.shape != (2, 2) or not np.all(np.isfinite(P)):
-        raise ValidationError(f"ellipse: covariance must be a finite 2x2 matrix, got {P.tolist()}")
-    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
-    axes = vec * (k * np.sqrt(np.clip(lam, 0.0, None)))
-    a = 2.0 * math.pi * np.arange(vertices) / vertices
-    pts = np.asarray(mean[:2], dtype=float) + np.cos(a)[:, None] * axes[:, 0] + np.sin(a)[:, None] * axes[:, 1]
-    return shapely.Polygon(pts)
 
 
 # --------------------------------------------------------------------------------------------
