@@ -16,10 +16,10 @@ import numpy as np
 
 from tmpgen.attachments import EdgeCache, propagate_path, trace_path
 from tmpgen.belief import belief_model, edge_beliefs
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import detour_paths
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 
 random_paths = detour_paths  # shortest paths under randomly scaled edge lengths

@@ -19,7 +19,7 @@ import numpy as np
 import tmpgen.attachments.chance as chance
 from tmpgen.compiler import CompileOptions, compile
 from tmpgen.precheck import safe_beliefs
-from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
 DEFAULT = ("corridor", "corridor_battery", "detour_lanes", "detour_hall", "office")
 

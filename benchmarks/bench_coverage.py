@@ -12,10 +12,10 @@ import dataclasses
 import math
 import sys
 
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import shortest_from_start
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 
 def main(poses: int | None, seeds: int) -> None:

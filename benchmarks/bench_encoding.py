@@ -61,8 +61,8 @@ def run_case(scenario: str, case: str, delta: float, dfactor: float, timeout: fl
     from tmpgen.belief import path_belief
     from tmpgen.compiler import compile
     from tmpgen.encoding import CompileOptions
-    from tmpgen.geometry import build_world
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.geometry import build_world
+    from tmpgen.scenario.scenario import load_scenario
 
     kwargs, params = CASES[case]
     t0 = time.perf_counter()
@@ -111,7 +111,7 @@ def up_build_rows(scenario: str, size: str, reference: bool, repeat: int = 3) ->
     from tmpgen.compiler import _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema
     from tmpgen.encoding import CompileOptions
     from tmpgen.replay import _Model
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     get_environment()  # UP's global environment imports its engines (~0.7 s), once per process: not timed
     if size.startswith("p"):

@@ -37,14 +37,14 @@ import yaml
 
 from tmpgen.attachments.sensing import visible_landmarks
 from tmpgen.belief import edge_beliefs
-from tmpgen.geometry import build_world, with_clearance
+from tmpgen.scenario.geometry import build_world, with_clearance
 from tmpgen.names import Name
 from tmpgen.chance import roadmap_chance
 from tmpgen.planners.exact import EPSILON, EXACT_LABELS, SearchLimit, exact_front, exact_plan
 from tmpgen.precheck import eta_precheck
 from tmpgen.roadmap import Node, Roadmap
 from tmpgen.sampling import roadmap_edges, sample_roadmap
-from tmpgen.scenario import Battery, load_scenario, scenario_from_dict
+from tmpgen.scenario.scenario import Battery, load_scenario, scenario_from_dict
 
 HEADER = (f"{'roadmap':>10} {'Delta':>5} {'dF':>3} {'timing':>10} {'edges':>6} {'tables s':>8} {'search s':>8} {'total s':>7} "
           f"{'expanded':>8} {'generated':>9} {'status':>10} {'cost':>9} {'dist':>8} {'trace':>8} {'time':>6} {'hops':>4} "

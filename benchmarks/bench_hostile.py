@@ -54,7 +54,7 @@ def cases(d: Path) -> list[tuple[str, str]]:
 CHILD = textwrap.dedent("""
     import json, resource, sys, time
     from tmpgen.errors import TmpgenError
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
     t0 = time.perf_counter()
     try:
         load_scenario(sys.argv[1])

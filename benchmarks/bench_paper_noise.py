@@ -26,10 +26,10 @@ import time
 
 from tmpgen.belief import edge_beliefs
 from tmpgen.chance import roadmap_chance
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.planners.exact import pareto_front, scenario_problem
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import Safety, Scenario, load_scenario
+from tmpgen.scenario.scenario import Safety, Scenario, load_scenario
 
 HEADER = (f"{'case':>26} {'left out':>8} {'front':>5} {'trace range':>17} {'shortest (dist, trace)':>24} "
           f"{'safe below 0.20':>18} {'s':>6}")

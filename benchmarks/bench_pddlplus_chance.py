@@ -38,7 +38,7 @@ def main() -> None:
 
     from tmpgen.bench import DELTAS, DFACTORS, Case, run_case
     from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.scenario import load_scenario, resolve_scenario_path
+    from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
     if a.cells == "all":
         cells = [(d, f) for f in DFACTORS for d in DELTAS]

@@ -23,9 +23,9 @@ import time
 
 from tmpgen.compiler import CompileOptions, compile
 from tmpgen.densify import densify_compiled, frontier_edges
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.precheck import Bottleneck, exact_leaves, reach_precheck, safe_beliefs
-from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
 
 def validator_search(c, world, tables=None) -> dict[int, object]:
@@ -39,7 +39,7 @@ def validator_search(c, world, tables=None) -> dict[int, object]:
 
     from tmpgen.attachments.chance import DEFAULT_SPACING
     from tmpgen.belief import belief_model, edge_beliefs
-    from tmpgen.geometry import ellipse_polygon
+    from tmpgen.scenario.geometry import ellipse_polygon
 
     sc, rm = c.scenario, c.roadmap
     tables = tables if tables is not None else edge_beliefs(sc, rm, world, sc.planning.delta_trans)

@@ -14,10 +14,10 @@ import statistics
 import time
 from dataclasses import replace
 
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import Roadmap
 from tmpgen.sampling import landmark_share, sample_roadmap
-from tmpgen.scenario import Scenario, load_scenario
+from tmpgen.scenario.scenario import Scenario, load_scenario
 
 CASES = [("corridor", 40), ("corridor", 200), ("office", 60), ("office", 1000),
          ("ros_warehouse", 60), ("ros_warehouse", 1000)]

@@ -42,7 +42,7 @@ def main() -> None:
     from unified_planning.shortcuts import OneshotPlanner
 
     from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.scenario import load_scenario, resolve_scenario_path
+    from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
     from tmpgen.solve import solve
 
     upe.get_environment().credits_stream = None

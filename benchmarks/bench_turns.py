@@ -13,10 +13,10 @@ import sys
 
 from tmpgen.attachments.sensing import wrap_angle
 from tmpgen.belief import edge_beliefs
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import detour_paths, shortest_path
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 
 def main(names: list[str]) -> None:

@@ -23,7 +23,7 @@ from tmpgen.compiler import compile
 from tmpgen.encoding import CompileOptions
 from tmpgen.plan import Plan
 from tmpgen.replay import replay
-from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
 from tmpgen.validate import validate
 

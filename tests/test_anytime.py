@@ -16,7 +16,7 @@ from tmpgen.planners.anytime import _start_lower
 from tmpgen.planners.exact import exact_front, exact_plan, tables_from_model
 from tmpgen.planners.guide import BLIND_SUFFIX, CHECK, compute_guide, guided_schemas, guided_task, path_cost
 from tmpgen.planners.status import Status
-from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
 
 SCENARIOS = ["detour_hall", "detour_hall_battery", "corridor_paper"]

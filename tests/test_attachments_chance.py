@@ -113,7 +113,7 @@ def test_oracle_constraint_implies_every_ellipse_inside_the_safe_space(tables, k
     """Random entry covariances scaled onto the constraint's boundary (the worst case): the
     planning model's k-sigma ellipse at every checkpoint of the validator (every 5 cm, the
     prediction between measurements) lies in the safe space (the validator's test)."""
-    from tmpgen.geometry import ellipse_polygon
+    from tmpgen.scenario.geometry import ellipse_polygon
 
     rng = np.random.default_rng(7)
     refs = {i: SIGMA0 * s for i, s in enumerate([1, 3, 0.3, 10, 1, 2])}
@@ -207,7 +207,7 @@ def test_far_walls_are_bounded_at_their_own_distance(k_sigma):
     so a belief whose 3-sigma ellipses clear them by metres passes (a fixed 2 m would have bounded
     tr(P) by (1.8 / 3)^2 = 0.36 and refused it), and beliefs on the constraint's boundary still
     keep every validator ellipse inside the safe space (the oracle)."""
-    from tmpgen.geometry import ellipse_polygon
+    from tmpgen.scenario.geometry import ellipse_polygon
 
     eb = edge_tables(corridor_model(landmarks=()), [((5.0, 6.0, 0.0), (11.0, 6.0, 0.0))], 0.25)[0]
     ch = chance_tables({(0, 1): eb}, {0: SIGMA0}, _hall_segments(), radius=RADIUS, k_sigma=k_sigma, noise=NOISE3)

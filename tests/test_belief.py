@@ -11,10 +11,10 @@ import pytest
 from tmpgen.attachments import EdgeCache, propagate_path, trace_path
 from tmpgen.belief import PathBelief, belief_model, edge_beliefs, path_belief
 from tmpgen.errors import ScenarioError
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import detour_paths
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")

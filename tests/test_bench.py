@@ -85,7 +85,7 @@ def test_ground_sizes_keeps_the_last_value():
 @pytest.mark.parametrize("name, charge, feasible", [("corridor_battery", 80.0, True),
                                                     ("corridor_battery_low", 40.0, False)])
 def test_battery_precheck(name, charge, feasible):
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     sc = load_scenario(name)
     pre = B.battery_precheck(name)
@@ -258,7 +258,7 @@ def test_belief_suite_catalogue():
 
 
 def test_belief_suite_scenarios_load():
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     for name, _ in B.BELIEF_SUITE:
         load_scenario(name)

@@ -35,9 +35,9 @@ from tmpgen.encoding import (
     arrival_threshold, evaluate, format_number,
 )
 from tmpgen.errors import CompileError
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 GOLDEN = Path(__file__).parent / "golden"
 TINY = GOLDEN / "tiny.yaml"

@@ -25,7 +25,7 @@ from tmpgen.errors import CompileError, SamplingError
 from tmpgen.plan import Plan
 from tmpgen.replay import replay
 from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 GOLDEN = Path(__file__).parent / "golden"
 TINY = GOLDEN / "tiny.yaml"

@@ -10,7 +10,7 @@ from test_compiler import Interpreter, build, tiny, tiny_roadmap
 
 from tmpgen.compiler import domain_schema, problem_schema
 from tmpgen.encoding import COV_FLUENTS, Assign, Atom, Cmp, CompileOptions, Not
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.grounding import ground_schemas
 
 COV = [CompileOptions(), CompileOptions(events="staged"), CompileOptions(flavour="numeric"),
@@ -145,7 +145,7 @@ def test_chance_off_and_names():
 
 def test_k_sigma_from_the_scenario(tmp_path):
     from tmpgen.compiler import compile
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     from test_compiler import TINY
 
@@ -161,7 +161,7 @@ def test_k_sigma_from_the_scenario(tmp_path):
 def test_reach_precheck_proves_no_safe_plan(tmp_path):
     from tmpgen.compiler import compile
     from tmpgen.precheck import reach_precheck
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     from test_compiler import TINY
 

@@ -19,7 +19,7 @@ import pytest
 from tmpgen.compiler import compile
 from tmpgen.encoding import CompileOptions
 from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 pytestmark = [pytest.mark.java, pytest.mark.slow]
 

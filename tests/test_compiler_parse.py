@@ -17,7 +17,7 @@ from tmpgen.compiler import compile
 from tmpgen.encoding import CompileOptions
 from tmpgen.errors import SamplingError
 from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import bundled_scenarios, load_scenario
+from tmpgen.scenario.scenario import bundled_scenarios, load_scenario
 
 GOLDEN = Path(__file__).parent / "golden"
 

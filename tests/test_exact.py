@@ -19,7 +19,7 @@ from tmpgen.errors import PlannerError
 from tmpgen.planners.exact import EdgeTransition, ExactProblem, SearchLimit, plan_of_path, search
 from tmpgen.planners.status import Status
 from tmpgen.plan import Plan
-from tmpgen.scenario import Battery
+from tmpgen.scenario.scenario import Battery
 
 # --------------------------------------------------------------------------- stand-in EKF
 

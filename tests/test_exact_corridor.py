@@ -24,10 +24,10 @@ from tmpgen.compiler import CompileOptions, TmpgenProblem, compile
 from tmpgen.planners.exact.engine import ENGINE_NAME, NotATmpgenProblem, register_engine, solve_problem
 from tmpgen.planners.exact import exact_plan
 from tmpgen.planners.status import Status
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import Edge, Node, Roadmap, heading
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import Battery, scenario_from_dict
+from tmpgen.scenario.scenario import Battery, scenario_from_dict
 from tmpgen.validate import validate
 
 

@@ -13,10 +13,10 @@ import pytest
 from tmpgen.attachments import propagate_path
 from tmpgen.attachments.sensing import wrap_angle
 from tmpgen.belief import edge_beliefs
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import detour_paths, shortest_path
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 
 def _real_turns(sc, rm, path) -> float:

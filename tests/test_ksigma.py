@@ -131,7 +131,7 @@ def test_solve_eta_reaches_result_json_and_validate(tmp_path, scenario):
 
 def test_solve_takes_eta_and_k_sigma_like_build(tmp_path, scenario):
     """``solve SCENARIO --eta X --k-sigma K`` compiles as ``build --eta X --k-sigma K`` does."""
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     done = run(load_scenario(scenario), output=tmp_path / "S", planner="exact", eta=0.4, k_sigma=2.0)
     names = json.loads((tmp_path / "S" / "names.json").read_text())
@@ -173,7 +173,7 @@ def test_a_built_task_keeps_its_eta_and_k(solved):
 ])
 def test_bad_overrides_are_refused_as_the_scenario_would(tmp_path, scenario, args, match):
     from tmpgen.errors import ScenarioError
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     key, value = args[0].lstrip("-").replace("-", "_"), float(args[1])
     with pytest.raises(ScenarioError, match=match):
@@ -192,7 +192,7 @@ def test_plot_and_simulate_refuse_a_bad_explicit_k(solved):
 
 
 def test_planned_at_of_a_scenario_and_its_override():
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     sc = load_scenario(TINY)
     assert PlannedAt.of(sc) == PlannedAt(3.0, None)

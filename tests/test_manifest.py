@@ -12,7 +12,7 @@ import pytest
 from tmpgen.compiler import CompileOptions, Compiled, compile
 from tmpgen.errors import CompileError, TmpgenError
 from tmpgen.manifest import NAMES_FORMAT, Manifest
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "golden" / "tiny.yaml"

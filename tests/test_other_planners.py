@@ -16,7 +16,7 @@ from tmpgen.compiler import Compiled, compile, portable_belief_error
 from tmpgen.encoding import PORTABLE_DIGITS, CompileOptions
 from tmpgen.errors import PlannerError
 from tmpgen.plan import Plan
-from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
 from tmpgen.validate import validate
 

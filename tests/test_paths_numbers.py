@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from tmpgen.errors import ScenarioError
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 

@@ -10,7 +10,7 @@ import pytest
 
 from tmpgen.errors import InputFileError, ScenarioError
 from tmpgen.inputs import describe, resolve_inside
-from tmpgen.scenario import bundled_scenarios, load_scenario
+from tmpgen.scenario.scenario import bundled_scenarios, load_scenario
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 

@@ -83,7 +83,7 @@ def test_exact_search_imports_no_unified_planning(module):
 def test_names_json_records_what_solve_runs(flavour):
     """names.json's enhsp_params is the table's row with -delta and -pt: the engine's command."""
     from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     c = compile(load_scenario(ROOT / "tests" / "golden" / "tiny.yaml"), options=CompileOptions(flavour=flavour))
     recorded = tuple(c.names["enhsp_params"].split())

@@ -24,9 +24,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @pytest.fixture(scope="module")
 def corridor():
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.sampling import sample_roadmap
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     sc = load_scenario(ROOT / "scenarios" / "corridor.yaml")
     world = build_world(sc.map, sc.robot.radius)
@@ -202,7 +202,7 @@ def test_bad_k_sigma(cov_dir):
 
 def test_report_matches_the_exact_ekf(cov_dir, corridor):
     from tmpgen.belief import path_belief
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
 
     sc, rm = corridor
     rep = load_report(cov_dir)
@@ -315,7 +315,7 @@ def test_plan_labels_and_edges_options(cov_dir):
 
 
 def test_large_roadmap_names_only_the_plan(tmp_path, corridor):
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.plotting import LABEL_LIMIT
     from tmpgen.report import plan_figure
     from tmpgen.sampling import sample_roadmap

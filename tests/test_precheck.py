@@ -15,7 +15,7 @@ from click.testing import CliRunner
 from tmpgen.cli import cli
 from tmpgen.precheck import battery_precheck, eta_precheck, fastest_arrival
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 
 def _check(name: str):
@@ -83,7 +83,7 @@ def test_cli_without_precheck_gets_enhsps_own_answer(tmp_path: Path) -> None:
 
 def _corridor_with(**planning):
     from tmpgen.belief import edge_beliefs
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
 
     sc = load_scenario("corridor").with_planning(**planning)
     world = build_world(sc.map, sc.robot.radius)
@@ -132,13 +132,13 @@ def _hall(eta: float, **planning):
     import numpy as np
 
     from tmpgen.belief import edge_beliefs
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
     from tmpgen.roadmap import Node, Roadmap
     from tmpgen.sampling import roadmap_edges
     import yaml
 
-    from tmpgen.scenario import scenario_from_dict
+    from tmpgen.scenario.scenario import scenario_from_dict
 
     sc = scenario_from_dict(yaml.safe_load(HALL.replace("ETA", repr(eta))), source="hall.yaml").with_planning(**planning)
     world = build_world(sc.map, sc.robot.radius)
@@ -194,7 +194,7 @@ def _door(poses: int = 12, chance: bool = True):
     """tests/data/door.yaml compiled with the chance constraint: at 12 poses no edge through the
     door survives it (the start's 3-sigma ellipse does not fit the 0.3 m clearance)."""
     from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
 
     sc = load_scenario(DOOR).with_planning(poses=poses)
     world = build_world(sc.map, sc.robot.radius)
@@ -305,7 +305,7 @@ def test_exact_leaves_tells_geometry_from_the_rows_conservatism() -> None:
     import numpy as np
 
     from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
     from tmpgen.precheck import Bottleneck, exact_leaves, safe_beliefs
     from tmpgen.roadmap import Node, Roadmap
@@ -413,7 +413,7 @@ def test_solve_densify_reports_its_rounds_and_writes_the_densified_build(tmp_pat
 
 def test_passage_lane_runs_straight_through_the_door_middle() -> None:
     from tmpgen.densify import LANE_OFFSETS, passage_lane
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
 
     sc = load_scenario(DOOR)
     world = build_world(sc.map, sc.robot.radius)
@@ -448,7 +448,7 @@ def test_exact_precheck_proves_no_safe_plan_before_enhsp_runs() -> None:
     exact search's proof and where the safe search stops, before Java starts; the exact planner
     without pre-checks gives the same reason."""
     from tmpgen.compiler import compile
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.planners.status import Status
     from tmpgen.precheck import safe_part
     from tmpgen.solve import solve
@@ -482,7 +482,7 @@ def test_solve_says_where_when_the_goal_is_cut_off_and_eta_is_set() -> None:
     """With an eta the eta pre-check would also refuse a goal no walk reaches, but only the roadmap
     pre-check says where the safe part ends: ``solve`` asks it first."""
     from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.planners.status import Status
     from tmpgen.solve import solve
 

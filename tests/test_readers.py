@@ -27,10 +27,10 @@ from hypothesis import strategies as st
 from tmpgen import limits
 from tmpgen.errors import InputFileError, NameError_, ScenarioError, TmpgenError, excerpt
 from tmpgen.fileio import read_input, read_json
-from tmpgen.geometry import _read_pgm, _read_raster, read_image
+from tmpgen.scenario.geometry import _read_pgm, _read_raster, read_image
 from tmpgen.names import Name, check_unique
 from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import load_scenario, load_yaml
+from tmpgen.scenario.scenario import load_scenario, load_yaml
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

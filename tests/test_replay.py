@@ -345,7 +345,7 @@ def _gen_problems():
     from tmpgen.compiler import compile
     from tmpgen.encoding import CompileOptions
     from tmpgen.roadmap import Roadmap
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
     golden = Path(__file__).parent / "golden"
     yield load_pddl_text(GEN_DOMAIN, GEN_PROBLEM)[0]
     for options in (CompileOptions(), CompileOptions(events="per-step", belief="trace")):

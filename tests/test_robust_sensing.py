@@ -22,9 +22,9 @@ from tmpgen.attachments.sensing import robust_counts, sensing_margins, visible
 from tmpgen.belief import belief_model, edge_beliefs, path_belief
 from tmpgen.chance import roadmap_chance
 from tmpgen.errors import SamplingError
-from tmpgen.geometry import build_world, wall_segments
+from tmpgen.scenario.geometry import build_world, wall_segments
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Loewner-order tolerance of the soundness property (the two propagations round differently).

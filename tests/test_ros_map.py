@@ -11,9 +11,9 @@ import pytest
 import yaml
 
 from tmpgen.errors import ScenarioError
-from tmpgen.geometry import build_world, read_image, ros_map_geometry
+from tmpgen.scenario.geometry import build_world, read_image, ros_map_geometry
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import bundled_scenarios, load_scenario
+from tmpgen.scenario.scenario import bundled_scenarios, load_scenario
 
 MAPS = bundled_scenarios()["ros_warehouse"].parent / "maps"
 
@@ -111,7 +111,7 @@ def test_bad_map_yaml(tmp_path: Path, change: dict, message: str) -> None:
 
 def test_ascii_pgm_and_negate(tmp_path: Path) -> None:
     """A 4 x 3 P2 image with negate: 1 (dark = free): the blocked cells become obstacles."""
-    from tmpgen.scenario import RosMap
+    from tmpgen.scenario.scenario import RosMap
 
     (tmp_path / "m.pgm").write_text("P2\n4 3\n255\n0 0 0 0\n0 255 255 0\n0 0 0 0\n", encoding="ascii")
     m = RosMap(yaml_path=tmp_path / "m.yaml", image_path=tmp_path / "m.pgm", resolution=1.0,

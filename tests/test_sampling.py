@@ -13,10 +13,10 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from tmpgen.attachments.sensing import visible_landmarks
-from tmpgen.geometry import build_world, with_clearance
+from tmpgen.scenario.geometry import build_world, with_clearance
 from tmpgen.roadmap import Roadmap, shortest_from_start
 from tmpgen.sampling import densify, landmark_share, roadmap_edges, sample_roadmap
-from tmpgen.scenario import Scenario, load_scenario
+from tmpgen.scenario.scenario import Scenario, load_scenario
 
 #: Tolerance of the collision checks below: ``world.safe`` approximates the eroded free space with
 #: 16 chords per quarter circle, so it may reach r (1 - cos(pi / 32)) < 1 mm into the clearance.
@@ -74,7 +74,7 @@ def _symmetric_knn(xy: np.ndarray, candidates: set[tuple[int, int]], k: int) -> 
 
 
 def _free_space(s: Scenario):
-    """Free space rebuilt from the scenario's polygons, independently of ``tmpgen.geometry``."""
+    """Free space rebuilt from the scenario's polygons, independently of ``tmpgen.scenario.geometry``."""
     if s.map.ros_map is not None:
         return build_world(s.map, s.robot.radius).free
     obstacles = shapely.union_all([Polygon(o.polygon) for o in s.map.obstacles])

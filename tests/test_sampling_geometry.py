@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon
 
 from tmpgen.errors import SamplingError
-from tmpgen.geometry import build_world
+from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap import shortest_from_start
 from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import SamplerConfig, Scenario, scenario_from_dict
+from tmpgen.scenario.scenario import SamplerConfig, Scenario, scenario_from_dict
 
 RADIUS = 0.2
 SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])

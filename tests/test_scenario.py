@@ -9,9 +9,9 @@ import pytest
 import shapely
 
 from tmpgen.errors import ScenarioError
-from tmpgen.geometry import build_world
-from tmpgen.scenario import bundled_scenarios, load_scenario, resolve_scenario_path
-from tmpgen.scenario_schema import json_schema
+from tmpgen.scenario.geometry import build_world
+from tmpgen.scenario.scenario import bundled_scenarios, load_scenario, resolve_scenario_path
+from tmpgen.scenario.schema import json_schema
 
 BUNDLED = sorted(bundled_scenarios())
 
@@ -182,7 +182,7 @@ def test_extends_keeps_map_paths_relative_to_the_base_file(tmp_path: Path) -> No
 
 
 def test_scenario_from_dict_refuses_unresolved_extends() -> None:
-    from tmpgen.scenario import scenario_from_dict
+    from tmpgen.scenario.scenario import scenario_from_dict
 
     with pytest.raises(ScenarioError, match=r"^x\.yaml: extends: is resolved by load_scenario"):
         scenario_from_dict({"extends": "corridor.yaml"}, source="x.yaml")

@@ -19,7 +19,7 @@ from click.testing import CliRunner
 
 from tmpgen.cli import cli
 from tmpgen.errors import ScenarioError
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 BASE: dict[str, Any] = {
     "name": "tiny",
@@ -147,7 +147,7 @@ CASES: dict[str, tuple[str, str]] = {
 
 
 def test_safety_probability_converts_to_k(tmp_path) -> None:
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     p = tmp_path / "ok.yaml"
     p.write_text(text({**BASE, "safety": {"probability": 0.9}}))

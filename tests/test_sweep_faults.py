@@ -20,7 +20,7 @@ from click.testing import CliRunner
 
 from tmpgen.cli import cli
 from tmpgen.cluster import ClusterError, check_scheduler
-from tmpgen.scenario import bundled_scenarios
+from tmpgen.scenario.scenario import bundled_scenarios
 from tmpgen.sweep import SweepError, load_sweep, read_cells, run_sweep
 
 GOLDEN = Path(__file__).resolve().parent / "golden"

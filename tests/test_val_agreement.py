@@ -23,7 +23,7 @@ from tmpgen.encoding import FINISH, CompileOptions
 from tmpgen.plan import Plan
 from tmpgen.replay import load_pddl_text, replay
 from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.scenario.scenario import load_scenario
 
 from shared_data import BUNDLED_VAL_SAMPLES, SHARED
 

@@ -12,7 +12,7 @@ import pytest
 from tmpgen.errors import OptionError, ValidationError
 from tmpgen.plan import Plan, PlanStep
 from tmpgen.roadmap import shortest_path
-from tmpgen.geometry import ellipse_polygon
+from tmpgen.scenario.geometry import ellipse_polygon
 from tmpgen.validate import validate
 
 GAP = 0.01  # idle time between edges in the hand-made plans
@@ -28,7 +28,7 @@ def _scenario_path(name: str) -> str:
 
 def _compiled(name: str):
     from tmpgen.compiler import compile
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     path = _scenario_path(name)
     c = compile(load_scenario(path), scenario_path=path)
@@ -82,7 +82,7 @@ def test_goal_trace_is_the_planning_models_ekf(good, corridor) -> None:
     measurement every Delta * dFactor metres (the planner's), checked every 0.05 m between."""
     from tmpgen.attachments.edges import edge_belief
     from tmpgen.belief import belief_model
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
 
     nodes, _, v = good
     sc, rm = corridor.scenario, corridor.roadmap

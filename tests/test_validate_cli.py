@@ -119,7 +119,7 @@ def test_build_directory_mode(tmp_path: Path) -> None:
 
     from tmpgen.compiler import Compiled, compile
     from tmpgen.errors import CompileError
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     path = str(files("tmpgen.scenarios").joinpath("corridor.yaml"))
     c = compile(load_scenario(path), scenario_path=path)

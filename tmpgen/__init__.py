@@ -2,7 +2,7 @@
 
 The public API, one stage per name::
 
-    load_scenario(path)                  -> Scenario      (tmpgen.scenario)
+    load_scenario(path)                  -> Scenario      (tmpgen.scenario.scenario)
     compile(scenario, options=...)       -> Compiled      (tmpgen.compiler; CompileOptions)
     solve(compiled, planner="enhsp")     -> SolveResult   (tmpgen.solve; Status)
     validate(compiled, plan)             -> Verdict       (tmpgen.validate; Plan)
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from .pipeline import RunResult, run
     from .plan import Plan
     from .planners.status import Status
-    from .scenario import Scenario, load_scenario
+    from .scenario.scenario import Scenario, load_scenario
     from .solve import SolveResult, solve
     from .validate import Verdict, validate
 
@@ -43,8 +43,8 @@ _ERRORS = ("ArgumentError", "CompileError", "InputFileError", "OptionError", "Ou
            "SamplingError", "ScenarioError", "TmpgenError", "ValidationError")
 
 _LAZY = {
-    "load_scenario": "tmpgen.scenario",
-    "Scenario": "tmpgen.scenario",
+    "load_scenario": "tmpgen.scenario.scenario",
+    "Scenario": "tmpgen.scenario.scenario",
     "compile": "tmpgen.compiler",
     "CompileOptions": "tmpgen.encoding",
     "Compiled": "tmpgen.compiler",

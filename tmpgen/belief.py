@@ -34,9 +34,9 @@ from .attachments.edges import EdgeBelief, EdgeCache, propagate_path, roadmap_ta
 from .attachments.errors import AttachmentError
 from .attachments.models import BeliefModel, MotionNoise
 from .errors import ScenarioError
-from .geometry import WorldMap
+from .scenario.geometry import WorldMap
 from .roadmap import Roadmap
-from .scenario import Scenario
+from .scenario.scenario import Scenario
 
 #: Trace interval of the trace-mode fit, as multiples of tr(Sigma0).
 TRACE_FIT_RANGE: tuple[float, float] = (0.5, 20.0)
@@ -75,8 +75,8 @@ def line_of_sight_many(world: WorldMap) -> Callable[[np.ndarray, np.ndarray], np
 
 
 def _segments(world: WorldMap) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
-    """The free space's boundary (:func:`tmpgen.geometry.wall_segments`) as the model's occluders."""
-    from .geometry import wall_segments
+    """The free space's boundary (:func:`tmpgen.scenario.geometry.wall_segments`) as the model's occluders."""
+    from .scenario.geometry import wall_segments
 
     return tuple(((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))) for a, b in wall_segments(world).tolist())
 

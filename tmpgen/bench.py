@@ -253,7 +253,7 @@ def ground_sizes(stdout: str) -> dict[str, int]:
 
 
 def _scenario(case: Case) -> Any:
-    from .scenario import load_scenario, resolve_scenario_path
+    from .scenario.scenario import load_scenario, resolve_scenario_path
 
     sc = load_scenario(resolve_scenario_path(case.scenario))
     return sc.with_planning(delta=case.delta, dfactor=case.dfactor, poses=case.poses)
@@ -261,7 +261,7 @@ def _scenario(case: Case) -> Any:
 
 def _build(case: Case, workdir: str) -> Any:
     from .compiler import CompileOptions, compile
-    from .scenario import resolve_scenario_path
+    from .scenario.scenario import resolve_scenario_path
 
     compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief,
                                                                chance=case.chance),
@@ -274,7 +274,7 @@ def _build(case: Case, workdir: str) -> Any:
 def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | None, float | None, float | None]:
     """Path names, length, exact EKF trace at the goal (planning step) and J of a plan."""
     from .belief import path_belief
-    from .geometry import build_world
+    from .scenario.geometry import build_world
     from .report import ReportError, path_nodes
 
     try:
@@ -390,10 +390,10 @@ def run_cases(todo: Sequence[Case], *, repeat: int = 1, timeout: float = 60.0,
 
 def battery_precheck(scenario_name: str) -> Precheck:
     """:func:`tmpgen.precheck.battery_precheck` on a scenario (by name or path), timed end to end."""
-    from .geometry import build_world
+    from .scenario.geometry import build_world
     from .precheck import battery_precheck as precheck
     from .sampling import sample_roadmap
-    from .scenario import load_scenario, resolve_scenario_path
+    from .scenario.scenario import load_scenario, resolve_scenario_path
 
     t0 = time.perf_counter()
     sc = load_scenario(resolve_scenario_path(scenario_name))

@@ -18,9 +18,9 @@ from .attachments.edges import EdgeBelief
 from .attachments.errors import AttachmentError
 from .attachments.priors import arrival_priors
 from .errors import ScenarioError
-from .geometry import WorldMap, wall_segments
+from .scenario.geometry import WorldMap, wall_segments
 from .roadmap import Roadmap
-from .scenario import Scenario
+from .scenario.scenario import Scenario
 
 __all__ = ["reference_covariances", "roadmap_chance"]
 

@@ -37,7 +37,7 @@ from .errors import CompileError
 from .manifest import NAMES_FORMAT, Manifest, PlannedAt
 from .planners.params import default_params
 from .roadmap import Roadmap
-from .scenario import Scenario
+from .scenario.scenario import Scenario
 
 WP, STEP = "waypoint", "step"
 FROM_TO = (("?from", WP), ("?to", WP))
@@ -868,9 +868,9 @@ class Compiled:
 
     @cached_property
     def world(self) -> Any:
-        """The scenario's map as shapely geometry (:func:`tmpgen.geometry.build_world`), built once
+        """The scenario's map as shapely geometry (:func:`tmpgen.scenario.geometry.build_world`), built once
         for every stage that asks (the pre-checks, "where the safe search stops", densify)."""
-        from .geometry import build_world
+        from .scenario.geometry import build_world
 
         return build_world(self.scenario.map, self.scenario.robot.radius)
 
@@ -975,7 +975,7 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
     check_type("compile", "scenario_path", scenario_path, (str, Path), "a path", optional=True)
     check_type("compile", "beliefs", beliefs, dict, "a dict of EdgeBelief by (source, target)", optional=True)
     if world is None:
-        from .geometry import build_world
+        from .scenario.geometry import build_world
 
         world = build_world(scenario.map, scenario.robot.radius)
     if roadmap is None:
@@ -983,7 +983,7 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
 
         roadmap = sample_roadmap(scenario, world)
     elif roadmap.scenario == scenario.name:  # another scenario's roadmap: build_model refuses it
-        from .geometry import check_roadmap
+        from .scenario.geometry import check_roadmap
 
         check_roadmap(world, roadmap, scenario)
     if beliefs is None:

@@ -30,7 +30,7 @@ from .errors import TmpgenError
 if TYPE_CHECKING:
     from .encoding import CompileOptions
     from .roadmap import Roadmap
-    from .scenario import Scenario
+    from .scenario.scenario import Scenario
 
 NAMES_FORMAT = 1
 FILE_NAME = "names.json"
@@ -234,7 +234,7 @@ class Manifest:
     def scenario_file(self, *, error: type[TmpgenError] = TmpgenError) -> Path:
         """The scenario file the build came from: ``scenario.path`` as recorded (absolute), else
         relative to the build directory, else the bundled scenario of the same stem."""
-        from .scenario import bundled_scenarios
+        from .scenario.scenario import bundled_scenarios
 
         self.check_format(error)
         if not self.scenario_path:
@@ -259,7 +259,7 @@ class Manifest:
         """The scenario the build was compiled from, with the planning values and the
         ``safety.k_sigma`` it was built with (:meth:`scenario_file`; ``error`` when it cannot be
         found or disagrees); :meth:`PlannedAt.of` it is what the task was planned at."""
-        from .scenario import load_scenario
+        from .scenario.scenario import load_scenario
 
         scenario = load_scenario(self.scenario_file(error=error))
         pl = self.planning

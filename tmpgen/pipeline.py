@@ -2,7 +2,7 @@
 ``tmpgen bench`` both call.
 
 ``source`` is a scenario (a ``.yaml`` path, a bundled name such as ``"corridor"``, or a
-:class:`~tmpgen.scenario.Scenario`), a :class:`~tmpgen.compiler.Compiled`, a build directory, or a
+:class:`~tmpgen.scenario.scenario.Scenario`), a :class:`~tmpgen.compiler.Compiled`, a build directory, or a
 ``(domain.pddl, problem.pddl)`` pair.  A scenario is compiled (with the ``delta``/``dfactor``/
 ``poses``/``eta``/``k_sigma`` overrides and the ``flavour``/``belief``/``battery`` options, as
 ``tmpgen build`` compiles it: names.json records the ``eta`` and ``k_sigma`` every later stage
@@ -36,7 +36,7 @@ from .manifest import Manifest
 if TYPE_CHECKING:  # tmpgen.solve loads unified-planning (seconds): imported where a run needs it
     from .compiler import Compiled
     from .planners.status import Status
-    from .scenario import Scenario
+    from .scenario.scenario import Scenario
     from .solve import SolveResult
     from .validate import Verdict
 
@@ -80,7 +80,7 @@ def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None,
                       battery: str | None, chance: bool | None = None, eta: float | None = None,
                       k_sigma: float | None = None) -> "Compiled":
     from .compiler import CompileOptions, compile
-    from .scenario import Scenario, load_scenario, resolve_scenario_path
+    from .scenario.scenario import Scenario, load_scenario, resolve_scenario_path
 
     path = None
     if not isinstance(scenario, Scenario):
@@ -201,7 +201,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     from .compiler import Compiled
     from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, check_replaceable, output_directory, publish
     from .planners.params import check_params
-    from .scenario import Scenario
+    from .scenario.scenario import Scenario
     from .solve import read_names, result_files, solve
 
     # every option and input is checked before anything is built, run or written

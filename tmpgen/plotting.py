@@ -29,9 +29,9 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .geometry import WorldMap
+    from .scenario.geometry import WorldMap
     from .roadmap import Roadmap
-    from .scenario import Scenario
+    from .scenario.scenario import Scenario
 
 WALL_COLOUR = "#7f7f7f"
 EDGE_COLOUR = "#9ecae1"

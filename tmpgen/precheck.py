@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from .roadmap import Roadmap, shortest_from_start
-from .scenario import Scenario
+from .scenario.scenario import Scenario
 
 if TYPE_CHECKING:
     from .encoding import Model
@@ -154,7 +154,7 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     if problem is None:
         if tables is None:
             from .belief import edge_beliefs
-            from .geometry import build_world
+            from .scenario.geometry import build_world
 
             world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
             tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
@@ -203,7 +203,7 @@ def reach_precheck(model: "Model", roadmap: Roadmap, *, world: Any = None, scena
     The reason (one line) says where the safe part of the roadmap ends: how many poses the start
     reaches, their extent, the one nearest to the goal, and the dropped edges out of that part
     (:class:`Bottleneck`, nearest to the goal first: how close they pass to a wall -- ``world``,
-    the :class:`~tmpgen.geometry.WorldMap`, gives the clearance; without it the edge is named
+    the :class:`~tmpgen.scenario.geometry.WorldMap`, gives the clearance; without it the edge is named
     only -- and the position sigma the safe routes bring to their source; with ``scenario`` too,
     whether the validator's ellipses fit along the first :data:`NAMED_BOTTLENECKS` of them from
     that belief), so that a user (or ``tmpgen.densify``) knows where poses are missing.
@@ -387,7 +387,7 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
     edge's belief tables (:func:`tmpgen.belief.belief_model`, the compile's step length; aligned
     to the goal's heading when it ends there), its checkpoints every
     :data:`~tmpgen.attachments.chance.DEFAULT_SPACING` m, each k-sigma ellipse
-    (:func:`tmpgen.geometry.ellipse_polygon`) covered by ``world.safe`` or not."""
+    (:func:`tmpgen.scenario.geometry.ellipse_polygon`) covered by ``world.safe`` or not."""
     from dataclasses import replace
 
     import numpy as np
@@ -395,7 +395,7 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
     from .attachments.chance import DEFAULT_SPACING
     from .attachments.edges import edge_belief
     from .belief import belief_model
-    from .geometry import ellipse_polygon
+    from .scenario.geometry import ellipse_polygon
 
     bm = belief_model(scenario, world)
     i, j = roadmap.index[neck.source], roadmap.index[neck.target]

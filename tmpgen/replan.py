@@ -155,7 +155,7 @@ class _Planner:
         from .errors import TmpgenError
         from .planners.exact import exact_plan
         from .report import path_nodes
-        from .scenario import Belief
+        from .scenario.scenario import Belief
         from .solve import solve
 
         t0 = time.monotonic()
@@ -192,7 +192,7 @@ def _edge_steps(cache: Any, roadmap: Any, a: int, b: int, step: float, dfactor: 
 def _ahead(execution: Any, cache: Any, nodes: Sequence[int], S: np.ndarray) -> tuple[np.ndarray, float]:
     """S propagated along ``nodes``: per step whether its ``k_sigma`` ellipse is inside the safe
     space, and the trace at the end."""
-    from .geometry import ellipse_polygon
+    from .scenario.geometry import ellipse_polygon
 
     rep = execution.report
     polys = []

@@ -47,9 +47,9 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from .belief import PathBelief
-    from .geometry import WorldMap
+    from .scenario.geometry import WorldMap
     from .roadmap import Roadmap
-    from .scenario import Scenario
+    from .scenario.scenario import Scenario
 
 __all__ = ["ReportError", "PlanReport", "load_report", "plan_figure", "trace_figure", "ellipses_inside", "plot_files", "write_plots",
            "path_nodes", "PLOT_FILES"]
@@ -195,7 +195,7 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
     that is missing or wrong.
     """
     from .belief import edge_beliefs, path_belief
-    from .geometry import build_world
+    from .scenario.geometry import build_world
 
     d = Path(directory)
     if not d.is_dir():
@@ -270,10 +270,10 @@ def draw_path(ax: "Axes", report: PlanReport, *, labels: bool = True, zorder: fl
 
 def ellipses_inside(report: PlanReport, k: float) -> np.ndarray:
     """Per belief step: is the ``k``-sigma position ellipse inside the safe space (the validator's
-    test, :func:`tmpgen.geometry.ellipse_polygon` against ``world.safe``, at the planning step)?"""
+    test, :func:`tmpgen.scenario.geometry.ellipse_polygon` against ``world.safe``, at the planning step)?"""
     import shapely
 
-    from .geometry import ellipse_polygon
+    from .scenario.geometry import ellipse_polygon
 
     polys = [ellipse_polygon(p[:2], S[:2, :2], k) for p, S in zip(report.poses, report.covariances)]
     return np.asarray(shapely.covers(report.world.safe, np.array(polys, dtype=object)), dtype=bool)
@@ -449,7 +449,7 @@ def map_files(directory: str | Path) -> dict[str, bytes]:
     checked against roadmap.json), landmarks, start and goal, titled with why there is no plan."""
     import matplotlib
 
-    from .geometry import build_world
+    from .scenario.geometry import build_world
     from .plotting import figure_bytes, roadmap_figure
 
     d = _plot_source(directory)

@@ -75,10 +75,10 @@ import shapely
 
 from .attachments.sensing import visible_landmarks
 from .errors import SamplingError
-from .geometry import WorldMap, build_world, with_clearance
+from .scenario.geometry import WorldMap, build_world, with_clearance
 from .names import Name
 from .roadmap import Edge, Node, Roadmap, shortest_from_start
-from .scenario import Scenario
+from .scenario.scenario import Scenario
 
 #: New nodes closer than this fraction of ``step`` to an existing node are refused.
 MIN_SEPARATION = 0.1

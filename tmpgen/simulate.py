@@ -113,7 +113,7 @@ def execution_from_report(report: "PlanReport", *, step: float | None = None, k_
     """The execution of ``report``'s path at ``step`` metres (default: the planning step), its
     ellipses at ``k_sigma`` (default: the task's, ``report.planned_at``)."""
     from .belief import belief_model, path_belief
-    from .geometry import ellipse_polygon
+    from .scenario.geometry import ellipse_polygon
 
     sc = report.scenario
     k = _check_positive("k_sigma", report.planned_at.k(k_sigma))

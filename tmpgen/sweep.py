@@ -190,7 +190,7 @@ def _grid_path(source: str, where: str, name: str, base_dir: Path) -> Path:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep file (the scenario reader's strict YAML: duplicate keys refused)."""
     from .errors import ScenarioError
-    from .scenario import _read_yaml
+    from .scenario.scenario import _read_yaml
 
     p = Path(path)
     try:
@@ -212,7 +212,7 @@ def grid_scenario_path(name: str, base_dir: Path) -> Path:
     The one place a sweep turns a grid value into a file.
     """
     from .inputs import resolve_inside
-    from .scenario import bundled_scenarios
+    from .scenario.scenario import bundled_scenarios
 
     return resolve_inside(name, base_dir, bundled=bundled_scenarios(), what="the sweep file's folder")
 
@@ -221,7 +221,7 @@ def _api_path(name: str, base_dir: Path) -> Path:
     """A scenario named through the Python API (a :class:`SweepSpec` or :class:`Cell` made by
     hand, not read from a sweep file): the caller's own choice, so no path policy -- relative to
     ``base_dir``, or a bundled name."""
-    from .scenario import bundled_scenarios
+    from .scenario.scenario import bundled_scenarios
 
     p = Path(name)
     local = p if p.is_absolute() else base_dir / p
@@ -241,7 +241,7 @@ def scenario_digest(path: Path) -> str:
     """
     from . import limits
     from .fileio import read_input
-    from .scenario import load_scenario
+    from .scenario.scenario import load_scenario
 
     scenario = load_scenario(path)
     resolved = asdict(scenario)
@@ -278,7 +278,7 @@ def run_cell(cell: Cell, runs: int, timeout: float, *, scenario_path: str | None
     from .compiler import CompileOptions, compile
     from .encoding import DEFAULT_FLAVOUR
     from .pipeline import run
-    from .scenario import load_scenario
+    from .scenario.scenario import load_scenario
 
     get_environment().credits_stream = None  # UP's banner would go to the worker's (or our) stdout
     row: dict[str, Any] = {**asdict(cell), "runs": runs, "timeout": timeout}

@@ -51,7 +51,7 @@ import shapely
 from .encoding import horizon_steps
 from .attachments.chance import DEFAULT_SPACING  # the chance constraint holds at this spacing
 from .errors import CompileError, ValidationError
-from .geometry import ellipse_polygon
+from .scenario.geometry import ellipse_polygon
 from .plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
 
@@ -299,7 +299,7 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
         continuous.append(f"path ends at {names[-1]!r}, not at the goal "
                           f"{compiled.roadmap.nodes[compiled.roadmap.goal].name!r}")
     from .belief import path_belief
-    from .geometry import build_world
+    from .scenario.geometry import build_world
 
     world = build_world(sc.map, sc.robot.radius)
     coarse = path_belief(sc, compiled.roadmap, world, nodes)

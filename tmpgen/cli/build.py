@@ -62,7 +62,7 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
     from ..encoding import CompileOptions
     from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, output_directory, publish
     from ..roadmap import Roadmap
-    from ..scenario import load_scenario, resolve_scenario_path
+    from ..scenario.scenario import load_scenario, resolve_scenario_path
 
     options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight,
                              battery=battery, portable=portable, chance=chance)

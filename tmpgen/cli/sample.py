@@ -30,10 +30,10 @@ def sample(scenario: str, output: str, poses: int | None, seed: int | None) -> N
     matplotlib.use("Agg")  # headless; selected here, never at import time
 
     from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, SAMPLE_FILES, output_directory, publish
-    from ..geometry import build_world
+    from ..scenario.geometry import build_world
     from ..plotting import figure_bytes, roadmap_figure
     from ..sampling import landmark_share, sample_roadmap
-    from ..scenario import load_scenario
+    from ..scenario.scenario import load_scenario
 
     with output_directory(output) as out:
         sc = load_scenario(scenario).with_planning(poses=poses, seed=seed)

@@ -6,7 +6,7 @@ import json
 
 import click
 
-from ..scenario_schema import json_schema
+from ..scenario.schema import json_schema
 
 
 @click.command()

@@ -16,7 +16,7 @@ from .problem import EdgeTransition, ExactProblem, ExactResult
 
 if TYPE_CHECKING:
     from ...roadmap import Roadmap
-    from ...scenario import Scenario
+    from ...scenario.scenario import Scenario
 
 TIMINGS = ("steps", "continuous")
 
@@ -127,7 +127,7 @@ def scenario_problem(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: 
     (``tmpgen.belief.edge_beliefs`` at the scenario's ``Delta * dFactor``, the compiler's)."""
     if tables is None:
         from ...belief import edge_beliefs
-        from ...geometry import build_world
+        from ...scenario.geometry import build_world
 
         world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
         tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)

@@ -20,7 +20,7 @@ from ...plan import GOTO, Plan
 from ..status import Status
 
 if TYPE_CHECKING:
-    from ...scenario import Battery
+    from ...scenario.scenario import Battery
 
 ACTION = GOTO  # the plan's moving action (tmpgen.plan.GOTO)
 

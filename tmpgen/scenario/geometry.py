@@ -1,6 +1,6 @@
 """The map as shapely geometry: free space, clearance, collision checks and line of sight.
 
-:class:`WorldMap` is built once from a :class:`~tmpgen.scenario.MapSpec`:
+:class:`WorldMap` is built once from a :class:`~tmpgen.scenario.scenario.MapSpec`:
 
 * ``free`` -- the free space (boundary minus obstacles), a (Multi)Polygon;
 * ``safe`` -- where the robot's centre may be: ``free`` eroded by the robot radius, so a pose is
@@ -25,7 +25,7 @@ import shapely.affinity
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 
-from .errors import ValidationError
+from ..errors import ValidationError
 
 
 if TYPE_CHECKING:  # only for annotations: geometry never imports scenario (scenario imports geometry)
@@ -129,9 +129,9 @@ def read_image(path: Path) -> np.ndarray:
     ``limits.IMAGE_PIXELS``; anything else -- a directory, a device, a truncated or malformed
     image -- is a :class:`~tmpgen.errors.ScenarioError` naming the image file.
     """
-    from . import limits
-    from .errors import InputFileError, ScenarioError
-    from .fileio import read_input
+    from .. import limits
+    from ..errors import InputFileError, ScenarioError
+    from ..fileio import read_input
 
     try:
         data = read_input(path, limits.IMAGE_BYTES, "map image")
@@ -150,8 +150,8 @@ def _read_raster(data: bytes, source: str) -> np.ndarray:
     import matplotlib.image as mpimg
     from PIL import Image
 
-    from . import limits
-    from .errors import ScenarioError
+    from .. import limits
+    from ..errors import ScenarioError
 
     try:
         with Image.open(io.BytesIO(data)) as im:
@@ -180,8 +180,8 @@ def _read_pgm(data: bytes, source: str) -> np.ndarray:
     comments between them), then the pixels.  Every malformed, truncated or oversized header or
     pixel block is refused (a :class:`~tmpgen.errors.ScenarioError`); the parser reads each byte
     at most once, so it terminates on every input."""
-    from . import limits
-    from .errors import ScenarioError
+    from .. import limits
+    from ..errors import ScenarioError
 
     def fail(msg: str) -> ScenarioError:
         return ScenarioError(source, "", msg)
@@ -273,7 +273,7 @@ def check_roadmap(world: WorldMap, roadmap: Any, scenario: "Scenario", source: s
     must fit the scenario's map as a sampled one does: start and goal at the scenario's start and
     goal poses, every node collision-free for the robot's radius (not inside a wall), every edge
     a collision-free segment whose recorded length is the distance of its nodes."""
-    from .errors import ScenarioError
+    from ..errors import ScenarioError
 
     def fail(field: str, msg: str) -> ScenarioError:
         return ScenarioError(source, field, msg)

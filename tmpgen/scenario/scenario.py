@@ -25,11 +25,11 @@ import yaml
 from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry import Polygon
 
-from . import limits
-from .errors import InputFileError, NameError_, ScenarioError, excerpt
-from .inputs import describe, resolve_inside
+from .. import limits
+from ..errors import InputFileError, NameError_, ScenarioError, excerpt
+from ..inputs import describe, resolve_inside
 from .geometry import build_world
-from .names import Name, check_unique
+from ..names import Name, check_unique
 
 Point = tuple[float, float]
 
@@ -375,7 +375,7 @@ def _join(path: str, key: str) -> str:
 
 def _short_key(key: str) -> str:
     """A field name as it may appear in a field path of a message (cut when absurdly long)."""
-    from .limits import EXCERPT
+    from ..limits import EXCERPT
 
     return key if len(key) <= EXCERPT else key[:EXCERPT] + "..."
 
@@ -636,7 +636,7 @@ def _check_battery_growth(r: _Reader, battery: Battery | None, p: Planning) -> N
 
 
 # --------------------------------------------------------------------------- the map and its geometry
-# (the reader's side: field paths and ScenarioError; the geometry itself is tmpgen.geometry's)
+# (the reader's side: field paths and ScenarioError; the geometry itself is tmpgen.scenario.geometry's)
 
 
 def read_ros_map_yaml(r: _Reader, value: Any, base_dir: Path, root: Path | None) -> RosMap:
@@ -737,7 +737,7 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     from os import PathLike
 
-    from .arguments import check_type
+    from ..arguments import check_type
 
     check_type("load_scenario", "path", path, (str, PathLike), "a scenario path or a bundled name")
     p = resolve_scenario_path(path)
@@ -813,7 +813,7 @@ def _read_named(r: _Reader, field: str, value: str, path: Path, limit: int, what
     that cannot be read (missing, a directory, a FIFO, too large, not UTF-8) is reported against
     that field; a parse error names ``path`` itself (a scenario of the ``extends`` chain), or that
     field too with ``parse_errors_here`` (a map_server file)."""
-    from .fileio import read_text
+    from ..fileio import read_text
 
     try:
         text = read_text(path, limit, what)
@@ -832,7 +832,7 @@ def _read_named(r: _Reader, field: str, value: str, path: Path, limit: int, what
 
 def _read_yaml(p: Path, *, limit: int = limits.SCENARIO_BYTES, what: str = "scenario file") -> Any:
     """A YAML file read with :func:`load_yaml` (``limit`` bytes at most, a regular file)."""
-    from .fileio import read_text
+    from ..fileio import read_text
 
     try:
         text = read_text(p, limit, what)

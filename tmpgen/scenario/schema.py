@@ -1,4 +1,4 @@
-"""JSON Schema of scenario files (kept beside ``tmpgen.scenario``; see ``docs/scenario.md``)."""
+"""JSON Schema of scenario files (kept beside ``tmpgen.scenario.scenario``; see ``docs/scenario.md``)."""
 
 from __future__ import annotations
 
