@@ -11,7 +11,7 @@ aligns the edges into the goal, whose heading is part of the task), in which cas
 carries rot2 = wrap(theta_j - h).  So a path s -> ... -> g turns once per node, by the angle
 between the edge it arrives on and the edge it leaves on, when theta_i is the heading it arrives
 with (the roadmap stores, per node, the arrival heading of its shortest path from the start:
-``tmpgen.sampling``).  The previous model turned to theta_j at the end of every edge and back at
+``tmpgen.roadmap.sampling``).  The previous model turned to theta_j at the end of every edge and back at
 the start of the next one, injecting turn * (rot2^2 + rot1^2) instead of turn * (rot2 + rot1)^2
 per node: 13x the real turn variance on the corridor's shortest path (22.2 vs 1.7 rad^2, see
 ``docs/attachments.md``).  The rotation noise of rot1 is equivalent to adding turn * rot1^2 to

@@ -17,8 +17,8 @@ import numpy as np
 from tmpgen.attachments import EdgeCache, propagate_path, trace_path
 from tmpgen.belief import belief_model, edge_beliefs
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import detour_paths
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.roadmap import detour_paths
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 

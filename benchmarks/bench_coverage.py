@@ -13,8 +13,8 @@ import math
 import sys
 
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import shortest_from_start
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.roadmap import shortest_from_start
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 

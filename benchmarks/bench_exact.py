@@ -42,8 +42,8 @@ from tmpgen.names import Name
 from tmpgen.chance import roadmap_chance
 from tmpgen.planners.exact import EPSILON, EXACT_LABELS, SearchLimit, exact_front, exact_plan
 from tmpgen.precheck import eta_precheck
-from tmpgen.roadmap import Node, Roadmap
-from tmpgen.sampling import roadmap_edges, sample_roadmap
+from tmpgen.roadmap.roadmap import Node, Roadmap
+from tmpgen.roadmap.sampling import roadmap_edges, sample_roadmap
 from tmpgen.scenario.scenario import Battery, load_scenario, scenario_from_dict
 
 HEADER = (f"{'roadmap':>10} {'Delta':>5} {'dF':>3} {'timing':>10} {'edges':>6} {'tables s':>8} {'search s':>8} {'total s':>7} "

@@ -28,7 +28,7 @@ from tmpgen.belief import edge_beliefs
 from tmpgen.chance import roadmap_chance
 from tmpgen.scenario.geometry import build_world
 from tmpgen.planners.exact import pareto_front, scenario_problem
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import Safety, Scenario, load_scenario
 
 HEADER = (f"{'case':>26} {'left out':>8} {'front':>5} {'trace range':>17} {'shortest (dist, trace)':>24} "

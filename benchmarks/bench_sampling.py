@@ -15,8 +15,8 @@ import time
 from dataclasses import replace
 
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import Roadmap
-from tmpgen.sampling import landmark_share, sample_roadmap
+from tmpgen.roadmap.roadmap import Roadmap
+from tmpgen.roadmap.sampling import landmark_share, sample_roadmap
 from tmpgen.scenario.scenario import Scenario, load_scenario
 
 CASES = [("corridor", 40), ("corridor", 200), ("office", 60), ("office", 1000),

@@ -14,8 +14,8 @@ import sys
 from tmpgen.attachments.sensing import wrap_angle
 from tmpgen.belief import edge_beliefs
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import detour_paths, shortest_path
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.roadmap import detour_paths, shortest_path
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 

@@ -25,7 +25,7 @@ import tmpgen
 from tmpgen.cli import cli
 from tmpgen.errors import ArgumentError, CompileError, OptionError, TmpgenError
 from tmpgen.plan import Plan
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap.roadmap import Roadmap
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "golden"

@@ -12,8 +12,8 @@ from tmpgen.attachments import EdgeCache, propagate_path, trace_path
 from tmpgen.belief import PathBelief, belief_model, edge_beliefs, path_belief
 from tmpgen.errors import ScenarioError
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import detour_paths
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.roadmap import detour_paths
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 

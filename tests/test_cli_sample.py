@@ -11,7 +11,7 @@ import yaml
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import bundled_scenarios, load_scenario
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -88,7 +88,7 @@ def test_output_option_is_required() -> None:
 def test_plotting_layers_and_save_figure(tmp_path: Path) -> None:
     from tmpgen.scenario.geometry import build_world
     from tmpgen.plotting import draw_roadmap, draw_scenario, new_figure, save_figure
-    from tmpgen.sampling import sample_roadmap
+    from tmpgen.roadmap.sampling import sample_roadmap
     from tmpgen.scenario.scenario import load_scenario
 
     s = load_scenario("corridor").with_planning(poses=20)

@@ -36,7 +36,7 @@ from tmpgen.encoding import (
 )
 from tmpgen.errors import CompileError
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 GOLDEN = Path(__file__).parent / "golden"

@@ -24,7 +24,7 @@ from tmpgen.encoding import ARRIVAL_SLACK_TIME, CompileOptions
 from tmpgen.errors import CompileError, SamplingError
 from tmpgen.plan import Plan
 from tmpgen.replay import replay
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 GOLDEN = Path(__file__).parent / "golden"

@@ -18,7 +18,7 @@ import pytest
 
 from tmpgen.compiler import compile
 from tmpgen.encoding import CompileOptions
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 pytestmark = [pytest.mark.java, pytest.mark.slow]

@@ -16,7 +16,7 @@ from unified_planning.io import PDDLReader, PDDLWriter
 from tmpgen.compiler import compile
 from tmpgen.encoding import CompileOptions
 from tmpgen.errors import SamplingError
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import bundled_scenarios, load_scenario
 
 GOLDEN = Path(__file__).parent / "golden"

@@ -25,8 +25,8 @@ from tmpgen.planners.exact.engine import ENGINE_NAME, NotATmpgenProblem, registe
 from tmpgen.planners.exact import exact_plan
 from tmpgen.planners.status import Status
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import Edge, Node, Roadmap, heading
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.roadmap import Edge, Node, Roadmap, heading
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import Battery, scenario_from_dict
 from tmpgen.validate import validate
 

@@ -14,8 +14,8 @@ from tmpgen.attachments import propagate_path
 from tmpgen.attachments.sensing import wrap_angle
 from tmpgen.belief import edge_beliefs
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import detour_paths, shortest_path
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.roadmap import detour_paths, shortest_path
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 
@@ -82,7 +82,7 @@ def test_heading_variance_oracle_without_landmarks(bundled):
 
 def test_node_headings_are_shortest_path_arrival_headings(bundled):
     sc, _, rm, _ = bundled
-    from tmpgen.roadmap import shortest_from_start
+    from tmpgen.roadmap.roadmap import shortest_from_start
 
     _, prev = shortest_from_start(rm, lambda e: e.length)
     assert rm.nodes[rm.start].theta == pytest.approx(sc.start[2])

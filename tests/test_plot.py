@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
 def corridor():
     from tmpgen.scenario.geometry import build_world
-    from tmpgen.sampling import sample_roadmap
+    from tmpgen.roadmap.sampling import sample_roadmap
     from tmpgen.scenario.scenario import load_scenario
 
     sc = load_scenario(ROOT / "scenarios" / "corridor.yaml")
@@ -318,7 +318,7 @@ def test_large_roadmap_names_only_the_plan(tmp_path, corridor):
     from tmpgen.scenario.geometry import build_world
     from tmpgen.plotting import LABEL_LIMIT
     from tmpgen.report import plan_figure
-    from tmpgen.sampling import sample_roadmap
+    from tmpgen.roadmap.sampling import sample_roadmap
 
     sc = corridor[0].with_planning(poses=LABEL_LIMIT + 20)
     rm = sample_roadmap(sc, build_world(sc.map, sc.robot.radius))

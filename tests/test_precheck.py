@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from tmpgen.cli import cli
 from tmpgen.precheck import battery_precheck, eta_precheck, fastest_arrival
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 
@@ -134,8 +134,8 @@ def _hall(eta: float, **planning):
     from tmpgen.belief import edge_beliefs
     from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
-    from tmpgen.roadmap import Node, Roadmap
-    from tmpgen.sampling import roadmap_edges
+    from tmpgen.roadmap.roadmap import Node, Roadmap
+    from tmpgen.roadmap.sampling import roadmap_edges
     import yaml
 
     from tmpgen.scenario.scenario import scenario_from_dict
@@ -251,7 +251,7 @@ def test_reach_reason_names_the_reached_region_and_the_dropped_edges_out_of_it()
     assert r.bottlenecks and f"{len(r.bottlenecks)} of them leave the reached poses, nearest to the goal: " in r.reason
     compiled = {(e.source, e.target) for e in model.edges}
     safe = safe_beliefs(model, rm)
-    from tmpgen.sampling import geodesic_to
+    from tmpgen.roadmap.sampling import geodesic_to
 
     free = geodesic_to(world, rm.nodes[rm.goal].xy)
     dist = [float(free(np.array([rm.nodes[rm.index[b.target]].xy]))[0]) for b in r.bottlenecks]
@@ -308,8 +308,8 @@ def test_exact_leaves_tells_geometry_from_the_rows_conservatism() -> None:
     from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
     from tmpgen.precheck import Bottleneck, exact_leaves, safe_beliefs
-    from tmpgen.roadmap import Node, Roadmap
-    from tmpgen.sampling import roadmap_edges
+    from tmpgen.roadmap.roadmap import Node, Roadmap
+    from tmpgen.roadmap.sampling import roadmap_edges
 
     sc = load_scenario(DOOR)
     world = build_world(sc.map, sc.robot.radius)

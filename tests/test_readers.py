@@ -29,7 +29,7 @@ from tmpgen.errors import InputFileError, NameError_, ScenarioError, TmpgenError
 from tmpgen.fileio import read_input, read_json
 from tmpgen.scenario.geometry import _read_pgm, _read_raster, read_image
 from tmpgen.names import Name, check_unique
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import load_scenario, load_yaml
 
 GOLDEN = Path(__file__).resolve().parent / "golden"

@@ -344,7 +344,7 @@ def _ground(problem):
 def _gen_problems():
     from tmpgen.compiler import compile
     from tmpgen.encoding import CompileOptions
-    from tmpgen.roadmap import Roadmap
+    from tmpgen.roadmap.roadmap import Roadmap
     from tmpgen.scenario.scenario import load_scenario
     golden = Path(__file__).parent / "golden"
     yield load_pddl_text(GEN_DOMAIN, GEN_PROBLEM)[0]

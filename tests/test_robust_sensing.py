@@ -23,7 +23,7 @@ from tmpgen.belief import belief_model, edge_beliefs, path_belief
 from tmpgen.chance import roadmap_chance
 from tmpgen.errors import SamplingError
 from tmpgen.scenario.geometry import build_world, wall_segments
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]

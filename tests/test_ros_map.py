@@ -12,7 +12,7 @@ import yaml
 
 from tmpgen.errors import ScenarioError
 from tmpgen.scenario.geometry import build_world, read_image, ros_map_geometry
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import bundled_scenarios, load_scenario
 
 MAPS = bundled_scenarios()["ros_warehouse"].parent / "maps"

@@ -14,8 +14,8 @@ from shapely.geometry import LineString, Point, Polygon
 
 from tmpgen.attachments.sensing import visible_landmarks
 from tmpgen.scenario.geometry import build_world, with_clearance
-from tmpgen.roadmap import Roadmap, shortest_from_start
-from tmpgen.sampling import densify, landmark_share, roadmap_edges, sample_roadmap
+from tmpgen.roadmap.roadmap import Roadmap, shortest_from_start
+from tmpgen.roadmap.sampling import densify, landmark_share, roadmap_edges, sample_roadmap
 from tmpgen.scenario.scenario import Scenario, load_scenario
 
 #: Tolerance of the collision checks below: ``world.safe`` approximates the eroded free space with
@@ -359,7 +359,7 @@ def test_tight_budget_is_trimmed_to_a_valid_tree(seed: int) -> None:
 
 def test_shortest_path_names_the_unreachable_goal() -> None:
     from tmpgen.errors import SamplingError
-    from tmpgen.roadmap import shortest_path
+    from tmpgen.roadmap.roadmap import shortest_path
 
     rm = sample_roadmap(load_scenario("corridor"))
     path = shortest_path(rm, lambda e: e.length)
@@ -379,7 +379,7 @@ def test_shortest_path_names_the_unreachable_goal() -> None:
 def test_every_landmark_region_gets_poses(name: str, seed: int) -> None:
     """Phase 2: at least REGION_POSES poses within sensor range and line of sight of every
     landmark (the office's poster in room E and lamp in room D had none at several seeds)."""
-    from tmpgen.sampling import REGION_POSES
+    from tmpgen.roadmap.sampling import REGION_POSES
 
     s = load_scenario(name).with_planning(seed=seed)
     world = _safe_world(s)
@@ -425,7 +425,7 @@ def test_densify_errors(kw, match) -> None:
 
 def test_geodesic_to_goes_round_the_walls() -> None:
     """The free-space distance behind a wall is the way round through the door, not the straight line."""
-    from tmpgen.sampling import GRID_CELL, geodesic_to
+    from tmpgen.roadmap.sampling import GRID_CELL, geodesic_to
 
     s = load_scenario("office")
     world = build_world(s.map, s.robot.radius)

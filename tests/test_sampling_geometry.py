@@ -12,8 +12,8 @@ from shapely.geometry import LineString, Polygon
 
 from tmpgen.errors import SamplingError
 from tmpgen.scenario.geometry import build_world
-from tmpgen.roadmap import shortest_from_start
-from tmpgen.sampling import sample_roadmap
+from tmpgen.roadmap.roadmap import shortest_from_start
+from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import SamplerConfig, Scenario, scenario_from_dict
 
 RADIUS = 0.2

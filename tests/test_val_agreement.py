@@ -22,7 +22,7 @@ from tmpgen.compiler import Compiled, compile
 from tmpgen.encoding import FINISH, CompileOptions
 from tmpgen.plan import Plan
 from tmpgen.replay import load_pddl_text, replay
-from tmpgen.roadmap import Roadmap
+from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import load_scenario
 
 from shared_data import BUNDLED_VAL_SAMPLES, SHARED

@@ -11,7 +11,7 @@ import pytest
 
 from tmpgen.errors import OptionError, ValidationError
 from tmpgen.plan import Plan, PlanStep
-from tmpgen.roadmap import shortest_path
+from tmpgen.roadmap.roadmap import shortest_path
 from tmpgen.scenario.geometry import ellipse_polygon
 from tmpgen.validate import validate
 

@@ -129,7 +129,7 @@ def test_build_directory_mode(tmp_path: Path) -> None:
     except (CompileError, AttributeError) as exc:
         pytest.xfail(f"the compiler cannot reload its own build directory yet: {exc}")
     rm = c.roadmap
-    from tmpgen.roadmap import shortest_path
+    from tmpgen.roadmap.roadmap import shortest_path
 
     plan = c.model.plan([str(rm.nodes[i].name) for i in shortest_path(rm, lambda e: e.length)])
     (tmp_path / "plan.pddl").write_text(plan.to_pddl())

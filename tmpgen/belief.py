@@ -11,7 +11,7 @@ scenario (noise, sensor, landmarks, initial belief), the map (line of sight) and
 
 The heading model (``tmpgen.attachments.edges``): every edge turns from its source node's heading
 to its direction and drives; only the edges into the goal end by turning to the goal's heading
-(the goal pose is part of the task).  Node headings are the roadmap's (``tmpgen.sampling``: the
+(the goal pose is part of the task).  Node headings are the roadmap's (``tmpgen.roadmap.sampling``: the
 arrival heading of each node's shortest path from the start).
 
 The trace-mode fit uses the initial covariance's shape as the reference and traces from
@@ -35,7 +35,7 @@ from .attachments.errors import AttachmentError
 from .attachments.models import BeliefModel, MotionNoise
 from .errors import ScenarioError
 from .scenario.geometry import WorldMap
-from .roadmap import Roadmap
+from .roadmap.roadmap import Roadmap
 from .scenario.scenario import Scenario
 
 #: Trace interval of the trace-mode fit, as multiples of tr(Sigma0).

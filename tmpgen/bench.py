@@ -392,7 +392,7 @@ def battery_precheck(scenario_name: str) -> Precheck:
     """:func:`tmpgen.precheck.battery_precheck` on a scenario (by name or path), timed end to end."""
     from .scenario.geometry import build_world
     from .precheck import battery_precheck as precheck
-    from .sampling import sample_roadmap
+    from .roadmap.sampling import sample_roadmap
     from .scenario.scenario import load_scenario, resolve_scenario_path
 
     t0 = time.perf_counter()

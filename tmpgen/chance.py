@@ -19,7 +19,7 @@ from .attachments.errors import AttachmentError
 from .attachments.priors import arrival_priors
 from .errors import ScenarioError
 from .scenario.geometry import WorldMap, wall_segments
-from .roadmap import Roadmap
+from .roadmap.roadmap import Roadmap
 from .scenario.scenario import Scenario
 
 __all__ = ["reference_covariances", "roadmap_chance"]

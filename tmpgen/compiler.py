@@ -36,7 +36,7 @@ from .encoding import (
 from .errors import CompileError
 from .manifest import NAMES_FORMAT, Manifest, PlannedAt
 from .planners.params import default_params
-from .roadmap import Roadmap
+from .roadmap.roadmap import Roadmap
 from .scenario.scenario import Scenario
 
 WP, STEP = "waypoint", "step"
@@ -113,7 +113,7 @@ def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, 
 
     from .attachments.edges import apply_lft_matrix, apply_trace
     from .belief import path_belief
-    from .roadmap import shortest_path
+    from .roadmap.roadmap import shortest_path
 
     world = compiled.world if world is None else world
     rm, m = compiled.roadmap, compiled.model
@@ -979,7 +979,7 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
 
         world = build_world(scenario.map, scenario.robot.radius)
     if roadmap is None:
-        from .sampling import sample_roadmap
+        from .roadmap.sampling import sample_roadmap
 
         roadmap = sample_roadmap(scenario, world)
     elif roadmap.scenario == scenario.name:  # another scenario's roadmap: build_model refuses it

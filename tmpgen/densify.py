@@ -8,10 +8,10 @@ runs before it gives up.  Each round:
 1. the **safe part** of the roadmap: the poses a concrete belief reaches over compiled edges whose
    chance rows it meets (:func:`tmpgen.precheck.safe_beliefs`);
 2. the **frontier**: the roadmap edges out of the safe part, nearest to the goal through the
-   free space first (:func:`tmpgen.sampling.geodesic_to`: a room's far corner is not "near" a goal
+   free space first (:func:`tmpgen.roadmap.sampling.geodesic_to`: a room's far corner is not "near" a goal
    behind its wall), the dropped ones and those whose rows the safe belief fails, at most
    :data:`FRONTIER_EDGES`;
-3. :func:`tmpgen.sampling.densify` adds up to ``ceil(budget / ROUNDS)`` poses (at least
+3. :func:`tmpgen.roadmap.sampling.densify` adds up to ``ceil(budget / ROUNDS)`` poses (at least
    :data:`ROUND_MIN`), round robin over regions, then edges: poses on a straight lane through
    the narrowest place of the first :data:`LANES` frontier edges (:func:`passage_lane`: a door
    crossed with no turn), a disc of ``connect_radius / 2`` around the frontier edges' ends, the
@@ -26,7 +26,7 @@ on the roadmap, up to the horizon: the planner decides), when the budget is spen
 round adds no pose.  Existing poses keep their names and positions (the new ones are appended),
 so a plan on the densified roadmap is a plan of the same scenario.  Deterministic: the round's
 seed is derived from the scenario's planning seed and the round number.  Nothing happens unless
-asked (budget 0): the bundled roadmaps are those of :func:`tmpgen.sampling.sample_roadmap`.
+asked (budget 0): the bundled roadmaps are those of :func:`tmpgen.roadmap.sampling.sample_roadmap`.
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ class Densified:
 def frontier_edges(compiled: Any, safe: dict[str, Any], to_goal: Any = None) -> list[tuple[int, int]]:
     """Roadmap edges (node indices) out of the safe part, nearest to the goal first: by their
     target's distance to the goal through the free space (``to_goal``, a
-    :func:`tmpgen.sampling.geodesic_to` field; straight line when None), ties by the pair."""
+    :func:`tmpgen.roadmap.sampling.geodesic_to` field; straight line when None), ties by the pair."""
     import numpy as np
 
     rm = compiled.roadmap
@@ -195,13 +195,13 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
     ``budget`` poses; returns the last compiled task (``compiled`` itself when nothing was added)."""
     from .compiler import compile
     from .precheck import nearest_to_goal, reach_precheck, safe_beliefs
-    from .sampling import densify
+    from .roadmap.sampling import densify
 
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:
         raise PlannerError(f"--densify: must be an integer >= 0 of poses, got {budget!r}")
     sc = compiled.scenario
     world = world if world is not None else compiled.world
-    from .sampling import geodesic_to
+    from .roadmap.sampling import geodesic_to
 
     to_goal = geodesic_to(world, sc.goal[:2])
     path = (compiled.names.get("scenario") or {}).get("path")

@@ -1,5 +1,5 @@
 """The one shortest-path routine (Dijkstra), for every graph tmpgen searches: the roadmap from its
-start (:func:`tmpgen.roadmap.shortest_from_start`), the exact planner's remaining distance and
+start (:func:`tmpgen.roadmap.roadmap.shortest_from_start`), the exact planner's remaining distance and
 time to the goal and its finish bounds (:mod:`tmpgen.planners.exact`), the ENHSP guide's
 distances (:mod:`tmpgen.planners.guide`), the compiler's fewest steps to the goal
 (:func:`tmpgen.encoding.steps_to_goal`).  :func:`arc_distances` is the form for a list of arcs,

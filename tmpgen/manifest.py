@@ -29,7 +29,7 @@ from .errors import TmpgenError
 
 if TYPE_CHECKING:
     from .encoding import CompileOptions
-    from .roadmap import Roadmap
+    from .roadmap.roadmap import Roadmap
     from .scenario.scenario import Scenario
 
 NAMES_FORMAT = 1
@@ -271,7 +271,7 @@ class Manifest:
 
     def roadmap_of(self, *, error: type[TmpgenError] = TmpgenError) -> "Roadmap":
         """The roadmap recorded inline (``error`` when there is none)."""
-        from .roadmap import Roadmap
+        from .roadmap.roadmap import Roadmap
 
         if self.roadmap is None:
             raise error(f"{self.where}: no roadmap inside the names file")
@@ -285,7 +285,7 @@ class Manifest:
         from .errors import InputFileError
         from .fileio import read_json
         from .limits import JSON_BYTES
-        from .roadmap import Roadmap
+        from .roadmap.roadmap import Roadmap
 
         f = Path(directory) / "roadmap.json"
         inline = self.roadmap_of(error=error) if self.roadmap is not None else None

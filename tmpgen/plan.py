@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 from .errors import TmpgenError, ValidationError, excerpt
 
 if TYPE_CHECKING:
-    from .roadmap import Roadmap
+    from .roadmap.roadmap import Roadmap
 
 #: The one moving action of a tmpgen plan: ``(goto_waypoint from to)``.
 GOTO = "goto_waypoint"

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from .scenario.geometry import WorldMap
-    from .roadmap import Roadmap
+    from .roadmap.roadmap import Roadmap
     from .scenario.scenario import Scenario
 
 WALL_COLOUR = "#7f7f7f"

@@ -27,7 +27,7 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .roadmap import Roadmap, shortest_from_start
+from .roadmap.roadmap import Roadmap, shortest_from_start
 from .scenario.scenario import Scenario
 
 if TYPE_CHECKING:
@@ -279,14 +279,14 @@ def _reached(model: Any) -> set[str]:
 
 def _goal_order(roadmap: Roadmap, world: Any) -> Any:
     """Sort key of a pose name: its distance to the goal through the free space (with ``world``,
-    :func:`tmpgen.sampling.geodesic_to`), then in a straight line, then the name."""
+    :func:`tmpgen.roadmap.sampling.geodesic_to`), then in a straight line, then the name."""
     import numpy as np
 
     gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
     xy = np.array([nd.xy for nd in roadmap.nodes], dtype=float)
     straight = np.hypot(xy[:, 0] - gx, xy[:, 1] - gy)
     if world is not None:
-        from .sampling import geodesic_to
+        from .roadmap.sampling import geodesic_to
 
         free = geodesic_to(world, (gx, gy))(xy)
     else:

@@ -48,7 +48,7 @@ if TYPE_CHECKING:
 
     from .belief import PathBelief
     from .scenario.geometry import WorldMap
-    from .roadmap import Roadmap
+    from .roadmap.roadmap import Roadmap
     from .scenario.scenario import Scenario
 
 __all__ = ["ReportError", "PlanReport", "load_report", "plan_figure", "trace_figure", "ellipses_inside", "plot_files", "write_plots",

@@ -61,7 +61,7 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
     from ..compiler import compile
     from ..encoding import CompileOptions
     from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, output_directory, publish
-    from ..roadmap import Roadmap
+    from ..roadmap.roadmap import Roadmap
     from ..scenario.scenario import load_scenario, resolve_scenario_path
 
     options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight,
@@ -105,7 +105,7 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
 def _same_roadmap(path: Path, roadmap: Any) -> bool:
     """Does ``path`` (a directory's roadmap.json before the build) hold ``roadmap``?"""
     from ..errors import TmpgenError
-    from ..roadmap import Roadmap
+    from ..roadmap.roadmap import Roadmap
 
     if not path.is_file():
         return False

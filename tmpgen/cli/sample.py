@@ -1,6 +1,6 @@
 """``tmpgen sample SCENARIO -o DIR``: sample the potential-field RRT roadmap.
 
-Writes ``DIR/roadmap.json`` (the :class:`~tmpgen.roadmap.Roadmap`) and ``DIR/roadmap.png`` (map,
+Writes ``DIR/roadmap.json`` (the :class:`~tmpgen.roadmap.roadmap.Roadmap`) and ``DIR/roadmap.png`` (map,
 walls, landmarks with their sensor ranges, nodes and edges) atomically: after an error no file
 is written.  ``SCENARIO`` is a path or the name of a bundled scenario (``corridor``).  One
 roadmap per directory: a build in DIR (and its plan, results, plots, simulation) was made from
@@ -32,7 +32,7 @@ def sample(scenario: str, output: str, poses: int | None, seed: int | None) -> N
     from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, SAMPLE_FILES, output_directory, publish
     from ..scenario.geometry import build_world
     from ..plotting import figure_bytes, roadmap_figure
-    from ..sampling import landmark_share, sample_roadmap
+    from ..roadmap.sampling import landmark_share, sample_roadmap
     from ..scenario.scenario import load_scenario
 
     with output_directory(output) as out:

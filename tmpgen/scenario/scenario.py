@@ -187,7 +187,7 @@ class Safety:
 
 @dataclass(frozen=True)
 class SamplerConfig:
-    """Knobs of the potential-field RRT (see ``tmpgen.sampling``)."""
+    """Knobs of the potential-field RRT (see ``tmpgen.roadmap.sampling``)."""
 
     step: float = 1.5  # RRT extension step [m]
     landmark_poses: int = 20  # landmark-seeing poses wanted before the field turns to pushing

@@ -15,7 +15,7 @@ from .front import Front, pareto_front
 from .problem import EdgeTransition, ExactProblem, ExactResult
 
 if TYPE_CHECKING:
-    from ...roadmap import Roadmap
+    from ...roadmap.roadmap import Roadmap
     from ...scenario.scenario import Scenario
 
 TIMINGS = ("steps", "continuous")

@@ -1,6 +1,6 @@
 """The roadmap: sampled poses (nodes) joined by collision-free straight edges.
 
-Plain frozen dataclasses, written by ``tmpgen.sampling`` and read by every later stage, with a
+Plain frozen dataclasses, written by ``tmpgen.roadmap.sampling`` and read by every later stage, with a
 JSON form (``tmpgen sample -o DIR`` writes ``DIR/roadmap.json``).  Nodes are *poses*: each has a
 heading, so an edge i -> j is driven as the paper's odometry control u = (rot1, trans, rot2):
 turn from theta_i to the edge's heading, drive the edge's length, turn to theta_j.  This keeps
@@ -18,10 +18,10 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from .errors import SamplingError, ScenarioError, excerpt
-from .inputs import describe
-from .graph import dijkstra
-from .names import Name
+from ..errors import SamplingError, ScenarioError, excerpt
+from ..inputs import describe
+from ..graph import dijkstra
+from ..names import Name
 
 ROADMAP_FORMAT = 1
 
@@ -112,9 +112,9 @@ class Roadmap:
         """The roadmap of :meth:`to_json`'s form; every field checked (names are identifiers,
         node names unique, coordinates finite and within ``limits.COORDINATE``, edges between
         known nodes), each failure a :class:`~tmpgen.errors.ScenarioError` naming the field."""
-        from .limits import COORDINATE
-        from .names import check_unique
-        from .errors import NameError_
+        from ..limits import COORDINATE
+        from ..names import check_unique
+        from ..errors import NameError_
 
         def fail(field: str, msg: str) -> ScenarioError:
             return ScenarioError(source, field, msg)
@@ -186,9 +186,9 @@ class Roadmap:
 
     @classmethod
     def read(cls, path: str | Path) -> "Roadmap":
-        from .errors import InputFileError
-        from .fileio import read_json
-        from .limits import JSON_BYTES
+        from ..errors import InputFileError
+        from ..fileio import read_json
+        from ..limits import JSON_BYTES
 
         p = Path(path)
         try:

@@ -73,12 +73,12 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .attachments.sensing import visible_landmarks
-from .errors import SamplingError
-from .scenario.geometry import WorldMap, build_world, with_clearance
-from .names import Name
+from ..attachments.sensing import visible_landmarks
+from ..errors import SamplingError
+from ..scenario.geometry import WorldMap, build_world, with_clearance
+from ..names import Name
 from .roadmap import Edge, Node, Roadmap, shortest_from_start
-from .scenario.scenario import Scenario
+from ..scenario.scenario import Scenario
 
 #: New nodes closer than this fraction of ``step`` to an existing node are refused.
 MIN_SEPARATION = 0.1
@@ -232,7 +232,7 @@ def arrival_headings(roadmap: Roadmap, start_theta: float, goal_theta: float) ->
 
     s has mu0's heading and g the goal's (the edges into g end by turning to it); every other
     node the direction of the last edge of its shortest path (by length) from s
-    (:func:`tmpgen.roadmap.shortest_from_start`).  So the turn variance along any path that is a
+    (:func:`tmpgen.roadmap.roadmap.shortest_from_start`).  So the turn variance along any path that is a
     shortest path to each of its nodes -- the shortest s -> g path in particular -- is exactly the
     path's own: one turn per node, by the angle between the edge it arrives on and the edge it
     leaves on.  On other paths a node's turn is measured from this heading instead of the arriving
