@@ -1,7 +1,7 @@
 """tmpgen's semantic-attachment library: EKF belief tables for a roadmap (numpy + stdlib only).
 
 Independent of PDDL, of any planner and of tmpgen's scenario types: it takes plain numbers,
-arrays and callables.  ``tmpgen.belief`` adapts a Scenario / Roadmap / WorldMap to it.
+arrays and callables.  ``tmpgen.belief.belief`` adapts a Scenario / Roadmap / WorldMap to it.
 
 Public API
 ----------
@@ -33,7 +33,7 @@ edges (``tmpgen.attachments.edges``)
     ``refit_traces(edges, priors, scales=DEFAULT_SCALES)`` (trace fit on actual priors),
     ``roadmap_tables(model, poses, pairs, delta_trans, dfactor, *, start, Sigma0, rng, trees=8,
     max_per_node=4, scales=DEFAULT_SCALES) -> {(i, j): EdgeBelief}`` (one vectorised pass, trace
-    fit on arrival priors: what ``tmpgen.belief.edge_beliefs`` uses),
+    fit on arrival priors: what ``tmpgen.belief.belief.edge_beliefs`` uses),
     ``edge_controls``, ``step_lengths``, ``propagate_path(Sigma0, edges, steps=False)``,
     ``trace_path(tr0, edges, steps=False)``, ``apply_lft``, ``apply_trace``, ``fit_trace``,
     ``predict_table``, ``rank1_factors``, ``sym_vec``, ``sym_mat``, ``SYM_INDEX``.

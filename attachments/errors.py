@@ -2,7 +2,7 @@
 
 The library imports nothing from tmpgen, so it has its own exception; it derives from
 ``ValueError`` (every error here is a bad input value) and its message names the offending
-value.  ``tmpgen.belief`` re-raises it as a :class:`tmpgen.errors.ScenarioError` where the value
+value.  ``tmpgen.belief.belief`` re-raises it as a :class:`tmpgen.errors.ScenarioError` where the value
 came from a scenario.
 """
 

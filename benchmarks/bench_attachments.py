@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from tmpgen.attachments import EdgeCache, propagate_path, trace_path
-from tmpgen.belief import belief_model, edge_beliefs
+from tmpgen.belief.belief import belief_model, edge_beliefs
 from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap.roadmap import detour_paths
 from tmpgen.roadmap.sampling import sample_roadmap

@@ -5,7 +5,7 @@
 
 Prints one row per (case, Delta, dFactor): build time (sample + belief tables + compile),
 ENHSP wall time, expanded nodes, plan length (actions), distance and the exact goal trace of the
-plan's path (replayed with tmpgen.belief.path_belief).  Wall times depend on the machine's load
+plan's path (replayed with tmpgen.belief.belief.path_belief).  Wall times depend on the machine's load
 (it is shared): the load average is printed with the table.
 
     python benchmarks/bench_encoding.py --up-build [--sizes 1x2,p100,p200] [--reference]
@@ -58,7 +58,7 @@ def _jar() -> str:
 
 
 def run_case(scenario: str, case: str, delta: float, dfactor: float, timeout: float) -> dict:
-    from tmpgen.belief import path_belief
+    from tmpgen.belief.belief import path_belief
     from tmpgen.compiler import compile
     from tmpgen.encoding import CompileOptions
     from tmpgen.scenario.geometry import build_world

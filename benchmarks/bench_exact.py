@@ -18,7 +18,7 @@ Tables:
 3. ``--scenarios``: bundled scenarios by name (e.g. the belief-binding suite), with their own
    sampler, at each ``--hall-poses``: pre-check and exact search.
 
-``tables`` is the time of ``tmpgen.belief.edge_beliefs`` (the EKF tables, shared with the
+``tables`` is the time of ``tmpgen.belief.belief.edge_beliefs`` (the EKF tables, shared with the
 compiler), ``search`` the time of the search alone, including its finish bounds (what the speed
 floors are about), ``total`` that of ``exact_plan`` given the tables (the search plus building the
 edge transitions).
@@ -36,10 +36,10 @@ import shapely
 import yaml
 
 from tmpgen.attachments.sensing import visible_landmarks
-from tmpgen.belief import edge_beliefs
+from tmpgen.belief.belief import edge_beliefs
 from tmpgen.scenario.geometry import build_world, with_clearance
 from tmpgen.names import Name
-from tmpgen.chance import roadmap_chance
+from tmpgen.belief.chance import roadmap_chance
 from tmpgen.planners.exact import EPSILON, EXACT_LABELS, SearchLimit, exact_front, exact_plan
 from tmpgen.precheck import eta_precheck
 from tmpgen.roadmap.roadmap import Node, Roadmap
@@ -174,7 +174,7 @@ def hall(poses: list[int], weight: float) -> None:
 def scenarios(names: list[str], poses: list[int], weight: float, chance: bool = False, exact0: bool = True) -> None:
     """Bundled scenarios with their own sampler: the eta pre-check, the exact search (epsilon 0)
     and the engine's default schedule (exact within EXACT_LABELS labels, then EPSILON); with
-    ``chance`` the collision chance constraint (``tmpgen.chance.roadmap_chance``) on every edge;
+    ``chance`` the collision chance constraint (``tmpgen.belief.chance.roadmap_chance``) on every edge;
     ``exact0`` False: the schedule's row alone."""
     for name in names:
         base = load_scenario(name)

@@ -24,8 +24,8 @@ import argparse
 import dataclasses
 import time
 
-from tmpgen.belief import edge_beliefs
-from tmpgen.chance import roadmap_chance
+from tmpgen.belief.belief import edge_beliefs
+from tmpgen.belief.chance import roadmap_chance
 from tmpgen.scenario.geometry import build_world
 from tmpgen.planners.exact import pareto_front, scenario_problem
 from tmpgen.roadmap.sampling import sample_roadmap

@@ -38,7 +38,7 @@ def validator_search(c, world, tables=None) -> dict[int, object]:
     import numpy as np
 
     from tmpgen.attachments.chance import DEFAULT_SPACING
-    from tmpgen.belief import belief_model, edge_beliefs
+    from tmpgen.belief.belief import belief_model, edge_beliefs
     from tmpgen.scenario.geometry import ellipse_polygon
 
     sc, rm = c.scenario, c.roadmap

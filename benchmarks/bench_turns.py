@@ -12,7 +12,7 @@ import math
 import sys
 
 from tmpgen.attachments.sensing import wrap_angle
-from tmpgen.belief import edge_beliefs
+from tmpgen.belief.belief import edge_beliefs
 from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap.roadmap import detour_paths, shortest_path
 from tmpgen.roadmap.sampling import sample_roadmap

@@ -1,4 +1,4 @@
-"""tmpgen.belief: the adapter from Scenario / Roadmap / WorldMap to the attachment library."""
+"""tmpgen.belief.belief: the adapter from Scenario / Roadmap / WorldMap to the attachment library."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tmpgen.attachments import EdgeCache, propagate_path, trace_path
-from tmpgen.belief import PathBelief, belief_model, edge_beliefs, path_belief
+from tmpgen.belief.belief import PathBelief, belief_model, edge_beliefs, path_belief
 from tmpgen.errors import ScenarioError
 from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap.roadmap import detour_paths
@@ -174,7 +174,7 @@ def test_trace_mode_error_on_random_paths(corridor, tables):
 
 
 def test_vectorised_line_of_sight_agrees_with_the_map(corridor):
-    from tmpgen.belief import line_of_sight_many
+    from tmpgen.belief.belief import line_of_sight_many
 
     sc, world, _ = corridor
     rng = np.random.default_rng(5)
@@ -200,7 +200,7 @@ def test_zero_initial_covariance_gets_a_positive_definite_reference(corridor):
 
 
 def test_tables_in_edge_order_names_a_missing_edge():
-    from tmpgen.belief import tables_in_edge_order
+    from tmpgen.belief.belief import tables_in_edge_order
     from tmpgen.errors import CompileError, PlannerError
 
     rm = sample_roadmap(load_scenario("corridor"))

@@ -24,7 +24,7 @@ from unified_planning.environment import Environment, get_environment
 from unified_planning.exceptions import UPTypeError
 
 from golden_text import difference
-from tmpgen.belief import path_belief
+from tmpgen.belief.belief import path_belief
 from tmpgen.cli import cli
 from tmpgen.compiler import (
     Compiled, TmpgenProblem, _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema,
@@ -360,7 +360,7 @@ def test_trace_mode_matches_the_attachments_approximation(events):
     c = build(CompileOptions(belief="trace", events=events), eta=0.5)
     _, traces, steps = run_path(c)
     world = build_world(c.scenario.map, c.scenario.robot.radius)
-    from tmpgen.belief import edge_beliefs
+    from tmpgen.belief.belief import edge_beliefs
 
     tables = edge_beliefs(c.scenario, c.roadmap, world)
     approx = path_belief(c.scenario, c.roadmap, world, PATH, tables=tables)

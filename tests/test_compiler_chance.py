@@ -18,8 +18,8 @@ COV = [CompileOptions(), CompileOptions(events="staged"), CompileOptions(flavour
 
 
 def _tables():
-    from tmpgen.belief import edge_beliefs
-    from tmpgen.chance import roadmap_chance
+    from tmpgen.belief.belief import edge_beliefs
+    from tmpgen.belief.chance import roadmap_chance
 
     sc, rm = tiny(eta=0.5), tiny_roadmap()
     world = build_world(sc.map, sc.robot.radius)

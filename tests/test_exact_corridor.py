@@ -19,7 +19,7 @@ import unified_planning.plans as upp
 from unified_planning.engines import PlanGenerationResultStatus as PGS
 from unified_planning.shortcuts import OneshotPlanner, Problem
 
-from tmpgen.belief import edge_beliefs
+from tmpgen.belief.belief import edge_beliefs
 from tmpgen.compiler import CompileOptions, TmpgenProblem, compile
 from tmpgen.planners.exact.engine import ENGINE_NAME, NotATmpgenProblem, register_engine, solve_problem
 from tmpgen.planners.exact import exact_plan
@@ -342,9 +342,9 @@ def test_problem_with_only_names_json(compiled, tmp_path) -> None:
 
 
 def test_real_chance_rows_are_honoured_on_the_corridor(corridor) -> None:
-    """The collision chance constraint of ``tmpgen.chance`` (the rows the encodings carry): every
+    """The collision chance constraint of ``tmpgen.belief.chance`` (the rows the encodings carry): every
     edge of the exact plan meets its rows at its entry covariance, blocked edges are no transitions."""
-    from tmpgen.chance import roadmap_chance
+    from tmpgen.belief.chance import roadmap_chance
     from tmpgen.planners.exact import problem_from_tables
 
     sc, world, rm = corridor

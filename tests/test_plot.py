@@ -201,7 +201,7 @@ def test_bad_k_sigma(cov_dir):
 
 
 def test_report_matches_the_exact_ekf(cov_dir, corridor):
-    from tmpgen.belief import path_belief
+    from tmpgen.belief.belief import path_belief
     from tmpgen.scenario.geometry import build_world
 
     sc, rm = corridor

@@ -82,7 +82,7 @@ def test_cli_without_precheck_gets_enhsps_own_answer(tmp_path: Path) -> None:
 
 
 def _corridor_with(**planning):
-    from tmpgen.belief import edge_beliefs
+    from tmpgen.belief.belief import edge_beliefs
     from tmpgen.scenario.geometry import build_world
 
     sc = load_scenario("corridor").with_planning(**planning)
@@ -131,7 +131,7 @@ def _hall(eta: float, **planning):
     """A hand-made two-lane roadmap: the south lane sees nothing, the north lane passes two landmarks."""
     import numpy as np
 
-    from tmpgen.belief import edge_beliefs
+    from tmpgen.belief.belief import edge_beliefs
     from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
     from tmpgen.roadmap.roadmap import Node, Roadmap

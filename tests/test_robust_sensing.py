@@ -19,8 +19,8 @@ from hypothesis import HealthCheck, given, reject, settings
 from hypothesis import strategies as st
 
 from tmpgen.attachments.sensing import robust_counts, sensing_margins, visible
-from tmpgen.belief import belief_model, edge_beliefs, path_belief
-from tmpgen.chance import roadmap_chance
+from tmpgen.belief.belief import belief_model, edge_beliefs, path_belief
+from tmpgen.belief.chance import roadmap_chance
 from tmpgen.errors import SamplingError
 from tmpgen.scenario.geometry import build_world, wall_segments
 from tmpgen.roadmap.sampling import sample_roadmap

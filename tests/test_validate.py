@@ -81,7 +81,7 @@ def test_goal_trace_is_the_planning_models_ekf(good, corridor) -> None:
     """One model for planner and validator: the validator's goal trace is the EKF with a
     measurement every Delta * dFactor metres (the planner's), checked every 0.05 m between."""
     from tmpgen.attachments.edges import edge_belief
-    from tmpgen.belief import belief_model
+    from tmpgen.belief.belief import belief_model
     from tmpgen.scenario.geometry import build_world
 
     nodes, _, v = good

@@ -11,7 +11,7 @@ Every run is one end-to-end pipeline in this process, timed stage by stage:
 Numbers reported per run: ENHSP's expanded nodes and evaluated states, its own grounding /
 heuristic-setup / search times (the profile of where the time goes), the ground sizes it prints
 (``|A|`` actions, ``|P|`` processes, ``|E|`` events), the exact EKF trace at the goal along the
-plan's path at the planning step (``tmpgen.belief.path_belief``: the paper's ``trace(Sigma_g)``),
+plan's path at the planning step (``tmpgen.belief.belief.path_belief``: the paper's ``trace(Sigma_g)``),
 and the plan's cost ``J = path length + w tr(Sigma_g)`` (``w`` = ``CompileOptions.trace_weight``,
 :func:`metric_weight`), the paper's cost, which the exact planner minimises: the optimality gap of a Table I cell
 is ``J(ENHSP) - J(exact)`` on the same compiled task.
@@ -273,7 +273,7 @@ def _build(case: Case, workdir: str) -> Any:
 
 def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | None, float | None, float | None]:
     """Path names, length, exact EKF trace at the goal (planning step) and J of a plan."""
-    from .belief import path_belief
+    from .belief.belief import path_belief
     from .scenario.geometry import build_world
     from .report import ReportError, path_nodes
 

@@ -56,14 +56,14 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
     ``chance``: the ``attachments.chance.ChanceTables`` of the same tables (``options.chance``);
     its blocked and dead edges (no reachable belief meets their constraint) are left out and counted
     (``Model.chance_dropped``), every other edge carries its rows."""
-    from .belief import tables_in_edge_order
+    from .belief.belief import tables_in_edge_order
 
     p = scenario.planning
     bat = scenario.battery
     if roadmap.scenario != scenario.name:
         raise CompileError(f"roadmap: was sampled for scenario {roadmap.scenario!r}, not {scenario.name!r}")
     if options.chance and chance is None:
-        raise CompileError("options.chance: build_model needs the chance tables (tmpgen.chance.roadmap_chance)")
+        raise CompileError("options.chance: build_model needs the chance tables (tmpgen.belief.chance.roadmap_chance)")
     edges = []
     blocked = 0
     for e, eb in tables_in_edge_order(roadmap, beliefs, CompileError):
@@ -112,7 +112,7 @@ def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, 
     import numpy as np
 
     from .attachments.edges import apply_lft_matrix, apply_trace
-    from .belief import path_belief
+    from .belief.belief import path_belief
     from .roadmap.roadmap import shortest_path
 
     world = compiled.world if world is None else world
@@ -964,7 +964,7 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
     """Compile ``scenario`` (roadmap sampled when not given) with ``options``.
 
     ``beliefs``: the belief layer's ``{(source, target): EdgeBelief}``; computed with
-    ``tmpgen.belief.edge_beliefs`` when not given.  ``scenario_path`` is recorded in names.json so
+    ``tmpgen.belief.belief.edge_beliefs`` when not given.  ``scenario_path`` is recorded in names.json so
     ``Compiled.from_dir`` can rebuild everything.
     """
     from .arguments import check_type
@@ -987,12 +987,12 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
 
         check_roadmap(world, roadmap, scenario)
     if beliefs is None:
-        from .belief import edge_beliefs
+        from .belief.belief import edge_beliefs
 
         beliefs = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
     chance = None
     if options.chance:
-        from .chance import roadmap_chance
+        from .belief.chance import roadmap_chance
 
         chance = roadmap_chance(scenario, roadmap, world, beliefs, k_sigma=scenario.safety.k_sigma)
     model = build_model(scenario, roadmap, beliefs, options, chance)

@@ -138,7 +138,7 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     ``eta``: the goal bound (default: the scenario's ``planning.eta``; a compiled task passes the
     one it was planned at, ``Compiled.planned_at.eta``).
 
-    ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or a compiled task's
+    ``tables``: the per-edge belief tables (``tmpgen.belief.belief.edge_beliefs``, or a compiled task's
     numbers through ``tmpgen.planners.exact.tables_from_model`` with ``compiled=True``);
     computed when not given.  ``chance``: see ``problem_from_tables`` (edges the collision chance
     constraint blocks are no routes).  ``problem``: the ``ExactProblem`` of those tables, when the
@@ -153,7 +153,7 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     t0 = time.perf_counter()
     if problem is None:
         if tables is None:
-            from .belief import edge_beliefs
+            from .belief.belief import edge_beliefs
             from .scenario.geometry import build_world
 
             world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
@@ -384,7 +384,7 @@ def bottlenecks(model: Any, roadmap: Roadmap, reached: Any, *, world: Any = None
 def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottleneck, Sigma: Any,
                  k: float) -> Bottleneck:
     """``neck`` with the validator's check of its edge driven from entry covariance ``Sigma``: the
-    edge's belief tables (:func:`tmpgen.belief.belief_model`, the compile's step length; aligned
+    edge's belief tables (:func:`tmpgen.belief.belief.belief_model`, the compile's step length; aligned
     to the goal's heading when it ends there), its checkpoints every
     :data:`~tmpgen.attachments.chance.DEFAULT_SPACING` m, each k-sigma ellipse
     (:func:`tmpgen.scenario.geometry.ellipse_polygon`) covered by ``world.safe`` or not."""
@@ -394,7 +394,7 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
 
     from .attachments.chance import DEFAULT_SPACING
     from .attachments.edges import edge_belief
-    from .belief import belief_model
+    from .belief.belief import belief_model
     from .scenario.geometry import ellipse_polygon
 
     bm = belief_model(scenario, world)

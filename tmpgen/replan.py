@@ -135,7 +135,7 @@ class _Planner:
     """Replans on the execution's roadmap and belief tables from a waypoint and a covariance."""
 
     def __init__(self, execution: Any, options: ReplanOptions):
-        from .belief import edge_beliefs
+        from .belief.belief import edge_beliefs
         from .manifest import Manifest
         from .simulate import SimulationError
 

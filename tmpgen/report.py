@@ -8,7 +8,7 @@
 * ``plan.pddl`` (VAL's format): the ``goto_waypoint ?from ?to`` steps give the node path;
 * ``result.json`` when present (the solver's): the planner's own final trace.
 
-The exact EKF along the path is :func:`tmpgen.belief.path_belief` at the planning step
+The exact EKF along the path is :func:`tmpgen.belief.belief.path_belief` at the planning step
 ``Delta * dFactor``: ``step_covariances[i]`` is the covariance after ``i`` belief updates (the
 paper's ``belief_update`` event, one per step).  Where the plan came from trace mode the
 planner's approximation is recomputed from the same per-step coefficients the compiler encodes
@@ -46,7 +46,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .belief import PathBelief
+    from .belief.belief import PathBelief
     from .scenario.geometry import WorldMap
     from .roadmap.roadmap import Roadmap
     from .scenario.scenario import Scenario
@@ -194,7 +194,7 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
     ``plan_path`` overrides ``directory/plan.pddl``.  Raises :class:`ReportError` naming the file
     that is missing or wrong.
     """
-    from .belief import edge_beliefs, path_belief
+    from .belief.belief import edge_beliefs, path_belief
     from .scenario.geometry import build_world
 
     d = Path(directory)

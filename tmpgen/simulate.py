@@ -112,7 +112,7 @@ def execution_from_report(report: "PlanReport", *, step: float | None = None, k_
                           Sigma0: np.ndarray | None = None) -> Execution:
     """The execution of ``report``'s path at ``step`` metres (default: the planning step), its
     ellipses at ``k_sigma`` (default: the task's, ``report.planned_at``)."""
-    from .belief import belief_model, path_belief
+    from .belief.belief import belief_model, path_belief
     from .scenario.geometry import ellipse_polygon
 
     sc = report.scenario

@@ -11,7 +11,7 @@
      it must start at the start, chain, and end at the goal;
    * one motion and measurement model, the planner's: the exact EKF of the attachments with a
      measurement at the end of every planning step of ``delta_trans = Delta * dFactor`` metres
-     (:func:`tmpgen.belief.path_belief`); its trace at the goal against eta, and the difference
+     (:func:`tmpgen.belief.belief.path_belief`); its trace at the goal against eta, and the difference
      between the PDDL's final trace fluent and it (``pddl_minus_ekf``).  Between measurements the
      belief is the prediction (:meth:`~tmpgen.attachments.edges.EdgeBelief.checkpoints`), so the
      ellipses are checked every ``step`` metres (default 0.05) on the same model: no check is
@@ -158,7 +158,7 @@ def _checkpoints(compiled: Any, world: Any, coarse: Any, step: float) -> tuple[n
     """Poses and covariances at the start and every ``step`` metres along the path, in the
     planning model (:meth:`tmpgen.attachments.edges.EdgeBelief.checkpoints`: measurements only
     at the ends of the planning steps, the prediction in between)."""
-    from .belief import belief_model
+    from .belief.belief import belief_model
 
     rm = compiled.roadmap
     noise = belief_model(compiled.scenario, world).noise
@@ -298,7 +298,7 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     if nodes[-1] != compiled.roadmap.goal:
         continuous.append(f"path ends at {names[-1]!r}, not at the goal "
                           f"{compiled.roadmap.nodes[compiled.roadmap.goal].name!r}")
-    from .belief import path_belief
+    from .belief.belief import path_belief
     from .scenario.geometry import build_world
 
     world = build_world(sc.map, sc.robot.radius)

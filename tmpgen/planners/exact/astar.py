@@ -16,7 +16,7 @@ exact EKF covariance of every edge, the compiler's cost and every constraint of 
 
 Edges are :class:`EdgeTransition` objects: one linear-fractional covariance map per edge,
 ``Sigma' = (A Sigma + B)(C Sigma + D)^-1``, the exact composition of the edge's EKF predict and
-update steps (the Riccati recursion in Hamiltonian form; see ``tmpgen.belief``).  Applying an edge
+update steps (the Riccati recursion in Hamiltonian form; see ``tmpgen.belief.belief``).  Applying an edge
 is one 3x3 solve.
 
 Soundness of the pruning (why the result is optimal):

@@ -26,7 +26,7 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
     """The :class:`ExactProblem` of a scenario, its roadmap and per-edge belief tables.
 
     ``tables`` maps ``(source, target)`` node indices to objects with ``length``, ``n_steps`` and
-    the blocks ``A, B, C, D`` (``tmpgen.belief.edge_beliefs``' ``EdgeBelief``; the compiler's
+    the blocks ``A, B, C, D`` (``tmpgen.belief.belief.edge_beliefs``' ``EdgeBelief``; the compiler's
     ``EdgeData`` is adapted by :func:`tables_from_model`).  ``timing``:
 
     * ``"steps"`` (default) -- the compiled PDDL model: an edge of ``n`` belief steps takes
@@ -46,7 +46,7 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
     """
     if timing not in TIMINGS:
         raise PlannerError(f"timing: must be one of {', '.join(TIMINGS)}, got {timing!r}")
-    from ...belief import tables_in_edge_order
+    from ...belief.belief import tables_in_edge_order
 
     p = scenario.planning
     trans = []
@@ -124,9 +124,9 @@ def scenario_problem(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: 
                      tables: dict | None = None, timing: str = "steps", chance: Any = None,
                      compiled: bool = False) -> ExactProblem:
     """:func:`problem_from_tables` with the tables computed when not given
-    (``tmpgen.belief.edge_beliefs`` at the scenario's ``Delta * dFactor``, the compiler's)."""
+    (``tmpgen.belief.belief.edge_beliefs`` at the scenario's ``Delta * dFactor``, the compiler's)."""
     if tables is None:
-        from ...belief import edge_beliefs
+        from ...belief.belief import edge_beliefs
         from ...scenario.geometry import build_world
 
         world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
@@ -141,7 +141,7 @@ def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float,
                compiled: bool = False, epsilon: float = 0.0, exact_labels: int | None = None) -> ExactResult:
     """The optimal plan of ``scenario`` on ``roadmap`` for cost ``distance + trace_weight * tr``.
 
-    ``tables``: per-edge belief tables (default: ``tmpgen.belief.edge_beliefs`` at the scenario's
+    ``tables``: per-edge belief tables (default: ``tmpgen.belief.belief.edge_beliefs`` at the scenario's
     ``Delta * dFactor``, the tables the compiler uses); ``timing``, ``chance`` and ``compiled`` see
     :func:`problem_from_tables`; ``timed``: a timed (PDDL+) or sequential (numeric) plan;
     ``epsilon``, ``exact_labels``: see :func:`search` (default: optimal).

@@ -57,7 +57,7 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
                   timeout: float | None = None, max_labels: int | None = None, epsilon: float = 0.0,
                   exact_labels: int | None = None) -> ExactResult:
     """Solve a compiled tmpgen UP problem: tables from ``tmpgen_info['model']`` (the compiled
-    numbers) or, without it, recomputed with ``tmpgen.belief.edge_beliefs``; a ``tmpgen_info``
+    numbers) or, without it, recomputed with ``tmpgen.belief.belief.edge_beliefs``; a ``tmpgen_info``
     holding only ``names`` (names.json) is rebuilt with :func:`info_from_names`.
 
     The cost is the paper's ``distance + w tr(Sigma_goal)`` with ``w = options.trace_weight``

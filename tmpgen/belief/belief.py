@@ -30,13 +30,13 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .attachments.edges import EdgeBelief, EdgeCache, propagate_path, roadmap_tables, trace_path
-from .attachments.errors import AttachmentError
-from .attachments.models import BeliefModel, MotionNoise
-from .errors import ScenarioError
-from .scenario.geometry import WorldMap
-from .roadmap.roadmap import Roadmap
-from .scenario.scenario import Scenario
+from ..attachments.edges import EdgeBelief, EdgeCache, propagate_path, roadmap_tables, trace_path
+from ..attachments.errors import AttachmentError
+from ..attachments.models import BeliefModel, MotionNoise
+from ..errors import ScenarioError
+from ..scenario.geometry import WorldMap
+from ..roadmap.roadmap import Roadmap
+from ..scenario.scenario import Scenario
 
 #: Trace interval of the trace-mode fit, as multiples of tr(Sigma0).
 TRACE_FIT_RANGE: tuple[float, float] = (0.5, 20.0)
@@ -76,7 +76,7 @@ def line_of_sight_many(world: WorldMap) -> Callable[[np.ndarray, np.ndarray], np
 
 def _segments(world: WorldMap) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
     """The free space's boundary (:func:`tmpgen.scenario.geometry.wall_segments`) as the model's occluders."""
-    from .scenario.geometry import wall_segments
+    from ..scenario.geometry import wall_segments
 
     return tuple(((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))) for a, b in wall_segments(world).tolist())
 
@@ -113,7 +113,7 @@ def _check_steps(scenario: Scenario, roadmap: Roadmap, delta_trans: float) -> No
     """Refuse a roadmap whose belief steps, ceil(length / delta_trans) per edge, pass
     ``limits.STEPS_PER_EDGE`` on one edge or ``limits.TOTAL_STEPS`` in all (before the belief layer
     allocates ~0.5 kB per step)."""
-    from . import limits
+    from .. import limits
 
     steps = [max(1.0, math.ceil(e.length / delta_trans - 1e-9)) for e in roadmap.edges]
     if steps and max(steps) > limits.STEPS_PER_EDGE:

@@ -13,14 +13,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from .attachments.chance import ChanceTables, chance_tables, live_edges
-from .attachments.edges import EdgeBelief
-from .attachments.errors import AttachmentError
-from .attachments.priors import arrival_priors
-from .errors import ScenarioError
-from .scenario.geometry import WorldMap, wall_segments
-from .roadmap.roadmap import Roadmap
-from .scenario.scenario import Scenario
+from ..attachments.chance import ChanceTables, chance_tables, live_edges
+from ..attachments.edges import EdgeBelief
+from ..attachments.errors import AttachmentError
+from ..attachments.priors import arrival_priors
+from ..errors import ScenarioError
+from ..scenario.geometry import WorldMap, wall_segments
+from ..roadmap.roadmap import Roadmap
+from ..scenario.scenario import Scenario
 
 __all__ = ["reference_covariances", "roadmap_chance"]
 
