@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 import tmpgen.attachments.chance as chance
-from tmpgen.compiler import CompileOptions, compile
+from tmpgen.compiler.compiler import CompileOptions, compile
 from tmpgen.precheck import safe_beliefs
 from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 

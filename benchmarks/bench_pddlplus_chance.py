@@ -1,5 +1,5 @@
 """ENHSP on the PDDL+ flavour with the collision chance constraint (its rows staged,
-``tmpgen.compiler._chance_staged``): the corridor's Table I grid, end to end.
+``tmpgen.compiler.compiler._chance_staged``): the corridor's Table I grid, end to end.
 
     python benchmarks/bench_pddlplus_chance.py [--scenario corridor] [--cells all | DxF,DxF...]
         [--belief covariance] [--poses N] [--timeout 300] [--exact] [--no-chance]
@@ -37,7 +37,7 @@ def main() -> None:
     upe.get_environment().credits_stream = None
 
     from tmpgen.bench import DELTAS, DFACTORS, Case, run_case
-    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
     if a.cells == "all":

@@ -21,7 +21,7 @@ from __future__ import annotations
 import sys
 import time
 
-from tmpgen.compiler import CompileOptions, compile
+from tmpgen.compiler.compiler import CompileOptions, compile
 from tmpgen.densify import densify_compiled, frontier_edges
 from tmpgen.scenario.geometry import build_world
 from tmpgen.precheck import Bottleneck, exact_leaves, reach_precheck, safe_beliefs

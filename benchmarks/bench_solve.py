@@ -41,7 +41,7 @@ def main() -> None:
     from unified_planning.io import PDDLReader
     from unified_planning.shortcuts import OneshotPlanner
 
-    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
     from tmpgen.solve import solve
 

@@ -19,8 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from tmpgen.compiler import compile
-from tmpgen.encoding import CompileOptions
+from tmpgen.compiler.compiler import compile
+from tmpgen.compiler.encoding import CompileOptions
 from tmpgen.plan import Plan
 from tmpgen.replay import replay
 from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path

@@ -10,8 +10,8 @@ import math
 import pytest
 from test_compiler import Interpreter
 
-from tmpgen.compiler import CompileOptions, compile
-from tmpgen.grounding import APPLY
+from tmpgen.compiler.compiler import CompileOptions, compile
+from tmpgen.compiler.grounding import APPLY
 from tmpgen.planners.anytime import _start_lower
 from tmpgen.planners.exact import exact_front, exact_plan, tables_from_model
 from tmpgen.planners.guide import BLIND_SUFFIX, CHECK, compute_guide, guided_schemas, guided_task, path_cost

@@ -26,11 +26,11 @@ from unified_planning.exceptions import UPTypeError
 from golden_text import difference
 from tmpgen.belief.belief import path_belief
 from tmpgen.cli import cli
-from tmpgen.compiler import (
+from tmpgen.compiler.compiler import (
     Compiled, TmpgenProblem, _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema,
     task_goal,
 )
-from tmpgen.encoding import (
+from tmpgen.compiler.encoding import (
     ARRIVAL_SLACK_TIME, FINISH, Add, Assign, Atom, Cmp, CompileOptions, Del, Not, Rate, Ref, Transition,
     arrival_threshold, evaluate, format_number,
 )
@@ -520,10 +520,10 @@ def test_fast_up_problem_leaves_ill_typed_values_to_up(bad):
 def test_fast_up_problem_falls_back_to_the_public_path_when_up_differs(monkeypatch):
     """Another unified-planning whose nodes the fast path does not reproduce: a warning, and the
     public path's problem (the same as the reference build)."""
-    import tmpgen.compiler as compiler_mod
+    import tmpgen.compiler.compiler as compiler_mod
 
     def mismatch(self, *args):
-        raise compiler_mod._FastPathMismatch("tmpgen.compiler: the fast UP initial-state path does not match")
+        raise compiler_mod._FastPathMismatch("tmpgen.compiler.compiler: the fast UP initial-state path does not match")
 
     monkeypatch.setattr(compiler_mod._UpBuilder, "_check_fast", mismatch)
     c = build(CompileOptions(flavour="numeric"), path=TINY_BATTERY, eta=0.5)
@@ -579,7 +579,7 @@ def test_cli_build_wrong_roadmap_writes_nothing(tmp_path):
 
 def test_lft_expression_size_is_bounded():
     """The staged update keeps every ground goto small (the split is what makes PDDL+ fast)."""
-    from tmpgen.encoding import size
+    from tmpgen.compiler.encoding import size
 
     c = build(CompileOptions(events="staged"), eta=0.5)
     goto = domain_schema(c.model).transitions[0]

@@ -19,8 +19,8 @@ from click.testing import CliRunner
 from unified_planning.io import PDDLReader, PDDLWriter
 
 from tmpgen.cli import cli
-from tmpgen.compiler import Compiled, compile
-from tmpgen.encoding import ARRIVAL_SLACK_TIME, CompileOptions
+from tmpgen.compiler.compiler import Compiled, compile
+from tmpgen.compiler.encoding import ARRIVAL_SLACK_TIME, CompileOptions
 from tmpgen.errors import CompileError, SamplingError
 from tmpgen.plan import Plan
 from tmpgen.replay import replay

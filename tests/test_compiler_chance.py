@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from test_compiler import Interpreter, build, tiny, tiny_roadmap
 
-from tmpgen.compiler import domain_schema, problem_schema
-from tmpgen.encoding import COV_FLUENTS, Assign, Atom, Cmp, CompileOptions, Not
+from tmpgen.compiler.compiler import domain_schema, problem_schema
+from tmpgen.compiler.encoding import COV_FLUENTS, Assign, Atom, Cmp, CompileOptions, Not
 from tmpgen.scenario.geometry import build_world
-from tmpgen.grounding import ground_schemas
+from tmpgen.compiler.grounding import ground_schemas
 
 COV = [CompileOptions(), CompileOptions(events="staged"), CompileOptions(flavour="numeric"),
        CompileOptions(events="per-step")]
@@ -73,7 +73,7 @@ def test_goto_precondition_equals_the_rows(options):
 
 @pytest.mark.parametrize("belief", ["covariance", "trace"])
 def test_pddlplus_staged_rows_are_written_by_goto_only(belief):
-    """The argument of :func:`tmpgen.compiler._chance_staged` rests on it: only goto_waypoint writes
+    """The argument of :func:`tmpgen.compiler.compiler._chance_staged` rests on it: only goto_waypoint writes
     the xchR, nothing but reached reads them, and no goto starts while (moving)."""
     c = build(CompileOptions(belief=belief), eta=0.5, chance=True)
     ds = domain_schema(c.model)
@@ -89,10 +89,10 @@ def test_pddlplus_staged_rows_are_written_by_goto_only(belief):
 
 
 def test_ground_form_stages_the_row_values_and_checks_them_in_belief_apply():
-    """The ground numeric form (tmpgen.grounding): no goto precondition reads the covariance; each
+    """The ground numeric form (tmpgen.compiler.grounding): no goto precondition reads the covariance; each
     goto assigns xch<r> = row r . sym_vec(Sigma) on the entry covariance (0 past the edge's rows),
     and belief_apply needs every xch<r> <= 1: exactly the lifted rows, at random PSD entries."""
-    from tmpgen.encoding import Assign, Ref, evaluate
+    from tmpgen.compiler.encoding import Assign, Ref, evaluate
 
     c = build(CompileOptions(flavour="numeric"), eta=0.5, chance=True)
     m = c.model
@@ -144,7 +144,7 @@ def test_chance_off_and_names():
 
 
 def test_k_sigma_from_the_scenario(tmp_path):
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
     from tmpgen.scenario.scenario import load_scenario
 
     from test_compiler import TINY
@@ -159,7 +159,7 @@ def test_k_sigma_from_the_scenario(tmp_path):
 
 
 def test_reach_precheck_proves_no_safe_plan(tmp_path):
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
     from tmpgen.precheck import reach_precheck
     from tmpgen.scenario.scenario import load_scenario
 

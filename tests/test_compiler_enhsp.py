@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from tmpgen.compiler import compile
-from tmpgen.encoding import CompileOptions
+from tmpgen.compiler.compiler import compile
+from tmpgen.compiler.encoding import CompileOptions
 from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import load_scenario
 

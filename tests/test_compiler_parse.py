@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from unified_planning.io import PDDLReader, PDDLWriter
 
-from tmpgen.compiler import compile
-from tmpgen.encoding import CompileOptions
+from tmpgen.compiler.compiler import compile
+from tmpgen.compiler.encoding import CompileOptions
 from tmpgen.errors import SamplingError
 from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import bundled_scenarios, load_scenario

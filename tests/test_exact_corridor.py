@@ -20,7 +20,7 @@ from unified_planning.engines import PlanGenerationResultStatus as PGS
 from unified_planning.shortcuts import OneshotPlanner, Problem
 
 from tmpgen.belief.belief import edge_beliefs
-from tmpgen.compiler import CompileOptions, TmpgenProblem, compile
+from tmpgen.compiler.compiler import CompileOptions, TmpgenProblem, compile
 from tmpgen.planners.exact.engine import ENGINE_NAME, NotATmpgenProblem, register_engine, solve_problem
 from tmpgen.planners.exact import exact_plan
 from tmpgen.planners.status import Status

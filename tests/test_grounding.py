@@ -1,4 +1,4 @@
-"""The ground, staged ENHSP form of the numeric flavour (tmpgen.grounding): equivalence with the
+"""The ground, staged ENHSP form of the numeric flavour (tmpgen.compiler.grounding): equivalence with the
 lifted goto_waypoint on every edge, the map back, determinism, UP round trip, and ENHSP for real."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from test_compiler import Interpreter, build
 
-from tmpgen.compiler import domain_schema, problem_schema
-from tmpgen.encoding import COV_FLUENTS, CompileOptions
+from tmpgen.compiler.compiler import domain_schema, problem_schema
+from tmpgen.compiler.encoding import COV_FLUENTS, CompileOptions
 from tmpgen.errors import CompileError
-from tmpgen.grounding import APPLY, GroundTask, enhsp_task, ground_schemas
+from tmpgen.compiler.grounding import APPLY, GroundTask, enhsp_task, ground_schemas
 from tmpgen.planners.runner import find_java
 from tmpgen.solve import solve
 

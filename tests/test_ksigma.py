@@ -15,8 +15,8 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.compiler import Compiled
-from tmpgen.manifest import Manifest, PlannedAt
+from tmpgen.compiler.compiler import Compiled
+from tmpgen.compiler.manifest import Manifest, PlannedAt
 from tmpgen.pipeline import run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -142,7 +142,7 @@ def test_solve_takes_eta_and_k_sigma_like_build(tmp_path, scenario):
 
     assert compiled_problem(done.compiled).eta == 0.4
     b = tmp_path / "B"
-    from tmpgen.encoding import DEFAULT_FLAVOUR  # solve's flavour for a scenario
+    from tmpgen.compiler.encoding import DEFAULT_FLAVOUR  # solve's flavour for a scenario
 
     _invoke("build", str(scenario), "-o", str(b), "--eta", "0.4", "--k-sigma", "2", "--flavour", DEFAULT_FLAVOUR)
     built = json.loads((b / "names.json").read_text())

@@ -1,4 +1,4 @@
-"""tmpgen.manifest: names.json round trip, the one loader's errors, the one scenario resolver, and
+"""tmpgen.compiler.manifest: names.json round trip, the one loader's errors, the one scenario resolver, and
 no other module reading names.json."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from tmpgen.compiler import CompileOptions, Compiled, compile
+from tmpgen.compiler.compiler import CompileOptions, Compiled, compile
 from tmpgen.errors import CompileError, TmpgenError
-from tmpgen.manifest import NAMES_FORMAT, Manifest
+from tmpgen.compiler.manifest import NAMES_FORMAT, Manifest
 from tmpgen.scenario.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,7 +88,7 @@ def test_partial_manifest_reads_as_missing():
 
 
 def test_only_the_manifest_reads_names_json():
-    """No module but tmpgen/manifest.py makes the path of a names.json (others go through Manifest)."""
+    """No module but tmpgen/compiler/manifest.py makes the path of a names.json (others go through Manifest)."""
     readers = []
     for f in sorted((ROOT / "tmpgen").rglob("*.py")):
         if f.name == "manifest.py":

@@ -13,7 +13,7 @@ from unified_planning.engines import LogLevel, LogMessage
 from unified_planning.engines import PlanGenerationResultStatus as PGS
 
 from tmpgen.planners.enhsp import PddlText, TmpgenEnhspEngine
-from tmpgen.planners.params import DEFAULT_PARAMS, default_params, enhsp_params
+from tmpgen.compiler.params import DEFAULT_PARAMS, default_params, enhsp_params
 from tmpgen.planners.status import EXIT_CODES, Status, from_up_status, to_up_status
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,7 +63,7 @@ def test_one_status_class_in_the_package():
             for name in names:
                 if name in ("Status", "DEFAULT_PARAMS"):
                     defined.setdefault(name, []).append(str(f.relative_to(ROOT)))
-    assert defined == {"Status": ["tmpgen/planners/status.py"], "DEFAULT_PARAMS": ["tmpgen/planners/params.py"]}
+    assert defined == {"Status": ["tmpgen/planners/status.py"], "DEFAULT_PARAMS": ["tmpgen/compiler/params.py"]}
 
 
 @pytest.mark.parametrize("module", sorted(p.name for p in (ROOT / "tmpgen" / "planners" / "exact").glob("*.py")
@@ -82,7 +82,7 @@ def test_exact_search_imports_no_unified_planning(module):
 @pytest.mark.parametrize("flavour", sorted(DEFAULT_PARAMS))
 def test_names_json_records_what_solve_runs(flavour):
     """names.json's enhsp_params is the table's row with -delta and -pt: the engine's command."""
-    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.scenario import load_scenario
 
     c = compile(load_scenario(ROOT / "tests" / "golden" / "tiny.yaml"), options=CompileOptions(flavour=flavour))

@@ -193,7 +193,7 @@ DOOR = Path(__file__).resolve().parent / "data" / "door.yaml"
 def _door(poses: int = 12, chance: bool = True):
     """tests/data/door.yaml compiled with the chance constraint: at 12 poses no edge through the
     door survives it (the start's 3-sigma ellipse does not fit the 0.3 m clearance)."""
-    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.geometry import build_world
 
     sc = load_scenario(DOOR).with_planning(poses=poses)
@@ -304,7 +304,7 @@ def test_exact_leaves_tells_geometry_from_the_rows_conservatism() -> None:
     they are a sound, conservative bound); from a belief 25 times larger it leaves at the door."""
     import numpy as np
 
-    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
     from tmpgen.precheck import Bottleneck, exact_leaves, safe_beliefs
@@ -400,7 +400,7 @@ def test_densify_needs_a_tmpgen_build(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_solve_densify_reports_its_rounds_and_writes_the_densified_build(tmp_path: Path) -> None:
-    from tmpgen.compiler import Compiled
+    from tmpgen.compiler.compiler import Compiled
     from tmpgen.pipeline import run
 
     c, _ = _door()
@@ -447,7 +447,7 @@ def test_exact_precheck_proves_no_safe_plan_before_enhsp_runs() -> None:
     passes) but no belief meets the rows all the way below eta; ``solve`` (ENHSP) answers with the
     exact search's proof and where the safe search stops, before Java starts; the exact planner
     without pre-checks gives the same reason."""
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
     from tmpgen.scenario.geometry import build_world
     from tmpgen.planners.status import Status
     from tmpgen.precheck import safe_part
@@ -481,7 +481,7 @@ def test_eta_precheck_says_when_the_chance_constraint_cuts_the_goal_off() -> Non
 def test_solve_says_where_when_the_goal_is_cut_off_and_eta_is_set() -> None:
     """With an eta the eta pre-check would also refuse a goal no walk reaches, but only the roadmap
     pre-check says where the safe part ends: ``solve`` asks it first."""
-    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.geometry import build_world
     from tmpgen.planners.status import Status
     from tmpgen.solve import solve

@@ -442,7 +442,7 @@ def test_roadmap_json_refuses(tmp_path: Path, edit, message: str) -> None:  # ty
     (_set(["nodes", 0, "x"], 1.0), r"roadmap: start: node s at \(1, 1\) is not the scenario's start"),
 ])
 def test_roadmap_must_fit_the_map(tmp_path: Path, edit, message: str) -> None:  # type: ignore[no-untyped-def]
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
 
     rm = Roadmap.read(_roadmap(tmp_path, edit))
     with pytest.raises(ScenarioError, match=message):
@@ -450,7 +450,7 @@ def test_roadmap_must_fit_the_map(tmp_path: Path, edit, message: str) -> None:  
 
 
 def test_roadmap_edge_through_a_wall(tmp_path: Path) -> None:
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
 
     text = (GOLDEN / "tiny.yaml").read_text().replace(
         "  boundary: [[0, 0], [6, 0], [6, 3], [0, 3]]",
@@ -477,7 +477,7 @@ def test_roadmap_json_fuzz(tmp_path_factory: pytest.TempPathFactory, data: bytes
 
 
 def test_scenario_path_is_recorded_absolute(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
 
     (tmp_path / "cases").mkdir()
     (tmp_path / "cases" / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text())

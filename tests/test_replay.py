@@ -342,8 +342,8 @@ def _ground(problem):
 
 
 def _gen_problems():
-    from tmpgen.compiler import compile
-    from tmpgen.encoding import CompileOptions
+    from tmpgen.compiler.compiler import compile
+    from tmpgen.compiler.encoding import CompileOptions
     from tmpgen.roadmap.roadmap import Roadmap
     from tmpgen.scenario.scenario import load_scenario
     golden = Path(__file__).parent / "golden"

@@ -379,7 +379,7 @@ def test_cli_scenario_end_to_end(tmp_path, args):
 
 
 def test_cli_build_directory(tmp_path):
-    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
     path = resolve_scenario_path("corridor")
@@ -427,7 +427,7 @@ def test_engine_solves_a_compiled_problem_as_is():
     from unified_planning.plans import TimeTriggeredPlan
     from unified_planning.shortcuts import OneshotPlanner
 
-    from tmpgen.compiler import CompileOptions, compile
+    from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
     path = resolve_scenario_path("corridor")

@@ -14,7 +14,7 @@ import pytest
 
 from tmpgen.errors import PlannerError
 from tmpgen.planners.enhsp_output import PrintedHappening, Interpretation, final_state, interpret, is_timed, transition_names
-from tmpgen.planners.params import DEFAULT_PARAMS, enhsp_params
+from tmpgen.compiler.params import DEFAULT_PARAMS, enhsp_params
 from tmpgen.planners.status import EXIT_CODES, Status
 from tmpgen.solve import SolveResult, path_of, result_files, summary
 

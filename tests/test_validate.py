@@ -27,7 +27,7 @@ def _scenario_path(name: str) -> str:
 
 
 def _compiled(name: str):
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
     from tmpgen.scenario.scenario import load_scenario
 
     path = _scenario_path(name)

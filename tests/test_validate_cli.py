@@ -117,7 +117,7 @@ def test_sequential_flag(tmp_path: Path) -> None:
 def test_build_directory_mode(tmp_path: Path) -> None:
     from importlib.resources import files
 
-    from tmpgen.compiler import Compiled, compile
+    from tmpgen.compiler.compiler import Compiled, compile
     from tmpgen.errors import CompileError
     from tmpgen.scenario.scenario import load_scenario
 

@@ -3,7 +3,7 @@
 The public API, one stage per name::
 
     load_scenario(path)                  -> Scenario      (tmpgen.scenario.scenario)
-    compile(scenario, options=...)       -> Compiled      (tmpgen.compiler; CompileOptions)
+    compile(scenario, options=...)       -> Compiled      (tmpgen.compiler.compiler; CompileOptions)
     solve(compiled, planner="enhsp")     -> SolveResult   (tmpgen.solve; Status)
     validate(compiled, plan)             -> Verdict       (tmpgen.validate; Plan)
     run(scenario, validate=True)         -> RunResult     (tmpgen.pipeline: all of the above)
@@ -26,8 +26,8 @@ import types
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .compiler import Compiled, compile
-    from .encoding import CompileOptions
+    from .compiler.compiler import Compiled, compile
+    from .compiler.encoding import CompileOptions
     from .errors import (ArgumentError, CompileError, InputFileError, OptionError, OutputError, PlannerError,
                          SamplingError, ScenarioError, TmpgenError, ValidationError)
     from .pipeline import RunResult, run
@@ -45,9 +45,9 @@ _ERRORS = ("ArgumentError", "CompileError", "InputFileError", "OptionError", "Ou
 _LAZY = {
     "load_scenario": "tmpgen.scenario.scenario",
     "Scenario": "tmpgen.scenario.scenario",
-    "compile": "tmpgen.compiler",
-    "CompileOptions": "tmpgen.encoding",
-    "Compiled": "tmpgen.compiler",
+    "compile": "tmpgen.compiler.compiler",
+    "CompileOptions": "tmpgen.compiler.encoding",
+    "Compiled": "tmpgen.compiler.compiler",
     "solve": "tmpgen.solve",
     "SolveResult": "tmpgen.solve",
     "Status": "tmpgen.planners.status",

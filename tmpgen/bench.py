@@ -39,7 +39,7 @@ from typing import Any
 
 from .errors import TmpgenError
 from .precheck import Precheck
-from .encoding import DEFAULT_FLAVOUR
+from .compiler.encoding import DEFAULT_FLAVOUR
 from .planners.runner import JVM_OPTIONS
 
 __all__ = ["Case", "Run", "Precheck", "Profile", "BenchResult", "enhsp_profile", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
@@ -260,7 +260,7 @@ def _scenario(case: Case) -> Any:
 
 
 def _build(case: Case, workdir: str) -> Any:
-    from .compiler import CompileOptions, compile
+    from .compiler.compiler import CompileOptions, compile
     from .scenario.scenario import resolve_scenario_path
 
     compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief,

@@ -19,7 +19,7 @@ runs before it gives up.  Each round:
    shrinks the belief before the passage); per frontier edge a pose near it with the largest
    wall clearance (away from the wall the edge grazes);
 4. the task is recompiled on the larger roadmap (beliefs, chance rows, dropped edges: the
-   compile of :func:`tmpgen.compiler.compile`, nothing reused) and checked again.
+   compile of :func:`tmpgen.compiler.compiler.compile`, nothing reused) and checked again.
 
 It stops when the safe part holds the goal and the reach pre-check passes (a safe route exists
 on the roadmap, up to the horizon: the planner decides), when the budget is spent, or when a
@@ -193,7 +193,7 @@ def _regions(compiled: Any, world: Any, frontier: list[tuple[int, int]], safe: d
 def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densified:
     """Densify ``compiled``'s roadmap where the safe search stops (module docstring), at most
     ``budget`` poses; returns the last compiled task (``compiled`` itself when nothing was added)."""
-    from .compiler import compile
+    from .compiler.compiler import compile
     from .precheck import nearest_to_goal, reach_precheck, safe_beliefs
     from .roadmap.sampling import densify
 

@@ -2,7 +2,7 @@
 start (:func:`tmpgen.roadmap.roadmap.shortest_from_start`), the exact planner's remaining distance and
 time to the goal and its finish bounds (:mod:`tmpgen.planners.exact`), the ENHSP guide's
 distances (:mod:`tmpgen.planners.guide`), the compiler's fewest steps to the goal
-(:func:`tmpgen.encoding.steps_to_goal`).  :func:`arc_distances` is the form for a list of arcs,
+(:func:`tmpgen.compiler.encoding.steps_to_goal`).  :func:`arc_distances` is the form for a list of arcs,
 forward or to the seeds over the reversed arcs.  Standard library only.
 """
 

@@ -2,11 +2,11 @@
 ``tmpgen bench`` both call.
 
 ``source`` is a scenario (a ``.yaml`` path, a bundled name such as ``"corridor"``, or a
-:class:`~tmpgen.scenario.scenario.Scenario`), a :class:`~tmpgen.compiler.Compiled`, a build directory, or a
+:class:`~tmpgen.scenario.scenario.Scenario`), a :class:`~tmpgen.compiler.compiler.Compiled`, a build directory, or a
 ``(domain.pddl, problem.pddl)`` pair.  A scenario is compiled (with the ``delta``/``dfactor``/
 ``poses``/``eta``/``k_sigma`` overrides and the ``flavour``/``belief``/``battery`` options, as
 ``tmpgen build`` compiles it: names.json records the ``eta`` and ``k_sigma`` every later stage
-reads, :class:`~tmpgen.manifest.PlannedAt`); built files keep their
+reads, :class:`~tmpgen.compiler.manifest.PlannedAt`); built files keep their
 settings, and an override that differs from them is refused.  A build directory with names.json
 is recompiled (:meth:`Compiled.from_dir`, its files verified equal), so the ground form, the
 pre-check and the UP plan work as from a scenario; files that cannot be rebuilt run as given.
@@ -29,12 +29,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Union
 
-from .encoding import DEFAULT_FLAVOUR
+from .compiler.encoding import DEFAULT_FLAVOUR
 from .errors import ArgumentError, CompileError, PlannerError, ScenarioError, TmpgenError
-from .manifest import Manifest
+from .compiler.manifest import Manifest
 
 if TYPE_CHECKING:  # tmpgen.solve loads unified-planning (seconds): imported where a run needs it
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
     from .planners.status import Status
     from .scenario.scenario import Scenario
     from .solve import SolveResult
@@ -79,7 +79,7 @@ def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None,
                       poses: int | None, flavour: str | None, belief: str | None,
                       battery: str | None, chance: bool | None = None, eta: float | None = None,
                       k_sigma: float | None = None) -> "Compiled":
-    from .compiler import CompileOptions, compile
+    from .compiler.compiler import CompileOptions, compile
     from .scenario.scenario import Scenario, load_scenario, resolve_scenario_path
 
     path = None
@@ -136,7 +136,7 @@ def check_file_overrides(manifest: Manifest | None, *, delta: float | None = Non
 def _rebuilt(directory: Path) -> "tuple[Compiled | None, str | None]":
     """The build directory recompiled from names.json and None, or None and the reason it cannot
     be: the files then run as given, the result says why, and the validator reports it too."""
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
 
     try:
         return Compiled.from_dir(directory), None
@@ -198,9 +198,9 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     from dataclasses import replace
 
     from .arguments import check_memory_mb, check_timeout, check_type, given
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
     from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, check_replaceable, output_directory, publish
-    from .planners.params import check_params
+    from .compiler.params import check_params
     from .scenario.scenario import Scenario
     from .solve import read_names, result_files, solve
 

@@ -31,7 +31,7 @@ from .roadmap.roadmap import Roadmap, shortest_from_start
 from .scenario.scenario import Scenario
 
 if TYPE_CHECKING:
-    from .encoding import Model
+    from .compiler.encoding import Model
 
 
 @dataclass(frozen=True)

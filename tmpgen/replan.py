@@ -136,7 +136,7 @@ class _Planner:
 
     def __init__(self, execution: Any, options: ReplanOptions):
         from .belief.belief import edge_beliefs
-        from .manifest import Manifest
+        from .compiler.manifest import Manifest
         from .simulate import SimulationError
 
         rep = execution.report
@@ -151,7 +151,7 @@ class _Planner:
 
     def plan(self, node: int, Sigma: np.ndarray, charge: float | None, elapsed: float) -> tuple[list[int] | None, float]:
         """(new node path or None, wall time)."""
-        from .compiler import compile
+        from .compiler.compiler import compile
         from .errors import TmpgenError
         from .planners.exact import exact_plan
         from .report import path_nodes

@@ -39,7 +39,7 @@ import numpy as np
 
 from .errors import TmpgenError
 from .fileio import PLOT_FILES  # the files write_plots writes (re-exported)
-from .manifest import Manifest, PlannedAt
+from .compiler.manifest import Manifest, PlannedAt
 from .plan import Plan, plan_path, step_cap
 
 if TYPE_CHECKING:
@@ -76,7 +76,7 @@ class PlanReport:
     (one per-edge map: what the lifted encoding computes); both None unless the plan was made in
     trace mode; ``planner_trace`` the planner's final trace
     (result.json); ``planned_at`` the ``k_sigma`` and ``eta`` the task was planned at (names.json,
-    :class:`~tmpgen.manifest.PlannedAt`): the ellipses are drawn, and the run simulated, at that
+    :class:`~tmpgen.compiler.manifest.PlannedAt`): the ellipses are drawn, and the run simulated, at that
     ``k_sigma`` unless a caller overrides it.
     """
 

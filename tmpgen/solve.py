@@ -3,10 +3,10 @@ task and returns a frozen, keyword-built :class:`SolveResult`.
 
 The parts live in :mod:`tmpgen.planners`: the child-process runner and Java lookup
 (:mod:`~tmpgen.planners.runner`), ENHSP's output parser (:mod:`~tmpgen.planners.enhsp_output`),
-the parameter table (:mod:`~tmpgen.planners.params`), the ``tmpgen-enhsp`` engine
+the parameter table (:mod:`~tmpgen.compiler.params`), the ``tmpgen-enhsp`` engine
 (:mod:`~tmpgen.planners.enhsp`), the one :class:`~tmpgen.planners.status.Status`, and the exact
 planner (:mod:`~tmpgen.planners.exact`, :mod:`~tmpgen.planners.exact.engine`).  A build
-directory's names.json is read through :class:`tmpgen.manifest.Manifest`.
+directory's names.json is read through :class:`tmpgen.compiler.manifest.Manifest`.
 """
 
 from __future__ import annotations
@@ -21,17 +21,17 @@ from typing import TYPE_CHECKING, Any, Union
 
 from .arguments import check_memory_mb, check_positive, check_timeout, check_type, given
 from .errors import ArgumentError, PlannerError
-from .manifest import Manifest
+from .compiler.manifest import Manifest
 from .plan import Plan, plan_waypoints
 from .planners.enhsp import ENGINE_NAME, PddlText, TmpgenEnhspEngine, register_engines
 from .planners.enhsp_output import PrintedHappening, final_state, is_timed, number
-from .planners.params import DEFAULT_PARAMS, enhsp_params
+from .compiler.params import DEFAULT_PARAMS, enhsp_params
 from .planners.runner import find_java
 from .planners.up_plan import from_up_plan
 from .planners.status import EXIT_CODES, Status, from_up_status
 
 if TYPE_CHECKING:
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
 
 #: What :func:`solve` accepts: a compiled task, a build directory, or (domain.pddl, problem.pddl).
 SolveInput = Union["Compiled", str, Path, tuple[Union[str, Path], Union[str, Path]]]
@@ -135,12 +135,12 @@ class _Inputs:
     domain: str
     problem: str
     manifest: Manifest | None
-    compiled: Any  # a tmpgen.compiler.Compiled, or None for files
+    compiled: Any  # a tmpgen.compiler.compiler.Compiled, or None for files
     directory: Path | None
 
 
 def read_names(directory: str | Path) -> Manifest | None:
-    """``DIR/names.json`` as a :class:`~tmpgen.manifest.Manifest`, or None when there is none (raw PDDL files)."""
+    """``DIR/names.json`` as a :class:`~tmpgen.compiler.manifest.Manifest`, or None when there is none (raw PDDL files)."""
     return Manifest.find(directory, error=PlannerError)
 
 
@@ -212,7 +212,7 @@ def _compiled_problem(inputs: _Inputs) -> Any:
     if inputs.manifest is None or inputs.directory is None:
         raise PlannerError("planners other than 'enhsp' need a compiled problem: give a scenario or a build "
                            "directory with names.json")
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
 
     return Compiled.from_dir(inputs.directory).up_problem
 
@@ -324,16 +324,16 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     """Solve a compiled task with ENHSP (or the exact planner, or any unified-planning engine) and
     read the outcome.
 
-    ``compiled_or_paths``: a :class:`tmpgen.compiler.Compiled`, a build directory, or a
+    ``compiled_or_paths``: a :class:`tmpgen.compiler.compiler.Compiled`, a build directory, or a
     ``(domain.pddl, problem.pddl)`` pair (names.json beside the problem gives the compile Delta,
     the flavour and the waypoints).  ``params``: ENHSP options (default: the flavour's row of
-    :data:`tmpgen.planners.params.DEFAULT_PARAMS`); ``-delta`` is added from the compile Delta and
+    :data:`tmpgen.compiler.params.DEFAULT_PARAMS`); ``-delta`` is added from the compile Delta and
     must equal it.  ``through_up``: run through ``OneshotPlanner(name='tmpgen-enhsp')`` (default)
     or call the engine directly.  ``precheck``: for a Compiled task, the sound battery, eta and
     roadmap pre-checks (:mod:`tmpgen.precheck`) answer "no plan exists" before any planner runs
     when they can, and before ENHSP a budgeted exact search (:func:`_exact_precheck`).
     ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged form
-    (:func:`tmpgen.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
+    (:func:`tmpgen.compiler.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
     given).  ``planner``: ``enhsp``, ``exact`` (``tmpgen-exact``) or the name of any installed
     unified-planning engine that supports the problem kind (:func:`up_engine_problem`: ``lpg``,
     ``tamer`` take the numeric flavour, without its metric); it needs a compiled task.
@@ -403,8 +403,8 @@ def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str |
     model = getattr(inputs.compiled, "model", None)
     if anytime and params is None and ground and _guidable(inputs):
         return _enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path, known)
-    # PDDL+ carries the rows staged (tmpgen.compiler._chance_staged) and so does the numeric ground
-    # form (tmpgen.grounding): ENHSP grounds them about as fast as none, one run on the full task;
+    # PDDL+ carries the rows staged (tmpgen.compiler.compiler._chance_staged) and so does the numeric ground
+    # form (tmpgen.compiler.grounding): ENHSP grounds them about as fast as none, one run on the full task;
     # lifted numeric files (ground=False) get them lazily
     if (model is not None and model.chance and model.options.belief == "covariance"
             and model.options.flavour == "numeric" and not ground):
@@ -423,9 +423,9 @@ def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], t
     ENHSP's grounder compares every distinct ground condition with every transition, so edges
     with their own covariance rows ground slowly (~0.2 s per edge on the corridor; docs/encoding.md
     "Chance constraint"; the numeric ground form stages the rows instead,
-    :mod:`tmpgen.grounding`), so ENHSP first solves the task with no rows, tmpgen checks the plan's
+    :mod:`tmpgen.compiler.grounding`), so ENHSP first solves the task with no rows, tmpgen checks the plan's
     edges against their rows at the covariance the encoding brings to them
-    (:func:`tmpgen.encoding.chance_violations`), adds the rows of the violated edges and solves
+    (:func:`tmpgen.compiler.encoding.chance_violations`), adds the rows of the violated edges and solves
     again, until a plan meets every row on its path.  Sound and complete for the full task: each
     round's task is a relaxation of it (fewer preconditions), so "unsolvable" in a round proves
     the full task unsolvable, and a plan meeting every row of its own edges meets every
@@ -469,7 +469,7 @@ def _ground_runner(inputs: _Inputs, engine_params: dict[str, Any], through_up: b
                    java_path: str) -> Any:
     """``run(task, params, timeout)``: one ENHSP run on a ground task's texts (the plan mapped
     back onto the compiled problem), as :mod:`tmpgen.planners.anytime` calls it."""
-    from .planners.params import with_trajectory
+    from .compiler.params import with_trajectory
 
     problem = inputs.compiled.up_problem
 
@@ -532,7 +532,7 @@ class ParetoResult:
 
 def pareto(compiled: Any, *, timeout: float | None = 60.0, java: str | None = None, memory_mb: int | None = None,
            max_points: int = 16, weights: Sequence[float] | None = None) -> ParetoResult:
-    """ENHSP's trade-off points (weighted sums, :data:`tmpgen.planners.params.ANYTIME`
+    """ENHSP's trade-off points (weighted sums, :data:`tmpgen.compiler.params.ANYTIME`
     ``front_weights``) and the exact front (at most ``max_points``) for a numeric, covariance-mode
     Compiled task, each within ``timeout`` seconds; ``weights`` overrides ``front_weights``."""
     from .planners.anytime import anytime_front
@@ -550,7 +550,7 @@ def pareto(compiled: Any, *, timeout: float | None = 60.0, java: str | None = No
 
 
 def _violations(model: Any, path: Sequence[tuple[str, ...]]) -> list[tuple[str, str]]:
-    from .encoding import chance_violations
+    from .compiler.encoding import chance_violations
 
     names = {w.lower(): w for w in model.waypoints}  # ENHSP prints lower case
     return chance_violations(model, [(names.get(a.lower(), a), names.get(b.lower(), b)) for a, b in path])

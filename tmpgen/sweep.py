@@ -275,8 +275,8 @@ def run_cell(cell: Cell, runs: int, timeout: float, *, scenario_path: str | None
     """
     from unified_planning.environment import get_environment
 
-    from .compiler import CompileOptions, compile
-    from .encoding import DEFAULT_FLAVOUR
+    from .compiler.compiler import CompileOptions, compile
+    from .compiler.encoding import DEFAULT_FLAVOUR
     from .pipeline import run
     from .scenario.scenario import load_scenario
 

@@ -48,7 +48,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from .encoding import horizon_steps
+from .compiler.encoding import horizon_steps
 from .attachments.chance import DEFAULT_SPACING  # the chance constraint holds at this spacing
 from .errors import CompileError, ValidationError
 from .scenario.geometry import ellipse_polygon
@@ -56,7 +56,7 @@ from .plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
 
 if TYPE_CHECKING:
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
 
 __all__ = ["Verdict", "validate", "GOTO"]
 
@@ -126,7 +126,7 @@ class Verdict:
 
 def _load(compiled_or_dir: "Compiled | str | Path") -> "Compiled":
     if isinstance(compiled_or_dir, (str, Path)):
-        from .compiler import Compiled
+        from .compiler.compiler import Compiled
 
         d = Path(compiled_or_dir)
         if not d.is_dir():

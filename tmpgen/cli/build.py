@@ -58,8 +58,8 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
           belief: str, flavour: str, events: str, trace_weight: float, battery: str, chance: bool, ground: bool,
           portable: bool) -> None:
     """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
-    from ..compiler import compile
-    from ..encoding import CompileOptions
+    from ..compiler.compiler import compile
+    from ..compiler.encoding import CompileOptions
     from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, output_directory, publish
     from ..roadmap.roadmap import Roadmap
     from ..scenario.scenario import load_scenario, resolve_scenario_path
@@ -74,7 +74,7 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
         compiled = compile(sc, roadmap=roadmap, options=options, scenario_path=str(path.resolve()))
         files = compiled.files()
         if ground:
-            from ..grounding import enhsp_task
+            from ..compiler.grounding import enhsp_task
 
             files.update({f"ground/{k}": v for k, v in enhsp_task(compiled.model).files().items()})
         # the set replaces the previous build as a whole, and the plan, result and plots made from it;
@@ -88,8 +88,8 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
                + ("" if m.k_sigma is None else f"; chance constraint k = {m.k_sigma:g}, {m.chance_dropped} edges "
                   "dropped (no reachable belief keeps their ellipses in the safe space)"))
     if portable:
-        from ..compiler import portable_belief_error
-        from ..encoding import PORTABLE_DIGITS
+        from ..compiler.compiler import portable_belief_error
+        from ..compiler.encoding import PORTABLE_DIGITS
 
         err = portable_belief_error(compiled)
         click.echo(f"portable: numbers to {PORTABLE_DIGITS} significant digits; goal trace along the shortest "

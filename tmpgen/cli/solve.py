@@ -13,7 +13,7 @@ from typing import Any
 import click
 
 from ..arguments import check_memory_mb, check_timeout
-from ..encoding import DEFAULT_FLAVOUR
+from ..compiler.encoding import DEFAULT_FLAVOUR
 from ..errors import PlannerError
 from .common import api_option, eta_option, k_sigma_option, poses_note, tmpgen_errors
 

@@ -20,7 +20,7 @@ EXIT_INVALID = 4
 def _read_plan(path: Path, *, timed: bool, directory: Path | None = None) -> Plan:
     """The plan file, its length bounded before it is parsed: by the task of ``directory``'s
     names.json (:func:`tmpgen.plan.step_cap`) when there is one, else by ``limits.PLAN_STEPS``."""
-    from ..manifest import Manifest
+    from ..compiler.manifest import Manifest
     from ..plan import step_cap
 
     manifest = Manifest.find(directory, error=ValidationError) if directory is not None else None

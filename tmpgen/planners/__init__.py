@@ -1,7 +1,7 @@
 """The planners stage: everything that runs a planner on a compiled task.
 
 * :mod:`~tmpgen.planners.status` -- the one :class:`Status`, its exit codes, the UP mapping;
-* :mod:`~tmpgen.planners.params` -- ENHSP's parameter table (the only one);
+* :mod:`~tmpgen.compiler.params` -- ENHSP's parameter table (the only one);
 * :mod:`~tmpgen.planners.runner` -- Java lookup and the child-process runner;
 * :mod:`~tmpgen.planners.enhsp_output` -- ENHSP's output parser (pure functions of text);
 * :mod:`~tmpgen.planners.enhsp` -- the ``tmpgen-enhsp`` UP engine;

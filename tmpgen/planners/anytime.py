@@ -3,7 +3,7 @@ the distance / trace trade-off front it finds.
 
 ENHSP cannot minimise ``J = dist + w tr(Sigma_g)`` itself (it crashes on a ``:metric`` that reads
 a covariance fluent, docs/solve.md), but it accepts ``J < J_b`` as a linear goal condition.  So
-:func:`anytime_solve` runs greedy search (:data:`tmpgen.planners.params.ANYTIME`) on the guided
+:func:`anytime_solve` runs greedy search (:data:`tmpgen.compiler.params.ANYTIME`) on the guided
 ground task (:func:`tmpgen.planners.guide.guided_task`: dead edges left out, per-edge and
 per-node finish bounds as preconditions) and bisects the cost:
 
@@ -41,10 +41,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import PlannerError
-from ..grounding import GroundTask
+from ..compiler.grounding import GroundTask
 from ..plan import GOTO
 from .guide import Guide, compute_guide, guided_task, path_cost
-from .params import ANYTIME
+from ..compiler.params import ANYTIME
 from .status import Status
 
 __all__ = ["Round", "AnytimeOutcome", "anytime_solve", "FrontPoint", "EnhspFront", "anytime_front", "RunOnce"]

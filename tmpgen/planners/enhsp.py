@@ -34,9 +34,9 @@ from unified_planning.engines import LogLevel, LogMessage, PlanGenerationResult
 from up_enhsp.enhsp_planner import ENHSP_JAR, ENHSPEngine
 
 from ..errors import PlannerError
-from ..manifest import Manifest
+from ..compiler.manifest import Manifest
 from .enhsp_output import AIBR_CLAIM, Interpretation, Lift, interpret, lifted
-from .params import UP_ENHSP_DEFAULT, default_params, with_trajectory
+from ..compiler.params import UP_ENHSP_DEFAULT, default_params, with_trajectory
 from .runner import JVM_OPTIONS, Run, find_java, run_planner
 from .status import Status, to_up_status
 from .up_plan import to_up_plan
@@ -73,7 +73,7 @@ class TmpgenEnhspEngine(ENHSPEngine):
     (``-Xmx``), ``grace`` (seconds between SIGTERM and SIGKILL), ``trajectory`` (pass ``-pt`` and
     read the final state), ``aibr_retry`` (rerun with ``-dap`` when AIBR preprocessing claims the
     problem unsolvable), ``ground`` (default True: a numeric-flavour ``TmpgenProblem`` is solved in
-    its ground, staged form, :func:`tmpgen.grounding.enhsp_task`, and the plan lifted back).
+    its ground, staged form, :func:`tmpgen.compiler.grounding.enhsp_task`, and the plan lifted back).
     ``last_outcome`` records what the last call saw (output only: nothing of it is read back).
     """
 
@@ -162,21 +162,21 @@ class TmpgenEnhspEngine(ENHSPEngine):
                 return task.domain, task.problem, task
             model = info.get("model")
             if self._ground and model is not None and model.options.flavour == "numeric":
-                from ..grounding import enhsp_task
+                from ..compiler.grounding import enhsp_task
 
                 task = enhsp_task(model)
                 return task.domain, task.problem, task
             if "domain_text" in info and "problem_text" in info:
                 return info["domain_text"], info["problem_text"], None
             if model is not None:
-                from ..compiler import domain_schema, problem_schema, render
+                from ..compiler.compiler import domain_schema, problem_schema, render
 
                 return (*render(domain_schema(model), problem_schema(model), model), None)
         return None
 
     def _params_for(self, problem: Any) -> list[str]:
         """``params`` as given; without them, for a ``TmpgenProblem``, the flavour's defaults with the
-        compile Delta (:func:`~tmpgen.planners.params.default_params`); otherwise up-enhsp's own."""
+        compile Delta (:func:`~tmpgen.compiler.params.default_params`); otherwise up-enhsp's own."""
         info = getattr(problem, "tmpgen_info", None)
         if self.params is None and isinstance(info, Mapping) and isinstance(info.get("names"), Mapping):
             m = Manifest.from_json(info["names"])

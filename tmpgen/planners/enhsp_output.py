@@ -27,7 +27,7 @@ AIBR_CLAIM = "Problem Detected as Unsolvable by AIBR"
 
 
 class Lift(Protocol):
-    """What maps a ground action back to a lifted step (:class:`tmpgen.grounding.GroundTask`)."""
+    """What maps a ground action back to a lifted step (:class:`tmpgen.compiler.grounding.GroundTask`)."""
 
     def lift(self, name: str, args: tuple[str, ...]) -> tuple[str, tuple[str, ...]] | None: ...
 
@@ -370,7 +370,7 @@ def final_state(trajectory: str, *, all_fluents: bool = False) -> dict[str, floa
 
 def lifted(interp: Interpretation, task: Lift) -> Interpretation:
     """``interp`` with the ground task's actions mapped back to lifted steps
-    (:meth:`tmpgen.grounding.GroundTask.lift`); bookkeeping actions (``belief_apply``) dropped."""
+    (:meth:`tmpgen.compiler.grounding.GroundTask.lift`); bookkeeping actions (``belief_apply``) dropped."""
     out = []
     for h in interp.happenings:
         if h.kind == "action":

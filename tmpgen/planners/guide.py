@@ -70,11 +70,11 @@ from typing import Any
 
 import numpy as np
 
-from ..encoding import (
+from ..compiler.encoding import (
     COV_FLUENTS, Add, Assign, Atom, Cmp, Del, Model, Not, Num, Ref, Signature, Transition, add, mul, total, trace_expr,
 )
 from ..errors import PlannerError
-from ..grounding import GOTO_PREFIX, GroundTask, ground_schemas
+from ..compiler.grounding import GOTO_PREFIX, GroundTask, ground_schemas
 
 __all__ = ["EdgeGuide", "Guide", "compute_guide", "guided_task", "guided_schemas", "path_cost", "CHECK", "BLIND_SUFFIX", "SLACK", "guidable"]
 
@@ -217,7 +217,7 @@ def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None,
                 blind: bool = True, grid: float = 0.0) -> tuple[GroundTask, int]:
     """:func:`guided_schemas` rendered by the compiler's templates: the ground task and the number
     of roadmap edges it keeps."""
-    from ..compiler import render
+    from ..compiler.compiler import render
 
     gds, gps, back, kept = guided_schemas(model, guide, j_bound=j_bound, blind=blind, grid=grid)
     domain, problem = render(gds, gps, model, form="ground (ENHSP), guided")
@@ -226,7 +226,7 @@ def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None,
 
 def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
                    blind: bool = True, grid: float = 0.0) -> tuple[Any, Any, dict[str, Any], int]:
-    """ENHSP's ground task (:func:`tmpgen.grounding.ground_schemas`) with the guide's sound
+    """ENHSP's ground task (:func:`tmpgen.compiler.grounding.ground_schemas`) with the guide's sound
     pruning, and with ``j_bound`` the goal ``total-dist + w tr < j_bound`` and its per-edge caps
     (module docstring); the guide must be computed for the model's eta.  Returns the domain and
     problem schemas, the map back (ground action name -> lifted step) and the number of roadmap

@@ -65,7 +65,7 @@ from dataclasses import replace
 import numpy as np
 
 from ...attachments.edges import sym_vec
-from ...encoding import FINISH
+from ...compiler.encoding import FINISH
 from ...errors import PlannerError
 from ...graph import arc_distances
 from ...plan import Plan, PlanStep

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ...encoding import horizon_steps
+from ...compiler.encoding import horizon_steps
 from ...errors import PlannerError
 from .astar import _fmt, search
 from .front import Front, pareto_front
@@ -106,7 +106,7 @@ def tables_from_model(model: Any, roadmap: "Roadmap") -> dict[tuple[int, int], _
 def compiled_problem(compiled: Any) -> ExactProblem:
     """A compiled task's numbers as an :class:`ExactProblem` (the edges, chance rows, horizon and
     battery the PDDL holds; ``trace_weight`` the options', ``eta`` ``compiled.planned_at``'s), built
-    once per :class:`tmpgen.compiler.Compiled` for the exact pre-check and the guide (kept in its
+    once per :class:`tmpgen.compiler.compiler.Compiled` for the exact pre-check and the guide (kept in its
     ``__dict__``, as a ``functools.cached_property`` keeps its value; ``dataclasses.replace`` for
     another weight or eta).  A function of the exact planner, not a property of ``Compiled``: the
     compile stage imports no planner."""

@@ -3,7 +3,7 @@ unified-planning engine.
 
 :func:`register_engine` (no import-time side effects) makes ``OneshotPlanner(name='tmpgen-exact')``
 solve the problems that ``tmpgen.compile`` returns; a problem carrying only a build's names.json
-is rebuilt through :class:`tmpgen.manifest.Manifest`.
+is rebuilt through :class:`tmpgen.compiler.manifest.Manifest`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from unified_planning.engines.results import LogLevel, LogMessage
 from unified_planning.model import ProblemKind
 
 from ...errors import PlannerError
-from ...manifest import Manifest
+from ...compiler.manifest import Manifest
 from ..status import Status, to_up_status
 from ..up_plan import to_up_plan
 from .build import TIMINGS, exact_plan, tables_from_model
@@ -33,7 +33,7 @@ class NotATmpgenProblem(PlannerError):
 
 
 def info_from_names(names: Mapping[str, Any]) -> dict[str, Any]:
-    """``tmpgen_info`` rebuilt from a build directory's ``names.json`` (:class:`tmpgen.manifest.Manifest`:
+    """``tmpgen_info`` rebuilt from a build directory's ``names.json`` (:class:`tmpgen.compiler.manifest.Manifest`:
     scenario file, planning values, options and the roadmap inline), for problems that carry only
     the names."""
     m = Manifest.from_json(names, error=NotATmpgenProblem)
@@ -63,7 +63,7 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     The cost is the paper's ``distance + w tr(Sigma_goal)`` with ``w = options.trace_weight``
     (``CompileOptions.trace_weight``) unless ``trace_weight`` is given.  The files' own metric
     ``total-cost`` is the distance alone (ENHSP crashes on trace-dependent metrics, see
-    ``tmpgen.compiler._cost_effect``), i.e. ``trace_weight=0``.  The compiled numbers carry the
+    ``tmpgen.compiler.compiler._cost_effect``), i.e. ``trace_weight=0``.  The compiled numbers carry the
     task's edges and their collision chance rows, so the search answers the compiled task.
     ``epsilon``, ``exact_labels``: see :func:`~tmpgen.planners.exact.astar.search` (default: optimal).
     """

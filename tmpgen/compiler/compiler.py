@@ -33,11 +33,11 @@ from .encoding import (
     FINISH, STAGE_FLUENTS, arrival_threshold, significant, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
-from .errors import CompileError
+from ..errors import CompileError
 from .manifest import NAMES_FORMAT, Manifest, PlannedAt
-from .planners.params import default_params
-from .roadmap.roadmap import Roadmap
-from .scenario.scenario import Scenario
+from .params import default_params
+from ..roadmap.roadmap import Roadmap
+from ..scenario.scenario import Scenario
 
 WP, STEP = "waypoint", "step"
 FROM_TO = (("?from", WP), ("?to", WP))
@@ -56,7 +56,7 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
     ``chance``: the ``attachments.chance.ChanceTables`` of the same tables (``options.chance``);
     its blocked and dead edges (no reachable belief meets their constraint) are left out and counted
     (``Model.chance_dropped``), every other edge carries its rows."""
-    from .belief.belief import tables_in_edge_order
+    from ..belief.belief import tables_in_edge_order
 
     p = scenario.planning
     bat = scenario.battery
@@ -111,9 +111,9 @@ def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, 
     exact EKF at the planning step: ``{"trace_exact", "trace_files", "abs_error", "rel_error"}``."""
     import numpy as np
 
-    from .attachments.edges import apply_lft_matrix, apply_trace
-    from .belief.belief import path_belief
-    from .roadmap.roadmap import shortest_path
+    from ..attachments.edges import apply_lft_matrix, apply_trace
+    from ..belief.belief import path_belief
+    from ..roadmap.roadmap import shortest_path
 
     world = compiled.world if world is None else world
     rm, m = compiled.roadmap, compiled.model
@@ -283,7 +283,7 @@ def _chance_staged(model: Model) -> bool:
     A plan whose goto breaks a row is refused either way: unstaged at the goto ("unsatisfied
     precondition"), staged at the next happening (``reached`` never fires, the robot never
     arrives).  Rows an edge does not have are zero-padded (``0 <= 1``).  The numeric flavour keeps
-    the rows in ``goto_waypoint`` (ENHSP solves its ground form, :mod:`tmpgen.grounding`)."""
+    the rows in ``goto_waypoint`` (ENHSP solves its ground form, :mod:`tmpgen.compiler.grounding`)."""
     return model.chance and model.options.flavour == "pddl+"
 
 
@@ -564,7 +564,7 @@ def _templates() -> jinja2.Environment:
 
 def render(domain: DomainSchema, problem: ProblemSchema, model: Model, form: str | None = None) -> tuple[str, str]:
     """The domain and problem texts of the schemas; ``form`` names a derived form in the header
-    (``tmpgen.grounding``'s ground task for ENHSP), None for the lifted files."""
+    (``tmpgen.compiler.grounding``'s ground task for ENHSP), None for the lifted files."""
     env = _templates()
     header = {"delta": model.delta, "belief": model.options.belief, "flavour": model.options.flavour,
               "events": model.options.events, "horizon_steps": model.horizon_steps, "form": form}
@@ -577,9 +577,9 @@ def render(domain: DomainSchema, problem: ProblemSchema, model: Model, form: str
 
 
 def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_path: str | None) -> dict[str, Any]:
-    """names.json: the :class:`~tmpgen.manifest.Manifest` of this build, as JSON.  The scenario
+    """names.json: the :class:`~tmpgen.compiler.manifest.Manifest` of this build, as JSON.  The scenario
     path is recorded absolute; ``enhsp_params`` is what ``tmpgen solve`` runs without ``--params``
-    (:func:`tmpgen.planners.params.default_params`)."""
+    (:func:`tmpgen.compiler.params.default_params`)."""
     p = scenario.planning
     return Manifest(
         scenario_name=str(scenario.name), scenario_path=str(Path(scenario_path).resolve()) if scenario_path else None,
@@ -625,7 +625,7 @@ class _FastPathMismatch(Exception):
 
 
 class _UpBuilder:
-    """Translate the schema objects of :mod:`tmpgen.encoding` into UP objects (in ``problem``'s
+    """Translate the schema objects of :mod:`tmpgen.compiler.encoding` into UP objects (in ``problem``'s
     environment).
 
     The initial state goes through :meth:`set_initial_values`: tens of thousands of ground static
@@ -801,7 +801,7 @@ class _UpBuilder:
         same = self.ref(r, {}) is fe and (v is True or self.em.Real(self.rational(v)) is ve)
         if not (same and self.problem.initial_value(fe) is ve and fe.type == self.fluents[r.name].type
                 and fe.type.is_compatible(ve.type)):
-            raise _FastPathMismatch("tmpgen.compiler: the fast UP initial-state path does not match this "
+            raise _FastPathMismatch("tmpgen.compiler.compiler: the fast UP initial-state path does not match this "
                                     "unified-planning's public API (see _UpBuilder); using the public path")
 
 
@@ -847,7 +847,7 @@ def _build_up_problem_reference(ds: DomainSchema, ps: ProblemSchema, info: dict[
 @dataclass(frozen=True, eq=False)
 class Compiled:
     """The compiled planning task: ``domain_text`` and ``problem_text`` (the PDDL files), ``names``
-    (names.json, :class:`tmpgen.manifest.Manifest` as JSON), the roadmap, scenario, options and
+    (names.json, :class:`tmpgen.compiler.manifest.Manifest` as JSON), the roadmap, scenario, options and
     numbers model it came from, and ``up_problem`` (the unified-planning problem, built lazily).
     ``domain`` and ``problem`` are the old names of ``domain_text`` and ``up_problem``, kept as
     aliases for one release."""
@@ -870,7 +870,7 @@ class Compiled:
     def world(self) -> Any:
         """The scenario's map as shapely geometry (:func:`tmpgen.scenario.geometry.build_world`), built once
         for every stage that asks (the pre-checks, "where the safe search stops", densify)."""
-        from .scenario.geometry import build_world
+        from ..scenario.geometry import build_world
 
         return build_world(self.scenario.map, self.scenario.robot.radius)
 
@@ -886,7 +886,7 @@ class Compiled:
 
     @property
     def manifest(self) -> Manifest:
-        """``names`` as a :class:`tmpgen.manifest.Manifest`."""
+        """``names`` as a :class:`tmpgen.compiler.manifest.Manifest`."""
         return Manifest.from_json(self.names)
 
     @property
@@ -913,7 +913,7 @@ class Compiled:
 
     def write(self, directory: str | Path) -> list[Path]:
         """Write domain.pddl, problem.pddl, names.json and roadmap.json atomically."""
-        from .fileio import write_outputs
+        from ..fileio import write_outputs
 
         return write_outputs(directory, self.files())
 
@@ -928,9 +928,9 @@ class Compiled:
         path = str(manifest.scenario_file(error=CompileError))
         out = compile(scenario, roadmap=roadmap, options=manifest.compile_options(),
                       scenario_path=path)
-        from .errors import InputFileError
-        from .fileio import read_text
-        from .limits import PDDL_BYTES
+        from ..errors import InputFileError
+        from ..fileio import read_text
+        from ..limits import PDDL_BYTES
 
         for fname, text in (("domain.pddl", out.domain), ("problem.pddl", out.problem_text)):
             f = d / fname
@@ -967,7 +967,7 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
     ``tmpgen.belief.belief.edge_beliefs`` when not given.  ``scenario_path`` is recorded in names.json so
     ``Compiled.from_dir`` can rebuild everything.
     """
-    from .arguments import check_type
+    from ..arguments import check_type
 
     check_type("compile", "scenario", scenario, Scenario, "a Scenario (tmpgen.load_scenario)")
     check_type("compile", "roadmap", roadmap, Roadmap, "a Roadmap", optional=True)
@@ -975,24 +975,24 @@ def compile(scenario: Scenario, *, roadmap: Roadmap | None = None, options: Comp
     check_type("compile", "scenario_path", scenario_path, (str, Path), "a path", optional=True)
     check_type("compile", "beliefs", beliefs, dict, "a dict of EdgeBelief by (source, target)", optional=True)
     if world is None:
-        from .scenario.geometry import build_world
+        from ..scenario.geometry import build_world
 
         world = build_world(scenario.map, scenario.robot.radius)
     if roadmap is None:
-        from .roadmap.sampling import sample_roadmap
+        from ..roadmap.sampling import sample_roadmap
 
         roadmap = sample_roadmap(scenario, world)
     elif roadmap.scenario == scenario.name:  # another scenario's roadmap: build_model refuses it
-        from .scenario.geometry import check_roadmap
+        from ..scenario.geometry import check_roadmap
 
         check_roadmap(world, roadmap, scenario)
     if beliefs is None:
-        from .belief.belief import edge_beliefs
+        from ..belief.belief import edge_beliefs
 
         beliefs = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
     chance = None
     if options.chance:
-        from .belief.chance import roadmap_chance
+        from ..belief.chance import roadmap_chance
 
         chance = roadmap_chance(scenario, roadmap, world, beliefs, k_sigma=scenario.safety.k_sigma)
     model = build_model(scenario, roadmap, beliefs, options, chance)

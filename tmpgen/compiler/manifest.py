@@ -25,12 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .errors import TmpgenError
+from ..errors import TmpgenError
 
 if TYPE_CHECKING:
     from .encoding import CompileOptions
-    from .roadmap.roadmap import Roadmap
-    from .scenario.scenario import Scenario
+    from ..roadmap.roadmap import Roadmap
+    from ..scenario.scenario import Scenario
 
 NAMES_FORMAT = 1
 FILE_NAME = "names.json"
@@ -165,9 +165,9 @@ class Manifest:
     def load(cls, directory: str | Path, *, error: type[TmpgenError] = TmpgenError) -> "Manifest":
         """``DIR/names.json``; raises ``error`` naming the file when it is missing, unreadable or
         not a JSON object."""
-        from .errors import InputFileError
-        from .fileio import read_json
-        from .limits import JSON_BYTES
+        from ..errors import InputFileError
+        from ..fileio import read_json
+        from ..limits import JSON_BYTES
 
         path = Path(directory) / FILE_NAME
         if not path.exists():
@@ -234,7 +234,7 @@ class Manifest:
     def scenario_file(self, *, error: type[TmpgenError] = TmpgenError) -> Path:
         """The scenario file the build came from: ``scenario.path`` as recorded (absolute), else
         relative to the build directory, else the bundled scenario of the same stem."""
-        from .scenario.scenario import bundled_scenarios
+        from ..scenario.scenario import bundled_scenarios
 
         self.check_format(error)
         if not self.scenario_path:
@@ -259,7 +259,7 @@ class Manifest:
         """The scenario the build was compiled from, with the planning values and the
         ``safety.k_sigma`` it was built with (:meth:`scenario_file`; ``error`` when it cannot be
         found or disagrees); :meth:`PlannedAt.of` it is what the task was planned at."""
-        from .scenario.scenario import load_scenario
+        from ..scenario.scenario import load_scenario
 
         scenario = load_scenario(self.scenario_file(error=error))
         pl = self.planning
@@ -271,7 +271,7 @@ class Manifest:
 
     def roadmap_of(self, *, error: type[TmpgenError] = TmpgenError) -> "Roadmap":
         """The roadmap recorded inline (``error`` when there is none)."""
-        from .roadmap.roadmap import Roadmap
+        from ..roadmap.roadmap import Roadmap
 
         if self.roadmap is None:
             raise error(f"{self.where}: no roadmap inside the names file")
@@ -282,10 +282,10 @@ class Manifest:
         were compiled from), refused with ``error`` when ``roadmap.json`` beside it holds another
         (``plot``, ``simulate``, ``validate`` and ``solve`` all see the same roadmap);
         ``roadmap.json`` alone for a names file without one."""
-        from .errors import InputFileError
-        from .fileio import read_json
-        from .limits import JSON_BYTES
-        from .roadmap.roadmap import Roadmap
+        from ..errors import InputFileError
+        from ..fileio import read_json
+        from ..limits import JSON_BYTES
+        from ..roadmap.roadmap import Roadmap
 
         f = Path(directory) / "roadmap.json"
         inline = self.roadmap_of(error=error) if self.roadmap is not None else None

@@ -13,7 +13,7 @@ unified-planning's grounding compilers do, with a map back:
 * covariance mode: the edge's belief map ``Sigma' = (A Sigma + B)(C Sigma + D)^-1`` in two stages.
   The ground ``goto`` copies the edge's 36 numbers ``A .. D`` into staging fluents ``xca11 ..
   xcd33`` and sets ``(pending)``; the one parameterless action ``belief_apply`` computes the map
-  from them (:func:`tmpgen.encoding.lft_effect_exprs`, ~2 000 nodes, grounded once) and clears
+  from them (:func:`tmpgen.compiler.encoding.lft_effect_exprs`, ~2 000 nodes, grounded once) and clears
   ``(pending)``.  (Inlining the numbers into ``N = A Sigma + B``, ``M = C Sigma + D`` in every
   ``goto`` instead made ENHSP's parse slower: 1.5 MB of domain against 1.1 MB.)  Every ``goto``
   and the goal need ``(not (pending))``, so each plan is ``goto, belief_apply, goto, ...`` and the
@@ -53,8 +53,8 @@ from .encoding import (
     COV_FLUENTS, LFT_NAMES, Add, Assign, Atom, Cmp, Del, DomainSchema, Expr, Model, Not, Num, Op,
     ProblemSchema, Ref, Signature, Transition, chance_names, chance_stage_name, chance_value, lft_effect_exprs, simplify,
 )
-from .errors import CompileError
-from .plan import GOTO
+from ..errors import CompileError
+from ..plan import GOTO
 
 __all__ = ["GroundTask", "enhsp_task", "ground_schemas", "ground_transition", "GOTO_PREFIX", "APPLY"]
 

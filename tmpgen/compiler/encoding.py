@@ -5,7 +5,7 @@ numbers and small expression trees:
 
 * :class:`Expr` trees (``Num``, ``Ref``, ``Op``) render to PDDL (:func:`to_pddl`), evaluate
   numerically (:func:`evaluate`) and convert to unified-planning expressions (in
-  ``tmpgen.compiler``), so the files, the UP problem and the tests share one source of truth.
+  ``tmpgen.compiler.compiler``), so the files, the UP problem and the tests share one source of truth.
 * Belief maps are *linear-fractional* (Riccati / Hamiltonian form): a 6x6 matrix
   ``H = [[A, B], [C, D]]`` (3x3 blocks) maps a covariance to ``Sigma' = (A Sigma + B)(C Sigma + D)^-1``.
   EKF predict ``Sigma' = F Sigma F^T + R`` is ``A = F, B = R F^-T, C = 0, D = F^-T``; the update in
@@ -29,10 +29,10 @@ from typing import Any, Union
 
 import numpy as np
 
-from .attachments.edges import apply_lft_matrix
-from .errors import CompileError
-from .graph import arc_distances
-from .plan import FINISH, GOTO, Plan, PlanStep
+from ..attachments.edges import apply_lft_matrix
+from ..errors import CompileError
+from ..graph import arc_distances
+from ..plan import FINISH, GOTO, Plan, PlanStep
 
 # --------------------------------------------------------------------------- options
 
@@ -83,7 +83,7 @@ def chance_value(coeffs: Sequence[Expr]) -> Expr:
 def chance_stage_name(row: int) -> str:
     """The 0-ary fluent that holds chance row ``row``'s (1-based) value on the entry belief where the
     rows are staged (``xch1 ..``): the PDDL+ flavour (``compiler._chance_staged``) and the numeric
-    ground form (``tmpgen.grounding``)."""
+    ground form (``tmpgen.compiler.grounding``)."""
     return f"xch{row}"
 
 
@@ -629,7 +629,7 @@ def battery_edge_effect(k: float, c0: float, duration: float) -> tuple[float, fl
 
 # --------------------------------------------------------------------------- PDDL schema
 # A tiny model of conditions, effects and transitions, shared by the PDDL renderer and the UP builder
-# (tmpgen.compiler), so the files and the UP problem cannot drift apart.
+# (tmpgen.compiler.compiler), so the files and the UP problem cannot drift apart.
 
 
 @dataclass(frozen=True)
