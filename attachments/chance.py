@@ -1,6 +1,6 @@
 """The collision chance constraint: linear conditions on an edge's entry covariance (numpy only).
 
-The check it must imply (``tmpgen.validate``): at every checkpoint ``p_j`` of an edge
+The check it must imply (``tmpgen.check.validate``): at every checkpoint ``p_j`` of an edge
 (:meth:`~tmpgen.attachments.edges.EdgeBelief.checkpoints`: every ``spacing`` metres, the belief
 between the planning steps' measurements is the prediction from the step's entry covariance,
 ``C(s) = F(s) S_{k-1} F(s)' + R(s)``, the last one of a step its covariance before the update), the
@@ -135,7 +135,7 @@ DEFAULT_K: float = 3.0
 DEFAULT_NEAR: float = 2.0
 #: Safety margin [m] taken off every wall distance.
 DEFAULT_MARGIN: float = 1e-3
-#: Checkpoint spacing along an edge [m]: the validator's default ``step`` (``tmpgen.validate``).
+#: Checkpoint spacing along an edge [m]: the validator's default ``step`` (``tmpgen.check.validate``).
 DEFAULT_SPACING: float = 0.05
 #: Direction sectors per edge (conditions per edge: at most bins + 1).  64 sectors keep the
 #: merged rows within ~3 % of the unmerged conditions on the corridor (measured before the ridge

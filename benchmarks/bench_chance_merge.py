@@ -5,7 +5,7 @@ them (``_COVER_SNAPSHOTS = ()``: only ``sum G_i`` and ``G_top`` with ridges, the
 cover).  Per merged row its value at the reference over the largest member's value there (1 is
 no loss; a row above every member cannot be below the largest one), the merge's time, the edges
 the constraint leaves usable, and how far a belief meeting every row gets
-(:func:`tmpgen.precheck.safe_beliefs`: poses reached, the goal's trace if reached).  Prints a
+(:func:`tmpgen.check.precheck.safe_beliefs`: poses reached, the goal's trace if reached).  Prints a
 markdown table.  Usage: python benchmarks/bench_chance_merge.py [scenario ...]
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 
 import tmpgen.attachments.chance as chance
 from tmpgen.compiler.compiler import CompileOptions, compile
-from tmpgen.precheck import safe_beliefs
+from tmpgen.check.precheck import safe_beliefs
 from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
 DEFAULT = ("corridor", "corridor_battery", "detour_lanes", "detour_hall", "office")

@@ -41,7 +41,7 @@ from tmpgen.scenario.geometry import build_world, with_clearance
 from tmpgen.names import Name
 from tmpgen.belief.chance import roadmap_chance
 from tmpgen.planners.exact import EPSILON, EXACT_LABELS, SearchLimit, exact_front, exact_plan
-from tmpgen.precheck import eta_precheck
+from tmpgen.check.precheck import eta_precheck
 from tmpgen.roadmap.roadmap import Node, Roadmap
 from tmpgen.roadmap.sampling import roadmap_edges, sample_roadmap
 from tmpgen.scenario.scenario import Battery, load_scenario, scenario_from_dict

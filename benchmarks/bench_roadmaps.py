@@ -24,7 +24,7 @@ import time
 from tmpgen.compiler.compiler import CompileOptions, compile
 from tmpgen.densify import densify_compiled, frontier_edges
 from tmpgen.scenario.geometry import build_world
-from tmpgen.precheck import Bottleneck, exact_leaves, reach_precheck, safe_beliefs
+from tmpgen.check.precheck import Bottleneck, exact_leaves, reach_precheck, safe_beliefs
 from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
 

@@ -6,7 +6,7 @@ replay and by the validator.
 For each case (scenario, --poses, options) it builds the files, runs each planner (``tmpgen.solve``:
 ENHSP, the exact planner, or a unified-planning engine by name; LPG and TAMER get the portable
 numeric files, ``lpg`` on the files themselves), then ``Validate -t 0.001 domain problem plan``
-(when on PATH), :func:`tmpgen.replay.replay` and :func:`tmpgen.validate.validate`, and prints one
+(when on PATH), :func:`tmpgen.check.replay.replay` and :func:`tmpgen.check.validate.validate`, and prints one
 row per run: status, wall time, VAL's verdict, the replay's, the validator's.
 """
 
@@ -22,10 +22,10 @@ from pathlib import Path
 from tmpgen.compiler.compiler import compile
 from tmpgen.compiler.encoding import CompileOptions
 from tmpgen.plan import Plan
-from tmpgen.replay import replay
+from tmpgen.check.replay import replay
 from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
-from tmpgen.validate import validate
+from tmpgen.check.validate import validate
 
 FLAVOURS = {
     "pddl+ cov": dict(),

@@ -23,7 +23,7 @@ from tmpgen.compiler.compiler import Compiled, compile
 from tmpgen.compiler.encoding import ARRIVAL_SLACK_TIME, CompileOptions
 from tmpgen.errors import CompileError, SamplingError
 from tmpgen.plan import Plan
-from tmpgen.replay import replay
+from tmpgen.check.replay import replay
 from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import load_scenario
 

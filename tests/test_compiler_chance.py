@@ -160,7 +160,7 @@ def test_k_sigma_from_the_scenario(tmp_path):
 
 def test_reach_precheck_proves_no_safe_plan(tmp_path):
     from tmpgen.compiler.compiler import compile
-    from tmpgen.precheck import reach_precheck
+    from tmpgen.check.precheck import reach_precheck
     from tmpgen.scenario.scenario import load_scenario
 
     from test_compiler import TINY

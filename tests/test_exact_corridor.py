@@ -4,7 +4,7 @@
   over every path within the horizon with the step-by-step EKF of ``tmpgen.attachments``;
 * battery and eta infeasibility proven on the sampled corridor, with the reasons;
 * ``OneshotPlanner(name='tmpgen-exact')`` on ``tmpgen.compile`` problems (PDDL+ and numeric), the
-  plans pass ``tmpgen.validate``'s PDDL replay and timeline checks; foreign problems are refused.
+  plans pass ``tmpgen.check.validate``'s PDDL replay and timeline checks; foreign problems are refused.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap.roadmap import Edge, Node, Roadmap, heading
 from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import Battery, scenario_from_dict
-from tmpgen.validate import validate
+from tmpgen.check.validate import validate
 
 
 #: The paper's corridor as these tests know it (18 x 4 m, two inner walls, four landmarks), inline so

@@ -102,8 +102,8 @@ def test_dir_lists_the_api():
 
 @pytest.mark.slow
 def test_api_names_are_the_functions_even_after_their_modules_load():
-    """tmpgen.solve / tmpgen.validate stay the functions when tmpgen/solve.py, tmpgen/validate.py load."""
-    code = ("import tmpgen.solve, tmpgen.validate, tmpgen; from tmpgen.solve import SolveResult; "
+    """tmpgen.solve / tmpgen.validate stay the functions when tmpgen/solve.py, tmpgen/check/validate.py load."""
+    code = ("import tmpgen.solve, tmpgen.check.validate, tmpgen; from tmpgen.solve import SolveResult; "
             "import inspect; assert inspect.isfunction(tmpgen.solve) and inspect.isfunction(tmpgen.validate); "
             "from tmpgen import solve, run, Status; assert solve.__module__ == 'tmpgen.solve'; "
             "assert Status.SOLVED.exit_code == 0; print('ok')")

@@ -18,7 +18,7 @@ from tmpgen.errors import PlannerError
 from tmpgen.plan import Plan
 from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
-from tmpgen.validate import validate
+from tmpgen.check.validate import validate
 
 HAVE = {name: importlib.util.find_spec(mod) is not None for name, mod in (("lpg", "up_lpg"), ("tamer", "up_tamer"))}
 _CACHE: dict[tuple, Compiled] = {}
@@ -145,7 +145,7 @@ def test_portable_belief_error_is_reported_and_small() -> None:
 
 
 def test_portable_pddl_plus_plan_is_val_valid_and_agrees(tmp_path: Path) -> None:
-    from tmpgen.replay import replay
+    from tmpgen.check.replay import replay
 
     c = small("covariance", flavour="pddl+")
     res = solve(c, planner="exact")

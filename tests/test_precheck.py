@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.precheck import battery_precheck, eta_precheck, fastest_arrival
+from tmpgen.check.precheck import battery_precheck, eta_precheck, fastest_arrival
 from tmpgen.roadmap.sampling import sample_roadmap
 from tmpgen.scenario.scenario import load_scenario
 
@@ -234,7 +234,7 @@ def test_reach_reason_names_the_reached_region_and_the_dropped_edges_out_of_it()
     import numpy as np
     import shapely
 
-    from tmpgen.precheck import reach_precheck, safe_beliefs
+    from tmpgen.check.precheck import reach_precheck, safe_beliefs
 
     c, world = _door()
     rm, model = c.roadmap, c.model
@@ -287,7 +287,7 @@ def _names_reached(model) -> set[str]:
 def test_safe_beliefs_is_an_inner_bound_of_the_safely_reachable_poses() -> None:
     import numpy as np
 
-    from tmpgen.precheck import safe_beliefs
+    from tmpgen.check.precheck import safe_beliefs
 
     c, _ = _door()
     safe = safe_beliefs(c.model, c.roadmap)
@@ -307,7 +307,7 @@ def test_exact_leaves_tells_geometry_from_the_rows_conservatism() -> None:
     from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
-    from tmpgen.precheck import Bottleneck, exact_leaves, safe_beliefs
+    from tmpgen.check.precheck import Bottleneck, exact_leaves, safe_beliefs
     from tmpgen.roadmap.roadmap import Node, Roadmap
     from tmpgen.roadmap.sampling import roadmap_edges
 
@@ -330,7 +330,7 @@ def test_exact_leaves_tells_geometry_from_the_rows_conservatism() -> None:
 
 
 def test_without_the_chance_constraint_every_reached_pose_is_safe() -> None:
-    from tmpgen.precheck import reach_precheck, safe_beliefs
+    from tmpgen.check.precheck import reach_precheck, safe_beliefs
 
     c, world = _door(chance=False)
     r = reach_precheck(c.model, c.roadmap, world=world)
@@ -357,7 +357,7 @@ def test_cli_says_where_no_safe_plan_exists(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_densify_grows_the_safe_part_and_keeps_the_roadmap() -> None:
     from tmpgen.densify import densify_compiled
-    from tmpgen.precheck import safe_beliefs
+    from tmpgen.check.precheck import safe_beliefs
 
     c, world = _door()
     d = densify_compiled(c, 12, world=world)
@@ -428,7 +428,7 @@ def test_passage_lane_runs_straight_through_the_door_middle() -> None:
 
 def test_a_planners_no_plan_says_where_the_safe_search_stops(tmp_path: Path) -> None:
     from tmpgen.pipeline import run
-    from tmpgen.precheck import safe_beliefs, safe_part
+    from tmpgen.check.precheck import safe_beliefs, safe_part
 
     c, world = _door()
     text = safe_part(c.model, c.roadmap, c.scenario, world)
@@ -450,7 +450,7 @@ def test_exact_precheck_proves_no_safe_plan_before_enhsp_runs() -> None:
     from tmpgen.compiler.compiler import compile
     from tmpgen.scenario.geometry import build_world
     from tmpgen.planners.status import Status
-    from tmpgen.precheck import safe_part
+    from tmpgen.check.precheck import safe_part
     from tmpgen.solve import solve
 
     sc = load_scenario("detour_hall")

@@ -21,7 +21,7 @@ import pytest
 from tmpgen.compiler.compiler import Compiled, compile
 from tmpgen.compiler.encoding import FINISH, CompileOptions
 from tmpgen.plan import Plan
-from tmpgen.replay import load_pddl_text, replay
+from tmpgen.check.replay import load_pddl_text, replay
 from tmpgen.roadmap.roadmap import Roadmap
 from tmpgen.scenario.scenario import load_scenario
 

@@ -13,7 +13,7 @@ from tmpgen.errors import OptionError, ValidationError
 from tmpgen.plan import Plan, PlanStep
 from tmpgen.roadmap.roadmap import shortest_path
 from tmpgen.scenario.geometry import ellipse_polygon
-from tmpgen.validate import validate
+from tmpgen.check.validate import validate
 
 GAP = 0.01  # idle time between edges in the hand-made plans
 # The corridor's shortest path grazes the safe space (clearance - radius ~ 2e-3 m at its closest

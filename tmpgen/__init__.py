@@ -5,7 +5,7 @@ The public API, one stage per name::
     load_scenario(path)                  -> Scenario      (tmpgen.scenario.scenario)
     compile(scenario, options=...)       -> Compiled      (tmpgen.compiler.compiler; CompileOptions)
     solve(compiled, planner="enhsp")     -> SolveResult   (tmpgen.solve; Status)
-    validate(compiled, plan)             -> Verdict       (tmpgen.validate; Plan)
+    validate(compiled, plan)             -> Verdict       (tmpgen.check.validate; Plan)
     run(scenario, validate=True)         -> RunResult     (tmpgen.pipeline: all of the above)
 
 and the errors they raise on purpose (``TmpgenError`` and its subclasses, :mod:`tmpgen.errors`;
@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from .planners.status import Status
     from .scenario.scenario import Scenario, load_scenario
     from .solve import SolveResult, solve
-    from .validate import Verdict, validate
+    from .check.validate import Verdict, validate
 
 #: The errors the API raises on purpose (tmpgen/errors.py): ``except tmpgen.TmpgenError`` catches
 #: them all; each also derives from the stdlib exception it is (``ValueError``, ``TypeError``, ...).
@@ -51,8 +51,8 @@ _LAZY = {
     "solve": "tmpgen.solve",
     "SolveResult": "tmpgen.solve",
     "Status": "tmpgen.planners.status",
-    "validate": "tmpgen.validate",
-    "Verdict": "tmpgen.validate",
+    "validate": "tmpgen.check.validate",
+    "Verdict": "tmpgen.check.validate",
     "Plan": "tmpgen.plan",
     "run": "tmpgen.pipeline",
     "RunResult": "tmpgen.pipeline",
@@ -81,13 +81,14 @@ def __dir__() -> list[str]:
 
 
 class _Package(types.ModuleType):
-    """``tmpgen.solve`` and ``tmpgen.validate`` name both a function of the API and the module
-    that defines it.  Importing a submodule binds it on its package (``tmpgen.solve = <module>``);
-    this keeps the function there instead (the modules stay in ``sys.modules`` and ``from
-    tmpgen.solve import SolveResult`` works as always)."""
+    """``tmpgen.solve`` names both a function of the API and the module that defines it.
+    Importing a submodule binds it on its package (``tmpgen.solve = <module>``); this keeps the
+    function there instead (the module stays in ``sys.modules`` and ``from tmpgen.solve import
+    SolveResult`` works as always).  The other API names are no module's name (``validate`` is
+    :mod:`tmpgen.check.validate`'s)."""
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name in ("solve", "validate") and isinstance(value, types.ModuleType):
+        if name == "solve" and isinstance(value, types.ModuleType):
             value = getattr(value, name)
         super().__setattr__(name, value)
 

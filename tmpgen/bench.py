@@ -6,7 +6,7 @@ Every run is one end-to-end pipeline in this process, timed stage by stage:
   problem (``Compiled.problem``) and the files (``Compiled.write`` into a temporary directory);
 * **solve**: :func:`tmpgen.solve.solve` with the defaults of ``tmpgen solve`` (ENHSP, the
   flavour's default parameters, ``-delta`` = the compile Delta) or the exact planner;
-* **validate**: :func:`tmpgen.validate.validate` (PDDL+ replay + continuous model).
+* **validate**: :func:`tmpgen.check.validate.validate` (PDDL+ replay + continuous model).
 
 Numbers reported per run: ENHSP's expanded nodes and evaluated states, its own grounding /
 heuristic-setup / search times (the profile of where the time goes), the ground sizes it prints
@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from .errors import TmpgenError
-from .precheck import Precheck
+from .check.precheck import Precheck
 from .compiler.encoding import DEFAULT_FLAVOUR
 from .planners.runner import JVM_OPTIONS
 
@@ -389,9 +389,9 @@ def run_cases(todo: Sequence[Case], *, repeat: int = 1, timeout: float = 60.0,
 
 
 def battery_precheck(scenario_name: str) -> Precheck:
-    """:func:`tmpgen.precheck.battery_precheck` on a scenario (by name or path), timed end to end."""
+    """:func:`tmpgen.check.precheck.battery_precheck` on a scenario (by name or path), timed end to end."""
     from .scenario.geometry import build_world
-    from .precheck import battery_precheck as precheck
+    from .check.precheck import battery_precheck as precheck
     from .roadmap.sampling import sample_roadmap
     from .scenario.scenario import load_scenario, resolve_scenario_path
 

@@ -6,7 +6,7 @@ belief before a narrow passage.  :func:`densify_compiled` is what ``tmpgen solve
 runs before it gives up.  Each round:
 
 1. the **safe part** of the roadmap: the poses a concrete belief reaches over compiled edges whose
-   chance rows it meets (:func:`tmpgen.precheck.safe_beliefs`);
+   chance rows it meets (:func:`tmpgen.check.precheck.safe_beliefs`);
 2. the **frontier**: the roadmap edges out of the safe part, nearest to the goal through the
    free space first (:func:`tmpgen.roadmap.sampling.geodesic_to`: a room's far corner is not "near" a goal
    behind its wall), the dropped ones and those whose rows the safe belief fails, at most
@@ -172,7 +172,7 @@ def _regions(compiled: Any, world: Any, frontier: list[tuple[int, int]], safe: d
     """Small discs on the lanes through the first frontier edges' passages (:func:`passage_lane`),
     discs around the frontier's ends (or around the safe pose nearest to the goal) and the
     visible disc of the landmark nearest to the first frontier edge."""
-    from .precheck import nearest_to_goal
+    from .check.precheck import nearest_to_goal
 
     rm, sc = compiled.roadmap, compiled.scenario
     r = float(sc.planning.sampler.connect_radius)
@@ -194,7 +194,7 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
     """Densify ``compiled``'s roadmap where the safe search stops (module docstring), at most
     ``budget`` poses; returns the last compiled task (``compiled`` itself when nothing was added)."""
     from .compiler.compiler import compile
-    from .precheck import nearest_to_goal, reach_precheck, safe_beliefs
+    from .check.precheck import nearest_to_goal, reach_precheck, safe_beliefs
     from .roadmap.sampling import densify
 
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:

@@ -10,7 +10,7 @@ reads, :class:`~tmpgen.compiler.manifest.PlannedAt`); built files keep their
 settings, and an override that differs from them is refused.  A build directory with names.json
 is recompiled (:meth:`Compiled.from_dir`, its files verified equal), so the ground form, the
 pre-check and the UP plan work as from a scenario; files that cannot be rebuilt run as given.
-The plan is validated (:func:`tmpgen.validate.validate`) when ``validate`` and there is a task to
+The plan is validated (:func:`tmpgen.check.validate.validate`) when ``validate`` and there is a task to
 validate against; the verdict is folded into the result (INVALID, or ERROR when the validator
 itself failed).  With ``output`` the run's files -- the build (from a scenario), ``result.json``,
 ``plan.pddl``, ``enhsp.log`` -- are published there as one set once planner and validator are done
@@ -38,7 +38,7 @@ if TYPE_CHECKING:  # tmpgen.solve loads unified-planning (seconds): imported whe
     from .planners.status import Status
     from .scenario.scenario import Scenario
     from .solve import SolveResult
-    from .validate import Verdict
+    from .check.validate import Verdict
 
 #: What :func:`run` accepts.
 Source = Union[str, Path, "Scenario", "Compiled", tuple[Union[str, Path], Union[str, Path]]]
@@ -48,7 +48,7 @@ Source = Union[str, Path, "Scenario", "Compiled", tuple[Union[str, Path], Union[
 class RunResult:
     """What :func:`run` did: ``planned`` is the planner's own result, ``result`` the same with the
     validator's verdict folded in (what ``result.json`` holds), ``verdict`` the validator's
-    :class:`~tmpgen.validate.Verdict` (None when not validated), ``compiled`` the task (None for
+    :class:`~tmpgen.check.validate.Verdict` (None when not validated), ``compiled`` the task (None for
     raw files), ``output`` where the files went, and the seconds each stage took."""
 
     planned: SolveResult
@@ -166,7 +166,7 @@ def _same_dir(a: Path, b: Path) -> bool:
 
 
 def _validated(result: SolveResult, target: "Compiled | Path") -> tuple[SolveResult, "Verdict | None"]:
-    from .validate import validate
+    from .check.validate import validate
 
     assert result.plan is not None
     try:

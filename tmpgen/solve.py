@@ -330,7 +330,7 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     :data:`tmpgen.compiler.params.DEFAULT_PARAMS`); ``-delta`` is added from the compile Delta and
     must equal it.  ``through_up``: run through ``OneshotPlanner(name='tmpgen-enhsp')`` (default)
     or call the engine directly.  ``precheck``: for a Compiled task, the sound battery, eta and
-    roadmap pre-checks (:mod:`tmpgen.precheck`) answer "no plan exists" before any planner runs
+    roadmap pre-checks (:mod:`tmpgen.check.precheck`) answer "no plan exists" before any planner runs
     when they can, and before ENHSP a budgeted exact search (:func:`_exact_precheck`).
     ``ground``: ENHSP solves a numeric-flavour Compiled task in its ground, staged form
     (:func:`tmpgen.compiler.grounding.enhsp_task`; the plan is lifted back; files and raw PDDL run as
@@ -365,10 +365,10 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
 
 def _said_where(result: SolveResult, compiled: Any) -> SolveResult:
     """A planner's (or the exact pre-check's) "no plan" on a task with the chance constraint, with
-    where the safe search stops (:func:`tmpgen.precheck.safe_part`) appended."""
+    where the safe search stops (:func:`tmpgen.check.precheck.safe_part`) appended."""
     if result.status is not Status.UNSOLVABLE or compiled is None or not compiled.model.chance:
         return result
-    from .precheck import safe_part
+    from .check.precheck import safe_part
 
     where = safe_part(compiled.model, compiled.roadmap, compiled.scenario, compiled.world)
     return replace(result, message=f"{result.message}; {where}") if where else result
@@ -635,10 +635,10 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
 
 def _reach_precheck(compiled: Any) -> SolveResult | None:
     """UNSOLVABLE when no compiled edge path (after the chance constraint's drops) reaches the goal
-    within the step bound (:func:`tmpgen.precheck.reach_precheck`), else None."""
+    within the step bound (:func:`tmpgen.check.precheck.reach_precheck`), else None."""
     if compiled is None or getattr(compiled, "model", None) is None or not hasattr(compiled, "roadmap"):
         return None
-    from .precheck import reach_precheck
+    from .check.precheck import reach_precheck
 
     check = reach_precheck(compiled.model, compiled.roadmap, world=compiled.world, scenario=compiled.scenario)
     if check.feasible:
@@ -651,7 +651,7 @@ def _battery_precheck(compiled: Any) -> SolveResult | None:
     """UNSOLVABLE with the pre-check's reason when it proves that no plan exists, else None."""
     if compiled is None or not hasattr(compiled, "scenario") or not hasattr(compiled, "roadmap"):
         return None
-    from .precheck import battery_precheck
+    from .check.precheck import battery_precheck
 
     check = battery_precheck(compiled.scenario, compiled.roadmap)
     if check is None or check.feasible:
@@ -661,12 +661,12 @@ def _battery_precheck(compiled: Any) -> SolveResult | None:
 
 
 def _eta_precheck(compiled: Any) -> SolveResult | None:
-    """UNSOLVABLE when the eta pre-check (:func:`tmpgen.precheck.eta_precheck`, on the compiled
+    """UNSOLVABLE when the eta pre-check (:func:`tmpgen.check.precheck.eta_precheck`, on the compiled
     numbers) proves that no route can end below eta in time, else None."""
     if compiled is None or getattr(compiled, "model", None) is None or not hasattr(compiled, "roadmap"):
         return None
     from .planners.exact import compiled_problem
-    from .precheck import eta_precheck
+    from .check.precheck import eta_precheck
 
     check = eta_precheck(compiled.scenario, compiled.roadmap, problem=compiled_problem(compiled),
                          eta=compiled.planned_at.eta)

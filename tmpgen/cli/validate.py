@@ -29,7 +29,7 @@ def _read_plan(path: Path, *, timed: bool, directory: Path | None = None) -> Pla
 
 def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, tolerance: float,
                cascade: str, horizon: float | None, sequential: bool) -> bool:
-    from ..replay import load_pddl, replay
+    from ..check.replay import load_pddl, replay
 
     plan = _read_plan(plan_path, timed=not sequential)  # the cheap bounds first: the PDDL takes seconds to load
     prob, renames = load_pddl(domain, problem)
@@ -50,7 +50,7 @@ def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, t
 def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma: float | None, step: float,
               tolerance: float, cascade: str) -> bool:
     from ..report import no_plan_reason
-    from ..validate import validate
+    from ..check.validate import validate
 
     if plan_path is None and not (directory / "plan.pddl").exists():  # say why, from result.json
         raise ValidationError(f"{directory / 'plan.pddl'}: no plan ({no_plan_reason(directory)})")

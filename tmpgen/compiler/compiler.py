@@ -77,7 +77,7 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         edges.append(edge_data_from_belief(roadmap.nodes[e.source].name, roadmap.nodes[e.target].name, eb, battery,
                                            with_steps=options.events == "per-step", chance=ec))
     if not edges and not blocked:  # all dropped by the chance constraint: a task without a plan, said by
-        raise CompileError(f"roadmap of {scenario.name!r} has no edges")  # tmpgen.precheck.reach_precheck
+        raise CompileError(f"roadmap of {scenario.name!r} has no edges")  # tmpgen.check.precheck.reach_precheck
     return Model(
         domain_name=str(scenario.name), waypoints=tuple(nd.name for nd in roadmap.nodes),
         start=roadmap.nodes[roadmap.start].name, goal=roadmap.nodes[roadmap.goal].name,

@@ -3,7 +3,7 @@
 numpy only (no unified-planning).  Everything here is a *lower* bound on the goal trace of a
 walk, or on the distance / time of a walk whose goal trace can still meet eta; the search
 (:mod:`tmpgen.planners.exact.astar`) uses them to prune and to rank labels, and
-:mod:`tmpgen.precheck` to prove a task infeasible before any planner runs.
+:mod:`tmpgen.check.precheck` to prove a task infeasible before any planner runs.
 
 **Dead reckoning telescopes.**  An edge whose map has no observation (``C == 0`` in its
 linear-fractional form ``(A S + B)(C S + D)^-1``) is affine: ``map_e(S) = F_e S F_e' + Q_e`` with

@@ -27,11 +27,11 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .roadmap.roadmap import Roadmap, shortest_from_start
-from .scenario.scenario import Scenario
+from ..roadmap.roadmap import Roadmap, shortest_from_start
+from ..scenario.scenario import Scenario
 
 if TYPE_CHECKING:
-    from .compiler.encoding import Model
+    from ..compiler.encoding import Model
 
 
 @dataclass(frozen=True)
@@ -147,14 +147,14 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
         eta = scenario.planning.eta
     if eta is None:
         return None
-    from .planners.exact.bounds import FinishBounds
-    from .planners.exact import problem_from_tables
+    from ..planners.exact.bounds import FinishBounds
+    from ..planners.exact import problem_from_tables
 
     t0 = time.perf_counter()
     if problem is None:
         if tables is None:
-            from .belief.belief import edge_beliefs
-            from .scenario.geometry import build_world
+            from ..belief.belief import edge_beliefs
+            from ..scenario.geometry import build_world
 
             world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
             tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
@@ -286,7 +286,7 @@ def _goal_order(roadmap: Roadmap, world: Any) -> Any:
     xy = np.array([nd.xy for nd in roadmap.nodes], dtype=float)
     straight = np.hypot(xy[:, 0] - gx, xy[:, 1] - gy)
     if world is not None:
-        from .roadmap.sampling import geodesic_to
+        from ..roadmap.sampling import geodesic_to
 
         free = geodesic_to(world, (gx, gy))(xy)
     else:
@@ -324,8 +324,8 @@ def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
 
     import numpy as np
 
-    from .attachments.edges import sym_vec
-    from .planners.exact.bounds import apply_maps, rows_fail, stack_rows
+    from ..attachments.edges import sym_vec
+    from ..planners.exact.bounds import apply_maps, rows_fail, stack_rows
 
     # per source its out-edges stacked once: targets, the maps' blocks (k, 3, 3) and the chance
     # rows (R, 6) with the out-edge each belongs to; a popped pose's children in one batched solve
@@ -392,10 +392,10 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
 
     import numpy as np
 
-    from .attachments.chance import DEFAULT_SPACING
-    from .attachments.edges import edge_belief
-    from .belief.belief import belief_model
-    from .scenario.geometry import ellipse_polygon
+    from ..attachments.chance import DEFAULT_SPACING
+    from ..attachments.edges import edge_belief
+    from ..belief.belief import belief_model
+    from ..scenario.geometry import ellipse_polygon
 
     bm = belief_model(scenario, world)
     i, j = roadmap.index[neck.source], roadmap.index[neck.target]

@@ -2,7 +2,7 @@
 
 :func:`validate` combines two checks into one :class:`Verdict`:
 
-1. **PDDL replay** (:mod:`tmpgen.replay`): the plan on the compiled unified-planning problem in
+1. **PDDL replay** (:mod:`tmpgen.check.replay`): the plan on the compiled unified-planning problem in
    continuous time, with VAL's semantics (the goal checked at the plan's last happening: a PDDL+
    plan ends with the final action ``finish``, whose precondition is the task's goal).
 2. **Continuous model** (the scenario itself, independent of the encoding's ``Delta``):
@@ -48,15 +48,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from .compiler.encoding import horizon_steps
-from .attachments.chance import DEFAULT_SPACING  # the chance constraint holds at this spacing
-from .errors import CompileError, ValidationError
-from .scenario.geometry import ellipse_polygon
-from .plan import GOTO, Plan, plan_path
+from ..compiler.encoding import horizon_steps
+from ..attachments.chance import DEFAULT_SPACING  # the chance constraint holds at this spacing
+from ..errors import CompileError, ValidationError
+from ..scenario.geometry import ellipse_polygon
+from ..plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
 
 if TYPE_CHECKING:
-    from .compiler.compiler import Compiled
+    from ..compiler.compiler import Compiled
 
 __all__ = ["Verdict", "validate", "GOTO"]
 
@@ -126,7 +126,7 @@ class Verdict:
 
 def _load(compiled_or_dir: "Compiled | str | Path") -> "Compiled":
     if isinstance(compiled_or_dir, (str, Path)):
-        from .compiler.compiler import Compiled
+        from ..compiler.compiler import Compiled
 
         d = Path(compiled_or_dir)
         if not d.is_dir():
@@ -158,7 +158,7 @@ def _checkpoints(compiled: Any, world: Any, coarse: Any, step: float) -> tuple[n
     """Poses and covariances at the start and every ``step`` metres along the path, in the
     planning model (:meth:`tmpgen.attachments.edges.EdgeBelief.checkpoints`: measurements only
     at the ends of the planning steps, the prediction in between)."""
-    from .belief.belief import belief_model
+    from ..belief.belief import belief_model
 
     rm = compiled.roadmap
     noise = belief_model(compiled.scenario, world).noise
@@ -266,11 +266,11 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     task's ``eta`` (``planned_at`` too); ``step`` (> 0,
     metres) is the spacing of the ellipse checks along the path (the belief model is the planner's,
     whatever ``step``),
-    ``tolerance`` and ``cascade`` go to :func:`tmpgen.replay.replay`.  Raises
+    ``tolerance`` and ``cascade`` go to :func:`tmpgen.check.replay.replay`.  Raises
     :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
     waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
     """
-    from .arguments import check_positive, check_type
+    from ..arguments import check_positive, check_type
 
     check_type("validate", "plan", plan, Plan, "a Plan (tmpgen.Plan.parse, or a SolveResult's .plan)")
     check_positive("validate", "k_sigma", k_sigma, optional=True)
@@ -298,8 +298,8 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     if nodes[-1] != compiled.roadmap.goal:
         continuous.append(f"path ends at {names[-1]!r}, not at the goal "
                           f"{compiled.roadmap.nodes[compiled.roadmap.goal].name!r}")
-    from .belief.belief import path_belief
-    from .scenario.geometry import build_world
+    from ..belief.belief import path_belief
+    from ..scenario.geometry import build_world
 
     world = build_world(sc.map, sc.robot.radius)
     coarse = path_belief(sc, compiled.roadmap, world, nodes)
