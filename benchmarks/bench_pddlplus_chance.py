@@ -5,7 +5,7 @@
         [--belief covariance] [--poses N] [--timeout 300] [--exact] [--no-chance]
 
 One row per cell (Delta, dFactor): build [s] (compile with ``CompileOptions(flavour='pddl+',
-chance=True)``), solve [s] (``tmpgen solve``'s path, :func:`tmpgen.bench.run_case`: pre-checks
+chance=True)``), solve [s] (``tmpgen solve``'s path, :func:`tmpgen.report.bench.run_case`: pre-checks
 off as in the paper rows, ENHSP with the flavour's defaults, then the validator), status, the
 validator's verdict, ENHSP's grounding and planning time [ms], expanded nodes, the plan's length,
 exact-EKF goal trace and J; ``--exact`` adds the exact planner on the same build (its J, or its
@@ -36,7 +36,7 @@ def main() -> None:
 
     upe.get_environment().credits_stream = None
 
-    from tmpgen.bench import DELTAS, DFACTORS, Case, run_case
+    from tmpgen.report.bench import DELTAS, DFACTORS, Case, run_case
     from tmpgen.compiler.compiler import CompileOptions, compile
     from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 

@@ -29,7 +29,7 @@ def main() -> None:
     from click.testing import CliRunner
 
     from tmpgen.cli import cli
-    from tmpgen.plotting import figure_bytes
+    from tmpgen.report.plotting import figure_bytes
     from tmpgen.simulate import CHUNK, load_execution, simulate_plan, simulation_figure
 
     with tempfile.TemporaryDirectory() as tmp:

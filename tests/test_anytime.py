@@ -141,7 +141,7 @@ def test_default_solve_is_the_anytime_loop(name):
 @pytest.mark.java
 @pytest.mark.slow
 def test_pareto_points_are_plans_beside_the_exact_front(tmp_path):
-    from tmpgen.report import PARETO_FILES, pareto_files, pareto_table
+    from tmpgen.report.report import PARETO_FILES, pareto_files, pareto_table
     from tmpgen.solve import pareto
 
     c = _compiled("detour_hall")

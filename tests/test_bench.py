@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from tmpgen import bench as B
+from tmpgen.report import bench as B
 from tmpgen.cli import cli
 
 pytestmark = [pytest.mark.java, pytest.mark.slow]

@@ -87,7 +87,7 @@ def test_output_option_is_required() -> None:
 
 def test_plotting_layers_and_save_figure(tmp_path: Path) -> None:
     from tmpgen.scenario.geometry import build_world
-    from tmpgen.plotting import draw_roadmap, draw_scenario, new_figure, save_figure
+    from tmpgen.report.plotting import draw_roadmap, draw_scenario, new_figure, save_figure
     from tmpgen.roadmap.sampling import sample_roadmap
     from tmpgen.scenario.scenario import load_scenario
 

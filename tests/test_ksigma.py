@@ -70,7 +70,7 @@ def test_validate_reads_the_tasks_k(solved):
 
 
 def test_plot_draws_the_tasks_k_unless_given(solved, tmp_path):
-    from tmpgen.report import load_report, plan_figure
+    from tmpgen.report.report import load_report, plan_figure
 
     rep = load_report(solved)
     assert rep.k_sigma == K and rep.planned_at == PlannedAt(K, None)

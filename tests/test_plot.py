@@ -1,4 +1,4 @@
-"""tmpgen plot / tmpgen.report: figures of a solved directory, errors naming the file.
+"""tmpgen plot / tmpgen.report.report: figures of a solved directory, errors naming the file.
 
 The directories are made without the planner: the sampled corridor roadmap, a names.json with the
 fields the report reads, and the shortest roadmap path as a plan (Dijkstra on edge lengths).
@@ -16,7 +16,7 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.report import PLOT_FILES, ReportError, ellipse_params, load_report, path_nodes, plot_files
+from tmpgen.report.report import PLOT_FILES, ReportError, ellipse_params, load_report, path_nodes, plot_files
 from tmpgen.plan import Plan
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -265,7 +265,7 @@ def test_path_nodes_rejects_non_edges(corridor):
 
 
 def test_ellipses_inside_the_safe_space(cov_dir):
-    from tmpgen.report import ellipses_inside
+    from tmpgen.report.report import ellipses_inside
 
     rep = load_report(cov_dir)
     assert ellipses_inside(rep, 1e-6).all()  # nominal poses are in the safe space
@@ -291,14 +291,14 @@ def _edge_collections(ax) -> list:
     from matplotlib.collections import LineCollection
     from matplotlib.colors import to_rgba
 
-    from tmpgen.plotting import EDGE_COLOUR
+    from tmpgen.report.plotting import EDGE_COLOUR
 
     return [c for c in ax.collections if isinstance(c, LineCollection)
             and np.allclose(c.get_colors()[0], to_rgba(EDGE_COLOUR))]
 
 
 def test_plan_labels_and_edges_options(cov_dir):
-    from tmpgen.report import plan_figure
+    from tmpgen.report.report import plan_figure
 
     rep = load_report(cov_dir)
     n = len(rep.roadmap.nodes)
@@ -316,8 +316,8 @@ def test_plan_labels_and_edges_options(cov_dir):
 
 def test_large_roadmap_names_only_the_plan(tmp_path, corridor):
     from tmpgen.scenario.geometry import build_world
-    from tmpgen.plotting import LABEL_LIMIT
-    from tmpgen.report import plan_figure
+    from tmpgen.report.plotting import LABEL_LIMIT
+    from tmpgen.report.report import plan_figure
     from tmpgen.roadmap.sampling import sample_roadmap
 
     sc = corridor[0].with_planning(poses=LABEL_LIMIT + 20)
@@ -332,8 +332,8 @@ def test_large_roadmap_names_only_the_plan(tmp_path, corridor):
 def test_titles_fit_the_figure(cov_dir):
     """Every line of the plan's and the trace's title fits the figure's width (and the saved file
     is cropped to what is drawn, so nothing is cut off)."""
-    from tmpgen.plotting import wrap_title
-    from tmpgen.report import plan_figure, trace_figure
+    from tmpgen.report.plotting import wrap_title
+    from tmpgen.report.report import plan_figure, trace_figure
 
     rep = load_report(cov_dir)
     for fig, title in ((plan_figure(rep), lambda f: f.axes[0].title), (trace_figure(rep), lambda f: f._suptitle)):
@@ -349,7 +349,7 @@ def test_titles_fit_the_figure(cov_dir):
 def test_trace_names_waypoints_and_eta(cov_dir):
     from dataclasses import replace
 
-    from tmpgen.report import trace_figure
+    from tmpgen.report.report import trace_figure
 
     rep0 = load_report(cov_dir)
     rep = replace(rep0, planned_at=replace(rep0.planned_at, eta=0.05))

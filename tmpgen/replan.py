@@ -154,7 +154,7 @@ class _Planner:
         from .compiler.compiler import compile
         from .errors import TmpgenError
         from .planners.exact import exact_plan
-        from .report import path_nodes
+        from .report.report import path_nodes
         from .scenario.scenario import Belief
         from .solve import solve
 

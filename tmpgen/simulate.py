@@ -1,6 +1,6 @@
 """Stage 7: execute a solved plan in a simulated world, many times (Monte Carlo).
 
-:func:`load_execution` reads a build-and-solve directory (``tmpgen.report.load_report``: names.json,
+:func:`load_execution` reads a build-and-solve directory (``tmpgen.report.report.load_report``: names.json,
 roadmap, plan.pddl) and discretises the plan's path at the execution step (default the planning
 step ``Delta * dFactor``, the model the plan was made with); :func:`simulate_plan` runs it.
 
@@ -50,7 +50,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from .attachments.models import BeliefModel
-    from .report import PlanReport
+    from .report.report import PlanReport
 
 __all__ = ["SimulationError", "Execution", "ChunkResult", "ChanceTest", "SimulationSummary", "CHUNK",
            "load_execution", "execution_from_report", "run_chunk", "simulate_plan", "summarise",
@@ -135,7 +135,7 @@ def load_execution(directory: str | Path, *, step: float | None = None, k_sigma:
                    plan_path: str | Path | None = None) -> Execution:
     """Read a solved build directory (names.json, roadmap, plan.pddl) into an :class:`Execution`
     (``k_sigma``: default the one the task was planned at, names.json's ``safety.k_sigma``)."""
-    from .report import ReportError, load_report
+    from .report.report import ReportError, load_report
 
     try:
         report = load_report(directory, plan_path=plan_path)
@@ -511,8 +511,8 @@ def simulation_figure(execution: Execution, summary: SimulationSummary) -> "Figu
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
-    from .plotting import draw_scenario, figure_legend, new_figure, scenario_handles, set_title
-    from .report import draw_ellipses, draw_path, plan_handles
+    from .report.plotting import draw_scenario, figure_legend, new_figure, scenario_handles, set_title
+    from .report.report import draw_ellipses, draw_path, plan_handles
 
     rep = execution.report
     minx, miny, maxx, maxy = rep.world.bounds

@@ -42,7 +42,7 @@ def bench(output: Path | None, smoke: bool, repeat: int, timeout: float, exact: 
     """Reproduce the paper's evaluation (Table I, battery, scaling, modes, optimality gap) into OUTPUT."""
     from unified_planning.environment import get_environment
 
-    from ..bench import render, run_bench
+    from ..report.bench import render, run_bench
     from ..fileio import write_outputs
 
     get_environment().credits_stream = None
@@ -67,7 +67,7 @@ def bench(output: Path | None, smoke: bool, repeat: int, timeout: float, exact: 
         return
     output = output or DEFAULT_OUTPUT
     if suite != "all" and output.is_file():  # keep the other suite's tables of the last run
-        from ..bench import splice_belief
+        from ..report.bench import splice_belief
 
         try:
             old = output.read_text(encoding="utf-8")

@@ -20,7 +20,7 @@ from .common import positive_finite, tmpgen_errors
                    "names.json's safety.k_sigma).")
 @click.option("--labels/--no-labels", default=None,
               help="Name every pose on plan.png, or none (default: every pose, but only the plan's waypoints "
-                   "on a large roadmap: tmpgen.plotting.LABEL_LIMIT).")
+                   "on a large roadmap: tmpgen.report.plotting.LABEL_LIMIT).")
 @click.option("--edges/--no-edges", default=True, show_default=True, help="Draw the roadmap's edges on plan.png.")
 @tmpgen_errors
 def plot(directory: Path, output: Path | None, plan_path: Path | None, k_sigma: float | None, labels: bool | None,
@@ -30,7 +30,7 @@ def plot(directory: Path, output: Path | None, plan_path: Path | None, k_sigma: 
 
     A build without a plan (not solved yet, or no plan found) gets plan.png, plan.svg with what
     there is -- the map, the roadmap, start and goal -- and a note saying why there is no plan."""
-    from ..report import no_plan_reason, write_map_plots, write_plots
+    from ..report.report import no_plan_reason, write_map_plots, write_plots
 
     if plan_path is None and directory.is_dir() and not (directory / "plan.pddl").exists():
         paths = write_map_plots(directory, output)

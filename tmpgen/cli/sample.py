@@ -31,7 +31,7 @@ def sample(scenario: str, output: str, poses: int | None, seed: int | None) -> N
 
     from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, SAMPLE_FILES, output_directory, publish
     from ..scenario.geometry import build_world
-    from ..plotting import figure_bytes, roadmap_figure
+    from ..report.plotting import figure_bytes, roadmap_figure
     from ..roadmap.sampling import landmark_share, sample_roadmap
     from ..scenario.scenario import load_scenario
 

@@ -121,7 +121,7 @@ def _simulated(directory: Path, runs: int, seed: int, step: float | None, k_sigm
         data["replan"] = replanned.to_json()
     files: dict[str, str | bytes] = {"simulate.json": json.dumps(data, indent=1, sort_keys=True) + "\n"}
     if plot:
-        from ..plotting import figure_bytes
+        from ..report.plotting import figure_bytes
 
         files["simulate.png"] = figure_bytes(simulation_figure(ex, summary), "png")
     return files, data, summary, replanned

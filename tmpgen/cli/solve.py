@@ -120,7 +120,7 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
 def _pareto(done: Any, timeout: float, java: str | None, memory_mb: int | None) -> None:
     """``--pareto``: both fronts of the task just solved, written beside its results."""
     from ..fileio import write_outputs
-    from ..report import pareto_files, pareto_table
+    from ..report.report import pareto_files, pareto_table
     from ..solve import pareto
 
     if done.compiled is None or done.output is None:

@@ -103,7 +103,7 @@ def sweep(sweep_file: Path, output: Path, scheduler: str | None, workers: int | 
             sys.exit(128 + signum)
     if plot and outcome.rows:
         from ..fileio import write_outputs
-        from ..plotting import figure_bytes
+        from ..report.plotting import figure_bytes
 
         fig = sweep_figure(outcome.rows, title=f"{sweep_file.name}: {outcome.cells} cells, {spec.runs} simulated "
                                                "runs per solved cell")

@@ -23,15 +23,15 @@ from typing import TYPE_CHECKING, Any, Literal
 import shapely
 import shapely.geometry.polygon
 
-from .fileio import write_outputs
+from ..fileio import write_outputs
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .scenario.geometry import WorldMap
-    from .roadmap.roadmap import Roadmap
-    from .scenario.scenario import Scenario
+    from ..scenario.geometry import WorldMap
+    from ..roadmap.roadmap import Roadmap
+    from ..scenario.scenario import Scenario
 
 WALL_COLOUR = "#7f7f7f"
 EDGE_COLOUR = "#9ecae1"

@@ -37,10 +37,10 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from .errors import TmpgenError
-from .check.precheck import Precheck
-from .compiler.encoding import DEFAULT_FLAVOUR
-from .planners.runner import JVM_OPTIONS
+from ..errors import TmpgenError
+from ..check.precheck import Precheck
+from ..compiler.encoding import DEFAULT_FLAVOUR
+from ..planners.runner import JVM_OPTIONS
 
 __all__ = ["Case", "Run", "Precheck", "Profile", "BenchResult", "enhsp_profile", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
            "run_case", "run_cases", "battery_precheck", "machine_info", "render", "run_bench", "ground_sizes"]
@@ -253,15 +253,15 @@ def ground_sizes(stdout: str) -> dict[str, int]:
 
 
 def _scenario(case: Case) -> Any:
-    from .scenario.scenario import load_scenario, resolve_scenario_path
+    from ..scenario.scenario import load_scenario, resolve_scenario_path
 
     sc = load_scenario(resolve_scenario_path(case.scenario))
     return sc.with_planning(delta=case.delta, dfactor=case.dfactor, poses=case.poses)
 
 
 def _build(case: Case, workdir: str) -> Any:
-    from .compiler.compiler import CompileOptions, compile
-    from .scenario.scenario import resolve_scenario_path
+    from ..compiler.compiler import CompileOptions, compile
+    from ..scenario.scenario import resolve_scenario_path
 
     compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief,
                                                                chance=case.chance),
@@ -273,8 +273,8 @@ def _build(case: Case, workdir: str) -> Any:
 
 def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | None, float | None, float | None]:
     """Path names, length, exact EKF trace at the goal (planning step) and J of a plan."""
-    from .belief.belief import path_belief
-    from .scenario.geometry import build_world
+    from ..belief.belief import path_belief
+    from ..scenario.geometry import build_world
     from .report import ReportError, path_nodes
 
     try:
@@ -311,7 +311,7 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
     ``built``/``build_s``: a compiled task of the same :attr:`Case.build_key` to reuse (the build
     time is then reported as ``build_s``).  Errors of any stage become the run's status.
     """
-    from .pipeline import run
+    from ..pipeline import run
 
     compiled = built
     with tempfile.TemporaryDirectory(prefix="tmpgen-bench-") as work:
@@ -390,10 +390,10 @@ def run_cases(todo: Sequence[Case], *, repeat: int = 1, timeout: float = 60.0,
 
 def battery_precheck(scenario_name: str) -> Precheck:
     """:func:`tmpgen.check.precheck.battery_precheck` on a scenario (by name or path), timed end to end."""
-    from .scenario.geometry import build_world
-    from .check.precheck import battery_precheck as precheck
-    from .roadmap.sampling import sample_roadmap
-    from .scenario.scenario import load_scenario, resolve_scenario_path
+    from ..scenario.geometry import build_world
+    from ..check.precheck import battery_precheck as precheck
+    from ..roadmap.sampling import sample_roadmap
+    from ..scenario.scenario import load_scenario, resolve_scenario_path
 
     t0 = time.perf_counter()
     sc = load_scenario(resolve_scenario_path(scenario_name))
@@ -409,7 +409,7 @@ def battery_precheck(scenario_name: str) -> Precheck:
 
 
 def _timed_process(cmd: Sequence[str], timeout: float) -> tuple[float, Any]:
-    from .planners.runner import run_planner
+    from ..planners.runner import run_planner
 
     t0 = time.perf_counter()
     run = run_planner(cmd, timeout=timeout)
@@ -421,9 +421,9 @@ def enhsp_profile(case: Case, *, timeout: float) -> Profile:
     files with the same parameters (with and without ``-pt``) and time ``java -version``."""
     from up_enhsp.enhsp_planner import ENHSP_JAR
 
-    from .planners.enhsp_output import interpret
-    from .planners.runner import find_java
-    from .solve import solve
+    from ..planners.enhsp_output import interpret
+    from ..planners.runner import find_java
+    from ..solve import solve
 
     with tempfile.TemporaryDirectory(prefix="tmpgen-profile-") as work:
         compiled = _build(case, work)
@@ -451,7 +451,7 @@ def enhsp_profile(case: Case, *, timeout: float) -> Profile:
 
 
 def _java_version() -> str:
-    from .planners.runner import find_java
+    from ..planners.runner import find_java
 
     try:
         java = find_java()

@@ -37,19 +37,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import TmpgenError
-from .fileio import PLOT_FILES  # the files write_plots writes (re-exported)
-from .compiler.manifest import Manifest, PlannedAt
-from .plan import Plan, plan_path, step_cap
+from ..errors import TmpgenError
+from ..fileio import PLOT_FILES  # the files write_plots writes (re-exported)
+from ..compiler.manifest import Manifest, PlannedAt
+from ..plan import Plan, plan_path, step_cap
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .belief.belief import PathBelief
-    from .scenario.geometry import WorldMap
-    from .roadmap.roadmap import Roadmap
-    from .scenario.scenario import Scenario
+    from ..belief.belief import PathBelief
+    from ..scenario.geometry import WorldMap
+    from ..roadmap.roadmap import Roadmap
+    from ..scenario.scenario import Scenario
 
 __all__ = ["ReportError", "PlanReport", "load_report", "plan_figure", "trace_figure", "ellipses_inside", "plot_files", "write_plots",
            "path_nodes", "PLOT_FILES"]
@@ -139,9 +139,9 @@ class PlanReport:
 
 
 def _read_json(path: Path, what: str) -> Any:
-    from .errors import InputFileError
-    from .fileio import read_json
-    from .limits import JSON_BYTES
+    from ..errors import InputFileError
+    from ..fileio import read_json
+    from ..limits import JSON_BYTES
 
     if not path.exists():
         raise ReportError(f"{path}: no {what} (build the directory first: tmpgen solve SCENARIO -o DIR)")
@@ -194,8 +194,8 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
     ``plan_path`` overrides ``directory/plan.pddl``.  Raises :class:`ReportError` naming the file
     that is missing or wrong.
     """
-    from .belief.belief import edge_beliefs, path_belief
-    from .scenario.geometry import build_world
+    from ..belief.belief import edge_beliefs, path_belief
+    from ..scenario.geometry import build_world
 
     d = Path(directory)
     if not d.is_dir():
@@ -273,7 +273,7 @@ def ellipses_inside(report: PlanReport, k: float) -> np.ndarray:
     test, :func:`tmpgen.scenario.geometry.ellipse_polygon` against ``world.safe``, at the planning step)?"""
     import shapely
 
-    from .scenario.geometry import ellipse_polygon
+    from ..scenario.geometry import ellipse_polygon
 
     polys = [ellipse_polygon(p[:2], S[:2, :2], k) for p, S in zip(report.poses, report.covariances)]
     return np.asarray(shapely.covers(report.world.safe, np.array(polys, dtype=object)), dtype=bool)
@@ -320,7 +320,7 @@ def plan_figure(report: PlanReport, *, k_sigma: float | None = None, labels: boo
     """The map, the roadmap, the plan's path and the ``k_sigma`` ellipses at every belief step.
 
     ``labels``: name every pose (True), none (False) or, by default, every pose of a roadmap of
-    at most :data:`tmpgen.plotting.LABEL_LIMIT` and else only the plan's waypoints (numbered in
+    at most :data:`tmpgen.report.plotting.LABEL_LIMIT` and else only the plan's waypoints (numbered in
     visiting order); ``edges`` False leaves out the roadmap's edges.  ``k_sigma``: default the one
     the task was planned at (``report.planned_at``); another is named as such in the title."""
     from .plotting import (draw_roadmap, draw_scenario, figure_legend, new_figure, path_text, pose_labels,
@@ -429,7 +429,7 @@ def write_plots(directory: str | Path, out: str | Path | None = None, *, k_sigma
 
     ``directory`` is held for the read (:func:`tmpgen.fileio.held_directories`): a solve cannot
     replace the plan between the read and the plots' publish."""
-    from .fileio import held_directories, publish
+    from ..fileio import held_directories, publish
 
     d = _plot_source(directory)
     with held_directories(d, Path(out) if out is not None else d) as target:
@@ -449,7 +449,7 @@ def map_files(directory: str | Path) -> dict[str, bytes]:
     checked against roadmap.json), landmarks, start and goal, titled with why there is no plan."""
     import matplotlib
 
-    from .scenario.geometry import build_world
+    from ..scenario.geometry import build_world
     from .plotting import figure_bytes, roadmap_figure
 
     d = _plot_source(directory)
@@ -467,7 +467,7 @@ def map_files(directory: str | Path) -> dict[str, bytes]:
 def write_map_plots(directory: str | Path, out: str | Path | None = None) -> list[Path]:
     """:func:`map_files` of ``directory`` into ``out`` (default: ``directory``), replacing every
     plot of an earlier plan (:data:`PLOT_FILES`: no trace.png of another plan stays)."""
-    from .fileio import held_directories, publish
+    from ..fileio import held_directories, publish
 
     d = _plot_source(directory)
     with held_directories(d, Path(out) if out is not None else d) as target:
