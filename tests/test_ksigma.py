@@ -93,7 +93,7 @@ def test_simulate_uses_the_tasks_k_and_an_explicit_k_wins(solved, tmp_path):
     data = json.loads((tmp_path / "a" / "simulate.json").read_text())
     assert data["k_sigma"] == data["chance"]["k_sigma"] == data["planned_k_sigma"] == K
     assert f"per-pose chance constraint ({K:g}-sigma as planned, promise <= " in out
-    from tmpgen.simulate import chance_bound
+    from tmpgen.execute.simulate import chance_bound
 
     assert data["chance"]["bound"] == pytest.approx(chance_bound(K))
 
@@ -105,8 +105,8 @@ def test_simulate_uses_the_tasks_k_and_an_explicit_k_wins(solved, tmp_path):
 
 
 def test_replan_uses_the_tasks_k_and_an_explicit_k_wins(solved):
-    from tmpgen.replan import ReplanOptions, _Planner, simulate_replan
-    from tmpgen.simulate import load_execution
+    from tmpgen.execute.replan import ReplanOptions, _Planner, simulate_replan
+    from tmpgen.execute.simulate import load_execution
 
     ex = load_execution(solved)
     assert ex.k_sigma == K and ex.eta is None
@@ -185,7 +185,7 @@ def test_bad_overrides_are_refused_as_the_scenario_would(tmp_path, scenario, arg
 def test_plot_and_simulate_refuse_a_bad_explicit_k(solved):
     out = _invoke("plot", str(solved), "--k-sigma", "-1", code=1)
     assert "must be a finite number > 0" in out
-    from tmpgen.simulate import SimulationError, load_execution
+    from tmpgen.execute.simulate import SimulationError, load_execution
 
     with pytest.raises(SimulationError, match=r"simulate: k_sigma must be a finite number > 0, got nan"):
         load_execution(solved, k_sigma=float("nan"))

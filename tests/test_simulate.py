@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.simulate import (
+from tmpgen.execute.simulate import (
     CHUNK, SimulationError, _collisions, chance_bound, chance_test, chunk_sizes, load_execution, run_chunk,
     simulate_plan,
 )
@@ -167,7 +167,7 @@ def test_chance_test_rejects_a_rate_above_the_bound():
 
 
 def test_replan_triggers():
-    from tmpgen.replan import ReplanOptions, _triggers
+    from tmpgen.execute.replan import ReplanOptions, _triggers
 
     P = np.diag([0.01, 0.01, 0.001])
     opts = ReplanOptions()
@@ -180,7 +180,7 @@ def test_replan_triggers():
 
 
 def test_replan_runs_and_reports(execution):
-    from tmpgen.replan import ReplanOptions, simulate_replan
+    from tmpgen.execute.replan import ReplanOptions, simulate_replan
 
     a = simulate_replan(execution, runs=6, seed=3, options=ReplanOptions(planner="exact", cov_tol=0.0))
     b = simulate_replan(execution, runs=6, seed=3, options=ReplanOptions(planner="exact", cov_tol=0.0))

@@ -1,6 +1,6 @@
 """Closed-loop plan-infer-plan: execute a plan, replan when the belief drifts (``tmpgen simulate --replan``).
 
-Each run executes the plan edge by edge in the world of :mod:`tmpgen.simulate` (same noise,
+Each run executes the plan edge by edge in the world of :mod:`tmpgen.execute.simulate` (same noise,
 sensor, EKF and go-to-pose controller).  On arriving at a waypoint (the end of an edge; not the
 goal) the robot checks its filter's belief N(mu, S) against what its current plan predicted
 there -- the nominal pose m and the planned covariance P (the exact EKF map of the plan's edges
@@ -23,7 +23,7 @@ charge and the remaining horizon, on the same roadmap and belief tables, with th
 
 Runs are sequential here (each run's plan can change), one generator per run,
 ``default_rng([seed, 2, r])``: reproducible, and independent of the open-loop streams of
-:func:`tmpgen.simulate.simulate_plan`, which gives the "without replanning" figures on the same
+:func:`tmpgen.execute.simulate.simulate_plan`, which gives the "without replanning" figures on the same
 number of runs.
 """
 
@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .stats import Interval, mean_interval, wilson
+from ..stats import Interval, mean_interval, wilson
 
 __all__ = ["ReplanOptions", "ReplanSummary", "simulate_replan"]
 
@@ -135,8 +135,8 @@ class _Planner:
     """Replans on the execution's roadmap and belief tables from a waypoint and a covariance."""
 
     def __init__(self, execution: Any, options: ReplanOptions):
-        from .belief.belief import edge_beliefs
-        from .compiler.manifest import Manifest
+        from ..belief.belief import edge_beliefs
+        from ..compiler.manifest import Manifest
         from .simulate import SimulationError
 
         rep = execution.report
@@ -151,12 +151,12 @@ class _Planner:
 
     def plan(self, node: int, Sigma: np.ndarray, charge: float | None, elapsed: float) -> tuple[list[int] | None, float]:
         """(new node path or None, wall time)."""
-        from .compiler.compiler import compile
-        from .errors import TmpgenError
-        from .planners.exact import exact_plan
-        from .report.report import path_nodes
-        from .scenario.scenario import Belief
-        from .solve import solve
+        from ..compiler.compiler import compile
+        from ..errors import TmpgenError
+        from ..planners.exact import exact_plan
+        from ..report.report import path_nodes
+        from ..scenario.scenario import Belief
+        from ..solve import solve
 
         t0 = time.monotonic()
         sc = self.scenario
@@ -192,7 +192,7 @@ def _edge_steps(cache: Any, roadmap: Any, a: int, b: int, step: float, dfactor: 
 def _ahead(execution: Any, cache: Any, nodes: Sequence[int], S: np.ndarray) -> tuple[np.ndarray, float]:
     """S propagated along ``nodes``: per step whether its ``k_sigma`` ellipse is inside the safe
     space, and the trace at the end."""
-    from .scenario.geometry import ellipse_polygon
+    from ..scenario.geometry import ellipse_polygon
 
     rep = execution.report
     polys = []
@@ -242,10 +242,10 @@ def simulate_replan(execution: Any, *, runs: int = 100, seed: int = 0, options: 
                     progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
                     baseline: Any = None) -> ReplanSummary:
     """``runs`` executions with replanning, against the plan executed without replanning
-    (``baseline``: a :class:`~tmpgen.simulate.SimulationSummary`; default
+    (``baseline``: a :class:`~tmpgen.execute.simulate.SimulationSummary`; default
     ``simulate_plan(execution, runs=runs, seed=seed)``)."""
-    from .attachments.edges import EdgeCache
-    from .attachments.simulate import simulate
+    from ..attachments.edges import EdgeCache
+    from ..attachments.simulate import simulate
     from .simulate import _collisions, chunk_sizes, simulate_plan
 
     chunk_sizes(runs)  # checks runs

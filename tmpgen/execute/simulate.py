@@ -43,14 +43,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from .errors import TmpgenError
-from .stats import Interval, binom_sf, chi2_quantile, mean_interval, wilson
+from ..errors import TmpgenError
+from ..stats import Interval, binom_sf, chi2_quantile, mean_interval, wilson
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from .attachments.models import BeliefModel
-    from .report.report import PlanReport
+    from ..attachments.models import BeliefModel
+    from ..report.report import PlanReport
 
 __all__ = ["SimulationError", "Execution", "ChunkResult", "ChanceTest", "SimulationSummary", "CHUNK",
            "load_execution", "execution_from_report", "run_chunk", "simulate_plan", "summarise",
@@ -112,8 +112,8 @@ def execution_from_report(report: "PlanReport", *, step: float | None = None, k_
                           Sigma0: np.ndarray | None = None) -> Execution:
     """The execution of ``report``'s path at ``step`` metres (default: the planning step), its
     ellipses at ``k_sigma`` (default: the task's, ``report.planned_at``)."""
-    from .belief.belief import belief_model, path_belief
-    from .scenario.geometry import ellipse_polygon
+    from ..belief.belief import belief_model, path_belief
+    from ..scenario.geometry import ellipse_polygon
 
     sc = report.scenario
     k = _check_positive("k_sigma", report.planned_at.k(k_sigma))
@@ -135,7 +135,7 @@ def load_execution(directory: str | Path, *, step: float | None = None, k_sigma:
                    plan_path: str | Path | None = None) -> Execution:
     """Read a solved build directory (names.json, roadmap, plan.pddl) into an :class:`Execution`
     (``k_sigma``: default the one the task was planned at, names.json's ``safety.k_sigma``)."""
-    from .report.report import ReportError, load_report
+    from ..report.report import ReportError, load_report
 
     try:
         report = load_report(directory, plan_path=plan_path)
@@ -203,7 +203,7 @@ def _collisions(world: Any, true_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray
 def run_chunk(execution: Execution, seed: int, index: int, runs: int, *, Sigma0: np.ndarray | None = None,
               mu0: Sequence[float] | None = None) -> ChunkResult:
     """Simulate ``runs`` executions with the generator ``default_rng([seed, index])``."""
-    from .attachments.simulate import simulate
+    from ..attachments.simulate import simulate
 
     ex = execution
     sc = ex.report.scenario
@@ -511,8 +511,8 @@ def simulation_figure(execution: Execution, summary: SimulationSummary) -> "Figu
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
-    from .report.plotting import draw_scenario, figure_legend, new_figure, scenario_handles, set_title
-    from .report.report import draw_ellipses, draw_path, plan_handles
+    from ..report.plotting import draw_scenario, figure_legend, new_figure, scenario_handles, set_title
+    from ..report.report import draw_ellipses, draw_path, plan_handles
 
     rep = execution.report
     minx, miny, maxx, maxy = rep.world.bounds
