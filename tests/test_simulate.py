@@ -204,7 +204,7 @@ def test_cli_replan(solved, tmp_path):
 
 def test_batches_on_a_local_cluster_equal_the_serial_run(execution, solved, tmp_path):
     """The chunks as Dask tasks on a real LocalCluster (two worker processes): the same summary."""
-    from tmpgen.cluster import dask_client
+    from tmpgen.scale.cluster import dask_client
 
     serial = simulate_plan(execution, runs=CHUNK + 30, seed=4)
     with dask_client(workers=2) as client:

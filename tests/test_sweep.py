@@ -13,8 +13,8 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.cluster import ClusterError
-from tmpgen.sweep import GRID_KEYS, Cell, SweepError, load_sweep, parse_sweep, read_cells, run_sweep
+from tmpgen.scale.cluster import ClusterError
+from tmpgen.scale.sweep import GRID_KEYS, Cell, SweepError, load_sweep, parse_sweep, read_cells, run_sweep
 
 pytestmark = [pytest.mark.java, pytest.mark.slow]
 
@@ -159,7 +159,7 @@ def test_sweep_on_a_scheduler_address(spec, serial, tmp_path):
 
 
 def test_unreachable_scheduler_is_a_one_line_error():
-    from tmpgen.cluster import dask_client
+    from tmpgen.scale.cluster import dask_client
 
     with pytest.raises(ClusterError, match=r"--scheduler tcp://127\.0\.0\.1:9: cannot connect: Connection refused$"):
         with dask_client("tcp://127.0.0.1:9", connect_timeout=1.0):

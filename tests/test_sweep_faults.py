@@ -19,9 +19,9 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.cluster import ClusterError, check_scheduler
+from tmpgen.scale.cluster import ClusterError, check_scheduler
 from tmpgen.scenario.scenario import bundled_scenarios
-from tmpgen.sweep import SweepError, load_sweep, read_cells, run_sweep
+from tmpgen.scale.sweep import SweepError, load_sweep, read_cells, run_sweep
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 TINY = (GOLDEN / "tiny.yaml").read_text()
@@ -278,7 +278,7 @@ def test_an_edited_base_scenario_runs_its_cells_again(tmp_path: Path) -> None:
 
 
 def test_a_ros_map_counts_by_its_bytes(tmp_path: Path) -> None:
-    from tmpgen.sweep import scenario_digest
+    from tmpgen.scale.sweep import scenario_digest
 
     ros = next(p for n, p in bundled_scenarios().items() if n == "ros_warehouse")
     data = ros.read_text()
@@ -337,7 +337,7 @@ def test_the_stop_message_names_only_folders_that_exist(tmp_path: Path) -> None:
 
 
 def test_x_labels_show_what_varies() -> None:
-    from tmpgen.sweep import cell_labels
+    from tmpgen.scale.sweep import cell_labels
 
     rows = [{"scenario": "benchmarks/scenarios/corridor.yaml", "delta": d, "dfactor": 1.0, "poses": 40, "seed": s,
              "planner": p, "flavour": "numeric", "belief": None}
@@ -350,7 +350,7 @@ def test_x_labels_show_what_varies() -> None:
 
 def test_sweep_figure_labels_fit(tmp_path: Path) -> None:
     """200 cells: at most 80 x labels, none overlapping its neighbour (their boxes in the rendered figure)."""
-    from tmpgen.sweep import sweep_figure
+    from tmpgen.scale.sweep import sweep_figure
 
     rows = [{"scenario": "corridor", "delta": 0.5, "seed": s, "planner": "exact", "sim_collision_rate": 0.01,
              "sim_collision_rate_lo": 0.0, "sim_collision_rate_hi": 0.02, "solve_s": 1.0, "cell_s": 2.0}

@@ -72,7 +72,7 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
     from ..execute.simulate import SimulationError
 
     if scheduler is not None:
-        from ..cluster import check_scheduler
+        from ..scale.cluster import check_scheduler
 
         check_scheduler(scheduler)  # a bad address or a service that is not Dask's, before any work
     out = output or directory
@@ -105,7 +105,7 @@ def _simulated(directory: Path, runs: int, seed: int, step: float | None, k_sigm
 
     ex = load_execution(directory, step=step, k_sigma=k_sigma)
     if workers is not None or scheduler is not None:
-        from ..cluster import dask_client
+        from ..scale.cluster import dask_client
 
         with dask_client(scheduler, workers) as client:
             summary = simulate_plan(ex, runs=runs, seed=seed, client=client)

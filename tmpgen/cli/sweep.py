@@ -80,7 +80,7 @@ def stopped_message(signum: int, kept: int, cells: int, output: Path) -> str:
 def sweep(sweep_file: Path, output: Path, scheduler: str | None, workers: int | None, threads: bool, serial: bool,
           plot: bool) -> None:
     """Run the grid of SWEEP_FILE (scenario x Delta x dFactor x m x seed x planner x flavour x belief)."""
-    from ..sweep import SweepError, load_sweep, run_sweep, sweep_figure
+    from ..scale.sweep import SweepError, load_sweep, run_sweep, sweep_figure
 
     if serial and (scheduler or workers or threads):
         raise SweepError("--serial runs without Dask: drop --scheduler/--workers/--threads")

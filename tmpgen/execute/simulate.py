@@ -241,7 +241,7 @@ def simulate_plan(execution: Execution, *, runs: int = 1000, seed: int = 0,
                   client: Any = None) -> "SimulationSummary":
     """Run ``runs`` executions chunk by chunk and summarise them.
 
-    Serially by default; with a ``dask.distributed.Client`` (:func:`tmpgen.cluster.dask_client`)
+    Serially by default; with a ``dask.distributed.Client`` (:func:`tmpgen.scale.cluster.dask_client`)
     every chunk is a Dask task (the execution scattered once to every worker).  Either way chunk c
     draws from ``default_rng([seed, c])``, so the summary is the same.  ``progress`` wraps the
     iterable of chunks (e.g. a click progress bar; serial runs only)."""

@@ -28,7 +28,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from .errors import TmpgenError
+from ..errors import TmpgenError
 
 __all__ = ["ClusterError", "check_scheduler", "dask_client", "default_workers"]
 

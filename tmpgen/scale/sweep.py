@@ -33,7 +33,7 @@ submits only the cells without a verdict row under their current id -- an edited
 ids (its cells run again), and an ``error`` row is run again.  Columns ending in ``_s`` are wall
 times (they differ from run to run); every other column is a function of the inputs.
 
-Execution: :func:`tmpgen.cluster.dask_client` -- an embedded ``dask.distributed.LocalCluster``
+Execution: :func:`tmpgen.scale.cluster.dask_client` -- an embedded ``dask.distributed.LocalCluster``
 (processes, one thread each, on 127.0.0.1) with one worker per core by default,
 ``scheduler="tcp://HOST:PORT"`` for an existing cluster -- or ``serial=True`` without Dask (the
 reference run).  On Dask the client hands out one cell per worker thread at a time, so that a
@@ -59,8 +59,8 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from .errors import TmpgenError, excerpt
-from .inputs import describe
+from ..errors import TmpgenError, excerpt
+from ..inputs import describe
 
 __all__ = ["SweepError", "Cell", "SweepSpec", "GRID_KEYS", "load_sweep", "grid_scenario_path", "scenario_digest",
            "run_cell", "run_sweep", "read_cells", "table_rows", "write_table", "sweep_figure"]
@@ -179,7 +179,7 @@ def parse_sweep(data: Any, *, source: str = "<sweep>", base_dir: str | Path | No
 
 def _grid_path(source: str, where: str, name: str, base_dir: Path) -> Path:
     """:func:`grid_scenario_path`, its refusal worded against ``where`` of the sweep file."""
-    from .errors import InputFileError
+    from ..errors import InputFileError
 
     try:
         return grid_scenario_path(name, base_dir)
@@ -189,8 +189,8 @@ def _grid_path(source: str, where: str, name: str, base_dir: Path) -> Path:
 
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep file (the scenario reader's strict YAML: duplicate keys refused)."""
-    from .errors import ScenarioError
-    from .scenario.scenario import _read_yaml
+    from ..errors import ScenarioError
+    from ..scenario.scenario import _read_yaml
 
     p = Path(path)
     try:
@@ -211,8 +211,8 @@ def grid_scenario_path(name: str, base_dir: Path) -> Path:
 
     The one place a sweep turns a grid value into a file.
     """
-    from .inputs import resolve_inside
-    from .scenario.scenario import bundled_scenarios
+    from ..inputs import resolve_inside
+    from ..scenario.scenario import bundled_scenarios
 
     return resolve_inside(name, base_dir, bundled=bundled_scenarios(), what="the sweep file's folder")
 
@@ -221,7 +221,7 @@ def _api_path(name: str, base_dir: Path) -> Path:
     """A scenario named through the Python API (a :class:`SweepSpec` or :class:`Cell` made by
     hand, not read from a sweep file): the caller's own choice, so no path policy -- relative to
     ``base_dir``, or a bundled name."""
-    from .scenario.scenario import bundled_scenarios
+    from ..scenario.scenario import bundled_scenarios
 
     p = Path(name)
     local = p if p.is_absolute() else base_dir / p
@@ -239,9 +239,9 @@ def scenario_digest(path: Path) -> str:
 
     Raises the loader's :class:`~tmpgen.errors.TmpgenError` for a scenario that does not load.
     """
-    from . import limits
-    from .fileio import read_input
-    from .scenario.scenario import load_scenario
+    from .. import limits
+    from ..fileio import read_input
+    from ..scenario.scenario import load_scenario
 
     scenario = load_scenario(path)
     resolved = asdict(scenario)
@@ -275,10 +275,10 @@ def run_cell(cell: Cell, runs: int, timeout: float, *, scenario_path: str | None
     """
     from unified_planning.environment import get_environment
 
-    from .compiler.compiler import CompileOptions, compile
-    from .compiler.encoding import DEFAULT_FLAVOUR
-    from .pipeline import run
-    from .scenario.scenario import load_scenario
+    from ..compiler.compiler import CompileOptions, compile
+    from ..compiler.encoding import DEFAULT_FLAVOUR
+    from ..pipeline import run
+    from ..scenario.scenario import load_scenario
 
     get_environment().credits_stream = None  # UP's banner would go to the worker's (or our) stdout
     row: dict[str, Any] = {**asdict(cell), "runs": runs, "timeout": timeout}
@@ -306,7 +306,7 @@ def run_cell(cell: Cell, runs: int, timeout: float, *, scenario_path: str | None
                            goal_trace=nums.get("ekf_trace"), fine_trace=nums.get("fine_trace"), valid=verdict.ok,
                            flawed=verdict.flawed, ellipse_violations=nums.get("ellipse_violations"))
             if result.plan is not None and runs > 0:
-                from .execute.simulate import load_execution, simulate_plan
+                from ..execute.simulate import load_execution, simulate_plan
 
                 summary = simulate_plan(load_execution(tmp), runs=runs, seed=int(scenario.planning.seed))
                 row.update({f"sim_{k}": v for k, v in summary.row().items() if k != "runs"})
@@ -370,7 +370,7 @@ def table_text(rows: Sequence[Mapping[str, Any]]) -> str:
 
 def write_table(out: Path, keys: Sequence[str], done: Mapping[str, Mapping[str, Any]]) -> Path:
     """Write ``out/sweep.csv``: the finished rows of the cells ``keys``, in that order."""
-    from .fileio import write_outputs
+    from ..fileio import write_outputs
 
     return write_outputs(out, {"sweep.csv": table_text(table_rows(keys, done))})[0]
 
@@ -418,7 +418,7 @@ def cell_keys(spec: SweepSpec) -> list[tuple[str, Cell, Path]]:
 
 
 def _record(out: Path, key: str, cell: Cell, row: Mapping[str, Any]) -> None:
-    from .fileio import write_outputs
+    from ..fileio import write_outputs
 
     write_outputs(out / "cells", {f"{key}.json": json.dumps({"cell": asdict(cell), "row": dict(row)}, indent=1,
                                                            sort_keys=True) + "\n"})
@@ -450,7 +450,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, serial: bool = False, schedul
 
     def record(key: str, cell: Cell, row: Mapping[str, Any]) -> None:
         nonlocal finished
-        from .fileio import _signals_held
+        from ..fileio import _signals_held
 
         with _signals_held():  # a stop comes after the cell's file and the table, never between
             _record(out, key, cell, row)
