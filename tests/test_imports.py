@@ -1,5 +1,6 @@
-"""Import structure: tmpgen.attachments stands alone, no import cycle inside it, and importing
-tmpgen itself is cheap (the public API is resolved on first use)."""
+"""Import structure: tmpgen.attachments stands alone, tmpgen's stage packages import only downward
+(:data:`LAYERS`), no import cycle inside it, and importing tmpgen itself is cheap (the public API is
+resolved on first use)."""
 
 from __future__ import annotations
 
@@ -81,6 +82,62 @@ def test_no_import_cycle_in_tmpgen():
 
     for v in sorted(graph):
         visit(v, ())
+
+
+#: tmpgen's layers, lowest first, each with the modules and packages it holds (a package: every
+#: module under it): the source tree is the import tree.  A module's runtime imports (top-level and
+#: inside functions; not ``if TYPE_CHECKING``) go to its own layer or a lower one.  ``core`` is
+#: the top-level modules every stage uses; ``tmpgen`` (its __init__) resolves the API lazily.
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("attachments", ("tmpgen.attachments",)),  # the numpy-only EKF library (attachments/)
+    ("core", ("tmpgen.errors", "tmpgen.limits", "tmpgen.text", "tmpgen.names", "tmpgen.inputs", "tmpgen.arguments",
+              "tmpgen.fileio", "tmpgen.graph", "tmpgen.stats", "tmpgen.plan")),
+    ("scenario", ("tmpgen.scenario",)),
+    ("roadmap", ("tmpgen.roadmap",)),
+    ("belief", ("tmpgen.belief",)),
+    ("compiler", ("tmpgen.compiler",)),
+    ("planners", ("tmpgen.planners",)),
+    ("check", ("tmpgen.check",)),
+    ("solve", ("tmpgen.solve", "tmpgen.densify")),
+    ("pipeline", ("tmpgen.pipeline",)),
+    ("report", ("tmpgen.report",)),
+    ("execute", ("tmpgen.execute",)),
+    ("scale", ("tmpgen.scale",)),
+    ("cli", ("tmpgen.cli",)),
+    ("api", ("tmpgen",)),
+)
+
+
+def _layer(module: str) -> int:
+    """The index in :data:`LAYERS` of the layer holding ``module`` (its longest listed prefix)."""
+    best: tuple[int, int] | None = None
+    for i, (_, members) in enumerate(LAYERS):
+        for m in members:
+            if module == m or (m != "tmpgen" and module.startswith(m + ".")):
+                if best is None or len(m) > best[0]:
+                    best = (len(m), i)
+    assert best is not None, f"{module}: in no layer of tests/test_imports.py's LAYERS (add it where it belongs)"
+    return best[1]
+
+
+def test_every_module_has_a_layer():
+    graph = _runtime_imports()
+    for name in graph:
+        _layer(name)
+    listed = {m for _, members in LAYERS for m in members}
+    assert {m for m in listed if m != "tmpgen" and not any(n == m or n.startswith(m + ".") for n in graph)} == set()
+
+
+def test_imports_go_only_downward():
+    """Every runtime import of a module goes to its own layer or a lower one (:data:`LAYERS`):
+    scenario < roadmap < belief < compiler < planners < check < solve < pipeline < report <
+    execute < scale < cli.  Lazy imports inside functions count as imports too."""
+    up = []
+    for name, deps in sorted(_runtime_imports().items()):
+        for dep in sorted(deps):
+            if _layer(dep) > _layer(name):
+                up.append(f"{name} ({LAYERS[_layer(name)][0]}) imports {dep} ({LAYERS[_layer(dep)][0]})")
+    assert up == [], "imports up the layers:\n" + "\n".join(up)
 
 
 def test_import_tmpgen_is_light():
