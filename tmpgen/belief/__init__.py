@@ -1,3 +1,3 @@
-"""Stage 3, the belief: per-edge EKF tables on a roadmap (:mod:`.belief`, on the numpy-only
+"""The belief stage: per-edge EKF tables on a roadmap (:mod:`.belief`, on the numpy-only
 library ``tmpgen.attachments``) and the collision chance rows (:mod:`.chance`).  Imports only the
 roadmap and scenario stages, the attachments and the core modules (tests/test_imports.py)."""

@@ -1,4 +1,4 @@
-"""Stage 4, the compile: a scenario's roadmap and belief tables as a numbers model and its PDDL+ /
+"""The compile stage: a scenario's roadmap and belief tables as a numbers model and its PDDL+ /
 numeric encodings (:mod:`.encoding`), the PDDL files and the unified-planning problem rendered from
 it (:mod:`.compiler`, ``Compiled``), ENHSP's ground task (:mod:`.grounding`), the build's record
 names.json (:mod:`.manifest`) and the planner parameters it records (:mod:`.params`).  Imports only
