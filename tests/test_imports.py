@@ -140,6 +140,26 @@ def test_imports_go_only_downward():
     assert up == [], "imports up the layers:\n" + "\n".join(up)
 
 
+def test_every_relative_import_names_a_module():
+    """Every relative import in tmpgen/ (TYPE_CHECKING ones too) names a module or package that
+    exists: the graph above skips what it cannot resolve, so a stale path (``from .belief import``
+    inside tmpgen/compiler/, say, from a branch made before the stage packages) fails here and not
+    only when that function first runs."""
+    modules = set(_runtime_imports())
+    stale = []
+    for f in sorted((ROOT / "tmpgen").rglob("*.py")):
+        parts = ("tmpgen", *f.relative_to(ROOT / "tmpgen").with_suffix("").parts)
+        name = ".".join(parts).removesuffix(".__init__")
+        package = name if f.name == "__init__.py" else name.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+                if module not in modules:
+                    stale.append(f"{f.relative_to(ROOT)}:{node.lineno}: {module}")
+    assert stale == []
+
+
 def test_import_tmpgen_is_light():
     mods = _modules_after("import tmpgen")
     assert [m for m in mods if m.split(".")[0] in ("unified_planning", "up_enhsp", "matplotlib", "shapely")] == []
