@@ -5,16 +5,16 @@
 
 Prints one row per (case, Delta, dFactor): build time (sample + belief tables + compile),
 ENHSP wall time, expanded nodes, plan length (actions), distance and the exact goal trace of the
-plan's path (replayed with tmpgen.belief.path_belief).  Wall times depend on the machine's load
+plan's path (replayed with tmpgen.belief.belief.path_belief).  Wall times depend on the machine's load
 (it is shared): the load average is printed with the table.
 
     python benchmarks/bench_encoding.py --up-build [--sizes 1x2,p100,p200] [--reference]
 
 instead prints the unified-planning side at growing roadmaps (``DxF``: Delta x dFactor at the
 default poses; ``pN``: N poses): edges, initial values set, the time of ``Compiled.problem``
-(tmpgen.compiler.build_up_problem, in a fresh UP environment so no node is reused), with
+(tmpgen.compiler.compiler.build_up_problem, in a fresh UP environment so no node is reused), with
 ``--reference`` also UP's public ``set_initial_value`` per value (the reference build), and the
-validator's model of the problem (tmpgen.replay._Model) for the numeric and PDDL+ flavours.
+validator's model of the problem (tmpgen.check.replay._Model) for the numeric and PDDL+ flavours.
 """
 
 from __future__ import annotations
@@ -58,11 +58,11 @@ def _jar() -> str:
 
 
 def run_case(scenario: str, case: str, delta: float, dfactor: float, timeout: float) -> dict:
-    from tmpgen.belief import path_belief
-    from tmpgen.compiler import compile
-    from tmpgen.encoding import CompileOptions
-    from tmpgen.geometry import build_world
-    from tmpgen.scenario import load_scenario
+    from tmpgen.belief.belief import path_belief
+    from tmpgen.compiler.compiler import compile
+    from tmpgen.compiler.encoding import CompileOptions
+    from tmpgen.scenario.geometry import build_world
+    from tmpgen.scenario.scenario import load_scenario
 
     kwargs, params = CASES[case]
     t0 = time.perf_counter()
@@ -108,10 +108,10 @@ def up_build_rows(scenario: str, size: str, reference: bool, repeat: int = 3) ->
     """Per flavour: edges, initial values, UP build time (fast, and reference), replay model time."""
     from unified_planning.environment import Environment, get_environment
 
-    from tmpgen.compiler import _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema
-    from tmpgen.encoding import CompileOptions
-    from tmpgen.replay import _Model
-    from tmpgen.scenario import load_scenario
+    from tmpgen.compiler.compiler import _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema
+    from tmpgen.compiler.encoding import CompileOptions
+    from tmpgen.check.replay import _Model
+    from tmpgen.scenario.scenario import load_scenario
 
     get_environment()  # UP's global environment imports its engines (~0.7 s), once per process: not timed
     if size.startswith("p"):

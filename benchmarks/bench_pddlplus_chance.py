@@ -1,11 +1,11 @@
 """ENHSP on the PDDL+ flavour with the collision chance constraint (its rows staged,
-``tmpgen.compiler._chance_staged``): the corridor's Table I grid, end to end.
+``tmpgen.compiler.compiler._chance_staged``): the corridor's Table I grid, end to end.
 
     python benchmarks/bench_pddlplus_chance.py [--scenario corridor] [--cells all | DxF,DxF...]
         [--belief covariance] [--poses N] [--timeout 300] [--exact] [--no-chance]
 
 One row per cell (Delta, dFactor): build [s] (compile with ``CompileOptions(flavour='pddl+',
-chance=True)``), solve [s] (``tmpgen solve``'s path, :func:`tmpgen.bench.run_case`: pre-checks
+chance=True)``), solve [s] (``tmpgen solve``'s path, :func:`tmpgen.report.bench.run_case`: pre-checks
 off as in the paper rows, ENHSP with the flavour's defaults, then the validator), status, the
 validator's verdict, ENHSP's grounding and planning time [ms], expanded nodes, the plan's length,
 exact-EKF goal trace and J; ``--exact`` adds the exact planner on the same build (its J, or its
@@ -36,9 +36,9 @@ def main() -> None:
 
     upe.get_environment().credits_stream = None
 
-    from tmpgen.bench import DELTAS, DFACTORS, Case, run_case
-    from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.scenario import load_scenario, resolve_scenario_path
+    from tmpgen.report.bench import DELTAS, DFACTORS, Case, run_case
+    from tmpgen.compiler.compiler import CompileOptions, compile
+    from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
     if a.cells == "all":
         cells = [(d, f) for f in DFACTORS for d in DELTAS]

@@ -10,13 +10,13 @@ import math
 import pytest
 from test_compiler import Interpreter
 
-from tmpgen.compiler import CompileOptions, compile
-from tmpgen.grounding import APPLY
+from tmpgen.compiler.compiler import CompileOptions, compile
+from tmpgen.compiler.grounding import APPLY
 from tmpgen.planners.anytime import _start_lower
 from tmpgen.planners.exact import exact_front, exact_plan, tables_from_model
 from tmpgen.planners.guide import BLIND_SUFFIX, CHECK, compute_guide, guided_schemas, guided_task, path_cost
 from tmpgen.planners.status import Status
-from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
 
 SCENARIOS = ["detour_hall", "detour_hall_battery", "corridor_paper"]
@@ -141,7 +141,7 @@ def test_default_solve_is_the_anytime_loop(name):
 @pytest.mark.java
 @pytest.mark.slow
 def test_pareto_points_are_plans_beside_the_exact_front(tmp_path):
-    from tmpgen.report import PARETO_FILES, pareto_files, pareto_table
+    from tmpgen.report.report import PARETO_FILES, pareto_files, pareto_table
     from tmpgen.solve import pareto
 
     c = _compiled("detour_hall")

@@ -19,13 +19,13 @@ from click.testing import CliRunner
 from unified_planning.io import PDDLReader, PDDLWriter
 
 from tmpgen.cli import cli
-from tmpgen.compiler import Compiled, compile
-from tmpgen.encoding import ARRIVAL_SLACK_TIME, CompileOptions
+from tmpgen.compiler.compiler import Compiled, compile
+from tmpgen.compiler.encoding import ARRIVAL_SLACK_TIME, CompileOptions
 from tmpgen.errors import CompileError, SamplingError
 from tmpgen.plan import Plan
-from tmpgen.replay import replay
-from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.check.replay import replay
+from tmpgen.roadmap.roadmap import Roadmap
+from tmpgen.scenario.scenario import load_scenario
 
 GOLDEN = Path(__file__).parent / "golden"
 TINY = GOLDEN / "tiny.yaml"

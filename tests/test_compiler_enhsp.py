@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from tmpgen.compiler import compile
-from tmpgen.encoding import CompileOptions
-from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.compiler.compiler import compile
+from tmpgen.compiler.encoding import CompileOptions
+from tmpgen.roadmap.roadmap import Roadmap
+from tmpgen.scenario.scenario import load_scenario
 
 pytestmark = [pytest.mark.java, pytest.mark.slow]
 

@@ -4,7 +4,7 @@
   over every path within the horizon with the step-by-step EKF of ``tmpgen.attachments``;
 * battery and eta infeasibility proven on the sampled corridor, with the reasons;
 * ``OneshotPlanner(name='tmpgen-exact')`` on ``tmpgen.compile`` problems (PDDL+ and numeric), the
-  plans pass ``tmpgen.validate``'s PDDL replay and timeline checks; foreign problems are refused.
+  plans pass ``tmpgen.check.validate``'s PDDL replay and timeline checks; foreign problems are refused.
 """
 
 from __future__ import annotations
@@ -19,16 +19,16 @@ import unified_planning.plans as upp
 from unified_planning.engines import PlanGenerationResultStatus as PGS
 from unified_planning.shortcuts import OneshotPlanner, Problem
 
-from tmpgen.belief import edge_beliefs
-from tmpgen.compiler import CompileOptions, TmpgenProblem, compile
+from tmpgen.belief.belief import edge_beliefs
+from tmpgen.compiler.compiler import CompileOptions, TmpgenProblem, compile
 from tmpgen.planners.exact.engine import ENGINE_NAME, NotATmpgenProblem, register_engine, solve_problem
 from tmpgen.planners.exact import exact_plan
 from tmpgen.planners.status import Status
-from tmpgen.geometry import build_world
-from tmpgen.roadmap import Edge, Node, Roadmap, heading
-from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import Battery, scenario_from_dict
-from tmpgen.validate import validate
+from tmpgen.scenario.geometry import build_world
+from tmpgen.roadmap.roadmap import Edge, Node, Roadmap, heading
+from tmpgen.roadmap.sampling import sample_roadmap
+from tmpgen.scenario.scenario import Battery, scenario_from_dict
+from tmpgen.check.validate import validate
 
 
 #: The paper's corridor as these tests know it (18 x 4 m, two inner walls, four landmarks), inline so
@@ -342,9 +342,9 @@ def test_problem_with_only_names_json(compiled, tmp_path) -> None:
 
 
 def test_real_chance_rows_are_honoured_on_the_corridor(corridor) -> None:
-    """The collision chance constraint of ``tmpgen.chance`` (the rows the encodings carry): every
+    """The collision chance constraint of ``tmpgen.belief.chance`` (the rows the encodings carry): every
     edge of the exact plan meets its rows at its entry covariance, blocked edges are no transitions."""
-    from tmpgen.chance import roadmap_chance
+    from tmpgen.belief.chance import roadmap_chance
     from tmpgen.planners.exact import problem_from_tables
 
     sc, world, rm = corridor

@@ -12,11 +12,11 @@ import pytest
 
 from tmpgen.attachments import propagate_path
 from tmpgen.attachments.sensing import wrap_angle
-from tmpgen.belief import edge_beliefs
-from tmpgen.geometry import build_world
-from tmpgen.roadmap import detour_paths, shortest_path
-from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.belief.belief import edge_beliefs
+from tmpgen.scenario.geometry import build_world
+from tmpgen.roadmap.roadmap import detour_paths, shortest_path
+from tmpgen.roadmap.sampling import sample_roadmap
+from tmpgen.scenario.scenario import load_scenario
 
 
 def _real_turns(sc, rm, path) -> float:
@@ -82,7 +82,7 @@ def test_heading_variance_oracle_without_landmarks(bundled):
 
 def test_node_headings_are_shortest_path_arrival_headings(bundled):
     sc, _, rm, _ = bundled
-    from tmpgen.roadmap import shortest_from_start
+    from tmpgen.roadmap.roadmap import shortest_from_start
 
     _, prev = shortest_from_start(rm, lambda e: e.length)
     assert rm.nodes[rm.start].theta == pytest.approx(sc.start[2])

@@ -15,8 +15,8 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.compiler import Compiled
-from tmpgen.manifest import Manifest, PlannedAt
+from tmpgen.compiler.compiler import Compiled
+from tmpgen.compiler.manifest import Manifest, PlannedAt
 from tmpgen.pipeline import run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,7 +70,7 @@ def test_validate_reads_the_tasks_k(solved):
 
 
 def test_plot_draws_the_tasks_k_unless_given(solved, tmp_path):
-    from tmpgen.report import load_report, plan_figure
+    from tmpgen.report.report import load_report, plan_figure
 
     rep = load_report(solved)
     assert rep.k_sigma == K and rep.planned_at == PlannedAt(K, None)
@@ -93,7 +93,7 @@ def test_simulate_uses_the_tasks_k_and_an_explicit_k_wins(solved, tmp_path):
     data = json.loads((tmp_path / "a" / "simulate.json").read_text())
     assert data["k_sigma"] == data["chance"]["k_sigma"] == data["planned_k_sigma"] == K
     assert f"per-pose chance constraint ({K:g}-sigma as planned, promise <= " in out
-    from tmpgen.simulate import chance_bound
+    from tmpgen.execute.simulate import chance_bound
 
     assert data["chance"]["bound"] == pytest.approx(chance_bound(K))
 
@@ -105,8 +105,8 @@ def test_simulate_uses_the_tasks_k_and_an_explicit_k_wins(solved, tmp_path):
 
 
 def test_replan_uses_the_tasks_k_and_an_explicit_k_wins(solved):
-    from tmpgen.replan import ReplanOptions, _Planner, simulate_replan
-    from tmpgen.simulate import load_execution
+    from tmpgen.execute.replan import ReplanOptions, _Planner, simulate_replan
+    from tmpgen.execute.simulate import load_execution
 
     ex = load_execution(solved)
     assert ex.k_sigma == K and ex.eta is None
@@ -131,16 +131,18 @@ def test_solve_eta_reaches_result_json_and_validate(tmp_path, scenario):
 
 def test_solve_takes_eta_and_k_sigma_like_build(tmp_path, scenario):
     """``solve SCENARIO --eta X --k-sigma K`` compiles as ``build --eta X --k-sigma K`` does."""
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     done = run(load_scenario(scenario), output=tmp_path / "S", planner="exact", eta=0.4, k_sigma=2.0)
     names = json.loads((tmp_path / "S" / "names.json").read_text())
     assert names["planning"]["eta"] == 0.4 and names["safety"] == {"k_sigma": 2.0}
     assert done.compiled is not None and done.compiled.planned_at == PlannedAt(k_sigma=2.0, eta=0.4)
     assert done.compiled.model.eta == 0.4 and done.compiled.model.k_sigma == 2.0
-    assert done.compiled.exact_problem.eta == 0.4
+    from tmpgen.planners.exact import compiled_problem
+
+    assert compiled_problem(done.compiled).eta == 0.4
     b = tmp_path / "B"
-    from tmpgen.encoding import DEFAULT_FLAVOUR  # solve's flavour for a scenario
+    from tmpgen.compiler.encoding import DEFAULT_FLAVOUR  # solve's flavour for a scenario
 
     _invoke("build", str(scenario), "-o", str(b), "--eta", "0.4", "--k-sigma", "2", "--flavour", DEFAULT_FLAVOUR)
     built = json.loads((b / "names.json").read_text())
@@ -171,7 +173,7 @@ def test_a_built_task_keeps_its_eta_and_k(solved):
 ])
 def test_bad_overrides_are_refused_as_the_scenario_would(tmp_path, scenario, args, match):
     from tmpgen.errors import ScenarioError
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     key, value = args[0].lstrip("-").replace("-", "_"), float(args[1])
     with pytest.raises(ScenarioError, match=match):
@@ -183,14 +185,14 @@ def test_bad_overrides_are_refused_as_the_scenario_would(tmp_path, scenario, arg
 def test_plot_and_simulate_refuse_a_bad_explicit_k(solved):
     out = _invoke("plot", str(solved), "--k-sigma", "-1", code=1)
     assert "must be a finite number > 0" in out
-    from tmpgen.simulate import SimulationError, load_execution
+    from tmpgen.execute.simulate import SimulationError, load_execution
 
     with pytest.raises(SimulationError, match=r"simulate: k_sigma must be a finite number > 0, got nan"):
         load_execution(solved, k_sigma=float("nan"))
 
 
 def test_planned_at_of_a_scenario_and_its_override():
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     sc = load_scenario(TINY)
     assert PlannedAt.of(sc) == PlannedAt(3.0, None)

@@ -1,4 +1,4 @@
-"""tmpgen plot / tmpgen.report: figures of a solved directory, errors naming the file.
+"""tmpgen plot / tmpgen.report.report: figures of a solved directory, errors naming the file.
 
 The directories are made without the planner: the sampled corridor roadmap, a names.json with the
 fields the report reads, and the shortest roadmap path as a plan (Dijkstra on edge lengths).
@@ -16,7 +16,7 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.report import PLOT_FILES, ReportError, ellipse_params, load_report, path_nodes, plot_files
+from tmpgen.report.report import PLOT_FILES, ReportError, ellipse_params, load_report, path_nodes, plot_files
 from tmpgen.plan import Plan
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,9 +24,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @pytest.fixture(scope="module")
 def corridor():
-    from tmpgen.geometry import build_world
-    from tmpgen.sampling import sample_roadmap
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.geometry import build_world
+    from tmpgen.roadmap.sampling import sample_roadmap
+    from tmpgen.scenario.scenario import load_scenario
 
     sc = load_scenario(ROOT / "scenarios" / "corridor.yaml")
     world = build_world(sc.map, sc.robot.radius)
@@ -201,8 +201,8 @@ def test_bad_k_sigma(cov_dir):
 
 
 def test_report_matches_the_exact_ekf(cov_dir, corridor):
-    from tmpgen.belief import path_belief
-    from tmpgen.geometry import build_world
+    from tmpgen.belief.belief import path_belief
+    from tmpgen.scenario.geometry import build_world
 
     sc, rm = corridor
     rep = load_report(cov_dir)
@@ -265,7 +265,7 @@ def test_path_nodes_rejects_non_edges(corridor):
 
 
 def test_ellipses_inside_the_safe_space(cov_dir):
-    from tmpgen.report import ellipses_inside
+    from tmpgen.report.report import ellipses_inside
 
     rep = load_report(cov_dir)
     assert ellipses_inside(rep, 1e-6).all()  # nominal poses are in the safe space
@@ -291,14 +291,14 @@ def _edge_collections(ax) -> list:
     from matplotlib.collections import LineCollection
     from matplotlib.colors import to_rgba
 
-    from tmpgen.plotting import EDGE_COLOUR
+    from tmpgen.report.plotting import EDGE_COLOUR
 
     return [c for c in ax.collections if isinstance(c, LineCollection)
             and np.allclose(c.get_colors()[0], to_rgba(EDGE_COLOUR))]
 
 
 def test_plan_labels_and_edges_options(cov_dir):
-    from tmpgen.report import plan_figure
+    from tmpgen.report.report import plan_figure
 
     rep = load_report(cov_dir)
     n = len(rep.roadmap.nodes)
@@ -315,10 +315,10 @@ def test_plan_labels_and_edges_options(cov_dir):
 
 
 def test_large_roadmap_names_only_the_plan(tmp_path, corridor):
-    from tmpgen.geometry import build_world
-    from tmpgen.plotting import LABEL_LIMIT
-    from tmpgen.report import plan_figure
-    from tmpgen.sampling import sample_roadmap
+    from tmpgen.scenario.geometry import build_world
+    from tmpgen.report.plotting import LABEL_LIMIT
+    from tmpgen.report.report import plan_figure
+    from tmpgen.roadmap.sampling import sample_roadmap
 
     sc = corridor[0].with_planning(poses=LABEL_LIMIT + 20)
     rm = sample_roadmap(sc, build_world(sc.map, sc.robot.radius))
@@ -332,8 +332,8 @@ def test_large_roadmap_names_only_the_plan(tmp_path, corridor):
 def test_titles_fit_the_figure(cov_dir):
     """Every line of the plan's and the trace's title fits the figure's width (and the saved file
     is cropped to what is drawn, so nothing is cut off)."""
-    from tmpgen.plotting import wrap_title
-    from tmpgen.report import plan_figure, trace_figure
+    from tmpgen.report.plotting import wrap_title
+    from tmpgen.report.report import plan_figure, trace_figure
 
     rep = load_report(cov_dir)
     for fig, title in ((plan_figure(rep), lambda f: f.axes[0].title), (trace_figure(rep), lambda f: f._suptitle)):
@@ -349,7 +349,7 @@ def test_titles_fit_the_figure(cov_dir):
 def test_trace_names_waypoints_and_eta(cov_dir):
     from dataclasses import replace
 
-    from tmpgen.report import trace_figure
+    from tmpgen.report.report import trace_figure
 
     rep0 = load_report(cov_dir)
     rep = replace(rep0, planned_at=replace(rep0.planned_at, eta=0.05))
@@ -383,7 +383,7 @@ def collided_summary(cov_dir):
     from dataclasses import replace
 
     from tmpgen.attachments.models import MotionNoise
-    from tmpgen.simulate import load_execution, run_chunk, summarise
+    from tmpgen.execute.simulate import load_execution, run_chunk, summarise
 
     ex = load_execution(cov_dir)
     quiet = replace(ex, model=replace(ex.model, noise=MotionNoise(1e-12, 1e-12, 1e-12), range_std=1e-6,
@@ -396,7 +396,7 @@ def collided_summary(cov_dir):
 
 
 def test_simulation_keeps_collided_runs_beyond_the_first(collided_summary):
-    from tmpgen.simulate import KEEP_TRAJECTORIES, shown_runs
+    from tmpgen.execute.simulate import KEEP_TRAJECTORIES, shown_runs
 
     _, s = collided_summary
     assert len(s.trajectories) == KEEP_TRAJECTORIES + 5  # the first 60 runs, and the 5 collided after them
@@ -411,7 +411,7 @@ def test_simulation_figure_layers_and_legend(collided_summary):
     from matplotlib.colors import to_rgba
     from matplotlib.patches import Ellipse
 
-    from tmpgen.simulate import COLLIDED_COLOUR, PLANNED_COLOUR, RUN_COLOUR, simulation_figure
+    from tmpgen.execute.simulate import COLLIDED_COLOUR, PLANNED_COLOUR, RUN_COLOUR, simulation_figure
 
     ex, s = collided_summary
     fig = simulation_figure(ex, s)
@@ -443,7 +443,7 @@ def test_simulation_figure_layers_and_legend(collided_summary):
 def test_collision_point_is_where_the_run_leaves_the_safe_space(cov_dir):
     import shapely
 
-    from tmpgen.simulate import collision_point
+    from tmpgen.execute.simulate import collision_point
 
     world = load_report(cov_dir).world
     xy = np.array([[6.0, 3.5], [6.0, 1.5]])  # across the corridor's lower wall, from above

@@ -13,9 +13,9 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.precheck import battery_precheck, eta_precheck, fastest_arrival
-from tmpgen.sampling import sample_roadmap
-from tmpgen.scenario import load_scenario
+from tmpgen.check.precheck import battery_precheck, eta_precheck, fastest_arrival
+from tmpgen.roadmap.sampling import sample_roadmap
+from tmpgen.scenario.scenario import load_scenario
 
 
 def _check(name: str):
@@ -82,8 +82,8 @@ def test_cli_without_precheck_gets_enhsps_own_answer(tmp_path: Path) -> None:
 
 
 def _corridor_with(**planning):
-    from tmpgen.belief import edge_beliefs
-    from tmpgen.geometry import build_world
+    from tmpgen.belief.belief import edge_beliefs
+    from tmpgen.scenario.geometry import build_world
 
     sc = load_scenario("corridor").with_planning(**planning)
     world = build_world(sc.map, sc.robot.radius)
@@ -131,14 +131,14 @@ def _hall(eta: float, **planning):
     """A hand-made two-lane roadmap: the south lane sees nothing, the north lane passes two landmarks."""
     import numpy as np
 
-    from tmpgen.belief import edge_beliefs
-    from tmpgen.geometry import build_world
+    from tmpgen.belief.belief import edge_beliefs
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
-    from tmpgen.roadmap import Node, Roadmap
-    from tmpgen.sampling import roadmap_edges
+    from tmpgen.roadmap.roadmap import Node, Roadmap
+    from tmpgen.roadmap.sampling import roadmap_edges
     import yaml
 
-    from tmpgen.scenario import scenario_from_dict
+    from tmpgen.scenario.scenario import scenario_from_dict
 
     sc = scenario_from_dict(yaml.safe_load(HALL.replace("ETA", repr(eta))), source="hall.yaml").with_planning(**planning)
     world = build_world(sc.map, sc.robot.radius)
@@ -193,8 +193,8 @@ DOOR = Path(__file__).resolve().parent / "data" / "door.yaml"
 def _door(poses: int = 12, chance: bool = True):
     """tests/data/door.yaml compiled with the chance constraint: at 12 poses no edge through the
     door survives it (the start's 3-sigma ellipse does not fit the 0.3 m clearance)."""
-    from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.geometry import build_world
+    from tmpgen.compiler.compiler import CompileOptions, compile
+    from tmpgen.scenario.geometry import build_world
 
     sc = load_scenario(DOOR).with_planning(poses=poses)
     world = build_world(sc.map, sc.robot.radius)
@@ -234,7 +234,7 @@ def test_reach_reason_names_the_reached_region_and_the_dropped_edges_out_of_it()
     import numpy as np
     import shapely
 
-    from tmpgen.precheck import reach_precheck, safe_beliefs
+    from tmpgen.check.precheck import reach_precheck, safe_beliefs
 
     c, world = _door()
     rm, model = c.roadmap, c.model
@@ -251,7 +251,7 @@ def test_reach_reason_names_the_reached_region_and_the_dropped_edges_out_of_it()
     assert r.bottlenecks and f"{len(r.bottlenecks)} of them leave the reached poses, nearest to the goal: " in r.reason
     compiled = {(e.source, e.target) for e in model.edges}
     safe = safe_beliefs(model, rm)
-    from tmpgen.sampling import geodesic_to
+    from tmpgen.roadmap.sampling import geodesic_to
 
     free = geodesic_to(world, rm.nodes[rm.goal].xy)
     dist = [float(free(np.array([rm.nodes[rm.index[b.target]].xy]))[0]) for b in r.bottlenecks]
@@ -287,7 +287,7 @@ def _names_reached(model) -> set[str]:
 def test_safe_beliefs_is_an_inner_bound_of_the_safely_reachable_poses() -> None:
     import numpy as np
 
-    from tmpgen.precheck import safe_beliefs
+    from tmpgen.check.precheck import safe_beliefs
 
     c, _ = _door()
     safe = safe_beliefs(c.model, c.roadmap)
@@ -304,12 +304,12 @@ def test_exact_leaves_tells_geometry_from_the_rows_conservatism() -> None:
     they are a sound, conservative bound); from a belief 25 times larger it leaves at the door."""
     import numpy as np
 
-    from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.geometry import build_world
+    from tmpgen.compiler.compiler import CompileOptions, compile
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.names import Name
-    from tmpgen.precheck import Bottleneck, exact_leaves, safe_beliefs
-    from tmpgen.roadmap import Node, Roadmap
-    from tmpgen.sampling import roadmap_edges
+    from tmpgen.check.precheck import Bottleneck, exact_leaves, safe_beliefs
+    from tmpgen.roadmap.roadmap import Node, Roadmap
+    from tmpgen.roadmap.sampling import roadmap_edges
 
     sc = load_scenario(DOOR)
     world = build_world(sc.map, sc.robot.radius)
@@ -330,7 +330,7 @@ def test_exact_leaves_tells_geometry_from_the_rows_conservatism() -> None:
 
 
 def test_without_the_chance_constraint_every_reached_pose_is_safe() -> None:
-    from tmpgen.precheck import reach_precheck, safe_beliefs
+    from tmpgen.check.precheck import reach_precheck, safe_beliefs
 
     c, world = _door(chance=False)
     r = reach_precheck(c.model, c.roadmap, world=world)
@@ -357,7 +357,7 @@ def test_cli_says_where_no_safe_plan_exists(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_densify_grows_the_safe_part_and_keeps_the_roadmap() -> None:
     from tmpgen.densify import densify_compiled
-    from tmpgen.precheck import safe_beliefs
+    from tmpgen.check.precheck import safe_beliefs
 
     c, world = _door()
     d = densify_compiled(c, 12, world=world)
@@ -400,7 +400,7 @@ def test_densify_needs_a_tmpgen_build(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_solve_densify_reports_its_rounds_and_writes_the_densified_build(tmp_path: Path) -> None:
-    from tmpgen.compiler import Compiled
+    from tmpgen.compiler.compiler import Compiled
     from tmpgen.pipeline import run
 
     c, _ = _door()
@@ -413,7 +413,7 @@ def test_solve_densify_reports_its_rounds_and_writes_the_densified_build(tmp_pat
 
 def test_passage_lane_runs_straight_through_the_door_middle() -> None:
     from tmpgen.densify import LANE_OFFSETS, passage_lane
-    from tmpgen.geometry import build_world
+    from tmpgen.scenario.geometry import build_world
 
     sc = load_scenario(DOOR)
     world = build_world(sc.map, sc.robot.radius)
@@ -428,7 +428,7 @@ def test_passage_lane_runs_straight_through_the_door_middle() -> None:
 
 def test_a_planners_no_plan_says_where_the_safe_search_stops(tmp_path: Path) -> None:
     from tmpgen.pipeline import run
-    from tmpgen.precheck import safe_beliefs, safe_part
+    from tmpgen.check.precheck import safe_beliefs, safe_part
 
     c, world = _door()
     text = safe_part(c.model, c.roadmap, c.scenario, world)
@@ -447,10 +447,10 @@ def test_exact_precheck_proves_no_safe_plan_before_enhsp_runs() -> None:
     passes) but no belief meets the rows all the way below eta; ``solve`` (ENHSP) answers with the
     exact search's proof and where the safe search stops, before Java starts; the exact planner
     without pre-checks gives the same reason."""
-    from tmpgen.compiler import compile
-    from tmpgen.geometry import build_world
+    from tmpgen.compiler.compiler import compile
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.planners.status import Status
-    from tmpgen.precheck import safe_part
+    from tmpgen.check.precheck import safe_part
     from tmpgen.solve import solve
 
     sc = load_scenario("detour_hall")
@@ -481,8 +481,8 @@ def test_eta_precheck_says_when_the_chance_constraint_cuts_the_goal_off() -> Non
 def test_solve_says_where_when_the_goal_is_cut_off_and_eta_is_set() -> None:
     """With an eta the eta pre-check would also refuse a goal no walk reaches, but only the roadmap
     pre-check says where the safe part ends: ``solve`` asks it first."""
-    from tmpgen.compiler import CompileOptions, compile
-    from tmpgen.geometry import build_world
+    from tmpgen.compiler.compiler import CompileOptions, compile
+    from tmpgen.scenario.geometry import build_world
     from tmpgen.planners.status import Status
     from tmpgen.solve import solve
 

@@ -27,10 +27,10 @@ from hypothesis import strategies as st
 from tmpgen import limits
 from tmpgen.errors import InputFileError, NameError_, ScenarioError, TmpgenError, excerpt
 from tmpgen.fileio import read_input, read_json
-from tmpgen.geometry import _read_pgm, _read_raster, read_image
+from tmpgen.scenario.geometry import _read_pgm, _read_raster, read_image
 from tmpgen.names import Name, check_unique
-from tmpgen.roadmap import Roadmap
-from tmpgen.scenario import load_scenario, load_yaml
+from tmpgen.roadmap.roadmap import Roadmap
+from tmpgen.scenario.scenario import load_scenario, load_yaml
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -442,7 +442,7 @@ def test_roadmap_json_refuses(tmp_path: Path, edit, message: str) -> None:  # ty
     (_set(["nodes", 0, "x"], 1.0), r"roadmap: start: node s at \(1, 1\) is not the scenario's start"),
 ])
 def test_roadmap_must_fit_the_map(tmp_path: Path, edit, message: str) -> None:  # type: ignore[no-untyped-def]
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
 
     rm = Roadmap.read(_roadmap(tmp_path, edit))
     with pytest.raises(ScenarioError, match=message):
@@ -450,7 +450,7 @@ def test_roadmap_must_fit_the_map(tmp_path: Path, edit, message: str) -> None:  
 
 
 def test_roadmap_edge_through_a_wall(tmp_path: Path) -> None:
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
 
     text = (GOLDEN / "tiny.yaml").read_text().replace(
         "  boundary: [[0, 0], [6, 0], [6, 3], [0, 3]]",
@@ -477,7 +477,7 @@ def test_roadmap_json_fuzz(tmp_path_factory: pytest.TempPathFactory, data: bytes
 
 
 def test_scenario_path_is_recorded_absolute(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
 
     (tmp_path / "cases").mkdir()
     (tmp_path / "cases" / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text())

@@ -13,7 +13,7 @@ pytestmark = pytest.mark.slow  # two builds and solves of a fresh map (about a m
 
 from tmpgen.pipeline import run
 from tmpgen.plan import Plan
-from tmpgen.validate import validate
+from tmpgen.check.validate import validate
 
 #: A 12 x 8 m room split by a wall with a 1 m door, written from the schema (a user's first map):
 #: no 3-sigma plan passes the door by default.

@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 
 from tmpgen.errors import ScenarioError
 from tmpgen.pipeline import RISK_STEP, _risk_ladder, run
-from tmpgen.scenario import load_scenario
-from tmpgen.validate import collision_bound
+from tmpgen.scenario.scenario import load_scenario
+from tmpgen.check.validate import collision_bound
 
 
 @given(st.floats(0.01, 1.0), st.floats(0.0, 0.99), st.floats(0.05, 3.0), st.integers(0, 2**32 - 1))

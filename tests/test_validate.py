@@ -11,8 +11,9 @@ import pytest
 
 from tmpgen.errors import OptionError, ValidationError
 from tmpgen.plan import Plan, PlanStep
-from tmpgen.roadmap import shortest_path
-from tmpgen.validate import ellipse_polygon, validate
+from tmpgen.roadmap.roadmap import shortest_path
+from tmpgen.scenario.geometry import ellipse_polygon
+from tmpgen.check.validate import validate
 
 GAP = 0.01  # idle time between edges in the hand-made plans
 # The corridor's shortest path grazes the safe space (clearance - radius ~ 2e-3 m at its closest
@@ -26,8 +27,8 @@ def _scenario_path(name: str) -> str:
 
 
 def _compiled(name: str):
-    from tmpgen.compiler import compile
-    from tmpgen.scenario import load_scenario
+    from tmpgen.compiler.compiler import compile
+    from tmpgen.scenario.scenario import load_scenario
 
     path = _scenario_path(name)
     c = compile(load_scenario(path), scenario_path=path)
@@ -80,8 +81,8 @@ def test_goal_trace_is_the_planning_models_ekf(good, corridor) -> None:
     """One model for planner and validator: the validator's goal trace is the EKF with a
     measurement every Delta * dFactor metres (the planner's), checked every 0.05 m between."""
     from tmpgen.attachments.edges import edge_belief
-    from tmpgen.belief import belief_model
-    from tmpgen.geometry import build_world
+    from tmpgen.belief.belief import belief_model
+    from tmpgen.scenario.geometry import build_world
 
     nodes, _, v = good
     sc, rm = corridor.scenario, corridor.roadmap

@@ -117,9 +117,9 @@ def test_sequential_flag(tmp_path: Path) -> None:
 def test_build_directory_mode(tmp_path: Path) -> None:
     from importlib.resources import files
 
-    from tmpgen.compiler import Compiled, compile
+    from tmpgen.compiler.compiler import Compiled, compile
     from tmpgen.errors import CompileError
-    from tmpgen.scenario import load_scenario
+    from tmpgen.scenario.scenario import load_scenario
 
     path = str(files("tmpgen.scenarios").joinpath("corridor.yaml"))
     c = compile(load_scenario(path), scenario_path=path)
@@ -129,7 +129,7 @@ def test_build_directory_mode(tmp_path: Path) -> None:
     except (CompileError, AttributeError) as exc:
         pytest.xfail(f"the compiler cannot reload its own build directory yet: {exc}")
     rm = c.roadmap
-    from tmpgen.roadmap import shortest_path
+    from tmpgen.roadmap.roadmap import shortest_path
 
     plan = c.model.plan([str(rm.nodes[i].name) for i in shortest_path(rm, lambda e: e.length)])
     (tmp_path / "plan.pddl").write_text(plan.to_pddl())

@@ -2,15 +2,15 @@
 ``tmpgen bench`` both call.
 
 ``source`` is a scenario (a ``.yaml`` path, a bundled name such as ``"corridor"``, or a
-:class:`~tmpgen.scenario.Scenario`), a :class:`~tmpgen.compiler.Compiled`, a build directory, or a
+:class:`~tmpgen.scenario.scenario.Scenario`), a :class:`~tmpgen.compiler.compiler.Compiled`, a build directory, or a
 ``(domain.pddl, problem.pddl)`` pair.  A scenario is compiled (with the ``delta``/``dfactor``/
 ``poses``/``eta``/``k_sigma`` overrides and the ``flavour``/``belief``/``battery`` options, as
 ``tmpgen build`` compiles it: names.json records the ``eta`` and ``k_sigma`` every later stage
-reads, :class:`~tmpgen.manifest.PlannedAt`); built files keep their
+reads, :class:`~tmpgen.compiler.manifest.PlannedAt`); built files keep their
 settings, and an override that differs from them is refused.  A build directory with names.json
 is recompiled (:meth:`Compiled.from_dir`, its files verified equal), so the ground form, the
 pre-check and the UP plan work as from a scenario; files that cannot be rebuilt run as given.
-The plan is validated (:func:`tmpgen.validate.validate`) when ``validate`` and there is a task to
+The plan is validated (:func:`tmpgen.check.validate.validate`) when ``validate`` and there is a task to
 validate against; the verdict is folded into the result (INVALID, or ERROR when the validator
 itself failed).  With ``output`` the run's files -- the build (from a scenario), ``result.json``,
 ``plan.pddl``, ``enhsp.log`` -- are published there as one set once planner and validator are done
@@ -29,16 +29,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Union
 
-from .encoding import DEFAULT_FLAVOUR
+from .compiler.encoding import DEFAULT_FLAVOUR
 from .errors import ArgumentError, CompileError, PlannerError, ScenarioError, TmpgenError
-from .manifest import Manifest
+from .compiler.manifest import Manifest
 
 if TYPE_CHECKING:  # tmpgen.solve loads unified-planning (seconds): imported where a run needs it
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
     from .planners.status import Status
-    from .scenario import Scenario
+    from .scenario.scenario import Scenario
     from .solve import SolveResult
-    from .validate import Verdict
+    from .check.validate import Verdict
 
 #: What :func:`run` accepts.
 Source = Union[str, Path, "Scenario", "Compiled", tuple[Union[str, Path], Union[str, Path]]]
@@ -48,7 +48,7 @@ Source = Union[str, Path, "Scenario", "Compiled", tuple[Union[str, Path], Union[
 class RunResult:
     """What :func:`run` did: ``planned`` is the planner's own result, ``result`` the same with the
     validator's verdict folded in (what ``result.json`` holds), ``verdict`` the validator's
-    :class:`~tmpgen.validate.Verdict` (None when not validated), ``compiled`` the task (None for
+    :class:`~tmpgen.check.validate.Verdict` (None when not validated), ``compiled`` the task (None for
     raw files), ``output`` where the files went, and the seconds each stage took."""
 
     planned: SolveResult
@@ -81,8 +81,8 @@ def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None,
                       poses: int | None, flavour: str | None, belief: str | None,
                       battery: str | None, chance: bool | None = None, eta: float | None = None,
                       k_sigma: float | None = None) -> "Compiled":
-    from .compiler import CompileOptions, compile
-    from .scenario import Scenario, load_scenario, resolve_scenario_path
+    from .compiler.compiler import CompileOptions, compile
+    from .scenario.scenario import Scenario, load_scenario, resolve_scenario_path
 
     path = None
     if not isinstance(scenario, Scenario):
@@ -138,7 +138,7 @@ def check_file_overrides(manifest: Manifest | None, *, delta: float | None = Non
 def _rebuilt(directory: Path) -> "tuple[Compiled | None, str | None]":
     """The build directory recompiled from names.json and None, or None and the reason it cannot
     be: the files then run as given, the result says why, and the validator reports it too."""
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
 
     try:
         return Compiled.from_dir(directory), None
@@ -191,7 +191,7 @@ def _relaxed(result: SolveResult, compiled: "Compiled", held: Path | None,
 
 
 def _validated(result: SolveResult, target: "Compiled | Path") -> tuple[SolveResult, "Verdict | None"]:
-    from .validate import validate
+    from .check.validate import validate
 
     assert result.plan is not None
     try:
@@ -208,7 +208,7 @@ RISK_K_MAX: float = 6.0
 
 def _risk_ladder(source: object) -> list[float]:
     """The confidences a scenario with ``safety.risk`` is tried at (empty: no risk, or not a scenario)."""
-    from .scenario import Scenario, load_scenario, resolve_scenario_path
+    from .scenario.scenario import Scenario, load_scenario, resolve_scenario_path
 
     if isinstance(source, Scenario):
         sc = source
@@ -223,7 +223,7 @@ def _risk_ladder(source: object) -> list[float]:
 
 
 def _risk_of(source: object) -> float | None:
-    from .scenario import Scenario, load_scenario, resolve_scenario_path
+    from .scenario.scenario import Scenario, load_scenario, resolve_scenario_path
 
     sc = source if isinstance(source, Scenario) else load_scenario(resolve_scenario_path(source))  # type: ignore[arg-type]
     return sc.safety.risk
@@ -282,11 +282,11 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             return replace(done, notes=(f"safety.risk {risk:g}: tried " + "; ".join(tried),))
 
     from .arguments import check_memory_mb, check_timeout, check_type, given
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
     from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, check_replaceable, output_directory, publish
-    from .planners.params import check_params
+    from .compiler.params import check_params
     from .planners.status import Status
-    from .scenario import Scenario
+    from .scenario.scenario import Scenario
     from .solve import read_names, result_files, solve
 
     # every option and input is checked before anything is built, run or written

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 from .errors import PlannerError, ScenarioError
 
 if TYPE_CHECKING:
-    from .compiler import Compiled
+    from .compiler.compiler import Compiled
     from .plan import Plan
 
 __all__ = ["Relaxed", "largest_confidence", "FRONT_POINTS"]
@@ -67,9 +67,9 @@ def largest_confidence(compiled: "Compiled", *, timeout: float = 20.0) -> Relaxe
     """The plan of the task without the chance constraint whose ellipses keep the largest margin
     (module docstring), or None (no chance constraint, no plan without it either, or none within
     ``timeout`` seconds)."""
-    from .belief import edge_beliefs
+    from .belief.belief import edge_beliefs
     from .planners.exact import exact_front
-    from .validate import sigma_margin
+    from .check.validate import sigma_margin
 
     model = compiled.model
     if not model.chance or model.k_sigma is None or model.options.belief != "covariance":

@@ -69,10 +69,10 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
     (95 % intervals, Wilson for rates) and tests the collisions against the chance constraint.
     """
     from ..fileio import SIMULATE_FILES, file_digest, held_directories, publish
-    from ..simulate import SimulationError
+    from ..execute.simulate import SimulationError
 
     if scheduler is not None:
-        from ..cluster import check_scheduler
+        from ..scale.cluster import check_scheduler
 
         check_scheduler(scheduler)  # a bad address or a service that is not Dask's, before any work
     out = output or directory
@@ -101,11 +101,11 @@ def _simulated(directory: Path, runs: int, seed: int, step: float | None, k_sigm
                scheduler: str | None) -> tuple[dict[str, str | bytes], dict[str, Any], Any, Any]:
     """The simulation of ``directory``'s plan (the directory held by the caller): the files to
     publish, the summary as JSON, the summary and the replanning summary (or None)."""
-    from ..simulate import chunk_sizes, load_execution, simulate_plan, simulation_figure
+    from ..execute.simulate import chunk_sizes, load_execution, simulate_plan, simulation_figure
 
     ex = load_execution(directory, step=step, k_sigma=k_sigma)
     if workers is not None or scheduler is not None:
-        from ..cluster import dask_client
+        from ..scale.cluster import dask_client
 
         with dask_client(scheduler, workers) as client:
             summary = simulate_plan(ex, runs=runs, seed=seed, client=client)
@@ -114,14 +114,14 @@ def _simulated(directory: Path, runs: int, seed: int, step: float | None, k_sigm
     data = summary.to_json()
     replanned = None
     if replan:
-        from ..replan import ReplanOptions, simulate_replan
+        from ..execute.replan import ReplanOptions, simulate_replan
 
         replanned = simulate_replan(ex, runs=runs, seed=seed, baseline=summary, progress=_progress("replanning", runs),
                                     options=ReplanOptions(planner=planner, timeout=replan_timeout))
         data["replan"] = replanned.to_json()
     files: dict[str, str | bytes] = {"simulate.json": json.dumps(data, indent=1, sort_keys=True) + "\n"}
     if plot:
-        from ..plotting import figure_bytes
+        from ..report.plotting import figure_bytes
 
         files["simulate.png"] = figure_bytes(simulation_figure(ex, summary), "png")
     return files, data, summary, replanned

@@ -20,7 +20,7 @@ EXIT_INVALID = 4
 def _read_plan(path: Path, *, timed: bool, directory: Path | None = None) -> Plan:
     """The plan file, its length bounded before it is parsed: by the task of ``directory``'s
     names.json (:func:`tmpgen.plan.step_cap`) when there is one, else by ``limits.PLAN_STEPS``."""
-    from ..manifest import Manifest
+    from ..compiler.manifest import Manifest
     from ..plan import step_cap
 
     manifest = Manifest.find(directory, error=ValidationError) if directory is not None else None
@@ -29,7 +29,7 @@ def _read_plan(path: Path, *, timed: bool, directory: Path | None = None) -> Pla
 
 def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, tolerance: float,
                cascade: str, horizon: float | None, sequential: bool) -> bool:
-    from ..replay import load_pddl, replay
+    from ..check.replay import load_pddl, replay
 
     plan = _read_plan(plan_path, timed=not sequential)  # the cheap bounds first: the PDDL takes seconds to load
     prob, renames = load_pddl(domain, problem)
@@ -49,8 +49,8 @@ def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, t
 
 def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma: float | None, step: float,
               tolerance: float, cascade: str) -> bool:
-    from ..report import no_plan_reason
-    from ..validate import validate
+    from ..report.report import no_plan_reason
+    from ..check.validate import validate
 
     if plan_path is None and not (directory / "plan.pddl").exists():  # say why, from result.json
         raise ValidationError(f"{directory / 'plan.pddl'}: no plan ({no_plan_reason(directory)})")

@@ -8,15 +8,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ...encoding import horizon_steps
+from ...compiler.encoding import horizon_steps
 from ...errors import PlannerError
 from .astar import _fmt, search
 from .front import Front, pareto_front
 from .problem import EdgeTransition, ExactProblem, ExactResult
 
 if TYPE_CHECKING:
-    from ...roadmap import Roadmap
-    from ...scenario import Scenario
+    from ...roadmap.roadmap import Roadmap
+    from ...scenario.scenario import Scenario
 
 TIMINGS = ("steps", "continuous")
 
@@ -26,7 +26,7 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
     """The :class:`ExactProblem` of a scenario, its roadmap and per-edge belief tables.
 
     ``tables`` maps ``(source, target)`` node indices to objects with ``length``, ``n_steps`` and
-    the blocks ``A, B, C, D`` (``tmpgen.belief.edge_beliefs``' ``EdgeBelief``; the compiler's
+    the blocks ``A, B, C, D`` (``tmpgen.belief.belief.edge_beliefs``' ``EdgeBelief``; the compiler's
     ``EdgeData`` is adapted by :func:`tables_from_model`).  ``timing``:
 
     * ``"steps"`` (default) -- the compiled PDDL model: an edge of ``n`` belief steps takes
@@ -46,7 +46,7 @@ def problem_from_tables(scenario: "Scenario", roadmap: "Roadmap", tables: dict, 
     """
     if timing not in TIMINGS:
         raise PlannerError(f"timing: must be one of {', '.join(TIMINGS)}, got {timing!r}")
-    from ...belief import tables_in_edge_order
+    from ...belief.belief import tables_in_edge_order
 
     p = scenario.planning
     trans = []
@@ -103,14 +103,31 @@ def tables_from_model(model: Any, roadmap: "Roadmap") -> dict[tuple[int, int], _
     return out
 
 
+def compiled_problem(compiled: Any) -> ExactProblem:
+    """A compiled task's numbers as an :class:`ExactProblem` (the edges, chance rows, horizon and
+    battery the PDDL holds; ``trace_weight`` the options', ``eta`` ``compiled.planned_at``'s), built
+    once per :class:`tmpgen.compiler.compiler.Compiled` for the exact pre-check and the guide (kept in its
+    ``__dict__``, as a ``functools.cached_property`` keeps its value; ``dataclasses.replace`` for
+    another weight or eta).  A function of the exact planner, not a property of ``Compiled``: the
+    compile stage imports no planner."""
+    cached = compiled.__dict__.get("_exact_problem")
+    if cached is not None:
+        return cached
+    problem = problem_from_tables(compiled.scenario, compiled.roadmap, tables_from_model(compiled.model, compiled.roadmap),
+                                  trace_weight=float(compiled.options.trace_weight), compiled=True)
+    problem = replace(problem, eta=compiled.planned_at.eta)
+    compiled.__dict__["_exact_problem"] = problem
+    return problem
+
+
 def scenario_problem(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float, world: Any = None,
                      tables: dict | None = None, timing: str = "steps", chance: Any = None,
                      compiled: bool = False) -> ExactProblem:
     """:func:`problem_from_tables` with the tables computed when not given
-    (``tmpgen.belief.edge_beliefs`` at the scenario's ``Delta * dFactor``, the compiler's)."""
+    (``tmpgen.belief.belief.edge_beliefs`` at the scenario's ``Delta * dFactor``, the compiler's)."""
     if tables is None:
-        from ...belief import edge_beliefs
-        from ...geometry import build_world
+        from ...belief.belief import edge_beliefs
+        from ...scenario.geometry import build_world
 
         world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
         tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
@@ -124,7 +141,7 @@ def exact_plan(scenario: "Scenario", roadmap: "Roadmap", *, trace_weight: float,
                compiled: bool = False, epsilon: float = 0.0, exact_labels: int | None = None) -> ExactResult:
     """The optimal plan of ``scenario`` on ``roadmap`` for cost ``distance + trace_weight * tr``.
 
-    ``tables``: per-edge belief tables (default: ``tmpgen.belief.edge_beliefs`` at the scenario's
+    ``tables``: per-edge belief tables (default: ``tmpgen.belief.belief.edge_beliefs`` at the scenario's
     ``Delta * dFactor``, the tables the compiler uses); ``timing``, ``chance`` and ``compiled`` see
     :func:`problem_from_tables`; ``timed``: a timed (PDDL+) or sequential (numeric) plan;
     ``epsilon``, ``exact_labels``: see :func:`search` (default: optimal).

@@ -2,7 +2,7 @@
 
 :func:`validate` combines two checks into one :class:`Verdict`:
 
-1. **PDDL replay** (:mod:`tmpgen.replay`): the plan on the compiled unified-planning problem in
+1. **PDDL replay** (:mod:`tmpgen.check.replay`): the plan on the compiled unified-planning problem in
    continuous time, with VAL's semantics (the goal checked at the plan's last happening: a PDDL+
    plan ends with the final action ``finish``, whose precondition is the task's goal).
 2. **Continuous model** (the scenario itself, independent of the encoding's ``Delta``):
@@ -11,7 +11,7 @@
      it must start at the start, chain, and end at the goal;
    * one motion and measurement model, the planner's: the exact EKF of the attachments with a
      measurement at the end of every planning step of ``delta_trans = Delta * dFactor`` metres
-     (:func:`tmpgen.belief.path_belief`); its trace at the goal against eta, and the difference
+     (:func:`tmpgen.belief.belief.path_belief`); its trace at the goal against eta, and the difference
      between the PDDL's final trace fluent and it (``pddl_minus_ekf``).  Between measurements the
      belief is the prediction (:meth:`~tmpgen.attachments.edges.EdgeBelief.checkpoints`), so the
      ellipses are checked every ``step`` metres (default 0.05) on the same model: no check is
@@ -48,21 +48,21 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from .encoding import horizon_steps
-from .attachments.chance import DEFAULT_SPACING  # the chance constraint holds at this spacing
-from .errors import CompileError, ValidationError
-from .plan import GOTO, Plan, plan_path
+from ..compiler.encoding import horizon_steps
+from ..attachments.chance import DEFAULT_SPACING  # the chance constraint holds at this spacing
+from ..errors import CompileError, ValidationError
+from ..scenario.geometry import ellipse_polygon
+from ..plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
 
 if TYPE_CHECKING:
-    from .compiler import Compiled
+    from ..compiler.compiler import Compiled
 
-__all__ = ["Verdict", "validate", "ellipse_polygon", "GOTO"]
+__all__ = ["Verdict", "validate", "GOTO"]
 
 #: The plan action that drives an edge (``goto_waypoint ?from ?to``).
 #: Time tolerance of the timeline checks (VAL's ``-t``).
 TIME_TOL = 1e-3
-_ELLIPSE_VERTICES = 32
 
 
 @dataclass(frozen=True)
@@ -120,30 +120,13 @@ class Verdict:
 # Geometry
 
 
-def ellipse_polygon(mean: Sequence[float], P: np.ndarray, k: float, vertices: int = _ELLIPSE_VERTICES):
-    """The ``k``-sigma ellipse of the 2x2 covariance ``P`` at ``mean`` as a shapely polygon.
-
-    Vertices ``mean + k (sqrt(l1) cos(a) v1 + sqrt(l2) sin(a) v2)`` for ``a = 2 pi i / vertices``
-    with ``P = l1 v1 v1^T + l2 v2 v2^T`` (a degenerate ``P`` gives a degenerate, empty-area
-    polygon; negative round-off eigenvalues are clipped to 0).
-    """
-    P = np.asarray(P, dtype=float)
-    if P.shape != (2, 2) or not np.all(np.isfinite(P)):
-        raise ValidationError(f"ellipse: covariance must be a finite 2x2 matrix, got {P.tolist()}")
-    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
-    axes = vec * (k * np.sqrt(np.clip(lam, 0.0, None)))
-    a = 2.0 * math.pi * np.arange(vertices) / vertices
-    pts = np.asarray(mean[:2], dtype=float) + np.cos(a)[:, None] * axes[:, 0] + np.sin(a)[:, None] * axes[:, 1]
-    return shapely.Polygon(pts)
-
-
 # --------------------------------------------------------------------------------------------
 # Inputs
 
 
 def _load(compiled_or_dir: "Compiled | str | Path") -> "Compiled":
     if isinstance(compiled_or_dir, (str, Path)):
-        from .compiler import Compiled
+        from ..compiler.compiler import Compiled
 
         d = Path(compiled_or_dir)
         if not d.is_dir():
@@ -175,7 +158,7 @@ def _checkpoints(compiled: Any, world: Any, coarse: Any, step: float) -> tuple[n
     """Poses and covariances at the start and every ``step`` metres along the path, in the
     planning model (:meth:`tmpgen.attachments.edges.EdgeBelief.checkpoints`: measurements only
     at the ends of the planning steps, the prediction in between)."""
-    from .belief import belief_model
+    from ..belief.belief import belief_model
 
     rm = compiled.roadmap
     noise = belief_model(compiled.scenario, world).noise
@@ -217,7 +200,7 @@ def sigma_margin(scenario: Any, roadmap: Any, world: Any, nodes: Sequence[int], 
     """The smallest ``c_j / sqrt(lambda_max(P_j))`` along the path ``nodes`` (node indices) at the
     validator's checkpoints every ``step`` metres: every ``k`` up to it keeps the path's ``k``-sigma
     ellipses in the safe space (the ellipse lies in the disc of radius ``k sqrt(lambda_max)``)."""
-    from .belief import path_belief
+    from ..belief.belief import path_belief
 
     coarse = path_belief(scenario, roadmap, world, nodes)
     poses, covs = _checkpoints(_PathOnly(roadmap, scenario), world, coarse, step)
@@ -321,11 +304,11 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     task's ``eta`` (``planned_at`` too); ``step`` (> 0,
     metres) is the spacing of the ellipse checks along the path (the belief model is the planner's,
     whatever ``step``),
-    ``tolerance`` and ``cascade`` go to :func:`tmpgen.replay.replay`.  Raises
+    ``tolerance`` and ``cascade`` go to :func:`tmpgen.check.replay.replay`.  Raises
     :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
     waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
     """
-    from .arguments import check_positive, check_type
+    from ..arguments import check_positive, check_type
 
     check_type("validate", "plan", plan, Plan, "a Plan (tmpgen.Plan.parse, or a SolveResult's .plan)")
     check_positive("validate", "k_sigma", k_sigma, optional=True)
@@ -353,8 +336,8 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     if nodes[-1] != compiled.roadmap.goal:
         continuous.append(f"path ends at {names[-1]!r}, not at the goal "
                           f"{compiled.roadmap.nodes[compiled.roadmap.goal].name!r}")
-    from .belief import path_belief
-    from .geometry import build_world
+    from ..belief.belief import path_belief
+    from ..scenario.geometry import build_world
 
     world = build_world(sc.map, sc.robot.radius)
     coarse = path_belief(sc, compiled.roadmap, world, nodes)

@@ -27,11 +27,11 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .roadmap import Roadmap, shortest_from_start
-from .scenario import Scenario
+from ..roadmap.roadmap import Roadmap, shortest_from_start
+from ..scenario.scenario import Scenario
 
 if TYPE_CHECKING:
-    from .encoding import Model
+    from ..compiler.encoding import Model
 
 
 @dataclass(frozen=True)
@@ -138,23 +138,23 @@ def eta_precheck(scenario: Scenario, roadmap: Roadmap, tables: dict | None = Non
     ``eta``: the goal bound (default: the scenario's ``planning.eta``; a compiled task passes the
     one it was planned at, ``Compiled.planned_at.eta``).
 
-    ``tables``: the per-edge belief tables (``tmpgen.belief.edge_beliefs``, or a compiled task's
+    ``tables``: the per-edge belief tables (``tmpgen.belief.belief.edge_beliefs``, or a compiled task's
     numbers through ``tmpgen.planners.exact.tables_from_model`` with ``compiled=True``);
     computed when not given.  ``chance``: see ``problem_from_tables`` (edges the collision chance
     constraint blocks are no routes).  ``problem``: the ``ExactProblem`` of those tables, when the
-    caller has it (``Compiled.exact_problem``; its cost weight plays no part here)."""
+    caller has it (``tmpgen.planners.exact.compiled_problem``; its cost weight plays no part here)."""
     if eta is ...:
         eta = scenario.planning.eta
     if eta is None:
         return None
-    from .planners.exact.bounds import FinishBounds
-    from .planners.exact import problem_from_tables
+    from ..planners.exact.bounds import FinishBounds
+    from ..planners.exact import problem_from_tables
 
     t0 = time.perf_counter()
     if problem is None:
         if tables is None:
-            from .belief import edge_beliefs
-            from .geometry import build_world
+            from ..belief.belief import edge_beliefs
+            from ..scenario.geometry import build_world
 
             world = world if world is not None else build_world(scenario.map, scenario.robot.radius)
             tables = edge_beliefs(scenario, roadmap, world, scenario.planning.delta_trans)
@@ -203,7 +203,7 @@ def reach_precheck(model: "Model", roadmap: Roadmap, *, world: Any = None, scena
     The reason (one line) says where the safe part of the roadmap ends: how many poses the start
     reaches, their extent, the one nearest to the goal, and the dropped edges out of that part
     (:class:`Bottleneck`, nearest to the goal first: how close they pass to a wall -- ``world``,
-    the :class:`~tmpgen.geometry.WorldMap`, gives the clearance; without it the edge is named
+    the :class:`~tmpgen.scenario.geometry.WorldMap`, gives the clearance; without it the edge is named
     only -- and the position sigma the safe routes bring to their source; with ``scenario`` too,
     whether the validator's ellipses fit along the first :data:`NAMED_BOTTLENECKS` of them from
     that belief), so that a user (or ``tmpgen.densify``) knows where poses are missing.
@@ -279,14 +279,14 @@ def _reached(model: Any) -> set[str]:
 
 def _goal_order(roadmap: Roadmap, world: Any) -> Any:
     """Sort key of a pose name: its distance to the goal through the free space (with ``world``,
-    :func:`tmpgen.sampling.geodesic_to`), then in a straight line, then the name."""
+    :func:`tmpgen.roadmap.sampling.geodesic_to`), then in a straight line, then the name."""
     import numpy as np
 
     gx, gy = roadmap.nodes[roadmap.goal].pose[:2]
     xy = np.array([nd.xy for nd in roadmap.nodes], dtype=float)
     straight = np.hypot(xy[:, 0] - gx, xy[:, 1] - gy)
     if world is not None:
-        from .sampling import geodesic_to
+        from ..roadmap.sampling import geodesic_to
 
         free = geodesic_to(world, (gx, gy))(xy)
     else:
@@ -324,8 +324,8 @@ def safe_beliefs(model: Any, roadmap: Roadmap) -> dict[str, Any]:
 
     import numpy as np
 
-    from .attachments.edges import sym_vec
-    from .planners.exact.bounds import apply_maps, rows_fail, stack_rows
+    from ..attachments.edges import sym_vec
+    from ..planners.exact.bounds import apply_maps, rows_fail, stack_rows
 
     # per source its out-edges stacked once: targets, the maps' blocks (k, 3, 3) and the chance
     # rows (R, 6) with the out-edge each belongs to; a popped pose's children in one batched solve
@@ -384,18 +384,18 @@ def bottlenecks(model: Any, roadmap: Roadmap, reached: Any, *, world: Any = None
 def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottleneck, Sigma: Any,
                  k: float) -> Bottleneck:
     """``neck`` with the validator's check of its edge driven from entry covariance ``Sigma``: the
-    edge's belief tables (:func:`tmpgen.belief.belief_model`, the compile's step length; aligned
+    edge's belief tables (:func:`tmpgen.belief.belief.belief_model`, the compile's step length; aligned
     to the goal's heading when it ends there), its checkpoints every
     :data:`~tmpgen.attachments.chance.DEFAULT_SPACING` m, each k-sigma ellipse
-    (:func:`tmpgen.validate.ellipse_polygon`) covered by ``world.safe`` or not."""
+    (:func:`tmpgen.scenario.geometry.ellipse_polygon`) covered by ``world.safe`` or not."""
     from dataclasses import replace
 
     import numpy as np
 
-    from .attachments.chance import DEFAULT_SPACING
-    from .attachments.edges import edge_belief
-    from .belief import belief_model
-    from .validate import ellipse_polygon
+    from ..attachments.chance import DEFAULT_SPACING
+    from ..attachments.edges import edge_belief
+    from ..belief.belief import belief_model
+    from ..scenario.geometry import ellipse_polygon
 
     bm = belief_model(scenario, world)
     i, j = roadmap.index[neck.source], roadmap.index[neck.target]

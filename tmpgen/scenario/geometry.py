@@ -1,6 +1,6 @@
 """The map as shapely geometry: free space, clearance, collision checks and line of sight.
 
-:class:`WorldMap` is built once from a :class:`~tmpgen.scenario.MapSpec`:
+:class:`WorldMap` is built once from a :class:`~tmpgen.scenario.scenario.MapSpec`:
 
 * ``free`` -- the free space (boundary minus obstacles), a (Multi)Polygon;
 * ``safe`` -- where the robot's centre may be: ``free`` eroded by the robot radius, so a pose is
@@ -14,6 +14,7 @@ Geometry is prepared (``shapely.prepare``) so repeated predicates are fast.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -23,6 +24,8 @@ import shapely
 import shapely.affinity
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
+
+from ..errors import ValidationError
 
 
 if TYPE_CHECKING:  # only for annotations: geometry never imports scenario (scenario imports geometry)
@@ -126,9 +129,9 @@ def read_image(path: Path) -> np.ndarray:
     ``limits.IMAGE_PIXELS``; anything else -- a directory, a device, a truncated or malformed
     image -- is a :class:`~tmpgen.errors.ScenarioError` naming the image file.
     """
-    from . import limits
-    from .errors import InputFileError, ScenarioError
-    from .fileio import read_input
+    from .. import limits
+    from ..errors import InputFileError, ScenarioError
+    from ..fileio import read_input
 
     try:
         data = read_input(path, limits.IMAGE_BYTES, "map image")
@@ -147,8 +150,8 @@ def _read_raster(data: bytes, source: str) -> np.ndarray:
     import matplotlib.image as mpimg
     from PIL import Image
 
-    from . import limits
-    from .errors import ScenarioError
+    from .. import limits
+    from ..errors import ScenarioError
 
     try:
         with Image.open(io.BytesIO(data)) as im:
@@ -177,8 +180,8 @@ def _read_pgm(data: bytes, source: str) -> np.ndarray:
     comments between them), then the pixels.  Every malformed, truncated or oversized header or
     pixel block is refused (a :class:`~tmpgen.errors.ScenarioError`); the parser reads each byte
     at most once, so it terminates on every input."""
-    from . import limits
-    from .errors import ScenarioError
+    from .. import limits
+    from ..errors import ScenarioError
 
     def fail(msg: str) -> ScenarioError:
         return ScenarioError(source, "", msg)
@@ -270,7 +273,7 @@ def check_roadmap(world: WorldMap, roadmap: Any, scenario: "Scenario", source: s
     must fit the scenario's map as a sampled one does: start and goal at the scenario's start and
     goal poses, every node collision-free for the robot's radius (not inside a wall), every edge
     a collision-free segment whose recorded length is the distance of its nodes."""
-    from .errors import ScenarioError
+    from ..errors import ScenarioError
 
     def fail(field: str, msg: str) -> ScenarioError:
         return ScenarioError(source, field, msg)
@@ -300,3 +303,24 @@ def check_roadmap(world: WorldMap, roadmap: Any, scenario: "Scenario", source: s
         if not world.segment_free(a.xy, b.xy):
             raise fail(f"edges[{k}]", f"edge {a.name} -> {b.name} is not collision-free for a robot of radius "
                                       f"{world.radius:g} (it crosses a wall)")
+
+
+#: Vertices of :func:`ellipse_polygon`'s polygon.
+_ELLIPSE_VERTICES = 32
+
+
+def ellipse_polygon(mean: Sequence[float], P: np.ndarray, k: float, vertices: int = _ELLIPSE_VERTICES):
+    """The ``k``-sigma ellipse of the 2x2 covariance ``P`` at ``mean`` as a shapely polygon.
+
+    Vertices ``mean + k (sqrt(l1) cos(a) v1 + sqrt(l2) sin(a) v2)`` for ``a = 2 pi i / vertices``
+    with ``P = l1 v1 v1^T + l2 v2 v2^T`` (a degenerate ``P`` gives a degenerate, empty-area
+    polygon; negative round-off eigenvalues are clipped to 0).
+    """
+    P = np.asarray(P, dtype=float)
+    if P.shape != (2, 2) or not np.all(np.isfinite(P)):
+        raise ValidationError(f"ellipse: covariance must be a finite 2x2 matrix, got {P.tolist()}")
+    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
+    axes = vec * (k * np.sqrt(np.clip(lam, 0.0, None)))
+    a = 2.0 * math.pi * np.arange(vertices) / vertices
+    pts = np.asarray(mean[:2], dtype=float) + np.cos(a)[:, None] * axes[:, 0] + np.sin(a)[:, None] * axes[:, 1]
+    return shapely.Polygon(pts)

@@ -1,6 +1,6 @@
 """Stage 7: execute a solved plan in a simulated world, many times (Monte Carlo).
 
-:func:`load_execution` reads a build-and-solve directory (``tmpgen.report.load_report``: names.json,
+:func:`load_execution` reads a build-and-solve directory (``tmpgen.report.report.load_report``: names.json,
 roadmap, plan.pddl) and discretises the plan's path at the execution step (default the planning
 step ``Delta * dFactor``, the model the plan was made with); :func:`simulate_plan` runs it.
 
@@ -43,14 +43,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
-from .errors import TmpgenError
-from .stats import Interval, binom_sf, chi2_quantile, mean_interval, wilson
+from ..errors import TmpgenError
+from ..stats import Interval, binom_sf, chi2_quantile, mean_interval, wilson
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from .attachments.models import BeliefModel
-    from .report import PlanReport
+    from ..attachments.models import BeliefModel
+    from ..report.report import PlanReport
 
 __all__ = ["SimulationError", "Execution", "ChunkResult", "ChanceTest", "SimulationSummary", "CHUNK",
            "load_execution", "execution_from_report", "run_chunk", "simulate_plan", "summarise",
@@ -112,8 +112,8 @@ def execution_from_report(report: "PlanReport", *, step: float | None = None, k_
                           Sigma0: np.ndarray | None = None) -> Execution:
     """The execution of ``report``'s path at ``step`` metres (default: the planning step), its
     ellipses at ``k_sigma`` (default: the task's, ``report.planned_at``)."""
-    from .belief import belief_model, path_belief
-    from .validate import ellipse_polygon
+    from ..belief.belief import belief_model, path_belief
+    from ..scenario.geometry import ellipse_polygon
 
     sc = report.scenario
     k = _check_positive("k_sigma", report.planned_at.k(k_sigma))
@@ -135,7 +135,7 @@ def load_execution(directory: str | Path, *, step: float | None = None, k_sigma:
                    plan_path: str | Path | None = None) -> Execution:
     """Read a solved build directory (names.json, roadmap, plan.pddl) into an :class:`Execution`
     (``k_sigma``: default the one the task was planned at, names.json's ``safety.k_sigma``)."""
-    from .report import ReportError, load_report
+    from ..report.report import ReportError, load_report
 
     try:
         report = load_report(directory, plan_path=plan_path)
@@ -203,7 +203,7 @@ def _collisions(world: Any, true_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray
 def run_chunk(execution: Execution, seed: int, index: int, runs: int, *, Sigma0: np.ndarray | None = None,
               mu0: Sequence[float] | None = None) -> ChunkResult:
     """Simulate ``runs`` executions with the generator ``default_rng([seed, index])``."""
-    from .attachments.simulate import simulate
+    from ..attachments.simulate import simulate
 
     ex = execution
     sc = ex.report.scenario
@@ -241,7 +241,7 @@ def simulate_plan(execution: Execution, *, runs: int = 1000, seed: int = 0,
                   client: Any = None) -> "SimulationSummary":
     """Run ``runs`` executions chunk by chunk and summarise them.
 
-    Serially by default; with a ``dask.distributed.Client`` (:func:`tmpgen.cluster.dask_client`)
+    Serially by default; with a ``dask.distributed.Client`` (:func:`tmpgen.scale.cluster.dask_client`)
     every chunk is a Dask task (the execution scattered once to every worker).  Either way chunk c
     draws from ``default_rng([seed, c])``, so the summary is the same.  ``progress`` wraps the
     iterable of chunks (e.g. a click progress bar; serial runs only)."""
@@ -511,8 +511,8 @@ def simulation_figure(execution: Execution, summary: SimulationSummary) -> "Figu
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
 
-    from .plotting import draw_scenario, figure_legend, new_figure, scenario_handles, set_title
-    from .report import draw_ellipses, draw_path, plan_handles
+    from ..report.plotting import draw_scenario, figure_legend, new_figure, scenario_handles, set_title
+    from ..report.report import draw_ellipses, draw_path, plan_handles
 
     rep = execution.report
     minx, miny, maxx, maxy = rep.world.bounds

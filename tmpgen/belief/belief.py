@@ -11,7 +11,7 @@ scenario (noise, sensor, landmarks, initial belief), the map (line of sight) and
 
 The heading model (``tmpgen.attachments.edges``): every edge turns from its source node's heading
 to its direction and drives; only the edges into the goal end by turning to the goal's heading
-(the goal pose is part of the task).  Node headings are the roadmap's (``tmpgen.sampling``: the
+(the goal pose is part of the task).  Node headings are the roadmap's (``tmpgen.roadmap.sampling``: the
 arrival heading of each node's shortest path from the start).
 
 The trace-mode fit uses the initial covariance's shape as the reference and traces from
@@ -30,13 +30,13 @@ from typing import Any
 import numpy as np
 import shapely
 
-from .attachments.edges import EdgeBelief, EdgeCache, propagate_path, roadmap_tables, trace_path
-from .attachments.errors import AttachmentError
-from .attachments.models import BeliefModel, MotionNoise
-from .errors import ScenarioError
-from .geometry import WorldMap
-from .roadmap import Roadmap
-from .scenario import Scenario
+from ..attachments.edges import EdgeBelief, EdgeCache, propagate_path, roadmap_tables, trace_path
+from ..attachments.errors import AttachmentError
+from ..attachments.models import BeliefModel, MotionNoise
+from ..errors import ScenarioError
+from ..scenario.geometry import WorldMap
+from ..roadmap.roadmap import Roadmap
+from ..scenario.scenario import Scenario
 
 #: Trace interval of the trace-mode fit, as multiples of tr(Sigma0).
 TRACE_FIT_RANGE: tuple[float, float] = (0.5, 20.0)
@@ -75,8 +75,8 @@ def line_of_sight_many(world: WorldMap) -> Callable[[np.ndarray, np.ndarray], np
 
 
 def _segments(world: WorldMap) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
-    """The free space's boundary (:func:`tmpgen.geometry.wall_segments`) as the model's occluders."""
-    from .geometry import wall_segments
+    """The free space's boundary (:func:`tmpgen.scenario.geometry.wall_segments`) as the model's occluders."""
+    from ..scenario.geometry import wall_segments
 
     return tuple(((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))) for a, b in wall_segments(world).tolist())
 
@@ -113,7 +113,7 @@ def _check_steps(scenario: Scenario, roadmap: Roadmap, delta_trans: float) -> No
     """Refuse a roadmap whose belief steps, ceil(length / delta_trans) per edge, pass
     ``limits.STEPS_PER_EDGE`` on one edge or ``limits.TOTAL_STEPS`` in all (before the belief layer
     allocates ~0.5 kB per step)."""
-    from . import limits
+    from .. import limits
 
     steps = [max(1.0, math.ceil(e.length / delta_trans - 1e-9)) for e in roadmap.edges]
     if steps and max(steps) > limits.STEPS_PER_EDGE:
