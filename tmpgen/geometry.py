@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -114,6 +115,30 @@ def with_clearance(world: WorldMap, margin: float, keep: tuple[tuple[float, floa
     safe = cast("Polygon | MultiPolygon", shapely.union_all(parts))  # the union of polygons' parts
     shapely.prepare(safe)
     return replace(world, safe=safe)
+
+
+#: Vertices of the ellipse polygon (inscribed: radial error ``1 - cos(pi / 32)`` = 0.5 %).
+ELLIPSE_VERTICES = 32
+
+
+def ellipse_polygon(mean: Sequence[float], P: np.ndarray, k: float, vertices: int = ELLIPSE_VERTICES) -> Polygon:
+    """The ``k``-sigma ellipse of the 2x2 covariance ``P`` at ``mean`` as a shapely polygon.
+
+    Vertices ``mean + k (sqrt(l1) cos(a) v1 + sqrt(l2) sin(a) v2)`` for ``a = 2 pi i / vertices``
+    with ``P = l1 v1 v1^T + l2 v2 v2^T`` (a degenerate ``P`` gives a degenerate, empty-area
+    polygon; negative round-off eigenvalues are clipped to 0).  The one home of the ellipse that
+    validate, simulate, plot, replan and the pre-checks test against the safe space.
+    """
+    from .errors import ValidationError
+
+    P = np.asarray(P, dtype=float)
+    if P.shape != (2, 2) or not np.all(np.isfinite(P)):
+        raise ValidationError(f"ellipse: covariance must be a finite 2x2 matrix, got {P.tolist()}")
+    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
+    axes = vec * (k * np.sqrt(np.clip(lam, 0.0, None)))
+    a = 2.0 * math.pi * np.arange(vertices) / vertices
+    pts = np.asarray(mean[:2], dtype=float) + np.cos(a)[:, None] * axes[:, 0] + np.sin(a)[:, None] * axes[:, 1]
+    return shapely.Polygon(pts)
 
 
 # --------------------------------------------------------------------------- ROS map_server

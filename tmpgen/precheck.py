@@ -387,7 +387,7 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
     edge's belief tables (:func:`tmpgen.belief.belief_model`, the compile's step length; aligned
     to the goal's heading when it ends there), its checkpoints every
     :data:`~tmpgen.attachments.chance.DEFAULT_SPACING` m, each k-sigma ellipse
-    (:func:`tmpgen.validate.ellipse_polygon`) covered by ``world.safe`` or not."""
+    (:func:`tmpgen.geometry.ellipse_polygon`) covered by ``world.safe`` or not."""
     from dataclasses import replace
 
     import numpy as np
@@ -395,7 +395,7 @@ def exact_leaves(scenario: Scenario, roadmap: Roadmap, world: Any, neck: Bottlen
     from .attachments.chance import DEFAULT_SPACING
     from .attachments.edges import edge_belief
     from .belief import belief_model
-    from .validate import ellipse_polygon
+    from .geometry import ellipse_polygon
 
     bm = belief_model(scenario, world)
     i, j = roadmap.index[neck.source], roadmap.index[neck.target]

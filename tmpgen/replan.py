@@ -192,7 +192,7 @@ def _edge_steps(cache: Any, roadmap: Any, a: int, b: int, step: float, dfactor: 
 def _ahead(execution: Any, cache: Any, nodes: Sequence[int], S: np.ndarray) -> tuple[np.ndarray, float]:
     """S propagated along ``nodes``: per step whether its ``k_sigma`` ellipse is inside the safe
     space, and the trace at the end."""
-    from .validate import ellipse_polygon
+    from .geometry import ellipse_polygon
 
     rep = execution.report
     polys = []
