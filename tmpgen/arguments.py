@@ -82,3 +82,40 @@ def check_timeout(value: Any, where: str = "solve") -> Any:
 def check_memory_mb(value: Any, where: str = "solve") -> Any:
     """The Java heap limit (None: the default): an integer of MiB >= :data:`MEMORY_MB_MIN`."""
     return check_count(where, "memory_mb", value, at_least=MEMORY_MB_MIN, unit=" of MiB", optional=True)
+
+
+#: The execution check's defaults (``tmpgen solve`` / ``tmpgen validate`` ``--runs``, ``--seed``,
+#: ``--promise``; ``validate()``/``run()`` the same; :class:`tmpgen.simulate.ExecutionCheck`):
+#: a few hundred runs (well under a second on the bundled tasks), seed 0 (the streams of
+#: ``tmpgen simulate --seed 0``), and the confidence of arriving within eta a VALID plan
+#: promises, 0.95 (the issue's floor).
+EXECUTE_RUNS = 200
+EXECUTE_SEED = 0
+PROMISE = 0.95
+
+#: The most Monte Carlo runs one simulation summary holds (``tmpgen simulate --runs``, the
+#: execution check's ``runs``; :data:`tmpgen.simulate.MAX_RUNS`).
+MAX_RUNS = 1_000_000
+
+
+def check_runs(value: Any, where: str = "validate") -> Any:
+    """Monte Carlo runs of the execution check: an integer in [1, :data:`MAX_RUNS`]."""
+    check_count(where, "runs", value, at_least=1)
+    if value > MAX_RUNS:
+        raise OptionError(where, "runs", f"must be an integer >= 1 and <= {MAX_RUNS}, got {value!r}")
+    return value
+
+
+def check_promise(value: Any, where: str = "validate") -> Any:
+    """The confidence of arrival within eta a plan promises: a number in (0, 1]."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise _wrong(where, "promise", "a probability (a number in (0, 1])", value, False)
+    v = float(value)
+    if not (0 < v <= 1):
+        raise OptionError(where, "promise", f"must be a probability in (0, 1], got {value!r}")
+    return value
+
+
+def check_seed(value: Any, where: str = "validate") -> Any:
+    """The seed of the random streams: an integer >= 0."""
+    return check_count(where, "seed", value, at_least=0)

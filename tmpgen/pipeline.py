@@ -27,11 +27,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Union
+from typing import TYPE_CHECKING, Any, Union
 
 from .encoding import DEFAULT_FLAVOUR
 from .errors import ArgumentError, CompileError, PlannerError, ScenarioError, TmpgenError
 from .manifest import Manifest
+from .arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE
 
 if TYPE_CHECKING:  # tmpgen.solve loads unified-planning (seconds): imported where a run needs it
     from .compiler import Compiled
@@ -165,15 +166,18 @@ def _same_dir(a: Path, b: Path) -> bool:
         return False
 
 
-def _validated(result: SolveResult, target: "Compiled | Path") -> tuple[SolveResult, "Verdict | None"]:
+def _validated(result: SolveResult, target: "Compiled | Path", **execution: Any) -> tuple[SolveResult, "Verdict | None"]:
+    """The validator's verdict folded into ``result``; ``execution``: :func:`tmpgen.validate.validate`'s
+    ``execute``, ``runs``, ``seed``, ``promise``."""
     from .validate import validate
 
     assert result.plan is not None
     try:
-        verdict = validate(target, result.plan)
+        verdict = validate(target, result.plan, **execution)
     except TmpgenError as exc:
         return result.with_validation(False, [str(exc)], error=True), None
-    return result.with_validation(bool(verdict.ok), list(verdict.reasons), details=verdict.to_dict()), verdict
+    return result.with_validation(bool(verdict.ok), list(verdict.reasons), details=verdict.to_dict(),
+                                  fragile=verdict.fragile), verdict
 
 
 def run(source: Source, *, output: str | Path | None = None, planner: str = "enhsp",
@@ -182,7 +186,8 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         delta: float | None = None, dfactor: float | None = None, poses: int | None = None,
         flavour: str | None = None, belief: str | None = None, battery: str | None = None,
         densify: int = 0, anytime: bool = True, chance: bool | None = None, eta: float | None = None,
-        k_sigma: float | None = None) -> RunResult:
+        k_sigma: float | None = None, execute: bool = True, runs: int = EXECUTE_RUNS, seed: int = EXECUTE_SEED,
+        promise: float = PROMISE) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
 
     ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
@@ -190,6 +195,9 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     stops before the planner runs (a scenario or a Compiled; 0, the default: the roadmap as sampled).
     ``eta``, ``k_sigma``: the goal bound and the chance constraint's confidence to plan at (a
     scenario is compiled with them; built files must already have them).
+    ``execute``, ``runs``, ``seed``, ``promise``: the validator's execution check (``tmpgen solve
+    --runs N --seed S --promise P``, ``--no-execute``; :func:`tmpgen.validate.validate`): a plan valid
+    in the model whose ``runs`` simulated executions break its promise is FRAGILE (exit 5).
 
     Planner failures are statuses (``result.status``, ``exit_code``); bad inputs raise
     :class:`~tmpgen.errors.TmpgenError` subclasses naming the file and the field.
@@ -197,7 +205,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     import contextlib
     from dataclasses import replace
 
-    from .arguments import check_memory_mb, check_timeout, check_type, given
+    from .arguments import check_memory_mb, check_promise, check_runs, check_seed, check_timeout, check_type, given
     from .compiler import Compiled
     from .fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, check_replaceable, output_directory, publish
     from .planners.params import check_params
@@ -212,6 +220,11 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     check_type("run", "java", java, (str, Path), "the path of a Java executable", optional=True)
     if params is not None:
         check_params(params.split())
+    check_type("run", "execute", execute, bool, "True or False")
+    if execute and validate:
+        check_runs(runs, "run")
+        check_seed(seed, "run")
+        check_promise(promise, "run")
     if isinstance(densify, bool) or not isinstance(densify, int) or densify < 0:
         raise PlannerError(f"--densify: must be an integer >= 0 of poses, got {densify!r}")
     out = Path(output) if output is not None else None
@@ -292,7 +305,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         if planned.plan is not None and validate:
             if target is not None:
                 t2 = time.perf_counter()
-                result, verdict = _validated(planned, target)
+                result, verdict = _validated(planned, target, execute=execute, runs=runs, seed=seed, promise=promise)
                 validate_s = time.perf_counter() - t2
             else:
                 result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "

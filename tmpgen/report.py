@@ -194,9 +194,6 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
     ``plan_path`` overrides ``directory/plan.pddl``.  Raises :class:`ReportError` naming the file
     that is missing or wrong.
     """
-    from .belief import edge_beliefs, path_belief
-    from .geometry import build_world
-
     d = Path(directory)
     if not d.is_dir():
         raise ReportError(f"{d}: not a directory")
@@ -214,10 +211,35 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
         raise ReportError(f"{pf}: the plan has no steps")
     scenario = manifest.scenario(error=ReportError)
     roadmap = _roadmap(d, manifest)
-    nodes = path_nodes(plan, roadmap, source=str(pf))
-    world = build_world(scenario.map, scenario.robot.radius)
+    return plan_report(d, scenario, roadmap, plan, belief_mode=mode, flavour=flavour, planner_trace=_planner_trace(d),
+                       source=str(pf))
+
+
+def compiled_report(compiled: Any, plan: Plan, *, directory: str | Path | None = None) -> PlanReport:
+    """The :class:`PlanReport` of ``plan`` on a compiled task in memory (before its files are
+    written: the execution check of ``tmpgen solve``), without the trace mode's approximate
+    traces (``approx_traces`` None: they need the whole roadmap's fit); ``directory`` labels it
+    (default: the scenario's name)."""
+    return plan_report(Path(directory) if directory is not None else Path(str(compiled.scenario.name)),
+                       compiled.scenario, compiled.roadmap, plan, belief_mode=compiled.options.belief,
+                       flavour=compiled.options.flavour, world=compiled.world, approximations=False)
+
+
+def plan_report(d: Path, scenario: "Scenario", roadmap: "Roadmap", plan: Plan, *, belief_mode: str, flavour: str,
+                planner_trace: float | None = None, source: str = "plan", world: "WorldMap | None" = None,
+                approximations: bool = True) -> PlanReport:
+    """The exact EKF along ``plan``'s path on ``roadmap`` as a :class:`PlanReport` (what
+    :func:`load_report` reads a directory into; ``approximations``: the trace mode's approximate
+    traces too)."""
+    from .belief import edge_beliefs, path_belief
+    from .geometry import build_world
+
+    mode = belief_mode
+    nodes = path_nodes(plan, roadmap, source=source)
+    world = build_world(scenario.map, scenario.robot.radius) if world is None else world
+    approx = approximations and mode == "trace"
     tables = None
-    if mode == "trace":
+    if approx:
         tables = edge_beliefs(scenario, roadmap, world)  # the compiler's coefficients (arrival-prior fit)
     pb = path_belief(scenario, roadmap, world, nodes, tables=tables)
     steps = [st for eb in pb.edges for st in eb.steps]
@@ -228,9 +250,9 @@ def load_report(directory: str | Path, *, plan_path: str | Path | None = None) -
         directory=d, scenario=scenario, world=world, roadmap=roadmap, plan=plan, nodes=nodes, belief=pb,
         poses=poses, covariances=tuple(pb.step_covariances), distance=distance,
         observed=(False, *(st.observed for st in steps)), node_steps=node_steps, belief_mode=mode,
-        flavour=flavour, approx_traces=tuple(pb.approx_step_traces) if mode == "trace" else None,
-        approx_node_traces=tuple(pb.approx_traces) if mode == "trace" else None,
-        planner_trace=_planner_trace(d), planned_at=PlannedAt.of(scenario),
+        flavour=flavour, approx_traces=tuple(pb.approx_step_traces) if approx else None,
+        approx_node_traces=tuple(pb.approx_traces) if approx else None,
+        planner_trace=planner_trace, planned_at=PlannedAt.of(scenario),
     )
 
 
@@ -270,10 +292,10 @@ def draw_path(ax: "Axes", report: PlanReport, *, labels: bool = True, zorder: fl
 
 def ellipses_inside(report: PlanReport, k: float) -> np.ndarray:
     """Per belief step: is the ``k``-sigma position ellipse inside the safe space (the validator's
-    test, :func:`tmpgen.validate.ellipse_polygon` against ``world.safe``, at the planning step)?"""
+    test, :func:`tmpgen.geometry.ellipse_polygon` against ``world.safe``, at the planning step)?"""
     import shapely
 
-    from .validate import ellipse_polygon
+    from .geometry import ellipse_polygon
 
     polys = [ellipse_polygon(p[:2], S[:2, :2], k) for p, S in zip(report.poses, report.covariances)]
     return np.asarray(shapely.covers(report.world.safe, np.array(polys, dtype=object)), dtype=bool)

@@ -35,7 +35,7 @@ progress bar, nor on which worker (``tmpgen sweep`` on Dask) ran which chunk.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -43,6 +43,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
+from .arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE
+from .arguments import MAX_RUNS as _MAX_RUNS
 from .errors import TmpgenError
 from .stats import Interval, binom_sf, chi2_quantile, mean_interval, wilson
 
@@ -54,12 +56,13 @@ if TYPE_CHECKING:
 
 __all__ = ["SimulationError", "Execution", "ChunkResult", "ChanceTest", "SimulationSummary", "CHUNK",
            "load_execution", "execution_from_report", "run_chunk", "simulate_plan", "summarise",
-           "simulation_figure", "chance_bound"]
+           "simulation_figure", "chance_bound", "ExecutionCheck", "check_execution", "execution_check",
+           "execution_brief", "EXECUTE_RUNS", "EXECUTE_SEED", "PROMISE"]
 
 #: Runs per chunk (the unit of the random streams, of the progress bar and of Dask tasks).
 CHUNK = 250
-#: The largest batch one summary holds.
-MAX_RUNS = 1_000_000
+#: The largest batch one summary holds (one home: :data:`tmpgen.arguments.MAX_RUNS`).
+MAX_RUNS = _MAX_RUNS
 #: Sampled true trajectories kept for the figure: the first runs ...
 KEEP_TRAJECTORIES = 60
 #: ... and besides them up to this many collided runs, so that rare collisions are seen.
@@ -113,7 +116,7 @@ def execution_from_report(report: "PlanReport", *, step: float | None = None, k_
     """The execution of ``report``'s path at ``step`` metres (default: the planning step), its
     ellipses at ``k_sigma`` (default: the task's, ``report.planned_at``)."""
     from .belief import belief_model, path_belief
-    from .validate import ellipse_polygon
+    from .geometry import ellipse_polygon
 
     sc = report.scenario
     k = _check_positive("k_sigma", report.planned_at.k(k_sigma))
@@ -474,6 +477,123 @@ def summarise(execution: Execution, chunks: Sequence[ChunkResult], *, seed: int)
         trajectories=np.concatenate([c.trajectories for c in chunks])[keep], shown_collision=shown_first[keep],
         planned_k_sigma=execution.report.k_sigma,
     )
+
+
+# --------------------------------------------------------------------------------------------
+# The execution check (tmpgen solve / validate): does the executed plan keep the plan's promise?
+
+
+@dataclass(frozen=True)
+class ExecutionCheck:
+    """The plan executed ``runs`` times (:func:`simulate_plan`) against what a VALID plan promises.
+
+    Two promises, each tested by its 95 % Wilson interval (so that a few hundred runs decide
+    only where the evidence is clear):
+
+    * **eta**: arrival with ``tr(Sigma) < eta`` in at least ``promise`` of the runs; broken when
+      the executed ``eta_rate``'s upper bound is below ``promise``;
+    * **collisions**: the chance constraint keeps the ``k``-sigma ellipse of every planned pose in
+      the safe space, so each pose collides with probability at most :func:`chance_bound` ``(k)``
+      and a run, by Boole's inequality over the ``steps`` poses tested, at most
+      ``collision_bound`` = ``ChanceTest.run_bound`` (what ``tmpgen simulate`` prints as the
+      "Boole bound per run"); broken when the ``collision_rate``'s lower bound exceeds it.
+
+    ``reasons`` says which promise broke (empty: kept); ``verdict`` is ``"VALID"`` or
+    ``"FRAGILE"``.  ``planned_trace`` is the planner's EKF trace at the goal, ``executed_trace`` the
+    executed mean (normal 95 % interval); ``seconds`` the check's time.
+    """
+
+    runs: int
+    seed: int
+    promise: float
+    eta: float | None
+    eta_rate: Interval | None
+    collision_rate: Interval
+    collision_bound: float
+    k_sigma: float
+    steps: int
+    planned_trace: float
+    executed_trace: Interval
+    reasons: tuple[str, ...]
+    seconds: float = 0.0
+
+    @property
+    def fragile(self) -> bool:
+        return bool(self.reasons)
+
+    @property
+    def verdict(self) -> str:
+        return "FRAGILE" if self.fragile else "VALID"
+
+    def to_json(self) -> dict[str, Any]:
+        return {"runs": self.runs, "seed": self.seed, "promise": self.promise, "eta": self.eta,
+                "eta_rate": None if self.eta_rate is None else self.eta_rate.to_json(),
+                "collision_rate": self.collision_rate.to_json(), "collision_bound": self.collision_bound,
+                "k_sigma": self.k_sigma, "steps": self.steps, "planned_trace": self.planned_trace,
+                "executed_trace": self.executed_trace.to_json(), "reasons": list(self.reasons),
+                "verdict": self.verdict, "seconds": round(self.seconds, 3)}
+
+    def brief(self) -> str:
+        """The executed numbers beside the promised ones, one phrase (:func:`execution_brief`)."""
+        return execution_brief(self.to_json())
+
+    def text(self) -> str:
+        """The check as ``tmpgen validate`` prints it (two lines)."""
+        eta = ("" if self.eta_rate is None or self.eta is None else
+               f"arrived with tr(Sigma) < eta {self.eta:g}: {self.eta_rate} (promise >= {self.promise:g}); ")
+        return (f"execution ({self.runs} runs, seed {self.seed}, {self.seconds:.2f} s): {self.verdict}\n"
+                f"  {eta}collision rate {self.collision_rate} (Boole bound per run {self.collision_bound:.3g}: "
+                f"{self.steps} poses x {chance_bound(self.k_sigma):.3g} at {self.k_sigma:g}-sigma); "
+                f"tr(Sigma) at arrival {self.executed_trace} (planned {self.planned_trace:.4g})")
+
+
+def execution_brief(ex: Mapping[str, Any]) -> str:
+    """An execution check's JSON (``result.json``'s ``execution``) as one phrase, what ``tmpgen
+    solve``'s summary line prints: the executed rates (95 % intervals) beside the promised ones,
+    the executed and planned traces at arrival."""
+    iv = lambda d: f"{d['value']:.3g} [{d['lo']:.3g}, {d['hi']:.3g}]"  # noqa: E731
+    eta = "" if ex.get("eta_rate") is None else f"within eta {iv(ex['eta_rate'])} (promise >= {ex['promise']:g}), "
+    return (f"executed x{ex['runs']}: {eta}collisions {iv(ex['collision_rate'])} "
+            f"(bound <= {ex['collision_bound']:.3g}), tr {ex['executed_trace']['value']:.3g} "
+            f"(planned {ex['planned_trace']:.3g})")
+
+
+def execution_check(summary: SimulationSummary, *, promise: float = PROMISE, seconds: float = 0.0) -> ExecutionCheck:
+    """The :class:`ExecutionCheck` of a simulation summary: the one rule of FRAGILE."""
+    from .arguments import check_promise
+
+    check_promise(promise)
+    c = summary.chance
+    reasons = []
+    if summary.eta is not None and summary.eta_rate is not None and summary.eta_rate.hi < promise:
+        reasons.append(f"the robot arrives with tr(Sigma) < eta {summary.eta:g} in {summary.eta_rate} of "
+                       f"{summary.runs} executed runs, below the promised {promise:g} (mean tr(Sigma) at arrival "
+                       f"{summary.final_trace.value:.4g}, planned {summary.planned_trace:.4g})")
+    if summary.collision_rate.lo > c.run_bound:
+        reasons.append(f"the robot collides in {summary.collision_rate} of {summary.runs} executed runs, above the "
+                       f"chance constraint's bound per run {c.run_bound:.3g} ({c.steps_tested} poses x "
+                       f"{c.bound:.3g} at {c.k_sigma:g}-sigma)")
+    return ExecutionCheck(runs=summary.runs, seed=summary.seed, promise=float(promise), eta=summary.eta,
+                          eta_rate=summary.eta_rate, collision_rate=summary.collision_rate,
+                          collision_bound=c.run_bound, k_sigma=c.k_sigma, steps=c.steps_tested,
+                          planned_trace=summary.planned_trace, executed_trace=summary.final_trace,
+                          reasons=tuple(reasons), seconds=seconds)
+
+
+def check_execution(execution: Execution, *, runs: int = EXECUTE_RUNS, seed: int = EXECUTE_SEED,
+                    promise: float = PROMISE) -> ExecutionCheck:
+    """Execute the plan ``runs`` times (:func:`simulate_plan`, serially, seeded) and judge it
+    (:func:`execution_check`)."""
+    import time
+
+    from .arguments import check_promise, check_runs, check_seed
+
+    check_runs(runs)
+    check_seed(seed)
+    check_promise(promise)
+    t0 = time.perf_counter()
+    summary = simulate_plan(execution, runs=runs, seed=seed)
+    return execution_check(summary, promise=promise, seconds=time.perf_counter() - t0)
 
 
 # --------------------------------------------------------------------------------------------

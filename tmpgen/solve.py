@@ -71,7 +71,7 @@ class SolveResult:
     def __post_init__(self) -> None:
         if not isinstance(self.status, Status):
             raise PlannerError(f"status: must be a Status, got {self.status!r}")
-        if self.status in (Status.SOLVED, Status.INVALID) and self.plan is None:
+        if self.status in (Status.SOLVED, Status.INVALID, Status.FRAGILE) and self.plan is None:
             raise PlannerError(f"status {self.status.value!r} needs a plan")
 
     @property
@@ -79,21 +79,31 @@ class SolveResult:
         return self.status.exit_code
 
     def with_validation(self, ok: bool, reasons: Sequence[str], *, details: Mapping[str, Any] | None = None,
-                        skipped: bool = False, error: bool = False) -> "SolveResult":
-        """A copy with the validator's verdict: INVALID when it failed, ERROR when the validator
-        itself failed (``error``), unchanged with ``ok`` None when validation was ``skipped``."""
+                        skipped: bool = False, error: bool = False, fragile: bool = False) -> "SolveResult":
+        """A copy with the validator's verdict: INVALID when it failed, FRAGILE when the plan is
+        valid in the model but its execution check broke the promise (``fragile``), ERROR when the
+        validator itself failed (``error``), unchanged with ``ok`` None when validation was
+        ``skipped``.  ``details`` (the verdict's ``to_dict``) holds the ``execution`` block."""
         failed = not ok and not skipped
         status = self.status
         if failed and self.status is Status.SOLVED:
-            status = Status.ERROR if error else Status.INVALID
-        what = "the validator failed" if error else "validation failed"
+            status = Status.ERROR if error else Status.FRAGILE if fragile else Status.INVALID
+        what = "the validator failed" if error else "the plan is fragile" if fragile else "validation failed"
         msg = f"{self.message}; {what}: {'; '.join(reasons)}" if failed else self.message
         verdict: dict[str, Any] = {"ok": None if skipped else bool(ok), "reasons": list(reasons)}
         if error:
             verdict["error"] = True
         if details is not None:
             verdict["details"] = dict(details)
+            verdict["verdict"] = details.get("verdict")
         return replace(self, status=status, message=msg, validation=verdict)
+
+    @property
+    def execution(self) -> Mapping[str, Any] | None:
+        """The validator's execution check (``validation.details.execution``: runs, seed, the
+        executed ``eta_rate`` and ``collision_rate`` with their 95 % intervals, the planned and
+        executed traces, its ``verdict``), None when it did not run."""
+        return ((self.validation or {}).get("details") or {}).get("execution")
 
     def to_json(self) -> dict[str, Any]:
         plan = self.plan
@@ -115,6 +125,7 @@ class SolveResult:
             "trace_at_goal": self.trace_at_goal,
             "path": [dict(p) for p in self.path],
             "validation": self.validation,
+            "execution": self.execution,
             **({"anytime": dict(self.anytime)} if self.anytime is not None else {}),
         }
 
@@ -698,12 +709,20 @@ def summary(result: SolveResult, output: str | Path | None = None) -> str:
         if result.trace_at_goal is not None:
             nums.append(f"trace at goal {result.trace_at_goal:.6g}")
         parts.append("(" + ", ".join(nums) + ")")
+    from .simulate import execution_brief
+    from .validate import verdict_label
+
     v = result.validation
     if v is not None:
-        flawed = (v.get("details") or {}).get("flawed")  # valid in PDDL, flawed in the continuous model
-        parts.append("[valid]" if v["ok"] else "[not validated]" if v["ok"] is None
-                     else "[validator failed]" if v.get("error") else "[FLAWED]" if flawed else "[INVALID]")
+        details = v.get("details") or {}
+        label = details.get("verdict") or verdict_label(bool(v["ok"]), bool(details.get("flawed")))
+        parts.append("[not validated]" if v["ok"] is None else "[validator failed]" if v.get("error")
+                     else "[valid]" if label == "VALID" else f"[{label}]")
+    ex = result.execution
+    if ex is not None:
+        parts.append(f"[{execution_brief(ex)}]")
     parts.append(f"in {result.wall_time:.1f} s")
     if output is not None:
         parts.append(f"-> {output}")
     return " ".join(parts)
+

@@ -295,7 +295,8 @@ def run_cell(cell: Cell, runs: int, timeout: float, *, scenario_path: str | None
         parent = tmp_root if tmp_root is not None and Path(tmp_root).is_dir() else None
         with tempfile.TemporaryDirectory(prefix="tmpgen-sweep-", dir=parent) as tmp:
             compiled.write(tmp)
-            done = run(compiled, output=tmp, planner=cell.planner, timeout=timeout)
+            # the cell simulates the plan itself (runs, the sim_* columns): no second execution check
+            done = run(compiled, output=tmp, planner=cell.planner, timeout=timeout, execute=False)
             planned, result, verdict = done.planned, done.result, done.verdict
             row.update(status=result.status.value,
                        message=planned.message.splitlines()[0][:200] if planned.message else "",

@@ -33,8 +33,17 @@
      ``floor(T / Delta)`` belief steps -- exactly the PDDL's ``steps_used`` bound, so VAL, the
      replay and this check state the same task (waits do not count).
 
-``ok`` is true when the PDDL replay is valid and the continuous model has no flaw; ``flawed``
-marks plans that are valid in PDDL but flawed in the continuous model.
+3. **Execution** (``execute``, on by default): a plan valid in both is executed ``runs`` times in
+   the simulated world of :mod:`tmpgen.simulate` (true motion noise, real measurements, the EKF
+   in the loop; seeded), and its executed rates are held to what the verdict promises
+   (:class:`tmpgen.simulate.ExecutionCheck`): arrival within eta in at least ``promise`` of the
+   runs, and collisions within the chance constraint's Boole bound per run.  A plan that breaks
+   either is **FRAGILE**.
+
+``ok`` is true when the PDDL replay is valid, the continuous model has no flaw and (when it ran)
+the execution kept the promise; ``flawed`` marks plans that are valid in PDDL but flawed in the
+continuous model, ``fragile`` plans valid in both whose execution breaks the promise;
+:func:`verdict_label` names the four outcomes.
 """
 
 from __future__ import annotations
@@ -53,16 +62,33 @@ from .attachments.chance import DEFAULT_SPACING  # the chance constraint holds a
 from .errors import CompileError, ValidationError
 from .plan import GOTO, Plan, plan_path
 from .replay import ReplayResult, replay
+from .arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE
+from .geometry import ellipse_polygon  # re-exported: its home is tmpgen.geometry
 
 if TYPE_CHECKING:
     from .compiler import Compiled
 
-__all__ = ["Verdict", "validate", "ellipse_polygon", "GOTO"]
+__all__ = ["Verdict", "validate", "ellipse_polygon", "GOTO", "verdict_label", "VERDICT_HEADS"]
 
 #: The plan action that drives an edge (``goto_waypoint ?from ?to``).
 #: Time tolerance of the timeline checks (VAL's ``-t``).
 TIME_TOL = 1e-3
-_ELLIPSE_VERTICES = 32
+
+
+#: What each verdict label means, as ``tmpgen validate`` prints it after the label.
+VERDICT_HEADS = {
+    "VALID": "",
+    "FRAGILE": " (valid in PDDL and in the continuous model, its execution breaks the plan's promise)",
+    "FLAWED": " (valid in PDDL, not in the continuous model)",
+    "INVALID": "",
+}
+
+
+def verdict_label(ok: bool, flawed: bool = False, fragile: bool = False) -> str:
+    """The one name of a verdict: ``VALID``, ``FRAGILE`` (valid in the model, its simulated
+    execution breaks the promise), ``FLAWED`` (valid in PDDL, not in the continuous model) or
+    ``INVALID`` (the PDDL replay fails); what validate, solve's summary and bench print."""
+    return "VALID" if ok else "FRAGILE" if fragile else "FLAWED" if flawed else "INVALID"
 
 
 @dataclass(frozen=True)
@@ -74,6 +100,9 @@ class Verdict:
     ``sigma_margin_min`` (smallest ``(clearance - radius) / sqrt(lambda_max)`` along the path, a
     lower bound of the ``k`` the ellipses tolerate), ``ellipse_violations``, ``poses_checked``,
     ``battery_min``, ``battery_threshold``, ``battery_pddl``, ``k_sigma``, ``step`` (checkpoint spacing).
+    ``execution`` is the execution check (:class:`tmpgen.simulate.ExecutionCheck`; None when it
+    did not run: ``execute=False``, or the plan failed an earlier check), ``fragile`` whether it
+    broke the promise.
     """
 
     ok: bool
@@ -86,12 +115,22 @@ class Verdict:
     beyond_pddl: tuple[str, ...] = ()
     path: tuple[str, ...] = ()
     replay: ReplayResult | None = field(default=None, repr=False, compare=False)
+    fragile: bool = False
+    execution: Any = field(default=None, compare=False)
+
+    @property
+    def label(self) -> str:
+        """``VALID``, ``FRAGILE``, ``FLAWED`` or ``INVALID`` (:func:`verdict_label`)."""
+        return verdict_label(self.ok, self.flawed, self.fragile)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "ok": self.ok,
+            "verdict": self.label,
             "pddl_valid": self.pddl_valid,
             "flawed": self.flawed,
+            "fragile": self.fragile,
+            "execution": None if self.execution is None else self.execution.to_json(),
             "reasons": list(self.reasons),
             "beyond_pddl": list(self.beyond_pddl),
             "numbers": {k: self.numbers[k] for k in sorted(self.numbers)},
@@ -106,35 +145,15 @@ class Verdict:
         }
 
     def summary(self) -> str:
-        head = "VALID" if self.ok else ("FLAWED (valid in PDDL, not in the continuous model)" if self.flawed
-                                        else "INVALID")
+        head = self.label + VERDICT_HEADS[self.label]
         lines = [f"{head}: path {' -> '.join(self.path) if self.path else '(none)'}"]
         lines += [f"  - {r}" for r in self.reasons]
         for k in sorted(self.numbers):
             v = self.numbers[k]
             lines.append(f"  {k} = {v:.6g}" if isinstance(v, float) else f"  {k} = {v}")
+        if self.execution is not None:
+            lines += [f"  {line}" for line in self.execution.text().splitlines()]
         return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------------------------
-# Geometry
-
-
-def ellipse_polygon(mean: Sequence[float], P: np.ndarray, k: float, vertices: int = _ELLIPSE_VERTICES):
-    """The ``k``-sigma ellipse of the 2x2 covariance ``P`` at ``mean`` as a shapely polygon.
-
-    Vertices ``mean + k (sqrt(l1) cos(a) v1 + sqrt(l2) sin(a) v2)`` for ``a = 2 pi i / vertices``
-    with ``P = l1 v1 v1^T + l2 v2 v2^T`` (a degenerate ``P`` gives a degenerate, empty-area
-    polygon; negative round-off eigenvalues are clipped to 0).
-    """
-    P = np.asarray(P, dtype=float)
-    if P.shape != (2, 2) or not np.all(np.isfinite(P)):
-        raise ValidationError(f"ellipse: covariance must be a finite 2x2 matrix, got {P.tolist()}")
-    lam, vec = np.linalg.eigh(0.5 * (P + P.T))
-    axes = vec * (k * np.sqrt(np.clip(lam, 0.0, None)))
-    a = 2.0 * math.pi * np.arange(vertices) / vertices
-    pts = np.asarray(mean[:2], dtype=float) + np.cos(a)[:, None] * axes[:, 0] + np.sin(a)[:, None] * axes[:, 1]
-    return shapely.Polygon(pts)
 
 
 # --------------------------------------------------------------------------------------------
@@ -274,7 +293,8 @@ def _pddl_trace(compiled: Any, res: ReplayResult) -> float | None:
 
 def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: float | None = None,
              step: float = DEFAULT_SPACING,
-             tolerance: float = 0.001, cascade: str = "val") -> Verdict:
+             tolerance: float = 0.001, cascade: str = "val", execute: bool = True, runs: int = EXECUTE_RUNS,
+             seed: int = EXECUTE_SEED, promise: float = PROMISE) -> Verdict:
     """Validate ``plan`` on a compiled task (a ``Compiled`` or its build directory).
 
     ``k_sigma`` (> 0) sizes the position ellipses (default: the one the task was planned at,
@@ -283,16 +303,26 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     task's ``eta`` (``planned_at`` too); ``step`` (> 0,
     metres) is the spacing of the ellipse checks along the path (the belief model is the planner's,
     whatever ``step``),
-    ``tolerance`` and ``cascade`` go to :func:`tmpgen.replay.replay`.  Raises
+    ``tolerance`` and ``cascade`` go to :func:`tmpgen.replay.replay`.  ``execute``: a plan valid
+    in PDDL and in the continuous model is then executed ``runs`` times (seed ``seed``) in
+    :mod:`tmpgen.simulate`'s world and is FRAGILE (``ok`` False, ``fragile`` True) when its
+    executed eta rate's 95 % upper bound is below ``promise`` or its collision rate's lower bound
+    above the chance constraint's bound per run (:func:`_execution`; the defaults are the CLI's:
+    200 runs, seed 0, promise 0.95).  Raises
     :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
     waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
     """
-    from .arguments import check_positive, check_type
+    from .arguments import check_positive, check_promise, check_runs, check_seed, check_type
 
     check_type("validate", "plan", plan, Plan, "a Plan (tmpgen.Plan.parse, or a SolveResult's .plan)")
     check_positive("validate", "k_sigma", k_sigma, optional=True)
     check_positive("validate", "step", step, unit=" of metres")
     check_positive("validate", "tolerance", tolerance)
+    check_type("validate", "execute", execute, bool, "True or False")
+    if execute:
+        check_runs(runs)
+        check_seed(seed)
+        check_promise(promise)
     compiled = _load(compiled_or_dir)
     sc = compiled.scenario
     planned = compiled.planned_at
@@ -344,6 +374,26 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
         except KeyError:
             pass
     reasons += continuous
-    return Verdict(ok=res.valid and not res.warnings and not continuous, pddl_valid=res.valid, flawed=res.valid and bool(continuous),
+    ok = res.valid and not res.warnings and not continuous
+    check = _execution(compiled, plan, k_sigma, runs=runs, seed=seed, promise=promise) if ok and execute else None
+    fragile = check is not None and check.fragile
+    if check is not None:
+        reasons += [f"execution: {r}" for r in check.reasons]
+    return Verdict(ok=ok and not fragile, pddl_valid=res.valid, flawed=res.valid and bool(continuous),
                    reasons=tuple(reasons), numbers=numbers, path=tuple(names), replay=res,
-                   beyond_pddl=tuple(geo_reasons))
+                   beyond_pddl=tuple(geo_reasons), fragile=fragile, execution=check)
+
+
+def _execution(compiled: Any, plan: Plan, k_sigma: float, *, runs: int, seed: int, promise: float) -> Any:
+    """The execution check of a plan valid in the model: :func:`tmpgen.simulate.check_execution`
+    on the plan at the planning step, its ellipses at ``k_sigma`` (the one the verdict checked)."""
+    import dataclasses
+    import time
+
+    from .report import compiled_report
+    from .simulate import check_execution, execution_from_report
+
+    t0 = time.perf_counter()
+    execution = execution_from_report(compiled_report(compiled, plan), k_sigma=k_sigma)
+    check = check_execution(execution, runs=runs, seed=seed, promise=promise)
+    return dataclasses.replace(check, seconds=time.perf_counter() - t0)

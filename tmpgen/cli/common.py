@@ -117,3 +117,32 @@ def api_option(check: Callable[[Any], Any]) -> Callable[..., Any]:
             raise click.BadParameter(exc.detail) from None
 
     return callback
+
+
+def execute_options(func: Callable[..., Any]) -> Callable[..., Any]:
+    """``--execute/--no-execute``, ``--runs N``, ``--seed S``, ``--promise P``: the execution check
+    after the continuous validation (solve and validate, one definition;
+    :class:`tmpgen.simulate.ExecutionCheck`), checked by :mod:`tmpgen.arguments` as the API's
+    ``validate(..., execute, runs, seed, promise)`` are."""
+    from ..arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE, check_promise, check_runs, check_seed
+
+    options = [
+        click.option("--execute/--no-execute", "execute", default=True, show_default=True,
+                     help="After the continuous validation, execute a plan valid in the model --runs times in the "
+                          "simulated world (tmpgen simulate's: true noise, real readings, the EKF in the loop); "
+                          "a plan whose executed eta rate or collision rate breaks its promise is FRAGILE (exit 5)."),
+        click.option("--runs", type=int, default=EXECUTE_RUNS, show_default=True,
+                     callback=api_option(lambda v: check_runs(v, "")),
+                     help="Monte Carlo runs of the execution check (>= 1)."),
+        click.option("--seed", type=int, default=EXECUTE_SEED, show_default=True,
+                     callback=api_option(lambda v: check_seed(v, "")),
+                     help="Seed of the execution check's random streams (>= 0; the check is deterministic; not the "
+                          "roadmap's seed, planning.seed)."),
+        click.option("--promise", type=float, default=PROMISE, show_default=True,
+                     callback=api_option(lambda v: check_promise(v, "")),
+                     help="The share of runs a VALID plan promises to arrive within eta (in (0, 1]): FRAGILE "
+                          "when the executed rate's 95 % upper bound is below it."),
+    ]
+    for option in reversed(options):
+        func = option(func)
+    return func

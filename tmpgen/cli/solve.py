@@ -2,7 +2,8 @@
 built files, run the planner, validate, write).
 
 Exit codes (docs/solve.md): 0 solved and valid, 1 error (crash, grammar, bad input), 2 no plan
-exists (proven), 3 timeout or resource limit, 4 plan found but validation failed.
+exists (proven), 3 timeout or resource limit, 4 plan found but validation failed, 5 fragile (valid
+in the model, but its simulated execution breaks the plan's promise).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import click
 from ..arguments import check_memory_mb, check_timeout
 from ..encoding import DEFAULT_FLAVOUR
 from ..errors import PlannerError
-from .common import api_option, eta_option, k_sigma_option, poses_note, tmpgen_errors
+from .common import api_option, eta_option, execute_options, k_sigma_option, poses_note, tmpgen_errors
 
 
 def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
@@ -58,6 +59,7 @@ def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -
                    "for experiments, its plans may leave the safe space); build files keep theirs.")
 @click.option("--memory-mb", type=int, default=None, callback=api_option(check_memory_mb), help="Java heap limit (-Xmx) [MiB].")
 @click.option("--validate/--no-validate", "do_validate", default=True, show_default=True)
+@execute_options
 @click.option("--precheck/--no-precheck", "do_precheck", default=True, show_default=True,
               help="Prove 'no plan' with the battery and eta pre-checks before running the planner.")
 @click.option("--densify", type=click.IntRange(min=0), default=0, show_default=True, metavar="N",
@@ -83,11 +85,15 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
           params: str | None, delta: float | None, dfactor: float | None, flavour: str | None,
           belief: str | None, memory_mb: int | None, do_validate: bool, java: str | None,
           battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int,
-          anytime: bool, pareto: bool, chance: bool | None, eta: float | None, k_sigma: float | None) -> None:
+          anytime: bool, pareto: bool, chance: bool | None, eta: float | None, k_sigma: float | None,
+          execute: bool, runs: int, seed: int, promise: float) -> None:
     """Solve SCENARIO.yaml (built first into -o DIR), a build DIR, or DOMAIN.pddl PROBLEM.pddl.
 
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
-    (and valid), 1 error, 2 no plan exists, 3 timeout or memory limit, 4 validation failed.
+    (and valid), 1 error, 2 no plan exists, 3 timeout or memory limit, 4 validation failed,
+    5 fragile: valid in the model, but executed --runs times the robot arrives within eta in
+    fewer runs than --promise (95 % upper bound) or collides more often than the chance
+    constraint's bound per run (docs/validate.md, "Execution").
     """
     from ..pipeline import is_scenario_path  # light: the arguments are checked before the planner stack loads
 
@@ -106,7 +112,8 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
     done = run(source, output=output, planner=planner, timeout=timeout, params=params, java=java,
                memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
                dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
-               anytime=anytime, chance=chance, eta=eta, k_sigma=k_sigma)
+               anytime=anytime, chance=chance, eta=eta, k_sigma=k_sigma, execute=execute, runs=runs, seed=seed,
+               promise=promise)
     if done.compiled is not None and len(inputs) == 1 and is_scenario_path(inputs[0]):
         note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
         if note:

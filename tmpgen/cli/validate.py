@@ -1,6 +1,7 @@
 """``tmpgen validate``: replay a plan in PDDL+ (and, for a build directory, in the continuous model).
 
-Exit status: 0 valid, 4 invalid (or flawed in the continuous model), 1 error.
+Exit status: 0 valid, 4 invalid (or flawed in the continuous model), 5 fragile (valid in the
+model, its simulated execution breaks the plan's promise), 1 error.
 """
 
 from __future__ import annotations
@@ -12,9 +13,10 @@ import click
 
 from ..errors import ValidationError
 from ..plan import Plan
-from .common import positive_finite, tmpgen_errors
+from .common import execute_options, positive_finite, tmpgen_errors
 
 EXIT_INVALID = 4
+EXIT_FRAGILE = 5
 
 
 def _read_plan(path: Path, *, timed: bool, directory: Path | None = None) -> Plan:
@@ -48,19 +50,21 @@ def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, t
 
 
 def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma: float | None, step: float,
-              tolerance: float, cascade: str) -> bool:
+              tolerance: float, cascade: str, execute: bool, runs: int, seed: int, promise: float) -> int:
+    """The exit status of validating ``directory``'s plan (0 valid, 4 invalid or flawed, 5 fragile)."""
     from ..report import no_plan_reason
     from ..validate import validate
 
     if plan_path is None and not (directory / "plan.pddl").exists():  # say why, from result.json
         raise ValidationError(f"{directory / 'plan.pddl'}: no plan ({no_plan_reason(directory)})")
     plan = _read_plan(plan_path or directory / "plan.pddl", timed=True, directory=directory)
-    verdict = validate(directory, plan, k_sigma=k_sigma, step=step, tolerance=tolerance, cascade=cascade)
+    verdict = validate(directory, plan, k_sigma=k_sigma, step=step, tolerance=tolerance, cascade=cascade,
+                       execute=execute, runs=runs, seed=seed, promise=promise)
     if as_json:
         click.echo(json.dumps(verdict.to_dict(), indent=1, sort_keys=True))
     else:
         click.echo(verdict.summary())
-    return verdict.ok
+    return 0 if verdict.ok else EXIT_FRAGILE if verdict.fragile else EXIT_INVALID
 
 
 @click.command()
@@ -80,28 +84,34 @@ def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma
 @click.option("--horizon", type=float, default=None, callback=positive_finite(),
               help="PDDL mode: let time run after the last action until the goal holds, up to this time.")
 @click.option("--sequential", is_flag=True, help="PDDL mode: the plan is sequential (numeric, no time).")
+@execute_options
 @tmpgen_errors
 def validate(paths: tuple[Path, ...], plan_path: Path | None, as_json: bool, k_sigma: float | None, step: float,
-             tolerance: float, cascade: str, horizon: float | None, sequential: bool) -> None:
+             tolerance: float, cascade: str, horizon: float | None, sequential: bool, execute: bool, runs: int,
+             seed: int, promise: float) -> None:
     """Validate a plan.
 
     \b
     tmpgen validate DIR [--plan DIR/plan.pddl]      a tmpgen build: PDDL+ replay + continuous model
+                                                    + execution (--runs simulated runs; --no-execute)
     tmpgen validate DOMAIN PROBLEM PLAN             any PDDL+: the replay only
 
-    Exit status 0 when valid, 4 when invalid (or flawed in the continuous model), 1 on errors.
+    Exit status 0 when valid, 4 when invalid (or flawed in the continuous model), 5 when fragile
+    (valid in the model, but executed the robot arrives within eta in fewer runs than --promise,
+    95 % upper bound, or collides above the chance constraint's bound per run), 1 on errors.
     """
     if len(paths) == 1:
         if not paths[0].is_dir():
             raise ValidationError(f"{paths[0]}: expected a build directory (or DOMAIN PROBLEM PLAN)")
-        ok = _dir_mode(paths[0], plan_path, as_json=as_json, k_sigma=k_sigma, step=step, tolerance=tolerance,
-                       cascade=cascade)
+        code = _dir_mode(paths[0], plan_path, as_json=as_json, k_sigma=k_sigma, step=step, tolerance=tolerance,
+                         cascade=cascade, execute=execute, runs=runs, seed=seed, promise=promise)
     elif len(paths) == 3:
         if plan_path is not None:
             raise ValidationError("--plan is for build directories; give DOMAIN PROBLEM PLAN instead")
         ok = _pddl_mode(*paths, as_json=as_json, tolerance=tolerance, cascade=cascade, horizon=horizon,
                         sequential=sequential)
+        code = 0 if ok else EXIT_INVALID
     else:
         raise ValidationError(f"expected DIR or DOMAIN PROBLEM PLAN, got {len(paths)} paths")
-    if not ok:
-        click.get_current_context().exit(EXIT_INVALID)
+    if code:
+        click.get_current_context().exit(code)

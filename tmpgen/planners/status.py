@@ -22,6 +22,7 @@ class Status(str, Enum):
 
     SOLVED = "solved"              #: a plan was found (and validated, when validation ran)
     INVALID = "invalid"            #: a plan was found but validation rejected it
+    FRAGILE = "fragile"            #: valid in the model, but its simulated execution breaks its promise
     UNSOLVABLE = "unsolvable"      #: proven that no plan exists (ENHSP's clean output, the exact search)
     TIMEOUT = "timeout"            #: killed by tmpgen's timeout
     MEMORY = "memory"              #: java.lang.OutOfMemoryError, or the exact search's label cap
@@ -33,7 +34,8 @@ class Status(str, Enum):
 
     @property
     def exit_code(self) -> int:
-        """0 solved (and valid), 1 error, 2 no plan exists, 3 timeout/resource limit, 4 invalid."""
+        """0 solved (and valid), 1 error, 2 no plan exists, 3 timeout/resource limit, 4 invalid,
+        5 fragile (valid in the model, its executed eta or collision rate breaks the plan's promise)."""
         return EXIT_CODES[self]
 
 
@@ -43,6 +45,7 @@ EXIT_CODES: Mapping[Status, int] = {
     Status.TIMEOUT: 3,
     Status.MEMORY: 3,
     Status.INVALID: 4,
+    Status.FRAGILE: 5,
     Status.GRAMMAR: 1,
     Status.CRASH: 1,
     Status.KILLED: 1,
@@ -54,8 +57,8 @@ EXIT_CODES: Mapping[Status, int] = {
 def to_up_status(status: Status, *, optimal: bool = False) -> "PlanGenerationResultStatus":
     """UP's status of ``status``: SOLVED -> SOLVED_SATISFICING (SOLVED_OPTIMALLY with ``optimal``),
     UNSOLVABLE -> UNSOLVABLE_PROVEN, TIMEOUT -> TIMEOUT, MEMORY -> MEMOUT, every failure of the
-    planner itself (grammar, crash, killed, bad output, error) -> INTERNAL_ERROR; INVALID (a
-    validator's verdict, never a planner's) -> INTERNAL_ERROR too."""
+    planner itself (grammar, crash, killed, bad output, error) -> INTERNAL_ERROR; INVALID and
+    FRAGILE (a validator's verdicts, never a planner's) -> INTERNAL_ERROR too."""
     from unified_planning.engines import PlanGenerationResultStatus as PGS
 
     if status is Status.SOLVED:
