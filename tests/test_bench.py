@@ -212,8 +212,8 @@ def test_smoke_run(tmp_path):
     md = out.read_text()
     row = _row(md, "| 2 | 1 | 6675 | 144.38 | 0.16 |")
     status, verdict = row[5].strip("*"), row[13]
-    assert verdict in ("VALID", "FLAWED", "INVALID", "ERROR", "-")
-    assert status in ("solved", "invalid", "timeout", "unsolvable", "memory", "error", "build-error", "crash")
+    assert verdict in ("VALID", "FRAGILE", "FLAWED", "INVALID", "ERROR", "-")
+    assert status in ("solved", "invalid", "fragile", "timeout", "unsolvable", "memory", "error", "build-error", "crash")
     if status == "solved":
         assert verdict != "-" and float(row[12]) > 0  # a plan gets a verdict and an exact-EKF trace
     assert "## Optimality gap" in md and "## Floors" in md
@@ -221,7 +221,7 @@ def test_smoke_run(tmp_path):
 
 
 @pytest.mark.parametrize("verdict, measured, met", [("FLAWED", "30.00", "yes"), ("VALID", "30.00", "yes"),
-                                                     ("INVALID", "-", "**no**")])
+                                                     ("FRAGILE", "30.00", "yes"), ("INVALID", "-", "**no**")])
 def test_m400_floor_is_on_time_with_the_verdict_beside_it(synthetic, verdict, measured, met):
     runs = tuple(replace(r, verdict=verdict, solve_s=28.5) if r.case.group == "scaling" and r.case.poses == 400
                  else r for r in synthetic.runs)
@@ -265,8 +265,12 @@ def test_belief_suite_scenarios_load():
 
 
 def test_render_belief_suite(synthetic):
+    execution = {"runs": 200, "eta_rate": {"value": 0.51, "lo": 0.4412, "hi": 0.5784},
+                 "collision_rate": {"value": 0.0, "lo": 0.0, "hi": 0.01885}}
     runs = [_run(B.Case("belief", scenario="detour_hall", flavour="numeric"), cost=21.0, length=20.8, trace=0.2,
-                 eta=0.4),
+                 eta=0.4, verdict="FRAGILE", execution=execution,
+                 reasons=("execution: the robot arrives with tr(Sigma) < eta 0.4 in 0.51 [0.4412, 0.5784] of 200 "
+                          "executed runs, below the promised 0.95",)),
             _run(B.Case("belief", scenario="detour_hall", flavour="pddl+"), status="timeout", verdict="-",
                  cost=None, trace=None, message="ENHSP was stopped by the timeout"),
             _run(B.Case("belief-exact", scenario="detour_hall", flavour="numeric", planner="exact"), cost=20.7,
@@ -290,11 +294,14 @@ def test_render_belief_suite(synthetic):
     assert _row(md, "| Table I at the paper's noise (corridor_paper, chance constraint off), dFactor 1 Delta 1:"
                 )[1:] == ["10", "-", "**no**"]
     row = _row(md, "| detour_hall | 40 | ENHSP numeric |")
-    assert row[3:] == ["solved", "3.50", "12", "20.80", "0.2000", "0.4", "21.000", "1.4", "VALID"]
+    assert row[3:] == ["solved", "3.50", "12", "20.80", "0.2000", "0.4", "21.000", "1.4", "FRAGILE",
+                       "0.51 [0.44, 0.58]", "0.00 [0.00, 0.02]"]  # the executed columns (issue 24)
+    assert "- detour_hall (m = 40), ENHSP numeric: solved: execution: the robot arrives with" in md
+    assert _row(md, "| detour_hall | 40 | exact |")[-2:] == ["-", "-"]  # no execution check: no executed numbers
     assert _row(md, "| detour_hall | 40 | exact |")[3:6] == ["solved", "0.70", "321"]
     assert _row(md, "| detour_hall | 40 | ENHSP pddl+ |")[3] == "**timeout**"
     assert "- detour_hall (m = 40), ENHSP pddl+: timeout: ENHSP was stopped by the timeout" in md
-    assert _row(md, "| belief suite detour_hall, ENHSP numeric:")[1:] == ["10", "3.50", "yes"]
+    assert _row(md, "| belief suite detour_hall, ENHSP numeric:")[1:] == ["10", "-", "**no**"]  # FRAGILE: not VALID
     assert _row(md, "| belief suite detour_hall, exact: solved, valid (solve time) |")[1:] == ["1", "0.30", "yes"]
     assert _row(md, "| belief suite two_rooms, ENHSP numeric: no plan, proved")[1:] == ["10", "3.00", "yes"]
     assert _row(md, "| belief suite office, ENHSP numeric: no plan, proved")[1:] == ["10", "5.00", "yes"]

@@ -6,7 +6,9 @@ Every run is one end-to-end pipeline in this process, timed stage by stage:
   problem (``Compiled.problem``) and the files (``Compiled.write`` into a temporary directory);
 * **solve**: :func:`tmpgen.solve.solve` with the defaults of ``tmpgen solve`` (ENHSP, the
   flavour's default parameters, ``-delta`` = the compile Delta) or the exact planner;
-* **validate**: :func:`tmpgen.validate.validate` (PDDL+ replay + continuous model).
+* **validate**: :func:`tmpgen.validate.validate` (PDDL+ replay + continuous model + the execution
+  check: :data:`EXECUTE_RUNS` seeded simulated runs, :data:`SMOKE_RUNS` with ``--smoke``; a plan
+  whose execution breaks its promise is FRAGILE).
 
 Numbers reported per run: ENHSP's expanded nodes and evaluated states, its own grounding /
 heuristic-setup / search times (the profile of where the time goes), the ground sizes it prints
@@ -41,6 +43,7 @@ from .errors import TmpgenError
 from .precheck import Precheck
 from .encoding import DEFAULT_FLAVOUR
 from .planners.runner import JVM_OPTIONS
+from .arguments import EXECUTE_RUNS as _EXECUTE_RUNS
 
 __all__ = ["Case", "Run", "Precheck", "Profile", "BenchResult", "enhsp_profile", "PAPER_TABLE1", "PAPER_BATTERY", "FLOORS", "cases",
            "run_case", "run_cases", "battery_precheck", "machine_info", "render", "run_bench", "ground_sizes"]
@@ -77,6 +80,9 @@ BELIEF_FLAVOURS = ("numeric", "pddl+")
 #: Table I's grid on the paper's noise (the scenario the suite solves first, chance constraint off):
 #: the paper's own task, whose traces 0.11-0.21 no safe plan reaches (docs/results.md says why).
 PAPER_NOISE = "corridor_paper"
+#: Runs of the validator's execution check per plan (``tmpgen solve``'s default), and with ``--smoke``.
+EXECUTE_RUNS = _EXECUTE_RUNS
+SMOKE_RUNS = 50
 
 
 class BenchError(TmpgenError, ValueError):
@@ -145,6 +151,8 @@ class Run:
     params: tuple[str, ...] = ()
     repeats: int = 1
     eta: float | None = None  # the goal bound the task was compiled at (Compiled.planned_at; None: none or no build)
+    #: the validator's execution check (result.json's ``execution``: runs, eta_rate, collision_rate, ...; None: not run)
+    execution: Mapping[str, Any] | None = None
 
     @property
     def total_s(self) -> float:
@@ -152,7 +160,7 @@ class Run:
 
     @property
     def solved(self) -> bool:
-        return self.status == "solved" or self.status == "invalid"
+        return self.status in ("solved", "invalid", "fragile")
 
 
 @dataclass(frozen=True)
@@ -301,12 +309,13 @@ def _exc(exc: BaseException) -> str:
 
 
 def _verdict(v: Any) -> str:
-    return "VALID" if v.ok else ("FLAWED" if v.flawed else "INVALID")
+    return str(v.label)  # tmpgen.validate.verdict_label: VALID, FRAGILE, FLAWED or INVALID
 
 
 def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 0.0,
-             do_validate: bool = True) -> tuple[Run, Any, float]:
+             do_validate: bool = True, runs: int = EXECUTE_RUNS) -> tuple[Run, Any, float]:
     """Run ``case`` end to end; returns the run, the compiled task and its build time (for reuse).
+    ``runs``: the validator's execution check's runs.
 
     ``built``/``build_s``: a compiled task of the same :attr:`Case.build_key` to reuse (the build
     time is then reported as ``build_s``).  Errors of any stage become the run's status.
@@ -326,7 +335,8 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
         try:
             # paper rows: the planners' own answers (the pre-check has a row of its own); the belief suite runs
             # the pre-checks as tmpgen solve does (Case.precheck)
-            done = run(compiled, planner=case.planner, timeout=timeout, precheck=case.precheck, validate=do_validate)
+            done = run(compiled, planner=case.planner, timeout=timeout, precheck=case.precheck, validate=do_validate,
+                       runs=runs)
         except Exception as exc:  # recorded, not swallowed: the run's status names it
             return (Run(case, "error", _exc(exc), build_s=build_s, solve_s=time.perf_counter() - t1,
                         eta=compiled.planned_at.eta), compiled, build_s)
@@ -344,7 +354,7 @@ def run_case(case: Case, *, timeout: float, built: Any = None, build_s: float = 
     if do_validate:
         v = done.verdict
         if v is not None:
-            run_ = replace(run_, verdict=_verdict(v), reasons=tuple(v.reasons))
+            run_ = replace(run_, verdict=_verdict(v), reasons=tuple(v.reasons), execution=done.result.execution)
         else:  # the validator failed: its error is the verdict's reason
             run_ = replace(run_, verdict="ERROR", reasons=tuple((done.result.validation or {}).get("reasons", ())))
         run_ = replace(run_, validate_s=done.validate_s)
@@ -360,7 +370,7 @@ def _median(runs: Sequence[Run]) -> Run:
 
 
 def run_cases(todo: Sequence[Case], *, repeat: int = 1, timeout: float = 60.0,
-              progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None) -> list[Run]:
+              progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None, runs: int = EXECUTE_RUNS) -> list[Run]:
     """Run every case ``repeat`` times (median times); ``progress`` wraps the iteration (a bar).
 
     The exact planner reuses the compiled task of the ENHSP run with the same build key (its
@@ -377,7 +387,7 @@ def run_cases(todo: Sequence[Case], *, repeat: int = 1, timeout: float = 60.0,
         case = todo[i]
         reuse = builds.get(case.build_key) if case.planner == "exact" else None
         run, compiled, bs = run_case(case, timeout=timeout, built=reuse[0] if reuse else None,
-                                     build_s=reuse[1] if reuse else 0.0)
+                                     build_s=reuse[1] if reuse else 0.0, runs=runs)
         if compiled is not None and reuse is None:
             builds[case.build_key] = (compiled, bs)
         results.setdefault(i, []).append(run)
@@ -484,7 +494,8 @@ def machine_info() -> dict[str, str]:
 def run_bench(*, smoke: bool = False, repeat: int = 1, timeout: float = 60.0, exact: bool = True,
               progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None, suite: str = "all") -> BenchResult:
     """Run :func:`cases` and the battery pre-checks; :func:`render` turns the result into Markdown."""
-    runs = run_cases(cases(smoke=smoke, exact=exact, suite=suite), repeat=repeat, timeout=timeout, progress=progress)
+    runs = run_cases(cases(smoke=smoke, exact=exact, suite=suite), repeat=repeat, timeout=timeout, progress=progress,
+                     runs=SMOKE_RUNS if smoke else EXECUTE_RUNS)
     paper = not smoke and suite != "belief"
     pre = {s: battery_precheck(s) for s in ("corridor_battery", "corridor_battery_low")} if paper else {}
     profiles = tuple(enhsp_profile(Case("profile", delta=1.0, dfactor=2.0, belief=b), timeout=timeout)
@@ -683,7 +694,7 @@ def _floor_checks(res: BenchResult) -> list[tuple[str, Run | None, float, float 
             # the floor is on time: a plan found and validated; the verdict is reported beside it (a
             # FLAWED plan is PDDL-valid and its continuous-model findings are listed under Scaling)
             checks.append((f"m = 400 end to end (solved and validated: {r.verdict})", r, FLOORS["m400"],
-                           r.total_s if r.verdict in ("VALID", "FLAWED") else None))
+                           r.total_s if r.verdict in ("VALID", "FRAGILE", "FLAWED") else None))
         elif c.group in ("battery", "battery-exact") and c.scenario == "corridor_battery_low":
             said = r.status == "unsolvable"
             who = "ENHSP" if c.planner == "enhsp" else "the exact planner"
@@ -765,9 +776,14 @@ def _belief_suite(res: BenchResult) -> list[str]:
            "(`tmpgen solve` defaults, numeric and pddl+ flavours) and by the exact planner on the same roadmap.  "
            "*total* = build + solve + validate [s]; *nodes / labels* = ENHSP's expanded nodes or the exact "
            "planner's expanded labels; J = path length + w tr(Sigma_g) (tr by the exact EKF of the planning "
-           "model); gap = J - J(exact) in % of J(exact).", "",
-           "| scenario | m | planner | status | total | nodes / labels | length | trace | eta | J | gap % | verdict |",
-           "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+           "model); gap = J - J(exact) in % of J(exact).  *executed*: the validator's execution check, the plan "
+           "run in tmpgen simulate's world (seeded; 95 % Wilson intervals): *within eta* the share of runs that "
+           "arrive with tr(Sigma) < eta (promise >= 0.95), *collisions* the share of runs whose true disc leaves "
+           "the free space (promise <= the chance constraint's Boole bound per run); FRAGILE = valid in the model, "
+           "its execution breaks a promise.", "",
+           "| scenario | m | planner | status | total | nodes / labels | length | trace | eta | J | gap % | verdict | "
+           "executed within eta | executed collisions |",
+           "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: |"]
     notes = []
     for name, m in BELIEF_SUITE:
         ref = _find(res.runs, "belief-exact", scenario=name, poses=m)
@@ -787,7 +803,7 @@ def _belief_suite(res: BenchResult) -> list[str]:
                 gap = 100.0 * (r.cost - ref.cost) / ref.cost
             out.append(f"| {name} | {poses} | {who} | {_status(r)} | {r.total_s:.2f} | {_i(r.stats, 'expanded')} | "
                        f"{_f(r.length)} | {_f(r.trace, '.4f')} | {_f(eta, 'g')} | {_f(r.cost, '.3f')} | "
-                       f"{_f(gap, '.1f')} | {r.verdict} |")
+                       f"{_f(gap, '.1f')} | {r.verdict} | {_rate(r, 'eta_rate')} | {_rate(r, 'collision_rate')} |")
             if r.verdict not in ("VALID", "-") or not r.solved:
                 notes.append(f"- {name} (m = {poses}), {who}: {r.status}: {_why(r)}")
     out += [""] + notes if notes else []
@@ -800,6 +816,12 @@ def _belief_suite(res: BenchResult) -> list[str]:
                 met = secs is not None and secs <= lim
                 out.append(f"| {what} | {lim:g} | {_f(secs)} | {'yes' if met else '**no**'} |")
     return out + [""]
+
+
+def _rate(r: Run, key: str) -> str:
+    """An executed rate of the run's execution check as ``value [lo, hi]`` ("-": not run, or no eta)."""
+    iv = (r.execution or {}).get(key)
+    return "-" if not iv else f"{iv['value']:.2f} [{iv['lo']:.2f}, {iv['hi']:.2f}]"
 
 
 def _paper_noise(res: BenchResult) -> list[str]:
