@@ -578,6 +578,21 @@ CASES.update({
                                       r"--step.*must be a finite number of metres > 0 and >= 0\.0001, got 1e-09 \(see"),
 })
 
+# ---- issue 24, execution in the verdict: the execution check's options, refused before anything runs
+CASES.update({
+    "execute: solve --runs 0": Case(("solve", "D", "--runs", "0"), r"'--runs'.*must be an integer >= 1, got 0 \(see"),
+    "execute: solve scenario --runs -5": Case(("solve", "tiny.yaml", "-o", "NEW", "--runs", "-5"),
+                                              r"'--runs'.*must be an integer >= 1, got -5 \(see", None, ("NEW",)),
+    "execute: solve --runs 2e6": Case(("solve", "D", "--runs", "2000000"),
+                                      r"'--runs'.*must be an integer >= 1 and <= 1000000, got 2000000"),
+    "execute: solve --promise 0": Case(("solve", "D", "--promise", "0"),
+                                       r"'--promise'.*must be a probability in \(0, 1\], got 0\.0"),
+    "execute: solve --seed -1": Case(("solve", "D", "--seed", "-1"), r"'--seed'.*must be an integer >= 0, got -1"),
+    "execute: validate --runs 0": Case(("validate", "D", "--runs", "0"), r"'--runs'.*must be an integer >= 1, got 0"),
+    "execute: validate --promise 1.5": Case(("validate", "D", "--promise", "1.5"),
+                                            r"'--promise'.*must be a probability in \(0, 1\], got 1\.5"),
+})
+
 
 def test_catalogue_is_large_enough() -> None:
     assert len(CASES) >= 60
