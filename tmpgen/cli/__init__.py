@@ -37,8 +37,8 @@ def error_line(message: str) -> None:
 class _Group(click.Group):
     """The ``tmpgen`` group: every error exits 1 with one line on stderr.
 
-    Click exits 2 on usage errors, but ``tmpgen solve`` reserves 2 for "no plan exists" (and 3, 4
-    for timeouts and flawed plans): a mistyped option must never read as a planning verdict.
+    Click exits 2 on usage errors, but ``tmpgen solve`` reserves 2 for "no plan exists" (and 3, 4,
+    5 for timeouts, flawed and fragile plans): a mistyped option must never read as a planning verdict.
     """
 
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,  # type: ignore[override]
