@@ -1,5 +1,5 @@
 """Planned against executed (issue 24, point 4): solve each scenario with tmpgen's default
-pipeline, execute the plan ``--runs`` times in the simulated world (``tmpgen.execute.simulate``) and print
+pipeline, execute the plan ``--runs`` times in the simulated world (``tmpgen.check.execution``) and print
 one Markdown row per task: the verdict, the planned goal trace, the executed mean arrival trace
 and its ratio to the plan, the executed rate of arriving within eta (Wilson 95 % interval), the
 collision rate and the measurements the robust EKF drops on the plan.
@@ -36,7 +36,7 @@ def _scenario_file(name: str, folder: Path, robust: bool) -> Path:
 def _row(label: str, path: Path, out: Path, runs: int, timeout: float) -> str:
     from tmpgen.errors import TmpgenError
     from tmpgen.pipeline import run
-    from tmpgen.execute.simulate import load_execution, simulate_plan
+    from tmpgen.check.execution import load_execution, simulate_plan
 
     t0 = time.monotonic()
     try:

@@ -3,8 +3,8 @@
     python benchmarks/bench_simulate.py [--scenario corridor] [--planner exact] [--runs 100 1000 10000]
 
 Solves the scenario once (``tmpgen solve SCENARIO -o TMP --planner ...``), then times, per row:
-  load       tmpgen.execute.simulate.load_execution (names.json, roadmap, plan, the planned EKF)
-  simulate   tmpgen.execute.simulate.simulate_plan (RUNS runs, seed 0, chunks of CHUNK runs)
+  load       tmpgen.check.execution.load_execution (names.json, roadmap, plan, the planned EKF)
+  simulate   tmpgen.check.execution.simulate_plan (RUNS runs, seed 0, chunks of CHUNK runs)
   figure     simulation_figure + PNG bytes
 and prints the collision rate and mean NEES of each row (same seed: a row is reproducible).
 """
@@ -30,7 +30,8 @@ def main() -> None:
 
     from tmpgen.cli import cli
     from tmpgen.report.plotting import figure_bytes
-    from tmpgen.execute.simulate import CHUNK, load_execution, simulate_plan, simulation_figure
+    from tmpgen.check.execution import CHUNK, load_execution, simulate_plan
+    from tmpgen.report.simulation import simulation_figure
 
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(a.dir) if a.dir else Path(tmp) / "solved"

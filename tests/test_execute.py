@@ -1,5 +1,5 @@
 """Execution in the verdict (issue 24, point 2): ``tmpgen solve`` and ``tmpgen validate`` execute a
-plan valid in the model in tmpgen.execute.simulate's world, and a plan whose execution breaks its promise
+plan valid in the model in tmpgen.check.execution's world, and a plan whose execution breaks its promise
 is FRAGILE (exit 5), not VALID.
 
 Measured (docs/validate.md, "Execution"): the default detour_lanes plan is valid in the model with a
@@ -175,7 +175,7 @@ def test_a_flawed_plan_is_not_executed(lanes_exact, compiled):
 
 
 def test_execution_check_rule(lanes_exact):
-    from tmpgen.execute.simulate import execution_check, load_execution, simulate_plan
+    from tmpgen.check.execution import execution_check, load_execution, simulate_plan
 
     s = simulate_plan(load_execution(lanes_exact), runs=100, seed=0)
     assert execution_check(s).fragile  # the eta rate's upper bound is below 0.95

@@ -70,7 +70,8 @@ def test_validate_reads_the_tasks_k(solved):
 
 
 def test_plot_draws_the_tasks_k_unless_given(solved, tmp_path):
-    from tmpgen.report.report import load_report, plan_figure
+    from tmpgen.check.planned import load_report
+    from tmpgen.report.report import plan_figure
 
     rep = load_report(solved)
     assert rep.k_sigma == K and rep.planned_at == PlannedAt(K, None)
@@ -93,7 +94,7 @@ def test_simulate_uses_the_tasks_k_and_an_explicit_k_wins(solved, tmp_path):
     data = json.loads((tmp_path / "a" / "simulate.json").read_text())
     assert data["k_sigma"] == data["chance"]["k_sigma"] == data["planned_k_sigma"] == K
     assert f"per-pose chance constraint ({K:g}-sigma as planned, promise <= " in out
-    from tmpgen.execute.simulate import chance_bound
+    from tmpgen.check.execution import chance_bound
 
     assert data["chance"]["bound"] == pytest.approx(chance_bound(K))
 
@@ -106,7 +107,7 @@ def test_simulate_uses_the_tasks_k_and_an_explicit_k_wins(solved, tmp_path):
 
 def test_replan_uses_the_tasks_k_and_an_explicit_k_wins(solved):
     from tmpgen.execute.replan import ReplanOptions, _Planner, simulate_replan
-    from tmpgen.execute.simulate import load_execution
+    from tmpgen.check.execution import load_execution
 
     ex = load_execution(solved)
     assert ex.k_sigma == K and ex.eta is None
@@ -185,7 +186,7 @@ def test_bad_overrides_are_refused_as_the_scenario_would(tmp_path, scenario, arg
 def test_plot_and_simulate_refuse_a_bad_explicit_k(solved):
     out = _invoke("plot", str(solved), "--k-sigma", "-1", code=1)
     assert "must be a finite number > 0" in out
-    from tmpgen.execute.simulate import SimulationError, load_execution
+    from tmpgen.check.execution import SimulationError, load_execution
 
     with pytest.raises(SimulationError, match=r"simulate: k_sigma must be a finite number > 0, got nan"):
         load_execution(solved, k_sigma=float("nan"))

@@ -16,7 +16,8 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.report.report import PLOT_FILES, ReportError, ellipse_params, load_report, path_nodes, plot_files
+from tmpgen.report.report import PLOT_FILES, ellipse_params, plot_files
+from tmpgen.check.planned import ReportError, load_report, path_nodes
 from tmpgen.plan import Plan
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -383,7 +384,7 @@ def collided_summary(cov_dir):
     from dataclasses import replace
 
     from tmpgen.attachments.models import MotionNoise
-    from tmpgen.execute.simulate import load_execution, run_chunk, summarise
+    from tmpgen.check.execution import load_execution, run_chunk, summarise
 
     ex = load_execution(cov_dir)
     quiet = replace(ex, model=replace(ex.model, noise=MotionNoise(1e-12, 1e-12, 1e-12), range_std=1e-6,
@@ -396,7 +397,7 @@ def collided_summary(cov_dir):
 
 
 def test_simulation_keeps_collided_runs_beyond_the_first(collided_summary):
-    from tmpgen.execute.simulate import KEEP_TRAJECTORIES, shown_runs
+    from tmpgen.check.execution import KEEP_TRAJECTORIES, shown_runs
 
     _, s = collided_summary
     assert len(s.trajectories) == KEEP_TRAJECTORIES + 5  # the first 60 runs, and the 5 collided after them
@@ -411,7 +412,7 @@ def test_simulation_figure_layers_and_legend(collided_summary):
     from matplotlib.colors import to_rgba
     from matplotlib.patches import Ellipse
 
-    from tmpgen.execute.simulate import COLLIDED_COLOUR, PLANNED_COLOUR, RUN_COLOUR, simulation_figure
+    from tmpgen.report.simulation import COLLIDED_COLOUR, PLANNED_COLOUR, RUN_COLOUR, simulation_figure
 
     ex, s = collided_summary
     fig = simulation_figure(ex, s)
@@ -443,7 +444,7 @@ def test_simulation_figure_layers_and_legend(collided_summary):
 def test_collision_point_is_where_the_run_leaves_the_safe_space(cov_dir):
     import shapely
 
-    from tmpgen.execute.simulate import collision_point
+    from tmpgen.report.simulation import collision_point
 
     world = load_report(cov_dir).world
     xy = np.array([[6.0, 3.5], [6.0, 1.5]])  # across the corridor's lower wall, from above

@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from tmpgen.cli import cli
-from tmpgen.execute.simulate import (
+from tmpgen.check.execution import (
     CHUNK, SimulationError, _collisions, chance_bound, chance_test, chunk_sizes, load_execution, run_chunk,
     simulate_plan,
 )

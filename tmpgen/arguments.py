@@ -85,7 +85,7 @@ def check_memory_mb(value: Any, where: str = "solve") -> Any:
 
 
 #: The execution check's defaults (``tmpgen solve`` / ``tmpgen validate`` ``--runs``, ``--seed``,
-#: ``--promise``; ``validate()``/``run()`` the same; :class:`tmpgen.execute.simulate.ExecutionCheck`):
+#: ``--promise``; ``validate()``/``run()`` the same; :class:`tmpgen.check.execution.ExecutionCheck`):
 #: a few hundred runs (well under a second on the bundled tasks), seed 0 (the streams of
 #: ``tmpgen simulate --seed 0``), and the confidence of arriving within eta a VALID plan
 #: promises, 0.95 (the issue's floor).
@@ -94,7 +94,7 @@ EXECUTE_SEED = 0
 PROMISE = 0.95
 
 #: The most Monte Carlo runs one simulation summary holds (``tmpgen simulate --runs``, the
-#: execution check's ``runs``; :data:`tmpgen.execute.simulate.MAX_RUNS`).
+#: execution check's ``runs``; :data:`tmpgen.check.execution.MAX_RUNS`).
 MAX_RUNS = 1_000_000
 
 

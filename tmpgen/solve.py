@@ -735,8 +735,8 @@ def summary(result: SolveResult, output: str | Path | None = None) -> str:
         if result.trace_at_goal is not None:
             nums.append(f"trace at goal {result.trace_at_goal:.6g}")
         parts.append("(" + ", ".join(nums) + ")")
-    from .simulate import execution_brief
-    from .validate import verdict_label
+    from .check.execution import execution_brief
+    from .check.validate import verdict_label
 
     v = result.validation
     if v is not None:

@@ -34,9 +34,9 @@
      replay and this check state the same task (waits do not count).
 
 3. **Execution** (``execute``, on by default): a plan valid in both is executed ``runs`` times in
-   the simulated world of :mod:`tmpgen.execute.simulate` (true motion noise, real measurements, the EKF
+   the simulated world of :mod:`tmpgen.check.execution` (true motion noise, real measurements, the EKF
    in the loop; seeded), and its executed rates are held to what the verdict promises
-   (:class:`tmpgen.execute.simulate.ExecutionCheck`): arrival within eta in at least ``promise`` of the
+   (:class:`tmpgen.check.execution.ExecutionCheck`): arrival within eta in at least ``promise`` of the
    runs, and collisions within the chance constraint's Boole bound per run.  A plan that breaks
    either is **FRAGILE**.
 
@@ -100,7 +100,7 @@ class Verdict:
     ``sigma_margin_min`` (smallest ``(clearance - radius) / sqrt(lambda_max)`` along the path, a
     lower bound of the ``k`` the ellipses tolerate), ``ellipse_violations``, ``poses_checked``,
     ``battery_min``, ``battery_threshold``, ``battery_pddl``, ``k_sigma``, ``step`` (checkpoint spacing).
-    ``execution`` is the execution check (:class:`tmpgen.execute.simulate.ExecutionCheck`; None when it
+    ``execution`` is the execution check (:class:`tmpgen.check.execution.ExecutionCheck`; None when it
     did not run: ``execute=False``, or the plan failed an earlier check), ``fragile`` whether it
     broke the promise.
     """
@@ -343,7 +343,7 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     whatever ``step``),
     ``tolerance`` and ``cascade`` go to :func:`tmpgen.check.replay.replay`.  ``execute``: a plan valid
     in PDDL and in the continuous model is then executed ``runs`` times (seed ``seed``) in
-    :mod:`tmpgen.execute.simulate`'s world and is FRAGILE (``ok`` False, ``fragile`` True) when its
+    :mod:`tmpgen.check.execution`'s world and is FRAGILE (``ok`` False, ``fragile`` True) when its
     executed eta rate's 95 % upper bound is below ``promise`` or its collision rate's lower bound
     above the chance constraint's bound per run (:func:`_execution`; the defaults are the CLI's:
     200 runs, seed 0, promise 0.95).  Raises
@@ -430,13 +430,13 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
 
 
 def _execution(compiled: Any, plan: Plan, k_sigma: float, *, runs: int, seed: int, promise: float) -> Any:
-    """The execution check of a plan valid in the model: :func:`tmpgen.execute.simulate.check_execution`
+    """The execution check of a plan valid in the model: :func:`tmpgen.check.execution.check_execution`
     on the plan at the planning step, its ellipses at ``k_sigma`` (the one the verdict checked)."""
     import dataclasses
     import time
 
-    from ..report.report import compiled_report
-    from ..execute.simulate import check_execution, execution_from_report
+    from .planned import compiled_report
+    from .execution import check_execution, execution_from_report
 
     t0 = time.perf_counter()
     execution = execution_from_report(compiled_report(compiled, plan), k_sigma=k_sigma)

@@ -122,7 +122,7 @@ def api_option(check: Callable[[Any], Any]) -> Callable[..., Any]:
 def execute_options(func: Callable[..., Any]) -> Callable[..., Any]:
     """``--execute/--no-execute``, ``--runs N``, ``--seed S``, ``--promise P``: the execution check
     after the continuous validation (solve and validate, one definition;
-    :class:`tmpgen.execute.simulate.ExecutionCheck`), checked by :mod:`tmpgen.arguments` as the API's
+    :class:`tmpgen.check.execution.ExecutionCheck`), checked by :mod:`tmpgen.arguments` as the API's
     ``validate(..., execute, runs, seed, promise)`` are."""
     from ..arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE, check_promise, check_runs, check_seed
 

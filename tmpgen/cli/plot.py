@@ -30,7 +30,8 @@ def plot(directory: Path, output: Path | None, plan_path: Path | None, k_sigma: 
 
     A build without a plan (not solved yet, or no plan found) gets plan.png, plan.svg with what
     there is -- the map, the roadmap, start and goal -- and a note saying why there is no plan."""
-    from ..report.report import no_plan_reason, write_map_plots, write_plots
+    from ..check.planned import no_plan_reason
+    from ..report.report import write_map_plots, write_plots
 
     if plan_path is None and directory.is_dir() and not (directory / "plan.pddl").exists():
         paths = write_map_plots(directory, output)

@@ -69,7 +69,7 @@ def simulate(directory: Path, runs: int, seed: int, step: float | None, k_sigma:
     (95 % intervals, Wilson for rates) and tests the collisions against the chance constraint.
     """
     from ..fileio import SIMULATE_FILES, file_digest, held_directories, publish
-    from ..execute.simulate import SimulationError
+    from ..check.execution import SimulationError
 
     if scheduler is not None:
         from ..scale.cluster import check_scheduler
@@ -101,7 +101,8 @@ def _simulated(directory: Path, runs: int, seed: int, step: float | None, k_sigm
                scheduler: str | None) -> tuple[dict[str, str | bytes], dict[str, Any], Any, Any]:
     """The simulation of ``directory``'s plan (the directory held by the caller): the files to
     publish, the summary as JSON, the summary and the replanning summary (or None)."""
-    from ..execute.simulate import chunk_sizes, load_execution, simulate_plan, simulation_figure
+    from ..check.execution import chunk_sizes, load_execution, simulate_plan
+    from ..report.simulation import simulation_figure
 
     ex = load_execution(directory, step=step, k_sigma=k_sigma)
     if workers is not None or scheduler is not None:

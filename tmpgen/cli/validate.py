@@ -52,7 +52,7 @@ def _pddl_mode(domain: Path, problem: Path, plan_path: Path, *, as_json: bool, t
 def _dir_mode(directory: Path, plan_path: Path | None, *, as_json: bool, k_sigma: float | None, step: float,
               tolerance: float, cascade: str, execute: bool, runs: int, seed: int, promise: float) -> int:
     """The exit status of validating ``directory``'s plan (0 valid, 4 invalid or flawed, 5 fragile)."""
-    from ..report.report import no_plan_reason
+    from ..check.planned import no_plan_reason
     from ..check.validate import validate
 
     if plan_path is None and not (directory / "plan.pddl").exists():  # say why, from result.json

@@ -1,6 +1,6 @@
 """Closed-loop plan-infer-plan: execute a plan, replan when the belief drifts (``tmpgen simulate --replan``).
 
-Each run executes the plan edge by edge in the world of :mod:`tmpgen.execute.simulate` (same noise,
+Each run executes the plan edge by edge in the world of :mod:`tmpgen.check.execution` (same noise,
 sensor, EKF and go-to-pose controller).  On arriving at a waypoint (the end of an edge; not the
 goal) the robot checks its filter's belief N(mu, S) against what its current plan predicted
 there -- the nominal pose m and the planned covariance P (the exact EKF map of the plan's edges
@@ -23,7 +23,7 @@ charge and the remaining horizon, on the same roadmap and belief tables, with th
 
 Runs are sequential here (each run's plan can change), one generator per run,
 ``default_rng([seed, 2, r])``: reproducible, and independent of the open-loop streams of
-:func:`tmpgen.execute.simulate.simulate_plan`, which gives the "without replanning" figures on the same
+:func:`tmpgen.check.execution.simulate_plan`, which gives the "without replanning" figures on the same
 number of runs.
 """
 
@@ -54,7 +54,7 @@ class ReplanOptions:
     max_replans: int = 5
 
     def __post_init__(self) -> None:
-        from .simulate import SimulationError
+        from ..check.execution import SimulationError
 
         if self.planner not in ("exact", "enhsp"):
             raise SimulationError(f"simulate --replan: planner must be exact or enhsp, got {self.planner!r}")
@@ -137,7 +137,7 @@ class _Planner:
     def __init__(self, execution: Any, options: ReplanOptions):
         from ..belief.belief import edge_beliefs
         from ..compiler.manifest import Manifest
-        from .simulate import SimulationError
+        from ..check.execution import SimulationError
 
         rep = execution.report
         # the chance constraint a new plan meets is the one the run is checked against (the "unsafe"
@@ -154,7 +154,7 @@ class _Planner:
         from ..compiler.compiler import compile
         from ..errors import TmpgenError
         from ..planners.exact import exact_plan
-        from ..report.report import path_nodes
+        from ..check.planned import path_nodes
         from ..scenario.scenario import Belief
         from ..solve import solve
 
@@ -242,11 +242,11 @@ def simulate_replan(execution: Any, *, runs: int = 100, seed: int = 0, options: 
                     progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
                     baseline: Any = None) -> ReplanSummary:
     """``runs`` executions with replanning, against the plan executed without replanning
-    (``baseline``: a :class:`~tmpgen.execute.simulate.SimulationSummary`; default
+    (``baseline``: a :class:`~tmpgen.check.execution.SimulationSummary`; default
     ``simulate_plan(execution, runs=runs, seed=seed)``)."""
     from ..attachments.edges import EdgeCache
     from ..attachments.simulate import simulate
-    from .simulate import _collisions, chunk_sizes, simulate_plan
+    from ..check.execution import _collisions, chunk_sizes, simulate_plan
 
     chunk_sizes(runs)  # checks runs
     ex = execution

@@ -283,7 +283,7 @@ def _path_numbers(compiled: Any, plan: Any) -> tuple[tuple[str, ...], float | No
     """Path names, length, exact EKF trace at the goal (planning step) and J of a plan."""
     from ..belief.belief import path_belief
     from ..scenario.geometry import build_world
-    from .report import ReportError, path_nodes
+    from ..check.planned import ReportError, path_nodes
 
     try:
         nodes = path_nodes(plan, compiled.roadmap)

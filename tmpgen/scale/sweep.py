@@ -17,7 +17,7 @@ A sweep file (YAML) names the grid and what each cell measures::
 Cells are the cartesian product in the order of :data:`GRID_KEYS` (missing keys take the
 scenario's value: ``None`` in the table).  A cell samples the roadmap with its seed, compiles, runs
 the planner, validates the plan, and simulates it ``runs`` times with the simulation seed = the
-cell's seed (:mod:`tmpgen.execute.simulate`: the numbers depend on the cell's inputs only, not on the worker).
+cell's seed (:mod:`tmpgen.check.execution`: the numbers depend on the cell's inputs only, not on the worker).
 
 A grid's scenario paths are resolved against the sweep file's folder and must stay inside it,
 or name a bundled scenario (:func:`grid_scenario_path`, the one place that turns a grid value
@@ -307,7 +307,7 @@ def run_cell(cell: Cell, runs: int, timeout: float, *, scenario_path: str | None
                            goal_trace=nums.get("ekf_trace"), fine_trace=nums.get("fine_trace"), valid=verdict.ok,
                            flawed=verdict.flawed, ellipse_violations=nums.get("ellipse_violations"))
             if result.plan is not None and runs > 0:
-                from ..execute.simulate import load_execution, simulate_plan
+                from ..check.execution import load_execution, simulate_plan
 
                 summary = simulate_plan(load_execution(tmp), runs=runs, seed=int(scenario.planning.seed))
                 row.update({f"sim_{k}": v for k, v in summary.row().items() if k != "runs"})

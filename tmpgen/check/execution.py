@@ -1,6 +1,9 @@
-"""Stage 7: execute a solved plan in a simulated world, many times (Monte Carlo).
+"""The execution check: a solved plan executed in a simulated world, many times (Monte Carlo).
 
-:func:`load_execution` reads a build-and-solve directory (``tmpgen.report.report.load_report``: names.json,
+The validator's last check (a plan valid in the model is FRAGILE when its executions break its
+promise, :func:`check_execution`) and ``tmpgen simulate``'s engine (its figure is
+:mod:`tmpgen.report.simulation`).  :func:`load_execution` reads a build-and-solve directory
+(:func:`tmpgen.check.planned.load_report`: names.json,
 roadmap, plan.pddl) and discretises the plan's path at the execution step (default the planning
 step ``Delta * dFactor``, the model the plan was made with); :func:`simulate_plan` runs it.
 
@@ -49,14 +52,12 @@ from ..errors import TmpgenError
 from ..stats import Interval, binom_sf, chi2_quantile, mean_interval, wilson
 
 if TYPE_CHECKING:
-    from matplotlib.figure import Figure
-
     from ..attachments.models import BeliefModel
-    from ..report.report import PlanReport
+    from .planned import PlanReport
 
 __all__ = ["SimulationError", "Execution", "ChunkResult", "ChanceTest", "SimulationSummary", "CHUNK",
            "load_execution", "execution_from_report", "run_chunk", "simulate_plan", "summarise",
-           "simulation_figure", "chance_bound", "ExecutionCheck", "check_execution", "execution_check",
+           "chance_bound", "ExecutionCheck", "check_execution", "execution_check",
            "execution_brief", "EXECUTE_RUNS", "EXECUTE_SEED", "PROMISE"]
 
 #: Runs per chunk (the unit of the random streams, of the progress bar and of Dask tasks).
@@ -138,7 +139,7 @@ def load_execution(directory: str | Path, *, step: float | None = None, k_sigma:
                    plan_path: str | Path | None = None) -> Execution:
     """Read a solved build directory (names.json, roadmap, plan.pddl) into an :class:`Execution`
     (``k_sigma``: default the one the task was planned at, names.json's ``safety.k_sigma``)."""
-    from ..report.report import ReportError, load_report
+    from .planned import ReportError, load_report
 
     try:
         report = load_report(directory, plan_path=plan_path)
@@ -594,80 +595,3 @@ def check_execution(execution: Execution, *, runs: int = EXECUTE_RUNS, seed: int
     t0 = time.perf_counter()
     summary = simulate_plan(execution, runs=runs, seed=seed)
     return execution_check(summary, promise=promise, seconds=time.perf_counter() - t0)
-
-
-# --------------------------------------------------------------------------------------------
-# Figure
-
-
-RUN_COLOUR = "#636363"
-COLLIDED_COLOUR = "#e41a1c"
-PLANNED_COLOUR = "#c51b8a"
-#: Layers, bottom to top: the executed runs, the collided runs, the plan's path and its planned
-#: ellipses (on top of every run), the collision points.
-RUN_Z, COLLIDED_Z, PATH_Z, PLANNED_Z, COLLISION_Z = 4.5, 5.5, 6.5, 7.0, 8.5  # path labels: PATH_Z + 1
-
-
-def collision_point(world: Any, xy: np.ndarray, segment: int) -> np.ndarray:
-    """Where the true position along ``xy`` first leaves the safe space in ``segment`` (the first
-    colliding segment :func:`run_chunk` found): the segment's start when that is already outside,
-    else the point of the segment outside nearest its start."""
-    a, b = np.asarray(xy[segment], dtype=float), np.asarray(xy[segment + 1], dtype=float)
-    if not shapely.covers(world.safe, shapely.Point(a)) or np.array_equal(a, b):
-        return a if not shapely.covers(world.safe, shapely.Point(a)) else b
-    line = shapely.LineString([a, b])
-    pts = shapely.get_coordinates(line.difference(world.safe))
-    if len(pts) == 0:
-        return b
-    return np.asarray(pts[int(np.argmin(shapely.line_locate_point(line, shapely.points(pts))))], dtype=float)
-
-
-def simulation_figure(execution: Execution, summary: SimulationSummary) -> "Figure":
-    """Sampled true trajectories over the map, with the plan and its planned ``k``-sigma ellipses.
-
-    The runs are thin and translucent; collided runs are red, above them, with their first
-    collision marked; the planned ellipses are outlined on top of every run (layers:
-    :data:`RUN_Z` ... :data:`COLLISION_Z`); one legend names every layer."""
-    from matplotlib.collections import LineCollection
-    from matplotlib.lines import Line2D
-
-    from ..report.plotting import draw_scenario, figure_legend, new_figure, scenario_handles, set_title
-    from ..report.report import draw_ellipses, draw_path, plan_handles
-
-    rep = execution.report
-    minx, miny, maxx, maxy = rep.world.bounds
-    height = min(14.0, max(2.5, 10.0 * (maxy - miny) / max(maxx - minx, 1e-9) + 0.8)) + 1.2
-    fig, ax = new_figure(10.0, height, world=rep.world, layout="constrained")
-    draw_scenario(ax, rep.scenario, rep.world)
-    hit = summary.collided_shown
-    runs = np.asarray(summary.trajectories)
-    ok, bad = runs[~hit] if len(runs) else runs, runs[hit] if len(runs) else runs
-    if len(ok):
-        ax.add_collection(LineCollection(list(ok), colors=RUN_COLOUR, linewidths=0.5, alpha=0.3, zorder=RUN_Z))
-    few = len(bad) <= 10  # a few collided runs stand out; many are thinned so the plan stays visible
-    if len(bad):
-        ax.add_collection(LineCollection(list(bad), colors=COLLIDED_COLOUR, linewidths=1.1 if few else 0.6,
-                                         alpha=0.9 if few else 0.4, zorder=COLLIDED_Z))
-        pts = np.array([collision_point(rep.world, xy, int(j))
-                        for xy, j in zip(bad, np.asarray(summary.shown_collision)[hit])])
-        ax.plot(pts[:, 0], pts[:, 1], linestyle="none", marker="X", markersize=8 if few else 6, color=COLLIDED_COLOUR,
-                markeredgecolor="black", markeredgewidth=0.6, zorder=COLLISION_Z)
-    draw_path(ax, rep, zorder=PATH_Z)
-    unsafe = draw_ellipses(ax, rep, execution.k_sigma, colour=PLANNED_COLOUR, fill=False, zorder=PLANNED_Z)
-    c = summary.chance
-    collided = round(summary.collision_rate.value * summary.runs)
-    handles = [*plan_handles(c.k_sigma, colour=PLANNED_COLOUR, fill=False, unsafe=unsafe > 0),
-               Line2D([], [], color=RUN_COLOUR, linewidth=1.0, alpha=0.6,
-                      label=f"executed runs ({int(np.count_nonzero(~hit))} shown)"),
-               Line2D([], [], color=COLLIDED_COLOUR, linewidth=1.1,
-                      label=f"collided runs ({len(bad)} of {collided} shown)"),
-               Line2D([], [], linestyle="none", marker="X", markersize=8, color=COLLIDED_COLOUR,
-                      markeredgecolor="black", label="first collision"),
-               *scenario_handles()]
-    figure_legend(fig, handles)
-    eta = "" if summary.eta_rate is None else f"; tr < eta {summary.eta:g}: {summary.eta_rate}"
-    set_title(ax, f"{rep.scenario.name}: {len(runs)} of {summary.runs} simulated runs (true poses) over the plan "
-                  f"and its {c.k_sigma:g}-sigma planned ellipses\ncollision rate {summary.collision_rate}"
-                  f" (per-pose promise <= {c.bound:.3g}: {'consistent' if c.consistent else 'rejected'}){eta}; "
-                  f"final error {summary.final_error.value:.3f} m; mean NEES {summary.nees_mean.value:.2f}")
-    return fig
