@@ -30,7 +30,7 @@ from unified_planning.model.operators import OperatorKind
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, TRACE_CHANCE, TRACE_NAMES, chance_names, chance_stage_name, chance_value, Add, Assign, Atom, Cmp, CompileOptions, Del, DomainSchema, EdgeData,
     Expr, Model, Not, Num, Op, ProblemSchema, Rate, Ref, Signature, Transition, add, battery_edge_effect,
-    FINISH, STAGE_FLUENTS, arrival_threshold, significant, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
+    FINISH, STAGE_FLUENTS, arrival_threshold, portable_chance_row, significant, significant_down, _lft_entry, battery_steps, edge_data_from_belief, horizon_steps, lft_affine_exprs, lft_effect_exprs, mul,
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from .errors import CompileError
@@ -93,17 +93,23 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
 def portable_model(model: Model) -> Model:
     """The numbers model with every belief, length and battery number rounded to
     :data:`PORTABLE_DIGITS` significant digits (the portable profile): the files and the UP problem
-    carry the same rounded numbers; :func:`portable_belief_error` measures what it costs."""
+    carry the same rounded numbers; :func:`portable_belief_error` measures what it costs.  The
+    bounds are rounded in the sound direction: the chance rows by
+    :func:`tmpgen.encoding.portable_chance_row` (a rounded row implies the exact one on every
+    covariance), the trace-mode chance bound ``trmax`` and the goal's ``eta`` down."""
     def r(v: Any) -> Any:
         return tuple(significant(x) for x in v) if isinstance(v, tuple) else significant(v)
 
     edges = tuple(dataclasses.replace(
         e, length=r(e.length), lft=r(e.lft), trace=r(e.trace),
         battery=None if e.battery is None else r(e.battery),
-        step_data=tuple(dataclasses.replace(st, lft=r(st.lft), trace=r(st.trace)) for st in e.step_data))
+        step_data=tuple(dataclasses.replace(st, lft=r(st.lft), trace=r(st.trace)) for st in e.step_data),
+        # the chance constraint, rounded in the sound direction: never weaker than the exact rows
+        chance=tuple(portable_chance_row(row) for row in e.chance), chance_trace=significant_down(e.chance_trace))
         for e in model.edges)
     sigma0 = tuple((significant(a), significant(b), significant(c)) for a, b, c in model.sigma0)
-    return dataclasses.replace(model, edges=edges, sigma0=sigma0)
+    eta = None if model.eta is None else significant_down(model.eta)  # tr < eta: the goal bound, down
+    return dataclasses.replace(model, edges=edges, sigma0=sigma0, eta=eta)
 
 
 def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, float]:

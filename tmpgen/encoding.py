@@ -24,6 +24,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from decimal import ROUND_FLOOR, Decimal
+from fractions import Fraction
 from functools import cached_property
 from typing import Any, Union
 
@@ -178,6 +180,76 @@ def significant(x: float, digits: int = PORTABLE_DIGITS) -> float:
     """``x`` rounded to ``digits`` significant decimal digits (the value the portable files print)."""
     v = float(x)
     return v if v == 0 or not math.isfinite(v) else float(f"{v:.{digits}g}")
+
+
+def significant_down(x: float, digits: int = PORTABLE_DIGITS) -> float:
+    """``x`` rounded *down* (towards -inf) to ``digits`` significant decimal digits: an upper bound
+    ``y <= x`` of the portable profile stays at least as strict (``tr <= trmax``, ``tr < eta``)."""
+    v = float(x)
+    if v == 0 or not math.isfinite(v):
+        return v
+    d = Decimal(v)
+    return float(d.quantize(Decimal(1).scaleb(d.adjusted() - digits + 1), rounding=ROUND_FLOOR))
+
+
+#: (index of s_ij, index of s_ii, index of s_jj) in :data:`COV_FLUENTS` order (s11 s12 s13 s22 s23 s33)
+_OFF_DIAGONAL = ((1, 0, 3), (2, 0, 5), (4, 3, 5))
+_DIAGONAL = (0, 3, 5)
+
+
+def portable_chance_row(row: Sequence[float], digits: int = PORTABLE_DIGITS) -> tuple[float, ...]:
+    """A chance row ``sum_c g_c s_c <= 1`` (coefficients on s11 s12 s13 s22 s23 s33) rounded for the
+    portable profile so that the rounded row ``g'`` is never weaker than the exact one ``g``:
+    ``g' . s <= 1`` implies ``g . s <= 1`` for every covariance (every symmetric PSD ``Sigma``).
+
+    Every coefficient becomes a multiple of one quantum ``q = 10^(e - digits + 1)``, ``e`` the decimal
+    exponent of the row's largest ``|g_c|`` (so ``digits`` significant digits on the largest, fewer on
+    the small ones, and small numerators and denominators: rational-number planners overflow on
+    17-digit constants).  The off-diagonal coefficients are rounded to the nearest multiple, each
+    diagonal one *up* far enough to carry its off-diagonals' errors.  Why that is sound:
+
+    For ``Sigma`` PSD every 2x2 principal minor is ``>= 0``, so ``s_ij^2 <= s_ii s_jj`` and, with
+    ``sqrt(ab) <= (a + b)/2``, ``|s_ij| <= (s_ii + s_jj)/2``; and ``s_ii >= 0``.  Write the rounding
+    errors ``e_c = g'_c - g_c``.  Then
+
+        g' . s - g . s = sum_i e_ii s_ii + sum_{i<j} e_ij s_ij
+                      >= sum_i e_ii s_ii - sum_{i<j} |e_ij| (s_ii + s_jj)/2
+                       = sum_i s_ii (e_ii - sum_{j != i} |e_ij|/2),
+
+    which is ``>= 0`` when each diagonal error is ``e_ii >= sum_{j != i} |e_ij|/2``: the rule below
+    (``g'_ii = ceil_q(g_ii + sum_{j != i} |e_ij|/2)``), computed in exact rational arithmetic on the
+    float row and the decimals printed.  So ``g . s <= g' . s <= 1``.  (In matrix form: the error
+    matrix is diagonally dominant with a non-negative diagonal, hence PSD, and ``<E, Sigma> >= 0``.)
+    The rounded numbers are floats whose shortest ``repr`` is that decimal (at most ``digits + 1``
+    significant digits), which :func:`format_number` prints and the UP problem takes as its rational.
+    """
+    g = [float(v) for v in row]
+    if len(g) != 6:
+        raise CompileError(f"chance row: expected 6 coefficients, got {len(g)}")
+    big = max(abs(v) for v in g)
+    if big == 0 or not all(math.isfinite(v) for v in g):
+        return tuple(g)
+    exp = Decimal(big).adjusted() - digits + 1
+    q = Fraction(10) ** exp
+    out: list[Fraction] = [Fraction(0)] * 6
+    slack = [Fraction(0)] * 6
+    for k, i, j in _OFF_DIAGONAL:
+        exact = Fraction(g[k])
+        out[k] = round(exact / q) * q
+        err = abs(out[k] - exact) / 2
+        slack[i] += err
+        slack[j] += err
+    for k in _DIAGONAL:
+        out[k] = math.ceil((Fraction(g[k]) + slack[k]) / q) * q
+    return tuple(_decimal_float(v, exp) for v in out)
+
+
+def _decimal_float(v: Fraction, exp: int) -> float:
+    """The float of the decimal ``v`` (a multiple of ``10^exp``), checked to print back as ``v``."""
+    x = float(v)
+    if Fraction(repr(x)) != v:  # more than 15 significant digits: cannot happen for PORTABLE_DIGITS
+        raise CompileError(f"portable number {v} (quantum 1e{exp}) does not round-trip through a float")
+    return x
 
 
 
