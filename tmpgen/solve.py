@@ -11,10 +11,12 @@ directory's names.json is read through :class:`tmpgen.manifest.Manifest`.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
+import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union
@@ -275,6 +277,60 @@ def oneshot_planner(**kwargs: Any) -> Any:
     return engine
 
 
+def plain_decimal(value: Any, precision: int = 10) -> str:
+    """A unified-planning real constant (a ``Fraction``) as a plain decimal, never an exponent: the
+    decimal unified-planning's PDDL writer computes (``precision`` significant digits, its
+    ``DECIMAL_PRECISION``; exact for the portable profile's short decimals), in positional notation
+    (``0.0000759822``, not UP's ``7.59822e-05``, which LPG's parser refuses)."""
+    from decimal import Decimal, localcontext
+    from fractions import Fraction
+
+    frac = Fraction(value)
+    with localcontext() as ctx:
+        ctx.prec = precision
+        dec = frac.numerator / Decimal(frac.denominator)
+    text = format(dec.normalize() if dec != 0 else Decimal(0), "f")
+    return "0" if text in ("0", "-0") else text
+
+
+_PLAIN_LOCK = threading.Lock()
+_PLAIN_DEPTH = [0]
+
+
+@contextlib.contextmanager
+def plain_pddl_numbers() -> Iterator[None]:
+    """While a unified-planning engine writes its PDDL files (up-lpg goes through UP's
+    ``PDDLWriter``), every real constant is written by :func:`plain_decimal`: the same value as UP
+    1.3's ``ConverterToPDDLString.walk_real_constant`` (``str(float(decimal))``), without its
+    exponent notation for ``|x| < 1e-4``.  Re-entrant and thread-safe (a depth count); UP's own
+    method is put back when the last user leaves; a UP without that method is left alone."""
+    try:
+        from unified_planning.io import pddl_writer
+    except ImportError:  # pragma: no cover - unified-planning is a dependency
+        yield
+        return
+    cls = getattr(pddl_writer, "ConverterToPDDLString", None)
+    original = None if cls is None else cls.__dict__.get("walk_real_constant")
+    if original is None:
+        yield
+        return
+
+    def walk_real_constant(self: Any, expression: Any, args: Any) -> str:
+        return plain_decimal(expression.constant_value(), getattr(self, "DECIMAL_PRECISION", 10))
+
+    with _PLAIN_LOCK:
+        if _PLAIN_DEPTH[0] == 0:
+            cls.walk_real_constant = walk_real_constant
+        _PLAIN_DEPTH[0] += 1
+    try:
+        yield
+    finally:
+        with _PLAIN_LOCK:
+            _PLAIN_DEPTH[0] -= 1
+            if _PLAIN_DEPTH[0] == 0:
+                cls.walk_real_constant = original
+
+
 def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveResult:
     """Run a unified-planning engine (``tmpgen-exact``, or any UP engine name) on the compiled
     problem through ``OneshotPlanner`` and read its result."""
@@ -290,7 +346,7 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # UP's "cannot establish ...", up-tamer's "does not support timeout"
         try:
-            with oneshot_planner(name=name) as engine:
+            with oneshot_planner(name=name) as engine, plain_pddl_numbers():
                 res = engine.solve(problem, timeout=timeout)
         except PlannerError:
             raise
