@@ -159,3 +159,41 @@ def test_portable_pddl_plus_plan_is_val_valid_and_agrees(tmp_path: Path) -> None
     out = subprocess.run([exe, "-t", "0.001", "domain.pddl", "problem.pddl", "plan.pddl"], cwd=tmp_path,
                          capture_output=True, text=True, timeout=120).stdout
     assert "Plan valid" in out and "Undeclared requirement" not in out, out
+
+
+# --------------------------------------------------------------------------- the safe portable files (issue 26)
+
+
+def safe_small(belief: str) -> Compiled:
+    """The small corridor's numeric flavour, portable, with the chance constraint on (the default)."""
+    key = (belief, "numeric", True, "chance")
+    if key not in _CACHE:
+        path = resolve_scenario_path("corridor")
+        _CACHE[key] = compile(load_scenario(path).with_planning(poses=SMALL_POSES),
+                              options=CompileOptions(belief=belief, flavour="numeric", portable=True),
+                              scenario_path=str(path))
+    return _CACHE[key]
+
+
+@needs("tamer")
+def test_tamer_takes_the_safe_portable_files() -> None:
+    """The chance rows' constants fit TAMER's rationals (before the sound rounding:
+    ``OverflowError in tamer_expr_make_rational_constant``).  The trace flavour's safe task at 14 poses
+    has no plan (ENHSP proves it unsolvable), and TAMER says so in about a second; the covariance
+    flavour's has one (ENHSP: valid) that TAMER does not find in 75 s (docs/encoding.md section 9), so it
+    is not run here."""
+    res = solve(safe_small("trace"), planner="tamer", timeout=60)
+    assert "Overflow" not in res.message and res.status.value != "crash", res.message
+    assert res.status.value in ("unsolvable", "error", "solved"), res.message
+    if res.plan is not None:
+        _checked(safe_small("trace"), res.plan, "TAMER")
+
+
+@needs("lpg")
+@pytest.mark.slow
+def test_lpg_through_unified_planning_parses_the_safe_covariance_files() -> None:
+    """UP's PDDLWriter printed ``7.59822e-05`` and LPG stopped at ``'E-05'``; with tmpgen's plain
+    decimals LPG reads the whole problem and stops at its own compiled-in limit instead."""
+    res = solve(safe_small("covariance"), planner="lpg", timeout=60)
+    assert "syntax error" not in res.message
+    assert "too many functions! increase MAX_FUNCTIONS" in res.message
