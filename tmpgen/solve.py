@@ -309,9 +309,9 @@ def plain_pddl_numbers() -> Iterator[None]:
     except ImportError:  # pragma: no cover - unified-planning is a dependency
         yield
         return
-    cls = getattr(pddl_writer, "ConverterToPDDLString", None)
+    cls: Any = getattr(pddl_writer, "ConverterToPDDLString", None)
     original = None if cls is None else cls.__dict__.get("walk_real_constant")
-    if original is None:
+    if cls is None or original is None:
         yield
         return
 
