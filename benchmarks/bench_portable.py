@@ -23,12 +23,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from tmpgen.compiler import Compiled, compile
-from tmpgen.encoding import CompileOptions
+from tmpgen.compiler.compiler import Compiled, compile
+from tmpgen.compiler.encoding import CompileOptions
 from tmpgen.plan import Plan
-from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import solve
-from tmpgen.validate import validate
+from tmpgen.check.validate import validate
 
 
 def build(poses: int, belief: str, portable: bool) -> Compiled:

@@ -13,9 +13,9 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from tmpgen.compiler import Compiled, compile
-from tmpgen.encoding import PORTABLE_DIGITS, CompileOptions, format_number, portable_chance_row, significant_down
-from tmpgen.scenario import load_scenario, resolve_scenario_path
+from tmpgen.compiler.compiler import Compiled, compile
+from tmpgen.compiler.encoding import PORTABLE_DIGITS, CompileOptions, format_number, portable_chance_row, significant_down
+from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 from tmpgen.solve import plain_decimal, plain_pddl_numbers
 
 _CACHE: dict[tuple, Compiled] = {}
