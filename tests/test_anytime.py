@@ -206,12 +206,12 @@ def test_the_best_plan_tmpgen_holds_is_returned():
     plan returned (its path, trace and cost), and the record says so; else ENHSP's stays."""
     from dataclasses import replace
 
-    from tmpgen.planners.exact import search
+    from tmpgen.planners.exact import compiled_problem, search
     from tmpgen.solve import SolveResult, _best_of, _inputs
 
     path = resolve_scenario_path("detour_lanes")
     c = compile(load_scenario(path), options=CompileOptions(flavour="numeric"), scenario_path=str(path))
-    found = search(c.exact_problem, timed=False, epsilon=0.1)
+    found = search(compiled_problem(c), timed=False, epsilon=0.1)
     assert found.solved and found.plan is not None
     other = SolveResult(status=Status.SOLVED, message="enhsp", planner="enhsp", plan=found.plan,
                         anytime={"cost": found.cost * 1.01}, stats={"cost": found.cost * 1.01})
