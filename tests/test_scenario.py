@@ -214,3 +214,38 @@ def test_bundled_scenarios_use_the_default_cap() -> None:
 def test_max_neighbours_schema_allows_null_and_positive_integers() -> None:
     spec = json_schema()["properties"]["planning"]["properties"]["sampler"]["properties"]["max_neighbours"]
     assert spec["type"] == ["integer", "null"] and spec["minimum"] == 1 and spec["description"]
+
+
+def test_office_frames_is_the_office_with_door_frame_landmarks() -> None:
+    """office_frames: office's map, robot, noise, sensor, start and goal; office's six landmarks
+    plus door-frame landmarks, each within 0.1 m of a wall surface at a door's jamb."""
+    office, frames = load_scenario("office"), load_scenario("office_frames")
+    assert frames.map == office.map and frames.robot == office.robot and frames.sensor == office.sensor
+    assert frames.belief == office.belief and frames.goal == office.goal
+    assert set(office.landmarks) < set(frames.landmarks)
+    jambs = [(x, y) for x in (2.5, 3.5, 10, 11, 16.5, 17.5) for y in (5.9, 6.1)] + \
+            [(x, y) for x in (4, 5, 14, 15) for y in (8.9, 9.1)]
+    added = [lm for lm in frames.landmarks if lm not in office.landmarks]
+    assert len(added) == 14
+    for lm in added:
+        assert min(math.hypot(lm.x - x, lm.y - y) for x, y in jambs) < 0.1, lm
+
+
+def test_office_frames_builds_with_the_chance_constraint(tmp_path: Path) -> None:
+    from tmpgen.compiler import compile
+
+    compiled = compile(load_scenario("office_frames"), scenario_path=str(resolve_scenario_path("office_frames")))
+    compiled.write(tmp_path)
+    assert (tmp_path / "problem.pddl").is_file() and (tmp_path / "domain.pddl").is_file()
+
+
+@pytest.mark.slow
+def test_office_frames_solves_valid_with_the_exact_planner(tmp_path: Path) -> None:
+    """The office with frame landmarks has a safe plan at k = 3 by default (office has none):
+    J 23.30, tr(Sigma_g) 0.317 below eta 0.35 (docs/notes/2026-12-22-new-scenarios.md)."""
+    from tmpgen.pipeline import run
+
+    done = run("office_frames", output=tmp_path / "D", planner="exact")
+    assert done.exit_code == 0, done.result.message
+    assert done.verdict is not None and done.verdict.ok
+    assert "trace 0.31" in done.result.message
