@@ -232,7 +232,7 @@ def test_office_frames_is_the_office_with_door_frame_landmarks() -> None:
 
 
 def test_office_frames_builds_with_the_chance_constraint(tmp_path: Path) -> None:
-    from tmpgen.compiler import compile
+    from tmpgen.compiler.compiler import compile
 
     compiled = compile(load_scenario("office_frames"), scenario_path=str(resolve_scenario_path("office_frames")))
     compiled.write(tmp_path)
