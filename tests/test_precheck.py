@@ -60,7 +60,7 @@ def test_unreachable_goal_takes_forever() -> None:
 def test_cli_says_no_plan_in_a_second_without_the_planner(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["solve", "corridor_battery_low", "-o", str(tmp_path)])
     assert result.exit_code == 2, result.output
-    assert "no plan exists (battery pre-check)" in result.output
+    assert "no plan on this roadmap (battery pre-check)" in result.output
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["status"] == "unsolvable" and data["planner"] == "pre-check"
     assert not (tmp_path / "plan.pddl").exists() and not (tmp_path / "enhsp.log").exists()
@@ -178,7 +178,7 @@ def test_cli_eta_pre_check_says_no_plan(tmp_path: Path) -> None:
     out = tmp_path / "out"
     result = CliRunner().invoke(cli, ["solve", str(scen), "-o", str(out)])
     assert result.exit_code == 2, result.output
-    assert "no plan exists (eta pre-check): no route reaches trace < eta 0.0001" in result.output
+    assert "no plan on this roadmap (eta pre-check): no route reaches trace < eta 0.0001" in result.output
     data = json.loads((out / "result.json").read_text())
     assert data["status"] == "unsolvable" and data["planner"] == "pre-check"
     assert not (out / "plan.pddl").exists()
@@ -344,7 +344,7 @@ def test_cli_says_where_no_safe_plan_exists(tmp_path: Path) -> None:
     assert CliRunner().invoke(cli, ["build", str(DOOR), "--chance", "--flavour", "numeric", "-o", str(build)]).exit_code == 0
     result = CliRunner().invoke(cli, ["solve", str(build), "--planner", "exact", "--no-validate"])
     assert result.exit_code == 2, result.output
-    assert "no plan exists (roadmap pre-check): no compiled roadmap path reaches the goal g: the start reaches" \
+    assert "no safe plan on this roadmap (roadmap pre-check): no compiled roadmap path reaches the goal g: the start reaches" \
         in result.output
     assert "leave the reached poses, nearest to the goal: " in result.output
     assert "m from a wall: 3 sigma <= " in result.output and "from there the 3-sigma ellipse leaves the safe space at (" \
@@ -458,7 +458,7 @@ def test_exact_precheck_proves_no_safe_plan_before_enhsp_runs() -> None:
     c = compile(sc, world=world)
     res = solve(c, timeout=60)
     assert res.status is Status.UNSOLVABLE and res.planner == "pre-check" and res.java is None, res.message
-    assert res.message.startswith("no plan exists (exact pre-check, ") and "\n" not in res.message
+    assert res.message.startswith("no safe plan on this roadmap (exact pre-check, ") and "\n" not in res.message
     assert res.message.endswith("; " + safe_part(c.model, c.roadmap, c.scenario, world))
     exact = solve(c, planner="exact", precheck=False, timeout=60)
     assert exact.status is Status.UNSOLVABLE
@@ -490,5 +490,5 @@ def test_solve_says_where_when_the_goal_is_cut_off_and_eta_is_set() -> None:
     c = compile(sc, options=CompileOptions(flavour="numeric", chance=True), world=build_world(sc.map, sc.robot.radius))
     res = solve(c, timeout=30)
     assert res.status is Status.UNSOLVABLE and res.planner == "pre-check", res.message
-    assert res.message.startswith("no plan exists (roadmap pre-check): no compiled roadmap path reaches the goal")
+    assert res.message.startswith("no safe plan on this roadmap (roadmap pre-check): no compiled roadmap path reaches the goal")
     assert "nearest to the goal: " in res.message

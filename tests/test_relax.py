@@ -53,6 +53,10 @@ def test_no_safe_plan_says_the_best_confidence_and_writes_its_plan_apart(unsolve
     assert not (out / "plan.pddl").exists()  # never the result's plan
     info = json.loads((out / "relaxed" / "relaxed.json").read_text())
     assert info["safe"] is False and 0 < info["k_sigma"] < info["k_requested"] == 3.0
+    neck = info["bottleneck"]  # where the margin is smallest: k_sigma is its clearance over its sigma
+    assert neck["sigma_needed"] == pytest.approx(neck["clearance"] / 3.0, rel=1e-9)
+    assert neck["clearance"] / neck["sigma_reached"] == pytest.approx(info["k_sigma"], rel=1e-9)
+    assert neck["sigma_reached"] > neck["sigma_needed"] and "the bottleneck is at (" in done.result.headline
     plan = Plan.parse((out / "relaxed" / "plan.pddl").read_text(), timed=False)
     at_k = validate(out, plan, k_sigma=info["k_sigma"])
     assert at_k.numbers["ellipse_violations"] == 0  # the validator's own ellipses fit at that k
@@ -69,3 +73,26 @@ def test_a_new_run_removes_the_old_relaxed_plan(unsolved, tmp_path: Path) -> Non
     again = run(tmp_path / "open.yaml", output=out, planner="exact")
     if again.exit_code == 0:
         assert not (out / "relaxed" / "plan.pddl").exists()
+
+
+def test_plot_of_the_unsolved_directory_draws_the_relaxed_route_and_its_bottleneck(unsolved, tmp_path) -> None:
+    """issue 25, point 3: `tmpgen plot` on the unsolved directory draws the map with the relaxed
+    route and the bottleneck; a broken relaxed.json is an error naming the file, not a traceback."""
+    import shutil
+
+    from click.testing import CliRunner
+
+    from tmpgen.cli import cli
+
+    out, done = unsolved
+    if done.exit_code == 0:
+        pytest.skip("this roadmap has a safe plan (the sampler changed): nothing to relax")
+    res = CliRunner().invoke(cli, ["plot", str(out), "-o", str(tmp_path / "pics")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "pics" / "plan.png").stat().st_size > 0
+    broken = tmp_path / "broken"
+    shutil.copytree(out, broken)
+    (broken / "relaxed" / "relaxed.json").write_text('{"path": ["nowhere"], "k_sigma": 1}')
+    res = CliRunner().invoke(cli, ["plot", str(broken), "-o", str(tmp_path / "pics2")])
+    assert res.exit_code == 1 and "relaxed.json: not a relaxed answer of this roadmap" in res.output
+    assert "Traceback" not in res.output

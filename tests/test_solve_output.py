@@ -265,3 +265,16 @@ def test_summary_tells_flawed_from_invalid(flawed, tag):
                               details={"ok": False, "pddl_valid": flawed, "flawed": flawed})
     assert bad.status is Status.INVALID and bad.exit_code == 4
     assert tag in summary(bad) and ("[INVALID]" in summary(bad)) == (not flawed)
+
+
+def test_a_headline_is_the_first_line_and_the_whole_message_the_second() -> None:
+    """issue 25, point 3: the short answer first; result.json keeps both."""
+    long = "no safe plan on this roadmap (roadmap pre-check): " + "where the safe part ends; " * 20
+    res = SolveResult(status=Status.UNSOLVABLE, message=long, planner="pre-check",
+                      headline="no safe plan on this roadmap at k = 3: the bottleneck is at (1.00, 2.00)")
+    first, second = summary(res, "OUT").split("\n")
+    assert first.startswith("unsolvable: no safe plan on this roadmap at k = 3: the bottleneck") and first.endswith("-> OUT")
+    assert second == f"  why: {long}"
+    assert json.loads(result_files(res)["result.json"])["headline"] == res.headline
+    plain = SolveResult(status=Status.UNSOLVABLE, message="short", planner="pre-check")
+    assert "\n" not in summary(plain) and "headline" not in json.loads(result_files(plain)["result.json"])

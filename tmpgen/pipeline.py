@@ -188,7 +188,11 @@ def _relaxed(result: SolveResult, compiled: "Compiled", held: Path | None,
         return result, {}
     where = str(held / "relaxed" / "plan.pddl") if held is not None else "(not written: no output directory)"
     files = {"relaxed/plan.pddl": found.plan.to_pddl(), "relaxed/relaxed.json": json.dumps(found.to_json(), indent=2)}
-    return replace(result, message=f"{result.message}; {found.note(where)}"), files if held is not None else {}
+    shown = "relaxed/plan.pddl" if held is not None else "not written"
+    head = (f"no safe plan on this roadmap at k = {found.k_requested:g}: {found.bottleneck.text(found.k_requested)}; "
+            f"the best confidence with a plan is k = {found.k_sigma:.3g} ({shown}: NOT safe)")
+    return (replace(result, message=f"{result.message}; {found.note(where)}", headline=head),
+            files if held is not None else {})
 
 
 def _validated(result: SolveResult, target: "Compiled | Path", **execution: Any) -> tuple[SolveResult, "Verdict | None"]:

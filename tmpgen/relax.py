@@ -29,17 +29,40 @@ if TYPE_CHECKING:
     from .compiler.compiler import Compiled
     from .plan import Plan
 
-__all__ = ["Relaxed", "largest_confidence", "FRONT_POINTS"]
+__all__ = ["Bottleneck", "Relaxed", "largest_confidence", "FRONT_POINTS"]
 
 #: Plans of the unconstrained front whose margins are compared.
 FRONT_POINTS: int = 12
 
 
 @dataclass(frozen=True, kw_only=True)
+class Bottleneck:
+    """Where the relaxed plan's margin is smallest (:class:`tmpgen.check.validate.MarginProfile`):
+    the mean position ``x``, ``y``, its ``clearance`` to the walls beyond the robot's radius, the
+    ``sigma_reached`` there (``sqrt(lambda_max)`` of the position covariance, the exact EKF) and the
+    ``sigma_needed`` by the requested ``k`` (``clearance / k``: the k-sigma disc fits the clearance)."""
+
+    x: float
+    y: float
+    clearance: float
+    sigma_reached: float
+    sigma_needed: float
+
+    def text(self, k: float) -> str:
+        return (f"the bottleneck is at ({self.x:.2f}, {self.y:.2f}): {self.clearance:.2f} m of clearance needs "
+                f"sigma <= {self.sigma_needed:.3f} m at k = {k:g}, the best route reaches sigma {self.sigma_reached:.3f} m there")
+
+    def to_json(self) -> dict[str, float]:
+        return {"x": self.x, "y": self.y, "clearance": self.clearance, "sigma_reached": self.sigma_reached,
+                "sigma_needed": self.sigma_needed}
+
+
+@dataclass(frozen=True, kw_only=True)
 class Relaxed:
     """The answer of :func:`largest_confidence`: ``k_sigma`` the largest ellipse size found with a
     plan (a lower bound of the largest feasible one), ``plan`` that plan (waypoint path ``path``,
-    cost ``cost``, goal trace ``trace``), ``compared`` plans of the front, ``seconds`` spent."""
+    cost ``cost``, goal trace ``trace``), ``compared`` plans of the front, ``seconds`` spent,
+    ``bottleneck`` where that plan's margin is smallest."""
 
     k_sigma: float
     k_requested: float
@@ -49,6 +72,7 @@ class Relaxed:
     cost: float
     trace: float
     seconds: float
+    bottleneck: Bottleneck
 
     def note(self, where: str) -> str:
         """The line a user reads: what was found, where it was written, and that it is not safe."""
@@ -60,7 +84,7 @@ class Relaxed:
     def to_json(self) -> dict[str, Any]:
         return {"k_sigma": self.k_sigma, "k_requested": self.k_requested, "compared": self.compared,
                 "path": list(self.path), "cost": self.cost, "trace": self.trace, "seconds": round(self.seconds, 3),
-                "safe": False}
+                "bottleneck": self.bottleneck.to_json(), "safe": False}
 
 
 def largest_confidence(compiled: "Compiled", *, timeout: float = 20.0) -> Relaxed | None:
@@ -69,7 +93,7 @@ def largest_confidence(compiled: "Compiled", *, timeout: float = 20.0) -> Relaxe
     ``timeout`` seconds)."""
     from .belief.belief import edge_beliefs
     from .planners.exact import exact_front
-    from .check.validate import sigma_margin
+    from .check.validate import margin_profile
 
     model = compiled.model
     if not model.chance or model.k_sigma is None or model.options.belief != "covariance":
@@ -85,8 +109,11 @@ def largest_confidence(compiled: "Compiled", *, timeout: float = 20.0) -> Relaxe
     if not front.points:
         return None
     w = float(model.options.trace_weight)
-    scored = [(sigma_margin(sc, rm, world, [rm.index[n] for n in p.path]), p) for p in front.points]
-    k, best = max(scored, key=lambda kp: (kp[0], -kp[1].cost(w)))
-    return Relaxed(k_sigma=float(k), k_requested=float(model.k_sigma), compared=len(scored), plan=best.plan,
+    scored = [(margin_profile(sc, rm, world, [rm.index[n] for n in p.path]), p) for p in front.points]
+    prof, best = max(scored, key=lambda mp: (float(mp[0].margin.min()), -mp[1].cost(w)))
+    j, k_req = prof.worst, float(model.k_sigma)
+    neck = Bottleneck(x=float(prof.xy[j, 0]), y=float(prof.xy[j, 1]), clearance=float(prof.clearance[j]),
+                      sigma_reached=float(prof.sigma[j]), sigma_needed=float(prof.clearance[j]) / k_req)
+    return Relaxed(k_sigma=float(prof.margin.min()), k_requested=k_req, compared=len(scored), plan=best.plan,
                    path=tuple(best.path), cost=float(best.cost(w)), trace=float(best.trace),
-                   seconds=time.monotonic() - t0)
+                   seconds=time.monotonic() - t0, bottleneck=neck)

@@ -69,6 +69,9 @@ class SolveResult:
     java: str | None = None
     stdout: str = field(default="", repr=False, compare=False)
     stderr: str = field(default="", repr=False, compare=False)
+    #: the short answer a user reads first (None: the message is short enough); the message keeps
+    #: the whole reason
+    headline: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.status, Status):
@@ -113,6 +116,7 @@ class SolveResult:
             "status": self.status.value,
             "exit_code": self.exit_code,
             "message": self.message,
+            **({"headline": self.headline} if self.headline is not None else {}),
             "planner": self.planner,
             "flags": list(self.params),
             "java": self.java,
@@ -560,7 +564,7 @@ def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: floa
     out = anytime_solve(inputs.compiled, run, timeout=timeout, known=known)
     wall = time.monotonic() - start
     if out.result is None:  # the guide's own proof, before any ENHSP run
-        return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (guide bounds): {out.reason}",
+        return SolveResult(status=Status.UNSOLVABLE, message=no_plan_message(inputs.compiled, "guide bounds", out.reason),
                            planner="enhsp", wall_time=wall, java=java_path)
     res = out.result
     record = {"cost": out.cost, "lower_bound": out.lower, "gap_bound": out.gap, "closed": out.closed,
@@ -722,7 +726,17 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     if r.solved:
         return None, r
     return SolveResult(status=Status.UNSOLVABLE, planner="pre-check", wall_time=time.monotonic() - t0,
-                       message=f"no plan exists (exact pre-check, {r.expanded} labels expanded): {r.reason}"), None
+                       message=no_plan_message(compiled, f"exact pre-check, {r.expanded} labels expanded", r.reason)), None
+
+
+def no_plan_message(compiled: Any, kind: str, reason: str, *, rows: bool = True) -> str:
+    """The message of a proof that the compiled task has no plan: ``no plan on this roadmap`` (a
+    proof on the compiled roadmap, not on the map: more poses may find one), ``no safe plan on
+    this roadmap`` where the proof ran under the chance constraint's rows (``rows`` and the task
+    has them), then ``(kind): reason``."""
+    model = getattr(compiled, "model", None)
+    safe = "safe " if rows and model is not None and bool(model.chance) else ""
+    return f"no {safe}plan on this roadmap ({kind}): {reason}"
 
 
 def _reach_precheck(compiled: Any) -> SolveResult | None:
@@ -735,7 +749,7 @@ def _reach_precheck(compiled: Any) -> SolveResult | None:
     check = reach_precheck(compiled.model, compiled.roadmap, world=compiled.world, scenario=compiled.scenario)
     if check.feasible:
         return None
-    return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (roadmap pre-check): {check.reason}",
+    return SolveResult(status=Status.UNSOLVABLE, message=no_plan_message(compiled, "roadmap pre-check", check.reason),
                        planner="pre-check", wall_time=check.seconds)
 
 
@@ -748,7 +762,7 @@ def _battery_precheck(compiled: Any) -> SolveResult | None:
     check = battery_precheck(compiled.scenario, compiled.roadmap)
     if check is None or check.feasible:
         return None
-    return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (battery pre-check): {check.reason}",
+    return SolveResult(status=Status.UNSOLVABLE, message=no_plan_message(compiled, "battery pre-check", check.reason, rows=False),
                        planner="pre-check", wall_time=check.seconds)
 
 
@@ -764,7 +778,7 @@ def _eta_precheck(compiled: Any) -> SolveResult | None:
                          eta=compiled.planned_at.eta)
     if check is None or check.feasible:
         return None
-    return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (eta pre-check): {check.reason}",
+    return SolveResult(status=Status.UNSOLVABLE, message=no_plan_message(compiled, "eta pre-check", check.reason, rows=False),
                        planner="pre-check", wall_time=check.seconds)
 
 
@@ -782,8 +796,9 @@ def result_files(result: SolveResult) -> dict[str, str]:
 
 
 def summary(result: SolveResult, output: str | Path | None = None) -> str:
-    """One line for the terminal: status, message, the plan's numbers and where it went."""
-    parts = [f"{result.status.value}: {result.message}"]
+    """One line for the terminal: status, message, the plan's numbers and where it went; with a
+    ``headline``, the headline is that line and the whole message follows on a second one."""
+    parts = [f"{result.status.value}: {result.headline or result.message}"]
     if result.plan is not None:
         nums = [f"{len(result.plan.steps)} actions"]
         if result.plan.timed:
@@ -806,5 +821,6 @@ def summary(result: SolveResult, output: str | Path | None = None) -> str:
     parts.append(f"in {result.wall_time:.1f} s")
     if output is not None:
         parts.append(f"-> {output}")
-    return " ".join(parts)
+    line = " ".join(parts)
+    return line if result.headline is None else f"{line}\n  why: {result.message}"
 

@@ -164,7 +164,7 @@ def no_plan_reason(d: Path) -> str:
     f = d / "result.json"
     try:
         res = json.loads(f.read_text(encoding="utf-8"))
-        return f"{f} says {res['status']}: {res.get('message', '')}".rstrip(": ")
+        return f"{f} says {res['status']}: {res.get('headline') or res.get('message', '')}".rstrip(": ")
     except (OSError, ValueError, KeyError, TypeError):
         return f"solve first: tmpgen solve {d}"
 

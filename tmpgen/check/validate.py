@@ -232,20 +232,46 @@ def _geometry(world: Any, poses: np.ndarray, covs: Sequence[np.ndarray], k: floa
             "sigma_margin_min": float(np.min(margin)), "collision_bound": collision_bound(margin)}, reasons
 
 
-def sigma_margin(scenario: Any, roadmap: Any, world: Any, nodes: Sequence[int], step: float = DEFAULT_SPACING) -> float:
-    """The smallest ``c_j / sqrt(lambda_max(P_j))`` along the path ``nodes`` (node indices) at the
-    validator's checkpoints every ``step`` metres: every ``k`` up to it keeps the path's ``k``-sigma
-    ellipses in the safe space (the ellipse lies in the disc of radius ``k sqrt(lambda_max)``)."""
+@dataclass(frozen=True, kw_only=True)
+class MarginProfile:
+    """The validator's margins along a path, one entry per checkpoint (every ``step`` metres):
+    ``xy`` the mean position, ``clearance`` ``c_j`` (the mean's distance to the unsafe set: walls
+    minus the robot's radius; 0 where the mean itself is unsafe), ``sigma`` ``sqrt(lambda_max(P_j))``
+    of the position block, ``margin`` ``c_j / sigma_j``.  Every ``k`` up to ``margin.min()`` keeps
+    the path's ``k``-sigma ellipses in the safe space (the ellipse lies in the disc of radius
+    ``k sigma_j``); the checkpoint where it is smallest is the path's bottleneck."""
+
+    xy: np.ndarray
+    clearance: np.ndarray
+    sigma: np.ndarray
+    margin: np.ndarray
+
+    @property
+    def worst(self) -> int:
+        """The index of the bottleneck checkpoint (smallest margin; the first of equals)."""
+        return int(np.argmin(self.margin))
+
+
+def margin_profile(scenario: Any, roadmap: Any, world: Any, nodes: Sequence[int],
+                   step: float = DEFAULT_SPACING) -> MarginProfile:
+    """The :class:`MarginProfile` of the path ``nodes`` (node indices) at the validator's
+    checkpoints every ``step`` metres (the exact EKF of the planning model)."""
     from ..belief.belief import path_belief
 
     coarse = path_belief(scenario, roadmap, world, nodes)
     poses, covs = _checkpoints(_PathOnly(roadmap, scenario), world, coarse, step)
     pts = shapely.points(poses[:, :2])
-    clear = shapely.distance(world.free.boundary, pts) - world.radius
-    inside = shapely.contains(world.safe, pts)
-    lam = np.array([max(float(np.linalg.eigvalsh(C[:2, :2])[-1]), 1e-300) for C in covs])
-    margin = np.where(inside, clear, 0.0) / np.sqrt(lam)
-    return float(np.min(margin))
+    clear = np.where(shapely.contains(world.safe, pts), shapely.distance(world.free.boundary, pts) - world.radius, 0.0)
+    sigma = np.sqrt([max(float(np.linalg.eigvalsh(C[:2, :2])[-1]), 1e-300) for C in covs])
+    return MarginProfile(xy=np.asarray(poses[:, :2], dtype=float), clearance=np.asarray(clear, dtype=float),
+                         sigma=sigma, margin=clear / sigma)
+
+
+def sigma_margin(scenario: Any, roadmap: Any, world: Any, nodes: Sequence[int], step: float = DEFAULT_SPACING) -> float:
+    """The smallest ``c_j / sqrt(lambda_max(P_j))`` along the path ``nodes`` (node indices) at the
+    validator's checkpoints every ``step`` metres (:func:`margin_profile`): every ``k`` up to it
+    keeps the path's ``k``-sigma ellipses in the safe space."""
+    return float(np.min(margin_profile(scenario, roadmap, world, nodes, step).margin))
 
 
 @dataclass(frozen=True)

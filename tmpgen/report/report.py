@@ -258,18 +258,67 @@ def map_files(directory: str | Path) -> dict[str, bytes]:
     import matplotlib
 
     from ..scenario.geometry import build_world
-    from .plotting import figure_bytes, roadmap_figure
+    from .plotting import figure_bytes, roadmap_figure, set_title
 
     d = _plot_source(directory)
     manifest = Manifest.load(d, error=ReportError)
     scenario = manifest.scenario(error=ReportError)
     world = build_world(scenario.map, scenario.robot.radius)
-    fig = roadmap_figure(scenario, world, manifest.build_roadmap(d, error=ReportError))
+    roadmap = manifest.build_roadmap(d, error=ReportError)
+    fig = roadmap_figure(scenario, world, roadmap)
     ax = fig.axes[0]
-    ax.set_title(f"{ax.get_title()}\nno plan: {no_plan_reason(d)}"[:300], fontsize=9)
+    reason = no_plan_reason(d)
+    set_title(ax, f"{ax.get_title()}\nno plan: {reason if len(reason) <= 400 else reason[:399] + '…'}", fontsize=8)
+    relaxed = _relaxed_answer(d)
+    if relaxed is not None:
+        _draw_relaxed(ax, roadmap, relaxed, d / "relaxed" / "relaxed.json")
     fig.tight_layout()
     with matplotlib.rc_context({"svg.hashsalt": "tmpgen", "svg.fonttype": "path"}):
         return {f"plan.{fmt}": figure_bytes(fig, fmt) for fmt in ("png", "svg")}
+
+
+#: The relaxed plan's path and its bottleneck on an unsolved directory's figure.
+RELAXED_COLOUR = "#e6550d"
+BOTTLENECK_COLOUR = "#cb181d"
+
+
+def _relaxed_answer(d: Path) -> dict[str, Any] | None:
+    """``relaxed/relaxed.json`` (:mod:`tmpgen.relax`: written after "no safe plan"), or None."""
+    from ..errors import InputFileError
+    from ..fileio import read_json
+    from ..limits import JSON_BYTES
+
+    f = d / "relaxed" / "relaxed.json"
+    if not f.is_file():
+        return None
+    try:
+        info = read_json(f, JSON_BYTES, "relaxed answer")
+    except InputFileError as exc:
+        raise ReportError(str(exc)) from None
+    if not isinstance(info, dict):
+        raise ReportError(f"{f}: the relaxed answer must be a JSON object, got {type(info).__name__}")
+    return info
+
+
+def _draw_relaxed(ax: "Axes", roadmap: Any, info: dict[str, Any], source: Path) -> None:
+    """The relaxed plan's path (dashed: NOT safe at the requested k) and its bottleneck: the
+    clearance circle the ``k``-sigma disc must fit in, and what the route's sigma reaches there."""
+    from matplotlib.patches import Circle
+
+    try:
+        xy = np.array([roadmap.nodes[roadmap.index[str(n)]].xy for n in info["path"]], dtype=float)
+        neck = info["bottleneck"]
+        bx, by, clear = float(neck["x"]), float(neck["y"]), float(neck["clearance"])
+        k, k_req = float(info["k_sigma"]), float(info["k_requested"])
+        need, got = float(neck["sigma_needed"]), float(neck["sigma_reached"])
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise ReportError(f"{source}: not a relaxed answer of this roadmap ({type(exc).__name__}: {exc})") from None
+    ax.plot(xy[:, 0], xy[:, 1], color=RELAXED_COLOUR, linewidth=1.8, linestyle="--", zorder=6,
+            label=f"best route without the constraint (safe only to k = {k:.3g}, NOT {k_req:g})")
+    ax.add_patch(Circle((bx, by), max(clear, 1e-3), fill=False, edgecolor=BOTTLENECK_COLOUR, linewidth=1.2, zorder=7))
+    ax.plot([bx], [by], linestyle="none", marker="X", markersize=9, color=BOTTLENECK_COLOUR, markeredgecolor="black",
+            zorder=8, label=f"bottleneck: clearance {clear:.2f} m needs sigma <= {need:.3f} m, the route reaches {got:.3f} m")
+    ax.legend(loc="best", fontsize=7, framealpha=0.85)
 
 
 def write_map_plots(directory: str | Path, out: str | Path | None = None) -> list[Path]:
