@@ -25,7 +25,7 @@ OUT is a complete set that ``plot``, ``validate`` and ``simulate`` read alone.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union
 
@@ -33,6 +33,7 @@ from .compiler.encoding import DEFAULT_FLAVOUR
 from .errors import ArgumentError, CompileError, PlannerError, ScenarioError, TmpgenError
 from .compiler.manifest import Manifest
 from .arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE
+from .timing import Progress, StageTimes, silent
 
 if TYPE_CHECKING:  # tmpgen.solve loads unified-planning (seconds): imported where a run needs it
     from .compiler.compiler import Compiled
@@ -50,18 +51,32 @@ class RunResult:
     """What :func:`run` did: ``planned`` is the planner's own result, ``result`` the same with the
     validator's verdict folded in (what ``result.json`` holds), ``verdict`` the validator's
     :class:`~tmpgen.check.validate.Verdict` (None when not validated), ``compiled`` the task (None for
-    raw files), ``output`` where the files went, and the seconds each stage took."""
+    raw files), ``output`` where the files went, and ``times`` the seconds each stage took
+    (:class:`~tmpgen.timing.StageTimes`, also ``result.times`` and result.json's ``times``)."""
 
     planned: SolveResult
     result: SolveResult
     verdict: "Verdict | None" = None
     compiled: "Compiled | None" = None
     output: Path | None = None
-    build_s: float = 0.0
-    solve_s: float = 0.0
-    validate_s: float = 0.0
+    times: StageTimes = field(default_factory=StageTimes)
     #: what the run tried before this result (``safety.risk``: each confidence and its outcome)
     notes: tuple[str, ...] = ()
+
+    @property
+    def build_s(self) -> float:
+        """Seconds of the build and densify (0 when neither ran)."""
+        return (self.times.build or 0.0) + (self.times.densify or 0.0)
+
+    @property
+    def solve_s(self) -> float:
+        """Seconds of :func:`tmpgen.solve.solve`: the pre-checks and the planner."""
+        return (self.times.prechecks or 0.0) + (self.times.planner or 0.0)
+
+    @property
+    def validate_s(self) -> float:
+        """Seconds of the validation, its execution check included (0 when it did not run)."""
+        return self.times.validate or 0.0
 
     @property
     def status(self) -> "Status":
@@ -193,7 +208,7 @@ def _relaxed(result: SolveResult, compiled: "Compiled", held: Path | None,
 
 def _validated(result: SolveResult, target: "Compiled | Path", **execution: Any) -> tuple[SolveResult, "Verdict | None"]:
     """The validator's verdict folded into ``result``; ``execution``: :func:`tmpgen.check.validate.validate`'s
-    ``execute``, ``runs``, ``seed``, ``promise``."""
+    ``execute``, ``runs``, ``seed``, ``promise``, ``progress``."""
     from .check.validate import validate
 
     assert result.plan is not None
@@ -247,7 +262,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         flavour: str | None = None, belief: str | None = None, battery: str | None = None,
         densify: int = 0, anytime: bool = True, chance: bool | None = None, eta: float | None = None,
         k_sigma: float | None = None, execute: bool = True, runs: int = EXECUTE_RUNS, seed: int = EXECUTE_SEED,
-        promise: float = PROMISE) -> RunResult:
+        promise: float = PROMISE, progress: Progress | None = None) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
 
     ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
@@ -264,11 +279,18 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     the validator's path-level collision bound is the only reason the plan fails
     (:func:`_risk_ladder`; docs/validate.md, "Path-level risk").
 
+    ``progress``: called with the name of each stage as it starts (``"building"``, ``"pre-checks"``,
+    ``"ENHSP (anytime round 2)"``, ``"validating"``, ``"executing 200 runs"``; :data:`tmpgen.timing.Progress`,
+    what ``tmpgen solve`` draws on a terminal); default: the run says nothing.  Each stage's wall
+    time is in ``times`` (:class:`~tmpgen.timing.StageTimes`; result.json's ``times``).
+
     Planner failures are statuses (``result.status``, ``exit_code``); bad inputs raise
     :class:`~tmpgen.errors.TmpgenError` subclasses naming the file and the field.
     """
     import contextlib
     from dataclasses import replace
+
+    started = time.perf_counter()
 
     if k_sigma is None and validate:
         ladder = _risk_ladder(source)
@@ -277,7 +299,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
                         memory_mb=memory_mb, precheck=precheck, ground=ground, validate=validate, delta=delta,
                         dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery,
                         densify=densify, anytime=anytime, chance=chance, eta=eta, execute=execute, runs=runs,
-                        seed=seed, promise=promise)
+                        seed=seed, promise=promise, progress=progress)
             done, tried = None, []
             for k in ladder:
                 done = run(source, **args, k_sigma=k)  # type: ignore[arg-type]
@@ -307,6 +329,9 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     if params is not None:
         check_params(params.split())
     check_type("run", "execute", execute, bool, "True or False")
+    if progress is not None and not callable(progress):
+        raise ArgumentError(f"run: progress: expected a function of the stage's name or None, got {given(progress)}")
+    note = progress or silent
     if execute and validate:
         check_runs(runs, "run")
         check_seed(seed, "run")
@@ -342,18 +367,19 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         solve_source: object
         build_files: dict[str, str] = {}
         mismatch: str | None = None
-        build_s = 0.0
+        times = StageTimes()
         if isinstance(source, Compiled):
             check_file_overrides(Manifest.from_json(source.names), delta=delta, dfactor=dfactor, flavour=flavour,
                                  belief=belief, battery=battery, chance=chance, eta=eta, k_sigma=k_sigma)
             compiled = target = source
             solve_source = source
         elif from_scenario:
+            note("building")
             t0 = time.perf_counter()
             compiled = _compile_scenario(source, delta=delta, dfactor=dfactor, poses=poses,  # type: ignore[arg-type]
                                          flavour=flavour, belief=belief, battery=battery, chance=chance,
                                          eta=eta, k_sigma=k_sigma)
-            build_s = time.perf_counter() - t0
+            times = StageTimes(build=time.perf_counter() - t0)
             build_files = compiled.files()
             target = solve_source = compiled
         else:
@@ -364,7 +390,10 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             solve_source = pair
             target = pair[1].parent if manifest is not None else None
             if manifest is not None:
+                note("building (from names.json)")
+                t0 = time.perf_counter()
                 rebuilt, mismatch = _rebuilt(pair[1].parent)
+                times = StageTimes(build=time.perf_counter() - t0)
                 if rebuilt is not None and (directory is not None or _is_build(pair, rebuilt)):
                     compiled = target = solve_source = rebuilt  # the same texts, with its model
                     if held is not None and not _same_dir(held, pair[1].parent):
@@ -377,24 +406,27 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             if compiled.model.chance:  # without the chance constraint every roadmap route is safe
                 from .densify import densify_compiled
 
+                note("densifying")
                 t0 = time.perf_counter()
                 densified = densify_compiled(compiled, densify)
-                build_s += time.perf_counter() - t0
+                times = times.plus(densify=time.perf_counter() - t0)
                 if densified.added:
                     compiled = target = solve_source = densified.compiled
                     build_files = compiled.files()
-        t1 = time.perf_counter()
         planned = solve(solve_source, planner=planner, timeout=timeout, params=params, java=java,  # type: ignore[arg-type]
-                        memory_mb=memory_mb, precheck=precheck, ground=ground, anytime=anytime)
-        solve_s = time.perf_counter() - t1
+                        memory_mb=memory_mb, precheck=precheck, ground=ground, anytime=anytime, progress=note)
+        times = times.merged(planned.times)
         if planned.status == Status.UNSOLVABLE and compiled is not None and compiled.model.sensing_note:
             planned = replace(planned, message=f"{planned.message}; {compiled.model.sensing_note}")
-        result, verdict, validate_s = planned, None, 0.0
+        result, verdict = planned, None
         if planned.plan is not None and validate:
             if target is not None:
                 t2 = time.perf_counter()
-                result, verdict = _validated(planned, target, execute=execute, runs=runs, seed=seed, promise=promise)
-                validate_s = time.perf_counter() - t2
+                result, verdict = _validated(planned, target, execute=execute, runs=runs, seed=seed, promise=promise,
+                                             progress=note)
+                times = times.plus(validate=time.perf_counter() - t2)
+                if verdict is not None and verdict.execution is not None:
+                    times = times.plus(execute=float(verdict.execution.seconds))
             else:
                 result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "
                                                         "not validated"], skipped=True)
@@ -405,9 +437,13 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
                                              f"match their build: {mismatch}")
         extra: dict[str, str] = {}
         if result.status == Status.UNSOLVABLE and compiled is not None and compiled.model.chance:
+            note("relaxing the confidence")
+            t3 = time.perf_counter()
             result, extra = _relaxed(result, compiled, held, timeout)
+            times = times.plus(relax=time.perf_counter() - t3)
+        times = times.plus(total=time.perf_counter() - started)
+        result = replace(result, times=times)
         if held is not None:  # one set: no plan, log, plot or simulation of an earlier run stays
             publish(held, {**build_files, **result_files(result), **extra},
                     replaces=(BUILD_FILES if build_files else ()) + RESULT_FILES + DERIVED_FILES)
-    return RunResult(planned=planned, result=result, verdict=verdict, compiled=compiled, output=out,
-                     build_s=build_s, solve_s=solve_s, validate_s=validate_s)
+    return RunResult(planned=planned, result=result, verdict=verdict, compiled=compiled, output=out, times=times)

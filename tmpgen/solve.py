@@ -31,6 +31,7 @@ from .compiler.params import DEFAULT_PARAMS, enhsp_params
 from .planners.runner import find_java
 from .planners.up_plan import from_up_plan
 from .planners.status import EXIT_CODES, Status, from_up_status
+from .timing import Progress, StageTimes, silent
 
 if TYPE_CHECKING:
     from .compiler.compiler import Compiled
@@ -49,7 +50,9 @@ class SolveResult:
     (None for raw files), ``events``/``waits`` ENHSP's printed events and waiting intervals,
     ``final_state`` the numeric fluents at the end of ENHSP's ``-pt`` trajectory; ``anytime`` the
     guided anytime loop's record (:mod:`tmpgen.planners.anytime`: cost, proven lower bound, rounds),
-    None for a single run."""
+    None for a single run; ``times`` the wall time of each stage that ran (:class:`tmpgen.timing.StageTimes`:
+    :func:`solve` times the pre-checks and the planner, :func:`tmpgen.pipeline.run` adds the build,
+    the validation and the total)."""
 
     status: Status
     message: str
@@ -69,6 +72,7 @@ class SolveResult:
     java: str | None = None
     stdout: str = field(default="", repr=False, compare=False)
     stderr: str = field(default="", repr=False, compare=False)
+    times: StageTimes = field(default_factory=StageTimes, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.status, Status):
@@ -129,6 +133,7 @@ class SolveResult:
             "validation": self.validation,
             "execution": self.execution,
             **({"anytime": dict(self.anytime)} if self.anytime is not None else {}),
+            "times": self.times.to_json(),
         }
 
 
@@ -387,7 +392,7 @@ def _up_planner(inputs: _Inputs, planner: str, timeout: float | None) -> SolveRe
 def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: float | None = 60.0,
           params: str | Sequence[str] | None = None, java: str | None = None, memory_mb: int | None = None,
           grace: float = 2.0, through_up: bool = True, precheck: bool = True, ground: bool = True,
-          anytime: bool = True) -> SolveResult:
+          anytime: bool = True, progress: Progress | None = None) -> SolveResult:
     """Solve a compiled task with ENHSP (or the exact planner, or any unified-planning engine) and
     read the outcome.
 
@@ -411,7 +416,9 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     failures are statuses, not exceptions; bad inputs raise :class:`PlannerError`, an argument of
     the wrong type :class:`~tmpgen.errors.ArgumentError`, a number out of its range (``timeout``,
     ``memory_mb``, ``grace``) :class:`~tmpgen.errors.OptionError` (:mod:`tmpgen.arguments`, the
-    checks the CLI's options use too).
+    checks the CLI's options use too).  ``progress``: called with the name of each stage as it
+    starts (``"pre-checks"``, ``"ENHSP (anytime round 2)"``; :data:`tmpgen.timing.Progress`; default:
+    nothing is said); ``result.times`` holds the pre-checks' and the planner's wall times.
     """
     if not isinstance(planner, str) or not planner:
         raise ArgumentError(f"solve: planner: expected an engine name, got {given(planner)}")
@@ -420,14 +427,43 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
     check_positive("solve", "grace", grace, unit=" of seconds")
     check_type("solve", "params", params, (str, list, tuple), "ENHSP options (a str or a list of str)", optional=True)
     check_type("solve", "java", java, (str, Path), "the path of a Java executable", optional=True)
+    if progress is not None and not callable(progress):
+        raise ArgumentError(f"solve: progress: expected a function of the stage's name or None, got {given(progress)}")
+    note = progress or silent
     inputs = _inputs(compiled_or_paths)
-    # the roadmap pre-check before eta's: where no walk reaches the goal it says where the safe part ends
-    early = (_battery_precheck(inputs.compiled) or _reach_precheck(inputs.compiled)
-             or _eta_precheck(inputs.compiled)) if precheck else None
-    if early is not None:  # these say themselves why (and where the safe part ends)
-        return early
-    return _said_where(_planned(inputs, planner, timeout, params, java, memory_mb, grace, through_up, precheck,
-                                ground, anytime), inputs.compiled)
+    times, found = StageTimes(), None
+    if precheck and inputs.compiled is not None:  # every pre-check needs the compiled task
+        note("pre-checks")
+        t0 = time.perf_counter()
+        # the roadmap pre-check before eta's: where no walk reaches the goal it says where the safe part ends
+        early = _battery_precheck(inputs.compiled) or _reach_precheck(inputs.compiled) or _eta_precheck(inputs.compiled)
+        if early is not None:  # these say themselves why (and where the safe part ends)
+            return replace(early, times=StageTimes(prechecks=time.perf_counter() - t0))
+        if planner == "enhsp":
+            early, found, timeout = _exact_first(inputs.compiled, timeout)
+        times = StageTimes(prechecks=time.perf_counter() - t0)
+        if early is not None:
+            return replace(_said_where(early, inputs.compiled), times=times)
+    t1 = time.perf_counter()
+    res = _planned(inputs, planner, timeout, params, java, memory_mb, grace, through_up, found, ground, anytime, note)
+    times = times.merged(StageTimes(planner=time.perf_counter() - t1))
+    return replace(_said_where(res, inputs.compiled), times=times)
+
+
+def _exact_first(compiled: Any, timeout: float | None) -> tuple[SolveResult | None, Any, float | None]:
+    """The exact pre-check (:func:`_exact_precheck`) within the user's budget: its "no plan" (or
+    TIMEOUT when it spent all of ``timeout``) or None, the plan it found (or None), and the
+    timeout left for ENHSP (the user's budget covers the pre-check too)."""
+    t0 = time.monotonic()
+    early, found = _exact_precheck(compiled, timeout)
+    if early is not None or timeout is None:
+        return early, found, timeout
+    spent = time.monotonic() - t0
+    if spent >= timeout:
+        return SolveResult(status=Status.TIMEOUT, planner="enhsp", wall_time=spent,
+                           message=f"the time limit of {timeout:g} s was spent in the exact pre-check "
+                                   f"({spent:.3g} s) before ENHSP could start"), None, timeout
+    return None, found, timeout - spent
 
 
 def _said_where(result: SolveResult, compiled: Any) -> SolveResult:
@@ -442,26 +478,14 @@ def _said_where(result: SolveResult, compiled: Any) -> SolveResult:
 
 
 def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str | Sequence[str] | None,
-             java: str | None, memory_mb: int | None, grace: float, through_up: bool, precheck: bool,
-             ground: bool, anytime: bool) -> SolveResult:
-    """:func:`solve` after the pre-checks that say themselves why: the planner's answer (for
-    ENHSP, after the exact pre-check)."""
+             java: str | None, memory_mb: int | None, grace: float, through_up: bool, found: Any,
+             ground: bool, anytime: bool, note: Progress) -> SolveResult:
+    """:func:`solve` after the pre-checks: the planner's answer; ``found`` the plan the exact
+    pre-check found (or None; for ENHSP its cost bounds the anytime loop), ``note`` the progress."""
     if planner != "enhsp":
+        note("exact planner" if planner == "exact" else planner)
         return _up_planner(inputs, planner, timeout)
-    known = found = None  # the plan the exact pre-check found, and its cost (a bound for the anytime loop)
-    if precheck:
-        t0 = time.monotonic()
-        early, found = _exact_precheck(inputs.compiled, timeout)
-        known = None if found is None else found.cost
-        if early is not None:
-            return early
-        if timeout is not None:  # the user's budget covers the pre-check too
-            spent = time.monotonic() - t0
-            if spent >= timeout:
-                return SolveResult(status=Status.TIMEOUT, planner="enhsp", wall_time=spent,
-                                   message=f"the time limit of {timeout:g} s was spent in the exact pre-check "
-                                           f"({spent:.3g} s) before ENHSP could start")
-            timeout -= spent
+    known = None if found is None else found.cost
     m = inputs.manifest
     flavour = (m.flavour if m is not None else None) or ("pddl+" if is_timed(inputs.domain) else "numeric")
     plist = enhsp_params(params, flavour=flavour, delta=m.delta if m is not None else None)
@@ -470,21 +494,22 @@ def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str |
                      "ground": ground}
     model = getattr(inputs.compiled, "model", None)
     if anytime and params is None and ground and _guidable(inputs):
-        return _best_of(_enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path, known), found,
+        return _best_of(_enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path, known, note), found,
                         inputs)
     # PDDL+ carries the rows staged (tmpgen.compiler.compiler._chance_staged) and so does the numeric ground
     # form (tmpgen.compiler.grounding): ENHSP grounds them about as fast as none, one run on the full task;
     # lifted numeric files (ground=False) get them lazily
     if (model is not None and model.chance and model.options.belief == "covariance"
             and model.options.flavour == "numeric" and not ground):
-        return _enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path)
+        return _enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path, note)
     # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
     problem = inputs.compiled.up_problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
+    note("ENHSP")
     return _enhsp_once(problem, engine_params, timeout, through_up, m, java_path)
 
 
 def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], timeout: float | None,
-                       through_up: bool, m: Manifest | None, java_path: str) -> SolveResult:
+                       through_up: bool, m: Manifest | None, java_path: str, say: Progress = silent) -> SolveResult:
     """ENHSP on lifted numeric-flavour files (``ground=False``) with the chance constraint, its rows
     added where a plan needs them (the PDDL+ flavour and the numeric ground form stage their rows
     and are solved in one run: see :func:`solve`).
@@ -511,6 +536,7 @@ def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], t
                                          for e in model.edges))
         problem = _with_info(base, model=sub)  # the same UP problem; only the numbers model the engine grounds differs
         left = None if deadline is None else max(1.0, deadline - time.monotonic())
+        say(f"ENHSP (chance rows, round {rounds})")
         res = _enhsp_once(problem, engine_params, left, through_up, m, java_path)
         total += res.wall_time
         if res.status is not Status.SOLVED or res.plan is None:
@@ -550,14 +576,24 @@ def _ground_runner(inputs: _Inputs, engine_params: dict[str, Any], through_up: b
 
 
 def _enhsp_anytime(inputs: _Inputs, engine_params: dict[str, Any], timeout: float | None, through_up: bool,
-                   m: Manifest | None, java_path: str, known: float | None = None) -> SolveResult:
+                   m: Manifest | None, java_path: str, known: float | None = None,
+                   say: Progress = silent) -> SolveResult:
     """:func:`tmpgen.planners.anytime.anytime_solve` with ENHSP runs through :func:`_enhsp_once`
-    on the guided ground texts; the best plan's result with the loop's record."""
+    on the guided ground texts; the best plan's result with the loop's record.  ``say`` hears
+    of each round as it starts."""
     from .planners.anytime import anytime_solve
 
     start = time.monotonic()
+    say("ENHSP (anytime: the guide)")
     run = _ground_runner(inputs, engine_params, through_up, m, java_path)
-    out = anytime_solve(inputs.compiled, run, timeout=timeout, known=known)
+    started = [0]  # ENHSP runs so far
+
+    def counted(task: Any, plist: Sequence[str], left: float | None) -> SolveResult:
+        started[0] += 1
+        say(f"ENHSP (anytime round {started[0]})")
+        return run(task, plist, left)
+
+    out = anytime_solve(inputs.compiled, counted, timeout=timeout, known=known)
     wall = time.monotonic() - start
     if out.result is None:  # the guide's own proof, before any ENHSP run
         return SolveResult(status=Status.UNSOLVABLE, message=f"no plan exists (guide bounds): {out.reason}",
@@ -782,7 +818,8 @@ def result_files(result: SolveResult) -> dict[str, str]:
 
 
 def summary(result: SolveResult, output: str | Path | None = None) -> str:
-    """One line for the terminal: status, message, the plan's numbers and where it went."""
+    """One line for the terminal: status, message, the plan's numbers, the stage times (a run's,
+    :meth:`tmpgen.timing.StageTimes.text`; else the planner's ``in X s``) and where it went."""
     parts = [f"{result.status.value}: {result.message}"]
     if result.plan is not None:
         nums = [f"{len(result.plan.steps)} actions"]
@@ -803,7 +840,8 @@ def summary(result: SolveResult, output: str | Path | None = None) -> str:
     ex = result.execution
     if ex is not None:
         parts.append(f"[{execution_brief(ex)}]")
-    parts.append(f"in {result.wall_time:.1f} s")
+    times = result.times.text() if result.times.total is not None else ""
+    parts.append(times or f"in {result.wall_time:.1f} s")
     if output is not None:
         parts.append(f"-> {output}")
     return " ".join(parts)

@@ -63,6 +63,7 @@ from ..arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE
 from ..errors import CompileError, ValidationError
 from ..scenario.geometry import ellipse_polygon
 from ..plan import GOTO, Plan, plan_path
+from ..timing import Progress, silent
 from .replay import ReplayResult, replay
 
 if TYPE_CHECKING:
@@ -332,7 +333,7 @@ def _pddl_trace(compiled: Any, res: ReplayResult) -> float | None:
 def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: float | None = None,
              step: float = DEFAULT_SPACING,
              tolerance: float = 0.001, cascade: str = "val", execute: bool = True, runs: int = EXECUTE_RUNS,
-             seed: int = EXECUTE_SEED, promise: float = PROMISE) -> Verdict:
+             seed: int = EXECUTE_SEED, promise: float = PROMISE, progress: Progress | None = None) -> Verdict:
     """Validate ``plan`` on a compiled task (a ``Compiled`` or its build directory).
 
     ``k_sigma`` (> 0) sizes the position ellipses (default: the one the task was planned at,
@@ -346,11 +347,14 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     :mod:`tmpgen.check.execution`'s world and is FRAGILE (``ok`` False, ``fragile`` True) when its
     executed eta rate's 95 % upper bound is below ``promise`` or its collision rate's lower bound
     above the chance constraint's bound per run (:func:`_execution`; the defaults are the CLI's:
-    200 runs, seed 0, promise 0.95).  Raises
+    200 runs, seed 0, promise 0.95; the check's wall time is ``execution.seconds``).  ``progress``:
+    called with ``"validating"`` and ``"executing N runs"`` as they start (:data:`tmpgen.timing.Progress`;
+    default: nothing is said).  Raises
     :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
     waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
     """
-    from ..arguments import check_positive, check_promise, check_runs, check_seed, check_type
+    from ..arguments import check_positive, check_promise, check_runs, check_seed, check_type, given
+    from ..errors import ArgumentError
 
     check_type("validate", "plan", plan, Plan, "a Plan (tmpgen.Plan.parse, or a SolveResult's .plan)")
     check_positive("validate", "k_sigma", k_sigma, optional=True)
@@ -361,6 +365,10 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
         check_runs(runs)
         check_seed(seed)
         check_promise(promise)
+    if progress is not None and not callable(progress):
+        raise ArgumentError(f"validate: progress: expected a function of the stage's name or None, got {given(progress)}")
+    note = progress or silent
+    note("validating")
     compiled = _load(compiled_or_dir)
     sc = compiled.scenario
     planned = compiled.planned_at
@@ -420,7 +428,10 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
             pass
     reasons += continuous
     ok = res.valid and not res.warnings and not continuous
-    check = _execution(compiled, plan, k_sigma, runs=runs, seed=seed, promise=promise) if ok and execute else None
+    check = None
+    if ok and execute:
+        note(f"executing {runs} runs")
+        check = _execution(compiled, plan, k_sigma, runs=runs, seed=seed, promise=promise)
     fragile = check is not None and check.fragile
     if check is not None:
         reasons += [f"execution: {r}" for r in check.reasons]
