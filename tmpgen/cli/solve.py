@@ -79,6 +79,9 @@ def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -
 @click.option("--pareto", is_flag=True, default=False,
               help="Also trace ENHSP's distance / goal-trace trade-off (anytime, falling eta) beside the exact "
                    "front, each within --timeout: DIR/pareto.md (table), pareto.png/.svg (plot), pareto.json.")
+@click.option("-q", "--quiet", is_flag=True, default=False,
+              help="No progress display on stderr (it is shown only when stderr is a terminal; the summary "
+                   "line on stdout stays).")
 @click.pass_context
 @tmpgen_errors
 def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, planner: str, timeout: float,
@@ -86,14 +89,16 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
           belief: str | None, memory_mb: int | None, do_validate: bool, java: str | None,
           battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int,
           anytime: bool, pareto: bool, chance: bool | None, eta: float | None, k_sigma: float | None,
-          execute: bool, runs: int, seed: int, promise: float) -> None:
+          execute: bool, runs: int, seed: int, promise: float, quiet: bool) -> None:
     """Solve SCENARIO.yaml (built first into -o DIR), a build DIR, or DOMAIN.pddl PROBLEM.pddl.
 
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
     (and valid), 1 error, 2 no plan exists, 3 timeout or memory limit, 4 validation failed,
     5 fragile: valid in the model, but executed --runs times the robot arrives within eta in
     fewer runs than --promise (95 % upper bound) or collides more often than the chance
-    constraint's bound per run (docs/validate.md, "Execution").
+    constraint's bound per run (docs/validate.md, "Execution").  The summary line ends with each
+    stage's wall time (also result.json's "times"); on a terminal, stderr shows the stage running
+    (not with --quiet).
     """
     from ..pipeline import is_scenario_path  # light: the arguments are checked before the planner stack loads
 
@@ -107,13 +112,15 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
     from ..pipeline import run
     from ..solve import summary
     from ..text import printable
+    from .progress import stage_display
 
     get_environment().credits_stream = None
-    done = run(source, output=output, planner=planner, timeout=timeout, params=params, java=java,
-               memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
-               dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
-               anytime=anytime, chance=chance, eta=eta, k_sigma=k_sigma, execute=execute, runs=runs, seed=seed,
-               promise=promise)
+    with stage_display(quiet=quiet, title="tmpgen solve") as display:  # erased before anything is printed
+        done = run(source, output=output, planner=planner, timeout=timeout, params=params, java=java,
+                   memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
+                   dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
+                   anytime=anytime, chance=chance, eta=eta, k_sigma=k_sigma, execute=execute, runs=runs, seed=seed,
+                   promise=promise, progress=display)
     if done.compiled is not None and len(inputs) == 1 and is_scenario_path(inputs[0]):
         note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
         if note:
@@ -122,19 +129,23 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
         click.echo(note)
     click.echo(printable(summary(done.result, done.output)))
     if pareto:
-        _pareto(done, timeout, java, memory_mb)
+        _pareto(done, timeout, java, memory_mb, quiet)
     ctx.exit(done.exit_code)
 
 
-def _pareto(done: Any, timeout: float, java: str | None, memory_mb: int | None) -> None:
+def _pareto(done: Any, timeout: float, java: str | None, memory_mb: int | None, quiet: bool = False) -> None:
     """``--pareto``: both fronts of the task just solved, written beside its results."""
     from ..fileio import write_outputs
     from ..report.report import pareto_files, pareto_table
     from ..solve import pareto
+    from .progress import stage_display
 
     if done.compiled is None or done.output is None:
         raise PlannerError("--pareto: needs a scenario or a tmpgen build directory (and an output directory)")
-    result = pareto(done.compiled, timeout=timeout, java=java, memory_mb=memory_mb)
+    with stage_display(quiet=quiet, title="tmpgen solve --pareto") as display:
+        if display is not None:
+            display("ENHSP's and the exact trade-off fronts")
+        result = pareto(done.compiled, timeout=timeout, java=java, memory_mb=memory_mb)
     write_outputs(done.output, pareto_files(result))
     click.echo(pareto_table(result).rstrip())
     click.echo(f"-> {Path(done.output) / 'pareto.md'}, pareto.png")
