@@ -184,7 +184,7 @@ def _same_dir(a: Path, b: Path) -> bool:
 
 
 #: Seconds :func:`tmpgen.relax.largest_confidence` may take after a "no safe plan" (at most a third of the timeout).
-RELAX_BUDGET: float = 20.0
+RELAX_BUDGET: float = 10.0
 
 
 def _relaxed(result: SolveResult, compiled: "Compiled", held: Path | None,
