@@ -98,7 +98,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("compiler", ("tmpgen.compiler",)),
     ("planners", ("tmpgen.planners",)),
     ("check", ("tmpgen.check",)),
-    ("solve", ("tmpgen.solve", "tmpgen.densify", "tmpgen.relax")),
+    ("solve", ("tmpgen.solve", "tmpgen.densify", "tmpgen.relax", "tmpgen.suggest")),
     ("pipeline", ("tmpgen.pipeline",)),
     ("report", ("tmpgen.report",)),
     ("execute", ("tmpgen.execute",)),

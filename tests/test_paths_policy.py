@@ -60,6 +60,15 @@ def test_extends_a_bundled_name_loads_it(tmp_path: Path) -> None:
     assert s.name == "mine" and s.planning.poses == 25 and s.map == office.map and s.landmarks == office.landmarks
 
 
+def test_extends_a_bundled_name_beside_a_folder_of_that_name(tmp_path: Path) -> None:
+    """A folder named like the bundled scenario (``tmpgen solve office -o office``) is not a
+    scenario file: ``extends: office`` still means the bundled one."""
+    (tmp_path / "office").mkdir()
+    p = tmp_path / "mine.yaml"
+    p.write_text("extends: office\nname: mine\n")
+    assert load_scenario(p).landmarks == load_scenario("office").landmarks
+
+
 def test_a_chain_in_a_subfolder_stays_inside_the_root(tmp_path: Path) -> None:
     """``variants/mid.yaml`` may extend ``../base.yaml`` (inside the root: the folder of the file
     given), but not a file above the root."""

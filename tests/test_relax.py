@@ -39,7 +39,7 @@ planning: {poses: 40, delta: 1.0, dfactor: 1, horizon: 60, seed: 3}
 def unsolved(tmp_path_factory):
     d = tmp_path_factory.mktemp("door")
     (d / "door_room.yaml").write_text(DOOR_ROOM)
-    done = run(d / "door_room.yaml", output=d / "OUT", planner="exact")
+    done = run(d / "door_room.yaml", output=d / "OUT", planner="exact", suggest=3)
     return d / "OUT", done
 
 
@@ -66,13 +66,18 @@ def test_no_safe_plan_says_the_best_confidence_and_writes_its_plan_apart(unsolve
 
 def test_a_new_run_removes_the_old_relaxed_plan(unsolved, tmp_path: Path) -> None:
     """relaxed/ is part of the result set: a run that finds a safe plan leaves no stale one."""
-    out, done = unsolved
-    if not (out / "relaxed").exists():
+    import shutil
+
+    src, done = unsolved
+    if not (src / "relaxed").exists():
         pytest.skip("no relaxed plan was written")
+    out = tmp_path / "OUT"  # a copy: the module's other tests read the unsolved directory
+    shutil.copytree(src, out)
     (tmp_path / "open.yaml").write_text(DOOR_ROOM.replace("wall_n, polygon: [[5.9, 4.5]", "wall_n, polygon: [[5.9, 6.5]"))
     again = run(tmp_path / "open.yaml", output=out, planner="exact")
     if again.exit_code == 0:
         assert not (out / "relaxed" / "plan.pddl").exists()
+        assert not (out / "suggested").exists()
 
 
 def test_plot_of_the_unsolved_directory_draws_the_relaxed_route_and_its_bottleneck(unsolved, tmp_path) -> None:
@@ -96,3 +101,48 @@ def test_plot_of_the_unsolved_directory_draws_the_relaxed_route_and_its_bottlene
     res = CliRunner().invoke(cli, ["plot", str(broken), "-o", str(tmp_path / "pics2")])
     assert res.exit_code == 1 and "relaxed.json: not a relaxed answer of this roadmap" in res.output
     assert "Traceback" not in res.output
+
+
+def test_suggested_landmarks_make_the_task_feasible_on_its_roadmap(unsolved, tmp_path: Path) -> None:
+    """issue 25, point 3 (what would make it feasible): the suggested landmarks, added to the
+    scenario and built on the same roadmap as a user would (``tmpgen build --roadmap``), give a
+    safe plan: the exact planner solves it and the validator passes it (oracle: an independent
+    build and solve, not the suggestion's own run).  Each landmark lies in the free space."""
+    import yaml
+    from click.testing import CliRunner
+
+    from tmpgen.cli import cli
+    from tmpgen.scenario.geometry import build_world
+    from tmpgen.scenario.scenario import load_scenario
+
+    out, done = unsolved
+    if done.exit_code == 0:
+        pytest.skip("this roadmap has a safe plan (the sampler changed): nothing to suggest")
+    info = json.loads((out / "suggested" / "suggestion.json").read_text())
+    assert info["verified"] is True and info["reaches"] is True and 1 <= len(info["landmarks"]) <= 3
+    assert "would make it feasible on this roadmap" in done.result.headline
+    assert (out / "suggested" / "plan.pddl").is_file() and not (out / "plan.pddl").exists()
+    added = yaml.safe_load((out / "suggested" / "landmarks.yaml").read_text())["landmarks"]
+    assert [a["name"] for a in added] == [m["name"] for m in info["landmarks"]]
+    doc = yaml.safe_load(DOOR_ROOM)
+    doc["landmarks"] += added
+    (tmp_path / "door_room.yaml").write_text(yaml.safe_dump(doc))
+    world = build_world(load_scenario(tmp_path / "door_room.yaml").map, 0.0)
+    assert all(world.free.covers(__import__("shapely").Point(a["x"], a["y"])) for a in added)
+    res = CliRunner().invoke(cli, ["build", str(tmp_path / "door_room.yaml"), "--roadmap", str(out / "roadmap.json"),
+                                   "-o", str(tmp_path / "B")])
+    assert res.exit_code == 0, res.output
+    again = run(tmp_path / "B", planner="exact")
+    assert again.exit_code == 0 and again.verdict is not None and again.verdict.label == "VALID"
+    assert again.result.stats["cost"] == pytest.approx(info["cost"], rel=1e-6)
+
+
+def test_suggest_landmarks_is_refused_below_zero_and_absent_without_the_chance_constraint() -> None:
+    from tmpgen.errors import PlannerError
+    from tmpgen.suggest import suggest_landmarks
+    import tmpgen
+
+    with pytest.raises(PlannerError, match=r"^--suggest-landmarks: must be an integer >= 0 of landmarks, got -1$"):
+        run("corridor", suggest=-1)
+    c = tmpgen.compile(tmpgen.load_scenario("corridor"), options=tmpgen.CompileOptions(flavour="numeric", chance=False))
+    assert suggest_landmarks(c) is None  # no chance constraint: every roadmap route is safe

@@ -125,7 +125,8 @@ def _check_depth(data: Any, limit: int) -> None:
 #: build removes an old plan and result, a new result removes old plots.
 BUILD_FILES = ("domain.pddl", "problem.pddl", "names.json", "roadmap.json",
                "ground/domain.pddl", "ground/problem.pddl", "ground/actions.json")
-RESULT_FILES = ("result.json", "plan.pddl", "enhsp.log", "relaxed/plan.pddl", "relaxed/relaxed.json")
+RESULT_FILES = ("result.json", "plan.pddl", "enhsp.log", "relaxed/plan.pddl", "relaxed/relaxed.json",
+                "suggested/suggestion.json", "suggested/landmarks.yaml", "suggested/plan.pddl")
 PLOT_FILES = ("plan.png", "plan.svg", "trace.png", "trace.svg")
 #: What ``tmpgen simulate`` writes.
 SIMULATE_FILES = ("simulate.json", "simulate.png")

@@ -51,7 +51,7 @@ def resolve_inside(value: str, folder: str | Path, *, root: str | Path | None = 
     here = Path(os.path.realpath(folder))
     top = Path(os.path.realpath(folder if root is None else root))
     if bundled is not None and value in bundled and "/" not in value and not Path(value).suffix \
-            and not (here / value).exists():
+            and not (here / value).is_file():
         return Path(os.path.realpath(bundled[value]))
     if os.path.isabs(value):
         raise InputFileError(f"{excerpt(value)} is an absolute path; paths must be relative and stay inside {what} "

@@ -210,6 +210,41 @@ def _relaxed(result: SolveResult, compiled: "Compiled", held: Path | None,
             files if held is not None else {})
 
 
+#: The head of ``suggested/landmarks.yaml``: how to use it (the proof is about this roadmap; a
+#: scenario with more landmarks samples another one).
+LANDMARKS_HOWTO = ("# Landmarks that make a safe plan exist on this build's roadmap (tmpgen solve --suggest-landmarks).\n"
+                   "# Add them to the scenario's landmarks: list and keep the roadmap the proof is about:\n"
+                   "#   tmpgen build SCENARIO --roadmap DIR/roadmap.json -o NEW && tmpgen solve NEW\n"
+                   "# (sampled again, a roadmap of the new scenario may differ.)\n")
+#: Seconds :func:`tmpgen.suggest.suggest_landmarks` may take (the timeout when that is shorter).
+SUGGEST_BUDGET: float = 60.0
+
+
+def _suggested(result: SolveResult, compiled: "Compiled", held: Path | None, count: int,
+               timeout: float | None) -> tuple[SolveResult, dict[str, str]]:
+    """A "no safe plan" with the landmarks that would make one (:func:`tmpgen.suggest.suggest_landmarks`,
+    at most ``count``): said in the headline and the message, written as ``suggested/suggestion.json``
+    (and ``suggested/landmarks.yaml``, the list to paste under ``landmarks:``; ``suggested/plan.pddl``,
+    the verified plan on the scenario with them): never as the result's plan."""
+    import json
+    from dataclasses import replace
+
+    from .suggest import suggest_landmarks
+
+    found = suggest_landmarks(compiled, max_landmarks=count,
+                              timeout=SUGGEST_BUDGET if timeout is None else min(SUGGEST_BUDGET, timeout))
+    if found is None:
+        return result, {}
+    files = {"suggested/suggestion.json": json.dumps(found.to_json(), indent=2) + "\n",
+             "suggested/landmarks.yaml": LANDMARKS_HOWTO + "landmarks:  # after the scenario's own\n" + found.yaml()}
+    if found.plan is not None:
+        files["suggested/plan.pddl"] = found.plan.to_pddl()
+    where = " (suggested/)" if held is not None else ""
+    head = f"{result.headline or result.message}; {found.text()}{where}"
+    return (replace(result, message=f"{result.message}; {found.text()}", headline=head),
+            files if held is not None else {})
+
+
 def _validated(result: SolveResult, target: "Compiled | Path", **execution: Any) -> tuple[SolveResult, "Verdict | None"]:
     """The validator's verdict folded into ``result``; ``execution``: :func:`tmpgen.check.validate.validate`'s
     ``execute``, ``runs``, ``seed``, ``promise``, ``progress``."""
@@ -266,7 +301,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         flavour: str | None = None, belief: str | None = None, battery: str | None = None,
         densify: int = 0, anytime: bool = True, chance: bool | None = None, eta: float | None = None,
         k_sigma: float | None = None, execute: bool = True, runs: int = EXECUTE_RUNS, seed: int = EXECUTE_SEED,
-        promise: float = PROMISE, progress: Progress | None = None) -> RunResult:
+        promise: float = PROMISE, progress: Progress | None = None, suggest: int = 0) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
 
     ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
@@ -282,6 +317,10 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     ``safety.k_sigma``, then at larger ones (:data:`RISK_STEP` up to :data:`RISK_K_MAX`) while
     the validator's path-level collision bound is the only reason the plan fails
     (:func:`_risk_ladder`; docs/validate.md, "Path-level risk").
+
+    ``suggest``: after a "no safe plan" under the chance constraint, place up to that many
+    landmarks where the safe part of the roadmap stops and verify them with the exact planner and
+    the validator (:mod:`tmpgen.suggest`; ``tmpgen solve --suggest-landmarks N``; 0, the default: not tried).
 
     ``progress``: called with the name of each stage as it starts (``"building"``, ``"pre-checks"``,
     ``"ENHSP (anytime round 2)"``, ``"validating"``, ``"executing 200 runs"``; :data:`tmpgen.timing.Progress`,
@@ -303,7 +342,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
                         memory_mb=memory_mb, precheck=precheck, ground=ground, validate=validate, delta=delta,
                         dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery,
                         densify=densify, anytime=anytime, chance=chance, eta=eta, execute=execute, runs=runs,
-                        seed=seed, promise=promise, progress=progress)
+                        seed=seed, promise=promise, progress=progress, suggest=suggest)
             done, tried = None, []
             for k in ladder:
                 done = run(source, **args, k_sigma=k)  # type: ignore[arg-type]
@@ -342,6 +381,8 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         check_promise(promise, "run")
     if isinstance(densify, bool) or not isinstance(densify, int) or densify < 0:
         raise PlannerError(f"--densify: must be an integer >= 0 of poses, got {densify!r}")
+    if isinstance(suggest, bool) or not isinstance(suggest, int) or suggest < 0:
+        raise PlannerError(f"--suggest-landmarks: must be an integer >= 0 of landmarks, got {suggest!r}")
     out = Path(output) if output is not None else None
     from_scenario = isinstance(source, Scenario) or (isinstance(source, (str, Path)) and is_scenario_path(source))
     pair: tuple[Path, Path] | None = None
@@ -445,6 +486,12 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             t3 = time.perf_counter()
             result, extra = _relaxed(result, compiled, held, timeout)
             times = times.plus(relax=time.perf_counter() - t3)
+            if suggest:
+                note("placing landmarks")
+                t4 = time.perf_counter()
+                result, more = _suggested(result, compiled, held, suggest, timeout)
+                extra = {**extra, **more}
+                times = times.plus(suggest=time.perf_counter() - t4)
         times = times.plus(total=time.perf_counter() - started)
         result = replace(result, times=times)
         if held is not None:  # one set: no plan, log, plot or simulation of an earlier run stays

@@ -4,7 +4,8 @@
 the build (compile: sampling, EKF tables, PDDL, UP problem; or the rebuild of a build
 directory from names.json), densify, the pre-checks (battery, roadmap, eta and the exact
 pre-check), the planner, the validation (the execution check inside it separately as
-``execute``), the relaxation of the confidence after a "no safe plan", and the total.  A stage
+``execute``), the relaxation of the confidence after a "no safe plan", the landmark suggestion
+(``suggest``, when asked), and the total.  A stage
 that did not run is None: absent from ``result.json``'s ``times`` block and from the summary,
 never 0.  The stages report their times upward in their return values (:class:`tmpgen.solve.SolveResult`'s
 ``times``, :class:`tmpgen.pipeline.RunResult`'s ``times``).
@@ -47,6 +48,7 @@ class StageTimes:
     validate: float | None = None
     execute: float | None = None
     relax: float | None = None
+    suggest: float | None = None
     total: float | None = None
 
     def __post_init__(self) -> None:

@@ -277,7 +277,7 @@ def _reached(model: Any) -> set[str]:
     return seen
 
 
-def _goal_order(roadmap: Roadmap, world: Any) -> Any:
+def goal_order(roadmap: Roadmap, world: Any) -> Any:
     """Sort key of a pose name: its distance to the goal through the free space (with ``world``,
     :func:`tmpgen.roadmap.sampling.geodesic_to`), then in a straight line, then the name."""
     import numpy as np
@@ -301,7 +301,7 @@ def _to_goal(roadmap: Roadmap, name: str) -> float:
     return math.hypot(nx - gx, ny - gy)
 
 
-def _edges_out(roadmap: Roadmap, inside: Any) -> set[tuple[str, str]]:
+def edges_out(roadmap: Roadmap, inside: Any) -> set[tuple[str, str]]:
     """The roadmap edges (as pose names) from a pose in ``inside`` to one outside it."""
     names = [nd.name for nd in roadmap.nodes]
     return {(names[e.source], names[e.target]) for e in roadmap.edges
@@ -368,8 +368,8 @@ def bottlenecks(model: Any, roadmap: Roadmap, reached: Any, *, world: Any = None
     import shapely
 
     compiled = {(e.source, e.target) for e in model.edges}
-    order = _goal_order(roadmap, world)
-    cands = sorted(_edges_out(roadmap, reached) - compiled, key=lambda st: (order(st[1]), st))
+    order = goal_order(roadmap, world)
+    cands = sorted(edges_out(roadmap, reached) - compiled, key=lambda st: (order(st[1]), st))
     boundary = world.safe.boundary if world is not None else None
     out = []
     for s, t in cands:
@@ -424,8 +424,8 @@ def safe_part(model: "Model", roadmap: Roadmap, scenario: Scenario, world: Any) 
     if model.goal in safe:
         return ""
     near = nearest_to_goal(roadmap, safe)
-    order = _goal_order(roadmap, world)
-    out = sorted(_edges_out(roadmap, safe), key=lambda st: (order(st[1]), st))
+    order = goal_order(roadmap, world)
+    out = sorted(edges_out(roadmap, safe), key=lambda st: (order(st[1]), st))
     parts = []
     for a, b in out[:NAMED_BOTTLENECKS]:
         r = exact_leaves(scenario, roadmap, world, Bottleneck(a, b, math.nan, None), safe[a], float(k))

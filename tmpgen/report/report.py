@@ -269,9 +269,14 @@ def map_files(directory: str | Path) -> dict[str, bytes]:
     ax = fig.axes[0]
     reason = no_plan_reason(d)
     set_title(ax, f"{ax.get_title()}\nno plan: {reason if len(reason) <= 400 else reason[:399] + '…'}", fontsize=8)
-    relaxed = _relaxed_answer(d)
+    relaxed = _answer(d / "relaxed" / "relaxed.json", "relaxed answer")
     if relaxed is not None:
         _draw_relaxed(ax, roadmap, relaxed, d / "relaxed" / "relaxed.json")
+    suggested = _answer(d / "suggested" / "suggestion.json", "landmark suggestion")
+    if suggested is not None:
+        _draw_suggested(ax, suggested, d / "suggested" / "suggestion.json")
+    if relaxed is not None or suggested is not None:
+        ax.legend(loc="best", fontsize=7, framealpha=0.85)
     fig.tight_layout()
     with matplotlib.rc_context({"svg.hashsalt": "tmpgen", "svg.fonttype": "path"}):
         return {f"plan.{fmt}": figure_bytes(fig, fmt) for fmt in ("png", "svg")}
@@ -280,23 +285,25 @@ def map_files(directory: str | Path) -> dict[str, bytes]:
 #: The relaxed plan's path and its bottleneck on an unsolved directory's figure.
 RELAXED_COLOUR = "#e6550d"
 BOTTLENECK_COLOUR = "#cb181d"
+#: Suggested landmarks (:mod:`tmpgen.suggest`).
+SUGGESTED_COLOUR = "#31a354"
 
 
-def _relaxed_answer(d: Path) -> dict[str, Any] | None:
-    """``relaxed/relaxed.json`` (:mod:`tmpgen.relax`: written after "no safe plan"), or None."""
+def _answer(f: Path, what: str) -> dict[str, Any] | None:
+    """The JSON object in ``f`` (``relaxed/relaxed.json``, :mod:`tmpgen.relax`; ``suggested/suggestion.json``,
+    :mod:`tmpgen.suggest`: written after "no safe plan"), or None when there is no such file."""
     from ..errors import InputFileError
     from ..fileio import read_json
     from ..limits import JSON_BYTES
 
-    f = d / "relaxed" / "relaxed.json"
     if not f.is_file():
         return None
     try:
-        info = read_json(f, JSON_BYTES, "relaxed answer")
+        info = read_json(f, JSON_BYTES, what)
     except InputFileError as exc:
         raise ReportError(str(exc)) from None
     if not isinstance(info, dict):
-        raise ReportError(f"{f}: the relaxed answer must be a JSON object, got {type(info).__name__}")
+        raise ReportError(f"{f}: the {what} must be a JSON object, got {type(info).__name__}")
     return info
 
 
@@ -318,7 +325,22 @@ def _draw_relaxed(ax: "Axes", roadmap: Any, info: dict[str, Any], source: Path) 
     ax.add_patch(Circle((bx, by), max(clear, 1e-3), fill=False, edgecolor=BOTTLENECK_COLOUR, linewidth=1.2, zorder=7))
     ax.plot([bx], [by], linestyle="none", marker="X", markersize=9, color=BOTTLENECK_COLOUR, markeredgecolor="black",
             zorder=8, label=f"bottleneck: clearance {clear:.2f} m needs sigma <= {need:.3f} m, the route reaches {got:.3f} m")
-    ax.legend(loc="best", fontsize=7, framealpha=0.85)
+
+
+def _draw_suggested(ax: "Axes", info: dict[str, Any], source: Path) -> None:
+    """The suggested landmarks (stars, named) and where the frontier edge each answers fails."""
+    try:
+        marks = [(str(m["name"]), float(m["x"]), float(m["y"]), float(m["fails_at"][0]), float(m["fails_at"][1]))
+                 for m in info["landmarks"]]
+        verified = bool(info["verified"])
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise ReportError(f"{source}: not a landmark suggestion ({type(exc).__name__}: {exc})") from None
+    label = f"suggested landmarks ({'verified: a safe plan exists with them' if verified else 'NOT verified'})"
+    for i, (name, x, y, fx, fy) in enumerate(marks):
+        ax.plot([fx, x], [fy, y], color=SUGGESTED_COLOUR, linewidth=0.8, linestyle=":", zorder=8)
+        ax.plot([x], [y], linestyle="none", marker="*", markersize=14, color=SUGGESTED_COLOUR,
+                markeredgecolor="black", zorder=9, label=label if i == 0 else None)
+        ax.annotate(name, (x, y), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=9)
 
 
 def write_map_plots(directory: str | Path, out: str | Path | None = None) -> list[Path]:

@@ -803,7 +803,7 @@ def _named(r: _Reader, field: str, value: str, folder: Path, root: Path | None, 
     """:func:`tmpgen.inputs.resolve_inside` with its refusal worded against ``field`` of ``r``'s
     file; ``root`` None (a bundled file): resolved without the policy."""
     if root is None:
-        if bundled is not None and value in bundled and not (folder / value).exists():
+        if bundled is not None and value in bundled and not (folder / value).is_file():
             return Path(os.path.realpath(bundled[value]))
         return Path(os.path.realpath(folder / value))
     try:
