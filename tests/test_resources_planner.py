@@ -8,6 +8,8 @@ run: after a normal end, a timeout, SIGINT, SIGTERM and SIGKILL of tmpgen.
 
 from __future__ import annotations
 
+import re
+
 import json
 import os
 import signal
@@ -115,7 +117,8 @@ def test_setsid_grandchild_after_a_timeout(tmp_path: Path, built: Path, monkeypa
     res = CliRunner().invoke(cli, ["solve", str(built / "domain.pddl"), str(built / "problem.pddl"), "-o", "OUT",
                                    "--java", "./java.sh", "--timeout", "3"])
     assert res.exit_code == 3, res.output
-    assert res.output.startswith("timeout: ENHSP was stopped by the timeout of 3 s")
+    # the pre-checks' time (milliseconds, more under load) comes out of the 3 s budget
+    assert re.match(r"timeout: ENHSP was stopped by the timeout of (3|2\.\d+) s", res.output), res.output
     assert not alive(_grandchild(pidfile))
 
 

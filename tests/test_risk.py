@@ -66,8 +66,9 @@ def test_a_loose_risk_keeps_the_first_plan(tmp_path: Path) -> None:
 
 
 def test_a_tight_risk_raises_k_until_it_is_met_or_no_plan(tmp_path: Path) -> None:
-    """Each try either meets the risk or fails only on it, until the last: the bound falls as k rises."""
-    done = run(_scenario(tmp_path, "{risk: 1.0e-9}"), output=tmp_path / "D", planner="exact")
+    """Each try either meets the risk or fails only on it, until the last: the bound falls as k rises
+    (on one roadmap: ``densify=0``, or a rung whose sampled roadmap has no safe route grows its own)."""
+    done = run(_scenario(tmp_path, "{risk: 1.0e-9}"), output=tmp_path / "D", planner="exact", densify=0)
     note = done.notes[0]
     bounds = [float(x.split("collision bound ")[1]) for x in note.split("; ") if "collision bound" in x]
     assert len(bounds) >= 2 and bounds == sorted(bounds, reverse=True)

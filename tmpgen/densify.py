@@ -25,8 +25,10 @@ It stops when the safe part holds the goal and the reach pre-check passes (a saf
 on the roadmap, up to the horizon: the planner decides), when the budget is spent, or when a
 round adds no pose.  Existing poses keep their names and positions (the new ones are appended),
 so a plan on the densified roadmap is a plan of the same scenario.  Deterministic: the round's
-seed is derived from the scenario's planning seed and the round number.  Nothing happens unless
-asked (budget 0): the bundled roadmaps are those of :func:`tmpgen.roadmap.sampling.sample_roadmap`.
+seed is derived from the scenario's planning seed and the round number.  ``tmpgen solve`` runs it by
+default (:data:`tmpgen.arguments.DENSIFY_POSES` poses within :data:`tmpgen.arguments.DENSIFY_SECONDS`
+seconds of rounds); only a roadmap with no safe route to the goal grows, so a task that has one
+is solved on the roadmap :func:`tmpgen.roadmap.sampling.sample_roadmap` drew.
 """
 
 from __future__ import annotations
@@ -81,6 +83,8 @@ class Densified:
     compiled: Any
     rounds: tuple[DensifyRound, ...]
     budget: int
+    seconds: float | None = None  # the time budget, None: poses only
+    out_of_time: bool = False  # the time budget ended the rounds
 
     @property
     def added(self) -> int:
@@ -97,7 +101,8 @@ class Densified:
         first, last = self.rounds[0], self.rounds[-1]
         state = ("a safe route to the goal exists on the roadmap" if last.goal_safe
                  else f"the goal is still not safely reached (the safe part: {last.safe} poses, nearest {last.nearest})")
-        return (f"densify: {self.added} of {self.budget} poses added in {len(self.rounds) - 1} rounds "
+        cut = f", the {self.seconds:g} s budget ended" if self.out_of_time else ""
+        return (f"densify: {self.added} of {self.budget} poses added in {len(self.rounds) - 1} rounds{cut} "
                 f"({first.poses} -> {last.poses} poses, safely reached {first.safe} -> {last.safe}); {state}")
 
 
@@ -190,9 +195,11 @@ def _regions(compiled: Any, world: Any, frontier: list[tuple[int, int]], safe: d
     return regions
 
 
-def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densified:
+def densify_compiled(compiled: Any, budget: int, *, world: Any = None, seconds: float | None = None) -> Densified:
     """Densify ``compiled``'s roadmap where the safe search stops (module docstring), at most
-    ``budget`` poses; returns the last compiled task (``compiled`` itself when nothing was added)."""
+    ``budget`` poses; returns the last compiled task (``compiled`` itself when nothing was added).
+    ``seconds``: no new round starts once the rounds have taken that long (None: the pose budget
+    alone; a time budget makes the poses added depend on the machine's speed)."""
     from .compiler.compiler import compile
     from .check.precheck import nearest_to_goal, reach_precheck, safe_beliefs
     from .roadmap.sampling import densify
@@ -209,13 +216,15 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
     left = budget
     per_round = max(ROUND_MIN, math.ceil(budget / ROUNDS))
     k = 0
+    start = time.perf_counter()
     while True:
         t0 = time.perf_counter()
         safe = safe_beliefs(compiled.model, compiled.roadmap)
         check = reach_precheck(compiled.model, compiled.roadmap, world=world, safe=safe)
         goal_safe = compiled.model.goal in safe and check.feasible
         near = nearest_to_goal(compiled.roadmap, safe)
-        if goal_safe or left <= 0:
+        out_of_time = seconds is not None and k > 0 and t0 - start >= seconds
+        if goal_safe or left <= 0 or out_of_time:
             rounds.append(DensifyRound(len(compiled.roadmap.nodes), check.reached, len(safe), goal_safe, near, 0,
                                        time.perf_counter() - t0))
             break
@@ -232,4 +241,4 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None) -> Densif
         left -= added
         k += 1
         compiled = compile(sc, roadmap=rm, options=compiled.options, world=world, scenario_path=path)
-    return Densified(compiled, tuple(rounds), budget)
+    return Densified(compiled, tuple(rounds), budget, seconds=seconds, out_of_time=out_of_time)

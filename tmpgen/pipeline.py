@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any, Union
 from .compiler.encoding import DEFAULT_FLAVOUR
 from .errors import ArgumentError, CompileError, PlannerError, ScenarioError, TmpgenError
 from .compiler.manifest import Manifest
-from .arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE
+from .arguments import DENSIFY_POSES, DENSIFY_SECONDS, EXECUTE_RUNS, EXECUTE_SEED, PROMISE
 from .timing import Progress, StageTimes, silent
 
 if TYPE_CHECKING:  # tmpgen.solve loads unified-planning (seconds): imported where a run needs it
@@ -299,14 +299,18 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         memory_mb: int | None = None, precheck: bool = True, ground: bool = True, validate: bool = True,
         delta: float | None = None, dfactor: float | None = None, poses: int | None = None,
         flavour: str | None = None, belief: str | None = None, battery: str | None = None,
-        densify: int = 0, anytime: bool = True, chance: bool | None = None, eta: float | None = None,
+        densify: int | None = None, anytime: bool = True, chance: bool | None = None, eta: float | None = None,
         k_sigma: float | None = None, execute: bool = True, runs: int = EXECUTE_RUNS, seed: int = EXECUTE_SEED,
-        promise: float = PROMISE, progress: Progress | None = None, suggest: int = 0) -> RunResult:
+        promise: float = PROMISE, progress: Progress | None = None, suggest: int = 0,
+        densify_time: float | None = DENSIFY_SECONDS) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
 
     ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
     reach check, :mod:`tmpgen.densify`), up to that many poses are added where the safe search
-    stops before the planner runs (a scenario or a Compiled; 0, the default: the roadmap as sampled).
+    stops before the planner runs, in rounds while they have taken less than ``densify_time``
+    seconds (None: no time budget).  Default (None): :data:`tmpgen.arguments.DENSIFY_POSES` for a
+    scenario (the roadmap tmpgen samples grows where the belief needs it), 0 for a Compiled task
+    or a build directory (their roadmap as given; an explicit budget densifies them too); 0: never.
     ``eta``, ``k_sigma``: the goal bound and the chance constraint's confidence to plan at (a
     scenario is compiled with them; built files must already have them).
     ``execute``, ``runs``, ``seed``, ``promise``: the validator's execution check (``tmpgen solve
@@ -341,7 +345,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             args = dict(output=output, planner=planner, timeout=timeout, params=params, java=java,
                         memory_mb=memory_mb, precheck=precheck, ground=ground, validate=validate, delta=delta,
                         dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery,
-                        densify=densify, anytime=anytime, chance=chance, eta=eta, execute=execute, runs=runs,
+                        densify=densify, densify_time=densify_time, anytime=anytime, chance=chance, eta=eta, execute=execute, runs=runs,
                         seed=seed, promise=promise, progress=progress, suggest=suggest)
             done, tried = None, []
             for k in ladder:
@@ -379,8 +383,11 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         check_runs(runs, "run")
         check_seed(seed, "run")
         check_promise(promise, "run")
-    if isinstance(densify, bool) or not isinstance(densify, int) or densify < 0:
+    if densify is not None and (isinstance(densify, bool) or not isinstance(densify, int) or densify < 0):
         raise PlannerError(f"--densify: must be an integer >= 0 of poses, got {densify!r}")
+    if densify_time is not None and (isinstance(densify_time, bool) or not isinstance(densify_time, (int, float))
+                                     or not densify_time >= 0):
+        raise PlannerError(f"--densify-time: must be seconds >= 0, got {densify_time!r}")
     if isinstance(suggest, bool) or not isinstance(suggest, int) or suggest < 0:
         raise PlannerError(f"--suggest-landmarks: must be an integer >= 0 of landmarks, got {suggest!r}")
     out = Path(output) if output is not None else None
@@ -444,6 +451,9 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
                     if held is not None and not _same_dir(held, pair[1].parent):
                         build_files = rebuilt.files()  # OUT gets the build it was solved from
         densified = None
+        asked = densify is not None
+        if densify is None:
+            densify = DENSIFY_POSES if from_scenario else 0
         if densify:
             if compiled is None or mismatch is not None:
                 raise PlannerError(f"--densify {densify}: needs a scenario or a tmpgen build directory that matches "
@@ -453,9 +463,12 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
 
                 note("densifying")
                 t0 = time.perf_counter()
-                densified = densify_compiled(compiled, densify)
+                densified = densify_compiled(compiled, densify, seconds=densify_time)
                 times = times.plus(densify=time.perf_counter() - t0)
-                if densified.added:
+                # by default the grown roadmap is kept only when it holds a safe route: else the
+                # sampled one is solved, whose pre-check proves "no plan" at once (a grown roadmap
+                # that the safe search does not cross leaves the planner to search until its timeout)
+                if densified.added and (asked or densified.goal_safe):
                     compiled = target = solve_source = densified.compiled
                     build_files = compiled.files()
         planned = solve(solve_source, planner=planner, timeout=timeout, params=params, java=java,  # type: ignore[arg-type]
@@ -475,8 +488,10 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             else:
                 result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "
                                                         "not validated"], skipped=True)
-        if densified is not None:
-            result = replace(result, message=f"{result.message}; {densified.summary()}")
+        if densified is not None and (densified.added or not densified.goal_safe):  # silent when it had nothing to do
+            kept = "" if asked or densified.goal_safe or not densified.added else \
+                " (not kept: solved on the sampled roadmap; --densify N keeps the poses added)"
+            result = replace(result, message=f"{result.message}; {densified.summary()}{kept}")
         if mismatch is not None:  # say so: "no plan exists" may be about files that no longer match
             result = replace(result, message=f"{result.message}; note: the files ran as given, they do not "
                                              f"match their build: {mismatch}")

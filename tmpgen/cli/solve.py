@@ -13,7 +13,7 @@ from typing import Any
 
 import click
 
-from ..arguments import check_memory_mb, check_timeout
+from ..arguments import DENSIFY_POSES, DENSIFY_SECONDS, check_memory_mb, check_timeout
 from ..compiler.encoding import DEFAULT_FLAVOUR
 from ..errors import PlannerError
 from .common import api_option, eta_option, execute_options, k_sigma_option, poses_note, tmpgen_errors
@@ -62,10 +62,12 @@ def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -
 @execute_options
 @click.option("--precheck/--no-precheck", "do_precheck", default=True, show_default=True,
               help="Prove 'no plan' with the battery and eta pre-checks before running the planner.")
-@click.option("--densify", type=click.IntRange(min=0), default=0, show_default=True, metavar="N",
+@click.option("--densify", type=click.IntRange(min=0), default=None, metavar="N",
               help="With the chance constraint: when the roadmap holds no safe route, add up to N poses where the "
-                   "safe search stops, in rounds, before giving up (docs/scenario.md, 'When the roadmap holds "
-                   "no safe route').")
+                   f"safe search stops, in rounds, before giving up (default: {DENSIFY_POSES} from a scenario, 0 for "
+                   "a build directory; 0: never; docs/scenario.md, 'When the roadmap holds no safe route').")
+@click.option("--densify-time", type=click.FloatRange(min=0), default=DENSIFY_SECONDS, show_default=True, metavar="S",
+              help="No densify round starts after S seconds of rounds.")
 @click.option("--suggest-landmarks", "suggest", type=click.IntRange(min=0), default=0, show_default=True, metavar="N",
               help="After 'no safe plan' under the chance constraint: place up to N landmarks on the walls where "
                    "the safe part of the roadmap stops, verified by the exact planner and the validator "
@@ -91,9 +93,10 @@ def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -
 def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, planner: str, timeout: float,
           params: str | None, delta: float | None, dfactor: float | None, flavour: str | None,
           belief: str | None, memory_mb: int | None, do_validate: bool, java: str | None,
-          battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int,
+          battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int | None,
           anytime: bool, pareto: bool, chance: bool | None, eta: float | None, k_sigma: float | None,
-          execute: bool, runs: int, seed: int, promise: float, quiet: bool, suggest: int) -> None:
+          execute: bool, runs: int, seed: int, promise: float, quiet: bool, suggest: int,
+          densify_time: float) -> None:
     """Solve SCENARIO.yaml (built first into -o DIR), a build DIR, or DOMAIN.pddl PROBLEM.pddl.
 
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
@@ -124,7 +127,7 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
                    memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
                    dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
                    anytime=anytime, chance=chance, eta=eta, k_sigma=k_sigma, execute=execute, runs=runs, seed=seed,
-                   promise=promise, progress=display, suggest=suggest)
+                   promise=promise, progress=display, suggest=suggest, densify_time=densify_time)
     if done.compiled is not None and len(inputs) == 1 and is_scenario_path(inputs[0]):
         note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
         if note:
