@@ -100,6 +100,15 @@ def kill_all(proc: subprocess.Popen, me: int, limit: float = 10.0) -> None:
         time.sleep(0.005)
 
 
+def _say(status: Any, line: str) -> bool:
+    """Write ``line`` on the status pipe; False when tmpgen is gone (its end closed: EPIPE)."""
+    try:
+        status.write(line)
+        return True
+    except OSError:
+        return False
+
+
 def main(argv: list[str]) -> int:
     status = os.fdopen(int(argv[1]), "w", buffering=1)
     cleanup, cwd, cmd = argv[2], argv[3] or None, argv[4:]
@@ -117,16 +126,16 @@ def main(argv: list[str]) -> int:
     try:
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, cwd=cwd, start_new_session=True, preexec_fn=preexec)
     except OSError as exc:
-        status.write(f"error {exc.strerror or exc}\n")
+        _say(status, f"error {exc.strerror or exc}\n")
         return 0
     null = os.open(os.devnull, os.O_WRONLY)
     os.dup2(null, 1)
     os.dup2(null, 2)
-    status.write(f"pid {proc.pid}\n")
+    # tmpgen killed while the planner started: the status pipe is broken before its stdin says so
+    died = not _say(status, f"pid {proc.pid}\n")
     sel = selectors.DefaultSelector()
     sel.register(0, selectors.EVENT_READ)
-    died = False
-    while proc.poll() is None:
+    while not died and proc.poll() is None:
         if sel.select(0.05):
             try:
                 data = os.read(0, 1)
@@ -138,10 +147,13 @@ def main(argv: list[str]) -> int:
             sel.unregister(0)
     kill_all(proc, me)
     if not died:
-        status.write(f"exit {proc.returncode}\n")
-        status.close()
+        died = not _say(status, f"exit {proc.returncode}\n")
         try:
-            died = not os.read(0, 1)
+            status.close()
+        except OSError:
+            died = True
+        try:
+            died = died or not os.read(0, 1)
         except OSError:
             died = True
     if died and cleanup:
