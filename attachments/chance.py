@@ -342,7 +342,8 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
                   refs: np.ndarray, segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
                   near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN, bins: int = DEFAULT_BINS,
                   checkpoints: tuple[np.ndarray, ...] | None = None,
-                  sensing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+                  sensing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+                  max_rows: int | None = None, fallback_bins: int = FALLBACK_BINS
                   ) -> list[tuple[np.ndarray, bool, float]]:
     """The constraint of E edges from flat step arrays (the vectorised core of :func:`chance_tables`).
 
@@ -355,6 +356,12 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     ``segments`` (M, 2, 2) the free space's boundary segments; ``checkpoints``: the output of
     :func:`checkpoint_arrays` for these steps (None: check the covariance after each step at
     ``after``, the update included).  Per edge ``(rows, blocked, clearance)`` (module docstring).
+
+    ``max_rows``: an edge whose conditions fall into more than this many groups is regrouped in
+    ``min(bins, fallback_bins)`` sectors (point 4).  A group's row depends only on its own members
+    (the merge is batched over groups, each computed on its own), so deciding this from the group
+    count before the merge gives the rows a second pass over those edges alone would give, without
+    computing their conditions twice or merging groups that are thrown away.
     """
     if not (k_sigma > 0 and math.isfinite(k_sigma)):
         raise AttachmentError(f"k_sigma: must be > 0, got {k_sigma!r}")
@@ -406,7 +413,7 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     c = np.einsum("si,sij,sj->s", v, Sref[st_i], v) - np.einsum("si,sij,sj->s", g, refs[edge_of[st_i]], g)
     h = np.where(dd > 0, np.maximum(dd, 0.0) ** 2 / k2, -1.0) - c
     ang = np.arctan2(u[:, 1], u[:, 0])
-    grp = np.minimum((np.mod(ang, 2 * np.pi) / (2 * np.pi) * bins).astype(np.int64), bins - 1)
+    grp = _sector(ang, bins)
     # far walls: tr(E S_j) <= (far_d_j - r - margin)^2 / k^2 (no far segment: no condition)
     far = np.where(np.isfinite(far_d), (far_d - radius - margin) ** 2 / k2, np.inf)
     Gfar = np.swapaxes(Phi, 1, 2) @ _E @ Phi
@@ -419,16 +426,20 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     all_g = np.concatenate([grp, np.full(len(pts), bins)])
     all_V = np.concatenate([np.stack([g, np.zeros_like(g)], axis=1), Phi[:, :2, :]])
     all_h = np.concatenate([h, hfar])
+    all_a = np.concatenate([ang, np.full(len(pts), np.nan)])  # a wall condition's direction
     if sensing is not None and len(sensing[0]):
         se, sg, sV, sh = _sensing_conditions(F, R, Sstep, Pstep, offsets, n, refs, step_edge, sensing, k2, bins)
         all_e, all_g = np.concatenate([all_e, se]), np.concatenate([all_g, sg])
         all_V, all_h = np.concatenate([all_V, sV]), np.concatenate([all_h, sh])
+        all_a = np.concatenate([all_a, np.full(len(se), np.nan)])
     bad = all_h <= 0
     blocked = np.zeros(E, dtype=bool)
     blocked[all_e[bad]] = True
     ok = ~bad & ~blocked[all_e] & np.isfinite(all_h)
-    all_e, all_g, all_h = all_e[ok], all_g[ok], all_h[ok]
+    all_e, all_g, all_h, all_a = all_e[ok], all_g[ok], all_h[ok], all_a[ok]
     all_V = all_V[ok] / np.sqrt(all_h)[:, None, None]
+    if max_rows is not None:  # too many directions: fewer, wider sectors for these edges
+        all_g = _regroup(all_e, all_g, all_a, E, bins, max_rows, min(bins, fallback_bins))
     key = all_e * (bins + 3) + all_g
     ukeys, inv = np.unique(key, return_inverse=True)
     Gm = _merge(all_V, inv, refs[ukeys // (bins + 3)])
@@ -444,6 +455,28 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
             out.append((np.zeros((0, 6)), True, float(clear_e[e])))
         else:
             out.append((rows[start[e]:start[e + 1]], False, float(clear_e[e])))
+    return out
+
+
+def _sector(ang: np.ndarray, bins: int) -> np.ndarray:
+    """The direction sector (0 .. bins - 1) of each angle [rad]."""
+    return np.minimum((np.mod(ang, 2 * np.pi) / (2 * np.pi) * bins).astype(np.int64), bins - 1)
+
+
+def _regroup(e: np.ndarray, g: np.ndarray, ang: np.ndarray, E: int, bins: int, max_rows: int,
+             fewer: int) -> np.ndarray:
+    """The conditions' groups with the edges that have more than ``max_rows`` groups in ``fewer``
+    sectors: a wall condition (``g < bins``) by its direction ``ang``, the far walls and sensing
+    groups (``bins``, ``bins + 1``, ``bins + 2``) renumbered after the new sectors, as if the edge
+    had been computed with ``bins = fewer`` (the same rows, in the same order)."""
+    count = np.bincount(np.unique(e * (bins + 3) + g) // (bins + 3), minlength=E)
+    redo = (count > max_rows)[e]
+    if not np.any(redo):
+        return g
+    wall, other = redo & (g < bins), redo & (g >= bins)
+    out = g.copy()
+    out[wall] = _sector(ang[wall], fewer)
+    out[other] = g[other] - bins + fewer
     return out
 
 
@@ -651,26 +684,10 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
         sensing_all = tuple(np.concatenate([x[i] for x in sens]) for i in range(3)) + (
             np.concatenate([x[3] for x in sens]).reshape(-1, 3),)
 
-    def core(steps: np.ndarray, offs: np.ndarray, refs_: np.ndarray, bins_: int) -> list[tuple[np.ndarray, bool, float]]:
-        cps = None if noise is None else checkpoint_arrays(Uc[steps], Bc[steps], A_all[steps], R_all[steps], noise, spacing)
-        sensing = None
-        if sensing_all is not None:  # these steps' measurements, their steps renumbered
-            where = np.full(len(Uc), -1, dtype=np.int64)
-            where[steps] = np.arange(len(steps))
-            mine = where[sensing_all[0]] >= 0
-            sensing = (where[sensing_all[0][mine]], sensing_all[1][mine], sensing_all[2][mine], sensing_all[3][mine])
-        return chance_arrays(F_all[steps], R_all[steps], W_all[steps], A_all[steps], offs, refs_, segments,
-                             radius=radius, k_sigma=k_sigma, near=near, margin=margin, bins=bins_, checkpoints=cps,
-                             sensing=sensing)
-
-    res = core(np.arange(len(Uc)), offsets, ref, bins)
-    many = [e for e, (rows, _, _) in enumerate(res) if len(rows) > MAX_ROWS]
-    if many:  # too many directions: fewer, wider sectors for these edges
-        steps = np.concatenate([np.arange(offsets[e], offsets[e + 1]) for e in many])
-        sub_off = np.concatenate([[0], np.cumsum([offsets[e + 1] - offsets[e] for e in many])])
-        again = core(steps, sub_off, ref[many], min(bins, FALLBACK_BINS))
-        for e, redo in zip(many, again):
-            res[e] = redo
+    cps = None if noise is None else checkpoint_arrays(Uc, Bc, A_all, R_all, noise, spacing)
+    res = chance_arrays(F_all, R_all, W_all, A_all, offsets, ref, segments, radius=radius, k_sigma=k_sigma,
+                        near=near, margin=margin, bins=bins, checkpoints=cps, sensing=sensing_all,
+                        max_rows=MAX_ROWS, fallback_bins=FALLBACK_BINS)
     edges = {}
     for kk, r, (rows_e, blocked, clear) in zip(keys, ref, res):
         rows = np.array(rows_e, dtype=float)
