@@ -391,12 +391,7 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     k2 = float(k_sigma) ** 2
     # candidate segments per step: bounding boxes within `near` (exact distances below)
     if len(seg):
-        lo, hi = seg.min(axis=1), seg.max(axis=1)
-        gap = np.maximum(0.0, np.maximum(lo[None] - pts[:, None], pts[:, None] - hi[None]))
-        box = np.hypot(gap[..., 0], gap[..., 1])  # distance to the segment's box <= distance to it
-        thr = box.min(axis=1) + near  # per checkpoint: within `near` beyond the nearest wall's box
-        st_i, sg_i = np.nonzero(box < thr[:, None])
-        far_d = np.where(box < thr[:, None], np.inf, box).min(axis=1)
+        st_i, sg_i, thr, far_d = _candidate_segments(pts, seg, near)
     else:
         st_i = sg_i = np.zeros(0, dtype=np.int64)
         thr = far_d = np.full(len(pts), np.inf)
@@ -456,6 +451,33 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
         else:
             out.append((rows[start[e]:start[e + 1]], False, float(clear_e[e])))
     return out
+
+
+#: Checkpoints per block of the checkpoint x segment distance matrix (keeps its temporaries in cache).
+_BLOCK = 2048
+
+
+def _candidate_segments(pts: np.ndarray, seg: np.ndarray, near: float
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per checkpoint (N, 2) the segments (M, 2, 2) whose bounding box is within ``near`` beyond the
+    nearest box (point 2): ``(checkpoint, segment)`` index pairs, the threshold ``thr`` and
+    ``far_d``, the least box distance of the others; in blocks of :data:`_BLOCK` checkpoints (each
+    row on its own, so the same numbers as one matrix)."""
+    lo, hi = seg.min(axis=1), seg.max(axis=1)
+    st, sg, thr, far = [], [], np.empty(len(pts)), np.empty(len(pts))
+    for b in range(0, len(pts), _BLOCK):
+        p = pts[b:b + _BLOCK]
+        gap = np.maximum(0.0, np.maximum(lo[None] - p[:, None], p[:, None] - hi[None]))
+        box = np.hypot(gap[..., 0], gap[..., 1])  # distance to the segment's box <= distance to it
+        t = box.min(axis=1) + near  # per checkpoint: within `near` beyond the nearest wall's box
+        near_ = box < t[:, None]
+        i, j = np.nonzero(near_)
+        st.append(i + b)
+        sg.append(j)
+        thr[b:b + _BLOCK] = t
+        box[near_] = np.inf
+        far[b:b + _BLOCK] = box.min(axis=1)
+    return np.concatenate(st), np.concatenate(sg), thr, far
 
 
 def _sector(ang: np.ndarray, bins: int) -> np.ndarray:
@@ -535,6 +557,7 @@ def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
     Gtop = G[first]
     cands = [(Bsum, r, False) for r in _RIDGES] + [(Gtop, r, False) for r in _RIDGES]
     cands += [(Y, 0.0, True) for Y in _cover_candidates(V, inv, starts, ref)]
+    P = _quad_monomials(V)
     Gm = np.zeros((K, 3, 3))
     best = np.full(K, np.inf)
     for base, rho, optional in cands:
@@ -546,9 +569,10 @@ def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
             if optional:  # a cover too ill-conditioned to factor (a reference near singular): the others stand
                 continue
             raise
-        lam = _lam_max_2x2(V @ np.swapaxes(Li, 1, 2)[inv])
-        # rounding, on the safe side: of the eigenvalue (1e-12), and of B's factor, whose relative
-        # error grows with B's condition number (bounded above by ||B||_F ||L^-1||_F^2)
+        lam = _lam_quad(P, _sym6(np.swapaxes(Li, 1, 2) @ Li)[inv])
+        # rounding, on the safe side: of the eigenvalue (1e-12), and of B's factor and its inverse
+        # B^-1 = L^-T L^-1, whose relative error grows with B's condition number (bounded above by
+        # ||B||_F ||L^-1||_F^2; _lam_quad's docstring)
         cond = np.sqrt(np.einsum("kij,kij->k", B, B)) * np.einsum("kij,kij->k", Li, Li)
         alpha = np.maximum.reduceat(lam, starts) * (1.0 + 1e-12 + _ROUNDING * cond)
         cand = alpha[:, None, None] * B
@@ -578,26 +602,26 @@ def _cover_candidates(V: np.ndarray, inv: np.ndarray, starts: np.ndarray, ref: n
     scale = np.einsum("kii->k", ref)
     L = np.linalg.cholesky(ref + np.where(scale > 0, 1e-12 * scale, 1.0)[:, None, None] * np.eye(3))
     Linv = np.linalg.inv(L)
-    Vt = V @ L[inv]  # H_i = Vt_i' Vt_i
-    Ht = np.swapaxes(Vt, 1, 2) @ Vt
+    P = _quad_monomials(V @ L[inv])  # Vt_i = V_i L, H_i = Vt_i' Vt_i
+    H6 = (P[:, 0] + P[:, 2]) * _UNDOUBLE  # the entries of H_i (the monomials' off-diagonals are doubled)
     count = np.diff(np.append(starts, len(inv)))
     mu = 1.0 / count[inv].astype(float)
     Y = np.zeros((K, 3, 3))  # the latest cover per group, in ref's coordinates
     act = np.arange(K)  # the groups still updated (a one-member group is done at once)
     out = []
     for it in range(1, max(_COVER_SNAPSHOTS) + 1):
-        w, U = np.linalg.eigh(_group_sum(mu[:, None, None] * Ht, inv, len(act)))
+        w, U = np.linalg.eigh(_group_sum6(mu, H6, inv, len(act)))
         w = np.maximum(w, 1e-12 * np.maximum(w[:, -1:], 1e-300))
         Y[act] = (U * np.sqrt(w)[:, None, :]) @ np.swapaxes(U, 1, 2)
         if it in _COVER_SNAPSHOTS:
             out.append(_cover(Linv, Y))
-        Yih = (U / np.sqrt(np.sqrt(w))[:, None, :]) @ np.swapaxes(U, 1, 2)  # Y^-1/2 with Y = M^1/2
-        lam = _lam_max_2x2(Vt @ Yih[inv])
+        Yi = (U / np.sqrt(w)[:, None, :]) @ np.swapaxes(U, 1, 2)  # Y^-1 with Y = M^1/2
+        lam = _lam_quad(P, _sym6(Yi)[inv])  # lambda_max(Y^-1/2 H_i Y^-1/2) = lambda_max(Vt_i Y^-1 Vt_i')
         top = np.maximum.reduceat(lam, starts)
         # at the optimum every weighted member has the group's largest value: such a group is done
         going = top > (1.0 + _COVER_TOL) * np.bincount(inv, weights=mu * lam, minlength=len(act))
         keep = going[inv]
-        Vt, Ht, mu, inv = Vt[keep], Ht[keep], mu[keep] * lam[keep] ** 2, inv[keep]
+        P, H6, mu, inv = P[keep], H6[keep], mu[keep] * lam[keep] ** 2, inv[keep]
         act = act[going]
         if not len(act):
             break
@@ -619,6 +643,18 @@ def _cover(Linv: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return 0.5 * (B + np.swapaxes(B, 1, 2))
 
 
+#: Halves the doubled off-diagonal coefficients of a :func:`_quad_monomials` form (exactly).
+_UNDOUBLE = np.array([1.0 if i == j else 0.5 for i, j in SYM_INDEX])
+
+
+def _group_sum6(mu: np.ndarray, H6: np.ndarray, inv: np.ndarray, K: int) -> np.ndarray:
+    """:func:`_group_sum` of ``mu_i H_i`` from the six entries ``H6`` (N, 6) of each member."""
+    out = np.empty((K, 3, 3))
+    for c, (i, j) in enumerate(SYM_INDEX):
+        out[:, i, j] = out[:, j, i] = np.bincount(inv, weights=mu * H6[:, c], minlength=K)
+    return out
+
+
 def _group_sum(G: np.ndarray, inv: np.ndarray, K: int) -> np.ndarray:
     """Per group the sum of its members' symmetric 3 x 3 ``G`` (N, 3, 3): (K, 3, 3), by one
     ``bincount`` per upper entry (``np.add.at`` over the blocks took most of the merge's time)."""
@@ -626,6 +662,39 @@ def _group_sum(G: np.ndarray, inv: np.ndarray, K: int) -> np.ndarray:
     for i, j in SYM_INDEX:
         out[:, i, j] = out[:, j, i] = np.bincount(inv, weights=G[:, i, j], minlength=K)
     return out
+
+
+def _quad_monomials(V: np.ndarray) -> np.ndarray:
+    """(N, 3, 6) linear forms of the 2 x 2 ``V M V'`` = ``[[a, b], [b, c]]`` (rows a, b, c) in the
+    six entries ``_sym6(M)`` of a symmetric 3 x 3 ``M``, for (N, 2, 3) ``V``: taken once per member,
+    so each merge candidate costs one gather and one (6,)-dot per member and entry."""
+    x, y = V[:, 0], V[:, 1]
+
+    def form(p: np.ndarray, q: np.ndarray) -> np.ndarray:  # p' M q on (M00, M01, M02, M11, M12, M22)
+        return np.stack([p[:, 0] * q[:, 0], p[:, 0] * q[:, 1] + p[:, 1] * q[:, 0], p[:, 0] * q[:, 2] + p[:, 2] * q[:, 0],
+                         p[:, 1] * q[:, 1], p[:, 1] * q[:, 2] + p[:, 2] * q[:, 1], p[:, 2] * q[:, 2]], axis=1)
+
+    return np.stack([form(x, x), form(x, y), form(y, y)], axis=1)
+
+
+def _sym6(M: np.ndarray) -> np.ndarray:
+    """(K, 6) upper entries (SYM_INDEX order, not doubled) of (K, 3, 3) symmetric ``M``."""
+    return np.stack([M[:, i, j] for i, j in SYM_INDEX], axis=1)
+
+
+def _lam_quad(P: np.ndarray, M6: np.ndarray) -> np.ndarray:
+    """lambda_max(V M V') per member from its :func:`_quad_monomials` ``P`` (N, 3, 6) and its group's
+    ``_sym6(M)`` (N, 6), in closed form as :func:`_lam_max_2x2`.
+
+    Rounding, for ``M = B^-1 = L^-T L^-1`` formed from the Cholesky factor's inverse: every entry of
+    the computed product is within ``3 eps ||L^-1||_F^2`` of the exact one (a 3-term dot product of
+    entries of ``L^-1``), so ``|v' (M + dM) v - v' M v| <= 3 eps ||L^-1||_F^2 |v|^2 <= 3 eps
+    ||L^-1||_F^2 lambda_max(B) v' M v``: a relative error below ``3 eps cond`` with the caller's
+    ``cond = ||B||_F ||L^-1||_F^2 >= lambda_max(B) ||L^-1||_F^2``, and the monomials and the
+    closed-form root add a few ``eps`` more -- inside the caller's ``1e-12 + 64 eps cond``."""
+    abc = np.einsum("nkj,nj->nk", P, M6)
+    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
+    return 0.5 * (a + c) + np.hypot(0.5 * (a - c), b)
 
 
 def _lam_max_2x2(Wm: np.ndarray) -> np.ndarray:
@@ -681,8 +750,8 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
 
     sensing_all = None
     if sens:
-        sensing_all = tuple(np.concatenate([x[i] for x in sens]) for i in range(3)) + (
-            np.concatenate([x[3] for x in sens]).reshape(-1, 3),)
+        sensing_all = (np.concatenate([x[0] for x in sens]), np.concatenate([x[1] for x in sens]),
+                       np.concatenate([x[2] for x in sens]), np.concatenate([x[3] for x in sens]).reshape(-1, 3))
 
     cps = None if noise is None else checkpoint_arrays(Uc, Bc, A_all, R_all, noise, spacing)
     res = chance_arrays(F_all, R_all, W_all, A_all, offsets, ref, segments, radius=radius, k_sigma=k_sigma,

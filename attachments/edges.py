@@ -55,7 +55,7 @@ Tables (all computed once per (edge, delta_trans, dfactor), see :class:`EdgeCach
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -655,3 +655,30 @@ def trace_path(tr0: float, edges: Sequence[EdgeBelief], *, steps: bool = False) 
         else:
             out.append(eb.apply_trace(out[-1]))
     return out
+
+
+def tables_digest(tables: Mapping[tuple[int, int], EdgeBelief]) -> str:
+    """A SHA-256 of everything an edge's tables hold (hex): per edge its key, ``n_steps``, the
+    LFT blocks and its step arrays (every array of its batch, hashed once per batch, and its
+    place in it).  Equal digests mean equal tables, so results computed from them can be cached
+    (``tmpgen.cache``)."""
+    import dataclasses
+    import hashlib
+
+    h = hashlib.sha256(b"tables-1")
+    batches: dict[int, int] = {}
+    for key in sorted(tables):
+        eb = tables[key]
+        b = id(eb._batch)
+        if b not in batches:
+            batches[b] = len(batches)
+            st = eb._batch.arrays
+            for f in dataclasses.fields(st):
+                a = getattr(st, f.name)
+                h.update(f.name.encode() + (b"-" if a is None else repr((a.dtype.str, a.shape)).encode()))
+                if a is not None:
+                    h.update(np.ascontiguousarray(a).tobytes())
+        h.update(repr((key, batches[b], eb._offset, eb.n_steps, eb.aligned)).encode())
+        for m in (eb.A, eb.B, eb.C, eb.D):
+            h.update(np.ascontiguousarray(m, dtype=float).tobytes())
+    return h.hexdigest()

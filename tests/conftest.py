@@ -23,6 +23,15 @@ if _TESTS not in sys.path:
     sys.path.insert(0, _TESTS)
 
 
+@pytest.fixture(autouse=True)
+def _no_user_cache(monkeypatch: pytest.MonkeyPatch, tmp_path_factory: pytest.TempPathFactory) -> None:
+    """No test reads or writes the user's cache (``tmpgen.cache``): it is off (``TMPGEN_CACHE=0``,
+    inherited by the CLI subprocesses) and pointed at a temporary directory should a test turn it
+    on (tests/test_cache.py does, with its own directory)."""
+    monkeypatch.setenv("TMPGEN_CACHE", "0")
+    monkeypatch.setenv("TMPGEN_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "tmpgen-cache"))
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     from tmpgen.errors import PlannerError
     from tmpgen.planners.runner import find_java

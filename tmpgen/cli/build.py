@@ -14,7 +14,7 @@ from typing import Any
 
 import click
 
-from .common import eta_option, k_sigma_option, poses_note, tmpgen_errors
+from .common import eta_option, k_sigma_option, no_cache_option, poses_note, tmpgen_errors
 
 
 @click.command()
@@ -52,6 +52,7 @@ from .common import eta_option, k_sigma_option, poses_note, tmpgen_errors
               help="Portable output profile (docs/encoding.md): problem :objects, numbers to 6 significant "
                    "digits (the belief error is printed), no always-true goal, metric total-time (PDDL+) "
                    "or none (numeric).")
+@no_cache_option
 @tmpgen_errors
 def build(scenario: str, output: str, roadmap_path: str | None, delta: float | None, dfactor: float | None,
           eta: float | None, k_sigma: float | None, horizon: float | None, poses: int | None, seed: int | None,

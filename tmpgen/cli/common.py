@@ -146,3 +146,18 @@ def execute_options(func: Callable[..., Any]) -> Callable[..., Any]:
     for option in reversed(options):
         func = option(func)
     return func
+
+
+def _no_cache(ctx: click.Context, param: click.Parameter, value: bool) -> bool:
+    if value:  # off for the whole command: the context exits with it
+        from ..cache import disabled
+
+        ctx.with_resource(disabled())
+    return value
+
+
+#: ``--no-cache``: neither read nor write tmpgen's build cache (tmpgen.cache; also TMPGEN_CACHE=0).
+no_cache_option = click.option(
+    "--no-cache", is_flag=True, expose_value=False, callback=_no_cache,
+    help="Do not read or write the build cache (the chance rows by content hash under $XDG_CACHE_HOME/tmpgen; "
+         "also TMPGEN_CACHE=0; docs/solve.md).")

@@ -16,7 +16,7 @@ import click
 from ..arguments import check_memory_mb, check_timeout
 from ..compiler.encoding import DEFAULT_FLAVOUR
 from ..errors import PlannerError
-from .common import api_option, eta_option, execute_options, k_sigma_option, poses_note, tmpgen_errors
+from .common import api_option, eta_option, execute_options, k_sigma_option, no_cache_option, poses_note, tmpgen_errors
 
 
 def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
@@ -83,6 +83,7 @@ def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -
               help="No progress display on stderr (it is shown only when stderr is a terminal; the summary "
                    "line on stdout stays).")
 @click.pass_context
+@no_cache_option
 @tmpgen_errors
 def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, planner: str, timeout: float,
           params: str | None, delta: float | None, dfactor: float | None, flavour: str | None,
