@@ -7,6 +7,9 @@ import math
 import numpy as np
 import pytest
 import shapely
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from tmpgen.attachments import AttachmentError
 from tmpgen.attachments.chance import (
@@ -280,3 +283,94 @@ def test_merged_row_is_near_the_smallest_cover():
         w = np.linalg.eigvalsh((h.T * mu) @ h)
         lower = float(np.sum(np.sqrt(np.maximum(w, 0.0)))) ** 2
         assert lower * (1 - 1e-9) <= val[k] <= 1.04 * lower, k
+
+
+def _merge_one_group(V: np.ndarray, ref: np.ndarray) -> tuple[float, np.ndarray, float, float]:
+    """The merge of one group written out plainly, member by member (the oracle of the batched
+    ``_merge``; module docstring, point 4): the candidates ``sum G_i`` and ``G_top`` with every ridge,
+    the covers after the weight updates of ``_COVER_SNAPSHOTS``, each scaled by
+    ``alpha = max_i lambda_max(B^-1 G_i)`` (a 3 x 3 eigensolver per member) and the rounding
+    allowance; returns the kept row's value at ``ref``, the row, the runner-up's relative gap and
+    the kept candidate's condition bound (``cond``)."""
+    from tmpgen.attachments import chance as ch
+
+    G = [v.T @ v for v in V]
+    top = G[int(np.argmax([np.trace(g @ ref) for g in G]))]
+    cands = [(b + (rho * np.trace(b) + 1e-300) * np.eye(3), False) for b in (sum(G), top) for rho in ch._RIDGES]
+    L = np.linalg.cholesky(ref + (1e-12 * np.trace(ref) if np.trace(ref) > 0 else 1.0) * np.eye(3))
+    Linv = np.linalg.inv(L)
+    Vt = [v @ L for v in V]
+    mu = np.full(len(V), 1.0 / len(V))
+    covers = []
+    for it in range(1, max(ch._COVER_SNAPSHOTS) + 1):
+        w, U = np.linalg.eigh(sum(m * (vt.T @ vt) for m, vt in zip(mu, Vt)))
+        w = np.maximum(w, 1e-12 * max(w[-1], 1e-300))
+        Y = U @ np.diag(np.sqrt(w)) @ U.T
+        if it in ch._COVER_SNAPSHOTS:
+            covers.append(Y)
+        Yi = np.linalg.inv(Y)
+        lam = np.array([np.linalg.eigvalsh(vt @ Yi @ vt.T)[-1] for vt in Vt])
+        if lam.max() <= (1.0 + ch._COVER_TOL) * float(mu @ lam):
+            break
+        mu = mu * lam ** 2
+        mu = mu / mu.sum()
+    covers += [Y] * (len(ch._COVER_SNAPSHOTS) - len(covers))
+    for Yc in covers:
+        B = Linv.T @ (Yc + ch._COVER_RIDGE * np.trace(Yc) * np.eye(3)) @ Linv
+        cands.append((0.5 * (B + B.T), True))
+    vals = []
+    for B, optional in cands:
+        try:
+            Li = np.linalg.inv(np.linalg.cholesky(B))
+        except np.linalg.LinAlgError:
+            if optional:
+                continue
+            raise
+        Bi = Li.T @ Li
+        cond = np.linalg.norm(B) * np.sum(Li * Li)
+        alpha = max(np.linalg.eigvalsh(v @ Bi @ v.T)[-1] for v in V) * (1.0 + 1e-12 + ch._ROUNDING * cond)
+        vals.append((float(np.trace(alpha * B @ ref)), alpha * B, float(cond)))
+    vals.sort(key=lambda x: x[0])
+    gap = (vals[1][0] - vals[0][0]) / vals[0][0] if len(vals) > 1 else np.inf
+    return vals[0][0], vals[0][1], gap, vals[0][2]
+
+
+_member = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(groups=st.lists(st.tuples(hnp.arrays(float, st.tuples(st.integers(1, 10), st.just(2), st.just(3)), elements=_member),
+                                 hnp.arrays(float, (3, 3), elements=_member), st.booleans()),
+                       min_size=1, max_size=6),
+       seed=st.integers(0, 2 ** 16))
+def test_batched_merge_equals_the_plain_one(groups, seed):
+    """The batched merge (members of all groups at once, shuffled, by ``bincount``, ``reduceat``
+    and the precomputed quadratic monomials) against :func:`_merge_one_group`, group by group, on
+    Hypothesis' inputs (rank-1 and rank-2 members, any reference).  Tolerance: both compute
+    ``alpha`` to the rounding of ``B``'s factor, ``eps cond`` relative, and both add
+    ``1e-12 + 64 eps cond`` for it (module docstring, point 4), so they agree within
+    ``1e-9 + 2 * 64 eps cond``: the row's value at the reference, and the row itself (against its
+    largest entry, 100x that) unless two candidates are within 1e-6 of each other (then either is
+    the merge's choice)."""
+    from tmpgen.attachments.chance import _ROUNDING
+    from tmpgen.attachments.chance import _merge
+
+    Vs, refs = [], []
+    for V, A, rank1 in groups:
+        V = V.copy()
+        if rank1:
+            V[:, 1] = 0.0
+        assume(np.all(np.linalg.norm(V.reshape(len(V), -1), axis=1) > 1e-2))
+        Vs.append(V)
+        refs.append(A @ A.T + 1e-3 * np.eye(3))
+    inv = np.concatenate([np.full(len(V), k) for k, V in enumerate(Vs)])
+    V = np.concatenate(Vs)
+    perm = np.random.default_rng(seed).permutation(len(inv))
+    ref = np.stack(refs)
+    Gm = _merge(V[perm], inv[perm], ref)
+    for k, (Vk, r) in enumerate(zip(Vs, refs)):
+        val, row, gap, cond = _merge_one_group(Vk, r)
+        tol = 1e-9 + 2 * _ROUNDING * cond
+        assert abs(np.trace(Gm[k] @ r) - val) <= tol * val, k
+        if gap > 1e-6:
+            assert np.abs(Gm[k] - row).max() <= 100 * tol * np.abs(row).max(), k
