@@ -76,6 +76,9 @@ class SolveResult:
     #: the whole reason
     headline: str | None = None
     times: StageTimes = field(default_factory=StageTimes, compare=False)
+    #: which planner produced ``plan`` when not ``planner`` (``"exact pre-check"``: its plan had the
+    #: lower J, :func:`_best_of`); result.json's ``plan_source`` says it either way
+    plan_source: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.status, Status):
@@ -138,6 +141,7 @@ class SolveResult:
             "execution": self.execution,
             **({"anytime": dict(self.anytime)} if self.anytime is not None else {}),
             "times": self.times.to_json(),
+            "plan_source": (self.plan_source or self.planner) if plan else None,
         }
 
 
@@ -505,11 +509,12 @@ def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str |
     # lifted numeric files (ground=False) get them lazily
     if (model is not None and model.chance and model.options.belief == "covariance"
             and model.options.flavour == "numeric" and not ground):
-        return _enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path, note)
+        return _best_of(_enhsp_chance_rows(inputs, model, engine_params, timeout, through_up, m, java_path, note),
+                        found, inputs)
     # the text rides on the problem (per call): a Compiled's TmpgenProblem brings its own
     problem = inputs.compiled.up_problem if inputs.compiled is not None else PddlText(inputs.domain, inputs.problem)
     note("ENHSP")
-    return _enhsp_once(problem, engine_params, timeout, through_up, m, java_path)
+    return _best_of(_enhsp_once(problem, engine_params, timeout, through_up, m, java_path), found, inputs)
 
 
 def _enhsp_chance_rows(inputs: Any, model: Any, engine_params: dict[str, Any], timeout: float | None,
@@ -712,24 +717,64 @@ EXACT_PRECHECK_EPSILON = 0.1
 
 
 def _best_of(res: SolveResult, found: Any, inputs: _Inputs) -> SolveResult:
-    """The better of the anytime loop's result and the exact pre-check's plan ``found`` (an
-    :class:`~tmpgen.planners.exact.ExactResult`, or None) on the task's own cost ``J = distance +
-    w trace``, the one both minimise: the plan returned is the best tmpgen holds (issue 26).  The
-    exact plan replaces ENHSP's only when its J is lower by more than rounding (1e-9 relative)."""
-    mine = (res.anytime or {}).get("cost")
-    if found is None or found.plan is None or res.status is not Status.SOLVED or mine is None:
+    """The better of ENHSP's result (the anytime loop's, one run's, the chance-rows rounds') and the
+    exact pre-check's plan ``found`` (an :class:`~tmpgen.planners.exact.ExactResult`, or None) on
+    the task's own cost ``J = distance + w trace``, the one both minimise: the plan returned is the
+    best tmpgen holds (issue 26, point 5).  ENHSP's J is the anytime loop's record, else its walk
+    costed on the compiled numbers (:func:`tmpgen.planners.guide.walk_cost`, the exact search's
+    own).  The exact plan replaces ENHSP's only when its J is lower by more than rounding (1e-9
+    relative); ``plan_source`` (result.json) then says ``exact pre-check``.  The caller validates
+    whichever plan is returned like any other (:func:`tmpgen.pipeline.run`).  When ENHSP ran out of
+    time without a plan, the pre-check's plan is the best tmpgen holds: the result is SOLVED with it,
+    and the message keeps ENHSP's timeout."""
+    if found is None or found.plan is None:
         return res
+    if res.status is Status.TIMEOUT:
+        return _with_exact_plan(res, found, inputs, f"{res.message}; returned the exact pre-check's plan "
+                                                    f"(J {found.cost:.6g})")
+    if res.status is not Status.SOLVED or res.plan is None:
+        return res
+    mine = (res.anytime or {}).get("cost")
+    if mine is None:
+        mine = _enhsp_cost(res, found, inputs)
+        if mine is None:
+            return res
     if not found.cost < mine * (1 - 1e-9):
         return res
+    if res.anytime is not None:
+        res = replace(res, anytime={**res.anytime, "returned": "exact pre-check", "enhsp_cost": mine})
+    return _with_exact_plan(res, found, inputs, f"{res.message}; returned the exact pre-check's plan instead: "
+                                                f"J {found.cost:.6g} < ENHSP's {mine:.6g}")
+
+
+def _with_exact_plan(res: SolveResult, found: Any, inputs: _Inputs, message: str) -> SolveResult:
+    """``res`` SOLVED with the exact pre-check's plan ``found`` in place of ENHSP's (its path, trace,
+    cost; ENHSP's events, waits and final state belong to ENHSP's plan and go)."""
     from .planners.up_plan import to_up_plan
 
     c = inputs.compiled
     up_plan = to_up_plan(c.up_problem, found.plan) if c is not None else None
-    return replace(res, plan=found.plan, up_plan=up_plan, trace_at_goal=found.trace, final_state={},
+    return replace(res, status=Status.SOLVED, plan=found.plan, up_plan=up_plan, trace_at_goal=found.trace, final_state={},
                    path=path_of(found.plan, inputs.manifest), stats={**res.stats, "cost": found.cost},
-                   anytime={**(res.anytime or {}), "returned": "exact pre-check", "enhsp_cost": mine},
-                   message=f"{res.message}; returned the exact pre-check's plan instead: J {found.cost:.6g} < "
-                           f"ENHSP's {mine:.6g}")
+                   plan_source="exact pre-check", events=(), waits=(), message=message)
+
+
+def _enhsp_cost(res: SolveResult, found: Any, inputs: _Inputs) -> float | None:
+    """J of ENHSP's plan on the compiled task (None: no compiled task, or a plan that is not a
+    walk of its edges: then it is not compared)."""
+    c = inputs.compiled
+    if c is None or res.plan is None:
+        return None
+    from .planners.exact import compiled_problem
+    from .planners.guide import walk_cost
+
+    problem = compiled_problem(c)
+    path = [(str(s.args[0]), str(s.args[1])) for s in res.plan.steps if s.action == "goto_waypoint" and len(s.args) == 2]
+    try:
+        dist, trace = walk_cost(problem, path)
+    except PlannerError:
+        return None
+    return dist + problem.trace_weight * trace
 
 
 def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult | None, Any]:

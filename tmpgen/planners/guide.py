@@ -325,8 +325,14 @@ def _linear(coef: Sequence[float]) -> Any:
 
 def path_cost(guide: Guide, path: Sequence[tuple[str, str]]) -> tuple[float, float]:
     """``(distance, goal trace)`` of a walk given as (source, target) waypoint names, on the
-    guide's exact problem (the compiled numbers, applied edge by edge from Sigma0)."""
-    p = guide.problem
+    guide's exact problem (:func:`walk_cost`)."""
+    return walk_cost(guide.problem, path)
+
+
+def walk_cost(p: Any, path: Sequence[tuple[str, str]]) -> tuple[float, float]:
+    """``(distance, goal trace)`` of a walk given as (source, target) waypoint names, on the
+    exact problem ``p`` (a :class:`~tmpgen.planners.exact.ExactProblem`: the compiled numbers, applied
+    edge by edge from Sigma0)."""
     index = {name.lower(): i for i, name in enumerate(p.node_names)}
     by_key = {(t.source, t.target): t for t in p.transitions}
     sigma = np.asarray(p.sigma0, dtype=float)
