@@ -668,13 +668,11 @@ def _quad_monomials(V: np.ndarray) -> np.ndarray:
     """(N, 3, 6) linear forms of the 2 x 2 ``V M V'`` = ``[[a, b], [b, c]]`` (rows a, b, c) in the
     six entries ``_sym6(M)`` of a symmetric 3 x 3 ``M``, for (N, 2, 3) ``V``: taken once per member,
     so each merge candidate costs one gather and one (6,)-dot per member and entry."""
-    x, y = V[:, 0], V[:, 1]
-
-    def form(p: np.ndarray, q: np.ndarray) -> np.ndarray:  # p' M q on (M00, M01, M02, M11, M12, M22)
-        return np.stack([p[:, 0] * q[:, 0], p[:, 0] * q[:, 1] + p[:, 1] * q[:, 0], p[:, 0] * q[:, 2] + p[:, 2] * q[:, 0],
-                         p[:, 1] * q[:, 1], p[:, 1] * q[:, 2] + p[:, 2] * q[:, 1], p[:, 2] * q[:, 2]], axis=1)
-
-    return np.stack([form(x, x), form(x, y), form(y, y)], axis=1)
+    out = np.empty((len(V), 3, 6))
+    for r, (p, q) in enumerate(((V[:, 0], V[:, 0]), (V[:, 0], V[:, 1]), (V[:, 1], V[:, 1]))):
+        for c, (i, j) in enumerate(SYM_INDEX):  # p' M q on (M00, M01, M02, M11, M12, M22)
+            out[:, r, c] = p[:, i] * q[:, i] if i == j else p[:, i] * q[:, j] + p[:, j] * q[:, i]
+    return out
 
 
 def _sym6(M: np.ndarray) -> np.ndarray:
@@ -757,23 +755,33 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
     res = chance_arrays(F_all, R_all, W_all, A_all, offsets, ref, segments, radius=radius, k_sigma=k_sigma,
                         near=near, margin=margin, bins=bins, checkpoints=cps, sensing=sensing_all,
                         max_rows=MAX_ROWS, fallback_bins=FALLBACK_BINS)
+    lmax = _max_eigs([rows_e for rows_e, _, _ in res])
     edges = {}
-    for kk, r, (rows_e, blocked, clear) in zip(keys, ref, res):
+    for kk, r, (rows_e, blocked, clear), lm in zip(keys, ref, res, lmax):
         rows = np.array(rows_e, dtype=float)
         rows.setflags(write=False)
         r = np.array(r)
         r.setflags(write=False)
-        tb = 0.0 if blocked else (math.inf if not len(rows) else 1.0 / _max_eig(rows))
+        tb = 0.0 if blocked else (math.inf if not len(rows) else 1.0 / lm)
         edges[kk] = EdgeChance(rows=rows, trace_bound=tb, blocked=blocked, reference=r, clearance=clear)
     return ChanceTables(edges, float(k_sigma), float(near), float(margin), float(radius))
 
 
-def _max_eig(rows: np.ndarray) -> float:
-    """max over rows of lambda_max of the symmetric matrix the row stands for."""
-    G = np.zeros((len(rows), 3, 3))
+def _max_eigs(rows: list[np.ndarray]) -> np.ndarray:
+    """Per edge the largest over its rows of lambda_max of the symmetric matrix each row stands for
+    (nan without rows), one batched eigensolver for all edges."""
+    n = np.array([len(r) for r in rows], dtype=np.int64)
+    out = np.full(len(rows), np.nan)
+    if not n.sum():
+        return out
+    R = np.concatenate([np.asarray(r, dtype=float).reshape(-1, 6) for r in rows])
+    G = np.zeros((len(R), 3, 3))
     for c, (i, j) in enumerate(SYM_INDEX):
-        G[:, i, j] = G[:, j, i] = rows[:, c] / _MULT[c]
-    return float(np.linalg.eigvalsh(G)[:, -1].max())
+        G[:, i, j] = G[:, j, i] = R[:, c] / _MULT[c]
+    lam = np.linalg.eigvalsh(G)[:, -1]
+    has = n > 0
+    out[has] = np.maximum.reduceat(lam, np.concatenate([[0], np.cumsum(n)[:-1]])[has])
+    return out
 
 
 def live_edges(chance: ChanceTables, floors: Mapping[tuple[int, int], np.ndarray], start: int,

@@ -807,7 +807,8 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     if r.solved:
         return None, r
     return SolveResult(status=Status.UNSOLVABLE, planner="pre-check", wall_time=time.monotonic() - t0,
-                       message=no_plan_message(compiled, f"exact pre-check, {r.expanded} labels expanded", r.reason)), None
+                       message=no_plan_message(compiled, f"exact pre-check, {r.expanded} labels expanded",
+                                               r.reason or "the search ended without a plan")), None
 
 
 def no_plan_message(compiled: Any, kind: str, reason: str, *, rows: bool = True) -> str:
