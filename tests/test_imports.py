@@ -91,7 +91,7 @@ def test_no_import_cycle_in_tmpgen():
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("attachments", ("tmpgen.attachments",)),  # the numpy-only EKF library (attachments/)
     ("core", ("tmpgen.errors", "tmpgen.limits", "tmpgen.text", "tmpgen.names", "tmpgen.inputs", "tmpgen.arguments",
-              "tmpgen.fileio", "tmpgen.graph", "tmpgen.stats", "tmpgen.plan", "tmpgen.timing")),
+              "tmpgen.fileio", "tmpgen.graph", "tmpgen.stats", "tmpgen.plan", "tmpgen.timing", "tmpgen.cache")),
     ("scenario", ("tmpgen.scenario",)),
     ("roadmap", ("tmpgen.roadmap",)),
     ("belief", ("tmpgen.belief",)),
