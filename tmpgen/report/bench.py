@@ -3,7 +3,8 @@
 Every run is one end-to-end pipeline in this process, timed stage by stage:
 
 * **build**: ``compile(scenario, options)`` (sampling, EKF tables, templates), the unified-planning
-  problem (``Compiled.problem``) and the files (``Compiled.write`` into a temporary directory);
+  problem (``Compiled.problem``) and the files (``Compiled.write`` into a temporary directory),
+  with the build cache off (a first build's time);
 * **solve**: :func:`tmpgen.solve.solve` with the defaults of ``tmpgen solve`` (ENHSP, the
   flavour's default parameters, ``-delta`` = the compile Delta) or the exact planner;
 * **validate**: :func:`tmpgen.check.validate.validate` (PDDL+ replay + continuous model + the execution
@@ -268,12 +269,16 @@ def _scenario(case: Case) -> Any:
 
 
 def _build(case: Case, workdir: str) -> Any:
+    """The case's build, cold: the build cache (:mod:`tmpgen.cache`) is off, so the bench's build
+    time is a first build's, whatever ran before."""
+    from ..cache import disabled
     from ..compiler.compiler import CompileOptions, compile
     from ..scenario.scenario import resolve_scenario_path
 
-    compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief,
-                                                               chance=case.chance),
-                       scenario_path=str(resolve_scenario_path(case.scenario)))
+    with disabled():
+        compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief,
+                                                                   chance=case.chance),
+                           scenario_path=str(resolve_scenario_path(case.scenario)))
     _ = compiled.problem  # the UP problem is part of the build
     compiled.write(workdir)
     return compiled
