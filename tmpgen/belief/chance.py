@@ -92,9 +92,9 @@ _FIELDS = ("keys", "nrows", "rows", "trace_bound", "blocked", "reference", "clea
 def _cache_key(scenario: Scenario, roadmap: Roadmap, tables: Mapping[tuple[int, int], EdgeBelief], k: float,
                noise: tuple[float, float, float], segments: np.ndarray) -> str:
     """The content hash :func:`roadmap_chance` caches under (its docstring)."""
-    from ..attachments import chance as lib, edges, priors
+    from ..attachments import batch, chance as lib, edges, priors
 
-    code = cache.source_digest([__file__, lib.__file__, priors.__file__, edges.__file__])
+    code = cache.source_digest([__file__, lib.__file__, priors.__file__, edges.__file__, batch.__file__])
     numbers = repr((k, noise, float(scenario.robot.radius), int(scenario.planning.seed), int(roadmap.start),
                     len(roadmap.nodes), np.__version__))
     return cache.digest("chance-1", code, numbers, np.asarray(scenario.belief.Sigma0, dtype=float).tobytes(),
