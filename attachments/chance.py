@@ -342,7 +342,8 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
                   refs: np.ndarray, segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
                   near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN, bins: int = DEFAULT_BINS,
                   checkpoints: tuple[np.ndarray, ...] | None = None,
-                  sensing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+                  sensing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+                  max_rows: int | None = None, fallback_bins: int = FALLBACK_BINS
                   ) -> list[tuple[np.ndarray, bool, float]]:
     """The constraint of E edges from flat step arrays (the vectorised core of :func:`chance_tables`).
 
@@ -355,6 +356,12 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     ``segments`` (M, 2, 2) the free space's boundary segments; ``checkpoints``: the output of
     :func:`checkpoint_arrays` for these steps (None: check the covariance after each step at
     ``after``, the update included).  Per edge ``(rows, blocked, clearance)`` (module docstring).
+
+    ``max_rows``: an edge whose conditions fall into more than this many groups is regrouped in
+    ``min(bins, fallback_bins)`` sectors (point 4).  A group's row depends only on its own members
+    (the merge is batched over groups, each computed on its own), so deciding this from the group
+    count before the merge gives the rows a second pass over those edges alone would give, without
+    computing their conditions twice or merging groups that are thrown away.
     """
     if not (k_sigma > 0 and math.isfinite(k_sigma)):
         raise AttachmentError(f"k_sigma: must be > 0, got {k_sigma!r}")
@@ -384,12 +391,7 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     k2 = float(k_sigma) ** 2
     # candidate segments per step: bounding boxes within `near` (exact distances below)
     if len(seg):
-        lo, hi = seg.min(axis=1), seg.max(axis=1)
-        gap = np.maximum(0.0, np.maximum(lo[None] - pts[:, None], pts[:, None] - hi[None]))
-        box = np.hypot(gap[..., 0], gap[..., 1])  # distance to the segment's box <= distance to it
-        thr = box.min(axis=1) + near  # per checkpoint: within `near` beyond the nearest wall's box
-        st_i, sg_i = np.nonzero(box < thr[:, None])
-        far_d = np.where(box < thr[:, None], np.inf, box).min(axis=1)
+        st_i, sg_i, thr, far_d = _candidate_segments(pts, seg, near)
     else:
         st_i = sg_i = np.zeros(0, dtype=np.int64)
         thr = far_d = np.full(len(pts), np.inf)
@@ -406,7 +408,7 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     c = np.einsum("si,sij,sj->s", v, Sref[st_i], v) - np.einsum("si,sij,sj->s", g, refs[edge_of[st_i]], g)
     h = np.where(dd > 0, np.maximum(dd, 0.0) ** 2 / k2, -1.0) - c
     ang = np.arctan2(u[:, 1], u[:, 0])
-    grp = np.minimum((np.mod(ang, 2 * np.pi) / (2 * np.pi) * bins).astype(np.int64), bins - 1)
+    grp = _sector(ang, bins)
     # far walls: tr(E S_j) <= (far_d_j - r - margin)^2 / k^2 (no far segment: no condition)
     far = np.where(np.isfinite(far_d), (far_d - radius - margin) ** 2 / k2, np.inf)
     Gfar = np.swapaxes(Phi, 1, 2) @ _E @ Phi
@@ -419,16 +421,20 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     all_g = np.concatenate([grp, np.full(len(pts), bins)])
     all_V = np.concatenate([np.stack([g, np.zeros_like(g)], axis=1), Phi[:, :2, :]])
     all_h = np.concatenate([h, hfar])
+    all_a = np.concatenate([ang, np.full(len(pts), np.nan)])  # a wall condition's direction
     if sensing is not None and len(sensing[0]):
         se, sg, sV, sh = _sensing_conditions(F, R, Sstep, Pstep, offsets, n, refs, step_edge, sensing, k2, bins)
         all_e, all_g = np.concatenate([all_e, se]), np.concatenate([all_g, sg])
         all_V, all_h = np.concatenate([all_V, sV]), np.concatenate([all_h, sh])
+        all_a = np.concatenate([all_a, np.full(len(se), np.nan)])
     bad = all_h <= 0
     blocked = np.zeros(E, dtype=bool)
     blocked[all_e[bad]] = True
     ok = ~bad & ~blocked[all_e] & np.isfinite(all_h)
-    all_e, all_g, all_h = all_e[ok], all_g[ok], all_h[ok]
+    all_e, all_g, all_h, all_a = all_e[ok], all_g[ok], all_h[ok], all_a[ok]
     all_V = all_V[ok] / np.sqrt(all_h)[:, None, None]
+    if max_rows is not None:  # too many directions: fewer, wider sectors for these edges
+        all_g = _regroup(all_e, all_g, all_a, E, bins, max_rows, min(bins, fallback_bins))
     key = all_e * (bins + 3) + all_g
     ukeys, inv = np.unique(key, return_inverse=True)
     Gm = _merge(all_V, inv, refs[ukeys // (bins + 3)])
@@ -444,6 +450,55 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
             out.append((np.zeros((0, 6)), True, float(clear_e[e])))
         else:
             out.append((rows[start[e]:start[e + 1]], False, float(clear_e[e])))
+    return out
+
+
+#: Checkpoints per block of the checkpoint x segment distance matrix (keeps its temporaries in cache).
+_BLOCK = 2048
+
+
+def _candidate_segments(pts: np.ndarray, seg: np.ndarray, near: float
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per checkpoint (N, 2) the segments (M, 2, 2) whose bounding box is within ``near`` beyond the
+    nearest box (point 2): ``(checkpoint, segment)`` index pairs, the threshold ``thr`` and
+    ``far_d``, the least box distance of the others; in blocks of :data:`_BLOCK` checkpoints (each
+    row on its own, so the same numbers as one matrix)."""
+    lo, hi = seg.min(axis=1), seg.max(axis=1)
+    st, sg, thr, far = [], [], np.empty(len(pts)), np.empty(len(pts))
+    for b in range(0, len(pts), _BLOCK):
+        p = pts[b:b + _BLOCK]
+        gap = np.maximum(0.0, np.maximum(lo[None] - p[:, None], p[:, None] - hi[None]))
+        box = np.hypot(gap[..., 0], gap[..., 1])  # distance to the segment's box <= distance to it
+        t = box.min(axis=1) + near  # per checkpoint: within `near` beyond the nearest wall's box
+        near_ = box < t[:, None]
+        i, j = np.nonzero(near_)
+        st.append(i + b)
+        sg.append(j)
+        thr[b:b + _BLOCK] = t
+        box[near_] = np.inf
+        far[b:b + _BLOCK] = box.min(axis=1)
+    return np.concatenate(st), np.concatenate(sg), thr, far
+
+
+def _sector(ang: np.ndarray, bins: int) -> np.ndarray:
+    """The direction sector (0 .. bins - 1) of each angle [rad]."""
+    return np.minimum((np.mod(ang, 2 * np.pi) / (2 * np.pi) * bins).astype(np.int64), bins - 1)
+
+
+def _regroup(e: np.ndarray, g: np.ndarray, ang: np.ndarray, E: int, bins: int, max_rows: int,
+             fewer: int) -> np.ndarray:
+    """The conditions' groups with the edges that have more than ``max_rows`` groups in ``fewer``
+    sectors: a wall condition (``g < bins``) by its direction ``ang``, the far walls and sensing
+    groups (``bins``, ``bins + 1``, ``bins + 2``) renumbered after the new sectors, as if the edge
+    had been computed with ``bins = fewer`` (the same rows, in the same order)."""
+    count = np.bincount(np.unique(e * (bins + 3) + g) // (bins + 3), minlength=E)
+    redo = (count > max_rows)[e]
+    if not np.any(redo):
+        return g
+    wall, other = redo & (g < bins), redo & (g >= bins)
+    out = g.copy()
+    out[wall] = _sector(ang[wall], fewer)
+    out[other] = g[other] - bins + fewer
     return out
 
 
@@ -502,6 +557,7 @@ def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
     Gtop = G[first]
     cands = [(Bsum, r, False) for r in _RIDGES] + [(Gtop, r, False) for r in _RIDGES]
     cands += [(Y, 0.0, True) for Y in _cover_candidates(V, inv, starts, ref)]
+    P = _quad_monomials(V)
     Gm = np.zeros((K, 3, 3))
     best = np.full(K, np.inf)
     for base, rho, optional in cands:
@@ -513,9 +569,10 @@ def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
             if optional:  # a cover too ill-conditioned to factor (a reference near singular): the others stand
                 continue
             raise
-        lam = _lam_max_2x2(V @ np.swapaxes(Li, 1, 2)[inv])
-        # rounding, on the safe side: of the eigenvalue (1e-12), and of B's factor, whose relative
-        # error grows with B's condition number (bounded above by ||B||_F ||L^-1||_F^2)
+        lam = _lam_quad(P, _sym6(np.swapaxes(Li, 1, 2) @ Li)[inv])
+        # rounding, on the safe side: of the eigenvalue (1e-12), and of B's factor and its inverse
+        # B^-1 = L^-T L^-1, whose relative error grows with B's condition number (bounded above by
+        # ||B||_F ||L^-1||_F^2; _lam_quad's docstring)
         cond = np.sqrt(np.einsum("kij,kij->k", B, B)) * np.einsum("kij,kij->k", Li, Li)
         alpha = np.maximum.reduceat(lam, starts) * (1.0 + 1e-12 + _ROUNDING * cond)
         cand = alpha[:, None, None] * B
@@ -545,26 +602,26 @@ def _cover_candidates(V: np.ndarray, inv: np.ndarray, starts: np.ndarray, ref: n
     scale = np.einsum("kii->k", ref)
     L = np.linalg.cholesky(ref + np.where(scale > 0, 1e-12 * scale, 1.0)[:, None, None] * np.eye(3))
     Linv = np.linalg.inv(L)
-    Vt = V @ L[inv]  # H_i = Vt_i' Vt_i
-    Ht = np.swapaxes(Vt, 1, 2) @ Vt
+    P = _quad_monomials(V @ L[inv])  # Vt_i = V_i L, H_i = Vt_i' Vt_i
+    H6 = (P[:, 0] + P[:, 2]) * _UNDOUBLE  # the entries of H_i (the monomials' off-diagonals are doubled)
     count = np.diff(np.append(starts, len(inv)))
     mu = 1.0 / count[inv].astype(float)
     Y = np.zeros((K, 3, 3))  # the latest cover per group, in ref's coordinates
     act = np.arange(K)  # the groups still updated (a one-member group is done at once)
     out = []
     for it in range(1, max(_COVER_SNAPSHOTS) + 1):
-        w, U = np.linalg.eigh(_group_sum(mu[:, None, None] * Ht, inv, len(act)))
+        w, U = np.linalg.eigh(_group_sum6(mu, H6, inv, len(act)))
         w = np.maximum(w, 1e-12 * np.maximum(w[:, -1:], 1e-300))
         Y[act] = (U * np.sqrt(w)[:, None, :]) @ np.swapaxes(U, 1, 2)
         if it in _COVER_SNAPSHOTS:
             out.append(_cover(Linv, Y))
-        Yih = (U / np.sqrt(np.sqrt(w))[:, None, :]) @ np.swapaxes(U, 1, 2)  # Y^-1/2 with Y = M^1/2
-        lam = _lam_max_2x2(Vt @ Yih[inv])
+        Yi = (U / np.sqrt(w)[:, None, :]) @ np.swapaxes(U, 1, 2)  # Y^-1 with Y = M^1/2
+        lam = _lam_quad(P, _sym6(Yi)[inv])  # lambda_max(Y^-1/2 H_i Y^-1/2) = lambda_max(Vt_i Y^-1 Vt_i')
         top = np.maximum.reduceat(lam, starts)
         # at the optimum every weighted member has the group's largest value: such a group is done
         going = top > (1.0 + _COVER_TOL) * np.bincount(inv, weights=mu * lam, minlength=len(act))
         keep = going[inv]
-        Vt, Ht, mu, inv = Vt[keep], Ht[keep], mu[keep] * lam[keep] ** 2, inv[keep]
+        P, H6, mu, inv = P[keep], H6[keep], mu[keep] * lam[keep] ** 2, inv[keep]
         act = act[going]
         if not len(act):
             break
@@ -586,6 +643,18 @@ def _cover(Linv: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return 0.5 * (B + np.swapaxes(B, 1, 2))
 
 
+#: Halves the doubled off-diagonal coefficients of a :func:`_quad_monomials` form (exactly).
+_UNDOUBLE = np.array([1.0 if i == j else 0.5 for i, j in SYM_INDEX])
+
+
+def _group_sum6(mu: np.ndarray, H6: np.ndarray, inv: np.ndarray, K: int) -> np.ndarray:
+    """:func:`_group_sum` of ``mu_i H_i`` from the six entries ``H6`` (N, 6) of each member."""
+    out = np.empty((K, 3, 3))
+    for c, (i, j) in enumerate(SYM_INDEX):
+        out[:, i, j] = out[:, j, i] = np.bincount(inv, weights=mu * H6[:, c], minlength=K)
+    return out
+
+
 def _group_sum(G: np.ndarray, inv: np.ndarray, K: int) -> np.ndarray:
     """Per group the sum of its members' symmetric 3 x 3 ``G`` (N, 3, 3): (K, 3, 3), by one
     ``bincount`` per upper entry (``np.add.at`` over the blocks took most of the merge's time)."""
@@ -593,6 +662,37 @@ def _group_sum(G: np.ndarray, inv: np.ndarray, K: int) -> np.ndarray:
     for i, j in SYM_INDEX:
         out[:, i, j] = out[:, j, i] = np.bincount(inv, weights=G[:, i, j], minlength=K)
     return out
+
+
+def _quad_monomials(V: np.ndarray) -> np.ndarray:
+    """(N, 3, 6) linear forms of the 2 x 2 ``V M V'`` = ``[[a, b], [b, c]]`` (rows a, b, c) in the
+    six entries ``_sym6(M)`` of a symmetric 3 x 3 ``M``, for (N, 2, 3) ``V``: taken once per member,
+    so each merge candidate costs one gather and one (6,)-dot per member and entry."""
+    out = np.empty((len(V), 3, 6))
+    for r, (p, q) in enumerate(((V[:, 0], V[:, 0]), (V[:, 0], V[:, 1]), (V[:, 1], V[:, 1]))):
+        for c, (i, j) in enumerate(SYM_INDEX):  # p' M q on (M00, M01, M02, M11, M12, M22)
+            out[:, r, c] = p[:, i] * q[:, i] if i == j else p[:, i] * q[:, j] + p[:, j] * q[:, i]
+    return out
+
+
+def _sym6(M: np.ndarray) -> np.ndarray:
+    """(K, 6) upper entries (SYM_INDEX order, not doubled) of (K, 3, 3) symmetric ``M``."""
+    return np.stack([M[:, i, j] for i, j in SYM_INDEX], axis=1)
+
+
+def _lam_quad(P: np.ndarray, M6: np.ndarray) -> np.ndarray:
+    """lambda_max(V M V') per member from its :func:`_quad_monomials` ``P`` (N, 3, 6) and its group's
+    ``_sym6(M)`` (N, 6), in closed form as :func:`_lam_max_2x2`.
+
+    Rounding, for ``M = B^-1 = L^-T L^-1`` formed from the Cholesky factor's inverse: every entry of
+    the computed product is within ``3 eps ||L^-1||_F^2`` of the exact one (a 3-term dot product of
+    entries of ``L^-1``), so ``|v' (M + dM) v - v' M v| <= 3 eps ||L^-1||_F^2 |v|^2 <= 3 eps
+    ||L^-1||_F^2 lambda_max(B) v' M v``: a relative error below ``3 eps cond`` with the caller's
+    ``cond = ||B||_F ||L^-1||_F^2 >= lambda_max(B) ||L^-1||_F^2``, and the monomials and the
+    closed-form root add a few ``eps`` more -- inside the caller's ``1e-12 + 64 eps cond``."""
+    abc = np.einsum("nkj,nj->nk", P, M6)
+    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
+    return 0.5 * (a + c) + np.hypot(0.5 * (a - c), b)
 
 
 def _lam_max_2x2(Wm: np.ndarray) -> np.ndarray:
@@ -648,46 +748,40 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
 
     sensing_all = None
     if sens:
-        sensing_all = tuple(np.concatenate([x[i] for x in sens]) for i in range(3)) + (
-            np.concatenate([x[3] for x in sens]).reshape(-1, 3),)
+        sensing_all = (np.concatenate([x[0] for x in sens]), np.concatenate([x[1] for x in sens]),
+                       np.concatenate([x[2] for x in sens]), np.concatenate([x[3] for x in sens]).reshape(-1, 3))
 
-    def core(steps: np.ndarray, offs: np.ndarray, refs_: np.ndarray, bins_: int) -> list[tuple[np.ndarray, bool, float]]:
-        cps = None if noise is None else checkpoint_arrays(Uc[steps], Bc[steps], A_all[steps], R_all[steps], noise, spacing)
-        sensing = None
-        if sensing_all is not None:  # these steps' measurements, their steps renumbered
-            where = np.full(len(Uc), -1, dtype=np.int64)
-            where[steps] = np.arange(len(steps))
-            mine = where[sensing_all[0]] >= 0
-            sensing = (where[sensing_all[0][mine]], sensing_all[1][mine], sensing_all[2][mine], sensing_all[3][mine])
-        return chance_arrays(F_all[steps], R_all[steps], W_all[steps], A_all[steps], offs, refs_, segments,
-                             radius=radius, k_sigma=k_sigma, near=near, margin=margin, bins=bins_, checkpoints=cps,
-                             sensing=sensing)
-
-    res = core(np.arange(len(Uc)), offsets, ref, bins)
-    many = [e for e, (rows, _, _) in enumerate(res) if len(rows) > MAX_ROWS]
-    if many:  # too many directions: fewer, wider sectors for these edges
-        steps = np.concatenate([np.arange(offsets[e], offsets[e + 1]) for e in many])
-        sub_off = np.concatenate([[0], np.cumsum([offsets[e + 1] - offsets[e] for e in many])])
-        again = core(steps, sub_off, ref[many], min(bins, FALLBACK_BINS))
-        for e, redo in zip(many, again):
-            res[e] = redo
+    cps = None if noise is None else checkpoint_arrays(Uc, Bc, A_all, R_all, noise, spacing)
+    res = chance_arrays(F_all, R_all, W_all, A_all, offsets, ref, segments, radius=radius, k_sigma=k_sigma,
+                        near=near, margin=margin, bins=bins, checkpoints=cps, sensing=sensing_all,
+                        max_rows=MAX_ROWS, fallback_bins=FALLBACK_BINS)
+    lmax = _max_eigs([rows_e for rows_e, _, _ in res])
     edges = {}
-    for kk, r, (rows_e, blocked, clear) in zip(keys, ref, res):
+    for kk, r, (rows_e, blocked, clear), lm in zip(keys, ref, res, lmax):
         rows = np.array(rows_e, dtype=float)
         rows.setflags(write=False)
         r = np.array(r)
         r.setflags(write=False)
-        tb = 0.0 if blocked else (math.inf if not len(rows) else 1.0 / _max_eig(rows))
+        tb = 0.0 if blocked else (math.inf if not len(rows) else 1.0 / lm)
         edges[kk] = EdgeChance(rows=rows, trace_bound=tb, blocked=blocked, reference=r, clearance=clear)
     return ChanceTables(edges, float(k_sigma), float(near), float(margin), float(radius))
 
 
-def _max_eig(rows: np.ndarray) -> float:
-    """max over rows of lambda_max of the symmetric matrix the row stands for."""
-    G = np.zeros((len(rows), 3, 3))
+def _max_eigs(rows: list[np.ndarray]) -> np.ndarray:
+    """Per edge the largest over its rows of lambda_max of the symmetric matrix each row stands for
+    (nan without rows), one batched eigensolver for all edges."""
+    n = np.array([len(r) for r in rows], dtype=np.int64)
+    out = np.full(len(rows), np.nan)
+    if not n.sum():
+        return out
+    R = np.concatenate([np.asarray(r, dtype=float).reshape(-1, 6) for r in rows])
+    G = np.zeros((len(R), 3, 3))
     for c, (i, j) in enumerate(SYM_INDEX):
-        G[:, i, j] = G[:, j, i] = rows[:, c] / _MULT[c]
-    return float(np.linalg.eigvalsh(G)[:, -1].max())
+        G[:, i, j] = G[:, j, i] = R[:, c] / _MULT[c]
+    lam = np.linalg.eigvalsh(G)[:, -1]
+    has = n > 0
+    out[has] = np.maximum.reduceat(lam, np.concatenate([[0], np.cumsum(n)[:-1]])[has])
+    return out
 
 
 def live_edges(chance: ChanceTables, floors: Mapping[tuple[int, int], np.ndarray], start: int,
