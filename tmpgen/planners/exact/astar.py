@@ -72,6 +72,7 @@ from ...plan import Plan, PlanStep
 from ..status import Status
 from .bounds import FORWARD_ROUNDS, FinishBounds, apply_maps, linear_trace, rows_fail, stack_rows
 from .dominance import _Bucket, _Label
+from .safe import SafeFinish
 from .problem import ACTION, EdgeTransition, ExactProblem, ExactResult, SearchLimit
 
 #: Relative margin taken off the trace lower bound (round-off of the edge maps).
@@ -104,11 +105,12 @@ class _Search:
     #: What a run precomputes from the problem alone (read-only during the search): another run
     #: on the same problem with the same ``guide`` shares it (``prep``).
     _SHARED = ("out", "h_dist", "h_time", "lb2", "direct", "node_lb", "node_lb_arr", "P", "arrays", "maps",
-               "goal_maps", "direct_maps", "chance", "bounds")
+               "goal_maps", "direct_maps", "chance", "bounds", "safe")
     guide: bool
+    use_safe: bool
 
     def __init__(self, p: ExactProblem, max_labels: int | None, deadline: float | None, eps: float = 0.0,
-                 guide: bool = True, prep: "_Search | None" = None):
+                 guide: bool = True, prep: "_Search | None" = None, safe: bool = True):
         self.p = p
         self.max_labels = max_labels
         self.deadline = deadline
@@ -116,7 +118,7 @@ class _Search:
         n = len(p.node_names)
         # the covariance matters when the cost, eta or a chance row reads it
         use_cov = p.trace_weight > 0 or p.eta is not None or _has_chance(p)
-        if prep is not None and prep.p is p and prep.guide == guide:
+        if prep is not None and prep.p is p and prep.guide == guide and prep.use_safe == safe:
             for name in self._SHARED:
                 setattr(self, name, getattr(prep, name))
         else:
@@ -133,7 +135,12 @@ class _Search:
             self.bounds = (FinishBounds(n, p.start, p.goal, p.sigma0, p.transitions, p.trace, p.eta,
                                         rounds=FORWARD_ROUNDS if p.eta is not None else 0)
                            if use_cov and guide else None)
+            # the safe-finish bound (tmpgen.planners.exact.safe): which beliefs can still leave a
+            # node safely within a budget; only where chance rows exist
+            self.safe = (SafeFinish(n, p.start, p.goal, p.sigma0, p.transitions)
+                         if guide and safe and _has_chance(p) else None)
         self.guide = guide
+        self.use_safe = safe
         self.buckets = [_Bucket(use_cov, eps) for _ in range(n)]
         self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
         self.charge0 = p.battery.charge if p.battery is not None else math.inf
@@ -308,6 +315,8 @@ class _Search:
         if fb is None:
             return S, lab.dist + length + hd + w * old
         need_l, need_t, lbt = fb.many(vs, S)
+        if self.safe is not None:  # every safe finish is at least this long (SafeFinish)
+            need_l = np.maximum(need_l, self.safe.need(vs, S))
         f = lab.dist + length + np.maximum(hd, need_l) + w * np.maximum(old, lbt)
         dead = lab.time + dur + need_t > self.horizon
         b = p.battery
@@ -534,7 +543,7 @@ def plan_of_path(edges: Sequence[EdgeTransition], node_names: Sequence[str], *, 
 
 def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None = None,
            timeout: float | None = None, epsilon: float = 0.0, guide: bool = True,
-           exact_labels: int | None = None) -> ExactResult:
+           exact_labels: int | None = None, safe: bool = True) -> ExactResult:
     """Run the exact search on an :class:`ExactProblem`.
 
     ``max_labels``/``timeout`` [s] only guard against runaway searches: exceeding them raises
@@ -565,7 +574,8 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
     :data:`EXACT_LABELS` and :data:`EPSILON`.
 
     ``guide=False`` switches the finish bounds (:mod:`~tmpgen.planners.exact_bounds`) off (for
-    tests and benchmarks; the result is the same, the search slower).
+    tests and benchmarks; the result is the same, the search slower); ``safe=False`` only the
+    safe-finish bound of :mod:`~tmpgen.planners.exact.safe` (the chance rows seen backward).
     """
     if not (math.isfinite(epsilon) and epsilon >= 0):
         raise PlannerError(f"epsilon must be >= 0, got {epsilon}")
@@ -577,7 +587,7 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
     prep: _Search | None = None  # a run whose precomputed tables the next one shares
     if epsilon > 0 and exact_labels is not None:
         budget = exact_labels if max_labels is None else min(exact_labels, max_labels)
-        first = prep = _Search(problem, budget, deadline, 0.0, guide)
+        first = prep = _Search(problem, budget, deadline, 0.0, guide, safe=safe)
         try:
             lab, cost = first.run()
             return _result(problem, first, lab, cost, timed, _time.perf_counter() - t0)
@@ -585,10 +595,10 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
             if exc.kind != "labels" or budget == max_labels:
                 raise
             spent = (first.expanded, first.generated)
-    run = _Search(problem, max_labels, deadline, epsilon, guide, prep)
+    run = _Search(problem, max_labels, deadline, epsilon, guide, prep, safe=safe)
     lab, cost = run.run()
     if lab is None and epsilon > 0:
-        run = _Search(problem, max_labels, deadline, 0.0, guide, run)
+        run = _Search(problem, max_labels, deadline, 0.0, guide, run, safe=safe)
         lab, cost = run.run()
     r = _result(problem, run, lab, cost, timed, _time.perf_counter() - t0)
     return replace(r, expanded=r.expanded + spent[0], generated=r.generated + spent[1])
