@@ -543,7 +543,7 @@ def plan_of_path(edges: Sequence[EdgeTransition], node_names: Sequence[str], *, 
 
 def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None = None,
            timeout: float | None = None, epsilon: float = 0.0, guide: bool = True,
-           exact_labels: int | None = None, safe: bool = True) -> ExactResult:
+           exact_labels: int | None = None, safe: bool = False) -> ExactResult:
     """Run the exact search on an :class:`ExactProblem`.
 
     ``max_labels``/``timeout`` [s] only guard against runaway searches: exceeding them raises
@@ -575,7 +575,7 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
 
     ``guide=False`` switches the finish bounds (:mod:`~tmpgen.planners.exact_bounds`) off (for
     tests and benchmarks; the result is the same, the search slower); ``safe=False`` only the
-    safe-finish bound of :mod:`~tmpgen.planners.exact.safe` (the chance rows seen backward).
+    safe-finish bound of :mod:`~tmpgen.planners.exact.safe` (the chance rows seen backward); ``safe=True`` switches it on (off by default: sound, but on the ring hall it prunes nothing, docs/notes/2026-12-22-safety-binding.md).
     """
     if not (math.isfinite(epsilon) and epsilon >= 0):
         raise PlannerError(f"epsilon must be >= 0, got {epsilon}")

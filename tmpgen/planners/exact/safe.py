@@ -61,6 +61,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ...graph import arc_distances, dijkstra_from
+from .bounds import apply_maps, meet
 
 if TYPE_CHECKING:
     from .problem import EdgeTransition
@@ -75,6 +76,9 @@ SAFE_ROUNDS = 400
 SAFE_STEP_MIN = 0.25
 SAFE_STEP_DIV = 12.0
 _REL = 1e-9
+SAFE_REFERENCE = "meet"
+#: The ladder of scales ``T`` at which the observing edges' maps are evaluated (theta's upper bounds).
+_LADDER = np.geomspace(1e-3, 1e5, 84)
 
 
 def _sym6_to_mats(rows: np.ndarray) -> np.ndarray:
@@ -148,7 +152,15 @@ class SafeFinish:
                 continue
             u = parent[v]
             R[v] = trans[best[(u, v)]].apply(R[u])
-        return R
+        if SAFE_REFERENCE == "tree":
+            return R
+        # the meet of the one-edge arrivals from every in-neighbour's tree covariance: below each
+        M = R.copy()
+        for i, t in enumerate(trans):
+            if t.target == start or not np.all(np.isfinite(R[t.source])) or not np.all(np.isfinite(M[t.target])):
+                continue
+            M[t.target] = meet(M[t.target][None], t.apply(R[t.source])[None])[0]
+        return M
 
     def _solve(self, trans: list[EdgeTransition], R: np.ndarray, rounds: int) -> None:
         n, K, goal = self.n, self.levels, self.goal
@@ -180,9 +192,20 @@ class SafeFinish:
             Xi, okx = _inv_sqrt(X)
             M1 = Xi @ R[dst[ia]] @ Xi
             M0 = Xi @ Q @ Xi
-            affine[ia[~okx]] = False
-            keep = okx
-            ia, M1, M0 = ia[keep], M1[keep], M0[keep]
+            ia, M1, M0 = ia[okx], M1[okx], M0[okx]
+        # every other usable edge (observing): nu[e, i] = lambda_min(R_y^-1/2 map_e(T_i R_u) R_y^-1/2)
+        # on a geometric ladder T_i; map_e(T_i R_u) >= nu R_y, so theta_e(s) <= the first T_i with
+        # nu[e, i] >= s (monotone in i, as the map is)
+        other = np.flatnonzero(usable & ~np.isin(np.arange(len(trans)), ia))
+        nu = np.zeros((len(other), len(_LADDER)))
+        if len(other):
+            A, B, Cm, D = (np.stack([getattr(trans[i], x) for i in other]) for x in "ABCD")
+            Wy = self.W[dst[other]]
+            Ru = R[src[other]]
+            for k, T in enumerate(_LADDER):
+                Y = apply_maps(A, B, Cm, D, T * Ru)
+                nu[:, k] = np.linalg.eigvalsh(Wy @ Y @ Wy)[:, 0] * (1.0 - _REL)
+            nu = np.maximum.accumulate(nu, axis=1)  # monotone in T: a larger T proves as much
         # the downstream level of each (edge, level): the first d_y[j] >= d_u[k] - len_e
         budget = self.grid[src] - length[:, None]  # (E, K)
         with np.errstate(invalid="ignore"):
@@ -197,6 +220,11 @@ class SafeFinish:
         for r in range(rounds):
             s = t[dst[:, None], j]  # (E, K)
             theta = np.where(s == 0.0, 0.0, math.inf)
+            if len(other):
+                so = s[other]  # (O, K)
+                first = (nu[:, None, :] < so[..., None]).sum(axis=2)  # ladder steps that do not reach s
+                th = np.append(_LADDER, math.inf)[first]
+                theta[other] = np.where(so == 0.0, 0.0, th)
             if len(ia):
                 sa = s[ia]  # (A, K)
                 fin = np.isfinite(sa)
