@@ -72,7 +72,7 @@ from ...plan import Plan, PlanStep
 from ..status import Status
 from .bounds import FORWARD_ROUNDS, FinishBounds, apply_maps, linear_trace, rows_fail, stack_rows
 from .dominance import _Bucket, _Label
-from .safe import SafeFinish
+from .safe import BlindSafe
 from .problem import ACTION, EdgeTransition, ExactProblem, ExactResult, SearchLimit
 
 #: Relative margin taken off the trace lower bound (round-off of the edge maps).
@@ -105,7 +105,7 @@ class _Search:
     #: What a run precomputes from the problem alone (read-only during the search): another run
     #: on the same problem with the same ``guide`` shares it (``prep``).
     _SHARED = ("out", "h_dist", "h_time", "lb2", "direct", "node_lb", "node_lb_arr", "P", "arrays", "maps",
-               "goal_maps", "direct_maps", "chance", "bounds", "safe")
+               "goal_maps", "direct_maps", "chance", "bounds", "safe", "out_tele")
     guide: bool
     use_safe: bool
 
@@ -135,10 +135,14 @@ class _Search:
             self.bounds = (FinishBounds(n, p.start, p.goal, p.sigma0, p.transitions, p.trace, p.eta,
                                         rounds=FORWARD_ROUNDS if p.eta is not None else 0)
                            if use_cov and guide else None)
-            # the safe-finish bound (tmpgen.planners.exact.safe): which beliefs can still leave a
-            # node safely within a budget; only where chance rows exist
-            self.safe = (SafeFinish(n, p.start, p.goal, p.sigma0, p.transitions)
-                         if guide and safe and _has_chance(p) else None)
+            # the blind-prefix bound (tmpgen.planners.exact.safe): the chance rows along the
+            # observation-free part, only where rows exist
+            self.safe = BlindSafe(n, p.goal, p.transitions) if guide and safe and _has_chance(p) else None
+            if self.safe is not None and not self.safe.enabled:
+                self.safe = None
+            index = {id(t): i for i, t in enumerate(p.transitions)}
+            self.out_tele = ([self.safe.tele[[index[id(t)] for t in self.out[v]]] if self.out[v] else np.zeros(0, bool)
+                              for v in range(n)] if self.safe is not None else [])
         self.guide = guide
         self.use_safe = safe
         self.buckets = [_Bucket(use_cov, eps) for _ in range(n)]
@@ -315,8 +319,10 @@ class _Search:
         if fb is None:
             return S, lab.dist + length + hd + w * old
         need_l, need_t, lbt = fb.many(vs, S)
-        if self.safe is not None:  # every safe finish is at least this long (SafeFinish)
-            need_l = np.maximum(need_l, self.safe.need(vs, S))
+        if self.safe is not None:  # every safe finish's blind prefix (BlindSafe): along telescoping edges
+            D = self.safe.distances(lab.node, lab.sigma)
+            if D is not None:
+                need_l = np.where(self.out_tele[lab.node][ii], np.maximum(need_l, D[vs]), need_l)
         f = lab.dist + length + np.maximum(hd, need_l) + w * np.maximum(old, lbt)
         dead = lab.time + dur + need_t > self.horizon
         b = p.battery

@@ -67,7 +67,7 @@ from ...graph import arc_distances
 if TYPE_CHECKING:
     from .problem import EdgeTransition
 
-__all__ = ["FinishBounds", "forward_lower_bounds", "meet", "apply_maps", "stack_rows", "rows_fail", "linear_trace",
+__all__ = ["FinishBounds", "Potentials", "potentials", "forward_lower_bounds", "meet", "apply_maps", "stack_rows", "rows_fail", "linear_trace",
            "MARGIN", "FORWARD_ROUNDS"]
 
 #: Relative margin by which every trace bound is lowered (round-off of the maps and potentials).
@@ -222,6 +222,74 @@ def linear_trace(trace: Callable[[np.ndarray], float]) -> np.ndarray | None:
 
 
 @dataclass(frozen=True, eq=False)
+class Potentials:
+    """The telescoping structure of the observation-free edges (module docstring): ``F`` the
+    congruence factor of each affine edge (by transition index), ``T`` (n, 3, 3) the node
+    potentials (``F_e = T_y^-1 T_x`` on every edge of ``F`` in a component not in ``bad``),
+    ``comp`` each node's component (its root node), ``bad`` the components where the check failed."""
+
+    F: dict[int, np.ndarray]
+    T: np.ndarray
+    comp: np.ndarray
+    bad: frozenset[int]
+
+    def telescopes(self, i: int, source: int) -> bool:
+        """Is transition ``i`` (from ``source``) an affine edge of a checked component?"""
+        return i in self.F and int(self.comp[source]) not in self.bad
+
+
+def potentials(n: int, goal: int, trans: Sequence[EdgeTransition]) -> Potentials:
+    """Potentials along a spanning forest of the observation-free edges (rooted at ``goal`` first),
+    checked on every such edge (relative :data:`TELESCOPE_TOL`; module docstring)."""
+    F: dict[int, np.ndarray] = {}
+    cand = [i for i, t in enumerate(trans) if not np.any(t.C)]
+    if cand:
+        A = np.stack([trans[i].A for i in cand])
+        AD = A @ np.swapaxes(np.stack([trans[i].D for i in cand]), -1, -2)
+        s2 = AD[:, 0, 0]
+        good = (s2 > 0) & np.all(np.abs(AD - s2[:, None, None] * np.eye(3)) <= 1e-9 * np.abs(s2)[:, None, None],
+                                 axis=(1, 2))
+        for k in np.flatnonzero(good).tolist():
+            F[cand[k]] = A[k] / math.sqrt(s2[k])
+    adj: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for i in F:
+        t = trans[i]
+        adj[t.source].append((i, t.target))
+        adj[t.target].append((i, t.source))
+    T: list[np.ndarray | None] = [None] * n
+    comp = [-1] * n
+    order = [goal] + [v for v in range(n) if v != goal]
+    for root in order:
+        if comp[root] >= 0:
+            continue
+        comp[root] = root
+        T[root] = np.eye(3)
+        stack = [root]
+        while stack:
+            v = stack.pop()
+            for i, u in adj[v]:
+                if comp[u] >= 0:
+                    continue
+                t = trans[i]
+                Tv = T[v]
+                assert Tv is not None
+                # F_e = T_y^-1 T_x: from x known, T_y = T_x F_e^-1; from y known, T_x = T_y F_e
+                T[u] = Tv @ np.linalg.inv(F[i]) if t.source == v else Tv @ F[i]
+                comp[u] = root
+                stack.append(u)
+    bad: set[int] = set()
+    if F:
+        keys = list(F)
+        Fs = np.stack([F[i] for i in keys])
+        Tx = np.stack([T[trans[i].source] for i in keys])  # type: ignore[misc]
+        Ty = np.stack([T[trans[i].target] for i in keys])  # type: ignore[misc]
+        err = np.abs(np.linalg.solve(Ty, Tx) - Fs).max(axis=(1, 2))
+        tol = TELESCOPE_TOL * np.maximum(1.0, np.abs(Fs).max(axis=(1, 2)))
+        bad = {comp[trans[keys[k]].source] for k in np.flatnonzero(err > tol).tolist()}
+    return Potentials(F, np.stack([np.eye(3) if x is None else x for x in T]), np.array(comp), frozenset(bad))
+
+
+@dataclass(frozen=True, eq=False)
 class _Front:
     """One weight's bounds: per node the front (w ascending, q descending) and ``obs``.
 
@@ -273,53 +341,11 @@ class FinishBounds:
     # ........................................................ structure
 
     def _telescope(self, trans: list[EdgeTransition]) -> list[bool]:
-        """Potentials on the observation-free components; returns which transitions are generic."""
+        """Potentials on the observation-free components (:func:`potentials`); returns which
+        transitions are generic."""
         n = self.n
-        F: dict[int, np.ndarray] = {}
-        cand = [i for i, t in enumerate(trans) if not np.any(t.C)]
-        if cand:
-            A = np.stack([trans[i].A for i in cand])
-            AD = A @ np.swapaxes(np.stack([trans[i].D for i in cand]), -1, -2)
-            s2 = AD[:, 0, 0]
-            good = (s2 > 0) & np.all(np.abs(AD - s2[:, None, None] * np.eye(3)) <= 1e-9 * np.abs(s2)[:, None, None],
-                                     axis=(1, 2))
-            for k in np.flatnonzero(good).tolist():
-                F[cand[k]] = A[k] / math.sqrt(s2[k])
-        adj: list[list[tuple[int, int]]] = [[] for _ in range(n)]
-        for i in F:
-            t = trans[i]
-            adj[t.source].append((i, t.target))
-            adj[t.target].append((i, t.source))
-        T: list[np.ndarray | None] = [None] * n
-        comp = [-1] * n
-        order = [self.goal] + [v for v in range(n) if v != self.goal]
-        for root in order:
-            if comp[root] >= 0:
-                continue
-            comp[root] = root
-            T[root] = np.eye(3)
-            stack = [root]
-            while stack:
-                v = stack.pop()
-                for i, u in adj[v]:
-                    if comp[u] >= 0:
-                        continue
-                    t = trans[i]
-                    Tv = T[v]
-                    assert Tv is not None
-                    # F_e = T_y^-1 T_x: from x known, T_y = T_x F_e^-1; from y known, T_x = T_y F_e
-                    T[u] = Tv @ np.linalg.inv(F[i]) if t.source == v else Tv @ F[i]
-                    comp[u] = root
-                    stack.append(u)
-        bad: set[int] = set()
-        if F:
-            keys = list(F)
-            Fs = np.stack([F[i] for i in keys])
-            Tx = np.stack([T[trans[i].source] for i in keys])  # type: ignore[misc]
-            Ty = np.stack([T[trans[i].target] for i in keys])  # type: ignore[misc]
-            err = np.abs(np.linalg.solve(Ty, Tx) - Fs).max(axis=(1, 2))
-            tol = TELESCOPE_TOL * np.maximum(1.0, np.abs(Fs).max(axis=(1, 2)))
-            bad = {comp[trans[keys[k]].source] for k in np.flatnonzero(err > tol).tolist()}
+        pot = potentials(n, self.goal, trans)
+        F, T, comp, bad = pot.F, pot.T, pot.comp, pot.bad
         gcomp = comp[self.goal]
         ok_goal = gcomp not in bad
         Tg = T[self.goal]

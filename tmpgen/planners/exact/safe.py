@@ -1,55 +1,41 @@
-"""A sound lower bound of the length of every *safe* finish: which beliefs can no longer leave a
-node safely within a distance budget (the collision chance constraint's rows, backward).
+"""A sound lower bound of the length of every *safe* finish: the chance rows seen through the
+blind (observation-free) part of the roadmap.
 
 numpy only.  The bounds of :mod:`.bounds` see eta but not the chance rows, so on a task where the
 chance constraint (not eta) forces the detour -- a short, blind lane whose 3-sigma ellipse leaves
 the free space near the goal -- every label in the short lane keeps ``f = dist + h_dist`` far
-below the optimum, and the search expands every combination of them (the ring hall,
-``scenarios/ring_hall.yaml``).  :class:`SafeFinish` gives per label ``(v, S)`` a lower bound of the
-length of every finish from ``v`` whose every edge meets its chance rows at its entry covariance.
+below the optimum.  The dense roadmap reaches each node of the lane along many parallel paths
+whose covariances are close but incomparable in the Loewner order, so dominance keeps them all:
+the ring hall (``tests/data/ring_hall.yaml``) at m = 200 piles up thousands of labels at the east
+end of the lane, each one doomed.
 
-**Doomed sets.**  For a node ``v`` and a budget ``d`` let ``D_v(d)`` be the set of covariances
-``S`` from which *no* safe finish (a walk ``v -> g``, every edge's rows ``<G, Sigma_entry> <= 1``
-met) is shorter than ``d``.  Every edge map is monotone (Loewner) and every row has ``G`` PSD, so
-``D_v(d)`` is an up-set: ``S in D_v(d)`` and ``S' >= S`` give ``S' in D_v(d)`` (a finish safe
-from ``S'`` is safe from ``S``).  It shrinks as ``d`` grows, contains everything for ``d <=
-h_v`` (no walk to the goal is shorter than the shortest one) and satisfies, for ``v != g``,
+**The blind prefix.**  Every finish ``W`` from a label ``(u, S)`` (a walk ``u -> g``) starts with
+a maximal prefix ``W1: u -> x`` of *telescoping* edges (affine, ``map_e(S) = F_e S F_e' + Q_e``,
+in a component where the potentials of :func:`.bounds.potentials` check: ``F_W1 = T_x^-1 T_u``
+whatever the walk) and then either ends (``x = g``) or takes an *exit*: an edge ``e = (x, z)``
+that does not telescope (it observes a landmark, or its potentials fail).  Along ``W1`` the entry
+covariance at every node ``y`` is
 
-    D_v(d) = intersection over out-edges e = (v, y) of  ( V_e  union  map_e^-1( D_y(d - len_e) ) ),
+    Sigma_y = F_uy S F_uy' + Q_{W1[u..y]}  >=  A_y S A_y',   A_y = T_y^-1 T_u,
 
-``V_e`` the covariances that break one of ``e``'s rows.  At the goal the empty finish is safe:
-``D_g(d)`` is empty for ``d > 0``.
+(``Q`` a sum of PSD terms), and every chance row is ``<G, Sigma> <= 1`` with ``G`` PSD, so an edge
+(of ``W1``, or the exit) whose rows fail at ``A_y S A_y'`` is in no safe finish's blind prefix.
+Hence, with ``P_S`` the edges that pass at the transported covariance,
 
-**Principal up-sets.**  Per node a reference covariance ``R_v`` (positive definite: the
-covariance of the shortest walk from the start, exactly the cheap, blind labels the search must
-discard) and per budget level ``k`` a threshold ``t_v[k]`` stand for the inner approximation
-``{S : S >= t_v[k] R_v}`` of ``D_v(d_v[k])``.  Budgets lie on a per-node grid ``d_v[k] = h_v + k
-delta_v``.  The thresholds come from the recursion, which needs only the principal element
-``t R_u`` (up-sets are closed upwards, the maps and rows monotone):
+    len(W) >= len(W1) + [x != g] (len_e + h(z))  >=  D_S(u),
 
-* ``t R_u`` breaks a row ``G`` of ``e`` once ``t >= rho_e = (1 + 1e-9) / max_r <G_r, R_u>``
-  (then every ``S >= t R_u`` has ``<G, S> >= t <G, R_u> > 1``);
-* ``map_e(t R_u) >= s R_y`` (``s = t_y[j]``, ``j`` the first level of ``y`` with ``d_y[j] >= d -
-  len_e``: ``D_y(d_y[j])`` lies inside ``D_y(d - len_e)``) puts every ``S >= t R_u`` into
-  ``map_e^-1(D_y(d - len_e))``.  For an edge without observation (``C == 0``) the map is affine,
-  ``map_e(t R) = t X_e + Q_e`` with ``Q_e = map_e(0)``, ``X_e = map_e(R_u) - Q_e``, and the least
-  such ``t`` is ``theta_e(s) = lambda_max(X_e^-1/2 (s R_y - Q_e) X_e^-1/2)`` (``<= 0``: every
-  ``t``).  For an observing edge only ``s = 0`` is used (every ``S`` maps into the doomed set),
-  otherwise ``theta_e = inf``: weaker, still sound.
+``D_S`` the least distance over ``P_S``'s telescoping edges to an *exit value*: 0 at the goal,
+``len_e + h(z)`` for a passing exit edge ``e = (x, z)`` (``h`` the roadmap distance to the goal);
+``inf`` when no safe finish exists at all.  A child ``(y, S_y)`` of ``(u, S)`` along a telescoping
+edge has ``S_y >= A_y S A_y'`` too, and every finish from it is the tail of a walk from ``u``
+through the same component, so ``D_S(y)`` bounds the child's finishes as well: one pass per
+expansion bounds every child (:meth:`BlindSafe.distances`).
 
-So ``t_u[k] = max over out-edges of min(rho_e, theta_e(t_y[j]))`` (0 without out-edges, ``inf``
-at the goal for ``d > 0``).  Kleene iteration from "nothing doomed" (``t = inf`` except level 0,
-where ``t = 0``): if every ``{S >= t_y R_y}`` lies inside ``D_y``, the new ``{S >= t_u R_u}`` lies
-inside ``D_u`` by the recursion above, so **every iterate is sound** and the iteration may stop
-at any round (:data:`SAFE_ROUNDS`, or when nothing changes).
-
-**What the search reads.**  A label ``(v, S)`` with ``mu = lambda_min(R_v^-1/2 S R_v^-1/2)`` has
-``S >= mu R_v``; the largest level with ``t_v[k] <= mu`` puts ``S`` in ``D_v(d_v[k])``: every safe
-finish from it is at least ``d_v[k]`` long (:meth:`SafeFinish.need`).  Pruning by it never
-removes an optimal safe plan: the search's ``f = dist + max(h, need, need_safe) + w lb`` stays a
-lower bound of the cost of every safe, feasible completion, so A* stays optimal, and a label with
-``f`` above the incumbent has no completion cheaper than it.  Round-off: ``theta`` and ``rho`` are
-raised by a relative 1e-9 (plus 1e-12 absolute), ``mu`` lowered by 1e-9 before the comparison.
+**Soundness.**  ``D_S`` is a lower bound of the length of every finish that meets its chance
+rows, so the search's ``f = dist + max(h, need, D) + w lb`` stays admissible (A* stays optimal),
+and pruning labels with ``f >= `` the incumbent's cost never removes a plan cheaper than it: no
+optimal safe plan is lost.  Round-off: ``A_y S A_y'`` equals the covariance's lower bound up to
+~1e-12 relative; a row fails only above ``1 + ROW_TOL``.
 """
 
 from __future__ import annotations
@@ -60,211 +46,88 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ...graph import arc_distances, dijkstra_from
-from .bounds import apply_maps, meet
+from ...attachments.edges import sym_vec
+from ...graph import arc_distances
+from .bounds import potentials
 
 if TYPE_CHECKING:
     from .problem import EdgeTransition
 
-__all__ = ["SafeFinish", "SAFE_LEVELS", "SAFE_ROUNDS"]
+__all__ = ["BlindSafe", "ROW_TOL"]
 
-#: Budget levels per node (the grid ``h_v + k delta_v``, ``k < SAFE_LEVELS``).
-SAFE_LEVELS = 48
-#: Most rounds of the backward Kleene iteration (every round is sound).
-SAFE_ROUNDS = 400
-#: Grid spacing: ``delta_v = max(SAFE_STEP_MIN, h_v / SAFE_STEP_DIV)`` [m].
-SAFE_STEP_MIN = 0.25
-SAFE_STEP_DIV = 12.0
-_REL = 1e-9
-SAFE_REFERENCE = "meet"
-#: The ladder of scales ``T`` at which the observing edges' maps are evaluated (theta's upper bounds).
-_LADDER = np.geomspace(1e-3, 1e5, 84)
+#: A row fails the transported covariance only above ``1 + ROW_TOL`` (round-off of the transport).
+ROW_TOL = 1e-7
 
 
-def _sym6_to_mats(rows: np.ndarray) -> np.ndarray:
-    """Rows ``(g11, 2 g12, 2 g13, g22, 2 g23, g33)`` as symmetric matrices ``G`` with ``<G, S> = row @ sym_vec(S)``."""
-    r = np.asarray(rows, dtype=float).reshape(-1, 6)
-    G = np.empty((len(r), 3, 3))
-    G[:, 0, 0], G[:, 1, 1], G[:, 2, 2] = r[:, 0], r[:, 3], r[:, 5]
-    G[:, 0, 1] = G[:, 1, 0] = 0.5 * r[:, 1]
-    G[:, 0, 2] = G[:, 2, 0] = 0.5 * r[:, 2]
-    G[:, 1, 2] = G[:, 2, 1] = 0.5 * r[:, 4]
-    return G
+class BlindSafe:
+    """The blind-prefix bound of the module docstring for one problem.
 
+    ``enabled``: some edge carries a row and some edge telescopes.  ``tele[i]``: transition ``i``
+    telescopes; :meth:`distances` gives ``D_S`` for a label at ``u``."""
 
-def _inv_sqrt(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``X^-1/2`` of stacked symmetric matrices and which were (numerically) positive definite."""
-    lam, U = np.linalg.eigh(X)
-    ok = lam[:, 0] > 1e-12 * np.maximum(np.abs(lam[:, -1]), 1e-300)
-    inv = np.where(ok[:, None], 1.0 / np.sqrt(np.where(lam > 0, lam, 1.0)), 0.0)
-    return (U * inv[:, None, :]) @ np.swapaxes(U, -1, -2), ok
-
-
-class SafeFinish:
-    """The doomed-set thresholds of the module docstring for one problem.
-
-    ``need(vs, S)``: per label a lower bound of the length of every safe finish (``h_v`` at least
-    where nothing more is known).  ``enabled`` is False when no edge carries a row."""
-
-    def __init__(self, n: int, start: int, goal: int, sigma0: np.ndarray, transitions: Sequence[EdgeTransition],
-                 *, levels: int = SAFE_LEVELS, rounds: int = SAFE_ROUNDS):
-        self.n, self.goal, self.levels = n, goal, levels
+    def __init__(self, n: int, goal: int, transitions: Sequence[EdgeTransition]):
         trans = list(transitions)
-        self.enabled = any(t.chance is not None and len(t.chance) for t in trans)
-        self.h = np.full(n, math.inf)
-        self.t = np.full((n, levels), math.inf)
-        self.W = np.zeros((n, 3, 3))
-        self.ref_ok = np.zeros(n, dtype=bool)
-        self.rounds = 0
-        if not self.enabled or not trans:
-            return
+        self.n, self.goal = n, goal
+        pot = potentials(n, goal, trans)
+        self.comp, self.T = pot.comp, pot.T
+        self.bad = pot.bad
+        self.Tinv = np.linalg.inv(pot.T)
+        self.src = np.array([t.source for t in trans], dtype=np.intp)
+        self.dst = np.array([t.target for t in trans], dtype=np.intp)
+        self.length = np.array([t.length for t in trans], dtype=float)
+        self.tele = np.array([pot.telescopes(i, t.source) for i, t in enumerate(trans)], dtype=bool)
         found = arc_distances([(t.source, t.target, t.length) for t in trans], [(goal, 0.0)], to_seeds=True)
-        for v, d in found.items():
-            self.h[v] = d
-        self.delta = np.maximum(SAFE_STEP_MIN, np.where(np.isfinite(self.h), self.h, 0.0) / SAFE_STEP_DIV)
-        self.grid = self.h[:, None] + self.delta[:, None] * np.arange(levels)[None, :]
-        R = self._references(n, start, np.asarray(sigma0, dtype=float), trans)
-        self.W, ok = _inv_sqrt(np.where(np.isfinite(R), R, 0.0))
-        self.ref_ok = ok & np.all(np.isfinite(R), axis=(1, 2))
-        self._solve(trans, R, rounds)
+        self.h = np.array([found.get(v, math.inf) for v in range(n)], dtype=float)
+        rows = [(i, np.asarray(t.chance, dtype=float).reshape(-1, 6)) for i, t in enumerate(trans)
+                if t.chance is not None and len(t.chance)]
+        self.enabled = bool(rows) and bool(self.tele.any())
+        self.rows = np.concatenate([r for _, r in rows]) if rows else np.zeros((0, 6))
+        self.row_edge = np.concatenate([np.full(len(r), i) for i, r in rows]) if rows else np.zeros(0, np.intp)
+        self.exit_value = self.length + self.h[self.dst]  # an exit edge's bound of the rest
+        # per component: its nodes, its edges (by source), and its rows
+        self._parts: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    # ........................................................ construction
+    def _part(self, c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Nodes, edges (sourced in the component) and row indices of component ``c`` (cached)."""
+        got = self._parts.get(c)
+        if got is None:
+            nodes = np.flatnonzero(self.comp == c)
+            inside = np.isin(self.src, nodes)
+            edges = np.flatnonzero(inside)
+            rows = np.flatnonzero(inside[self.row_edge]) if len(self.row_edge) else np.zeros(0, np.intp)
+            got = self._parts[c] = (nodes, edges, rows)
+        return got
 
-    @staticmethod
-    def _references(n: int, start: int, sigma0: np.ndarray, trans: list[EdgeTransition]) -> np.ndarray:
-        """``R_v``: the covariance at ``v`` of the shortest walk from the start (a Dijkstra tree by
-        length; NaN where no walk arrives).  Any positive definite choice is sound; this one is the
-        belief of the cheapest labels, the ones a blind short cut produces."""
-        out: list[list[tuple[int, tuple[float, int]]]] = [[] for _ in range(n)]
-        for i, t in enumerate(trans):
-            out[t.source].append((t.target, (t.length, i)))
-        adj = {v: [(u, w) for u, (w, _) in out[v]] for v in range(n)}
-        dist, parent = dijkstra_from([(start, 0.0)], lambda v: adj[v])
-        best: dict[tuple[int, int], int] = {}
-        for i, t in enumerate(trans):  # the cheapest edge between two nodes (the tree's)
-            k = (t.source, t.target)
-            if k not in best or t.length < trans[best[k]].length:
-                best[k] = i
-        R = np.full((n, 3, 3), np.nan)
-        R[start] = sigma0
-        for v in sorted(dist, key=lambda u: (dist[u], u)):
-            if v == start or v not in parent:
-                continue
-            u = parent[v]
-            R[v] = trans[best[(u, v)]].apply(R[u])
-        if SAFE_REFERENCE == "tree":
-            return R
-        # the meet of the one-edge arrivals from every in-neighbour's tree covariance: below each
-        M = R.copy()
-        for i, t in enumerate(trans):
-            if t.target == start or not np.all(np.isfinite(R[t.source])) or not np.all(np.isfinite(M[t.target])):
-                continue
-            M[t.target] = meet(M[t.target][None], t.apply(R[t.source])[None])[0]
-        return M
-
-    def _solve(self, trans: list[EdgeTransition], R: np.ndarray, rounds: int) -> None:
-        n, K, goal = self.n, self.levels, self.goal
-        src = np.array([t.source for t in trans], dtype=np.intp)
-        dst = np.array([t.target for t in trans], dtype=np.intp)
-        length = np.array([t.length for t in trans])
-        usable = self.ref_ok[src] & self.ref_ok[dst] & np.isfinite(self.h[dst]) & (src != goal)
-        # rho_e: the least t at which t R_u breaks one of e's rows
-        rho = np.full(len(trans), math.inf)
-        for i, t in enumerate(trans):
-            if t.chance is None or not len(t.chance) or not self.ref_ok[t.source]:
-                continue
-            G = _sym6_to_mats(t.chance)
-            psd = np.linalg.eigvalsh(G)[:, 0] >= -1e-12 * np.maximum(np.abs(G).max(axis=(1, 2)), 1e-300)
-            if not psd.any():
-                continue
-            vals = np.einsum("rij,ij->r", G[psd], R[t.source])
-            top = float(vals.max())
-            if top > 0:
-                rho[i] = (1.0 + _REL) / top + 1e-12
-        # theta_e(s) = lambda_max(s M1 - M0) for the affine edges
-        affine = np.array([not np.any(t.C) for t in trans]) & usable
-        ia = np.flatnonzero(affine)
-        M1 = np.zeros((len(ia), 3, 3))
-        M0 = np.zeros((len(ia), 3, 3))
-        if len(ia):
-            Q = np.stack([trans[i].floor() for i in ia])
-            X = np.stack([trans[i].apply(R[src[i]]) for i in ia]) - Q
-            Xi, okx = _inv_sqrt(X)
-            M1 = Xi @ R[dst[ia]] @ Xi
-            M0 = Xi @ Q @ Xi
-            ia, M1, M0 = ia[okx], M1[okx], M0[okx]
-        # every other usable edge (observing): nu[e, i] = lambda_min(R_y^-1/2 map_e(T_i R_u) R_y^-1/2)
-        # on a geometric ladder T_i; map_e(T_i R_u) >= nu R_y, so theta_e(s) <= the first T_i with
-        # nu[e, i] >= s (monotone in i, as the map is)
-        other = np.flatnonzero(usable & ~np.isin(np.arange(len(trans)), ia))
-        nu = np.zeros((len(other), len(_LADDER)))
-        if len(other):
-            A, B, Cm, D = (np.stack([getattr(trans[i], x) for i in other]) for x in "ABCD")
-            Wy = self.W[dst[other]]
-            Ru = R[src[other]]
-            for k, T in enumerate(_LADDER):
-                Y = apply_maps(A, B, Cm, D, T * Ru)
-                nu[:, k] = np.linalg.eigvalsh(Wy @ Y @ Wy)[:, 0] * (1.0 - _REL)
-            nu = np.maximum.accumulate(nu, axis=1)  # monotone in T: a larger T proves as much
-        # the downstream level of each (edge, level): the first d_y[j] >= d_u[k] - len_e
-        budget = self.grid[src] - length[:, None]  # (E, K)
-        with np.errstate(invalid="ignore"):
-            j = np.ceil((budget - self.h[dst][:, None]) / self.delta[dst][:, None] - 1e-12)
-        j = np.where(np.isfinite(j), j, K)  # an unreachable target: never used (usable False)
-        j = np.clip(j, 0, K).astype(np.intp)  # K: beyond y's grid, nothing known (s = inf)
-        t = np.full((n, K + 1), math.inf)  # column K: beyond the grid
-        t[:, 0] = 0.0  # no finish is shorter than h_v
-        t[goal, 1:K] = math.inf
-        t[goal, 0] = 0.0 if self.h[goal] <= 0 else math.inf
-        has_out = np.bincount(src, minlength=n) > 0
-        for r in range(rounds):
-            s = t[dst[:, None], j]  # (E, K)
-            theta = np.where(s == 0.0, 0.0, math.inf)
-            if len(other):
-                so = s[other]  # (O, K)
-                first = (nu[:, None, :] < so[..., None]).sum(axis=2)  # ladder steps that do not reach s
-                th = np.append(_LADDER, math.inf)[first]
-                theta[other] = np.where(so == 0.0, 0.0, th)
-            if len(ia):
-                sa = s[ia]  # (A, K)
-                fin = np.isfinite(sa)
-                Mx = np.where(fin[..., None, None], sa[..., None, None], 0.0) * M1[:, None] - M0[:, None]
-                lam = np.linalg.eigvalsh(Mx)[..., -1]
-                th = np.maximum(lam, 0.0) * (1.0 + _REL) + 1e-12
-                theta[ia] = np.where(fin, np.where(sa == 0.0, 0.0, th), math.inf)
-            tau = np.minimum(rho[:, None], theta)
-            tau = np.where(usable[:, None], tau, math.inf)  # nothing known through the edge
-            new = np.full((n, K), -math.inf)
-            np.maximum.at(new, src, tau)
-            new = np.where(has_out[:, None], new, 0.0)
-            new[:, 0] = 0.0
-            new[goal, 1:] = math.inf
-            new = np.minimum(new, t[:, :K])  # monotone: a doomed set never shrinks (each iterate sound)
-            self.rounds = r + 1
-            if np.array_equal(new, t[:, :K]):
+    def distances(self, u: int, S: np.ndarray) -> np.ndarray | None:
+        """``D_S`` (n,) for a label ``(u, S)``: at every node ``y`` of ``u``'s component a lower
+        bound of the length of every safe finish from ``y`` with a covariance ``>= A_y S A_y'``
+        (``inf``: none), ``0`` elsewhere; None when ``u``'s component is not checked."""
+        c = int(self.comp[u])
+        if not self.enabled or c in self.bad:
+            return None
+        nodes, edges, rows = self._part(c)
+        A = self.Tinv[nodes] @ self.T[u]  # (k, 3, 3): F from u to each node of the component
+        Sy = np.zeros((self.n, 6))
+        Sy[nodes] = sym_vec(A @ S @ np.swapaxes(A, -1, -2))
+        fail = np.zeros(len(self.src), dtype=bool)
+        if len(rows):
+            r = rows[np.einsum("ij,ij->i", self.rows[rows], Sy[self.src[self.row_edge[rows]]]) > 1.0 + ROW_TOL]
+            fail[self.row_edge[r]] = True
+        ok = edges[~fail[edges]]
+        D = np.full(self.n, math.inf)
+        ex = ok[~self.tele[ok]]
+        if len(ex):
+            np.minimum.at(D, self.src[ex], self.exit_value[ex])
+        if self.comp[self.goal] == c:
+            D[self.goal] = 0.0
+        walk = ok[self.tele[ok]]
+        s, d, ln = self.src[walk], self.dst[walk], self.length[walk]
+        for _ in range(len(nodes) + 1):  # Bellman-Ford over the passing telescoping edges
+            cand = D[d] + ln
+            better = cand < D[s]
+            if not better.any():
                 break
-            t[:, :K] = new
-        # a larger budget dooms less: {S >= t[k] R} lies inside D(d[k]), inside D(d[k-1]), so the
-        # thresholds may be lowered to the least of the levels above (sound, and nondecreasing)
-        self.t = np.minimum.accumulate(t[:, :K][:, ::-1], axis=1)[:, ::-1]
-
-    # ........................................................ queries
-
-    def need(self, vs: np.ndarray, S: np.ndarray) -> np.ndarray:
-        """Per label ``(vs[i], S[i])`` a lower bound of the length of every safe finish (module
-        docstring); ``0`` where the bound knows nothing (disabled, or no reference at the node)."""
-        vs = np.asarray(vs, dtype=np.intp)
-        out = np.zeros(len(vs))
-        if not self.enabled or not len(vs):
-            return out
-        ok = self.ref_ok[vs]
-        if not ok.any():
-            return out
-        W = self.W[vs[ok]]
-        mu = np.linalg.eigvalsh(W @ S[ok] @ W)[:, 0] * (1.0 - _REL)
-        tv = self.t[vs[ok]]  # (k, K) nondecreasing
-        lvl = (tv <= mu[:, None]).sum(axis=1) - 1  # the last level doomed (t[0] = 0 <= mu always)
-        lvl = np.clip(lvl, 0, self.levels - 1)
-        vals = self.grid[vs[ok], lvl]
-        out[ok] = np.where(np.isfinite(vals), vals, 0.0)
+            np.minimum.at(D, s[better], cand[better])
+        out = np.zeros(self.n)
+        out[nodes] = D[nodes]
         return out
