@@ -20,7 +20,7 @@ from tmpgen.compiler.compiler import compile
 from tmpgen.compiler.encoding import CompileOptions
 from tmpgen.errors import SamplingError
 from tmpgen.planners.exact import SearchLimit, compiled_problem, search
-from tmpgen.planners.exact.safe import SafeFinish
+from tmpgen.planners.exact.safe import BlindSafe
 from tmpgen.scenario.scenario import load_scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,7 +57,7 @@ def test_safe_bound_keeps_the_optimum_on_random_maps(seed: int, eta: float) -> N
         return
     p = replace(p, eta=eta)
     try:
-        plain = search(p, epsilon=0.0, timeout=20)
+        plain = search(p, epsilon=0.0, timeout=20, safe=False)
     except SearchLimit:
         return
     _same(search(p, epsilon=0.0, timeout=40, safe=True), plain)
@@ -84,23 +84,24 @@ def _labels(p, k: int, rng: np.random.Generator):
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000))
 def test_safe_bound_below_the_shortest_safe_finish(seed: int) -> None:
-    """``need(v, S)`` is at most the length of the shortest safe finish from ``(v, S)`` (the exact
-    search from there, distance only, no eta: a brute-force reference)."""
+    """``H[v]`` and ``D_S(v)`` are at most the length of the shortest safe finish from ``(v, S)``
+    (the exact search from there, distance only, no eta, with the safe bounds off: the reference)."""
     p = _problem(seed, 14)
     if p is None:
         return
     n = len(p.node_names)
-    sf = SafeFinish(n, p.start, p.goal, p.sigma0, p.transitions)
-    if not sf.enabled:
+    bs = BlindSafe(n, p.start, p.goal, p.sigma0, p.transitions)
+    if not bs.enabled:
         return
     for v, Ss in sorted(_labels(p, 12, np.random.default_rng(seed)).items()):
         if v == p.goal:
             continue
         for S in Ss[:2]:
-            bound = float(sf.need(np.array([v]), S[None])[0])
+            D = bs.distances(v, S)
+            bound = max(float(bs.H[v]), 0.0 if D is None else float(D[v]))
             q = replace(p, start=v, sigma0=S, trace_weight=0.0, eta=None, horizon=1e6, battery=None)
             try:
-                r = search(q, epsilon=0.0, timeout=10)
+                r = search(q, epsilon=0.0, timeout=10, safe=False)
             except SearchLimit:
                 continue
             if r.solved:
@@ -136,3 +137,10 @@ def test_ring_hall_short_lane_is_unsafe() -> None:
     c = compile(sc, options=CompileOptions(flavour="numeric", chance=False))
     r = search(compiled_problem(c), epsilon=0.0, timeout=30)
     assert r.solved and r.distance < 16.0
+
+
+def test_ring_hall_same_optimum_with_and_without_the_safe_bounds() -> None:
+    """On the task the bounds were made for, the exact optimum does not move (J within J_TOL)."""
+    c = compile(load_scenario(RING), options=CompileOptions(flavour="numeric"))
+    p = compiled_problem(c)
+    _same(search(p, epsilon=0.0, timeout=60, safe=True), search(p, epsilon=0.0, timeout=60, safe=False))

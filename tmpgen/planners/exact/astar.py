@@ -137,7 +137,7 @@ class _Search:
                            if use_cov and guide else None)
             # the blind-prefix bound (tmpgen.planners.exact.safe): the chance rows along the
             # observation-free part, only where rows exist
-            self.safe = BlindSafe(n, p.goal, p.transitions) if guide and safe and _has_chance(p) else None
+            self.safe = BlindSafe(n, p.start, p.goal, p.sigma0, p.transitions) if guide and safe and _has_chance(p) else None
             if self.safe is not None and not self.safe.enabled:
                 self.safe = None
             index = {id(t): i for i, t in enumerate(p.transitions)}
@@ -320,7 +320,8 @@ class _Search:
             return S, lab.dist + length + hd + w * old
         need_l, need_t, lbt = fb.many(vs, S)
         if self.safe is not None:  # every safe finish's blind prefix (BlindSafe): along telescoping edges
-            D = self.safe.distances(lab.node, lab.sigma)
+            need_l = np.maximum(need_l, self.safe.H[vs])  # whatever the belief
+            D = self.safe.distances(lab.node, lab.sigma) if self.safe.per_label else None
             if D is not None:
                 need_l = np.where(self.out_tele[lab.node][ii], np.maximum(need_l, D[vs]), need_l)
         f = lab.dist + length + np.maximum(hd, need_l) + w * np.maximum(old, lbt)
@@ -549,7 +550,7 @@ def plan_of_path(edges: Sequence[EdgeTransition], node_names: Sequence[str], *, 
 
 def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None = None,
            timeout: float | None = None, epsilon: float = 0.0, guide: bool = True,
-           exact_labels: int | None = None, safe: bool = False) -> ExactResult:
+           exact_labels: int | None = None, safe: bool = True) -> ExactResult:
     """Run the exact search on an :class:`ExactProblem`.
 
     ``max_labels``/``timeout`` [s] only guard against runaway searches: exceeding them raises
@@ -581,7 +582,8 @@ def search(problem: ExactProblem, *, timed: bool = True, max_labels: int | None 
 
     ``guide=False`` switches the finish bounds (:mod:`~tmpgen.planners.exact_bounds`) off (for
     tests and benchmarks; the result is the same, the search slower); ``safe=False`` only the
-    safe-finish bound of :mod:`~tmpgen.planners.exact.safe` (the chance rows seen backward); ``safe=True`` switches it on (off by default: sound, but on the ring hall it prunes nothing, docs/notes/2026-12-22-safety-binding.md).
+    safe-finish bounds of :mod:`~tmpgen.planners.exact.safe` (the chance rows seen through the
+    blind part of the roadmap: the oracle tests compare both).
     """
     if not (math.isfinite(epsilon) and epsilon >= 0):
         raise PlannerError(f"epsilon must be >= 0, got {epsilon}")
