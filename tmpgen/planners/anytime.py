@@ -101,11 +101,17 @@ def _path(result: Any) -> list[tuple[str, str]]:
 
 def _start_lower(guide: Guide) -> float:
     """A lower bound of every plan's cost: the least over the start's edges of their ``len + rest +
-    w lbt`` (any plan takes one of them first), or ``w`` times the start's trace bound."""
+    w lbt`` (any plan takes one of them first; ``blind_rest`` for a blind one, the plan being blind
+    since the start), or the safe-finish bound of every plan's distance plus ``w`` times the
+    start's trace bound."""
     p = guide.problem
     start = p.node_names[p.start]
-    firsts = [g.length + g.rest + guide.trace_weight * g.trace_lb for (a, _), g in guide.edges.items() if a == start]
-    return max(0.0, min(firsts, default=math.inf)) if firsts else 0.0
+    # the start is blind since the start: a telescoping first edge's finish is at least blind_rest
+    firsts = [g.length + max(g.rest, g.blind_rest) + guide.trace_weight * g.trace_lb
+              for (a, _), g in guide.edges.items() if a == start]
+    if not firsts:
+        return 0.0
+    return max(0.0, min(firsts), guide.start_distance + guide.trace_weight * guide.start_trace)
 
 
 def _share(rest: float | None) -> float | None:

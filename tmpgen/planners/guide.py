@@ -18,6 +18,13 @@ monotone in the covariance,
   trace is below eta, from *any* covariance after ``e`` (``inf``: no finish is: the edge is dead);
 * ``lbt_e = lb_trace(v, S_e)``: a lower bound of the goal trace of every finish after ``e``.
 
+``rest_e`` is also at least ``H[v]`` of :class:`tmpgen.planners.exact.safe.BlindSafe`, the least
+length of a finish from ``v`` that meets the chance rows whatever the belief (every plan of a task
+with the chance constraint meets them: they are the gotos' preconditions), and so are the node
+bounds ``obs`` and ``blind`` below.  On a task where the chance constraint, not eta, forces the
+detour this is what cuts the short, blind lane (its rows fail for every belief the lane's own
+noise can leave, tests/data/ring_hall.yaml).
+
 So every plan that takes ``e`` with ``total-dist = d`` before it has distance ``>= d + len_e +
 rest_e`` and cost ``J = dist + w tr >= d + len_e + rest_e + w lbt_e`` (both bounds hold for every
 finish, so their sum bounds the least sum).  Hence, soundly (no plan of the original task is lost):
@@ -87,6 +94,9 @@ TAU_FLUENTS = tuple(f"xtau{n[1:]}" for n in ("s11", "s12", "s13", "s22", "s23", 
 TAU_MAX = "xtaumax"
 _VIABLE = Atom("viable")
 _PENDING = Atom("pending")
+_OBSERVED = Atom("observed")
+#: Suffix of a ground ``goto`` copy for plans that have taken an observing edge (``(observed)``).
+OBSERVED_SUFFIX = "__obs"
 #: Absolute + relative loosening of every distance cap [m] (ENHSP's double arithmetic).
 SLACK = 1e-6
 
@@ -102,6 +112,12 @@ class EdgeGuide:
     rest: float
     trace_lb: float
     before: float = 0.0  #: the shortest distance from the start to ``source``: no plan has less there
+    #: a telescoping (blind) edge: while no observing edge was taken (``(observed)`` false) a plan
+    #: is blind since the start and every finish after this edge is at least ``blind_rest`` long
+    tele: bool = False
+    blind_rest: float = 0.0
+    #: the least distance at which a plan that observed can be at ``source``
+    before_obs: float = 0.0
 
     def cap(self, j_bound: float, trace_weight: float) -> float:
         """The largest ``total-dist`` before this edge of a plan with cost below ``j_bound``."""
@@ -139,6 +155,7 @@ class Guide:
     start_trace: float
     seconds: float
     problem: Any = field(repr=False, compare=False)
+    start_distance: float = 0.0  #: a lower bound of every plan's distance (the safe-finish bound at the start)
 
     @property
     def dead(self) -> tuple[tuple[str, str], ...]:
@@ -160,6 +177,7 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
 
     from .exact import compiled_problem
     from .exact.bounds import MARGIN, FinishBounds
+    from .exact.safe import BlindSafe
     from ..graph import arc_distances
 
     model = compiled.model
@@ -178,6 +196,16 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
     from_start = [float(found.get(v, math.inf)) for v in range(n)]  # shortest distance from s
     fb = FinishBounds(n, problem.start, problem.goal, problem.sigma0, problem.transitions, problem.trace,
                       problem.eta)
+    # the safe-finish bound (tmpgen.planners.exact.safe): every finish of the task meets the chance
+    # rows, and H[v] bounds the length of every safe finish from v whatever the belief
+    safe = BlindSafe(n, problem.start, problem.goal, problem.sigma0, problem.transitions)
+    to_goal = [max(d, float(safe.H[v])) if safe.enabled else d for v, d in enumerate(to_goal)]
+    index = {id(t): i for i, t in enumerate(problem.transitions)}
+    # the least distance of a plan that has taken an observing (non-telescoping) edge, at each node
+    exits = [(t.target, from_start[t.source] + t.length) for i, t in enumerate(problem.transitions)
+             if not (safe.enabled and safe.tele[i]) and math.isfinite(from_start[t.source])]
+    found = arc_distances(arcs, exits) if exits else {}
+    observed_at = [float(found.get(v, math.inf)) for v in range(n)]
     names = problem.node_names
     out: dict[tuple[str, str], EdgeGuide] = {}
     for t in problem.transitions:
@@ -188,7 +216,11 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
             rest, lbt = 0.0, 0.0
         rest = max(rest, to_goal[t.target])  # any finish is at least the shortest way to g
         key = (names[t.source], names[t.target])
-        out[key] = EdgeGuide(key[0], key[1], float(t.length), float(rest), float(lbt), from_start[t.source])
+        i = index[id(t)]
+        tele = bool(safe.enabled and safe.tele[i])
+        out[key] = EdgeGuide(key[0], key[1], float(t.length), float(rest), float(lbt), from_start[t.source],
+                             tele=tele, blind_rest=max(float(rest), float(safe.from_start[t.target])) if tele else float(rest),
+                             before_obs=observed_at[t.source])
     nodes: dict[str, NodeGuide] = {}
     eta_now = problem.eta
     for v, name in enumerate(names):
@@ -210,7 +242,7 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
                                     float(lbt))
     start_trace = fb.start_bound(problem.start, problem.sigma0) if fb.enabled else 0.0
     return Guide(edges=out, nodes=nodes, trace_weight=w, start_trace=float(start_trace), seconds=time.perf_counter() - t0,
-                 problem=problem)
+                 problem=problem, start_distance=float(safe.H[problem.start]) if safe.enabled else 0.0)
 
 
 def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None,
@@ -237,6 +269,8 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
     actions = []
     kept = 0
     taken = set(back)
+    # the (observed) split needs a bound (the caps are what it sharpens) and blind edges
+    split = bound is not None and any(g.tele and g.blind_rest > g.rest for g in guide.edges.values())
     for t in gds.transitions:
         step = back.get(t.name.lower())
         if step is None or not t.name.startswith(GOTO_PREFIX):
@@ -262,7 +296,19 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
                 raise PlannerError(f"guide: ground action name {name!r} is not unique")
             cap = min(edge_cap, math.inf if bound is None else bound - u.blind - w * u.trace_lb + slack)
             copies.append((name, cap, (_VIABLE,)))
-        copies = [c for c in copies if c[1] >= g.before]  # total-dist at the source is at least that
+        if split and g.tele:  # blind since the start (not observed) or not: each copy in two
+            blind_cap = g.length + g.blind_rest + w * g.trace_lb
+            twins = []
+            for name, cap, extra in copies:
+                twins.append((name, min(cap, bound - blind_cap + slack), (*extra, Not(_OBSERVED)), g.before))
+                obs_name = f"{name}{OBSERVED_SUFFIX}"
+                if obs_name.lower() in taken:
+                    raise PlannerError(f"guide: ground action name {obs_name!r} is not unique")
+                twins.append((obs_name, cap, (*extra, _OBSERVED), g.before_obs))
+            copies4 = twins
+        else:
+            copies4 = [(name, cap, extra, g.before) for name, cap, extra in copies]
+        copies = [(name, cap, extra) for name, cap, extra, before in copies4 if cap >= before]
         for name, cap, extra in copies:
             if name != t.name:
                 taken.add(name.lower())
@@ -270,6 +316,8 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
             dist = (_dist_at_most(_round_up(cap, grid)),) if math.isfinite(cap) else ()
             # the check was about this node; stage the next node's condition for the one check action
             effects = (*t.effects, Del(_VIABLE), *_stage_tau(guide.nodes[target])) if blind else t.effects
+            if split and not g.tele:  # an observing edge: the plan is no longer blind since the start
+                effects = (*effects, Add(_OBSERVED))
             actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *extra), effects))
         kept += bool(copies)
     funcs = gds.functions
@@ -285,6 +333,8 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         start = guide.nodes[model.start]
         init_values = (*init_values, *((e.target, e.value.value) for e in _stage_tau(start)))  # type: ignore[union-attr]
     preds = gds.predicates + ((Signature(_VIABLE.pred),) if blind else ())  # every goto deletes it
+    if split:
+        preds = preds + (Signature(_OBSERVED.pred),)  # false at the start: the plan starts blind
     goal = list(gps.goal)
     if bound is not None:
         cost = Ref("total-dist") if w == 0 else add(Ref("total-dist"), mul(Num(w), trace_expr()))

@@ -124,6 +124,7 @@ class BlindSafe:
         # the noise a blind walk adds before a row is read, bounded below (module docstring)
         self.noise_rows, self.QD = self._noise(n, trans, pot)
         self.H = self.h.copy()
+        self.from_start = self.h.copy()
         self.rounds = 0
         if self.enabled:
             self._safe_h()
@@ -280,3 +281,5 @@ class BlindSafe:
             Dm = new
         D0 = np.diagonal(Dm).copy()
         self.H = np.where(unchecked, self.h, np.maximum(self.h, D0))
+        # blind since the start: every finish from (start, x) is at least this long
+        self.from_start = np.where(unchecked, self.h, np.maximum(self.h, Dm[self.start]))
