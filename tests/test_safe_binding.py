@@ -144,3 +144,28 @@ def test_ring_hall_same_optimum_with_and_without_the_safe_bounds() -> None:
     c = compile(load_scenario(RING), options=CompileOptions(flavour="numeric"))
     p = compiled_problem(c)
     _same(search(p, epsilon=0.0, timeout=60, safe=True), search(p, epsilon=0.0, timeout=60, safe=False))
+
+
+def test_the_guide_keeps_every_safe_front_plan_on_the_ring_hall() -> None:
+    """ENHSP's guided task with the safe-finish bounds (H in every rest, the (observed) split with
+    the blind-since-start bound) keeps every plan of the exact front under a bound just above its
+    own cost: replayed step by step through the guided schemas, each is enabled and ends at the
+    goal (the soundness of the caps, on a task whose chance rows bind)."""
+    from test_anytime import _front, _replay  # tests/ is on sys.path (conftest.py)
+
+    from tmpgen.planners.anytime import _start_lower
+    from tmpgen.planners.guide import OBSERVED_SUFFIX, compute_guide, guided_schemas, path_cost
+
+    c = compile(load_scenario(RING), options=CompileOptions(flavour="numeric"))
+    front = _front(c, points=4)
+    assert front.points
+    guide = compute_guide(c)
+    w = guide.trace_weight
+    assert _start_lower(guide) <= min(q.cost(w) for q in front.points) * (1 + 1e-9)
+    for q in front.points:
+        dist, tr = path_cost(guide, list(zip(q.path, q.path[1:])))
+        assert dist == pytest.approx(q.distance, rel=1e-9) and tr == pytest.approx(q.trace, rel=1e-7)
+        for blind, grid in ((True, 0.0), (False, 0.0), (True, 0.25)):
+            gds, gps, back, _ = guided_schemas(c.model, guide, j_bound=q.cost(w) * (1 + 1e-7), blind=blind, grid=grid)
+            assert any(t.name.endswith(OBSERVED_SUFFIX) for t in gds.transitions)
+            assert _replay(c, gds, gps, back, q.path), (q.path, blind, grid)
