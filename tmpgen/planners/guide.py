@@ -286,7 +286,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         edge_cap = math.inf if bound is None else g.cap(bound, w) + slack
         # without the observation-free copies, their finishes count in the one copy's bound
         obs = u.obs if blind else min(u.obs, u.blind)
-        copies: list[tuple[str, float, tuple[Atom, ...]]] = []
+        copies: list[tuple[str, float, tuple[Any, ...]]] = []
         if math.isfinite(obs):
             copies.append((t.name, min(edge_cap, math.inf if bound is None else bound - obs - w * u.trace_lb + slack),
                            ()))
@@ -296,7 +296,9 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
                 raise PlannerError(f"guide: ground action name {name!r} is not unique")
             cap = min(edge_cap, math.inf if bound is None else bound - u.blind - w * u.trace_lb + slack)
             copies.append((name, cap, (_VIABLE,)))
+        copies4: list[tuple[str, float, tuple[Any, ...], float]]
         if split and g.tele:  # blind since the start (not observed) or not: each copy in two
+            assert bound is not None  # split needs one
             blind_cap = g.length + g.blind_rest + w * g.trace_lb
             twins = []
             for name, cap, extra in copies:

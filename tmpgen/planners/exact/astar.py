@@ -321,9 +321,9 @@ class _Search:
         need_l, need_t, lbt = fb.many(vs, S)
         if self.safe is not None:  # every safe finish's blind prefix (BlindSafe): along telescoping edges
             need_l = np.maximum(need_l, self.safe.H[vs])  # whatever the belief
-            D = self.safe.distances(lab.node, lab.sigma) if self.safe.per_label else None
-            if D is not None:
-                need_l = np.where(self.out_tele[lab.node][ii], np.maximum(need_l, D[vs]), need_l)
+            ds = self.safe.distances(lab.node, lab.sigma) if self.safe.per_label else None
+            if ds is not None:
+                need_l = np.where(self.out_tele[lab.node][ii], np.maximum(need_l, ds[vs]), need_l)
         f = lab.dist + length + np.maximum(hd, need_l) + w * np.maximum(old, lbt)
         dead = lab.time + dur + need_t > self.horizon
         b = p.battery

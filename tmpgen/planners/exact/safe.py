@@ -1,13 +1,13 @@
-"""A sound lower bound of the length of every *safe* finish: the chance rows seen through the
+"""Sound lower bounds of the length of every *safe* finish: the chance rows seen through the
 blind (observation-free) part of the roadmap.
 
 numpy only.  The bounds of :mod:`.bounds` see eta but not the chance rows, so on a task where the
 chance constraint (not eta) forces the detour -- a short, blind lane whose 3-sigma ellipse leaves
 the free space near the goal -- every label in the short lane keeps ``f = dist + h_dist`` far
-below the optimum.  The dense roadmap reaches each node of the lane along many parallel paths
-whose covariances are close but incomparable in the Loewner order, so dominance keeps them all:
-the ring hall (``tests/data/ring_hall.yaml``) at m = 200 piles up thousands of labels at the east
-end of the lane, each one doomed.
+below the optimum.  The roadmap reaches each node of the lane along many parallel paths whose
+covariances are close but incomparable in the Loewner order, so dominance keeps them all: the
+ring hall (``tests/data/ring_hall.yaml``) at m = 200 piled up thousands of labels at the east end
+of the lane, each one doomed (docs/notes/2026-12-22-safety-binding.md).
 
 **The blind prefix.**  Every finish ``W`` from a label ``(u, S)`` (a walk ``u -> g``) starts with
 a maximal prefix ``W1: u -> x`` of *telescoping* edges (affine, ``map_e(S) = F_e S F_e' + Q_e``,
@@ -16,26 +16,45 @@ whatever the walk) and then either ends (``x = g``) or takes an *exit*: an edge 
 that does not telescope (it observes a landmark, or its potentials fail).  Along ``W1`` the entry
 covariance at every node ``y`` is
 
-    Sigma_y = F_uy S F_uy' + Q_{W1[u..y]}  >=  A_y S A_y',   A_y = T_y^-1 T_u,
+    Sigma_y = A_y S A_y' + sum_{e in W1[u..y]} F_zy Q_e F_zy',   A_y = T_y^-1 T_u,  F_zy = T_y^-1 T_z
 
-(``Q`` a sum of PSD terms), and every chance row is ``<G, Sigma> <= 1`` with ``G`` PSD, so an edge
-(of ``W1``, or the exit) whose rows fail at ``A_y S A_y'`` is in no safe finish's blind prefix.
-Hence, with ``P_S`` the edges that pass at the transported covariance,
+(``z`` each edge's target), and every chance row is ``<G, Sigma> <= 1`` with ``G`` PSD.
 
-    len(W) >= len(W1) + [x != g] (len_e + h(z))  >=  D_S(u),
+**The noise a blind walk adds** (:meth:`BlindSafe._noise`).  ``<G, F_zy Q_e F_zy'> = <G~, Q~_e>``
+with ``G~ = T_y^-T G T_y^-1`` and ``Q~_e = T_z Q_e T_z'``: a non-negative weight per edge (both
+PSD), so over all blind walks from ``u`` to ``y`` the row reads at least ``<G, A_y S A_y'> +
+QD_r(u)``, ``QD_r(u)`` the least sum of the weights (a shortest path, backward from ``y``).  This
+is what makes the lane fail: its own dead-reckoning noise, not the belief it starts with.  Rows
+are selected (at most :data:`NOISE_ROWS`, by their value at the covariance of the shortest walk
+from the start; the others read ``<G, A_y S A_y'>`` alone): the choice decides the bound's
+strength, never its soundness.
+
+An edge (of ``W1``, or the exit) whose rows fail at that lower bound is in no safe finish's blind
+prefix.  With ``P_S`` the edges that pass,
+
+    len(W) >= len(W1) + [x != g] (len_e + H(z))  >=  D_S(u),
 
 ``D_S`` the least distance over ``P_S``'s telescoping edges to an *exit value*: 0 at the goal,
-``len_e + h(z)`` for a passing exit edge ``e = (x, z)`` (``h`` the roadmap distance to the goal);
-``inf`` when no safe finish exists at all.  A child ``(y, S_y)`` of ``(u, S)`` along a telescoping
-edge has ``S_y >= A_y S A_y'`` too, and every finish from it is the tail of a walk from ``u``
-through the same component, so ``D_S(y)`` bounds the child's finishes as well: one pass per
+``len_e + H(z)`` for a passing exit ``e = (x, z)``; ``inf`` when no safe finish exists.  A child
+``(y, S_y)`` of ``(u, S)`` along a telescoping edge has ``S_y >= A_y S A_y'`` and a finish from
+it is the tail of a blind walk from ``u``, so ``D_S(y)`` bounds it as well: one pass per
 expansion bounds every child (:meth:`BlindSafe.distances`).
 
-**Soundness.**  ``D_S`` is a lower bound of the length of every finish that meets its chance
-rows, so the search's ``f = dist + max(h, need, D) + w lb`` stays admissible (A* stays optimal),
-and pruning labels with ``f >= `` the incumbent's cost never removes a plan cheaper than it: no
-optimal safe plan is lost.  Round-off: ``A_y S A_y'`` equals the covariance's lower bound up to
-~1e-12 relative; a row fails only above ``1 + ROW_TOL``.
+**Whatever the belief** (:meth:`BlindSafe._safe_h`).  ``H(v)``: the same with covariance 0 (only
+the noise term reads the rows; a finish safe from ``S`` is safe from 0), as a shortest path on
+pairs ``(v, x)`` "blind since ``v``, now at ``x``": a passing telescoping edge leads to ``(v, z)``,
+a passing exit to ``(z, z)`` (after it the belief is some ``S_z >= 0``, blind again), ``(v, g)``
+ends.  Every safe finish from ``v`` is such a chain of the same length, so ``H(v) = Dm[v, v]``
+(and ``from_start(x) = Dm[s, x]`` for plans blind since the start) bound it from below: a bound
+per node for the search and for ENHSP's guide (:mod:`tmpgen.planners.guide`).
+
+**Soundness.**  ``D_S`` and ``H`` are lower bounds of the length of every finish that meets its
+chance rows, so the search's ``f = dist + max(h, need, H, D) + w lb`` stays admissible (A* stays
+optimal), and pruning labels with ``f >=`` the incumbent's cost never removes a plan cheaper
+than it: no optimal safe plan is lost.  The shortest paths run to convergence (only the
+converged value is the least length).  Round-off: the transport equals the covariance's lower
+bound up to ~1e-12 relative; a row fails only above ``1 + ROW_TOL``, noise weights are lowered by
+a relative 1e-9.
 """
 
 from __future__ import annotations
