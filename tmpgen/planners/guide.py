@@ -118,6 +118,9 @@ class EdgeGuide:
     blind_rest: float = 0.0
     #: the least distance at which a plan that observed can be at ``source``
     before_obs: float = 0.0
+    #: can a plan blind since the start take this edge (its rows pass for the start's belief
+    #: carried blind to ``source`` with the least noise, :meth:`BlindSafe.prefixes`)?
+    blind_ok: bool = True
 
     def cap(self, j_bound: float, trace_weight: float) -> float:
         """The largest ``total-dist`` before this edge of a plan with cost below ``j_bound``."""
@@ -156,6 +159,8 @@ class Guide:
     seconds: float
     problem: Any = field(repr=False, compare=False)
     start_distance: float = 0.0  #: a lower bound of every plan's distance (the safe-finish bound at the start)
+    #: per waypoint the least length of a safe prefix from the start that observed nothing yet
+    prefix_blind: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def dead(self) -> tuple[tuple[str, str], ...]:
@@ -206,6 +211,8 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
              if not (safe.enabled and safe.tele[i]) and math.isfinite(from_start[t.source])]
     found = arc_distances(arcs, exits) if exits else {}
     observed_at = [float(found.get(v, math.inf)) for v in range(n)]
+    # the least length of a safe prefix to each node, blind since the start or not (sound: BlindSafe.prefixes)
+    pre_blind, pre_obs, pre_ok = safe.prefixes()
     names = problem.node_names
     out: dict[tuple[str, str], EdgeGuide] = {}
     for t in problem.transitions:
@@ -218,9 +225,12 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
         key = (names[t.source], names[t.target])
         i = index[id(t)]
         tele = bool(safe.enabled and safe.tele[i])
-        out[key] = EdgeGuide(key[0], key[1], float(t.length), float(rest), float(lbt), from_start[t.source],
+        u = t.source
+        out[key] = EdgeGuide(key[0], key[1], float(t.length), float(rest), float(lbt),
+                             max(from_start[u], min(float(pre_blind[u]), float(pre_obs[u]))),
                              tele=tele, blind_rest=max(float(rest), float(safe.from_start[t.target])) if tele else float(rest),
-                             before_obs=observed_at[t.source])
+                             before_obs=max(observed_at[u], float(pre_obs[u])),
+                             blind_ok=bool(pre_ok[i]))
     nodes: dict[str, NodeGuide] = {}
     eta_now = problem.eta
     for v, name in enumerate(names):
@@ -242,7 +252,8 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
                                     float(lbt))
     start_trace = fb.start_bound(problem.start, problem.sigma0) if fb.enabled else 0.0
     return Guide(edges=out, nodes=nodes, trace_weight=w, start_trace=float(start_trace), seconds=time.perf_counter() - t0,
-                 problem=problem, start_distance=float(safe.H[problem.start]) if safe.enabled else 0.0)
+                 problem=problem, start_distance=float(safe.H[problem.start]) if safe.enabled else 0.0,
+                 prefix_blind={name: max(from_start[v], float(pre_blind[v])) for v, name in enumerate(names)})
 
 
 def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None,
@@ -270,7 +281,8 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
     kept = 0
     taken = set(back)
     # the (observed) split needs a bound (the caps are what it sharpens) and blind edges
-    split = bound is not None and any(g.tele and g.blind_rest > g.rest for g in guide.edges.values())
+    split = bound is not None and any(g.tele and (g.blind_rest > g.rest or not g.blind_ok) for g in guide.edges.values())
+    prefix_blind = guide.prefix_blind
     for t in gds.transitions:
         step = back.get(t.name.lower())
         if step is None or not t.name.startswith(GOTO_PREFIX):
@@ -302,7 +314,9 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
             blind_cap = g.length + g.blind_rest + w * g.trace_lb
             twins = []
             for name, cap, extra in copies:
-                twins.append((name, min(cap, bound - blind_cap + slack), (*extra, Not(_OBSERVED)), g.before))
+                if g.blind_ok:  # blind since the start: the start's belief carried here
+                    twins.append((name, min(cap, bound - blind_cap + slack), (*extra, Not(_OBSERVED)),
+                                  max(g.before, prefix_blind[source])))
                 obs_name = f"{name}{OBSERVED_SUFFIX}"
                 if obs_name.lower() in taken:
                     raise PlannerError(f"guide: ground action name {obs_name!r} is not unique")

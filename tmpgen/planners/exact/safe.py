@@ -272,6 +272,7 @@ class BlindSafe:
             ok[vv, self.row_edge[self.noise_rows[rr]]] = False
         unchecked = np.isin(self.comp, list(self.bad))
         ok[unchecked] = False
+        self._ok = ok
 
         def grouped(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             idx = idx[np.argsort(self.src[idx], kind="stable")]
@@ -302,3 +303,70 @@ class BlindSafe:
         self.H = np.where(unchecked, self.h, np.maximum(self.h, D0))
         # blind since the start: every finish from (start, x) is at least this long
         self.from_start = np.where(unchecked, self.h, np.maximum(self.h, Dm[self.start]))
+
+    def prefixes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The forward twin of :meth:`_safe_h`, for ENHSP's guide: ``(blind, observed, blind_ok)``.
+
+        ``blind[u]``: the least length of a safe prefix from the start to ``u`` that takes no exit
+        (blind since the start, entry covariances ``>= A_y Sigma0 A_y'`` plus the noise term from
+        the start); ``observed[u]``: of one that took an exit (after its last exit at ``z`` it is
+        blind since ``z``, covariance ``>= 0`` plus the noise term from ``z``); ``blind_ok[e]``:
+        edge ``e``'s rows pass for a prefix blind since the start (else no such prefix takes it).
+        Both by Bellman-Ford to convergence on the pairs of :meth:`_safe_h`, forward: every safe
+        prefix is such a chain of the same length, so each value is a lower bound (``inf``: no
+        safe prefix reaches ``u`` that way); without rows or blind edges: zeros and all True."""
+        n, E = self.n, len(self.src)
+        if not self.enabled:
+            return np.zeros(n), np.zeros(n), np.ones(E, dtype=bool)
+        ok = self._ok
+        s = self.start
+        # blind since the start: the transported Sigma0 and the noise from s read the rows
+        c = int(self.comp[s])
+        ok0 = np.zeros(E, dtype=bool)
+        if c not in self.bad:
+            nodes, edges, rows = self._part(c)
+            A = self.Tinv[nodes] @ self.T[s]
+            Sy = np.zeros((n, 6))
+            Sy[nodes] = sym_vec(A @ self.sigma0 @ np.swapaxes(A, -1, -2))
+            fail = np.zeros(E, dtype=bool)
+            if len(rows):
+                y = self.src[self.row_edge[rows]]
+                val = np.einsum("ij,ij->i", self.rows[rows], Sy[y])
+                fail[self.row_edge[rows[val > 1.0 + ROW_TOL]]] = True
+            if len(self.noise_rows):
+                nr = self.noise_rows
+                val = np.einsum("ij,ij->i", self.rows[nr], Sy[self.src[self.row_edge[nr]]]) + self.QD[:, s]
+                fail[self.row_edge[nr[val > 1.0 + ROW_TOL]]] = True
+            ok0[edges] = ~fail[edges]
+        tel = np.flatnonzero(self.tele)
+        ex = np.flatnonzero(~self.tele)
+        blind = np.full(n, math.inf)
+        blind[s] = 0.0
+        t0 = tel[ok0[tel]]
+        for _ in range(n + 1):
+            new = blind.copy()
+            np.minimum.at(new, self.dst[t0], blind[self.src[t0]] + self.length[t0])
+            if np.array_equal(new, blind):
+                break
+            blind = new
+        Fm = np.full((n, n), math.inf)  # Fm[v, x]: the least length to (v, x), after an exit
+        e0 = ex[ok0[ex]]
+        seed = np.full(n, math.inf)
+        np.minimum.at(seed, self.dst[e0], blind[self.src[e0]] + self.length[e0])
+        okt, oke = ok[:, tel], ok[:, ex]
+        for _ in range(n * n + 1):
+            new = Fm.copy()
+            d = np.diagonal(new).copy()
+            np.minimum(d, seed, out=d)
+            if len(ex):  # an exit from (v, x) to (z, z), passing for v
+                vals = np.where(oke, Fm[:, self.src[ex]] + self.length[ex][None, :], math.inf).min(axis=0, initial=math.inf)
+                # the least over v of each exit's value, then per target z
+                np.minimum.at(d, self.dst[ex], vals)
+            np.fill_diagonal(new, np.minimum(np.diagonal(new), d))
+            if len(tel):  # a blind edge from (v, x) to (v, y), passing for v
+                cand = np.where(okt, new[:, self.src[tel]] + self.length[tel][None, :], math.inf)
+                np.minimum.at(new, (slice(None), self.dst[tel]), cand)
+            if np.array_equal(new, Fm):
+                break
+            Fm = new
+        return blind, Fm.min(axis=0), ok0
