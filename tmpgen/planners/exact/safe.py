@@ -355,18 +355,18 @@ class BlindSafe:
         np.minimum.at(seed, self.dst[e0], blind[self.src[e0]] + self.length[e0])
         okt, oke = ok[:, tel], ok[:, ex]
         for _ in range(n * n + 1):
-            new = Fm.copy()
-            d = np.diagonal(new).copy()
+            nxt = Fm.copy()
+            d = np.diagonal(nxt).copy()
             np.minimum(d, seed, out=d)
             if len(ex):  # an exit from (v, x) to (z, z), passing for v
                 vals = np.where(oke, Fm[:, self.src[ex]] + self.length[ex][None, :], math.inf).min(axis=0, initial=math.inf)
                 # the least over v of each exit's value, then per target z
                 np.minimum.at(d, self.dst[ex], vals)
-            np.fill_diagonal(new, np.minimum(np.diagonal(new), d))
+            np.fill_diagonal(nxt, np.minimum(np.diagonal(nxt), d))
             if len(tel):  # a blind edge from (v, x) to (v, y), passing for v
-                cand = np.where(okt, new[:, self.src[tel]] + self.length[tel][None, :], math.inf)
-                np.minimum.at(new, (slice(None), self.dst[tel]), cand)
-            if np.array_equal(new, Fm):
+                cand = np.where(okt, nxt[:, self.src[tel]] + self.length[tel][None, :], math.inf)
+                np.minimum.at(nxt.T, self.dst[tel], cand.T)  # a view: per target y, every v
+            if np.array_equal(nxt, Fm):
                 break
-            Fm = new
+            Fm = nxt
         return blind, Fm.min(axis=0), ok0
