@@ -96,8 +96,8 @@ PROMISE = 0.95
 #: The roadmap's growth where the belief needs it, by default (``tmpgen solve --densify N
 #: --densify-time S``; ``run(densify=..., densify_time=...)``; :func:`tmpgen.densify.densify_compiled`):
 #: when the chance constraint leaves no safe route on the sampled roadmap, up to this many poses
-#: are added, in rounds, while the rounds have taken less than this many seconds (a round that
-#: starts finishes: its compile is not cut short).  ``--densify 0`` keeps the roadmap as sampled.
+#: are added, in rounds, while the next round, as long as the one before, would end within this
+#: many seconds (the first round always runs, and a round that starts finishes).  ``--densify 0`` keeps the roadmap as sampled.
 DENSIFY_POSES = 40
 DENSIFY_SECONDS = 10.0
 

@@ -198,8 +198,9 @@ def _regions(compiled: Any, world: Any, frontier: list[tuple[int, int]], safe: d
 def densify_compiled(compiled: Any, budget: int, *, world: Any = None, seconds: float | None = None) -> Densified:
     """Densify ``compiled``'s roadmap where the safe search stops (module docstring), at most
     ``budget`` poses; returns the last compiled task (``compiled`` itself when nothing was added).
-    ``seconds``: no new round starts once the rounds have taken that long (None: the pose budget
-    alone; a time budget makes the poses added depend on the machine's speed)."""
+    ``seconds``: no round after the first starts when, as long as the round before, it would end
+    after that many seconds (None: the pose budget alone; a time budget makes the poses added
+    depend on the machine's speed)."""
     from .compiler.compiler import compile
     from .check.precheck import nearest_to_goal, reach_precheck, safe_beliefs
     from .roadmap.sampling import densify
@@ -216,14 +217,16 @@ def densify_compiled(compiled: Any, budget: int, *, world: Any = None, seconds: 
     left = budget
     per_round = max(ROUND_MIN, math.ceil(budget / ROUNDS))
     k = 0
-    start = time.perf_counter()
+    start = last = time.perf_counter()
     while True:
         t0 = time.perf_counter()
+        took, last = t0 - last, t0  # the round before (its compile included)
         safe = safe_beliefs(compiled.model, compiled.roadmap)
         check = reach_precheck(compiled.model, compiled.roadmap, world=world, safe=safe)
         goal_safe = compiled.model.goal in safe and check.feasible
         near = nearest_to_goal(compiled.roadmap, safe)
-        out_of_time = seconds is not None and k > 0 and t0 - start >= seconds
+        # no round starts that would end after the budget, were it as long as the one before
+        out_of_time = seconds is not None and k > 0 and (t0 - start) + took > seconds
         if goal_safe or left <= 0 or out_of_time:
             rounds.append(DensifyRound(len(compiled.roadmap.nodes), check.reached, len(safe), goal_safe, near, 0,
                                        time.perf_counter() - t0))
