@@ -40,6 +40,9 @@ JSON_BYTES = 256 * 1024 * 1024
 PLAN_BYTES = 64 * 1024 * 1024
 PLAN_LINES = 1_000_000
 PLAN_STEPS = 100_000
+#: Most ``visits:`` of a tour (issue 27): the exact planner's labels carry the visited set as a bit
+#: mask, its work grows with 2^visits.
+VISITS = 12
 #: PDDL files read by the replay (``tmpgen validate DOMAIN PROBLEM PLAN``).
 PDDL_BYTES = 512 * 1024 * 1024
 #: YAML: nodes of a document with every alias expanded.

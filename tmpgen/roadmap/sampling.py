@@ -118,14 +118,54 @@ def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap
     if world is None:
         world = build_world(scenario.map, scenario.robot.radius)
     _check_same_region(scenario, world)
-    world = with_clearance(world, scenario.planning.sampler.clearance,
-                           (scenario.start[:2], scenario.goal[:2]))
+    world = with_clearance(world, scenario.planning.sampler.clearance, fixed_points(scenario))
     tree = _grow_tree(scenario, world)
-    order = [0, tree.goal] + [i for i in range(1, len(tree.parent)) if i != tree.goal]
+    visits: list[int] = []
+    if scenario.visits:
+        tree, visits = _with_visits(scenario, world, tree)
+    order = [0, tree.goal] + visits + [i for i in range(1, len(tree.parent)) if i != tree.goal and i not in visits]
     rank = {old: new for new, old in enumerate(order)}
     xy = tree.xy[order]
     tree_pairs = {(min(rank[i], rank[p]), max(rank[i], rank[p])) for i, p in enumerate(tree.parent) if p >= 0}
     return _roadmap(scenario, world, xy, tree_pairs)
+
+
+def fixed_points(scenario: Scenario) -> tuple[tuple[float, float], ...]:
+    """The poses the sampler does not choose: start, goal and the tour's visits (exempt from the
+    clearance margin, like s and g)."""
+    return (tuple(scenario.start[:2]), tuple(scenario.goal[:2]),  # type: ignore[return-value]
+            *((v.x, v.y) for v in scenario.visits))
+
+
+def _with_visits(scenario: Scenario, world: WorldMap, tree: _Tree) -> tuple[_Tree, list[int]]:
+    """The grown tree with every visit of a tour as a node: joined to the nearest node within
+    ``connect_radius`` that sees it, else reached by walking the free grid from the nearest node
+    (:meth:`_Growth.walk_to`, which may add poses beyond ``planning.poses``).  Returns the tree and
+    the visits' indices in it; a visit no walk reaches is a :class:`SamplingError` naming it."""
+    cfg = scenario.planning.sampler
+    n0 = len(tree.parent)
+    budget = max(n0, 8) * len(scenario.visits)
+    growth = _Growth(scenario, world, capacity=n0 + budget + len(scenario.visits))
+    growth.load(tree)
+    growth.m = n0 + budget + len(scenario.visits)
+    out = []
+    for v in scenario.visits:
+        q = np.array([v.x, v.y], dtype=float)
+        d = np.hypot(growth.xy[:growth.n, 0] - q[0], growth.xy[:growth.n, 1] - q[1])
+        new = -1
+        for i in np.argsort(d, kind="stable").tolist():
+            if d[i] > cfg.connect_radius:
+                break
+            if world.segment_free(tuple(growth.xy[i]), (v.x, v.y)):
+                new = growth.add(q, i, math.atan2(q[1] - growth.xy[i, 1], q[0] - growth.xy[i, 0]))
+                break
+        if new < 0:
+            new = growth.walk_to(q, budget)
+        if new < 0:
+            raise SamplingError(f"{scenario.source}: visit {v.name} at ({v.x:g}, {v.y:g}) cannot be joined to the "
+                                f"roadmap (no free path from the sampled poses reaches it)")
+        out.append(new)
+    return growth.tree(), out
 
 
 def _roadmap(scenario: Scenario, world: WorldMap, xy: np.ndarray, pairs: set[tuple[int, int]]) -> Roadmap:
@@ -134,10 +174,15 @@ def _roadmap(scenario: Scenario, world: WorldMap, xy: np.ndarray, pairs: set[tup
     cfg = scenario.planning.sampler
     edges = roadmap_edges(world, xy, cfg.connect_radius, pairs, max_neighbours=cfg.max_neighbours)
     _check_connected(len(xy), edges, scenario)
-    names = [Name("s" if k == 0 else "g" if k == 1 else f"wp{k - 1}") for k in range(len(xy))]
+    nv = len(scenario.visits)  # a tour's visits are nodes 2 .. 2 + nv - 1, named by the visit
+    names = [Name("s" if k == 0 else "g" if k == 1 else scenario.visits[k - 2].name if k < 2 + nv
+                  else f"wp{k - 1 - nv}") for k in range(len(xy))]
     provisional = Roadmap(scenario=scenario.name, seed=scenario.planning.seed, edges=edges, start=0, goal=1,
                           nodes=tuple(Node(names[k], float(x), float(y), 0.0) for k, (x, y) in enumerate(xy.tolist())))
     theta = arrival_headings(provisional, float(scenario.start[2]), float(scenario.goal[2]))
+    for k, v in enumerate(scenario.visits):
+        if v.theta is not None:
+            theta[2 + k] = float(v.theta)
     landmarks = [(lm.x, lm.y) for lm in scenario.landmarks]
     nodes = []
     for new, name in enumerate(names):
@@ -177,7 +222,7 @@ def densify(scenario: Scenario, roadmap: Roadmap, world: WorldMap | None = None,
         raise ValueError(f"densify: budget must be an integer >= 0, got {budget!r}")
     if world is None:
         world = build_world(scenario.map, scenario.robot.radius)
-    world = with_clearance(world, scenario.planning.sampler.clearance, (scenario.start[:2], scenario.goal[:2]))
+    world = with_clearance(world, scenario.planning.sampler.clearance, fixed_points(scenario))
     n0 = len(roadmap.nodes)
     for i, j in edges:
         if not (0 <= i < n0 and 0 <= j < n0):
@@ -769,3 +814,6 @@ def _check_connected(n: int, edges: tuple[Edge, ...], scenario: Scenario) -> Non
                 todo.append(j)
     if 1 not in seen:
         raise SamplingError(f"{scenario.source}: start s and goal g are not connected in the roadmap")
+    for k, v in enumerate(scenario.visits):
+        if 2 + k not in seen:
+            raise SamplingError(f"{scenario.source}: visit {v.name} is not connected to the start in the roadmap")

@@ -222,6 +222,24 @@ class Planning:
 
 
 @dataclass(frozen=True)
+class Visit:
+    """A pose the robot must reach (issue 27, ``visits:``), in any order.  ``eta``: the trace bound
+    at this visit (None: the scenario's ``planning.eta``, which may be None too: no bound);
+    ``theta``: the heading at the visit (None: the roadmap's arrival heading, like any pose)."""
+
+    name: Name
+    x: float
+    y: float
+    theta: float | None = None
+    eta: float | None = None
+
+
+#: What ``end:`` may name besides a visit: the goal pose (the default), the start pose, or no
+#: constraint on where the robot stops.
+END_KEYWORDS = ("goal", "start", "anywhere")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: Name
     source: str  # file name used in messages
@@ -234,10 +252,24 @@ class Scenario:
     battery: Battery | None
     planning: Planning
     safety: Safety = field(default_factory=Safety)
+    #: the tour (issue 27): poses to visit in any order, and where the robot must end
+    #: (``goal``, ``start``, ``anywhere`` or a visit's name).  No visits and ``end == "goal"``:
+    #: today's single-goal task, every output unchanged.
+    visits: tuple[Visit, ...] = ()
+    end: str = "goal"
 
     @property
     def start(self) -> Pose:
         return self.belief.mu0
+
+    @property
+    def is_tour(self) -> bool:
+        """A task with visits (issue 27), not the single goal."""
+        return bool(self.visits)
+
+    def visit_eta(self, v: Visit) -> float | None:
+        """The trace bound at visit ``v``: its own ``eta``, else ``planning.eta``."""
+        return v.eta if v.eta is not None else self.planning.eta
 
     def with_planning(self, **changes: Any) -> "Scenario":
         """A copy with some planning values overridden (``None`` values are ignored), validated."""
@@ -587,7 +619,8 @@ def _check_planning_sizes(r: _Reader, p: Planning) -> None:
                                          f"{limits.HORIZON_STEPS} are allowed")
 
 
-_TOP = {"name", "map", "robot", "sensor", "landmarks", "belief", "goal", "battery", "planning", "safety"}
+_TOP = {"name", "map", "robot", "sensor", "landmarks", "belief", "goal", "battery", "planning", "safety",
+        "visits", "end"}
 
 #: Node names the sampler gives roadmap poses; a landmark may not use one (they share PDDL objects).
 _NODE_NAME = re.compile(r"s|g|wp[0-9]+", re.IGNORECASE)  # with fullmatch
@@ -621,10 +654,62 @@ def scenario_from_dict(data: Any, *, source: str = "<scenario>", base_dir: Path 
         planning=_read_planning(r, d.get("planning")),
         safety=_read_safety(r, d.get("safety")),
     )
+    if "end" in d and "visits" not in d:
+        raise r.fail("end", f"needs visits: (without them the task ends at goal), got {excerpt(d['end'])}")
+    if "visits" in d:
+        visits = _read_visits(r, d.get("visits"), scenario.landmarks)
+        scenario = replace(scenario, visits=visits, end=_read_end(r, d.get("end", "goal"), visits))
 
     _check_battery_growth(r, scenario.battery, scenario.planning)
     check_scenario_geometry(r, scenario)
     return scenario
+
+
+def _read_visits(r: _Reader, raw: Any, landmarks: tuple[Landmark, ...]) -> tuple[Visit, ...]:
+    """``visits: [{name, x, y, theta?, eta?}]``: at least one; names are PDDL identifiers (they
+    name roadmap nodes), unique, not a reserved node name (s, g, wpN) nor a landmark's."""
+    if not isinstance(raw, list) or not raw:
+        raise r.fail("visits", f"must be a non-empty list of poses {{name, x, y}}, got {excerpt(raw)}")
+    if len(raw) > limits.VISITS:
+        raise r.fail("visits", f"at most {limits.VISITS} visits are allowed (the planners' visited sets are "
+                               f"bit masks), got {len(raw)}")
+    out = []
+    for i, v in enumerate(raw):
+        p = f"visits[{i}]"
+        v = r.mapping(v, p, allowed={"name", "x", "y", "theta", "eta"})
+        out.append(Visit(
+            name=r.name(r.required(v, "name", p), f"{p}.name"),
+            x=r.number(r.required(v, "x", p), f"{p}.x", ge=-limits.COORDINATE, le=limits.COORDINATE),
+            y=r.number(r.required(v, "y", p), f"{p}.y", ge=-limits.COORDINATE, le=limits.COORDINATE),
+            theta=None if v.get("theta") is None else r.number(v["theta"], f"{p}.theta", ge=-limits.COORDINATE,
+                                                                le=limits.COORDINATE),
+            eta=None if v.get("eta") is None else r.number(v["eta"], f"{p}.eta", gt=0),
+        ))
+    lm_names = {lm.name.lower() for lm in landmarks}
+    for i, v in enumerate(out):
+        if _NODE_NAME.fullmatch(v.name) or v.name.lower() in END_KEYWORDS:
+            raise r.fail(f"visits[{i}].name",
+                         f"{excerpt(v.name)} is reserved (roadmap poses s, g, wp1, ...; end: goal, start, anywhere)")
+        if v.name.lower() in lm_names:
+            raise r.fail(f"visits[{i}].name", f"{excerpt(v.name)} is already a landmark's name")
+    try:
+        check_unique([v.name for v in out], what="visit names")
+    except NameError_ as exc:
+        raise r.fail("visits", str(exc)) from None
+    return tuple(out)
+
+
+def _read_end(r: _Reader, raw: Any, visits: tuple[Visit, ...]) -> str:
+    """``end:``: ``goal`` (default), ``start``, ``anywhere`` or the name of a visit."""
+    names = {v.name.lower(): v.name for v in visits}
+    if isinstance(raw, str) and raw in END_KEYWORDS:
+        return raw
+    if isinstance(raw, str) and raw.lower() in names:
+        return names[raw.lower()]
+    choices = ", ".join((*END_KEYWORDS, *(v.name for v in visits)))
+    hint = difflib.get_close_matches(raw, [*END_KEYWORDS, *names.values()], n=1) if isinstance(raw, str) else []
+    more = f" (did you mean {hint[0]!r}?)" if hint else ""
+    raise r.fail("end", f"must be one of {choices}, got {excerpt(raw)}{more}")
 
 
 def _check_battery_growth(r: _Reader, battery: Battery | None, p: Planning) -> None:
@@ -723,6 +808,16 @@ def check_scenario_geometry(r: _Reader, s: Scenario) -> None:
         raise r.fail("goal", f"goal ({gx}, {gy}) is not collision-free for a robot of radius {s.robot.radius}")
     if math.hypot(gx - x, gy - y) < 1e-9:
         raise r.fail("goal", f"goal ({gx}, {gy}) is the start pose")
+    for i, v in enumerate(s.visits):
+        if not world.pose_free(v.x, v.y):
+            raise r.fail(f"visits[{i}]", f"visit {v.name} at ({v.x:g}, {v.y:g}) is not collision-free for a "
+                                         f"robot of radius {s.robot.radius}")
+        for what, (px, py) in (("the start pose", (x, y)), ("the goal pose", (gx, gy))):
+            if math.hypot(v.x - px, v.y - py) < 1e-9:
+                raise r.fail(f"visits[{i}]", f"visit {v.name} at ({v.x:g}, {v.y:g}) is {what}")
+        for j, w in enumerate(s.visits[:i]):
+            if math.hypot(v.x - w.x, v.y - w.y) < 1e-9:
+                raise r.fail(f"visits[{i}]", f"visit {v.name} at ({v.x:g}, {v.y:g}) is visit {w.name}'s pose")
     minx, miny, maxx, maxy = world.bounds
     for i, lm in enumerate(s.landmarks):
         if not world.free.covers(ShapelyPoint(lm.x, lm.y)):

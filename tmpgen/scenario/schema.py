@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..limits import VISITS
 from .scenario import K_SIGMA_MAX, NOISE_MAX, SENSOR_STD
 
 
@@ -58,6 +59,16 @@ def json_schema() -> dict[str, Any]:
                            "description": "initial covariance, symmetric positive definite"},
             }, ["mu0", "sigma0"]),
             "goal": _vec(3, "goal pose (x, y, theta)"),
+            "visits": {"type": "array", "minItems": 1, "maxItems": VISITS,
+                       "description": "a tour: poses the robot must reach, in any order (docs/scenario.md, "
+                       "\"Tasks: visits, end\")", "items": obj({
+                           "name": {**_IDENT, "description": "the visit's name (its roadmap node)"},
+                           "x": _num("x [m]"), "y": _num("y [m]"),
+                           "theta": _num("heading at the visit [rad] (default: the arrival heading)"),
+                           "eta": _num("trace bound at this visit (default planning.eta)", exclusiveMinimum=0),
+                       }, ["name", "x", "y"])},
+            "end": {"type": "string", "description": "where a tour ends: goal (default), start, anywhere, "
+                    "or a visit's name"},
             "battery": obj({
                 "charge": _num("initial charge [%]", minimum=0, maximum=100),
                 "k": _num("discharge constant k in d(charge)/dt = -k (c0 - charge)", minimum=0),
