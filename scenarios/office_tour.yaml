@@ -6,8 +6,10 @@
 extends: office_frames
 name: office_tour
 visits:
-  - {name: bench_b, x: 8.5, y: 4.5, eta: 0.35}        # room B, west of its table
-  - {name: rack_c, x: 17.0, y: 3.0, eta: 0.4}         # room C
-  - {name: desk_d, x: 6.0, y: 12.0, eta: 0.35}        # room D, east of the desk
-  - {name: hall_e, x: 18.5, y: 7.5}                   # hallway, east end (eta: planning.eta)
+  - {name: bench_b, x: 11.0, y: 4.5}         # room B, between its table and the cabinet
+  - {name: hall_w, x: 6.5, y: 7.5}           # hallway, west
+  - {name: hall_c, x: 16.0, y: 7.5}          # hallway, at room C's door
+  - {name: shelf_e, x: 13.5, y: 11.0}        # room E, by the poster
 end: goal
+planning:
+  horizon: 150        # steps of Delta = 1: the tour drives ~50 m

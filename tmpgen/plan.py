@@ -21,6 +21,21 @@ if TYPE_CHECKING:
 GOTO = "goto_waypoint"
 #: The PDDL+ flavour's final action ``(finish)``: no motion, the goal checked at the last happening.
 FINISH = "finish"
+#: A tour's visit actions (issue 27): ``(visit_<name>)``, one parameterless action per visit,
+#: applicable where the robot is at the visit's node with the visit's certainty.
+VISIT_PREFIX = "visit_"
+
+
+def visit_action(name: str) -> str:
+    """The action that marks visit ``name`` done: ``visit_<name>``."""
+    return f"{VISIT_PREFIX}{name}"
+
+
+def visit_of(step: "PlanStep") -> str | None:
+    """The visit a plan step marks (``visit_<name>`` with no arguments), else None."""
+    if step.action.startswith(VISIT_PREFIX) and not step.args and len(step.action) > len(VISIT_PREFIX):
+        return step.action[len(VISIT_PREFIX):]
+    return None
 
 _LINE = re.compile(r"^\s*(?P<time>[0-9]+(?:\.[0-9]*)?)\s*:\s*\(\s*(?P<body>[^()]*?)\s*\)\s*(?:\[[^\]]*\])?\s*$")
 
@@ -136,20 +151,25 @@ class PlanPath:
     names: tuple[str, ...]
     times: tuple[float, ...]
     broken: str | None = None
+    #: a tour's visit steps in plan order: (visit name, index into ``nodes`` where the robot was)
+    visits: tuple[tuple[str, int], ...] = ()
 
 
 def plan_path(plan: Plan, roadmap: "Roadmap", *, source: str = "plan",
               error: type[TmpgenError] = ValidationError) -> PlanPath:
     """The roadmap path of ``plan``'s ``goto_waypoint`` steps (names matched case-insensitively).
 
-    The PDDL+ flavour's final ``finish`` step (no motion) is skipped.  The path stops at the first
+    The PDDL+ flavour's final ``finish`` step (no motion) is skipped, and so are a tour's
+    ``visit_<name>`` steps (no motion either; ``visits`` records each with where the robot was,
+    ``name`` must be a roadmap node: a visit's node is named by the visit).  The path stops at the first
     step that does not continue it (another start than where the
     robot is, or not a roadmap edge): ``broken`` says why.  A step that is not a
     ``(goto_waypoint from to)`` of known waypoints raises ``error`` naming ``source``: such a
     plan is not a plan of this task.
     """
     by_lower = {str(nd.name).lower(): i for i, nd in enumerate(roadmap.nodes)}
-    moves = [s for s in plan.steps if s.action != FINISH]  # the PDDL+ final step: no motion
+    moves = [s for s in plan.steps if s.action != FINISH  # the PDDL+ final step: no motion
+             and not (visit_of(s) is not None and visit_of(s) in by_lower)]  # a visit: no motion
     for s in moves:
         if s.action != GOTO:
             raise error(f"{source}: step {s}: unknown action {s.action!r} for a tmpgen task "
@@ -161,8 +181,15 @@ def plan_path(plan: Plan, roadmap: "Roadmap", *, source: str = "plan",
             raise error(f"{source}: step {s}: {bad!r} is not a waypoint of the roadmap")
     nodes = [roadmap.start]
     times: list[float] = []
+    visits: list[tuple[str, int]] = []
     broken = None
-    for s in moves:
+    for s in plan.steps:
+        if s.action == FINISH:
+            continue
+        v = visit_of(s)
+        if v is not None and v in by_lower:
+            visits.append((str(roadmap.nodes[by_lower[v]].name), len(nodes) - 1))
+            continue
         a, b = by_lower[s.args[0].lower()], by_lower[s.args[1].lower()]
         if a != nodes[-1]:
             broken = f"step {s}: starts at {s.args[0]!r}, but the robot is at {roadmap.nodes[nodes[-1]].name!r}"
@@ -174,5 +201,6 @@ def plan_path(plan: Plan, roadmap: "Roadmap", *, source: str = "plan",
             break
         nodes.append(b)
         times.append(float(s.time))
-    return PlanPath(tuple(nodes), tuple(str(roadmap.nodes[i].name) for i in nodes), tuple(times), broken)
+    return PlanPath(tuple(nodes), tuple(str(roadmap.nodes[i].name) for i in nodes), tuple(times), broken,
+                    tuple(visits))
 

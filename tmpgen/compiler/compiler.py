@@ -34,6 +34,7 @@ from .encoding import (
     staged_quotient_exprs, sub, trace_effect_expr, trace_expr,
 )
 from ..errors import CompileError
+from ..plan import visit_action
 from .manifest import NAMES_FORMAT, Manifest, PlannedAt
 from .params import default_params
 from ..roadmap.roadmap import Roadmap
@@ -88,7 +89,22 @@ def build_model(scenario: Scenario, roadmap: Roadmap, beliefs: dict, options: Co
         battery_law=None if bat is None else (bat.k, bat.c0),
         k_sigma=float(scenario.safety.k_sigma) if options.chance else None, chance_dropped=blocked,
         sensing_note=sensing_note(scenario, roadmap, beliefs) if scenario.sensor.robust else "",
+        **_tour(scenario, roadmap),
     )
+
+
+def _tour(scenario: Scenario, roadmap: Roadmap) -> dict[str, Any]:
+    """A tour's ``visits`` and ``end`` for the numbers model (issue 27); nothing for the single goal."""
+    if not scenario.is_tour:
+        return {}
+    names = {str(nd.name).lower(): str(nd.name) for nd in roadmap.nodes}
+    missing = [v.name for v in scenario.visits if v.name.lower() not in names]
+    if missing:
+        raise CompileError(f"roadmap: has no node for visit {missing[0]} (sampled for another task?)")
+    end = {"goal": roadmap.nodes[roadmap.goal].name, "start": roadmap.nodes[roadmap.start].name,
+           "anywhere": None}.get(scenario.end, scenario.end)
+    return {"visits": tuple((names[v.name.lower()], scenario.visit_eta(v)) for v in scenario.visits),
+            "end": None if end is None else str(end)}
 
 
 def portable_model(model: Model) -> Model:
@@ -110,7 +126,8 @@ def portable_model(model: Model) -> Model:
         for e in model.edges)
     sigma0 = tuple((significant(a), significant(b), significant(c)) for a, b, c in model.sigma0)
     eta = None if model.eta is None else significant_down(model.eta)  # tr < eta: the goal bound, down
-    return dataclasses.replace(model, edges=edges, sigma0=sigma0, eta=eta)
+    visits = tuple((w, None if e is None else significant_down(e)) for w, e in model.visits)  # and each visit's
+    return dataclasses.replace(model, edges=edges, sigma0=sigma0, eta=eta, visits=visits)
 
 
 def portable_belief_error(compiled: "Compiled", world: Any = None) -> dict[str, float]:
@@ -397,6 +414,19 @@ def _finish(model: Model) -> Transition:
     return Transition("action", FINISH, (("?w", WP),), goal, (Add(Atom("finished")),))
 
 
+def _visits(model: Model) -> list[Transition]:
+    """A tour's visit actions (numeric flavour): ``visit_<name>`` per visit, applicable at the
+    visit's node with the trace below the visit's eta (no bound when it has none; the covariance
+    mode's trace is the sum of the diagonal fluents, as the goal's), effect ``(visited <name>)``."""
+    out = []
+    for w, eta in model.visits:
+        conds: list = [Atom("robot_at", (w,))]
+        if eta is not None:
+            conds.append(Cmp("<", _trace_now(model.options), Num(float(eta))))  # portable: rounded down
+        out.append(Transition("action", visit_action(w), (), tuple(conds), (Add(Atom("visited", (w,))),)))
+    return out
+
+
 def _discharge(model: Model) -> Transition:
     """The paper's battery process (``options.battery == 'process'``):
     ``(:process discharge :precondition (moving)
@@ -427,6 +457,8 @@ def domain_schema(model: Model) -> DomainSchema:
             preds.append(Signature("pending"))
     if model.battery is not None and pddl_plus:
         preds.append(Signature("battery_down"))
+    if model.is_tour:
+        preds.append(Signature("visited", (("?w", WP),)))
     belief = ["tr"] if o.belief == "trace" else [n for n, _, _ in COV_FLUENTS]
     fns = [Signature(n) for n in belief]
     if _staged(o):
@@ -453,7 +485,7 @@ def domain_schema(model: Model) -> DomainSchema:
         else:
             fns += [Signature(c, FROM_TO) for r in range(1, model.chance_rows + 1) for c in chance_names(r)]
     consts = _objects(model)
-    trans = [_goto(model)] + ([_finish(model)] + _timing(model) if pddl_plus else [])
+    trans = [_goto(model)] + _visits(model) + ([_finish(model)] + _timing(model) if pddl_plus else [])
     # :action-costs: the metric's total-cost (VAL warns "Undeclared requirement :action-costs" otherwise)
     reqs = (":typing", ":fluents") + ((":time", ":negative-preconditions") if pddl_plus else ()) + (":action-costs",)
     return DomainSchema(model.domain_name, reqs, tuple(c[0] for c in consts),
@@ -545,10 +577,12 @@ def _problem_schema(model: Model) -> ProblemSchema:
 
 def task_goal(model: Model) -> tuple:
     """The task's goal conditions: ``(robot_at g)``, ``(not (battery_down))`` (PDDL+ with a battery)
-    and ``trace < eta``.  The numeric flavour's problem goal; in PDDL+ the precondition of the final
+    and ``trace < eta``; a tour's: ``(robot_at <end>)`` (none for ``end: anywhere``), ``(visited v)``
+    for every visit, and ``trace < eta`` at the end.  The numeric flavour's problem goal; in PDDL+ the precondition of the final
     action :func:`_finish` (whose ``(finished)`` is the problem's goal)."""
     o = model.options
-    goal: list = [Atom("robot_at", (model.goal,))]
+    goal: list = [] if model.end is None else [Atom("robot_at", (model.end,))]
+    goal += [Atom("visited", (w,)) for w, _ in model.visits]  # a tour: every visit done (issue 27)
     if model.battery is not None and o.flavour == "pddl+":
         goal.append(Not(Atom("battery_down")))
     if model.eta is not None:
@@ -588,6 +622,7 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
     path is recorded absolute; ``enhsp_params`` is what ``tmpgen solve`` runs without ``--params``
     (:func:`tmpgen.compiler.params.default_params`)."""
     p = scenario.planning
+    visit_names = {w for w, _ in model.visits}
     return Manifest(
         scenario_name=str(scenario.name), scenario_path=str(Path(scenario_path).resolve()) if scenario_path else None,
         scenario_source=scenario.source,
@@ -598,7 +633,8 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
         horizon_steps=model.horizon_steps, battery_steps=model.battery_steps, step_bound=model.step_bound,
         enhsp_params=" ".join(default_params(model.options.flavour, p.delta)),
         waypoints={nd.name: {"node": i, "pose": [nd.x, nd.y, nd.theta], "sees": list(nd.sees),
-                             "role": "start" if i == roadmap.start else "goal" if i == roadmap.goal else "waypoint"}
+                             "role": "start" if i == roadmap.start else "goal" if i == roadmap.goal
+                             else "visit" if nd.name in visit_names else "waypoint"}
                    for i, nd in enumerate(roadmap.nodes)},
         steps={k: i for i, k in enumerate(model.step_objects, start=1)} if model.options.events == "per-step" else {},
         landmarks={str(lm.name): [lm.x, lm.y] for lm in scenario.landmarks},

@@ -523,14 +523,27 @@ class Model:
     chance_dropped: int = 0  # roadmap edges dropped: no belief meets their chance constraint
     #: what robust sensing dropped (:func:`tmpgen.belief.belief.sensing_note`; "" when off or nothing)
     sensing_note: str = ""
+    #: a tour (issue 27): ``(waypoint, eta)`` per visit (eta None: no bound at that visit), in the
+    #: scenario's order; empty: the single-goal task
+    visits: tuple[tuple[str, float | None], ...] = ()
+    #: where a tour ends: a waypoint (``goal`` by default, ``""`` means it), or None: anywhere
+    end: str | None = ""
     max_steps: int = field(init=False)
     to_goal: dict[str, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.battery_process and self.battery_law is None:
             raise CompileError("battery: 'process' needs the battery law (k, c0) in the numbers model, got None")
+        if self.end == "":
+            object.__setattr__(self, "end", self.goal)
+        if self.visits and self.options.flavour != "numeric":
+            raise CompileError(f"visits: a tour is compiled in the numeric flavour only (issue 27: PDDL+ is not "
+                               f"done yet), got flavour {self.options.flavour!r}")
         object.__setattr__(self, "max_steps", max((e.steps for e in self.edges), default=1))
-        object.__setattr__(self, "to_goal", steps_to_goal(self.edges, self.goal, self.step_bound + 1))
+        # the look-ahead of the step bound: fewest steps to where the task ends (0 for "anywhere")
+        to_end = ({w: 0 for w in self.waypoints} if self.end is None
+                  else steps_to_goal(self.edges, self.end, self.step_bound + 1))
+        object.__setattr__(self, "to_goal", to_end)
 
     @property
     def chance(self) -> bool:
@@ -562,6 +575,10 @@ class Model:
         padded with zero rows, ``0 <= 1``).  Cached: the compiler asks once per edge (a scan of
         every edge each time made it quadratic, 33 s of a 65 s build at m = 400)."""
         return max((len(e.chance) for e in self.edges), default=0)
+
+    @property
+    def is_tour(self) -> bool:
+        return bool(self.visits)
 
     @property
     def step_objects(self) -> tuple[str, ...]:

@@ -254,6 +254,12 @@ def ground_schemas(model: Model) -> tuple[DomainSchema, ProblemSchema, dict[str,
             g = Transition(g.kind, g.name, (), (Not(_PENDING), *g.conds),
                            (*g.effects, *_staged_belief(e, targets), *_staged_chance(e, rows, chance_targets)))
         actions.append(g)
+    for t in ds.transitions:  # a tour's visit actions (parameterless): after every belief stage
+        if t.name == GOTO:
+            continue
+        g = ground_transition(t, t.name, {}, static, values, atoms)
+        actions.append(Transition(g.kind, g.name, (), ((Not(_PENDING),) if staged else ()) + g.conds, g.effects))
+        back[t.name.lower()] = (t.name, ())
     preds = [s for s in ds.predicates if s.name not in static]
     funcs = [s for s in ds.functions if s.name not in static]
     if staged:
