@@ -63,6 +63,7 @@ from ..arguments import EXECUTE_RUNS, EXECUTE_SEED, PROMISE
 from ..errors import CompileError, ValidationError
 from ..scenario.geometry import ellipse_polygon
 from ..plan import GOTO, Plan, plan_path
+from ..timing import Progress, silent
 from .replay import ReplayResult, replay
 
 if TYPE_CHECKING:
@@ -232,20 +233,46 @@ def _geometry(world: Any, poses: np.ndarray, covs: Sequence[np.ndarray], k: floa
             "sigma_margin_min": float(np.min(margin)), "collision_bound": collision_bound(margin)}, reasons
 
 
-def sigma_margin(scenario: Any, roadmap: Any, world: Any, nodes: Sequence[int], step: float = DEFAULT_SPACING) -> float:
-    """The smallest ``c_j / sqrt(lambda_max(P_j))`` along the path ``nodes`` (node indices) at the
-    validator's checkpoints every ``step`` metres: every ``k`` up to it keeps the path's ``k``-sigma
-    ellipses in the safe space (the ellipse lies in the disc of radius ``k sqrt(lambda_max)``)."""
+@dataclass(frozen=True, kw_only=True)
+class MarginProfile:
+    """The validator's margins along a path, one entry per checkpoint (every ``step`` metres):
+    ``xy`` the mean position, ``clearance`` ``c_j`` (the mean's distance to the unsafe set: walls
+    minus the robot's radius; 0 where the mean itself is unsafe), ``sigma`` ``sqrt(lambda_max(P_j))``
+    of the position block, ``margin`` ``c_j / sigma_j``.  Every ``k`` up to ``margin.min()`` keeps
+    the path's ``k``-sigma ellipses in the safe space (the ellipse lies in the disc of radius
+    ``k sigma_j``); the checkpoint where it is smallest is the path's bottleneck."""
+
+    xy: np.ndarray
+    clearance: np.ndarray
+    sigma: np.ndarray
+    margin: np.ndarray
+
+    @property
+    def worst(self) -> int:
+        """The index of the bottleneck checkpoint (smallest margin; the first of equals)."""
+        return int(np.argmin(self.margin))
+
+
+def margin_profile(scenario: Any, roadmap: Any, world: Any, nodes: Sequence[int],
+                   step: float = DEFAULT_SPACING) -> MarginProfile:
+    """The :class:`MarginProfile` of the path ``nodes`` (node indices) at the validator's
+    checkpoints every ``step`` metres (the exact EKF of the planning model)."""
     from ..belief.belief import path_belief
 
     coarse = path_belief(scenario, roadmap, world, nodes)
     poses, covs = _checkpoints(_PathOnly(roadmap, scenario), world, coarse, step)
     pts = shapely.points(poses[:, :2])
-    clear = shapely.distance(world.free.boundary, pts) - world.radius
-    inside = shapely.contains(world.safe, pts)
-    lam = np.array([max(float(np.linalg.eigvalsh(C[:2, :2])[-1]), 1e-300) for C in covs])
-    margin = np.where(inside, clear, 0.0) / np.sqrt(lam)
-    return float(np.min(margin))
+    clear = np.where(shapely.contains(world.safe, pts), shapely.distance(world.free.boundary, pts) - world.radius, 0.0)
+    sigma = np.sqrt([max(float(np.linalg.eigvalsh(C[:2, :2])[-1]), 1e-300) for C in covs])
+    return MarginProfile(xy=np.asarray(poses[:, :2], dtype=float), clearance=np.asarray(clear, dtype=float),
+                         sigma=sigma, margin=clear / sigma)
+
+
+def sigma_margin(scenario: Any, roadmap: Any, world: Any, nodes: Sequence[int], step: float = DEFAULT_SPACING) -> float:
+    """The smallest ``c_j / sqrt(lambda_max(P_j))`` along the path ``nodes`` (node indices) at the
+    validator's checkpoints every ``step`` metres (:func:`margin_profile`): every ``k`` up to it
+    keeps the path's ``k``-sigma ellipses in the safe space."""
+    return float(np.min(margin_profile(scenario, roadmap, world, nodes, step).margin))
 
 
 @dataclass(frozen=True)
@@ -332,7 +359,7 @@ def _pddl_trace(compiled: Any, res: ReplayResult) -> float | None:
 def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: float | None = None,
              step: float = DEFAULT_SPACING,
              tolerance: float = 0.001, cascade: str = "val", execute: bool = True, runs: int = EXECUTE_RUNS,
-             seed: int = EXECUTE_SEED, promise: float = PROMISE) -> Verdict:
+             seed: int = EXECUTE_SEED, promise: float = PROMISE, progress: Progress | None = None) -> Verdict:
     """Validate ``plan`` on a compiled task (a ``Compiled`` or its build directory).
 
     ``k_sigma`` (> 0) sizes the position ellipses (default: the one the task was planned at,
@@ -346,11 +373,14 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     :mod:`tmpgen.check.execution`'s world and is FRAGILE (``ok`` False, ``fragile`` True) when its
     executed eta rate's 95 % upper bound is below ``promise`` or its collision rate's lower bound
     above the chance constraint's bound per run (:func:`_execution`; the defaults are the CLI's:
-    200 runs, seed 0, promise 0.95).  Raises
+    200 runs, seed 0, promise 0.95; the check's wall time is ``execution.seconds``).  ``progress``:
+    called with ``"validating"`` and ``"executing N runs"`` as they start (:data:`tmpgen.timing.Progress`;
+    default: nothing is said).  Raises
     :class:`ValidationError` when the plan cannot be read as a path of this task at all (unknown
     waypoint, broken chain, non-roadmap edge); every other problem is a reason in the verdict.
     """
-    from ..arguments import check_positive, check_promise, check_runs, check_seed, check_type
+    from ..arguments import check_positive, check_promise, check_runs, check_seed, check_type, given
+    from ..errors import ArgumentError
 
     check_type("validate", "plan", plan, Plan, "a Plan (tmpgen.Plan.parse, or a SolveResult's .plan)")
     check_positive("validate", "k_sigma", k_sigma, optional=True)
@@ -361,6 +391,10 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
         check_runs(runs)
         check_seed(seed)
         check_promise(promise)
+    if progress is not None and not callable(progress):
+        raise ArgumentError(f"validate: progress: expected a function of the stage's name or None, got {given(progress)}")
+    note = progress or silent
+    note("validating")
     compiled = _load(compiled_or_dir)
     sc = compiled.scenario
     planned = compiled.planned_at
@@ -420,7 +454,10 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
             pass
     reasons += continuous
     ok = res.valid and not res.warnings and not continuous
-    check = _execution(compiled, plan, k_sigma, runs=runs, seed=seed, promise=promise) if ok and execute else None
+    check = None
+    if ok and execute:
+        note(f"executing {runs} runs")
+        check = _execution(compiled, plan, k_sigma, runs=runs, seed=seed, promise=promise)
     fragile = check is not None and check.fragile
     if check is not None:
         reasons += [f"execution: {r}" for r in check.reasons]
