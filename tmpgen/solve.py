@@ -440,7 +440,11 @@ def solve(compiled_or_paths: SolveInput, *, planner: str = "enhsp", timeout: flo
         note("pre-checks")
         t0 = time.perf_counter()
         # the roadmap pre-check before eta's: where no walk reaches the goal it says where the safe part ends
-        early = _battery_precheck(inputs.compiled) or _reach_precheck(inputs.compiled) or _eta_precheck(inputs.compiled)
+        if _is_tour(inputs.compiled):  # the single goal's pre-checks are about g: a tour has its own
+            early = _tour_precheck(inputs.compiled)
+        else:
+            early = (_battery_precheck(inputs.compiled) or _reach_precheck(inputs.compiled)
+                     or _eta_precheck(inputs.compiled))
         if early is not None:  # these say themselves why (and where the safe part ends)
             return replace(early, times=StageTimes(prechecks=time.perf_counter() - t0))
         if planner == "enhsp":
@@ -473,7 +477,8 @@ def _exact_first(compiled: Any, timeout: float | None) -> tuple[SolveResult | No
 def _said_where(result: SolveResult, compiled: Any) -> SolveResult:
     """A planner's (or the exact pre-check's) "no plan" on a task with the chance constraint, with
     where the safe search stops (:func:`tmpgen.check.precheck.safe_part`) appended."""
-    if result.status is not Status.UNSOLVABLE or compiled is None or not compiled.model.chance:
+    if (result.status is not Status.UNSOLVABLE or compiled is None or not compiled.model.chance
+            or _is_tour(compiled)):  # safe_part is about reaching g; a tour's reasons name the visit
         return result
     from .check.precheck import safe_part
 
@@ -755,6 +760,17 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
 
     budget = EXACT_PRECHECK_CAP if timeout is None else min(EXACT_PRECHECK_CAP, EXACT_PRECHECK_SHARE * timeout)
     t0 = time.monotonic()
+    if model.is_tour:  # the tour search (exact dominance: its "no plan" is a proof, its plan optimal)
+        from .planners.exact.tour import compiled_tour, tour_search
+        try:
+            r = tour_search(compiled_tour(compiled), timeout=budget)
+        except SearchLimit:
+            return None, None
+        if r.solved:
+            return None, r
+        return SolveResult(status=Status.UNSOLVABLE, planner="pre-check", wall_time=time.monotonic() - t0,
+                           message=no_plan_message(compiled, f"exact tour search, {r.expanded} labels expanded",
+                                                   r.reason or "no tour")), None
     try:
         r = search(compiled_problem(compiled), timed=model.options.flavour == "pddl+", timeout=budget, epsilon=EXACT_PRECHECK_EPSILON)
     except SearchLimit:
@@ -773,6 +789,26 @@ def no_plan_message(compiled: Any, kind: str, reason: str, *, rows: bool = True)
     model = getattr(compiled, "model", None)
     safe = "safe " if rows and model is not None and bool(model.chance) else ""
     return f"no {safe}plan on this roadmap ({kind}): {reason}"
+
+
+def _is_tour(compiled: Any) -> bool:
+    return bool(getattr(getattr(compiled, "model", None), "is_tour", False))
+
+
+def _tour_precheck(compiled: Any) -> SolveResult | None:
+    """UNSOLVABLE when a visit of the tour is proved out of reach below its eta in time
+    (:func:`tmpgen.check.precheck.tour_precheck`, on the compiled numbers), else None."""
+    if not hasattr(compiled, "roadmap") or not hasattr(compiled, "scenario"):
+        return None
+    from .check.precheck import tour_precheck
+    from .planners.exact.tour import compiled_tour
+
+    tp = compiled_tour(compiled)
+    check = tour_precheck(compiled.scenario, compiled.roadmap, tp.base, tp.visits)
+    if check.feasible:
+        return None
+    return SolveResult(status=Status.UNSOLVABLE, message=no_plan_message(compiled, "tour pre-check", check.reason),
+                       planner="pre-check", wall_time=check.seconds)
 
 
 def _reach_precheck(compiled: Any) -> SolveResult | None:

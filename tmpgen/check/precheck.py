@@ -460,3 +460,56 @@ def _necks_text(necks: tuple[Bottleneck, ...], k: float | None, dropped: int) ->
         parts.append(f"{b.source}->{b.target} ({', '.join(why)})")
     more = f", and {len(necks) - NAMED_BOTTLENECKS} more" if len(necks) > NAMED_BOTTLENECKS else ""
     return (f"; {len(necks)} of them {'leaves' if len(necks) == 1 else 'leave'} the reached poses, nearest to the goal: " + ", ".join(parts) + more)
+
+
+@dataclass(frozen=True)
+class TourPrecheck:
+    """The tour pre-check (issue 27): can every visit be reached, each below its own eta, in time?
+    ``visit``: the first visit (scenario order) proved unreachable, None when none is."""
+
+    feasible: bool
+    visit: str | None
+    seconds: float
+    reason: str
+
+
+def tour_precheck(scenario: Scenario, roadmap: Roadmap, problem: Any, visits: Any) -> TourPrecheck:
+    """Each visit of a tour against the compiled numbers, one at a time (``visits``: ``(node index,
+    eta)`` as :class:`tmpgen.planners.exact.tour.TourProblem` holds them; ``problem`` the compiled
+    task's ``ExactProblem``).
+
+    Sound: a tour is a walk from the start that passes each visit's node with ``trace < eta`` of
+    that visit, within the horizon and the battery.  Its prefix up to visit ``v`` is a route to
+    ``v`` meeting ``v``'s eta in time, so :func:`eta_precheck` on the task with ``v`` as its goal
+    and ``v``'s eta as its bound (or, for a visit without eta, the fastest arrival over the
+    compiled edges against the horizon and the battery's time to its threshold) proving that no
+    such route exists proves that no tour exists.  ``feasible`` True proves nothing (the visits
+    may exclude one another: the exact tour search decides that)."""
+    from dataclasses import replace
+
+    from ..graph import arc_distances
+
+    t0 = time.perf_counter()
+    names = problem.node_names
+    bat = scenario.battery
+    budget = min(problem.horizon, bat.time_to_threshold() if bat is not None else math.inf)
+    fastest = arc_distances(((t.source, t.target, float(t.duration)) for t in problem.transitions),
+                            [(problem.start, 0.0)])
+    for v, eta in visits:
+        name = names[v]
+        if eta is not None:
+            check = eta_precheck(scenario, roadmap, problem=replace(problem, goal=v), eta=eta)
+            if check is not None and not check.feasible:
+                reason = check.reason.replace("goal trace", "trace at the visit").replace("the goal", f"visit {name}")
+                return TourPrecheck(False, name, time.perf_counter() - t0, f"visit {name}: {reason}")
+        t = fastest.get(v, math.inf)
+        if not math.isfinite(t):
+            why = (f" (the collision chance constraint left out {problem.dropped_edges} edges)"
+                   if problem.dropped_edges else "")
+            return TourPrecheck(False, name, time.perf_counter() - t0,
+                                f"visit {name}: no route over the compiled edges reaches it{why}")
+        if t > budget:
+            return TourPrecheck(False, name, time.perf_counter() - t0,
+                                f"visit {name}: the fastest route takes {t:.4g} time units, more than the "
+                                f"{budget:.4g} the horizon and the battery allow")
+    return TourPrecheck(True, None, time.perf_counter() - t0, "every visit alone is reachable below its eta")

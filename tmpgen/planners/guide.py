@@ -147,8 +147,12 @@ class Guide:
 
 
 def guidable(model: Model | None) -> bool:
-    """Does :func:`guided_task` apply (numeric flavour, covariance belief)?"""
-    return model is not None and model.options.flavour == "numeric" and model.options.belief == "covariance"
+    """Does :func:`guided_task` apply (numeric flavour, covariance belief; a tour only when it ends
+    at the goal, issue 27)?  The guide's bounds are about finishing at g below eta: every tour
+    that ends at g finishes so (its visit actions change no number the bounds read), so its
+    pruning keeps every tour; a tour ending elsewhere would be cut by them."""
+    return (model is not None and model.options.flavour == "numeric" and model.options.belief == "covariance"
+            and (not model.is_tour or model.end == model.goal))
 
 
 def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[assignment]

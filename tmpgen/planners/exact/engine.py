@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 from unified_planning.engines import Engine, PlanGenerationResult
@@ -60,7 +61,8 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     numbers) or, without it, recomputed with ``tmpgen.belief.belief.edge_beliefs``; a ``tmpgen_info``
     holding only ``names`` (names.json) is rebuilt with :func:`info_from_names`.
 
-    The cost is the paper's ``distance + w tr(Sigma_goal)`` with ``w = options.trace_weight``
+    A tour (the model's ``visits``, issue 27) is solved by :func:`.tour.tour_search` (optimal on the
+    roadmap x visited sets; ``epsilon`` does not apply).  The cost is the paper's ``distance + w tr(Sigma_goal)`` with ``w = options.trace_weight``
     (``CompileOptions.trace_weight``) unless ``trace_weight`` is given.  The files' own metric
     ``total-cost`` is the distance alone (ENHSP crashes on trace-dependent metrics, see
     ``tmpgen.compiler.compiler._cost_effect``), i.e. ``trace_weight=0``.  The compiled numbers carry the
@@ -73,6 +75,12 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     model = info.get("model")
     tables = tables_from_model(model, roadmap) if model is not None else None
     timed = getattr(options, "flavour", "pddl+") == "pddl+"
+    if model is not None and model.is_tour:  # issue 27: the search on roadmap x visited sets
+        from .build import problem_from_tables
+        from .tour import tour_of, tour_search
+
+        base = problem_from_tables(scenario, roadmap, tables, trace_weight=w, timing=timing, compiled=True)
+        return tour_search(tour_of(replace(base, eta=model.eta), model), max_labels=max_labels, timeout=timeout)
     return exact_plan(scenario, roadmap, trace_weight=w, tables=tables, timing=timing, timed=timed,
                       timeout=timeout, max_labels=max_labels, compiled=model is not None, epsilon=epsilon,
                       exact_labels=exact_labels)
@@ -161,6 +169,9 @@ class ExactEngine(Engine, OneshotPlannerMixin):  # type: ignore[misc, valid-type
         what = "optimal cost" if r.optimal else f"cost (epsilon {r.epsilon:g}, within {r.gap_bound:.3g} of the optimum)"
         msg = (f"tmpgen-exact: {what} {r.cost:.6g} (distance {r.distance:.6g}, trace {r.trace:.6g}), "
                f"{r.expanded} labels expanded")
+        order = getattr(r, "order", ())
+        if order:
+            msg += f"; tour order {', '.join(order)}"
         plan = to_up_plan(problem, r.plan) if r.plan is not None else None
         return PlanGenerationResult(to_up_status(r.status, optimal=r.optimal), plan, self.name, metrics=metrics,
                                     log_messages=[LogMessage(LogLevel.INFO, msg)])

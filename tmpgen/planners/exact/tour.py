@@ -318,15 +318,25 @@ def tour_search(tp: TourProblem, *, max_labels: int | None = None, timeout: floa
                       run.generated, seconds, None, 0.0, 0.0, order=order)
 
 
+def tour_of(base: ExactProblem, model: object) -> TourProblem:
+    """The :class:`TourProblem` of a compiled tour on ``base`` (the compiled task's edges, chance
+    rows, horizon and battery, :func:`.build.compiled_problem` or :func:`.build.problem_from_tables`):
+    the numbers model's visits with their etas, its end (None: anywhere) and the end's eta (the
+    model's ``eta``, the goal condition ``trace < eta`` of :func:`tmpgen.compiler.compiler.task_goal`)."""
+    visits = getattr(model, "visits", ())
+    if not visits:
+        raise PlannerError("tour: the compiled task has no visits")
+    idx = {str(name).lower(): i for i, name in enumerate(base.node_names)}
+    end = getattr(model, "end", None)
+    try:
+        return TourProblem(base, tuple((idx[w.lower()], eta) for w, eta in visits),
+                           None if end is None else idx[end.lower()], getattr(model, "eta", None))
+    except KeyError as exc:
+        raise PlannerError(f"tour: the roadmap has no node {exc.args[0]!r} (a visit or the end)") from None
+
+
 def compiled_tour(compiled: object) -> TourProblem:
-    """A compiled tour's :class:`TourProblem`: the compiled task's edges, chance rows, horizon and
-    battery (:func:`.build.compiled_problem`), its visits, end and the end's eta (the model's)."""
+    """A compiled tour's :class:`TourProblem` (:func:`tour_of` on :func:`.build.compiled_problem`)."""
     from .build import compiled_problem
 
-    model = getattr(compiled, "model")
-    if not model.visits:
-        raise PlannerError("tour: the compiled task has no visits")
-    base = compiled_problem(compiled)
-    idx = {str(name).lower(): i for i, name in enumerate(base.node_names)}
-    return TourProblem(base, tuple((idx[w.lower()], eta) for w, eta in model.visits),
-                       None if model.end is None else idx[model.end.lower()], model.eta)
+    return tour_of(compiled_problem(compiled), getattr(compiled, "model"))
