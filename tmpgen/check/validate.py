@@ -65,6 +65,7 @@ from ..scenario.geometry import ellipse_polygon
 from ..plan import GOTO, Plan, plan_path
 from ..timing import Progress, silent
 from .replay import ReplayResult, replay
+from .tour import end_node, visit_checks
 
 if TYPE_CHECKING:
     from ..compiler.compiler import Compiled
@@ -179,12 +180,14 @@ def _load(compiled_or_dir: "Compiled | str | Path") -> "Compiled":
     return compiled_or_dir
 
 
-def _path(compiled: Any, plan: Plan) -> tuple[list[int], list[str], list[float], str | None]:
-    """Roadmap node indices, names and start times of the plan's path, and why it breaks (if so):
+def _path(compiled: Any, plan: Plan) -> tuple[list[int], list[str], list[float], str | None,
+                                             tuple[tuple[str, int], ...]]:
+    """Roadmap node indices, names and start times of the plan's path, why it breaks (if so), and
+    a tour's visit steps (name, path index):
     :func:`tmpgen.plan.plan_path` (unknown actions, waypoints or arities raise
     :class:`ValidationError`: such a plan is not a plan of this task)."""
     pp = plan_path(plan, compiled.roadmap, source="plan", error=ValidationError)
-    return list(pp.nodes), list(pp.names), list(pp.times), pp.broken
+    return list(pp.nodes), list(pp.names), list(pp.times), pp.broken, pp.visits
 
 
 # --------------------------------------------------------------------------------------------
@@ -402,7 +405,7 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
     timed = compiled.options.flavour == "pddl+"
     if plan.timed != timed:
         plan = Plan(plan.steps, timed=timed)
-    nodes, names, times, broken = _path(compiled, plan)
+    nodes, names, times, broken, made = _path(compiled, plan)
     reasons: list[str] = []
 
     # 1. the PDDL replay, with VAL's semantics (goal at the last happening)
@@ -414,14 +417,21 @@ def validate(compiled_or_dir: "Compiled | str | Path", plan: Plan, *, k_sigma: f
 
     # 2. the continuous model
     continuous: list[str] = [] if broken is None else [f"path: {broken}"]
-    if nodes[-1] != compiled.roadmap.goal:
-        continuous.append(f"path ends at {names[-1]!r}, not at the goal "
-                          f"{compiled.roadmap.nodes[compiled.roadmap.goal].name!r}")
+    end = end_node(sc, compiled.roadmap)
+    if end is not None and nodes[-1] != end:
+        what = "the goal" if sc.end == "goal" else f"the end ({sc.end})"
+        continuous.append(f"path ends at {names[-1]!r}, not at {what} {compiled.roadmap.nodes[end].name!r}")
     from ..belief.belief import path_belief
     from ..scenario.geometry import build_world
 
     world = build_world(sc.map, sc.robot.radius)
     coarse = path_belief(sc, compiled.roadmap, world, nodes)
+    if sc.is_tour:  # each visit made at its pose, below its own eta (issue 27)
+        for vc in visit_checks(sc, compiled.roadmap, nodes, made, coarse.traces):
+            if vc.trace is not None:
+                numbers[f"visit_trace_{vc.name}"] = vc.trace
+            if vc.problem is not None:
+                continuous.append(vc.problem)
     poses, covs = _checkpoints(compiled, world, coarse, step)
     ekf_tr = coarse.goal_trace
     numbers.update(ekf_trace=ekf_tr, path_length=float(coarse.length), measurements_dropped=float(coarse.dropped))
