@@ -95,6 +95,9 @@ class Execution:
     edge_of_step: np.ndarray
     k_sigma: float
     ellipses_inside: np.ndarray
+    #: a tour's visits with an eta (issue 27): (name, step index into ``nominal`` where the plan
+    #: makes it, its eta), in the plan's order
+    visits: tuple[tuple[str, int, float], ...] = ()
 
     @property
     def n_steps(self) -> int:
@@ -127,12 +130,33 @@ def execution_from_report(report: "PlanReport", *, step: float | None = None, k_
     nominal = np.array([report.roadmap.nodes[report.nodes[0]].pose] + [st.pose_after for st in steps], dtype=float)
     planned = np.asarray(pb.step_covariances, dtype=float)
     polys = [ellipse_polygon(p[:2], C[:2, :2], k) for p, C in zip(nominal, planned)]
+    node_step = np.concatenate([[0], np.cumsum([len(eb.steps) for eb in pb.edges])]).astype(int)
     inside = np.asarray(shapely.covers(report.world.safe, np.array(polys, dtype=object)), dtype=bool)
     return Execution(
         report=report, model=belief_model(sc, report.world), step=d, nominal=nominal,
         controls=np.array([st.u for st in steps], dtype=float).reshape(-1, 3), planned=planned,
         edge_of_step=np.repeat(np.arange(len(pb.edges)), [len(eb.steps) for eb in pb.edges]),
-        k_sigma=k, ellipses_inside=inside)
+        k_sigma=k, ellipses_inside=inside, visits=_visit_steps(report, node_step))
+
+
+def _visit_steps(report: "PlanReport", node_step: np.ndarray) -> tuple[tuple[str, int, float], ...]:
+    """A tour's visits with an eta as (name, execution step, eta): where the plan's ``visit_<name>``
+    step is made (:attr:`tmpgen.plan.PlanPath.visits`, the first one per visit)."""
+    from ..plan import plan_path
+
+    sc = report.scenario
+    if not sc.is_tour:
+        return ()
+    eta = {v.name.lower(): sc.visit_eta(v) for v in sc.visits}
+    out: list[tuple[str, int, float]] = []
+    seen = set()
+    for name, j in plan_path(report.plan, report.roadmap, error=SimulationError).visits:
+        e = eta.get(name.lower())
+        if e is None or name.lower() in seen:
+            continue
+        seen.add(name.lower())
+        out.append((name, int(node_step[j]), float(e)))
+    return tuple(out)
 
 
 def load_execution(directory: str | Path, *, step: float | None = None, k_sigma: float | None = None,
@@ -180,6 +204,8 @@ class ChunkResult:
     battery: np.ndarray
     trajectories: np.ndarray
     shown: np.ndarray
+    #: (runs, visits): tr(Sigma) of the EKF where each of ``Execution.visits`` is made
+    visit_traces: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 def shown_runs(collided: np.ndarray) -> np.ndarray:
@@ -229,7 +255,9 @@ def run_chunk(execution: Execution, seed: int, index: int, runs: int, *, Sigma0:
         estimate_error=np.hypot(*(res.true_poses[:, -1, :2] - res.estimates[:, -1, :2]).T),
         nees_final=nees[:, -1], nees_mean=nees[:, 1:].mean(axis=1) if nees.shape[1] > 1 else nees[:, 0],
         nees_sum=nees.sum(axis=0), moving_time=moving, battery=battery,
-        trajectories=res.true_poses[shown, :, :2].copy(), shown=shown)
+        trajectories=res.true_poses[shown, :, :2].copy(), shown=shown,
+        visit_traces=np.stack([np.trace(res.covariances[:, k], axis1=1, axis2=2) for _, k, _ in ex.visits], axis=1)
+        if ex.visits else np.zeros((runs, 0)))
 
 
 def chunk_sizes(runs: int) -> list[int]:
@@ -359,6 +387,8 @@ class SimulationSummary:
     trajectories: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros((0, 0, 2)))
     shown_collision: np.ndarray = field(repr=False, compare=False, default_factory=lambda: np.zeros(0, dtype=np.intp))
     planned_k_sigma: float | None = None
+    #: a tour's visits with an eta: (name, eta, share of runs with tr(Sigma) < eta there)
+    visit_rates: tuple[tuple[str, float, Interval], ...] = ()
 
     @property
     def k_note(self) -> str:
@@ -386,7 +416,7 @@ class SimulationSummary:
             "nees_band": list(self.nees_band), "nees_steps_inside": self.nees_steps_inside,
             "battery": iv(self.battery), "battery_low": iv(self.battery_low), "chance": self.chance.to_json(),
             "per_step_nees": list(self.per_step_nees), "k_sigma": self.chance.k_sigma,
-            "planned_k_sigma": self.planned_k_sigma,
+            "planned_k_sigma": self.planned_k_sigma, "visit_rates": visit_rates_json(self.visit_rates),
         }
 
     def row(self) -> dict[str, Any]:
@@ -418,6 +448,8 @@ class SimulationSummary:
         ]
         if self.eta is not None and self.eta_rate is not None:
             lines.append(f"  arrived with tr(Sigma) < eta {self.eta:g}: {self.eta_rate}")
+        for name, eta, rate in self.visit_rates:
+            lines.append(f"  visit {name}: tr(Sigma) < its eta {eta:g} in {rate}")
         lines += [
             f"  success (no collision{', within eta' if self.eta is not None else ''}"
             f"{', battery ok' if self.battery is not None else ''}): {self.success_rate}",
@@ -451,6 +483,13 @@ def summarise(execution: Execution, chunks: Sequence[ChunkResult], *, seed: int)
         within = final_trace < eta
         eta_rate = wilson(int(within.sum()), n)
         ok &= within
+    visit_rates = []
+    if execution.visits:
+        vt = np.concatenate([c.visit_traces for c in chunks])
+        for k, (name, _, veta) in enumerate(execution.visits):
+            inside_eta = vt[:, k] < veta
+            visit_rates.append((name, veta, wilson(int(inside_eta.sum()), n)))
+            ok &= inside_eta
     battery = battery_low = None
     if sc.battery is not None:
         charge = cat("battery")
@@ -476,8 +515,12 @@ def summarise(execution: Execution, chunks: Sequence[ChunkResult], *, seed: int)
         chance=chance_test(step_coll, n, execution.ellipses_inside, execution.k_sigma),
         per_step_nees=tuple(float(v) for v in per_step),
         trajectories=np.concatenate([c.trajectories for c in chunks])[keep], shown_collision=shown_first[keep],
-        planned_k_sigma=execution.report.k_sigma,
+        planned_k_sigma=execution.report.k_sigma, visit_rates=tuple(visit_rates),
     )
+
+
+def visit_rates_json(rates: Sequence[tuple[str, float, Interval]]) -> list[dict[str, Any]]:
+    return [{"visit": name, "eta": eta, "rate": rate.to_json()} for name, eta, rate in rates]
 
 
 # --------------------------------------------------------------------------------------------
@@ -517,6 +560,8 @@ class ExecutionCheck:
     executed_trace: Interval
     reasons: tuple[str, ...]
     seconds: float = 0.0
+    #: a tour's visit-wise eta rates (:attr:`SimulationSummary.visit_rates`), each one a promise too
+    visit_rates: tuple[tuple[str, float, Interval], ...] = ()
 
     @property
     def fragile(self) -> bool:
@@ -532,7 +577,8 @@ class ExecutionCheck:
                 "collision_rate": self.collision_rate.to_json(), "collision_bound": self.collision_bound,
                 "k_sigma": self.k_sigma, "steps": self.steps, "planned_trace": self.planned_trace,
                 "executed_trace": self.executed_trace.to_json(), "reasons": list(self.reasons),
-                "verdict": self.verdict, "seconds": round(self.seconds, 3)}
+                "verdict": self.verdict, "seconds": round(self.seconds, 3),
+                **({"visit_rates": visit_rates_json(self.visit_rates)} if self.visit_rates else {})}
 
     def brief(self) -> str:
         """The executed numbers beside the promised ones, one phrase (:func:`execution_brief`)."""
@@ -554,6 +600,10 @@ def execution_brief(ex: Mapping[str, Any]) -> str:
     the executed and planned traces at arrival."""
     iv = lambda d: f"{d['value']:.3g} [{d['lo']:.3g}, {d['hi']:.3g}]"  # noqa: E731
     eta = "" if ex.get("eta_rate") is None else f"within eta {iv(ex['eta_rate'])} (promise >= {ex['promise']:g}), "
+    visits = ex.get("visit_rates") or []
+    if visits:
+        worst = min(visits, key=lambda v: v["rate"]["value"])
+        eta += f"visits within their eta: worst {worst['visit']} {iv(worst['rate'])}, "
     return (f"executed x{ex['runs']}: {eta}collisions {iv(ex['collision_rate'])} "
             f"(bound <= {ex['collision_bound']:.3g}), tr {ex['executed_trace']['value']:.3g} "
             f"(planned {ex['planned_trace']:.3g})")
@@ -570,6 +620,10 @@ def execution_check(summary: SimulationSummary, *, promise: float = PROMISE, sec
         reasons.append(f"the robot arrives with tr(Sigma) < eta {summary.eta:g} in {summary.eta_rate} of "
                        f"{summary.runs} executed runs, below the promised {promise:g} (mean tr(Sigma) at arrival "
                        f"{summary.final_trace.value:.4g}, planned {summary.planned_trace:.4g})")
+    for name, veta, rate in summary.visit_rates:
+        if rate.hi < promise:
+            reasons.append(f"visit {name}: the robot is there with tr(Sigma) < its eta {veta:g} in {rate} of "
+                           f"{summary.runs} executed runs, below the promised {promise:g}")
     if summary.collision_rate.lo > c.run_bound:
         reasons.append(f"the robot collides in {summary.collision_rate} of {summary.runs} executed runs, above the "
                        f"chance constraint's bound per run {c.run_bound:.3g} ({c.steps_tested} poses x "
@@ -578,7 +632,7 @@ def execution_check(summary: SimulationSummary, *, promise: float = PROMISE, sec
                           eta_rate=summary.eta_rate, collision_rate=summary.collision_rate,
                           collision_bound=c.run_bound, k_sigma=c.k_sigma, steps=c.steps_tested,
                           planned_trace=summary.planned_trace, executed_trace=summary.final_trace,
-                          reasons=tuple(reasons), seconds=seconds)
+                          reasons=tuple(reasons), seconds=seconds, visit_rates=summary.visit_rates)
 
 
 def check_execution(execution: Execution, *, runs: int = EXECUTE_RUNS, seed: int = EXECUTE_SEED,
