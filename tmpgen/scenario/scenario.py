@@ -686,6 +686,12 @@ def _read_visits(r: _Reader, raw: Any, landmarks: tuple[Landmark, ...]) -> tuple
             eta=None if v.get("eta") is None else r.number(v["eta"], f"{p}.eta", gt=0),
         ))
     lm_names = {lm.name.lower() for lm in landmarks}
+    first: dict[str, int] = {}
+    for i, v in enumerate(out):
+        j = first.setdefault(v.name.lower(), i)
+        if j != i:
+            raise r.fail(f"visits[{i}].name", f"duplicate visit name {excerpt(v.name)} (visits[{j}] has it; "
+                                              f"PDDL names ignore case)")
     for i, v in enumerate(out):
         if _NODE_NAME.fullmatch(v.name) or v.name.lower() in END_KEYWORDS:
             raise r.fail(f"visits[{i}].name",

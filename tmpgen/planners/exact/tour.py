@@ -40,6 +40,7 @@ from ...errors import PlannerError
 from ...graph import arc_distances
 from ...plan import GOTO, Plan, PlanStep, visit_action
 from ..status import Status
+from .bounds import FinishBounds
 from .dominance import _Bucket, _Label
 from .problem import EdgeTransition, ExactProblem, ExactResult, SearchLimit
 
@@ -124,6 +125,13 @@ class _TourSearch:
         self.use_cov = use_cov
         self.buckets: dict[tuple[int, int], _Bucket] = {}
         self.expanded = self.generated = 0
+        # the belief's finish bounds towards each visit with an eta, and towards the end with its eta
+        # (:class:`.bounds.FinishBounds`, monotone in Sigma): see :meth:`belief_rest`
+        self.fb: list[tuple[int, FinishBounds] | None] = [
+            None if eta is None else (i, FinishBounds(n, p.start, v, p.sigma0, p.transitions, p.trace, eta))
+            for i, (v, eta) in enumerate(tp.visits)]
+        self.fb_end = (None if tp.end is None or tp.end_eta is None else
+                       FinishBounds(n, p.start, tp.end, p.sigma0, p.transitions, p.trace, tp.end_eta))
 
     def _tsp(self, which: int) -> None:
         """``self.rest[which][mask][i]``: the least ``which`` (0 distance, 1 duration) of a walk from
@@ -171,6 +179,33 @@ class _TourSearch:
         b = self.p.battery
         return b is None or b.charge_after(charge, rest) >= b.threshold
 
+    def belief_rest(self, node: int, mask: int, sigma: np.ndarray, t: float, charge: float) -> float | None:
+        """A lower bound of the distance still to drive from ``(node, Sigma)`` with ``mask``
+        visited, from the belief: for each unvisited visit ``i`` with an eta, every completion
+        first drives to visit ``i`` arriving below its eta (at least ``need_i(node, Sigma)``
+        long, :meth:`.bounds.FinishBounds.need`, and at least as long in time), then from visit
+        ``i`` to the end (at least its shortest distance); the end's eta likewise.  None when one
+        of them cannot be met at all, or not within the horizon or the battery: no completion
+        exists (sound: the bounds hold for every walk from ``(node, Sigma)``)."""
+        best = 0.0
+        b = self.p.battery
+        for entry in self.fb:
+            if entry is None or mask >> entry[0] & 1:
+                continue
+            i, fb = entry
+            need_t = float(fb.need(node, sigma, "duration"))
+            if not math.isfinite(need_t) or t + need_t > self.horizon:
+                return None
+            if b is not None and b.charge_after(charge, need_t) < b.threshold:
+                return None
+            best = max(best, float(fb.need(node, sigma, "length")) + float(self.d_end[0][self.tp.visits[i][0]]))
+        if self.fb_end is not None:
+            need_t = float(self.fb_end.need(node, sigma, "duration"))
+            if not math.isfinite(need_t) or t + need_t > self.horizon:
+                return None
+            best = max(best, float(self.fb_end.need(node, sigma, "length")))
+        return best
+
     def mark(self, node: int, mask: int, sigma: np.ndarray) -> tuple[int, tuple[int, ...]]:
         got = []
         tr = None
@@ -211,7 +246,8 @@ class _TourSearch:
         heap: list[tuple[float, int, int, _TourLabel]] = []
         seq = 0
         bound = math.inf
-        if self.feasible_rest(root.node, root.mask, 0.0, root.charge):
+        if (self.feasible_rest(root.node, root.mask, 0.0, root.charge)
+                and self.belief_rest(root.node, root.mask, root.sigma, 0.0, root.charge) is not None):
             self.insert(root)
             heap.append((self.h(root.node, root.mask)[0], 1, 0, root))
         while heap:
@@ -242,8 +278,11 @@ class _TourSearch:
                 mask, marked = self.mark(t.target, lab.mask, sigma)
                 if not self.feasible_rest(t.target, mask, tt, charge):
                     continue
+                more = self.belief_rest(t.target, mask, sigma, tt, charge)
+                if more is None:
+                    continue
                 dist = lab.dist + t.length
-                fc = dist + self.h(t.target, mask)[0]
+                fc = dist + max(self.h(t.target, mask)[0], more)
                 if fc >= bound:
                     continue
                 child = _TourLabel(t.target, dist, tt, charge, sigma, lab, t, mask=mask, marked=marked)
@@ -265,6 +304,18 @@ class _TourSearch:
                 return f"visit {tp.name(i)} is not reachable from {s} on the roadmap{why}"
         if tp.end is not None and not math.isfinite(self.d_end[1][p.start]):
             return f"the end {names[tp.end]} is not reachable from {s} on the roadmap"
+        for entry in self.fb:
+            if entry is None:
+                continue
+            i, fb = entry
+            need_t = float(fb.need(p.start, p.sigma0, "duration"))
+            eta = tp.visits[i][1]
+            if not math.isfinite(need_t):
+                return (f"visit {tp.name(i)}: no route from {s} arrives there with trace < its eta {eta:g} (the "
+                        f"smallest trace any route brings there is at least {fb.lb_trace(p.start, p.sigma0):.4g})")
+            if need_t > p.horizon:
+                return (f"visit {tp.name(i)}: every route from {s} that arrives there with trace < its eta {eta:g} "
+                        f"takes at least {need_t:.4g} time units, beyond the horizon")
         need = self.h(p.start, 0)[1]
         if need > p.horizon:
             return (f"no tour within the horizon {p.horizon_text or 'T = ' + f'{p.horizon:.4g}'}: any tour takes "
