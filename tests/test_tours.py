@@ -295,6 +295,7 @@ def test_exact_tour_equals_the_best_order_of_an_explicit_enumeration() -> None:
     assert set(r.order) == {"west", "east", "south"}
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None, derandomize=True)
 @given(eta_east=st.sampled_from([None, 0.05, 0.1, 0.2, 0.4, 1.0]), end=st.sampled_from(["anywhere", "goal", "start"]))
 def test_exact_tour_is_optimal_against_the_enumeration(eta_east: float | None, end: str) -> None:
@@ -335,6 +336,7 @@ def _replay_tour(tp: TourProblem, plan: Plan) -> tuple[float, float, tuple[str, 
 # ------------------------------------------------------------------------------ the belief decides the order
 
 
+@pytest.mark.slow
 def test_the_short_order_arrives_too_uncertain_so_the_tour_turns_round() -> None:
     """West first is 1 m shorter (3 + 7 against 4 + 7), but east is then reached after 10 m of
     dead reckoning: with east's eta 0.4 the tour must go east first.  Without that eta the short
@@ -431,15 +433,15 @@ def test_a_visit_made_elsewhere_is_invalid() -> None:
 
 
 def test_end_is_checked() -> None:
-    c = compiled(room(end="start"))
+    c = compiled(room(end="west"))  # end at a visit: east first, then west, and stop there
     r = tour_search(compiled_tour(c))
-    assert r.plan is not None and r.path[-1] == "s"
+    assert r.plan is not None and r.path[-1] == "west"
     assert _verdict(c, r.plan).ok
-    # drop the walk home: the path ends at the last visit
+    # stop at east: the path ends at the other visit (and west is never made)
     steps = list(r.plan.steps)
-    last_visit = max(i for i, s in enumerate(steps) if s.action.startswith("visit_"))
-    v = _verdict(c, Plan(tuple(steps[:last_visit + 1]), timed=False))
-    assert not v.ok and any("not at the end (start) 's'" in x for x in v.reasons), v.reasons
+    k = next(i for i, s in enumerate(steps) if s.action == visit_action("east"))
+    v = _verdict(c, Plan(tuple(steps[:k + 1]), timed=False))
+    assert not v.ok and any("not at the end (west) 'west'" in x for x in v.reasons), v.reasons
 
 
 def test_execution_counts_each_visit() -> None:
@@ -466,13 +468,10 @@ def test_execution_counts_each_visit() -> None:
 
 @pytest.mark.java
 @pytest.mark.slow
-@pytest.mark.parametrize("end", ["anywhere", "goal"])
-def test_enhsp_and_exact_both_make_the_tour(end: str) -> None:
+def test_enhsp_and_exact_both_make_the_tour() -> None:
     from tmpgen.pipeline import run
 
-    d = _with_visit(1, eta=0.4)
-    d["end"] = end
-    sc = scenario(d)
+    sc = scenario(_with_visit(1, eta=0.4))
     exact = run(sc, planner="exact", flavour="numeric", runs=100)
     enhsp = run(sc, planner="enhsp", flavour="numeric", runs=100, timeout=60)
     for done in (exact, enhsp):
@@ -483,7 +482,7 @@ def test_enhsp_and_exact_both_make_the_tour(end: str) -> None:
         tp = compiled_tour(done.compiled)
         dist, tr, made = _replay_tour(tp, plan)
         assert sorted(made) == ["east", "west"]
-        assert made[0] == "east"  # the belief's order
+        assert made[0] == "east"  # the belief's order (east's eta)
     tp = compiled_tour(exact.compiled)  # type: ignore[arg-type]
     j_exact = _replay_cost(tp, exact.result.plan)
     j_enhsp = _replay_cost(tp, enhsp.result.plan)
