@@ -763,14 +763,14 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     if model.is_tour:  # the tour search (exact dominance: its "no plan" is a proof, its plan optimal)
         from .planners.exact.tour import compiled_tour, tour_search
         try:
-            r = tour_search(compiled_tour(compiled), timeout=budget)
+            tr = tour_search(compiled_tour(compiled), timeout=budget)
         except SearchLimit:
             return None, None
-        if r.solved:
-            return None, r
+        if tr.solved:
+            return None, tr
         return SolveResult(status=Status.UNSOLVABLE, planner="pre-check", wall_time=time.monotonic() - t0,
-                           message=no_plan_message(compiled, f"exact tour search, {r.expanded} labels expanded",
-                                                   r.reason or "no tour")), None
+                           message=no_plan_message(compiled, f"exact tour search, {tr.expanded} labels expanded",
+                                                   tr.reason or "no tour")), None
     try:
         r = search(compiled_problem(compiled), timed=model.options.flavour == "pddl+", timeout=budget, epsilon=EXACT_PRECHECK_EPSILON)
     except SearchLimit:
@@ -778,7 +778,7 @@ def _exact_precheck(compiled: Any, timeout: float | None) -> tuple[SolveResult |
     if r.solved:
         return None, r
     return SolveResult(status=Status.UNSOLVABLE, planner="pre-check", wall_time=time.monotonic() - t0,
-                       message=no_plan_message(compiled, f"exact pre-check, {r.expanded} labels expanded", r.reason)), None
+                       message=no_plan_message(compiled, f"exact pre-check, {r.expanded} labels expanded", r.reason or "no plan")), None
 
 
 def no_plan_message(compiled: Any, kind: str, reason: str, *, rows: bool = True) -> str:

@@ -34,7 +34,7 @@ def end_node(scenario: "Scenario", roadmap: "Roadmap") -> int | None:
 def visit_nodes(scenario: "Scenario", roadmap: "Roadmap") -> dict[str, int]:
     """Each visit's roadmap node (named by the visit, case-insensitively), by visit name."""
     index = {str(nd.name).lower(): i for i, nd in enumerate(roadmap.nodes)}
-    out = {}
+    out: dict[str, int] = {}
     for v in scenario.visits:
         if v.name.lower() not in index:
             from ..errors import ValidationError
@@ -70,10 +70,11 @@ def visit_checks(scenario: "Scenario", roadmap: "Roadmap", nodes: Sequence[int],
     out = []
     for v in scenario.visits:
         eta = scenario.visit_eta(v)
-        i = first.get(v.name.lower())
-        if i is None:
+        got = first.get(v.name.lower())
+        if got is None:
             out.append(VisitCheck(v.name, None, None, eta, f"visit {v.name} is never made (no visit_{v.name} step)"))
             continue
+        i = got
         tr = float(node_traces[i])
         problem = None
         if nodes[i] != at_node[v.name]:

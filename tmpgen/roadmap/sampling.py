@@ -133,8 +133,8 @@ def sample_roadmap(scenario: Scenario, world: WorldMap | None = None) -> Roadmap
 def fixed_points(scenario: Scenario) -> tuple[tuple[float, float], ...]:
     """The poses the sampler does not choose: start, goal and the tour's visits (exempt from the
     clearance margin, like s and g)."""
-    return (tuple(scenario.start[:2]), tuple(scenario.goal[:2]),  # type: ignore[return-value]
-            *((v.x, v.y) for v in scenario.visits))
+    (sx, sy), (gx, gy) = scenario.start[:2], scenario.goal[:2]
+    return ((float(sx), float(sy)), (float(gx), float(gy)), *((v.x, v.y) for v in scenario.visits))
 
 
 def _with_visits(scenario: Scenario, world: WorldMap, tree: _Tree) -> tuple[_Tree, list[int]]:

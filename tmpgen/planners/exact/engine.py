@@ -79,6 +79,7 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
         from .build import problem_from_tables
         from .tour import tour_of, tour_search
 
+        assert tables is not None
         base = problem_from_tables(scenario, roadmap, tables, trace_weight=w, timing=timing, compiled=True)
         return tour_search(tour_of(replace(base, eta=model.eta), model), max_labels=max_labels, timeout=timeout)
     return exact_plan(scenario, roadmap, trace_weight=w, tables=tables, timing=timing, timed=timed,
