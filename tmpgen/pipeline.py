@@ -197,6 +197,8 @@ def _relaxed(result: SolveResult, compiled: "Compiled", held: Path | None,
 
     from .relax import largest_confidence
 
+    if compiled.model.is_tour:  # the relaxation searches single-goal plans: it says nothing of a tour
+        return result, {}
     budget = RELAX_BUDGET if timeout is None else min(RELAX_BUDGET, timeout / 3)
     found = largest_confidence(compiled, timeout=budget)
     if found is None:
