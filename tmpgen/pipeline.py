@@ -197,6 +197,8 @@ def _relaxed(result: SolveResult, compiled: "Compiled", held: Path | None,
 
     from .relax import largest_confidence
 
+    if compiled.model.is_tour:  # the relaxation searches single-goal plans: it says nothing of a tour
+        return result, {}
     budget = RELAX_BUDGET if timeout is None else min(RELAX_BUDGET, timeout / 3)
     found = largest_confidence(compiled, timeout=budget)
     if found is None:
@@ -231,6 +233,8 @@ def _suggested(result: SolveResult, compiled: "Compiled", held: Path | None, cou
 
     from .suggest import suggest_landmarks
 
+    if compiled.model.is_tour:  # the placement follows the safe part towards one goal
+        return result, {}
     found = suggest_landmarks(compiled, max_landmarks=count,
                               timeout=SUGGEST_BUDGET if timeout is None else min(SUGGEST_BUDGET, timeout))
     if found is None:
@@ -452,8 +456,8 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
                         build_files = rebuilt.files()  # OUT gets the build it was solved from
         densified = None
         asked = densify is not None
-        if densify is None:
-            densify = DENSIFY_POSES if from_scenario else 0
+        if densify is None:  # a tour's safe part is not about one goal: its roadmap stays as sampled
+            densify = DENSIFY_POSES if from_scenario and compiled is not None and not compiled.model.is_tour else 0
         if densify:
             if compiled is None or mismatch is not None:
                 raise PlannerError(f"--densify {densify}: needs a scenario or a tmpgen build directory that matches "
