@@ -44,7 +44,7 @@ def _build(root: Path, *extra: str) -> Path:
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A PDDL+ build of the tiny scenario (no chance constraint: one ENHSP run, no pre-check)."""
+    """A PDDL+ build of the tiny scenario (no chance constraint: its plans are FLAWED, one ENHSP run)."""
     return _build(tmp_path_factory.mktemp("pddlplus"), "--no-chance")
 
 
@@ -116,9 +116,11 @@ def test_setsid_grandchild_after_a_timeout(tmp_path: Path, built: Path, monkeypa
     monkeypatch.chdir(tmp_path)
     res = CliRunner().invoke(cli, ["solve", str(built / "domain.pddl"), str(built / "problem.pddl"), "-o", "OUT",
                                    "--java", "./java.sh", "--timeout", "3"])
-    assert res.exit_code == 3, res.output
-    # the pre-checks' time (milliseconds, more under load) comes out of the 3 s budget
-    assert re.match(r"timeout: ENHSP was stopped by the timeout of (3|2\.\d+) s", res.output), res.output
+    # the exact pre-check's plan is the best tmpgen holds when ENHSP is stopped: it is returned and validated
+    # (FLAWED, exit 4: this build has no chance constraint); the pre-checks' time comes out of the 3 s budget
+    assert res.exit_code == 4, res.output
+    assert re.match(r"invalid: ENHSP was stopped by the timeout of (3|2\.\d+) s .*returned the exact pre-check's plan",
+                    res.output), res.output
     assert not alive(_grandchild(pidfile))
 
 

@@ -182,7 +182,8 @@ def test_second_failing_solve_leaves_no_stale_plan(tmp_path: Path) -> None:
     assert v.returncode in (0, 4)
     (tmp_path / "D" / "plan.png").write_text("an old plot\n")
 
-    second = _run("solve", "D", "--timeout", "0.05", cwd=tmp_path)  # Java cannot even start in 50 ms
+    # Java cannot even start in 50 ms; without the pre-checks tmpgen holds no plan of its own to return
+    second = _run("solve", "D", "--timeout", "0.05", "--no-precheck", cwd=tmp_path)
     assert second.returncode == 3, second.stderr + second.stdout
     files = sorted(p.name for p in (tmp_path / "D").iterdir())
     assert files == ["domain.pddl", "names.json", "problem.pddl", "result.json", "roadmap.json"], files
