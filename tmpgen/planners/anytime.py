@@ -111,7 +111,8 @@ def _start_lower(guide: Guide) -> float:
               for (a, _), g in guide.edges.items() if a == start]
     if not firsts:
         return 0.0
-    return max(0.0, min(firsts), guide.start_distance + guide.trace_weight * guide.start_trace)
+    # a tour ending at g: its distance is at least the shortest walk through every visit (guide.tour_distance)
+    return max(0.0, min(firsts), max(guide.start_distance, guide.tour_distance) + guide.trace_weight * guide.start_trace)
 
 
 def _share(rest: float | None) -> float | None:

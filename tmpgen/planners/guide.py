@@ -82,6 +82,7 @@ from ..compiler.encoding import (
 )
 from ..errors import PlannerError
 from ..compiler.grounding import GOTO_PREFIX, GroundTask, ground_schemas
+from ..plan import visit_action
 
 __all__ = ["EdgeGuide", "Guide", "compute_guide", "guided_task", "guided_schemas", "path_cost", "CHECK", "BLIND_SUFFIX", "SLACK", "guidable"]
 
@@ -99,6 +100,9 @@ _OBSERVED = Atom("observed")
 OBSERVED_SUFFIX = "__obs"
 #: Absolute + relative loosening of every distance cap [m] (ENHSP's double arithmetic).
 SLACK = 1e-6
+#: A tour's per-visit flags as numbers (0 before, 1 once the visit action ran), ``xvis0 ..``, in
+#: the model's visit order: the per-visited-set caps read them linearly (module docstring).
+TOUR_PREFIX = "xvis"
 
 
 @dataclass(frozen=True)
@@ -161,6 +165,20 @@ class Guide:
     start_distance: float = 0.0  #: a lower bound of every plan's distance (the safe-finish bound at the start)
     #: per waypoint the least length of a safe prefix from the start that observed nothing yet
     prefix_blind: Mapping[str, float] = field(default_factory=dict)
+    #: a tour ending at g (issue 27): its visits' waypoint names, in the model's order (bit k of a
+    #: visit set is ``visits[k]``), and per waypoint ``v`` and per set ``S`` of visits *not yet
+    #: made* (a bit mask) the least distance of a walk from ``v`` through every visit in ``S`` to g
+    #: (:class:`tmpgen.planners.exact.tour.TourRest`; :data:`TOUR_FLUENTS`' caps, module docstring)
+    visits: tuple[str, ...] = ()
+    tour: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+
+    @property
+    def tour_distance(self) -> float:
+        """A lower bound of every tour's distance: the walk from the start through every visit to
+        g on shortest paths (0 without visits)."""
+        if not self.visits:
+            return 0.0
+        return self.tour[self.problem.node_names[self.problem.start]][-1]
 
     @property
     def dead(self) -> tuple[tuple[str, str], ...]:
@@ -255,9 +273,26 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
             nodes[name] = NodeGuide(name, float(fb.need(v, fb.lower[v], "length")), math.inf, None, math.inf,
                                     float(lbt))
     start_trace = fb.start_bound(problem.start, problem.sigma0) if fb.enabled else 0.0
+    visits, tour = _tour_table(problem, model)
     return Guide(edges=out, nodes=nodes, trace_weight=w, start_trace=float(start_trace), seconds=time.perf_counter() - t0,
                  problem=problem, start_distance=float(safe.H[problem.start]) if safe.enabled else 0.0,
-                 prefix_blind={name: max(from_start[v], float(pre_blind[v])) for v, name in enumerate(names)})
+                 prefix_blind={name: max(from_start[v], float(pre_blind[v])) for v, name in enumerate(names)},
+                 visits=visits, tour=tour)
+
+
+def _tour_table(problem: Any, model: Model) -> tuple[tuple[str, ...], dict[str, tuple[float, ...]]]:
+    """:attr:`Guide.visits` and :attr:`Guide.tour` of a tour ending at g (nothing otherwise):
+    ``tour[v][S] = TourRest.h(v, full ^ S)``, the distance still to drive from ``v`` with the
+    visits in ``S`` not made (index ``S`` a bit mask over ``visits``)."""
+    from .exact.tour import TourRest, tour_of
+
+    if not model.is_tour or model.end != model.goal:
+        return (), {}
+    rest = TourRest(tour_of(problem, model))
+    full = rest.full
+    names = problem.node_names
+    table = {name: tuple(float(rest.h(v, full ^ s)[0]) for s in range(full + 1)) for v, name in enumerate(names)}
+    return tuple(w for w, _ in model.visits), table
 
 
 def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None,
@@ -287,8 +322,12 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
     # the (observed) split needs a bound (the caps are what it sharpens) and blind edges
     split = bound is not None and any(g.tele and (g.blind_rest > g.rest or not g.blind_ok) for g in guide.edges.values())
     prefix_blind = guide.prefix_blind
+    flags = _tour_flags(guide) if bound is not None else {}
     for t in gds.transitions:
         step = back.get(t.name.lower())
+        if step is not None and step[0] in flags:  # a tour's visit action: its flag to 1
+            t = type(t)(t.kind, t.name, t.params, t.conds,
+                        (*t.effects, Assign(Ref(flags[step[0]]), Num(1.0), "assign")))
         if step is None or not t.name.startswith(GOTO_PREFIX):
             actions.append(t)
             continue
@@ -329,6 +368,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         else:
             copies4 = [(name, cap, extra, g.before) for name, cap, extra in copies]
         copies = [(name, cap, extra) for name, cap, extra, before in copies4 if cap >= before]
+        tour_caps = _tour_caps(guide, g, bound, slack, grid) if flags and copies else ()
         for name, cap, extra in copies:
             if name != t.name:
                 taken.add(name.lower())
@@ -338,7 +378,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
             effects = (*t.effects, Del(_VIABLE), *_stage_tau(guide.nodes[target])) if blind else t.effects
             if split and not g.tele:  # an observing edge: the plan is no longer blind since the start
                 effects = (*effects, Add(_OBSERVED))
-            actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *extra), effects))
+            actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *tour_caps, *extra), effects))
         kept += bool(copies)
     funcs = gds.functions
     init_values = gps.init_values
@@ -352,6 +392,9 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         funcs = (*funcs, *(Signature(f) for f in (*TAU_FLUENTS, TAU_MAX)))
         start = guide.nodes[model.start]
         init_values = (*init_values, *((e.target, e.value.value) for e in _stage_tau(start)))  # type: ignore[union-attr]
+    if flags:  # no visit made at the start
+        funcs = (*funcs, *(Signature(f) for f in flags.values()))
+        init_values = (*init_values, *((Ref(f), 0.0) for f in flags.values()))
     preds = gds.predicates + ((Signature(_VIABLE.pred),) if blind else ())  # every goto deletes it
     if split:
         preds = preds + (Signature(_OBSERVED.pred),)  # false at the start: the plan starts blind
@@ -362,6 +405,34 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
     gds2 = type(gds)(gds.name, gds.requirements, gds.types, gds.constants, preds, tuple(funcs), tuple(actions))
     gps2 = type(gps)(gps.name, gps.domain, gps.init_atoms, tuple(init_values), tuple(goal), gps.metric, gps.objects)
     return gds2, gps2, back, kept
+
+
+def _tour_flags(guide: Guide) -> dict[str, str]:
+    """The visit action's name -> its flag fluent (:data:`TOUR_PREFIX`); empty without a tour."""
+    return {visit_action(w): f"{TOUR_PREFIX}{k}" for k, w in enumerate(guide.visits)}
+
+
+def _tour_caps(guide: Guide, g: EdgeGuide, bound: float, slack: float, grid: float) -> tuple[Cmp, ...]:
+    """The per-visited-set caps of the ``goto`` along ``g`` (module docstring): for each set ``S``
+    of visits, ``total-dist <= J_b - len - T(v, S) - w lbt + T(v, S) sum_{k in S} xvis_k``, kept
+    only where it says more than the edge's own cap (``T(v, S) > rest``) and than the caps of
+    ``S``'s subsets with one visit fewer (``T`` grows with ``S``, so one of those is at least as
+    tight whenever ``T(v, S)`` equals its ``T``)."""
+    row = guide.tour.get(g.target)
+    if row is None:
+        raise PlannerError(f"guide: no tour bounds for {g.target} (a guide of another task?)")
+    base = bound - g.length - guide.trace_weight * g.trace_lb + slack
+    out = []
+    for s in range(1, len(row)):
+        t = row[s]
+        ks = [k for k in range(len(guide.visits)) if s >> k & 1]
+        if not math.isfinite(t):
+            continue  # a visit no walk from v reaches: the goto is not cut here (the exact pre-check proves such tours)
+        if t <= g.rest or any(t <= row[s ^ (1 << k)] for k in ks if s ^ (1 << k)):
+            continue
+        flags = total([Ref(f"{TOUR_PREFIX}{k}") for k in ks])
+        out.append(Cmp("<=", Ref("total-dist"), add(Num(_round_up(base - t, grid)), mul(Num(float(t)), flags))))
+    return tuple(out)
 
 
 def _stage_tau(v: NodeGuide) -> tuple[Assign, ...]:

@@ -95,19 +95,20 @@ def _to(seed: int, trans: Sequence[EdgeTransition], n: int, weight: str) -> np.n
     return np.array([dist.get(v, math.inf) for v in range(n)], dtype=float)
 
 
-class _TourSearch:
-    def __init__(self, tp: TourProblem, max_labels: int | None, deadline: float | None):
-        self.tp, self.p = tp, tp.base
-        p = self.p
+class TourRest:
+    """The shortest-path TSP relaxation of a tour: :meth:`h` ``(node, mask)`` is the least
+    (distance, duration) of a walk on the roadmap's shortest paths from ``node`` through every
+    visit not in ``mask`` to the end.  **Sound** (a lower bound of every completion): any walk
+    from ``node`` that makes the unvisited visits (in some order) and ends at the end passes their
+    nodes in that order, each leg at least the shortest path between its ends; the dynamic
+    programme takes the least order.  Used by the exact tour search (its A* estimate) and by the
+    ENHSP guide (:mod:`tmpgen.planners.guide`'s per-visited-set caps)."""
+
+    def __init__(self, tp: TourProblem):
+        self.tp = tp
+        p = tp.base
         n = len(p.node_names)
-        self.n = n
         self.full = (1 << len(tp.visits)) - 1
-        self.out: list[list[EdgeTransition]] = [[] for _ in range(n)]
-        for t in sorted(p.transitions, key=lambda t: (t.source, t.target)):
-            self.out[t.source].append(t)
-        self.at: list[list[int]] = [[] for _ in range(n)]
-        for i, (v, _) in enumerate(tp.visits):
-            self.at[v].append(i)
         # shortest distances / durations from every node to each visit and to the end
         self.d_visit = [(_to(v, p.transitions, n, "length"), _to(v, p.transitions, n, "duration")) for v, _ in tp.visits]
         if tp.end is None:
@@ -118,20 +119,6 @@ class _TourSearch:
         self.rest: list[list[list[float]]] = [[], []]
         self._tsp(0)
         self._tsp(1)
-        self.max_labels, self.deadline = max_labels, deadline
-        self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
-        use_cov = (p.trace_weight > 0 or tp.end_eta is not None or any(e is not None for _, e in tp.visits)
-                   or any(t.chance is not None and len(t.chance) for t in p.transitions))
-        self.use_cov = use_cov
-        self.buckets: dict[tuple[int, int], _Bucket] = {}
-        self.expanded = self.generated = 0
-        # the belief's finish bounds towards each visit with an eta, and towards the end with its eta
-        # (:class:`.bounds.FinishBounds`, monotone in Sigma): see :meth:`belief_rest`
-        self.fb: list[tuple[int, FinishBounds] | None] = [
-            None if eta is None else (i, FinishBounds(n, p.start, v, p.sigma0, p.transitions, p.trace, eta))
-            for i, (v, eta) in enumerate(tp.visits)]
-        self.fb_end = (None if tp.end is None or tp.end_eta is None else
-                       FinishBounds(n, p.start, tp.end, p.sigma0, p.transitions, p.trace, tp.end_eta))
 
     def _tsp(self, which: int) -> None:
         """``self.rest[which][mask][i]``: the least ``which`` (0 distance, 1 duration) of a walk from
@@ -171,6 +158,38 @@ class _TourSearch:
                 got = (out[0], out[1])
             self._h[key] = got
         return got
+
+
+
+class _TourSearch:
+    def __init__(self, tp: TourProblem, max_labels: int | None, deadline: float | None):
+        self.tp, self.p = tp, tp.base
+        p = self.p
+        n = len(p.node_names)
+        self.n = n
+        self.full = (1 << len(tp.visits)) - 1
+        self.out: list[list[EdgeTransition]] = [[] for _ in range(n)]
+        for t in sorted(p.transitions, key=lambda t: (t.source, t.target)):
+            self.out[t.source].append(t)
+        self.at: list[list[int]] = [[] for _ in range(n)]
+        for i, (v, _) in enumerate(tp.visits):
+            self.at[v].append(i)
+        rest = TourRest(tp)  # the shortest-path TSP relaxation (admissible)
+        self.d_visit, self.d_end, self.h = rest.d_visit, rest.d_end, rest.h
+        self.max_labels, self.deadline = max_labels, deadline
+        self.horizon = p.horizon * (1.0 + _HORIZON_TOL)
+        use_cov = (p.trace_weight > 0 or tp.end_eta is not None or any(e is not None for _, e in tp.visits)
+                   or any(t.chance is not None and len(t.chance) for t in p.transitions))
+        self.use_cov = use_cov
+        self.buckets: dict[tuple[int, int], _Bucket] = {}
+        self.expanded = self.generated = 0
+        # the belief's finish bounds towards each visit with an eta, and towards the end with its eta
+        # (:class:`.bounds.FinishBounds`, monotone in Sigma): see :meth:`belief_rest`
+        self.fb: list[tuple[int, FinishBounds] | None] = [
+            None if eta is None else (i, FinishBounds(n, p.start, v, p.sigma0, p.transitions, p.trace, eta))
+            for i, (v, eta) in enumerate(tp.visits)]
+        self.fb_end = (None if tp.end is None or tp.end_eta is None else
+                       FinishBounds(n, p.start, tp.end, p.sigma0, p.transitions, p.trace, tp.end_eta))
 
     def feasible_rest(self, node: int, mask: int, t: float, charge: float) -> bool:
         rest = self.h(node, mask)[1]
