@@ -103,6 +103,12 @@ SLACK = 1e-6
 #: A tour's per-visit flags as numbers (0 before, 1 once the visit action ran), ``xvis0 ..``, in
 #: the model's visit order: the per-visited-set caps read them linearly (module docstring).
 TOUR_PREFIX = "xvis"
+#: The one action that checks a tour's per-visited-set caps at the node a goto reached, and the
+#: fluents the goto stages for it (module docstring).
+TOUR_CHECK = "check_tour"
+TOUR_CAP = "xtcap"
+TOUR_SET = "xtset"
+_TOUR_OK = Atom("tour_ok")
 
 
 @dataclass(frozen=True)
@@ -368,7 +374,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         else:
             copies4 = [(name, cap, extra, g.before) for name, cap, extra in copies]
         copies = [(name, cap, extra) for name, cap, extra, before in copies4 if cap >= before]
-        tour_caps = _tour_caps(guide, g, bound, slack, grid) if flags and copies else ()
+        tour_stage = _tour_stage(guide, g, bound, slack) if flags and copies else ()
         for name, cap, extra in copies:
             if name != t.name:
                 taken.add(name.lower())
@@ -378,7 +384,10 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
             effects = (*t.effects, Del(_VIABLE), *_stage_tau(guide.nodes[target])) if blind else t.effects
             if split and not g.tele:  # an observing edge: the plan is no longer blind since the start
                 effects = (*effects, Add(_OBSERVED))
-            actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *tour_caps, *extra), effects))
+            if flags:  # the tour's caps: checked at the node reached (TOUR_CHECK), before the next goto
+                effects = (*effects, Del(_TOUR_OK), *tour_stage)
+            actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *extra, *((_TOUR_OK,) if flags else ())),
+                                   effects))
         kept += bool(copies)
     funcs = gds.functions
     init_values = gps.init_values
@@ -392,10 +401,20 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         funcs = (*funcs, *(Signature(f) for f in (*TAU_FLUENTS, TAU_MAX)))
         start = guide.nodes[model.start]
         init_values = (*init_values, *((e.target, e.value.value) for e in _stage_tau(start)))  # type: ignore[union-attr]
-    if flags:  # no visit made at the start
-        funcs = (*funcs, *(Signature(f) for f in flags.values()))
-        init_values = (*init_values, *((Ref(f), 0.0) for f in flags.values()))
+    init_atoms = gps.init_atoms
+    if flags:  # no visit made at the start; the start's own caps are not checked (looser: sound)
+        assert bound is not None  # flags need one
+        check, staged = _tour_check(guide, bound, grid)
+        if check.name.lower() in taken:
+            raise PlannerError(f"guide: ground action name {check.name!r} is not unique")
+        back[check.name.lower()] = None
+        actions.append(check)
+        funcs = (*funcs, *(Signature(f) for f in (*flags.values(), *staged)))
+        init_values = (*init_values, *((Ref(f), 0.0) for f in (*flags.values(), *staged)))
+        init_atoms = (*init_atoms, _TOUR_OK)
     preds = gds.predicates + ((Signature(_VIABLE.pred),) if blind else ())  # every goto deletes it
+    if flags:
+        preds = preds + (Signature(_TOUR_OK.pred),)
     if split:
         preds = preds + (Signature(_OBSERVED.pred),)  # false at the start: the plan starts blind
     goal = list(gps.goal)
@@ -403,7 +422,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         cost = Ref("total-dist") if w == 0 else add(Ref("total-dist"), mul(Num(w), trace_expr()))
         goal.append(Cmp("<", cost, Num(bound)))
     gds2 = type(gds)(gds.name, gds.requirements, gds.types, gds.constants, preds, tuple(funcs), tuple(actions))
-    gps2 = type(gps)(gps.name, gps.domain, gps.init_atoms, tuple(init_values), tuple(goal), gps.metric, gps.objects)
+    gps2 = type(gps)(gps.name, gps.domain, tuple(init_atoms), tuple(init_values), tuple(goal), gps.metric, gps.objects)
     return gds2, gps2, back, kept
 
 
@@ -412,27 +431,39 @@ def _tour_flags(guide: Guide) -> dict[str, str]:
     return {visit_action(w): f"{TOUR_PREFIX}{k}" for k, w in enumerate(guide.visits)}
 
 
-def _tour_caps(guide: Guide, g: EdgeGuide, bound: float, slack: float, grid: float) -> tuple[Cmp, ...]:
-    """The per-visited-set caps of the ``goto`` along ``g`` (module docstring): for each set ``S``
-    of visits, ``total-dist <= J_b - len - T(v, S) - w lbt + T(v, S) sum_{k in S} xvis_k``, kept
-    only where it says more than the edge's own cap (``T(v, S) > rest``) and than the caps of
-    ``S``'s subsets with one visit fewer (``T`` grows with ``S``, so one of those is at least as
-    tight whenever ``T(v, S)`` equals its ``T``)."""
+def _tour_sets(guide: Guide) -> range:
+    """The non-empty visit sets ``S`` (bit masks over :attr:`Guide.visits`)."""
+    return range(1, 1 << len(guide.visits))
+
+
+def _tour_stage(guide: Guide, g: EdgeGuide, bound: float, slack: float) -> tuple[Assign, ...]:
+    """The effects of the ``goto`` along ``g`` that stage :data:`TOUR_CHECK`'s numbers (module
+    docstring): ``xtcap = J_b - w lbt + slack`` and per set ``S`` ``xtS = min(T(v, S), J_b + 1)``
+    (``v`` the edge's target; an infinite ``T`` staged as ``J_b + 1``: still a lower bound of
+    every walk's, infinite, rest, and above every cap)."""
     row = guide.tour.get(g.target)
     if row is None:
         raise PlannerError(f"guide: no tour bounds for {g.target} (a guide of another task?)")
-    base = bound - g.length - guide.trace_weight * g.trace_lb + slack
-    out = []
-    for s in range(1, len(row)):
-        t = row[s]
-        ks = [k for k in range(len(guide.visits)) if s >> k & 1]
-        if not math.isfinite(t):
-            continue  # a visit no walk from v reaches: the goto is not cut here (the exact pre-check proves such tours)
-        if t <= g.rest or any(t <= row[s ^ (1 << k)] for k in ks if s ^ (1 << k)):
-            continue
-        flags = total([Ref(f"{TOUR_PREFIX}{k}") for k in ks])
-        out.append(Cmp("<=", Ref("total-dist"), add(Num(_round_up(base - t, grid)), mul(Num(float(t)), flags))))
+    top = bound + 1.0
+    out = [Assign(Ref(f"{TOUR_CAP}"), Num(float(bound - guide.trace_weight * g.trace_lb + slack)), "assign")]
+    out += [Assign(Ref(f"{TOUR_SET}{s}"), Num(float(min(row[s], top))), "assign") for s in _tour_sets(guide)]
     return tuple(out)
+
+
+def _tour_check(guide: Guide, bound: float, grid: float) -> tuple[Transition, tuple[str, ...]]:
+    """:data:`TOUR_CHECK` and the fluents the gotos stage for it: per set ``S`` the condition
+    ``total-dist + xtS <= xtcap + BIG sum_{k in S} xvis_k`` (linear: ``BIG`` a number), adding
+    ``(tour_ok)``.  ``BIG = 2 (J_b + 2) + grid`` exceeds ``total-dist + xtS - xtcap`` in every
+    reachable state (``total-dist <= J_b + slack + grid`` after any capped goto, ``xtS <= J_b + 1``,
+    ``xtcap >= -1`` on a kept edge), so a set with a visit made never cuts."""
+    big = 2.0 * (abs(bound) + 2.0) + grid
+    staged = (TOUR_CAP, *(f"{TOUR_SET}{s}" for s in _tour_sets(guide)))
+    conds = []
+    for s in _tour_sets(guide):
+        ks = [k for k in range(len(guide.visits)) if s >> k & 1]
+        flags = total([Ref(f"{TOUR_PREFIX}{k}") for k in ks])
+        conds.append(Cmp("<=", add(Ref("total-dist"), Ref(f"{TOUR_SET}{s}")), add(Ref(TOUR_CAP), mul(Num(big), flags))))
+    return Transition("action", TOUR_CHECK, (), tuple(conds), (Add(_TOUR_OK),)), staged
 
 
 def _stage_tau(v: NodeGuide) -> tuple[Assign, ...]:
