@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -503,3 +504,138 @@ def test_orders_are_permutations() -> None:  # the enumeration's bookkeeping on 
     assert r.cost is not None
     for order in enumerate_tours(tp, r.cost * 1.15):
         assert order in set(itertools.permutations(("west", "east", "south")))
+
+
+# ------------------------------------------------------------------------------ ENHSP's guide on tours
+
+
+def _product_walk(p: Any, visits: Sequence[int], end: int, v: int, owed: int) -> float:
+    """Brute force: the least distance of a walk from node ``v`` that makes every visit in ``owed``
+    (a bit mask; arriving at a visit's node makes it) and ends at ``end``: Dijkstra on the product
+    of the roadmap and the visit sets.  Every real tour from there is such a walk."""
+    import heapq
+
+    out: dict[int, list[tuple[int, float]]] = {}
+    for t in p.transitions:
+        out.setdefault(t.source, []).append((t.target, t.length))
+
+    def made(u: int, s: int) -> int:
+        return s & ~sum(1 << i for i, w in enumerate(visits) if w == u)
+
+    start = (v, made(v, owed))
+    dist = {start: 0.0}
+    heap = [(0.0, *start)]
+    while heap:
+        d, u, s = heapq.heappop(heap)
+        if d > dist.get((u, s), math.inf):
+            continue
+        if u == end and s == 0:
+            return d
+        for x, w in out.get(u, ()):
+            key = (x, made(x, s))
+            if d + w < dist.get(key, math.inf):
+                dist[key] = d + w
+                heapq.heappush(heap, (d + w, *key))
+    return math.inf
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(xs=st.lists(st.sampled_from([2.0, 3.0, 5.0, 8.0, 10.0]), min_size=2, max_size=3, unique=True))
+def test_guide_tour_bounds_are_the_least_walk_through_the_visits(xs: list[float]) -> None:
+    """The guide's per-visited-set distances (TourRest) never exceed, and here equal, the least walk
+    of the brute-force product search: no tour is cut by the tour caps."""
+    from tmpgen.planners.guide import compute_guide
+
+    d = small_room(visits=[{"name": f"v{i}", "x": x, "y": 4.0} for i, x in enumerate(xs)], end="goal")
+    c = compiled(d)
+    g = compute_guide(c)
+    p = g.problem
+    idx = {n: i for i, n in enumerate(p.node_names)}
+    visits = [idx[w] for w in g.visits]
+    full = (1 << len(visits)) - 1
+    for name, row in g.tour.items():
+        v = idx[name]
+        for s in range(full + 1):
+            brute = _product_walk(p, visits, p.goal, v, s)
+            assert row[s] <= brute * (1 + REL) + REL
+            assert row[s] == pytest.approx(brute, rel=1e-9, abs=1e-9)
+
+
+def _random_hall_tour() -> Scenario:
+    """A fresh random hall (benchmarks/random_maps.py, seed 2, m = 30) with two visits, ending at g."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from random_maps import random_scenario
+
+    d = random_scenario(2, poses=30)
+    d["visits"] = [{"name": "v0", "x": 8.0, "y": 2.0}, {"name": "v1", "x": 11.0, "y": 5.0}]
+    d["end"] = "goal"
+    return scenario_from_dict(d, source="random_2.yaml")
+
+
+def test_the_exact_optimum_passes_every_tour_check_of_the_guided_task() -> None:
+    """Soundness of the tour caps as ENHSP reads them: the exact optimal tour, replayed through the
+    guided ground task's own effects (total-dist, the visit flags, the staged numbers) under the
+    cost bound ``J* (1 + 1e-9)``, passes ``check_tour``'s every condition after every goto."""
+    from tmpgen.compiler.encoding import Assign, Cmp, evaluate
+    from tmpgen.planners.guide import TOUR_CHECK, compute_guide, guided_schemas
+
+    c = compile(_random_hall_tour(), options=NUMERIC)
+    r = tour_search(compiled_tour(c))
+    assert r.solved and r.cost is not None and r.plan is not None
+    g = compute_guide(c)
+    gds, gps, back, _ = guided_schemas(c.model, g, j_bound=r.cost * (1 + 1e-9))
+    by_step: dict[Any, Any] = {}
+    for t in gds.transitions:
+        step = back.get(t.name.lower())
+        if step is not None:
+            by_step.setdefault((step[0], tuple(step[1])), t)  # the copies share the effects read here
+    (check,) = [t for t in gds.transitions if t.name == TOUR_CHECK]
+    values: dict[str, float] = {ref.name: float(v) for ref, v in gps.init_values if not ref.args}
+    checked = 0
+    for st_ in r.plan.steps:
+        t = by_step[(st_.action, tuple(st_.args))]
+        new = dict(values)
+        for e in t.effects:
+            if isinstance(e, Assign) and e.target.name in values:
+                v = evaluate(e.value, lambda ref: values[ref.name])
+                new[e.target.name] = v if e.kind == "assign" else values[e.target.name] + v
+        values = new
+        if st_.action == GOTO:
+            for cond in check.conds:
+                assert isinstance(cond, Cmp) and cond.op == "<="
+                env = lambda ref: values[ref.name]  # noqa: E731
+                assert evaluate(cond.a, env) <= evaluate(cond.b, env) + 1e-9
+            checked += 1
+    assert checked == sum(1 for s in r.plan.steps if s.action == GOTO) > 0
+    assert all(v == 1.0 for k, v in values.items() if k.startswith("xvis"))
+    # the caps do cut: the walk through the visits alone costs more than 0.9 J*
+    assert g.tour_distance > 0.9 * r.cost
+
+
+@pytest.mark.java
+@pytest.mark.slow
+def test_enhsp_tour_ending_at_the_goal_is_valid_and_near_the_exact_optimum() -> None:
+    """The guided task (tour caps under the exact pre-check's cost bound): ENHSP's own tour on a
+    fresh random hall (benchmarks/random_maps.py, seed 2, m = 30, two visits, ending at g) is VALID
+    and within the anytime gap (1 %) of the exact optimum."""
+    from tmpgen.compiler.params import ANYTIME
+    from tmpgen.pipeline import run
+
+    sc = _random_hall_tour()
+    exact = run(sc, planner="exact", flavour="numeric", runs=50)
+    enhsp = run(sc, planner="enhsp", flavour="numeric", runs=50, timeout=60, precheck=False)
+    assert exact.result.status.value == "solved", exact.result.message
+    assert enhsp.result.status.value == "solved", enhsp.result.message
+    assert enhsp.result.plan_source in (None, "enhsp")  # ENHSP's own plan, not the pre-check's
+    assert (enhsp.result.validation or {}).get("verdict") == "VALID"
+    assert enhsp.compiled is not None
+    tp = compiled_tour(enhsp.compiled)
+    j_exact = _replay_cost(tp, exact.result.plan)
+    j_enhsp = _replay_cost(tp, enhsp.result.plan)
+    assert j_exact <= j_enhsp * (1 + REL) + REL
+    assert j_enhsp <= j_exact * (1 + float(ANYTIME["gap"])) * (1 + 1e-6)
+    _, _, made = _replay_tour(tp, enhsp.result.plan)
+    assert sorted(made) == ["v0", "v1"]
