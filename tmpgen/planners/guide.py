@@ -59,6 +59,35 @@ a covariance condition (1 772 per-edge copies at m = 200: 126 s; one check actio
 leaves from, and the staged numbers are the current node's.  On the detour hall this is the condition that kills the short lane: a state there whose
 covariance cannot end below eta without a landmark, and that cannot afford the detour, is dead.
 
+**A tour's per-visited-set caps** (issue 27, a tour ending at g under a cost bound).  The bounds
+above know only the finish at g; they do not depend on which visits are made, so on a tour the
+cost bound cut nothing useful (office_tour, 4 visits at m = 60: gbfs+hadd expanded 82 600 nodes in
+48 s under ``J < 1.01 J*`` without a plan).  For each waypoint ``v`` and set ``S`` of visits not yet
+made, ``T(v, S)`` (:class:`tmpgen.planners.exact.tour.TourRest`, the exact tour search's own A*
+estimate) is the least distance of a walk from ``v`` through every visit of ``S`` to g on the
+roadmap's shortest paths; every completion of a tour standing at ``v`` with ``S`` still to make is
+such a walk, so it drives at least ``T(v, S)`` more (``T`` counts a visit at ``v`` itself as made:
+the visit action costs no distance).  With ``xvis_k`` (:data:`TOUR_PREFIX`; 0 at the start, each
+``visit_<name>`` assigns its own 1) a plan whose ``goto`` along ``e = (u, v)`` leaves
+``total-dist = d`` (after the edge) costs ``J >= d + T(v, S) + w lbt_e`` whenever every visit of
+``S`` is still to make, so under ``J < J_b`` it needs, for every non-empty ``S``,
+
+    d + T(v, S) <= (J_b - w lbt_e + slack) + BIG * sum_{k in S} xvis_k
+
+(vacuous once a visit of ``S`` is made: ``BIG`` exceeds the left side minus the cap in every
+reachable state, :func:`_tour_check`).  The conditions are linear; ENHSP's grounder is slow on
+many numeric conditions (15 per ground goto at 4 visits: grounding 15.5 s), so, as for
+``check_blind``, they sit in one action, :data:`TOUR_CHECK`: every capped ``goto`` deletes
+``(tour_ok)`` and stages ``xtcap = J_b - w lbt_e + slack`` and ``xtset_S = min(T(v, S), J_b + 1)``
+(an infinite ``T`` staged as ``J_b + 1``, still a lower bound, above every cap); ``check_tour``
+needs the conditions over the staged fluents and adds ``(tour_ok)``, which every ``goto`` needs
+(true at the start: the start itself is not checked, looser, sound).  Between a goto and the
+check only ``belief_apply``, ``check_blind`` and visit actions can run; none lowers a flag or
+changes ``total-dist``, so the check sees the goto's own numbers (a visit in between only loosens
+it).  No tour of cost below ``J_b`` is lost (tests/test_tours.py replays the exact optimum through
+these effects and conditions; ``T`` equals a brute-force product-graph walk there).  Without a
+cost bound nothing is added (the caps need one).
+
 Round-off: every bound of :mod:`~tmpgen.planners.exact.bounds` is already lowered by its relative
 margin; :data:`SLACK` loosens each distance cap once more against ENHSP's double arithmetic (a
 looser precondition keeps every plan; only the goal's ``< J_b`` decides which plans count).
