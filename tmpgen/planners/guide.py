@@ -403,7 +403,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         else:
             copies4 = [(name, cap, extra, g.before) for name, cap, extra in copies]
         copies = [(name, cap, extra) for name, cap, extra, before in copies4 if cap >= before]
-        tour_stage = _tour_stage(guide, g, bound, slack) if flags and copies else ()
+        tour_stage = _tour_stage(guide, g, bound, slack) if flags and copies and bound is not None else ()
         for name, cap, extra in copies:
             if name != t.name:
                 taken.add(name.lower())
