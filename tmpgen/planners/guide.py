@@ -59,6 +59,35 @@ a covariance condition (1 772 per-edge copies at m = 200: 126 s; one check actio
 leaves from, and the staged numbers are the current node's.  On the detour hall this is the condition that kills the short lane: a state there whose
 covariance cannot end below eta without a landmark, and that cannot afford the detour, is dead.
 
+**A tour's per-visited-set caps** (issue 27, a tour ending at g under a cost bound).  The bounds
+above know only the finish at g; they do not depend on which visits are made, so on a tour the
+cost bound cut nothing useful (office_tour, 4 visits at m = 60: gbfs+hadd expanded 82 600 nodes in
+48 s under ``J < 1.01 J*`` without a plan).  For each waypoint ``v`` and set ``S`` of visits not yet
+made, ``T(v, S)`` (:class:`tmpgen.planners.exact.tour.TourRest`, the exact tour search's own A*
+estimate) is the least distance of a walk from ``v`` through every visit of ``S`` to g on the
+roadmap's shortest paths; every completion of a tour standing at ``v`` with ``S`` still to make is
+such a walk, so it drives at least ``T(v, S)`` more (``T`` counts a visit at ``v`` itself as made:
+the visit action costs no distance).  With ``xvis_k`` (:data:`TOUR_PREFIX`; 0 at the start, each
+``visit_<name>`` assigns its own 1) a plan whose ``goto`` along ``e = (u, v)`` leaves
+``total-dist = d`` (after the edge) costs ``J >= d + T(v, S) + w lbt_e`` whenever every visit of
+``S`` is still to make, so under ``J < J_b`` it needs, for every non-empty ``S``,
+
+    d + T(v, S) <= (J_b - w lbt_e + slack) + BIG * sum_{k in S} xvis_k
+
+(vacuous once a visit of ``S`` is made: ``BIG`` exceeds the left side minus the cap in every
+reachable state, :func:`_tour_check`).  The conditions are linear; ENHSP's grounder is slow on
+many numeric conditions (15 per ground goto at 4 visits: grounding 15.5 s), so, as for
+``check_blind``, they sit in one action, :data:`TOUR_CHECK`: every capped ``goto`` deletes
+``(tour_ok)`` and stages ``xtcap = J_b - w lbt_e + slack`` and ``xtset_S = min(T(v, S), J_b + 1)``
+(an infinite ``T`` staged as ``J_b + 1``, still a lower bound, above every cap); ``check_tour``
+needs the conditions over the staged fluents and adds ``(tour_ok)``, which every ``goto`` needs
+(true at the start: the start itself is not checked, looser, sound).  Between a goto and the
+check only ``belief_apply``, ``check_blind`` and visit actions can run; none lowers a flag or
+changes ``total-dist``, so the check sees the goto's own numbers (a visit in between only loosens
+it).  No tour of cost below ``J_b`` is lost (tests/test_tours.py replays the exact optimum through
+these effects and conditions; ``T`` equals a brute-force product-graph walk there).  Without a
+cost bound nothing is added (the caps need one).
+
 Round-off: every bound of :mod:`~tmpgen.planners.exact.bounds` is already lowered by its relative
 margin; :data:`SLACK` loosens each distance cap once more against ENHSP's double arithmetic (a
 looser precondition keeps every plan; only the goal's ``< J_b`` decides which plans count).
@@ -82,6 +111,7 @@ from ..compiler.encoding import (
 )
 from ..errors import PlannerError
 from ..compiler.grounding import GOTO_PREFIX, GroundTask, ground_schemas
+from ..plan import visit_action
 
 __all__ = ["EdgeGuide", "Guide", "compute_guide", "guided_task", "guided_schemas", "path_cost", "CHECK", "BLIND_SUFFIX", "SLACK", "guidable"]
 
@@ -99,6 +129,15 @@ _OBSERVED = Atom("observed")
 OBSERVED_SUFFIX = "__obs"
 #: Absolute + relative loosening of every distance cap [m] (ENHSP's double arithmetic).
 SLACK = 1e-6
+#: A tour's per-visit flags as numbers (0 before, 1 once the visit action ran), ``xvis0 ..``, in
+#: the model's visit order: the per-visited-set caps read them linearly (module docstring).
+TOUR_PREFIX = "xvis"
+#: The one action that checks a tour's per-visited-set caps at the node a goto reached, and the
+#: fluents the goto stages for it (module docstring).
+TOUR_CHECK = "check_tour"
+TOUR_CAP = "xtcap"
+TOUR_SET = "xtset"
+_TOUR_OK = Atom("tour_ok")
 
 
 @dataclass(frozen=True)
@@ -161,6 +200,20 @@ class Guide:
     start_distance: float = 0.0  #: a lower bound of every plan's distance (the safe-finish bound at the start)
     #: per waypoint the least length of a safe prefix from the start that observed nothing yet
     prefix_blind: Mapping[str, float] = field(default_factory=dict)
+    #: a tour ending at g (issue 27): its visits' waypoint names, in the model's order (bit k of a
+    #: visit set is ``visits[k]``), and per waypoint ``v`` and per set ``S`` of visits *not yet
+    #: made* (a bit mask) the least distance of a walk from ``v`` through every visit in ``S`` to g
+    #: (:class:`tmpgen.planners.exact.tour.TourRest`; :data:`TOUR_FLUENTS`' caps, module docstring)
+    visits: tuple[str, ...] = ()
+    tour: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+
+    @property
+    def tour_distance(self) -> float:
+        """A lower bound of every tour's distance: the walk from the start through every visit to
+        g on shortest paths (0 without visits)."""
+        if not self.visits:
+            return 0.0
+        return self.tour[self.problem.node_names[self.problem.start]][-1]
 
     @property
     def dead(self) -> tuple[tuple[str, str], ...]:
@@ -255,9 +308,26 @@ def compute_guide(compiled: Any, *, eta: float | None = ...,  # type: ignore[ass
             nodes[name] = NodeGuide(name, float(fb.need(v, fb.lower[v], "length")), math.inf, None, math.inf,
                                     float(lbt))
     start_trace = fb.start_bound(problem.start, problem.sigma0) if fb.enabled else 0.0
+    visits, tour = _tour_table(problem, model)
     return Guide(edges=out, nodes=nodes, trace_weight=w, start_trace=float(start_trace), seconds=time.perf_counter() - t0,
                  problem=problem, start_distance=float(safe.H[problem.start]) if safe.enabled else 0.0,
-                 prefix_blind={name: max(from_start[v], float(pre_blind[v])) for v, name in enumerate(names)})
+                 prefix_blind={name: max(from_start[v], float(pre_blind[v])) for v, name in enumerate(names)},
+                 visits=visits, tour=tour)
+
+
+def _tour_table(problem: Any, model: Model) -> tuple[tuple[str, ...], dict[str, tuple[float, ...]]]:
+    """:attr:`Guide.visits` and :attr:`Guide.tour` of a tour ending at g (nothing otherwise):
+    ``tour[v][S] = TourRest.h(v, full ^ S)``, the distance still to drive from ``v`` with the
+    visits in ``S`` not made (index ``S`` a bit mask over ``visits``)."""
+    from .exact.tour import TourRest, tour_of
+
+    if not model.is_tour or model.end != model.goal:
+        return (), {}
+    rest = TourRest(tour_of(problem, model))
+    full = rest.full
+    names = problem.node_names
+    table = {name: tuple(float(rest.h(v, full ^ s)[0]) for s in range(full + 1)) for v, name in enumerate(names)}
+    return tuple(w for w, _ in model.visits), table
 
 
 def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None,
@@ -287,8 +357,12 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
     # the (observed) split needs a bound (the caps are what it sharpens) and blind edges
     split = bound is not None and any(g.tele and (g.blind_rest > g.rest or not g.blind_ok) for g in guide.edges.values())
     prefix_blind = guide.prefix_blind
+    flags = _tour_flags(guide) if bound is not None else {}
     for t in gds.transitions:
         step = back.get(t.name.lower())
+        if step is not None and step[0] in flags:  # a tour's visit action: its flag to 1
+            t = type(t)(t.kind, t.name, t.params, t.conds,
+                        (*t.effects, Assign(Ref(flags[step[0]]), Num(1.0), "assign")))
         if step is None or not t.name.startswith(GOTO_PREFIX):
             actions.append(t)
             continue
@@ -329,6 +403,7 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         else:
             copies4 = [(name, cap, extra, g.before) for name, cap, extra in copies]
         copies = [(name, cap, extra) for name, cap, extra, before in copies4 if cap >= before]
+        tour_stage = _tour_stage(guide, g, bound, slack) if flags and copies and bound is not None else ()
         for name, cap, extra in copies:
             if name != t.name:
                 taken.add(name.lower())
@@ -338,7 +413,10 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
             effects = (*t.effects, Del(_VIABLE), *_stage_tau(guide.nodes[target])) if blind else t.effects
             if split and not g.tele:  # an observing edge: the plan is no longer blind since the start
                 effects = (*effects, Add(_OBSERVED))
-            actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *extra), effects))
+            if flags:  # the tour's caps: checked at the node reached (TOUR_CHECK), before the next goto
+                effects = (*effects, Del(_TOUR_OK), *tour_stage)
+            actions.append(type(t)(t.kind, name, t.params, (*t.conds, *dist, *extra, *((_TOUR_OK,) if flags else ())),
+                                   effects))
         kept += bool(copies)
     funcs = gds.functions
     init_values = gps.init_values
@@ -352,7 +430,20 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         funcs = (*funcs, *(Signature(f) for f in (*TAU_FLUENTS, TAU_MAX)))
         start = guide.nodes[model.start]
         init_values = (*init_values, *((e.target, e.value.value) for e in _stage_tau(start)))  # type: ignore[union-attr]
+    init_atoms = gps.init_atoms
+    if flags:  # no visit made at the start; the start's own caps are not checked (looser: sound)
+        assert bound is not None  # flags need one
+        check, staged = _tour_check(guide, bound, grid)
+        if check.name.lower() in taken:
+            raise PlannerError(f"guide: ground action name {check.name!r} is not unique")
+        back[check.name.lower()] = None
+        actions.append(check)
+        funcs = (*funcs, *(Signature(f) for f in (*flags.values(), *staged)))
+        init_values = (*init_values, *((Ref(f), 0.0) for f in (*flags.values(), *staged)))
+        init_atoms = (*init_atoms, _TOUR_OK)
     preds = gds.predicates + ((Signature(_VIABLE.pred),) if blind else ())  # every goto deletes it
+    if flags:
+        preds = preds + (Signature(_TOUR_OK.pred),)
     if split:
         preds = preds + (Signature(_OBSERVED.pred),)  # false at the start: the plan starts blind
     goal = list(gps.goal)
@@ -360,8 +451,48 @@ def guided_schemas(model: Model, guide: Guide, *, j_bound: float | None = None,
         cost = Ref("total-dist") if w == 0 else add(Ref("total-dist"), mul(Num(w), trace_expr()))
         goal.append(Cmp("<", cost, Num(bound)))
     gds2 = type(gds)(gds.name, gds.requirements, gds.types, gds.constants, preds, tuple(funcs), tuple(actions))
-    gps2 = type(gps)(gps.name, gps.domain, gps.init_atoms, tuple(init_values), tuple(goal), gps.metric, gps.objects)
+    gps2 = type(gps)(gps.name, gps.domain, tuple(init_atoms), tuple(init_values), tuple(goal), gps.metric, gps.objects)
     return gds2, gps2, back, kept
+
+
+def _tour_flags(guide: Guide) -> dict[str, str]:
+    """The visit action's name -> its flag fluent (:data:`TOUR_PREFIX`); empty without a tour."""
+    return {visit_action(w): f"{TOUR_PREFIX}{k}" for k, w in enumerate(guide.visits)}
+
+
+def _tour_sets(guide: Guide) -> range:
+    """The non-empty visit sets ``S`` (bit masks over :attr:`Guide.visits`)."""
+    return range(1, 1 << len(guide.visits))
+
+
+def _tour_stage(guide: Guide, g: EdgeGuide, bound: float, slack: float) -> tuple[Assign, ...]:
+    """The effects of the ``goto`` along ``g`` that stage :data:`TOUR_CHECK`'s numbers (module
+    docstring): ``xtcap = J_b - w lbt + slack`` and per set ``S`` ``xtS = min(T(v, S), J_b + 1)``
+    (``v`` the edge's target; an infinite ``T`` staged as ``J_b + 1``: still a lower bound of
+    every walk's, infinite, rest, and above every cap)."""
+    row = guide.tour.get(g.target)
+    if row is None:
+        raise PlannerError(f"guide: no tour bounds for {g.target} (a guide of another task?)")
+    top = bound + 1.0
+    out = [Assign(Ref(f"{TOUR_CAP}"), Num(float(bound - guide.trace_weight * g.trace_lb + slack)), "assign")]
+    out += [Assign(Ref(f"{TOUR_SET}{s}"), Num(float(min(row[s], top))), "assign") for s in _tour_sets(guide)]
+    return tuple(out)
+
+
+def _tour_check(guide: Guide, bound: float, grid: float) -> tuple[Transition, tuple[str, ...]]:
+    """:data:`TOUR_CHECK` and the fluents the gotos stage for it: per set ``S`` the condition
+    ``total-dist + xtS <= xtcap + BIG sum_{k in S} xvis_k`` (linear: ``BIG`` a number), adding
+    ``(tour_ok)``.  ``BIG = 2 (J_b + 2) + grid`` exceeds ``total-dist + xtS - xtcap`` in every
+    reachable state (``total-dist <= J_b + slack + grid`` after any capped goto, ``xtS <= J_b + 1``,
+    ``xtcap >= -1`` on a kept edge), so a set with a visit made never cuts."""
+    big = 2.0 * (abs(bound) + 2.0) + grid
+    staged = (TOUR_CAP, *(f"{TOUR_SET}{s}" for s in _tour_sets(guide)))
+    conds = []
+    for s in _tour_sets(guide):
+        ks = [k for k in range(len(guide.visits)) if s >> k & 1]
+        flags = total([Ref(f"{TOUR_PREFIX}{k}") for k in ks])
+        conds.append(Cmp("<=", add(Ref("total-dist"), Ref(f"{TOUR_SET}{s}")), add(Ref(TOUR_CAP), mul(Num(big), flags))))
+    return Transition("action", TOUR_CHECK, (), tuple(conds), (Add(_TOUR_OK),)), staged
 
 
 def _stage_tau(v: NodeGuide) -> tuple[Assign, ...]:
