@@ -146,3 +146,24 @@ def test_suggest_landmarks_is_refused_below_zero_and_absent_without_the_chance_c
         run("corridor", suggest=-1)
     c = tmpgen.compile(tmpgen.load_scenario("corridor"), options=tmpgen.CompileOptions(flavour="numeric", chance=False))
     assert suggest_landmarks(c) is None  # no chance constraint: every roadmap route is safe
+
+
+def test_the_cli_prints_the_headline_and_its_why_as_two_lines(unsolved, tmp_path: Path) -> None:
+    """The no-plan answer is a headline and an indented ``why:`` line: real lines, not an escaped
+    ``\\x0a`` inside one (the control-character filter runs per line)."""
+    import shutil
+
+    from click.testing import CliRunner
+
+    from tmpgen.cli import cli
+
+    src, done = unsolved
+    if done.exit_code == 0:
+        pytest.skip("this roadmap has a safe plan (the sampler changed): no headline")
+    out = tmp_path / "OUT"
+    shutil.copytree(src, out)
+    res = CliRunner().invoke(cli, ["solve", str(out), "--planner", "exact", "--quiet"])
+    assert res.exit_code == 2, res.output
+    lines = res.output.splitlines()
+    assert "\\x0a" not in res.output and lines[-2].startswith("unsolvable: no safe plan on this roadmap")
+    assert lines[-1].startswith("  why: no safe plan on this roadmap"), lines

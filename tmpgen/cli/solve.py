@@ -135,7 +135,8 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
             click.echo(note)
     for note in done.notes:
         click.echo(note)
-    click.echo(printable(summary(done.result, done.output)))
+    for line in summary(done.result, done.output).splitlines():  # the headline, then its "why:" line
+        click.echo(printable(line))
     if pareto:
         _pareto(done, timeout, java, memory_mb, quiet)
     ctx.exit(done.exit_code)
