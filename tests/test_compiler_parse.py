@@ -22,11 +22,12 @@ from tmpgen.scenario.scenario import bundled_scenarios, load_scenario
 GOLDEN = Path(__file__).parent / "golden"
 
 
-def _small(name: str):
+def _small(name: str, flavour: str = "pddl+"):
     last = None
     for poses in (12, 16, 24):
         try:
-            return compile(load_scenario(name).with_planning(poses=poses), options=CompileOptions(belief="trace"))
+            return compile(load_scenario(name).with_planning(poses=poses),
+                           options=CompileOptions(belief="trace", flavour=flavour))
         except SamplingError as exc:
             last = exc
     pytest.skip(f"{name}: no small roadmap connects start and goal ({last})")
@@ -50,6 +51,13 @@ def _parse_and_round_trip(domain: str, problem: str, round_trip: bool = True):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(bundled_scenarios()))
 def test_bundled_scenario_files_parse_and_round_trip(name):
+    if load_scenario(name).is_tour:  # a tour compiles in the numeric flavour only (issue 27): no time, no events
+        c = _small(name, "numeric")
+        p, again = _parse_and_round_trip(c.domain, c.problem_text)
+        for q in (p, again):
+            assert "goto_waypoint" in [a.name for a in q.actions] and not q.processes and not q.events
+        assert len(again.all_objects) == len(p.all_objects) == len(c.roadmap.nodes)
+        return
     c = _small(name)
     p, again = _parse_and_round_trip(c.domain, c.problem_text)
     for q in (p, again):

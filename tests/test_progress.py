@@ -186,14 +186,15 @@ def test_solve_writes_the_times_and_says_them(tmp_path):
     r, data = _solve(tmp_path)
     times = data["times"]
     assert list(times) == sorted(times)
-    assert {"build", "prechecks", "planner", "validate", "total"} <= set(times) and "densify" not in times
+    # the default densify's check (tmpgen.arguments.DENSIFY_POSES) runs on a scenario source: a stage too
+    assert {"build", "densify", "prechecks", "planner", "validate", "total"} <= set(times)
     assert all(isinstance(v, float) and v >= 0 for v in times.values())
     parts = sum(v for k, v in times.items() if k not in ("execute", "total"))
     assert times["total"] >= parts - TOL and times["total"] >= times["planner"]
     if "execute" in times:
         assert times["validate"] >= times["execute"] - TOL
     line = r.stdout.strip().splitlines()[-1]  # the summary
-    m = re.search(r"times: build [\d.]+ s, pre-checks [\d.]+ s, planner [\d.]+ s, validate [\d.]+ s"
+    m = re.search(r"times: build [\d.]+ s, densify [\d.]+ s, pre-checks [\d.]+ s, planner [\d.]+ s, validate [\d.]+ s"
                   r"( \(execute [\d.]+ s\))?, total [\d.]+ s -> ", line)
     assert m is not None, line
     assert not DRAWN.search(r.stderr) and r.stderr == ""  # stderr is no terminal here: no display
@@ -202,7 +203,7 @@ def test_solve_writes_the_times_and_says_them(tmp_path):
 @pytest.mark.slow
 def test_solve_quiet_is_accepted_and_absent_stages_are_not_named(tmp_path):
     r, data = _solve(tmp_path, "--quiet", "--no-precheck", "--no-validate")
-    assert set(data["times"]) == {"build", "planner", "total"}
+    assert set(data["times"]) == {"build", "densify", "planner", "total"}
     assert "pre-checks" not in r.stdout and "validate " not in r.stdout and r.stderr == ""
     assert "times: build" in r.stdout and "-q, --quiet" in CliRunner().invoke(cli, ["solve", "--help"]).output
 
@@ -212,7 +213,7 @@ def test_solve_quiet_is_accepted_and_absent_stages_are_not_named(tmp_path):
 def test_enhsp_names_its_anytime_rounds():
     heard: list[str] = []
     done = tmpgen.run("corridor", poses=14, progress=heard.append, validate=False, timeout=120)
-    assert heard[:2] == ["building", "pre-checks"]
+    assert heard[:3] == ["building", "densifying", "pre-checks"]
     enhsp = [h for h in heard if h.startswith("ENHSP")]
     assert enhsp, heard
     if done.result.anytime is not None:  # the guided loop: its rounds counted from 1
