@@ -84,7 +84,7 @@ def _stages(case: str, chance: bool) -> dict[str, float]:
                 for k, v in zip(("TMPGEN_CACHE_DIR", "TMPGEN_CACHE"), old):
                     os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)
     t = time.process_time()
-    opts = CompileOptions(chance=chance)
+    opts = CompileOptions(flavour="pddl+", chance=chance)
     model = build_model(sc, roadmap, beliefs, opts, ct)
     render(domain_schema(model), problem_schema(model), model)
     out["model"] = time.process_time() - t

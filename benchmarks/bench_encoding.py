@@ -68,7 +68,7 @@ def run_case(scenario: str, case: str, delta: float, dfactor: float, timeout: fl
     t0 = time.perf_counter()
     sc = load_scenario(scenario).with_planning(delta=delta, dfactor=dfactor)
     world = build_world(sc.map, sc.robot.radius)
-    c = compile(sc, options=CompileOptions(**kwargs), world=world)
+    c = compile(sc, options=CompileOptions(**{"flavour": "pddl+", **kwargs}), world=world)
     t_build = time.perf_counter() - t0
     with tempfile.TemporaryDirectory(prefix="bench-enc-") as d:
         c.write(d)

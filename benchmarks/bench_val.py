@@ -73,7 +73,7 @@ def main() -> None:
             numeric = opts.get("flavour") == "numeric"
             if planner in ("lpg", "tamer") and not numeric:
                 continue
-            options = CompileOptions(**opts, portable=planner in ("lpg", "tamer"))
+            options = CompileOptions(**{"flavour": "pddl+", **opts}, portable=planner in ("lpg", "tamer"))
             path = resolve_scenario_path(name)
             sc = load_scenario(path).with_planning(poses=poses) if poses else load_scenario(path)
             c = compile(sc, options=options, scenario_path=str(path))

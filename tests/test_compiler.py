@@ -53,7 +53,7 @@ def tiny_roadmap() -> Roadmap:
     return Roadmap.read(GOLDEN / "tiny_roadmap.json")
 
 
-def build(options: CompileOptions = CompileOptions(), path: Path = TINY, *, chance: bool = False,
+def build(options: CompileOptions = CompileOptions(flavour="pddl+"), path: Path = TINY, *, chance: bool = False,
           **planning) -> Compiled:
     """The tiny task.  ``chance`` off by default: the 3-sigma chance constraint drops tiny's edges
     that end 0.3 m from a wall (s <- wp1, wp1 -> g, g -> wp1), and these tests pin the belief,
@@ -71,7 +71,7 @@ def build(options: CompileOptions = CompileOptions(), path: Path = TINY, *, chan
     ({"events": "eager"}, r"events: must be one of lifted, staged, per-step, got 'eager'"),
     ({"events": "per-step", "flavour": "numeric"}, r"events: 'per-step' needs flavour 'pddl\+'"),
     ({"events": "staged", "flavour": "numeric"}, r"events: 'staged' needs flavour 'pddl\+'"),
-    ({"events": "staged", "belief": "trace"}, r"events: 'staged' .* needs belief 'covariance', got belief 'trace'"),
+    ({"events": "staged", "belief": "trace", "flavour": "pddl+"}, r"events: 'staged' .* needs belief 'covariance', got belief 'trace'"),
     ({"trace_weight": -1.0}, r"trace_weight: must be a finite number >= 0, got -1.0"),
     ({"trace_weight": float("nan")}, r"trace_weight: .* got nan"),
     ({"trace_weight": "1"}, r"trace_weight: .* got '1'"),
@@ -121,12 +121,12 @@ def test_format_number_refuses_non_finite(x):
 # --------------------------------------------------------------------------- golden files
 
 GOLDEN_CASES = {
-    "pddlplus_cov": CompileOptions(chance=False),
-    "pddlplus_cov_staged": CompileOptions(events="staged", chance=False),
+    "pddlplus_cov": CompileOptions(flavour="pddl+", chance=False),
+    "pddlplus_cov_staged": CompileOptions(flavour="pddl+", events="staged", chance=False),
     "numeric_cov": CompileOptions(flavour="numeric", chance=False),
-    "pddlplus_trace_perstep": CompileOptions(belief="trace", events="per-step", chance=False),
+    "pddlplus_trace_perstep": CompileOptions(flavour="pddl+", belief="trace", events="per-step", chance=False),
     "numeric_cov_chance": CompileOptions(flavour="numeric", chance=True),
-    "pddlplus_cov_chance": CompileOptions(chance=True),
+    "pddlplus_cov_chance": CompileOptions(flavour="pddl+", chance=True),
 }
 
 
@@ -163,7 +163,7 @@ def test_files_follow_the_tool_rules(case):
 
 
 def test_no_nary_plus_anywhere():
-    c = build(CompileOptions(), eta=0.5)
+    c = build(CompileOptions(flavour="pddl+"), eta=0.5)
     import re
 
     for text in (c.domain, c.problem_text):
@@ -188,7 +188,7 @@ def test_no_nary_plus_anywhere():
 # --------------------------------------------------------------------------- determinism and writing
 
 
-@pytest.mark.parametrize("options", [CompileOptions(), CompileOptions(flavour="numeric", belief="trace")])
+@pytest.mark.parametrize("options", [CompileOptions(flavour="pddl+"), CompileOptions(flavour="numeric", belief="trace")])
 def test_output_is_byte_identical(options, tmp_path):
     sc = load_scenario("corridor").with_planning(poses=16)
     a = compile(sc, options=options).files()
@@ -198,7 +198,7 @@ def test_output_is_byte_identical(options, tmp_path):
 
 
 def test_write_and_from_dir(tmp_path):
-    c = build(CompileOptions(belief="trace"), eta=0.4)
+    c = build(CompileOptions(flavour="pddl+", belief="trace"), eta=0.4)
     paths = c.write(tmp_path)
     assert sorted(p.name for p in paths) == ["domain.pddl", "names.json", "problem.pddl", "roadmap.json"]
     back = Compiled.from_dir(tmp_path)
@@ -218,7 +218,7 @@ def test_from_dir_errors(tmp_path):
 
 
 def test_names_map_back_to_the_scenario():
-    c = build(CompileOptions(events="per-step"), eta=0.5)
+    c = build(CompileOptions(flavour="pddl+", events="per-step"), eta=0.5)
     n = c.names
     assert n["waypoints"]["wp2"] == {"node": 2, "pose": [3.5, 1.5, 0.3], "sees": [], "role": "waypoint"}
     assert n["waypoints"]["s"]["role"] == "start" and n["waypoints"]["g"]["role"] == "goal"
@@ -345,7 +345,7 @@ def test_covariance_effects_reproduce_the_exact_ekf(flavour, events):
 
 
 def test_per_step_events_reproduce_the_exact_ekf_step_by_step():
-    c = build(CompileOptions(events="per-step"), eta=0.5)
+    c = build(CompileOptions(flavour="pddl+", events="per-step"), eta=0.5)
     _, covs, steps = run_path(c)
     world = build_world(c.scenario.map, c.scenario.robot.radius)
     exact = path_belief(c.scenario, c.roadmap, world, PATH)
@@ -357,7 +357,7 @@ def test_per_step_events_reproduce_the_exact_ekf_step_by_step():
 
 @pytest.mark.parametrize("events", ["lifted", "per-step"])
 def test_trace_mode_matches_the_attachments_approximation(events):
-    c = build(CompileOptions(belief="trace", events=events), eta=0.5)
+    c = build(CompileOptions(flavour="pddl+", belief="trace", events=events), eta=0.5)
     _, traces, steps = run_path(c)
     world = build_world(c.scenario.map, c.scenario.robot.radius)
     from tmpgen.belief.belief import edge_beliefs
@@ -375,7 +375,7 @@ def test_arrival_fires_at_the_nth_tick_and_before_the_next_decision_point(tick):
     """With ticks of Delta (+- float32-like error) arrival comes exactly at the edge's n-th tick;
     in continuous time at n Delta - ARRIVAL_SLACK_TIME, strictly before the next decision point
     n Delta (finer ticks: at n Delta, the first tick past it)."""
-    c = build(CompileOptions(), eta=0.5)
+    c = build(CompileOptions(flavour="pddl+"), eta=0.5)
     ds, ps = domain_schema(c.model), problem_schema(c.model)
     by = {t.name: t for t in ds.transitions}
     it = Interpreter(ps)
@@ -407,7 +407,7 @@ def test_battery_is_an_exact_per_edge_linear_map():
     t_thr = math.log((101 - 20) / (101 - 80)) / 0.11
     assert c.model.battery_steps == math.floor(t_thr) == 12 and c.model.step_bound == 12
     assert "(<= (+ (steps_used) (need ?from ?to)) 12)" in c.domain
-    pp = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions())
+    pp = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions(flavour="pddl+"))
     assert "(:event battery_status" in pp.domain and "(not (battery_down))" in pp.domain
     low = compile(sc.with_planning(horizon=40), roadmap=tiny_roadmap(), options=CompileOptions(flavour="numeric"))
     assert low.model.step_bound == 12 and low.names["battery_steps"] == 12 and low.names["horizon_steps"] == 40
@@ -435,8 +435,8 @@ def test_horizon_bounds_the_steps_with_a_sound_look_ahead(flavour):
 # --------------------------------------------------------------------------- UP problem
 
 
-@pytest.mark.parametrize("options", [CompileOptions(), CompileOptions(flavour="numeric", belief="trace"),
-                                     CompileOptions(events="per-step"), CompileOptions(events="staged")])
+@pytest.mark.parametrize("options", [CompileOptions(flavour="pddl+"), CompileOptions(flavour="numeric", belief="trace"),
+                                     CompileOptions(flavour="pddl+", events="per-step"), CompileOptions(flavour="pddl+", events="staged")])
 def test_up_problem_is_built_directly(options):
     c = build(options, path=TINY_BATTERY, eta=0.5)
     p = c.problem
@@ -485,8 +485,8 @@ def _assert_same_up_problem(fast, ref, ps) -> None:
     assert fast == ref  # UP's own equality (every fluent's initial value; fills both value dicts)
 
 
-@pytest.mark.parametrize("options", [CompileOptions(), CompileOptions(flavour="numeric"),
-                                     CompileOptions(events="per-step", belief="trace"), CompileOptions(events="staged")])
+@pytest.mark.parametrize("options", [CompileOptions(flavour="pddl+"), CompileOptions(flavour="numeric"),
+                                     CompileOptions(flavour="pddl+", events="per-step", belief="trace"), CompileOptions(flavour="pddl+", events="staged")])
 def test_fast_up_problem_equals_the_reference_build_on_tiny(options):
     c = build(options, path=TINY_BATTERY, eta=0.5)
     fast, ref = _fast_and_reference(c)
@@ -509,7 +509,7 @@ def test_fast_up_problem_equals_the_reference_build_on_the_corridor():
 @pytest.mark.parametrize("bad", [Ref("len", ("k1", "s")), Ref("kidx", ("s",))])  # k1 is a step, s a waypoint
 def test_fast_up_problem_leaves_ill_typed_values_to_up(bad):
     """A value the fast path cannot type-check goes UP's public way, which raises as before."""
-    c = build(CompileOptions(events="per-step", belief="trace"), path=TINY)
+    c = build(CompileOptions(flavour="pddl+", events="per-step", belief="trace"), path=TINY)
     ds, ps = domain_schema(c.model), problem_schema(c.model)
     bad = replace(ps, init_values=ps.init_values + ((bad, 1.0),))
     for builder in (build_up_problem, _build_up_problem_reference):
@@ -581,7 +581,7 @@ def test_lft_expression_size_is_bounded():
     """The staged update keeps every ground goto small (the split is what makes PDDL+ fast)."""
     from tmpgen.compiler.encoding import size
 
-    c = build(CompileOptions(events="staged"), eta=0.5)
+    c = build(CompileOptions(flavour="pddl+", events="staged"), eta=0.5)
     goto = domain_schema(c.model).transitions[0]
     assert sum(size(e.value) for e in goto.effects if isinstance(e, Assign)) < 400
     n = build(CompileOptions(flavour="numeric"), eta=0.5)

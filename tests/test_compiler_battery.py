@@ -80,8 +80,8 @@ def test_bad_battery_options_are_rejected(kwargs, match):
         CompileOptions(**kwargs)
 
 
-@pytest.mark.parametrize("options", [CompileOptions(battery="process"), CompileOptions(),
-                                     CompileOptions(battery="process", events="per-step", belief="trace")])
+@pytest.mark.parametrize("options", [CompileOptions(flavour="pddl+", battery="process"), CompileOptions(flavour="pddl+"),
+                                     CompileOptions(flavour="pddl+", battery="process", events="per-step", belief="trace")])
 def test_battery_option_round_trips_through_json(options):
     data = options.to_json()
     assert data["battery"] == options.battery
@@ -94,7 +94,7 @@ def test_battery_option_round_trips_through_json(options):
 
 
 def test_process_form_renders_the_papers_discharge_process_and_event():
-    c = build(CompileOptions(battery="process"))
+    c = build(CompileOptions(flavour="pddl+", battery="process"))
     assert DISCHARGE in c.domain
     # actions, then processes (odometry, discharge), then events (UP's reader needs the order)
     order = [c.domain.index(s) for s in ("(:action goto_waypoint", "(:process odometry", "(:process discharge",
@@ -116,14 +116,14 @@ def test_process_form_renders_the_papers_discharge_process_and_event():
 
 
 def test_edge_form_is_the_default_and_unchanged():
-    edge = build(CompileOptions())
+    edge = build(CompileOptions(flavour="pddl+"))
     assert edge.options.battery == "edge" and "discharge" not in edge.domain
     assert "(assign (charge) (+ (* (bm ?from ?to) (charge)) (bq ?from ?to)))" in edge.domain
     assert "(<= (+ (steps_used) (need ?from ?to)) 12)" in edge.domain
 
 
 def test_process_option_is_inert_without_a_battery():
-    a, b = build(CompileOptions(battery="process"), path=TINY), build(CompileOptions(), path=TINY)
+    a, b = build(CompileOptions(flavour="pddl+", battery="process"), path=TINY), build(CompileOptions(flavour="pddl+"), path=TINY)
     assert a.domain == b.domain and a.problem_text == b.problem_text
 
 
@@ -132,7 +132,7 @@ def test_process_form_round_trips_through_pddlreader():
     sc = load_scenario("corridor_battery")
     for poses in (12, 16, 24):
         try:
-            c = compile(sc.with_planning(poses=poses), options=CompileOptions(belief="trace", battery="process"))
+            c = compile(sc.with_planning(poses=poses), options=CompileOptions(flavour="pddl+", belief="trace", battery="process"))
             break
         except SamplingError:
             continue
@@ -161,7 +161,7 @@ def test_process_form_round_trips_through_pddlreader():
 def test_replay_on_the_process_form_gives_the_exact_ode_charge(belief):
     """RK4 replay of the process vs charge(t) = c0 - (c0 - charge0) e^{k t}, t the moving time:
     n Delta per edge, less ARRIVAL_SLACK_TIME (reached fires then), in continuous time."""
-    c = build(CompileOptions(belief=belief, battery="process"))
+    c = build(CompileOptions(flavour="pddl+", belief=belief, battery="process"))
     plan, end, moving = path_plan(c)
     res = replay(c.problem, plan)
     bat = c.scenario.battery
@@ -172,7 +172,7 @@ def test_replay_on_the_process_form_gives_the_exact_ode_charge(belief):
 
 
 def test_replay_on_the_process_form_fires_battery_status_at_the_threshold():
-    c = build(CompileOptions(belief="trace", battery="process"), charge=30.0)
+    c = build(CompileOptions(flavour="pddl+", belief="trace", battery="process"), charge=30.0)
     plan, end, _ = path_plan(c)
     res = replay(c.problem, plan)
     t_thr = math.log((101 - 20) / (101 - 30)) / 0.11  # 1.198: during the first edge (driven until 2)
@@ -184,7 +184,7 @@ def test_replay_on_the_process_form_fires_battery_status_at_the_threshold():
 def test_edge_form_and_process_form_discharge_for_n_delta_per_edge():
     """The same plan: the edge form's bm/bq map discharges for n Delta per edge (ENHSP's time),
     the process for n Delta less ARRIVAL_SLACK_TIME (continuous time): the same charge to 1e-3."""
-    edge, proc = build(CompileOptions(belief="trace")), build(CompileOptions(belief="trace", battery="process"))
+    edge, proc = build(CompileOptions(flavour="pddl+", belief="trace")), build(CompileOptions(flavour="pddl+", belief="trace", battery="process"))
     plan, end, moving = path_plan(edge)
     bat = edge.scenario.battery
     e = replay(edge.problem, plan)

@@ -13,8 +13,8 @@ from tmpgen.compiler.encoding import COV_FLUENTS, Assign, Atom, Cmp, CompileOpti
 from tmpgen.scenario.geometry import build_world
 from tmpgen.compiler.grounding import ground_schemas
 
-COV = [CompileOptions(), CompileOptions(events="staged"), CompileOptions(flavour="numeric"),
-       CompileOptions(events="per-step")]
+COV = [CompileOptions(flavour="pddl+"), CompileOptions(flavour="pddl+", events="staged"), CompileOptions(flavour="numeric"),
+       CompileOptions(flavour="pddl+", events="per-step")]
 
 
 def _tables():
@@ -75,7 +75,7 @@ def test_goto_precondition_equals_the_rows(options):
 def test_pddlplus_staged_rows_are_written_by_goto_only(belief):
     """The argument of :func:`tmpgen.compiler.compiler._chance_staged` rests on it: only goto_waypoint writes
     the xchR, nothing but reached reads them, and no goto starts while (moving)."""
-    c = build(CompileOptions(belief=belief), eta=0.5, chance=True)
+    c = build(CompileOptions(flavour="pddl+", belief=belief), eta=0.5, chance=True)
     ds = domain_schema(c.model)
     xs = {f"xch{r}" for r in range(1, (c.model.chance_rows if belief == "covariance" else 1) + 1)}
     assert {f.name for f in ds.functions} >= xs
@@ -122,7 +122,7 @@ def test_ground_form_stages_the_row_values_and_checks_them_in_belief_apply():
 
 def test_trace_mode_bound():
     sc, rm, ch = _tables()
-    c = build(CompileOptions(belief="trace"), eta=0.5, chance=True)  # PDDL+: staged (compiler._chance_staged)
+    c = build(CompileOptions(flavour="pddl+", belief="trace"), eta=0.5, chance=True)  # PDDL+: staged (compiler._chance_staged)
     assert "(assign (xch1) (- (tr) (trmax ?from ?to)))" in c.domain and "(<= (xch1) 0)" in c.domain
     assert "(<= (tr) (trmax ?from ?to))" in build(CompileOptions(flavour="numeric", belief="trace"), eta=0.5,
                                                   chance=True).domain
@@ -135,8 +135,8 @@ def test_trace_mode_bound():
 
 
 def test_chance_off_and_names():
-    off = build(CompileOptions(), eta=0.5)
-    on = build(CompileOptions(), eta=0.5, chance=True)
+    off = build(CompileOptions(flavour="pddl+"), eta=0.5)
+    on = build(CompileOptions(flavour="pddl+"), eta=0.5, chance=True)
     assert "ch1s11" not in off.domain and off.names["chance"] is None
     assert on.names["chance"] == {"k_sigma": 3.0, "rows": on.model.chance_rows,
                                   "dropped_edges": on.model.chance_dropped}
@@ -154,8 +154,8 @@ def test_k_sigma_from_the_scenario(tmp_path):
     p.write_text(text)
     sc = load_scenario(p).with_planning(eta=0.5)
     assert sc.safety.k_sigma == 1.0
-    c = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions(chance=True), scenario_path=str(p))
-    assert c.model.k_sigma == 1.0 and c.model.chance_dropped < build(CompileOptions(), eta=0.5, chance=True).model.chance_dropped
+    c = compile(sc, roadmap=tiny_roadmap(), options=CompileOptions(flavour="pddl+", chance=True), scenario_path=str(p))
+    assert c.model.k_sigma == 1.0 and c.model.chance_dropped < build(CompileOptions(flavour="pddl+"), eta=0.5, chance=True).model.chance_dropped
 
 
 def test_reach_precheck_proves_no_safe_plan(tmp_path):

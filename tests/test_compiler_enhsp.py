@@ -73,12 +73,12 @@ def _check_path(c, gotos, timed: bool):
 
 
 @pytest.mark.parametrize("options, params", [
-    (CompileOptions(), ["-planner", "sat-hmrp", "-dap"]),
-    (CompileOptions(belief="trace"), ["-planner", "sat-hmrp"]),
+    (CompileOptions(flavour="pddl+"), ["-planner", "sat-hmrp", "-dap"]),
+    (CompileOptions(flavour="pddl+", belief="trace"), ["-planner", "sat-hmrp"]),
     # hadd/hmrp lose their way on the staged and per-step variants of this tiny problem (they
     # assign fluents in events; docs/encoding.md); blind search checks the semantics
-    (CompileOptions(events="staged"), ["-s", "gbfs", "-h", "blind", "-dap"]),
-    (CompileOptions(events="per-step", belief="trace"), ["-s", "gbfs", "-h", "blind"]),
+    (CompileOptions(flavour="pddl+", events="staged"), ["-s", "gbfs", "-h", "blind", "-dap"]),
+    (CompileOptions(flavour="pddl+", events="per-step", belief="trace"), ["-s", "gbfs", "-h", "blind"]),
 ])
 def test_enhsp_solves_the_pddl_plus_flavour(tmp_path, options, params):
     c, gotos, out = _solve(tmp_path, options, params)
@@ -93,5 +93,5 @@ def test_enhsp_solves_the_numeric_flavour(tmp_path):
 
 
 def test_enhsp_solves_with_the_battery(tmp_path):
-    c, gotos, out = _solve(tmp_path, CompileOptions(), ["-planner", "sat-hmrp", "-dap"], "tiny_battery.yaml")
+    c, gotos, out = _solve(tmp_path, CompileOptions(flavour="pddl+"), ["-planner", "sat-hmrp", "-dap"], "tiny_battery.yaml")
     _check_path(c, gotos, timed=True)

@@ -70,7 +70,7 @@ def test_bundled_scenario_files_parse_and_round_trip(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("options, round_trip", [(CompileOptions(), True), (CompileOptions(flavour="numeric"), False)])
+@pytest.mark.parametrize("options, round_trip", [(CompileOptions(flavour="pddl+"), True), (CompileOptions(flavour="numeric"), False)])
 def test_tiny_covariance_files_parse_and_match_the_direct_up_problem(options, round_trip):
     """(UP's reader turns the ``total-cost`` fluent into an action-costs metric, so it is not a fluent
     there; the numeric flavour's 2 000-node expressions make the round trip slow, so it is parsed only.)"""

@@ -201,7 +201,7 @@ def test_plan_times_are_cumulative_step_durations(corridor) -> None:
 @pytest.fixture(scope="module")
 def compiled(corridor):
     sc, world, rm = corridor
-    return compile(sc, roadmap=rm, world=world, options=CompileOptions(trace_weight=1.0, chance=False))
+    return compile(sc, roadmap=rm, world=world, options=CompileOptions(flavour="pddl+", trace_weight=1.0, chance=False))
 
 
 @pytest.fixture(scope="module")

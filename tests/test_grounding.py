@@ -113,7 +113,7 @@ def test_ground_texts_round_trip_through_up_pddl_reader(tmp_path):
 
 def test_pddl_plus_is_not_grounded():
     with pytest.raises(CompileError, match=r"grounds the numeric flavour only, got flavour 'pddl\+'"):
-        enhsp_task(build(CompileOptions()).model)
+        enhsp_task(build(CompileOptions(flavour="pddl+")).model)
 
 
 def test_a_name_clash_is_refused():
@@ -171,6 +171,6 @@ def test_cli_build_ground_refuses_pddl_plus_and_writes_nothing(tmp_path):
     from tmpgen.cli import cli
 
     out = tmp_path / "out"
-    r = CliRunner().invoke(cli, ["build", "corridor", "--ground", "-o", str(out)])
+    r = CliRunner().invoke(cli, ["build", "corridor", "--flavour", "pddl+", "--ground", "-o", str(out)])
     assert r.exit_code == 1 and "grounds the numeric flavour only, got flavour 'pddl+'" in r.output
     assert not out.exists()

@@ -21,7 +21,7 @@ TINY = ROOT / "tests" / "golden" / "tiny.yaml"
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> tuple[Compiled, Path]:
     d = tmp_path_factory.mktemp("build")
-    c = compile(load_scenario(TINY), options=CompileOptions(), scenario_path=str(TINY))
+    c = compile(load_scenario(TINY), options=CompileOptions(flavour="pddl+"), scenario_path=str(TINY))
     c.write(d)
     return c, d
 

@@ -127,7 +127,7 @@ def tiny():
     """The tiny scenario without the chance constraint (its edges fail k = 3): a plan the exact planner finds."""
     from tmpgen.compiler.compiler import CompileOptions
 
-    return tmpgen.compile(tmpgen.load_scenario(TINY), options=CompileOptions(chance=False))
+    return tmpgen.compile(tmpgen.load_scenario(TINY), options=CompileOptions(flavour="pddl+", chance=False))
 
 
 def test_run_reports_its_stages_in_order_and_their_times(tiny, capsys):

@@ -348,7 +348,7 @@ def _gen_problems():
     from tmpgen.scenario.scenario import load_scenario
     golden = Path(__file__).parent / "golden"
     yield load_pddl_text(GEN_DOMAIN, GEN_PROBLEM)[0]
-    for options in (CompileOptions(), CompileOptions(events="per-step", belief="trace")):
+    for options in (CompileOptions(flavour="pddl+"), CompileOptions(flavour="pddl+", events="per-step", belief="trace")):
         sc = load_scenario(golden / "tiny_battery.yaml").with_planning(eta=0.5)
         yield compile(sc, roadmap=Roadmap.read(golden / "tiny_roadmap.json"), options=options).problem
 

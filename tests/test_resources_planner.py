@@ -45,7 +45,7 @@ def _build(root: Path, *extra: str) -> Path:
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A PDDL+ build of the tiny scenario (no chance constraint: its plans are FLAWED, one ENHSP run)."""
-    return _build(tmp_path_factory.mktemp("pddlplus"), "--no-chance")
+    return _build(tmp_path_factory.mktemp("pddlplus"), "--flavour", "pddl+", "--no-chance")
 
 
 def fake_java(path: Path, body: str, pidfile: Path | None = None) -> Path:

@@ -431,7 +431,7 @@ def test_engine_solves_a_compiled_problem_as_is():
     from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path
 
     path = resolve_scenario_path("corridor")
-    compiled = compile(load_scenario(path), options=CompileOptions(belief="trace", chance=False),
+    compiled = compile(load_scenario(path), options=CompileOptions(flavour="pddl+", belief="trace", chance=False),
                        scenario_path=str(path))
     problem = compiled.problem
     register_engines()

@@ -41,15 +41,15 @@ needs_val = pytest.mark.skipif(VALIDATE is None, reason="VAL's Validate is not o
 # tiny without the chance constraint (it drops tiny's edges 0.3 m from a wall; this catalogue pins
 # VAL's semantics on every edge); tiny_chance with it
 OPTIONS = {
-    "cov": (TINY, CompileOptions(chance=False)),
-    "trace": (TINY, CompileOptions(belief="trace", chance=False)),
-    "staged": (TINY, CompileOptions(events="staged", chance=False)),
-    "perstep-trace": (TINY, CompileOptions(events="per-step", belief="trace", chance=False)),
-    "perstep-cov": (TINY, CompileOptions(events="per-step", chance=False)),
-    "battery-edge": (TINY_BATTERY, CompileOptions(belief="trace", chance=False)),
-    "battery-process": (TINY_BATTERY, CompileOptions(belief="trace", battery="process", chance=False)),
-    "cov-chance": (TINY_CHANCE, CompileOptions(chance=True)),
-    "trace-chance": (TINY_CHANCE, CompileOptions(belief="trace", chance=True)),
+    "cov": (TINY, CompileOptions(flavour="pddl+", chance=False)),
+    "trace": (TINY, CompileOptions(flavour="pddl+", belief="trace", chance=False)),
+    "staged": (TINY, CompileOptions(flavour="pddl+", events="staged", chance=False)),
+    "perstep-trace": (TINY, CompileOptions(flavour="pddl+", events="per-step", belief="trace", chance=False)),
+    "perstep-cov": (TINY, CompileOptions(flavour="pddl+", events="per-step", chance=False)),
+    "battery-edge": (TINY_BATTERY, CompileOptions(flavour="pddl+", belief="trace", chance=False)),
+    "battery-process": (TINY_BATTERY, CompileOptions(flavour="pddl+", belief="trace", battery="process", chance=False)),
+    "cov-chance": (TINY_CHANCE, CompileOptions(flavour="pddl+", chance=True)),
+    "trace-chance": (TINY_CHANCE, CompileOptions(flavour="pddl+", belief="trace", chance=True)),
     "numeric-cov": (TINY, CompileOptions(flavour="numeric", chance=False)),
     "numeric-trace": (TINY, CompileOptions(flavour="numeric", belief="trace", chance=False)),
 }

@@ -28,10 +28,11 @@ def _scenario_path(name: str) -> str:
 
 def _compiled(name: str):
     from tmpgen.compiler.compiler import compile
+    from tmpgen.compiler.encoding import CompileOptions
     from tmpgen.scenario.scenario import load_scenario
 
     path = _scenario_path(name)
-    c = compile(load_scenario(path), scenario_path=path)
+    c = compile(load_scenario(path), options=CompileOptions(flavour="pddl+"), scenario_path=path)  # timed plans
     try:
         c.problem  # noqa: B018 -- the UP problem is built lazily
     except Exception as exc:  # the compiler is another module: say why, do not hide it

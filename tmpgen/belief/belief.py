@@ -278,7 +278,8 @@ def sensing_note(scenario: Scenario, roadmap: Roadmap, tables: dict[tuple[int, i
                  limit: int = 3) -> str:
     """What the robust sensing model left out of the tables, in a user's terms (empty when nothing
     was dropped): how many candidate measurements, and per landmark the dropped one nearest to
-    counting (the largest position margin) -- the landmark, the edge and the pose, and its margins.
+    counting (the largest position margin) -- the landmark, the edge and the pose, its margins and
+    the sigma each margin admits at ``k`` (the rule counts it where ``k sigma <= margin``).
     ``limit`` landmarks are named, those with the largest margins first."""
     best: dict[int, tuple[float, float, str, tuple[float, float]]] = {}
     total = dropped = 0
@@ -296,8 +297,12 @@ def sensing_note(scenario: Scenario, roadmap: Roadmap, tables: dict[tuple[int, i
         return ""
     names = [lm.name for lm in scenario.landmarks]
     top = sorted(best.items(), key=lambda kv: -kv[1][0])[:limit]
-    parts = [f"{names[i]} from {edge} at ({x:.2f}, {y:.2f}), position margin {m:.3f} m"
-             + (f", bearing margin {math.degrees(f):.1f} deg" if math.isfinite(f) else "")
+    k = float(scenario.safety.k_sigma)
+    # what the rule asks of the belief there: k sqrt(lambda_max) <= m_pos (and k sigma_bearing <= m_fov)
+    parts = [f"{names[i]} from {edge} at ({x:.2f}, {y:.2f}), position margin {m:.3f} m (counts at position "
+             f"sigma <= {max(m, 0.0) / k:.3f} m)"
+             + (f", bearing margin {math.degrees(f):.1f} deg (bearing sigma <= {math.degrees(max(f, 0.0)) / k:.1f} deg)"
+                if math.isfinite(f) else "")
              for i, (m, f, edge, (x, y)) in top]
     return (f"robust sensing dropped {dropped} of {total} candidate measurements on the roadmap (a measurement "
             f"counts only where the whole {scenario.safety.k_sigma:g}-sigma region sees it); nearest to counting: "

@@ -32,8 +32,9 @@ from .common import eta_option, k_sigma_option, no_cache_option, poses_note, tmp
 @click.option("--seed", type=int, default=None, help="Override planning.seed.")
 @click.option("--belief", type=click.Choice(["covariance", "trace"]), default="covariance", show_default=True,
               help="covariance: six fluents, exact EKF; trace: one fluent, approximate.")
-@click.option("--flavour", type=click.Choice(["pddl+", "numeric"]), default="pddl+", show_default=True,
-              help="pddl+: time, processes and events; numeric: one action per edge, no time.")
+@click.option("--flavour", type=click.Choice(["pddl+", "numeric"]), default=None,
+              help="numeric: one action per edge, no time (default, as tmpgen solve; pddl+ when --events or "
+                   "--battery process need it); pddl+: the paper's time, processes and events.")
 @click.option("--events", type=click.Choice(["lifted", "staged", "per-step"]), default="lifted", show_default=True,
               help="lifted: the edge's belief map at goto_waypoint; staged: the same split into goto_waypoint + "
                    "event belief_apply (covariance); per-step: the paper's belief_update per step.")
@@ -56,15 +57,17 @@ from .common import eta_option, k_sigma_option, no_cache_option, poses_note, tmp
 @tmpgen_errors
 def build(scenario: str, output: str, roadmap_path: str | None, delta: float | None, dfactor: float | None,
           eta: float | None, k_sigma: float | None, horizon: float | None, poses: int | None, seed: int | None,
-          belief: str, flavour: str, events: str, trace_weight: float, battery: str, chance: bool, ground: bool,
+          belief: str, flavour: str | None, events: str, trace_weight: float, battery: str, chance: bool, ground: bool,
           portable: bool) -> None:
     """Compile SCENARIO (a .yaml file or a bundled name) into OUTPUT."""
     from ..compiler.compiler import compile
-    from ..compiler.encoding import CompileOptions
+    from ..compiler.encoding import DEFAULT_FLAVOUR, CompileOptions
     from ..fileio import BUILD_FILES, DERIVED_FILES, RESULT_FILES, output_directory, publish
     from ..roadmap.roadmap import Roadmap
     from ..scenario.scenario import load_scenario, resolve_scenario_path
 
+    if flavour is None:  # the one default (DEFAULT_FLAVOUR), unless the options asked for are PDDL+ only
+        flavour = "pddl+" if events != "lifted" or battery == "process" else DEFAULT_FLAVOUR
     options = CompileOptions(belief=belief, flavour=flavour, events=events, trace_weight=trace_weight,
                              battery=battery, portable=portable, chance=chance)
     with output_directory(output) as out:

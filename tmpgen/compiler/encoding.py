@@ -40,9 +40,11 @@ from ..plan import FINISH, GOTO, Plan, PlanStep
 
 BELIEFS = ("covariance", "trace")
 FLAVOURS = ("pddl+", "numeric")
-#: The flavour ``tmpgen solve SCENARIO`` builds when none is given: the numeric one (exact
-#: belief, ENHSP honours its distance metric, the fastest; docs/encoding.md section 7).
-#: ``tmpgen build`` keeps the paper's PDDL+ as its own default (``CompileOptions.flavour``).
+#: The one default flavour (``CompileOptions.flavour``, ``compile()``, ``tmpgen build`` and
+#: ``tmpgen solve SCENARIO``): the numeric one (exact belief, ENHSP honours its distance metric
+#: and gets tmpgen's guide, the fastest; docs/encoding.md section 7).  The paper's PDDL+ is
+#: ``flavour="pddl+"`` (``--flavour pddl+``), which ``events`` other than ``lifted`` and the
+#: ``process`` battery need.
 DEFAULT_FLAVOUR = "numeric"
 EVENTS = ("lifted", "staged", "per-step")
 BATTERIES = ("edge", "process")
@@ -98,7 +100,8 @@ class CompileOptions:
     """How to encode: belief mode, flavour, belief events, metric weight.
 
     ``belief``: ``covariance`` (six fluents, exact EKF) or ``trace`` (one fluent, approximate);
-    ``flavour``: ``pddl+`` (time, processes, events) or ``numeric`` (one action per edge, no time);
+    ``flavour``: ``numeric`` (default, :data:`DEFAULT_FLAVOUR`: one action per edge, no time) or
+    ``pddl+`` (the paper's: time, processes, events);
     ``events``: ``lifted`` (the edge's whole belief map is applied by ``goto_waypoint``; time is
     driven by a per-edge progress fluent), ``staged`` (PDDL+ covariance only: ``goto_waypoint``
     stages N = A Sigma + B, M = C Sigma + D in 18 fluents and the event ``belief_apply`` computes
@@ -119,7 +122,7 @@ class CompileOptions:
     """
 
     belief: str = "covariance"
-    flavour: str = "pddl+"
+    flavour: str = DEFAULT_FLAVOUR
     events: str = "lifted"
     trace_weight: float = 1.0
     battery: str = "edge"
