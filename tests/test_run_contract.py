@@ -169,11 +169,12 @@ def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=300)
 
 
-def test_second_failing_solve_leaves_no_stale_plan(tmp_path: Path) -> None:
+@pytest.mark.parametrize("flavour", ["pddl+", "numeric"])  # numeric: the guided loop keeps the 50 ms ceiling too
+def test_second_failing_solve_leaves_no_stale_plan(tmp_path: Path, flavour: str) -> None:
     """Solve into D (a plan), then solve D again and time out: the old plan.pddl and enhsp.log go
     with the old result, so ``tmpgen validate D`` cannot call a stale plan VALID."""
     (tmp_path / "tiny.yaml").write_text((GOLDEN / "tiny.yaml").read_text())
-    assert _run("build", "tiny.yaml", "--flavour", "pddl+", "--no-chance", "--roadmap", str(GOLDEN / "tiny_roadmap.json"),
+    assert _run("build", "tiny.yaml", "--flavour", flavour, "--no-chance", "--roadmap", str(GOLDEN / "tiny_roadmap.json"),
                 "-o", "D", cwd=tmp_path).returncode == 0
     first = _run("solve", "D", cwd=tmp_path)
     assert first.returncode in (0, 4), first.stderr + first.stdout

@@ -169,7 +169,8 @@ def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: 
     rest = left()
     first = max(lower, known) if known is not None and math.isfinite(known) else lower
     res, r = one(first * (1.0 + tol) if first > 0 else None,
-                 None if rest is None else max(float(ANYTIME["min_round"]), rest * float(ANYTIME["first_share"])))
+                 # at least min_round (ENHSP's start-up) when the budget has it; never past the budget
+                 None if rest is None else min(rest, max(float(ANYTIME["min_round"]), rest * float(ANYTIME["first_share"]))))
     if r.cost is not None:
         best, best_cost = res, r.cost
     elif res.status is Status.UNSOLVABLE and r.bound is not None:
