@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import AttachmentError
 from .models import BeliefModel, control_noise_many, jacobian_H_many, jacobians_many, motion_many, motion_noise_many
-from .sensing import robust_counts, sensing_margins, visible
+from .sensing import GEOM_COLUMNS, GEOM_FOV, GEOM_RANGE, GEOM_REST, GEOM_SHADOW, position_margin, robust_counts, sensing_geometry, visible
 from .sensing import wrap_many as wrap
 
 SYM_I = np.array([0, 0, 0, 1, 1, 2])
@@ -61,18 +61,29 @@ class StepArrays:
     vis_step: np.ndarray  # (V,) step of each (step, landmark) measurement, sorted
     vis_lm: np.ndarray  # (V,) landmark of each measurement
     H: np.ndarray  # (V, 2, 3)
-    #: robust sensing (``sensing.sensing_margins``): each measurement's position and bearing
-    #: margins, and whether the tables count it (W sums the counted ones); the paper's model: inf, all
-    vis_pos: np.ndarray | None = None  # (V,)
-    vis_fov: np.ndarray | None = None  # (V,)
+    #: robust sensing (``sensing.sensing_geometry``, margin :data:`ROBUST_MARGIN` taken off): each
+    #: measurement's geometry row, and whether the tables count it (W sums the counted ones); the
+    #: paper's model: None (every measurement counts)
+    vis_geom: np.ndarray | None = None  # (V, GEOM_COLUMNS)
     vis_counted: np.ndarray | None = None  # (V,) bool
 
     def margins(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(vis_pos, vis_fov, vis_counted)``, the paper's model (inf, inf, all) where unset."""
+        """``(m_pos, m_fov, counted)``: the isotropic position margin, the bearing margin and the
+        tables' choice; the paper's model (inf, inf, all) where unset."""
         V = len(self.vis_step)
         inf = np.full(V, np.inf)
-        return (inf if self.vis_pos is None else self.vis_pos, inf if self.vis_fov is None else self.vis_fov,
+        if self.vis_geom is None:
+            return inf, inf, np.ones(V, dtype=bool) if self.vis_counted is None else self.vis_counted
+        return (position_margin(self.vis_geom), self.vis_geom[:, GEOM_FOV],
                 np.ones(V, dtype=bool) if self.vis_counted is None else self.vis_counted)
+
+    def geometry(self) -> np.ndarray:
+        """The measurements' geometry rows ((V, GEOM_COLUMNS); the paper's model: always counted)."""
+        if self.vis_geom is None:  # unlimited range, no shadow, no bearing limit
+            g = np.zeros((len(self.vis_step), GEOM_COLUMNS))
+            g[:, [GEOM_RANGE, *(d for d, _ in GEOM_SHADOW), GEOM_REST, GEOM_FOV]] = np.inf
+            return g
+        return self.vis_geom
 
 
 def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float,
@@ -116,10 +127,10 @@ def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_
     W = information(model, H, vis_step, len(e))
     if model.robust_k is None:
         return StepArrays(L, h, n, offsets, e, u, before, after, F, R, W, vis_step, vis_lm, H)
-    m_pos, m_fov = sensing_margins(after[vis_step, :2], model.landmark_array, vis_lm, model.max_range, model.fov,
-                                   model.occluder_array, after[vis_step, 2])
+    geom = sensing_geometry(after[vis_step, :2], model.landmark_array, vis_lm, model.max_range, model.fov,
+                            model.occluder_array, after[vis_step, 2], margin=ROBUST_MARGIN)
     return StepArrays(L, h, n, offsets, e, u, before, after, F, R, W, vis_step, vis_lm, H,
-                      m_pos - ROBUST_MARGIN, m_fov, np.ones(len(vis_step), dtype=bool))
+                      geom, np.ones(len(vis_step), dtype=bool))
 
 
 #: Metres taken off every position margin of the robust sensing model (rounding, as the chance
@@ -160,9 +171,9 @@ def robust_choice(model: BeliefModel, st: StepArrays, refs: np.ndarray,
     update with the counted ones.  The tables (W) then sum the counted measurements only; the
     chance rows (``chance.chance_arrays``, sensing conditions) make them hold for every entry
     belief the rows admit.  The paper's model (``robust_k`` None): ``st`` unchanged."""
-    if model.robust_k is None or st.vis_pos is None or not len(st.vis_step):
+    if model.robust_k is None or st.vis_geom is None or not len(st.vis_step):
         return st
-    m_pos, m_fov, _ = st.margins()
+    geom = st.vis_geom
     k = float(model.robust_k) * float(inflation)
     Qi = np.linalg.inv(model.Q)
     Y = np.einsum("vai,ab,vbj->vij", st.H, Qi, st.H)
@@ -176,7 +187,7 @@ def robust_choice(model: BeliefModel, st: StepArrays, refs: np.ndarray,
         P = st.F[s] @ S[es] @ np.swapaxes(st.F[s], 1, 2) + st.R[s]
         pairs, owner = _pairs_of(bounds, s)
         if len(pairs):
-            ok = robust_counts(P[owner], st.H[pairs], m_pos[pairs], m_fov[pairs], k)
+            ok = robust_counts(P[owner], geom[pairs], k)
             counted[pairs[ok]] = True
             Wj = np.zeros((len(s), 3, 3))
             np.add.at(Wj, owner[ok], Y[pairs[ok]])

@@ -123,6 +123,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .edges import SYM_INDEX, EdgeBelief, sym_vec
+from .sensing import GEOM_COLUMNS, GEOM_DIST, GEOM_FOV, GEOM_RANGE, GEOM_REST, GEOM_SHADOW, GEOM_U
 from .errors import AttachmentError
 
 __all__ = ["EdgeChance", "ChanceTables", "chance_tables", "chance_arrays", "live_edges", "k_from_probability",
@@ -342,14 +343,14 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
                   refs: np.ndarray, segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
                   near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN, bins: int = DEFAULT_BINS,
                   checkpoints: tuple[np.ndarray, ...] | None = None,
-                  sensing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
-                  max_rows: int | None = None, fallback_bins: int = FALLBACK_BINS
-                  ) -> list[tuple[np.ndarray, bool, float]]:
+                  sensing: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                  max_rows: int | None = None, fallback_bins: int = FALLBACK_BINS,
+                  sensing_k: float | None = None) -> list[tuple[np.ndarray, bool, float]]:
     """The constraint of E edges from flat step arrays (the vectorised core of :func:`chance_tables`).
 
     ``sensing``: the robust sensing conditions (point 6 of the module docstring) of the measurements
-    the tables count, ``(step, m_pos, m_fov, J)`` per measurement (its step in these arrays, its
-    margins, the bearing's Jacobian (3,)).
+    the tables count, ``(step, geometry, J)`` per measurement (its step in these arrays, its
+    ``sensing.sensing_geometry`` row, the bearing's Jacobian (3,)), at ``sensing_k`` (None: ``k_sigma``).
 
     ``F, R, W`` (S, 3, 3) and ``after`` (S, 3) per step, edge ``e`` owning steps
     ``offsets[e]:offsets[e + 1]``; ``refs`` (E, 3, 3) the reference entry covariances;
@@ -423,10 +424,11 @@ def chance_arrays(F: np.ndarray, R: np.ndarray, W: np.ndarray, after: np.ndarray
     all_h = np.concatenate([h, hfar])
     all_a = np.concatenate([ang, np.full(len(pts), np.nan)])  # a wall condition's direction
     if sensing is not None and len(sensing[0]):
-        se, sg, sV, sh = _sensing_conditions(F, R, Sstep, Pstep, offsets, n, refs, step_edge, sensing, k2, bins)
+        se, sg, sV, sh, sa = _sensing_conditions(F, R, Sstep, Pstep, offsets, n, refs, step_edge, sensing,
+                                                 k2 if sensing_k is None else float(sensing_k) ** 2, bins)
         all_e, all_g = np.concatenate([all_e, se]), np.concatenate([all_g, sg])
         all_V, all_h = np.concatenate([all_V, sV]), np.concatenate([all_h, sh])
-        all_a = np.concatenate([all_a, np.full(len(se), np.nan)])
+        all_a = np.concatenate([all_a, sa])
     bad = all_h <= 0
     blocked = np.zeros(E, dtype=bool)
     blocked[all_e[bad]] = True
@@ -504,14 +506,23 @@ def _regroup(e: np.ndarray, g: np.ndarray, ang: np.ndarray, E: int, bins: int, m
 
 def _sensing_conditions(F: np.ndarray, R: np.ndarray, Sstep: np.ndarray, Pstep: np.ndarray, offsets: np.ndarray,
                         n: np.ndarray, refs: np.ndarray, step_edge: np.ndarray,
-                        sensing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], k2: float,
-                        bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(edge, group, V, h) of the robust sensing conditions (module docstring, point 6): per
-    counted measurement at step ``s``, on the predicted covariance ``C = F_s S_{s-1} F_s' + R_s``
-    (tangent ``F_s Phi_{s-1}``), ``k^2 tr(E C) <= m_pos^2`` (group ``bins + 1``) and, for a field of
-    view below 360 degrees, ``k^2 J C J' <= m_fov^2`` (group ``bins + 2``)."""
-    step, m_pos, m_fov, J = (np.asarray(a) for a in sensing)
+                        sensing: tuple[np.ndarray, np.ndarray, np.ndarray], k2: float,
+                        bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(edge, group, V, h, direction) of the robust sensing conditions (module docstring, point 6):
+    per counted measurement at step ``s``, on the predicted covariance ``C = F_s S_{s-1} F_s' + R_s``
+    (tangent ``F_s Phi_{s-1}``), each test of ``sensing.robust_counts`` as rows:
+
+    * range, ``(dist + k s_u)^2 + (k s_v)^2 <= range^2``: split at the reference ``C_ref`` into
+      ``u' C u <= (t s_u,ref)^2`` and ``v' C v <= (t s_v,ref)^2`` with ``t`` the scale at which the
+      reference's ellipse touches the range (``(dist + k t s_u)^2 + (k t s_v)^2 = range^2``); both
+      rank-one, in the wall sector of their direction;
+    * each directional shadow, ``k^2 n' C n <= d^2``: rank one, in the sector of ``n``;
+    * the other shadows, ``k^2 tr(E C) <= rest^2`` (implies the ``lambda_max`` test), with the far walls
+      (group ``bins``);
+    * for a field of view below 360 degrees, ``k^2 J C J' <= m_fov^2`` (group ``bins + 2``)."""
+    step, geom, J = (np.asarray(a) for a in sensing)
     step = step.astype(np.int64)
+    geom = geom.reshape(-1, GEOM_COLUMNS)
     first = np.zeros(len(step_edge), dtype=bool)
     first[offsets[:-1][n > 0]] = True
     prev = np.maximum(step - 1, 0)
@@ -522,21 +533,67 @@ def _sensing_conditions(F: np.ndarray, R: np.ndarray, Sstep: np.ndarray, Pstep: 
     Fs = F[step]
     C = Fs @ S_in @ np.swapaxes(Fs, 1, 2) + R[step]
     Phi = Fs @ P_in
-    # position: tr(E C(Sigma)) <= tr(E C_ref) + <Phi' E Phi, Sigma - ref>
-    Gp = np.swapaxes(Phi, 1, 2) @ _E @ Phi
-    cp = np.einsum("sii->s", _E @ C) - np.einsum("sij,sji->s", Gp, refs[e])
-    hp = np.where(m_pos > 0, np.maximum(m_pos, 0.0) ** 2 / k2, -1.0) - cp
-    out_e, out_g, out_V, out_h = [e], [np.full(len(e), bins + 1)], [Phi[:, :2, :]], [hp]
-    fin = np.isfinite(m_fov)
-    if np.any(fin):
-        g = np.einsum("sji,sj->si", Phi[fin], J[fin])
-        cf = np.einsum("si,sij,sj->s", J[fin], C[fin], J[fin]) - np.einsum("si,sij,sj->s", g, refs[e[fin]], g)
-        hf = np.where(m_fov[fin] > 0, np.maximum(m_fov[fin], 0.0) ** 2 / k2, -1.0) - cf
-        out_e.append(e[fin])
-        out_g.append(np.full(int(fin.sum()), bins + 2))
+    ref_e = refs[e]
+    out_e: list[np.ndarray] = []
+    out_g: list[np.ndarray] = []
+    out_V: list[np.ndarray] = []
+    out_h: list[np.ndarray] = []
+    out_a: list[np.ndarray] = []
+
+    def rank_one(w: np.ndarray, bound: np.ndarray, rows: np.ndarray | None = None) -> None:
+        """``w' C w <= bound`` (w (N, 2) unit, in the xy plane) through the tangent, for ``rows``."""
+        sel = np.arange(len(e)) if rows is None else rows
+        v3 = np.concatenate([w, np.zeros((len(w), 1))], axis=1)
+        g = np.einsum("sji,sj->si", Phi[sel], v3)
+        c = np.einsum("si,sij,sj->s", v3, C[sel], v3) - np.einsum("si,sij,sj->s", g, ref_e[sel], g)
+        out_e.append(e[sel])
+        ang = np.arctan2(w[:, 1], w[:, 0])
+        out_g.append(_sector(ang, bins))
         out_V.append(np.stack([g, np.zeros_like(g)], axis=1))
-        out_h.append(hf)
-    return np.concatenate(out_e), np.concatenate(out_g), np.concatenate(out_V), np.concatenate(out_h)
+        out_h.append(np.where(bound > 0, bound, -1.0) - c)
+        out_a.append(ang)
+
+    # range: the reference ellipse's scale t at the range, then one row along u and one across
+    k = math.sqrt(k2)
+    u = geom[:, GEOM_U]
+    v = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    Cxy = C[:, :2, :2]
+    su = np.sqrt(np.maximum(np.einsum("si,sij,sj->s", u, Cxy, u), 1e-18))
+    sv = np.sqrt(np.maximum(np.einsum("si,sij,sj->s", v, Cxy, v), 1e-18))
+    dist, reach = geom[:, GEOM_DIST], geom[:, GEOM_RANGE]
+    qa = k2 * (su * su + sv * sv)
+    qb = 2.0 * dist * k * su
+    qc = dist * dist - reach * reach
+    t = np.where(qc < 0, (-qb + np.sqrt(np.maximum(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa), -1.0)
+    rank_one(u, np.where(t > 0, (t * su) ** 2, -1.0))
+    rank_one(v, np.where(t > 0, (t * sv) ** 2, -1.0))
+    for d_col, n_col in GEOM_SHADOW:  # the nearest shadows, each by its half-plane
+        d = geom[:, d_col]
+        has = np.nonzero(np.isfinite(d))[0]
+        if len(has):
+            rank_one(geom[has][:, n_col], np.where(d[has] > 0, d[has] ** 2 / k2, -1.0), has)
+    rest = geom[:, GEOM_REST]
+    has = np.nonzero(np.isfinite(rest))[0]
+    if len(has):  # every other shadow: tr(E C) <= rest^2 / k^2
+        Gp = np.swapaxes(Phi[has], 1, 2) @ _E @ Phi[has]
+        cp = np.einsum("sii->s", _E @ C[has]) - np.einsum("sij,sji->s", Gp, ref_e[has])
+        out_e.append(e[has])
+        out_g.append(np.full(len(has), bins))
+        out_V.append(Phi[has][:, :2, :])
+        out_h.append(np.where(rest[has] > 0, rest[has] ** 2 / k2, -1.0) - cp)
+        out_a.append(np.full(len(has), np.nan))
+    m_fov = geom[:, GEOM_FOV]
+    fin = np.nonzero(np.isfinite(m_fov))[0]
+    if len(fin):
+        g = np.einsum("sji,sj->si", Phi[fin], J[fin])
+        cf = np.einsum("si,sij,sj->s", J[fin], C[fin], J[fin]) - np.einsum("si,sij,sj->s", g, ref_e[fin], g)
+        out_e.append(e[fin])
+        out_g.append(np.full(len(fin), bins + 2))
+        out_V.append(np.stack([g, np.zeros_like(g)], axis=1))
+        out_h.append(np.where(m_fov[fin] > 0, m_fov[fin] ** 2 / k2, -1.0) - cf)
+        out_a.append(np.full(len(fin), np.nan))
+    return (np.concatenate(out_e), np.concatenate(out_g), np.concatenate(out_V), np.concatenate(out_h),
+            np.concatenate(out_a))
 
 
 def _merge(V: np.ndarray, inv: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -709,12 +766,13 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
                   segments: np.ndarray, *, radius: float, k_sigma: float = DEFAULT_K,
                   near: float = DEFAULT_NEAR, margin: float = DEFAULT_MARGIN,
                   bins: int = DEFAULT_BINS, noise: tuple[float, float, float] | None = None,
-                  spacing: float = DEFAULT_SPACING) -> ChanceTables:
+                  spacing: float = DEFAULT_SPACING, sensing_k: float | None = None) -> ChanceTables:
     """The :class:`EdgeChance` of every edge of ``tables`` (``(source, target) -> EdgeBelief``, the
     step model the validator checks), tangents at ``refs[source]`` (an entry covariance per
     source node), walls ``segments`` (M, 2, 2), robot ``radius`` [m].  ``noise`` (trans_var,
     drift, turn, the model's): check the validator's checkpoints every ``spacing`` metres (the
-    prediction between measurements); None: only the covariance after each step."""
+    prediction between measurements); None: only the covariance after each step.  ``sensing_k``: the
+    robust sensing conditions' ``k`` (the tables' ``BeliefModel.robust_k``; None: ``k_sigma``)."""
     keys = sorted(tables)
     if not keys:
         return ChanceTables({}, float(k_sigma), float(near), float(margin), float(radius))
@@ -725,11 +783,11 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
         eb = tables[kk]
         st = eb._batch.arrays
         sl = slice(eb._offset, eb._offset + eb.n_steps)
-        if st.vis_pos is not None:  # robust sensing: the counted measurements of these steps
-            m_pos, m_fov, counted = st.margins()
+        if st.vis_geom is not None:  # robust sensing: the counted measurements of these steps
+            _, _, counted = st.margins()
             lo, hi = np.searchsorted(st.vis_step, [sl.start, sl.stop])
             c = np.nonzero(counted[lo:hi])[0] + lo
-            sens.append((st.vis_step[c] - sl.start + at, m_pos[c], m_fov[c], st.H[c, 1, :]))
+            sens.append((st.vis_step[c] - sl.start + at, st.vis_geom[c], st.H[c, 1, :]))
         at += eb.n_steps
         F.append(st.F[sl])
         R.append(st.R[sl])
@@ -748,13 +806,14 @@ def chance_tables(tables: Mapping[tuple[int, int], EdgeBelief], refs: Mapping[in
 
     sensing_all = None
     if sens:
-        sensing_all = (np.concatenate([x[0] for x in sens]), np.concatenate([x[1] for x in sens]),
-                       np.concatenate([x[2] for x in sens]), np.concatenate([x[3] for x in sens]).reshape(-1, 3))
+        sensing_all = (np.concatenate([x[0] for x in sens]),
+                       np.concatenate([x[1] for x in sens]).reshape(-1, GEOM_COLUMNS),
+                       np.concatenate([x[2] for x in sens]).reshape(-1, 3))
 
     cps = None if noise is None else checkpoint_arrays(Uc, Bc, A_all, R_all, noise, spacing)
     res = chance_arrays(F_all, R_all, W_all, A_all, offsets, ref, segments, radius=radius, k_sigma=k_sigma,
                         near=near, margin=margin, bins=bins, checkpoints=cps, sensing=sensing_all,
-                        max_rows=MAX_ROWS, fallback_bins=FALLBACK_BINS)
+                        max_rows=MAX_ROWS, fallback_bins=FALLBACK_BINS, sensing_k=sensing_k)
     lmax = _max_eigs([rows_e for rows_e, _, _ in res])
     edges = {}
     for kk, r, (rows_e, blocked, clear), lm in zip(keys, ref, res, lmax):

@@ -189,11 +189,13 @@ class StepBelief:
     r: np.ndarray
     trace_coeffs: TraceCoeffs
     #: every landmark in range, field of view and line of sight of ``pose_after`` (ascending), with
-    #: its Jacobian and its robust sensing margins ``(m_pos, m_fov)`` (``sensing.sensing_margins``;
-    #: inf in the paper's model); ``visible`` are the ones the tables count
+    #: its Jacobian, its robust sensing margins ``(m_pos, m_fov)`` (isotropic position, bearing; inf
+    #: in the paper's model) and its geometry row (``sensing.sensing_geometry``: what the robust rule
+    #: tests); ``visible`` are the ones the tables count
     candidates: tuple[int, ...] = ()
     candidate_H: tuple[np.ndarray, ...] = ()
     margins: tuple[tuple[float, float], ...] = ()
+    geometry: tuple[tuple[float, ...], ...] = ()
 
     @property
     def observed(self) -> bool:
@@ -222,17 +224,17 @@ class StepBatch:
     vis_bounds: np.ndarray
 
     @cached_property
-    def _lists(self) -> tuple[list, list, list, list, list, list, list, list]:
+    def _lists(self) -> tuple[list, list, list, list, list, list, list, list, list]:
         """Python lists of the per-step scalars, converted once per batch."""
         st = self.arrays
         m_pos, m_fov, counted = st.margins()
         return (st.u.tolist(), st.before.tolist(), st.after.tolist(), st.vis_lm.tolist(),
                 self.step_coeffs.tolist(), self.keep.tolist(), counted.tolist(),
-                list(zip(m_pos.tolist(), m_fov.tolist())))
+                list(zip(m_pos.tolist(), m_fov.tolist())), [tuple(g) for g in st.geometry().tolist()])
 
     def step(self, s: int, k: int) -> StepBelief:
         st = self.arrays
-        u_l, b_l, a_l, vis_l, c_l, keep_l, cnt_l, mar_l = self._lists
+        u_l, b_l, a_l, vis_l, c_l, keep_l, cnt_l, mar_l, geo_l = self._lists
         v0, v1 = int(self.vis_bounds[s]), int(self.vis_bounds[s + 1])
         u = tuple(u_l[s])
         mine = [v for v in range(v0, v1) if cnt_l[v]]
@@ -242,6 +244,7 @@ class StepBatch:
             w=tuple(self.w[s, :, j] for j in range(3) if keep_l[s][j]), P=self.P[s], r=self.r[s],
             trace_coeffs=tuple(c_l[s]),  # type: ignore[arg-type]
             candidates=tuple(vis_l[v0:v1]), candidate_H=tuple(st.H[v0:v1]), margins=tuple(mar_l[v0:v1]),
+            geometry=tuple(geo_l[v0:v1]),
         )
 
 
@@ -314,8 +317,8 @@ class EdgeBelief:
             P = st.predict(S)
             if st.candidates:
                 Hc = np.asarray(st.candidate_H, dtype=float).reshape(-1, 2, 3)
-                m = np.asarray(st.margins, dtype=float).reshape(-1, 2)
-                ok = robust_counts(np.broadcast_to(P, (len(Hc), 3, 3)), Hc, m[:, 0], m[:, 1], k)
+                geom = np.asarray(st.geometry, dtype=float).reshape(len(Hc), -1)
+                ok = robust_counts(np.broadcast_to(P, (len(Hc), 3, 3)), geom, k)
                 dropped += int(np.count_nonzero(~ok))
                 if np.any(ok):
                     Hs = Hc[ok].reshape(-1, 3)

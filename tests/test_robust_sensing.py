@@ -18,7 +18,8 @@ import pytest
 from hypothesis import HealthCheck, given, reject, settings
 from hypothesis import strategies as st
 
-from tmpgen.attachments.sensing import robust_counts, sensing_margins, visible
+from tmpgen.attachments.sensing import (GEOM_COLUMNS, GEOM_DIST, GEOM_FOV, GEOM_RANGE, GEOM_REST, GEOM_SHADOW, GEOM_U,
+                                        position_margin, robust_counts, sensing_geometry, sensing_margins, visible)
 from tmpgen.belief.belief import belief_model, edge_beliefs, path_belief
 from tmpgen.belief.chance import roadmap_chance
 from tmpgen.errors import SamplingError
@@ -77,17 +78,69 @@ def test_bearing_margin() -> None:
         sensing_margins(np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([0]), 3.0, math.pi / 2)
 
 
-@given(st.floats(0.01, 2.0), st.floats(0.0, 1.0), st.floats(0.05, 3.0), st.floats(0.01, 3.0))
+def _geom_row(dist: float, ang: float, m_fov: float, shadow: float = math.inf, shadow_ang: float = 0.0,
+              rest: float = math.inf, reach: float = 3.0) -> np.ndarray:
+    g = np.zeros(GEOM_COLUMNS)
+    g[GEOM_RANGE], g[GEOM_DIST], g[GEOM_U] = reach, dist, (math.cos(ang), math.sin(ang))
+    for d_col, n_col in GEOM_SHADOW:
+        g[d_col] = math.inf
+    g[GEOM_SHADOW[0][0]], g[GEOM_SHADOW[0][1]] = shadow, (math.cos(shadow_ang), math.sin(shadow_ang))
+    g[GEOM_REST], g[GEOM_FOV] = rest, m_fov
+    return g
+
+
+@given(st.floats(0.01, 2.0), st.floats(0.0, 1.0), st.floats(0.05, 2.9), st.floats(0.0, 6.28), st.floats(0.01, 3.0),
+       st.floats(0.05, 3.0), st.floats(0.05, 3.0))
 @settings(max_examples=200, deadline=None)
-def test_rule_is_monotone(sx: float, shrink: float, m_pos: float, m_fov: float) -> None:
+def test_rule_is_monotone(sx: float, shrink: float, dist: float, ang: float, m_fov: float, shadow: float,
+                          rest: float) -> None:
     """A measurement counted at C is counted at every smaller covariance (the induction step of
     the soundness argument)."""
     C = np.diag([sx, 0.5 * sx, 0.1 * sx]) + 0.01 * sx
     smaller = C * shrink
-    H = np.array([[[-0.6, -0.8, 0.0], [0.32, -0.24, -1.0]]])
-    a = robust_counts(C[None], H, np.array([m_pos]), np.array([m_fov]), 3.0)[0]
-    b = robust_counts(smaller[None], H, np.array([m_pos]), np.array([m_fov]), 3.0)[0]
+    g = _geom_row(dist, ang, m_fov, shadow, ang + 1.0, rest)[None]
+    a = robust_counts(C[None], g, 3.0)[0]
+    b = robust_counts(smaller[None], g, 3.0)[0]
     assert b or not a
+
+
+def test_rule_against_brute_force(lanes) -> None:
+    """Oracle for the rule: wherever it counts a measurement at a covariance, every point of the
+    k-sigma ellipse's boundary and of a grid inside it is within range of the landmark and sees it
+    (the map's own line of sight); and it counts beyond the isotropic margin where the ellipse is
+    thin towards the landmark (what the directional tests buy)."""
+    import shapely
+
+    world = build_world(lanes.map, lanes.robot.radius)
+    lms = np.array([(lm.x, lm.y) for lm in lanes.landmarks])
+    rng = np.random.default_rng(1)
+    minx, miny, maxx, maxy = world.safe.bounds
+    k, r = 3.0, lanes.sensor.range
+    counted = beyond = 0
+    ang = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    unit = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    inner = np.array([(a, b) for a in np.linspace(-1, 1, 7) for b in np.linspace(-1, 1, 7) if a * a + b * b <= 1])
+    tries = 0
+    while counted < 150 and tries < 20_000:
+        tries += 1
+        p = rng.uniform([minx, miny], [maxx, maxy])
+        i = int(rng.integers(len(lms)))
+        if not (world.safe.contains(shapely.Point(p)) and visible((p[0], p[1], 0.0), lms[i], r, 2 * math.pi,
+                                                                   world.line_of_sight)):
+            continue
+        geom = sensing_geometry(p[None], lms, np.array([i]), r, 2 * math.pi, wall_segments(world))
+        A = rng.normal(size=(2, 2)) * rng.uniform(0.02, 0.5)
+        C = np.eye(3) * 1e-4
+        C[:2, :2] += A @ A.T
+        if not robust_counts(C[None], geom, k)[0]:
+            continue
+        counted += 1
+        w, V = np.linalg.eigh(C[:2, :2])
+        pts = np.concatenate([unit, inner]) @ (V * (k * np.sqrt(np.maximum(w, 0.0)))).T + p
+        for q in pts:
+            assert visible((q[0], q[1], 0.0), lms[i], r, 2 * math.pi, world.line_of_sight), (p, i, C, q)
+        beyond += k * math.sqrt(w[-1]) > position_margin(geom)[0]
+    assert counted >= 150 and beyond > 0
 
 
 def _edge_checks(sc) -> tuple[int, int, float]:
@@ -157,15 +210,35 @@ def test_soundness_on_random_maps(seed: int) -> None:
 
 
 def test_no_robust_plan_names_the_dropped_measurements(tmp_path) -> None:
-    """detour_lanes at m = 40 has no robust plan (docs/notes/2026-12-22-robust-sensing.md): exit 2,
-    and the message says what robust sensing dropped, naming landmarks, edges and margins."""
+    """detour_lanes at m = 40 has no plan when every counted measurement must arrive with 3-sigma
+    confidence (``robust_k: 3``; docs/notes/2026-12-22-robust-sensing.md): exit 2, and the message
+    says what robust sensing dropped, naming landmarks, edges and margins."""
     from tmpgen.pipeline import run
 
     p = tmp_path / "lanes.yaml"
-    p.write_text("extends: detour_lanes\nname: lanes\nsensor: {robust: true}\n")
+    p.write_text("extends: detour_lanes\nname: lanes\nsensor: {robust: true, robust_k: 3}\n")
     done = run(p, output=tmp_path / "D", planner="exact")
     assert done.exit_code == 2
     msg = done.result.message
     assert "robust sensing dropped " in msg and " candidate measurements on the roadmap" in msg
+    assert "the whole 3-sigma region" in msg
     names = {lm.name for lm in load_scenario(p).landmarks}
     assert any(f"{n} from " in msg for n in names) and "position margin" in msg
+
+
+def test_robust_plan_holds_when_executed(tmp_path) -> None:
+    """Issue 24, points 1 and 4 on the bundled eta-binding task: with robust sensing at its default
+    confidence (95 % per counted measurement) the exact planner's plan is VALID, and executed
+    (1 000 runs, the validator's Monte Carlo) it arrives within eta in at least 95 % of the runs
+    (Wilson lower bound) with a mean arrival trace no larger than planned (the planned belief is an
+    upper bound of the executed one).  (The nominal model's plan is FRAGILE: tests/test_execute.py.)"""
+    from tmpgen.check.execution import load_execution, simulate_plan
+    from tmpgen.pipeline import run
+
+    p = tmp_path / "lanes.yaml"
+    p.write_text("extends: detour_lanes\nname: lanes\nsensor: {robust: true}\n")
+    done = run(p, output=tmp_path / "D", planner="exact", execute=False)
+    assert done.exit_code == 0 and done.verdict is not None and done.verdict.ok
+    s = simulate_plan(load_execution(tmp_path / "D"), runs=1000, seed=0)
+    assert s.eta_rate is not None and s.eta_rate.lo >= 0.95
+    assert s.final_trace.value <= s.planned_trace

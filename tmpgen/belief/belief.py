@@ -81,6 +81,21 @@ def _segments(world: WorldMap) -> tuple[tuple[tuple[float, float], tuple[float, 
     return tuple(((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))) for a, b in wall_segments(world).tolist())
 
 
+def sensing_k(scenario: Scenario) -> float | None:
+    """The robust sensing model's ``k`` (docs/attachments.md, "Robust sensing"; None: the paper's
+    model): ``sensor.robust_k``, by default the 95 % position ellipse (``k = sqrt(-2 ln 0.05)``,
+    2.45), the confidence of arrival within eta that the execution check tests by default
+    (:data:`tmpgen.arguments.PROMISE`): each counted measurement arrives with at least that
+    probability.  The collision constraint's ``safety.k_sigma`` is another promise."""
+    from ..arguments import PROMISE
+    from ..attachments.chance import k_from_probability
+
+    s = scenario.sensor
+    if not s.robust:
+        return None
+    return float(s.robust_k) if s.robust_k is not None else k_from_probability(PROMISE)
+
+
 def belief_model(scenario: Scenario, world: WorldMap) -> BeliefModel:
     """The library's model of this scenario, line of sight from ``world`` (scalar and vectorised)."""
     n = scenario.robot.noise
@@ -95,7 +110,7 @@ def belief_model(scenario: Scenario, world: WorldMap) -> BeliefModel:
             bearing_std=float(np.sqrt(s.Q[1, 1])), line_of_sight=world.line_of_sight,
             line_of_sight_many=line_of_sight_many(world),
             sigma_ref=ref, trace_range=(TRACE_FIT_RANGE[0] * tr, TRACE_FIT_RANGE[1] * tr),
-            robust_k=float(scenario.safety.k_sigma) if s.robust else None,
+            robust_k=sensing_k(scenario),
             occluders=_segments(world) if s.robust else (),
         )
     except AttachmentError as exc:
@@ -297,7 +312,7 @@ def sensing_note(scenario: Scenario, roadmap: Roadmap, tables: dict[tuple[int, i
         return ""
     names = [lm.name for lm in scenario.landmarks]
     top = sorted(best.items(), key=lambda kv: -kv[1][0])[:limit]
-    k = float(scenario.safety.k_sigma)
+    k = float(sensing_k(scenario) or scenario.safety.k_sigma)
     # what the rule asks of the belief there: k sqrt(lambda_max) <= m_pos (and k sigma_bearing <= m_fov)
     parts = [f"{names[i]} from {edge} at ({x:.2f}, {y:.2f}), position margin {m:.3f} m (counts at position "
              f"sigma <= {max(m, 0.0) / k:.3f} m)"
@@ -305,6 +320,6 @@ def sensing_note(scenario: Scenario, roadmap: Roadmap, tables: dict[tuple[int, i
                 if math.isfinite(f) else "")
              for i, (m, f, edge, (x, y)) in top]
     return (f"robust sensing dropped {dropped} of {total} candidate measurements on the roadmap (a measurement "
-            f"counts only where the whole {scenario.safety.k_sigma:g}-sigma region sees it); nearest to counting: "
+            f"counts only where the whole {k:.3g}-sigma region sees it); nearest to counting: "
             + "; ".join(parts))
 

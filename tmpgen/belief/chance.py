@@ -22,6 +22,7 @@ from ..errors import ScenarioError
 from ..scenario.geometry import WorldMap, wall_segments
 from ..roadmap.roadmap import Roadmap
 from ..scenario.scenario import Scenario
+from .belief import sensing_k
 
 __all__ = ["edge_floors", "reference_covariances", "roadmap_chance"]
 
@@ -69,13 +70,14 @@ def roadmap_chance(scenario: Scenario, roadmap: Roadmap, world: WorldMap,
     nz = scenario.robot.noise
     noise = (float(nz.trans), float(nz.drift), float(nz.turn))
     segments = wall_segments(world)
-    key = _cache_key(scenario, roadmap, tables, k, noise, segments)
+    ks = sensing_k(scenario)
+    key = _cache_key(scenario, roadmap, tables, k, noise, segments, ks)
     hit = cache.load("chance", key, _FIELDS)
     if hit is not None:
         return _from_arrays(hit)
     try:
         ct = chance_tables(tables, reference_covariances(scenario, roadmap, tables), segments,
-                           radius=float(scenario.robot.radius), k_sigma=k, noise=noise)
+                           radius=float(scenario.robot.radius), k_sigma=k, noise=noise, sensing_k=ks)
         floors = edge_floors(tables)
         live, _ = live_edges(ct, floors, roadmap.start, S0)
     except AttachmentError as exc:
@@ -90,12 +92,12 @@ _FIELDS = ("keys", "nrows", "rows", "trace_bound", "blocked", "reference", "clea
 
 
 def _cache_key(scenario: Scenario, roadmap: Roadmap, tables: Mapping[tuple[int, int], EdgeBelief], k: float,
-               noise: tuple[float, float, float], segments: np.ndarray) -> str:
+               noise: tuple[float, float, float], segments: np.ndarray, ks: float | None = None) -> str:
     """The content hash :func:`roadmap_chance` caches under (its docstring)."""
     from ..attachments import batch, chance as lib, edges, priors
 
     code = cache.source_digest([__file__, lib.__file__, priors.__file__, edges.__file__, batch.__file__])
-    numbers = repr((k, noise, float(scenario.robot.radius), int(scenario.planning.seed), int(roadmap.start),
+    numbers = repr((k, ks, noise, float(scenario.robot.radius), int(scenario.planning.seed), int(roadmap.start),
                     len(roadmap.nodes), np.__version__))
     return cache.digest("chance-1", code, numbers, np.asarray(scenario.belief.Sigma0, dtype=float).tobytes(),
                         np.ascontiguousarray(segments, dtype=float).tobytes(), edges.tables_digest(tables))

@@ -125,9 +125,13 @@ class Sensor:
     range_std: float
     bearing_std_deg: float
     #: the robust sensing model (docs/attachments.md, "Robust sensing"): a measurement counts in
-    #: the planning belief only where the whole ``safety.k_sigma`` region of the pose measures it;
+    #: the planning belief only where the whole ``robust_k``-sigma region of the pose measures it;
     #: False (the default for now): wherever the nominal pose does (the paper's model)
     robust: bool = False
+    #: the robust model's confidence per counted measurement, as a k of the position ellipse
+    #: (None: the 95 % ellipse, k = 2.45, the eta promise the execution check tests by default;
+    #: ``tmpgen.belief.belief.sensing_k``); ``safety.k_sigma`` is the collision constraint's
+    robust_k: float | None = None
 
     @property
     def fov(self) -> float:
@@ -464,12 +468,19 @@ def _read_robot(r: _Reader, raw: Any) -> Robot:
 
 
 def _read_sensor(r: _Reader, raw: Any) -> Sensor:
-    d = r.mapping(raw, "sensor", allowed={"range", "fov_deg", "range_std", "bearing_std_deg", "robust"})
+    d = r.mapping(raw, "sensor", allowed={"range", "fov_deg", "range_std", "bearing_std_deg", "robust", "robust_k"})
     robust = d.get("robust", False)
     if not isinstance(robust, bool):
         raise r.fail("sensor.robust", f"must be true or false, got {excerpt(robust)}")
+    robust_k = None
+    if d.get("robust_k") is not None:
+        robust_k = r.number(d["robust_k"], "sensor.robust_k", gt=0, le=10)
+        if not robust:
+            raise r.fail("sensor.robust_k", f"is the robust sensing model's confidence and needs sensor.robust: true, "
+                                            f"got robust_k {excerpt(d['robust_k'])} with robust false")
     return Sensor(
         robust=robust,
+        robust_k=robust_k,
         range=r.number(r.required(d, "range", "sensor"), "sensor.range", gt=0),
         fov_deg=r.number(d.get("fov_deg", 360.0), "sensor.fov_deg", gt=0, le=360),
         range_std=r.number(r.required(d, "range_std", "sensor"), "sensor.range_std", ge=SENSOR_STD[0],

@@ -48,8 +48,12 @@ def json_schema() -> dict[str, Any]:
                 "range_std": _num("range noise std [m]", minimum=SENSOR_STD[0], maximum=SENSOR_STD[1]),
                 "bearing_std_deg": _num("bearing noise std [deg]", minimum=SENSOR_STD[0], maximum=SENSOR_STD[1]),
                 "robust": {"type": "boolean", "description": "robust sensing: a measurement counts only where the "
-                           "whole safety.k_sigma region of the pose measures it (default false: the "
+                           "whole robust_k-sigma region of the pose measures it (default false: the "
                            "paper's model, wherever the nominal pose measures it)"},
+                "robust_k": {"type": "number", "exclusiveMinimum": 0, "maximum": 10,
+                             "description": "robust sensing's confidence per counted measurement as a k of the "
+                             "position ellipse (default 2.45: 95 %, the eta promise the execution check "
+                             "tests; needs robust: true)"},
             }, ["range", "range_std", "bearing_std_deg"]),
             "landmarks": {"type": "array", "items": obj(
                 {"name": _IDENT, "x": _num("x [m]"), "y": _num("y [m]")}, ["name", "x", "y"])},
