@@ -86,16 +86,21 @@ lies in the safe space (free space eroded by the robot radius ``r``).
 5. **Margin.**  Distances are reduced by ``margin`` metres (default 1 mm) before anything else,
    which absorbs the rounding of the PDDL's covariance arithmetic and of shapely's predicates.
 6. **Robust sensing** (``docs/attachments.md``, "Robust sensing").  Where the tables count a
-   measurement only on the condition that the ``k``-sigma region of the predicted belief lies in
-   its margins (``batch.robust_choice``), the condition joins the rows: at the step's predicted
-   covariance ``C`` (the step's last checkpoint, before its update), ``k^2 tr(E C) <= m_pos^2``
-   (which implies ``k^2 lambda_max(C_xy) <= m_pos^2``, the rule's position test) and
-   ``k^2 J C J' <= m_fov^2`` for the bearing; both through the tangent of point 3 (``C`` is
-   increasing and concave in the entry covariance along the tables' own trajectory), one group
-   each.  So an entry covariance that meets the rows makes every counted measurement robust: the
-   robust rule applied to the *actual* belief counts at least those (by induction over the steps:
-   its predicted covariance is never larger, so the same margins hold), and its covariance is
-   never larger than the tables' -- the planned belief bounds the validator's.
+   measurement only on the condition that the ``k``-sigma region of the predicted belief passes
+   the rule's tests (``batch.robust_choice``, ``sensing.robust_counts``), the tests join the rows
+   at the step's predicted covariance ``C`` (the step's last checkpoint, before its update), each
+   through the tangent of point 3 (``C`` is increasing and concave in the entry covariance along
+   the tables' own trajectory) and each implying its test: the range, split at the reference into
+   ``u' C u <= (t s_u)^2`` and ``v' C v <= (t s_v)^2`` (``t`` the reference ellipse's scale at the
+   range: then ``(dist + k sqrt(u' C u))^2 + k^2 v' C v <= range^2``); the nearest shadows,
+   ``k^2 n' C n <= d^2``; these rank-one rows join the wall sectors of their direction; the other
+   shadows, ``k^2 tr(E C) <= rest^2`` (implies ``lambda_max``), with the far walls; the bearing,
+   ``k^2 J C J' <= m_fov^2`` (group ``bins + 2``).  ``k`` is the sensing one (``sensing_k``, the
+   tables' ``robust_k``).  So an entry covariance that meets the rows makes every counted
+   measurement robust: the robust rule applied to the *actual* belief counts at least those (by
+   induction over the steps: its predicted covariance is never larger, so the same tests hold),
+   and its covariance is never larger than the tables' -- the planned belief bounds the
+   validator's.
 
 Result per edge: :class:`EdgeChance` -- ``rows`` (m, 6): the condition ``rows @ sym_vec(Sigma) <= 1``
 on the entry covariance (entries ``(s11, s12, s13, s22, s23, s33)``, off-diagonal coefficients

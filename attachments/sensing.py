@@ -5,20 +5,23 @@ inside the field of view (|bearing| <= fov / 2, bearing wrapped to (-pi, pi]) an
 from the robot to the landmark crosses no wall (``line_of_sight``, supplied by the caller so this
 library stays independent of any map format).
 
-**Sensing margins** (:func:`sensing_margins`, the robust sensing model of ``docs/attachments.md``,
-"Robust sensing").  For a measured pair (pose ``p``, landmark ``l``) two numbers say how far the
-pose may move before the measurement is lost:
+**Sensing geometry** (:func:`sensing_geometry`, the robust sensing model of ``docs/attachments.md``,
+"Robust sensing").  For a measured pair (pose ``p``, landmark ``l``) the numbers the robust rule
+(:func:`robust_counts`) tests the belief's ``k``-sigma ellipse against:
 
-* ``m_pos`` [m], a *position* margin: every position ``x`` with ``|x - p| <= m_pos`` is within
-  range of ``l`` and sees it.  ``m_pos = min(r - |l - p|, min_s dist(p, shadow_s))`` where the
-  shadow of a wall segment ``s = [a, b]`` seen from ``l`` is the set of positions whose segment
-  to ``l`` meets ``s``; it is bounded by ``s`` and the two rays ``a + t (a - l)``,
-  ``b + t (b - l)`` (``t >= 0``), so the distance from ``p`` (outside it: ``p`` sees ``l``) to the
-  shadow is the least distance to those three pieces.  Segments that pass within ``1e-9`` m of
-  ``l`` (a landmark on a wall) do not occlude it (the line of sight may touch a wall's surface).
+* the distance ``|l - p|`` and the unit vector ``u`` towards ``l`` (the range);
+* the shadows: the shadow of a wall segment ``s = [a, b]`` seen from ``l`` is the set of positions
+  whose segment to ``l`` meets ``s``; it is bounded by ``s`` and the two rays ``a + t (a - l)``,
+  ``b + t (b - l)`` (``t >= 0``), so it is convex and its nearest point to ``p`` (outside it: ``p``
+  sees ``l``) is the nearest point of those three pieces.  Segments that pass within ``1e-9`` m of
+  ``l`` (a landmark on a wall) do not occlude it (the line of sight may touch a wall's surface);
 * ``m_fov`` [rad], a *bearing* margin: ``fov / 2 - |beta|`` with ``beta`` the bearing of ``l``
   from ``p`` (``inf`` for a 360-degree sensor).  The bearing's linearisation in the pose is the
   second row of the measurement Jacobian ``H`` (``(dy / q, -dx / q, -1)``).
+
+``m_pos`` (:func:`position_margin`, :func:`sensing_margins`), the isotropic *position* margin:
+every position ``x`` with ``|x - p| <= m_pos`` is within range of ``l`` and sees it,
+``m_pos = min(r - |l - p|, min_s dist(p, shadow_s))``.
 """
 
 from __future__ import annotations

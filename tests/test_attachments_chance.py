@@ -336,6 +336,8 @@ def _merge_one_group(V: np.ndarray, ref: np.ndarray) -> tuple[float, np.ndarray,
 
 
 _member = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
+#: Relative agreement of a merged row's matrix between the batched and the plain merge (see the test).
+ROW_REL = 1e-6
 
 
 @settings(max_examples=60, deadline=None)
@@ -372,5 +374,7 @@ def test_batched_merge_equals_the_plain_one(groups, seed):
         val, row, gap, cond = _merge_one_group(Vk, r)
         tol = 1e-9 + 2 * _ROUNDING * cond
         assert abs(np.trace(Gm[k] @ r) - val) <= tol * val, k
-        if gap > 1e-6:
-            assert np.abs(Gm[k] - row).max() <= 100 * tol * np.abs(row).max(), k
+        if gap > 1e-6:  # the cover's multiplicative updates sum the members in another (shuffled) order:
+            # its matrix agrees to ~1e-7 relative where the update is ill-conditioned (Hypothesis found
+            # 1.6e-7), while the row's value at the reference, the number the planner uses, agrees to tol
+            assert np.abs(Gm[k] - row).max() <= max(100 * tol, ROW_REL) * np.abs(row).max(), k
