@@ -28,9 +28,10 @@ def _invoke(*args: str):  # type: ignore[no-untyped-def]
 
 @pytest.fixture(scope="module")
 def lanes(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
-    """``tmpgen solve detour_lanes -o D`` (the defaults: ENHSP, numeric, 200 execution runs)."""
+    """``tmpgen solve detour_lanes -o D --no-robust-replan`` (the defaults otherwise: ENHSP, numeric,
+    200 execution runs): the paper's sensing model's plan, FRAGILE."""
     d = tmp_path_factory.mktemp("lanes") / "D"
-    res = _invoke("solve", "detour_lanes", "-o", str(d))
+    res = _invoke("solve", "detour_lanes", "-o", str(d), "--no-robust-replan")
     return d, res
 
 
@@ -105,6 +106,30 @@ def test_corridor_stays_valid_with_execution(tmp_path):
     assert ex["eta_rate"] is None  # the corridor has no eta: only the collision promise
     assert ex["collision_rate"]["lo"] <= ex["collision_bound"]
     assert "[valid] [executed x200: collisions " in res.output
+
+
+@pytest.mark.slow
+def test_a_fragile_plan_is_replanned_with_robust_sensing(tmp_path):
+    """By default a scenario's FRAGILE plan is planned again with robust sensing on the same roadmap
+    (issue 24, point 1): detour_lanes' spur plan (within eta in about half the runs) gives way to the
+    north loop, VALID and within eta in every one of the 200 runs; the build written is the robust
+    one (names.json's ``sensing``), so ``tmpgen validate D`` checks the same model and agrees."""
+    d = tmp_path / "D"
+    res = _invoke("solve", "detour_lanes", "-o", str(d), "--planner", "exact")
+    assert res.exit_code == 0, res.output
+    data = json.loads((d / "result.json").read_text())
+    assert data["status"] == "solved" and data["validation"]["ok"] is True
+    assert "re-planned with robust sensing" in data["message"] and "was FRAGILE" in data["message"]
+    ex = data["execution"]
+    assert ex["verdict"] == "VALID" and ex["eta_rate"]["lo"] >= 0.95
+    assert ex["executed_trace"]["value"] <= ex["planned_trace"] < 0.2
+    assert "replan" in data["times"]
+    names = json.loads((d / "names.json").read_text())
+    assert names["sensing"]["robust"] is True and names["sensing"]["robust_k"] == pytest.approx(2.4477, abs=1e-4)
+    again = _invoke("validate", str(d))
+    assert again.exit_code == 0, again.output
+    off = _invoke("solve", "detour_lanes", "-o", str(tmp_path / "N"), "--planner", "exact", "--no-robust-replan")
+    assert off.exit_code == 5 and "re-planned" not in off.output
 
 
 # ----------------------------------------------------------------------------- tmpgen validate

@@ -263,6 +263,38 @@ def _validated(result: SolveResult, target: "Compiled | Path", **execution: Any)
                                   fragile=verdict.fragile), verdict
 
 
+def _robust_replan(compiled: "Compiled", nominal: SolveResult, verdict: "Verdict", solve_kw: dict[str, Any],
+                   check_kw: dict[str, Any]) -> "tuple[Compiled, SolveResult, SolveResult, Verdict | None] | str":
+    """The task again with robust sensing (docs/attachments.md, "Robust sensing") on the same roadmap,
+    after the paper's sensing model gave a plan FRAGILE in execution: ``(compiled, planned, result,
+    verdict)`` of the robust task when its plan is VALID (the result's message says what replaced
+    what), else a note of what the robust task gave (the nominal FRAGILE result stands)."""
+    from .belief.belief import sensing_k
+    from .compiler.compiler import compile
+    from dataclasses import replace
+
+    from .solve import solve
+
+    sc = compiled.scenario.with_sensing(robust=True)
+    path = (compiled.names.get("scenario") or {}).get("path")
+    robust = compile(sc, roadmap=compiled.roadmap, options=compiled.options, world=compiled.world,
+                     scenario_path=path)
+    k = sensing_k(sc)
+    planned = solve(robust, **solve_kw)
+    why = next((r for r in verdict.reasons if "execution" in r), verdict.reasons[0] if verdict.reasons else "")
+    if planned.plan is None:
+        return f"robust sensing (k = {k:.3g}) on the same roadmap: {planned.status.value}"
+    result, rv = _validated(planned, robust, **check_kw)
+    if rv is None or not rv.ok:
+        label = rv.label if rv is not None else "not validated"
+        return f"robust sensing (k = {k:.3g}) on the same roadmap: a plan, {label}"
+    cost = nominal.stats.get("cost")
+    was = f" (J {float(cost):.6g})" if isinstance(cost, (int, float)) else ""
+    return robust, planned, replace(result, message=(
+        f"{result.message}; re-planned with robust sensing (sensor.robust, k = {k:.3g}; docs/attachments.md): "
+        f"the paper's sensing model's plan{was} was FRAGILE: {why}")), rv
+
+
 #: How ``safety.risk`` raises the per-pose confidence: ``k_sigma`` in steps of RISK_STEP, at most RISK_K_MAX.
 RISK_STEP: float = 0.5
 RISK_K_MAX: float = 6.0
@@ -306,7 +338,7 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
         densify: int | None = None, anytime: bool = True, chance: bool | None = None, eta: float | None = None,
         k_sigma: float | None = None, execute: bool = True, runs: int = EXECUTE_RUNS, seed: int = EXECUTE_SEED,
         promise: float = PROMISE, progress: Progress | None = None, suggest: int = 0,
-        densify_time: float | None = DENSIFY_SECONDS) -> RunResult:
+        densify_time: float | None = DENSIFY_SECONDS, robust_replan: bool = True) -> RunResult:
     """Build (from a scenario), solve and validate ``source``; see the module docstring.
 
     ``densify``: a pose budget; when the roadmap holds no safe route (the chance constraint's
@@ -320,6 +352,11 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
     ``execute``, ``runs``, ``seed``, ``promise``: the validator's execution check (``tmpgen solve
     --runs N --seed S --promise P``, ``--no-execute``; :func:`tmpgen.check.validate.validate`): a plan valid
     in the model whose ``runs`` simulated executions break its promise is FRAGILE (exit 5).
+    ``robust_replan`` (``tmpgen solve --no-robust-replan`` turns it off): a scenario's FRAGILE
+    plan under the paper's sensing model is planned again with robust sensing on the same roadmap
+    (:func:`_robust_replan`); its plan, when VALID, is the result (the build written is the robust
+    one, names.json's ``sensing`` says so), else the FRAGILE plan stands and the message says what
+    the robust task gave.
 
     A scenario with ``safety.risk`` (and no ``k_sigma`` given here) is solved at its
     ``safety.k_sigma``, then at larger ones (:data:`RISK_STEP` up to :data:`RISK_K_MAX`) while
@@ -350,7 +387,8 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
                         memory_mb=memory_mb, precheck=precheck, ground=ground, validate=validate, delta=delta,
                         dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery,
                         densify=densify, densify_time=densify_time, anytime=anytime, chance=chance, eta=eta, execute=execute, runs=runs,
-                        seed=seed, promise=promise, progress=progress, suggest=suggest)
+                        seed=seed, promise=promise, progress=progress, suggest=suggest,
+                        robust_replan=robust_replan)
             done, tried = None, []
             for k in ladder:
                 done = run(source, **args, k_sigma=k)  # type: ignore[arg-type]
@@ -492,6 +530,21 @@ def run(source: Source, *, output: str | Path | None = None, planner: str = "enh
             else:
                 result = planned.with_validation(True, ["no names.json beside the problem: not a tmpgen build, "
                                                         "not validated"], skipped=True)
+        if (robust_replan and from_scenario and verdict is not None and verdict.fragile and compiled is not None
+                and not compiled.scenario.sensor.robust and not compiled.model.is_tour):
+            note("re-planning with robust sensing")
+            t5 = time.perf_counter()
+            again = _robust_replan(compiled, result, verdict,
+                                   dict(planner=planner, timeout=timeout, params=params, java=java, memory_mb=memory_mb,
+                                        precheck=precheck, ground=ground, anytime=anytime, progress=note),
+                                   dict(execute=execute, runs=runs, seed=seed, promise=promise, progress=note))
+            times = times.plus(replan=time.perf_counter() - t5)
+            if isinstance(again, str):
+                result = replace(result, message=f"{result.message}; {again}")
+            else:
+                compiled, planned, result, verdict = again
+                target = compiled
+                build_files = compiled.files()
         if densified is not None and (densified.added or not densified.goal_safe):  # silent when it had nothing to do
             kept = "" if asked or densified.goal_safe or not densified.added else \
                 " (not kept: solved on the sampled roadmap; --densify N keeps the poses added)"

@@ -32,7 +32,7 @@ def silent(label: str) -> None:
 
 
 #: How the summary line names each stage (the JSON keys are the field names).
-_LABELS = {"prechecks": "pre-checks"}
+_LABELS = {"prechecks": "pre-checks", "replan": "robust re-plan"}
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,7 @@ class StageTimes:
     execute: float | None = None
     relax: float | None = None
     suggest: float | None = None
+    replan: float | None = None
     total: float | None = None
 
     def __post_init__(self) -> None:

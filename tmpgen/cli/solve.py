@@ -68,6 +68,9 @@ def java_option(ctx: click.Context, param: click.Parameter, value: str | None) -
                    "a build directory; 0: never; docs/scenario.md, 'When the roadmap holds no safe route').")
 @click.option("--densify-time", type=click.FloatRange(min=0), default=DENSIFY_SECONDS, show_default=True, metavar="S",
               help="No densify round starts after S seconds of rounds.")
+@click.option("--robust-replan/--no-robust-replan", "robust_replan", default=True, show_default=True,
+              help="A scenario's plan that is FRAGILE when executed is planned again with robust sensing "
+                   "(sensor.robust) on the same roadmap; its plan is returned when VALID (docs/attachments.md).")
 @click.option("--suggest-landmarks", "suggest", type=click.IntRange(min=0), default=0, show_default=True, metavar="N",
               help="After 'no safe plan' under the chance constraint: place up to N landmarks on the walls where "
                    "the safe part of the roadmap stops, verified by the exact planner and the validator "
@@ -97,7 +100,7 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
           battery: str | None, do_precheck: bool, poses: int | None, ground: bool, densify: int | None,
           anytime: bool, pareto: bool, chance: bool | None, eta: float | None, k_sigma: float | None,
           execute: bool, runs: int, seed: int, promise: float, quiet: bool, suggest: int,
-          densify_time: float) -> None:
+          densify_time: float, robust_replan: bool) -> None:
     """Solve SCENARIO.yaml (built first into -o DIR), a build DIR, or DOMAIN.pddl PROBLEM.pddl.
 
     Writes DIR/plan.pddl (actions only, VAL's format) and DIR/result.json; exit code 0 solved
@@ -128,7 +131,8 @@ def solve(ctx: click.Context, inputs: tuple[str, ...], output: Path | None, plan
                    memory_mb=memory_mb, precheck=do_precheck, ground=ground, validate=do_validate, delta=delta,
                    dfactor=dfactor, poses=poses, flavour=flavour, belief=belief, battery=battery, densify=densify,
                    anytime=anytime, chance=chance, eta=eta, k_sigma=k_sigma, execute=execute, runs=runs, seed=seed,
-                   promise=promise, progress=display, suggest=suggest, densify_time=densify_time)
+                   promise=promise, progress=display, suggest=suggest, densify_time=densify_time,
+                   robust_replan=robust_replan)
     if done.compiled is not None and len(inputs) == 1 and is_scenario_path(inputs[0]):
         note = poses_note(done.compiled.scenario.planning.poses, len(done.compiled.roadmap.nodes))
         if note:

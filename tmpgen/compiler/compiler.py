@@ -621,6 +621,8 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
     """names.json: the :class:`~tmpgen.compiler.manifest.Manifest` of this build, as JSON.  The scenario
     path is recorded absolute; ``enhsp_params`` is what ``tmpgen solve`` runs without ``--params``
     (:func:`tmpgen.compiler.params.default_params`)."""
+    from ..belief.belief import sensing_k
+
     p = scenario.planning
     visit_names = {w for w, _ in model.visits}
     return Manifest(
@@ -629,6 +631,7 @@ def build_names(scenario: Scenario, roadmap: Roadmap, model: Model, scenario_pat
         planning={"poses": p.poses, "delta": p.delta, "dfactor": p.dfactor, "horizon": p.horizon,
                   "eta": p.eta, "seed": p.seed, "delta_trans": p.delta_trans},
         safety={"k_sigma": float(scenario.safety.k_sigma)},
+        sensing={"robust": True, "robust_k": sensing_k(scenario)} if scenario.sensor.robust else {},
         options=model.options.to_json(), domain=model.domain_name, problem=f"{model.domain_name}-problem",
         horizon_steps=model.horizon_steps, battery_steps=model.battery_steps, step_bound=model.step_bound,
         enhsp_params=" ".join(default_params(model.options.flavour, p.delta)),

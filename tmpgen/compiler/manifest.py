@@ -39,7 +39,7 @@ FILE_NAME = "names.json"
 PLANNING_KEYS = ("poses", "delta", "dfactor", "horizon", "eta", "seed", "delta_trans")
 _REAPPLIED = PLANNING_KEYS[:6]
 
-_KNOWN = ("format", "scenario", "planning", "safety", "options", "domain", "problem", "horizon_steps", "battery_steps",
+_KNOWN = ("format", "scenario", "planning", "safety", "sensing", "options", "domain", "problem", "horizon_steps", "battery_steps",
           "step_bound", "enhsp_params", "waypoints", "steps", "landmarks", "edges", "chance", "roadmap")
 
 
@@ -97,6 +97,9 @@ class Manifest:
     #: ``{k_sigma}``: the chance constraint's confidence the task was planned at (empty in files
     #: written before it was recorded: then ``chance.k_sigma``, else the scenario's)
     safety: Mapping[str, Any] = field(default_factory=dict)
+    #: ``{robust, robust_k}``: the robust sensing model the task was compiled with (empty: the
+    #: scenario's sensor as its file says; written when robust, e.g. by the robust re-plan)
+    sensing: Mapping[str, Any] = field(default_factory=dict)
     options: Mapping[str, Any] = field(default_factory=dict)
     domain: str | None = None
     problem: str | None = None
@@ -124,6 +127,8 @@ class Manifest:
         out["planning"] = dict(self.planning)
         if self.safety:
             out["safety"] = dict(self.safety)
+        if self.sensing:
+            out["sensing"] = dict(self.sensing)
         out["options"] = dict(self.options)
         for key in ("domain", "problem", "horizon_steps", "battery_steps", "step_bound", "enhsp_params"):
             out[key] = getattr(self, key)
@@ -150,7 +155,7 @@ class Manifest:
         return cls(
             format=data.get("format"), scenario_name=scm.get("name"), scenario_path=scm.get("path"),
             scenario_source=scm.get("source"), planning=_mapping(data.get("planning")),
-            safety=_mapping(data.get("safety")),
+            safety=_mapping(data.get("safety")), sensing=_mapping(data.get("sensing")),
             options=_mapping(data.get("options")), domain=data.get("domain"), problem=data.get("problem"),
             horizon_steps=data.get("horizon_steps"), battery_steps=data.get("battery_steps"),
             step_bound=data.get("step_bound"), enhsp_params=data.get("enhsp_params"), waypoints=wps,
@@ -265,6 +270,9 @@ class Manifest:
         pl = self.planning
         scenario = scenario.with_planning(**{k: pl[k] for k in _REAPPLIED if k in pl})
         scenario = scenario.with_safety(k_sigma=self.k_sigma)
+        if self.sensing.get("robust") is True:
+            k = _opt_float(self.sensing.get("robust_k"))
+            scenario = scenario.with_sensing(robust=True, robust_k=k)
         if "eta" in pl and pl["eta"] is None and scenario.planning.eta is not None:
             raise error(f"{self.where}: planning.eta is null but the scenario sets {scenario.planning.eta}")
         return scenario

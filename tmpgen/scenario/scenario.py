@@ -287,6 +287,20 @@ class Scenario:
         _check_battery_growth(r, self.battery, planning)
         return replace(self, planning=planning)
 
+    def with_sensing(self, robust: bool | None = None, robust_k: float | None = None) -> "Scenario":
+        """A copy with the robust sensing model switched on or off and its ``robust_k`` (``None``
+        ignored), validated as in a file (``tmpgen solve``'s robust re-plan, names.json's
+        ``sensing``)."""
+        if robust is None and robust_k is None:
+            return self
+        s = self.sensor
+        raw: dict[str, Any] = {"range": s.range, "fov_deg": s.fov_deg, "range_std": s.range_std,
+                               "bearing_std_deg": s.bearing_std_deg, "robust": s.robust if robust is None else robust}
+        k = s.robust_k if robust_k is None else robust_k
+        if k is not None and raw["robust"]:
+            raw["robust_k"] = k
+        return replace(self, sensor=_read_sensor(_Reader(self.source), raw))
+
     def with_safety(self, k_sigma: float | None = None) -> "Scenario":
         """A copy with ``safety.k_sigma`` overridden (``None`` ignored), validated as in a file."""
         if k_sigma is None:
