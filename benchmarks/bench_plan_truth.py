@@ -8,6 +8,7 @@ collision rate and the measurements the robust EKF drops on the plan.
     python benchmarks/bench_plan_truth.py --robust              # the same with sensor.robust: true
     python benchmarks/bench_plan_truth.py --random 8 --runs 500 # plus 8 random maps (random_maps.py)
     python benchmarks/bench_plan_truth.py --planner exact       # the exact planner instead of ENHSP
+    python benchmarks/bench_plan_truth.py --replan              # tmpgen solve's default (FRAGILE -> robust)
 
 Each task is solved in a temporary directory (``--keep DIR`` keeps them).  A scenario copy that
 only switches ``sensor.robust`` is written beside it as ``extends:`` of the bundled one.
@@ -34,14 +35,15 @@ def _scenario_file(name: str, folder: Path, robust: bool) -> Path:
     return p
 
 
-def _row(label: str, path: Path, out: Path, runs: int, timeout: float, planner: str = "enhsp") -> str:
+def _row(label: str, path: Path, out: Path, runs: int, timeout: float, planner: str = "enhsp",
+         replan: bool = False) -> str:
     from tmpgen.errors import TmpgenError
     from tmpgen.pipeline import run
     from tmpgen.check.execution import load_execution, simulate_plan
 
     t0 = time.monotonic()
     try:
-        done = run(str(path), output=out, timeout=timeout, planner=planner)
+        done = run(str(path), output=out, timeout=timeout, planner=planner, robust_replan=replan)
     except TmpgenError as exc:
         return f"| {label} | error: {str(exc)[:80]} | | | | | | | |"
     took = time.monotonic() - t0
@@ -68,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="*", default=None, help="bundled scenarios to run (default: the suite)")
     ap.add_argument("--keep", type=Path, default=None)
     ap.add_argument("--planner", default="enhsp", help="enhsp (default) or exact")
+    ap.add_argument("--replan", action="store_true",
+                    help="tmpgen solve's default: a FRAGILE plan is planned again with robust sensing")
     a = ap.parse_args(argv)
     from unified_planning.environment import get_environment
 
@@ -78,17 +82,17 @@ def main(argv: list[str] | None = None) -> int:
 
     work = a.keep if a.keep is not None else Path(tempfile.mkdtemp(prefix="plan-truth-"))
     work.mkdir(parents=True, exist_ok=True)
-    print(f"sensing: {'robust' if a.robust else 'nominal (the paper)'}; planner {a.planner}; {a.runs} executions per plan\n")
+    print(f"sensing: {'robust' if a.robust else 'nominal (the paper)'}; planner {a.planner}{'; FRAGILE re-planned robust' if a.replan else ''}; {a.runs} executions per plan\n")
     print("| task | verdict | solve [s] | planned trace | executed trace | ratio | within eta | collisions | dropped |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in (a.only if a.only is not None else SUITE):
-        print(_row(name, _scenario_file(name, work, a.robust), work / "out" / name, a.runs, a.timeout, a.planner), flush=True)
+        print(_row(name, _scenario_file(name, work, a.robust), work / "out" / name, a.runs, a.timeout, a.planner, a.replan), flush=True)
     for seed in range(a.random):
         doc = random_scenario(seed)
         doc["sensor"]["robust"] = bool(a.robust)
         p = work / f"random-{seed}.yaml"
         p.write_text(yaml.safe_dump(doc, sort_keys=False))
-        print(_row(f"random-{seed}", p, work / "out" / f"random-{seed}", a.runs, a.timeout, a.planner), flush=True)
+        print(_row(f"random-{seed}", p, work / "out" / f"random-{seed}", a.runs, a.timeout, a.planner, a.replan), flush=True)
     return 0
 
 
