@@ -169,8 +169,10 @@ def anytime_solve(compiled: Any, run: RunOnce, *, timeout: float | None, guide: 
     rest = left()
     first = max(lower, known) if known is not None and math.isfinite(known) else lower
     res, r = one(first * (1.0 + tol) if first > 0 else None,
-                 # at least min_round (ENHSP's start-up) when the budget has it; never past the budget
-                 None if rest is None else min(rest, max(float(ANYTIME["min_round"]), rest * float(ANYTIME["first_share"]))))
+                 # at least min_round (ENHSP's start-up) when the budget has it; never past the budget (what
+                 # the guide took may have spent it: then ENHSP gets 10 ms and says "timeout" as ever)
+                 None if rest is None else max(0.01, min(rest, max(float(ANYTIME["min_round"]),
+                                                                    rest * float(ANYTIME["first_share"])))))
     if r.cost is not None:
         best, best_cost = res, r.cost
     elif res.status is Status.UNSOLVABLE and r.bound is not None:
