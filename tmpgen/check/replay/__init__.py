@@ -54,8 +54,8 @@ import numpy as np
 from numpy.polynomial import Polynomial
 from unified_planning.model.operators import OperatorKind
 
-from ..errors import ValidationError
-from ..plan import Plan, PlanStep
+from ...errors import ValidationError
+from ...plan import Plan, PlanStep
 
 __all__ = [
     "Failure",
@@ -233,9 +233,9 @@ def load_pddl_text(domain: str, problem: str, *, source: str = "pddl"):
 
 def load_pddl(domain_path: str | Path, problem_path: str | Path):
     """Read a domain and a problem file; see :func:`load_pddl_text`."""
-    from ..errors import InputFileError
-    from ..fileio import read_text
-    from ..limits import PDDL_BYTES
+    from ...errors import InputFileError
+    from ...fileio import read_text
+    from ...limits import PDDL_BYTES
 
     paths = [Path(domain_path), Path(problem_path)]
     for p in paths:
