@@ -14,7 +14,7 @@ instead prints the unified-planning side at growing roadmaps (``DxF``: Delta x d
 default poses; ``pN``: N poses): edges, initial values set, the time of ``Compiled.problem``
 (tmpgen.compiler.compiler.build_up_problem, in a fresh UP environment so no node is reused), with
 ``--reference`` also UP's public ``set_initial_value`` per value (the reference build), and the
-validator's model of the problem (tmpgen.check.replay._Model) for the numeric and PDDL+ flavours.
+validator's model of the problem (tmpgen.check.replay.grounding._Model) for the numeric and PDDL+ flavours.
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def up_build_rows(scenario: str, size: str, reference: bool, repeat: int = 3) ->
 
     from tmpgen.compiler.compiler import _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema
     from tmpgen.compiler.encoding import CompileOptions
-    from tmpgen.check.replay import _Model
+    from tmpgen.check.replay.grounding import _Model
     from tmpgen.scenario.scenario import load_scenario
 
     get_environment()  # UP's global environment imports its engines (~0.7 s), once per process: not timed

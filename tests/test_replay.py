@@ -336,7 +336,7 @@ GEN_PROBLEM = """
 
 
 def _ground(problem):
-    from tmpgen.check.replay import _Model
+    from tmpgen.check.replay.grounding import _Model
     m = _Model(problem)
     return [[(o.name, o.pre, o.rates, o.reads, o.effects) for o in group] for group in (m.events, m.processes)]
 
@@ -358,7 +358,7 @@ def _gen_problems():
 def test_static_generators_ground_what_plain_enumeration_grounds(i, monkeypatch) -> None:
     """Trying only the objects that make a static atom (``(link ?a ?b)``, ``(step_of ?f ?t ?k)``)
     true grounds the same events and processes, in the same order, as trying every object."""
-    import tmpgen.check.replay as R
+    import tmpgen.check.replay.grounding as R
     problem = list(_gen_problems())[i]
     calls: list[int] = []
     enumerate_ = R._Grounder._enumerate
