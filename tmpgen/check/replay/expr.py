@@ -4,10 +4,10 @@ A ground expression is a small tuple: ``("c", v)`` a constant, ``("f", key)`` a 
 ``(name, (arg, ...))``), ``(op, a, b, ...)`` an operator over ground expressions.  Reading a
 fluent without a value raises :class:`_Undefined`.
 
-* **Comparisons at a time point** use a relative tolerance of ``1e-9``: ``a <= b`` holds if
-  ``a <= b + eps``, ``a < b`` only if ``a < b - eps``, ``a = b`` if ``|a - b| <= eps``, with
-  ``eps = 1e-9 * max(1, |a|, |b|)``, so a value reached by a floating-point root counts as
-  reached and a strict comparison is false at its root.
+* **Comparisons at a time point** use VAL's absolute tolerance :data:`VAL_POINT_TOL` (1e-4),
+  lenient in the operator's direction: ``a <= b`` and ``a < b`` hold when ``a - b`` is at most
+  (below) the tolerance, ``a = b`` when ``|a - b|`` is below it (docs/validate.md), so a value
+  reached by a floating-point root counts as reached, as VAL counts it.
 """
 
 from __future__ import annotations
