@@ -49,7 +49,7 @@ def _row(label: str, path: Path, out: Path, runs: int, timeout: float, planner: 
     took = time.monotonic() - t0
     verdict = done.result.status.value
     if done.verdict is not None:
-        verdict = "VALID" if done.verdict.ok else ("FLAWED" if done.verdict.flawed else "INVALID")
+        verdict = done.verdict.label  # VALID, FRAGILE, FLAWED or INVALID
     if done.exit_code not in (0, 4):
         return f"| {label} | {verdict} (exit {done.exit_code}) | {took:.1f} | | | | | | |"
     ex = load_execution(out)
