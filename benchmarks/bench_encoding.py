@@ -12,7 +12,7 @@ plan's path (replayed with tmpgen.belief.belief.path_belief).  Wall times depend
 
 instead prints the unified-planning side at growing roadmaps (``DxF``: Delta x dFactor at the
 default poses; ``pN``: N poses): edges, initial values set, the time of ``Compiled.problem``
-(tmpgen.compiler.compiler.build_up_problem, in a fresh UP environment so no node is reused), with
+(tmpgen.compiler.up_problem.build_up_problem, in a fresh UP environment so no node is reused), with
 ``--reference`` also UP's public ``set_initial_value`` per value (the reference build), and the
 validator's model of the problem (tmpgen.check.replay._Model) for the numeric and PDDL+ flavours.
 """
@@ -108,7 +108,8 @@ def up_build_rows(scenario: str, size: str, reference: bool, repeat: int = 3) ->
     """Per flavour: edges, initial values, UP build time (fast, and reference), replay model time."""
     from unified_planning.environment import Environment, get_environment
 
-    from tmpgen.compiler.compiler import _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema
+    from tmpgen.compiler.compiler import build_up_problem, compile, domain_schema, problem_schema
+    from tmpgen.compiler.up_problem import _build_up_problem_reference
     from tmpgen.compiler.encoding import CompileOptions
     from tmpgen.check.replay import _Model
     from tmpgen.scenario.scenario import load_scenario

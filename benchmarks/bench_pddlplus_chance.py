@@ -1,5 +1,5 @@
 """ENHSP on the PDDL+ flavour with the collision chance constraint (its rows staged,
-``tmpgen.compiler.compiler._chance_staged``): the corridor's Table I grid, end to end.
+``tmpgen.compiler.schema._chance_staged``): the corridor's Table I grid, end to end.
 
     python benchmarks/bench_pddlplus_chance.py [--scenario corridor] [--cells all | DxF,DxF...]
         [--belief covariance] [--poses N] [--timeout 300] [--exact] [--no-chance]

@@ -26,14 +26,13 @@ from unified_planning.exceptions import UPTypeError
 from golden_text import difference
 from tmpgen.belief.belief import path_belief
 from tmpgen.cli import cli
-from tmpgen.compiler.compiler import (
-    Compiled, TmpgenProblem, _build_up_problem_reference, build_up_problem, compile, domain_schema, problem_schema,
-    task_goal,
-)
+from tmpgen.compiler.compiler import Compiled, TmpgenProblem, build_up_problem, compile, domain_schema, problem_schema
 from tmpgen.compiler.encoding import (
     ARRIVAL_SLACK_TIME, FINISH, Add, Assign, Atom, Cmp, CompileOptions, Del, Not, Rate, Ref, Transition,
     arrival_threshold, evaluate, format_number,
 )
+from tmpgen.compiler.schema import task_goal
+from tmpgen.compiler.up_problem import _build_up_problem_reference
 from tmpgen.errors import CompileError
 from tmpgen.scenario.geometry import build_world
 from tmpgen.roadmap.roadmap import Roadmap
@@ -520,12 +519,12 @@ def test_fast_up_problem_leaves_ill_typed_values_to_up(bad):
 def test_fast_up_problem_falls_back_to_the_public_path_when_up_differs(monkeypatch):
     """Another unified-planning whose nodes the fast path does not reproduce: a warning, and the
     public path's problem (the same as the reference build)."""
-    import tmpgen.compiler.compiler as compiler_mod
+    import tmpgen.compiler.up_problem as up_problem_mod
 
     def mismatch(self, *args):
-        raise compiler_mod._FastPathMismatch("tmpgen.compiler.compiler: the fast UP initial-state path does not match")
+        raise up_problem_mod._FastPathMismatch("tmpgen.compiler.compiler: the fast UP initial-state path does not match")
 
-    monkeypatch.setattr(compiler_mod._UpBuilder, "_check_fast", mismatch)
+    monkeypatch.setattr(up_problem_mod._UpBuilder, "_check_fast", mismatch)
     c = build(CompileOptions(flavour="numeric"), path=TINY_BATTERY, eta=0.5)
     ds, ps = domain_schema(c.model), problem_schema(c.model)
     env = Environment()

@@ -73,7 +73,7 @@ def test_goto_precondition_equals_the_rows(options):
 
 @pytest.mark.parametrize("belief", ["covariance", "trace"])
 def test_pddlplus_staged_rows_are_written_by_goto_only(belief):
-    """The argument of :func:`tmpgen.compiler.compiler._chance_staged` rests on it: only goto_waypoint writes
+    """The argument of :func:`tmpgen.compiler.schema._chance_staged` rests on it: only goto_waypoint writes
     the xchR, nothing but reached reads them, and no goto starts while (moving)."""
     c = build(CompileOptions(flavour="pddl+", belief=belief), eta=0.5, chance=True)
     ds = domain_schema(c.model)

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from tmpgen.compiler.compiler import Compiled, compile, portable_belief_error
+from tmpgen.compiler.compiler import Compiled, compile
 from tmpgen.compiler.encoding import PORTABLE_DIGITS, CompileOptions
+from tmpgen.compiler.portable import portable_belief_error
 from tmpgen.errors import PlannerError
 from tmpgen.plan import Plan
 from tmpgen.scenario.scenario import load_scenario, resolve_scenario_path

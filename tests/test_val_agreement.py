@@ -95,7 +95,7 @@ CATALOGUE = {(k, "valid"): (True, None) for k in OPTIONS}
 CATALOGUE |= {(k, "waiting"): (True, None) for k in PDDLPLUS}
 CATALOGUE |= {(k, "goal-late"): (False, "goal") for k in OPTIONS}
 CATALOGUE |= {(k, "early"): (False, "precondition") for k in PDDLPLUS}
-# the staged rows (tmpgen.compiler.compiler._chance_staged): reached never fires, finish finds no (robot_at g)
+# the staged rows (tmpgen.compiler.schema._chance_staged): reached never fires, finish finds no (robot_at g)
 CATALOGUE |= {(k, "unsafe"): (False, "precondition") for k in ("cov-chance", "trace-chance")}
 
 
@@ -281,7 +281,7 @@ def test_enhsp_plans_are_val_valid(tmp_path: Path, key: str) -> None:
 def _unstaged(c: Compiled) -> tuple[str, str]:
     """``c``'s PDDL+ files with each staged row ``(assign (xchR) <row>)`` moved back into
     goto_waypoint's precondition as ``(<= <row> 1)`` and the ``xchR`` gone: the task
-    :func:`tmpgen.compiler.compiler._chance_staged` argues it equals."""
+    :func:`tmpgen.compiler.schema._chance_staged` argues it equals."""
     from tmpgen.compiler.compiler import domain_schema, problem_schema, render
     from tmpgen.compiler.encoding import Assign, Cmp, Num, Op
 

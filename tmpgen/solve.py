@@ -509,7 +509,7 @@ def _planned(inputs: _Inputs, planner: str, timeout: float | None, params: str |
     if anytime and params is None and ground and _guidable(inputs):
         return _best_of(_enhsp_anytime(inputs, engine_params, timeout, through_up, m, java_path, known, note), found,
                         inputs)
-    # PDDL+ carries the rows staged (tmpgen.compiler.compiler._chance_staged) and so does the numeric ground
+    # PDDL+ carries the rows staged (tmpgen.compiler.schema._chance_staged) and so does the numeric ground
     # form (tmpgen.compiler.grounding): ENHSP grounds them about as fast as none, one run on the full task;
     # lifted numeric files (ground=False) get them lazily
     if (model is not None and model.chance and model.options.belief == "covariance"

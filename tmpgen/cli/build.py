@@ -92,7 +92,7 @@ def build(scenario: str, output: str, roadmap_path: str | None, delta: float | N
                + ("" if m.k_sigma is None else f"; chance constraint k = {m.k_sigma:g}, {m.chance_dropped} edges "
                   "dropped (no reachable belief keeps their ellipses in the safe space)"))
     if portable:
-        from ..compiler.compiler import portable_belief_error
+        from ..compiler.portable import portable_belief_error
         from ..compiler.encoding import PORTABLE_DIGITS
 
         err = portable_belief_error(compiled)

@@ -5,7 +5,7 @@ numbers and small expression trees:
 
 * :class:`Expr` trees (``Num``, ``Ref``, ``Op``) render to PDDL (:func:`to_pddl`), evaluate
   numerically (:func:`evaluate`) and convert to unified-planning expressions (in
-  ``tmpgen.compiler.compiler``), so the files, the UP problem and the tests share one source of truth.
+  ``tmpgen.compiler.up_problem``), so the files, the UP problem and the tests share one source of truth.
 * Belief maps are *linear-fractional* (Riccati / Hamiltonian form): a 6x6 matrix
   ``H = [[A, B], [C, D]]`` (3x3 blocks) maps a covariance to ``Sigma' = (A Sigma + B)(C Sigma + D)^-1``.
   EKF predict ``Sigma' = F Sigma F^T + R`` is ``A = F, B = R F^-T, C = 0, D = F^-T``; the update in
@@ -723,7 +723,7 @@ def battery_edge_effect(k: float, c0: float, duration: float) -> tuple[float, fl
 
 # --------------------------------------------------------------------------- PDDL schema
 # A tiny model of conditions, effects and transitions, shared by the PDDL renderer and the UP builder
-# (tmpgen.compiler.compiler), so the files and the UP problem cannot drift apart.
+# (tmpgen.compiler.render, tmpgen.compiler.up_problem), so the files and the UP problem cannot drift apart.
 
 
 @dataclass(frozen=True)

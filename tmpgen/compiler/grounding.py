@@ -48,11 +48,12 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from .compiler import domain_schema, problem_schema, render
 from .encoding import (
     COV_FLUENTS, LFT_NAMES, Add, Assign, Atom, Cmp, Del, DomainSchema, Expr, Model, Not, Num, Op,
     ProblemSchema, Ref, Signature, Transition, chance_names, chance_stage_name, chance_value, lft_effect_exprs, simplify,
 )
+from .render import render
+from .schema import domain_schema, problem_schema
 from ..errors import CompileError
 from ..plan import GOTO
 

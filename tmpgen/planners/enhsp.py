@@ -169,7 +169,8 @@ class TmpgenEnhspEngine(ENHSPEngine):
             if "domain_text" in info and "problem_text" in info:
                 return info["domain_text"], info["problem_text"], None
             if model is not None:
-                from ..compiler.compiler import domain_schema, problem_schema, render
+                from ..compiler.render import render
+                from ..compiler.schema import domain_schema, problem_schema
 
                 return (*render(domain_schema(model), problem_schema(model), model), None)
         return None

@@ -334,7 +334,7 @@ def guided_task(model: Model, guide: Guide, *, j_bound: float | None = None,
                 blind: bool = True, grid: float = 0.0) -> tuple[GroundTask, int]:
     """:func:`guided_schemas` rendered by the compiler's templates: the ground task and the number
     of roadmap edges it keeps."""
-    from ..compiler.compiler import render
+    from ..compiler.render import render
 
     gds, gps, back, kept = guided_schemas(model, guide, j_bound=j_bound, blind=blind, grid=grid)
     domain, problem = render(gds, gps, model, form="ground (ENHSP), guided")

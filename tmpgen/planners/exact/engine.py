@@ -65,7 +65,7 @@ def solve_problem(problem: Any, *, trace_weight: float | None = None, timing: st
     roadmap x visited sets; ``epsilon`` does not apply).  The cost is the paper's ``distance + w tr(Sigma_goal)`` with ``w = options.trace_weight``
     (``CompileOptions.trace_weight``) unless ``trace_weight`` is given.  The files' own metric
     ``total-cost`` is the distance alone (ENHSP crashes on trace-dependent metrics, see
-    ``tmpgen.compiler.compiler._cost_effect``), i.e. ``trace_weight=0``.  The compiled numbers carry the
+    ``tmpgen.compiler.schema._cost_effect``), i.e. ``trace_weight=0``.  The compiled numbers carry the
     task's edges and their collision chance rows, so the search answers the compiled task.
     ``epsilon``, ``exact_labels``: see :func:`~tmpgen.planners.exact.astar.search` (default: optimal).
     """

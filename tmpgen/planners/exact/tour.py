@@ -392,7 +392,7 @@ def tour_of(base: ExactProblem, model: object) -> TourProblem:
     """The :class:`TourProblem` of a compiled tour on ``base`` (the compiled task's edges, chance
     rows, horizon and battery, :func:`.build.compiled_problem` or :func:`.build.problem_from_tables`):
     the numbers model's visits with their etas, its end (None: anywhere) and the end's eta (the
-    model's ``eta``, the goal condition ``trace < eta`` of :func:`tmpgen.compiler.compiler.task_goal`)."""
+    model's ``eta``, the goal condition ``trace < eta`` of :func:`tmpgen.compiler.schema.task_goal`)."""
     visits = getattr(model, "visits", ())
     if not visits:
         raise PlannerError("tour: the compiled task has no visits")
