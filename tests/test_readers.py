@@ -30,7 +30,8 @@ from tmpgen.fileio import read_input, read_json
 from tmpgen.scenario.geometry import _read_pgm, _read_raster, read_image
 from tmpgen.names import Name, check_unique
 from tmpgen.roadmap.roadmap import Roadmap
-from tmpgen.scenario.scenario import load_scenario, load_yaml
+from tmpgen.scenario.scenario import load_scenario
+from tmpgen.scenario.yamlfile import load_yaml
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

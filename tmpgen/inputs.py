@@ -39,7 +39,7 @@ def resolve_inside(value: str, folder: str | Path, *, root: str | Path | None = 
       resolved (``os.path.realpath``), must lie inside ``root`` (itself resolved the same way),
       else :class:`~tmpgen.errors.InputFileError`.
     * An absolute path is refused.
-    * ``bundled`` (name -> file, e.g. :func:`tmpgen.scenario.scenario.bundled_scenarios`): a bare name
+    * ``bundled`` (name -> file, e.g. :func:`tmpgen.scenario.resolve.bundled_scenarios`): a bare name
       without a suffix or a separator that is not a file in the folder means the bundled file.
 
     ``what`` names the root in messages.  The path need not exist (the reader reports a missing file with the file and field it came

@@ -98,7 +98,8 @@ def _compile_scenario(scenario: "Scenario | str | Path", *, delta: float | None,
                       battery: str | None, chance: bool | None = None, eta: float | None = None,
                       k_sigma: float | None = None) -> "Compiled":
     from .compiler.compiler import CompileOptions, compile
-    from .scenario.scenario import Scenario, load_scenario, resolve_scenario_path
+    from .scenario.resolve import resolve_scenario_path
+    from .scenario.scenario import Scenario, load_scenario
 
     path = None
     if not isinstance(scenario, Scenario):
@@ -270,7 +271,8 @@ RISK_K_MAX: float = 6.0
 
 def _risk_ladder(source: object) -> list[float]:
     """The confidences a scenario with ``safety.risk`` is tried at (empty: no risk, or not a scenario)."""
-    from .scenario.scenario import Scenario, load_scenario, resolve_scenario_path
+    from .scenario.resolve import resolve_scenario_path
+    from .scenario.scenario import Scenario, load_scenario
 
     if isinstance(source, Scenario):
         sc = source
@@ -285,7 +287,8 @@ def _risk_ladder(source: object) -> list[float]:
 
 
 def _risk_of(source: object) -> float | None:
-    from .scenario.scenario import Scenario, load_scenario, resolve_scenario_path
+    from .scenario.resolve import resolve_scenario_path
+    from .scenario.scenario import Scenario, load_scenario
 
     sc = source if isinstance(source, Scenario) else load_scenario(resolve_scenario_path(source))  # type: ignore[arg-type]
     return sc.safety.risk

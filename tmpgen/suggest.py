@@ -157,7 +157,7 @@ def _frontier(compiled: "Compiled", safe: dict[str, Any]) -> SuggestedLandmark |
 
 def _augmented(compiled: "Compiled", placed: list[SuggestedLandmark]) -> "Compiled":
     from .compiler.compiler import compile as compile_task
-    from .scenario.scenario import Landmark
+    from .scenario.types import Landmark
 
     sc = compiled.scenario
     extra = tuple(Landmark(lm.name, lm.x, lm.y) for lm in placed)  # type: ignore[arg-type]

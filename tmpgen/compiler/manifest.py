@@ -234,7 +234,7 @@ class Manifest:
     def scenario_file(self, *, error: type[TmpgenError] = TmpgenError) -> Path:
         """The scenario file the build came from: ``scenario.path`` as recorded (absolute), else
         relative to the build directory, else the bundled scenario of the same stem."""
-        from ..scenario.scenario import bundled_scenarios
+        from ..scenario.resolve import bundled_scenarios
 
         self.check_format(error)
         if not self.scenario_path:

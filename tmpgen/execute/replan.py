@@ -155,7 +155,7 @@ class _Planner:
         from ..errors import TmpgenError
         from ..planners.exact import exact_plan
         from ..check.planned import path_nodes
-        from ..scenario.scenario import Belief
+        from ..scenario.types import Belief
         from ..solve import solve
 
         t0 = time.monotonic()

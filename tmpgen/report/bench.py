@@ -262,7 +262,8 @@ def ground_sizes(stdout: str) -> dict[str, int]:
 
 
 def _scenario(case: Case) -> Any:
-    from ..scenario.scenario import load_scenario, resolve_scenario_path
+    from ..scenario.resolve import resolve_scenario_path
+    from ..scenario.scenario import load_scenario
 
     sc = load_scenario(resolve_scenario_path(case.scenario))
     return sc.with_planning(delta=case.delta, dfactor=case.dfactor, poses=case.poses)
@@ -273,7 +274,7 @@ def _build(case: Case, workdir: str) -> Any:
     time is a first build's, whatever ran before."""
     from ..cache import disabled
     from ..compiler.compiler import CompileOptions, compile
-    from ..scenario.scenario import resolve_scenario_path
+    from ..scenario.resolve import resolve_scenario_path
 
     with disabled():
         compiled = compile(_scenario(case), options=CompileOptions(flavour=case.flavour, belief=case.belief,
@@ -408,7 +409,8 @@ def battery_precheck(scenario_name: str) -> Precheck:
     from ..scenario.geometry import build_world
     from ..check.precheck import battery_precheck as precheck
     from ..roadmap.sampling import sample_roadmap
-    from ..scenario.scenario import load_scenario, resolve_scenario_path
+    from ..scenario.resolve import resolve_scenario_path
+    from ..scenario.scenario import load_scenario
 
     t0 = time.perf_counter()
     sc = load_scenario(resolve_scenario_path(scenario_name))

@@ -190,7 +190,7 @@ def _grid_path(source: str, where: str, name: str, base_dir: Path) -> Path:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep file (the scenario reader's strict YAML: duplicate keys refused)."""
     from ..errors import ScenarioError
-    from ..scenario.scenario import _read_yaml
+    from ..scenario.yamlfile import _read_yaml
 
     p = Path(path)
     try:
@@ -212,7 +212,7 @@ def grid_scenario_path(name: str, base_dir: Path) -> Path:
     The one place a sweep turns a grid value into a file.
     """
     from ..inputs import resolve_inside
-    from ..scenario.scenario import bundled_scenarios
+    from ..scenario.resolve import bundled_scenarios
 
     return resolve_inside(name, base_dir, bundled=bundled_scenarios(), what="the sweep file's folder")
 
@@ -221,7 +221,7 @@ def _api_path(name: str, base_dir: Path) -> Path:
     """A scenario named through the Python API (a :class:`SweepSpec` or :class:`Cell` made by
     hand, not read from a sweep file): the caller's own choice, so no path policy -- relative to
     ``base_dir``, or a bundled name."""
-    from ..scenario.scenario import bundled_scenarios
+    from ..scenario.resolve import bundled_scenarios
 
     p = Path(name)
     local = p if p.is_absolute() else base_dir / p

@@ -1,6 +1,6 @@
 """The map as shapely geometry: free space, clearance, collision checks and line of sight.
 
-:class:`WorldMap` is built once from a :class:`~tmpgen.scenario.scenario.MapSpec`:
+:class:`WorldMap` is built once from a :class:`~tmpgen.scenario.types.MapSpec`:
 
 * ``free`` -- the free space (boundary minus obstacles), a (Multi)Polygon;
 * ``safe`` -- where the robot's centre may be: ``free`` eroded by the robot radius, so a pose is
@@ -29,7 +29,8 @@ from ..errors import ValidationError
 
 
 if TYPE_CHECKING:  # only for annotations: geometry never imports scenario (scenario imports geometry)
-    from .scenario import MapSpec, RosMap, Scenario
+    from .scenario import Scenario
+    from .types import MapSpec, RosMap
 
 
 @dataclass(frozen=True, eq=False)

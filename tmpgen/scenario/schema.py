@@ -1,11 +1,11 @@
-"""JSON Schema of scenario files (kept beside ``tmpgen.scenario.scenario``; see ``docs/scenario.md``)."""
+"""JSON Schema of scenario files (kept beside ``tmpgen.scenario.reader``, whose bounds it uses; see ``docs/scenario.md``)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from ..limits import VISITS
-from .scenario import K_SIGMA_MAX, NOISE_MAX, SENSOR_STD
+from .reader import K_SIGMA_MAX, NOISE_MAX, SENSOR_STD
 
 
 def _num(desc: str, **kw: Any) -> dict[str, Any]:

@@ -20,7 +20,7 @@ from ...plan import GOTO, Plan
 from ..status import Status
 
 if TYPE_CHECKING:
-    from ...scenario.scenario import Battery
+    from ...scenario.types import Battery
 
 ACTION = GOTO  # the plan's moving action (tmpgen.plan.GOTO)
 
