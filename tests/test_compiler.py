@@ -522,7 +522,7 @@ def test_fast_up_problem_falls_back_to_the_public_path_when_up_differs(monkeypat
     import tmpgen.compiler.up_problem as up_problem_mod
 
     def mismatch(self, *args):
-        raise up_problem_mod._FastPathMismatch("tmpgen.compiler.compiler: the fast UP initial-state path does not match")
+        raise up_problem_mod._FastPathMismatch("tmpgen.compiler.up_problem: the fast UP initial-state path does not match")
 
     monkeypatch.setattr(up_problem_mod._UpBuilder, "_check_fast", mismatch)
     c = build(CompileOptions(flavour="numeric"), path=TINY_BATTERY, eta=0.5)

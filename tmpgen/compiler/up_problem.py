@@ -214,7 +214,7 @@ class _UpBuilder:
         same = self.ref(r, {}) is fe and (v is True or self.em.Real(self.rational(v)) is ve)
         if not (same and self.problem.initial_value(fe) is ve and fe.type == self.fluents[r.name].type
                 and fe.type.is_compatible(ve.type)):
-            raise _FastPathMismatch("tmpgen.compiler.compiler: the fast UP initial-state path does not match this "
+            raise _FastPathMismatch("tmpgen.compiler.up_problem: the fast UP initial-state path does not match this "
                                     "unified-planning's public API (see _UpBuilder); using the public path")
 
 
