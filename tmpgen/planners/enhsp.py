@@ -17,6 +17,7 @@ unified-planning as ``tmpgen-enhsp`` (:func:`register_engines`).  Its hooks:
 
 The text is data of the call: it rides on the problem given to ``solve``, never on the engine
 (``use_pddl`` sets it for the next call only).  ``OneshotPlanner(name='enhsp')`` stays usable.
+:func:`register_engines` also registers ``tmpgen-exact`` and the plan validator ``tmpgen-validator``.
 """
 
 from __future__ import annotations
@@ -271,9 +272,15 @@ def _read_output(path: str) -> str | None:
         raise PlannerError(f"ENHSP's {os.path.basename(path)}: {exc}") from None
 
 
+#: ``tmpgen-validator`` (:mod:`tmpgen.check.engine`): named here, imported by unified-planning's
+#: factory when registered, so this stage imports nothing of the check stage above it.
+VALIDATOR = ("tmpgen-validator", "tmpgen.check.engine", "ValidatorEngine")
+
+
 def register_engines(env: Any = None) -> None:
-    """Register ``tmpgen-enhsp`` and ``tmpgen-exact`` with unified-planning's factory; idempotent,
-    no effect at import time."""
+    """Register ``tmpgen-enhsp``, ``tmpgen-exact`` (planners) and ``tmpgen-validator`` (plan
+    validator, :data:`VALIDATOR`) with unified-planning's factory; idempotent, no effect at import
+    time."""
     import unified_planning.environment as upe
 
     from .exact.engine import register_engine as register_exact
@@ -282,3 +289,5 @@ def register_engines(env: Any = None) -> None:
     if ENGINE_NAME not in factory.engines:
         factory.add_engine(ENGINE_NAME, __name__, "TmpgenEnhspEngine")
     register_exact(env)
+    if VALIDATOR[0] not in factory.engines:
+        factory.add_engine(*VALIDATOR)
