@@ -108,3 +108,22 @@ def test_a_problem_with_only_names_json_is_recompiled(solved) -> None:
     names["scenario"] = {**names["scenario"], "path": None, "source": None}
     with pytest.raises(NotATmpgenTask, match="tmpgen-validator: .*scenario"):
         _validate(TmpgenProblem("no-path", {"names": names}), plan)
+
+
+
+def test_a_plan_that_is_no_path_of_the_task_is_invalid_with_validates_message(solved) -> None:
+    """validate() raises ValidationError for a plan that is no path of the task (a waypoint not in
+    its roadmap: here an object of another task): the engine answers INVALID with that message."""
+    from unified_planning.model import Object
+
+    compiled, plan = solved
+    problem = compiled.up_problem
+    s = problem.object("s")
+    stranger = upp.ActionInstance(problem.action("goto_waypoint"), (s, Object("wp99", s.type)))
+    broken = (upp.SequentialPlan([stranger]) if isinstance(plan, upp.SequentialPlan)
+              else upp.TimeTriggeredPlan([(0, stranger, None)]))
+    with pytest.raises(ValidationError, match="'wp99' is not a waypoint of the roadmap") as exc:
+        tmpgen.validate(compiled, from_up_plan(broken, timed=compiled.options.flavour == "pddl+"))
+    res = _validate(problem, broken)
+    assert res.status is VRS.INVALID and res.metrics == {"verdict": "INVALID"}
+    assert [m.message for m in res.log_messages] == [str(exc.value)]
