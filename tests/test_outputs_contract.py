@@ -215,7 +215,8 @@ def test_simulate_holds_the_directory_and_records_its_plan(solved: Path, tmp_pat
 
     d = _copy(solved, tmp_path)
     proc = subprocess.Popen([sys.executable, "-c", "from tmpgen.cli import main; main()", "simulate", str(d),
-                             "--runs", "50000", "--no-plot"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--runs", "50000", "--no-plot"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # not the checkout's root: it would import the source tree, not the install
     try:
         end = time.monotonic() + 120
         while not _locked(d) and proc.poll() is None and time.monotonic() < end:

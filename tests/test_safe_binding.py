@@ -81,6 +81,12 @@ def _labels(p, k: int, rng: np.random.Generator):
     return out
 
 
+#: (node, belief) pairs each example of the shortest-safe-finish oracle checks (each a search):
+#: the example's cost is bounded by the count, not by the clock.
+FINISH_CHECKS = 8
+
+
+@pytest.mark.slow  # about a minute: one exact search per checked (node, belief) pair
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000))
 def test_safe_bound_below_the_shortest_safe_finish(seed: int) -> None:
@@ -93,19 +99,18 @@ def test_safe_bound_below_the_shortest_safe_finish(seed: int) -> None:
     bs = BlindSafe(n, p.start, p.goal, p.sigma0, p.transitions)
     if not bs.enabled:
         return
-    for v, Ss in sorted(_labels(p, 12, np.random.default_rng(seed)).items()):
-        if v == p.goal:
+    pairs = [(v, S) for v, Ss in sorted(_labels(p, 12, np.random.default_rng(seed)).items()) if v != p.goal
+             for S in Ss[:2]][:FINISH_CHECKS]
+    for v, S in pairs:
+        D = bs.distances(v, S)
+        bound = max(float(bs.H[v]), 0.0 if D is None else float(D[v]))
+        q = replace(p, start=v, sigma0=S, trace_weight=0.0, eta=None, horizon=1e6, battery=None)
+        try:
+            r = search(q, epsilon=0.0, timeout=10, safe=False)
+        except SearchLimit:
             continue
-        for S in Ss[:2]:
-            D = bs.distances(v, S)
-            bound = max(float(bs.H[v]), 0.0 if D is None else float(D[v]))
-            q = replace(p, start=v, sigma0=S, trace_weight=0.0, eta=None, horizon=1e6, battery=None)
-            try:
-                r = search(q, epsilon=0.0, timeout=10, safe=False)
-            except SearchLimit:
-                continue
-            if r.solved:
-                assert bound <= r.distance * (1 + 1e-9) + 1e-9, (p.node_names[v], bound, r.distance)
+        if r.solved:
+            assert bound <= r.distance * (1 + 1e-9) + 1e-9, (p.node_names[v], bound, r.distance)
 
 
 def test_ring_hall_exact_valid(tmp_path: Path) -> None:
