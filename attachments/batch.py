@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import AttachmentError
 from .models import BeliefModel, control_noise_many, jacobian_H_many, jacobians_many, motion_many, motion_noise_many
-from .sensing import GEOM_COLUMNS, GEOM_FOV, GEOM_RANGE, GEOM_REST, GEOM_SHADOW, position_margin, robust_counts, sensing_geometry, visible
+from .sensing import GEOM_FOV, position_margin, robust_counts, sensing_geometry, visible
 from .sensing import wrap_many as wrap
 
 SYM_I = np.array([0, 0, 0, 1, 1, 2])
@@ -76,14 +76,6 @@ class StepArrays:
             return inf, inf, np.ones(V, dtype=bool) if self.vis_counted is None else self.vis_counted
         return (position_margin(self.vis_geom), self.vis_geom[:, GEOM_FOV],
                 np.ones(V, dtype=bool) if self.vis_counted is None else self.vis_counted)
-
-    def geometry(self) -> np.ndarray:
-        """The measurements' geometry rows ((V, GEOM_COLUMNS); the paper's model: always counted)."""
-        if self.vis_geom is None:  # unlimited range, no shadow, no bearing limit
-            g = np.zeros((len(self.vis_step), GEOM_COLUMNS))
-            g[:, [GEOM_RANGE, *(d for d, _ in GEOM_SHADOW), GEOM_REST, GEOM_FOV]] = np.inf
-            return g
-        return self.vis_geom
 
 
 def build_steps(model: BeliefModel, starts: np.ndarray, ends: np.ndarray, delta_trans: float,

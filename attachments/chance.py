@@ -545,18 +545,21 @@ def _sensing_conditions(F: np.ndarray, R: np.ndarray, Sstep: np.ndarray, Pstep: 
     out_h: list[np.ndarray] = []
     out_a: list[np.ndarray] = []
 
-    def rank_one(w: np.ndarray, bound: np.ndarray, rows: np.ndarray | None = None) -> None:
-        """``w' C w <= bound`` (w (N, 2) unit, in the xy plane) through the tangent, for ``rows``."""
-        sel = np.arange(len(e)) if rows is None else rows
-        v3 = np.concatenate([w, np.zeros((len(w), 1))], axis=1)
+    def vector_row(v3: np.ndarray, bound: np.ndarray, sel: np.ndarray, group: np.ndarray, ang: np.ndarray) -> None:
+        """``v' C v <= bound`` (``v3`` (N, 3)) through the tangent, for the measurements ``sel``."""
         g = np.einsum("sji,sj->si", Phi[sel], v3)
         c = np.einsum("si,sij,sj->s", v3, C[sel], v3) - np.einsum("si,sij,sj->s", g, ref_e[sel], g)
         out_e.append(e[sel])
-        ang = np.arctan2(w[:, 1], w[:, 0])
-        out_g.append(_sector(ang, bins))
+        out_g.append(group)
         out_V.append(np.stack([g, np.zeros_like(g)], axis=1))
         out_h.append(np.where(bound > 0, bound, -1.0) - c)
         out_a.append(ang)
+
+    def rank_one(w: np.ndarray, bound: np.ndarray, rows: np.ndarray | None = None) -> None:
+        """``w' C w <= bound`` (w (N, 2) unit, in the xy plane), in the wall sector of ``w``."""
+        ang = np.arctan2(w[:, 1], w[:, 0])
+        vector_row(np.concatenate([w, np.zeros((len(w), 1))], axis=1), bound,
+                   np.arange(len(e)) if rows is None else rows, _sector(ang, bins), ang)
 
     # range: the reference ellipse's scale t at the range, then one row along u and one across
     k = math.sqrt(k2)
@@ -589,14 +592,9 @@ def _sensing_conditions(F: np.ndarray, R: np.ndarray, Sstep: np.ndarray, Pstep: 
         out_a.append(np.full(len(has), np.nan))
     m_fov = geom[:, GEOM_FOV]
     fin = np.nonzero(np.isfinite(m_fov))[0]
-    if len(fin):
-        g = np.einsum("sji,sj->si", Phi[fin], J[fin])
-        cf = np.einsum("si,sij,sj->s", J[fin], C[fin], J[fin]) - np.einsum("si,sij,sj->s", g, ref_e[fin], g)
-        out_e.append(e[fin])
-        out_g.append(np.full(len(fin), bins + 2))
-        out_V.append(np.stack([g, np.zeros_like(g)], axis=1))
-        out_h.append(np.where(m_fov[fin] > 0, m_fov[fin] ** 2 / k2, -1.0) - cf)
-        out_a.append(np.full(len(fin), np.nan))
+    if len(fin):  # the bearing: J C J' <= m_fov^2 / k^2
+        vector_row(J[fin], np.where(m_fov[fin] > 0, m_fov[fin] ** 2 / k2, -1.0), fin, np.full(len(fin), bins + 2),
+                   np.full(len(fin), np.nan))
     return (np.concatenate(out_e), np.concatenate(out_g), np.concatenate(out_V), np.concatenate(out_h),
             np.concatenate(out_a))
 

@@ -230,7 +230,8 @@ class StepBatch:
         m_pos, m_fov, counted = st.margins()
         return (st.u.tolist(), st.before.tolist(), st.after.tolist(), st.vis_lm.tolist(),
                 self.step_coeffs.tolist(), self.keep.tolist(), counted.tolist(),
-                list(zip(m_pos.tolist(), m_fov.tolist())), [tuple(g) for g in st.geometry().tolist()])
+                list(zip(m_pos.tolist(), m_fov.tolist())),
+                [] if st.vis_geom is None else [tuple(g) for g in st.vis_geom.tolist()])
 
     def step(self, s: int, k: int) -> StepBelief:
         st = self.arrays
@@ -244,7 +245,7 @@ class StepBatch:
             w=tuple(self.w[s, :, j] for j in range(3) if keep_l[s][j]), P=self.P[s], r=self.r[s],
             trace_coeffs=tuple(c_l[s]),  # type: ignore[arg-type]
             candidates=tuple(vis_l[v0:v1]), candidate_H=tuple(st.H[v0:v1]), margins=tuple(mar_l[v0:v1]),
-            geometry=tuple(geo_l[v0:v1]),
+            geometry=tuple(geo_l[v0:v1]),  # empty in the paper's model (no robust rule to test)
         )
 
 

@@ -312,7 +312,9 @@ def sensing_note(scenario: Scenario, roadmap: Roadmap, tables: dict[tuple[int, i
         return ""
     names = [lm.name for lm in scenario.landmarks]
     top = sorted(best.items(), key=lambda kv: -kv[1][0])[:limit]
-    k = float(sensing_k(scenario) or scenario.safety.k_sigma)
+    ks = sensing_k(scenario)  # something was dropped: robust sensing is on
+    assert ks is not None
+    k = float(ks)
     # what the rule asks of the belief there: k sqrt(lambda_max) <= m_pos (and k sigma_bearing <= m_fov)
     parts = [f"{names[i]} from {edge} at ({x:.2f}, {y:.2f}), position margin {m:.3f} m (counts at position "
              f"sigma <= {max(m, 0.0) / k:.3f} m)"
